@@ -1,0 +1,269 @@
+"""The vectorised stride map: many apex-to-apex strides at once, no Python loop per stride.
+
+Same physics, conventions and outcomes as ``stride.stride`` (non-dimensional units,
+angles in rad from the vertical, x measured from the start apex).  Stance is integrated
+with fixed 8th-order steps scaled to each stride's own stance frequency
+sqrt(R + 3*omega_td^2); liftoff, ground contact, the extrema of the leg angle and of
+the leg length, and the friction-cone crossing are located inside their step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .dynamics import (angular_momentum, apex_after_liftoff, leg_angle, leg_rate,
+                       stance_rhs, touchdown_state)
+from .fixed_step import locate_event, rk_step
+from .outcome import Outcome
+from .stride import STANCE_TIME_LIMIT
+
+__all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
+
+#: Step length as a fraction of 1/sqrt(R + 3*omega_td^2), the stance time scale.
+DEFAULT_STEP = 0.25
+
+
+@dataclass
+class StrideBatch:
+    """Arrays (all of the broadcast input shape) describing a batch of strides.
+
+    Fields match ``stride.Stride``; states are split into x, y, vx, vy arrays.  Where a
+    stride failed, the fields past its failure are NaN and ``fail_time`` (since the start
+    apex), ``fail_x`` and ``fail_y`` say where.
+    """
+
+    outcome: np.ndarray
+    t_touchdown: np.ndarray
+    stance_time: np.ndarray
+    t_rise: np.ndarray
+    foot_x: np.ndarray
+    td_x: np.ndarray
+    td_y: np.ndarray
+    td_vx: np.ndarray
+    td_vy: np.ndarray
+    lo_x: np.ndarray
+    lo_y: np.ndarray
+    lo_vx: np.ndarray
+    lo_vy: np.ndarray
+    liftoff_angle: np.ndarray
+    apex_speed: np.ndarray
+    apex_height: np.ndarray
+    apex_x: np.ndarray
+    friction_ratio: np.ndarray
+    min_normal_force: np.ndarray
+    max_compression: np.ndarray
+    fail_time: np.ndarray
+    fail_x: np.ndarray
+    fail_y: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.outcome == Outcome.OK
+
+    @property
+    def shape(self) -> tuple:
+        return self.outcome.shape
+
+    def counts(self) -> dict:
+        """Number of strides per outcome label."""
+        return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}
+
+
+def _rhs(state, R):
+    return stance_rhs(state, R)
+
+
+def _validate(speed, height, angle, R):
+    bad = ~np.isfinite(speed)
+    if bad.any():
+        raise ValueError(f"apex speed must be finite: {np.count_nonzero(bad)} value(s) are not, "
+                         f"e.g. {speed[bad].flat[0]!r}")
+    bad = ~(np.isfinite(height) & (height > 0))
+    if bad.any():
+        raise ValueError(f"apex height must be positive and finite, got {height[bad].flat[0]!r}")
+    bad = ~(np.abs(angle) < np.pi / 2)
+    if bad.any():
+        raise ValueError("touchdown angle must lie in (-90, 90) deg from the vertical, got "
+                         f"{np.degrees(angle[bad].flat[0])!r} deg")
+    bad = ~(np.isfinite(R) & (R > 0))
+    if bad.any():
+        raise ValueError(f"relative stiffness R must be positive and finite, got {R[bad].flat[0]!r}")
+
+
+def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP) -> StrideBatch:
+    """Apex (speed, height) and touchdown angle -> next apex, for arrays of strides.
+
+    speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R and cof are
+    broadcast together; cof = inf skips the friction check.  step sets the integration
+    step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to about 1e-11.
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle, R, cof)))
+    shape = arrays[0].shape
+    v0, y0, g0, Rr, mu = (a.ravel().copy() for a in arrays)
+    _validate(v0, y0, g0, Rr)
+    n = v0.size
+    nan = lambda: np.full(n, np.nan)  # noqa: E731
+    out = {f.name: nan() for f in fields(StrideBatch) if f.name != "outcome"}
+    outcome = np.full(n, Outcome.OK, dtype=np.int8)
+
+    t_td, x_td, s = touchdown_state(v0, y0, g0)
+    stumble = ~np.isfinite(t_td)
+    outcome[stumble] = Outcome.STUMBLE
+    out["fail_time"][stumble] = 0.0
+    out["fail_x"][stumble] = 0.0
+    out["fail_y"][stumble] = y0[stumble]
+    out["t_touchdown"][:] = t_td
+    out["foot_x"][:] = x_td - s[0]
+    for k, i in (("td_x", None), ("td_y", 1), ("td_vx", 2), ("td_vy", 3)):
+        out[k][:] = x_td if i is None else s[i]
+
+    unloaded = ~stumble & (leg_rate(np.where(stumble, 1.0, s)) >= 0)
+    outcome[unloaded] = Outcome.UNLOADED_TOUCHDOWN
+    out["fail_time"][unloaded] = t_td[unloaded]
+    out["fail_x"][unloaded] = x_td[unloaded]
+    out["fail_y"][unloaded] = s[1][unloaded]
+
+    live = np.flatnonzero(~stumble & ~unloaded)
+    _integrate_stance(s[:, live], Rr[live], mu[live], live, out, outcome)
+
+    # Flight from liftoff to the next apex.
+    lifted = np.isfinite(out["stance_time"])
+    lo = np.stack((out["lo_x"] - out["foot_x"], out["lo_y"], out["lo_vx"], out["lo_vy"]))
+    slip = lifted & np.isfinite(mu) & (out["friction_ratio"] > mu)
+    outcome[slip] = Outcome.SLIP
+    no_apex = lifted & ~slip & (out["lo_vy"] <= 0)
+    outcome[no_apex] = Outcome.NO_APEX
+    t_no = t_td + out["stance_time"]
+    out["fail_time"][no_apex] = t_no[no_apex]
+    out["fail_x"][no_apex] = out["lo_x"][no_apex]
+    out["fail_y"][no_apex] = out["lo_y"][no_apex]
+    good = outcome == Outcome.OK
+    t_rise, dx, v_ap, y_ap = apex_after_liftoff(lo[:, good])
+    out["t_rise"][good] = t_rise
+    out["apex_speed"][good] = v_ap
+    out["apex_height"][good] = y_ap
+    out["apex_x"][good] = out["lo_x"][good] + dx
+
+    result = {k: v.reshape(shape) for k, v in out.items()}
+    return StrideBatch(outcome=outcome.reshape(shape), **result)
+
+
+def _integrate_stance(s, R, mu, cols, out, outcome):
+    """Integrate the stances of global columns ``cols`` (states s relative to the foot).
+
+    Results are written into ``out`` and ``outcome``.  The working set is kept compact:
+    columns whose stance has ended are dropped from every per-column array.
+    """
+    omega = angular_momentum(s)            # l = 1 at touchdown
+    w = dict(col=cols, st=s.copy(), R=R, mu=mu,
+             h=DEFAULT_STEP / np.sqrt(R + 3.0 * omega * omega),
+             t=np.zeros(cols.size), fric=np.abs(s[0]) / s[1], min_n=np.zeros(cols.size),
+             min_l=np.ones(cols.size), cone_t=np.where(np.abs(s[0]) > mu * s[1], 0.0, np.nan),
+             cone_x=np.where(np.abs(s[0]) > mu * s[1], s[0], np.nan),
+             cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
+    refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
+    while w["col"].size:
+        st, h, Ra, ma = w["st"], w["h"], w["R"], w["mu"]
+        new = rk_step(_rhs, st, h, Ra)
+        g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - 1.0
+        lift, ground = g_lo >= 0.0, new[1] <= 0.0
+        ending = lift | ground
+        lifted = np.zeros(ending.shape, dtype=bool)
+        tau = h
+        if ending.any():
+            tau = h.copy()
+            e = np.flatnonzero(ending)
+            tl = np.full(e.size, np.inf)
+            tg = np.full(e.size, np.inf)
+            sl = np.full((4, e.size), np.nan)
+            sg = np.full((4, e.size), np.nan)
+            li, gi = np.flatnonzero(lift[e]), np.flatnonzero(ground[e])
+            if li.size:
+                c = e[li]
+                g_start = np.minimum(np.hypot(st[0, c], st[1, c]) - 1.0, -1e-300)
+                tl[li], sl[:, li] = locate_event(_rhs, lambda z: np.hypot(z[0], z[1]) - 1.0,
+                                                 st[:, c], h[c], g_start, g_lo[c], (Ra[c],))
+            if gi.size:
+                c = e[gi]
+                tg[gi], sg[:, gi] = locate_event(_rhs, lambda z: z[1], st[:, c], h[c],
+                                                 st[1, c], new[1, c], (Ra[c],))
+            first = tl <= tg
+            lifted[e] = first
+            tau[e] = np.where(first, tl, tg)
+            new[:, e] = np.where(first, sl, sg)
+        _track_step(w, st, new, tau, refine_gamma, refine_leg)
+        w["t"] = w["t"] + tau
+        w["st"] = new
+        finished = ending | (w["t"] >= STANCE_TIME_LIMIT)
+        if finished.any():
+            _finish(w, finished, lifted[finished], out, outcome)
+            keep = ~finished
+            w = {k: (v[:, keep] if v.ndim == 2 else v[keep]) for k, v in w.items()}
+
+    for pending, event, key in ((refine_gamma, angular_momentum, "gamma"), (refine_leg, leg_rate, "leg")):
+        for col, st, tau, g0, g1, Ra in pending:
+            _, se = locate_event(_rhs, event, st, tau, g0, g1, (Ra,))
+            if key == "gamma":
+                out["friction_ratio"][col] = np.maximum(out["friction_ratio"][col], np.abs(se[0]) / se[1])
+            else:
+                out["max_compression"][col] = np.maximum(out["max_compression"][col],
+                                                         1.0 - np.hypot(se[0], se[1]))
+
+
+def _track_step(w, st, new, tau, refine_gamma, refine_leg):
+    """Update the running extrema over one step from ``st`` to ``new`` (length tau)."""
+    Ra, ma = w["R"], w["mu"]
+    L0, L1 = angular_momentum(st), angular_momentum(new)
+    flip = np.flatnonzero(L0 * L1 < 0)
+    if flip.size:
+        refine_gamma.append((w["col"][flip], st[:, flip], tau[flip], L0[flip], L1[flip], Ra[flip]))
+    r0, r1 = leg_rate(st), leg_rate(new)
+    turn = np.flatnonzero((r0 < 0) & (r1 >= 0))
+    if turn.size:
+        refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn]))
+    c0 = np.abs(st[0]) - ma * st[1]
+    c1 = np.abs(new[0]) - ma * new[1]
+    cross = np.flatnonzero((c0 <= 0) & (c1 > 0) & np.isnan(w["cone_t"]))
+    if cross.size:
+        tc, sc = locate_event(_rhs, lambda z, m: np.abs(z[0]) - m * z[1], st[:, cross],
+                              tau[cross], c0[cross], c1[cross], (Ra[cross],), (ma[cross],))
+        w["cone_t"][cross] = w["t"][cross] + tc
+        w["cone_x"][cross], w["cone_y"][cross] = sc[0], sc[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.maximum(w["fric"], np.where(new[1] > 0, np.abs(new[0]) / new[1], np.inf), out=w["fric"])
+    l_end = np.sqrt(new[0] ** 2 + new[1] ** 2)
+    np.minimum(w["min_n"], Ra * (1.0 - l_end) * new[1] / l_end, out=w["min_n"])
+    np.minimum(w["min_l"], l_end, out=w["min_l"])
+
+
+def _finish(w, fin, lifted, out, outcome):
+    """Record the end of stance for the working-set columns selected by mask ``fin``."""
+    g = w["col"][fin]
+    end = w["st"][:, fin]
+    t = w["t"][fin]
+    foot = out["foot_x"][g]
+    out["friction_ratio"][g] = w["fric"][fin]
+    out["min_normal_force"][g] = w["min_n"][fin]
+    out["max_compression"][g] = 1.0 - w["min_l"][fin]
+    grounded = ~lifted & (end[1] <= 0.0)
+    timeout = ~lifted & ~grounded
+    outcome[g[grounded]] = Outcome.FALL
+    outcome[g[timeout]] = Outcome.NO_LIFTOFF
+    bad = ~lifted
+    out["fail_time"][g[bad]] = out["t_touchdown"][g[bad]] + t[bad]
+    out["fail_x"][g[bad]] = foot[bad] + end[0, bad]
+    out["fail_y"][g[bad]] = end[1, bad]
+    gk = g[lifted]
+    out["stance_time"][gk] = t[lifted]
+    out["lo_x"][gk] = foot[lifted] + end[0, lifted]
+    out["lo_y"][gk] = end[1, lifted]
+    out["lo_vx"][gk] = end[2, lifted]
+    out["lo_vy"][gk] = end[3, lifted]
+    out["liftoff_angle"][gk] = leg_angle(end[:, lifted])
+    # where the friction cone was first left (used by slipping strides)
+    slip = lifted & np.isfinite(w["cone_t"][fin])
+    gs = g[slip]
+    out["fail_time"][gs] = out["t_touchdown"][gs] + w["cone_t"][fin][slip]
+    out["fail_x"][gs] = foot[slip] + w["cone_x"][fin][slip]
+    out["fail_y"][gs] = w["cone_y"][fin][slip]

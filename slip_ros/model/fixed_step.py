@@ -1,0 +1,69 @@
+"""Vectorised fixed-step Dormand-Prince 8(5,3) steps and event location over many states.
+
+The Butcher tableau is scipy's (``scipy.integrate.DOP853``).  Each state column gets its
+own step length, so a batch of stances with different time scales advances together.
+Events are located inside a step by a bracketed Illinois (modified regula falsi)
+iteration on partial steps taken from the step's start, so a located event is exact to
+the order of the method, not to the nearest step.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import DOP853
+
+__all__ = ["rk_step", "locate_event"]
+
+_A = DOP853.A[: DOP853.n_stages, : DOP853.n_stages]
+_B = DOP853.B
+_NS = DOP853.n_stages
+
+
+def rk_step(rhs, state: np.ndarray, h: np.ndarray, *args) -> np.ndarray:
+    """One 8th-order step of length h (shape (n,)) for states of shape (d, n).
+
+    rhs(state, *args) gives the time derivative; args are per-column arrays of shape (n,).
+    """
+    d, n = state.shape
+    k = np.empty((_NS, d * n))
+    k[0] = rhs(state, *args).reshape(-1)
+    for i in range(1, _NS):
+        k[i] = rhs(state + h * (_A[i, :i] @ k[:i]).reshape(d, n), *args).reshape(-1)
+    return state + h * (_B @ k).reshape(d, n)
+
+
+def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
+                 g1: np.ndarray, args=(), event_args=(), tol: float = 1e-15, gtol: float = 1e-14, max_iter: int = 60):
+    """Find tau in [0, h] where event(state(tau)) = 0, given its values g0, g1 at the ends.
+
+    state0 (d, n) is the state at the step's start; g0 and g1 must differ in sign;
+    args and event_args are per-column arguments of rhs and of event.
+    Returns (tau, state_at_tau).  Converges superlinearly; stops when every column's
+    bracket is below tol*h or its event value is below gtol in magnitude.
+    """
+    a = np.zeros_like(h)
+    b = h.copy()
+    ga, gb = g0.copy(), g1.copy()
+    side = np.zeros(h.shape, dtype=np.int8)
+    tau = b.copy()
+    active = np.ones(h.shape, dtype=bool)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        ai, bi, gai, gbi = a[idx], b[idx], ga[idx], gb[idx]
+        denom = gbi - gai
+        t = np.where(denom != 0, (ai * gbi - bi * gai) / np.where(denom != 0, denom, 1.0), 0.5 * (ai + bi))
+        t = np.clip(t, ai, bi)
+        gt = event(rk_step(rhs, state0[:, idx], t, *(a_[idx] for a_ in args)),
+                   *(a_[idx] for a_ in event_args))
+        tau[idx] = t
+        left = np.sign(gt) == np.sign(gai)      # root lies in [t, b]
+        # Illinois: halve the value kept at an end that stays twice in a row.
+        a[idx] = np.where(left, t, ai)
+        ga[idx] = np.where(left, gt, np.where(side[idx] == -1, 0.5 * gai, gai))
+        b[idx] = np.where(left, bi, t)
+        gb[idx] = np.where(left, np.where(side[idx] == 1, 0.5 * gbi, gbi), gt)
+        side[idx] = np.where(left, 1, -1)
+        done = (np.abs(gt) <= gtol) | (b[idx] - a[idx] <= tol * h[idx])
+        active[idx[done]] = False
+    return tau, rk_step(rhs, state0, tau, *args)

@@ -1,0 +1,180 @@
+"""The scalar stride map: one apex-to-apex stride with a dense stance trajectory.
+
+Flight is ballistic (closed form); stance is integrated with scipy's DOP853 at tight
+tolerance, with liftoff (eq. 23), ground contact of the body and the extrema of the leg
+angle located as solver events.  All quantities non-dimensional (see dynamics.py);
+angles in rad from the vertical.  Horizontal positions are measured from the start apex.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .dynamics import (angular_momentum, apex_after_liftoff, ground_force, leg_angle,
+                       stance_rhs_point, touchdown_state)
+from .outcome import Outcome
+from .robot import check_apex, check_touchdown_angle
+
+__all__ = ["Stride", "stride", "STANCE_TIME_LIMIT", "RTOL", "ATOL"]
+
+#: Stance longer than this (non-dimensional time) counts as NO_LIFTOFF.
+STANCE_TIME_LIMIT = 20.0
+RTOL = 1e-12
+ATOL = 1e-13
+
+_NAN4 = (math.nan,) * 4
+
+
+@dataclass(frozen=True)
+class Stride:
+    """One stride from an apex to the next (non-dimensional; angles in rad).
+
+    States are (x, y, vx, vy) of the body with x measured from the start apex.
+    On a failed stride the fields past the failure are NaN and fail_phase,
+    fail_time (since the start apex) and fail_state say where it failed.
+    """
+
+    R: float
+    cof: float
+    start_speed: float
+    start_height: float
+    touchdown_angle: float
+    outcome: Outcome
+    t_touchdown: float = math.nan        # apex -> touchdown
+    stance_time: float = math.nan
+    t_rise: float = math.nan             # liftoff -> next apex
+    foot_x: float = math.nan
+    touchdown: tuple = _NAN4
+    liftoff: tuple = _NAN4
+    liftoff_angle: float = math.nan
+    apex_speed: float = math.nan
+    apex_height: float = math.nan
+    apex_x: float = math.nan
+    friction_ratio: float = math.nan     # largest |F_G|/N_G in stance: the CoF the stride needs
+    min_normal_force: float = math.nan   # smallest N_G inside stance, units of m*g
+    max_compression: float = math.nan    # largest 1 - l
+    fail_phase: str | None = None
+    fail_time: float = math.nan
+    fail_state: tuple = _NAN4
+    stance_solution: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.outcome is Outcome.OK
+
+    @property
+    def flight_time(self) -> float:
+        return self.t_touchdown + self.t_rise
+
+    @property
+    def duration(self) -> float:
+        return self.t_touchdown + self.stance_time + self.t_rise
+
+    def stance_state(self, t_since_touchdown):
+        """Body state (x, y, vx, vy) at times since touchdown, from the dense stance solution."""
+        rel = np.asarray(self.stance_solution(t_since_touchdown))
+        rel[0] = rel[0] + self.foot_x
+        return rel
+
+
+def _events(R: float, cof: float):
+    def liftoff(t, s):
+        return math.hypot(s[0], s[1]) - 1.0
+    liftoff.terminal, liftoff.direction = True, 1.0
+
+    def ground(t, s):
+        return s[1]
+    ground.terminal, ground.direction = True, -1.0
+
+    def angle_extremum(t, s):
+        return s[0] * s[3] - s[1] * s[2]
+
+    def leg_turn(t, s):
+        return s[0] * s[2] + s[1] * s[3]
+    leg_turn.direction = 1.0
+
+    def cone(t, s):
+        return abs(s[0]) - cof * s[1]
+    cone.direction = 1.0
+    return [liftoff, ground, angle_extremum, leg_turn] + ([cone] if math.isfinite(cof) else [])
+
+
+def stride(speed: float, height: float, angle: float, R: float,
+           cof: float = math.inf) -> Stride:
+    """Map an apex (speed, height) and touchdown angle to the next apex.
+
+    speed: horizontal apex velocity (units sqrt(g*l0), signed); height: apex height (l0);
+    angle: touchdown angle from the vertical (rad, in (-pi/2, pi/2), positive = foot
+    ahead in the direction of +x); R: relative stiffness; cof: friction coefficient
+    (inf: no friction check).
+    """
+    check_apex(speed, height)
+    check_touchdown_angle(angle)
+    if not (R > 0 and math.isfinite(R)):
+        raise ValueError(f"relative stiffness R must be positive and finite, got {R!r}")
+    base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
+                touchdown_angle=float(angle))
+
+    t_td, x_td, s_td = touchdown_state(speed, height, angle)
+    t_td, x_td = float(t_td), float(x_td)
+    if not math.isfinite(t_td):
+        return Stride(**base, outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
+                      fail_state=(0.0, float(height), float(speed), 0.0))
+    s_td = s_td.astype(float)
+    foot_x = x_td - s_td[0]
+    td_abs = (x_td, float(s_td[1]), float(s_td[2]), float(s_td[3]))
+    base.update(t_touchdown=t_td, foot_x=foot_x, touchdown=td_abs)
+
+    l_rate = float(s_td[0] * s_td[2] + s_td[1] * s_td[3])
+    if l_rate >= 0.0:
+        return Stride(**base, outcome=Outcome.UNLOADED_TOUCHDOWN, fail_phase="touchdown",
+                      fail_time=t_td, fail_state=td_abs)
+
+    events = _events(R, cof)
+    sol = solve_ivp(lambda t, s: stance_rhs_point(t, s, R), (0.0, STANCE_TIME_LIMIT), s_td,
+                    method="DOP853", rtol=RTOL, atol=ATOL, events=events, dense_output=True)
+    t_lift, t_ground, t_ext = sol.t_events[:3]
+    y_ext = sol.y_events[2]
+    end = sol.y[:, -1]
+    t_end = float(sol.t[-1])
+
+    def absolute(s):
+        return (float(s[0] + foot_x), float(s[1]), float(s[2]), float(s[3]))
+
+    # Friction: the ground force lies along the leg, so |F_G|/N_G = |tan(gamma)|; its
+    # largest value over stance is at touchdown, at the end, or at an extremum of gamma.
+    candidates = [s_td, end] + [y for y, t in zip(y_ext, t_ext) if 0 < t < t_end]
+    gammas = np.abs(leg_angle(np.array(candidates).T))
+    friction = float(np.tan(gammas.max()))
+    min_n = float(ground_force(sol.y, R)[1].min())
+    turns = [y for y, t in zip(sol.y_events[3], sol.t_events[3]) if 0 < t < t_end]
+    compression = float(1.0 - min(np.hypot(sol.y[0], sol.y[1]).min(),
+                                   *(math.hypot(y[0], y[1]) for y in turns)))
+    base.update(friction_ratio=friction, min_normal_force=min_n,
+                max_compression=compression, stance_solution=sol.sol)
+
+    if t_ground.size:
+        return Stride(**base, outcome=Outcome.FALL, fail_phase="stance",
+                      fail_time=t_td + float(t_ground[0]), fail_state=absolute(sol.y_events[1][0]))
+    if not t_lift.size:
+        return Stride(**base, outcome=Outcome.NO_LIFTOFF, fail_phase="stance",
+                      fail_time=t_td + t_end, fail_state=absolute(end))
+
+    lo_abs = absolute(end)
+    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)))
+    if math.isfinite(cof) and friction > cof:
+        if abs(s_td[0]) > cof * s_td[1]:
+            where_t, where_s = t_td, td_abs
+        else:
+            where_t, where_s = t_td + float(sol.t_events[4][0]), absolute(sol.y_events[4][0])
+        return Stride(**base, outcome=Outcome.SLIP, fail_phase="stance",
+                      fail_time=where_t, fail_state=where_s)
+    if end[3] <= 0.0:
+        return Stride(**base, outcome=Outcome.NO_APEX, fail_phase="liftoff",
+                      fail_time=t_td + t_end, fail_state=lo_abs)
+    t_rise, dx, v_apex, y_apex = apex_after_liftoff(end)
+    return Stride(**base, outcome=Outcome.OK, t_rise=float(t_rise), apex_speed=float(v_apex),
+                  apex_height=float(y_apex), apex_x=lo_abs[0] + float(dx))
