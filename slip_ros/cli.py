@@ -1,0 +1,53 @@
+"""The `slip-ros` command: every tool and node of the package as a subcommand.
+
+Each subcommand lives in its own module with a ``main(argv)``; it is imported only when
+called, so the offline tools work without ROS 2 installed.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+
+__all__ = ["main", "SUBCOMMANDS"]
+
+#: name -> (module, one-line help)
+SUBCOMMANDS = {
+    "simulate": ("slip_ros.commands.simulate", "simulate strides from an apex and print the per-stride table"),
+    "table2": ("slip_ros.commands.table2", "the paper's Table II: analytic approximation beside the numerical stride map"),
+    "fixed-point": ("slip_ros.commands.fixed_point", "1st-order fixed-point touchdown angle(s) for an apex"),
+    "table": ("slip_ros.commands.table", "build or show the planner's fixed-point lookup table"),
+    "figures": ("slip_ros.commands.figures", "reproduce the paper's figures and Table II"),
+    "sim": ("slip_ros.nodes.sim", "ROS 2 simulator node"),
+    "planner": ("slip_ros.nodes.planner", "ROS 2 planner node with behaviour services"),
+    "recorder": ("slip_ros.nodes.recorder", "ROS 2 recorder node writing rosbag2 MCAP bags"),
+    "replay": ("slip_ros.nodes.replay", "republish a recorded bag with its original timing"),
+    "analyze": ("slip_ros.nodes.analyze", "analyse a recorded bag: per-stride table, behaviours, plots"),
+    "bringup": ("slip_ros.nodes.bringup", "sim, planner and recorder in one process"),
+    "demo": ("slip_ros.commands.demo", "scripted behaviour demo over real ROS 2 services, recorded to MCAP"),
+}
+
+
+def _usage() -> str:
+    width = max(map(len, SUBCOMMANDS))
+    lines = ["usage: slip-ros <command> [options]   (slip-ros <command> --help for its options)", "",
+             "commands:"]
+    lines += [f"  {name:<{width}}  {text}" for name, (_, text) in SUBCOMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in SUBCOMMANDS:
+        print(f"slip-ros: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    result = module.main(rest, prog=f"slip-ros {name}")
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

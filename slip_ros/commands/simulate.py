@@ -1,0 +1,65 @@
+"""`slip-ros simulate`: strides from a start apex under a touchdown policy, as a table or JSON."""
+from __future__ import annotations
+
+from ..model.simulate import simulate_si
+from .robot_args import add_apex_args, add_robot_args, fail, parser, print_json, robot_from_args
+
+__all__ = ["main", "format_table"]
+
+_COLUMNS = [("stride", "stride", "{:d}"), ("td angle", "touchdown_angle", "{:+.3f}"),
+            ("lo angle", "liftoff_angle", "{:+.3f}"), ("stance s", "stance_time", "{:.4f}"),
+            ("flight s", "flight_time", "{:.4f}"), ("apex m/s", "apex_speed", "{:+.4f}"),
+            ("apex m", "apex_height", "{:.4f}"), ("apex x m", "apex_x", "{:.4f}"),
+            ("CoF need", "friction_ratio", "{:.3f}"), ("outcome", "outcome", "{}")]
+
+
+def format_table(records: list[dict]) -> str:
+    """Fixed-width per-stride table (angles deg, SI units)."""
+    head = "  ".join(f"{name:>9}" for name, _, _ in _COLUMNS)
+    rows = [head, "-" * len(head)]
+    for r in records:
+        cells = []
+        for _, key, fmt in _COLUMNS:
+            value = r.get(key)
+            cells.append(f"{'-' if value is None else fmt.format(value):>9}")
+        rows.append("  ".join(cells))
+    return "\n".join(rows)
+
+
+def main(argv=None, prog="slip-ros simulate") -> int:
+    p = parser(prog, "Simulate SLIP strides from an apex with a touchdown policy.")
+    add_apex_args(p)
+    p.add_argument("--angle", type=float, default=None,
+                   help="touchdown angle of the first stride, deg from the vertical "
+                        "(default: the 1st-order fixed point of the start apex)")
+    p.add_argument("--policy", choices=["fixed", "mirror"], default="fixed",
+                   help="fixed: same angle every stride; mirror: next touchdown = -liftoff angle")
+    p.add_argument("--strides", type=int, default=6, help="number of strides")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    add_robot_args(p)
+    args = p.parse_args(argv)
+    try:
+        robot = robot_from_args(args)
+        if args.strides < 1:
+            raise ValueError(f"--strides must be at least 1, got {args.strides}")
+        angle = args.angle
+        if angle is None:
+            from ..planning.fixed_points import fixed_point_angles_si
+            angles = fixed_point_angles_si(robot, args.speed, args.height)
+            if not angles:
+                raise ValueError(f"no 1st-order fixed point at {args.speed} m/s, {args.height} m; "
+                                 "give --angle")
+            angle = min(angles, key=abs)
+        records = simulate_si(robot, args.speed, args.height, angle, args.policy, args.strides)
+    except ValueError as exc:
+        return fail(prog, str(exc))
+    if args.json:
+        print_json({"robot": robot.to_dict(), "relative_stiffness": robot.R,
+                    "start": {"speed": args.speed, "height": args.height, "touchdown_angle": angle},
+                    "policy": args.policy, "strides": records})
+    else:
+        print(f"robot: {robot.describe()}")
+        print(f"start apex: {args.speed:g} m/s, {args.height:g} m; first touchdown {angle:.4f} deg; "
+              f"policy {args.policy}")
+        print(format_table(records))
+    return 0 if records[-1]["outcome"] == "ok" else 1

@@ -1,0 +1,37 @@
+"""Names and types of every topic and service of the package (one place for nodes,
+recorder, replay and analysis).  Types are given as rosbag2 spells them."""
+from __future__ import annotations
+
+__all__ = ["TOPICS", "LATCHED_TOPICS", "DEFAULT_RECORD_TOPICS", "SERVICES", "BEHAVIORS"]
+
+#: topic -> message type
+TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/slip/state": "nav_msgs/msg/Odometry",
+    "/slip/apex": "nav_msgs/msg/Odometry",
+    "/slip/touchdown": "nav_msgs/msg/Odometry",
+    "/slip/liftoff": "nav_msgs/msg/Odometry",
+    "/slip/leg": "sensor_msgs/msg/JointState",
+    "/slip/ground_force": "geometry_msgs/msg/WrenchStamped",
+    "/slip/markers": "visualization_msgs/msg/MarkerArray",
+    "/slip/touchdown_angle": "std_msgs/msg/Float64",
+    "/slip/behavior": "std_msgs/msg/String",
+    "/slip/prediction": "nav_msgs/msg/Odometry",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+#: topics published transient-local (late joiners get the last message)
+LATCHED_TOPICS = ("/slip/behavior",)
+
+#: what the recorder records by default: everything the sim and planner publish
+DEFAULT_RECORD_TOPICS = tuple(TOPICS)
+
+#: service -> type
+SERVICES = {
+    "/sim/reset": "std_srvs/srv/Trigger",
+    "/recorder/stop": "std_srvs/srv/Trigger",
+    **{f"/planner/{b}": "std_srvs/srv/Trigger" for b in
+       ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target")},
+}
+
+BEHAVIORS = ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target")
