@@ -6,6 +6,7 @@ called, so the offline tools work without ROS 2 installed.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 __all__ = ["main", "SUBCOMMANDS"]
@@ -35,8 +36,17 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+def _default_ament_prefix() -> None:
+    """A pip install of the ROS wheels puts the ament index in the venv's share/: point
+    AMENT_PREFIX_PATH there when nothing else set it (a sourced ROS install sets it)."""
+    if not os.environ.get("AMENT_PREFIX_PATH") and os.path.isdir(
+            os.path.join(sys.prefix, "share", "ament_index")):
+        os.environ["AMENT_PREFIX_PATH"] = sys.prefix
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    _default_ament_prefix()
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         return 0
