@@ -2,9 +2,10 @@
 
 Same physics, conventions and outcomes as ``stride.stride`` (non-dimensional units,
 angles in rad from the vertical, x measured from the start apex).  Stance is integrated
-with fixed 8th-order steps scaled to each stride's own stance frequency
-sqrt(R + 3*omega_td^2); liftoff, ground contact, the extrema of the leg angle and of
-the leg length, and the friction-cone crossing are located inside their step.
+with 8th-order steps, each a fixed fraction of the stride's local radial period
+1/sqrt(R + 3 L^2/l^4) (L the angular momentum about the foot); liftoff, ground contact,
+the extrema of the leg angle and of the leg length, and the friction-cone crossing are
+located inside their step.
 """
 from __future__ import annotations
 
@@ -16,12 +17,14 @@ from .dynamics import (angular_momentum, apex_after_liftoff, leg_angle, leg_rate
                        stance_rhs, touchdown_state)
 from .fixed_step import locate_event, rk_step
 from .outcome import Outcome
-from .stride import STANCE_TIME_LIMIT
+from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
 
-#: Step length as a fraction of 1/sqrt(R + 3*omega_td^2), the stance time scale.
+#: Step length as a fraction of 1/sqrt(R + 3 L^2/l^4), the local stance time scale.
 DEFAULT_STEP = 0.25
+#: strides integrated together (larger batches are split to stay in cache)
+CHUNK = 16384
 
 
 @dataclass
@@ -74,7 +77,7 @@ def _rhs(state, R):
     return stance_rhs(state, R)
 
 
-def _validate(speed, height, angle, R):
+def _validate(speed, height, angle, R, cof):
     bad = ~np.isfinite(speed)
     if bad.any():
         raise ValueError(f"apex speed must be finite: {np.count_nonzero(bad)} value(s) are not, "
@@ -89,6 +92,10 @@ def _validate(speed, height, angle, R):
     bad = ~(np.isfinite(R) & (R > 0))
     if bad.any():
         raise ValueError(f"relative stiffness R must be positive and finite, got {R[bad].flat[0]!r}")
+    bad = ~(cof >= 0)
+    if bad.any():
+        raise ValueError("friction coefficient cof must be non-negative (inf: no check), got "
+                         f"{cof[bad].flat[0]!r}")
 
 
 def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP) -> StrideBatch:
@@ -101,7 +108,7 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle, R, cof)))
     shape = arrays[0].shape
     v0, y0, g0, Rr, mu = (a.ravel().copy() for a in arrays)
-    _validate(v0, y0, g0, Rr)
+    _validate(v0, y0, g0, Rr, mu)
     n = v0.size
     nan = lambda: np.full(n, np.nan)  # noqa: E731
     out = {f.name: nan() for f in fields(StrideBatch) if f.name != "outcome"}
@@ -117,6 +124,7 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
     out["foot_x"][:] = x_td - s[0]
     for k, i in (("td_x", None), ("td_y", 1), ("td_vx", 2), ("td_vy", 3)):
         out[k][:] = x_td if i is None else s[i]
+        out[k][stumble] = np.nan                # no touchdown
 
     unloaded = ~stumble & (leg_rate(np.where(stumble, 1.0, s)) >= 0)
     outcome[unloaded] = Outcome.UNLOADED_TOUCHDOWN
@@ -125,7 +133,8 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
     out["fail_y"][unloaded] = s[1][unloaded]
 
     live = np.flatnonzero(~stumble & ~unloaded)
-    _integrate_stance(s[:, live], Rr[live], mu[live], live, out, outcome)
+    for chunk in np.array_split(live, max(1, -(-live.size // CHUNK))):   # cache-sized pieces
+        _integrate_stance(s[:, chunk], Rr[chunk], mu[chunk], chunk, out, outcome, step)
 
     # Flight from liftoff to the next apex.
     lifted = np.isfinite(out["stance_time"])
@@ -149,22 +158,27 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
     return StrideBatch(outcome=outcome.reshape(shape), **result)
 
 
-def _integrate_stance(s, R, mu, cols, out, outcome):
+def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
     """Integrate the stances of global columns ``cols`` (states s relative to the foot).
 
     Results are written into ``out`` and ``outcome``.  The working set is kept compact:
     columns whose stance has ended are dropped from every per-column array.
     """
-    omega = angular_momentum(s)            # l = 1 at touchdown
     w = dict(col=cols, st=s.copy(), R=R, mu=mu,
-             h=DEFAULT_STEP / np.sqrt(R + 3.0 * omega * omega),
+             h=np.full(cols.size, float(step)),
              t=np.zeros(cols.size), fric=np.abs(s[0]) / s[1], min_n=np.zeros(cols.size),
              min_l=np.ones(cols.size), cone_t=np.where(np.abs(s[0]) > mu * s[1], 0.0, np.nan),
              cone_x=np.where(np.abs(s[0]) > mu * s[1], s[0], np.nan),
              cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
     refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
     while w["col"].size:
-        st, h, Ra, ma = w["st"], w["h"], w["R"], w["mu"]
+        st, Ra, ma = w["st"], w["R"], w["mu"]
+        # step: a fraction of the local radial period, 1/sqrt(R + 3 L^2/l^4) (L = l^2 dgamma/dt),
+        # so deep compressions and fast swings are resolved as well as the touchdown
+        l2 = st[0] ** 2 + st[1] ** 2
+        L = angular_momentum(st)
+        h = np.minimum(w["h"] / np.sqrt(Ra + 3.0 * L * L / (l2 * l2)),
+                       _stride.STANCE_TIME_LIMIT - w["t"])      # and end on the limit exactly
         new = rk_step(_rhs, st, h, Ra)
         g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - 1.0
         lift, ground = g_lo >= 0.0, new[1] <= 0.0
@@ -181,9 +195,10 @@ def _integrate_stance(s, R, mu, cols, out, outcome):
             li, gi = np.flatnonzero(lift[e]), np.flatnonzero(ground[e])
             if li.size:
                 c = e[li]
-                g_start = np.minimum(np.hypot(st[0, c], st[1, c]) - 1.0, -1e-300)
-                tl[li], sl[:, li] = locate_event(_rhs, lambda z: np.hypot(z[0], z[1]) - 1.0,
-                                                 st[:, c], h[c], g_start, g_lo[c], (Ra[c],))
+                t0, s0, g0 = _inside_stance(st[:, c], h[c], Ra[c], w["t"][c] == 0.0)
+                dt, sl[:, li] = locate_event(_rhs, lambda z: np.hypot(z[0], z[1]) - 1.0,
+                                             s0, h[c] - t0, g0, g_lo[c], (Ra[c],))
+                tl[li] = t0 + dt
             if gi.size:
                 c = e[gi]
                 tg[gi], sg[:, gi] = locate_event(_rhs, lambda z: z[1], st[:, c], h[c],
@@ -195,9 +210,9 @@ def _integrate_stance(s, R, mu, cols, out, outcome):
         _track_step(w, st, new, tau, refine_gamma, refine_leg)
         w["t"] = w["t"] + tau
         w["st"] = new
-        finished = ending | (w["t"] >= STANCE_TIME_LIMIT)
+        finished = ending | (w["t"] >= _stride.STANCE_TIME_LIMIT)
         if finished.any():
-            _finish(w, finished, lifted[finished], out, outcome)
+            _finish(w, finished, lifted[finished], ending[finished], out, outcome)
             keep = ~finished
             w = {k: (v[:, keep] if v.ndim == 2 else v[keep]) for k, v in w.items()}
 
@@ -211,6 +226,31 @@ def _integrate_stance(s, R, mu, cols, out, outcome):
                                                          1.0 - np.hypot(se[0], se[1]))
 
 
+def _inside_stance(st, h, R, at_touchdown, max_halvings: int = 60):
+    """Where to start locating liftoff inside a step of length h from states st.
+
+    Returns (t0, s0, g0): time into the step, state there and l - 1 there.  That is the
+    step's start, except for a step that starts at touchdown, where l - 1 = 0 is a
+    trivial root the bracketing would converge to: there the first of h/2, h/4, ... that
+    is still clearly inside stance (l - 1 below rounding) is used.
+    """
+    t0 = np.zeros(h.shape)
+    s0 = st.copy()
+    g0 = np.minimum(np.hypot(st[0], st[1]) - 1.0, -1e-300)
+    idx = np.flatnonzero(at_touchdown)
+    tau = 0.5 * h[idx]
+    for _ in range(max_halvings):
+        if idx.size == 0:
+            break
+        z = rk_step(_rhs, st[:, idx], tau, R[idx])
+        g = np.hypot(z[0], z[1]) - 1.0
+        inside = g < -1e-14
+        j = idx[inside]
+        t0[j], s0[:, j], g0[j] = tau[inside], z[:, inside], g[inside]
+        idx, tau = idx[~inside], 0.5 * tau[~inside]
+    return t0, s0, g0
+
+
 def _track_step(w, st, new, tau, refine_gamma, refine_leg):
     """Update the running extrema over one step from ``st`` to ``new`` (length tau)."""
     Ra, ma = w["R"], w["mu"]
@@ -222,12 +262,14 @@ def _track_step(w, st, new, tau, refine_gamma, refine_leg):
     turn = np.flatnonzero((r0 < 0) & (r1 >= 0))
     if turn.size:
         refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn]))
-    c0 = np.abs(st[0]) - ma * st[1]
-    c1 = np.abs(new[0]) - ma * new[1]
-    cross = np.flatnonzero((c0 <= 0) & (c1 > 0) & np.isnan(w["cone_t"]))
+    finite_mu = np.isfinite(ma)
+    mu_f = np.where(finite_mu, ma, 0.0)
+    c0 = np.abs(st[0]) - mu_f * st[1]
+    c1 = np.abs(new[0]) - mu_f * new[1]
+    cross = np.flatnonzero(finite_mu & (c0 <= 0) & (c1 > 0) & np.isnan(w["cone_t"]))
     if cross.size:
         tc, sc = locate_event(_rhs, lambda z, m: np.abs(z[0]) - m * z[1], st[:, cross],
-                              tau[cross], c0[cross], c1[cross], (Ra[cross],), (ma[cross],))
+                              tau[cross], c0[cross], c1[cross], (Ra[cross],), (mu_f[cross],))
         w["cone_t"][cross] = w["t"][cross] + tc
         w["cone_x"][cross], w["cone_y"][cross] = sc[0], sc[1]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -237,8 +279,13 @@ def _track_step(w, st, new, tau, refine_gamma, refine_leg):
     np.minimum(w["min_l"], l_end, out=w["min_l"])
 
 
-def _finish(w, fin, lifted, out, outcome):
-    """Record the end of stance for the working-set columns selected by mask ``fin``."""
+def _finish(w, fin, lifted, ended, out, outcome):
+    """Record the end of stance for the working-set columns selected by mask ``fin``.
+
+    lifted / ended (per selected column): stance ended by liftoff / by liftoff or ground
+    contact (the located contact state has y = 0 only to rounding, so ``ended`` and not
+    the sign of y tells a fall from a timeout).
+    """
     g = w["col"][fin]
     end = w["st"][:, fin]
     t = w["t"][fin]
@@ -246,7 +293,7 @@ def _finish(w, fin, lifted, out, outcome):
     out["friction_ratio"][g] = w["fric"][fin]
     out["min_normal_force"][g] = w["min_n"][fin]
     out["max_compression"][g] = 1.0 - w["min_l"][fin]
-    grounded = ~lifted & (end[1] <= 0.0)
+    grounded = ~lifted & ended
     timeout = ~lifted & ~grounded
     outcome[g[grounded]] = Outcome.FALL
     outcome[g[timeout]] = Outcome.NO_LIFTOFF

@@ -101,7 +101,8 @@ def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: f
                         f"({Outcome(int(b.outcome)).label})")
     fr = float(b.friction_ratio)
     return Plan(behavior="mirror", angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
-                next_height=float(b.apex_height) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
+                next_height=float(b.apex_height) * robot.leg_length,
+                next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
                 friction_ratio=fr, friction_ok=fr <= robot.cof,
                 ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
 

@@ -73,6 +73,7 @@ class Plan:
     angle: float
     next_speed: float
     next_height: float
+    next_x: float             # forward travel from this apex to the next, m
     liftoff_angle: float
     friction_ratio: float
     friction_ok: bool
@@ -299,7 +300,8 @@ class LookupTable:
         err *= vs if target is not None else l0
         fr = at["friction_ratio"]
         return Plan(behavior=behavior, angle=angle, next_speed=at["apex_speed"] * vs,
-                    next_height=at["apex_height"] * l0, liftoff_angle=at["liftoff_angle"],
+                    next_height=at["apex_height"] * l0, next_x=at["apex_x"] * l0,
+                    liftoff_angle=at["liftoff_angle"],
                     friction_ratio=fr, friction_ok=fr <= self.robot.cof, ground_ok=clearance > 0,
                     target_error=err)
 
@@ -345,7 +347,7 @@ class LookupTable:
         sel = np.arange(max(0, min(m - 1, _REFINE_POINTS - 4)), max(0, min(m - 1, _REFINE_POINTS - 4)) + 4)
         x0 = grid[m]
         dx = grid[sel] - x0
-        keys = ("apex_speed", "apex_height", "liftoff_angle", "friction_ratio")
+        keys = ("apex_speed", "apex_height", "apex_x", "liftoff_angle", "friction_ratio")
         usable = np.isfinite(f[sel]) & np.all([np.isfinite(getattr(b, k)[sel]) for k in keys], axis=0)
         t_lin = -f[m] / (f[m + 1] - f[m]) * (grid[m + 1] - x0)
         if usable.all():

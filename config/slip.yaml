@@ -1,0 +1,36 @@
+# slip_ros parameters (ROS 2 parameter file).  Defaults: the paper's robot
+# (m = 4 kg, k = 12000 N/m, l0 = 0.275 m, CoF = 0.7) starting at 1.0 m/s, 0.35 m.
+# The robot section (/**) is shared by sim and planner: the planner refuses a lookup
+# table built for another robot.
+/**:
+  ros__parameters:
+    mass: 4.0             # kg
+    stiffness: 12000.0    # N/m
+    leg_length: 0.275     # m, rest length l0
+    gravity: 9.81         # m/s^2
+    cof: 0.7              # toe-ground friction coefficient
+
+sim:
+  ros__parameters:
+    speed: 1.0            # m/s, start apex horizontal speed
+    height: 0.35          # m, start apex height
+    # touchdown_angle: 0.10687   # rad; default: the 1st-order fixed point of the start apex
+    real_time_factor: 0.0 # 0 = as fast as possible, in lockstep with the planner
+    state_rate: 200.0     # Hz of sim time (/slip/state, /slip/leg, /slip/ground_force)
+    marker_rate: 30.0     # Hz of sim time (/slip/markers)
+    command_timeout: 1.0  # s (wall), lockstep wait for a command after each apex
+    fallback: mirror      # mirror | hold
+    max_strides: 0        # 0 = unlimited
+    on_fault: stop        # stop | reset
+
+planner:
+  ros__parameters:
+    table: ""             # "" = the shipped config/paper_robot_table.npz
+    behavior: run         # run | jump | clear_obstacle | reverse | shuttle | passive | target
+    obstacle_height: 0.1  # m, for clear_obstacle
+    target_speed: 1.5     # m/s (signed), for target
+
+recorder:
+  ros__parameters:
+    output: ""            # "" = ./slip_YYYY_MM_DD-HH_MM_SS
+    compression: zstd     # zstd | none

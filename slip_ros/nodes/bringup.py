@@ -1,0 +1,132 @@
+"""One-process bringup ``bringup``: sim, planner and recorder on a multi-threaded executor.
+
+Parameters come from the shipped config/slip.yaml (sections sim, planner, recorder and
+``/**`` for the robot, shared by sim and planner), then from any --ros-args the user
+gives (``-p name:=value`` applies to every node that has the parameter; ``-p
+sim:name:=value`` is not ROS syntax -- use --params-file for per-node values).
+
+The run ends when the sim reaches max_strides, on Ctrl-C / SIGTERM, or when the
+recorder's /recorder/stop service is called; the bag is then closed with its summary
+and the executor stopped before rclpy shuts down.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from ..resources import DEFAULT_PARAMS, config_file
+
+__all__ = ["Bringup", "ros_argv", "main"]
+
+
+def ros_argv(prog: str, user_args: list[str]) -> list[str]:
+    """argv for rclpy.init: the shipped parameter file first, then the user's --ros-args."""
+    return [prog, "--ros-args", "--params-file", str(config_file(DEFAULT_PARAMS))] + list(user_args)
+
+
+class Bringup:
+    """The three nodes in one process.  start(), wait(), close(); close() is idempotent."""
+
+    def __init__(self, context=None, record: bool = True):
+        from .planner import Planner
+        from .recorder import Recorder
+        from .sim import SlipSim
+        self.sim = SlipSim(context=context)
+        try:
+            self.planner = Planner(context=context)
+            self.recorder = Recorder(context=context) if record else None
+        except Exception:
+            self.sim.destroy_node()
+            raise
+        self.nodes = [n for n in (self.recorder, self.planner, self.sim) if n is not None]
+        self.executor = MultiThreadedExecutor(num_threads=4, context=context)
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self._spin = threading.Thread(target=self._spin_executor, name="bringup-executor", daemon=True)
+        self._closed = False
+        self.summary = None
+        self.stop = threading.Event()
+
+    def _spin_executor(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - the executor stops when the context shuts down
+            if rclpy.ok(context=self.executor.context):
+                raise
+
+    def start(self) -> None:
+        self._spin.start()
+        self.sim.start()
+
+    @property
+    def ended(self) -> bool:
+        """max_strides reached, a stop requested, or the recorder's stop service called."""
+        return (self.sim.done.is_set() or self.stop.is_set()
+                or (self.recorder is not None and self.recorder.stop_requested.is_set()))
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the run ends (True) or timeout seconds pass (False)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self.ended:
+            if deadline is not None and time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def close(self):
+        """Stop the sim, close the bag, stop the executor, destroy the nodes."""
+        if self._closed:
+            return self.summary
+        self._closed = True
+        self.sim.stop()
+        if self.recorder is not None:
+            self.summary = self.recorder.close()
+        self.executor.shutdown(timeout_sec=5.0)
+        if self._spin.is_alive():
+            self._spin.join(timeout=5.0)
+        for node in self.nodes:
+            node.destroy_node()
+        return self.summary
+
+
+def main(args=None, prog=None) -> int:
+    prog = prog or "bringup"
+    user = list(sys.argv[1:] if args is None else args)
+    plain = remove_ros_args([prog] + user)[1:]
+    if any(a in ("-h", "--help") for a in plain):
+        print(f"usage: {prog} [--ros-args -p max_strides:=200 -p output:=BAG ...]\n\n{__doc__}")
+        return 0
+    if plain:
+        print(f"{prog}: unexpected arguments {plain}", file=sys.stderr)
+        return 2
+    rclpy.init(args=ros_argv(prog, user), signal_handler_options=SignalHandlerOptions.NO)
+    bringup = None
+    try:
+        try:
+            bringup = Bringup()
+        except (ValueError, FileNotFoundError, RuntimeError) as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, frame: bringup.stop.set())
+        bringup.start()
+        bringup.wait()
+        summary = bringup.close()
+        if summary is not None:
+            print(f"bag: {summary.path} ({summary.message_count} messages)")
+        return 0 if bringup.sim.error is None else 1
+    finally:
+        if bringup is not None:
+            bringup.close()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
