@@ -1,17 +1,20 @@
 # slip_ros parameters (ROS 2 parameter file).  Defaults: the paper's robot
 # (m = 4 kg, k = 12000 N/m, l0 = 0.275 m, CoF = 0.7) starting at 1.0 m/s, 0.35 m.
-# The robot section (/**) is shared by sim and planner: the planner refuses a lookup
-# table built for another robot.
+#
+# Everything sits under /** (every node takes the parameters it declares), so that
+# `--ros-args -p name:=value` on the command line overrides this file: ROS gives a
+# node-specific entry in a file precedence over a -p rule.  The robot parameters are
+# shared by sim and planner: the planner refuses a lookup table built for another robot.
 /**:
   ros__parameters:
+    # robot (sim, planner)
     mass: 4.0             # kg
     stiffness: 12000.0    # N/m
     leg_length: 0.275     # m, rest length l0
     gravity: 9.81         # m/s^2
     cof: 0.7              # toe-ground friction coefficient
 
-sim:
-  ros__parameters:
+    # sim
     speed: 1.0            # m/s, start apex horizontal speed
     height: 0.35          # m, start apex height
     # touchdown_angle: 0.10687   # rad; default: the 1st-order fixed point of the start apex
@@ -23,14 +26,11 @@ sim:
     max_strides: 0        # 0 = unlimited
     on_fault: stop        # stop | reset
 
-planner:
-  ros__parameters:
+    # planner
     table: ""             # "" = the shipped config/paper_robot_table.npz
     behavior: run         # run | jump | clear_obstacle | reverse | shuttle | passive | target
     obstacle_height: 0.1  # m, for clear_obstacle
     target_speed: 1.5     # m/s (signed), for target
 
-recorder:
-  ros__parameters:
-    output: ""            # "" = ./slip_YYYY_MM_DD-HH_MM_SS
+    # recorder: output "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
     compression: zstd     # zstd | none
