@@ -4,8 +4,10 @@ Subscribes /slip/apex and /slip/liftoff (the sim's events, nav_msgs/Odometry) an
 publishes one /slip/touchdown_angle (std_msgs/Float64, rad) per apex, its prediction of
 the next apex on /slip/prediction (nav_msgs/Odometry, stamped with the sim time of the
 apex it was made at: position (x, 0, z) m, twist.linear.x m/s, pose orientation = the
-commanded leg angle as on /slip/touchdown) and the behaviour in force on /slip/behavior
-(std_msgs/String, reliable, transient-local) whenever it changes.
+commanded leg angle as on /slip/touchdown) and the behaviour on /slip/behavior
+(std_msgs/String, reliable, transient-local) whenever it changes: published at the apex
+where a stride of the new behaviour is commanded, just before that command, so in a bag
+the last /slip/behavior before a stride's command names the behaviour of that stride.
 
 Behaviours (slip_ros.planning.behaviors has the stride-by-stride rules) are switched by
 the std_srvs/Trigger services /planner/<behavior> or by setting the parameter
@@ -117,7 +119,6 @@ class Planner(Node):
                 return False, f"{behavior} refused ({exc.reason}): {exc}; still {self._state.label}"
             self._ahead = planned
             self._state = new
-            self._publish_behavior(new.label)
             plan = planned[0].plan
             return True, (f"{plan.describe()} [{describe_behavior(behavior)}] from the next apex "
                           f"({speed:+.4f} m/s, {height:.4f} m)")

@@ -1,0 +1,173 @@
+"""`slip-ros demo`: the bringup as fast as possible, driven by real service calls.
+
+A client node in the same process calls the planner's behaviour services in the order of
+the script, each followed by a number of strides, and prints a line per stride
+(behaviour, apex speed and height, touchdown angle).  Everything is recorded; the bag's
+path is printed at the end.  Script syntax: ``behavior:strides,...``, e.g. the default
+``run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4``.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections import deque
+
+from ..topics import BEHAVIORS
+from .robot_args import fail, parser
+
+__all__ = ["main", "parse_script", "DEFAULT_SCRIPT"]
+
+DEFAULT_SCRIPT = "run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4"
+
+
+def parse_script(text: str) -> list[tuple[str, int]]:
+    """'run:5,jump:3' -> [('run', 5), ('jump', 3)]; ValueError naming the bad item."""
+    steps = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, _, count = item.partition(":")
+        if name not in BEHAVIORS:
+            raise ValueError(f"script item {item!r}: unknown behaviour {name!r} (one of {', '.join(BEHAVIORS)})")
+        try:
+            n = int(count) if count else 5
+        except ValueError:
+            raise ValueError(f"script item {item!r}: stride count {count!r} is not an integer") from None
+        if n < 1:
+            raise ValueError(f"script item {item!r}: stride count must be at least 1")
+        steps.append((name, n))
+    if not steps:
+        raise ValueError("the script is empty")
+    return steps
+
+
+class _Client:
+    """Service calls and the live stride print-out, over DDS like any other node."""
+
+    def __init__(self, node, quiet: bool):
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import String
+        from std_srvs.srv import Trigger
+
+        from ..nodes.common import event_qos, leg_angle_from_quaternion
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        self.node = node
+        self.quiet = quiet
+        self.cv = threading.Condition()
+        self.apexes = 0
+        self.touchdowns = 0
+        self.behavior = "?"
+        self.recent = deque(maxlen=8)          # (sim time, speed, height) of recent apexes
+        self._angle = leg_angle_from_quaternion
+        self.clients = {b: node.create_client(Trigger, f"/planner/{b}") for b in BEHAVIORS}
+        self._req = Trigger.Request
+        node.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
+        node.create_subscription(Odometry, "/slip/touchdown", self._on_touchdown, event_qos())
+        node.create_subscription(String, "/slip/behavior", self._on_behavior, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def _on_behavior(self, msg):
+        self.behavior = msg.data
+
+    @staticmethod
+    def _time(msg) -> float:
+        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+    def _on_apex(self, msg):
+        with self.cv:
+            self.apexes += 1
+            self.recent.append((self._time(msg), msg.twist.twist.linear.x, msg.pose.pose.position.z))
+            self.cv.notify_all()
+
+    def _on_touchdown(self, msg):
+        self.touchdowns += 1
+        t_td = self._time(msg)
+        with self.cv:
+            before = [a for a in self.recent if a[0] < t_td]
+        if self.quiet or not before:
+            return
+        t, v, z = before[-1]
+        print(f"stride {self.touchdowns:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
+              f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg",
+              flush=True)
+
+    def wait_apexes(self, count: int, timeout: float) -> bool:
+        """Until ``count`` apexes have been seen in all (True) or timeout s pass (False)."""
+        with self.cv:
+            return self.cv.wait_for(lambda: self.apexes >= count, timeout)
+
+    def call(self, behavior: str, timeout: float = 10.0):
+        client = self.clients[behavior]
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f"service /planner/{behavior} not available")
+        future = client.call_async(self._req())
+        done = threading.Event()
+        future.add_done_callback(lambda f: done.set())
+        if not done.wait(timeout):
+            raise RuntimeError(f"/planner/{behavior} did not answer within {timeout} s")
+        return future.result()
+
+
+def main(argv=None, prog="slip-ros demo") -> int:
+    p = parser(prog, __doc__.split("\n\n")[0])
+    p.add_argument("--script", default=DEFAULT_SCRIPT, help="behaviour:strides,... (see above)")
+    p.add_argument("--output", default="", help="bag directory (default ./slip_YYYY_MM_DD-HH_MM_SS)")
+    p.add_argument("--quiet", action="store_true", help="no per-stride lines")
+    p.add_argument("ros_args", nargs="*", help="after --ros-args: ROS parameters for the nodes")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    args = p.parse_args(argv[:len(argv) - len(ros)])
+    try:
+        script = parse_script(args.script)
+    except ValueError as exc:
+        return fail(prog, str(exc))
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+
+    from ..nodes.bringup import Bringup, ros_argv
+    extra = ["--ros-args", "-p", f"output:={args.output}"] if args.output else []
+    rclpy.init(args=ros_argv(prog, ros + extra), signal_handler_options=SignalHandlerOptions.NO)
+    bringup = None
+    status = 0
+    try:
+        try:
+            bringup = Bringup()
+        except (ValueError, FileNotFoundError, RuntimeError) as exc:
+            return fail(prog, str(exc))
+        client_node = Node("demo")
+        bringup.executor.add_node(client_node)
+        bringup.nodes.append(client_node)
+        client = _Client(client_node, args.quiet)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, frame: bringup.stop.set())
+        t0 = time.monotonic()
+        bringup.start()
+        if not client.wait_apexes(1, 30.0):
+            raise RuntimeError("no apex from the sim within 30 s")
+        for behavior, strides in script:
+            if bringup.ended:
+                break
+            reply = client.call(behavior)
+            print(f"-- /planner/{behavior}: {'ok' if reply.success else 'REFUSED'}: {reply.message}", flush=True)
+            target = client.apexes + strides
+            while not client.wait_apexes(target, 0.5):
+                if bringup.ended:
+                    break
+        summary = bringup.close()
+        wall = time.monotonic() - t0
+        if bringup.sim.error is not None:
+            status = 1
+        if summary is not None:
+            print(f"\n{client.apexes} strides in {wall:.1f} s wall; bag: {summary.path} "
+                  f"({summary.message_count} messages on {len(summary.message_counts)} topics)")
+            print(f"analyse it with: slip-ros analyze {summary.path}")
+    except RuntimeError as exc:
+        status = fail(prog, str(exc))
+    finally:
+        if bringup is not None:
+            bringup.close()
+        rclpy.try_shutdown()
+    return status
