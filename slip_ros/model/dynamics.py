@@ -58,7 +58,7 @@ def leg_rate(state: np.ndarray) -> np.ndarray:
 def angular_momentum(state: np.ndarray) -> np.ndarray:
     """Angular momentum of the body about the foot per unit mass, px*vy - py*vx.
 
-    Its sign is that of -d(gamma)/dt, so a zero crossing marks an extremum of gamma.
+    It equals l^2 * d(gamma)/dt, so a zero crossing marks an extremum of gamma.
     """
     px, py, vx, vy = state
     return px * vy - py * vx

@@ -82,7 +82,8 @@ class Stride:
 
 def _events(R: float, cof: float):
     def liftoff(t, s):
-        return math.hypot(s[0], s[1]) - 1.0
+        # l = 1 at touchdown is a trivial root: keep it out of the first step's bracket
+        return math.hypot(s[0], s[1]) - 1.0 if t > 0.0 else -1.0
     liftoff.terminal, liftoff.direction = True, 1.0
 
     def ground(t, s):
@@ -115,6 +116,8 @@ def stride(speed: float, height: float, angle: float, R: float,
     check_touchdown_angle(angle)
     if not (R > 0 and math.isfinite(R)):
         raise ValueError(f"relative stiffness R must be positive and finite, got {R!r}")
+    if not cof >= 0:
+        raise ValueError(f"friction coefficient cof must be non-negative (inf: no check), got {cof!r}")
     base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
                 touchdown_angle=float(angle))
 
@@ -151,8 +154,8 @@ def stride(speed: float, height: float, angle: float, R: float,
     friction = float(np.tan(gammas.max()))
     min_n = float(ground_force(sol.y, R)[1].min())
     turns = [y for y, t in zip(sol.y_events[3], sol.t_events[3]) if 0 < t < t_end]
-    compression = float(1.0 - min(np.hypot(sol.y[0], sol.y[1]).min(),
-                                   *(math.hypot(y[0], y[1]) for y in turns)))
+    compression = float(1.0 - min([np.hypot(sol.y[0], sol.y[1]).min(),
+                                    *(math.hypot(y[0], y[1]) for y in turns)]))
     base.update(friction_ratio=friction, min_normal_force=min_n,
                 max_compression=compression, stance_solution=sol.sol)
 

@@ -1,0 +1,441 @@
+"""Physics checks of the stride maps against independent computations.
+
+The reference here integrates stance in polar coordinates (r, phi) about the foot, a
+formulation independent of the Cartesian one in slip_ros.model.dynamics, with flight in
+closed form written out below.  Non-dimensional units throughout (lengths l0, time
+sqrt(l0/g), velocities sqrt(g*l0)); angles in rad from the vertical, positive = foot ahead.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+import slip_ros.model.stride as stride_module
+from slip_ros.model.batch import stride_batch
+from slip_ros.model.dynamics import ground_force, leg_angle, stance_energy
+from slip_ros.model.outcome import Outcome
+from slip_ros.model.robot import PAPER_ROBOT, Robot
+from slip_ros.model.simulate import simulate
+from slip_ros.model.stride import stride
+
+R_PAPER = PAPER_ROBOT.R                      # 84.1
+V_SCALE = PAPER_ROBOT.velocity_scale         # m/s per unit speed
+L0 = PAPER_ROBOT.leg_length
+T_SCALE = PAPER_ROBOT.time_scale
+
+TOL = 1e-9
+
+#: OK strides (speed, height, touchdown angle, R): running, fast, slow, steep, backwards,
+#: a bounce back (body reverses in stance), soft and stiff legs.
+OK_STRIDES = [
+    (1.0 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
+    (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
+    (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER),
+    (0.3, 1.2727, 0.35, R_PAPER),
+    (-0.8, 1.4, -0.15, 40.0),
+    (0.05, 1.1, 0.0, 20.0),
+    (1.2, 1.6, 0.25, 140.0),
+    (2.0, 1.2, 0.2, 84.1),
+    (0.4, 1.5, 0.05, 15.0),
+]
+
+
+# --- independent reference ------------------------------------------------------------
+
+def _polar_rhs(t, z, R):
+    """Stance in polar coordinates about the foot, phi from +x (non-dimensional)."""
+    r, phi, rdot, phidot = z
+    return (rdot, phidot,
+            r * phidot ** 2 - math.sin(phi) + R * (1.0 - r),
+            (-2.0 * rdot * phidot - math.cos(phi)) / r)
+
+
+def reference_stride(speed, height, angle, R):
+    """Apex -> next apex: closed-form flight, polar-coordinate stance (DOP853, rtol 1e-12)."""
+    t_td = math.sqrt(2.0 * (height - math.cos(angle)))         # free fall from the apex
+    vx, vy = speed, -t_td
+    phi0 = 0.5 * math.pi + angle                               # body at (cos phi, sin phi)
+    rdot0 = math.cos(phi0) * vx + math.sin(phi0) * vy
+    phidot0 = -math.sin(phi0) * vx + math.cos(phi0) * vy
+
+    def lift(t, z, R):
+        return z[0] - 1.0
+    lift.terminal, lift.direction = True, 1.0
+
+    def ground(t, z, R):
+        return z[0] * math.sin(z[1])
+    ground.terminal, ground.direction = True, -1.0
+
+    sol = solve_ivp(_polar_rhs, (0.0, 50.0), (1.0, phi0, rdot0, phidot0), method="DOP853",
+                    rtol=1e-12, atol=1e-14, events=(lift, ground), args=(R,), dense_output=True)
+    assert sol.t_events[0].size == 1, "reference stance did not end in liftoff"
+    r, phi, rdot, phidot = sol.y_events[0][0]
+    lo_vx = rdot * math.cos(phi) - r * phidot * math.sin(phi)
+    lo_vy = rdot * math.sin(phi) + r * phidot * math.cos(phi)
+    return dict(t_touchdown=t_td, stance_time=float(sol.t_events[0][0]), liftoff_angle=phi - 0.5 * math.pi,
+                apex_speed=lo_vx, apex_height=r * math.sin(phi) + 0.5 * lo_vy ** 2, lo_vy=lo_vy,
+                apex_x=speed * t_td + math.sin(angle) + r * math.cos(phi) + lo_vx * lo_vy, sol=sol)
+
+
+@pytest.mark.parametrize("args", OK_STRIDES)
+def test_stride_matches_polar_reference(args):
+    ref = reference_stride(*args)
+    s = stride(*args)
+    b = stride_batch(*args)
+    assert s.outcome is Outcome.OK and int(b.outcome) == Outcome.OK
+    for key in ("t_touchdown", "stance_time", "liftoff_angle", "apex_speed", "apex_height", "apex_x"):
+        assert getattr(s, key) == pytest.approx(ref[key], abs=TOL, rel=0), key
+        assert float(getattr(b, key)) == pytest.approx(ref[key], abs=TOL, rel=0), key
+    assert s.t_rise == pytest.approx(ref["lo_vy"], abs=TOL)
+
+
+def test_dense_stance_matches_reference_and_conserves_energy():
+    args = OK_STRIDES[1]
+    ref = reference_stride(*args)
+    s = stride(*args)
+    t = np.linspace(0.0, s.stance_time, 401)
+    rel = np.asarray(s.stance_solution(t))
+    r, phi = ref["sol"].sol(t)[:2]
+    np.testing.assert_allclose(np.hypot(rel[0], rel[1]), r, atol=TOL, rtol=0)
+    np.testing.assert_allclose(np.arctan2(rel[1], rel[0]), phi, atol=TOL, rtol=0)
+    body = s.stance_state(t)
+    np.testing.assert_allclose(body[0] - s.foot_x, rel[0], atol=1e-12)
+    for a in OK_STRIDES:
+        st = stride(*a)
+        tt = np.linspace(0.0, st.stance_time, 301)
+        e = stance_energy(np.asarray(st.stance_solution(tt)), a[3])
+        e0 = a[1] + 0.5 * a[0] ** 2
+        np.testing.assert_allclose(e, e0, rtol=TOL, atol=0)
+
+
+# --- batch vs scalar ------------------------------------------------------------------
+
+_SCALAR_FIELDS = ("t_touchdown", "stance_time", "t_rise", "foot_x", "liftoff_angle", "apex_speed",
+                  "apex_height", "apex_x", "friction_ratio", "min_normal_force", "max_compression",
+                  "fail_time")
+
+#: One designed stride per failure outcome: (speed, height, angle, R, cof).
+FAILURES = {
+    Outcome.STUMBLE: (1.0, 0.9, 0.1, R_PAPER, math.inf),               # apex below the leg
+    Outcome.UNLOADED_TOUCHDOWN: (3.0, 1.0, -0.5, R_PAPER, math.inf),   # leg behind, fast: extends
+    Outcome.FALL: (0.3, 2.0, 0.3, 5.0, math.inf),                      # soft leg, high drop
+    Outcome.NO_APEX: (3.0, 1.0, 0.05, 20.0, math.inf),                 # lifts off still descending
+    Outcome.SLIP: (0.6, 1.27, 0.3, R_PAPER, 0.2),                      # outside the cone at touchdown
+}
+#: Point 1 of Table II with CoF 0.15: inside the cone at touchdown (tan 6.13 deg = 0.107),
+#: outside at liftoff (tan 12.5 deg = 0.22): the slip starts inside stance.
+SLIP_IN_STANCE = (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER, 0.15)
+
+
+def _random_strides(n, seed):
+    rng = np.random.default_rng(seed)
+    v = rng.uniform(-2.5, 2.5, n)
+    h = rng.uniform(0.85, 2.5, n)
+    g = rng.uniform(-1.0, 1.0, n)
+    R = rng.uniform(4.0, 150.0, n)
+    mu = rng.choice([math.inf, 0.3, 0.8], n)
+    designed = np.array(list(FAILURES.values()) + [SLIP_IN_STANCE] + [a + (math.inf,) for a in OK_STRIDES]).T
+    return [np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu), designed)]
+
+
+def _assert_same(a, b, what):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.array_equal(np.isnan(a), np.isnan(b)), what
+    m = np.isfinite(a)
+    np.testing.assert_allclose(a[m], b[m], rtol=TOL, atol=TOL, err_msg=what)
+
+
+def test_batch_matches_scalar_on_random_strides_with_every_outcome():
+    v, h, g, R, mu = _random_strides(300, seed=7)
+    b = stride_batch(v, h, g, R, mu)
+    scalars = [stride(*args) for args in zip(v, h, g, R, mu)]
+    outcomes = {s.outcome for s in scalars}
+    assert outcomes >= set(Outcome) - {Outcome.NO_LIFTOFF}
+    np.testing.assert_array_equal(b.outcome, [s.outcome for s in scalars])
+    falls = b.outcome == Outcome.FALL
+    for key in _SCALAR_FIELDS:
+        values = np.array([getattr(s, key) for s in scalars])
+        if key == "friction_ratio":
+            # At ground contact the leg is horizontal: |F_G|/N_G = |px|/y with y = 0 only to
+            # rounding, a meaningless huge number; compare the others.
+            values, ours = values[~falls], b.friction_ratio[~falls]
+        else:
+            ours = getattr(b, key)
+        _assert_same(ours, values, key)
+    for i, key in enumerate(("td_x", "td_y", "td_vx", "td_vy")):
+        _assert_same(getattr(b, key), [s.touchdown[i] for s in scalars], key)
+    for i, key in enumerate(("lo_x", "lo_y", "lo_vx", "lo_vy")):
+        _assert_same(getattr(b, key), [s.liftoff[i] for s in scalars], key)
+    _assert_same(b.fail_x, [s.fail_state[0] for s in scalars], "fail_x")
+    _assert_same(b.fail_y, [s.fail_state[1] for s in scalars], "fail_y")
+
+
+def test_batch_broadcasts():
+    speeds = np.array([0.4, 0.6, 0.8]).reshape(3, 1)
+    angles = np.radians([2.0, 5.0, 8.0, 11.0])
+    b = stride_batch(speeds, 1.27, angles, R_PAPER)
+    assert b.shape == (3, 4) and b.apex_speed.shape == (3, 4) and b.outcome.shape == (3, 4)
+    for i in range(3):
+        for j in range(4):
+            s = stride(float(speeds[i, 0]), 1.27, float(angles[j]), R_PAPER)
+            assert b.apex_height[i, j] == pytest.approx(s.apex_height, abs=TOL)
+            assert b.apex_speed[i, j] == pytest.approx(s.apex_speed, abs=TOL)
+    single = stride_batch(0.6, 1.27, 0.1, R_PAPER)
+    assert single.shape == () and single.apex_speed.shape == ()
+    assert sum(stride_batch(speeds, 1.27, angles, R_PAPER).counts().values()) == 12
+
+
+# --- conservation and reversibility ---------------------------------------------------
+
+def _apex_energy(speed, height):
+    return height + 0.5 * speed * speed
+
+
+@pytest.mark.parametrize("policy,start", [
+    ("mirror", (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER)),
+    ("mirror", (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER)),
+    ("mirror", (0.8, 1.4, 0.2, 40.0)),
+    # a fixed angle is self-stable only in some regions (steep legs, fast running)
+    ("fixed", (1.77, 1.48, 0.5, 21.7)),
+    ("fixed", (2.04, 1.5, 0.258, 78.7)),
+])
+def test_energy_is_the_same_at_every_apex(policy, start):
+    speed, height, angle, R = start
+    strides = simulate(speed, height, angle, R, policy=policy, strides=60)
+    assert len(strides) == 60 and all(s.ok for s in strides), [s.outcome for s in strides]
+    e0 = _apex_energy(speed, height)
+    energies = np.array([_apex_energy(s.apex_speed, s.apex_height) for s in strides])
+    np.testing.assert_allclose(energies, e0, rtol=TOL, atol=0)
+
+
+def test_energy_is_conserved_by_the_batch_map():
+    v, h, g, R, _ = _random_strides(400, seed=3)
+    b = stride_batch(v, h, g, R)
+    ok = b.ok
+    assert ok.sum() > 50
+    np.testing.assert_allclose(_apex_energy(b.apex_speed[ok], b.apex_height[ok]),
+                               _apex_energy(v[ok], h[ok]), rtol=TOL, atol=0)
+
+
+@pytest.mark.parametrize("start", [
+    (1.0 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
+    (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
+    (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER),
+    (0.3, 1.2727, 0.35, R_PAPER),
+    (-0.8, 1.4, -0.15, 40.0),
+    (1.2, 1.6, 0.25, 140.0),
+])
+def test_mirror_rule_returns_to_the_start_apex(start):
+    """Time reversal: gamma_td,2 = -gamma_lo,1 brings the body back after two strides."""
+    speed, height, angle, R = start
+    first = stride(speed, height, angle, R)
+    second = stride(first.apex_speed, first.apex_height, -first.liftoff_angle, R)
+    assert first.ok and second.ok
+    assert second.apex_speed == pytest.approx(speed, abs=TOL)
+    assert second.apex_height == pytest.approx(height, abs=TOL)
+    assert -second.liftoff_angle == pytest.approx(angle, abs=TOL)       # 3rd touchdown
+    assert second.stance_time == pytest.approx(first.stance_time, abs=TOL)
+    b = stride_batch(first.apex_speed, first.apex_height, -first.liftoff_angle, R)
+    assert float(b.apex_speed) == pytest.approx(speed, abs=TOL)
+    assert float(b.apex_height) == pytest.approx(height, abs=TOL)
+
+
+# --- Table II -------------------------------------------------------------------------
+
+def test_first_order_fixed_point_of_table_ii():
+    """For 1.0 m/s and 0.35 m on the paper's robot the fixed-point angle is 6.12-6.13 deg."""
+    speed, height = 1.0 / V_SCALE, 0.35 / L0
+    assert R_PAPER == pytest.approx(84.1, abs=0.01)
+    angle = brentq(lambda g: stride(speed, height, g, R_PAPER).apex_speed - speed,
+                   math.radians(3.0), math.radians(9.0), xtol=1e-14)
+    assert 6.12 <= math.degrees(angle) <= 6.13
+    s = stride(speed, height, angle, R_PAPER)
+    assert s.apex_height == pytest.approx(height, abs=TOL)               # energy: same apex
+    assert s.liftoff_angle == pytest.approx(-angle, abs=1e-9)            # symmetric stance
+
+
+#: Paper's Table II, Apex2 (xdot m/s, y m, gamma_td deg, t_fl s, y_td m, phidot_td rad/s,
+#: t_st s) and Apex3 (xdot, y, gamma_td), transcribed.
+PAPER_APEX2 = {
+    (1.0, 0.35, 6.13): (0.999, 0.350, 6.11, 0.125, 0.273, -3.138, 0.060),
+    (1.5, 0.35, 6.13): (1.652, 0.326, 12.31, 0.108, 0.269, -5.049, 0.058),
+    (1.0, 0.35, 12.0): (0.580, 0.384, -1.73, 0.149, 0.275, -2.269, 0.061),
+}
+PAPER_APEX3 = {(1.0, 0.35, 6.13): (0.999, 0.350, 6.11), (1.5, 0.35, 6.13): (1.505, 0.349, 6.41),
+               (1.0, 0.35, 12.0): (0.993, 0.357, 11.95)}
+
+
+@pytest.mark.parametrize("start", list(PAPER_APEX2))
+def test_numeric_two_strides_near_table_ii(start):
+    """The paper's values come from the analytic stance approximation, not exact integration.
+
+    Tolerances allow the approximation's error at these points plus rounding: its leg
+    angle tolerance of 0.6 deg (quoted by the paper) and the resulting liftoff velocity
+    error, at most 0.014 m/s, 0.0012 m and 0.09 rad/s here (the approximation keeps the
+    angular speed about the foot, the gravity torque changes it by 3-10 %).  Apex3: the
+    exact map returns to the start; the paper's Point 2 Apex3 gains 1.6 % energy, so
+    only a loose bound applies there.
+    """
+    v0, y0, g0 = start
+    speed, height, angle = v0 / V_SCALE, y0 / L0, math.radians(g0)
+    s1 = stride(speed, height, angle, R_PAPER)
+    angle2 = -s1.liftoff_angle
+    s2 = stride(s1.apex_speed, s1.apex_height, angle2, R_PAPER)
+    assert s1.ok and s2.ok
+    xdot, y, gamma, t_fl, y_td, phidot, t_st = PAPER_APEX2[start]
+    assert s1.apex_speed * V_SCALE == pytest.approx(xdot, abs=0.03)
+    assert s1.apex_height * L0 == pytest.approx(y, abs=0.002)
+    assert math.degrees(angle2) == pytest.approx(gamma, abs=0.6)
+    assert s2.t_touchdown * T_SCALE == pytest.approx(t_fl, abs=0.0015)
+    assert s2.touchdown[1] * L0 == pytest.approx(y_td, abs=0.001)
+    td = s2.touchdown
+    foot = np.array([-math.sin(angle2), math.cos(angle2)])
+    phidot_td = (foot[0] * td[3] - foot[1] * td[2]) / T_SCALE   # (p x v)/|p|^2, |p| = l0
+    assert phidot_td == pytest.approx(phidot, abs=0.12)
+    assert s2.stance_time * T_SCALE == pytest.approx(t_st, abs=0.001)
+    assert s1.stance_time * T_SCALE == pytest.approx(t_st, abs=0.0015)
+    x3, y3, g3 = PAPER_APEX3[start]
+    assert s2.apex_speed * V_SCALE == pytest.approx(v0, abs=TOL)
+    assert s2.apex_height * L0 == pytest.approx(y0, abs=TOL)
+    assert s2.apex_speed * V_SCALE == pytest.approx(x3, abs=0.01)
+    assert s2.apex_height * L0 == pytest.approx(y3, abs=0.008)
+    assert math.degrees(-s2.liftoff_angle) == pytest.approx(g3, abs=0.3)
+
+
+# --- failures -------------------------------------------------------------------------
+
+_NEXT_APEX = ("apex_speed", "apex_height", "apex_x", "t_rise")
+
+
+def _check_failed_scalar(s, outcome, phase):
+    assert s.outcome is outcome and not s.ok
+    assert s.fail_phase == phase
+    assert math.isfinite(s.fail_time) and s.fail_time >= 0
+    assert all(math.isfinite(x) for x in s.fail_state[:2])
+    for key in _NEXT_APEX:
+        assert math.isnan(getattr(s, key)), key
+
+
+def _check_failed_batch(b, i, outcome):
+    assert b.outcome[i] == outcome and not b.ok[i]
+    assert math.isfinite(b.fail_time[i]) and b.fail_time[i] >= 0
+    assert math.isfinite(b.fail_x[i]) and math.isfinite(b.fail_y[i])
+    for key in _NEXT_APEX:
+        assert math.isnan(getattr(b, key)[i]), key
+
+
+_PHASE = {Outcome.STUMBLE: "flight", Outcome.UNLOADED_TOUCHDOWN: "touchdown", Outcome.FALL: "stance",
+          Outcome.NO_APEX: "liftoff", Outcome.SLIP: "stance", Outcome.NO_LIFTOFF: "stance"}
+
+
+def test_every_failure_outcome_scalar_and_batch():
+    cases = list(FAILURES.items()) + [(Outcome.SLIP, SLIP_IN_STANCE)]
+    b = stride_batch(*np.array([args for _, args in cases]).T)
+    for i, (outcome, args) in enumerate(cases):
+        s = stride(*args)
+        _check_failed_scalar(s, outcome, _PHASE[outcome])
+        _check_failed_batch(b, i, outcome)
+        assert b.fail_time[i] == pytest.approx(s.fail_time, abs=TOL)
+    # where they failed, checked independently of the code's bookkeeping
+    stumble = stride(*FAILURES[Outcome.STUMBLE])
+    assert stumble.fail_time == 0.0 and math.isnan(stumble.t_touchdown)
+    fall = stride(*FAILURES[Outcome.FALL])
+    assert fall.fail_state[1] == pytest.approx(0.0, abs=1e-12)
+    assert math.isnan(fall.stance_time)
+    no_apex = stride(*FAILURES[Outcome.NO_APEX])
+    assert no_apex.liftoff[3] < 0 and math.hypot(no_apex.liftoff[0] - no_apex.foot_x, no_apex.liftoff[1]) == \
+        pytest.approx(1.0, abs=1e-12)
+    v, h, g, R, mu = SLIP_IN_STANCE
+    slip = stride(v, h, g, R, mu)
+    t_slip = slip.fail_time - slip.t_touchdown
+    assert 0 < t_slip < slip.stance_time
+    rel = np.asarray(slip.stance_solution(t_slip))
+    assert abs(rel[0]) / rel[1] == pytest.approx(mu, abs=1e-9)            # on the cone edge
+    assert slip.friction_ratio > mu
+    ok_without_friction = stride(v, h, g, R)
+    assert ok_without_friction.ok
+
+
+def test_no_liftoff_by_lowering_the_stance_time_limit(monkeypatch):
+    """NO_LIFTOFF is not reached physically within STANCE_TIME_LIMIT = 20.
+
+    A conservative stance always ends, by liftoff or by ground contact: over 40,000
+    random strides (R 1-200, speeds +-3, heights to 3 l0, angles +-80 deg) the longest
+    stance lasted 2.5 and the latest ground contact came 2.0 after touchdown.  So the
+    outcome is tested by cutting the limit below the stance time of a normal stride.
+    """
+    args = OK_STRIDES[0]
+    normal = stride(*args)
+    limit = 0.5 * normal.stance_time
+    monkeypatch.setattr(stride_module, "STANCE_TIME_LIMIT", limit)
+    s = stride(*args)
+    _check_failed_scalar(s, Outcome.NO_LIFTOFF, "stance")
+    assert s.fail_time == pytest.approx(s.t_touchdown + limit, abs=1e-12)
+    b = stride_batch(*(np.array([a, a]) for a in args))
+    for i in range(2):
+        _check_failed_batch(b, i, Outcome.NO_LIFTOFF)
+    np.testing.assert_allclose(b.fail_time, s.fail_time, atol=TOL)
+    np.testing.assert_allclose(b.fail_x, s.fail_state[0], atol=TOL)
+    np.testing.assert_allclose(b.fail_y, s.fail_state[1], atol=TOL)
+
+
+# --- friction -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args", OK_STRIDES + [SLIP_IN_STANCE[:4]])
+def test_friction_ratio_is_tan_gamma_and_its_stance_maximum(args):
+    s = stride(*args)
+    t = np.linspace(0.0, s.stance_time, 20001)
+    rel = np.asarray(s.stance_solution(t))
+    f_g, n_g = ground_force(rel, args[3])
+    inner = slice(1, -1)                      # at touchdown and liftoff both forces vanish
+    np.testing.assert_allclose(np.abs(f_g[inner]) / n_g[inner], np.abs(np.tan(leg_angle(rel[:, inner]))),
+                               rtol=1e-9)
+    # the largest ratio: the sampled maximum, refined on the dense solution around it
+    ratio = np.abs(rel[0]) / rel[1]
+    k = int(np.argmax(ratio))
+    lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+    grid = np.linspace(lo, hi, 2001)
+    fine = np.asarray(s.stance_solution(grid))
+    best = max(ratio.max(), float((np.abs(fine[0]) / fine[1]).max()))
+    assert s.friction_ratio == pytest.approx(best, abs=1e-9)
+    b = stride_batch(*args)
+    assert float(b.friction_ratio) == pytest.approx(best, abs=1e-9)
+
+
+# --- input validation -----------------------------------------------------------------
+
+@pytest.mark.parametrize("kwargs,words", [
+    (dict(mass=0.0), ("mass", "0.0")),
+    (dict(mass=-4.0), ("mass", "-4.0")),
+    (dict(stiffness=-1.0), ("stiffness", "-1.0")),
+    (dict(leg_length=0.0), ("leg_length", "0.0")),
+    (dict(gravity=-9.81), ("gravity", "-9.81")),
+    (dict(cof=-0.1), ("cof", "-0.1")),
+    (dict(mass=math.nan), ("mass", "nan")),
+])
+def test_robot_rejects_bad_parameters(kwargs, words):
+    with pytest.raises(ValueError) as err:
+        Robot(**kwargs)
+    for w in words:
+        assert w in str(err.value)
+
+
+@pytest.mark.parametrize("args,words", [
+    ((1.0, 1.3, math.radians(90.0), R_PAPER), ("touchdown angle", "90")),
+    ((1.0, 1.3, math.radians(-95.0), R_PAPER), ("touchdown angle", "-95")),
+    ((math.nan, 1.3, 0.1, R_PAPER), ("speed", "nan")),
+    ((1.0, math.nan, 0.1, R_PAPER), ("height", "nan")),
+    ((1.0, -1.0, 0.1, R_PAPER), ("height", "-1")),
+    ((1.0, 1.3, 0.1, 0.0), ("stiffness", "0")),
+    ((1.0, 1.3, 0.1, R_PAPER, -0.2), ("cof", "-0.2")),
+])
+def test_stride_maps_reject_bad_input(args, words):
+    for fn in (stride, stride_batch):
+        with pytest.raises(ValueError) as err:
+            fn(*args)
+        for w in words:
+            assert w in str(err.value), (fn.__name__, str(err.value))
