@@ -56,8 +56,9 @@ class AnalyticStride:
     phi_rate_td is d(phi)/dt at touchdown (phi from +x about the foot: negative running
     forwards); rdot_td the leg's radial speed there.  Past a failure the fields are NaN:
     STUMBLE (apex too low for the leg), UNLOADED_TOUCHDOWN (rdot_td >= 0) or NO_APEX
-    (liftoff moving down or, energy-consistent, no energy left for a horizontal speed).  in_range marks strides inside the approximation's validity
-    range (compression, sweep and angle of attack, see VALID_*).
+    (liftoff moving down or, energy-consistent, no energy left for a horizontal speed).
+    in_range marks strides inside the approximation's validity range (compression, sweep
+    and angle of attack, see VALID_*).
     """
 
     outcome: np.ndarray
