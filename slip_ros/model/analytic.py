@@ -271,9 +271,9 @@ def table_ii(robot: Robot, columns: dict | None = None) -> dict:
     Returns {column: {"start": (speed m/s, height m, angle deg), "paper": [...] or None,
     "analytic": [...], "analytic_energy": [...], "numeric": [...]}} with values in
     TABLE_II_ROWS order, SI units (m/s, m, deg, s, rad/s): "analytic" is analytic_stride,
-    "analytic_energy" the same with energy_consistent=True, "numeric" stride.stride; "paper" holds the printed values for the paper's robot and
-    columns, else None.  The touchdown angle at apex n+1 is -(liftoff angle of
-    stride n) of the same predictor; phidot_td is d(phi)/dt at touchdown (phi from +x
+    "analytic_energy" the same with energy_consistent=True, "numeric" stride.stride;
+    "paper" holds the printed values for the paper's robot and columns, else None.  The
+    touchdown angle at apex n+1 is -(liftoff angle of stride n) of the same predictor; phidot_td is d(phi)/dt at touchdown (phi from +x
     about the foot), t_fl the fall from apex to touchdown.  NaN past a failed stride.
     """
     columns = TABLE_II_COLUMNS if columns is None else columns
