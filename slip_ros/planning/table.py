@@ -327,24 +327,29 @@ class LookupTable:
         return out
 
     def _refine(self, v, y, fun, j):
-        """Refine the root in [angles[j], angles[j+1]] on the exact stride map.
+        """Refine the root near [angles[j], angles[j+1]] on the exact stride map.
 
-        One vectorised evaluation of the batch map at _REFINE_POINTS angles across the
-        table's bracket; inside the sub-bracket of the sign change the root and the
+        The bracket comes from the interpolated map, so the exact root may lie just
+        outside it: the search spans the bracket and its two neighbours.  One vectorised
+        evaluation of the batch map at _REFINE_POINTS angles per table cell; the sign
+        change nearest the bracket's centre is taken and, inside it, the root and the
         stride quantities are interpolated by cubics through the four nearest points.
         Returns (angle, quantities at it, error estimate of the root function there:
         the difference between the cubic and the linear interpolant).
         """
-        grid = np.linspace(self.angles[j], self.angles[j + 1], _REFINE_POINTS)
+        lo, hi = max(j - 1, 0), min(j + 2, self.angles.size - 1)
+        n = (hi - lo) * (_REFINE_POINTS - 1) + 1
+        grid = np.linspace(self.angles[lo], self.angles[hi], n)
+        centre = 0.5 * (self.angles[j] + self.angles[j + 1])
         b = stride_batch(v, y, grid, self.robot.R)
         f = np.asarray(fun(b), dtype=float)
         idx = _sign_changes(f)
         if not idx:
             raise PlanError("no_angle", f"the table's bracket [{math.degrees(self.angles[j]):.1f}, "
-                            f"{math.degrees(self.angles[j + 1]):.1f}] deg holds no root on the exact "
-                            "stride map (apex near a failure boundary)")
-        m = min(idx, key=lambda m: abs(m - _REFINE_POINTS // 2))
-        sel = np.arange(max(0, min(m - 1, _REFINE_POINTS - 4)), max(0, min(m - 1, _REFINE_POINTS - 4)) + 4)
+                            f"{math.degrees(self.angles[j + 1]):.1f}] deg and its neighbours hold no root "
+                            "on the exact stride map (apex near a failure boundary)")
+        m = min(idx, key=lambda m: abs(grid[m] + grid[m + 1] - 2.0 * centre))
+        sel = np.arange(max(0, min(m - 1, n - 4)), max(0, min(m - 1, n - 4)) + 4)
         x0 = grid[m]
         dx = grid[sel] - x0
         keys = ("apex_speed", "apex_height", "apex_x", "liftoff_angle", "friction_ratio")
