@@ -1,0 +1,847 @@
+"""The SLIP simulator node ``sim``: the hopper, stride by stride, over ROS 2.
+
+The node is the clock source: it publishes /clock and stamps everything with its own
+sim time (s since start; do not set use_sim_time on it).  Frames follow REP-103: x
+forward, z up, motion in the x-z plane of frame ``world`` (origin on the ground, x = 0
+at the start apex).  Leg angle gamma: rad from the vertical, positive = foot ahead (+x).
+
+Message mapping (every header.stamp = sim time; Odometry covariances are unused, zero)
+
+=======================  ===========================  =======================================
+topic                    type                         content
+=======================  ===========================  =======================================
+/clock                   rosgraph_msgs/Clock          sim time, at every published instant
+/slip/state              nav_msgs/Odometry            at state_rate Hz of sim time: frame_id
+                                                      world, child_frame_id body;
+                                                      pose.pose.position = (x, 0, z) m,
+                                                      pose.pose.orientation = identity,
+                                                      twist.twist.linear = (vx, 0, vz) m/s
+/slip/apex               nav_msgs/Odometry            one per apex, same mapping as /slip/state
+                                                      (vz = 0), orientation identity
+/slip/touchdown,         nav_msgs/Odometry            one per event, same mapping, and
+/slip/liftoff                                         pose.pose.orientation = the leg frame:
+                                                      rotation by gamma about -y, i.e.
+                                                      q = (0, -sin(gamma/2), 0, cos(gamma/2));
+                                                      its -z axis points from body to foot,
+                                                      identity = leg vertical;
+                                                      gamma = -2*atan2(q.y, q.w)
+/slip/leg                sensor_msgs/JointState       with /slip/state: name = [leg_angle,
+                                                      leg_length]; position = [gamma rad,
+                                                      l m]; velocity = [dgamma/dt rad/s,
+                                                      dl/dt m/s]; effort = [0, spring force N
+                                                      (+ = compression)].  In flight the leg
+                                                      holds its angle at rest length.
+/slip/ground_force       geometry_msgs/WrenchStamped  with /slip/state, in stance only: frame
+                                                      world, force = (horizontal, 0, normal) N
+                                                      of the ground on the foot; torque zero
+/slip/markers            visualization_msgs/          at marker_rate Hz of sim time, frame
+                         MarkerArray                  world, ns slip: body sphere (id 0), leg
+                                                      line (1), foot (2), ground (3), trail (4)
+/diagnostics             diagnostic_msgs/             "sim: command": OK applied / WARN missing,
+                         DiagnosticArray              late, NaN, infinite or out-of-range
+                                                      command with the fallback applied;
+                                                      "sim: stride": OK per-stride summary /
+                                                      ERROR fault with the explaining values
+=======================  ===========================  =======================================
+
+Subscribes /slip/touchdown_angle (std_msgs/Float64, rad).  A command belongs to the stride
+whose apex was published last before it arrived.  Service /sim/reset (std_srvs/Trigger):
+back to the start apex at x = 0, robot and start parameters re-read; sim time goes on
+(the restart takes the next state tick), so /clock stays strictly increasing.
+
+Timing.  real_time_factor = 0: as fast as possible, in lockstep: after each apex the sim
+waits up to command_timeout wall seconds for the command.  real_time_factor > 0: sim time
+is paced to wall time; during the descent the leg shows the angle in effect (the fallback
+until a valid command arrives) and a command applies if it arrives (in sim time) before
+the touchdown it would give; the stride is decided at touchdown.
+Missing, late, NaN, infinite or out-of-range (outside (-90, 90) deg) commands are not
+applied: the fallback is ("mirror": -liftoff angle of the previous stride; "hold": the
+last applied angle; before the first stride both give the start touchdown_angle), and
+/diagnostics says so.  Commands arriving after their stride was decided are reported
+as late at the next apex.
+
+Faults (outcome != OK: stumble, slip, fall, no liftoff, no apex, unloaded touchdown):
+ERROR on /diagnostics with the values explaining them (friction_ratio vs cof, apex_height
+vs leg_reach = l0*cos(gamma), fail_* position and velocity, ...); the stride's stream ends
+at the failure.  on_fault = stop halts (ERROR repeated at 1 Hz wall, ``faulted`` set) until
+/sim/reset; on_fault = reset restarts from the start apex (the stride count goes on).
+max_strides counts strides since start-up or the last /sim/reset, failed ones included.
+"""
+from __future__ import annotations
+
+import functools
+import importlib
+import math
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+import rclpy.exceptions
+import rclpy.utilities
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker
+
+from ..model.hopper import FALLBACKS, STANCE, Hopper, StrideTimeline, fixed_point_angle
+from ..model.robot import Robot
+from ..topics import SERVICES, TOPICS
+from .common import ROBOT_PARAMS, declare_robot_parameters, leg_quaternion, robot_parameter_error
+
+__all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
+
+ON_FAULT = ("stop", "reset")
+HALF_PI = 0.5 * math.pi
+TRAIL_POINTS = 300
+ROBOT_NOTE = " (takes effect at the next /sim/reset)"
+
+
+@functools.lru_cache(maxsize=None)
+def _type_class(type_string: str):
+    package, kind, type_name = type_string.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), type_name)
+
+
+def _msg_class(name: str, table: dict):
+    """The message/service class of a topic or service named in slip_ros.topics."""
+    return _type_class(table[name])
+
+
+def _stamp(t: float) -> Time:
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _fmt(value) -> str:
+    """KeyValue text: floats in full (round-trip) precision."""
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)
+
+
+def check_command(value: float) -> str | None:
+    """Why a commanded touchdown angle (rad) cannot be applied, or None if it can."""
+    if math.isnan(value):
+        return "NaN"
+    if math.isinf(value):
+        return f"infinite ({value})"
+    if not -HALF_PI < value < HALF_PI:
+        return (f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, "
+                "outside (-90, 90) deg")
+    return None
+
+
+@dataclass
+class _Command:
+    value: float
+    window: int | None   # apex window it arrived in (None: no window open)
+    wall: float          # time.monotonic() at arrival
+
+
+class _Interrupted(Exception):
+    """Stop or reset requested while the loop was publishing or waiting."""
+
+
+# ----------------------------------------------------------------------------------------
+def _float_param(description, lo, hi, extra=""):
+    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
+                               additional_constraints=extra,
+                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+
+
+_DESCRIPTORS = {
+    "speed": (1.0, _float_param("start apex horizontal speed, m/s (next reset)", -100.0, 100.0)),
+    "height": (0.35, _float_param("start apex height, m (next reset)", 0.0, 1000.0, "> 0")),
+    "touchdown_angle": (None, _float_param(
+        "start touchdown angle, rad from the vertical, + = foot ahead (next reset); default: "
+        "the 1st-order fixed point of the start apex, recomputed at each reset until set",
+        -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
+    "real_time_factor": (0.0, _float_param(
+        "sim time / wall time; 0 = as fast as possible, in lockstep with the commands",
+        0.0, 1000.0)),
+    "state_rate": (200.0, _float_param("rate of /slip/state, /slip/leg, /slip/ground_force, "
+                                       "Hz of sim time", 0.0, 100000.0, "> 0")),
+    "marker_rate": (30.0, _float_param("rate of /slip/markers, Hz of sim time (0 = off)",
+                                       0.0, 10000.0)),
+    "command_timeout": (1.0, _float_param("lockstep: wall seconds to wait for a command "
+                                          "after each apex", 0.0, 3600.0, "> 0")),
+    "fallback": ("mirror", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, additional_constraints="mirror | hold",
+        description="angle used when a command is missing or refused: mirror = -(previous "
+                    "liftoff angle), hold = last applied angle")),
+    "max_strides": (0, ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description="stop stepping after this many "
+        "strides since start or reset (0 = unlimited)",
+        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
+    "on_fault": ("stop", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
+        description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
+                    "from the start apex and keep going)")),
+}
+
+
+def validate_parameter(name: str, value) -> str | None:
+    """Why a parameter value is refused, or None.  Ranges beyond the descriptors'."""
+    if name in ROBOT_PARAMS:
+        return robot_parameter_error(name, value)
+    if name in ("height", "state_rate", "command_timeout"):
+        if not (math.isfinite(value) and value > 0):
+            return f"{name} must be a positive finite number, got {value!r}"
+    elif name in ("real_time_factor", "marker_rate"):
+        if not (math.isfinite(value) and value >= 0):
+            return f"{name} must be a non-negative finite number, got {value!r}"
+    elif name == "speed":
+        if not math.isfinite(value):
+            return f"speed must be finite, got {value!r}"
+    elif name == "touchdown_angle":
+        reason = check_command(value)
+        if reason:
+            return f"touchdown_angle {reason}"
+    elif name == "fallback":
+        if value not in FALLBACKS:
+            return f"fallback must be one of {'|'.join(FALLBACKS)}, got {value!r}"
+    elif name == "on_fault":
+        if value not in ON_FAULT:
+            return f"on_fault must be one of {'|'.join(ON_FAULT)}, got {value!r}"
+    elif name == "max_strides":
+        if value < 0:
+            return f"max_strides must be >= 0, got {value!r}"
+    return None
+
+
+class SlipSim(Node):
+    """The simulator node.  Call start() to begin stepping (main() does), stop() to halt,
+    close() to stop and destroy.  ``done`` is set when max_strides is reached; ``faulted``
+    while halted after a fault (on_fault = stop); ``error`` holds an unexpected exception
+    of the stepping thread (which then sets ``done`` too).
+
+    The stepping runs in its own thread; the command subscription and the reset service
+    only hand data to it, so the node works on any executor, in one process with the
+    planner on a MultiThreadedExecutor too.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__("sim", **kwargs)
+        self.done = threading.Event()
+        self.faulted = threading.Event()
+        self.error: BaseException | None = None
+        self._cv = threading.Condition()
+        self._commands: deque[_Command] = deque()
+        self._window: int | None = None          # open command window (apex token)
+        self._window_counter = 0
+        self._stop_request = False
+        self._reset_request: dict | None = None  # {"done": Event, "ok": bool, "message": str}
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self._fp_cache: dict = {}
+        self._internal_set = False
+        self._angle_auto = False
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        declare_robot_parameters(self, ROBOT_NOTE)
+        for name, (default, descriptor) in _DESCRIPTORS.items():
+            if name == "touchdown_angle":
+                continue
+            self.declare_parameter(name, default, descriptor)
+        # touchdown_angle defaults to the fixed point of the start apex, computed only when
+        # no override (command line, parameter file, parameter_overrides) gives it.
+        auto = "touchdown_angle" not in self._parameter_overrides
+        default = (self._fixed_point(self._robot_from_params(), self._p("speed"), self._p("height"))
+                   if auto else 0.0)
+        self.declare_parameter("touchdown_angle", default, _DESCRIPTORS["touchdown_angle"][1])
+        self._angle_auto = auto
+
+        reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self._pubs = {name: self.create_publisher(_msg_class(name, TOPICS), name, reliable)
+                      for name in ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown",
+                                   "/slip/liftoff", "/slip/leg", "/slip/ground_force",
+                                   "/slip/markers", "/diagnostics")}
+        self._command_sub = self.create_subscription(
+            _msg_class("/slip/touchdown_angle", TOPICS), "/slip/touchdown_angle",
+            self._on_command, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
+                                              self._on_reset)
+
+        self._hopper = self._new_hopper(0.0)
+        self._new_run()
+        self._last_clock = -math.inf
+        self.strides = 0                       # strides stepped since start/reset
+        self.get_logger().info(
+            f"sim ready: {self._hopper.robot.describe()}; start apex "
+            f"{self._hopper.start_speed:g} m/s, {self._hopper.start_height:g} m, touchdown "
+            f"{self._hopper.start_angle:.6f} rad ({math.degrees(self._hopper.start_angle):.4f} deg"
+            f"{', 1st-order fixed point' if self._angle_auto else ''})")
+
+    # -- parameters -----------------------------------------------------------------------
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name not in _DESCRIPTORS and p.name not in ROBOT_PARAMS:
+                continue
+            reason = validate_parameter(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        if any(p.name == "touchdown_angle" for p in params) and not self._internal_set:
+            self._angle_auto = False
+        return SetParametersResult(successful=True)
+
+    def _robot_from_params(self) -> Robot:
+        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS})
+
+    def _fixed_point(self, robot: Robot, speed: float, height: float) -> float:
+        key = (tuple(robot.to_dict().values()), speed, height)
+        if key not in self._fp_cache:
+            try:
+                self._fp_cache[key] = fixed_point_angle(robot, speed, height)
+            except ValueError as exc:
+                raise ValueError(f"{exc}: give the parameter touchdown_angle") from exc
+        return self._fp_cache[key]
+
+    def _new_hopper(self, t: float) -> Hopper:
+        """A hopper from the current robot/start parameters, at sim time t (ValueError if bad)."""
+        robot = self._robot_from_params()
+        speed, height = float(self._p("speed")), float(self._p("height"))
+        if self._angle_auto:
+            angle = self._fixed_point(robot, speed, height)
+            if angle != self._p("touchdown_angle"):
+                self._internal_set = True
+                try:
+                    self.set_parameters([Parameter("touchdown_angle", value=angle)])
+                finally:
+                    self._internal_set = False
+        else:
+            angle = float(self._p("touchdown_angle"))
+        return Hopper(robot, speed, height, angle, time=t)
+
+    # -- callbacks (executor threads) -------------------------------------------------------
+    def _on_command(self, msg) -> None:
+        with self._cv:
+            self._commands.append(_Command(float(msg.data), self._window, time.monotonic()))
+            self._cv.notify_all()
+
+    def _on_reset(self, request, response):
+        ok, message = self.reset(timeout=10.0)
+        response.success, response.message = ok, message
+        return response
+
+    # -- public control -------------------------------------------------------------------
+    def start(self) -> None:
+        """Start (or resume) stepping in the node's own thread."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        with self._cv:
+            self._stop_request = False
+        self._anchor = None                    # real-time pacing restarts from now
+        self._thread = threading.Thread(target=self._run, name="slip_sim", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Stop stepping and join the thread (the state is kept; start() resumes)."""
+        thread = self._thread
+        if thread is None:
+            return
+        with self._cv:
+            self._stop_request = True
+            self._cv.notify_all()
+        thread.join(timeout)
+        if thread.is_alive():
+            raise RuntimeError(f"the sim thread did not stop within {timeout} s")
+        self._thread = None
+
+    def close(self) -> None:
+        """stop(), give subscribers up to 1 s to acknowledge what was published, destroy."""
+        if self._closed:
+            return
+        self.stop()
+        if rclpy.ok(context=self.context):
+            for pub in self._pubs.values():
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.destroy_node()
+
+    def destroy_node(self) -> None:
+        """Stops the stepping thread first."""
+        self.stop()
+        self._closed = True
+        super().destroy_node()
+
+    def reset(self, timeout: float = 10.0) -> tuple[bool, str]:
+        """Back to the start apex (robot/start parameters re-read).  (success, message)."""
+        thread = self._thread
+        if thread is None or not thread.is_alive():
+            return self._do_reset()
+        request = {"done": threading.Event(), "ok": False, "message": ""}
+        with self._cv:
+            self._reset_request = request
+            self._cv.notify_all()
+        if not request["done"].wait(timeout):
+            return False, f"the sim thread did not take the reset within {timeout} s"
+        return request["ok"], request["message"]
+
+    # -- the stepping thread --------------------------------------------------------------
+    def _new_run(self) -> None:
+        self._apex_published = False
+        self._trail: deque = deque(maxlen=TRAIL_POINTS)
+        self._clear_markers = True
+        self._anchor = None                    # (wall, sim) of the real-time pacing
+        self._fault_diag: tuple | None = None
+        self._pending = None                   # (timeline, source) stepped, not yet all published
+
+    def _do_reset(self, keep_count: bool = False) -> tuple[bool, str]:
+        t = self._hopper.time
+        if math.isfinite(self._last_clock):
+            # the restart takes the next state tick, so it comes strictly after all that was published
+            rate = float(self._p("state_rate"))
+            t = max(t, (math.floor(self._last_clock * rate + 1e-9) + 1) / rate)
+        try:
+            hopper = self._new_hopper(t)
+        except ValueError as exc:
+            message = f"reset refused: {exc}"
+            self.get_logger().error(message)
+            return False, message
+        self._hopper = hopper
+        self._new_run()
+        if not keep_count:
+            self.strides = 0
+            self.done.clear()
+        self.faulted.clear()
+        message = (f"reset to the start apex at t={t:.6f} s: {hopper.start_speed:g} m/s, "
+                   f"{hopper.start_height:g} m, touchdown {hopper.start_angle:.6f} rad")
+        self.get_logger().info(message)
+        return True, message
+
+    def _check_control(self) -> None:
+        """Raise _Interrupted if a stop or reset is pending (call with or without the lock)."""
+        if self._stop_request or self._reset_request is not None:
+            raise _Interrupted
+
+    def _run(self) -> None:
+        try:
+            while True:
+                with self._cv:
+                    if self._stop_request:
+                        return
+                    request, self._reset_request = self._reset_request, None
+                if request is not None:
+                    request["ok"], request["message"] = self._do_reset()
+                    request["done"].set()
+                    continue
+                try:
+                    self._iterate()
+                except _Interrupted:
+                    continue
+        except BaseException as exc:       # noqa: BLE001 - reported, then the thread ends
+            if not rclpy.ok(context=self.context):
+                return                     # shutting down: publishing fails, nothing to report
+            self.error = exc
+            self.get_logger().fatal(f"sim thread failed: {exc!r}")
+            try:
+                self._diagnose("sim: stride", DiagnosticStatus.ERROR, f"sim thread failed: {exc!r}",
+                               {}, self._hopper.time)
+            finally:
+                self.done.set()
+
+    def _idle(self, timeout: float) -> None:
+        with self._cv:
+            self._check_control()
+            self._cv.wait(timeout)
+            self._check_control()
+
+    def _iterate(self) -> None:
+        hop = self._hopper
+        if self.faulted.is_set():
+            self._idle(1.0)
+            if self._fault_diag is not None:          # keep the fault visible while halted
+                self._diagnose(*self._fault_diag)
+            return
+        if self.done.is_set():
+            self._idle(1.0)
+            return
+        if self._pending is not None:
+            self._finish_stride(float(self._p("real_time_factor")))
+            return
+        max_strides = self._p("max_strides")
+        finished = max_strides > 0 and self.strides >= max_strides
+        if not self._apex_published:
+            self._publish_apex(open_window=not finished)
+        if finished:
+            self.get_logger().info(f"max_strides={max_strides} reached at t={hop.time:.6f} s")
+            self.done.set()
+            return
+        rtf = float(self._p("real_time_factor"))
+        if rtf > 0:
+            timeline, source = self._paced_descent(rtf)
+        else:
+            timeline, source = self._lockstep_command()
+            self._anchor = None
+        self._pending = (hop.step(timeline.angle, timeline), source)
+        self.strides += 1
+        self._apex_published = False
+        self._finish_stride(rtf)
+
+    def _finish_stride(self, rtf: float) -> None:
+        """Publish the rest of the stepped stride (resumed here after stop()/start())."""
+        timeline, source = self._pending
+        self._play(timeline, self._last_clock, timeline.t_end, include_end=True, rtf=rtf)
+        self._pending = None
+        self._stride_report(timeline, source)
+
+    # -- commands -------------------------------------------------------------------------
+    def _publish_apex(self, open_window: bool) -> None:
+        """Report commands that missed their window, open the next one, publish the apex."""
+        with self._cv:
+            stale = list(self._commands)
+            self._commands.clear()
+            self._window_counter += 1
+            self._window = self._window_counter if open_window else None
+        for c in stale:
+            self._diagnose("sim: command", DiagnosticStatus.WARN, "late command ignored",
+                           {"value": c.value, "stride": self._hopper.index - 1,
+                            "reason": "arrived after the touchdown of the stride it was sent "
+                                      "for had been decided"},
+                           self._hopper.time)
+        self._apex_published = True
+        apex = self._hopper.apex
+        self._publish_clock(apex.time)
+        self._publish_event("/slip/apex", apex, orientation=False)
+
+    def _take_commands(self) -> list[_Command]:
+        """Commands of the open window (call with the lock held)."""
+        mine = [c for c in self._commands if c.window == self._window]
+        for c in mine:
+            self._commands.remove(c)
+        return mine
+
+    def _close_window(self) -> None:
+        with self._cv:
+            self._window = None
+
+    def _lockstep_command(self) -> tuple[StrideTimeline, dict]:
+        """Wait up to command_timeout wall s for the command; (preview timeline, source info)."""
+        hop = self._hopper
+        timeout = float(self._p("command_timeout"))
+        deadline = time.monotonic() + timeout
+        with self._cv:
+            while True:
+                self._check_control()
+                commands = self._take_commands()
+                if commands:
+                    break
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._cv.wait(remaining)
+            self._window = None
+        rule = self._p("fallback")
+        if not commands:
+            return self._fallback(hop, rule, f"missing: no command within command_timeout="
+                                             f"{timeout:g} s of the apex", None)
+        value = commands[0].value
+        for extra in commands[1:]:
+            self._diagnose("sim: command", DiagnosticStatus.WARN, "extra command ignored",
+                           {"stride": hop.index, "value": extra.value,
+                            "reason": "another command of this apex arrived first"}, hop.time)
+        reason = check_command(value)
+        if reason:
+            return self._fallback(hop, rule, reason, value)
+        return hop.preview(value), self._applied(value)
+
+    def _fallback(self, hop: Hopper, rule: str, reason: str, value) -> tuple[StrideTimeline, dict]:
+        angle = hop.fallback_angle(rule)
+        source = {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
+                  "values": {"stride": hop.index, "reason": reason, "fallback": rule,
+                             "applied_angle": angle, "applied_angle_deg": math.degrees(angle)}}
+        if value is not None:
+            source["values"]["value"] = value
+        self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
+        return hop.preview(angle), source
+
+    def _applied(self, value: float) -> dict:
+        source = {"level": DiagnosticStatus.OK, "message": "command applied",
+                  "values": {"stride": self._hopper.index, "applied_angle": value,
+                             "applied_angle_deg": math.degrees(value)}}
+        self._diagnose("sim: command", source["level"], source["message"], source["values"],
+                       self._hopper.time)
+        return source
+
+    def _sim_now(self, rtf: float, wall: float | None = None) -> float:
+        wall0, sim0 = self._anchor
+        return sim0 + ((time.monotonic() if wall is None else wall) - wall0) * rtf
+
+    def _paced_descent(self, rtf: float) -> tuple[StrideTimeline, dict]:
+        """Real-time descent from the apex: commands change the angle until touchdown."""
+        hop = self._hopper
+        if self._anchor is None:
+            self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
+        rule = self._p("fallback")
+        angle, commanded, refused = hop.fallback_angle(rule), False, None
+        descent = hop.descent(angle)
+        while True:
+            if self._play(descent, self._last_clock, descent.t_end, include_end=False,
+                          rtf=rtf, interrupt_on_command=True):
+                break                                     # reached touchdown
+            with self._cv:
+                commands = self._take_commands()
+            for c in commands:
+                t_arrival = max(self._sim_now(rtf, c.wall), hop.time)
+                reason = check_command(c.value)
+                if reason is None:
+                    new = hop.descent(c.value)
+                    t_new = math.inf if new.stumbles else new.touchdown_time
+                    if t_arrival >= t_new:
+                        reason = (f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
+                                  f"time t={t_new:.6f} s")
+                if reason:
+                    refused = (reason, c.value)
+                    self._diagnose("sim: command", DiagnosticStatus.WARN, f"command refused: {reason}",
+                                   {"stride": hop.index, "value": c.value, "reason": reason,
+                                    "angle_in_effect": angle}, t_arrival)
+                    continue
+                angle, commanded = c.value, True
+                descent = hop.descent(angle)
+        self._close_window()
+        if commanded:
+            return hop.preview(angle), self._applied(angle)
+        reason, value = refused if refused else ("missing: no command before touchdown", None)
+        return self._fallback(hop, rule, reason, value)
+
+    # -- publishing -------------------------------------------------------------------------
+    def _schedule(self, tl, t_from: float, t_to: float, include_end: bool):
+        """Sim times in (t_from, t_to] (or [.., t_to)) of state ticks, marker ticks, events."""
+        def ticks(rate):
+            if rate <= 0:
+                return np.empty(0)
+            k0 = math.floor(t_from * rate) + 1 if math.isfinite(t_from) else math.ceil(tl.t_start * rate)
+            k1 = math.floor(t_to * rate)
+            t = np.arange(k0, k1 + 1) / rate
+            t = t[(t > t_from) & (t >= tl.t_start) & ((t <= t_to) if include_end else (t < t_to))]
+            return t
+        state_t = ticks(float(self._p("state_rate")))
+        marker_t = ticks(float(self._p("marker_rate")))
+        if include_end and not tl.ok and t_to > t_from:
+            state_t = np.append(state_t[state_t < t_to], t_to)   # the state at the failure
+        events = [e for e in (tl.touchdown, tl.liftoff) if e is not None and t_from < e.time
+                  and (e.time <= t_to if include_end else e.time < t_to)]
+        return state_t, marker_t, events
+
+    def _play(self, tl, t_from: float, t_to: float, include_end: bool,
+              rtf: float, interrupt_on_command: bool = False) -> bool:
+        """Publish a StrideTimeline's (or Descent's) stream over (t_from, t_to]; paced when rtf > 0.
+
+        Returns False if interrupted by a command of the open window (paced descent only).
+        """
+        state_t, marker_t, events = self._schedule(tl, t_from, t_to, include_end)
+        all_t = np.union1d(state_t, marker_t)
+        samples = tl.sample(all_t) if all_t.size else None
+        index = {float(t): i for i, t in enumerate(all_t)}
+        items = ([(float(t), 1, "state") for t in state_t] + [(float(t), 2, "marker") for t in marker_t]
+                 + [(e.time, 0, e) for e in events])
+        items.sort(key=lambda item: (item[0], item[1]))
+        for t, _, what in items:
+            if rtf > 0:
+                if not self._wait_until(t, rtf, interrupt_on_command):
+                    return False
+            else:
+                self._check_control()
+            self._publish_clock(t)
+            if what == "state":
+                self._publish_state(samples, index[t])
+            elif what == "marker":
+                self._publish_markers(samples, index[t])
+            else:
+                self._publish_event(f"/slip/{what.kind}", what, orientation=True)
+        return True
+
+    def _wait_until(self, t: float, rtf: float, interrupt_on_command: bool) -> bool:
+        if self._anchor is None:
+            self._anchor = (time.monotonic(), max(self._last_clock, self._hopper.time))
+        wall0, sim0 = self._anchor
+        due = wall0 + (t - sim0) / rtf
+        with self._cv:
+            while True:
+                self._check_control()
+                if interrupt_on_command and any(c.window == self._window for c in self._commands):
+                    return False
+                delay = due - time.monotonic()
+                if delay <= 0:
+                    break
+                self._cv.wait(delay)
+        if delay < -0.25:            # too far behind wall time to catch up: re-anchor
+            self._anchor = (time.monotonic(), t)
+        return True
+
+    def _publish_clock(self, t: float) -> None:
+        if t > self._last_clock:
+            self._pubs["/clock"].publish(_msg_class("/clock", TOPICS)(clock=_stamp(t)))
+            self._last_clock = t
+
+    def _odometry(self, t, x, z, vx, vz):
+        msg = _msg_class("/slip/state", TOPICS)()
+        msg.header.stamp = _stamp(t)
+        msg.header.frame_id, msg.child_frame_id = "world", "body"
+        msg.pose.pose.position.x, msg.pose.pose.position.z = float(x), float(z)
+        msg.twist.twist.linear.x, msg.twist.twist.linear.z = float(vx), float(vz)
+        return msg
+
+    def _publish_event(self, topic: str, e, orientation: bool) -> None:
+        msg = self._odometry(e.time, e.x, e.z, e.vx, e.vz)
+        if orientation:
+            msg.pose.pose.orientation = leg_quaternion(e.leg_angle)
+        self._pubs[topic].publish(msg)
+
+    def _publish_state(self, s, i: int) -> None:
+        t = float(s.t[i])
+        self._pubs["/slip/state"].publish(self._odometry(t, s.x[i], s.z[i], s.vx[i], s.vz[i]))
+        leg = _msg_class("/slip/leg", TOPICS)()
+        leg.header.stamp = _stamp(t)
+        leg.name = ["leg_angle", "leg_length"]
+        leg.position = [float(s.leg_angle[i]), float(s.leg_length[i])]
+        leg.velocity = [float(s.leg_angle_rate[i]), float(s.leg_rate[i])]
+        leg.effort = [0.0, float(s.spring_force[i])]
+        self._pubs["/slip/leg"].publish(leg)
+        if s.phase[i] == STANCE:
+            w = _msg_class("/slip/ground_force", TOPICS)()
+            w.header.stamp, w.header.frame_id = _stamp(t), "world"
+            w.wrench.force.x, w.wrench.force.z = float(s.ground_force_x[i]), float(s.ground_force_z[i])
+            self._pubs["/slip/ground_force"].publish(w)
+
+    def _publish_markers(self, s, i: int) -> None:
+        stamp = _stamp(float(s.t[i]))
+        x, z = float(s.x[i]), float(s.z[i])
+        gamma, length = float(s.leg_angle[i]), float(s.leg_length[i])
+        foot = Point(x=x + length * math.sin(gamma), z=z - length * math.cos(gamma))
+        body = Point(x=x, z=z)
+        self._trail.append(body)
+        array = _msg_class("/slip/markers", TOPICS)()
+
+        def marker(mid, kind, rgba, scale):
+            m = Marker()
+            m.header.stamp, m.header.frame_id = stamp, "world"
+            m.ns, m.id, m.type, m.action = "slip", mid, kind, Marker.ADD
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = scale
+            m.color.r, m.color.g, m.color.b, m.color.a = rgba
+            array.markers.append(m)
+            return m
+
+        if self._clear_markers:
+            clear = Marker()
+            clear.header.stamp, clear.header.frame_id = stamp, "world"
+            clear.ns, clear.action = "slip", Marker.DELETEALL
+            array.markers.append(clear)
+            self._clear_markers = False
+        r0 = self._hopper.robot.leg_length
+        marker(0, Marker.SPHERE, (0.1, 0.4, 0.9, 1.0), (0.25 * r0,) * 3).pose.position = body
+        marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0), (0.03 * r0, 0.0, 0.0)).points = [body, foot]
+        stance = s.phase[i] == STANCE
+        marker(2, Marker.SPHERE, (0.9, 0.2, 0.1, 1.0) if stance else (0.5, 0.5, 0.5, 1.0),
+               (0.08 * r0,) * 3).pose.position = foot
+        ground = marker(3, Marker.CUBE, (0.45, 0.6, 0.35, 1.0), (40.0 * r0, 4.0 * r0, 0.02 * r0))
+        ground.pose.position = Point(x=x, z=-0.01 * r0)
+        if len(self._trail) >= 2:
+            trail = marker(4, Marker.LINE_STRIP, (0.1, 0.4, 0.9, 0.5), (0.01 * r0, 0.0, 0.0))
+            trail.points = list(self._trail)
+        self._pubs["/slip/markers"].publish(array)
+
+    def _diagnose(self, name: str, level: bytes, message: str, values: dict, t: float) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = _stamp(max(t, self._last_clock) if math.isfinite(self._last_clock) else t)
+        array.status = [DiagnosticStatus(level=level, name=name, message=message,
+                                         hardware_id="slip_hopper",
+                                         values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])]
+        self._pubs["/diagnostics"].publish(array)
+
+    def _stride_report(self, tl: StrideTimeline, source: dict) -> None:
+        """OK summary of a stride, or ERROR for a fault (then on_fault)."""
+        r = tl.robot
+        commanded = source["level"] == DiagnosticStatus.OK
+        values = {"stride": tl.index, "touchdown_angle": tl.angle,
+                  "touchdown_angle_deg": math.degrees(tl.angle),
+                  "angle_source": "command" if commanded else source["values"]["fallback"],
+                  "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z}
+        if tl.ok:
+            a = tl.apex
+            energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)
+            values.update(apex_speed=a.vx, apex_height=a.z, apex_x=a.x, apex_time=a.time,
+                          liftoff_angle=tl.liftoff.leg_angle,
+                          stance_time=tl.liftoff.time - tl.touchdown.time,
+                          friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy)
+            self._diagnose("sim: stride", DiagnosticStatus.OK,
+                           f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m", values, a.time)
+            return
+        f = tl.failure
+        values.update(fail_phase=f.phase, fail_time=f.time, fail_x=f.x, fail_z=f.z,
+                      fail_vx=f.vx, fail_vz=f.vz, **f.details)
+        message = f"stride {tl.index} failed: {f.describe()}"
+        self.get_logger().error(message)
+        self._fault_diag = ("sim: stride", DiagnosticStatus.ERROR, message, values, f.time)
+        self._diagnose(*self._fault_diag)
+        if self._p("on_fault") == "reset":
+            ok, _ = self._do_reset(keep_count=True)
+            if not ok:
+                self.faulted.set()
+        else:
+            self.faulted.set()
+
+
+# ----------------------------------------------------------------------------------------
+def _usage(prog: str) -> str:
+    lines = [f"usage: {prog} [--ros-args -p NAME:=VALUE ...]", "",
+             "SLIP hopper simulator node 'sim'. Parameters:"]
+    lines.append(f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
+                 f"default the paper's){ROBOT_NOTE}")
+    for name, (default, d) in _DESCRIPTORS.items():
+        shown = "1st-order fixed point" if default is None else default
+        lines.append(f"  {name:<17} (default {shown}) {d.description}")
+    return "\n".join(lines)
+
+
+def main(args=None, prog=None) -> int:
+    """Run the sim node until max_strides (exit 0), SIGINT/SIGTERM (0) or an error (1/2)."""
+    argv = list(sys.argv) if args is None else [prog or "sim", *args]
+    prog = prog or "sim"
+    rest = rclpy.utilities.remove_ros_args(argv)[1:]
+    if rest:
+        if rest[0] in ("-h", "--help"):
+            print(_usage(prog))
+            return 0
+        print(f"{prog}: error: unrecognized arguments {rest} (parameters go after --ros-args)",
+              file=sys.stderr)
+        return 2
+    rclpy.init(args=argv)
+    node, code = None, 0
+    try:
+        node = SlipSim()
+        node.start()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        code = 1 if node.error is not None else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.InvalidParameterValueException) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
