@@ -1,0 +1,21 @@
+"""Offline analysis of recorded slip_ros bags, without ROS at run time.
+
+- :mod:`.events`: one pass over a bag (``slip_ros.bag.BagReader``, CDR decoded with
+  mcap_ros2) into time-ordered arrays of the sim's events, samples and diagnostics;
+- :mod:`.strides`: the per-stride table (apex -> touchdown -> liftoff -> apex), the
+  behaviour of each stride, the switches, and the stride map's residuals;
+- :mod:`.robot`: the robot parameters the recorded motion implies (a mismatch check);
+- :mod:`.classify`: periodicity of each stretch of strides and the Fig. 7 areas;
+- :mod:`.plots`: PNG figures (matplotlib Agg canvas);
+- :mod:`.report`: CSV, JSON and the summary.
+
+Units are SI (s, m, m/s, N); angles in the table are degrees from the vertical,
+positive = foot ahead in +x.
+"""
+from .classify import Stretch, fig7_area, periodicity, stretches
+from .events import BagEvents, read_events
+from .robot import implied_robot
+from .strides import StrideTable, reconstruct
+
+__all__ = ["BagEvents", "read_events", "StrideTable", "reconstruct", "Stretch", "stretches",
+           "periodicity", "fig7_area", "implied_robot"]

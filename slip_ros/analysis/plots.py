@@ -1,0 +1,379 @@
+"""PNG figures of an analysed bag (matplotlib's Agg canvas; no display, no pyplot state).
+
+- :func:`plot_path`: the body path z over x from /slip/state, coloured by behaviour,
+  with touchdown, liftoff and apex events and the behaviour switches; below it x over
+  sim time (the path folds back on itself when the hopper reverses);
+- :func:`plot_apexes`: start apex speed and height per stride and the residuals;
+- :func:`plot_map`: the strides on the Fig. 7 behaviour map computed for the robot at
+  the bag's first apex height: each stride a point (start speed, touchdown angle),
+  mirrored (|v0|, sign(v0) gamma) when it starts backwards.
+
+SI units on the axes (m, m/s, s), angles in degrees from the vertical.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from ..figures import AREA_COLOURS, AREA_LABELS, LINE_STYLE, trace_lines
+from ..model.batch import stride_batch
+from ..model.outcome import Outcome
+from ..planning.behavior_map import behavior_map
+from .events import BagEvents
+from .strides import StrideTable
+
+__all__ = ["plot_path", "plot_apexes", "plot_map", "behavior_colours", "passes", "DPI"]
+
+DPI = 110
+_PALETTE = {"run": "tab:blue", "jump": "tab:green", "clear_obstacle": "tab:olive",
+            "reverse": "tab:orange", "shuttle": "tab:purple", "passive": "tab:gray",
+            "target": "tab:brown"}
+_EXTRA = ("tab:pink", "tab:cyan", "tab:red", "black")
+
+
+def behavior_colours(labels) -> dict:
+    """A colour per behaviour label (fixed for the planner's behaviours)."""
+    out, extra = {}, iter(_EXTRA * 4)
+    for name in labels:
+        if name not in out:
+            out[name] = _PALETTE.get(name) or next(extra)
+    return out
+
+
+def _figure(size) -> Figure:
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _stride_of(t: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    return np.clip(np.searchsorted(starts, t, side="right") - 1, 0, max(len(starts) - 1, 0))
+
+
+def _switch_marks(ax, table: StrideTable, colours, where: str, y: float | None = None):
+    for s in table.switches:
+        if where == "t":
+            pos = s["t_s"]
+        elif where == "stride":
+            pos = s["stride"] - 0.5
+        else:
+            pos = float(table.column("x_m")[s["stride"]])
+        ax.axvline(pos, color=colours[s["to"]], lw=1.0, ls="--", alpha=0.8, zorder=1)
+
+
+def passes(table: StrideTable, max_rows: int = 6) -> list[tuple[int, int, int]]:
+    """Group the strides into passes over the ground: (first, last, direction +1/-1/0).
+
+    A stretch of one behaviour moves forward or backward when its net apex-to-apex
+    displacement exceeds 1 mm and half its travelled distance, else in place (shuttle).
+    Consecutive stretches of one direction form a pass, a single-stride stretch joins
+    the pass before it, and a failed or interrupted stride (the sim restarts elsewhere)
+    ends its pass.  More than ``max_rows`` passes: one pass of everything (direction 0).
+    """
+    n = len(table)
+    if n == 0:
+        return []
+    x = table.column("x_m").astype(float)
+    labels = table.data["behavior"]
+    broken = _broken(table)
+    groups, k = [], 0
+    while k < n:
+        j = k
+        while j + 1 < n and labels[j + 1] == labels[k] and not broken[j]:
+            j += 1
+        xs = x[k:j + 2]
+        dx = np.diff(xs) if xs.size > 1 else np.zeros(1)
+        net, total = float(np.sum(dx)), float(np.sum(np.abs(dx)))
+        direction = int(np.sign(net)) if abs(net) > 1e-3 and abs(net) >= 0.5 * total else 0
+        joins = groups and not broken[k - 1]
+        if joins and (groups[-1][2] == direction or j == k):
+            groups[-1] = (groups[-1][0], j, groups[-1][2])
+        else:
+            groups.append((k, j, direction))
+        k = j + 1
+    return groups if len(groups) <= max_rows else [(0, n - 1, 0)]
+
+
+def _broken(table: StrideTable) -> np.ndarray:
+    """Strides whose end is not the next stride's start (fault, reset)."""
+    return np.array([o not in ("ok", "incomplete", "unknown") for o in table.data["outcome"]])
+
+
+def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
+    """Body path z over x, one row per pass over the ground, with the events and the
+    behaviour switches; below, x over sim time."""
+    S = ev.state
+    labels = list(table.data["behavior"]) if table is not None and len(table) else []
+    colours = behavior_colours(labels or ["(no behaviour)"])
+    rows = passes(table) if labels else []
+    t_apex = table.column("t_s").astype(float) if labels else np.empty(0)
+    spans = [(t_apex[a], t_apex[b + 1] if b + 1 < len(t_apex) else np.inf, a, b, d)
+             for a, b, d in rows] or [(-np.inf, np.inf, 0, 0, 0)]
+    fig = _figure((14, 2.0 * len(spans) + 4.2))
+    axes = fig.subplots(len(spans) + 1, 1, height_ratios=[1.0] * len(spans) + [1.7])
+    path_axes, bottom = list(axes[:-1]), axes[-1]
+    for ax in path_axes[1:]:
+        ax.sharex(path_axes[0])
+    handles = []
+    k_of = _stride_of(S.t, t_apex) if labels and len(S) else None
+    broken = _broken(table) if labels else np.zeros(0, dtype=bool)
+    for ax, (t0, t1, a, b, d) in zip(path_axes, spans):
+        sel = (S.t >= t0) & (S.t <= t1)
+        idx = np.flatnonzero(sel)
+        if idx.size:
+            if k_of is not None:
+                k = k_of[idx]
+                cut = np.flatnonzero(np.diff(k) != 0) + 1
+                for i0, i1 in zip(np.concatenate(([0], cut)), np.concatenate((cut, [idx.size]))):
+                    j = idx[i0:min(i1 + (0 if broken[k[i0]] else 1), idx.size)]   # join strides
+                    ax.plot(S.x[j], S.z[j], color=colours[labels[k[i0]]], lw=1.4)
+            else:
+                ax.plot(S.x[idx], S.z[idx], color="tab:blue", lw=1.4)
+        for track, marker, colour in ((ev.touchdown, "v", "tab:red"), (ev.liftoff, "^", "tab:green"),
+                                      (ev.apex, "o", "black")):
+            if len(track):
+                m = (track.t >= t0) & (track.t <= t1)
+                ax.plot(track.x[m], track.z[m], marker, color=colour, ms=4.5, ls="none",
+                        mec="black", mew=0.4, zorder=4)
+        if labels:
+            way = {1: "forward", -1: "backward", 0: "in place"}[d] if len(spans) > 1 else "all"
+            ax.text(0.005, 0.04, f"strides {a}-{b} ({way})", transform=ax.transAxes, fontsize=8.5,
+                    va="bottom", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.7", alpha=0.9))
+            for i, s in enumerate(sw for sw in table.switches if a <= sw["stride"] <= b):
+                k = s["stride"]
+                x, z = float(table.column("x_m")[k]), float(table.column("height_m")[k])
+                ax.annotate(f"{k}: {s['to']}", (x, z), xytext=(0, 8 + 10 * (i % 2)),
+                            textcoords="offset points", fontsize=8, ha="center", color=colours[s["to"]],
+                            weight="bold", arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
+        ax.set_ylabel("z (m)")
+        ax.grid(alpha=0.3)
+        ax.margins(y=0.25)
+    if len(S):
+        zlo, zhi = float(S.z.min()), float(S.z.max())
+        for ax in path_axes:
+            ax.set_ylim(zlo - 0.03, zhi + 0.05)
+    path_axes[-1].set_xlabel("x (m)")
+    for track, marker, colour, name in ((ev.touchdown, "v", "tab:red", "touchdown"),
+                                        (ev.liftoff, "^", "tab:green", "liftoff"),
+                                        (ev.apex, "o", "black", "apex")):
+        if len(track):
+            bottom.plot(track.t, track.x, marker, color=colour, ms=3.5, ls="none", mec="black",
+                        mew=0.3, zorder=4)
+            handles.append(Line2D([], [], marker=marker, color=colour, mec="black", ls="none",
+                                  label=f"{name} ({len(track)})"))
+    if len(S):
+        if k_of is not None:
+            cut = np.flatnonzero(np.diff(k_of) != 0) + 1
+            for i0, i1 in zip(np.concatenate(([0], cut)), np.concatenate((cut, [len(S)]))):
+                i2 = i1 + (0 if broken[k_of[i0]] else 1)
+                bottom.plot(S.t[i0:i2], S.x[i0:i2], color=colours[labels[k_of[i0]]], lw=1.4)
+        else:
+            bottom.plot(S.t, S.x, color="tab:blue", lw=1.4)
+    if labels:
+        _switch_marks(bottom, table, colours, "t")
+        for s in table.switches:
+            bottom.text(s["t_s"], 0.98, f" {s['stride']}: {s['to']}",
+                        transform=bottom.get_xaxis_transform(), fontsize=8, color=colours[s["to"]],
+                        va="top", rotation=90)
+        failed = broken
+        if failed.any():
+            bottom.plot(t_apex[failed], table.column("x_m")[failed], "x", color="red", ms=9,
+                        mew=2, zorder=5)
+            handles.append(Line2D([], [], marker="x", color="red", mew=2, ls="none",
+                                  label="stride failed/interrupted (table)"))
+    handles = [Line2D([], [], color=c, lw=2, label=b) for b, c in colours.items()] + handles
+    handles.append(Line2D([], [], color="0.3", lw=1, ls="--", label="behaviour switch"))
+    bottom.set_xlabel("sim time t (s)")
+    bottom.set_ylabel("x (m)")
+    bottom.grid(alpha=0.3)
+    path_axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8.5)
+    title = f"Body path z(x) from /slip/state ({len(S)} samples), one row per pass - {Path(ev.path).name}"
+    if ev.truncated:
+        title += " (recovered from a truncated bag)"
+    path_axes[0].set_title(title, fontsize=11)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _bands(ax, table: StrideTable, colours):
+    labels = table.data["behavior"]
+    k = 0
+    while k < len(labels):
+        j = k
+        while j + 1 < len(labels) and labels[j + 1] == labels[k]:
+            j += 1
+        ax.axvspan(k - 0.5, j + 0.5, color=colours[labels[k]], alpha=0.13, lw=0)
+        k = j + 1
+
+
+def plot_apexes(table: StrideTable, path: Path) -> Path:
+    """Start apex speed and height of each stride (and the last end apex), and the
+    |residuals| against the stride map and the planner's prediction."""
+    labels = table.data["behavior"]
+    colours = behavior_colours(labels)
+    n = len(table)
+    k = np.arange(n)
+    v, y = table.column("speed_mps").astype(float), table.column("height_m").astype(float)
+    fig = _figure((13, 9))
+    ax_v, ax_y, ax_r = fig.subplots(3, 1, sharex=True, height_ratios=(1, 1, 0.9))
+    for ax in (ax_v, ax_y, ax_r):
+        _bands(ax, table, colours)
+        ax.grid(alpha=0.3)
+    for ax, data, name, span in ((ax_v, v, "apex speed (m/s)", 0.05),
+                                 (ax_y, y, "apex height (m)", 0.01)):
+        ax.plot(k, data, color="0.4", lw=0.8, zorder=2)
+        for b, c in colours.items():
+            sel = np.array([lab == b for lab in labels])
+            ax.plot(k[sel], data[sel], "o", color=c, ms=5, mec="black", mew=0.4, zorder=3)
+        ax.set_ylabel(name)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        finite = data[np.isfinite(data)]
+        if finite.size:                       # flat data: do not zoom into rounding noise
+            mid, half = 0.5 * (finite.max() + finite.min()), 0.5 * (finite.max() - finite.min())
+            half = max(half * 1.12, span)
+            ax.set_ylim(mid - half, mid + half)
+    ax_v.axhline(0.0, color="0.5", lw=0.6)
+    bad = ~table.ok & np.array([o != "incomplete" for o in table.data["outcome"]])
+    if bad.any():
+        ax_v.plot(k[bad], v[bad], "x", color="red", ms=10, mew=2, zorder=4)
+    floor = 1e-16
+    plotted = []
+    for key, marker, colour, label in (
+            ("residual_speed_mps", "o", "tab:blue", "|speed - stride map| (m/s)"),
+            ("residual_height_m", "s", "tab:green", "|height - stride map| (m)"),
+            ("planner_residual_speed_mps", "^", "tab:red", "|speed - planner prediction| (m/s)"),
+            ("planner_residual_height_m", "v", "tab:orange", "|height - planner prediction| (m)")):
+        r = np.abs(table.column(key).astype(float))
+        sel = np.isfinite(r)
+        if sel.any():
+            ax_r.semilogy(k[sel] + 0.5, np.maximum(r[sel], floor), marker, color=colour, ms=4,
+                          ls="none", label=label)
+            plotted.append(label)
+    ax_r.set_ylabel("|residual| of the\nnext apex")
+    if plotted:
+        ax_r.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0))
+    ax_r.set_xlabel("stride (start apex; residuals at the stride's end apex)")
+    ax_r.set_xlim(-0.7, n - 0.3)
+    handles = [Patch(color=c, alpha=0.35, label=b) for b, c in colours.items()]
+    ax_v.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=9,
+                title="behaviour")
+    ax_v.set_title(f"Apex states per stride ({n} strides)", fontsize=11)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _first_stride_ok(points: np.ndarray, height: float, R: float, name: str) -> np.ndarray:
+    """A line's points where the first stride reaches its apex (all of the stumble line)."""
+    if name == "stumble" or points.size == 0:
+        return points
+    b = stride_batch(points[:, 0], height, points[:, 1], R)
+    return points[b.outcome == Outcome.OK]
+
+
+def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: float = 0.1,
+             height_tol: float = 1e-3) -> Path:
+    """The strides on the Fig. 7 map at the first stride's start apex height.
+
+    obstacle_height (m): the dark green line; height_tol (m): strides whose start height
+    differs more than this from the map's are drawn hollow (they belong to another map).
+    """
+    r = table.robot
+    vs, l0 = r.velocity_scale, r.leg_length
+    v0 = table.column("speed_mps").astype(float)
+    y0 = table.column("height_m").astype(float)
+    gamma = np.where(np.isfinite(table.column("touchdown_deg").astype(float)),
+                     table.column("touchdown_deg").astype(float),
+                     table.column("command_deg").astype(float))
+    sign = np.where(v0 < 0, -1.0, 1.0)
+    px, py = np.abs(v0), gamma * sign
+    have = np.isfinite(px) & np.isfinite(py)
+    height = float(y0[0])
+    vmax = max(3.0, 1.1 * float(px[have].max()) if have.any() else 3.0)
+    lo_a = min(-20.0, float(py[have].min()) - 5 if have.any() else -20.0)
+    hi_a = max(60.0, float(py[have].max()) + 5 if have.any() else 60.0)
+    speeds = (np.arange(grid) + 0.5) * (vmax / grid)          # cells tile [0, vmax]
+    angles = np.linspace(lo_a, hi_a, grid)
+    m = behavior_map(r.R, height / l0, speeds / vs, np.radians(angles), r.cof, obstacle_height / l0)
+
+    fig = _figure((13, 7.5))
+    ax = fig.add_subplot()
+    ax.pcolormesh(speeds, angles, m.area.T, cmap=ListedColormap(AREA_COLOURS), vmin=-0.5,
+                  vmax=3.5, shading="nearest", rasterized=True)
+    hatch = ax.contourf(speeds, angles, (~m.feasible).astype(float).T, levels=[0.5, 1.5],
+                        colors="none", hatches=["////"])
+    hatch.set_edgecolor("0.6")
+    hatch.set_linewidth(0)
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=lab) for c, lab in
+               zip(AREA_COLOURS[1:], AREA_LABELS[1:])]
+    handles += [Patch(facecolor=AREA_COLOURS[0], edgecolor="0.6", label=AREA_LABELS[0]),
+                Patch(facecolor="white", edgecolor="0.6", hatch="////",
+                      label="not feasible (slips or stumbles)")]
+    step = abs(angles[1] - angles[0])
+    for name, (colour, label) in LINE_STYLE.items():
+        pts = _first_stride_ok(m.lines.get(name, np.empty((0, 3))), m.height, m.R, name)
+        if pts.size == 0:
+            continue
+        for tr in trace_lines(np.column_stack((pts[:, 0] * vs, np.degrees(pts[:, 1]))), 6 * step):
+            ax.plot(tr[:, 0], tr[:, 1], color=colour, lw=1.8, solid_capstyle="round", zorder=2)
+        handles.append(Line2D([], [], color=colour, lw=1.8,
+                              label=label.format(h=obstacle_height, cof=r.cof)))
+
+    labels = table.data["behavior"]
+    colours = behavior_colours(labels)
+    same = np.abs(y0 - height) <= height_tol
+    groups: dict[tuple, list[int]] = {}
+    for k in np.flatnonzero(have):
+        key = (labels[k], round(float(px[k]), 2), round(float(py[k]), 1), bool(same[k]), sign[k] < 0)
+        groups.setdefault(key, []).append(int(k))
+    for (b, _, _, at_height, mirrored), ks in groups.items():
+        c = colours[b]
+        x, yv = float(np.mean(px[ks])), float(np.mean(py[ks]))
+        ax.plot([x], [yv], "<" if mirrored else "o", ms=10, color=c if at_height else "white",
+                mec=c if not at_height else "black", mew=1.8 if not at_height else 0.8, zorder=5,
+                clip_on=False)
+    # one label per place: the behaviours and stride numbers there
+    places: dict[tuple, list[str]] = {}
+    for (b, xr, ar, at_height, mirrored), ks in groups.items():
+        text = f"{b} {_ranges(ks)}"
+        places.setdefault((xr, ar), []).append(text)
+    for i, ((xr, ar), texts) in enumerate(sorted(places.items())):
+        ax.annotate("\n".join(texts), (xr, ar), xytext=(12, 10 if i % 2 else -16),
+                    textcoords="offset points", fontsize=8, zorder=6,
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
+    handles += [Line2D([], [], marker="o", ms=8, color=c, mec="black", ls="none", label=f"stride: {b}")
+                for b, c in colours.items()]
+    handles += [Line2D([], [], marker="<", ms=8, color="0.5", mec="black", ls="none",
+                       label="backward stride, mirrored (|v0|, -gamma)"),
+                Line2D([], [], marker="o", ms=8, color="white", mec="0.3", mew=1.8, ls="none",
+                       label=f"start height not {height:.3f} m (other map)")]
+    ax.set_xlim(0.0, vmax)
+    ax.set_ylim(angles[0], angles[-1])
+    ax.set_xlabel("start apex speed |$\\dot x_0$| (m/s)")
+    ax.set_ylabel("touchdown angle $\\gamma_{td}$ (deg from vertical, + = foot ahead)")
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5,
+              borderaxespad=0)
+    ax.set_title(f"Strides on the Fig. 7 map at $y_0$ = {height:.4f} m "
+                 f"(mirror rule at the 2nd touchdown)\nm = {r.mass:g} kg, k = {r.stiffness:g} N/m, "
+                 f"$l_0$ = {l0:g} m, R = {r.R:.1f}, CoF = {r.cof:g}", fontsize=11)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _ranges(ks: list[int]) -> str:
+    """[1, 2, 3, 7] -> '#1-3, 7'."""
+    ks = sorted(ks)
+    parts, a = [], ks[0]
+    for p, q in zip(ks, ks[1:] + [None]):
+        if q != p + 1:
+            parts.append(f"{a}" if a == p else f"{a}-{p}")
+            a = q
+    text = ", ".join(parts)
+    if len(text) > 28:
+        text = text[:25] + "..."
+    return f"#{text}"

@@ -1,0 +1,99 @@
+"""The robot parameters the recorded motion implies, to check the robot assumed.
+
+The bags carry no parameter record, but the motion pins most parameters down exactly:
+
+    leg_length  z / cos(gamma) at every touchdown (the leg touches down at rest length)
+    gravity     vz^2 / (2 (z_apex - z)) from each liftoff to the next apex (ballistic flight)
+    stiffness   F / (l0 - l) over the /slip/leg samples in compression (linear spring)
+    mass        energy_J / (g z + v^2 / 2) of the sim's per-stride OK reports on /diagnostics
+    cof         the ``cof`` value of those reports
+
+Each estimate is the median over its samples, with the samples' spread (max - min).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.robot import Robot
+from .events import BagEvents
+
+__all__ = ["Estimate", "implied_robot", "robot_mismatches", "PARAMETERS"]
+
+PARAMETERS = ("mass", "stiffness", "leg_length", "gravity", "cof")
+_UNITS = {"mass": "kg", "stiffness": "N/m", "leg_length": "m", "gravity": "m/s^2", "cof": ""}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A parameter estimate: value (median), samples, spread (max - min), source text."""
+
+    value: float
+    samples: int
+    spread: float
+    source: str
+
+    def to_dict(self) -> dict:
+        return {"value": self.value, "samples": self.samples, "spread": self.spread,
+                "source": self.source}
+
+
+def _estimate(values, source: str) -> Estimate | None:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return None
+    return Estimate(float(np.median(v)), int(v.size), float(v.max() - v.min()), source)
+
+
+def implied_robot(ev: BagEvents, fallback: Robot) -> dict:
+    """Parameter name -> Estimate (or None where the bag cannot tell).  ``fallback``
+    supplies l0 and g to the stiffness and mass estimates where the bag gives none."""
+    out: dict[str, Estimate | None] = {}
+    TD, LO, A = ev.touchdown, ev.liftoff, ev.apex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out["leg_length"] = _estimate(TD.z / np.cos(TD.angle), "touchdown height / cos(angle)")
+        g = []
+        if len(LO) and len(A):
+            i = np.searchsorted(A.t, LO.t, side="right")
+            has = i < len(A)
+            i = i[has]
+            rise = A.z[i] - LO.z[has]
+            same = np.abs(A.vx[i] - LO.vx[has]) <= 1e-6 * (1 + np.abs(LO.vx[has]))
+            use = same & (rise > 1e-4)
+            g = LO.vz[has][use] ** 2 / (2.0 * rise[use])
+        out["gravity"] = _estimate(g, "liftoff -> apex flight")
+    l0 = out["leg_length"].value if out["leg_length"] else fallback.leg_length
+    grav = out["gravity"].value if out["gravity"] else fallback.gravity
+    compression = l0 - ev.leg_length
+    use = compression > 1e-6 * l0
+    out["stiffness"] = _estimate(ev.spring_force[use] / compression[use],
+                                 "/slip/leg spring force / compression")
+    mass, cof = [], []
+    for s in ev.statuses:
+        if s.name == "sim: stride" and s.level == 0:
+            e, z, v = s.number("energy_J"), s.number("apex_height"), s.number("apex_speed")
+            if math.isfinite(e) and math.isfinite(z):
+                mass.append(e / (grav * z + 0.5 * v * v))
+            cof.append(s.number("cof"))
+    out["mass"] = _estimate(mass, "stride reports: energy / (g z + v^2/2)")
+    out["cof"] = _estimate(cof, "stride reports")
+    return {name: out[name] for name in PARAMETERS}
+
+
+def robot_mismatches(implied: dict, robot: Robot, rtol: float = 1e-6) -> list[str]:
+    """One warning per parameter where the bag's value differs from the robot assumed."""
+    out = []
+    for name in PARAMETERS:
+        est = implied.get(name)
+        if est is None:
+            continue
+        assumed = getattr(robot, name)
+        if not math.isclose(est.value, assumed, rel_tol=rtol, abs_tol=1e-12):
+            unit = f" {_UNITS[name]}" if _UNITS[name] else ""
+            out.append(f"robot mismatch: the bag implies {name} = {est.value:.6g}{unit} "
+                       f"({est.source}, {est.samples} samples), the analysis assumes "
+                       f"{assumed:g}{unit}")
+    return out

@@ -1,0 +1,320 @@
+"""Reconstruct the strides of a recorded run from the sim's events.
+
+Stride k runs from apex k (``/slip/apex``) over its touchdown and liftoff to apex k+1.
+Its window is [t_k, t_(k+1)): the first touchdown after t_k and the first liftoff after
+that touchdown, both before t_(k+1), belong to it; so do the first command
+(``/slip/touchdown_angle``) and the first planner prediction (``/slip/prediction``)
+in the window.
+
+Behaviour: the planner publishes ``/slip/behavior`` at the apex whose stride starts
+the new behaviour (beside that stride's command), so a behaviour message recorded in
+the window of stride k names the behaviour of stride k and of the strides after it,
+until the next message; messages recorded before the first apex name the first stride.
+
+Outcome of stride k:
+    <fault>      the sim's ERROR status ("sim: ...", its ``outcome`` value, e.g. slip)
+                 at a time inside the window;
+    ok           touchdown, liftoff and apex k+1 recorded, and apex k+1 continues the
+                 flight from that liftoff (same vx, ahead in the direction of motion,
+                 not below the liftoff height);
+    incomplete   events missing because the recording ends inside the stride;
+    interrupted  events missing or apex k+1 does not continue the stride (a reset);
+    unknown      /slip/touchdown or /slip/liftoff was not recorded at all.
+
+The stride map is re-run here (``slip_ros.model.batch.stride_batch``, all strides in
+one call) from each recorded start apex and touchdown angle; residual = recorded next
+apex - the map's prediction (SI).  Friction ratio: the map's max |F_x|/F_z of the
+stance, and the same over the recorded /slip/ground_force samples of the stance.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model.batch import stride_batch
+from ..model.outcome import Outcome
+from ..model.robot import Robot
+from .classify import area_label, fig7_area, fig7_line, stretches, stride_periods
+from .events import BagEvents
+
+__all__ = ["COLUMNS", "StrideTable", "reconstruct", "UNKNOWN_BEHAVIOR"]
+
+UNKNOWN_BEHAVIOR = "unknown"
+#: relative/absolute tolerance of the flight continuity check (vx in m/s, x and z in m)
+CONTINUITY_TOL = 1e-6
+
+#: column -> (unit, description), in table order
+COLUMNS = {
+    "stride": ("", "stride number in the bag (0 = first recorded apex)"),
+    "t_s": ("s", "sim time of the start apex"),
+    "behavior": ("", "behaviour in force (from /slip/behavior)"),
+    "x_m": ("m", "start apex position"),
+    "speed_mps": ("m/s", "start apex horizontal speed"),
+    "height_m": ("m", "start apex height"),
+    "command_deg": ("deg", "commanded touchdown angle (/slip/touchdown_angle)"),
+    "angle_source": ("", "how the sim chose the angle (command, fallback mirror/hold)"),
+    "touchdown_deg": ("deg", "touchdown angle (/slip/touchdown)"),
+    "liftoff_deg": ("deg", "liftoff angle (/slip/liftoff)"),
+    "stance_time_s": ("s", "liftoff time - touchdown time"),
+    "next_speed_mps": ("m/s", "end apex horizontal speed"),
+    "next_height_m": ("m", "end apex height"),
+    "friction_model": ("", "stride map's max |Fx|/Fz in stance (the CoF it needs)"),
+    "friction_measured": ("", "max |Fx|/Fz over the recorded /slip/ground_force stance samples"),
+    "outcome": ("", "ok, the sim's fault, incomplete, interrupted or unknown"),
+    "area": ("", "Fig. 7 area of the stride: 1, 2, 3, on a border 2/3 or 1/2, 0 = failed"),
+    "line": ("", "Fig. 7 line the stride lies on: first_order, zero_mean, point_reach"),
+    "period": ("", "1: next apex = start apex; 2: apex after next = start apex"),
+    "residual_speed_mps": ("m/s", "recorded - stride map next apex speed"),
+    "residual_height_m": ("m", "recorded - stride map next apex height"),
+    "residual_x_m": ("m", "recorded - stride map apex-to-apex distance"),
+    "planner_residual_speed_mps": ("m/s", "recorded - planner-predicted next apex speed"),
+    "planner_residual_height_m": ("m", "recorded - planner-predicted next apex height"),
+    "notes": ("", "fault messages, refused or late commands"),
+}
+_FLOAT = [c for c in COLUMNS if c not in ("stride", "behavior", "angle_source", "outcome",
+                                          "area", "line", "period", "notes")]
+
+
+@dataclass
+class StrideTable:
+    """The per-stride table (``data``: column -> numpy array or list, COLUMNS order),
+    the behaviour switches and the classified stretches, for the robot assumed."""
+
+    robot: Robot
+    data: dict
+    switches: list = field(default_factory=list)     # dicts: stride, t, from, to
+    stretches: list = field(default_factory=list)    # classify.Stretch
+    model_next_speed: np.ndarray | None = None       # m/s, the stride map's next apex
+    model_next_height: np.ndarray | None = None      # m
+
+    def __len__(self) -> int:
+        return len(self.data["stride"])
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.array([o == "ok" for o in self.data["outcome"]], dtype=bool)
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray(self.data[name])
+
+    def rows(self) -> list[dict]:
+        """One dict per stride (floats; NaN where not defined)."""
+        return [{c: _py(self.data[c][i]) for c in COLUMNS} for i in range(len(self))]
+
+    def behavior_counts(self) -> dict:
+        out: dict[str, int] = {}
+        for b in self.data["behavior"]:
+            out[b] = out.get(b, 0) + 1
+        return out
+
+    def max_residual(self) -> dict:
+        """Largest |residual| of speed (m/s), height (m), x (m), over the ok strides; and
+        the planner's, where predictions were recorded (None when there is nothing)."""
+        out = {}
+        for key in ("residual_speed_mps", "residual_height_m", "residual_x_m",
+                    "planner_residual_speed_mps", "planner_residual_height_m"):
+            a = np.abs(self.column(key).astype(float))
+            a = a[np.isfinite(a)]
+            out[key] = float(a.max()) if a.size else None
+        return out
+
+
+def _py(v):
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+def _first_in(times: np.ndarray, lo: np.ndarray, hi: np.ndarray, closed_lo: bool = False,
+              closed_hi: bool = False) -> np.ndarray:
+    """Index of the first entry of sorted ``times`` after ``lo`` (at or after if
+    closed_lo) and before ``hi`` (at or before if closed_hi), per window; -1 if none."""
+    i = np.searchsorted(times, lo, side="left" if closed_lo else "right")
+    if times.size == 0:
+        return np.full(np.shape(lo), -1)
+    ti = times[np.minimum(i, times.size - 1)]
+    inside = (i < times.size) & ((ti <= hi) if closed_hi else (ti < hi))
+    return np.where(inside, i, -1)
+
+
+def _window_of(t: np.ndarray | list, starts: np.ndarray) -> np.ndarray:
+    """Stride index whose window [t_k, t_(k+1)) holds each time (-1 before the first)."""
+    return np.searchsorted(starts, np.asarray(t, dtype=float), side="right") - 1
+
+
+def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> StrideTable:
+    """The stride table of a bag's events, for ``robot``; period_tol in m/s and m."""
+    A, TD, LO = ev.apex, ev.touchdown, ev.liftoff
+    n = len(A)
+    nan = lambda: np.full(n, np.nan)  # noqa: E731
+    t_next = np.append(A.t[1:], np.inf)
+    d = {c: nan() for c in _FLOAT}
+    d["stride"] = np.arange(n)
+    d["t_s"], d["x_m"], d["speed_mps"], d["height_m"] = A.t.copy(), A.x.copy(), A.vx.copy(), A.z.copy()
+    notes: list[list[str]] = [[] for _ in range(n)]
+
+    # events of each window
+    i_td = _first_in(TD.t, A.t, t_next)
+    has_td = i_td >= 0
+    td_t = np.where(has_td, TD.t[np.maximum(i_td, 0)] if len(TD) else np.nan, np.nan)
+    i_lo = _first_in(LO.t, np.where(has_td, td_t, np.inf), t_next, closed_hi=True)
+    has_lo = i_lo >= 0
+    if len(TD):
+        d["touchdown_deg"][has_td] = np.degrees(TD.angle[i_td[has_td]])
+    if len(LO):
+        lo = i_lo[has_lo]
+        d["liftoff_deg"][has_lo] = np.degrees(LO.angle[lo])
+        d["stance_time_s"][has_lo] = LO.t[lo] - td_t[has_lo]
+    has_next = np.arange(n) + 1 < n
+    d["next_speed_mps"][:-1] = A.vx[1:] if n else []
+    d["next_height_m"][:-1] = A.z[1:] if n else []
+
+    # does apex k+1 continue the flight from the liftoff of stride k?
+    cont = np.zeros(n, dtype=bool)
+    full = has_td & has_lo & has_next
+    if full.any():
+        k = np.flatnonzero(full)
+        lo = i_lo[k]
+        vx_lo, x_lo, z_lo = LO.vx[lo], LO.x[lo], LO.z[lo]
+        vx1, x1, z1 = A.vx[k + 1], A.x[k + 1], A.z[k + 1]
+        tol = CONTINUITY_TOL
+        same_v = np.abs(vx1 - vx_lo) <= tol * (1.0 + np.abs(vx_lo))
+        ahead = (x1 - x_lo) * np.sign(vx_lo) >= -tol * (1.0 + np.abs(x_lo))
+        above = z1 >= z_lo - tol
+        cont[k] = same_v & ahead & above
+
+    # commands, their source, notes and faults (diagnostics)
+    if ev.command_t.size:
+        i_cmd = _first_in(ev.command_t, A.t, t_next, closed_lo=True)
+        sel = i_cmd >= 0
+        d["command_deg"][sel] = np.degrees(ev.command[i_cmd[sel]])
+    source = [""] * n
+    faults: dict[int, str] = {}
+    fault_text: dict[int, list[str]] = {}
+    for s in ev.statuses:
+        when = s.number("fail_time")
+        when = s.t if not math.isfinite(when) else when
+        k = int(_window_of([when], A.t)[0]) if n else -1
+        if s.level >= 2 and s.name.startswith("sim"):
+            if k < 0:
+                continue
+            faults.setdefault(k, s.values.get("outcome", "error"))
+            texts = fault_text.setdefault(k, [])
+            if s.message not in texts:
+                texts.append(s.message)
+        elif s.name == "sim: command" and k >= 0:
+            if s.level == 0 and not source[k]:
+                source[k] = "command"
+            elif s.level == 1:
+                if "fallback" in s.values:
+                    source[k] = f"fallback {s.values['fallback']}"
+                if s.message.startswith("late command") and k > 0:
+                    k -= 1                         # reported at the apex after its stride
+                notes[k].append(f"sim: {s.message} ({s.values.get('reason', '')})".replace(" ()", ""))
+        elif s.level >= 1 and s.name.startswith("planner") and k >= 0:
+            notes[k].append(f"planner: {s.message}")
+    for k, texts in fault_text.items():
+        notes[k] = texts + notes[k]
+
+    # outcome
+    covered = min((track.t[-1] for track in (A, TD, LO) if len(track)), default=-np.inf)
+    unrecorded = [t for t in ("/slip/touchdown", "/slip/liftoff") if t not in ev.types]
+    outcome = []
+    for k in range(n):
+        if unrecorded and k not in faults:
+            outcome.append("unknown")              # the bag cannot tell
+        elif k in faults:
+            outcome.append(str(faults[k]))
+        elif full[k] and cont[k]:
+            outcome.append("ok")
+        elif t_next[k] > covered or not has_next[k]:
+            outcome.append("incomplete")
+        else:
+            outcome.append("interrupted")
+    d["outcome"] = outcome
+    ok = np.array([o == "ok" for o in outcome], dtype=bool)
+    for c in ("next_speed_mps", "next_height_m"):
+        d[c][~ok] = np.nan
+
+    # behaviour of each stride
+    label = [None] * n
+    for tb, name in ev.behaviors:
+        k = max(int(_window_of([tb], A.t)[0]), 0) if n else -1
+        if k >= 0:
+            label[k] = name
+    current = UNKNOWN_BEHAVIOR
+    for k in range(n):
+        current = label[k] if label[k] is not None else current
+        label[k] = current
+    d["behavior"] = label
+    switches = [{"stride": k, "t_s": float(A.t[k]), "from": label[k - 1], "to": label[k]}
+                for k in range(1, n) if label[k] != label[k - 1]]
+
+    # stride map from each start apex and touchdown angle (the command where no touchdown)
+    angle = np.radians(np.where(np.isfinite(d["touchdown_deg"]), d["touchdown_deg"], d["command_deg"]))
+    vs, l0 = robot.velocity_scale, robot.leg_length
+    valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi) & np.isfinite(A.vx)
+             & np.isfinite(A.z) & (A.z > 0))
+    model_v, model_z = nan(), nan()
+    if valid.any():
+        v = np.flatnonzero(valid)
+        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R)
+        d["friction_model"][v] = b.friction_ratio
+        model_v[v] = b.apex_speed * vs
+        model_z[v] = b.apex_height * l0
+        fine = ok[v] & (b.outcome == Outcome.OK)
+        k = v[fine]
+        d["residual_speed_mps"][k] = A.vx[k + 1] - model_v[k]
+        d["residual_height_m"][k] = A.z[k + 1] - model_z[k]
+        d["residual_x_m"][k] = (A.x[k + 1] - A.x[k]) - b.apex_x[fine] * l0
+        for j, kk in enumerate(v):
+            o = Outcome(int(b.outcome[j]))
+            if o != Outcome.OK and outcome[kk] == "ok":
+                notes[kk].append(f"stride map predicts {o.label}, the sim reached the next apex")
+            elif math.isfinite(b.friction_ratio[j]) and b.friction_ratio[j] > robot.cof:
+                notes[kk].append(f"needs CoF {b.friction_ratio[j]:.3f} > {robot.cof:g} of the assumed robot")
+
+    # measured friction ratio over the stance samples
+    if ev.force_t.size:
+        for k in np.flatnonzero(has_td & has_lo):
+            lo_t = LO.t[i_lo[k]]
+            a, b_ = np.searchsorted(ev.force_t, [td_t[k], lo_t], side="left")
+            b_ = np.searchsorted(ev.force_t, lo_t, side="right")
+            fx, fz = ev.force_x[a:b_], ev.force_z[a:b_]
+            pos = fz > 0
+            if pos.any():
+                d["friction_measured"][k] = float(np.max(np.abs(fx[pos]) / fz[pos]))
+
+    # the planner's own prediction
+    P = ev.prediction
+    if len(P):
+        i_p = _first_in(P.t, A.t, t_next, closed_lo=True)
+        k = np.flatnonzero((i_p >= 0) & ok)
+        d["planner_residual_speed_mps"][k] = A.vx[k + 1] - P.vx[i_p[k]]
+        d["planner_residual_height_m"][k] = A.z[k + 1] - P.z[i_p[k]]
+
+    # classification
+    start = np.column_stack((A.vx, A.z))
+    end = np.column_stack((d["next_speed_mps"], d["next_height_m"]))
+    area = fig7_area(A.vx, d["next_speed_mps"])
+    fault = np.array([o not in ("ok", "incomplete", "interrupted", "unknown") for o in outcome],
+                     dtype=bool)
+    area[fault] = 0
+    line = [name if o else "" for name, o in zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok)]
+    d["area"] = [area_label(a, l) for a, l in zip(area, line)]
+    d["line"] = line
+    period = stride_periods(start, end, ok, period_tol).astype(float)
+    period[~ok] = np.nan
+    period[period == 0] = np.nan
+    d["period"] = [int(p) if np.isfinite(p) else math.nan for p in period]
+    d["angle_source"] = source
+    d["notes"] = ["; ".join(x) for x in notes]
+    t_end = np.where(ok, t_next, np.nan)
+    parts = stretches(label, ok, start, end, A.t, t_end, period_tol)
+    data = {c: d[c] for c in COLUMNS}
+    return StrideTable(robot=robot, data=data, switches=switches, stretches=parts,
+                       model_next_speed=model_v, model_next_height=model_z)

@@ -1,0 +1,197 @@
+"""`analyze`: offline analysis of a recorded bag (directory or .mcap), without ROS.
+
+Reconstructs every stride from the sim's events (apex -> touchdown -> liftoff -> apex)
+into a table (behaviour in force, touchdown/liftoff angles, apex speed and height,
+stance time, friction ratios, outcome, Fig. 7 area, periodicity, residuals against the
+stride map re-run here and against the planner's /slip/prediction), lists the behaviour
+switches and the periodicity of each stretch, and writes strides.csv, analysis.json and
+PNG plots to --out (default: BAG_analysis next to the bag).
+
+The robot is not recorded in the bag: give it with --mass ... (default: the paper's
+robot) or take it from the motion with --robot-from-bag; the parameters the motion
+implies are always checked against the robot assumed.  A truncated bag (writer killed)
+is analysed as far as it was recovered.  Problems are printed one line each on stderr.
+Exit status: 0 when something was analysed (strides; or, without /slip/apex, the body
+path and the robot the motion implies), 1 when the bag was read but holds nothing to
+analyse, 2 when it cannot be read or the options are bad.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from ..analysis.events import EVENT_TOPICS, read_events
+from ..analysis.report import summary, text_report, write_csv, write_json
+from ..analysis.robot import PARAMETERS, implied_robot, robot_mismatches
+from ..analysis.strides import reconstruct
+from ..bag import BagError, BagReader
+from ..commands.robot_args import add_robot_args, fail, parser, print_json, robot_from_args
+from ..model.robot import PAPER_ROBOT, Robot
+
+__all__ = ["main", "default_output"]
+
+
+def default_output(bag: Path) -> Path:
+    """BAG_analysis beside the bag (directory DIR -> DIR_analysis, FILE.mcap -> FILE_analysis)."""
+    bag = Path(bag)
+    name = bag.name if bag.is_dir() else bag.stem
+    return bag.parent / f"{name or 'bag'}_analysis"
+
+
+def _strip_ros_args(argv: list[str]) -> list[str]:
+    """Drop ``--ros-args ... [--]`` sections (a launch file may append them)."""
+    out, skipping = [], False
+    for a in argv:
+        if a == "--ros-args":
+            skipping = True
+        elif skipping and a == "--":
+            skipping = False
+        elif not skipping:
+            out.append(a)
+    return out
+
+
+def positive(text: str) -> float:
+    """argparse type: a positive finite float."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(text)
+    return value
+
+
+def _parser(prog: str):
+    p = parser(prog, "Offline analysis of a recorded slip_ros bag (directory or .mcap), without "
+                     "ROS: per-stride table, behaviours, periodicity, residuals, plots.")
+    p.add_argument("bag", help="bag directory (with metadata.yaml) or a single .mcap file")
+    p.add_argument("--out", default=None, help="output directory (default: BAG_analysis beside the bag)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
+    add_robot_args(p)
+    p.add_argument("--robot-from-bag", action="store_true",
+                   help="use the robot the recorded motion implies instead of --mass ... "
+                        "(needs touchdowns, flights, /slip/leg and the sim's stride reports)")
+    p.add_argument("--period-tol", type=positive, default=1e-4,
+                   help="apexes equal within this (m/s and m) for periodicity and the Fig. 7 lines")
+    p.add_argument("--warn-residual", type=positive, default=1e-5,
+                   help="warn when a stride map residual exceeds this (m/s or m)")
+    p.add_argument("--map-grid", type=int, default=120, help="Fig. 7 map points per axis")
+    p.add_argument("--obstacle-height", type=positive, default=0.1,
+                   help="obstacle height of the map's dark green line, m")
+    return p
+
+
+def main(args=None, prog=None) -> int:
+    prog = prog or "analyze"
+    argv = _strip_ros_args(list(sys.argv[1:] if args is None else args))
+    opts = _parser(prog).parse_args(argv)
+    if opts.map_grid < 10:
+        return fail(prog, f"--map-grid must be at least 10, got {opts.map_grid}")
+    try:
+        robot = robot_from_args(opts)
+    except ValueError as exc:
+        return fail(prog, f"bad robot: {exc}")
+    source = ("the paper's robot (defaults)" if robot.same_as(PAPER_ROBOT)
+              else "from the command line")
+
+    try:
+        reader = BagReader(opts.bag)
+        ev = read_events(reader)
+    except BagError as exc:
+        return fail(prog, str(exc))
+    except Exception as exc:  # an unreadable file the reader did not anticipate
+        return fail(prog, f"{opts.bag}: cannot read the bag ({type(exc).__name__}: {exc})")
+
+    errors: list[str] = []
+    warnings: list[str] = list(ev.warnings)
+    if ev.truncated:
+        warnings.insert(0, f"truncated bag, analysed what was recovered: {ev.reason}")
+        print(f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered "
+              f"({ev.reason})", file=sys.stderr)
+    implied = implied_robot(ev, robot)
+    if opts.robot_from_bag:
+        missing = [k for k in PARAMETERS if implied[k] is None]
+        if missing:
+            return fail(prog, f"{ev.path}: --robot-from-bag: the bag does not determine "
+                              f"{', '.join(missing)} (give them with the robot options instead)")
+        try:
+            robot = Robot(**{k: implied[k].value for k in PARAMETERS})
+        except ValueError as exc:
+            return fail(prog, f"{ev.path}: --robot-from-bag: {exc}")
+        source = "implied by the bag"
+    else:
+        warnings += robot_mismatches(implied, robot)
+
+    table = None
+    missing = [t for t in EVENT_TOPICS if t not in ev.types]
+    empty = [t for t in EVENT_TOPICS if t in ev.types and not ev.has(t)]
+    topics = ", ".join(sorted(ev.counts)) or "none"
+    if "/slip/apex" in missing or "/slip/apex" in empty:
+        what = "no topic" if "/slip/apex" in missing else "no messages on"
+        errors.append(f"{ev.path}: {what} /slip/apex in the bag (has {topics}): cannot "
+                      "reconstruct strides")
+    else:
+        if missing:
+            errors.append(f"{ev.path}: no topic {', '.join(missing)} in the bag (has {topics}): "
+                          "stride outcomes, angles and residuals unknown")
+        table = reconstruct(ev, robot, opts.period_tol)
+        res = table.max_residual()
+        big = [f"{k.replace('residual_', '').replace('_mps', '').replace('_m', '')} "
+               f"{v:.3g} {'m/s' if k.endswith('mps') else 'm'}"
+               for k, v in res.items() if v is not None and not k.startswith("planner")
+               and v > opts.warn_residual]
+        if big:
+            warnings.append(f"large residuals against the stride map ({', '.join(big)} > "
+                            f"{opts.warn_residual:g}): the bag was probably recorded with "
+                            f"another robot than {robot.describe()}")
+        for r in table.rows():
+            if r["outcome"] not in ("ok", "incomplete", "unknown"):
+                warnings.append(f"stride {r['stride']} (t={r['t_s']:.3f} s): {r['outcome']}"
+                                + (f": {r['notes']}" if r["notes"] else ""))
+        if "unknown" in table.behavior_counts():
+            warnings.append("no /slip/behavior before some strides: their behaviour is unknown")
+
+    out_dir = Path(opts.out) if opts.out else default_output(Path(opts.bag))
+    written: dict[str, str] = {}
+    analysed = table is not None and len(table) > 0
+    # without strides, the path and the implied robot are still something analysed
+    anything = analysed or len(ev.state) > 0 or any(v is not None for v in implied.values())
+    if anything:
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            return fail(prog, f"cannot create the output directory {out_dir}: {exc}")
+    if analysed:
+        written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
+    if not opts.no_plots and (analysed or len(ev.state)):
+        from ..analysis.plots import plot_apexes, plot_map, plot_path
+        written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
+        if analysed:
+            written["apex_plot"] = str(plot_apexes(table, out_dir / "apexes.png"))
+            try:
+                written["map_plot"] = str(plot_map(table, out_dir / "behavior_map.png",
+                                                   grid=opts.map_grid,
+                                                   obstacle_height=opts.obstacle_height))
+            except ValueError as exc:         # e.g. a start apex the map cannot be made for
+                errors.append(f"Fig. 7 map not drawn: {exc}")
+    info = summary(ev, table, robot, source, implied, warnings, errors)
+    if anything:
+        written["json"] = str(out_dir / "analysis.json")
+        info["outputs"] = written
+        write_json(info, table, out_dir / "analysis.json")
+    else:
+        info["outputs"] = {}
+
+    for e in errors:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+    if opts.json:
+        print_json(info)
+    else:
+        print(text_report(info, table))
+        if written:
+            print("wrote: " + ", ".join(written.values()))
+    return 0 if anything else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
