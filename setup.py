@@ -12,8 +12,8 @@ from setuptools import find_packages, setup
 
 PACKAGE = "slip_ros"
 NODES = ["sim", "planner", "recorder", "replay", "analyze", "bringup"]
-ROS_WHEELS = [line.strip() for line in open(os.path.join(os.path.dirname(__file__) or ".",
-                                                           "requirements-ros.txt"))
+HERE = os.path.dirname(os.path.realpath(__file__))    # colcon --symlink-install links setup.py
+ROS_WHEELS = [line.strip() for line in open(os.path.join(HERE, "requirements-ros.txt"))
               if line.strip() and not line.startswith("#")]
 
 scripts = ["slip-ros = slip_ros.cli:main"]

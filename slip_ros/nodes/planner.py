@@ -48,8 +48,11 @@ from .common import ROBOT_PARAMS, declare_robot_parameters, event_qos, leg_angle
 
 __all__ = ["Planner", "main"]
 
-#: apex states closer than this to the prediction (m/s and m) use the command planned ahead
-MATCH_TOLERANCE = 1e-6
+#: apex states closer than this to the prediction (m/s and m) use the command planned ahead.
+#: The prediction (batch map) and the sim (solve_ivp) agree to ~1e-10; a looser tolerance
+#: would let a command planned for a slightly different apex drift on the neutrally stable
+#: fixed points.
+MATCH_TOLERANCE = 2e-9
 
 
 class Planner(Node):
@@ -174,10 +177,10 @@ class Planner(Node):
                     self._report(msg, f"no command for this apex ({exc.reason}): {exc}")
                     self._next = None
                     return
+            self._publish_behavior(command.behavior)
             self._angle_pub.publish(Float64(data=command.angle))
             self.latencies.append(time.perf_counter() - received)
             self.commands += 1
-            self._publish_behavior(command.behavior)
             self._publish_prediction(msg, command)
             self._state = after
             self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
