@@ -26,6 +26,7 @@ import math
 import sys
 import threading
 import time
+from collections import OrderedDict
 
 import rclpy
 import rclpy.utilities
@@ -87,6 +88,7 @@ class Planner(Node):
         self._next = None           # (speed, height, liftoff angle) predicted for the next apex
         self._ahead = None          # (command, state after) planned for self._next
         self._last_liftoff = None
+        self._memo = OrderedDict()  # see _plan
         self._setting_behavior = False
         self.latencies = []         # s, apex received -> command published
         self.commands = 0
@@ -117,7 +119,7 @@ class Planner(Node):
                 return False, f"{behavior}: no apex received from the sim yet, nothing to plan from"
             speed, height, liftoff = self._next
             try:
-                planned = step(self.table, new, speed, height, liftoff)
+                planned = self._plan(new, speed, height, liftoff)
             except PlanError as exc:
                 return False, f"{behavior} refused ({exc.reason}): {exc}; still {self._state.label}"
             self._ahead = planned
@@ -172,7 +174,7 @@ class Planner(Node):
                 command, after = ahead
             else:
                 try:
-                    command, after = step(self.table, self._state, speed, height, self._last_liftoff)
+                    command, after = self._plan(self._state, speed, height, self._last_liftoff)
                 except PlanError as exc:
                     self._report(msg, f"no command for this apex ({exc.reason}): {exc}")
                     self._next = None
@@ -186,9 +188,23 @@ class Planner(Node):
             self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
             self._last_liftoff = None
             try:                                   # plan the next apex now, from the prediction
-                self._ahead = step(self.table, after, *self._next)
+                self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
+
+    def _plan(self, state: SequencerState, speed: float, height: float, liftoff):
+        """behaviors.step, memoised on the apex quantised to MATCH_TOLERANCE: in steady
+        running (and shuttling) the same apexes recur, and so do their commands."""
+        q = lambda x: None if x is None else round(x / MATCH_TOLERANCE)  # noqa: E731
+        key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None)
+        if key in self._memo:
+            self._memo.move_to_end(key)
+            return self._memo[key]
+        result = step(self.table, state, speed, height, liftoff)
+        self._memo[key] = result
+        if len(self._memo) > 256:
+            self._memo.popitem(last=False)
+        return result
 
     def _matches(self, speed, height) -> bool:
         return (self._next is not None and abs(speed - self._next[0]) <= MATCH_TOLERANCE
