@@ -186,7 +186,8 @@ class _McapFile:
                     break
                 pos = body + length
         if self.header is None:
-            raise BagError(f"{self.path}: MCAP file without a header record")
+            raise BagError(f"{self.path}: truncated MCAP file: no complete header record "
+                           f"({size} bytes), nothing to recover")
         for cid in self.channels:
             self.counts.setdefault(cid, 0)
         if self.truncated:

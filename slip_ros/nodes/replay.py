@@ -1,0 +1,361 @@
+"""Replay node: republish a recorded bag with its original timing.
+
+Messages are published serialized (the recorded CDR bytes, never re-encoded) in
+log-time order; message ``k`` goes out at wall time
+``t_start + (log_time_k - log_time_first) / rate``.  ``start_offset`` (s) skips the
+first seconds of the bag, ``loop`` starts over at the end, ``topics`` selects
+topics (default: all).
+
+``/clock``: if the bag has ``/clock`` and it is replayed, the recorded clock
+messages are republished as they are; otherwise the node generates ``/clock`` from
+the log times (bags recorded by slip_ros carry simulation time there): one tick
+before every message with a newer log time, and ticks at ``clock_frequency`` Hz
+(bag time, interpolated) while waiting between messages.  Nodes with
+``use_sim_time:=true`` then follow the replayed time.
+
+QoS: each topic is offered as its publishers offered it when it was recorded
+(``offered_qos_profiles``): reliability, durability (transient-local where it
+was), deadline, lifespan, liveliness.  History is KEEP_LAST with the recorded depth
+for transient-local topics (1 when the middleware did not report it) and at least
+1000 for volatile ones, so bursts of messages with the same time stamp are not
+overwritten before they are sent.  Mixed offers fall back to reliable volatile (with
+a warning), like ``ros2 bag play``.
+
+The process ends after the last message (unless ``loop``), once subscribers have
+acknowledged it (up to 5 s).
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+
+from slip_ros.bag import BagError, BagReader, QosProfile
+from slip_ros.bag.qos import INFINITE, UNSPECIFIED
+from slip_ros.nodes.recorder import message_class
+from slip_ros.topics import LATCHED_TOPICS
+
+__all__ = ["Replay", "main", "publisher_qos"]
+
+CLOCK_TOPIC = "/clock"
+_MIN_VOLATILE_DEPTH = 1000
+_ACK_TIMEOUT_S = 5.0
+
+
+def _rclpy_duration(d: tuple[int, int]) -> Duration | None:
+    if d in (INFINITE, UNSPECIFIED):
+        return None  # leave the rmw default (infinite)
+    return Duration(seconds=d[0], nanoseconds=d[1])
+
+
+def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfile, str | None]:
+    """QoS to republish ``topic`` with, from the profiles recorded for it.
+
+    Returns (profile, warning or None)."""
+    warning = None
+    if not offers:
+        latched = topic in LATCHED_TOPICS
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                          depth=1 if latched else _MIN_VOLATILE_DEPTH,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                          else DurabilityPolicy.VOLATILE), None
+    ref = offers[0]
+    same = all((o.reliability, o.durability, o.deadline, o.liveliness,
+                o.liveliness_lease_duration) ==
+               (ref.reliability, ref.durability, ref.deadline, ref.liveliness,
+                ref.liveliness_lease_duration) for o in offers)
+    if not same:
+        warning = (f"{topic}: recorded publishers offered different QoS; replaying reliable "
+                   "volatile")
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=_MIN_VOLATILE_DEPTH,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE), warning
+    latched = ref.durability == "transient_local"
+    depth = max((o.depth for o in offers if o.history == "keep_last"), default=0)
+    if latched:
+        depth = depth or 1
+    else:
+        depth = max(depth, _MIN_VOLATILE_DEPTH)
+    reliability = {"best_effort": ReliabilityPolicy.BEST_EFFORT}.get(
+        ref.reliability, ReliabilityPolicy.RELIABLE)
+    kwargs = {}
+    for name in ("deadline", "lifespan", "liveliness_lease_duration"):
+        value = _rclpy_duration(getattr(ref, name))
+        if value is not None:
+            kwargs[name] = value
+    if ref.liveliness == "manual_by_topic":
+        kwargs["liveliness"] = LivelinessPolicy.MANUAL_BY_TOPIC
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE, **kwargs), warning
+
+
+class Replay(Node):
+    """Republish a bag; parameters: bag, rate, start_offset, loop, topics, delay,
+    wait_for_subscribers, clock, clock_frequency (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("replay", **kwargs)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        ro = {"read_only": True}
+        self.declare_parameter("bag", "", ParameterDescriptor(
+            description="bag directory or .mcap file to replay", **ro))
+        self.declare_parameter("rate", 1.0, ParameterDescriptor(
+            description="replay speed factor (2.0: twice as fast)",
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)], **ro))
+        self.declare_parameter("start_offset", 0.0, ParameterDescriptor(
+            description="skip this much of the beginning of the bag, s (log time)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)], **ro))
+        self.declare_parameter("loop", False, ParameterDescriptor(
+            description="start over at the end of the bag", **ro))
+        self.declare_parameter("topics", [""], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description="topics to replay; empty: all", **ro))
+        self.declare_parameter("delay", 0.5, ParameterDescriptor(
+            description="wait before the first message (discovery), s",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)], **ro))
+        self.declare_parameter("wait_for_subscribers", False, ParameterDescriptor(
+            description="before starting, wait (up to 30 s) until every topic has a subscriber",
+            **ro))
+        self.declare_parameter("clock", True, ParameterDescriptor(
+            description="generate /clock from log times when the bag's /clock is not replayed",
+            **ro))
+        self.declare_parameter("clock_frequency", 100.0, ParameterDescriptor(
+            description="generated /clock ticks between messages, Hz of bag time",
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=10000.0)], **ro))
+
+        path = self.get_parameter("bag").value
+        if not path:
+            raise ValueError("parameter 'bag' is required (the bag directory or .mcap file)")
+        self.reader = BagReader(path)
+        if self.reader.truncated:
+            self.get_logger().warning(f"replaying a recovered bag: {self.reader.reason}")
+        wanted = [t for t in self.get_parameter("topics").value if t]
+        unknown = sorted(set(wanted) - set(self.reader.topics))
+        if unknown:
+            raise ValueError(f"topic(s) {', '.join(unknown)} not in bag {path} (it has "
+                             f"{', '.join(sorted(self.reader.topics))})")
+        self.rate = self.get_parameter("rate").value
+        self.loop = self.get_parameter("loop").value
+        self.delay = self.get_parameter("delay").value
+        self.clock_period_ns = int(1e9 / self.get_parameter("clock_frequency").value)
+        names = wanted or sorted(self.reader.topics)
+        self.publishers_by_topic = {}
+        for name in names:
+            info = self.reader.topics[name]
+            try:
+                cls = message_class(info.type)
+            except (ImportError, ValueError) as exc:
+                if wanted:
+                    raise
+                self.get_logger().warning(f"not replaying {name}: {exc}")
+                continue
+            qos, warning = publisher_qos(name, info.offered_qos_profiles)
+            if warning:
+                self.get_logger().warning(warning)
+            self.publishers_by_topic[name] = self.create_publisher(cls, name, qos)
+        self.generate_clock = (self.get_parameter("clock").value
+                               and CLOCK_TOPIC not in self.publishers_by_topic)
+        self._clock_pub = None
+        if self.generate_clock:
+            self._clock_pub = self.create_publisher(
+                Clock, CLOCK_TOPIC, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        start = self.reader.start_ns + int(round(self.get_parameter("start_offset").value * 1e9))
+        self.start_ns = start
+        self.published = {name: 0 for name in self.publishers_by_topic}
+        self.clock_ticks = 0
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
+        self.get_logger().info(
+            f"replaying {len(self.publishers_by_topic)} topic(s) of {path} "
+            f"({self.reader.message_count} messages, {self.reader.duration_ns * 1e-9:.3f} s) "
+            f"at rate {self.rate}" + (", looping" if self.loop else "")
+            + (", generating /clock" if self.generate_clock else ""))
+        self._wait_for_subscribers = self.get_parameter("wait_for_subscribers").value
+
+    # -- parameters ---------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        for p in params:
+            if p.name == "topics":
+                for t in p.value:
+                    if t and not t.startswith("/"):
+                        return SetParametersResult(
+                            successful=False, reason=f"topics: {t!r} is not an absolute name")
+        return SetParametersResult(successful=True)
+
+    # -- playback -----------------------------------------------------------------------
+    def start(self) -> None:
+        """Start publishing (in a background thread)."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop publishing and wait for the thread; idempotent."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def _publish_clock(self, t_ns: int) -> None:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        self._clock_pub.publish(msg)
+        self.clock_ticks += 1
+
+    def _sleep_until(self, wall_t0: float, bag_t0: int, target_ns: int, last_clock_ns: int) -> int:
+        """Sleep until bag time ``target_ns``; generated clock ticks meanwhile.  Returns the
+        last published clock time."""
+        while not self._stop.is_set():
+            now_bag = bag_t0 + int((time.monotonic() - wall_t0) * self.rate * 1e9)
+            if now_bag >= target_ns:
+                return last_clock_ns
+            wake = target_ns
+            if self.generate_clock:
+                next_tick = last_clock_ns + self.clock_period_ns
+                if next_tick <= now_bag:
+                    last_clock_ns = now_bag
+                    self._publish_clock(now_bag)
+                    next_tick = now_bag + self.clock_period_ns
+                wake = min(wake, next_tick)
+            time.sleep(max(0.0, min((wake - now_bag) / (self.rate * 1e9), 0.1)))
+        return last_clock_ns
+
+    def _wait_for_discovery(self) -> None:
+        if self._wait_for_subscribers:
+            deadline = time.monotonic() + 30.0
+            while not self._stop.is_set() and time.monotonic() < deadline:
+                if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+                    break
+                time.sleep(0.02)
+            else:
+                if not self._stop.is_set():
+                    missing = [n for n, p in self.publishers_by_topic.items()
+                               if p.get_subscription_count() == 0]
+                    self.get_logger().warning(f"no subscriber after 30 s on {', '.join(missing)}")
+        end = time.monotonic() + self.delay
+        while not self._stop.is_set() and time.monotonic() < end:
+            time.sleep(min(0.05, end - time.monotonic()))
+
+    def _run(self) -> None:
+        try:
+            self._wait_for_discovery()
+            topics = list(self.publishers_by_topic)
+            while not self._stop.is_set():
+                wall_t0 = time.monotonic()
+                last_clock = self.start_ns - self.clock_period_ns
+                for m in self.reader.messages(topics, start_ns=self.start_ns):
+                    last_clock = self._sleep_until(wall_t0, self.start_ns, m.log_time_ns,
+                                                   last_clock)
+                    if self._stop.is_set():
+                        break
+                    if self.generate_clock and m.log_time_ns > last_clock:
+                        self._publish_clock(m.log_time_ns)
+                        last_clock = m.log_time_ns
+                    self.publishers_by_topic[m.topic].publish(m.data)
+                    self.published[m.topic] += 1
+                if not self.loop:
+                    break
+            for pub in self.publishers_by_topic.values():
+                pub.wait_for_all_acked(Duration(seconds=_ACK_TIMEOUT_S))
+        except BaseException as exc:  # reported by main / the owner
+            self.error = exc
+            self.get_logger().error(f"replay failed: {exc}")
+        finally:
+            self.done.set()
+
+    def destroy_node(self):
+        self.stop()
+        super().destroy_node()
+
+
+def _parse(argv: list[str], prog: str | None) -> list[Parameter]:
+    parser = argparse.ArgumentParser(
+        prog=prog, description="Republish a rosbag2 MCAP bag with its original timing "
+        "(and /clock). ROS arguments go after --ros-args.")
+    parser.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    parser.add_argument("--rate", type=float, default=None, help="speed factor (default 1)")
+    parser.add_argument("--start-offset", type=float, default=None, metavar="S",
+                        help="skip the first S seconds of the bag")
+    parser.add_argument("--loop", action="store_true", help="start over at the end")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
+    parser.add_argument("--delay", type=float, default=None, metavar="S",
+                        help="wait before the first message (default 0.5 s)")
+    parser.add_argument("--wait-for-subscribers", action="store_true",
+                        help="wait until every topic has a subscriber before starting")
+    parser.add_argument("--no-clock", action="store_true",
+                        help="do not generate /clock when the bag's /clock is not replayed")
+    parser.add_argument("--clock-frequency", type=float, default=None, metavar="HZ",
+                        help="generated /clock rate between messages (default 100 Hz)")
+    ns = parser.parse_args(argv)
+    params = [Parameter("bag", value=ns.bag)]
+    for name, value in (("rate", ns.rate), ("start_offset", ns.start_offset),
+                        ("topics", ns.topics), ("delay", ns.delay),
+                        ("clock_frequency", ns.clock_frequency)):
+        if value is not None:
+            params.append(Parameter(name, value=value))
+    if ns.loop:
+        params.append(Parameter("loop", value=True))
+    if ns.wait_for_subscribers:
+        params.append(Parameter("wait_for_subscribers", value=True))
+    if ns.no_clock:
+        params.append(Parameter("clock", value=False))
+    return params
+
+
+def main(args=None, prog=None) -> int:
+    argv = list(sys.argv if args is None else [prog or "replay", *args])
+    overrides = _parse(remove_ros_args(argv)[1:], prog)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        try:
+            node = Replay(parameter_overrides=overrides)
+        except (BagError, ValueError, ImportError) as exc:
+            print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
+            return 2
+        except Exception as exc:  # rclpy parameter exceptions (out of range, wrong type)
+            print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
+            return 2
+        stop = threading.Event()
+
+        def on_signal(signum, frame):
+            stop.set()
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        node.start()
+        try:
+            while rclpy.ok() and not stop.is_set() and not node.done.is_set():
+                rclpy.spin_once(node, timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        node.stop()
+        total = sum(node.published.values())
+        node.get_logger().info(f"published {total} message(s)"
+                               + (f" and {node.clock_ticks} /clock tick(s)"
+                                  if node.generate_clock else ""))
+        return 1 if node.error is not None else 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""The recorder node as its own process, fed over real DDS by publishers in this process.
+
+Checked: every published message is in the bag (counts and bytes), latched messages
+published before the recorder started are recorded, log times are the header stamps
+or the simulation clock, SIGINT / SIGTERM / the stop service give complete indexed
+bags, kill -9 leaves a file BagReader recovers, bad parameters are refused.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+import rclpy  # noqa: E402
+from mcap.reader import make_reader  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64, String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+
+from slip_ros.bag import BagReader  # noqa: E402
+
+N = 600  # messages per topic and run
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
+LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _quiet_domain(name):
+    """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
+    visible (other test runs on this machine may be using some domains)."""
+    rng = random.SystemRandom()
+    for _ in range(8):
+        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node(name, context=context)
+        time.sleep(0.5)  # discovery of whatever else lives in this domain
+        if node.get_node_names() == [name]:
+            return context, node
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    raise RuntimeError("no quiet ROS domain found among 8 random ones")
+
+
+@pytest.fixture(scope="module")
+def node():
+    old = os.environ.get("ROS_DOMAIN_ID")
+    context, n = _quiet_domain("recorder_test_publisher")
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=context)
+    if old is None:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+    else:
+        os.environ["ROS_DOMAIN_ID"] = old
+
+
+class Publishers:
+    """Publishers like the simulator's: stamped Odometry, /clock, an unstamped Float64 and
+    the latched behaviour."""
+
+    def __init__(self, node):
+        self.node = node
+        self.clock = node.create_publisher(Clock, "/clock", KEEP_ALL)
+        self.state = node.create_publisher(Odometry, "/slip/state", KEEP_ALL)
+        self.angle = node.create_publisher(Float64, "/slip/touchdown_angle", KEEP_ALL)
+        self.behavior = node.create_publisher(String, "/slip/behavior", LATCH)
+        self.sent: dict[str, list[bytes]] = {}
+        self.clock_times: list[int] = []
+        self.warmup = 0  # messages per topic sent only to complete the DDS matching
+        self.latched_after: list[int] = []  # ticks published before each latch()
+        self.t_ns = 5_000_000_000  # sim time starts at 5 s
+
+    def all(self):
+        return [self.clock, self.state, self.angle, self.behavior]
+
+    def send(self, pub, topic, msg):
+        data = serialize_message(msg)  # publish the bytes: the test knows them exactly
+        pub.publish(data)
+        self.sent.setdefault(topic, []).append(data)
+
+    def latch(self, text):
+        self.latched_after.append(len(self.clock_times))
+        self.send(self.behavior, "/slip/behavior", String(data=text))
+
+    def burst(self, n):
+        for i in range(n):
+            self.t_ns += 1_000_000
+            c = Clock()
+            c.clock.sec, c.clock.nanosec = divmod(self.t_ns, 1_000_000_000)
+            self.send(self.clock, "/clock", c)
+            self.clock_times.append(self.t_ns)
+            o = Odometry()
+            o.header.stamp = c.clock
+            o.header.frame_id = "world"
+            o.pose.pose.position.x = i * 0.001
+            self.send(self.state, "/slip/state", o)
+            self.send(self.angle, "/slip/touchdown_angle", Float64(data=i * 1e-3))
+        for p in self.all():
+            assert p.wait_for_all_acked(Duration(seconds=20))
+
+    def destroy(self):
+        for p in self.all():
+            self.node.destroy_publisher(p)
+
+
+def start_recorder(out: Path, *args, log: Path):
+    cmd = [sys.executable, "-m", "slip_ros.nodes.recorder", *args]
+    if out is not None:
+        cmd += ["--ros-args", "-p", f"output:={out}"]
+    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                            env=dict(os.environ))
+
+
+def wait_matched(pubs: Publishers, proc, log: Path, timeout=30.0):
+    """Until the recorder's subscriptions matched (the time source's /clock one too)."""
+    need = {pubs.clock: 2, pubs.state: 1, pubs.angle: 1, pubs.behavior: 1}
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert proc.poll() is None, f"recorder exited early:\n{log.read_text()}"
+        if all(p.get_subscription_count() >= k for p, k in need.items()):
+            # the publishers see the recorder; acknowledged messages prove the recorder's
+            # readers see the publishers too (until then samples arrive late, by repair)
+            pubs.burst(5)
+            pubs.warmup = 5
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"recorder did not subscribe:\n{log.read_text()}")
+
+
+def finish(proc, log: Path, sig=None, timeout=60):
+    if sig is not None:
+        proc.send_signal(sig)
+    try:
+        rc = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"recorder did not exit:\n{log.read_text()}")
+    return rc
+
+
+def same_payloads(got: list[bytes], sent: list[bytes]) -> bool:
+    """Recorded CDR == published CDR, up to the zero padding DDS adds to a multiple of 4."""
+    return len(got) == len(sent) and all(
+        g[:len(s)] == s and not any(g[len(s):]) and len(g) == (len(s) + 3) // 4 * 4
+        for g, s in zip(got, sent))
+
+
+def check_complete_bag(path: Path, pubs: Publishers, others=()):
+    mcap = path / f"{path.name}_0.mcap"
+    with open(mcap, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None and summary.chunk_indexes
+    reader = BagReader(path)
+    assert not reader.truncated, reader.reason
+    expected = {t: len(v) for t, v in pubs.sent.items()}
+    counts = dict(reader.message_counts)
+    assert set(counts) - set(expected) <= set(others)
+    assert summary.statistics.message_count == sum(counts.values())
+    assert {t: counts[t] for t in expected} == expected
+    for topic, sent in pubs.sent.items():
+        got = [m.data for m in sorted(reader.messages([topic]), key=lambda m: m.sequence)]
+        assert same_payloads(got, sent), topic
+    # log time: stamped types carry their header stamp ...
+    for m in reader.messages(["/slip/state", "/clock"]):
+        stamp = reader.decode(m)
+        stamp = stamp.header.stamp if m.topic == "/slip/state" else stamp.clock
+        assert m.log_time_ns == stamp.sec * 10**9 + stamp.nanosec
+    # ... unstamped ones their receive time on the sim clock: the last /clock received
+    # before them, i.e. the /clock published just before each of them
+    angle = sorted(reader.messages(["/slip/touchdown_angle"]), key=lambda m: m.sequence)
+    lag = [pubs.clock_times[i] - m.log_time_ns for i, m in enumerate(angle)][pubs.warmup:]
+    assert all(0 <= d <= 2_000_000 for d in lag), (sorted(set(lag))[-5:], [
+        (i, d) for i, d in enumerate(lag) if d][:10])
+    assert lag.count(0) >= 0.9 * len(lag)
+    qos = reader.offered_qos("/slip/behavior")
+    assert [q.durability for q in qos] == ["transient_local"]
+    assert all(q.reliability == "reliable" for t in expected for q in reader.offered_qos(t))
+    return reader
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_closes_complete_bag(node, tmp_path, sig):
+    pubs = Publishers(node)
+    pubs.latch("run")  # before the recorder exists: only transient-local gets it
+    out, log = tmp_path / "bag", tmp_path / "recorder.log"
+    proc = start_recorder(out, log=log)
+    try:
+        wait_matched(pubs, proc, log)
+        pubs.burst(N)
+        pubs.latch("jump")
+        pubs.burst(N // 2)
+        rc = finish(proc, log, sig)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        pubs.destroy()
+    assert rc == 0, log.read_text()
+    reader = check_complete_bag(out, pubs)
+    behaviours = list(reader.messages(["/slip/behavior"]))
+    assert [reader.decode(m).data for m in behaviours] == ["run", "jump"]
+    # "run" (latched) came when the recorder matched, before the warm-up ticks ended;
+    # "jump" right after the tick published before it (or the next one)
+    run, jump = (m.log_time_ns for m in behaviours)
+    k = pubs.latched_after[1]
+    assert run <= pubs.clock_times[pubs.warmup] and jump in pubs.clock_times[k - 1:k + 1]
+    assert reader.message_count == 3 * (pubs.warmup + N + N // 2) + 2
+    assert "closed bag" in log.read_text()
+
+
+def test_stop_service_and_cli_topics_all(node, tmp_path):
+    """``slip-ros recorder --topics all``: a topic unknown to slip_ros appears later and is
+    recorded; /recorder/stop closes the bag and the process ends by itself."""
+    from slip_ros.cli import SUBCOMMANDS
+    assert SUBCOMMANDS["recorder"][0] == "slip_ros.nodes.recorder"
+    pubs = Publishers(node)
+    out, log = tmp_path / "all", tmp_path / "recorder.log"
+    proc = subprocess.Popen([sys.executable, "-m", "slip_ros.cli", "recorder", "-o", str(out),
+                             "--topics", "all", "--chunk-size", "8192"],
+                            stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
+    client = node.create_client(Trigger, "/recorder/stop")
+    extra = node.create_publisher(String, "/test/extra", KEEP_ALL)
+    try:
+        pubs.latch("shuttle")
+        wait_matched(pubs, proc, log)
+        end = time.monotonic() + 20
+        while extra.get_subscription_count() < 1 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert extra.get_subscription_count() == 1, log.read_text()
+        pubs.burst(N)
+        for i in range(50):
+            pubs.send(extra, "/test/extra", String(data=f"extra {i}"))
+        assert extra.wait_for_all_acked(Duration(seconds=20))
+        assert client.wait_for_service(timeout_sec=10)
+        future = client.call_async(Trigger.Request())
+        _spin_until(node, future, 30)
+        response = future.result()
+        rc = finish(proc, log)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        node.destroy_client(client)
+        node.destroy_publisher(extra)
+        pubs.destroy()
+    assert response.success, response.message
+    assert str(out) in response.message and "messages" in response.message
+    assert rc == 0, log.read_text()
+    # "all" also takes the nodes' logs and parameter events, as ros2 bag record -a
+    reader = check_complete_bag(out, pubs, others=("/rosout", "/parameter_events"))
+    assert reader.topics["/test/extra"].type == "std_msgs/msg/String"
+
+
+def _spin_until(node, future, timeout):
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+    assert future.done(), "no answer from /recorder/stop"
+
+
+def test_kill9_leaves_recoverable_bag(node, tmp_path):
+    pubs = Publishers(node)
+    out, log = tmp_path / "killed", tmp_path / "recorder.log"
+    proc = start_recorder(out, "--chunk-size", "4096", log=log)
+    mcap = out / "killed_0.mcap"
+    try:
+        wait_matched(pubs, proc, log)
+        pubs.burst(N)
+        # let the recorder write what it received (file size stops changing)
+        size, end = -1, time.monotonic() + 20
+        while time.monotonic() < end:
+            time.sleep(0.5)
+            if mcap.stat().st_size == size:
+                break
+            size = mcap.stat().st_size
+        rc = finish(proc, log, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        pubs.destroy()
+    assert rc == -signal.SIGKILL
+    assert not (out / "metadata.yaml").exists()
+    reader = BagReader(out)
+    assert reader.truncated and "no summary/footer" in reader.reason
+    total = sum(len(v) for v in pubs.sent.values())
+    # everything but the chunk being filled (4 KiB, i.e. < 30 of these messages) survives
+    assert total - 30 <= reader.message_count <= total, (
+        reader.message_counts, {t: len(v) for t, v in pubs.sent.items()}, log.read_text())
+    for topic, sent in pubs.sent.items():
+        got = [m.data for m in sorted(reader.messages([topic]), key=lambda m: m.sequence)]
+        assert same_payloads(got, sent[:len(got)]), topic
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--ros-args", "-p", "compression:=gzip"], "compression 'gzip'"),
+    (["--ros-args", "-p", "topics:=[slip/state]"], "not an absolute topic name"),
+    (["--ros-args", "-p", "chunk_size:=10"], "chunk_size"),
+], ids=["compression", "relative-topic", "chunk-size"])
+def test_bad_parameters_are_refused(node, tmp_path, args, message):
+    out = tmp_path / "never"
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out),
+                           *args], capture_output=True, text=True, timeout=60,
+                          env=dict(os.environ))
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert not out.exists()
+
+
+def test_existing_output_is_not_overwritten(node, tmp_path):
+    out = tmp_path / "exists"
+    out.mkdir()
+    (out / "keep.txt").write_text("precious")
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out)],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 2
+    assert "already exists" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_default_output_name(tmp_path, monkeypatch):
+    import re
+    from slip_ros.nodes.recorder import default_output
+    monkeypatch.chdir(tmp_path)
+    path = default_output()
+    assert path.parent == tmp_path
+    assert re.fullmatch(r"slip_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}", path.name)
+    assert abs(time.mktime(time.strptime(path.name, "slip_%Y_%m_%d-%H_%M_%S")) - time.time()) < 5
