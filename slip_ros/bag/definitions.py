@@ -70,7 +70,8 @@ class MsgField:
 
 
 def split_type(type_name: str) -> tuple[str, str, str]:
-    """``"nav_msgs/msg/Odometry"`` or ``"nav_msgs/Odometry"`` -> ``("nav_msgs", "msg", "Odometry")``."""
+    """``"nav_msgs/msg/Odometry"`` or ``"nav_msgs/Odometry"`` ->
+    ``("nav_msgs", "msg", "Odometry")``."""
     match = _TYPE_NAME.match(type_name)
     if not match:
         raise DefinitionError(
@@ -110,7 +111,8 @@ def parse_msg(text: str, where: str = "<msg>") -> list[MsgField]:
         base, strbound, array = match.group("base"), match.group("strbound") or "", \
             match.group("array") or ""
         if strbound and base not in ("string", "wstring"):
-            raise DefinitionError(f"{where}:{number}: only strings can be bounded, got {type_text!r}")
+            raise DefinitionError(
+                f"{where}:{number}: only strings can be bounded, got {type_text!r}")
         constant = False
         value = None
         name_part = rest

@@ -267,8 +267,9 @@ class BagReader:
                 except ValueError as exc:
                     raise BagError(str(exc)) from None
                 if self.metadata.get("storage_identifier") != "mcap":
-                    raise BagError(f"{self.path}: storage {self.metadata.get('storage_identifier')!r}"
-                                   " is not supported (only mcap)")
+                    storage = self.metadata.get("storage_identifier")
+                    raise BagError(f"{self.path}: storage {storage!r} is not supported "
+                                   "(only mcap)")
                 files = [self.path / p for p in self.metadata["relative_file_paths"]]
                 missing = [str(p) for p in files if not p.is_file()]
                 if missing:

@@ -241,7 +241,8 @@ class BagWriter:
         elif not isinstance(publish_time_ns, int) or publish_time_ns < 0:
             raise ValueError(f"publish_time_ns must be an integer >= 0 ns, got {publish_time_ns!r}")
         if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError(f"message data must be bytes (serialized CDR), got {type(data).__name__}")
+            raise TypeError("message data must be bytes (serialized CDR), got "
+                            f"{type(data).__name__}")
         with self._lock:
             self._check_open()
             channel_id = self._channel_ids.get(topic)

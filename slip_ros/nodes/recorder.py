@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import bisect
 import importlib
-import os
 import queue
 import signal
 import struct
@@ -132,7 +131,14 @@ class _Topic:
 
 
 class Recorder(Node):
-    """Record topics into one bag; see the module docstring for parameters and timing."""
+    """Record topics into one bag (module docstring: QoS, time stamps, closing).
+
+    Parameters (read-only after start): ``output`` (bag directory, created; default
+    ``./slip_YYYY_MM_DD-HH_MM_SS``), ``topics`` (absolute names or ``["all"]``; default
+    every topic of ``slip_ros.topics``), ``compression`` (zstd | none), ``chunk_size``
+    (bytes, default 786432 as rosbag2), ``timestamp`` (header | receive),
+    ``discovery_period`` (s of wall time), and ``use_sim_time`` (default true here).
+    """
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
@@ -438,6 +444,8 @@ class Recorder(Node):
 
     def close(self):
         """Write what was received, close the bag (summary + metadata.yaml); idempotent.
+
+        Call it from the thread that spins this node, or after its executor stopped.
         Returns the :class:`slip_ros.bag.BagSummary`."""
         if self._summary is not None:
             return self._summary
