@@ -1,6 +1,6 @@
 """Planner + sim over real DDS: behaviours measured on /slip/apex after real service calls.
 
-In one process (the bringup's nodes on a multi-threaded executor) and as separate
+In one process (the bringup's nodes, each on its executor thread) and as separate
 processes (the installed `slip-ros` command).  Expected values are derived in the test
 from energy conservation and the start apex, not from the planner's own predictions.
 """
@@ -123,8 +123,7 @@ def bringup():
                                       "--log-level", "warn"]), context=context)
     b = Bringup(context=context, record=False)
     probe = Probe(Node("probe", context=context))
-    b.executor.add_node(probe.node)
-    b.nodes.append(probe.node)
+    b.add_node(probe.node)
     b.start()
     probe.wait_apexes(3)
     yield b, probe

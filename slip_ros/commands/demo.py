@@ -138,8 +138,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
         except (ValueError, FileNotFoundError, RuntimeError) as exc:
             return fail(prog, str(exc))
         client_node = Node("demo")
-        bringup.executor.add_node(client_node)
-        bringup.nodes.append(client_node)
+        bringup.add_node(client_node)
         client = _Client(client_node, args.quiet)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: bringup.stop.set())

@@ -1,4 +1,10 @@
-"""One-process bringup ``bringup``: sim, planner and recorder on a multi-threaded executor.
+"""One-process bringup ``bringup``: sim, planner and recorder in one process.
+
+Multi-threaded, one single-threaded executor per node, each spinning in its own thread
+(the sim steps in a thread of its own as well).  rclpy's MultiThreadedExecutor polls
+without blocking while a callback of a mutually exclusive group runs (the planner's
+apex callback, the recorder's batch takes); under the GIL that polling starved the
+stepping thread and cut the lock-stepped stride rate several times over.
 
 Parameters come from the shipped config/slip.yaml (sections sim, planner, recorder and
 ``/**`` for the robot, shared by sim and planner), then from any --ros-args the user
@@ -17,7 +23,7 @@ import threading
 import time
 
 import rclpy
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -45,24 +51,41 @@ class Bringup:
         except Exception:
             self.sim.destroy_node()
             raise
-        self.nodes = [n for n in (self.recorder, self.planner, self.sim) if n is not None]
-        self.executor = MultiThreadedExecutor(num_threads=4, context=context)
-        for node in self.nodes:
-            self.executor.add_node(node)
-        self._spin = threading.Thread(target=self._spin_executor, name="bringup-executor", daemon=True)
+        self.context = context
+        self.nodes = []
+        self._executors, self._spins = [], []
+        self._started = False
+        for node in (self.recorder, self.planner, self.sim):
+            if node is not None:
+                self.add_node(node)
         self._closed = False
         self.summary = None
         self.stop = threading.Event()
 
-    def _spin_executor(self):
+    @staticmethod
+    def _spin_executor(executor):
         try:
-            self.executor.spin()
+            executor.spin()
         except Exception:  # noqa: BLE001 - the executor stops when the context shuts down
-            if rclpy.ok(context=self.executor.context):
+            if rclpy.ok(context=executor.context):
                 raise
 
+    def add_node(self, node) -> None:
+        """Spin another node of the same context in its own executor thread."""
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(node)
+        spin = threading.Thread(target=self._spin_executor, args=(executor,), daemon=True,
+                                name=f"executor-{node.get_name()}")
+        self.nodes.append(node)
+        self._executors.append(executor)
+        self._spins.append(spin)
+        if self._started:
+            spin.start()
+
     def start(self) -> None:
-        self._spin.start()
+        self._started = True
+        for spin in self._spins:
+            spin.start()
         self.sim.start()
 
     @property
@@ -88,9 +111,11 @@ class Bringup:
         self.sim.stop()
         if self.recorder is not None:
             self.summary = self.recorder.close()
-        self.executor.shutdown(timeout_sec=5.0)
-        if self._spin.is_alive():
-            self._spin.join(timeout=5.0)
+        for executor in self._executors:
+            executor.shutdown(timeout_sec=5.0)
+        for spin in self._spins:
+            if spin.is_alive():
+                spin.join(timeout=5.0)
         for node in self.nodes:
             node.destroy_node()
         return self.summary

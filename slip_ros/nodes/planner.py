@@ -16,9 +16,10 @@ apex the planner predicted last); the response says what that stride will do, or
 success false, why it cannot (friction cone, ground clearance, outside the table, no
 angle at this energy) -- the current behaviour then stays as it was.
 
-The planner plans one stride ahead: after each command it computes the command of the
-following apex from its own prediction, so at the apex it only checks the apex against
-that prediction and publishes.
+The planner plans one stride ahead: after each command it predicts the next apex from
+the apex as it arrived (with the scalar stride map the sim integrates) and computes that
+apex's command, so at the apex it only checks the apex against the prediction and
+publishes.
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from ..model.robot import Robot
+from ..model.stride import stride
 from ..planning.behaviors import SEQUENCES, Command, SequencerState, describe_behavior, step
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
@@ -49,11 +51,10 @@ from .common import ROBOT_PARAMS, declare_robot_parameters, event_qos, leg_angle
 
 __all__ = ["Planner", "main"]
 
-#: apex states closer than this to the prediction (m/s and m) use the command planned ahead.
-#: The prediction (batch map) and the sim (solve_ivp) agree to ~1e-10; a looser tolerance
-#: would let a command planned for a slightly different apex drift on the neutrally stable
-#: fixed points.
-MATCH_TOLERANCE = 2e-9
+#: an apex this close to the prediction (m/s and m) gets the command planned ahead at once
+SEND_TOLERANCE = 1e-6
+#: commands are memoised on the apex quantised to this (m/s and m)
+MEMO_QUANTUM = 1e-9
 
 
 class Planner(Node):
@@ -79,6 +80,7 @@ class Planner(Node):
         path = self.get_parameter("table").value or str(config_file(DEFAULT_TABLE))
         self.table = LookupTable.load(path)
         self.table.check_robot(robot)          # a table for another robot is refused here
+        self._vs, self._l0 = robot.velocity_scale, robot.leg_length
         self.get_logger().info(f"table {path} for {robot.describe()}")
 
         self._lock = threading.RLock()
@@ -183,19 +185,28 @@ class Planner(Node):
             self._angle_pub.publish(Float64(data=command.angle))
             self.latencies.append(time.perf_counter() - received)
             self.commands += 1
-            self._publish_prediction(msg, command)
             self._state = after
-            self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
             self._last_liftoff = None
-            try:                                   # plan the next apex now, from the prediction
+            # Predict the next apex from this apex as it is, with the scalar stride map the
+            # sim integrates too (a command planned ahead was planned for an apex up to
+            # SEND_TOLERANCE away), then plan that apex now.
+            nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R)
+            if not nxt.ok:
+                self._report(msg, f"the stride commanded at {math.degrees(command.angle):+.3f} deg "
+                             f"ends in {nxt.outcome.label}")
+                self._next = self._ahead = None
+                return
+            self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle)
+            self._publish_prediction(msg, command, nxt.apex_x * self._l0)
+            try:
                 self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
 
     def _plan(self, state: SequencerState, speed: float, height: float, liftoff):
-        """behaviors.step, memoised on the apex quantised to MATCH_TOLERANCE: in steady
+        """behaviors.step, memoised on the apex quantised to MEMO_QUANTUM: in steady
         running (and shuttling) the same apexes recur, and so do their commands."""
-        q = lambda x: None if x is None else round(x / MATCH_TOLERANCE)  # noqa: E731
+        q = lambda x: None if x is None else round(x / MEMO_QUANTUM)  # noqa: E731
         key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None)
         if key in self._memo:
             self._memo.move_to_end(key)
@@ -207,23 +218,23 @@ class Planner(Node):
         return result
 
     def _matches(self, speed, height) -> bool:
-        return (self._next is not None and abs(speed - self._next[0]) <= MATCH_TOLERANCE
-                and abs(height - self._next[1]) <= MATCH_TOLERANCE)
+        return (self._next is not None and abs(speed - self._next[0]) <= SEND_TOLERANCE
+                and abs(height - self._next[1]) <= SEND_TOLERANCE)
 
     def _publish_behavior(self, label: str) -> None:
         if label != self._published_behavior:
             self._behavior_pub.publish(String(data=label))
             self._published_behavior = label
 
-    def _publish_prediction(self, apex: Odometry, command: Command) -> None:
+    def _publish_prediction(self, apex: Odometry, command: Command, dx: float) -> None:
         p = Odometry()
         p.header.stamp = apex.header.stamp
         p.header.frame_id = apex.header.frame_id or "world"
         p.child_frame_id = "body"
-        p.pose.pose.position.x = apex.pose.pose.position.x + command.plan.next_x
-        p.pose.pose.position.z = command.plan.next_height
+        p.pose.pose.position.x = apex.pose.pose.position.x + dx
+        p.pose.pose.position.z = self._next[1]
         p.pose.pose.orientation = leg_quaternion(command.angle)
-        p.twist.twist.linear.x = command.plan.next_speed
+        p.twist.twist.linear.x = self._next[0]
         self._prediction_pub.publish(p)
 
     def _report(self, apex: Odometry, message: str) -> None:

@@ -70,6 +70,7 @@ max_strides counts strides since start-up or the last /sim/reset, failed ones in
 from __future__ import annotations
 
 import functools
+import functools
 import importlib
 import math
 import sys
@@ -102,6 +103,8 @@ from .common import ROBOT_PARAMS, declare_robot_parameters, leg_quaternion, robo
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
 
 ON_FAULT = ("stop", "reset")
+_PACED = ("/slip/state", "/slip/leg", "/clock", "/slip/ground_force", "/slip/markers")
+_PACE_TIMEOUT = Duration(seconds=2.0)
 HALF_PI = 0.5 * math.pi
 TRAIL_POINTS = 300
 ROBOT_NOTE = " (takes effect at the next /sim/reset)"
@@ -498,6 +501,17 @@ class SlipSim(Node):
         self._play(timeline, self._last_clock, timeline.t_end, include_end=True, rtf=rtf)
         self._pending = None
         self._stride_report(timeline, source)
+        if rtf == 0:
+            self._pace()
+
+    def _pace(self) -> None:
+        """Lock-step pacing: let every subscriber acknowledge this stride's messages before
+        the next stride, so a slower reliable subscriber (the recorder) never loses one
+        from the publishers' keep-last histories however fast the sim runs."""
+        for name in _PACED:
+            if not self._pubs[name].wait_for_all_acked(_PACE_TIMEOUT):
+                self.get_logger().warn(f"{name}: subscribers did not acknowledge within "
+                                       f"{_PACE_TIMEOUT.nanoseconds * 1e-9:g} s", throttle_duration_sec=5.0)
 
     # -- commands -------------------------------------------------------------------------
     def _publish_apex(self, open_window: bool) -> None:
