@@ -50,6 +50,7 @@ class Probe:
         self.apexes = []                   # (t, x, speed, height)
         self.diagnostics = []              # (level, name, message)
         self.behaviors = []
+        self.clients = {}
         node.create_subscription(Odometry, "/slip/apex", self._apex, 1000)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, 1000)
         node.create_subscription(String, "/slip/behavior", self._behavior, QoSProfile(
@@ -75,9 +76,14 @@ class Probe:
                 f"only {len(self.apexes)} of {count} apexes within {timeout} s"
             return list(self.apexes)
 
+    def client(self, service, timeout=30.0):
+        if service not in self.clients:
+            self.clients[service] = self.node.create_client(Trigger, service)
+        assert self.clients[service].wait_for_service(timeout_sec=timeout), f"{service} not available"
+        return self.clients[service]
+
     def call(self, service, timeout=10.0):
-        client = self.node.create_client(Trigger, service)
-        assert client.wait_for_service(timeout_sec=timeout), f"{service} not available"
+        client = self.client(service)
         future = client.call_async(Trigger.Request())
         done = threading.Event()
         future.add_done_callback(lambda f: done.set())
@@ -95,24 +101,27 @@ class Probe:
         return future.result().results[0]
 
 
-def _strides_after(probe, service, n, first=None):
+def _strides_after(probe, service, n, first=None, within=12):
     """Call a behaviour service; return the apexes from the one its first stride starts at.
 
-    The sim runs lock-stepped as fast as it can, so the stride the request applies to is
-    the first stride not yet commanded when the planner answered: the one from the
-    apex before the call or from the one after.  ``first(previous, apex)`` recognises
-    the end of that stride; without it the stride starts at the first apex after the call.
+    The sim runs lock-stepped as fast as it can and this probe's callbacks may lag it by a
+    few strides, so the stride the request applies to is found by its signature:
+    ``first(previous, apex)`` recognises the end of that stride, which must come within
+    ``within`` strides of the call.  Without it the stride after the call's apex is taken.
     """
+    probe.client(service)                 # the service is up: the call itself is quick
     k = len(probe.apexes)
     reply = probe.call(service)
     assert reply.success, reply.message
-    apexes = probe.wait_apexes(k + n + 3)[max(k - 1, 0):]
     if first is None:
-        return reply, apexes[2:n + 3]
-    starts = [i for i in range(min(4, len(apexes) - 1)) if first(apexes[i], apexes[i + 1])]
-    assert starts, (f"{service} ({reply.message}): no stride like it among {apexes[:5]}; "
-                    f"behaviours {probe.behaviors[-4:]}, diagnostics {probe.diagnostics[-4:]}")
-    return reply, apexes[starts[0]:starts[0] + n + 1]
+        return reply, probe.wait_apexes(k + n + 3)[k + 1:k + n + 2]
+    start = max(k - 1, 0)
+    for i in range(start, start + within):
+        apexes = probe.wait_apexes(i + 2)
+        if first(apexes[i], apexes[i + 1]):
+            return reply, probe.wait_apexes(i + n + 1)[i:i + n + 1]
+    raise AssertionError(f"{service} ({reply.message}): no stride like it within {within} strides: "
+                         f"{probe.apexes[start:start + within + 1]}; behaviours {probe.behaviors[-4:]}")
 
 
 @pytest.fixture(scope="module")
@@ -224,7 +233,7 @@ def test_infeasible_requests_refused_and_nothing_changes(fresh):
     assert not result.successful and "unknown behaviour" in result.reason
     k = len(probe.apexes)
     apexes = probe.wait_apexes(k + 3)[k:]
-    assert all(abs(a[2] - V0) < 1e-3 for a in apexes)   # still running
+    assert all(abs(a[2] - V0) < 1e-3 for a in apexes), (apexes, probe.behaviors[-5:], probe.diagnostics[-6:])
     assert probe.behaviors == before
     assert probe.set_param("planner", "obstacle_height", 0.1).successful
     assert probe.set_param("planner", "target_speed", 1.5).successful
@@ -289,7 +298,8 @@ def test_separate_processes_jump_and_planner_loss():
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     try:
-        probe.wait_apexes(3, timeout=40)
+        probe.client("/planner/jump")         # the planner is up and commanding
+        probe.wait_apexes(len(probe.apexes) + 3, timeout=40)
         _, apexes = _strides_after(probe, "/planner/jump", 3, lambda a, b: abs(b[2]) < 0.01)
         assert abs(apexes[1][2]) < 0.01 and abs(apexes[1][3] - ENERGY_HEIGHT) < 1e-3
         assert abs(apexes[2][2] - V0) < 1e-3
