@@ -403,7 +403,7 @@ def test_real_time_pacing_and_late_command(harness):
     gamma = fixed_point()
     h = harness({"real_time_factor": 1.0, "max_strides": 6, "state_rate": 100.0},
                 policy=lambda i, m: gamma, delay=0.0)
-    delays = {3: 0.2}            # stride 3's command arrives after its touchdown (0.125 s)
+    delays = {3: 0.16}           # stride 3 command: after its touchdown (0.125 s), well before the next apex (0.31 s)
     policy = h.cmd.policy
 
     def delayed(i, m):
