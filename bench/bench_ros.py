@@ -20,10 +20,12 @@ import numpy as np
 
 
 def _ceiling(seconds: float) -> float:
-    import rclpy
+    """Messages/s of a bare loop building and publishing the sim's message types the way
+    the sim does (a new message each time, header, pose/twist or joint arrays set), in the
+    sim's proportions (state, leg, ground force, clock), no subscriber."""
+    from builtin_interfaces.msg import Time
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -31,14 +33,33 @@ def _ceiling(seconds: float) -> float:
 
     qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
     node = Node("ceiling")
-    types = [(Odometry, "/b/state"), (JointState, "/b/leg"), (WrenchStamped, "/b/force"), (Clock, "/b/clock")]
-    pubs = [(node.create_publisher(t, name, qos), t()) for t, name in types]
+    p_state = node.create_publisher(Odometry, "/bench/state", qos)
+    p_leg = node.create_publisher(JointState, "/bench/leg", qos)
+    p_force = node.create_publisher(WrenchStamped, "/bench/force", qos)
+    p_clock = node.create_publisher(Clock, "/bench/clock", qos)
     t0 = time.perf_counter()
-    n = 0
+    n = k = 0
     while time.perf_counter() - t0 < seconds:
-        for pub, msg in pubs:
-            pub.publish(msg)
-        n += len(pubs)
+        k += 1
+        stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1000000)
+        p_clock.publish(Clock(clock=stamp))
+        m = Odometry()
+        m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, "world", "body"
+        m.pose.pose.position.x, m.pose.pose.position.z = 0.1 * k, 0.35
+        m.twist.twist.linear.x, m.twist.twist.linear.z = 1.0, 0.1
+        p_state.publish(m)
+        j = JointState()
+        j.header.stamp = stamp
+        j.name = ["leg_angle", "leg_length"]
+        j.position, j.velocity, j.effort = [0.1, 0.27], [0.5, 0.1], [0.0, 120.0]
+        p_leg.publish(j)
+        n += 3
+        if k % 5 == 0:                    # stance share of the state ticks
+            w = WrenchStamped()
+            w.header.stamp, w.header.frame_id = stamp, "world"
+            w.wrench.force.x, w.wrench.force.z = -5.0, 90.0
+            p_force.publish(w)
+            n += 1
     rate = n / (time.perf_counter() - t0)
     node.destroy_node()
     return rate
@@ -81,7 +102,7 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         ev = _bringup_run(n, 1e-3, 0.0, os.path.join(tmp, "events"))
         full = _bringup_run(n, 200.0, 30.0, os.path.join(tmp, "full"))
     print("== ROS: rclpy ceiling and the bringup (sim + planner + recorder, lock-step) ==")
-    print(f"  ceiling (bare publish loop, sim's types) {ceiling:9.0f} msgs/s")
+    print(f"  ceiling: bare loop building and publishing the sim's types {ceiling:8.0f} msgs/s")
     for name, r in (("events only", ev), ("default state rate 200 Hz", full)):
         lat = r["latency"] * 1e3
         rate = r["messages"] / r["wall"]

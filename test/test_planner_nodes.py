@@ -318,7 +318,8 @@ def test_separate_processes_jump_and_planner_loss():
         rclpy.try_shutdown(context=context)
         _stop(planner)
         sim_out = _stop(sim)
-    assert "Traceback" not in sim_out and "Traceback" not in out
+    assert "Traceback" not in sim_out, sim_out[-3000:]
+    assert "Traceback" not in out, out[-3000:]
 
 
 def test_planner_refuses_table_of_another_robot():

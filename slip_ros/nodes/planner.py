@@ -88,7 +88,7 @@ class Planner(Node):
                                      target_speed=self.get_parameter("target_speed").value)
         self._published_behavior = None
         self._next = None           # (speed, height, liftoff angle) predicted for the next apex
-        self._ahead = None          # (command, state after) planned for self._next
+        self._ahead = None          # (command, state after, apex) planned for self._next
         self._last_liftoff = None
         self._memo = OrderedDict()  # see _plan
         self._setting_behavior = False
@@ -173,10 +173,10 @@ class Planner(Node):
         with self._lock:
             ahead, self._ahead = self._ahead, None
             if ahead is not None and self._matches(speed, height):
-                command, after = ahead
+                command, after, planned_for = ahead
             else:
                 try:
-                    command, after = self._plan(self._state, speed, height, self._last_liftoff)
+                    command, after, planned_for = self._plan(self._state, speed, height, self._last_liftoff)
                 except PlanError as exc:
                     self._report(msg, f"no command for this apex ({exc.reason}): {exc}")
                     self._next = None
@@ -187,31 +187,39 @@ class Planner(Node):
             self.commands += 1
             self._state = after
             self._last_liftoff = None
-            # Predict the next apex from this apex as it is, with the scalar stride map the
-            # sim integrates too (a command planned ahead was planned for an apex up to
-            # SEND_TOLERANCE away), then plan that apex now.
-            nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R)
-            if not nxt.ok:
-                self._report(msg, f"the stride commanded at {math.degrees(command.angle):+.3f} deg "
-                             f"ends in {nxt.outcome.label}")
-                self._next = self._ahead = None
-                return
-            self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle)
-            self._publish_prediction(msg, command, nxt.apex_x * self._l0)
+            # Predict the next apex.  When this apex is where the command was planned for
+            # (to MEMO_QUANTUM), the plan's own prediction holds; otherwise (a command
+            # planned ahead for an apex up to SEND_TOLERANCE away, a reset, ...) predict it
+            # from the apex as it is, with the scalar stride map the sim integrates.
+            if abs(planned_for[0] - speed) <= MEMO_QUANTUM \
+                    and abs(planned_for[1] - height) <= MEMO_QUANTUM:
+                self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
+                dx = command.plan.next_x
+            else:
+                nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R)
+                if not nxt.ok:
+                    self._report(msg, f"the stride commanded at {math.degrees(command.angle):+.3f} deg "
+                                 f"ends in {nxt.outcome.label}")
+                    self._next = self._ahead = None
+                    return
+                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle)
+                dx = nxt.apex_x * self._l0
+            self._publish_prediction(msg, command, dx)
             try:
                 self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
 
     def _plan(self, state: SequencerState, speed: float, height: float, liftoff):
-        """behaviors.step, memoised on the apex quantised to MEMO_QUANTUM: in steady
-        running (and shuttling) the same apexes recur, and so do their commands."""
+        """behaviors.step -> (command, state after, the apex it was computed for), memoised
+        on the apex quantised to MEMO_QUANTUM: in steady running (and shuttling) the same
+        apexes recur, and so do their commands."""
         q = lambda x: None if x is None else round(x / MEMO_QUANTUM)  # noqa: E731
         key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None)
         if key in self._memo:
             self._memo.move_to_end(key)
             return self._memo[key]
-        result = step(self.table, state, speed, height, liftoff)
+        result = (*step(self.table, state, speed, height, liftoff), (speed, height))
         self._memo[key] = result
         if len(self._memo) > 256:
             self._memo.popitem(last=False)
