@@ -13,7 +13,6 @@ recorder  the recorder's sustained rate (msgs/s, MB/s), bag size per simulated m
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -80,7 +79,7 @@ def bench_map(quick: bool) -> None:
     print(f"  solve_ivp per stride        {per_stride * speeds.size * angles.size:8.1f} s      "
           f"(estimated from {60} strides: {per_stride * 1e3:.2f} ms/stride)  "
           f"ratio {per_stride * speeds.size * angles.size / t_map:.0f} x")
-    print(f"  lines located: " + ", ".join(f"{k} {len(v)}" for k, v in m.lines.items()))
+    print("  lines located: " + ", ".join(f"{k} {len(v)}" for k, v in m.lines.items()))
     if quick:
         return
     t0 = time.perf_counter()

@@ -4,7 +4,6 @@ In one process (the bringup's nodes, each on its executor thread) and as separat
 processes (the installed `slip-ros` command).  Expected values are derived in the test
 from energy conservation and the start apex, not from the planner's own predictions.
 """
-import math
 import os
 import random
 import signal

@@ -8,7 +8,6 @@ bags, kill -9 leaves a file BagReader recovers, bad parameters are refused.
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import quiet_domain
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
@@ -36,27 +36,10 @@ KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
 LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _quiet_domain(name):
-    """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
-    visible (other test runs on this machine may be using some domains)."""
-    rng = random.SystemRandom()
-    for _ in range(8):
-        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        node = rclpy.create_node(name, context=context)
-        time.sleep(0.5)  # discovery of whatever else lives in this domain
-        if node.get_node_names() == [name]:
-            return context, node
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-    raise RuntimeError("no quiet ROS domain found among 8 random ones")
-
-
 @pytest.fixture(scope="module")
 def node():
     old = os.environ.get("ROS_DOMAIN_ID")
-    context, n = _quiet_domain("recorder_test_publisher")
+    context, n = quiet_domain("recorder_test_publisher")
     yield n
     n.destroy_node()
     rclpy.shutdown(context=context)

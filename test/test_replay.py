@@ -3,7 +3,6 @@ replay process and received here over real DDS, message for message."""
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -11,6 +10,7 @@ import threading
 import time
 
 import pytest
+from conftest import quiet_domain
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
@@ -35,27 +35,10 @@ TYPES = {"/clock": Clock, "/slip/state": Odometry, "/slip/touchdown_angle": Floa
          "/slip/behavior": String}
 
 
-def _quiet_domain(name):
-    """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
-    visible (other test runs on this machine may be using some domains)."""
-    rng = random.SystemRandom()
-    for _ in range(8):
-        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        node = rclpy.create_node(name, context=context)
-        time.sleep(0.5)  # discovery of whatever else lives in this domain
-        if node.get_node_names() == [name]:
-            return context, node
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-    raise RuntimeError("no quiet ROS domain found among 8 random ones")
-
-
 @pytest.fixture(scope="module")
 def ros():
     old = os.environ.get("ROS_DOMAIN_ID")
-    context, node = _quiet_domain("replay_test")
+    context, node = quiet_domain("replay_test")
     yield node
     node.destroy_node()
     rclpy.shutdown(context=context)

@@ -172,7 +172,7 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
              cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
     refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
     while w["col"].size:
-        st, Ra, ma = w["st"], w["R"], w["mu"]
+        st, Ra = w["st"], w["R"]
         # step: a fraction of the local radial period, 1/sqrt(R + 3 L^2/l^4) (L = l^2 dgamma/dt),
         # so deep compressions and fast swings are resolved as well as the touchdown
         l2 = st[0] ** 2 + st[1] ** 2

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import (angular_momentum, apex_after_liftoff, ground_force, leg_angle,
+from .dynamics import (apex_after_liftoff, ground_force, leg_angle,
                        stance_rhs_point, touchdown_state)
 from .outcome import Outcome
 from .robot import check_apex, check_touchdown_angle

@@ -70,7 +70,6 @@ max_strides counts strides since start-up or the last /sim/reset, failed ones in
 from __future__ import annotations
 
 import functools
-import functools
 import importlib
 import math
 import sys

@@ -1,0 +1,22 @@
+"""Shared test helpers."""
+import os
+import random
+import time
+
+
+def quiet_domain(name):
+    """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
+    visible (other test runs on this machine may be using some domains)."""
+    import rclpy
+    rng = random.SystemRandom()
+    for _ in range(8):
+        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node(name, context=context)
+        time.sleep(0.5)  # discovery of whatever else lives in this domain
+        if node.get_node_names() == [name]:
+            return context, node
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    raise RuntimeError("no quiet ROS domain found among 8 random ones")
