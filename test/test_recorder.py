@@ -281,8 +281,10 @@ def test_kill9_leaves_recoverable_bag(node, tmp_path):
     reader = BagReader(out)
     assert reader.truncated and "no summary/footer" in reader.reason
     total = sum(len(v) for v in pubs.sent.values())
-    # everything but the chunk being filled (4 KiB, i.e. < 30 of these messages) survives
-    assert total - 30 <= reader.message_count <= total, (
+    # everything but the chunk being filled survives: 4 KiB hold at most ~100 of these
+    # messages (a Float64 record takes ~40 bytes, an Odometry ~760); the payload check
+    # below makes sure what is missing is only the tail of each topic
+    assert total - 100 <= reader.message_count <= total, (
         reader.message_counts, {t: len(v) for t, v in pubs.sent.items()}, log.read_text())
     for topic, sent in pubs.sent.items():
         got = [m.data for m in sorted(reader.messages([topic]), key=lambda m: m.sequence)]
