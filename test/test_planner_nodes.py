@@ -141,11 +141,15 @@ def bringup():
 
 @pytest.fixture
 def fresh(bringup):
-    """Each behaviour test starts running at the start apex."""
+    """Each behaviour test starts running at the start apex, with the default parameters."""
     b, probe = bringup
+    assert probe.set_param("planner", "obstacle_height", 0.1).successful
+    assert probe.set_param("planner", "target_speed", 1.5).successful
     assert probe.call("/sim/reset").success
     assert probe.call("/planner/run").success
-    probe.wait_apexes(len(probe.apexes) + 3)
+    k = len(probe.apexes)
+    apexes = probe.wait_apexes(k + 4)[k + 1:]
+    assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes), apexes
     return bringup
 
 

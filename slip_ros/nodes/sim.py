@@ -104,6 +104,7 @@ __all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
 ON_FAULT = ("stop", "reset")
 _PACED = ("/slip/state", "/slip/leg", "/clock", "/slip/ground_force", "/slip/markers")
 _PACE_TIMEOUT = Duration(seconds=2.0)
+RESET_QUIET = 0.1   # s of wall time between a reset and the next apex
 HALF_PI = 0.5 * math.pi
 TRAIL_POINTS = 300
 ROBOT_NOTE = " (takes effect at the next /sim/reset)"
@@ -425,6 +426,14 @@ class SlipSim(Node):
         self.get_logger().info(message)
         return True, message
 
+    def _quiet_after_reset(self) -> None:
+        """Commands are unstamped: one sent for the apex before the reset may still be on
+        its way.  Wait RESET_QUIET wall seconds before the start apex is published, so
+        that such a command is dropped (and reported) as stale instead of being applied
+        to the first stride after the reset."""
+        with self._cv:
+            self._cv.wait_for(lambda: self._stop_request, RESET_QUIET)
+
     def _check_control(self) -> None:
         """Raise _Interrupted if a stop or reset is pending (call with or without the lock)."""
         if self._stop_request or self._reset_request is not None:
@@ -440,6 +449,7 @@ class SlipSim(Node):
                 if request is not None:
                     request["ok"], request["message"] = self._do_reset()
                     request["done"].set()
+                    self._quiet_after_reset()
                     continue
                 try:
                     self._iterate()
