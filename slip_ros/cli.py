@@ -55,7 +55,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"slip-ros: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    result = module.main(rest, prog=f"slip-ros {name}")
+    try:
+        result = module.main(rest, prog=f"slip-ros {name}")
+    except BrokenPipeError:              # output piped into e.g. `head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     return int(result or 0)
 
 
