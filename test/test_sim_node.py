@@ -403,12 +403,16 @@ def test_real_time_pacing_and_late_command(harness):
     gamma = fixed_point()
     h = harness({"real_time_factor": 1.0, "max_strides": 6, "state_rate": 100.0},
                 policy=lambda i, m: gamma, delay=0.0)
-    delays = {3: 0.16}           # stride 3 command: after its touchdown (0.125 s), well before the next apex (0.31 s)
+    late = 3                     # stride 3's command is sent once its touchdown is seen
     policy = h.cmd.policy
 
+    def send_after_touchdown():
+        wait_for(lambda: len(h.rec.msgs["/slip/touchdown"]) > late, 10.0, "touchdown of stride 3")
+        h.cmd.pub.publish(Float64(data=gamma))   # after its touchdown, ~0.19 s before the next apex
+
     def delayed(i, m):
-        if i in delays:
-            threading.Timer(delays[i], lambda: h.cmd.pub.publish(Float64(data=gamma))).start()
+        if i == late:
+            threading.Thread(target=send_after_touchdown, daemon=True).start()
             return None
         return policy(i, m)
     h.cmd.policy = delayed
