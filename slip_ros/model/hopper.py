@@ -37,6 +37,16 @@ FLIGHT, STANCE = 0, 1
 FALLBACKS = ("mirror", "hold")
 
 
+def _sample_times(times, t_start: float, t_end: float, what: str) -> np.ndarray:
+    """Sim times (s) as an array, ValueError unless all lie in [t_start, t_end]."""
+    t = np.asarray(times, dtype=float)
+    tol = 1e-9 * max(1.0, abs(t_end))
+    if t.size and (not np.all(np.isfinite(t)) or t.min() < t_start - tol or t.max() > t_end + tol):
+        raise ValueError(f"sample times must lie in the {what} [{t_start:.9g}, {t_end:.9g}] s, "
+                         f"got [{t.min():.9g}, {t.max():.9g}] s")
+    return t
+
+
 @dataclass(frozen=True)
 class Event:
     """A stride event in SI units: kind 'apex', 'touchdown' or 'liftoff'.
@@ -179,12 +189,7 @@ class StrideTimeline:
     # -- dense state ------------------------------------------------------------------
     def sample(self, times) -> Samples:
         """State at sim times (s) within [t_start, t_end]; ValueError outside."""
-        t = np.asarray(times, dtype=float)
-        tol = 1e-9 * max(1.0, abs(self.t_end))
-        if t.size and (not np.all(np.isfinite(t)) or t.min() < self.t_start - tol
-                       or t.max() > self.t_end + tol):
-            raise ValueError(f"sample times must lie in the stride [{self.t_start:.9g}, "
-                             f"{self.t_end:.9g}] s, got [{t.min():.9g}, {t.max():.9g}] s")
+        t = _sample_times(times, self.t_start, self.t_end, "stride")
         s, l0, ts, vs, fs = self.stride, self._l0, self._ts, self._vs, self._fs
         tau = (t - self.t_start) / ts                      # non-dim time since the start apex
         shape = t.shape
@@ -254,12 +259,7 @@ class Descent:
 
     def sample(self, times) -> Samples:
         """State at sim times (s) within [t_start, touchdown_time]; ValueError outside."""
-        t = np.asarray(times, dtype=float)
-        tol = 1e-9 * max(1.0, abs(self.t_end))
-        if t.size and (not np.all(np.isfinite(t)) or t.min() < self.t_start - tol
-                       or t.max() > self.t_end + tol):
-            raise ValueError(f"sample times must lie in the descent [{self.t_start:.9g}, "
-                             f"{self.t_end:.9g}] s")
+        t = _sample_times(times, self.t_start, self.t_end, "descent")
         g, tf = self.robot.gravity, t - self.t_start
         zero = np.zeros(t.shape)
         return Samples(t, self.x_start + self.speed * tf, self.height - 0.5 * g * tf * tf,
