@@ -275,6 +275,11 @@ def main(args=None, prog=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # Ctrl-C / SIGTERM shuts the context down under a callback in progress: rclpy then
+        # fails to take the message it was handed.  Not an error of this node.
+        if rclpy.ok():
+            raise
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog or 'planner'}: error: {exc}", file=sys.stderr)
         return 2

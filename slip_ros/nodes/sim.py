@@ -856,6 +856,11 @@ def main(args=None, prog=None) -> int:
         code = 1 if node.error is not None else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # Ctrl-C / SIGTERM shuts the context down under a callback in progress: rclpy then
+        # fails to take the message it was handed.  Not an error of this node.
+        if rclpy.ok():
+            raise
     except (ValueError, rclpy.exceptions.InvalidParameterValueException) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         code = 2
