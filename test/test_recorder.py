@@ -244,6 +244,45 @@ def test_stop_service_and_cli_topics_all(node, tmp_path):
     assert reader.topics["/test/extra"].type == "std_msgs/msg/String"
 
 
+def test_best_effort_publisher_is_recorded_after_resubscribing(node, tmp_path):
+    """A best-effort publisher appearing after the recorder subscribed reliable: the
+    incompatible-QoS event reaches the recorder (its intake waits on the QoS events), it
+    re-subscribes best effort and records what that publisher sends."""
+    from rclpy.qos import ReliabilityPolicy
+    out, log = tmp_path / "be", tmp_path / "recorder.log"
+    proc = start_recorder(out, "--topics", "/slip/state", log=log)
+    best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pub = None
+    try:
+        end = time.monotonic() + 30
+        while not node.get_subscriptions_info_by_topic("/slip/state"):
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.05)
+        pub = node.create_publisher(Odometry, "/slip/state", best_effort)
+        while pub.get_subscription_count() < 1:     # matches only once re-subscribed
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.05)
+        time.sleep(0.5)                               # the reader's side of the match
+        for i in range(100):
+            o = Odometry()
+            o.header.stamp.sec, o.header.stamp.nanosec = 1, i * 1000
+            pub.publish(o)
+            time.sleep(0.005)
+        time.sleep(0.5)
+        rc = finish(proc, log, signal.SIGINT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if pub is not None:
+            node.destroy_publisher(pub)
+    text = log.read_text()
+    assert rc == 0, text
+    assert "incompatible" in text and "re-subscribing" in text, text
+    reader = BagReader(out)
+    assert reader.message_counts.get("/slip/state", 0) >= 90, (reader.message_counts, text)
+    assert [q.reliability for q in reader.offered_qos("/slip/state")] == ["best_effort"]
+
+
 def _spin_until(node, future, timeout):
     from rclpy.executors import SingleThreadedExecutor
     executor = SingleThreadedExecutor(context=node.context)

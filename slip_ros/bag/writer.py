@@ -86,6 +86,12 @@ class BagSummary:
         return max(0, self.end_ns - self.start_ns) if self.message_count else 0
 
 
+def _is_ns(value) -> bool:
+    """An integer (not a bool) >= 0: a time stamp in ns."""
+    return (type(value) is int or (isinstance(value, int) and not isinstance(value, bool))) \
+        and value >= 0
+
+
 class _UnbufferedFile:
     """File object for mcap.Writer that hands every write straight to the OS (kill -9 safe).
 
@@ -234,27 +240,42 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one serialized message.  ``log_time_ns`` >= 0 (ns); ``publish_time_ns``
         defaults to ``log_time_ns``; ``sequence`` is stored modulo 2**32."""
-        if isinstance(log_time_ns, bool) or not isinstance(log_time_ns, int) or log_time_ns < 0:
-            raise ValueError(f"log_time_ns must be an integer >= 0 ns, got {log_time_ns!r}")
-        if publish_time_ns is None:
-            publish_time_ns = log_time_ns
-        elif not isinstance(publish_time_ns, int) or publish_time_ns < 0:
-            raise ValueError(f"publish_time_ns must be an integer >= 0 ns, got {publish_time_ns!r}")
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError("message data must be bytes (serialized CDR), got "
-                            f"{type(data).__name__}")
+        self.write_many(((topic, data, log_time_ns, publish_time_ns, sequence),))
+
+    def write_many(self, records: Iterable[tuple]) -> None:
+        """Append serialized messages, each record ``(topic, data, log_time_ns,
+        publish_time_ns, sequence)`` as the arguments of :meth:`write`, under one lock.
+        A bad record raises; the records before it are written."""
         with self._lock:
             self._check_open()
-            channel_id = self._channel_ids.get(topic)
-            if channel_id is None:
-                raise KeyError(f"topic {topic!r} was not added to bag {self.path}")
-            self._mcap.add_message(channel_id, log_time_ns, bytes(data), publish_time_ns,
-                                   int(sequence) & 0xFFFFFFFF)
-            self._counts[topic] += 1
-            if self._start_ns is None or log_time_ns < self._start_ns:
-                self._start_ns = log_time_ns
-            if self._end_ns is None or log_time_ns > self._end_ns:
-                self._end_ns = log_time_ns
+            add, counts, channels = self._mcap.add_message, self._counts, self._channel_ids
+            start, end = self._start_ns, self._end_ns
+            try:
+                for topic, data, log_time_ns, publish_time_ns, sequence in records:
+                    if not _is_ns(log_time_ns):
+                        raise ValueError(f"log_time_ns must be an integer >= 0 ns, got "
+                                         f"{log_time_ns!r}")
+                    if publish_time_ns is None:
+                        publish_time_ns = log_time_ns
+                    elif not _is_ns(publish_time_ns):
+                        raise ValueError(f"publish_time_ns must be an integer >= 0 ns, got "
+                                         f"{publish_time_ns!r}")
+                    if type(data) is not bytes:
+                        if not isinstance(data, (bytes, bytearray, memoryview)):
+                            raise TypeError("message data must be bytes (serialized CDR), got "
+                                            f"{type(data).__name__}")
+                        data = bytes(data)
+                    channel_id = channels.get(topic)
+                    if channel_id is None:
+                        raise KeyError(f"topic {topic!r} was not added to bag {self.path}")
+                    add(channel_id, log_time_ns, data, publish_time_ns, int(sequence) & 0xFFFFFFFF)
+                    counts[topic] += 1
+                    if start is None or log_time_ns < start:
+                        start = log_time_ns
+                    if end is None or log_time_ns > end:
+                        end = log_time_ns
+            finally:
+                self._start_ns, self._end_ns = start, end
 
     @property
     def message_counts(self) -> dict[str, int]:

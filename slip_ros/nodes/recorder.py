@@ -4,8 +4,15 @@ Subscribes serialized (raw CDR, no deserialization) with QoS that loses nothing:
 reliable, KEEP_ALL history, transient-local for the latched topics
 (``slip_ros.topics.LATCHED_TOPICS``) or when every publisher offers it; a topic whose
 publishers are incompatible (e.g. best-effort) is re-subscribed with QoS adapted to
-their offers, as rosbag2 does.  Messages go through a queue to a writer thread, so
-slow disk or chunk compression never blocks the DDS callbacks.
+their offers, as rosbag2 does.  The subscriptions are not spun by an executor: an
+intake thread of the node waits on them alone (an rclpy executor rebuilds its wait set
+over every entity of the node, QoS event handlers included, at each wake-up, which
+costs as much as dozens of takes) and takes every message waiting in any of them; the
+batch goes through a queue to a writer thread, so slow disk or chunk compression never
+blocks the intake.  The subscriptions' QoS events (message lost, incompatible QoS) are
+in the intake's wait set too (an event waited on apart from its subscription's data
+keeps Fast DDS's wait from blocking); the discovery timer and the stop service run on
+the node's executor as usual.
 
 Time stamps (ns): the node runs on simulation time (``use_sim_time`` defaults to
 true), so its clock is ``/clock``.  ``timestamp:=header`` (default) stores as MCAP
@@ -34,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import contextlib
 import importlib
 import queue
 import signal
@@ -46,9 +54,13 @@ from pathlib import Path
 import rclpy
 from rcl_interfaces.msg import (IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException
+# the wait set rclpy.wait_for_message waits on: the intake waits on subscriptions alone
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -71,7 +83,10 @@ TIMESTAMPS = ("header", "receive")
 COMPRESSION = ("zstd", "none")
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 _INFINITE_NS = 9223372036854775807
-_BATCH = 200  # messages taken per subscription callback before other callbacks get a turn
+_BATCH = 2000  # messages taken per wake-up before other callbacks (stop, discovery) get a turn
+_ROUND = 16    # messages taken per topic in one round of a wake-up
+_CDR_STAMP = {1: struct.Struct("<iI"), 0: struct.Struct(">iI")}  # by CDR encapsulation byte 1
+_INTAKE_WAIT_NS = 20_000_000  # intake wait timeout: new subscriptions and stop seen this late
 _CLOCK_HISTORY = 100_000  # /clock (reception time, sim time) pairs kept for receive times
 
 
@@ -113,6 +128,20 @@ def bag_qos(profile: QoSProfile) -> QosProfile:
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
+class _IntakeGroup(CallbackGroup):
+    """Callback group of the recorded subscriptions: no executor waits on or takes them
+    (the recorder's intake thread does)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
 class _Topic:
     """Book-keeping of one recorded topic."""
 
@@ -122,6 +151,7 @@ class _Topic:
         self.stamped = stamped
         self.record = record
         self.subscription = None
+        self.event_handlers = []   # its QoS event handlers, waited on by the intake
         self.announced = False     # channel queued for the writer
         self.received = 0
         self.last_seq: int | None = None
@@ -180,12 +210,14 @@ class Recorder(Node):
         self._clock_tracker = None
         self._pending: set[str] = set() if self._all else set(topics)
         self._resubscribe: set[str] = set()
-        self._state_lock = threading.Lock()
+        self._intake_lock = threading.RLock()  # one thread takes at a time (callbacks, close)
+        self._batch: list[tuple] = []           # records taken, not yet queued for the writer
         self._closing = False
         self._summary = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._writer_error: BaseException | None = None
         self._dropped_after_error = 0
+        self._written = 0
 
         self._writer = BagWriter(self.output,
                                  compression=self.get_parameter("compression").value,
@@ -193,6 +225,11 @@ class Recorder(Node):
         self._thread = threading.Thread(target=self._write_loop, name="recorder-writer",
                                         daemon=True)
         self._thread.start()
+        self._intake_group = _IntakeGroup()
+        self._intake_stop = threading.Event()
+        self._intake_error: BaseException | None = None
+        self._intake = threading.Thread(target=self._intake_loop, name="recorder-intake",
+                                        daemon=True)
 
         for name in topics if not self._all else ():
             if name in TOPICS:
@@ -202,14 +239,17 @@ class Recorder(Node):
             self._clock_tracker = _Topic(CLOCK_TOPIC, TOPICS[CLOCK_TOPIC], True, record=False)
             self._clock_tracker.subscription = self.create_subscription(
                 message_class(TOPICS[CLOCK_TOPIC]), CLOCK_TOPIC,
-                lambda data, info: self._on_message(self._clock_tracker, data, info),
+                lambda data, info: self._receive(self._clock_tracker, data, info),
                 QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
-                           reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+                           reliability=ReliabilityPolicy.BEST_EFFORT), raw=True,
+                callback_group=self._intake_group,
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self._clock_topic = self._clock_tracker
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(self.get_parameter("discovery_period").value,
                                             self._discover, clock=self._steady)
         self._stop_service = self.create_service(Trigger, STOP_SERVICE, self._on_stop)
+        self._intake.start()
         self.get_logger().info(
             f"recording {'all topics' if self._all else f'{len(topics)} topic(s)'} to "
             f"{self.output} (log time: {self._timestamp}, "
@@ -278,11 +318,10 @@ class Recorder(Node):
         if topic is None:
             topic = self._topics[name] = _Topic(name, type_name, stamped)
         elif topic.subscription is not None:
-            self.destroy_subscription(topic.subscription)
+            self._unsubscribe(topic)
 
         def on_message(data, info, _topic=topic):
-            self._on_message(_topic, data, info)
-            self._take(_topic, _BATCH)  # an executor round costs far more than a take
+            self._receive(_topic, data, info)
 
         def on_lost(event, _topic=topic):
             _topic.lost_events += event.total_count_change
@@ -294,15 +333,28 @@ class Recorder(Node):
                                       f"(policy {event.last_policy_kind}); re-subscribing")
             self._resubscribe.add(_name)
 
-        events = SubscriptionEventCallbacks(message_lost=on_lost, incompatible_qos=on_incompatible)
-        topic.subscription = self.create_subscription(
-            cls, name, on_message, self._request_qos(name), raw=True, event_callbacks=events)
+        subscription = self.create_subscription(
+            cls, name, on_message, self._request_qos(name), raw=True,
+            callback_group=self._intake_group,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        events = SubscriptionEventCallbacks(message_lost=on_lost, incompatible_qos=on_incompatible,
+                                            use_default_callbacks=False)
+        topic.event_handlers = events.create_event_handlers(self._intake_group,
+                                                            subscription.handle, name)
+        topic.subscription = subscription
         self._pending.discard(name)
         if name == CLOCK_TOPIC:
             self._clock_topic = topic
             if self._clock_tracker is not None:
-                self.destroy_subscription(self._clock_tracker.subscription)
+                self._unsubscribe(self._clock_tracker)
                 self._clock_tracker = None
+
+    def _unsubscribe(self, topic: _Topic) -> None:
+        for handler in topic.event_handlers:
+            handler.destroy()
+        topic.event_handlers = []
+        subscription, topic.subscription = topic.subscription, None
+        self.destroy_subscription(subscription)
 
     def _discover(self) -> None:
         for name in list(self._resubscribe):
@@ -330,8 +382,8 @@ class Recorder(Node):
         """Header / Time stamp at CDR offset 4 (ns), None if negative or too short."""
         if len(data) < 12:
             return None
-        fmt = "<iI" if data[1] == 1 else ">iI"  # CDR encapsulation: 0x0001 LE, 0x0000 BE
-        sec, nsec = struct.unpack_from(fmt, data, 4)
+        # CDR encapsulation: 0x0001 little endian, 0x0000 big endian
+        sec, nsec = _CDR_STAMP[data[1] & 1].unpack_from(data, 4)
         stamp = sec * 1_000_000_000 + nsec
         return stamp if stamp >= 0 else None
 
@@ -345,11 +397,78 @@ class Recorder(Node):
             return self.get_clock().now().nanoseconds
         if topic is not clock:
             # every /clock message received before this one is already in the reader
-            self._take(clock, None)
+            self._take(clock, None)  # (under the intake lock: _receive, _drain)
         i = bisect.bisect_right(self._clock_rx, received)
         return self._clock_sim[i - 1] if i else 0
 
+    def _receive(self, topic: _Topic, data: bytes, info: dict) -> None:
+        """Subscription callback (should an executor ever call it): this message, then every
+        other one waiting, to the writer."""
+        with self._intake_lock:
+            self._on_message(topic, data, info)
+            self._take_waiting(_BATCH)
+            self._flush()
+
+    def _intake_topics(self) -> list[_Topic]:
+        topics = list(self._topics.values())
+        if self._clock_tracker is not None:
+            topics.append(self._clock_tracker)
+        return topics
+
+    def _intake_loop(self) -> None:
+        """Wait on the recorded subscriptions (GIL released), take what is waiting, repeat."""
+        context = self.context
+        try:
+            while not self._intake_stop.is_set() and context.ok():
+                topics = [t for t in self._intake_topics() if t.subscription is not None]
+                ready = []
+                with contextlib.ExitStack() as held:
+                    handles, handlers = [], []
+                    for t in topics:
+                        try:
+                            held.enter_context(t.subscription.handle)
+                            for handler in t.event_handlers:
+                                held.enter_context(handler)
+                        except InvalidHandle:      # destroyed meanwhile (re-subscribing)
+                            continue
+                        handles.append(t.subscription.handle)
+                        handlers.extend(t.event_handlers)
+                    held.enter_context(context.handle)
+                    wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, len(handlers),
+                                              context.handle)
+                    wait_set.clear_entities()
+                    for handle in handles:
+                        wait_set.add_subscription(handle)
+                    for handler in handlers:
+                        handler.add_to_wait_set(wait_set)
+                    wait_set.wait(_INTAKE_WAIT_NS)
+                    ready = [(h, h.take_data()) for h in handlers if h.is_ready(wait_set)]
+                for handler, event in ready:
+                    if event:
+                        handler.callback(event)
+                with self._intake_lock:
+                    self._take_waiting(_BATCH)
+                    self._flush()
+        except Exception as exc:  # noqa: BLE001 - reported at close unless shutting down
+            if context.ok() and not self._intake_stop.is_set():
+                self._intake_error = exc
+                self.get_logger().error(f"intake stopped: {exc!r}")
+
+    def _stop_intake(self) -> None:
+        self._intake_stop.set()
+        if self._intake.is_alive() and self._intake is not threading.current_thread():
+            self._intake.join(timeout=5.0)
+
+    def _flush(self) -> None:
+        """Queue the records taken so far for the writer (call with the intake lock held)."""
+        if self._batch:
+            batch, self._batch = self._batch, []
+            self._queue.put(("msgs", batch))
+
     def _on_message(self, topic: _Topic, data: bytes, info: dict) -> None:
+        """Book-keep one taken message and add its record to the batch (intake lock held)."""
+        if self._closing:
+            return
         if topic is self._clock_topic:
             value = self._stamp(data)
             received = info.get("received_timestamp") or 0
@@ -375,18 +494,16 @@ class Recorder(Node):
             log_time = self._receive_time(topic, info)
         seq = info.get("publication_sequence_number") or 0
         publish_time = info.get("source_timestamp") or log_time
-        with self._state_lock:
-            if self._closing:
-                return
-            if not topic.announced:
-                infos = self.get_publishers_info_by_topic(topic.name)
-                offers = tuple(bag_qos(i.qos_profile) for i in infos)
-                hashes = {str(i.topic_type_hash) for i in infos}
-                type_hash = hashes.pop() if len(hashes) == 1 else None
-                self._queue.put(("topic", topic.name, topic.type, offers, type_hash))
-                topic.announced = True
-            topic.received += 1
-            self._queue.put(("msg", topic.name, data, log_time, publish_time, seq))
+        if not topic.announced:
+            infos = self.get_publishers_info_by_topic(topic.name)
+            offers = tuple(bag_qos(i.qos_profile) for i in infos)
+            hashes = {str(i.topic_type_hash) for i in infos}
+            type_hash = hashes.pop() if len(hashes) == 1 else None
+            self._flush()  # the channel before its first message
+            self._queue.put(("topic", topic.name, topic.type, offers, type_hash))
+            topic.announced = True
+        topic.received += 1
+        self._batch.append((topic.name, data, log_time, publish_time, seq))
         if seq:
             if topic.last_seq is not None and seq > topic.last_seq + 1 and \
                     topic.subscription.get_publisher_count() == 1:
@@ -401,22 +518,26 @@ class Recorder(Node):
             item = self._queue.get()
             if item is None:
                 return
+            batch = item[1] if item[0] == "msgs" else ()
             if self._writer_error is not None:
-                self._dropped_after_error += item[0] == "msg"
+                self._dropped_after_error += len(batch)
                 continue
             try:
-                if item[0] == "msg":
-                    _, name, data, log_time, publish_time, seq = item
-                    writer.write(name, data, log_time, publish_time, seq)
+                if item[0] == "msgs":
+                    writer.write_many(batch)
+                    self._written += len(batch)
                 else:
                     _, name, type_name, offers, type_hash = item
                     writer.add_topic(name, type_name, offers, topic_type_hash=type_hash)
             except Exception as exc:  # disk full, bad type...: stop writing, report at close
                 self._writer_error = exc
-                self._dropped_after_error += item[0] == "msg"
+                if batch:
+                    written = sum(writer.message_counts.values()) - self._written
+                    self._dropped_after_error += len(batch) - written
 
     def _take(self, topic: _Topic, limit: int | None) -> int:
-        """Take up to ``limit`` (None: all) messages waiting in a topic's subscription."""
+        """Take up to ``limit`` (None: all) messages waiting in a topic's subscription
+        into the batch (intake lock held)."""
         sub = topic.subscription
         taken = 0
         if sub is None:
@@ -433,9 +554,25 @@ class Recorder(Node):
             self.get_logger().debug(f"{topic.name}: cannot take messages ({exc})")
         return taken
 
+    def _take_waiting(self, budget: int) -> int:
+        """Take up to ``budget`` messages waiting in all subscriptions, topic by topic in
+        rounds of ``_ROUND`` (messages arrive spread over the topics: one wake-up serves
+        the whole burst, roughly in arrival order)."""
+        taken = 0
+        while taken < budget:
+            topics = self._intake_topics()
+            got = sum(self._take(t, _ROUND) for t in topics)
+            if not got:
+                break
+            taken += got
+        return taken
+
     def _drain(self) -> int:
         """Take and queue every message already waiting in the subscriptions."""
-        return sum(self._take(topic, None) for topic in list(self._topics.values()))
+        with self._intake_lock:
+            taken = sum(self._take(topic, None) for topic in list(self._topics.values()))
+            self._flush()
+        return taken
 
     # -- closing ------------------------------------------------------------------------
     @property
@@ -450,8 +587,9 @@ class Recorder(Node):
         if self._summary is not None:
             return self._summary
         if not self._closing:
-            drained = self._drain()
-            with self._state_lock:
+            self._stop_intake()
+            with self._intake_lock:
+                drained = self._drain()
                 self._closing = True
                 self._queue.put(None)
             if drained:
@@ -479,6 +617,9 @@ class Recorder(Node):
                                                if not t.received})
         if silent:
             log.warning(f"no messages received on {', '.join(silent)}")
+        if self._intake_error is not None:
+            log.error(f"the intake thread failed ({self._intake_error!r}); messages waiting "
+                      "in the subscriptions were taken at close")
         if self._writer_error is not None:
             log.error(f"writing failed: {self._writer_error}; {self._dropped_after_error} "
                       "message(s) not written")
