@@ -1,68 +1,121 @@
 """ROS part of the benchmark (imported by benchmark.py; needs rclpy).
 
-1. Ceiling: a bare loop publishing the sim's message types (Odometry, JointState,
-   WrenchStamped, Clock) from one process, with a reliable keep-all subscriber in the
-   same process counting them.
-2. The bringup (sim + planner + recorder, one process, lock-step, real_time_factor 0)
+1. Ceiling: a bare loop publishing one stride's messages over and over with the sim's
+   own publishing code (``slip_ros.nodes.sim_stream``: the same message types, reused
+   objects and proportions as the sim at the default state and marker rates), from one
+   process, with no physics (the stride is sampled once, before timing), no planner,
+   no recorder and no subscriber.
+2. The same loop with the recorder on (its node in the same process, the loop waiting
+   for the acknowledgements after each stride as the lock-stepped sim does): what an
+   in-process DDS recorder alone costs, with nothing else to do.
+3. The bringup (sim + planner + recorder, one process, lock-step, real_time_factor 0)
    with events only (state and marker rates ~0), then at the default state rate.
 Printed: strides/s, real-time factor, total messages/s and its fraction of the
-ceiling, planner latency apex -> command (median, p99), recorder drops.
+ceiling, planner latency apex -> command (median, p99), recorder drops, and the CPU
+time per stride of each thread of the bringup.
 """
 from __future__ import annotations
 
+import math
 import os
 import random
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
+STATE_RATE, MARKER_RATE = 200.0, 30.0      # the defaults of config/slip.yaml
 
-def _ceiling(seconds: float) -> float:
-    """Messages/s of a bare loop building and publishing the sim's message types the way
-    the sim does (a new message each time, header, pose/twist or joint arrays set), in the
-    sim's proportions (state, leg, ground force, clock), no subscriber."""
-    from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import WrenchStamped
-    from nav_msgs.msg import Odometry
+
+class _Count:
+    """Stands in for a publisher: counts what would be published."""
+
+    def __init__(self):
+        self.n = 0
+
+    def publish(self, msg):
+        self.n += 1
+
+
+def _stride_stream():
+    """The paper's robot at its default start apex: one stride, sampled at the defaults."""
+    from slip_ros.model.hopper import Hopper, fixed_point_angle
+    from slip_ros.model.robot import PAPER_ROBOT
+    from slip_ros.nodes.sim_stream import schedule
+    angle = fixed_point_angle(PAPER_ROBOT, 1.0, 0.35)
+    tl = Hopper(PAPER_ROBOT, 1.0, 0.35, angle).preview(angle)
+    return tl, schedule(tl, -math.inf, tl.t_end, True, STATE_RATE, MARKER_RATE)
+
+
+def _publish_loop(seconds: float, record_to: str | None):
+    """Messages/s of the bare loop (module docstring, 1.), or with the recorder (2.)."""
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import JointState
+    from slip_ros.nodes.sim import _msg_class
+    from slip_ros.nodes.sim_stream import STREAM_TOPICS, StreamPublisher
+    from slip_ros.model.robot import PAPER_ROBOT
+    from slip_ros.topics import TOPICS
+
+    tl, stream = _stride_stream()
+    counters = {t: _Count() for t in STREAM_TOPICS}
+    dry = StreamPublisher(counters, PAPER_ROBOT.leg_length)
+    dry.event(tl.start, orientation=False)
+    dry.emit(stream)
+    per_lap = sum(c.n for c in counters.values())
 
     qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
     node = Node("ceiling")
-    p_state = node.create_publisher(Odometry, "/bench/state", qos)
-    p_leg = node.create_publisher(JointState, "/bench/leg", qos)
-    p_force = node.create_publisher(WrenchStamped, "/bench/force", qos)
-    p_clock = node.create_publisher(Clock, "/bench/clock", qos)
+    pubs = {t: node.create_publisher(_msg_class(t, TOPICS), t, qos) for t in STREAM_TOPICS}
+    sp = StreamPublisher(pubs, PAPER_ROBOT.leg_length)
+    recorder = executor = spin = None
+    if record_to is not None:
+        from slip_ros.nodes.recorder import Recorder
+        recorder = Recorder(parameter_overrides=[Parameter("output", value=record_to)])
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
+        spin = threading.Thread(target=executor.spin, daemon=True)
+        spin.start()
+        end = time.monotonic() + 20.0
+        while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < end:
+            time.sleep(0.05)
+    ack = Duration(seconds=5.0)
     t0 = time.perf_counter()
-    n = k = 0
+    laps = 0
     while time.perf_counter() - t0 < seconds:
-        k += 1
-        stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1000000)
-        p_clock.publish(Clock(clock=stamp))
-        m = Odometry()
-        m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, "world", "body"
-        m.pose.pose.position.x, m.pose.pose.position.z = 0.1 * k, 0.35
-        m.twist.twist.linear.x, m.twist.twist.linear.z = 1.0, 0.1
-        p_state.publish(m)
-        j = JointState()
-        j.header.stamp = stamp
-        j.name = ["leg_angle", "leg_length"]
-        j.position, j.velocity, j.effort = [0.1, 0.27], [0.5, 0.1], [0.0, 120.0]
-        p_leg.publish(j)
-        n += 3
-        if k % 5 == 0:                    # stance share of the state ticks
-            w = WrenchStamped()
-            w.header.stamp, w.header.frame_id = stamp, "world"
-            w.wrench.force.x, w.wrench.force.z = -5.0, 90.0
-            p_force.publish(w)
-            n += 1
-    rate = n / (time.perf_counter() - t0)
+        sp.last_clock = -math.inf
+        sp.event(tl.start, orientation=False)
+        sp.emit(stream)
+        if recorder is not None:
+            for p in pubs.values():
+                p.wait_for_all_acked(ack)
+        laps += 1
+    wall = time.perf_counter() - t0
+    written = None
+    if recorder is not None:
+        written = recorder.close().message_count
+        executor.shutdown()
+        spin.join(timeout=5.0)
+        recorder.destroy_node()
     node.destroy_node()
-    return rate
+    return laps * per_lap / wall, per_lap, (written, laps * per_lap)
+
+
+def _thread_cpu() -> dict[str, float]:
+    """CPU seconds used so far by each Python thread of this process, by thread name."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for th in threading.enumerate():
+        try:
+            fields = Path(f"/proc/self/task/{th.native_id}/stat").read_text().rsplit(")", 1)[1].split()
+            out[th.name] = (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            pass
+    return out
 
 
 def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out: str):
@@ -75,16 +128,18 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
     rclpy.init(args=args, context=context)
     try:
         b = Bringup(context=context)
+        cpu0 = _thread_cpu()
         t0 = time.perf_counter()
         b.start()
         b.wait()
         wall = time.perf_counter() - t0
+        cpu = {k: v - cpu0.get(k, 0.0) for k, v in _thread_cpu().items()}
         summary = b.close()
         sim_time = summary.duration_ns * 1e-9
         lost = sum(b.recorder.lost_counts.values())
         received = sum(b.recorder.received_counts.values())
         lat = np.array(b.planner.latencies)
-        return dict(wall=wall, strides=b.sim.strides, sim_time=sim_time, messages=summary.message_count,
+        return dict(wall=wall, cpu=cpu, strides=b.sim.strides, sim_time=sim_time, messages=summary.message_count,
                     received=received, lost=lost, latency=lat, bytes=Path(summary.path).stat().st_size
                     if Path(summary.path).is_file() else sum(f.stat().st_size for f in Path(summary.path).iterdir()))
     finally:
@@ -94,16 +149,24 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
 def bench_ros(quick: bool, recorder: bool) -> None:
     import rclpy
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
-    rclpy.init()
-    ceiling = _ceiling(2.0 if quick else 4.0)
-    rclpy.shutdown()
+    seconds = 2.0 if quick else 4.0
     n = 60 if quick else 200
     with tempfile.TemporaryDirectory() as tmp:
+        rclpy.init()
+        try:
+            ceiling, per_lap, _ = _publish_loop(seconds, None)
+            bound, _, (written, sent) = _publish_loop(seconds, os.path.join(tmp, "bound"))
+        finally:
+            rclpy.shutdown()
         ev = _bringup_run(n, 1e-3, 0.0, os.path.join(tmp, "events"))
-        full = _bringup_run(n, 200.0, 30.0, os.path.join(tmp, "full"))
+        full = _bringup_run(n, STATE_RATE, MARKER_RATE, os.path.join(tmp, "full"))
     print("== ROS: rclpy ceiling and the bringup (sim + planner + recorder, lock-step) ==")
-    print(f"  ceiling: bare loop building and publishing the sim's types {ceiling:8.0f} msgs/s")
-    for name, r in (("events only", ev), ("default state rate 200 Hz", full)):
+    print(f"  ceiling: the sim's publishing code, bare loop        {ceiling:8.0f} msgs/s "
+          f"({per_lap} messages per stride at {STATE_RATE:g} Hz state, {MARKER_RATE:g} Hz markers)")
+    print(f"  the same loop with the recorder on                  {bound:8.0f} msgs/s = "
+          f"{bound / ceiling:5.1%} of the ceiling, {written} of {sent} recorded: the most a "
+          "process recording its own messages over DDS reaches here")
+    for name, r in (("events only", ev), (f"default state rate {STATE_RATE:g} Hz", full)):
         lat = r["latency"] * 1e3
         rate = r["messages"] / r["wall"]
         print(f"  {name}:")
@@ -112,6 +175,10 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         print(f"    planner latency apex -> command: median {np.median(lat):.3f} ms, p99 "
               f"{np.percentile(lat, 99):.3f} ms (target <= 5 ms)")
         print(f"    recorder: {r['messages']} written, {r['received']} received, {r['lost']} lost (target 0)")
+        busy = sorted(((v, k) for k, v in r["cpu"].items() if v > 0.005), reverse=True)
+        print("    CPU ms per stride by thread: " + ", ".join(
+            f"{k} {1e3 * v / r['strides']:.1f}" for v, k in busy)
+            + f" (wall {1e3 * r['wall'] / r['strides']:.1f})")
     if recorder:
         r = full
         minute = r["bytes"] / r["sim_time"] * 60.0

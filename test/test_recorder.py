@@ -283,6 +283,30 @@ def test_best_effort_publisher_is_recorded_after_resubscribing(node, tmp_path):
     assert [q.reliability for q in reader.offered_qos("/slip/state")] == ["best_effort"]
 
 
+def test_destroyed_recorder_leaves_no_reader_behind(node, tmp_path):
+    """A Recorder destroyed in a process that goes on (the bringup, the benchmark) takes
+    its subscriptions out of the graph: a reader left matched would never acknowledge,
+    and a lock-stepped publisher would wait on it."""
+    from rclpy.parameter import Parameter
+    from slip_ros.nodes.recorder import Recorder
+
+    def readers():
+        return [i for i in node.get_subscriptions_info_by_topic("/slip/state")
+                if i.node_name == "recorder"]
+
+    recorder = Recorder(context=node.context,
+                        parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))])
+    end = time.monotonic() + 10
+    while not readers() and time.monotonic() < end:
+        time.sleep(0.05)
+    assert readers()
+    recorder.destroy_node()
+    end = time.monotonic() + 10
+    while readers() and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not readers()
+
+
 def _spin_until(node, future, timeout):
     from rclpy.executors import SingleThreadedExecutor
     executor = SingleThreadedExecutor(context=node.context)

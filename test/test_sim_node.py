@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
@@ -254,7 +254,26 @@ def test_lockstep_fixed_point_run(harness):
     forces = r.msgs["/slip/ground_force"]
     assert len(forces) == len(stance) and all(f.wrench.force.z > 0 for f in forces)
     assert forces[0].header.frame_id == "world"
-    assert r.msgs["/slip/markers"] and r.msgs["/slip/markers"][-1].markers[0].header.frame_id == "world"
+    # markers: a DELETEALL first, then arrays of constant size (body, leg, foot, ground and
+    # one trail segment from the previous body position); the foot is on the ground in stance
+    arrays = r.msgs["/slip/markers"]
+    assert len(arrays) == pytest.approx(30 * stamp(apex[-1]), abs=2)
+    assert arrays[0].markers[0].action == Marker.DELETEALL
+    assert all(len(a.markers) == 5 for a in arrays)
+    previous = None
+    for k, a in enumerate(arrays):
+        by_id = {m.id: m for m in a.markers if m.action == Marker.ADD}
+        assert all(m.header.frame_id == "world" and m.ns == "slip" for m in a.markers)
+        body, foot = by_id[0].pose.position, by_id[2].pose.position
+        assert list(by_id[1].points) == [by_id[1].points[0], by_id[1].points[1]]
+        assert (by_id[1].points[0].x, by_id[1].points[1].z) == (body.x, foot.z)
+        red = by_id[2].color.r > 0.8
+        assert (abs(foot.z) < 1e-9) == red                 # stance <=> foot on the ground
+        if previous is not None:
+            seg = by_id[100 + (k - 1) % 300]
+            assert (seg.points[0].x, seg.points[0].z) == previous
+            assert (seg.points[1].x, seg.points[1].z) == (body.x, body.z)
+        previous = (body.x, body.z)
     # diagnostics: every stride OK, every command applied, nothing else
     assert len(r.statuses("sim: stride", DiagnosticStatus.OK)) == n
     assert len(r.statuses("sim: command", DiagnosticStatus.OK)) == n

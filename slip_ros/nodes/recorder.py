@@ -657,6 +657,13 @@ class Recorder(Node):
         try:
             self.close()
         finally:
+            # the event handlers are not the node's waitables (the intake waits on them):
+            # destroy them here, or they keep their subscriptions' readers alive, matched
+            # and never acknowledging, until the context ends
+            for topic in self._intake_topics():
+                for handler in topic.event_handlers:
+                    handler.destroy()
+                topic.event_handlers = []
             super().destroy_node()
 
 

@@ -36,7 +36,9 @@ topic                    type                         content
                                                       of the ground on the foot; torque zero
 /slip/markers            visualization_msgs/          at marker_rate Hz of sim time, frame
                          MarkerArray                  world, ns slip: body sphere (id 0), leg
-                                                      line (1), foot (2), ground (3), trail (4)
+                                                      line (1), foot (2), ground (3), trail:
+                                                      one segment per tick, ids 100-399 in
+                                                      turn (see nodes.sim_stream)
 /diagnostics             diagnostic_msgs/             "sim: command": OK applied / WARN missing,
                          DiagnosticArray              late, NaN, infinite or out-of-range
                                                       command with the fallback applied;
@@ -84,7 +86,6 @@ import rclpy.exceptions
 import rclpy.utilities
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.duration import Duration
@@ -92,12 +93,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from visualization_msgs.msg import Marker
 
-from ..model.hopper import FALLBACKS, STANCE, Hopper, StrideTimeline, fixed_point_angle
+from ..model.hopper import FALLBACKS, Hopper, StrideTimeline, fixed_point_angle
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
-from .common import ROBOT_PARAMS, declare_robot_parameters, leg_quaternion, robot_parameter_error
+from .common import ROBOT_PARAMS, declare_robot_parameters, robot_parameter_error
+from .sim_stream import StreamPublisher, schedule
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
 
@@ -106,7 +107,6 @@ _PACED = ("/slip/state", "/slip/leg", "/clock", "/slip/ground_force", "/slip/mar
 _PACE_TIMEOUT = Duration(seconds=2.0)
 RESET_QUIET = 0.1   # s of wall time between a reset and the next apex
 HALF_PI = 0.5 * math.pi
-TRAIL_POINTS = 300
 ROBOT_NOTE = " (takes effect at the next /sim/reset)"
 
 
@@ -278,8 +278,8 @@ class SlipSim(Node):
                                               self._on_reset)
 
         self._hopper = self._new_hopper(0.0)
+        self._stream: StreamPublisher | None = None
         self._new_run()
-        self._last_clock = -math.inf
         self.strides = 0                       # strides stepped since start/reset
         self.get_logger().info(
             f"sim ready: {self._hopper.robot.describe()}; start apex "
@@ -395,10 +395,17 @@ class SlipSim(Node):
         return request["ok"], request["message"]
 
     # -- the stepping thread --------------------------------------------------------------
+    @property
+    def _last_clock(self) -> float:
+        """The last /clock published, s (-inf before the first)."""
+        return self._stream.last_clock
+
     def _new_run(self) -> None:
         self._apex_published = False
-        self._trail: deque = deque(maxlen=TRAIL_POINTS)
-        self._clear_markers = True
+        stream = StreamPublisher(self._pubs, self._hopper.robot.leg_length)  # new marker scale
+        if self._stream is not None:
+            stream.last_clock = self._stream.last_clock
+        self._stream = stream
         self._anchor = None                    # (wall, sim) of the real-time pacing
         self._fault_diag: tuple | None = None
         self._pending = None                   # (timeline, source) stepped, not yet all published
@@ -538,8 +545,8 @@ class SlipSim(Node):
                            self._hopper.time)
         self._apex_published = True
         apex = self._hopper.apex
-        self._publish_clock(apex.time)
-        self._publish_event("/slip/apex", apex, orientation=False)
+        self._stream.clock(apex.time)
+        self._stream.event(apex, orientation=False)
 
     def _take_commands(self) -> list[_Command]:
         """Commands of the open window (call with the lock held)."""
@@ -642,50 +649,20 @@ class SlipSim(Node):
         return self._fallback(hop, rule, reason, value)
 
     # -- publishing -------------------------------------------------------------------------
-    def _schedule(self, tl, t_from: float, t_to: float, include_end: bool):
-        """Sim times in (t_from, t_to] (or [.., t_to)) of state ticks, marker ticks, events."""
-        def ticks(rate):
-            if rate <= 0:
-                return np.empty(0)
-            k0 = math.floor(t_from * rate) + 1 if math.isfinite(t_from) else math.ceil(tl.t_start * rate)
-            k1 = math.floor(t_to * rate)
-            t = np.arange(k0, k1 + 1) / rate
-            t = t[(t > t_from) & (t >= tl.t_start) & ((t <= t_to) if include_end else (t < t_to))]
-            return t
-        state_t = ticks(float(self._p("state_rate")))
-        marker_t = ticks(float(self._p("marker_rate")))
-        if include_end and not tl.ok and t_to > t_from:
-            state_t = np.append(state_t[state_t < t_to], t_to)   # the state at the failure
-        events = [e for e in (tl.touchdown, tl.liftoff) if e is not None and t_from < e.time
-                  and (e.time <= t_to if include_end else e.time < t_to)]
-        return state_t, marker_t, events
-
     def _play(self, tl, t_from: float, t_to: float, include_end: bool,
               rtf: float, interrupt_on_command: bool = False) -> bool:
         """Publish a StrideTimeline's (or Descent's) stream over (t_from, t_to]; paced when rtf > 0.
 
         Returns False if interrupted by a command of the open window (paced descent only).
         """
-        state_t, marker_t, events = self._schedule(tl, t_from, t_to, include_end)
-        all_t = np.union1d(state_t, marker_t)
-        samples = tl.sample(all_t) if all_t.size else None
-        index = {float(t): i for i, t in enumerate(all_t)}
-        items = ([(float(t), 1, "state") for t in state_t] + [(float(t), 2, "marker") for t in marker_t]
-                 + [(e.time, 0, e) for e in events])
-        items.sort(key=lambda item: (item[0], item[1]))
-        for t, _, what in items:
-            if rtf > 0:
-                if not self._wait_until(t, rtf, interrupt_on_command):
-                    return False
-            else:
-                self._check_control()
-            self._publish_clock(t)
-            if what == "state":
-                self._publish_state(samples, index[t])
-            elif what == "marker":
-                self._publish_markers(samples, index[t])
-            else:
-                self._publish_event(f"/slip/{what.kind}", what, orientation=True)
+        stream = schedule(tl, t_from, t_to, include_end, float(self._p("state_rate")),
+                          float(self._p("marker_rate")))
+        if rtf > 0:
+            return self._stream.emit(stream, lambda t: self._wait_until(t, rtf, interrupt_on_command))
+        return self._stream.emit(stream, self._unless_interrupted)
+
+    def _unless_interrupted(self, t: float) -> bool:
+        self._check_control()
         return True
 
     def _wait_until(self, t: float, rtf: float, interrupt_on_command: bool) -> bool:
@@ -705,79 +682,6 @@ class SlipSim(Node):
         if delay < -0.25:            # too far behind wall time to catch up: re-anchor
             self._anchor = (time.monotonic(), t)
         return True
-
-    def _publish_clock(self, t: float) -> None:
-        if t > self._last_clock:
-            self._pubs["/clock"].publish(_msg_class("/clock", TOPICS)(clock=_stamp(t)))
-            self._last_clock = t
-
-    def _odometry(self, t, x, z, vx, vz):
-        msg = _msg_class("/slip/state", TOPICS)()
-        msg.header.stamp = _stamp(t)
-        msg.header.frame_id, msg.child_frame_id = "world", "body"
-        msg.pose.pose.position.x, msg.pose.pose.position.z = float(x), float(z)
-        msg.twist.twist.linear.x, msg.twist.twist.linear.z = float(vx), float(vz)
-        return msg
-
-    def _publish_event(self, topic: str, e, orientation: bool) -> None:
-        msg = self._odometry(e.time, e.x, e.z, e.vx, e.vz)
-        if orientation:
-            msg.pose.pose.orientation = leg_quaternion(e.leg_angle)
-        self._pubs[topic].publish(msg)
-
-    def _publish_state(self, s, i: int) -> None:
-        t = float(s.t[i])
-        self._pubs["/slip/state"].publish(self._odometry(t, s.x[i], s.z[i], s.vx[i], s.vz[i]))
-        leg = _msg_class("/slip/leg", TOPICS)()
-        leg.header.stamp = _stamp(t)
-        leg.name = ["leg_angle", "leg_length"]
-        leg.position = [float(s.leg_angle[i]), float(s.leg_length[i])]
-        leg.velocity = [float(s.leg_angle_rate[i]), float(s.leg_rate[i])]
-        leg.effort = [0.0, float(s.spring_force[i])]
-        self._pubs["/slip/leg"].publish(leg)
-        if s.phase[i] == STANCE:
-            w = _msg_class("/slip/ground_force", TOPICS)()
-            w.header.stamp, w.header.frame_id = _stamp(t), "world"
-            w.wrench.force.x, w.wrench.force.z = float(s.ground_force_x[i]), float(s.ground_force_z[i])
-            self._pubs["/slip/ground_force"].publish(w)
-
-    def _publish_markers(self, s, i: int) -> None:
-        stamp = _stamp(float(s.t[i]))
-        x, z = float(s.x[i]), float(s.z[i])
-        gamma, length = float(s.leg_angle[i]), float(s.leg_length[i])
-        foot = Point(x=x + length * math.sin(gamma), z=z - length * math.cos(gamma))
-        body = Point(x=x, z=z)
-        self._trail.append(body)
-        array = _msg_class("/slip/markers", TOPICS)()
-
-        def marker(mid, kind, rgba, scale):
-            m = Marker()
-            m.header.stamp, m.header.frame_id = stamp, "world"
-            m.ns, m.id, m.type, m.action = "slip", mid, kind, Marker.ADD
-            m.pose.orientation.w = 1.0
-            m.scale.x, m.scale.y, m.scale.z = scale
-            m.color.r, m.color.g, m.color.b, m.color.a = rgba
-            array.markers.append(m)
-            return m
-
-        if self._clear_markers:
-            clear = Marker()
-            clear.header.stamp, clear.header.frame_id = stamp, "world"
-            clear.ns, clear.action = "slip", Marker.DELETEALL
-            array.markers.append(clear)
-            self._clear_markers = False
-        r0 = self._hopper.robot.leg_length
-        marker(0, Marker.SPHERE, (0.1, 0.4, 0.9, 1.0), (0.25 * r0,) * 3).pose.position = body
-        marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0), (0.03 * r0, 0.0, 0.0)).points = [body, foot]
-        stance = s.phase[i] == STANCE
-        marker(2, Marker.SPHERE, (0.9, 0.2, 0.1, 1.0) if stance else (0.5, 0.5, 0.5, 1.0),
-               (0.08 * r0,) * 3).pose.position = foot
-        ground = marker(3, Marker.CUBE, (0.45, 0.6, 0.35, 1.0), (40.0 * r0, 4.0 * r0, 0.02 * r0))
-        ground.pose.position = Point(x=x, z=-0.01 * r0)
-        if len(self._trail) >= 2:
-            trail = marker(4, Marker.LINE_STRIP, (0.1, 0.4, 0.9, 0.5), (0.01 * r0, 0.0, 0.0))
-            trail.points = list(self._trail)
-        self._pubs["/slip/markers"].publish(array)
 
     def _diagnose(self, name: str, level: bytes, message: str, values: dict, t: float) -> None:
         array = DiagnosticArray()
