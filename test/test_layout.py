@@ -2,7 +2,9 @@
 
 colcon: build in a temporary workspace, then *source install/setup.bash* (as a user
 does) and check that the ament index knows the package, that every node executable sits
-in lib/slip_ros and starts, and that the shipped data is found from the install.
+in lib/slip_ros and starts, that the shipped data is found from the install, and that
+the installed launch file (read with stand-ins for launch/launch_ros, which cannot be
+installed here) names those executables and the installed parameter file.
 pip: a non-editable install into a target directory carries config/ as package data.
 """
 import os
@@ -16,6 +18,44 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ["sim", "planner", "recorder", "replay", "analyze", "bringup", "slip-ros"]
+
+
+LAUNCH_CHECK = """python - <<'PY'
+# The installed launch file, read with stand-ins for launch / launch_ros (not installable
+# here): it must name executables that exist in lib/slip_ros and the installed params file.
+import os, runpy, sys, types, yaml
+from ament_index_python.packages import get_package_share_directory, get_package_prefix
+class Made:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+kinds = {name: type(name, (Made,), {}) for name in
+         ("LaunchDescription", "DeclareLaunchArgument", "IfCondition", "LaunchConfiguration", "Node")}
+for module, names in (("launch", ["LaunchDescription"]), ("launch.actions", ["DeclareLaunchArgument"]),
+                      ("launch.conditions", ["IfCondition"]),
+                      ("launch.substitutions", ["LaunchConfiguration"]),
+                      ("launch_ros", []), ("launch_ros.actions", ["Node"])):
+    m = sys.modules[module] = types.ModuleType(module)
+    m.__dict__.update({n: kinds[n] for n in names})
+share, prefix = get_package_share_directory('slip_ros'), get_package_prefix('slip_ros')
+ld = runpy.run_path(os.path.join(share, 'launch', 'slip.launch.py'))['generate_launch_description']()
+entities = ld.args[0]
+nodes = [e for e in entities if isinstance(e, kinds["Node"])]
+defaults = {e.args[0]: e.kwargs["default_value"] for e in entities
+            if isinstance(e, kinds["DeclareLaunchArgument"])}
+assert sorted(n.kwargs["executable"] for n in nodes) == ["planner", "recorder", "sim"], nodes
+for n in nodes:
+    exe = os.path.join(prefix, 'lib', 'slip_ros', n.kwargs["executable"])
+    assert n.kwargs["package"] == "slip_ros" and n.kwargs["name"] == n.kwargs["executable"]
+    assert os.access(exe, os.X_OK), exe
+    assert n.kwargs["parameters"][0].args == ("params_file",)
+params = defaults["params_file"]
+assert params == os.path.join(share, 'config', 'slip.yaml') and os.path.isfile(params), params
+assert yaml.safe_load(open(params))["/**"]["ros__parameters"]["state_rate"] > 0
+recorder = next(n for n in nodes if n.kwargs["executable"] == "recorder")
+assert recorder.kwargs["condition"].args[0].args == ("record",) and defaults["record"] == "true"
+print('LAUNCH-OK')
+PY
+"""
 
 
 def _copy_package(dst: Path) -> Path:
@@ -78,7 +118,7 @@ path = config_file('paper_robot_table.npz')
 assert str(path).startswith(share), (path, share)
 print('PREFIX', get_package_prefix('slip_ros'))
 PY
-for exe in {' '.join(EXECUTABLES)}; do
+{LAUNCH_CHECK}for exe in {' '.join(EXECUTABLES)}; do
   "$(python -c "from ament_index_python.packages import get_package_prefix as p; print(p('slip_ros'))")/lib/slip_ros/$exe" --help > /dev/null
 done
 echo ALL-OK
@@ -87,6 +127,7 @@ echo ALL-OK
     done = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0 and "ALL-OK" in done.stdout, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "LAUNCH-OK" in done.stdout
     assert str(tmp_path / "install" / "slip_ros") in done.stdout
 
 

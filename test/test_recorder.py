@@ -107,8 +107,8 @@ def start_recorder(out: Path, *args, log: Path):
 
 
 def wait_matched(pubs: Publishers, proc, log: Path, timeout=30.0):
-    """Until the recorder's subscriptions matched (the time source's /clock one too)."""
-    need = {pubs.clock: 2, pubs.state: 1, pubs.angle: 1, pubs.behavior: 1}
+    """Until the recorder's subscriptions matched."""
+    need = {pubs.clock: 1, pubs.state: 1, pubs.angle: 1, pubs.behavior: 1}
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         assert proc.poll() is None, f"recorder exited early:\n{log.read_text()}"
@@ -358,7 +358,8 @@ def test_kill9_leaves_recoverable_bag(node, tmp_path):
     (["--ros-args", "-p", "compression:=gzip"], "compression 'gzip'"),
     (["--ros-args", "-p", "topics:=[slip/state]"], "not an absolute topic name"),
     (["--ros-args", "-p", "chunk_size:=10"], "chunk_size"),
-], ids=["compression", "relative-topic", "chunk-size"])
+    (["--ros-args", "-p", "clock:=gps"], "clock 'gps' is not one of"),
+], ids=["compression", "relative-topic", "chunk-size", "clock"])
 def test_bad_parameters_are_refused(node, tmp_path, args, message):
     out = tmp_path / "never"
     proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out),

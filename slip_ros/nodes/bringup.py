@@ -1,10 +1,11 @@
 """One-process bringup ``bringup``: sim, planner and recorder in one process.
 
 Multi-threaded, one single-threaded executor per node, each spinning in its own thread
-(the sim steps in a thread of its own as well).  rclpy's MultiThreadedExecutor polls
-without blocking while a callback of a mutually exclusive group runs (the planner's
-apex callback, the recorder's batch takes); under the GIL that polling starved the
-stepping thread and cut the lock-stepped stride rate several times over.
+(the sim steps in a thread of its own as well, the recorder takes messages in its
+intake thread).  rclpy's MultiThreadedExecutor polls without blocking while a callback
+of a mutually exclusive group runs (the planner's apex callback, the services); under
+the GIL its spinning thread starves the stepping thread: one MultiThreadedExecutor for
+the three nodes gave 4-7 strides/s with events only, against 67 here.
 
 Parameters come from the shipped config/slip.yaml (sections sim, planner, recorder and
 ``/**`` for the robot, shared by sim and planner), then from any --ros-args the user

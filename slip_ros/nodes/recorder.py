@@ -14,17 +14,19 @@ in the intake's wait set too (an event waited on apart from its subscription's d
 keeps Fast DDS's wait from blocking); the discovery timer and the stop service run on
 the node's executor as usual.
 
-Time stamps (ns): the node runs on simulation time (``use_sim_time`` defaults to
-true), so its clock is ``/clock``.  ``timestamp:=header`` (default) stores as MCAP
+Time stamps (ns).  ``timestamp:=header`` (default) stores as MCAP
 ``log_time`` the message's own stamp when its first field is a ``std_msgs/Header``
 or ``builtin_interfaces/Time`` (Odometry, JointState, WrenchStamped,
 DiagnosticArray, Clock), and the receive time for the others (Float64, String,
 MarkerArray); ``timestamp:=receive`` uses the receive time for every message, like
-``ros2 bag record --use-sim-time``.  The receive time is the simulation time at the
-moment the middleware received the message: the value of the last ``/clock``
-message received before it (compared on the middleware's reception time stamps, so
-it does not depend on the order in which callbacks run), 0 before the first
-``/clock``; with ``use_sim_time:=false`` it is the wall-clock reception time.
+``ros2 bag record --use-sim-time``.  With ``clock:=sim`` (default) the receive time is
+the simulation time at the moment the middleware received the message: the value of
+the last ``/clock`` message received before it (compared on the middleware's reception
+time stamps, so it does not depend on the order in which messages are taken), 0
+before the first ``/clock``.  The recorder follows ``/clock`` with its own
+subscription (the one that records it), so it needs no ``use_sim_time``, which would
+subscribe ``/clock`` a second time for the node's clock.  With ``clock:=wall`` the
+receive time is the middleware's wall-clock reception time.
 ``publish_time`` is the publisher's source time stamp (wall clock, as rosbag2's
 send time stamp); the MCAP ``sequence`` is the publication sequence number.
 
@@ -82,6 +84,7 @@ assert STOP_SERVICE in SERVICES
 TIMESTAMPS = ("header", "receive")
 COMPRESSION = ("zstd", "none")
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+CLOCKS = ("sim", "wall")
 _INFINITE_NS = 9223372036854775807
 _BATCH = 2000  # messages taken per wake-up before other callbacks (stop, discovery) get a turn
 _ROUND = 16    # messages taken per topic in one round of a wake-up
@@ -157,7 +160,7 @@ class _Topic:
         self.last_seq: int | None = None
         self.seq_gaps = 0          # messages missing from publication sequence numbers
         self.lost_events = 0       # middleware message-lost events
-        self.unstamped = 0         # header mode: negative stamp, node clock used instead
+        self.unstamped = 0         # header mode: negative stamp, receive time used instead
 
 
 class Recorder(Node):
@@ -166,15 +169,12 @@ class Recorder(Node):
     Parameters (read-only after start): ``output`` (bag directory, created; default
     ``./slip_YYYY_MM_DD-HH_MM_SS``), ``topics`` (absolute names or ``["all"]``; default
     every topic of ``slip_ros.topics``), ``compression`` (zstd | none), ``chunk_size``
-    (bytes, default 786432 as rosbag2), ``timestamp`` (header | receive),
-    ``discovery_period`` (s of wall time), and ``use_sim_time`` (default true here).
+    (bytes, default 786432 as rosbag2), ``timestamp`` (header | receive), ``clock``
+    (sim | wall: the clock of receive times) and ``discovery_period`` (s of wall time).
     """
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-        # simulation time unless the user set use_sim_time explicitly (CLI or overrides)
-        if "use_sim_time" not in self._parameter_overrides:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
         self.add_on_set_parameters_callback(self._on_set_parameters)
         ro = {"read_only": True}
         self.declare_parameter("output", "", ParameterDescriptor(
@@ -189,8 +189,11 @@ class Recorder(Node):
             description="MCAP chunk size before compression, bytes", **ro,
             integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
         self.declare_parameter("timestamp", "header", ParameterDescriptor(
-            description="log time: header (message stamp if it has one, else node clock) | "
-                        "receive (node clock = /clock at receipt)", **ro))
+            description="log time: header (message stamp if it has one, else the receive "
+                        "time) | receive (the receive time)", **ro))
+        self.declare_parameter("clock", "sim", ParameterDescriptor(
+            description="clock of receive times: sim (the last /clock received before the "
+                        "message) | wall (the middleware's reception time)", **ro))
         self.declare_parameter("discovery_period", 0.5, ParameterDescriptor(
             description="graph polling period for topics not yet subscribed, s (wall time)",
             **ro))
@@ -203,7 +206,7 @@ class Recorder(Node):
 
         self.stop_requested = threading.Event()
         self._topics: dict[str, _Topic] = {}
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._sim_time = self.get_parameter("clock").value == "sim"
         self._clock_rx: list[int] = []   # reception times (wall ns) of /clock messages
         self._clock_sim: list[int] = []  # their values (sim ns)
         self._clock_topic: _Topic | None = None  # the subscription the /clock values come from
@@ -252,8 +255,8 @@ class Recorder(Node):
         self._intake.start()
         self.get_logger().info(
             f"recording {'all topics' if self._all else f'{len(topics)} topic(s)'} to "
-            f"{self.output} (log time: {self._timestamp}, "
-            f"use_sim_time={self.get_parameter('use_sim_time').value})")
+            f"{self.output} (log time: {self._timestamp}, receive times on the "
+            f"{self.get_parameter('clock').value} clock)")
 
     # -- parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, params):
@@ -278,6 +281,9 @@ class Recorder(Node):
             elif p.name == "timestamp" and v not in TIMESTAMPS:
                 return SetParametersResult(
                     successful=False, reason=f"timestamp {v!r} is not one of {TIMESTAMPS}")
+            elif p.name == "clock" and v not in CLOCKS:
+                return SetParametersResult(
+                    successful=False, reason=f"clock {v!r} is not one of {CLOCKS}")
             elif p.name == "output" and v:
                 path = Path(v).expanduser()
                 if path.exists():
@@ -391,10 +397,10 @@ class Recorder(Node):
         """Simulation time when the middleware received the message (see module docstring)."""
         received = info.get("received_timestamp") or 0
         if not self._sim_time:
-            return received or self.get_clock().now().nanoseconds
+            return received or time.time_ns()
         clock = self._clock_topic
-        if clock is None or not received:
-            return self.get_clock().now().nanoseconds
+        if clock is None or not received:   # no reception stamp: the sim time known last
+            return self._clock_sim[-1] if self._clock_sim else 0
         if topic is not clock:
             # every /clock message received before this one is already in the reader
             self._take(clock, None)  # (under the intake lock: _receive, _drain)
@@ -679,11 +685,12 @@ def _parse(argv: list[str], prog: str | None) -> tuple[argparse.Namespace, list[
     parser.add_argument("--compression", choices=COMPRESSION)
     parser.add_argument("--chunk-size", type=int, metavar="BYTES")
     parser.add_argument("--timestamp", choices=TIMESTAMPS)
+    parser.add_argument("--clock", choices=CLOCKS, help="clock of receive times (default sim)")
     ns = parser.parse_args(argv)
     overrides = []
     for name, value in (("output", ns.output), ("topics", ns.topics),
                         ("compression", ns.compression), ("chunk_size", ns.chunk_size),
-                        ("timestamp", ns.timestamp)):
+                        ("timestamp", ns.timestamp), ("clock", ns.clock)):
         if value is not None:
             overrides.append(Parameter(name, value=value))
     return ns, overrides
