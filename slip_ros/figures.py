@@ -33,7 +33,7 @@ from .planning.behavior_map import BehaviorMap, behavior_map
 from .planning.fixed_points import fixed_points
 
 __all__ = ["FIGURES", "FigureSettings", "make_figures", "stride_path", "response_path",
-           "trace_lines", "principal_fixed_points", "fig2_data", "fig3_data", "fig7_map",
+           "trace_lines", "draw_behavior_map", "first_stride_succeeds", "principal_fixed_points", "fig2_data", "fig3_data", "fig7_map",
            "RESPONSES", "write_table_ii", "parse_only"]
 
 #: start points of the paper's two-stride response figures: (speed m/s, angle deg)
@@ -320,25 +320,8 @@ def plot_fig7(settings: FigureSettings, path: Path, bmap: BehaviorMap | None = N
     sp, an = m.speeds * vs, np.degrees(m.angles)
     fig = _figure((12.5, 7.5))
     ax = fig.add_subplot()
-    ax.pcolormesh(sp, an, m.area.T, cmap=ListedColormap(AREA_COLOURS), vmin=-0.5, vmax=3.5,
-                  shading="nearest", rasterized=True)
-    infeasible = (~m.feasible).astype(float).T
-    hatch = ax.contourf(sp, an, infeasible, levels=[0.5, 1.5], colors="none", hatches=["////"])
-    hatch.set_edgecolor("0.55")
-    hatch.set_linewidth(0)
-    handles = [Patch(facecolor=c, edgecolor="0.6", label=l) for c, l in
-               zip(AREA_COLOURS[1:], AREA_LABELS[1:])]
-    handles += [Patch(facecolor=AREA_COLOURS[0], edgecolor="0.6", label=AREA_LABELS[0]),
-                Patch(facecolor="white", edgecolor="0.55", hatch="////",
-                      label="not feasible (slips or stumbles)")]
-    step = abs(an[1] - an[0])
-    for name, (colour, label) in LINE_STYLE.items():
-        pts = _where_first_stride_succeeds(m, name)
-        lw = 2.4 if name in ("first_order", "stumble", "friction") else 2.0
-        for tr in trace_lines(np.column_stack((pts[:, 0] * vs, np.degrees(pts[:, 1]))), 6 * step):
-            ax.plot(tr[:, 0], tr[:, 1], color=colour, lw=lw, solid_capstyle="round")
-        handles.append(Line2D([], [], color=colour, lw=lw,
-                              label=label.format(h=settings.obstacle_height, cof=r.cof)))
+    handles = draw_behavior_map(ax, m, vs, settings.obstacle_height, r.cof,
+                                widths={"first_order": 2.4, "stumble": 2.4, "friction": 2.4})
     fp = _fixed_point_angle(settings, FIXED_POINT_START[0])
     ax.plot([FIXED_POINT_START[0]], [fp], marker="*", ms=16, color="gold", mec="black", ls="none", zorder=5)
     handles.append(Line2D([], [], marker="*", ms=12, color="gold", mec="black", ls="none",
@@ -370,9 +353,42 @@ def plot_fig7(settings: FigureSettings, path: Path, bmap: BehaviorMap | None = N
     return _save(fig, path, settings.dpi)
 
 
-def _where_first_stride_succeeds(m: BehaviorMap, name: str) -> np.ndarray:
-    """A line's points where the first stride reaches its next apex (all of the stumble
-    line, which is that boundary): a crossing inside the failed region bounds nothing."""
+def draw_behavior_map(ax, m: BehaviorMap, velocity_scale: float, obstacle_height: float,
+                      cof: float, widths: dict | None = None, width: float = 2.0) -> list:
+    """Draw a Fig. 7 map on ``ax`` in m/s and deg: the areas, the infeasible hatch and the
+    lines (where the first stride succeeds), at zorder 2.  velocity_scale: m/s per unit of
+    non-dimensional speed; obstacle_height (m), cof: for the legend; widths: line width
+    per line name (default ``width``).  Returns the legend handles."""
+    sp, an = m.speeds * velocity_scale, np.degrees(m.angles)
+    ax.pcolormesh(sp, an, m.area.T, cmap=ListedColormap(AREA_COLOURS), vmin=-0.5, vmax=3.5,
+                  shading="nearest", rasterized=True)
+    hatch = ax.contourf(sp, an, (~m.feasible).astype(float).T, levels=[0.5, 1.5],
+                        colors="none", hatches=["////"])
+    hatch.set_edgecolor("0.6")
+    hatch.set_linewidth(0)
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=lab)
+               for c, lab in zip(AREA_COLOURS[1:], AREA_LABELS[1:])]
+    handles += [Patch(facecolor=AREA_COLOURS[0], edgecolor="0.6", label=AREA_LABELS[0]),
+                Patch(facecolor="white", edgecolor="0.6", hatch="////",
+                      label="not feasible (slips or stumbles)")]
+    step = abs(an[1] - an[0])
+    for name, (colour, label) in LINE_STYLE.items():
+        pts = first_stride_succeeds(m, name)
+        if pts.size == 0:
+            continue
+        lw = (widths or {}).get(name, width)
+        for tr in trace_lines(np.column_stack((pts[:, 0] * velocity_scale, np.degrees(pts[:, 1]))),
+                              6 * step):
+            ax.plot(tr[:, 0], tr[:, 1], color=colour, lw=lw, solid_capstyle="round", zorder=2)
+        handles.append(Line2D([], [], color=colour, lw=lw,
+                              label=label.format(h=obstacle_height, cof=cof)))
+    return handles
+
+
+def first_stride_succeeds(m: BehaviorMap, name: str) -> np.ndarray:
+    """A line's points (speed, angle, ...) where the first stride reaches its next apex
+    (all of the stumble line, which is that boundary): a crossing inside the failed
+    region bounds nothing."""
     pts = m.lines.get(name, np.empty((0, 3)))
     if name == "stumble" or pts.size == 0:
         return pts

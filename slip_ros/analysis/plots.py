@@ -16,14 +16,11 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ..figures import AREA_COLOURS, AREA_LABELS, LINE_STYLE, trace_lines
-from ..model.batch import stride_batch
-from ..model.outcome import Outcome
+from ..figures import draw_behavior_map
 from ..planning.behavior_map import behavior_map
 from .events import BagEvents
 from .strides import StrideTable
@@ -268,14 +265,6 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
     return path
 
 
-def _first_stride_ok(points: np.ndarray, height: float, R: float, name: str) -> np.ndarray:
-    """A line's points where the first stride reaches its apex (all of the stumble line)."""
-    if name == "stumble" or points.size == 0:
-        return points
-    b = stride_batch(points[:, 0], height, points[:, 1], R)
-    return points[b.outcome == Outcome.OK]
-
-
 def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: float = 0.1,
              height_tol: float = 1e-3) -> Path:
     """The strides on the Fig. 7 map at the first stride's start apex height.
@@ -303,26 +292,7 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
 
     fig = _figure((13, 7.5))
     ax = fig.add_subplot()
-    ax.pcolormesh(speeds, angles, m.area.T, cmap=ListedColormap(AREA_COLOURS), vmin=-0.5,
-                  vmax=3.5, shading="nearest", rasterized=True)
-    hatch = ax.contourf(speeds, angles, (~m.feasible).astype(float).T, levels=[0.5, 1.5],
-                        colors="none", hatches=["////"])
-    hatch.set_edgecolor("0.6")
-    hatch.set_linewidth(0)
-    handles = [Patch(facecolor=c, edgecolor="0.6", label=lab) for c, lab in
-               zip(AREA_COLOURS[1:], AREA_LABELS[1:])]
-    handles += [Patch(facecolor=AREA_COLOURS[0], edgecolor="0.6", label=AREA_LABELS[0]),
-                Patch(facecolor="white", edgecolor="0.6", hatch="////",
-                      label="not feasible (slips or stumbles)")]
-    step = abs(angles[1] - angles[0])
-    for name, (colour, label) in LINE_STYLE.items():
-        pts = _first_stride_ok(m.lines.get(name, np.empty((0, 3))), m.height, m.R, name)
-        if pts.size == 0:
-            continue
-        for tr in trace_lines(np.column_stack((pts[:, 0] * vs, np.degrees(pts[:, 1]))), 6 * step):
-            ax.plot(tr[:, 0], tr[:, 1], color=colour, lw=1.8, solid_capstyle="round", zorder=2)
-        handles.append(Line2D([], [], color=colour, lw=1.8,
-                              label=label.format(h=obstacle_height, cof=r.cof)))
+    handles = draw_behavior_map(ax, m, vs, obstacle_height, r.cof, width=1.8)
 
     labels = table.data["behavior"]
     colours = behavior_colours(labels)

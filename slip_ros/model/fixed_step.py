@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import DOP853
 
-__all__ = ["rk_step", "locate_event"]
+__all__ = ["rk_step", "locate_event", "illinois_update"]
 
 _A = DOP853.A[: DOP853.n_stages, : DOP853.n_stages]
 _B = DOP853.B
@@ -29,6 +29,20 @@ def rk_step(rhs, state: np.ndarray, h: np.ndarray, *args) -> np.ndarray:
     for i in range(1, _NS):
         k[i] = rhs(state + h * (_A[i, :i] @ k[:i]).reshape(d, n), *args).reshape(-1)
     return state + h * (_B @ k).reshape(d, n)
+
+
+def illinois_update(a, b, ga, gb, side, idx, t, gt) -> None:
+    """One Illinois (modified regula falsi) update, in place, of the brackets ``idx`` of
+    [a, b] (end values ga, gb; side: which end moved last, -1 a / +1 b / 0 none) given the
+    function values gt at their new points t: t replaces the end of its sign, and the
+    value kept at an end that stays twice in a row is halved."""
+    ai, bi, gai, gbi = a[idx], b[idx], ga[idx], gb[idx]
+    left = np.sign(gt) == np.sign(gai)      # root lies in [t, b]
+    a[idx] = np.where(left, t, ai)
+    ga[idx] = np.where(left, gt, np.where(side[idx] == -1, 0.5 * gai, gai))
+    b[idx] = np.where(left, bi, t)
+    gb[idx] = np.where(left, np.where(side[idx] == 1, 0.5 * gbi, gbi), gt)
+    side[idx] = np.where(left, 1, -1)
 
 
 def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
@@ -57,13 +71,7 @@ def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
         gt = event(rk_step(rhs, state0[:, idx], t, *(a_[idx] for a_ in args)),
                    *(a_[idx] for a_ in event_args))
         tau[idx] = t
-        left = np.sign(gt) == np.sign(gai)      # root lies in [t, b]
-        # Illinois: halve the value kept at an end that stays twice in a row.
-        a[idx] = np.where(left, t, ai)
-        ga[idx] = np.where(left, gt, np.where(side[idx] == -1, 0.5 * gai, gai))
-        b[idx] = np.where(left, bi, t)
-        gb[idx] = np.where(left, np.where(side[idx] == 1, 0.5 * gbi, gbi), gt)
-        side[idx] = np.where(left, 1, -1)
+        illinois_update(a, b, ga, gb, side, idx, t, gt)
         done = (np.abs(gt) <= gtol) | (b[idx] - a[idx] <= tol * h[idx])
         active[idx[done]] = False
     return tau, rk_step(rhs, state0, tau, *args)

@@ -18,7 +18,6 @@ and the executor stopped before rclpy shuts down.
 """
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
@@ -29,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ..resources import DEFAULT_PARAMS, config_file
+from .common import stop_on_signals
 
 __all__ = ["Bringup", "ros_argv", "main"]
 
@@ -140,8 +140,7 @@ def main(args=None, prog=None) -> int:
         except (ValueError, FileNotFoundError, RuntimeError) as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return 2
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, frame: bringup.stop.set())
+        stop_on_signals(bringup.stop)
         bringup.start()
         bringup.wait()
         summary = bringup.close()

@@ -1,14 +1,22 @@
-"""What the nodes share: robot parameters, QoS, and the leg-angle quaternion convention."""
+"""What the nodes share: robot parameters, QoS, the leg-angle quaternion convention and
+the stop-on-signal main loop of the nodes that close their work before rclpy shuts down."""
 from __future__ import annotations
 
 import math
+import signal
+import threading
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
 
 from geometry_msgs.msg import Quaternion
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
-           "event_qos", "leg_quaternion", "leg_angle_from_quaternion"]
+           "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
+           "spin_until"]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
@@ -48,3 +56,19 @@ def leg_quaternion(angle: float) -> Quaternion:
 def leg_angle_from_quaternion(q) -> float:
     """Inverse of leg_quaternion: the leg angle (rad from the vertical, + = foot ahead)."""
     return -2.0 * math.atan2(q.y, q.w)
+
+
+def stop_on_signals(stop: threading.Event) -> None:
+    """SIGINT and SIGTERM set ``stop`` (with rclpy's own signal handlers off, so the main
+    loop can close its work, e.g. a bag, before rclpy shuts down)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.set())
+
+
+def spin_until(node, done: Callable[[], bool], period: float = 0.1) -> None:
+    """Spin ``node`` until ``done()`` or rclpy shuts down (period: s of wall time)."""
+    try:
+        while rclpy.ok(context=node.context) and not done():
+            rclpy.spin_once(node, timeout_sec=period)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass

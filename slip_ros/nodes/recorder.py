@@ -46,7 +46,6 @@ import bisect
 import contextlib
 import importlib
 import queue
-import signal
 import struct
 import sys
 import threading
@@ -60,7 +59,6 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException
 # the wait set rclpy.wait_for_message waits on: the intake waits on subscriptions alone
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -74,6 +72,7 @@ from std_srvs.srv import Trigger
 from slip_ros.bag import BagWriter, QosProfile
 from slip_ros.bag.definitions import DefinitionError, first_field_type
 from slip_ros.bag.writer import DEFAULT_CHUNK_SIZE
+from slip_ros.nodes.common import spin_until, stop_on_signals
 from slip_ros.topics import DEFAULT_RECORD_TOPICS, LATCHED_TOPICS, SERVICES, TOPICS
 
 __all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class"]
@@ -708,16 +707,8 @@ def main(args=None, prog=None) -> int:
             print(f"{prog or 'recorder'}: error: {exc}", file=sys.stderr)
             return 2
 
-        def on_signal(signum, frame):
-            node.stop_requested.set()
-
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
-        try:
-            while rclpy.ok() and not node.stop_requested.is_set():
-                rclpy.spin_once(node, timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        stop_on_signals(node.stop_requested)
+        spin_until(node, node.stop_requested.is_set)
         node.close()
         return 0 if node.writer_error is None else 1
     finally:

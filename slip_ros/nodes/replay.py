@@ -27,7 +27,6 @@ acknowledged it (up to 5 s).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
@@ -36,7 +35,6 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
@@ -47,6 +45,7 @@ from rosgraph_msgs.msg import Clock
 
 from slip_ros.bag import BagError, BagReader, QosProfile
 from slip_ros.bag.qos import INFINITE, UNSPECIFIED
+from slip_ros.nodes.common import spin_until, stop_on_signals
 from slip_ros.nodes.recorder import message_class
 from slip_ros.topics import LATCHED_TOPICS
 
@@ -333,18 +332,9 @@ def main(args=None, prog=None) -> int:
             print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
             return 2
         stop = threading.Event()
-
-        def on_signal(signum, frame):
-            stop.set()
-
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        stop_on_signals(stop)
         node.start()
-        try:
-            while rclpy.ok() and not stop.is_set() and not node.done.is_set():
-                rclpy.spin_once(node, timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        spin_until(node, lambda: stop.is_set() or node.done.is_set())
         node.stop()
         total = sum(node.published.values())
         node.get_logger().info(f"published {total} message(s)"

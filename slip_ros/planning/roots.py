@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.fixed_step import illinois_update
+
 __all__ = ["find_brackets", "refine_brackets"]
 
 
@@ -53,12 +55,7 @@ def refine_brackets(fun, lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, f_hi:
         ft = np.asarray(fun(t, idx), dtype=float)
         nan = ~np.isfinite(ft)
         ok[idx[nan]] = False
-        left = np.sign(ft) == np.sign(fai)          # root now in [t, b]
-        a[idx] = np.where(left, t, ai)
-        fa[idx] = np.where(left, ft, np.where(side[idx] == -1, 0.5 * fai, fai))
-        b[idx] = np.where(left, bi, t)
-        fb[idx] = np.where(left, np.where(side[idx] == 1, 0.5 * fbi, fbi), ft)
-        side[idx] = np.where(left, 1, -1)
+        illinois_update(a, b, fa, fb, side, idx, t, ft)
         x[idx], fx[idx] = t, ft
         done = nan | (np.abs(ft) <= ftol) | (np.abs(b[idx] - a[idx]) <= xtol)
         active[idx[done]] = False
