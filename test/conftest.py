@@ -1,4 +1,5 @@
 """Shared test helpers."""
+import contextlib
 import os
 import random
 import time
@@ -20,3 +21,21 @@ def quiet_domain(name):
         node.destroy_node()
         rclpy.shutdown(context=context)
     raise RuntimeError("no quiet ROS domain found among 8 random ones")
+
+
+@contextlib.contextmanager
+def quiet_domain_node(name):
+    """quiet_domain for a module fixture: yields the node; then destroys it, shuts its
+    context down and gives ROS_DOMAIN_ID back its old value."""
+    import rclpy
+    old = os.environ.get("ROS_DOMAIN_ID")
+    context, node = quiet_domain(name)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old

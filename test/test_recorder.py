@@ -15,11 +15,10 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import quiet_domain
+from conftest import quiet_domain_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
-import rclpy  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
@@ -38,15 +37,8 @@ LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 @pytest.fixture(scope="module")
 def node():
-    old = os.environ.get("ROS_DOMAIN_ID")
-    context, n = quiet_domain("recorder_test_publisher")
-    yield n
-    n.destroy_node()
-    rclpy.shutdown(context=context)
-    if old is None:
-        os.environ.pop("ROS_DOMAIN_ID", None)
-    else:
-        os.environ["ROS_DOMAIN_ID"] = old
+    with quiet_domain_node("recorder_test_publisher") as n:
+        yield n
 
 
 class Publishers:

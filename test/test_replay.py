@@ -10,11 +10,10 @@ import threading
 import time
 
 import pytest
-from conftest import quiet_domain
+from conftest import quiet_domain_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
-import rclpy  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -37,15 +36,8 @@ TYPES = {"/clock": Clock, "/slip/state": Odometry, "/slip/touchdown_angle": Floa
 
 @pytest.fixture(scope="module")
 def ros():
-    old = os.environ.get("ROS_DOMAIN_ID")
-    context, node = quiet_domain("replay_test")
-    yield node
-    node.destroy_node()
-    rclpy.shutdown(context=context)
-    if old is None:
-        os.environ.pop("ROS_DOMAIN_ID", None)
-    else:
-        os.environ["ROS_DOMAIN_ID"] = old
+    with quiet_domain_node("replay_test") as node:
+        yield node
 
 
 @pytest.fixture(scope="module")
@@ -164,10 +156,10 @@ def replay(bag, *args, wait=True):
                             env=dict(os.environ))
 
 
-def test_replay_matches_bag_and_timing(ros, bag):
-    reader = BagReader(bag)
-    rx = Receiver(ros, list(TYPES))
-    proc = replay(bag, "--rate", "2")
+def replay_received(ros, bag, topics, *args):
+    """Replay the bag with args to its end while receiving topics: (Receiver, output)."""
+    rx = Receiver(ros, topics)
+    proc = replay(bag, *args)
     try:
         rx.spin_while(proc)
         out = proc.communicate(timeout=30)[0]
@@ -176,6 +168,12 @@ def test_replay_matches_bag_and_timing(ros, bag):
             proc.kill()
         rx.destroy()
     assert proc.returncode == 0, out
+    return rx, out
+
+
+def test_replay_matches_bag_and_timing(ros, bag):
+    reader = BagReader(bag)
+    rx, out = replay_received(ros, bag, list(TYPES), "--rate", "2")
     for topic in TYPES:
         assert same_payloads(rx.got[topic], [m.data for m in reader.messages([topic])]), topic
     # the recorded /clock is republished (not generated: same count as in the bag)
@@ -194,16 +192,8 @@ def test_replay_generates_clock_from_log_times(ros, bag):
     offset_s = 0.5
     start = reader.start_ns + int(offset_s * 1e9)
     topics = ["/slip/state", "/slip/behavior"]
-    rx = Receiver(ros, topics + ["/clock"])
-    proc = replay(bag, "--topics", *topics, "--start-offset", str(offset_s), "--rate", "4")
-    try:
-        rx.spin_while(proc)
-        out = proc.communicate(timeout=30)[0]
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        rx.destroy()
-    assert proc.returncode == 0, out
+    rx, out = replay_received(ros, bag, topics + ["/clock"], "--topics", *topics,
+                              "--start-offset", str(offset_s), "--rate", "4")
     expected = {t: [m for m in reader.messages([t]) if m.log_time_ns >= start] for t in topics}
     assert 0 < len(expected["/slip/state"]) < STEPS
     for t in topics:
