@@ -85,7 +85,7 @@ COMPRESSION = ("zstd", "none")
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 CLOCKS = ("sim", "wall")
 _INFINITE_NS = 9223372036854775807
-_BATCH = 2000  # messages taken per wake-up before other callbacks (stop, discovery) get a turn
+_BATCH = 2000  # messages taken per intake wake-up before the intake waits (and sees events) again
 _ROUND = 16    # messages taken per topic in one round of a wake-up
 _CDR_STAMP = {1: struct.Struct("<iI"), 0: struct.Struct(">iI")}  # by CDR encapsulation byte 1
 _INTAKE_WAIT_NS = 20_000_000  # intake wait timeout: new subscriptions and stop seen this late
@@ -142,6 +142,11 @@ class _IntakeGroup(CallbackGroup):
 
     def ending_execution(self, entity) -> None:
         pass
+
+
+def _not_spun(*_):
+    """The callback of the recorded subscriptions, which no executor calls (_IntakeGroup)."""
+    raise RuntimeError("the recorder's subscriptions are taken by its intake thread only")
 
 
 class _Topic:
@@ -212,7 +217,7 @@ class Recorder(Node):
         self._clock_tracker = None
         self._pending: set[str] = set() if self._all else set(topics)
         self._resubscribe: set[str] = set()
-        self._intake_lock = threading.RLock()  # one thread takes at a time (callbacks, close)
+        self._intake_lock = threading.RLock()  # one thread takes at a time (intake, close)
         self._batch: list[tuple] = []           # records taken, not yet queued for the writer
         self._closing = False
         self._summary = None
@@ -241,7 +246,7 @@ class Recorder(Node):
             self._clock_tracker = _Topic(CLOCK_TOPIC, TOPICS[CLOCK_TOPIC], True, record=False)
             self._clock_tracker.subscription = self.create_subscription(
                 message_class(TOPICS[CLOCK_TOPIC]), CLOCK_TOPIC,
-                lambda data, info: self._receive(self._clock_tracker, data, info),
+                _not_spun,
                 QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
                            reliability=ReliabilityPolicy.BEST_EFFORT), raw=True,
                 callback_group=self._intake_group,
@@ -325,9 +330,6 @@ class Recorder(Node):
         elif topic.subscription is not None:
             self._unsubscribe(topic)
 
-        def on_message(data, info, _topic=topic):
-            self._receive(_topic, data, info)
-
         def on_lost(event, _topic=topic):
             _topic.lost_events += event.total_count_change
             self.get_logger().warning(f"{_topic.name}: middleware lost "
@@ -339,7 +341,7 @@ class Recorder(Node):
             self._resubscribe.add(_name)
 
         subscription = self.create_subscription(
-            cls, name, on_message, self._request_qos(name), raw=True,
+            cls, name, _not_spun, self._request_qos(name), raw=True,
             callback_group=self._intake_group,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         events = SubscriptionEventCallbacks(message_lost=on_lost, incompatible_qos=on_incompatible,
@@ -402,17 +404,9 @@ class Recorder(Node):
             return self._clock_sim[-1] if self._clock_sim else 0
         if topic is not clock:
             # every /clock message received before this one is already in the reader
-            self._take(clock, None)  # (under the intake lock: _receive, _drain)
+            self._take(clock, None)  # (under the intake lock: intake loop, _drain)
         i = bisect.bisect_right(self._clock_rx, received)
         return self._clock_sim[i - 1] if i else 0
-
-    def _receive(self, topic: _Topic, data: bytes, info: dict) -> None:
-        """Subscription callback (should an executor ever call it): this message, then every
-        other one waiting, to the writer."""
-        with self._intake_lock:
-            self._on_message(topic, data, info)
-            self._take_waiting(_BATCH)
-            self._flush()
 
     def _intake_topics(self) -> list[_Topic]:
         topics = list(self._topics.values())
