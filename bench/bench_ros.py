@@ -56,7 +56,7 @@ def _publish_loop(seconds: float, record_to: str | None):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from slip_ros.nodes.sim import _msg_class
+    from slip_ros.nodes.recorder import message_class
     from slip_ros.nodes.sim_stream import STREAM_TOPICS, StreamPublisher
     from slip_ros.model.robot import PAPER_ROBOT
     from slip_ros.topics import TOPICS
@@ -70,7 +70,7 @@ def _publish_loop(seconds: float, record_to: str | None):
 
     qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
     node = Node("ceiling")
-    pubs = {t: node.create_publisher(_msg_class(t, TOPICS), t, qos) for t in STREAM_TOPICS}
+    pubs = {t: node.create_publisher(message_class(TOPICS[t]), t, qos) for t in STREAM_TOPICS}
     sp = StreamPublisher(pubs, PAPER_ROBOT.leg_length)
     recorder = executor = spin = None
     if record_to is not None:

@@ -84,7 +84,6 @@ import numpy as np
 import rclpy
 import rclpy.exceptions
 import rclpy.utilities
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -98,7 +97,7 @@ from ..model.hopper import FALLBACKS, Hopper, StrideTimeline, fixed_point_angle
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
 from .common import ROBOT_PARAMS, declare_robot_parameters, robot_parameter_error
-from .sim_stream import StreamPublisher, schedule
+from .sim_stream import StreamPublisher, schedule, set_stamp
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
 
@@ -119,11 +118,6 @@ def _type_class(type_string: str):
 def _msg_class(name: str, table: dict):
     """The message/service class of a topic or service named in slip_ros.topics."""
     return _type_class(table[name])
-
-
-def _stamp(t: float) -> Time:
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def _fmt(value) -> str:
@@ -685,7 +679,7 @@ class SlipSim(Node):
 
     def _diagnose(self, name: str, level: bytes, message: str, values: dict, t: float) -> None:
         array = DiagnosticArray()
-        array.header.stamp = _stamp(max(t, self._last_clock) if math.isfinite(self._last_clock) else t)
+        set_stamp(array.header.stamp, max(t, self._last_clock) if math.isfinite(self._last_clock) else t)
         array.status = [DiagnosticStatus(level=level, name=name, message=message,
                                          hardware_id="slip_hopper",
                                          values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])]
