@@ -17,11 +17,12 @@ TOPICS = {
     "/slip/touchdown_angle": "std_msgs/msg/Float64",
     "/slip/behavior": "std_msgs/msg/String",
     "/slip/prediction": "nav_msgs/msg/Odometry",
+    "/slip/robot": "std_msgs/msg/String",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 #: topics published transient-local (late joiners get the last message)
-LATCHED_TOPICS = ("/slip/behavior",)
+LATCHED_TOPICS = ("/slip/behavior", "/slip/robot")
 
 #: what the recorder records by default: everything the sim and planner publish
 DEFAULT_RECORD_TOPICS = tuple(TOPICS)

@@ -12,11 +12,12 @@ from rclpy.executors import ExternalShutdownException
 
 from geometry_msgs.msg import Quaternion
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
            "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
-           "spin_until"]
+           "spin_until", "accept_integer_literals", "split_ros_args"]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
@@ -25,8 +26,42 @@ ROBOT_DEFAULTS = {"mass": (4.0, "kg"), "stiffness": (12000.0, "N/m"), "leg_lengt
 _UPPER = {"mass": 1e4, "stiffness": 1e9, "leg_length": 100.0, "gravity": 1000.0, "cof": 1e6}
 
 
+def accept_integer_literals(node, names) -> None:
+    """Let the double parameters ``names`` take an integer literal as a double.
+
+    ``-p mass:=5`` and ``ros2 param set /sim mass 8`` give an INTEGER parameter, which
+    rclpy refuses for a parameter declared DOUBLE.  Call this before declaring ``names``:
+    it turns integer overrides from the command line and parameter files into doubles,
+    and registers a pre-set callback that does the same for every later set request.
+    """
+    names = frozenset(names)
+    overrides = node._parameter_overrides      # rclpy keeps them here until declared
+    for name in names & overrides.keys():
+        if overrides[name].type_ == Parameter.Type.INTEGER:
+            overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(overrides[name].value))
+
+    def as_doubles(params: list[Parameter]) -> list[Parameter]:
+        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                if p.name in names and p.type_ == Parameter.Type.INTEGER else p for p in params]
+    node.add_pre_set_parameters_callback(as_doubles)
+
+
+def split_ros_args(argv: list[str], prog: str) -> tuple[list[str] | None, str | None]:
+    """(the node's own arguments after argv[0], None), or (None, a one-line error) for
+    ROS arguments rcl does not know (``--ros-args --bogus``)."""
+    import rclpy.utilities
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    try:
+        return rclpy.utilities.remove_ros_args(argv)[1:], None
+    except rclpy_implementation.UnknownROSArgsError as exc:
+        return None, (f"{prog}: error: unknown ROS arguments {exc} (see `ros2 run --help` and "
+                      f"'--ros-args --help'; node parameters are given as -p NAME:=VALUE)")
+
+
 def declare_robot_parameters(node, note: str = "") -> None:
-    """Declare mass, stiffness, leg_length, gravity, cof with descriptors and ranges."""
+    """Declare mass, stiffness, leg_length, gravity, cof with descriptors and ranges
+    (integer literals accepted as doubles)."""
+    accept_integer_literals(node, ROBOT_PARAMS)
     for name in ROBOT_PARAMS:
         default, unit = ROBOT_DEFAULTS[name]
         node.declare_parameter(name, default, ParameterDescriptor(
