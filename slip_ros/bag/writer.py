@@ -125,6 +125,12 @@ class _UnbufferedFile:
             self._fd = -1
 
 
+def _check_custom_data(custom_data: Mapping) -> None:
+    for key, value in custom_data.items():
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise ValueError(f"custom_data must map str to str, got {key!r}: {value!r}")
+
+
 def _check_name(topic: str) -> None:
     if not isinstance(topic, str) or not topic.startswith("/") or topic.endswith("/") \
             and topic != "/":
@@ -151,9 +157,7 @@ class BagWriter:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1024:
             raise ValueError(f"chunk_size {chunk_size!r} must be an integer >= 1024 bytes")
         if custom_data is not None:
-            for key, value in custom_data.items():
-                if not isinstance(key, str) or not isinstance(value, str):
-                    raise ValueError(f"custom_data must map str to str, got {key!r}: {value!r}")
+            _check_custom_data(custom_data)
         self.path = Path(directory)
         if self.path.name in ("", ".", ".."):
             raise ValueError(f"bag directory {str(directory)!r} has no name")
@@ -306,15 +310,21 @@ class BagWriter:
                      "message_count": self._counts[t.name]} for t in self._topics.values()],
             start_ns=start, end_ns=end, message_count=count, custom_data=self.custom_data)
 
-    def close(self) -> BagSummary:
+    def close(self, custom_data: Mapping[str, str] | None = None) -> BagSummary:
         """Finish the MCAP file (summary, indexes) and write metadata.yaml.  Idempotent:
-        later calls return the same summary."""
+        later calls return the same summary.  ``custom_data`` (str -> str) is added to
+        the constructor's, for what is only known at the end (e.g. the recorder's
+        losses)."""
+        if custom_data is not None:
+            _check_custom_data(custom_data)
         with self._lock:
             if self._summary is not None:
                 return self._summary
             if self._close_error is not None:
                 raise RuntimeError(f"closing bag {self.path} failed earlier: "
                                    f"{self._close_error}") from self._close_error
+            if custom_data:
+                self.custom_data = {**(self.custom_data or {}), **custom_data}
             info = self._metadata()
             try:
                 # rosbag2's MCAP plugin stores the bag metadata inside the file as well

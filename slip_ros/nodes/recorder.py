@@ -4,34 +4,32 @@ Subscribes serialized (raw CDR, no deserialization) with QoS that loses nothing:
 reliable, KEEP_ALL history, transient-local for the latched topics
 (``slip_ros.topics.LATCHED_TOPICS``) or when every publisher offers it; a topic whose
 publishers are incompatible (e.g. best-effort) is re-subscribed with QoS adapted to
-their offers, as rosbag2 does.  The subscriptions are not spun by an executor: an
-intake thread of the node waits on them alone (an rclpy executor rebuilds its wait set
-over every entity of the node, QoS event handlers included, at each wake-up, which
-costs as much as dozens of takes) and takes every message waiting in any of them; the
-batch goes through a queue to a writer thread, so slow disk or chunk compression never
-blocks the intake.  The subscriptions' QoS events (message lost, incompatible QoS) are
-in the intake's wait set too (an event waited on apart from its subscription's data
-keeps Fast DDS's wait from blocking); the discovery timer and the stop service run on
-the node's executor as usual.
+their offers, as rosbag2 does.  The recorded subscriptions are taken by an intake
+thread (:mod:`.recorder_intake`) and written by a writer thread
+(:mod:`.recorder_writer`); the discovery timer and the stop service run on the node's
+executor as usual.
 
-Time stamps (ns).  ``timestamp:=header`` (default) stores as MCAP
-``log_time`` the message's own stamp when its first field is a ``std_msgs/Header``
-or ``builtin_interfaces/Time`` (Odometry, JointState, WrenchStamped,
-DiagnosticArray, Clock), and the receive time for the others (Float64, String,
-MarkerArray); ``timestamp:=receive`` uses the receive time for every message, like
-``ros2 bag record --use-sim-time``.  With ``clock:=sim`` (default) the receive time is
-the simulation time at the moment the middleware received the message: the value of
-the last ``/clock`` message received before it (compared on the middleware's reception
-time stamps, so it does not depend on the order in which messages are taken), 0
-before the first ``/clock``.  The recorder follows ``/clock`` with its own
-subscription (the one that records it), so it needs no ``use_sim_time``, which would
-subscribe ``/clock`` a second time for the node's clock.  With ``clock:=wall`` the
-receive time is the middleware's wall-clock reception time.
-``publish_time`` is the publisher's source time stamp (wall clock, as rosbag2's
-send time stamp); the MCAP ``sequence`` is the publication sequence number.
+Time stamps (ns).  ``timestamp:=header`` (default) stores as MCAP ``log_time`` the
+message's own stamp when its first field is a ``std_msgs/Header`` or
+``builtin_interfaces/Time`` (Odometry, JointState, WrenchStamped, DiagnosticArray,
+Clock), and for the others (Float64, String, MarkerArray) a time on the recording clock
+(:mod:`.recorder_clock`): the receive time, or for latched topics the publication time.
+``timestamp:=receive`` uses that for every message, like ``ros2 bag record
+--use-sim-time``.  ``clock:=sim`` (default): the recording clock is ``/clock``,
+followed with the recorder's own subscription (the one that records it; no
+``use_sim_time``, which would subscribe ``/clock`` a second time); messages arriving
+before the first ``/clock`` are logged at its time.  ``clock:=wall``: the middleware's
+wall-clock reception time.  ``publish_time`` is the publisher's source time stamp (wall
+clock, as rosbag2's send time stamp); the MCAP ``sequence`` is the publication sequence
+number.
 
-Lost messages are reported: gaps in the publication sequence numbers of a topic
-with one publisher, and the middleware's message-lost events.
+Losses are reported (log at close, ``/diagnostics`` when found, and the bag's
+metadata.yaml ``custom_data["slip_ros.recording"]``, JSON): per topic, messages lost in
+transport (sequence gaps, the middleware's message-lost events) and messages published
+before the recorder matched their publisher (the sequence numbers before the first
+received).  A ``/clock`` going backwards (a sim restarted while recording) is warned
+about (log and ``/diagnostics`` status ``recorder: clock``) and recorded on: each run
+keeps its own sim times.
 
 The bag is closed (summary, indexes, metadata.yaml) by the ``/recorder/stop``
 service (std_srvs/Trigger), on SIGINT or SIGTERM, and by :meth:`Recorder.close`
@@ -42,54 +40,50 @@ readable up to the last complete chunk (see :class:`slip_ros.bag.BagReader`).
 from __future__ import annotations
 
 import argparse
-import bisect
-import contextlib
 import importlib
-import queue
-import struct
+import json
 import sys
 import threading
 import time
 from pathlib import Path
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidHandle
-# the wait set rclpy.wait_for_message waits on: the intake waits on subscriptions alone
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
-from slip_ros.bag import BagWriter, QosProfile
+from slip_ros.bag import BagWriter
 from slip_ros.bag.definitions import DefinitionError, first_field_type
 from slip_ros.bag.writer import DEFAULT_CHUNK_SIZE
-from slip_ros.nodes.common import spin_until, stop_on_signals
+from slip_ros.nodes.common import (accept_integer_literals, event_qos, spin_until,
+                                   split_ros_args, stop_on_signals)
+from slip_ros.nodes.recorder_clock import LogClock
+from slip_ros.nodes.recorder_intake import (Intake, IntakeGroup, RecordedTopic, bag_qos,
+                                            not_spun)
+from slip_ros.nodes.recorder_writer import WriterThread
 from slip_ros.topics import DEFAULT_RECORD_TOPICS, LATCHED_TOPICS, SERVICES, TOPICS
 
-__all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class"]
+__all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class",
+           "RECORDING_KEY"]
 
 STOP_SERVICE = "/recorder/stop"
 CLOCK_TOPIC = "/clock"
+DIAGNOSTICS_TOPIC = "/diagnostics"
 assert STOP_SERVICE in SERVICES
 TIMESTAMPS = ("header", "receive")
 COMPRESSION = ("zstd", "none")
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 CLOCKS = ("sim", "wall")
-_INFINITE_NS = 9223372036854775807
-_BATCH = 2000  # messages taken per intake wake-up before the intake waits (and sees events) again
-_ROUND = 16    # messages taken per topic in one round of a wake-up
-_CDR_STAMP = {1: struct.Struct("<iI"), 0: struct.Struct(">iI")}  # by CDR encapsulation byte 1
-_INTAKE_WAIT_NS = 20_000_000  # intake wait timeout: new subscriptions and stop seen this late
-_CLOCK_HISTORY = 100_000  # /clock (reception time, sim time) pairs kept for receive times
+#: metadata.yaml custom_data key of the recording's losses and clock restarts (JSON)
+RECORDING_KEY = "slip_ros.recording"
+_CLOCK_WARNINGS = 10  # /clock restarts logged one by one; later ones counted
 
 
 def default_output() -> Path:
@@ -109,77 +103,20 @@ def message_class(type_name: str):
         raise ImportError(f"message type {type_name} is not available in Python: {exc}") from exc
 
 
-def _duration(d) -> tuple[int, int]:
-    ns = int(d.nanoseconds)
-    if ns < 0:
-        ns = _INFINITE_NS
-    return ns // 1_000_000_000, ns % 1_000_000_000
-
-
-def bag_qos(profile: QoSProfile) -> QosProfile:
-    """rclpy QoSProfile (e.g. a discovered publisher's) -> the profile rosbag2 stores."""
-    return QosProfile(
-        history=HistoryPolicy(profile.history).name.lower(),
-        depth=int(profile.depth),
-        reliability=ReliabilityPolicy(profile.reliability).name.lower(),
-        durability=DurabilityPolicy(profile.durability).name.lower(),
-        deadline=_duration(profile.deadline),
-        lifespan=_duration(profile.lifespan),
-        liveliness=LivelinessPolicy(profile.liveliness).name.lower(),
-        liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
-
-
-class _IntakeGroup(CallbackGroup):
-    """Callback group of the recorded subscriptions: no executor waits on or takes them
-    (the recorder's intake thread does)."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
-
-
-def _not_spun(*_):
-    """The callback of the recorded subscriptions, which no executor calls (_IntakeGroup)."""
-    raise RuntimeError("the recorder's subscriptions are taken by its intake thread only")
-
-
-class _Topic:
-    """Book-keeping of one recorded topic."""
-
-    def __init__(self, name: str, type_name: str, stamped: bool, record: bool = True):
-        self.name = name
-        self.type = type_name
-        self.stamped = stamped
-        self.record = record
-        self.subscription = None
-        self.event_handlers = []   # its QoS event handlers, waited on by the intake
-        self.announced = False     # channel queued for the writer
-        self.received = 0
-        self.last_seq: int | None = None
-        self.seq_gaps = 0          # messages missing from publication sequence numbers
-        self.lost_events = 0       # middleware message-lost events
-        self.unstamped = 0         # header mode: negative stamp, receive time used instead
-
-
 class Recorder(Node):
-    """Record topics into one bag (module docstring: QoS, time stamps, closing).
+    """Record topics into one bag (module docstring: QoS, time stamps, losses, closing).
 
     Parameters (read-only after start): ``output`` (bag directory, created; default
     ``./slip_YYYY_MM_DD-HH_MM_SS``), ``topics`` (absolute names or ``["all"]``; default
     every topic of ``slip_ros.topics``), ``compression`` (zstd | none), ``chunk_size``
     (bytes, default 786432 as rosbag2), ``timestamp`` (header | receive), ``clock``
-    (sim | wall: the clock of receive times) and ``discovery_period`` (s of wall time).
+    (sim | wall: the recording clock) and ``discovery_period`` (s of wall time).
     """
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        accept_integer_literals(self, ("discovery_period",))
         ro = {"read_only": True}
         self.declare_parameter("output", "", ParameterDescriptor(
             description="bag directory to create (never overwritten); empty: "
@@ -193,12 +130,14 @@ class Recorder(Node):
             description="MCAP chunk size before compression, bytes", **ro,
             integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)]))
         self.declare_parameter("timestamp", "header", ParameterDescriptor(
-            description="log time: header (message stamp if it has one, else the receive "
-                        "time) | receive (the receive time)", **ro))
+            description="log time: header (message stamp if it has one, else the recording "
+                        "clock) | receive (the recording clock)", **ro))
         self.declare_parameter("clock", "sim", ParameterDescriptor(
-            description="clock of receive times: sim (the last /clock received before the "
-                        "message) | wall (the middleware's reception time)", **ro))
+            description="recording clock: sim (/clock: the last one received before the "
+                        "message, published before it for latched topics) | wall (the "
+                        "middleware's reception time)", **ro))
         self.declare_parameter("discovery_period", 0.5, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
             description="graph polling period for topics not yet subscribed, s (wall time)",
             **ro))
 
@@ -209,49 +148,39 @@ class Recorder(Node):
         self.output = Path(output).expanduser() if output else default_output()
 
         self.stop_requested = threading.Event()
-        self._topics: dict[str, _Topic] = {}
+        self._topics: dict[str, RecordedTopic] = {}
         self._sim_time = self.get_parameter("clock").value == "sim"
-        self._clock_rx: list[int] = []   # reception times (wall ns) of /clock messages
-        self._clock_sim: list[int] = []  # their values (sim ns)
-        self._clock_topic: _Topic | None = None  # the subscription the /clock values come from
-        self._clock_tracker = None
+        self._log_clock = LogClock(self._sim_time)
         self._pending: set[str] = set() if self._all else set(topics)
         self._resubscribe: set[str] = set()
-        self._intake_lock = threading.RLock()  # one thread takes at a time (intake, close)
-        self._batch: list[tuple] = []           # records taken, not yet queued for the writer
-        self._closing = False
         self._summary = None
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._writer_error: BaseException | None = None
-        self._dropped_after_error = 0
-        self._written = 0
+        self._clock_backs = 0
+        self._held_at_close = 0
 
         self._writer = BagWriter(self.output,
                                  compression=self.get_parameter("compression").value,
                                  chunk_size=self.get_parameter("chunk_size").value)
-        self._thread = threading.Thread(target=self._write_loop, name="recorder-writer",
-                                        daemon=True)
-        self._thread.start()
-        self._intake_group = _IntakeGroup()
-        self._intake_stop = threading.Event()
-        self._intake_error: BaseException | None = None
-        self._intake = threading.Thread(target=self._intake_loop, name="recorder-intake",
-                                        daemon=True)
+        self._writing = WriterThread(self._writer)
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                  event_qos())
+        self._intake_group = IntakeGroup()
+        self._intake = Intake(self, self._topics, self._log_clock, self._writing,
+                              header_stamps=self._timestamp == "header",
+                              on_loss=self._on_loss, on_clock_back=self._on_clock_back)
 
         for name in topics if not self._all else ():
             if name in TOPICS:
                 self._subscribe(name, TOPICS[name])
         if self._sim_time and CLOCK_TOPIC not in self._topics:
             # /clock not recorded (yet): follow it anyway for the receive times
-            self._clock_tracker = _Topic(CLOCK_TOPIC, TOPICS[CLOCK_TOPIC], True, record=False)
-            self._clock_tracker.subscription = self.create_subscription(
-                message_class(TOPICS[CLOCK_TOPIC]), CLOCK_TOPIC,
-                _not_spun,
+            tracker = RecordedTopic(CLOCK_TOPIC, TOPICS[CLOCK_TOPIC], True, record=False)
+            tracker.subscription = self.create_subscription(
+                message_class(TOPICS[CLOCK_TOPIC]), CLOCK_TOPIC, not_spun,
                 QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
                            reliability=ReliabilityPolicy.BEST_EFFORT), raw=True,
                 callback_group=self._intake_group,
                 event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-            self._clock_topic = self._clock_tracker
+            self._intake.tracker = self._intake.clock_topic = tracker
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(self.get_parameter("discovery_period").value,
                                             self._discover, clock=self._steady)
@@ -259,8 +188,8 @@ class Recorder(Node):
         self._intake.start()
         self.get_logger().info(
             f"recording {'all topics' if self._all else f'{len(topics)} topic(s)'} to "
-            f"{self.output} (log time: {self._timestamp}, receive times on the "
-            f"{self.get_parameter('clock').value} clock)")
+            f"{self.output} (log time: {self._timestamp}, recording clock: "
+            f"{self.get_parameter('clock').value})")
 
     # -- parameters ---------------------------------------------------------------------
     def _on_set_parameters(self, params):
@@ -326,7 +255,7 @@ class Recorder(Node):
             return
         topic = self._topics.get(name)
         if topic is None:
-            topic = self._topics[name] = _Topic(name, type_name, stamped)
+            topic = self._topics[name] = RecordedTopic(name, type_name, stamped)
         elif topic.subscription is not None:
             self._unsubscribe(topic)
 
@@ -340,23 +269,26 @@ class Recorder(Node):
                                       f"(policy {event.last_policy_kind}); re-subscribing")
             self._resubscribe.add(_name)
 
+        qos = self._request_qos(name)
         subscription = self.create_subscription(
-            cls, name, _not_spun, self._request_qos(name), raw=True,
+            cls, name, not_spun, qos, raw=True,
             callback_group=self._intake_group,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         events = SubscriptionEventCallbacks(message_lost=on_lost, incompatible_qos=on_incompatible,
                                             use_default_callbacks=False)
         topic.event_handlers = events.create_event_handlers(self._intake_group,
                                                             subscription.handle, name)
+        topic.latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         topic.subscription = subscription
         self._pending.discard(name)
         if name == CLOCK_TOPIC:
-            self._clock_topic = topic
-            if self._clock_tracker is not None:
-                self._unsubscribe(self._clock_tracker)
-                self._clock_tracker = None
+            tracker = self._intake.tracker
+            self._intake.clock_topic = topic
+            if tracker is not None:
+                self._intake.tracker = None
+                self._unsubscribe(tracker)
 
-    def _unsubscribe(self, topic: _Topic) -> None:
+    def _unsubscribe(self, topic: RecordedTopic) -> None:
         for handler in topic.event_handlers:
             handler.destroy()
         topic.event_handlers = []
@@ -366,9 +298,9 @@ class Recorder(Node):
     def _discover(self) -> None:
         for name in list(self._resubscribe):
             self._resubscribe.discard(name)
-            if name in self._topics and not self._closing:
+            if name in self._topics and not self._intake.closing:
                 self._subscribe(name, self._topics[name].type)
-        if not (self._pending or self._all) or self._closing:
+        if not (self._pending or self._all) or self._intake.closing:
             return
         for name, types in self.get_topic_names_and_types():
             if name in self._topics or not (self._all or name in self._pending):
@@ -383,195 +315,51 @@ class Recorder(Node):
             self._subscribe(name, types[0])
             self.get_logger().info(f"recording {name} ({types[0]})")
 
-    # -- messages -----------------------------------------------------------------------
-    @staticmethod
-    def _stamp(data: bytes) -> int | None:
-        """Header / Time stamp at CDR offset 4 (ns), None if negative or too short."""
-        if len(data) < 12:
-            return None
-        # CDR encapsulation: 0x0001 little endian, 0x0000 big endian
-        sec, nsec = _CDR_STAMP[data[1] & 1].unpack_from(data, 4)
-        stamp = sec * 1_000_000_000 + nsec
-        return stamp if stamp >= 0 else None
-
-    def _receive_time(self, topic: _Topic, info: dict) -> int:
-        """Simulation time when the middleware received the message (see module docstring)."""
-        received = info.get("received_timestamp") or 0
-        if not self._sim_time:
-            return received or time.time_ns()
-        clock = self._clock_topic
-        if clock is None or not received:   # no reception stamp: the sim time known last
-            return self._clock_sim[-1] if self._clock_sim else 0
-        if topic is not clock:
-            # every /clock message received before this one is already in the reader
-            self._take(clock, None)  # (under the intake lock: intake loop, _drain)
-        i = bisect.bisect_right(self._clock_rx, received)
-        return self._clock_sim[i - 1] if i else 0
-
-    def _intake_topics(self) -> list[_Topic]:
-        topics = list(self._topics.values())
-        if self._clock_tracker is not None:
-            topics.append(self._clock_tracker)
-        return topics
-
-    def _intake_loop(self) -> None:
-        """Wait on the recorded subscriptions (GIL released), take what is waiting, repeat."""
-        context = self.context
+    # -- losses and clock restarts (called by the intake with its lock held) ------------
+    def _diagnose(self, name: str, message: str, values: dict) -> None:
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=name,
+                                  hardware_id="recorder", message=message,
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp.sec, array.header.stamp.nanosec = divmod(self._log_clock.now(),
+                                                                   1_000_000_000)
         try:
-            while not self._intake_stop.is_set() and context.ok():
-                topics = [t for t in self._intake_topics() if t.subscription is not None]
-                ready = []
-                with contextlib.ExitStack() as held:
-                    handles, handlers = [], []
-                    for t in topics:
-                        try:
-                            held.enter_context(t.subscription.handle)
-                            for handler in t.event_handlers:
-                                held.enter_context(handler)
-                        except InvalidHandle:      # destroyed meanwhile (re-subscribing)
-                            continue
-                        handles.append(t.subscription.handle)
-                        handlers.extend(t.event_handlers)
-                    held.enter_context(context.handle)
-                    wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, len(handlers),
-                                              context.handle)
-                    wait_set.clear_entities()
-                    for handle in handles:
-                        wait_set.add_subscription(handle)
-                    for handler in handlers:
-                        handler.add_to_wait_set(wait_set)
-                    wait_set.wait(_INTAKE_WAIT_NS)
-                    ready = [(h, h.take_data()) for h in handlers if h.is_ready(wait_set)]
-                for handler, event in ready:
-                    if event:
-                        handler.callback(event)
-                with self._intake_lock:
-                    self._take_waiting(_BATCH)
-                    self._flush()
-        except Exception as exc:  # noqa: BLE001 - reported at close unless shutting down
-            if context.ok() and not self._intake_stop.is_set():
-                self._intake_error = exc
-                self.get_logger().error(f"intake stopped: {exc!r}")
+            self._diagnostics.publish(array)
+        except Exception as exc:  # noqa: BLE001 - shutting down: the log line stays
+            self.get_logger().debug(f"cannot publish diagnostics: {exc}")
 
-    def _stop_intake(self) -> None:
-        self._intake_stop.set()
-        if self._intake.is_alive() and self._intake is not threading.current_thread():
-            self._intake.join(timeout=5.0)
+    def _on_loss(self, topic: RecordedTopic, kind: str, count: int, seq: int) -> None:
+        if kind == "start":
+            message = (f"{count} message(s) published before the recorder matched the "
+                       "publisher are not in the bag")
+        else:
+            message = f"{count} message(s) missing before publication #{seq}"
+        self.get_logger().warning(f"{topic.name}: {message}")
+        self._diagnose("recorder: loss", f"{topic.name}: {message}",
+                       {"topic": topic.name, "kind": "missed at start" if kind == "start"
+                        else "lost in transport", "count": count, "sequence": seq,
+                        "missed_at_start": topic.missed_at_start, "lost": topic.lost})
 
-    def _flush(self) -> None:
-        """Queue the records taken so far for the writer (call with the intake lock held)."""
-        if self._batch:
-            batch, self._batch = self._batch, []
-            self._queue.put(("msgs", batch))
+    def _on_clock_back(self, topic: RecordedTopic, from_ns: int, to_ns: int) -> None:
+        self._clock_backs += 1
+        message = (f"/clock went back from {from_ns * 1e-9:.6f} s to {to_ns * 1e-9:.6f} s "
+                   "(the sim restarted?); recording on, log times of each run as they are")
+        if self._clock_backs <= _CLOCK_WARNINGS:
+            self.get_logger().warning(message + ("" if self._clock_backs < _CLOCK_WARNINGS
+                                                 else "; further restarts only counted"))
+            self._diagnose("recorder: clock", message,
+                           {"from_ns": from_ns, "to_ns": to_ns, "restart": self._clock_backs})
 
-    def _on_message(self, topic: _Topic, data: bytes, info: dict) -> None:
-        """Book-keep one taken message and add its record to the batch (intake lock held)."""
-        if self._closing:
-            return
-        if topic is self._clock_topic:
-            value = self._stamp(data)
-            received = info.get("received_timestamp") or 0
-            if value is not None and received:
-                if not self._clock_rx or received >= self._clock_rx[-1]:
-                    self._clock_rx.append(received)
-                    self._clock_sim.append(value)
-                else:  # two subscriptions overlapped while switching: keep the order
-                    i = bisect.bisect_right(self._clock_rx, received)
-                    self._clock_rx.insert(i, received)
-                    self._clock_sim.insert(i, value)
-                if len(self._clock_rx) > _CLOCK_HISTORY:
-                    del self._clock_rx[:_CLOCK_HISTORY // 2]
-                    del self._clock_sim[:_CLOCK_HISTORY // 2]
-            if not topic.record:
-                return
-        log_time = None
-        if self._timestamp == "header" and topic.stamped:
-            log_time = self._stamp(data)
-            if log_time is None:
-                topic.unstamped += 1
-        if log_time is None:
-            log_time = self._receive_time(topic, info)
-        seq = info.get("publication_sequence_number") or 0
-        publish_time = info.get("source_timestamp") or log_time
-        if not topic.announced:
-            infos = self.get_publishers_info_by_topic(topic.name)
-            offers = tuple(bag_qos(i.qos_profile) for i in infos)
-            hashes = {str(i.topic_type_hash) for i in infos}
-            type_hash = hashes.pop() if len(hashes) == 1 else None
-            self._flush()  # the channel before its first message
-            self._queue.put(("topic", topic.name, topic.type, offers, type_hash))
-            topic.announced = True
-        topic.received += 1
-        self._batch.append((topic.name, data, log_time, publish_time, seq))
-        if seq:
-            if topic.last_seq is not None and seq > topic.last_seq + 1 and \
-                    topic.subscription.get_publisher_count() == 1:
-                topic.seq_gaps += seq - topic.last_seq - 1
-                self.get_logger().warning(f"{topic.name}: {seq - topic.last_seq - 1} message(s) "
-                                          f"missing before publication #{seq}")
-            topic.last_seq = seq
-
-    def _write_loop(self) -> None:
-        writer = self._writer
-        while True:
-            item = self._queue.get()
-            if item is None:
-                return
-            batch = item[1] if item[0] == "msgs" else ()
-            if self._writer_error is not None:
-                self._dropped_after_error += len(batch)
-                continue
-            try:
-                if item[0] == "msgs":
-                    writer.write_many(batch)
-                    self._written += len(batch)
-                else:
-                    _, name, type_name, offers, type_hash = item
-                    writer.add_topic(name, type_name, offers, topic_type_hash=type_hash)
-            except Exception as exc:  # disk full, bad type...: stop writing, report at close
-                self._writer_error = exc
-                if batch:
-                    written = sum(writer.message_counts.values()) - self._written
-                    self._dropped_after_error += len(batch) - written
-
-    def _take(self, topic: _Topic, limit: int | None) -> int:
-        """Take up to ``limit`` (None: all) messages waiting in a topic's subscription
-        into the batch (intake lock held)."""
-        sub = topic.subscription
-        taken = 0
-        if sub is None:
-            return 0
-        try:
-            with sub.handle:
-                while limit is None or taken < limit:
-                    got = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if got is None:
-                        break
-                    self._on_message(topic, got[0], got[1])
-                    taken += 1
-        except Exception as exc:  # context already shut down, handle destroyed
-            self.get_logger().debug(f"{topic.name}: cannot take messages ({exc})")
-        return taken
-
-    def _take_waiting(self, budget: int) -> int:
-        """Take up to ``budget`` messages waiting in all subscriptions, topic by topic in
-        rounds of ``_ROUND`` (messages arrive spread over the topics: one wake-up serves
-        the whole burst, roughly in arrival order)."""
-        taken = 0
-        while taken < budget:
-            topics = self._intake_topics()
-            got = sum(self._take(t, _ROUND) for t in topics)
-            if not got:
-                break
-            taken += got
-        return taken
-
-    def _drain(self) -> int:
-        """Take and queue every message already waiting in the subscriptions."""
-        with self._intake_lock:
-            taken = sum(self._take(topic, None) for topic in list(self._topics.values()))
-            self._flush()
-        return taken
+    @property
+    def recording_report(self) -> dict:
+        """What metadata.yaml's custom_data[RECORDING_KEY] holds (JSON): per topic the
+        messages lost in transport and those missed at the start (published before the
+        recorder matched their publisher), and every /clock restart (from, to ns)."""
+        topics = self._topics.values()
+        return {"lost_in_transport": {t.name: t.lost for t in topics},
+                "missed_at_start": {t.name: t.missed_at_start for t in topics},
+                "clock_restarts": [list(r) for r in self._log_clock.restarts],
+                "logged_at_zero_without_clock": self._held_at_close}
 
     # -- closing ------------------------------------------------------------------------
     @property
@@ -585,16 +373,13 @@ class Recorder(Node):
         Returns the :class:`slip_ros.bag.BagSummary`."""
         if self._summary is not None:
             return self._summary
-        if not self._closing:
-            self._stop_intake()
-            with self._intake_lock:
-                drained = self._drain()
-                self._closing = True
-                self._queue.put(None)
+        if not self._intake.closing:
+            drained, self._held_at_close = self._intake.drain()
+            self._writing.finish()
             if drained:
                 self.get_logger().info(f"took {drained} waiting message(s) before closing")
-        self._thread.join()
-        self._summary = self._writer.close()
+        self._summary = self._writer.close(
+            custom_data={RECORDING_KEY: json.dumps(self.recording_report, sort_keys=True)})
         self._report()
         return self._summary
 
@@ -605,33 +390,46 @@ class Recorder(Node):
                  f"{len(s.message_counts)} topic(s), {s.duration_ns * 1e-9:.3f} s of log time")
         for t in self._topics.values():
             written = s.message_counts.get(t.name, 0)
-            lost = t.seq_gaps + t.lost_events
-            if lost or written != t.received:
+            if t.lost or written != t.received:
                 log.warning(f"{t.name}: received {t.received}, written {written}, "
-                            f"lost in transport {lost}")
+                            f"lost in transport {t.lost}")
+            if t.missed_at_start:
+                log.warning(f"{t.name}: {t.missed_at_start} message(s) published before the "
+                            "recorder matched the publisher are missing at the start")
             if t.unstamped:
                 log.warning(f"{t.name}: {t.unstamped} message(s) with negative header stamp "
                             "logged at their receive time")
+        if self._held_at_close:
+            log.warning(f"no /clock received: {self._held_at_close} message(s) without a stamp "
+                        "logged at time 0")
+        if self._clock_backs:
+            log.warning(f"/clock went backwards {self._clock_backs} time(s) (sim restarts): "
+                        "the bag holds one run after the other")
         silent = sorted(set(self._pending) | {t.name for t in self._topics.values()
                                                if not t.received})
         if silent:
             log.warning(f"no messages received on {', '.join(silent)}")
-        if self._intake_error is not None:
-            log.error(f"the intake thread failed ({self._intake_error!r}); messages waiting "
+        if self._intake.error is not None:
+            log.error(f"the intake thread failed ({self._intake.error!r}); messages waiting "
                       "in the subscriptions were taken at close")
-        if self._writer_error is not None:
-            log.error(f"writing failed: {self._writer_error}; {self._dropped_after_error} "
-                      "message(s) not written")
+        if self._writing.error is not None:
+            log.error(f"writing failed: {self._writing.error}; "
+                      f"{self._writing.dropped_after_error} message(s) not written")
 
     @property
     def writer_error(self) -> BaseException | None:
         """The exception that stopped writing (disk full, ...), None if all went well."""
-        return self._writer_error
+        return self._writing.error
 
     @property
     def lost_counts(self) -> dict[str, int]:
         """Per topic: messages known lost in transport (sequence gaps + message-lost events)."""
-        return {t.name: t.seq_gaps + t.lost_events for t in self._topics.values()}
+        return {t.name: t.lost for t in self._topics.values()}
+
+    @property
+    def missed_at_start(self) -> dict[str, int]:
+        """Per topic: messages published before the recorder matched their publisher."""
+        return {t.name: t.missed_at_start for t in self._topics.values()}
 
     @property
     def received_counts(self) -> dict[str, int]:
@@ -644,11 +442,11 @@ class Recorder(Node):
             response.success = False
             response.message = f"closing {self.output} failed: {exc}"
             return response
-        response.success = self._writer_error is None
+        response.success = self.writer_error is None
         response.message = (f"closed {s.path}: {s.message_count} messages on "
                             f"{len(s.message_counts)} topic(s)")
-        if self._writer_error is not None:
-            response.message += f"; writing failed: {self._writer_error}"
+        if self.writer_error is not None:
+            response.message += f"; writing failed: {self.writer_error}"
         self.stop_requested.set()
         return response
 
@@ -659,7 +457,7 @@ class Recorder(Node):
             # the event handlers are not the node's waitables (the intake waits on them):
             # destroy them here, or they keep their subscriptions' readers alive, matched
             # and never acknowledging, until the context ends
-            for topic in self._intake_topics():
+            for topic in self._intake.all_topics():
                 for handler in topic.event_handlers:
                     handler.destroy()
                 topic.event_handlers = []
@@ -678,7 +476,7 @@ def _parse(argv: list[str], prog: str | None) -> tuple[argparse.Namespace, list[
     parser.add_argument("--compression", choices=COMPRESSION)
     parser.add_argument("--chunk-size", type=int, metavar="BYTES")
     parser.add_argument("--timestamp", choices=TIMESTAMPS)
-    parser.add_argument("--clock", choices=CLOCKS, help="clock of receive times (default sim)")
+    parser.add_argument("--clock", choices=CLOCKS, help="recording clock (default sim)")
     ns = parser.parse_args(argv)
     overrides = []
     for name, value in (("output", ns.output), ("topics", ns.topics),
@@ -690,15 +488,20 @@ def _parse(argv: list[str], prog: str | None) -> tuple[argparse.Namespace, list[
 
 
 def main(args=None, prog=None) -> int:
-    argv = list(sys.argv if args is None else [prog or "recorder", *args])
-    _, overrides = _parse(remove_ros_args(argv)[1:], prog)
+    name = prog or "recorder"
+    argv = list(sys.argv if args is None else [name, *args])
+    own, error = split_ros_args(argv, name)
+    if error is not None:
+        print(error, file=sys.stderr)
+        return 2
+    _, overrides = _parse(own, prog)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         try:
             node = Recorder(parameter_overrides=overrides)
         except Exception as exc:  # invalid parameter, existing output, ...
-            print(f"{prog or 'recorder'}: error: {exc}", file=sys.stderr)
+            print(f"{name}: error: {exc}", file=sys.stderr)
             return 2
 
         stop_on_signals(node.stop_requested)

@@ -40,12 +40,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from slip_ros.bag import BagError, BagReader, QosProfile
 from slip_ros.bag.qos import INFINITE, UNSPECIFIED
-from slip_ros.nodes.common import spin_until, stop_on_signals
+from slip_ros.nodes.common import accept_integer_literals, spin_until, split_ros_args, stop_on_signals
 from slip_ros.nodes.recorder import message_class
 from slip_ros.topics import LATCHED_TOPICS
 
@@ -54,6 +53,7 @@ __all__ = ["Replay", "main", "publisher_qos"]
 CLOCK_TOPIC = "/clock"
 _MIN_VOLATILE_DEPTH = 1000
 _ACK_TIMEOUT_S = 5.0
+_DOUBLE_PARAMETERS = ("rate", "start_offset", "delay", "clock_frequency")
 
 
 def _rclpy_duration(d: tuple[int, int]) -> Duration | None:
@@ -112,6 +112,7 @@ class Replay(Node):
     def __init__(self, **kwargs):
         super().__init__("replay", **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        accept_integer_literals(self, _DOUBLE_PARAMETERS)
         ro = {"read_only": True}
         self.declare_parameter("bag", "", ParameterDescriptor(
             description="bag directory or .mcap file to replay", **ro))
@@ -319,7 +320,11 @@ def _parse(argv: list[str], prog: str | None) -> list[Parameter]:
 
 def main(args=None, prog=None) -> int:
     argv = list(sys.argv if args is None else [prog or "replay", *args])
-    overrides = _parse(remove_ros_args(argv)[1:], prog)
+    own, error = split_ros_args(argv, prog or "replay")
+    if error is not None:
+        print(error, file=sys.stderr)
+        return 2
+    overrides = _parse(own, prog)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
