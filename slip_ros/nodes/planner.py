@@ -14,7 +14,26 @@ the std_srvs/Trigger services /planner/<behavior> or by setting the parameter
 ``behavior``.  A request is planned at once for the next stride (the stride from the
 apex the planner predicted last); the response says what that stride will do, or, with
 success false, why it cannot (friction cone, ground clearance, outside the table, no
-angle at this energy) -- the current behaviour then stays as it was.
+angle at this energy, no apex yet) -- the current behaviour then stays as it was.
+
+* While a behaviour's opening strides are under way (jump, clear_obstacle: 2 strides;
+  reverse, shuttle, target: 1), every request is refused (``busy``) with the strides
+  still to come: ask again after them.  Nothing is queued.
+* The parameter ``behavior`` always names the behaviour of the coming stride: it reads
+  "jump" from the accepted request until the jump's mirror stride is commanded, then
+  "run"; a shuttle stays "shuttle", passive "passive".
+* ``behavior`` given at start (``-p behavior:=shuttle``) must be one of the behaviours
+  (otherwise the planner exits with a one-line error) and is planned from the first apex
+  it can be planned from; until then the planner runs, and says why on /diagnostics
+  ("planner: command", WARN) and in the log.  Any accepted request replaces it.
+
+The robot.  The sim publishes its robot on /slip/robot (std_msgs/String, JSON, latched)
+at start and after every /sim/reset.  While that robot is not the lookup table's (to the
+table's relative tolerance), the planner publishes no /slip/touchdown_angle, reports
+"planner: robot" ERROR on /diagnostics at every apex naming both robots, and refuses
+every request with that reason (``robot_mismatch``); a sequence under way is abandoned.
+When the sim's robot matches again (another reset), it commands again from the next
+apex.  Without any /slip/robot message (a replay of an older bag) it commands as usual.
 
 The planner plans one stride ahead: after each command it predicts the next apex from
 the apex as it arrived (with the scalar stride map the sim integrates) and computes that
@@ -23,7 +42,9 @@ publishes.
 """
 from __future__ import annotations
 
+import json
 import math
+import signal
 import sys
 import threading
 import time
@@ -34,20 +55,22 @@ import rclpy.utilities
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from ..model.robot import Robot
 from ..model.stride import stride
-from ..planning.behaviors import SEQUENCES, Command, SequencerState, describe_behavior, step
+from ..planning.behaviors import SEQUENCES, Command, SequencerState, busy_reason, describe_behavior, step
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
-from .common import ROBOT_PARAMS, declare_robot_parameters, event_qos, leg_angle_from_quaternion, \
-    leg_quaternion, robot_parameter_error
+from .common import ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters, event_qos, \
+    leg_angle_from_quaternion, leg_quaternion, robot_parameter_error, split_ros_args, stop_on_signals
 
 __all__ = ["Planner", "main"]
 
@@ -63,18 +86,23 @@ class Planner(Node):
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
         declare_robot_parameters(self)
+        accept_integer_literals(self, ("obstacle_height", "target_speed"))
         self.declare_parameter("table", "", ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
             description=f"lookup table file ('' = the shipped {DEFAULT_TABLE})"))
         self.declare_parameter("behavior", "run", ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, additional_constraints=" | ".join(BEHAVIORS),
-            description="behaviour in force; setting it requests the behaviour like its service"))
+            description="behaviour of the coming stride; setting it requests the behaviour like its "
+                        "service; at start: planned from the first apex it can be planned from"))
         self.declare_parameter("obstacle_height", 0.1, ParameterDescriptor(
             type=ParameterType.PARAMETER_DOUBLE, description="obstacle height for clear_obstacle, m",
             floating_point_range=[FloatingPointRange(from_value=0.001, to_value=10.0)]))
-        self.declare_parameter("target_speed", 0.0, ParameterDescriptor(
+        self.declare_parameter("target_speed", 1.5, ParameterDescriptor(
             type=ParameterType.PARAMETER_DOUBLE, description="next apex speed for target, m/s (signed)",
             floating_point_range=[FloatingPointRange(from_value=-100.0, to_value=100.0)]))
+        start = self.get_parameter("behavior").value
+        if start not in BEHAVIORS:
+            raise ValueError(f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}")
 
         robot = Robot(**{k: self.get_parameter(k).value for k in ROBOT_PARAMS})
         path = self.get_parameter("table").value or str(config_file(DEFAULT_TABLE))
@@ -84,12 +112,15 @@ class Planner(Node):
         self.get_logger().info(f"table {path} for {robot.describe()}")
 
         self._lock = threading.RLock()
-        self._state = SequencerState(obstacle_height=self.get_parameter("obstacle_height").value,
-                                     target_speed=self.get_parameter("target_speed").value)
+        self._state = self._new_state("run")
+        self._start_request = None if start == "run" else start   # planned at the first apex it can be
+        self._start_refusal = None  # the last reason the start request could not be planned
+        self._robot_problem = None  # why nothing is commanded: the sim's robot is not the table's
         self._published_behavior = None
         self._next = None           # (speed, height, liftoff angle) predicted for the next apex
         self._ahead = None          # (command, state after, apex) planned for self._next
         self._last_liftoff = None
+        self._last_stamp = None     # sim time of the last apex
         self._memo = OrderedDict()  # see _plan
         self._setting_behavior = False
         self.latencies = []         # s, apex received -> command published
@@ -101,13 +132,25 @@ class Planner(Node):
         self._prediction_pub = self.create_publisher(Odometry, "/slip/prediction", event_qos())
         self._behavior_pub = self.create_publisher(String, "/slip/behavior", latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", event_qos())
+        # created first: when the robot and an apex wait together, the robot is taken first
+        self.create_subscription(String, "/slip/robot", self._on_robot, latched)
         self.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
         self.create_subscription(Odometry, "/slip/liftoff", self._on_liftoff, event_qos())
         for name in BEHAVIORS:
             self.create_service(Trigger, f"/planner/{name}",
                                 lambda req, res, name=name: self._on_service(name, res))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._publish_behavior(self._state.label)
+        self._publish_behavior(start)
+
+    def _new_state(self, behavior: str) -> SequencerState:
+        return SequencerState(behavior, obstacle_height=self.get_parameter("obstacle_height").value,
+                              target_speed=self.get_parameter("target_speed").value)
+
+    def _set_state(self, state: SequencerState) -> None:
+        """The state of the coming stride; the parameter ``behavior`` follows it."""
+        self._state = state
+        if not self._setting_behavior and self.get_parameter("behavior").value != state.label:
+            self._set_behavior_parameter(state.label)
 
     # --- requests ------------------------------------------------------------------------
     def request(self, behavior: str) -> tuple[bool, str]:
@@ -115,26 +158,33 @@ class Planner(Node):
         if behavior not in SEQUENCES:
             return False, f"unknown behaviour {behavior!r}; one of {', '.join(BEHAVIORS)}"
         with self._lock:
-            new = SequencerState(behavior, obstacle_height=self.get_parameter("obstacle_height").value,
-                                 target_speed=self.get_parameter("target_speed").value)
+            if self._robot_problem is not None:
+                return False, f"{behavior} refused (robot_mismatch): {self._robot_problem}"
             if self._next is None:
                 return False, f"{behavior}: no apex received from the sim yet, nothing to plan from"
+            busy = busy_reason(self._state)
+            if busy is not None:
+                return False, f"{behavior} refused (busy): {busy}; still {self._state.label}"
+            new = self._new_state(behavior)
             speed, height, liftoff = self._next
             try:
                 planned = self._plan(new, speed, height, liftoff)
             except PlanError as exc:
                 return False, f"{behavior} refused ({exc.reason}): {exc}; still {self._state.label}"
             self._ahead = planned
-            self._state = new
+            self._start_request = None
+            self._set_state(new)
             plan = planned[0].plan
             return True, (f"{plan.describe()} [{describe_behavior(behavior)}] from the next apex "
                           f"({speed:+.4f} m/s, {height:.4f} m)")
 
     def _on_service(self, behavior, response):
         response.success, response.message = self.request(behavior)
-        (self.get_logger().info if response.success else self.get_logger().warn)(response.message)
+        # one call site per severity: rclpy refuses a severity change at the same call site
         if response.success:
-            self._set_behavior_parameter(behavior)
+            self.get_logger().info(response.message)
+        else:
+            self.get_logger().warning(response.message)
         return response
 
     def _set_behavior_parameter(self, behavior):
@@ -156,10 +206,51 @@ class Planner(Node):
                 return SetParametersResult(successful=False, reason=f"{p.name} must be finite, got {p.value}")
         for p in params:
             if p.name == "behavior" and not self._setting_behavior:
-                ok, message = self.request(p.value)
+                self._setting_behavior = True      # this set itself gives the parameter its value
+                try:
+                    ok, message = self.request(p.value)
+                finally:
+                    self._setting_behavior = False
                 if not ok:
                     return SetParametersResult(successful=False, reason=message)
         return SetParametersResult(successful=True)
+
+    # --- the sim's robot -------------------------------------------------------------------
+    def _robot_mismatch(self, text: str) -> str | None:
+        """Why the robot on /slip/robot cannot be commanded with this table, or None."""
+        table = self.table.robot
+        try:
+            values = json.loads(text)
+            if not isinstance(values, dict) or set(values) != set(ROBOT_PARAMS):
+                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)}")
+            sim = Robot(**{k: float(values[k]) for k in ROBOT_PARAMS})
+        except (ValueError, TypeError) as exc:
+            return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
+                    f"the lookup table is for {table.describe()}: no commands until it can")
+        if table.same_as(sim):
+            return None
+        return (f"the sim's robot ({sim.describe()}) is not the lookup table's ({table.describe()}): "
+                "no commands until the sim is reset with the table's robot (or the planner started "
+                "with a table for this one: slip-ros table build)")
+
+    def _on_robot(self, msg: String) -> None:
+        problem = self._robot_mismatch(msg.data)
+        with self._lock:
+            before, self._robot_problem = self._robot_problem, problem
+            if problem is None:
+                if before is not None:
+                    self.get_logger().info("the sim's robot matches the lookup table again: "
+                                           "commanding from the next apex")
+                self._diagnose(DiagnosticStatus.OK, "planner: robot",
+                               f"the sim's robot is the lookup table's: {self.table.robot.describe()}",
+                               {"sim_robot": msg.data})
+                return
+            self._next = self._ahead = None
+            if self._state.in_sequence:            # planned for apexes that will not come
+                self._set_state(self._new_state("run"))
+            if problem != before:
+                self.get_logger().error(problem)
+            self._diagnose(DiagnosticStatus.ERROR, "planner: robot", problem, {"sim_robot": msg.data})
 
     # --- the stride loop -----------------------------------------------------------------
     def _on_liftoff(self, msg: Odometry) -> None:
@@ -171,21 +262,33 @@ class Planner(Node):
         speed = msg.twist.twist.linear.x
         height = msg.pose.pose.position.z
         with self._lock:
+            self._last_stamp = msg.header.stamp
             ahead, self._ahead = self._ahead, None
-            if ahead is not None and self._matches(speed, height):
-                command, after, planned_for = ahead
-            else:
+            if self._robot_problem is not None:
+                self._next = None
+                self._diagnose(DiagnosticStatus.ERROR, "planner: robot", self._robot_problem,
+                               self._apex_values(msg))
+                return
+            planned = self._plan_start(msg, speed, height) if self._start_request is not None else None
+            if planned is None and ahead is not None and self._matches(speed, height):
+                planned = ahead
+            if planned is None:
                 try:
-                    command, after, planned_for = self._plan(self._state, speed, height, self._last_liftoff)
+                    planned = self._plan(self._state, speed, height, self._last_liftoff)
                 except PlanError as exc:
-                    self._report(msg, f"no command for this apex ({exc.reason}): {exc}")
+                    message = f"no command for this apex ({exc.reason}): {exc}"
+                    if self._state.in_sequence:    # nothing left to plan it from: back to run
+                        message += f"; the {self._state.label} sequence is abandoned, back to run"
+                        self._set_state(self._new_state("run"))
+                    self._report(msg, message)
                     self._next = None
                     return
+            command, after, planned_for = planned
             self._publish_behavior(command.behavior)
             self._angle_pub.publish(Float64(data=command.angle))
             self.latencies.append(time.perf_counter() - received)
             self.commands += 1
-            self._state = after
+            self._set_state(after)
             self._last_liftoff = None
             # Predict the next apex.  When this apex is where the command was planned for
             # (to MEMO_QUANTUM), the plan's own prediction holds; otherwise (a command
@@ -209,6 +312,22 @@ class Planner(Node):
                 self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
+
+    def _plan_start(self, apex: Odometry, speed: float, height: float):
+        """The start-up behaviour planned from this apex, or None (reported) if it cannot be."""
+        behavior = self._start_request
+        try:
+            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff)
+        except PlanError as exc:
+            if exc.reason != self._start_refusal:
+                self._start_refusal = exc.reason
+                self._report(apex, f"behavior {behavior} (set at start) cannot be planned from this apex "
+                             f"({exc.reason}): {exc}; running {self._state.label}, trying again at each apex")
+            return None
+        self._start_request = None
+        self.get_logger().info(f"behavior {behavior} (set at start) from the apex ({speed:+.4f} m/s, "
+                               f"{height:.4f} m): {planned[0].plan.describe()}")
+        return planned
 
     def _plan(self, state: SequencerState, speed: float, height: float, liftoff):
         """behaviors.step -> (command, state after, the apex it was computed for), memoised
@@ -245,45 +364,64 @@ class Planner(Node):
         p.twist.twist.linear.x = self._next[0]
         self._prediction_pub.publish(p)
 
+    @staticmethod
+    def _apex_values(apex: Odometry) -> dict:
+        return {"apex_speed": f"{apex.twist.twist.linear.x:.9g}",
+                "apex_height": f"{apex.pose.pose.position.z:.9g}"}
+
     def _report(self, apex: Odometry, message: str) -> None:
-        self.get_logger().warn(message)
+        """A stride without its planned command: WARN in the log and on /diagnostics."""
+        self.get_logger().warning(message)
+        self._diagnose(DiagnosticStatus.WARN, "planner: command", message, self._apex_values(apex))
+
+    def _diagnose(self, level, name: str, message: str, values: dict) -> None:
         arr = DiagnosticArray()
-        arr.header.stamp = apex.header.stamp
-        st = DiagnosticStatus(level=DiagnosticStatus.WARN, name="planner: command",
-                              hardware_id="slip_ros", message=message)
-        st.values = [KeyValue(key="behavior", value=self._state.label),
-                     KeyValue(key="apex_speed", value=f"{apex.twist.twist.linear.x:.9g}"),
-                     KeyValue(key="apex_height", value=f"{apex.pose.pose.position.z:.9g}")]
+        if self._last_stamp is not None:
+            arr.header.stamp = self._last_stamp
+        st = DiagnosticStatus(level=level, name=name, hardware_id="slip_ros", message=message)
+        st.values = [KeyValue(key="behavior", value=self._state.label)] + \
+            [KeyValue(key=k, value=v) for k, v in values.items()]
         arr.status = [st]
         self._diag_pub.publish(arr)
 
 
 def main(args=None, prog=None) -> int:
-    argv = list(sys.argv if args is None else ["planner"] + list(args))
-    plain = rclpy.utilities.remove_ros_args(argv)[1:]
+    """Run the planner until SIGINT/SIGTERM (exit 0) or a bad start (2)."""
+    prog = prog or "planner"
+    argv = list(sys.argv) if args is None else [prog, *args]
+    # Ctrl-C and SIGTERM only end the spin loop: a second Ctrl-C during the shutdown (ros2
+    # launch sends SIGINT, and the terminal's own reaches the process group too) finds
+    # nothing to interrupt.
+    stop = threading.Event()
+    stop_on_signals(stop)
+    plain, error = split_ros_args(argv, prog)
+    if error:
+        print(error, file=sys.stderr)
+        return 2
     if any(a in ("-h", "--help") for a in plain):
-        print(f"usage: {prog or 'planner'} [--ros-args -p table:=FILE -p behavior:=run ...]\n\n"
-              + (__doc__ or ""))
+        print(f"usage: {prog} [--ros-args -p table:=FILE -p behavior:=run ...]\n\n" + (__doc__ or ""))
         return 0
     if plain:
-        print(f"{prog or 'planner'}: unexpected arguments {plain}", file=sys.stderr)
+        print(f"{prog}: error: unrecognized arguments {plain} (parameters go after --ros-args)",
+              file=sys.stderr)
         return 2
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = Planner()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
-    except RuntimeError:
-        # Ctrl-C / SIGTERM shuts the context down under a callback in progress: rclpy then
-        # fails to take the message it was handed.  Not an error of this node.
-        if rclpy.ok():
-            raise
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"{prog or 'planner'}: error: {exc}", file=sys.stderr)
+    except (ValueError, FileNotFoundError, ParameterException) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     finally:
+        # from here on Ctrl-C is ignored (also during the interpreter's exit, where Python
+        # would otherwise put back the default action and die of the signal)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

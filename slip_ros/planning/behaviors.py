@@ -14,6 +14,16 @@ A behaviour is a sequence of stride rules, then what follows (SI units; angles r
                     between two places with zero mean speed
     target          1 stride to the next apex speed target_speed (signed), then run
 
+The opening strides of jump, clear_obstacle, reverse, shuttle and target form a
+*sequence*: it is under way from the moment the behaviour is accepted until its last
+opening stride has been commanded (``SequencerState.in_sequence``).  A request for any
+behaviour while a sequence is under way is refused, with the strides still to come
+(``busy_reason``): each opening stride is planned for the apex the one before leads
+to, and a new target from a sequence's intermediate apex (the 0 m/s top of a jump, the
+high apex over an obstacle) is not what the user asked for -- a second jump from the top
+of the first hops in place for ever.  Once the sequence has returned to its steady
+behaviour (run, or the shuttle's mirror rule) the next request is planned as usual.
+
 ``step`` is a pure function of the sequencer state and the apex, so a planner can
 compute the next command ahead of time from its own prediction and check it against the
 apex that actually arrives.
@@ -29,7 +39,7 @@ from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "SequencerState", "Command", "step", "describe_behavior"]
+__all__ = ["SEQUENCES", "SequencerState", "Command", "step", "describe_behavior", "busy_reason"]
 
 #: behaviour -> (rules of its first strides, behaviour that follows)
 SEQUENCES = {
@@ -64,6 +74,23 @@ class SequencerState:
         """The behaviour a stride of this state belongs to (published on /slip/behavior)."""
         return "shuttle" if self.behavior == "shuttle_mirror" else self.behavior
 
+    @property
+    def in_sequence(self) -> bool:
+        """True while the coming stride is one of a behaviour's opening strides."""
+        return self.behavior not in _STEADY
+
+    @property
+    def steady_label(self) -> str:
+        """The behaviour this state settles into once its opening strides are done."""
+        behavior = self.behavior
+        while behavior not in _STEADY:
+            behavior = SEQUENCES[behavior][1]
+        return "shuttle" if behavior == "shuttle_mirror" else behavior
+
+    def remaining(self) -> tuple[str, ...]:
+        """The rules of the opening strides still to come (empty when steady)."""
+        return SEQUENCES[self.behavior][0][self.index:] if self.in_sequence else ()
+
     def rule(self) -> str:
         """The stride rule of this state: a table behaviour or 'mirror'."""
         if self.behavior in _STEADY:
@@ -78,6 +105,18 @@ class SequencerState:
         if self.index + 1 < len(rules):
             return replace(self, index=self.index + 1)
         return replace(self, behavior=after, index=0)
+
+
+def busy_reason(state: SequencerState) -> str | None:
+    """Why no new behaviour can be requested in ``state`` (a sequence under way), or None."""
+    rest = state.remaining()
+    if not rest:
+        return None
+    n = len(rest)
+    strides = f"{n} more stride{'s' if n > 1 else ''}"
+    return (f"the {state.label} sequence is under way: {strides} ({', '.join(rest)}) before it "
+            f"settles into {state.steady_label}; ask again after {'those' if n > 1 else 'that'} "
+            f"stride{'s' if n > 1 else ''}")
 
 
 @dataclass(frozen=True)
