@@ -116,3 +116,23 @@ def test_metadata_matches_the_mcap(run):
     types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta["topics_with_message_count"]}
     assert all(types[t] == TOPICS[t] for t in types if t in TOPICS)
     assert meta["duration"]["nanoseconds"] == summary.duration_ns
+
+
+def test_every_stride_has_its_behaviour(run):
+    """The planner's latched /slip/behavior, published before the sim starts, reaches the
+    recorder only once its reader matched, strides later: it is logged at its
+    publication (the first /clock), so the first strides are not "unknown"."""
+    path, _, _, _ = run
+    from slip_ros.analysis.events import read_events
+    from slip_ros.analysis.strides import reconstruct
+    from slip_ros.bag import BagReader
+    from slip_ros.model.robot import Robot
+    reader = BagReader(path)
+    behaviours = [(m.log_time_ns, reader.decode(m).data)
+                  for m in reader.messages(["/slip/behavior"])]
+    first_apex = min(m.log_time_ns for m in reader.messages(["/slip/apex"]))
+    first_clock = min(m.log_time_ns for m in reader.messages(["/clock"]))
+    assert behaviours and behaviours[0] == (first_clock, "run") and first_clock <= first_apex
+    table = reconstruct(read_events(reader), Robot())
+    labels = list(table.data["behavior"])
+    assert len(labels) == STRIDES + 1 and set(labels) == {"run"}, Counter(labels)

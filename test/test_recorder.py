@@ -22,7 +22,7 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 from mcap.reader import make_reader  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -194,6 +194,38 @@ def test_signal_closes_complete_bag(node, tmp_path, sig):
     assert "closed bag" in log.read_text()
 
 
+def test_latched_message_before_the_first_clock_is_logged_at_it(node, tmp_path):
+    """The latched behaviour reaches the recorder before any /clock (sim time unknown):
+    it is held and logged at the first /clock, so the bag starts at the first sim time
+    (5 s here), not at 0."""
+    from slip_ros.bag.metadata import read_metadata
+    pubs = Publishers(node)
+    pubs.latch("run")
+    out, log = tmp_path / "latched", tmp_path / "recorder.log"
+    proc = start_recorder(out, log=log)
+    try:
+        end = time.monotonic() + 30
+        while not all(p.get_subscription_count() for p in pubs.all()):
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.05)
+        assert pubs.behavior.wait_for_all_acked(Duration(seconds=20))  # received: no /clock yet
+        time.sleep(0.5)                                                # and taken
+        pubs.burst(N)
+        rc = finish(proc, log, signal.SIGINT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        pubs.destroy()
+    assert rc == 0, log.read_text()
+    reader = BagReader(out)
+    [run] = list(reader.messages(["/slip/behavior"]))
+    assert run.log_time_ns == pubs.clock_times[0]
+    meta = read_metadata(out)
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == pubs.clock_times[0]
+    assert meta["duration"]["nanoseconds"] == pubs.clock_times[-1] - pubs.clock_times[0]
+    assert not any(recording(out)["missed_at_start"].values()), recording(out)
+
+
 def test_stop_service_and_cli_topics_all(node, tmp_path):
     """``slip-ros recorder --topics all``: a topic unknown to slip_ros appears later and is
     recorded; /recorder/stop closes the bag and the process ends by itself."""
@@ -362,6 +394,33 @@ def test_bad_parameters_are_refused(node, tmp_path, args, message):
     assert not out.exists()
 
 
+def test_unknown_ros_argument_is_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o",
+                           str(tmp_path / "never"), "--ros-args", "--bogus"],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
+    assert not (tmp_path / "never").exists()
+
+
+def test_integer_literal_for_a_double_parameter(node, tmp_path):
+    """``-p discovery_period:=1`` is 1.0 s, not a type error."""
+    out, log = tmp_path / "int", tmp_path / "recorder.log"
+    proc = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args",
+                             "-p", f"output:={out}", "-p", "discovery_period:=1"],
+                            stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
+    try:
+        end = time.monotonic() + 30
+        while "recording" not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.05)
+        assert finish(proc, log, signal.SIGINT) == 0, log.read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert (out / "metadata.yaml").exists()
+
+
 def test_existing_output_is_not_overwritten(node, tmp_path):
     out = tmp_path / "exists"
     out.mkdir()
@@ -381,3 +440,191 @@ def test_default_output_name(tmp_path, monkeypatch):
     assert path.parent == tmp_path
     assert re.fullmatch(r"slip_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}", path.name)
     assert abs(time.mktime(time.strptime(path.name, "slip_%Y_%m_%d-%H_%M_%S")) - time.time()) < 5
+
+
+# -- sim and recorder as separate processes -------------------------------------------
+BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def start_sim(log: Path, command_timeout=0.02):
+    """The sim in lock-step, as fast as possible (no planner: each apex waits
+    command_timeout s of wall time for a command, then takes the fallback angle)."""
+    cmd = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "-p", "real_time_factor:=0.0",
+           "-p", f"command_timeout:={command_timeout}"]
+    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                            env=dict(os.environ), start_new_session=True)
+
+
+class SimTime:
+    """The sim time seen on /clock, best effort (a best-effort reader is never waited for)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.values: list[int] = []
+        self.sub = node.create_subscription(Clock, "/clock", self._on_clock, BEST_EFFORT)
+
+    def _on_clock(self, msg):
+        self.values.append(msg.clock.sec * 10**9 + msg.clock.nanosec)
+
+    def wait(self, until, procs, logs, timeout=60.0):
+        """Spin until ``until(values)``."""
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=self.node.context)
+        executor.add_node(self.node)
+        end = time.monotonic() + timeout
+        try:
+            while not until(self.values):
+                for p, log in zip(procs, logs):
+                    assert p.poll() is None, log.read_text()
+                assert time.monotonic() < end, (self.values[-1:], [l.read_text() for l in logs])
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            executor.remove_node(self.node)
+            executor.shutdown()
+
+    def destroy(self):
+        self.node.destroy_subscription(self.sub)
+
+
+def stop(proc, log: Path, timeout=60):
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise AssertionError(f"{proc.args[2]} did not exit on SIGINT:\n{log.read_text()}")
+
+
+def recorder_subscribed(node, topic: str) -> bool:
+    return any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(topic))
+
+
+def recording(path: Path) -> dict:
+    import json
+    from slip_ros.bag.metadata import read_metadata
+    from slip_ros.nodes.recorder import RECORDING_KEY
+    return json.loads(read_metadata(path)["custom_data"][RECORDING_KEY])
+
+
+def test_recorder_started_mid_run(node, tmp_path):
+    """The sim runs first (sim time well past 0), then the recorder starts: the latched
+    behaviour (published before both) is logged at the first /clock the recorder took,
+    the bag's starting_time and duration are those of the recorded /clock range, what
+    the sim published before the recorder matched is reported missing at the start
+    (the first sequence number tells), and a replay of the bag does not sleep through
+    the sim time before the recording."""
+    from slip_ros.bag.metadata import read_metadata
+    behavior = node.create_publisher(String, "/slip/behavior", LATCH)
+    behavior.publish(String(data="run"))
+    sim_log, rec_log = tmp_path / "sim.log", tmp_path / "recorder.log"
+    out = tmp_path / "mid"
+    clock = SimTime(node)
+    sim = start_sim(sim_log)
+    rec = None
+    try:
+        clock.wait(lambda v: v and v[-1] >= 20 * 10**9, [sim], [sim_log])
+        started_at = clock.values[-1]
+        rec = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args",
+                                "-p", f"output:={out}"], stdout=open(rec_log, "w"),
+                               stderr=subprocess.STDOUT, env=dict(os.environ),
+                               start_new_session=True)
+        end = time.monotonic() + 30
+        while not (recorder_subscribed(node, "/clock") and behavior.get_subscription_count()
+                   and "recording" in rec_log.read_text()):
+            assert rec.poll() is None and time.monotonic() < end, rec_log.read_text()
+            time.sleep(0.05)
+        assert behavior.wait_for_all_acked(Duration(seconds=20))  # the recorder has it
+        # a few strides recorded (0.31 s of sim time each)
+        mark = len(clock.values)
+        clock.wait(lambda v: v[-1] >= v[mark - 1] + 2 * 10**9, [sim, rec], [sim_log, rec_log],
+                   timeout=120)
+        assert stop(rec, rec_log) == 0, rec_log.read_text()
+    finally:
+        if rec is not None and rec.poll() is None:
+            stop(rec, rec_log)
+        stop(sim, sim_log)
+        clock.destroy()
+        node.destroy_publisher(behavior)
+    reader = BagReader(out)
+    meta = read_metadata(out)
+    clocks = sorted(reader.messages(["/clock"]), key=lambda m: m.log_time_ns)
+    first, last = clocks[0].log_time_ns, clocks[-1].log_time_ns
+    assert first >= started_at and last > first, (first, last, started_at)
+    start = meta["starting_time"]["nanoseconds_since_epoch"]
+    duration = meta["duration"]["nanoseconds"]
+    # stamped messages received before the first /clock are stamped at most a stride earlier
+    assert first - 0.5e9 <= start <= first, (start, first)
+    assert last - first <= duration <= last - first + 0.5e9, (duration, last - first)
+    [run] = [m for m in reader.messages(["/slip/behavior"])]
+    assert reader.decode(run).data == "run" and run.log_time_ns == first
+    # missing at the start: the sequence numbers before the first recorded one
+    missed = recording(out)["missed_at_start"]
+    for topic in ("/clock", "/slip/state"):
+        seqs = sorted(m.sequence for m in reader.messages([topic]))
+        assert seqs[0] > 1 and missed[topic] == seqs[0] - 1, (topic, seqs[:3], missed)
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic  # none lost after
+    assert missed["/slip/behavior"] == 0
+    text = rec_log.read_text()
+    assert f"/clock: {missed['/clock']} message(s) published before the recorder matched" in text
+    # replay: no sleep through the sim time before the recording (20 s and more)
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(out),
+                           "--delay", "0"], capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ))
+    took = time.monotonic() - t0
+    assert proc.returncode == 0, proc.stderr
+    assert took < (last - first) * 1e-9 + 8.0, (took, (last - first) * 1e-9)
+
+
+def test_sim_restart_while_recording(node, tmp_path):
+    """A sim restarted during a recording sends /clock back to 0: the recorder warns once
+    (log, /diagnostics "recorder: clock", metadata), records on, and each run keeps its
+    sim times."""
+    sim_log, rec_log = tmp_path / "sim.log", tmp_path / "recorder.log"
+    out = tmp_path / "restart"
+    rec = start_recorder(out, log=rec_log)
+    clock = SimTime(node)
+    sims = []
+    try:
+        end = time.monotonic() + 30
+        while not (recorder_subscribed(node, "/slip/state") and recorder_subscribed(node, "/clock")):
+            assert rec.poll() is None and time.monotonic() < end, rec_log.read_text()
+            time.sleep(0.05)
+        # the first run long enough (0.25 s of wall time per apex) for the recorder to match it
+        log = tmp_path / "sim0.log"
+        sims.append((start_sim(log, command_timeout=0.25), log))
+        clock.wait(lambda v: v and v[-1] >= 3 * 10**9, [sims[-1][0]], [log], timeout=120)
+        assert stop(*sims[-1]) == 0, log.read_text()
+        # the second run slower (1 s per apex) so that the recorder has matched it before
+        # its sim time passes the first run's
+        log = tmp_path / "sim1.log"
+        mark = len(clock.values)
+        sims.append((start_sim(log, command_timeout=1.0), log))
+        clock.wait(lambda v: len(v) > mark + 100, [sims[-1][0]], [log], timeout=120)
+        assert stop(*sims[-1]) == 0, log.read_text()
+        assert finish(rec, rec_log, signal.SIGINT) == 0, rec_log.read_text()
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+        for p, log in sims:
+            if p.poll() is None:
+                stop(p, log)
+        clock.destroy()
+    text = rec_log.read_text()
+    assert text.count("/clock went back from") == 1, text
+    restarts = recording(out)["clock_restarts"]
+    assert len(restarts) == 1 and restarts[0][1] < 3 * 10**9 <= restarts[0][0], restarts
+    reader = BagReader(out)
+    # the /clock log times in order of publication: two runs, each monotonic, the second
+    # starting where the restart says
+    clocks = [m.log_time_ns for m in sorted(reader.messages(["/clock"]),
+                                            key=lambda m: m.publish_time_ns)]
+    drops = [i for i in range(1, len(clocks)) if clocks[i] < clocks[i - 1]]
+    assert len(drops) == 1, drops
+    k = drops[0]
+    assert [clocks[k - 1], clocks[k]] == restarts[0]
+    assert clocks[:k] == sorted(clocks[:k]) and clocks[k:] == sorted(clocks[k:])
+    warned = [s for m in reader.messages(["/diagnostics"]) for s in reader.decode(m).status
+              if s.name == "recorder: clock"]
+    assert len(warned) == 1 and "went back" in warned[0].message, warned

@@ -260,3 +260,23 @@ def test_replay_errors(ros, tmp_path):
                            "--rate", "0"], capture_output=True, text=True, timeout=60,
                           env=dict(os.environ))
     assert proc.returncode == 2
+
+
+def test_unknown_ros_argument_is_one_line(bag):
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(bag),
+                           "--ros-args", "--bogus"], capture_output=True, text=True, timeout=60,
+                          env=dict(os.environ))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
+
+
+def test_integer_literals_for_double_parameters(bag):
+    """``-p rate:=4 -p delay:=0`` are 4.0 and 0.0: the 1 s bag is replayed in about 0.25 s."""
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(bag), "--ros-args",
+                           "-p", "rate:=4", "-p", "delay:=0",
+                           "-p", "start_offset:=0", "-p", "clock_frequency:=50"],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stderr
+    assert "at rate 4.0" in proc.stderr + proc.stdout
+    assert time.monotonic() - t0 < 20

@@ -156,6 +156,7 @@ class Recorder(Node):
         self._summary = None
         self._clock_backs = 0
         self._held_at_close = 0
+        self._held_diagnostics: list[DiagnosticArray] = []  # found before any sim time
 
         self._writer = BagWriter(self.output,
                                  compression=self.get_parameter("compression").value,
@@ -166,7 +167,8 @@ class Recorder(Node):
         self._intake_group = IntakeGroup()
         self._intake = Intake(self, self._topics, self._log_clock, self._writing,
                               header_stamps=self._timestamp == "header",
-                              on_loss=self._on_loss, on_clock_back=self._on_clock_back)
+                              on_loss=self._on_loss, on_clock_back=self._on_clock_back,
+                              on_first_clock=self._publish_held_diagnostics)
 
         for name in topics if not self._all else ():
             if name in TOPICS:
@@ -320,13 +322,21 @@ class Recorder(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=name,
                                   hardware_id="recorder", message=message,
                                   values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp.sec, array.header.stamp.nanosec = divmod(self._log_clock.now(),
-                                                                   1_000_000_000)
-        try:
-            self._diagnostics.publish(array)
-        except Exception as exc:  # noqa: BLE001 - shutting down: the log line stays
-            self.get_logger().debug(f"cannot publish diagnostics: {exc}")
+        self._held_diagnostics.append(DiagnosticArray(status=[status]))
+        if self._log_clock.known:
+            self._publish_held_diagnostics()
+
+    def _publish_held_diagnostics(self) -> None:
+        """Publish the diagnostics found so far, stamped with the latest time known (those
+        found before the first /clock wait for it)."""
+        held, self._held_diagnostics = self._held_diagnostics, []
+        for array in held:
+            array.header.stamp.sec, array.header.stamp.nanosec = divmod(
+                self._log_clock.now(), 1_000_000_000)
+            try:
+                self._diagnostics.publish(array)
+            except Exception as exc:  # noqa: BLE001 - shutting down: the log line stays
+                self.get_logger().debug(f"cannot publish diagnostics: {exc}")
 
     def _on_loss(self, topic: RecordedTopic, kind: str, count: int, seq: int) -> None:
         if kind == "start":
@@ -495,6 +505,8 @@ def main(args=None, prog=None) -> int:
         print(error, file=sys.stderr)
         return 2
     _, overrides = _parse(own, prog)
+    stop = threading.Event()
+    stop_on_signals(stop)      # before the node exists: a signal while it starts is no traceback
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
@@ -503,9 +515,7 @@ def main(args=None, prog=None) -> int:
         except Exception as exc:  # invalid parameter, existing output, ...
             print(f"{name}: error: {exc}", file=sys.stderr)
             return 2
-
-        stop_on_signals(node.stop_requested)
-        spin_until(node, node.stop_requested.is_set)
+        spin_until(node, lambda: stop.is_set() or node.stop_requested.is_set())
         node.close()
         return 0 if node.writer_error is None else 1
     finally:

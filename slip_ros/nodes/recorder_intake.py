@@ -128,12 +128,13 @@ class Intake:
     ``topics`` (name -> RecordedTopic) is the node's, shared; ``clock_topic`` is the
     topic whose messages feed ``log_clock``; ``tracker`` a /clock subscription kept for
     the clock alone (not recorded).  ``on_loss(topic, kind, count, seq)`` (kind "gap" or
-    "start") and ``on_clock_back(topic, from_ns, to_ns)`` are called with the lock held.
+    "start"), ``on_clock_back(topic, from_ns, to_ns)`` and ``on_first_clock()`` are called
+    with the lock held.
     """
 
     def __init__(self, node, topics: dict[str, RecordedTopic], log_clock: LogClock,
                  writer: WriterThread, header_stamps: bool,
-                 on_loss: Callable, on_clock_back: Callable):
+                 on_loss: Callable, on_clock_back: Callable, on_first_clock: Callable):
         self.node = node
         self.topics = topics
         self.clock = log_clock
@@ -141,6 +142,7 @@ class Intake:
         self.header_stamps = header_stamps
         self.on_loss = on_loss
         self.on_clock_back = on_clock_back
+        self.on_first_clock = on_first_clock
         self.clock_topic: RecordedTopic | None = None
         self.tracker: RecordedTopic | None = None
         self.lock = threading.RLock()       # one thread takes at a time (intake, close)
@@ -274,8 +276,11 @@ class Intake:
         if topic is self.clock_topic or topic is self.tracker:
             value = stamp_of(data)
             if value is not None:
+                first = self.clock.first is None
                 back = self.clock.on_clock(value, received, source, topic.last_clock)
                 topic.last_clock = value
+                if first:
+                    self.on_first_clock()
                 if back is not None:
                     self.on_clock_back(topic, *back)
                 if self._held:

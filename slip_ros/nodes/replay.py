@@ -325,6 +325,8 @@ def main(args=None, prog=None) -> int:
         print(error, file=sys.stderr)
         return 2
     overrides = _parse(own, prog)
+    stop = threading.Event()
+    stop_on_signals(stop)      # before the node exists: a signal while it starts is no traceback
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
@@ -336,8 +338,6 @@ def main(args=None, prog=None) -> int:
         except Exception as exc:  # rclpy parameter exceptions (out of range, wrong type)
             print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
             return 2
-        stop = threading.Event()
-        stop_on_signals(stop)
         node.start()
         spin_until(node, lambda: stop.is_set() or node.done.is_set())
         node.stop()
