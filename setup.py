@@ -1,7 +1,7 @@
 """slip_ros: an ament_python package that also installs with plain pip.
 
-colcon (native ROS 2 Jazzy): the node executables go to lib/slip_ros for `ros2 run`,
-package.xml, config/ and launch/ to share/slip_ros, plus the ament index marker.
+colcon (native ROS 2 Jazzy): the node executables (only they) go to lib/slip_ros for
+`ros2 run`, package.xml, config/ and launch/ to share/slip_ros, plus the ament index marker.
 pip: one command, `slip-ros`, with the nodes as subcommands; ROS 2 itself comes from
 the `ros` extra (pinned PyPI wheels) or from a sourced ROS install.
 """
@@ -16,12 +16,14 @@ HERE = os.path.dirname(os.path.realpath(__file__))    # colcon --symlink-install
 ROS_WHEELS = [line.strip() for line in open(os.path.join(HERE, "requirements-ros.txt"))
               if line.strip() and not line.startswith("#")]
 
-scripts = ["slip-ros = slip_ros.cli:main"]
 if os.environ.get("COLCON"):
-    # colcon sets COLCON=1 while it builds: only then install the short node names
-    # (into lib/slip_ros, see setup.cfg), so a pip install does not put `sim`,
-    # `analyze`, ... on the user's PATH.
-    scripts += [f"{name} = slip_ros.nodes.{name}:main" for name in NODES]
+    # colcon sets COLCON=1 while it builds: then the node names, and only they, go to
+    # lib/slip_ros (see setup.cfg), which is what `ros2 run` / `ros2 pkg executables`
+    # list; the offline tools stay reachable as `python -m slip_ros.cli <command>`.
+    scripts = [f"{name} = slip_ros.nodes.{name}:main" for name in NODES]
+else:
+    # pip: one command on the user's PATH, the nodes as its subcommands
+    scripts = ["slip-ros = slip_ros.cli:main"]
 
 setup(
     name=PACKAGE,
@@ -57,6 +59,5 @@ setup(
     maintainer_email="maintainers@slip-ros.dev",
     description="SLIP hopper simulator and 2nd-order fixed-point planner for ROS 2 Jazzy",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={"console_scripts": scripts},
 )

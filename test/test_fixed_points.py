@@ -4,6 +4,8 @@ The reference here integrates the stance with scipy's RK45 (not the package's DO
 paths), locates liftoff as a solver event and finds roots with brentq.
 """
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -172,3 +174,20 @@ def test_si_wrapper_and_bad_input():
         fixed_points(1.0, 0.0, 84.1)
     with pytest.raises(ValueError, match="stiffness"):
         fixed_points(1.0, 1.2, -1.0)
+
+
+def test_apex_beyond_the_limits_is_refused_at_once():
+    """1e300 m/s used to spin for ever in the stance integration (overflowing step)."""
+    code = ("from slip_ros.model.robot import Robot\n"
+            "from slip_ros.planning.fixed_points import fixed_point_angles_si\n"
+            "try:\n    fixed_point_angles_si(Robot(), 1e300, 0.35)\n"
+            "except ValueError as e:\n    print('REFUSED', e)")
+    try:
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("fixed_point_angles_si(Robot(), 1e300, 0.35) still running after 60 s")
+    assert "REFUSED" in done.stdout and "164.2 m/s" in done.stdout, done.stdout + done.stderr
+    with pytest.raises(ValueError, match="beyond"):
+        fixed_points(np.array([1.0, 6e299]), 1.27, PAPER_ROBOT.R)
+    with pytest.raises(ValueError, match="beyond"):
+        fixed_point_angles_si(Robot(), 0.0, 2000.0)        # 7270 l0: above the energy limit

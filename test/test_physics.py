@@ -8,6 +8,8 @@ sqrt(l0/g), velocities sqrt(g*l0)); angles in rad from the vertical, positive = 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -17,9 +19,10 @@ from scipy.optimize import brentq
 import slip_ros.model.stride as stride_module
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.dynamics import ground_force, leg_angle, stance_energy
-from slip_ros.model.outcome import Outcome
-from slip_ros.model.robot import PAPER_ROBOT, Robot
-from slip_ros.model.simulate import simulate
+from slip_ros.model.fixed_step import locate_event
+from slip_ros.model.outcome import Outcome, UnresolvedStride
+from slip_ros.model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_ROBOT, Robot
+from slip_ros.model.simulate import MAX_STRIDES, simulate
 from slip_ros.model.stride import stride
 
 R_PAPER = PAPER_ROBOT.R                      # 84.1
@@ -439,3 +442,105 @@ def test_stride_maps_reject_bad_input(args, words):
             fn(*args)
         for w in words:
             assert w in str(err.value), (fn.__name__, str(err.value))
+
+
+# --- input limits and iteration caps --------------------------------------------------
+
+def _ends_within(code: str, seconds: float) -> subprocess.CompletedProcess:
+    """Run python code in a child; a child still running after ``seconds`` fails the test."""
+    try:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=seconds)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"still running after {seconds} s: {code}")
+
+
+def test_overflowing_apex_is_refused_at_once_not_integrated_for_ever():
+    # 1e155 m/s for the paper's robot: L*L overflowed, the step became 0 and the stance never ended
+    done = _ends_within("from slip_ros.model.batch import stride_batch\n"
+                        "try:\n    stride_batch(6.09e154, 1.27, 0.3, 84.1)\n"
+                        "except ValueError as e:\n    print('REFUSED', e)", 60)
+    assert done.returncode == 0 and "REFUSED" in done.stdout and "5000" in done.stdout, done.stderr
+
+
+@pytest.mark.parametrize("speed,height", [(1e155, 1.3), (100.0, 1.0), (-100.0, 1.0), (0.0, 5000.5),
+                                          (70.0, 2600.0)])
+def test_apex_energy_limit_scalar_and_batch(speed, height):
+    assert height + 0.5 * speed * speed > MAX_APEX_ENERGY
+    for fn in (stride, stride_batch):
+        with pytest.raises(ValueError, match="at most 5000"):
+            fn(speed, height, 0.1, R_PAPER)
+    with pytest.raises(ValueError, match="beyond"):
+        stride_batch(np.array([1.0, speed]), np.array([1.3, height]), 0.1, R_PAPER)
+
+
+@pytest.mark.parametrize("speed,height,angle_deg", [(99.8, 10.0, 5.3709593), (1.0, 4990.0, 0.08729454),
+                                                    (60.0, 3000.0, 5.14636267)])
+def test_maps_agree_with_an_independent_solve_at_the_limits(speed, height, angle_deg):
+    """Just inside the energy limit (R at its limit too) the fixed-step batch map and the
+    adaptive solve_ivp map give the same next apex, and the batch conserves energy."""
+    R = MAX_RELATIVE_STIFFNESS
+    energy = height + 0.5 * speed ** 2
+    assert energy <= MAX_APEX_ENERGY
+    s = stride(speed, height, math.radians(angle_deg), R)
+    b = stride_batch(speed, height, math.radians(angle_deg), R)
+    assert s.ok and b.ok
+    assert float(b.apex_speed) == pytest.approx(s.apex_speed, abs=1e-10 * energy)
+    assert float(b.apex_height) == pytest.approx(s.apex_height, abs=1e-11 * energy)
+    assert float(b.apex_height + 0.5 * b.apex_speed ** 2) == pytest.approx(energy, abs=1e-11 * energy)
+
+
+def test_relative_stiffness_limit():
+    with pytest.raises(ValueError, match="relative stiffness"):
+        Robot(stiffness=1e300)
+    with pytest.raises(ValueError, match="relative stiffness"):
+        Robot(mass=1e-300)
+    for fn in (stride, stride_batch):
+        with pytest.raises(ValueError, match="relative stiffness"):
+            fn(1.0, 1.3, 0.1, 2 * MAX_RELATIVE_STIFFNESS)
+    Robot(stiffness=MAX_RELATIVE_STIFFNESS * 4.0 * 9.81 / 0.275 * 0.999)     # just inside
+
+
+def test_robot_apex_check_in_si_names_the_robot_limits():
+    r = PAPER_ROBOT
+    r.check_apex(164.0, 0.01)
+    r.check_apex(0.0, 1374.0)
+    for speed, height in ((165.0, 0.01), (0.0, 1376.0), (1e300, 0.35)):
+        with pytest.raises(ValueError, match=r"164.2 m/s.*1375 m"):
+            r.check_apex(speed, height)
+
+
+def test_stance_loop_cap_is_an_error_not_a_silent_outcome(monkeypatch):
+    import slip_ros.model.batch as batch
+    monkeypatch.setattr(batch, "MAX_STANCE_STEPS", 3)       # a normal stance takes ~20 steps
+    with pytest.raises(UnresolvedStride, match="did not end within 3 steps"):
+        stride_batch(1.0, 1.3, 0.2, R_PAPER)
+
+
+def test_event_location_cap_is_an_error():
+    # dx/dt = 1 from x = -0.5: the event x = 0 at t = 0.5, not located in one iteration
+    rhs = lambda s: np.ones_like(s)   # noqa: E731
+    s0 = np.array([[-0.5]])
+    tau, _ = locate_event(rhs, lambda z: z[0], s0, np.array([1.0]), np.array([-0.5]), np.array([0.5]))
+    assert tau[0] == pytest.approx(0.5, abs=1e-14)
+    with pytest.raises(UnresolvedStride, match="did not converge in 1 iterations"):
+        locate_event(rhs, lambda z: z[0] ** 3 + 0.1 * z[0], s0, np.array([1.0]), np.array([-0.1875]),
+                     np.array([0.175]), max_iter=1)
+
+
+def test_scalar_solver_failure_is_an_error_not_no_liftoff(monkeypatch):
+    real = stride_module.solve_ivp
+
+    def failing(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        sol.status, sol.message = -1, "Required step size is less than spacing between numbers."
+        return sol
+    monkeypatch.setattr(stride_module, "solve_ivp", failing)
+    with pytest.raises(UnresolvedStride, match="spacing between numbers"):
+        stride(1.0, 1.3, 0.2, R_PAPER)
+
+
+def test_stride_count_is_bounded():
+    with pytest.raises(ValueError, match=f"1 to {MAX_STRIDES}"):
+        simulate(1.0, 1.3, 0.2, R_PAPER, strides=MAX_STRIDES + 1)
+    with pytest.raises(ValueError, match=f"1 to {MAX_STRIDES}"):
+        simulate(1.0, 1.3, 0.2, R_PAPER, strides=0)

@@ -213,11 +213,15 @@ def test_load_refuses_bad_files(table, tmp_path, change, message):
 
 def test_load_refuses_non_tables(tmp_path):
     junk = tmp_path / "junk.npz"
-    junk.write_bytes(b"not a zip file")
-    with pytest.raises(ValueError, match="not a readable .npz"):
-        LookupTable.load(junk)
+    for content in (b"not a zip file", np.random.default_rng(1).bytes(4096), b""):
+        junk.write_bytes(content)
+        with pytest.raises(ValueError, match="is not a lookup table: not an .npz file") as err:
+            LookupTable.load(junk)
+        assert "pickle" not in str(err.value)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         LookupTable.load(tmp_path / "absent.npz")
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        LookupTable.load(tmp_path)
 
 
 def test_check_robot_refuses_another_robot(table):

@@ -18,8 +18,11 @@ from collections import deque
 from ..topics import BEHAVIORS
 from .robot_args import fail, parser
 
-__all__ = ["main", "parse_script", "DEFAULT_SCRIPT"]
+__all__ = ["main", "parse_script", "DEFAULT_SCRIPT", "MAX_STEP_STRIDES"]
 
+#: Most strides one script item waits for (the demo runs as fast as possible, about
+#: 50 strides/s: 10000 strides are a few minutes; the bag grows by about 10 KB a stride).
+MAX_STEP_STRIDES = 10_000
 DEFAULT_SCRIPT = "run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4"
 
 
@@ -34,8 +37,8 @@ def parse_script(text: str) -> list[tuple[str, int]]:
             n = int(count) if count else 5
         except ValueError:
             raise ValueError(f"script item {item!r}: stride count {count!r} is not an integer") from None
-        if n < 1:
-            raise ValueError(f"script item {item!r}: stride count must be at least 1")
+        if not 1 <= n <= MAX_STEP_STRIDES:
+            raise ValueError(f"script item {item!r}: stride count must be from 1 to {MAX_STEP_STRIDES}")
         steps.append((name, n))
     if not steps:
         raise ValueError("the script is empty")
@@ -56,9 +59,8 @@ class _Client:
         self.quiet = quiet
         self.cv = threading.Condition()
         self.apexes = 0
-        self.touchdowns = 0
         self.behavior = "?"
-        self.recent = deque(maxlen=8)          # (sim time, speed, height) of recent apexes
+        self.recent = deque(maxlen=8)          # (sim time, speed, height, index) of recent apexes
         self._angle = leg_angle_from_quaternion
         self.clients = {b: node.create_client(Trigger, f"/planner/{b}") for b in BEHAVIORS}
         self._req = Trigger.Request
@@ -76,19 +78,20 @@ class _Client:
 
     def _on_apex(self, msg):
         with self.cv:
+            # stride k starts at the k-th apex (0 = the first), as `slip-ros analyze` numbers them
+            self.recent.append((self._time(msg), msg.twist.twist.linear.x, msg.pose.pose.position.z,
+                                self.apexes))
             self.apexes += 1
-            self.recent.append((self._time(msg), msg.twist.twist.linear.x, msg.pose.pose.position.z))
             self.cv.notify_all()
 
     def _on_touchdown(self, msg):
-        self.touchdowns += 1
         t_td = self._time(msg)
         with self.cv:
             before = [a for a in self.recent if a[0] < t_td]
         if self.quiet or not before:
             return
-        t, v, z = before[-1]
-        print(f"stride {self.touchdowns:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
+        t, v, z, index = before[-1]
+        print(f"stride {index:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
               f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg",
               flush=True)
 

@@ -3,9 +3,13 @@ from __future__ import annotations
 
 import time
 
-from .robot_args import add_robot_args, fail, parser, robot_from_args
+from .robot_args import APEX_LIMITS, add_robot_args, check_count, fail, parser, robot_from_args
 
-__all__ = ["main"]
+__all__ = ["main", "MAX_GRID"]
+
+#: Fig. 7 evaluates grid^2 strides at once (about 200 bytes each): 1000 is 10^6 strides,
+#: some 200 MB and a minute of work.
+MAX_GRID = 1000
 
 
 def main(argv=None, prog="slip-ros figures") -> int:
@@ -16,15 +20,21 @@ def main(argv=None, prog="slip-ros figures") -> int:
     p.add_argument("--only", default=None,
                    help=f"comma-separated subset of {','.join(FIGURES)} (numbers like 2,7 also work)")
     p.add_argument("--grid", type=int, default=300,
-                   help="Fig. 7 resolution: grid points per axis (speed and touchdown angle)")
-    p.add_argument("--height", type=float, default=0.35, help="start apex height, m")
+                   help=f"Fig. 7 resolution: grid points per axis (speed and touchdown angle), 10 to {MAX_GRID}")
+    p.add_argument("--height", type=float, default=0.35,
+                   help=f"start apex height, m: above the leg length; {APEX_LIMITS}")
     p.add_argument("--obstacle-height", type=float, default=0.1,
-                   help="obstacle height of Fig. 7's obstacle clearance line, m")
+                   help="obstacle height of Fig. 7's obstacle clearance line, m (positive)")
     add_robot_args(p)
     args = p.parse_args(argv)
     from ..figures import FigureSettings, make_figures, parse_only
     try:
         robot = robot_from_args(args)
+        check_count("--grid", args.grid, 10, MAX_GRID, "Fig. 7 holds grid^2 strides in memory at once")
+        try:
+            robot.check_apex(0.0, args.height)
+        except ValueError as exc:
+            raise ValueError(f"--height {args.height:g}: {exc}") from None
         only = parse_only(args.only)
         settings = FigureSettings(robot=robot, height=args.height,
                                   obstacle_height=args.obstacle_height, grid=args.grid)

@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from ..planning.fixed_points import DEFAULT_ANGLES, fixed_points
-from .robot_args import add_apex_args, add_robot_args, fail, parser, print_json, robot_from_args
+from .robot_args import (add_apex_args, add_robot_args, check_apex_args, fail, parser, print_json,
+                         robot_from_args)
 
 __all__ = ["main"]
 
@@ -20,8 +21,7 @@ def main(argv=None, prog="slip-ros fixed-point") -> int:
     args = p.parse_args(argv)
     try:
         robot = robot_from_args(args)
-        if not (math.isfinite(args.speed) and math.isfinite(args.height) and args.height > 0):
-            raise ValueError(f"apex needs finite speed and positive height, got {args.speed} m/s, {args.height} m")
+        check_apex_args(robot, args)
         fp = fixed_points(args.speed / robot.velocity_scale, args.height / robot.leg_length, robot.R)
     except ValueError as exc:
         return fail(prog, str(exc))

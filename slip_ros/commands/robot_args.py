@@ -1,22 +1,45 @@
-"""Command-line options shared by the offline tools: the robot and the start apex."""
+"""Command-line options shared by the offline tools: the robot, the start apex, checks."""
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import re
 import sys
+import tempfile
+from pathlib import Path
 
-from ..model.robot import PAPER_ROBOT, Robot
+from ..model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_ROBOT, Robot
 
-__all__ = ["add_robot_args", "robot_from_args", "add_apex_args", "parser", "fail", "print_json"]
+__all__ = ["add_robot_args", "robot_from_args", "add_apex_args", "check_apex_args", "parser", "fail",
+           "print_json", "check_angle", "check_count", "check_output_file", "APEX_LIMITS"]
+
+#: The apex limits of the stride maps, for help texts.
+APEX_LIMITS = (f"0 < height and g*height + speed^2/2 <= {MAX_APEX_ENERGY:g} g*l0 "
+               f"(paper robot: |speed| <= {PAPER_ROBOT.velocity_scale * math.sqrt(2 * MAX_APEX_ENERGY):.0f} m/s, "
+               f"height <= {PAPER_ROBOT.leg_length * MAX_APEX_ENERGY:.0f} m)")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults appended to option help, once: not where the help already states its
+    default, nor for options without one (None, False, '')."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text.lower() or action.default in (None, False, "") or action.default is argparse.SUPPRESS:
+            return text
+        return super()._get_help_string(action)
 
 
 def add_robot_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("robot (defaults: the paper's robot)")
-    g.add_argument("--mass", type=float, default=PAPER_ROBOT.mass, help="body mass, kg (default %(default)s)")
-    g.add_argument("--stiffness", type=float, default=PAPER_ROBOT.stiffness, help="leg stiffness, N/m (default %(default)s)")
-    g.add_argument("--leg-length", type=float, default=PAPER_ROBOT.leg_length, help="leg rest length l0, m (default %(default)s)")
-    g.add_argument("--gravity", type=float, default=PAPER_ROBOT.gravity, help="gravity, m/s^2 (default %(default)s)")
-    g.add_argument("--cof", type=float, default=PAPER_ROBOT.cof, help="toe-ground friction coefficient (default %(default)s)")
+    g = p.add_argument_group("robot (the paper's unless given; R = k*l0/(m*g) at most "
+                             f"{MAX_RELATIVE_STIFFNESS:g})")
+    g.add_argument("--mass", type=float, default=PAPER_ROBOT.mass, help="body mass, kg")
+    g.add_argument("--stiffness", type=float, default=PAPER_ROBOT.stiffness, help="leg stiffness, N/m")
+    g.add_argument("--leg-length", type=float, default=PAPER_ROBOT.leg_length, help="leg rest length l0, m")
+    g.add_argument("--gravity", type=float, default=PAPER_ROBOT.gravity, help="gravity, m/s^2")
+    g.add_argument("--cof", type=float, default=PAPER_ROBOT.cof, help="toe-ground friction coefficient")
 
 
 def robot_from_args(args) -> Robot:
@@ -25,13 +48,62 @@ def robot_from_args(args) -> Robot:
 
 
 def add_apex_args(p: argparse.ArgumentParser, speed: float = 1.0, height: float = 0.35) -> None:
-    p.add_argument("--speed", type=float, default=speed, help="apex horizontal speed, m/s (default %(default)s)")
-    p.add_argument("--height", type=float, default=height, help="apex height, m (default %(default)s)")
+    p.add_argument("--speed", type=float, default=speed, help="apex horizontal speed, m/s (signed)")
+    p.add_argument("--height", type=float, default=height, help=f"apex height, m; {APEX_LIMITS}")
+
+
+def check_apex_args(robot: Robot, args) -> None:
+    """--speed and --height against the limits of the stride maps (ValueError naming both)."""
+    try:
+        robot.check_apex(args.speed, args.height)
+    except ValueError as exc:
+        raise ValueError(f"--speed {args.speed:g} --height {args.height:g}: {exc}") from None
+
+
+def check_angle(name: str, deg: float) -> float:
+    if not (math.isfinite(deg) and -90.0 < deg < 90.0):
+        raise ValueError(f"{name} {deg:g}: a touchdown angle lies in (-90, 90) deg from the vertical")
+    return deg
+
+
+def check_count(name: str, value: int, low: int, high: int, why: str) -> int:
+    if not low <= value <= high:
+        raise ValueError(f"{name} {value}: must be from {low} to {high} ({why})")
+    return value
+
+
+def check_output_file(name: str, path: Path, force: bool) -> None:
+    """Before any work: the file can be written (its directory exists and is writable,
+    it is not a directory, and it does not exist unless force)."""
+    if path.is_dir():
+        raise ValueError(f"{name} {path} is a directory; give a file name")
+    if path.exists() and not force:
+        raise ValueError(f"{path} exists; give --force to overwrite it")
+    parent = path.parent
+    if not parent.is_dir():
+        raise ValueError(f"{name} {path}: directory {parent} does not exist")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{name} {path}: the file is not writable")
+    try:                                       # the one sure test: create a file there
+        with tempfile.NamedTemporaryFile(dir=parent, prefix=".slip-ros-probe-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{name} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with negative numbers in every float spelling taken as values
+    (``--speed -1e3``, ``--angle -inf``), as newer Pythons' argparse does, so that they
+    reach the range checks instead of failing as unknown options."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^-(?:inf|infinity|nan)$", re.IGNORECASE)
 
 
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(prog=prog, description=description,
-                                   formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    return Parser(prog=prog, description=description, formatter_class=HelpFormatter)
 
 
 def fail(prog: str, message: str) -> int:

@@ -1,8 +1,9 @@
 """`slip-ros simulate`: strides from a start apex under a touchdown policy, as a table or JSON."""
 from __future__ import annotations
 
-from ..model.simulate import simulate_si
-from .robot_args import add_apex_args, add_robot_args, fail, parser, print_json, robot_from_args
+from ..model.simulate import MAX_STRIDES, simulate_si
+from .robot_args import (add_apex_args, add_robot_args, check_angle, check_apex_args, check_count, fail,
+                         parser, print_json, robot_from_args)
 
 __all__ = ["main", "format_table"]
 
@@ -30,18 +31,21 @@ def main(argv=None, prog="slip-ros simulate") -> int:
     p = parser(prog, "Simulate SLIP strides from an apex with a touchdown policy.")
     add_apex_args(p)
     p.add_argument("--angle", type=float, default=None,
-                   help="touchdown angle of the first stride, deg from the vertical "
+                   help="touchdown angle of the first stride, deg from the vertical, in (-90, 90) "
                         "(default: the 1st-order fixed point of the start apex)")
     p.add_argument("--policy", choices=["fixed", "mirror"], default="fixed",
                    help="fixed: same angle every stride; mirror: next touchdown = -liftoff angle")
-    p.add_argument("--strides", type=int, default=6, help="number of strides")
+    p.add_argument("--strides", type=int, default=6, help=f"number of strides, 1 to {MAX_STRIDES}")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     add_robot_args(p)
     args = p.parse_args(argv)
     try:
         robot = robot_from_args(args)
-        if args.strides < 1:
-            raise ValueError(f"--strides must be at least 1, got {args.strides}")
+        check_apex_args(robot, args)
+        check_count("--strides", args.strides, 1, MAX_STRIDES,
+                    "a few ms of integration and about 1 KB of output each")
+        if args.angle is not None:
+            check_angle("--angle", args.angle)
         angle = args.angle
         if angle is None:
             from ..planning.fixed_points import fixed_point_angles_si

@@ -224,7 +224,9 @@ def _rows(step, speed: float, height: float, angle: float) -> list[float]:
     """
     rows: list[float] = []
     for n in range(3):
-        feasible = math.isfinite(angle) and height > math.cos(angle)
+        # a predicted liftoff angle beyond +-90 deg (the approximation far outside its
+        # range) gives no next touchdown: the rows past it are NaN like a failed stride's
+        feasible = abs(angle) < 0.5 * math.pi and height > math.cos(angle)
         t_td = math.sqrt(2.0 * (height - math.cos(angle))) if feasible else math.nan
         rows += [speed, height, angle, t_td, math.cos(angle) if feasible else math.nan]
         if n == 2:
@@ -282,6 +284,10 @@ def table_ii(robot: Robot, columns: dict | None = None) -> dict:
                       for k in ("mass", "stiffness", "leg_length", "gravity"))
     out = {}
     for name, (speed, height, angle_deg) in columns.items():
+        try:
+            robot.check_apex(speed, height)
+        except ValueError as exc:
+            raise ValueError(f"Table II column {name!r}: {exc}") from None
         start = (speed / vs, height / l0, math.radians(angle_deg))
         printed = paper_robot and TABLE_II_COLUMNS.get(name) == (speed, height, angle_deg)
         out[name] = {"start": (speed, height, angle_deg),

@@ -16,7 +16,8 @@ import numpy as np
 from .dynamics import (angular_momentum, apex_after_liftoff, leg_angle, leg_rate,
                        stance_rhs, touchdown_state)
 from .fixed_step import locate_event, rk_step
-from .outcome import Outcome
+from .outcome import Outcome, UnresolvedStride
+from .robot import check_apex_bounds, check_relative_stiffness
 from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
@@ -25,6 +26,11 @@ __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
 DEFAULT_STEP = 0.25
 #: strides integrated together (larger batches are split to stay in cache)
 CHUNK = 16384
+#: Iteration cap of the stance loop.  A stance lasts at most STANCE_TIME_LIMIT = 20 with
+#: steps of at least 0.25/sqrt(R + 3 L^2/l^4); inside the input limits (R <= 1e6, apex
+#: energy <= 5000) a stance of the largest R at the time limit takes about 8e4 steps and
+#: a stride that ends takes well under 1e3.  Reaching the cap raises UnresolvedStride.
+MAX_STANCE_STEPS = 200_000
 
 
 @dataclass
@@ -78,20 +84,12 @@ def _rhs(state, R):
 
 
 def _validate(speed, height, angle, R, cof):
-    bad = ~np.isfinite(speed)
-    if bad.any():
-        raise ValueError(f"apex speed must be finite: {np.count_nonzero(bad)} value(s) are not, "
-                         f"e.g. {speed[bad].flat[0]!r}")
-    bad = ~(np.isfinite(height) & (height > 0))
-    if bad.any():
-        raise ValueError(f"apex height must be positive and finite, got {height[bad].flat[0]!r}")
+    check_apex_bounds(speed, height)
     bad = ~(np.abs(angle) < np.pi / 2)
     if bad.any():
         raise ValueError("touchdown angle must lie in (-90, 90) deg from the vertical, got "
                          f"{np.degrees(angle[bad].flat[0])!r} deg")
-    bad = ~(np.isfinite(R) & (R > 0))
-    if bad.any():
-        raise ValueError(f"relative stiffness R must be positive and finite, got {R[bad].flat[0]!r}")
+    check_relative_stiffness(R)
     bad = ~(cof >= 0)
     if bad.any():
         raise ValueError("friction coefficient cof must be non-negative (inf: no check), got "
@@ -171,14 +169,21 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
              cone_x=np.where(np.abs(s[0]) > mu * s[1], s[0], np.nan),
              cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
     refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
-    while w["col"].size:
+    for _ in range(MAX_STANCE_STEPS):
+        if not w["col"].size:
+            break
         st, Ra = w["st"], w["R"]
         # step: a fraction of the local radial period, 1/sqrt(R + 3 L^2/l^4) (L = l^2 dgamma/dt),
         # so deep compressions and fast swings are resolved as well as the touchdown
         l2 = st[0] ** 2 + st[1] ** 2
         L = angular_momentum(st)
-        h = np.minimum(w["h"] / np.sqrt(Ra + 3.0 * L * L / (l2 * l2)),
-                       _stride.STANCE_TIME_LIMIT - w["t"])      # and end on the limit exactly
+        with np.errstate(over="ignore"):
+            h = np.minimum(w["h"] / np.sqrt(Ra + 3.0 * L * L / (l2 * l2)),
+                           _stride.STANCE_TIME_LIMIT - w["t"])      # and end on the limit exactly
+        if not np.all(h > 0):       # an underflowed or NaN step would never end the stance
+            k = int(np.flatnonzero(~(h > 0))[0])
+            raise UnresolvedStride(f"stance step {h[k]!r} at t = {w['t'][k]:.6g} (state {st[:, k].tolist()}, "
+                                   f"R = {Ra[k]:.6g}) cannot advance the integration")
         new = rk_step(_rhs, st, h, Ra)
         g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - 1.0
         lift, ground = g_lo >= 0.0, new[1] <= 0.0
@@ -215,6 +220,11 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
             _finish(w, finished, lifted[finished], ending[finished], out, outcome)
             keep = ~finished
             w = {k: (v[:, keep] if v.ndim == 2 else v[keep]) for k, v in w.items()}
+    else:
+        if w["col"].size:
+            raise UnresolvedStride(f"stance integration of {w['col'].size} strides did not end within "
+                                   f"{MAX_STANCE_STEPS} steps (t = {w['t'].min():.6g} of "
+                                   f"{_stride.STANCE_TIME_LIMIT:g})")
 
     for pending, event, key in ((refine_gamma, angular_momentum, "gamma"), (refine_leg, leg_rate, "leg")):
         for col, st, tau, g0, g1, Ra in pending:

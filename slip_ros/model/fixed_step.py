@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import DOP853
 
+from .outcome import UnresolvedStride
+
 __all__ = ["rk_step", "locate_event", "illinois_update"]
 
 _A = DOP853.A[: DOP853.n_stages, : DOP853.n_stages]
@@ -52,7 +54,9 @@ def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
     state0 (d, n) is the state at the step's start; g0 and g1 must differ in sign;
     args and event_args are per-column arguments of rhs and of event.
     Returns (tau, state_at_tau).  Converges superlinearly; stops when every column's
-    bracket is below tol*h or its event value is below gtol in magnitude.
+    bracket is below tol*h or its event value is below gtol in magnitude.  A column
+    still unconverged after max_iter iterations raises UnresolvedStride (inside the
+    stride maps' input limits 30 iterations are the most seen).
     """
     a = np.zeros_like(h)
     b = h.copy()
@@ -74,4 +78,8 @@ def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
         illinois_update(a, b, ga, gb, side, idx, t, gt)
         done = (np.abs(gt) <= gtol) | (b[idx] - a[idx] <= tol * h[idx])
         active[idx[done]] = False
+    else:
+        if active.any():
+            raise UnresolvedStride(f"event location did not converge in {max_iter} iterations for "
+                                   f"{np.count_nonzero(active)} of {active.size} strides")
     return tau, rk_step(rhs, state0, tau, *args)

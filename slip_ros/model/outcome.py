@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["Outcome"]
+__all__ = ["Outcome", "UnresolvedStride"]
 
 
 class Outcome(IntEnum):
@@ -33,3 +33,10 @@ class Outcome(IntEnum):
     @property
     def ok(self) -> bool:
         return self is Outcome.OK
+
+
+class UnresolvedStride(ValueError):
+    """The integrator could not resolve a stride: a step or event search reached its
+    iteration cap, or the step size underflowed.  Inside the apex and stiffness limits
+    of ``robot`` this does not happen; it is raised rather than reported as an outcome
+    because it says nothing about the hopper, only about the numerics."""

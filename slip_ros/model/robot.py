@@ -9,7 +9,25 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-__all__ = ["Robot", "PAPER_ROBOT", "check_touchdown_angle", "check_apex"]
+import numpy as np
+
+__all__ = ["Robot", "PAPER_ROBOT", "check_touchdown_angle", "check_apex", "check_apex_bounds", "check_relative_stiffness",
+           "MAX_APEX_ENERGY", "MAX_SPEED", "MAX_HEIGHT", "MAX_RELATIVE_STIFFNESS"]
+
+#: Largest apex energy y + v^2/2 (units of m*g*l0) the stride maps accept.  Energy is
+#: conserved, so every apex a stride reaches stays below it too; it bounds the body's
+#: speed anywhere in the stride to sqrt(2*5000) = 100 sqrt(g*l0).  Up to there the
+#: 8th-order batch map and a tight solve_ivp agree to about 1e-11 of the energy (next
+#: apex height 1e-10 l0 at 100 sqrt(g*l0), 2e-8 l0 from 5000 l0; errors grow with E);
+#: beyond it lies nothing a legged robot does: a Froude number v^2/(g*l0) of 10^4, or a
+#: drop of 5000 leg lengths.
+MAX_APEX_ENERGY = 5000.0
+#: the speed and height limits MAX_APEX_ENERGY implies: height -> 0, speed -> 0
+MAX_SPEED = math.sqrt(2.0 * MAX_APEX_ENERGY)
+MAX_HEIGHT = MAX_APEX_ENERGY
+#: Largest relative stiffness R = k*l0/(m*g): the spring force R*(1/l - 1) is computed
+#: with a rounding error of about 1e-16 R (units of m*g), 1e-10 of the weight here.
+MAX_RELATIVE_STIFFNESS = 1e6
 
 
 def _require_positive(name: str, value: float, unit: str) -> None:
@@ -38,6 +56,17 @@ class Robot:
         _require_positive("gravity", self.gravity, "m/s^2")
         if not (isinstance(self.cof, (int, float)) and not math.isnan(self.cof) and self.cof >= 0):
             raise ValueError(f"cof must be a non-negative number, got {self.cof!r}")
+        r = self.stiffness * self.leg_length / (self.mass * self.gravity)
+        if not r <= MAX_RELATIVE_STIFFNESS:
+            raise ValueError(f"relative stiffness R = k*l0/(m*g) = {r:.4g} exceeds {MAX_RELATIVE_STIFFNESS:g} "
+                             f"(m={self.mass!r} kg, k={self.stiffness!r} N/m, l0={self.leg_length!r} m, "
+                             f"g={self.gravity!r} m/s^2): the spring force would be lost to rounding")
+        scales = (math.sqrt(self.leg_length / self.gravity), math.sqrt(self.gravity * self.leg_length),
+                  self.mass * self.gravity)
+        if not all(math.isfinite(x) and x > 0 for x in scales):
+            raise ValueError(f"leg_length {self.leg_length!r} m, gravity {self.gravity!r} m/s^2 and mass "
+                             f"{self.mass!r} kg give a time, velocity or force scale that is 0 or "
+                             "infinite in floating point")
 
     # --- non-dimensional form ---------------------------------------------------------
     @property
@@ -73,6 +102,21 @@ class Robot:
             for a, b in zip(self.to_dict().values(), other.to_dict().values())
         )
 
+    def apex_limits(self) -> str:
+        """The accepted apex range in SI units, as a phrase for help texts and errors."""
+        return (f"0 < height, g*height + speed^2/2 <= {MAX_APEX_ENERGY:g} g*l0 "
+                f"(this robot: speed up to {MAX_SPEED * self.velocity_scale:.4g} m/s, "
+                f"height up to {MAX_HEIGHT * self.leg_length:.4g} m)")
+
+    def check_apex(self, speed: float, height: float) -> None:
+        """Validate an apex in SI units (m/s, m) against the limits of the stride maps."""
+        check_apex(speed, height)
+        v = speed / self.velocity_scale
+        energy = height / self.leg_length + 0.5 * v * v
+        if not energy <= MAX_APEX_ENERGY:
+            raise ValueError(f"apex {speed!r} m/s, {height!r} m is beyond the range the stride map "
+                             f"resolves: {self.apex_limits()}")
+
     def describe(self) -> str:
         return (f"m={self.mass:g} kg, k={self.stiffness:g} N/m, l0={self.leg_length:g} m, "
                 f"g={self.gravity:g} m/s^2, CoF={self.cof:g} (R={self.R:.4g})")
@@ -96,3 +140,31 @@ def check_apex(speed: float, height: float) -> None:
         raise ValueError(f"apex speed must be finite, got {speed!r}")
     if not (isinstance(height, (int, float)) and math.isfinite(height) and height > 0):
         raise ValueError(f"apex height must be positive and finite, got {height!r}")
+
+
+def check_apex_bounds(speed, height) -> None:
+    """Validate non-dimensional apexes (scalars or arrays; speed in sqrt(g*l0), height in l0):
+    finite speed, positive height, energy height + speed^2/2 at most MAX_APEX_ENERGY."""
+    speed, height = np.broadcast_arrays(np.asarray(speed, dtype=float), np.asarray(height, dtype=float))
+    bad = ~np.isfinite(speed)
+    if bad.any():
+        raise ValueError(f"apex speed must be finite, got {float(speed[bad].flat[0])!r}")
+    bad = ~(np.isfinite(height) & (height > 0))
+    if bad.any():
+        raise ValueError(f"apex height must be positive and finite, got {float(height[bad].flat[0])!r}")
+    with np.errstate(over="ignore"):
+        bad = ~(height + 0.5 * speed * speed <= MAX_APEX_ENERGY)
+    if bad.any():
+        v, y = float(speed[bad].flat[0]), float(height[bad].flat[0])
+        raise ValueError(f"apex speed {v!r} sqrt(g*l0), height {y!r} l0 is beyond the range the stride "
+                         f"map resolves: height + speed^2/2 must be at most {MAX_APEX_ENERGY:g} "
+                         f"(speed up to {MAX_SPEED:g} sqrt(g*l0), height up to {MAX_HEIGHT:g} l0)")
+
+
+def check_relative_stiffness(R) -> None:
+    """Validate relative stiffnesses (scalar or array): positive, at most MAX_RELATIVE_STIFFNESS."""
+    R = np.asarray(R, dtype=float)
+    bad = ~((R > 0) & (R <= MAX_RELATIVE_STIFFNESS))
+    if bad.any():
+        raise ValueError(f"relative stiffness R must be positive and at most {MAX_RELATIVE_STIFFNESS:g}, "
+                         f"got {float(R[bad].flat[0])!r}")

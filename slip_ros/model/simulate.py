@@ -11,16 +11,21 @@ previous the preceding ``Stride`` (None for the first).
 from __future__ import annotations
 
 import math
-from typing import Callable, Union
+import numbers
+from typing import Callable, Iterator, Union
 
 from .outcome import Outcome
 from .robot import Robot, check_touchdown_angle
 from .stride import Stride, stride
 
-__all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "simulate",
-           "simulate_si", "stride_record"]
+__all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "iter_strides", "simulate",
+           "simulate_si", "stride_record", "MAX_STRIDES"]
 
 Policy = Callable[[int, float, float, Union[Stride, None]], float]
+
+#: Most strides one simulation runs: a stride takes a few ms with solve_ivp, so this is
+#: about a minute of work and, as SI records, about 10 MB.
+MAX_STRIDES = 10_000
 
 
 def fixed_policy(angle: float) -> Policy:
@@ -53,39 +58,45 @@ def make_policy(policy: Union[str, Policy], first_angle: float) -> Policy:
     raise ValueError(f"policy must be 'fixed', 'mirror' or a callable, got {policy!r}")
 
 
-def simulate(speed: float, height: float, first_angle: float, R: float,
-             policy: Union[str, Policy] = "fixed", strides: int = 10,
-             cof: float = math.inf) -> list[Stride]:
-    """Run up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
+def iter_strides(speed: float, height: float, first_angle: float, R: float,
+                 policy: Union[str, Policy] = "fixed", strides: int = 10,
+                 cof: float = math.inf) -> Iterator[Stride]:
+    """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
 
     Each stride starts at the apex where the one before ended; positions in each Stride
-    are measured from its own start apex.
+    are measured from its own start apex.  Only the previous stride is kept, so the
+    memory used does not grow with the number of strides.
     """
-    if strides < 1:
-        raise ValueError(f"strides must be at least 1, got {strides}")
+    if not (isinstance(strides, numbers.Integral) and 1 <= strides <= MAX_STRIDES):
+        raise ValueError(f"strides must be an integer from 1 to {MAX_STRIDES}, got {strides!r}")
     choose = make_policy(policy, first_angle)
-    out: list[Stride] = []
     previous = None
     for index in range(strides):
         angle = choose(index, speed, height, previous)
         s = stride(speed, height, angle, R, cof)
-        out.append(s)
+        yield s
         if s.outcome is not Outcome.OK:
-            break
+            return
         speed, height, previous = s.apex_speed, s.apex_height, s
-    return out
+
+
+def simulate(speed: float, height: float, first_angle: float, R: float,
+             policy: Union[str, Policy] = "fixed", strides: int = 10,
+             cof: float = math.inf) -> list[Stride]:
+    """iter_strides() as a list (each Stride holds its dense stance solution)."""
+    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof))
 
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
                 policy: Union[str, Policy] = "fixed", strides: int = 10) -> list[dict]:
-    """simulate() in SI units: speed (m/s), height (m), angle (deg); returns stride_record()s."""
+    """Strides in SI units: speed (m/s), height (m), angle (deg); returns stride_record()s
+    (the dense stance solutions are not kept)."""
+    robot.check_apex(speed, height)
     v, l0 = robot.velocity_scale, robot.leg_length
-    result = simulate(speed / v, height / l0, math.radians(first_angle_deg), robot.R,
-                      policy, strides, robot.cof)
     records, x0, t0 = [], 0.0, 0.0
-    for i, s in enumerate(result):
-        rec = stride_record(s, robot, index=i, x_offset=x0, t_offset=t0)
-        records.append(rec)
+    for i, s in enumerate(iter_strides(speed / v, height / l0, math.radians(first_angle_deg), robot.R,
+                                       policy, strides, robot.cof)):
+        records.append(stride_record(s, robot, index=i, x_offset=x0, t_offset=t0))
         if s.ok:
             x0 += s.apex_x * l0
             t0 += s.duration * robot.time_scale

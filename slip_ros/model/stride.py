@@ -15,8 +15,8 @@ from scipy.integrate import solve_ivp
 
 from .dynamics import (apex_after_liftoff, ground_force, leg_angle,
                        stance_rhs_point, touchdown_state)
-from .outcome import Outcome
-from .robot import check_apex, check_touchdown_angle
+from .outcome import Outcome, UnresolvedStride
+from .robot import check_apex, check_apex_bounds, check_relative_stiffness, check_touchdown_angle
 
 __all__ = ["Stride", "stride", "STANCE_TIME_LIMIT", "RTOL", "ATOL"]
 
@@ -113,9 +113,9 @@ def stride(speed: float, height: float, angle: float, R: float,
     (inf: no friction check).
     """
     check_apex(speed, height)
+    check_apex_bounds(speed, height)
     check_touchdown_angle(angle)
-    if not (R > 0 and math.isfinite(R)):
-        raise ValueError(f"relative stiffness R must be positive and finite, got {R!r}")
+    check_relative_stiffness(R)
     if not cof >= 0:
         raise ValueError(f"friction coefficient cof must be non-negative (inf: no check), got {cof!r}")
     base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
@@ -139,6 +139,9 @@ def stride(speed: float, height: float, angle: float, R: float,
     events = _events(R, cof)
     sol = solve_ivp(lambda t, s: stance_rhs_point(t, s, R), (0.0, STANCE_TIME_LIMIT), s_td,
                     method="DOP853", rtol=RTOL, atol=ATOL, events=events, dense_output=True)
+    if sol.status < 0:          # the solver gave up: no outcome can be read from where it stopped
+        raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), touchdown "
+                               f"{angle!r} rad, R = {R!r} failed at t = {sol.t[-1]:.6g}: {sol.message}")
     t_lift, t_ground, t_ext = sol.t_events[:3]
     y_ext = sol.y_events[2]
     end = sol.y[:, -1]

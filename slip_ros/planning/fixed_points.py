@@ -81,8 +81,8 @@ def fixed_point_angles(speed: float, height: float, R: float,
 
 
 def fixed_point_angles_si(robot: Robot, speed: float, height: float) -> list[float]:
-    """Fixed-point touchdown angles (deg, ascending) for an apex in m/s and m."""
-    if not (math.isfinite(speed) and math.isfinite(height) and height > 0):
-        raise ValueError(f"apex must have finite speed and positive height, got {speed!r} m/s, {height!r} m")
+    """Fixed-point touchdown angles (deg, ascending) for an apex in m/s and m; ValueError
+    for an apex outside the stride map's limits (Robot.check_apex)."""
+    robot.check_apex(speed, height)
     return [math.degrees(a) for a in fixed_point_angles(speed / robot.velocity_scale,
                                                         height / robot.leg_length, robot.R)]

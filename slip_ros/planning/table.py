@@ -148,8 +148,18 @@ class LookupTable:
     def load(cls, path) -> "LookupTable":
         """Load and validate a table file; ValueError saying what is wrong."""
         path = Path(path)
+        if path.is_dir():
+            raise IsADirectoryError(f"lookup table {path} is a directory, not a table file (.npz)")
         if not path.is_file():
             raise FileNotFoundError(f"lookup table {path} does not exist")
+        try:
+            with open(path, "rb") as fh:
+                magic = fh.read(4)
+        except OSError as exc:
+            raise ValueError(f"lookup table {path} cannot be read: {exc.strerror or exc}") from None
+        if magic != b"PK\x03\x04":       # an .npz file is a zip archive of .npy arrays
+            raise ValueError(f"{path} is not a lookup table: not an .npz file (a zip archive of arrays, "
+                             "as `slip-ros table build` writes)")
         try:
             data = np.load(path, allow_pickle=False)
             files = set(data.files)
