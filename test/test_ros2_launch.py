@@ -1,0 +1,93 @@
+"""`ros2 launch slip_ros slip.launch.py` for real, as a ROS user runs it: arguments,
+service calls while it runs, Ctrl-C (SIGINT to the launch's process group), the bag.
+
+Uses the session's colcon workspace and the ros2 CLI (skipped without it, failed without
+it under CI=true), one quiet ROS domain for the module.
+"""
+import time
+
+import pytest
+
+from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get
+
+LAUNCH = "ros2 launch slip_ros slip.launch.py"
+
+
+def stop_launch(launch, timeout=30.0) -> str:
+    """Ctrl-C the launch's process group; it and its nodes end cleanly, without traceback."""
+    code = launch.stop(timeout=timeout)
+    out = launch.output()
+    assert code == 0 and not launch.killed, f"{launch.command}: exit {code}, killed {launch.killed}\n{out[-4000:]}"
+    assert "Traceback" not in out, out[-4000:]
+    for node in ("sim", "planner"):
+        assert f"[{node}-" in out and "process has died" not in out, out[-4000:]
+    return out
+
+
+def test_launch_real_time_with_arguments(ros_cli, tmp_path):
+    """Real time by default; launch arguments reach the nodes; behaviours by service call
+    while it runs; Ctrl-C closes a complete bag."""
+    bag = tmp_path / "bag"
+    launch = ros_cli.start(f"{LAUNCH} output:={bag} record:=true speed:=1.2 height:=0.36 "
+                           "target_speed:=0.8 state_rate:=100.0", "launch_rt")
+    echo_once(ros_cli, "/slip/apex", timeout=40)
+    sim = param_dump(ros_cli, "/sim")
+    assert (sim["real_time_factor"], sim["speed"], sim["height"], sim["state_rate"]) == (1.0, 1.2, 0.36, 100.0), sim
+    assert sim["mass"] == 4.0, sim                      # from the parameter file
+    assert param_get(ros_cli, "/planner", "target_speed") == 0.8
+    assert launch.alive(), launch.output()[-3000:]
+    ok, message = call(ros_cli, "jump")
+    assert ok, message
+    time.sleep(2.0)
+    ok, message = call(ros_cli, "target")
+    assert ok and "+0.8000 m/s" in message, message
+    time.sleep(1.5)
+    assert launch.alive(), launch.output()[-3000:]
+    out = stop_launch(launch)
+    assert "closed bag" in out and not LOSS.search(out), out[-4000:]
+    counts = check_bag(bag, state_rate=100.0)
+    assert counts["/slip/apex"] >= 8, counts          # real time: about 2.8 strides a second
+
+
+def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
+    """real_time_factor:=0 with the recorder in its own process: lock-stepped, lossless
+    and fast -- not one stride per Fast DDS heartbeat (about 3 s)."""
+    bag = tmp_path / "bag"
+    launch = ros_cli.start(f"{LAUNCH} output:={bag} real_time_factor:=0.0", "launch_lockstep")
+    echo_once(ros_cli, "/slip/apex", timeout=40)
+    started = time.monotonic()
+    time.sleep(6.0)
+    assert launch.alive(), launch.output()[-3000:]
+    ok, message = call(ros_cli, "reverse")
+    assert ok, message
+    wall = time.monotonic() - started
+    out = stop_launch(launch)
+    assert "closed bag" in out and not LOSS.search(out), out[-4000:]
+    counts = check_bag(bag, state_rate=200.0)
+    # a stride is 0.36 s of sim time: real time would give about 3 strides a second
+    assert counts["/slip/apex"] >= 10 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
+    assert counts["/slip/touchdown_angle"] >= counts["/slip/apex"] - 2, counts   # a command every stride
+
+
+def test_launch_without_recorder(ros_cli, tmp_path):
+    bag = tmp_path / "bag"
+    launch = ros_cli.start(f"{LAUNCH} record:=false output:={bag} behavior:=passive", "launch_norec")
+    echo_once(ros_cli, "/slip/apex", timeout=40)
+    nodes = set()
+    deadline = time.monotonic() + 20
+    while not {"/sim", "/planner"} <= nodes and time.monotonic() < deadline:
+        done = ros_cli.run("ros2 node list --no-daemon --spin-time 2", timeout=20)
+        nodes = {line.strip() for line in done.stdout.splitlines() if line.strip()}
+    assert nodes == {"/sim", "/planner"}, nodes
+    assert param_get(ros_cli, "/planner", "behavior") == "passive"
+    out = stop_launch(launch)
+    assert "[recorder" not in out and not bag.exists(), out[-3000:]
+
+
+@pytest.mark.parametrize("argument", ["speed:=fast", "real_time_factor:=x"])
+def test_launch_bad_argument_one_line(ros_cli, argument):
+    done = ros_cli.run(f"{LAUNCH} {argument}", timeout=40)
+    assert done.returncode not in (0, None), done.stdout
+    assert "Traceback" not in done.stdout, done.stdout
+    errors = [line for line in done.stdout.splitlines() if "ERROR" in line]
+    assert len(errors) == 1 and argument.split(":=")[1] in errors[0], done.stdout
