@@ -125,6 +125,7 @@ class Harness:
 
     def __init__(self, ctx, params, policy=None, delay=0.0):
         self.ctx = ctx
+        params = {"real_time_factor": 0.0, **params}        # lock-step unless a test says otherwise
         self.sim = SlipSim(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.rec = Collector(ctx)
         self.cmd = Commander(ctx, policy, delay) if policy else None
@@ -290,12 +291,14 @@ def test_refused_and_missing_commands_fall_back(harness):
     h.run(timeout=20)
     h.settle("/slip/apex", 9)
     r = h.rec
-    warn = r.statuses("sim: command", DiagnosticStatus.WARN)
-    assert len(warn) == 5
+    warn = [s for s in r.statuses("sim: command", DiagnosticStatus.WARN) if s.message.startswith("fallback")]
+    refused = [s for s in r.statuses("sim: command", DiagnosticStatus.WARN) if s.message.startswith("command refused")]
+    assert len(warn) == 5 and len(refused) == 4
     reasons = [r.values(s)["reason"] for s in warn]
-    assert reasons[0] == "NaN" and reasons[1].startswith("infinite")
+    assert reasons[0].startswith("NaN") and reasons[1].startswith("infinite")
     assert reasons[2].startswith("out of range") and reasons[3].startswith("missing")
     assert reasons[4].startswith("out of range")
+    assert [r.values(s)["reason"] for s in refused] == [reasons[i].split(" (no valid")[0] for i in (0, 1, 2, 4)]
     for s in warn:
         v = r.values(s)
         assert v["fallback"] == "mirror"
@@ -305,6 +308,82 @@ def test_refused_and_missing_commands_fall_back(harness):
     assert float(r.values(warn[2])["value"]) == 2.0 and r.values(warn[0])["value"] == "nan"
     assert len(r.statuses("sim: stride", DiagnosticStatus.OK)) == 8
     assert all(abs(a.twist.twist.linear.x - 1.0) < 1e-6 for a in r.msgs["/slip/apex"])
+
+
+def test_invalid_command_first_in_a_burst_is_ignored_and_the_valid_one_applies(harness, ctx):
+    """A burst per apex: NaN, inf, out of range, then the valid angle.  Every stride applies
+    the valid one; each invalid one is reported once; no fallback."""
+    gamma = fixed_point()
+    n = 10
+    h = harness({"max_strides": n, "command_timeout": 5.0})
+    pub = h.extra_node("burst").create_publisher(Float64, "/slip/touchdown_angle", KEEP_ALL)
+
+    def burst(i, m):
+        for value in (float("nan"), float("inf"), 2.0, gamma):
+            pub.publish(Float64(data=value))
+        return None
+    h.cmd = Commander(ctx, burst)
+    h.ex.add_node(h.cmd)
+    wait_for(lambda: h.sim._command_sub.get_publisher_count() >= 2
+             and h.sim._pubs["/slip/apex"].get_subscription_count() >= 2, 10.0, "burst discovery")
+    t0 = time.monotonic()
+    h.run(timeout=20)
+    assert time.monotonic() - t0 < 0.5 * n * 5.0          # no stride waited for its timeout
+    h.settle("/diagnostics", 5 * n)
+    r = h.rec
+    applied = r.statuses("sim: command", DiagnosticStatus.OK)
+    assert len(applied) == n and all(float(r.values(s)["applied_angle"]) == gamma for s in applied)
+    warn = r.statuses("sim: command", DiagnosticStatus.WARN)
+    assert not [s for s in warn if not s.message.startswith("command refused")], [s.message for s in warn]
+    reasons = [r.values(s)["reason"].split(":")[0].split(" ")[0] for s in warn]
+    assert reasons == ["NaN", "infinite", "out"] * n
+    assert [int(r.values(s)["stride"]) for s in warn] == [i for i in range(n) for _ in range(3)]
+    tds = [leg_angle(m.pose.pose.orientation) for m in r.msgs["/slip/touchdown"]]
+    assert tds == pytest.approx([gamma] * n, abs=1e-12)
+    h.cmd.destroy_node()
+    h.cmd = None
+
+
+def test_robot_latched_at_start_and_after_reset(harness, ctx):
+    import json
+    from rclpy.qos import DurabilityPolicy
+    from std_msgs.msg import String
+    h = harness({"command_timeout": 0.05, "state_rate": 20.0})
+    got = []
+    late = h.extra_node("late_robot_listener")
+    late.create_subscription(String, "/slip/robot", lambda m: got.append(json.loads(m.data)), QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    wait_for(lambda: got, 10.0, "latched /slip/robot")          # joined after it was published
+    assert got[0] == {"mass": 4.0, "stiffness": 12000.0, "leg_length": 0.275, "gravity": 9.81, "cof": 0.7}
+    h.run(until=lambda: len(h.rec.msgs["/slip/apex"]) >= 2)
+    assert h.sim.set_parameters([Parameter("mass", value=8.0)])[0].successful
+    time.sleep(0.3)
+    assert len(got) == 1                                          # takes effect at the reset
+    ok, message = h.sim.reset()
+    assert ok, message
+    wait_for(lambda: len(got) >= 2, 10.0, "/slip/robot after reset")
+    assert got[1] == {**got[0], "mass": 8.0}
+
+
+def test_integer_literal_set_over_dds(harness):
+    """``ros2 param set /sim speed 2`` sends an INTEGER: taken as 2.0."""
+    from rclpy.parameter_client import AsyncParameterClient
+    h = harness({"max_strides": 1})
+    client = AsyncParameterClient(h.extra_node("int_param_client"), "sim")
+    assert client.wait_for_services(10.0)
+    future = client.set_parameters([Parameter("speed", value=2), Parameter("state_rate", value=100)])
+    wait_for(future.done, 10.0, "set_parameters over DDS")
+    assert all(r.successful for r in future.result().results), future.result().results
+    assert h.sim.get_parameter("speed").value == 2.0 and h.sim.get_parameter("speed").type_ == Parameter.Type.DOUBLE
+    assert h.sim.get_parameter("state_rate").value == 100.0
+
+
+def test_default_is_real_time(ctx):
+    sim = SlipSim(context=ctx)
+    try:
+        assert sim.get_parameter("real_time_factor").value == 1.0
+    finally:
+        sim.destroy_node()
 
 
 def test_hold_fallback_and_no_commander(harness):

@@ -73,7 +73,9 @@ from __future__ import annotations
 
 import functools
 import importlib
+import json
 import math
+import os
 import sys
 import threading
 import time
@@ -83,30 +85,28 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 import rclpy.exceptions
-import rclpy.utilities
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..model.hopper import FALLBACKS, Hopper, StrideTimeline, fixed_point_angle
+from ..model.hopper import Hopper, StrideTimeline, fixed_point_angle
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
-from .common import ROBOT_PARAMS, declare_robot_parameters, robot_parameter_error
+from .common import (ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters,
+                     split_ros_args)
+from .sim_pacing import LockstepPacer, use_sim_profile
+from .sim_params import (DESCRIPTORS, DOUBLE_PARAMS, ON_FAULT, ROBOT_NOTE, check_command,
+                         usage, validate_parameter)
 from .sim_stream import StreamPublisher, schedule, set_stamp
 
-__all__ = ["SlipSim", "main", "ON_FAULT", "check_command"]
+__all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 
-ON_FAULT = ("stop", "reset")
 _PACED = ("/slip/state", "/slip/leg", "/clock", "/slip/ground_force", "/slip/markers")
-_PACE_TIMEOUT = Duration(seconds=2.0)
 RESET_QUIET = 0.1   # s of wall time between a reset and the next apex
-HALF_PI = 0.5 * math.pi
-ROBOT_NOTE = " (takes effect at the next /sim/reset)"
 
 
 @functools.lru_cache(maxsize=None)
@@ -127,16 +127,9 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def check_command(value: float) -> str | None:
-    """Why a commanded touchdown angle (rad) cannot be applied, or None if it can."""
-    if math.isnan(value):
-        return "NaN"
-    if math.isinf(value):
-        return f"infinite ({value})"
-    if not -HALF_PI < value < HALF_PI:
-        return (f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, "
-                "outside (-90, 90) deg")
-    return None
+def robot_message(robot: Robot) -> str:
+    """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof."""
+    return json.dumps({name: float(getattr(robot, name)) for name in ROBOT_PARAMS})
 
 
 @dataclass
@@ -151,72 +144,6 @@ class _Interrupted(Exception):
 
 
 # ----------------------------------------------------------------------------------------
-def _float_param(description, lo, hi, extra=""):
-    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
-                               additional_constraints=extra,
-                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
-
-
-_DESCRIPTORS = {
-    "speed": (1.0, _float_param("start apex horizontal speed, m/s (next reset)", -100.0, 100.0)),
-    "height": (0.35, _float_param("start apex height, m (next reset)", 0.0, 1000.0, "> 0")),
-    "touchdown_angle": (None, _float_param(
-        "start touchdown angle, rad from the vertical, + = foot ahead (next reset); default: "
-        "the 1st-order fixed point of the start apex, recomputed at each reset until set",
-        -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
-    "real_time_factor": (0.0, _float_param(
-        "sim time / wall time; 0 = as fast as possible, in lockstep with the commands",
-        0.0, 1000.0)),
-    "state_rate": (200.0, _float_param("rate of /slip/state, /slip/leg, /slip/ground_force, "
-                                       "Hz of sim time", 0.0, 100000.0, "> 0")),
-    "marker_rate": (30.0, _float_param("rate of /slip/markers, Hz of sim time (0 = off)",
-                                       0.0, 10000.0)),
-    "command_timeout": (1.0, _float_param("lockstep: wall seconds to wait for a command "
-                                          "after each apex", 0.0, 3600.0, "> 0")),
-    "fallback": ("mirror", ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, additional_constraints="mirror | hold",
-        description="angle used when a command is missing or refused: mirror = -(previous "
-                    "liftoff angle), hold = last applied angle")),
-    "max_strides": (0, ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description="stop stepping after this many "
-        "strides since start or reset (0 = unlimited)",
-        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
-    "on_fault": ("stop", ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
-        description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
-                    "from the start apex and keep going)")),
-}
-
-
-def validate_parameter(name: str, value) -> str | None:
-    """Why a parameter value is refused, or None.  Ranges beyond the descriptors'."""
-    if name in ROBOT_PARAMS:
-        return robot_parameter_error(name, value)
-    if name in ("height", "state_rate", "command_timeout"):
-        if not (math.isfinite(value) and value > 0):
-            return f"{name} must be a positive finite number, got {value!r}"
-    elif name in ("real_time_factor", "marker_rate"):
-        if not (math.isfinite(value) and value >= 0):
-            return f"{name} must be a non-negative finite number, got {value!r}"
-    elif name == "speed":
-        if not math.isfinite(value):
-            return f"speed must be finite, got {value!r}"
-    elif name == "touchdown_angle":
-        reason = check_command(value)
-        if reason:
-            return f"touchdown_angle {reason}"
-    elif name == "fallback":
-        if value not in FALLBACKS:
-            return f"fallback must be one of {'|'.join(FALLBACKS)}, got {value!r}"
-    elif name == "on_fault":
-        if value not in ON_FAULT:
-            return f"on_fault must be one of {'|'.join(ON_FAULT)}, got {value!r}"
-    elif name == "max_strides":
-        if value < 0:
-            return f"max_strides must be >= 0, got {value!r}"
-    return None
-
-
 class SlipSim(Node):
     """The simulator node.  Call start() to begin stepping (main() does), stop() to halt,
     close() to stop and destroy.  ``done`` is set when max_strides is reached; ``faulted``
@@ -247,7 +174,8 @@ class SlipSim(Node):
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         declare_robot_parameters(self, ROBOT_NOTE)
-        for name, (default, descriptor) in _DESCRIPTORS.items():
+        accept_integer_literals(self, DOUBLE_PARAMS)
+        for name, (default, descriptor) in DESCRIPTORS.items():
             if name == "touchdown_angle":
                 continue
             self.declare_parameter(name, default, descriptor)
@@ -256,7 +184,7 @@ class SlipSim(Node):
         auto = "touchdown_angle" not in self._parameter_overrides
         default = (self._fixed_point(self._robot_from_params(), self._p("speed"), self._p("height"))
                    if auto else 0.0)
-        self.declare_parameter("touchdown_angle", default, _DESCRIPTORS["touchdown_angle"][1])
+        self.declare_parameter("touchdown_angle", default, DESCRIPTORS["touchdown_angle"][1])
         self._angle_auto = auto
 
         reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
@@ -265,6 +193,11 @@ class SlipSim(Node):
                       for name in ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown",
                                    "/slip/liftoff", "/slip/leg", "/slip/ground_force",
                                    "/slip/markers", "/diagnostics")}
+        self._robot_pub = self.create_publisher(
+            _msg_class("/slip/robot", TOPICS), "/slip/robot",
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._pacer = LockstepPacer([self._pubs[name] for name in _PACED], report=self._pace_late)
         self._command_sub = self.create_subscription(
             _msg_class("/slip/touchdown_angle", TOPICS), "/slip/touchdown_angle",
             self._on_command, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
@@ -274,6 +207,7 @@ class SlipSim(Node):
         self._hopper = self._new_hopper(0.0)
         self._stream: StreamPublisher | None = None
         self._new_run()
+        self._publish_robot()
         self.strides = 0                       # strides stepped since start/reset
         self.get_logger().info(
             f"sim ready: {self._hopper.robot.describe()}; start apex "
@@ -287,7 +221,7 @@ class SlipSim(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
-            if p.name not in _DESCRIPTORS and p.name not in ROBOT_PARAMS:
+            if p.name not in DESCRIPTORS and p.name not in ROBOT_PARAMS:
                 continue
             reason = validate_parameter(p.name, p.value)
             if reason:
@@ -418,6 +352,7 @@ class SlipSim(Node):
             return False, message
         self._hopper = hopper
         self._new_run()
+        self._publish_robot()
         if not keep_count:
             self.strides = 0
             self.done.clear()
@@ -491,6 +426,8 @@ class SlipSim(Node):
         if not self._apex_published:
             self._publish_apex(open_window=not finished)
         if finished:
+            if float(self._p("real_time_factor")) == 0:
+                self._pacer.wait()
             self.get_logger().info(f"max_strides={max_strides} reached at t={hop.time:.6f} s")
             self.done.set()
             return
@@ -506,22 +443,25 @@ class SlipSim(Node):
         self._finish_stride(rtf)
 
     def _finish_stride(self, rtf: float) -> None:
-        """Publish the rest of the stepped stride (resumed here after stop()/start())."""
+        """Publish the rest of the stepped stride (resumed here after stop()/start()).
+
+        In lock-step the previous stride's messages must be acknowledged first
+        (nodes.sim_pacing): the wait overlaps the apex, the command and the stepping."""
         timeline, source = self._pending
+        if rtf == 0:
+            self._pacer.wait()
         self._play(timeline, self._last_clock, timeline.t_end, include_end=True, rtf=rtf)
         self._pending = None
         self._stride_report(timeline, source)
-        if rtf == 0:
-            self._pace()
 
-    def _pace(self) -> None:
-        """Lock-step pacing: let every subscriber acknowledge this stride's messages before
-        the next stride, so a slower reliable subscriber (the recorder) never loses one
-        from the publishers' keep-last histories however fast the sim runs."""
-        for name in _PACED:
-            if not self._pubs[name].wait_for_all_acked(_PACE_TIMEOUT):
-                self.get_logger().warn(f"{name}: subscribers did not acknowledge within "
-                                       f"{_PACE_TIMEOUT.nanoseconds * 1e-9:g} s", throttle_duration_sec=5.0)
+    def _pace_late(self, topics: list[str], waited: float) -> None:
+        message = (f"lock-step: subscribers of {', '.join(topics)} did not acknowledge within "
+                   f"{waited:.3g} s; going on (a subscriber that does not acknowledge may miss "
+                   "messages)")
+        self.get_logger().warn(message, throttle_duration_sec=5.0)
+        self._diagnose("sim: pacing", DiagnosticStatus.WARN, message,
+                       {"topics": " ".join(topics), "waited_s": waited,
+                        "stride": self._hopper.index}, self._hopper.time)
 
     # -- commands -------------------------------------------------------------------------
     def _publish_apex(self, open_window: bool) -> None:
@@ -554,34 +494,50 @@ class SlipSim(Node):
             self._window = None
 
     def _lockstep_command(self) -> tuple[StrideTimeline, dict]:
-        """Wait up to command_timeout wall s for the command; (preview timeline, source info)."""
+        """Wait up to command_timeout wall s for a valid command; (preview timeline, source
+        info).  A NaN, infinite or out-of-range command is reported and ignored: a valid one
+        later in the window still applies; commands after the applied one are reported."""
         hop = self._hopper
         timeout = float(self._p("command_timeout"))
         deadline = time.monotonic() + timeout
+        applied, refused, extra = None, None, []
         with self._cv:
-            while True:
+            while applied is None:
                 self._check_control()
                 commands = self._take_commands()
-                if commands:
+                for c in commands:
+                    if applied is not None:
+                        extra.append(c)
+                        continue
+                    reason = check_command(c.value)
+                    if reason is None:
+                        applied = c.value
+                    else:
+                        refused = (reason, c.value)
+                        self._diagnose("sim: command", DiagnosticStatus.WARN,
+                                       f"command refused: {reason}",
+                                       {"stride": hop.index, "value": c.value, "reason": reason},
+                                       hop.time)
+                if applied is not None:
                     break
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     break
                 self._cv.wait(remaining)
             self._window = None
-        rule = self._p("fallback")
-        if not commands:
-            return self._fallback(hop, rule, f"missing: no command within command_timeout="
-                                             f"{timeout:g} s of the apex", None)
-        value = commands[0].value
-        for extra in commands[1:]:
+        for c in extra:
             self._diagnose("sim: command", DiagnosticStatus.WARN, "extra command ignored",
-                           {"stride": hop.index, "value": extra.value,
-                            "reason": "another command of this apex arrived first"}, hop.time)
-        reason = check_command(value)
-        if reason:
-            return self._fallback(hop, rule, reason, value)
-        return hop.preview(value), self._applied(value)
+                           {"stride": hop.index, "value": c.value,
+                            "reason": "another command of this apex was applied"}, hop.time)
+        if applied is not None:
+            return hop.preview(applied), self._applied(applied)
+        rule = self._p("fallback")
+        if refused is not None:
+            reason, value = refused
+            return self._fallback(hop, rule, f"{reason} (no valid command within "
+                                             f"command_timeout={timeout:g} s)", value)
+        return self._fallback(hop, rule, f"missing: no command within command_timeout="
+                                         f"{timeout:g} s of the apex", None)
 
     def _fallback(self, hop: Hopper, rule: str, reason: str, value) -> tuple[StrideTimeline, dict]:
         angle = hop.fallback_angle(rule)
@@ -643,6 +599,12 @@ class SlipSim(Node):
         return self._fallback(hop, rule, reason, value)
 
     # -- publishing -------------------------------------------------------------------------
+    def _publish_robot(self) -> None:
+        """The robot in force on /slip/robot (latched), at start and after every reset."""
+        msg = _msg_class("/slip/robot", TOPICS)()
+        msg.data = robot_message(self._hopper.robot)
+        self._robot_pub.publish(msg)
+
     def _play(self, tl, t_from: float, t_to: float, include_end: bool,
               rtf: float, interrupt_on_command: bool = False) -> bool:
         """Publish a StrideTimeline's (or Descent's) stream over (t_from, t_to]; paced when rtf > 0.
@@ -719,33 +681,27 @@ class SlipSim(Node):
 
 
 # ----------------------------------------------------------------------------------------
-def _usage(prog: str) -> str:
-    lines = [f"usage: {prog} [--ros-args -p NAME:=VALUE ...]", "",
-             "SLIP hopper simulator node 'sim'. Parameters:"]
-    lines.append(f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
-                 f"default the paper's){ROBOT_NOTE}")
-    for name, (default, d) in _DESCRIPTORS.items():
-        shown = "1st-order fixed point" if default is None else default
-        lines.append(f"  {name:<17} (default {shown}) {d.description}")
-    return "\n".join(lines)
-
-
 def main(args=None, prog=None) -> int:
     """Run the sim node until max_strides (exit 0), SIGINT/SIGTERM (0) or an error (1/2)."""
     argv = list(sys.argv) if args is None else [prog or "sim", *args]
     prog = prog or "sim"
-    rest = rclpy.utilities.remove_ros_args(argv)[1:]
+    rest, error = split_ros_args(argv, prog)
+    if error:
+        print(error, file=sys.stderr)
+        return 2
     if rest:
         if rest[0] in ("-h", "--help"):
-            print(_usage(prog))
+            print(usage(prog))
             return 0
         print(f"{prog}: error: unrecognized arguments {rest} (parameters go after --ros-args)",
               file=sys.stderr)
         return 2
+    profile = use_sim_profile(os.environ)
     rclpy.init(args=argv)
     node, code = None, 0
     try:
         node = SlipSim()
+        node.get_logger().info(profile)
         node.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)

@@ -1,0 +1,97 @@
+"""Lock-step pacing of the sim: nothing a reliable subscriber has not acknowledged is
+pushed out of the publishers' keep-last histories, wherever the subscriber runs.
+
+The sim publishes a stride's stream (some hundred messages) as fast as it can and, before
+it publishes the next stride's, waits until every matched reliable subscriber has
+acknowledged everything published so far (``rmw``'s ``wait_for_all_acked``).  So a
+slower subscriber, such as the recorder, throttles the sim instead of losing messages.
+
+Two things make that wait short:
+
+* **Pipelining.**  The wait comes just before the next stride is published, not right
+  after this one: the acknowledgements arrive while the sim publishes the apex, waits
+  for the planner's command and integrates the next stance.
+* **A short heartbeat.**  Fast DDS acknowledges a reliable writer's samples to a reader
+  in another process only when the writer asks, with its periodic heartbeat: every 3 s by
+  default, i.e. one stride per 3 s.  ``use_sim_profile`` points Fast DDS at the shipped
+  profile ``fastdds_sim.xml`` (writers' heartbeat every 10 ms) before rclpy starts; it
+  leaves a user's own Fast DDS profile alone.  Readers in the same process acknowledge
+  at once and need neither.
+
+A subscriber that never acknowledges (stopped, vanished without a goodbye) holds a
+stride back at most ``timeout`` seconds; the sim then goes on and reports it.
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Callable, Iterable
+
+from rclpy.duration import Duration
+
+__all__ = ["PROFILE_FILE", "PROFILE_ENV", "use_sim_profile", "LockstepPacer", "PACE_TIMEOUT"]
+
+PROFILE_FILE = Path(__file__).resolve().with_name("fastdds_sim.xml")
+#: the variables Fast DDS 2.x reads its default profile file from, and the file it loads
+#: from the working directory without them
+PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+CWD_PROFILE = "DEFAULT_FASTRTPS_PROFILES.xml"
+_FASTRTPS = ("rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
+PACE_TIMEOUT = 2.0      # s of wall time a stride waits at most for the acknowledgements
+
+
+def use_sim_profile(environ=os.environ) -> str:
+    """Point Fast DDS at the sim's profile (call before rclpy.init; Fast DDS reads its
+    profiles once per process).  Returns what was done, for the log.  A profile the
+    user set (either variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working
+    directory) is left alone, and so is any other RMW."""
+    rmw = environ.get("RMW_IMPLEMENTATION", "")
+    if rmw and rmw not in _FASTRTPS:
+        return f"RMW_IMPLEMENTATION={rmw}: no Fast DDS profile set"
+    for name in PROFILE_ENV:
+        if environ.get(name):
+            return (f"Fast DDS profile of {name}={environ[name]} kept: lock-step waits for "
+                    "the acknowledgements at its writers' heartbeat period")
+    if Path(CWD_PROFILE).is_file():
+        return (f"Fast DDS profile ./{CWD_PROFILE} kept: lock-step waits for the "
+                "acknowledgements at its writers' heartbeat period")
+    if not PROFILE_FILE.is_file():
+        return (f"WARNING: {PROFILE_FILE} is missing from the installation: reliable "
+                "subscribers in other processes acknowledge only every 3 s, one stride each "
+                "in lock-step")
+    environ[PROFILE_ENV[0]] = str(PROFILE_FILE)
+    return f"Fast DDS writer profile {PROFILE_FILE} (heartbeat 10 ms)"
+
+
+class LockstepPacer:
+    """Waits, with one deadline, until every subscriber of ``publishers`` has acknowledged
+    all that was published.  ``report(names, waited)`` is called when some did not
+    within ``timeout`` s; ``waits`` and ``waited`` accumulate the count and wall time."""
+
+    def __init__(self, publishers: Iterable, timeout: float = PACE_TIMEOUT,
+                 report: Callable[[list[str], float], None] | None = None):
+        self.publishers = list(publishers)
+        self.timeout = timeout
+        self.report = report
+        self.waits = 0
+        self.waited = 0.0
+        self.timeouts = 0
+
+    def wait(self) -> bool:
+        """True if everything was acknowledged in time."""
+        t0 = time.monotonic()
+        deadline = t0 + self.timeout
+        late = []
+        for pub in self.publishers:
+            remaining = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
+                late.append(pub.topic_name)
+        waited = time.monotonic() - t0
+        self.waits += 1
+        self.waited += waited
+        if late:
+            self.timeouts += 1
+            if self.report is not None:
+                self.report(late, waited)
+        return not late

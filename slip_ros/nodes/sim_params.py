@@ -1,0 +1,116 @@
+"""The sim node's parameters: descriptors with their defaults, validation beyond the
+descriptors' ranges, the command check and the usage text.
+
+Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 param set
+/sim speed 2``): see ``common.accept_integer_literals``.
+"""
+from __future__ import annotations
+
+import math
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from ..model.hopper import FALLBACKS
+from .common import ROBOT_PARAMS, robot_parameter_error
+
+__all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "check_command",
+           "validate_parameter", "usage"]
+
+ON_FAULT = ("stop", "reset")
+HALF_PI = 0.5 * math.pi
+ROBOT_NOTE = " (takes effect at the next /sim/reset)"
+
+
+def check_command(value: float) -> str | None:
+    """Why a commanded touchdown angle (rad) cannot be applied, or None if it can."""
+    if math.isnan(value):
+        return "NaN"
+    if math.isinf(value):
+        return f"infinite ({value})"
+    if not -HALF_PI < value < HALF_PI:
+        return (f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, "
+                "outside (-90, 90) deg")
+    return None
+
+
+def _float_param(description, lo, hi, extra=""):
+    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
+                               additional_constraints=extra,
+                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+
+
+#: name -> (default, descriptor); touchdown_angle's default (None) is the 1st-order fixed
+#: point of the start apex, computed by the node
+DESCRIPTORS = {
+    "speed": (1.0, _float_param("start apex horizontal speed, m/s (next reset)", -100.0, 100.0)),
+    "height": (0.35, _float_param("start apex height, m (next reset)", 0.0, 1000.0, "> 0")),
+    "touchdown_angle": (None, _float_param(
+        "start touchdown angle, rad from the vertical, + = foot ahead (next reset); until set "
+        "it follows the start apex, recomputed at each reset",
+        -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
+    "real_time_factor": (1.0, _float_param(
+        "sim time / wall time (1 = real time); 0 = as fast as possible, in lockstep with the "
+        "commands", 0.0, 1000.0)),
+    "state_rate": (200.0, _float_param("rate of /slip/state, /slip/leg, /slip/ground_force, "
+                                       "Hz of sim time", 0.0, 100000.0, "> 0")),
+    "marker_rate": (30.0, _float_param("rate of /slip/markers, Hz of sim time (0 = off)",
+                                       0.0, 10000.0)),
+    "command_timeout": (1.0, _float_param("lockstep: wall seconds to wait for a command "
+                                          "after each apex", 0.0, 3600.0, "> 0")),
+    "fallback": ("mirror", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, additional_constraints="mirror | hold",
+        description="angle used when a command is missing or refused: mirror = -(previous "
+                    "liftoff angle), hold = last applied angle")),
+    "max_strides": (0, ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description="stop stepping after this many "
+        "strides since start or reset (0 = unlimited)",
+        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
+    "on_fault": ("stop", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
+        description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
+                    "from the start apex and keep going)")),
+}
+
+#: the double parameters of DESCRIPTORS (the robot's are declared by common)
+DOUBLE_PARAMS = tuple(name for name, (_, d) in DESCRIPTORS.items()
+                      if d.type == ParameterType.PARAMETER_DOUBLE)
+
+
+def validate_parameter(name: str, value) -> str | None:
+    """Why a parameter value is refused, or None.  Ranges beyond the descriptors'."""
+    if name in ROBOT_PARAMS:
+        return robot_parameter_error(name, value)
+    if name in ("height", "state_rate", "command_timeout"):
+        if not (math.isfinite(value) and value > 0):
+            return f"{name} must be a positive finite number, got {value!r}"
+    elif name in ("real_time_factor", "marker_rate"):
+        if not (math.isfinite(value) and value >= 0):
+            return f"{name} must be a non-negative finite number, got {value!r}"
+    elif name == "speed":
+        if not math.isfinite(value):
+            return f"speed must be finite, got {value!r}"
+    elif name == "touchdown_angle":
+        reason = check_command(value)
+        if reason:
+            return f"touchdown_angle {reason}"
+    elif name == "fallback":
+        if value not in FALLBACKS:
+            return f"fallback must be one of {'|'.join(FALLBACKS)}, got {value!r}"
+    elif name == "on_fault":
+        if value not in ON_FAULT:
+            return f"on_fault must be one of {'|'.join(ON_FAULT)}, got {value!r}"
+    elif name == "max_strides":
+        if value < 0:
+            return f"max_strides must be >= 0, got {value!r}"
+    return None
+
+
+def usage(prog: str) -> str:
+    lines = [f"usage: {prog} [--ros-args -p NAME:=VALUE ...]", "",
+             "SLIP hopper simulator node 'sim'. Parameters:"]
+    lines.append(f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
+                 f"default the paper's){ROBOT_NOTE}")
+    for name, (default, d) in DESCRIPTORS.items():
+        shown = "the 1st-order fixed point of the start apex" if default is None else default
+        lines.append(f"  {name:<17} (default {shown}) {d.description}")
+    return "\n".join(lines)
