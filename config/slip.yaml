@@ -18,7 +18,7 @@
     speed: 1.0            # m/s, start apex horizontal speed
     height: 0.35          # m, start apex height
     # touchdown_angle: 0.10687   # rad; default: the 1st-order fixed point of the start apex
-    real_time_factor: 0.0 # 0 = as fast as possible, in lockstep with the planner
+    real_time_factor: 1.0 # 1 = real time; 0 = as fast as possible, in lockstep with the planner
     state_rate: 200.0     # Hz of sim time (/slip/state, /slip/leg, /slip/ground_force)
     marker_rate: 30.0     # Hz of sim time (/slip/markers)
     command_timeout: 1.0  # s (wall), lockstep wait for a command after each apex

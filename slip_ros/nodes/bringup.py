@@ -29,13 +29,16 @@ from rclpy.utilities import remove_ros_args
 
 from ..resources import DEFAULT_PARAMS, config_file
 from .common import stop_on_signals
+from .sim_pacing import use_sim_profile
 
 __all__ = ["Bringup", "ros_argv", "main"]
 
 
 def ros_argv(prog: str, user_args: list[str]) -> list[str]:
-    """argv for rclpy.init: the shipped parameter file first, then the user's --ros-args."""
-    return [prog, "--ros-args", "--params-file", str(config_file(DEFAULT_PARAMS))] + list(user_args)
+    """argv for rclpy.init: the shipped parameter file first, lock-step as fast as possible
+    (real_time_factor 0, unlike the sim node's real-time default), then the user's --ros-args."""
+    return [prog, "--ros-args", "--params-file", str(config_file(DEFAULT_PARAMS)),
+            "-p", "real_time_factor:=0.0"] + list(user_args)
 
 
 class Bringup:
@@ -132,6 +135,7 @@ def main(args=None, prog=None) -> int:
     if plain:
         print(f"{prog}: unexpected arguments {plain}", file=sys.stderr)
         return 2
+    use_sim_profile()              # fast lock-step with subscribers in other processes too
     rclpy.init(args=ros_argv(prog, user), signal_handler_options=SignalHandlerOptions.NO)
     bringup = None
     try:
