@@ -1,4 +1,4 @@
-"""Read what the analysis needs from a bag, in one pass, into time-ordered arrays.
+"""Read what the analysis needs from a bag into time-ordered arrays, run by run.
 
 Times are sim time in s: the header stamp of stamped messages (Odometry, WrenchStamped,
 JointState, DiagnosticArray), the MCAP log time of the others (Float64 commands, String
@@ -6,8 +6,19 @@ behaviours), which the slip_ros recorder takes from /clock at receipt.  Leg angl
 rad from the vertical (+ = foot ahead in +x), recovered from the event orientation
 q = (0, -sin(g/2), 0, cos(g/2)) as g = -2 atan2(q.y, q.w) (see slip_ros.nodes.sim).
 
-Messages that fail to decode, and topics recorded with an unexpected type, are skipped
-and reported in :attr:`BagEvents.warnings`; nothing is guessed.
+Only the topics below are read (:func:`slip_ros.analysis.decode.decode_topics`: the
+chunks holding them decompressed, the fields used read from the CDR bytes with numpy by
+default).  Messages that fail to decode, and topics recorded with an unexpected type,
+are skipped and reported in :attr:`BagEvents.warnings`; nothing is guessed.
+
+Sim restarts.  A sim restarted during a recording starts its time again at 0: in the
+order the messages were written, the sim's own stamps go back (its densest stamped
+topic, /slip/state where recorded, is the reference; within one run they only grow).
+Each restart starts a new run; every message belongs to the run in force when it was
+written.  :attr:`BagEvents.runs` holds one BagEvents per run (``run`` = 0, 1, ...),
+:attr:`BagEvents.restarts` where the time went back.  The behaviour in force carries
+over into the next run (the planner is not restarted with the sim) until the run's own
+/slip/behavior says otherwise.
 """
 from __future__ import annotations
 
@@ -18,8 +29,10 @@ import numpy as np
 
 from ..bag import BagReader
 from ..topics import TOPICS
+from .decode import DECODERS, decode_topics
 
-__all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_angle"]
+__all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_angle",
+           "DECODERS"]
 
 #: the topics a stride table cannot be made without
 EVENT_TOPICS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
@@ -57,6 +70,12 @@ class Track:
         a = np.array(rows, dtype=float).reshape(-1, 6)
         order = np.argsort(a[:, 0], kind="stable")
         return cls(*(a[order, i] for i in range(6)))
+
+    @classmethod
+    def sorted(cls, t, x, z, vx, vz, angle) -> "Track":
+        """A track of the columns, in time order (stable: equal times keep their order)."""
+        order = np.argsort(t, kind="stable")
+        return cls(*(np.asarray(c, dtype=float)[order] for c in (t, x, z, vx, vz, angle)))
 
 
 @dataclass(frozen=True)
@@ -106,16 +125,56 @@ class BagEvents:
     behaviors: list = field(default_factory=list)   # (t s, label)
     statuses: list = field(default_factory=list)    # Status, time order
     warnings: list = field(default_factory=list)
+    run: int = 0                                    # this run's number (0 = the first)
+    runs: list = field(default_factory=list)        # BagEvents per run (bag: >= 2 runs)
+    restarts: list = field(default_factory=list)    # dicts run, from_s, to_s, topic
 
     def has(self, topic: str) -> bool:
         return self.counts.get(topic, 0) > 0
 
+    def split(self) -> list:
+        """The runs apart: [self] for a bag of one run."""
+        return list(self.runs) or [self]
 
-def read_events(reader: BagReader) -> BagEvents:
-    """Decode the event, state, force, leg, command, behaviour and diagnostics topics."""
+
+_STAMPED = ("/slip/state", "/slip/leg", "/slip/ground_force", "/slip/apex", "/slip/touchdown",
+             "/slip/liftoff", "/slip/prediction")
+
+
+def _times(tc) -> np.ndarray:
+    """Sim time (s) of each message: header stamp, or log time for unstamped types."""
+    c = tc.columns
+    if "sec" in c:
+        return (c["sec"] * 1_000_000_000 + c["nanosec"]) / 1e9
+    return tc.log_time_ns / 1e9
+
+
+def _after(key: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """key >= at, comparing (file, chunk, record) rows lexicographically."""
+    k0, k1, k2 = key.T
+    return (k0 > at[0]) | ((k0 == at[0]) & ((k1 > at[1]) | ((k1 == at[1]) & (k2 >= at[2]))))
+
+
+def _restarts(cols: dict, times: dict) -> tuple[list, list]:
+    """(write keys of the first message of each run after the first, restart dicts)."""
+    candidates = [t for t in _STAMPED if t in cols and len(cols[t]) > 1]
+    if not candidates:
+        return [], []
+    ref = max(candidates, key=lambda t: (len(cols[t]), -_STAMPED.index(t)))
+    t = times[ref]
+    back = np.flatnonzero(t[1:] < t[:-1]) + 1
+    keys = [cols[ref].write_key[i] for i in back]
+    info = [{"run": r + 1, "from_s": float(t[i - 1]), "to_s": float(t[i]), "topic": ref}
+            for r, i in enumerate(back)]
+    return keys, info
+
+
+def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
+    """Decode the event, state, force, leg, command, behaviour and diagnostics topics
+    (``decoder``: one of DECODERS) and split them into the sim's runs."""
     warnings: list[str] = []
     types = {name: info.type for name, info in reader.topics.items()}
-    wanted = []
+    wanted = {}
     for topic in _READ:
         if topic not in types:
             continue
@@ -123,63 +182,90 @@ def read_events(reader: BagReader) -> BagEvents:
             warnings.append(f"topic {topic} has type {types[topic]}, expected {TOPICS[topic]}: "
                             "ignored")
             continue
-        wanted.append(topic)
-    rows: dict[str, list] = {t: [] for t in _READ}
-    behaviors, statuses = [], []
-    failed: dict[str, int] = {}
-    first_error: dict[str, str] = {}
-    for m in (reader.messages(wanted) if wanted else ()):
-        try:
-            msg = reader.decode(m)
-            topic = m.topic
-            if topic in _ODOMETRY:
-                p, v = msg.pose.pose, msg.twist.twist.linear
-                angle = leg_angle(p.orientation) if topic in ("/slip/touchdown", "/slip/liftoff",
-                                                              "/slip/prediction") else math.nan
-                rows[topic].append((_stamp(msg.header), p.position.x, p.position.z, v.x, v.z, angle))
-            elif topic == "/slip/ground_force":
-                f = msg.wrench.force
-                rows[topic].append((_stamp(msg.header), f.x, f.z))
-            elif topic == "/slip/leg":
-                names = list(msg.name)
-                if "leg_length" in names:
-                    i = names.index("leg_length")
-                    rows[topic].append((_stamp(msg.header), msg.position[i], msg.effort[i]))
-            elif topic == "/slip/touchdown_angle":
-                rows[topic].append((m.log_time_ns / 1e9, msg.data))
-            elif topic == "/slip/behavior":
-                behaviors.append((m.log_time_ns / 1e9, str(msg.data)))
-            elif topic == "/diagnostics":
-                t = _stamp(msg.header)
-                for s in msg.status:
-                    level = s.level if isinstance(s.level, int) else int.from_bytes(s.level, "little")
-                    statuses.append(Status(t, int(level), s.name, s.message,
-                                           {kv.key: kv.value for kv in s.values}))
-        except Exception as exc:  # a corrupt message: count it, keep the rest
-            failed[m.topic] = failed.get(m.topic, 0) + 1
-            first_error.setdefault(m.topic, f"{type(exc).__name__}: {exc}")
-    for topic, n in failed.items():
-        warnings.append(f"{n} message(s) on {topic} could not be decoded "
-                        f"(first: {first_error[topic]}): skipped")
-
-    def cols(topic, n):
-        a = np.array(rows[topic], dtype=float).reshape(-1, n)
-        a = a[np.argsort(a[:, 0], kind="stable")]
-        return tuple(a[:, i] for i in range(n))
-
-    force = cols("/slip/ground_force", 3)
-    leg = cols("/slip/leg", 3)
-    command = cols("/slip/touchdown_angle", 2)
-    behaviors.sort(key=lambda b: b[0])
-    statuses.sort(key=lambda s: s.t)
+        wanted[topic] = types[topic]
+    cols = decode_topics(reader, wanted, decoder)
+    for topic, tc in cols.items():
+        if tc.failed:
+            warnings.append(f"{tc.failed} message(s) on {topic} could not be decoded "
+                            f"(first: {tc.first_error}): skipped")
+    times = {topic: _times(tc) for topic, tc in cols.items()}
+    starts, restarts = _restarts(cols, times)
+    run_of = {}
+    for topic, tc in cols.items():
+        r = np.zeros(len(tc), dtype=np.int64)
+        for key in starts:
+            r += _after(tc.write_key, key)
+        run_of[topic] = r
     counts = dict(reader.message_counts)
-    return BagEvents(
-        path=str(reader.path), counts=counts, types=types, truncated=reader.truncated,
-        reason=reader.reason, start=reader.start_ns / 1e9, end=reader.end_ns / 1e9,
-        apex=Track.of(rows["/slip/apex"]), touchdown=Track.of(rows["/slip/touchdown"]),
-        liftoff=Track.of(rows["/slip/liftoff"]), state=Track.of(rows["/slip/state"]),
-        prediction=Track.of(rows["/slip/prediction"]),
-        force_t=force[0], force_x=force[1], force_z=force[2],
-        leg_t=leg[0], leg_length=leg[1], spring_force=leg[2],
-        command_t=command[0], command=command[1],
-        behaviors=behaviors, statuses=statuses, warnings=warnings)
+
+    def events(select, run: int, carry: str | None) -> BagEvents:
+        def pick(topic, name=None):
+            if topic not in cols:
+                return np.empty(0)
+            values = times[topic] if name is None else cols[topic].columns[name]
+            return values[select(topic)]
+
+        def track(topic, with_angle):
+            t = pick(topic)
+            if topic not in cols:
+                return Track.sorted(*(np.empty(0),) * 6)
+            # math.atan2 per event (a few per stride), as leg_angle: numpy's may differ by an ulp
+            angle = (np.array([-2.0 * math.atan2(y, w) for y, w in
+                               zip(pick(topic, "qy").tolist(), pick(topic, "qw").tolist())])
+                     if with_angle else np.full(t.size, np.nan))
+            return Track.sorted(t, pick(topic, "x"), pick(topic, "z"), pick(topic, "vx"),
+                                pick(topic, "vz"), angle)
+
+        def series(topic, *names):
+            t = pick(topic)
+            order = np.argsort(t, kind="stable")
+            return (t[order],) + tuple(np.asarray(pick(topic, n), dtype=float)[order] for n in names)
+
+        leg_t, leg_length, spring = series("/slip/leg", "position", "effort")
+        if "/slip/leg" in cols:
+            has = pick("/slip/leg", "has")[np.argsort(pick("/slip/leg"), kind="stable")]
+            leg_t, leg_length, spring = leg_t[has], leg_length[has], spring[has]
+        force_t, force_x, force_z = series("/slip/ground_force", "fx", "fz")
+        command_t, command = series("/slip/touchdown_angle", "data")
+        all_t = [pick(topic) for topic in cols]
+        all_t = np.concatenate(all_t) if all_t else np.empty(0)
+        behaviors = sorted(zip(pick("/slip/behavior").tolist(),
+                               pick("/slip/behavior", "data").tolist()), key=lambda b: b[0])
+        if carry is not None and all_t.size:
+            behaviors.insert(0, (float(all_t.min()), carry))
+        statuses = [Status(float(t), level, name, message, dict(values))
+                    for t, arr in zip(pick("/diagnostics").tolist(),
+                                      pick("/diagnostics", "status").tolist())
+                    for level, name, message, values in arr]
+        statuses.sort(key=lambda s: s.t)
+        return BagEvents(
+            path=str(reader.path), counts=counts, types=types, truncated=reader.truncated,
+            reason=reader.reason, start=reader.start_ns / 1e9, end=reader.end_ns / 1e9,
+            apex=track("/slip/apex", False), touchdown=track("/slip/touchdown", True),
+            liftoff=track("/slip/liftoff", True), state=track("/slip/state", False),
+            prediction=track("/slip/prediction", True),
+            force_t=force_t, force_x=force_x, force_z=force_z,
+            leg_t=leg_t, leg_length=leg_length, spring_force=spring,
+            command_t=command_t, command=command,
+            behaviors=behaviors, statuses=statuses, warnings=warnings, run=run), all_t
+
+    whole, _ = events(lambda topic: slice(None), 0, None)
+    if not restarts:
+        return whole
+    runs, carry = [], None
+    for r in range(len(restarts) + 1):
+        ev, t = events(lambda topic, r=r: run_of[topic] == r, r, carry)
+        ev.counts = {topic: int(np.sum(run_of[topic] == r)) for topic in cols}
+        ev.warnings = []
+        if t.size:
+            ev.start, ev.end = float(t.min()), float(t.max())
+        if ev.behaviors:
+            carry = ev.behaviors[-1][1]
+        runs.append(ev)
+    whole.runs, whole.restarts = runs, restarts
+    jumps = ", ".join(f"{x['from_s']:.3f} s -> {x['to_s']:.3f} s" for x in restarts[:5])
+    more = f" and {len(restarts) - 5} more" if len(restarts) > 5 else ""
+    warnings.append(f"the sim restarted {len(restarts)} time(s) during the recording (sim time "
+                    f"on {restarts[0]['topic']} went back: {jumps}{more}): {len(runs)} runs "
+                    "analysed apart (column run; stride numbers count on over the bag)")
+    return whole

@@ -102,6 +102,18 @@ def _broken(table: StrideTable) -> np.ndarray:
     return np.array([o not in ("ok", "incomplete", "unknown") for o in table.data["outcome"]])
 
 
+def _pieces(k: np.ndarray, labels, broken: np.ndarray) -> list[tuple[int, int]]:
+    """[i0, i1) ranges of samples (stride k per sample) drawn as one line each: the
+    strides of one behaviour in a row, cut after a broken stride (one line per stride
+    would be thousands of lines in a long bag)."""
+    if k.size == 0:
+        return []
+    new = np.flatnonzero(np.diff(k) != 0) + 1            # first sample of each stride
+    lab = np.asarray(labels, dtype=object)
+    cut = new[(lab[k[new]] != lab[k[new - 1]]) | broken[k[new - 1]]]
+    return list(zip(np.concatenate(([0], cut)).tolist(), np.concatenate((cut, [k.size])).tolist()))
+
+
 def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
     """Body path z over x, one row per pass over the ground, with the events and the
     behaviour switches; below, x over sim time."""
@@ -126,9 +138,8 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
         if idx.size:
             if k_of is not None:
                 k = k_of[idx]
-                cut = np.flatnonzero(np.diff(k) != 0) + 1
-                for i0, i1 in zip(np.concatenate(([0], cut)), np.concatenate((cut, [idx.size]))):
-                    j = idx[i0:min(i1 + (0 if broken[k[i0]] else 1), idx.size)]   # join strides
+                for i0, i1 in _pieces(k, labels, broken):
+                    j = idx[i0:min(i1 + (0 if broken[k[i1 - 1]] else 1), idx.size)]  # join strides
                     ax.plot(S.x[j], S.z[j], color=colours[labels[k[i0]]], lw=1.4)
             else:
                 ax.plot(S.x[idx], S.z[idx], color="tab:blue", lw=1.4)
@@ -166,9 +177,8 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
                                   label=f"{name} ({len(track)})"))
     if len(S):
         if k_of is not None:
-            cut = np.flatnonzero(np.diff(k_of) != 0) + 1
-            for i0, i1 in zip(np.concatenate(([0], cut)), np.concatenate((cut, [len(S)]))):
-                i2 = i1 + (0 if broken[k_of[i0]] else 1)
+            for i0, i1 in _pieces(k_of, labels, broken):
+                i2 = i1 + (0 if broken[k_of[i1 - 1]] else 1)
                 bottom.plot(S.t[i0:i2], S.x[i0:i2], color=colours[labels[k_of[i0]]], lw=1.4)
         else:
             bottom.plot(S.t, S.x, color="tab:blue", lw=1.4)

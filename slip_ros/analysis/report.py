@@ -33,8 +33,9 @@ def clean(obj):
 
 def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source: str,
             implied: dict, warnings: list[str], errors: list[str]) -> dict:
-    """What ``--json`` prints: counts, strides, behaviours, switches, stretches, the
-    largest residuals, the robot, the recovery flag, warnings and errors."""
+    """What ``--json`` prints: counts, runs of the sim (restarts: where its time went
+    back), strides, behaviours, switches, stretches, the largest residuals, the robot,
+    the recovery flag, warnings and errors."""
     out = {
         "bag": ev.path,
         "truncated": ev.truncated,
@@ -42,6 +43,8 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
         "recovery": ev.reason if ev.truncated else None,
         "duration_s": ev.end - ev.start,
         "topics": dict(sorted(ev.counts.items())),
+        "runs": len(ev.split()),
+        "restarts": list(ev.restarts),
         "strides": 0, "strides_ok": 0, "outcomes": {}, "behaviors": {}, "switches": [],
         "stretches": [], "largest_residual": None,
         "robot": {"assumed": robot.to_dict(), "source": robot_source, "R": robot.R,
@@ -89,14 +92,15 @@ def _f(v, fmt: str, width: int) -> str:
 def text_report(info: dict, table: StrideTable | None) -> str:
     """The human-readable report: the stride table, then the summary."""
     lines = []
+    runs = info.get("runs", 1) > 1                        # a run column where the sim restarted
     if table is not None and len(table):
-        lines.append(f"{'stride':>6} {'t s':>8}  {'behaviour':<14} {'v0 m/s':>8} {'y0 m':>7} "
+        lines.append((f"{'run':>3} " if runs else "") + f"{'stride':>6} {'t s':>8}  {'behaviour':<14} {'v0 m/s':>8} {'y0 m':>7} "
                      f"{'td deg':>8} {'lo deg':>8} {'stance s':>8} {'v1 m/s':>8} {'y1 m':>7} "
                      f"{'CoF map':>7} {'CoF rec':>7} {'area':>4} {'per':>3}  {'outcome':<11} "
                      f"{'res v m/s':>9} {'res y m':>9}")
         for r in table.rows():
             lines.append(
-                f"{r['stride']:>6} {_f(r['t_s'], '.3f', 8)}  {r['behavior']:<14} "
+                (f"{r['run']:>3} " if runs else "") + f"{r['stride']:>6} {_f(r['t_s'], '.3f', 8)}  {r['behavior']:<14} "
                 f"{_f(r['speed_mps'], '+.4f', 8)} {_f(r['height_m'], '.4f', 7)} "
                 f"{_f(r['touchdown_deg'], '+.3f', 8)} {_f(r['liftoff_deg'], '+.3f', 8)} "
                 f"{_f(r['stance_time_s'], '.4f', 8)} {_f(r['next_speed_mps'], '+.4f', 8)} "

@@ -8,7 +8,8 @@ The bags carry no parameter record, but the motion pins most parameters down exa
     mass        energy_J / (g z + v^2 / 2) of the sim's per-stride OK reports on /diagnostics
     cof         the ``cof`` value of those reports
 
-Each estimate is the median over its samples, with the samples' spread (max - min).
+Each estimate is the median over its samples, with the samples' spread (max - min),
+pooled over the runs of a bag (a sim restarted during the recording).
 """
 from __future__ import annotations
 
@@ -48,29 +49,37 @@ def _estimate(values, source: str) -> Estimate | None:
     return Estimate(float(np.median(v)), int(v.size), float(v.max() - v.min()), source)
 
 
+def _gravity_samples(ev: BagEvents) -> np.ndarray:
+    """vz^2 / (2 rise) from each liftoff to the next apex of one run."""
+    LO, A = ev.liftoff, ev.apex
+    if not (len(LO) and len(A)):
+        return np.empty(0)
+    i = np.searchsorted(A.t, LO.t, side="right")
+    has = i < len(A)
+    i = i[has]
+    rise = A.z[i] - LO.z[has]
+    same = np.abs(A.vx[i] - LO.vx[has]) <= 1e-6 * (1 + np.abs(LO.vx[has]))
+    use = same & (rise > 1e-4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return LO.vz[has][use] ** 2 / (2.0 * rise[use])
+
+
 def implied_robot(ev: BagEvents, fallback: Robot) -> dict:
     """Parameter name -> Estimate (or None where the bag cannot tell).  ``fallback``
     supplies l0 and g to the stiffness and mass estimates where the bag gives none."""
     out: dict[str, Estimate | None] = {}
-    TD, LO, A = ev.touchdown, ev.liftoff, ev.apex
+    TD = ev.touchdown
     with np.errstate(divide="ignore", invalid="ignore"):
         out["leg_length"] = _estimate(TD.z / np.cos(TD.angle), "touchdown height / cos(angle)")
-        g = []
-        if len(LO) and len(A):
-            i = np.searchsorted(A.t, LO.t, side="right")
-            has = i < len(A)
-            i = i[has]
-            rise = A.z[i] - LO.z[has]
-            same = np.abs(A.vx[i] - LO.vx[has]) <= 1e-6 * (1 + np.abs(LO.vx[has]))
-            use = same & (rise > 1e-4)
-            g = LO.vz[has][use] ** 2 / (2.0 * rise[use])
-        out["gravity"] = _estimate(g, "liftoff -> apex flight")
+    out["gravity"] = _estimate(np.concatenate([_gravity_samples(r) for r in ev.split()]),
+                               "liftoff -> apex flight")
     l0 = out["leg_length"].value if out["leg_length"] else fallback.leg_length
     grav = out["gravity"].value if out["gravity"] else fallback.gravity
     compression = l0 - ev.leg_length
     use = compression > 1e-6 * l0
-    out["stiffness"] = _estimate(ev.spring_force[use] / compression[use],
-                                 "/slip/leg spring force / compression")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out["stiffness"] = _estimate(ev.spring_force[use] / compression[use],
+                                     "/slip/leg spring force / compression")
     mass, cof = [], []
     for s in ev.statuses:
         if s.name == "sim: stride" and s.level == 0:

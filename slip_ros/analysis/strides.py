@@ -28,6 +28,7 @@ stance, and the same over the recorded /slip/ground_force samples of the stance.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -47,7 +48,8 @@ CONTINUITY_TOL = 1e-6
 
 #: column -> (unit, description), in table order
 COLUMNS = {
-    "stride": ("", "stride number in the bag (0 = first recorded apex)"),
+    "stride": ("", "stride number in the bag (0 = first recorded apex; counts on over runs)"),
+    "run": ("", "run of the sim the stride belongs to (0; +1 at each sim restart in the bag)"),
     "t_s": ("s", "sim time of the start apex"),
     "behavior": ("", "behaviour in force (from /slip/behavior)"),
     "x_m": ("m", "start apex position"),
@@ -73,8 +75,8 @@ COLUMNS = {
     "planner_residual_height_m": ("m", "recorded - planner-predicted next apex height"),
     "notes": ("", "fault messages, refused or late commands"),
 }
-_FLOAT = [c for c in COLUMNS if c not in ("stride", "behavior", "angle_source", "outcome",
-                                          "area", "line", "period", "notes")]
+_FLOAT = [c for c in COLUMNS if c not in ("stride", "run", "behavior", "angle_source",
+                                          "outcome", "area", "line", "period", "notes")]
 
 
 @dataclass
@@ -108,6 +110,27 @@ class StrideTable:
         for b in self.data["behavior"]:
             out[b] = out.get(b, 0) + 1
         return out
+
+    @classmethod
+    def concat(cls, tables: list) -> "StrideTable":
+        """The tables of a bag's runs one after the other (strides renumbered over the
+        bag; switches and stretches moved along)."""
+        if len(tables) == 1:
+            return tables[0]
+        data, switches, parts, offset = {}, [], [], 0
+        for c in COLUMNS:
+            values = [t.data[c] for t in tables]
+            data[c] = (np.concatenate(values) if all(isinstance(v, np.ndarray) for v in values)
+                       else [x for v in values for x in v])
+        for t in tables:
+            switches += [dict(s, stride=s["stride"] + offset) for s in t.switches]
+            parts += [dataclasses.replace(p, first=p.first + offset, last=p.last + offset)
+                      for p in t.stretches]
+            offset += len(t)
+        data["stride"] = np.arange(offset)
+        return cls(robot=tables[0].robot, data=data, switches=switches, stretches=parts,
+                   model_next_speed=np.concatenate([t.model_next_speed for t in tables]),
+                   model_next_height=np.concatenate([t.model_next_height for t in tables]))
 
     def max_residual(self) -> dict:
         """Largest |residual| of speed (m/s), height (m), x (m), over the ok strides; and
@@ -154,6 +177,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     t_next = np.append(A.t[1:], np.inf)
     d = {c: nan() for c in _FLOAT}
     d["stride"] = np.arange(n)
+    d["run"] = np.full(n, ev.run)
     d["t_s"], d["x_m"], d["speed_mps"], d["height_m"] = A.t.copy(), A.x.copy(), A.vx.copy(), A.z.copy()
     notes: list[list[str]] = [[] for _ in range(n)]
 

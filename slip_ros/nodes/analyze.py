@@ -10,7 +10,12 @@ PNG plots to --out (default: BAG_analysis next to the bag).
 The robot is not recorded in the bag: give it with --mass ... (default: the paper's
 robot) or take it from the motion with --robot-from-bag; the parameters the motion
 implies are always checked against the robot assumed.  A truncated bag (writer killed)
-is analysed as far as it was recovered.  Problems are printed one line each on stderr.
+is analysed as far as it was recovered; an unreadable metadata.yaml is reported and the
+bag read from its .mcap files.  A sim restarted during the recording (its time going
+back) is reported and each of its runs analysed apart (column ``run``; stride numbers
+count on over the bag).  Only the topics the analysis uses are read, their fields taken
+straight from the CDR bytes (--decoder numpy; rclpy and mcap_ros2 decode every message,
+slower).  Problems are printed one line each on stderr.
 Exit status: 0 when something was analysed (strides; or, without /slip/apex, the body
 path and the robot the motion implies), 1 when the bag was read but holds nothing to
 analyse, 2 when it cannot be read or the options are bad.
@@ -21,10 +26,10 @@ import math
 import sys
 from pathlib import Path
 
-from ..analysis.events import EVENT_TOPICS, read_events
+from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
 from ..analysis.report import summary, text_report, write_csv, write_json
 from ..analysis.robot import PARAMETERS, implied_robot, robot_mismatches
-from ..analysis.strides import reconstruct
+from ..analysis.strides import StrideTable, reconstruct
 from ..bag import BagError, BagReader
 from ..commands.robot_args import add_robot_args, fail, parser, print_json, robot_from_args
 from ..model.robot import PAPER_ROBOT, Robot
@@ -78,6 +83,9 @@ def _parser(prog: str):
     p.add_argument("--map-grid", type=int, default=120, help="Fig. 7 map points per axis")
     p.add_argument("--obstacle-height", type=positive, default=0.1,
                    help="obstacle height of the map's dark green line, m")
+    p.add_argument("--decoder", choices=DECODERS, default="numpy",
+                   help="how messages are decoded: numpy (the fields used, straight from the "
+                        "CDR bytes; default), rclpy or mcap_ros2 (every message, slower)")
     return p
 
 
@@ -96,14 +104,19 @@ def main(args=None, prog=None) -> int:
 
     try:
         reader = BagReader(opts.bag)
-        ev = read_events(reader)
-    except BagError as exc:
+        ev = read_events(reader, opts.decoder)
+    except (BagError, ValueError) as exc:
         return fail(prog, str(exc))
     except Exception as exc:  # an unreadable file the reader did not anticipate
         return fail(prog, f"{opts.bag}: cannot read the bag ({type(exc).__name__}: {exc})")
 
     errors: list[str] = []
     warnings: list[str] = list(ev.warnings)
+    if reader.metadata_error:
+        errors.append(f"{reader.metadata_error}; analysing the .mcap file(s) without it")
+    if ev.restarts:
+        said = next(w for w in ev.warnings if w.startswith("the sim restarted"))
+        print(f"{prog}: warning: {ev.path}: {said}", file=sys.stderr)
     if ev.truncated:
         warnings.insert(0, f"truncated bag, analysed what was recovered: {ev.reason}")
         print(f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered "
@@ -134,7 +147,8 @@ def main(args=None, prog=None) -> int:
         if missing:
             errors.append(f"{ev.path}: no topic {', '.join(missing)} in the bag (has {topics}): "
                           "stride outcomes, angles and residuals unknown")
-        table = reconstruct(ev, robot, opts.period_tol)
+        tables = [reconstruct(run, robot, opts.period_tol) for run in ev.split()]
+        table = StrideTable.concat(tables)
         res = table.max_residual()
         big = [f"{k.replace('residual_', '').replace('_mps', '').replace('_m', '')} "
                f"{v:.3g} {'m/s' if k.endswith('mps') else 'm'}"
@@ -146,7 +160,8 @@ def main(args=None, prog=None) -> int:
                             f"another robot than {robot.describe()}")
         for r in table.rows():
             if r["outcome"] not in ("ok", "incomplete", "unknown"):
-                warnings.append(f"stride {r['stride']} (t={r['t_s']:.3f} s): {r['outcome']}"
+                run = f"run {r['run']}, " if ev.restarts else ""
+                warnings.append(f"stride {r['stride']} ({run}t={r['t_s']:.3f} s): {r['outcome']}"
                                 + (f": {r['notes']}" if r["notes"] else ""))
         if "unknown" in table.behavior_counts():
             warnings.append("no /slip/behavior before some strides: their behaviour is unknown")
@@ -165,7 +180,12 @@ def main(args=None, prog=None) -> int:
         written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
     if not opts.no_plots and (analysed or len(ev.state)):
         from ..analysis.plots import plot_apexes, plot_map, plot_path
-        written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
+        if ev.restarts:             # one path figure per run: each run keeps its own times
+            for run, part in zip(ev.split(), tables):
+                written[f"path_plot_run{run.run}"] = str(plot_path(
+                    run, part, out_dir / f"path_run{run.run}.png"))
+        else:
+            written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
         if analysed:
             written["apex_plot"] = str(plot_apexes(table, out_dir / "apexes.png"))
             try:
