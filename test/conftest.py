@@ -272,12 +272,12 @@ LOSS = re.compile(r"lost in transport [1-9]|missing before publication|middlewar
 EVENTS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
 
 
-def check_bag(bag: Path, state_rate: float | None = None) -> dict[str, int]:
+def check_bag(bag: Path, state_rate: float | None = None) -> tuple[dict[str, int], dict]:
     """metadata.yaml against the MCAP summary (per-topic counts, total), no message lost
     in transport in the recorder's report (metadata custom_data), every event message
     decoded, the events in stride order (apex -> touchdown -> liftoff -> apex ..., none
     missing or repeated) and, with STATE_RATE, /slip/state without a gap in sim time.
-    Returns the per-topic counts."""
+    Returns the per-topic counts and the recorder's report (its JSON in custom_data)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -317,7 +317,7 @@ def check_bag(bag: Path, state_rate: float | None = None) -> dict[str, int]:
         assert len(stamps) == per_topic["/slip/state"]
         gaps = [b - a for a, b in zip(stamps, stamps[1:])]
         assert gaps and max(gaps) <= 1.5 / state_rate, f"/slip/state gap of {max(gaps):.4f} s sim time"
-    return per_topic
+    return per_topic, report
 
 
 # --- ros2 service / param / topic, as a user types them ------------------------------------

@@ -172,5 +172,5 @@ def test_ctrl_c_stops_every_node_and_closes_the_bag(nodes):
         assert "Traceback" not in out, out[-3000:]
     recorder_log = nodes.recorder.output()
     assert "closed bag" in recorder_log and not LOSS.search(recorder_log), recorder_log[-3000:]
-    counts = check_bag(nodes.bag, state_rate=200.0)
+    counts, _ = check_bag(nodes.bag, state_rate=200.0)
     assert counts["/slip/apex"] >= 20, counts

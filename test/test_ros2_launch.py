@@ -45,7 +45,7 @@ def test_launch_real_time_with_arguments(ros_cli, tmp_path):
     assert launch.alive(), launch.output()[-3000:]
     out = stop_launch(launch)
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
-    counts = check_bag(bag, state_rate=100.0)
+    counts, _ = check_bag(bag, state_rate=100.0)
     assert counts["/slip/apex"] >= 8, counts          # real time: about 2.8 strides a second
 
 
@@ -63,10 +63,12 @@ def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
     wall = time.monotonic() - started
     out = stop_launch(launch)
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
-    counts = check_bag(bag, state_rate=200.0)
+    counts, report = check_bag(bag, state_rate=200.0)
     # a stride is 0.36 s of sim time: real time would give about 3 strides a second
     assert counts["/slip/apex"] >= 10 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
-    assert counts["/slip/touchdown_angle"] >= counts["/slip/apex"] - 2, counts   # a command every stride
+    # a command every stride: those in the bag and those the recorder reports it missed at the start
+    commands = counts["/slip/touchdown_angle"] + report["missed_at_start"]["/slip/touchdown_angle"]
+    assert commands >= counts["/slip/apex"] - 1, (counts, report)
 
 
 def test_launch_without_recorder(ros_cli, tmp_path):
