@@ -39,10 +39,18 @@ def accept_integer_literals(node, names) -> None:
     for name in names & overrides.keys():
         if overrides[name].type_ == Parameter.Type.INTEGER:
             overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(overrides[name].value))
+    # One callback per node for every call: rclpy hands each pre-set callback the original
+    # list and concatenates what they return, so a second callback would put the integer
+    # back beside its double.
+    registered = getattr(node, "_integer_literal_names", None)
+    if registered is not None:
+        registered.update(names)
+        return
+    registered = node._integer_literal_names = set(names)
 
     def as_doubles(params: list[Parameter]) -> list[Parameter]:
         return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                if p.name in names and p.type_ == Parameter.Type.INTEGER else p for p in params]
+                if p.name in registered and p.type_ == Parameter.Type.INTEGER else p for p in params]
     node.add_pre_set_parameters_callback(as_doubles)
 
 
