@@ -14,8 +14,10 @@ are skipped and reported in :attr:`BagEvents.warnings`; nothing is guessed.
 Sim restarts.  A sim restarted during a recording starts its time again at 0: in the
 order the messages were written, the sim's own stamps go back (its densest stamped
 topic, /slip/state where recorded, is the reference; within one run they only grow).
-Each restart starts a new run; every message belongs to the run in force when it was
-written.  :attr:`BagEvents.runs` holds one BagEvents per run (``run`` = 0, 1, ...),
+Each restart starts a new run.  A topic of one publisher whose own times go back as
+many times is cut where they do (the restarted sim's first apex may be written just
+before its first state); any other message (/diagnostics has several publishers, and a
+sparse topic may show no step back) belongs to the run in force when it was written.  :attr:`BagEvents.runs` holds one BagEvents per run (``run`` = 0, 1, ...),
 :attr:`BagEvents.restarts` where the time went back.  The behaviour in force carries
 over into the next run (the planner is not restarted with the sim) until the run's own
 /slip/behavior says otherwise.
@@ -141,6 +143,10 @@ _STAMPED = ("/slip/state", "/slip/leg", "/slip/ground_force", "/slip/apex", "/sl
              "/slip/liftoff", "/slip/prediction")
 
 
+#: topics whose messages come from more than one node (or are latched and re-sent)
+_SEVERAL_PUBLISHERS = ("/diagnostics", "/slip/behavior")
+
+
 def _times(tc) -> np.ndarray:
     """Sim time (s) of each message: header stamp, or log time for unstamped types."""
     c = tc.columns
@@ -195,6 +201,11 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         r = np.zeros(len(tc), dtype=np.int64)
         for key in starts:
             r += _after(tc.write_key, key)
+        if starts and topic not in _SEVERAL_PUBLISHERS:
+            t = times[topic]
+            back = np.flatnonzero(t[1:] < t[:-1]) + 1
+            if back.size == len(starts):
+                r = np.searchsorted(back, np.arange(t.size), side="right")
         run_of[topic] = r
     counts = dict(reader.message_counts)
 
