@@ -220,7 +220,7 @@ def test_load_refuses_non_tables(tmp_path):
         assert "pickle" not in str(err.value)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         LookupTable.load(tmp_path / "absent.npz")
-    with pytest.raises(IsADirectoryError, match="is a directory"):
+    with pytest.raises(ValueError, match="is a directory"):
         LookupTable.load(tmp_path)
 
 

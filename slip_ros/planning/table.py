@@ -149,7 +149,7 @@ class LookupTable:
         """Load and validate a table file; ValueError saying what is wrong."""
         path = Path(path)
         if path.is_dir():
-            raise IsADirectoryError(f"lookup table {path} is a directory, not a table file (.npz)")
+            raise ValueError(f"lookup table {path} is a directory, not a table file (.npz)")
         if not path.is_file():
             raise FileNotFoundError(f"lookup table {path} does not exist")
         try:
