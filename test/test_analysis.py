@@ -266,3 +266,26 @@ def test_reconstruct_api(bag):
     nxt = table.column("next_speed_mps")[ok]
     assert np.allclose(table.model_next_speed[ok], nxt - table.column("residual_speed_mps")[ok], atol=1e-15)
     assert np.all(np.isfinite(v))
+
+
+@pytest.mark.parametrize("junk", [bytes(random.Random(7).randrange(256) for _ in range(4096)),
+                                  b"rosbag2_bagfile_information: [1, 2\n  version: {\n",
+                                  b"rosbag2_bagfile_information:\n  version: 9\n"])
+def test_unreadable_metadata(bag, rows, tmp_path, capsys, junk):
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for f in bag.glob("*.mcap"):
+        (copy / f.name).write_bytes(f.read_bytes())
+    meta = copy / "metadata.yaml"
+    meta.write_bytes(junk)
+    rc = analyze.main([str(copy), "--json", "--no-plots"])
+    captured = capsys.readouterr()
+    _one_line_error(captured.err, str(meta), "unreadable", "analysing the .mcap file(s) without it")
+    s = json.loads(captured.out)
+    assert rc == 0 and s["strides"] == len(rows)             # analysed from the .mcap all the same
+    assert any(str(meta) in e for e in s["errors"])
+    # nothing beside it to read
+    for f in copy.glob("*.mcap"):
+        f.unlink()
+    assert analyze.main([str(copy), "--no-plots"]) == 2
+    _one_line_error(capsys.readouterr().err, str(meta), "unreadable", "no .mcap file")
