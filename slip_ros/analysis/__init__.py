@@ -1,7 +1,9 @@
 """Offline analysis of recorded slip_ros bags, without ROS at run time.
 
-- :mod:`.events`: one pass over a bag (``slip_ros.bag.BagReader``, CDR decoded with
-  mcap_ros2) into time-ordered arrays of the sim's events, samples and diagnostics;
+- :mod:`.events`: the topics the analysis uses, read from a bag (``slip_ros.bag.BagReader``
+  batches, :mod:`.decode` / :mod:`.cdr`: the fields straight from the CDR bytes) into
+  time-ordered arrays of the sim's events, samples and diagnostics, run by run where
+  the sim was restarted during the recording;
 - :mod:`.strides`: the per-stride table (apex -> touchdown -> liftoff -> apex), the
   behaviour of each stride, the switches, and the stride map's residuals;
 - :mod:`.robot`: the robot parameters the recorded motion implies (a mismatch check);
