@@ -15,7 +15,7 @@ import pytest
 
 from slip_ros.analysis.events import read_events
 from slip_ros.analysis.strides import reconstruct
-from slip_ros.bag import BagReader, BagWriter
+from slip_ros.bag import BagError, BagReader, BagWriter
 from slip_ros.model.robot import Robot
 from slip_ros.model.stride import stride
 from slip_ros.nodes import analyze
@@ -278,6 +278,9 @@ def test_unreadable_metadata(bag, rows, tmp_path, capsys, junk):
         (copy / f.name).write_bytes(f.read_bytes())
     meta = copy / "metadata.yaml"
     meta.write_bytes(junk)
+    with pytest.raises(BagError) as e:       # readers that need the metadata: one line
+        BagReader(copy)
+    assert str(e.value).startswith(f"{meta}: unreadable (") and "\n" not in str(e.value)
     rc = analyze.main([str(copy), "--json", "--no-plots"])
     captured = capsys.readouterr()
     _one_line_error(captured.err, str(meta), "unreadable", "analysing the .mcap file(s) without it")

@@ -360,9 +360,14 @@ class BagReader:
     rosbag2_bagfile_information, None if absent), ``topics`` (name -> TopicInfo),
     ``message_counts`` (name -> int), ``message_count``, ``start_ns``/``end_ns``,
     ``definitions`` (type -> full ros2msg text), ``truncated`` and ``reason``.
+
+    An unreadable metadata.yaml (not UTF-8, not YAML, not rosbag2 metadata) is a
+    BagError naming it; with ``without_metadata=True`` the directory's .mcap files are
+    read instead and ``metadata_error`` says why (also in ``reason``).
     """
 
-    def __init__(self, path: str | os.PathLike, *, recover: bool = True):
+    def __init__(self, path: str | os.PathLike, *, recover: bool = True,
+                 without_metadata: bool = False):
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f"{self.path}: no such bag (file or directory does not exist)")
@@ -380,6 +385,8 @@ class BagReader:
                 except (ValueError, TypeError, OSError) as exc:  # UnicodeDecodeError too
                     self.metadata = None
                     self.metadata_error = f"{meta}: unreadable ({_reason(exc, meta)})"
+                    if not without_metadata:
+                        raise BagError(self.metadata_error) from None
                     files = sorted(self.path.glob("*.mcap"), key=_split_index)
                     if not files:
                         raise BagError(f"{self.metadata_error}, and no .mcap file beside it") \

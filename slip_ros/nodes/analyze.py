@@ -103,7 +103,7 @@ def main(args=None, prog=None) -> int:
               else "from the command line")
 
     try:
-        reader = BagReader(opts.bag)
+        reader = BagReader(opts.bag, without_metadata=True)
         ev = read_events(reader, opts.decoder)
     except (BagError, ValueError) as exc:
         return fail(prog, str(exc))
