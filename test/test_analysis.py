@@ -292,3 +292,38 @@ def test_unreadable_metadata(bag, rows, tmp_path, capsys, junk):
         f.unlink()
     assert analyze.main([str(copy), "--no-plots"]) == 2
     _one_line_error(capsys.readouterr().err, str(meta), "unreadable", "no .mcap file")
+
+
+def test_a_run_recorded_again_after_the_first(bag, rows, tmp_path, capsys):
+    """The demo's messages written twice in a row, as a sim restarted under a running
+    planner would: the second run without the planner's first /slip/behavior (a latched
+    message is not sent again), so its first strides keep the behaviour in force."""
+    reader = BagReader(bag)
+    msgs = list(reader.messages())
+    first_apex = min(m.log_time_ns for m in msgs if m.topic == "/slip/apex")
+    again = [m for m in msgs if not (m.topic == "/slip/behavior" and m.log_time_ns <= first_apex)]
+    out = tmp_path / "twice"
+    with BagWriter(out, list(reader.topics.values())) as w:
+        for m in msgs + again:
+            w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+    rc = analyze.main([str(out), "--json", "--no-plots"])
+    captured = capsys.readouterr()
+    s = json.loads(captured.out)
+    assert rc == 0 and s["runs"] == 2 and len(s["restarts"]) == 1
+    assert sum("restarted" in x for x in captured.err.splitlines()) == 1
+    table = json.loads((tmp_path / "twice_analysis" / "analysis.json").read_text())["table"]
+    one, two = [r for r in table if r["run"] == 0], [r for r in table if r["run"] == 1]
+    assert len(one) == len(two) == len(rows)
+    assert [r["stride"] for r in table] == list(range(2 * len(rows)))
+    keys = ("t_s", "x_m", "speed_mps", "height_m", "touchdown_deg", "outcome", "next_speed_mps")
+    for a, b, c in zip(rows, one, two):
+        assert [a[k] for k in keys] == [b[k] for k in keys] == [c[k] for k in keys]
+        assert a["behavior"] == b["behavior"]
+    first = rows[0]["behavior"]
+    lead = next(i for i, r in enumerate(rows) if r["behavior"] != first)
+    assert [r["behavior"] for r in two] == [rows[-1]["behavior"]] * lead + \
+        [r["behavior"] for r in rows[lead:]]
+    once = {}
+    for r in rows:
+        once[r["outcome"]] = once.get(r["outcome"], 0) + 1
+    assert s["outcomes"] == {k: 2 * v for k, v in once.items()}
