@@ -114,14 +114,18 @@ def _pieces(k: np.ndarray, labels, broken: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.concatenate(([0], cut)).tolist(), np.concatenate((cut, [k.size])).tolist()))
 
 
-def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
+def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
+              run: int | None = None) -> Path:
     """Body path z over x, one row per pass over the ground, with the events and the
-    behaviour switches; below, x over sim time."""
+    behaviour switches; below, x over sim time.  ``run``: the run of a bag whose sim
+    restarted that ``ev`` and ``table`` hold (named in the title; strides are labelled
+    with the table's stride numbers)."""
     S = ev.state
     labels = list(table.data["behavior"]) if table is not None and len(table) else []
     colours = behavior_colours(labels or ["(no behaviour)"])
     rows = passes(table) if labels else []
     t_apex = table.column("t_s").astype(float) if labels else np.empty(0)
+    number = [int(k) for k in table.column("stride")] if labels else []
     spans = [(t_apex[a], t_apex[b + 1] if b + 1 < len(t_apex) else np.inf, a, b, d)
              for a, b, d in rows] or [(-np.inf, np.inf, 0, 0, 0)]
     fig = _figure((14, 2.0 * len(spans) + 4.2))
@@ -151,12 +155,12 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
                         mec="black", mew=0.4, zorder=4)
         if labels:
             way = {1: "forward", -1: "backward", 0: "in place"}[d] if len(spans) > 1 else "all"
-            ax.text(0.005, 0.04, f"strides {a}-{b} ({way})", transform=ax.transAxes, fontsize=8.5,
+            ax.text(0.005, 0.04, f"strides {number[a]}-{number[b]} ({way})", transform=ax.transAxes, fontsize=8.5,
                     va="bottom", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.7", alpha=0.9))
             for i, s in enumerate(sw for sw in table.switches if a <= sw["stride"] <= b):
                 k = s["stride"]
                 x, z = float(table.column("x_m")[k]), float(table.column("height_m")[k])
-                ax.annotate(f"{k}: {s['to']}", (x, z), xytext=(0, 8 + 10 * (i % 2)),
+                ax.annotate(f"{number[k]}: {s['to']}", (x, z), xytext=(0, 8 + 10 * (i % 2)),
                             textcoords="offset points", fontsize=8, ha="center", color=colours[s["to"]],
                             weight="bold", arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
         ax.set_ylabel("z (m)")
@@ -185,7 +189,7 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
     if labels:
         _switch_marks(bottom, table, colours, "t")
         for s in table.switches:
-            bottom.text(s["t_s"], 0.98, f" {s['stride']}: {s['to']}",
+            bottom.text(s["t_s"], 0.98, f" {number[s['stride']]}: {s['to']}",
                         transform=bottom.get_xaxis_transform(), fontsize=8, color=colours[s["to"]],
                         va="top", rotation=90)
         failed = broken
@@ -201,6 +205,8 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path) -> Path:
     bottom.grid(alpha=0.3)
     path_axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8.5)
     title = f"Body path z(x) from /slip/state ({len(S)} samples), one row per pass - {Path(ev.path).name}"
+    if run is not None:
+        title += f", run {run} of the sim"
     if ev.truncated:
         title += " (recovered from a truncated bag)"
     path_axes[0].set_title(title, fontsize=11)

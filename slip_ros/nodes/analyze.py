@@ -136,6 +136,7 @@ def main(args=None, prog=None) -> int:
         warnings += robot_mismatches(implied, robot)
 
     table = None
+    tables = [None] * len(ev.split())
     missing = [t for t in EVENT_TOPICS if t not in ev.types]
     empty = [t for t in EVENT_TOPICS if t in ev.types and not ev.has(t)]
     topics = ", ".join(sorted(ev.counts)) or "none"
@@ -181,9 +182,13 @@ def main(args=None, prog=None) -> int:
     if not opts.no_plots and (analysed or len(ev.state)):
         from ..analysis.plots import plot_apexes, plot_map, plot_path
         if ev.restarts:             # one path figure per run: each run keeps its own times
+            offset = 0
             for run, part in zip(ev.split(), tables):
+                if part is not None:
+                    part.data["stride"] = part.column("stride") + offset  # as in the table
+                    offset += len(part)
                 written[f"path_plot_run{run.run}"] = str(plot_path(
-                    run, part, out_dir / f"path_run{run.run}.png"))
+                    run, part, out_dir / f"path_run{run.run}.png", run=run.run))
         else:
             written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
         if analysed:
