@@ -30,7 +30,7 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]) + ["slip_ros.config"],
     package_dir={"slip_ros.config": "config"},
-    package_data={"slip_ros.config": ["*.yaml", "*.npz"]},
+    package_data={"slip_ros.config": ["*.yaml", "*.npz"], "slip_ros.nodes": ["*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
