@@ -10,6 +10,9 @@
    in-process DDS recorder alone costs, with nothing else to do.
 3. The bringup (sim + planner + recorder, one process, lock-step, real_time_factor 0)
    with events only (state and marker rates ~0), then at the default state rate.
+4. The bringup's arrangement: the recorder in the bringup's process against the recorder
+   in a child process (matched with every publisher before the run starts), alternated,
+   at the default rates: strides/s and losses side by side.
 Printed: strides/s, real-time factor, total messages/s and its fraction of the
 ceiling, planner latency apex -> command (median, p99), recorder drops, and the CPU
 time per stride of each thread of the bringup.
@@ -118,7 +121,36 @@ def _thread_cpu() -> dict[str, float]:
     return out
 
 
-def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out: str):
+def _child_recorder(args: list[str], b, timeout: float = 30.0):
+    """The recorder as a child process with the bringup's ROS arguments, matched with
+    every publisher of sim and planner before the run starts."""
+    import subprocess
+    import sys
+    child = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", *args[1:]],
+                             start_new_session=True)
+    pubs = list(b.sim._pubs.values()) + [b.planner._angle_pub, b.planner._behavior_pub]
+    end = time.monotonic() + timeout
+    while any(p.get_subscription_count() < 1 for p in pubs):
+        if time.monotonic() > end or child.poll() is not None:
+            raise RuntimeError("the child recorder did not subscribe")
+        time.sleep(0.05)
+    return child
+
+
+def _bag_summary(path: Path) -> dict:
+    import json
+    import yaml
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    report = json.loads(info["custom_data"]["slip_ros.recording"])
+    return dict(messages=info["message_count"], duration_ns=info["duration"]["nanoseconds"],
+                lost=sum(report["lost_in_transport"].values()) + sum(report["missed_at_start"].values()))
+
+
+def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out: str,
+                 recorder: str = "process"):
+    """The bringup with the recorder in its process ("process") or in a child process
+    ("child"); lock-step, as fast as possible."""
+    import signal
     import rclpy
     from slip_ros.nodes.bringup import Bringup, ros_argv
     args = ros_argv("bench", ["--ros-args", "-p", f"max_strides:={strides}", "-p", f"state_rate:={state_rate}",
@@ -126,8 +158,11 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
                               "--log-level", "warn"])
     context = rclpy.Context()
     rclpy.init(args=args, context=context)
+    child = None
     try:
-        b = Bringup(context=context)
+        b = Bringup(context=context, record=recorder == "process")
+        if recorder == "child":
+            child = _child_recorder(args, b)
         cpu0 = _thread_cpu()
         t0 = time.perf_counter()
         b.start()
@@ -135,6 +170,12 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
         wall = time.perf_counter() - t0
         cpu = {k: v - cpu0.get(k, 0.0) for k, v in _thread_cpu().items()}
         summary = b.close()
+        if child is not None:
+            os.killpg(child.pid, signal.SIGINT)
+            child.wait(60)
+            bag = _bag_summary(Path(domain_out))
+            return dict(wall=wall, strides=b.sim.strides, messages=bag["messages"], lost=bag["lost"],
+                        sim_time=bag["duration_ns"] * 1e-9)
         sim_time = summary.duration_ns * 1e-9
         lost = sum(b.recorder.lost_counts.values())
         received = sum(b.recorder.received_counts.values())
@@ -143,6 +184,8 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
                     received=received, lost=lost, latency=lat, bytes=Path(summary.path).stat().st_size
                     if Path(summary.path).is_file() else sum(f.stat().st_size for f in Path(summary.path).iterdir()))
     finally:
+        if child is not None and child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
         rclpy.try_shutdown(context=context)
 
 
@@ -179,6 +222,24 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         print("    CPU ms per stride by thread: " + ", ".join(
             f"{k} {1e3 * v / r['strides']:.1f}" for v, k in busy)
             + f" (wall {1e3 * r['wall'] / r['strides']:.1f})")
+    # The demo/bringup's arrangement: the recorder in the bringup's process (the default)
+    # or in a child process, alternated twice at the default rates.
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {"process": [], "child": []}
+        for i in range(2):
+            for where in ("child", "process"):
+                runs[where].append(_bringup_run(n, STATE_RATE, MARKER_RATE, os.path.join(tmp, f"{where}{i}"),
+                                                recorder=where))
+    print("== the bringup's recorder: in its process or in a child process (alternated, default rates) ==")
+    best = {}
+    for where, rs in runs.items():
+        rates = [r["strides"] / r["wall"] for r in rs]
+        best[where] = max(rates)
+        print(f"  recorder in {'the bringup process' if where == 'process' else 'a child process  '}: "
+              + ", ".join(f"{x:6.1f}" for x in rates) + " strides/s; lost "
+              + ", ".join(str(r["lost"]) for r in rs) + f"; {rs[0]['messages']} messages a bag")
+    faster = max(best, key=best.get)
+    print(f"  faster here: {faster} ({best[faster] / min(best.values()):.2f} x); the bringup uses: process")
     if recorder:
         r = full
         minute = r["bytes"] / r["sim_time"] * 60.0

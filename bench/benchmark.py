@@ -1,6 +1,6 @@
 """slip_ros benchmark: prints each figure beside a baseline measured in the same run.
 
-    python bench/benchmark.py [--quick] [--only physics,map,table,ros,recorder]
+    python bench/benchmark.py [--quick] [--only physics,map,table,ros,recorder,topology,analysis]
 
 physics   batch stride map vs scipy solve_ivp (DOP853, rtol 1e-12, events) on the same
           strides: strides/s, ratio, largest apex difference (non-dimensional)
@@ -9,6 +9,10 @@ map       the Fig. 7 map on a 300 x 300 grid, and the full lookup table for the 
 ros       rclpy's own publish ceiling, then the bringup in lockstep with the planner and
           the recorder: strides/s, real-time factor, msgs/s vs the ceiling, planner latency
 recorder  the recorder's sustained rate (msgs/s, MB/s), bag size per simulated minute
+topology  `ros2 launch` (three processes, after a colcon build): lock-step strides/s
+          recorded vs not, the bag against what was published, real-time /slip/state
+          jitter (needs the ros2 command line: ../shared/ros2cli)
+analysis  `slip-ros analyze` on a 3,000-stride bringup bag vs decoding it with mcap_ros2
 """
 from __future__ import annotations
 
@@ -95,7 +99,7 @@ def bench_map(quick: bool) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="smaller samples")
-    p.add_argument("--only", default="physics,map,ros,recorder")
+    p.add_argument("--only", default="physics,map,ros,recorder,topology,analysis")
     args = p.parse_args()
     parts = args.only.split(",")
     if "physics" in parts:
@@ -109,6 +113,17 @@ def main() -> None:
             print(f"== ros: skipped ({exc}) ==")
         else:
             bench_ros(args.quick, "recorder" in parts)
+    if "topology" in parts:
+        import shutil
+        if shutil.which("ros2") is None:
+            print("== topology: skipped (no `ros2` command: bash ../shared/ros2cli/install.sh --colcon "
+                  ".venv && source .venv/bin/ros2-env.sh) ==")
+        else:
+            from bench_topology import bench_topology   # noqa: PLC0415 - needs rclpy and ros2
+            bench_topology(args.quick)
+    if "analysis" in parts:
+        from bench_analysis import bench_analysis       # noqa: PLC0415
+        bench_analysis(strides=500 if args.quick else 3000)
 
 
 if __name__ == "__main__":

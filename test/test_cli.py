@@ -89,6 +89,9 @@ BAD = [
     (["figures", "--out", "OUT", "--mass", "-4"], ["mass"]),
     (["demo", "--script", "run:1000000000"], ["run:1000000000", "10000"]),
     (["demo", "--script", "run:-3"], ["run:-3"]),
+    (["analyze", "OUT", "--map-grid", "100000000"], ["--map-grid 100000000", "1000"]),
+    (["analyze", "OUT", "--map-grid", "3"], ["--map-grid 3", "10"]),
+    (["analyze", "OUT", "--period-tol", "nan"], ["--period-tol", "nan"]),
 ]
 
 

@@ -31,7 +31,7 @@ from ..analysis.report import summary, text_report, write_csv, write_json
 from ..analysis.robot import PARAMETERS, implied_robot, robot_mismatches
 from ..analysis.strides import StrideTable, reconstruct
 from ..bag import BagError, BagReader
-from ..commands.robot_args import add_robot_args, fail, parser, print_json, robot_from_args
+from ..commands.robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 from ..model.robot import PAPER_ROBOT, Robot
 
 __all__ = ["main", "default_output"]
@@ -93,8 +93,11 @@ def main(args=None, prog=None) -> int:
     prog = prog or "analyze"
     argv = _strip_ros_args(list(sys.argv[1:] if args is None else args))
     opts = _parser(prog).parse_args(argv)
-    if opts.map_grid < 10:
-        return fail(prog, f"--map-grid must be at least 10, got {opts.map_grid}")
+    try:
+        check_count("--map-grid", opts.map_grid, 10, 1000, "points per axis of the Fig. 7 map; "
+                    "1000 x 1000 strides is about 200 MB")
+    except ValueError as exc:
+        return fail(prog, str(exc))
     try:
         robot = robot_from_args(opts)
     except ValueError as exc:
