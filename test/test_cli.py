@@ -92,6 +92,8 @@ BAD = [
     (["analyze", "OUT", "--map-grid", "100000000"], ["--map-grid 100000000", "1000"]),
     (["analyze", "OUT", "--map-grid", "3"], ["--map-grid 3", "10"]),
     (["analyze", "OUT", "--period-tol", "nan"], ["--period-tol", "nan"]),
+    (["simulate", "--speed", "abc"], ["--speed", "'abc'", "--help"]),
+    (["fixed-point", "--bogus"], ["--bogus"]),
 ]
 
 

@@ -101,6 +101,10 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = re.compile(
             r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^-(?:inf|infinity|nan)$", re.IGNORECASE)
 
+    def error(self, message):
+        """One line, not argparse's usage block: the bad argument and where to look."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
     return Parser(prog=prog, description=description, formatter_class=HelpFormatter)
