@@ -208,6 +208,26 @@ def test_shuttle_oscillates_between_two_places(fresh):
     probe.call("/planner/run")
 
 
+def test_two_jumps_in_a_row_do_not_hop_in_place(fresh):
+    """In lock-step the second call usually lands while the first jump is under way: it is
+    refused (busy), and must never plan a jump from the 0 m/s top of the first."""
+    b, probe = fresh
+    probe.client("/planner/jump")
+    k = len(probe.apexes)
+    first, second = probe.call("/planner/jump"), probe.call("/planner/jump")
+    assert first.success, first.message
+    if second.success:              # only once the first had returned to run, from a running apex
+        assert "from the next apex (+1.0000 m/s, 0.3500 m)" in second.message, second.message
+    else:
+        assert "refused (busy)" in second.message and "ask again" in second.message, second.message
+    apexes = probe.wait_apexes(k + 14)[k:]
+    still = [abs(a[2]) < 0.01 for a in apexes]
+    assert not any(s1 and s2 for s1, s2 in zip(still, still[1:])), apexes     # no hopping in place
+    assert sum(still) == (2 if second.success else 1), apexes
+    assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes[-4:]), apexes
+    assert b.planner.get_parameter("behavior").value == "run"
+
+
 def test_target_speed(fresh):
     b, probe = fresh
     result = probe.set_param("planner", "target_speed", 1.25)

@@ -1,0 +1,337 @@
+"""The planner as a process of its own (`python -m slip_ros.nodes.planner`) beside the sim
+in another, as `ros2 run` / `ros2 launch` start them, driven over DDS from this process:
+service calls with successes and refusals interleaved, parameters with integer literals,
+the start-up ``behavior``, bad arguments, repeated Ctrl-C, and the sim's robot.
+
+The sim runs in real time here (real_time_factor 1.0), so the pace of the strides does
+not depend on how the subscribers in this process acknowledge.
+"""
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from conftest import quiet_domain_id  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+V0, Z0 = 1.0, 0.35                       # the sim's start apex, m/s and m
+SIM_ARGS = ("-p", "real_time_factor:=1.0", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def domain():
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(quiet_domain_id(1, 100))
+    yield
+    if old is None:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+    else:
+        os.environ["ROS_DOMAIN_ID"] = old
+
+
+class Process:
+    """``python -m slip_ros.nodes.NAME ARGS`` in its own session and process group (as
+    ``setsid``), output (stdout and stderr) to a file."""
+
+    def __init__(self, tmp_path, name, *args):
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+        self.log = tmp_path / f"{name}-{time.monotonic_ns()}.log"
+        self._out = open(self.log, "w")
+        self.popen = subprocess.Popen([sys.executable, "-m", f"slip_ros.nodes.{name}", *args], env=env,
+                                      stdin=subprocess.DEVNULL, stdout=self._out, stderr=subprocess.STDOUT,
+                                      start_new_session=True)
+
+    def output(self) -> str:
+        if not self._out.closed:
+            self._out.flush()
+        return self.log.read_text(errors="replace")
+
+    def wait_output(self, text, timeout=30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while text not in self.output():
+            assert self.popen.poll() is None, f"exited with {self.popen.returncode}: {self.output()}"
+            assert time.monotonic() < deadline, f"no {text!r} within {timeout} s: {self.output()}"
+            time.sleep(0.05)
+
+    def interrupt(self, times=1, gap=0.0) -> None:
+        """Ctrl-C to the process group, ``times`` times ``gap`` s apart."""
+        for i in range(times):
+            if i:
+                time.sleep(gap)
+            try:
+                os.killpg(self.popen.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout=15.0):
+        """Ctrl-C, then SIGKILL after timeout; the exit status (None if killed)."""
+        if self.popen.poll() is None:
+            self.interrupt()
+        try:
+            code = self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait(5)
+            code = None
+        self._out.close()
+        return code
+
+
+class Probe:
+    """A node in this process, spun in a thread: apexes, commands, diagnostics; service
+    calls and parameter get/set over DDS (what `ros2 service call` / `ros2 param` do)."""
+
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("planner_process_probe", context=self.context)
+        self.cv = threading.Condition()
+        self.apexes, self.commands, self.diagnostics = [], [], []
+        self.node.create_subscription(Odometry, "/slip/apex", self._on(self.apexes, lambda m: (
+            m.pose.pose.position.x, m.twist.twist.linear.x, m.pose.pose.position.z)), 1000)
+        self.node.create_subscription(Float64, "/slip/touchdown_angle",
+                                      self._on(self.commands, lambda m: m.data), 1000)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on(self.diagnostics, lambda m: [
+            (ord(s.level), s.name, s.message) for s in m.status]), 1000)   # level: a byte
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _on(self, log, convert):
+        def callback(msg):
+            with self.cv:
+                log.append(convert(msg))
+                self.cv.notify_all()
+        return callback
+
+    def wait_for(self, predicate, timeout, what):
+        with self.cv:
+            assert self.cv.wait_for(predicate, timeout), f"{what} within {timeout} s"
+
+    def wait_apexes(self, count, timeout=30.0):
+        self.wait_for(lambda: len(self.apexes) >= count, timeout, f"{count} apexes")
+        with self.cv:
+            return list(self.apexes)
+
+    def _call(self, srv_type, name, request, timeout):
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=30.0), f"{name} not available"
+            future = client.call_async(request)
+            done = threading.Event()
+            future.add_done_callback(lambda f: done.set())
+            assert done.wait(timeout), f"{name} did not answer within {timeout} s"
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def call(self, service, timeout=10.0):
+        return self._call(Trigger, service, Trigger.Request(), timeout)
+
+    def get_params(self, node, *names):
+        """{name: (type, value)} as `ros2 param get` reads them."""
+        reply = self._call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)), 10.0)
+        out = {}
+        for name, v in zip(names, reply.values):
+            value = {ParameterType.PARAMETER_DOUBLE: v.double_value, ParameterType.PARAMETER_INTEGER:
+                     v.integer_value, ParameterType.PARAMETER_STRING: v.string_value}.get(v.type)
+            out[name] = (v.type, value)
+        return out
+
+    def set_param(self, node, name, value):
+        request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return self._call(SetParameters, f"/{node}/set_parameters", request, 10.0).results[0]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory, probe):
+    proc = Process(tmp_path_factory.mktemp("sim"), "sim", "--ros-args", *SIM_ARGS)
+    try:
+        probe.wait_apexes(len(probe.apexes) + 2, timeout=60)
+        yield proc
+    finally:
+        code = proc.stop()
+        out = proc.output()
+        assert "Traceback" not in out, out[-3000:]
+        assert code == 0, out[-3000:]
+
+
+@pytest.fixture
+def planner(tmp_path, probe):
+    """Start a planner process with the given --ros-args; stopped (Ctrl-C) at the end,
+    and it must have exited 0 without a traceback."""
+    started = []
+
+    def start(*args):
+        proc = Process(tmp_path, "planner", "--ros-args", *args)
+        started.append(proc)
+        proc.wait_output("[planner]: table ")
+        return proc
+    yield start
+    for proc in started:
+        code = proc.stop()
+        out = proc.output()
+        assert "Traceback" not in out, out[-3000:]
+        assert code == 0, out[-3000:]
+
+
+def _reset_and_wait_for_a_command(probe, timeout=30.0):
+    """Back to the start apex, then until the planner has planned from an apex."""
+    assert probe.call("/sim/reset").success
+    deadline = time.monotonic() + timeout
+    while not (reply := probe.call("/planner/run")).success:
+        assert "no apex" in reply.message, reply.message
+        assert time.monotonic() < deadline, reply.message
+        time.sleep(0.2)
+
+
+# ------------------------------------------------------------------ start-up arguments
+@pytest.mark.parametrize("args, words", [
+    (["--ros-args", "--bogus"], ["unknown ROS arguments", "--bogus"]),
+    (["--ros-args", "-p", "behavior:=fly"], ["'fly'", "run, jump, clear_obstacle, reverse, shuttle, passive, target"]),
+    (["--ros-args", "-p", "target_speed:=fast"], ["target_speed", "'fast'"]),
+])
+def test_bad_start_arguments_are_one_line_and_exit_2(tmp_path, args, words):
+    proc = Process(tmp_path, "planner", *args)
+    code = proc.popen.wait(60)
+    out = proc.output()
+    lines = [line for line in out.splitlines() if line.strip()]
+    assert code == 2, out
+    assert len(lines) == 1 and lines[0].startswith("planner: error: "), out
+    assert all(w in lines[0] for w in words), out
+
+
+def test_integer_literals_for_doubles(probe, planner):
+    planner("-p", "target_speed:=2", "-p", "obstacle_height:=1")
+    got = probe.get_params("planner", "target_speed", "obstacle_height", "behavior")
+    assert got == {"target_speed": (ParameterType.PARAMETER_DOUBLE, 2.0),
+                   "obstacle_height": (ParameterType.PARAMETER_DOUBLE, 1.0),
+                   "behavior": (ParameterType.PARAMETER_STRING, "run")}, got
+    assert probe.set_param("planner", "target_speed", 3).successful       # `ros2 param set ... 3`
+    assert probe.get_params("planner", "target_speed")["target_speed"] == (ParameterType.PARAMETER_DOUBLE, 3.0)
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.005, 0.02, 0.1])
+def test_repeated_ctrl_c_exits_quietly(tmp_path, gap):
+    """ros2 launch sends SIGINT to the planner, and the terminal's Ctrl-C reaches it too."""
+    proc = Process(tmp_path, "planner")
+    proc.wait_output("[planner]: table ")
+    time.sleep(0.3)
+    proc.interrupt(times=2, gap=gap)
+    code = proc.popen.wait(20)
+    out = proc.output()
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    assert code == 0, out
+
+
+# ------------------------------------------------------------------ with the sim
+def test_successes_and_refusals_interleaved_in_both_orders(probe, sim, planner):
+    proc = planner()
+    assert probe.get_params("planner", "target_speed")["target_speed"] == (ParameterType.PARAMETER_DOUBLE, 1.5)
+    _reset_and_wait_for_a_command(probe)
+    assert probe.set_param("planner", "target_speed", 9).successful       # beyond the apex's energy
+    # success -> refusal -> success -> refusal -> success: both orders, twice
+    for service, ok in [("/planner/run", True), ("/planner/target", False), ("/planner/run", True),
+                        ("/planner/target", False), ("/planner/run", True), ("/planner/target", False)]:
+        reply = probe.call(service)
+        assert reply.success is ok, (service, reply.message)
+        if not ok:
+            assert "beyond_energy" in reply.message and "still run" in reply.message, reply.message
+        assert proc.popen.poll() is None, proc.output()
+    k = len(probe.commands)
+    probe.wait_for(lambda: len(probe.commands) >= k + 3, 20, "the planner commanding on")
+    assert "Logger severity" not in proc.output()
+
+
+def test_behavior_at_start_is_applied_and_the_parameter_names_the_behaviour_in_force(probe, sim, planner):
+    assert probe.call("/sim/reset").success
+    probe.wait_apexes(len(probe.apexes) + 1)
+    k_cmd = len(probe.commands)
+    proc = planner("-p", "behavior:=shuttle")
+    assert probe.get_params("planner", "behavior")["behavior"][1] == "shuttle"
+    probe.wait_for(lambda: len(probe.commands) > k_cmd, 30, "the planner's first command")
+    with probe.cv:
+        n = len(probe.apexes)         # the first command is for the last apex (give or take one)
+    apexes = probe.wait_apexes(n + 10)
+    # shuttle from the first apex the planner planned from: one stride to -v, then the
+    # mirror rule: the speed alternates between +V0 and -V0, the hopper between two places
+    flips = [i for i in range(n - 3, len(apexes) - 1) if apexes[i][1] > 0 > apexes[i + 1][1]]
+    assert flips and n - 2 <= flips[0] <= n, (n, apexes[n - 3:], proc.output())
+    flip = flips[0]
+    speeds = [a[1] for a in apexes[flip:]]
+    assert len(speeds) >= 6 and all(abs(abs(v) - V0) < 1e-3 for v in speeds), apexes
+    assert all(v1 * v2 < 0 for v1, v2 in zip(speeds, speeds[1:])), apexes
+    xs = [a[0] for a in apexes[flip:]]
+    assert max(xs) - min(xs) < 1.0 and abs(xs[0] - xs[2]) < 1e-6, apexes
+    assert probe.get_params("planner", "behavior")["behavior"][1] == "shuttle"   # shuttle stays shuttle
+
+    # a jump from the shuttle: "jump" until its mirror stride is commanded, then "run"
+    reply = probe.call("/planner/jump")
+    assert reply.success, reply.message
+    assert probe.get_params("planner", "behavior")["behavior"][1] == "jump"
+    k = len(probe.apexes)
+    apexes = probe.wait_apexes(k + 5)[k:]
+    assert any(abs(a[1]) < 0.01 for a in apexes[:3]), apexes                  # the jump's top
+    assert probe.get_params("planner", "behavior")["behavior"][1] == "run"
+    assert all(abs(abs(a[1]) - V0) < 1e-3 for a in apexes[-2:]), apexes       # running on
+
+    assert probe.call("/planner/passive").success
+    probe.wait_apexes(len(probe.apexes) + 3)
+    assert probe.get_params("planner", "behavior")["behavior"][1] == "passive"
+
+
+def test_robot_of_the_sim_after_a_reset(probe, sim, planner):
+    """`ros2 param set /sim mass 8.0` + /sim/reset: the planner's 4 kg table does not fit."""
+    if not probe.node.get_publishers_info_by_topic("/slip/robot"):
+        pytest.skip("this sim does not publish /slip/robot")
+    planner()
+    _reset_and_wait_for_a_command(probe)
+    assert probe.set_param("sim", "mass", 8.0).successful
+    try:
+        assert probe.call("/sim/reset").success
+        probe.wait_for(lambda: any(s[0] == 2 and s[1] == "planner: robot" for d in probe.diagnostics for s in d),
+                       20, "an ERROR 'planner: robot'")
+        time.sleep(0.5)                                   # a command on its way before it
+        k_cmd, k_apex = len(probe.commands), len(probe.apexes)
+        probe.wait_apexes(k_apex + 3)
+        assert len(probe.commands) == k_cmd, "the planner commanded the 8 kg robot"
+        errors = [s[2] for d in probe.diagnostics for s in d if s[0] == 2 and s[1] == "planner: robot"]
+        assert "m=8 kg" in errors[-1] and "m=4 kg" in errors[-1], errors[-1]
+        reply = probe.call("/planner/run")
+        assert not reply.success and "robot_mismatch" in reply.message and "m=8 kg" in reply.message
+    finally:
+        assert probe.set_param("sim", "mass", 4.0).successful
+        assert probe.call("/sim/reset").success
+    k = len(probe.commands)
+    probe.wait_for(lambda: len(probe.commands) >= k + 3, 20, "commands again after the reset to 4 kg")
+    assert probe.call("/planner/run").success
+    k = len(probe.apexes)
+    assert all(abs(a[1] - V0) < 1e-3 and abs(a[2] - Z0) < 1e-3 for a in probe.wait_apexes(k + 3)[k + 1:])
+    assert math.isfinite(probe.commands[-1])
