@@ -6,6 +6,12 @@ with 8th-order steps, each a fixed fraction of the stride's local radial period
 1/sqrt(R + 3 L^2/l^4) (L the angular momentum about the foot); liftoff, ground contact,
 the extrema of the leg angle and of the leg length, and the friction-cone crossing are
 located inside their step.
+
+Thrust (per stride, fraction of l0): at the first minimum of the leg length, located
+inside its step like the other events (the step is cut there), the stride's rest length
+becomes 1 + u and the integration goes on from the located state; liftoff is where the
+leg reaches its rest length, at once where it is already longer.  Strides with u = 0 take
+exactly the operations they took without thrust.
 """
 from __future__ import annotations
 
@@ -14,10 +20,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .dynamics import (angular_momentum, apex_after_liftoff, leg_angle, leg_rate,
-                       stance_rhs, touchdown_state)
+                       stance_rhs, thrust_energy_change, touchdown_state)
 from .fixed_step import locate_event, rk_step
 from .outcome import Outcome, UnresolvedStride
-from .robot import check_apex_bounds, check_relative_stiffness
+from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
 from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
@@ -62,6 +68,10 @@ class StrideBatch:
     friction_ratio: np.ndarray
     min_normal_force: np.ndarray
     max_compression: np.ndarray
+    thrust: np.ndarray
+    switch_time: np.ndarray
+    switch_length: np.ndarray
+    energy_change: np.ndarray
     fail_time: np.ndarray
     fail_x: np.ndarray
     fail_y: np.ndarray
@@ -79,11 +89,21 @@ class StrideBatch:
         return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}
 
 
-def _rhs(state, R):
-    return stance_rhs(state, R)
+def _rhs(state, R, Rl):
+    return stance_rhs(state, R, Rl)
 
 
-def _validate(speed, height, angle, R, cof):
+def _length_excess(z, rest):
+    """l - rest: negative in stance, zero at liftoff."""
+    return np.hypot(z[0], z[1]) - rest
+
+
+def _radial(z):
+    """l * dl/dt (the sign of the leg rate)."""
+    return z[0] * z[2] + z[1] * z[3]
+
+
+def _validate(speed, height, angle, R, cof, thrust):
     check_apex_bounds(speed, height)
     bad = ~(np.abs(angle) < np.pi / 2)
     if bad.any():
@@ -94,22 +114,26 @@ def _validate(speed, height, angle, R, cof):
     if bad.any():
         raise ValueError("friction coefficient cof must be non-negative (inf: no check), got "
                          f"{cof[bad].flat[0]!r}")
+    check_thrust(thrust)
 
 
-def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP) -> StrideBatch:
+def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = DEFAULT_STEP) -> StrideBatch:
     """Apex (speed, height) and touchdown angle -> next apex, for arrays of strides.
 
-    speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R and cof are
-    broadcast together; cof = inf skips the friction check.  step sets the integration
-    step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to about 1e-11.
+    speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R, cof and
+    thrust (rest-length change at maximum compression, fraction of l0, |u| <= MAX_THRUST)
+    are broadcast together; cof = inf skips the friction check.  step sets the
+    integration step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to
+    about 1e-11.
     """
-    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle, R, cof)))
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle, R, cof, thrust)))
     shape = arrays[0].shape
-    v0, y0, g0, Rr, mu = (a.ravel().copy() for a in arrays)
-    _validate(v0, y0, g0, Rr, mu)
+    v0, y0, g0, Rr, mu, u = (a.ravel().copy() for a in arrays)
+    _validate(v0, y0, g0, Rr, mu, u)
     n = v0.size
     nan = lambda: np.full(n, np.nan)  # noqa: E731
     out = {f.name: nan() for f in fields(StrideBatch) if f.name != "outcome"}
+    out["thrust"][:] = u
     outcome = np.full(n, Outcome.OK, dtype=np.int8)
 
     t_td, x_td, s = touchdown_state(v0, y0, g0)
@@ -132,7 +156,7 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
 
     live = np.flatnonzero(~stumble & ~unloaded)
     for chunk in np.array_split(live, max(1, -(-live.size // CHUNK))):   # cache-sized pieces
-        _integrate_stance(s[:, chunk], Rr[chunk], mu[chunk], chunk, out, outcome, step)
+        _integrate_stance(s[:, chunk], Rr[chunk], mu[chunk], u[chunk], chunk, out, outcome, step)
 
     # Flight from liftoff to the next apex.
     lifted = np.isfinite(out["stance_time"])
@@ -156,13 +180,15 @@ def stride_batch(speed, height, angle, R, cof=np.inf, step: float = DEFAULT_STEP
     return StrideBatch(outcome=outcome.reshape(shape), **result)
 
 
-def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
+def _integrate_stance(s, R, mu, u, cols, out, outcome, step=DEFAULT_STEP):
     """Integrate the stances of global columns ``cols`` (states s relative to the foot).
 
     Results are written into ``out`` and ``outcome``.  The working set is kept compact:
     columns whose stance has ended are dropped from every per-column array.
     """
-    w = dict(col=cols, st=s.copy(), R=R, mu=mu,
+    w = dict(col=cols, st=s.copy(), R=R, mu=mu, u=u,
+             rest=np.ones(cols.size), Rl=R * 1.0, pend=u != 0.0,
+             sw_t=np.full(cols.size, np.nan), sw_l=np.full(cols.size, np.nan),
              h=np.full(cols.size, float(step)),
              t=np.zeros(cols.size), fric=np.abs(s[0]) / s[1], min_n=np.zeros(cols.size),
              min_l=np.ones(cols.size), cone_t=np.where(np.abs(s[0]) > mu * s[1], 0.0, np.nan),
@@ -172,7 +198,7 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
     for _ in range(MAX_STANCE_STEPS):
         if not w["col"].size:
             break
-        st, Ra = w["st"], w["R"]
+        st, Ra, Rl, rest = w["st"], w["R"], w["Rl"], w["rest"]
         # step: a fraction of the local radial period, 1/sqrt(R + 3 L^2/l^4) (L = l^2 dgamma/dt),
         # so deep compressions and fast swings are resolved as well as the touchdown
         l2 = st[0] ** 2 + st[1] ** 2
@@ -184,15 +210,25 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
             k = int(np.flatnonzero(~(h > 0))[0])
             raise UnresolvedStride(f"stance step {h[k]!r} at t = {w['t'][k]:.6g} (state {st[:, k].tolist()}, "
                                    f"R = {Ra[k]:.6g}) cannot advance the integration")
-        new = rk_step(_rhs, st, h, Ra)
-        g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - 1.0
+        new = rk_step(_rhs, st, h, Ra, Rl)
+        g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - rest
         lift, ground = g_lo >= 0.0, new[1] <= 0.0
         ending = lift | ground
+        switching = None
+        if w["pend"].any():         # thrust pending: does this step pass the leg's turn?
+            p = np.flatnonzero(w["pend"])
+            r0, r1 = _radial(st[:, p]), _radial(new[:, p])
+            turn = (r0 < 0.0) & (r1 >= 0.0)
+            if turn.any():
+                switching = np.zeros(ending.shape, dtype=bool)
+                switching[p[turn]] = True
         lifted = np.zeros(ending.shape, dtype=bool)
+        switched = np.zeros(ending.shape, dtype=bool)
         tau = h
-        if ending.any():
+        events = ending if switching is None else ending | switching
+        if events.any():
             tau = h.copy()
-            e = np.flatnonzero(ending)
+            e = np.flatnonzero(events)
             tl = np.full(e.size, np.inf)
             tg = np.full(e.size, np.inf)
             sl = np.full((4, e.size), np.nan)
@@ -200,21 +236,47 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
             li, gi = np.flatnonzero(lift[e]), np.flatnonzero(ground[e])
             if li.size:
                 c = e[li]
-                t0, s0, g0 = _inside_stance(st[:, c], h[c], Ra[c], w["t"][c] == 0.0)
-                dt, sl[:, li] = locate_event(_rhs, lambda z: np.hypot(z[0], z[1]) - 1.0,
-                                             s0, h[c] - t0, g0, g_lo[c], (Ra[c],))
+                t0, s0, g0 = _inside_stance(st[:, c], h[c], Ra[c], Rl[c], rest[c], w["t"][c] == 0.0)
+                dt, sl[:, li] = locate_event(_rhs, _length_excess, s0, h[c] - t0, g0, g_lo[c],
+                                             (Ra[c], Rl[c]), (rest[c],))
                 tl[li] = t0 + dt
             if gi.size:
                 c = e[gi]
                 tg[gi], sg[:, gi] = locate_event(_rhs, lambda z: z[1], st[:, c], h[c],
-                                                 st[1, c], new[1, c], (Ra[c],))
+                                                 st[1, c], new[1, c], (Ra[c], Rl[c]))
             first = tl <= tg
-            lifted[e] = first
-            tau[e] = np.where(first, tl, tg)
-            new[:, e] = np.where(first, sl, sg)
+            t_end = np.where(first, tl, tg)
+            s_end = np.where(first, sl, sg)
+            if switching is not None:
+                si = np.flatnonzero(switching[e])
+                if si.size:
+                    c = e[si]
+                    ts, ss = locate_event(_rhs, _radial, st[:, c], h[c], _radial(st[:, c]), _radial(new[:, c]),
+                                          (Ra[c], Rl[c]))
+                    sw = ts < t_end[si]
+                    k = si[sw]
+                    t_end[k], s_end[:, k] = ts[sw], ss[:, sw]
+                    first[k] = False
+                    switched[e[k]] = True
+                    ending[e[k]] = False
+            lifted[e] = first & ending[e]
+            tau[e] = t_end
+            new[:, e] = s_end
         _track_step(w, st, new, tau, refine_gamma, refine_leg)
         w["t"] = w["t"] + tau
         w["st"] = new
+        if switched.any():          # the rest length changes at the located maximum compression
+            k = np.flatnonzero(switched)
+            l_min = np.hypot(new[0, k], new[1, k])
+            rest_k = 1.0 + w["u"][k]
+            w["rest"][k] = rest_k
+            w["Rl"][k] = w["R"][k] * rest_k
+            w["pend"][k] = False
+            w["sw_t"][k] = w["t"][k]
+            w["sw_l"][k] = l_min
+            at_once = l_min >= rest_k         # already longer than the new rest length: leaves now
+            lifted[k[at_once]] = True
+            ending[k[at_once]] = True
         finished = ending | (w["t"] >= _stride.STANCE_TIME_LIMIT)
         if finished.any():
             _finish(w, finished, lifted[finished], ending[finished], out, outcome)
@@ -227,8 +289,8 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
                                    f"{_stride.STANCE_TIME_LIMIT:g})")
 
     for pending, event, key in ((refine_gamma, angular_momentum, "gamma"), (refine_leg, leg_rate, "leg")):
-        for col, st, tau, g0, g1, Ra in pending:
-            _, se = locate_event(_rhs, event, st, tau, g0, g1, (Ra,))
+        for col, st, tau, g0, g1, Ra, Rl in pending:
+            _, se = locate_event(_rhs, event, st, tau, g0, g1, (Ra, Rl))
             if key == "gamma":
                 out["friction_ratio"][col] = np.maximum(out["friction_ratio"][col], np.abs(se[0]) / se[1])
             else:
@@ -236,23 +298,23 @@ def _integrate_stance(s, R, mu, cols, out, outcome, step=DEFAULT_STEP):
                                                          1.0 - np.hypot(se[0], se[1]))
 
 
-def _inside_stance(st, h, R, at_touchdown, max_halvings: int = 60):
+def _inside_stance(st, h, R, Rl, rest, at_touchdown, max_halvings: int = 60):
     """Where to start locating liftoff inside a step of length h from states st.
 
-    Returns (t0, s0, g0): time into the step, state there and l - 1 there.  That is the
-    step's start, except for a step that starts at touchdown, where l - 1 = 0 is a
+    Returns (t0, s0, g0): time into the step, state there and l - rest there.  That is
+    the step's start, except for a step that starts at touchdown, where l - 1 = 0 is a
     trivial root the bracketing would converge to: there the first of h/2, h/4, ... that
     is still clearly inside stance (l - 1 below rounding) is used.
     """
     t0 = np.zeros(h.shape)
     s0 = st.copy()
-    g0 = np.minimum(np.hypot(st[0], st[1]) - 1.0, -1e-300)
+    g0 = np.minimum(np.hypot(st[0], st[1]) - rest, -1e-300)
     idx = np.flatnonzero(at_touchdown)
     tau = 0.5 * h[idx]
     for _ in range(max_halvings):
         if idx.size == 0:
             break
-        z = rk_step(_rhs, st[:, idx], tau, R[idx])
+        z = rk_step(_rhs, st[:, idx], tau, R[idx], Rl[idx])
         g = np.hypot(z[0], z[1]) - 1.0
         inside = g < -1e-14
         j = idx[inside]
@@ -263,15 +325,15 @@ def _inside_stance(st, h, R, at_touchdown, max_halvings: int = 60):
 
 def _track_step(w, st, new, tau, refine_gamma, refine_leg):
     """Update the running extrema over one step from ``st`` to ``new`` (length tau)."""
-    Ra, ma = w["R"], w["mu"]
+    Ra, Rl, ma = w["R"], w["Rl"], w["mu"]
     L0, L1 = angular_momentum(st), angular_momentum(new)
     flip = np.flatnonzero(L0 * L1 < 0)
     if flip.size:
-        refine_gamma.append((w["col"][flip], st[:, flip], tau[flip], L0[flip], L1[flip], Ra[flip]))
+        refine_gamma.append((w["col"][flip], st[:, flip], tau[flip], L0[flip], L1[flip], Ra[flip], Rl[flip]))
     r0, r1 = leg_rate(st), leg_rate(new)
     turn = np.flatnonzero((r0 < 0) & (r1 >= 0))
     if turn.size:
-        refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn]))
+        refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn], Rl[turn]))
     finite_mu = np.isfinite(ma)
     mu_f = np.where(finite_mu, ma, 0.0)
     c0 = np.abs(st[0]) - mu_f * st[1]
@@ -279,13 +341,13 @@ def _track_step(w, st, new, tau, refine_gamma, refine_leg):
     cross = np.flatnonzero(finite_mu & (c0 <= 0) & (c1 > 0) & np.isnan(w["cone_t"]))
     if cross.size:
         tc, sc = locate_event(_rhs, lambda z, m: np.abs(z[0]) - m * z[1], st[:, cross],
-                              tau[cross], c0[cross], c1[cross], (Ra[cross],), (mu_f[cross],))
+                              tau[cross], c0[cross], c1[cross], (Ra[cross], Rl[cross]), (mu_f[cross],))
         w["cone_t"][cross] = w["t"][cross] + tc
         w["cone_x"][cross], w["cone_y"][cross] = sc[0], sc[1]
     with np.errstate(divide="ignore", invalid="ignore"):
         np.maximum(w["fric"], np.where(new[1] > 0, np.abs(new[0]) / new[1], np.inf), out=w["fric"])
     l_end = np.sqrt(new[0] ** 2 + new[1] ** 2)
-    np.minimum(w["min_n"], Ra * (1.0 - l_end) * new[1] / l_end, out=w["min_n"])
+    np.minimum(w["min_n"], Ra * (w["rest"] - l_end) * new[1] / l_end, out=w["min_n"])
     np.minimum(w["min_l"], l_end, out=w["min_l"])
 
 
@@ -318,6 +380,13 @@ def _finish(w, fin, lifted, ended, out, outcome):
     out["lo_vx"][gk] = end[2, lifted]
     out["lo_vy"][gk] = end[3, lifted]
     out["liftoff_angle"][gk] = leg_angle(end[:, lifted])
+    sw_t, sw_l = w["sw_t"][fin], w["sw_l"][fin]
+    out["switch_time"][g] = sw_t
+    out["switch_length"][g] = sw_l
+    changed = np.isfinite(sw_l[lifted])
+    out["energy_change"][gk] = np.where(
+        changed, thrust_energy_change(w["u"][fin][lifted], np.where(changed, sw_l[lifted], 1.0),
+                                      w["R"][fin][lifted]), 0.0)
     # where the friction cone was first left (used by slipping strides)
     slip = lifted & np.isfinite(w["cone_t"][fin])
     gs = g[slip]

@@ -8,6 +8,9 @@ lengths in l0, time in sqrt(l0/g), velocities in sqrt(g*l0), forces in m*g.
 
 State arrays have shape (4, ...): (px, py, vx, vy).  Every function here is vectorised
 over the trailing axes.
+
+The spring's rest length is l0 (1 here) unless given: a stride with thrust u changes it
+to 1 + u at maximum compression (see stride.py); ``Rl`` below is R times the rest length.
 """
 from __future__ import annotations
 
@@ -17,14 +20,17 @@ import numpy as np
 
 __all__ = [
     "stance_rhs", "stance_rhs_point", "leg_length", "leg_angle", "leg_rate", "angular_momentum",
-    "ground_force", "stance_energy", "touchdown_state", "apex_after_liftoff",
+    "ground_force", "stance_energy", "touchdown_state", "apex_after_liftoff", "thrust_energy_change",
 ]
 
 
-def stance_rhs(state: np.ndarray, R: float | np.ndarray) -> np.ndarray:
-    """Time derivative of the stance state (eq. 21): spring along the leg plus gravity."""
+def stance_rhs(state: np.ndarray, R: float | np.ndarray, Rl: float | np.ndarray | None = None) -> np.ndarray:
+    """Time derivative of the stance state (eq. 21): spring along the leg plus gravity.
+
+    Rl: R times the spring's rest length (default R: rest length 1).
+    """
     px, py = state[0], state[1]
-    s = R / np.sqrt(px * px + py * py) - R     # spring force per unit length of p, R(1-l)/l
+    s = (R if Rl is None else Rl) / np.sqrt(px * px + py * py) - R   # spring force per unit length of p, R(rest-l)/l
     out = np.empty_like(state)
     out[:2] = state[2:]
     np.multiply(s, px, out=out[2])
@@ -33,10 +39,10 @@ def stance_rhs(state: np.ndarray, R: float | np.ndarray) -> np.ndarray:
     return out
 
 
-def stance_rhs_point(t: float, state, R: float) -> np.ndarray:
+def stance_rhs_point(t: float, state, R: float, Rl: float | None = None) -> np.ndarray:
     """stance_rhs for a single state of shape (4,), in the form scipy.integrate.solve_ivp takes."""
     px, py, vx, vy = state
-    s = R / math.sqrt(px * px + py * py) - R
+    s = (R if Rl is None else Rl) / math.sqrt(px * px + py * py) - R
     return np.array((vx, vy, s * px, s * py - 1.0))
 
 
@@ -64,23 +70,39 @@ def angular_momentum(state: np.ndarray) -> np.ndarray:
     return px * vy - py * vx
 
 
-def ground_force(state: np.ndarray, R: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def ground_force(state: np.ndarray, R: float | np.ndarray,
+                 rest: float | np.ndarray = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal and normal ground reaction force on the foot, in units of m*g.
 
     The leg is massless, so the ground force equals the spring force along the leg
     (eqs. 2-3 with the body's equation of motion substituted):
-    F_G = x'' = -R(1-l) sin(gamma),  N_G = y'' + 1 = R(1-l) cos(gamma).
+    F_G = x'' = -R(rest-l) sin(gamma),  N_G = y'' + 1 = R(rest-l) cos(gamma).
     """
     px, py = state[0], state[1]
     l = np.hypot(px, py)
-    s = R * (1.0 / l - 1.0)
+    s = R * (rest / l - 1.0)
     return s * px, s * py
 
 
-def stance_energy(state: np.ndarray, R: float | np.ndarray) -> np.ndarray:
-    """Total energy per unit m*g*l0: height + kinetic + spring."""
+def stance_energy(state: np.ndarray, R: float | np.ndarray, rest: float | np.ndarray = 1.0) -> np.ndarray:
+    """Total energy per unit m*g*l0: height + kinetic + spring (rest length ``rest``)."""
     px, py, vx, vy = state
-    return py + 0.5 * (vx * vx + vy * vy) + 0.5 * R * (1.0 - np.hypot(px, py)) ** 2
+    return py + 0.5 * (vx * vx + vy * vy) + 0.5 * R * (rest - np.hypot(px, py)) ** 2
+
+
+def thrust_energy_change(thrust, min_length, R):
+    """Energy a stride gains from a rest-length change 1 -> 1 + u at maximum compression
+    (leg length l_min there), per unit m*g*l0:
+
+        dE = R/2 [max(0, 1 + u - l_min)^2 - (1 - l_min)^2].
+
+    The spring energy at the switch jumps from R/2 (1 - l_min)^2 to R/2 (1 + u - l_min)^2
+    and the stance after it is conservative up to liftoff at the new rest length.  Where
+    the leg is already longer than its new rest length (u < 0, l_min > 1 + u) the foot
+    leaves the ground at once and the stored spring energy is lost: dE = -R/2 (1 - l_min)^2.
+    """
+    thrust, min_length, R = (np.asarray(a, dtype=float) for a in (thrust, min_length, R))
+    return 0.5 * R * (np.maximum(0.0, 1.0 + thrust - min_length) ** 2 - (1.0 - min_length) ** 2)
 
 
 def touchdown_state(speed, height, angle):

@@ -1,7 +1,7 @@
 """Stride-by-stride SLIP hopper in SI units: the engine behind the simulator node.
 
 ``Hopper`` keeps the absolute horizontal position x (m) and the sim time (s) of the
-apex the hopper is at; ``Hopper.step(angle)`` runs one apex-to-apex stride with
+apex the hopper is at; ``Hopper.step(angle, thrust=u)`` runs one apex-to-apex stride with
 ``stride.stride`` (non-dimensional inside, SI outside) and returns a ``StrideTimeline``:
 the SI event records (start apex, touchdown, liftoff, next apex) and ``sample(times)``,
 the full state at any sim times within the stride.
@@ -11,8 +11,12 @@ rad from the vertical, positive when the foot is ahead of the body (+x).  The le
 massless: in flight it holds its angle at rest length.  Before touchdown it holds the
 commanded touchdown angle (set at the apex the stride starts from); after liftoff it
 keeps the liftoff angle until the next apex, where the next command takes over.
-Forces in N: spring force positive in compression, ground force = force of the ground
-on the foot (horizontal, normal), zero in flight.
+Thrust u (fraction of l0, |u| <= the robot's max_thrust): the spring's rest length
+becomes l0*(1 + u) at maximum compression; the leg lifts off at that length (or at once,
+longer) and holds its liftoff length, like its angle, until the next apex, where it is
+back at l0.  Forces in N: spring force k*(rest length - l), positive in compression,
+with the rest length in force; ground force = force of the ground on the foot
+(horizontal, normal), zero in flight.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from scipy.optimize import brentq
 
 from .dynamics import ground_force
 from .outcome import Outcome
-from .robot import Robot, check_apex, check_touchdown_angle
+from .robot import Robot, check_touchdown_angle
 from .stride import Stride, stride
 
 __all__ = ["FLIGHT", "STANCE", "Event", "Failure", "Samples", "StrideTimeline", "Descent", "Hopper",
@@ -116,6 +120,7 @@ class StrideTimeline:
         self.robot, self.index, self.stride = robot, index, s
         self.t_start, self.x_start = float(t_start), float(x_start)
         self.angle = s.touchdown_angle
+        self.thrust = s.thrust
         l0, ts, vs = robot.leg_length, robot.time_scale, robot.velocity_scale
         self._l0, self._ts, self._vs, self._fs = l0, ts, vs, robot.force_scale
 
@@ -152,6 +157,12 @@ class StrideTimeline:
     @property
     def duration(self) -> float:
         return self.t_end - self.t_start
+
+    @property
+    def energy_change(self) -> float:
+        """Next apex energy - start apex energy (J) from the thrust; 0 at zero thrust; NaN
+        where the stride does not lift off."""
+        return self.stride.energy_change * self._fs * self._l0
 
     @property
     def friction_ratio(self) -> float:
@@ -196,7 +207,7 @@ class StrideTimeline:
         x, y, vx, vy = (np.empty(shape) for _ in range(4))
         angle = np.full(shape, s.touchdown_angle)
         angle_rate, length, rate = np.zeros(shape), np.ones(shape), np.zeros(shape)
-        fx, fz = np.zeros(shape), np.zeros(shape)
+        fx, fz, spring = np.zeros(shape), np.zeros(shape), np.zeros(shape)   # spring: units of m*g
         phase = np.full(shape, FLIGHT, dtype=np.int8)
 
         t_td = s.t_touchdown if math.isfinite(s.t_touchdown) else math.inf
@@ -214,11 +225,13 @@ class StrideTimeline:
                 x[st], y[st], vx[st], vy[st] = px, py, svx, svy
                 rx = px - s.foot_x
                 l = np.hypot(rx, py)
+                rest = s.rest_length(tau[st] - t_td)
                 angle[st] = np.arctan2(-rx, py)
                 angle_rate[st] = (rx * svy - py * svx) / (l * l)
                 length[st], rate[st] = l, (rx * svx + py * svy) / l
-                gx, gz = ground_force(np.stack((rx, py)), s.R)
+                gx, gz = ground_force(np.stack((rx, py)), s.R, rest)
                 fx[st], fz[st] = gx, gz
+                spring[st] = (rest - l) * s.R
                 phase[st] = STANCE
             rise = ~fall & ~st
             if rise.any():
@@ -227,7 +240,8 @@ class StrideTimeline:
                 x[rise], y[rise] = lx + lvx * tr, ly + lvy * tr - 0.5 * tr * tr
                 vx[rise], vy[rise] = lvx, lvy - tr
                 angle[rise] = s.liftoff_angle
-        spring = (1.0 - length) * s.R          # units of m*g
+                if s.thrust != 0.0:         # the leg holds its liftoff length up to the apex
+                    length[rise] = math.hypot(lx - s.foot_x, ly)
         return Samples(t, self.x_start + x * l0, y * l0, vx * vs, vy * vs, phase, angle,
                        angle_rate / ts, length * l0, rate * vs, spring * fs, fx * fs, fz * fs)
 
@@ -280,7 +294,7 @@ class Hopper:
                  time: float = 0.0):
         if not isinstance(robot, Robot):
             raise TypeError(f"robot must be a Robot, got {type(robot).__name__}")
-        check_apex(speed, height)
+        robot.check_apex(speed, height)
         check_touchdown_angle(touchdown_angle, "start touchdown angle")
         if not math.isfinite(time):
             raise ValueError(f"start time must be finite, got {time!r}")
@@ -295,6 +309,7 @@ class Hopper:
         self.x, self.speed, self.height = 0.0, self.start_speed, self.start_height
         self.index = 0
         self.last_angle = self.start_angle
+        self.last_thrust = 0.0
         self.previous: StrideTimeline | None = None
         self.failure: Failure | None = None
 
@@ -316,13 +331,15 @@ class Hopper:
             return self.last_angle
         raise ValueError(f"fallback must be one of {FALLBACKS}, got {rule!r}")
 
-    def preview(self, angle: float) -> StrideTimeline:
-        """The stride from the current apex with this touchdown angle, without advancing."""
+    def preview(self, angle: float, thrust: float = 0.0) -> StrideTimeline:
+        """The stride from the current apex with this touchdown angle (rad) and thrust
+        (fraction of l0, within the robot's max_thrust), without advancing."""
         if self.failure is not None:
             raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it first")
         check_touchdown_angle(angle)
+        self.robot.check_thrust(thrust)
         r, l0, vs = self.robot, self.robot.leg_length, self.robot.velocity_scale
-        s = stride(self.speed / vs, self.height / l0, angle, r.R, r.cof)
+        s = stride(self.speed / vs, self.height / l0, angle, r.R, r.cof, float(thrust))
         return StrideTimeline(r, self.index, self.time, self.x, s)
 
     def descent(self, angle: float) -> Descent:
@@ -330,17 +347,20 @@ class Hopper:
         check_touchdown_angle(angle)
         return Descent(self.robot, self.index, self.time, self.x, self.speed, self.height, angle)
 
-    def step(self, angle: float, timeline: StrideTimeline | None = None) -> StrideTimeline:
-        """Run one stride with touchdown angle ``angle`` (rad) and advance to its next apex.
+    def step(self, angle: float, timeline: StrideTimeline | None = None,
+             thrust: float = 0.0) -> StrideTimeline:
+        """Run one stride with touchdown angle ``angle`` (rad) and thrust ``thrust``
+        (fraction of l0, within the robot's max_thrust) and advance to its next apex.
 
-        ``timeline`` may pass a ``preview(angle)`` of the current apex to skip recomputing.
-        A failed stride leaves the hopper at its failure: ``failure`` is set and further
-        steps raise until ``reset()``.
+        ``timeline`` may pass a ``preview(angle, thrust)`` of the current apex to skip
+        recomputing.  A failed stride leaves the hopper at its failure: ``failure`` is set
+        and further steps raise until ``reset()``.
         """
-        if (timeline is None or timeline.angle != angle or timeline.index != self.index
-                or timeline.t_start != self.time):
-            timeline = self.preview(angle)
+        if (timeline is None or timeline.angle != angle or timeline.thrust != thrust
+                or timeline.index != self.index or timeline.t_start != self.time):
+            timeline = self.preview(angle, thrust)
         self.last_angle = float(angle)
+        self.last_thrust = float(thrust)
         self.index += 1
         if timeline.ok:
             a = timeline.apex
@@ -358,9 +378,9 @@ def fixed_point_angle(robot: Robot, speed: float, height: float, points: int = 4
     The touchdown angle of smallest magnitude whose next apex equals this apex, with
     the foot ahead in the direction of motion; found by scanning the stride map (no
     friction limit) and refining the first sign change with scipy.optimize.brentq.
-    ValueError when there is none.
+    ValueError when there is none or the refinement does not converge.
     """
-    check_apex(speed, height)
+    robot.check_apex(speed, height)
     v, h = speed / robot.velocity_scale, height / robot.leg_length
     sign = 1.0 if v >= 0 else -1.0
     if v == 0.0 and h > 1.0:
@@ -379,7 +399,12 @@ def fixed_point_angle(robot: Robot, speed: float, height: float, points: int = 4
             if fa == 0.0:
                 return sign * float(a)
             if (fa > 0) != (prev_f > 0):
-                root = brentq(f, prev_a, a, xtol=1e-14, rtol=1e-14)
+                try:
+                    root = brentq(f, prev_a, a, xtol=1e-14, rtol=1e-14)
+                except (RuntimeError, ValueError) as exc:
+                    raise ValueError(f"the 1st-order fixed point for apex speed {speed:g} m/s, height "
+                                     f"{height:g} m was not resolved between {math.degrees(prev_a):.6g} and "
+                                     f"{math.degrees(a):.6g} deg: {exc}") from None
                 return sign * float(root)
         prev_a, prev_f = a, fa
     raise ValueError(f"no 1st-order fixed point for apex speed {speed:g} m/s, height {height:g} m "

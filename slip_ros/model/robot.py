@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 __all__ = ["Robot", "PAPER_ROBOT", "check_touchdown_angle", "check_apex", "check_apex_bounds", "check_relative_stiffness",
-           "MAX_APEX_ENERGY", "MAX_SPEED", "MAX_HEIGHT", "MAX_RELATIVE_STIFFNESS"]
+           "check_thrust", "MAX_APEX_ENERGY", "MAX_SPEED", "MAX_HEIGHT", "MAX_RELATIVE_STIFFNESS", "MAX_THRUST",
+           "DEFAULT_MAX_THRUST"]
 
 #: Largest apex energy y + v^2/2 (units of m*g*l0) the stride maps accept.  Energy is
 #: conserved, so every apex a stride reaches stays below it too; it bounds the body's
@@ -28,6 +29,11 @@ MAX_HEIGHT = MAX_APEX_ENERGY
 #: Largest relative stiffness R = k*l0/(m*g): the spring force R*(1/l - 1) is computed
 #: with a rounding error of about 1e-16 R (units of m*g), 1e-10 of the weight here.
 MAX_RELATIVE_STIFFNESS = 1e6
+#: Largest rest-length thrust |u| (fraction of l0) the stride maps accept: the rest length
+#: after maximum compression stays within l0*(1 +- 0.5).
+MAX_THRUST = 0.5
+#: The robots' default actuator limit |u| <= 0.05 (5 % of the leg length).
+DEFAULT_MAX_THRUST = 0.05
 
 
 def _require_positive(name: str, value: float, unit: str) -> None:
@@ -40,7 +46,9 @@ class Robot:
     """A SLIP robot.
 
     mass (kg), stiffness (N/m), leg_length l0 (m), gravity g (m/s^2),
-    cof: Coulomb friction coefficient between toe and ground (dimensionless).
+    cof: Coulomb friction coefficient between toe and ground (dimensionless),
+    max_thrust: actuator limit |u| <= max_thrust of the per-stride rest-length change
+    (fraction of l0) at maximum compression.
     """
 
     mass: float = 4.0
@@ -48,6 +56,7 @@ class Robot:
     leg_length: float = 0.275
     gravity: float = 9.81
     cof: float = 0.7
+    max_thrust: float = DEFAULT_MAX_THRUST
 
     def __post_init__(self) -> None:
         _require_positive("mass", self.mass, "kg")
@@ -56,6 +65,9 @@ class Robot:
         _require_positive("gravity", self.gravity, "m/s^2")
         if not (isinstance(self.cof, (int, float)) and not math.isnan(self.cof) and self.cof >= 0):
             raise ValueError(f"cof must be a non-negative number, got {self.cof!r}")
+        if not (isinstance(self.max_thrust, (int, float)) and 0 <= self.max_thrust <= MAX_THRUST):
+            raise ValueError(f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg length), "
+                             f"got {self.max_thrust!r}")
         r = self.stiffness * self.leg_length / (self.mass * self.gravity)
         if not r <= MAX_RELATIVE_STIFFNESS:
             raise ValueError(f"relative stiffness R = k*l0/(m*g) = {r:.4g} exceeds {MAX_RELATIVE_STIFFNESS:g} "
@@ -117,6 +129,10 @@ class Robot:
             raise ValueError(f"apex {speed!r} m/s, {height!r} m is beyond the range the stride map "
                              f"resolves: {self.apex_limits()}")
 
+    def check_thrust(self, thrust, name: str = "thrust") -> None:
+        """Validate thrusts (scalar or array, fraction of l0) against this robot's max_thrust."""
+        check_thrust(thrust, self.max_thrust, name, "the actuator limit max_thrust")
+
     def describe(self) -> str:
         return (f"m={self.mass:g} kg, k={self.stiffness:g} N/m, l0={self.leg_length:g} m, "
                 f"g={self.gravity:g} m/s^2, CoF={self.cof:g} (R={self.R:.4g})")
@@ -168,3 +184,22 @@ def check_relative_stiffness(R) -> None:
     if bad.any():
         raise ValueError(f"relative stiffness R must be positive and at most {MAX_RELATIVE_STIFFNESS:g}, "
                          f"got {float(R[bad].flat[0])!r}")
+
+
+def check_thrust(thrust, limit: float = MAX_THRUST, name: str = "thrust",
+                 limit_name: str = "the stride maps' limit") -> None:
+    """Validate rest-length thrusts u (scalar or array; fraction of l0): finite, |u| <= limit.
+
+    A thrust beyond the limit is refused with its value and the limit, never clipped.
+    """
+    try:
+        u = np.asarray(thrust, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number (fraction of the leg length), got {thrust!r}") from None
+    bad = ~np.isfinite(u)
+    if bad.any():
+        raise ValueError(f"{name} must be finite (fraction of the leg length), got {float(u[bad].flat[0])!r}")
+    bad = ~(np.abs(u) <= limit)
+    if bad.any():
+        raise ValueError(f"{name} {float(u[bad].flat[0])!r} is beyond {limit_name}: |{name}| <= {limit:g} "
+                         "of the leg length")

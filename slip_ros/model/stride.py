@@ -4,6 +4,13 @@ Flight is ballistic (closed form); stance is integrated with scipy's DOP853 at t
 tolerance, with liftoff (eq. 23), ground contact of the body and the extrema of the leg
 angle located as solver events.  All quantities non-dimensional (see dynamics.py);
 angles in rad from the vertical.  Horizontal positions are measured from the start apex.
+
+Thrust: a stride may take a rest-length change u (fraction of l0).  At maximum leg
+compression (dl/dt crossing 0 upwards, a terminal solver event) the rest length becomes
+1 + u and the stance is continued from the located state; the foot leaves the ground
+when the leg reaches its new rest length, or at once if it is already longer.  In flight
+the leg returns to l0, so every touchdown is at rest length 1.  u = 0 is the
+conservative stride, integrated in one piece exactly as without thrust.
 """
 from __future__ import annotations
 
@@ -14,9 +21,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .dynamics import (apex_after_liftoff, ground_force, leg_angle,
-                       stance_rhs_point, touchdown_state)
+                       stance_rhs_point, thrust_energy_change, touchdown_state)
 from .outcome import Outcome, UnresolvedStride
-from .robot import check_apex, check_apex_bounds, check_relative_stiffness, check_touchdown_angle
+from .robot import check_apex, check_apex_bounds, check_relative_stiffness, check_thrust, check_touchdown_angle
 
 __all__ = ["Stride", "stride", "STANCE_TIME_LIMIT", "RTOL", "ATOL"]
 
@@ -56,6 +63,10 @@ class Stride:
     friction_ratio: float = math.nan     # largest |F_G|/N_G in stance: the CoF the stride needs
     min_normal_force: float = math.nan   # smallest N_G inside stance, units of m*g
     max_compression: float = math.nan    # largest 1 - l
+    thrust: float = 0.0                  # rest-length change u at maximum compression (fraction of l0)
+    switch_time: float = math.nan        # touchdown -> maximum compression, where the rest length changed
+    switch_length: float = math.nan      # leg length l_min there
+    energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0), closed form
     fail_phase: str | None = None
     fail_time: float = math.nan
     fail_state: tuple = _NAN4
@@ -73,6 +84,14 @@ class Stride:
     def duration(self) -> float:
         return self.t_touchdown + self.stance_time + self.t_rise
 
+    def rest_length(self, t_since_touchdown):
+        """The spring's rest length (l0) at times since touchdown: 1, then 1 + thrust from
+        the maximum compression on."""
+        t = np.asarray(t_since_touchdown, dtype=float)
+        if self.thrust == 0.0 or not math.isfinite(self.switch_time):
+            return np.ones(t.shape)
+        return np.where(t > self.switch_time, 1.0 + self.thrust, 1.0)
+
     def stance_state(self, t_since_touchdown):
         """Body state (x, y, vx, vy) at times since touchdown, from the dense stance solution."""
         rel = np.asarray(self.stance_solution(t_since_touchdown))
@@ -80,10 +99,34 @@ class Stride:
         return rel
 
 
-def _events(R: float, cof: float):
-    def liftoff(t, s):
-        # l = 1 at touchdown is a trivial root: keep it out of the first step's bracket
-        return math.hypot(s[0], s[1]) - 1.0 if t > 0.0 else -1.0
+class _StanceSolution:
+    """Dense stance solution of a stride with a rest-length switch at ``t_switch``:
+    ``first`` before it, ``second`` (integrated on from there) after it."""
+
+    def __init__(self, first, second, t_switch: float):
+        self.first, self.second, self.t_switch = first, second, t_switch
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 0:
+            return (self.first if t <= self.t_switch else self.second)(t)
+        out = np.empty((4,) + t.shape)
+        before = t <= self.t_switch
+        if before.any():
+            out[:, before] = self.first(t[before])
+        if (~before).any():
+            out[:, ~before] = self.second(t[~before])
+        return out
+
+
+def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0, turn_terminal: bool = False):
+    if rest == 1.0 and t_start == 0.0:
+        def liftoff(t, s):
+            # l = 1 at touchdown is a trivial root: keep it out of the first step's bracket
+            return math.hypot(s[0], s[1]) - 1.0 if t > 0.0 else -1.0
+    else:
+        def liftoff(t, s):
+            return math.hypot(s[0], s[1]) - rest
     liftoff.terminal, liftoff.direction = True, 1.0
 
     def ground(t, s):
@@ -96,6 +139,7 @@ def _events(R: float, cof: float):
     def leg_turn(t, s):
         return s[0] * s[2] + s[1] * s[3]
     leg_turn.direction = 1.0
+    leg_turn.terminal = turn_terminal
 
     def cone(t, s):
         return abs(s[0]) - cof * s[1]
@@ -104,13 +148,15 @@ def _events(R: float, cof: float):
 
 
 def stride(speed: float, height: float, angle: float, R: float,
-           cof: float = math.inf) -> Stride:
+           cof: float = math.inf, thrust: float = 0.0) -> Stride:
     """Map an apex (speed, height) and touchdown angle to the next apex.
 
     speed: horizontal apex velocity (units sqrt(g*l0), signed); height: apex height (l0);
     angle: touchdown angle from the vertical (rad, in (-pi/2, pi/2), positive = foot
     ahead in the direction of +x); R: relative stiffness; cof: friction coefficient
-    (inf: no friction check).
+    (inf: no friction check); thrust: rest-length change u at maximum compression
+    (fraction of l0, |u| <= MAX_THRUST; a robot's own limit is checked by its
+    ``check_thrust``).
     """
     check_apex(speed, height)
     check_apex_bounds(speed, height)
@@ -118,8 +164,10 @@ def stride(speed: float, height: float, angle: float, R: float,
     check_relative_stiffness(R)
     if not cof >= 0:
         raise ValueError(f"friction coefficient cof must be non-negative (inf: no check), got {cof!r}")
+    check_thrust(thrust)
+    thrust = float(thrust)
     base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
-                touchdown_angle=float(angle))
+                touchdown_angle=float(angle), thrust=thrust)
 
     t_td, x_td, s_td = touchdown_state(speed, height, angle)
     t_td, x_td = float(t_td), float(x_td)
@@ -136,46 +184,71 @@ def stride(speed: float, height: float, angle: float, R: float,
         return Stride(**base, outcome=Outcome.UNLOADED_TOUCHDOWN, fail_phase="touchdown",
                       fail_time=t_td, fail_state=td_abs)
 
-    events = _events(R, cof)
-    sol = solve_ivp(lambda t, s: stance_rhs_point(t, s, R), (0.0, STANCE_TIME_LIMIT), s_td,
-                    method="DOP853", rtol=RTOL, atol=ATOL, events=events, dense_output=True)
-    if sol.status < 0:          # the solver gave up: no outcome can be read from where it stopped
-        raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), touchdown "
-                               f"{angle!r} rad, R = {R!r} failed at t = {sol.t[-1]:.6g}: {sol.message}")
-    t_lift, t_ground, t_ext = sol.t_events[:3]
-    y_ext = sol.y_events[2]
-    end = sol.y[:, -1]
-    t_end = float(sol.t[-1])
+    def integrate(state, t0, rest, turn_terminal):
+        Rl = R * rest
+        sol = solve_ivp(lambda t, s: stance_rhs_point(t, s, R, Rl), (t0, STANCE_TIME_LIMIT), state,
+                        method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
+                        events=_events(R, cof, rest, t0, turn_terminal))
+        if sol.status < 0:      # the solver gave up: no outcome can be read from where it stopped
+            raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), touchdown "
+                                   f"{angle!r} rad, thrust {thrust!r}, R = {R!r} failed at "
+                                   f"t = {sol.t[-1]:.6g}: {sol.message}")
+        return sol
+
+    # pieces: (solution, rest length); with thrust the first ends at maximum compression
+    sol = integrate(s_td, 0.0, 1.0, thrust != 0.0)
+    pieces = [(sol, 1.0)]
+    t_switch = l_switch = math.nan
+    immediate = False
+    if thrust != 0.0 and sol.t_events[3].size and not sol.t_events[1].size:
+        t_switch = float(sol.t[-1])
+        z = sol.y[:, -1]
+        l_switch = math.hypot(z[0], z[1])
+        rest = 1.0 + thrust
+        if l_switch >= rest:            # already longer than the new rest length: leaves at once
+            immediate = True
+        else:
+            pieces.append((integrate(z, t_switch, rest, False), rest))
+    last = pieces[-1][0]
+    end = last.y[:, -1]
+    t_end = float(last.t[-1])
+    t_lift = np.array([t_end]) if immediate else last.t_events[0]
+    ground_events = [(t, y) for p, _ in pieces for t, y in zip(p.t_events[1], p.y_events[1])]
 
     def absolute(s):
         return (float(s[0] + foot_x), float(s[1]), float(s[2]), float(s[3]))
 
     # Friction: the ground force lies along the leg, so |F_G|/N_G = |tan(gamma)|; its
     # largest value over stance is at touchdown, at the end, or at an extremum of gamma.
-    candidates = [s_td, end] + [y for y, t in zip(y_ext, t_ext) if 0 < t < t_end]
+    candidates = [s_td, end] + [y for p, _ in pieces for y, t in zip(p.y_events[2], p.t_events[2])
+                                if 0 < t < t_end]
     gammas = np.abs(leg_angle(np.array(candidates).T))
     friction = float(np.tan(gammas.max()))
-    min_n = float(ground_force(sol.y, R)[1].min())
-    turns = [y for y, t in zip(sol.y_events[3], sol.t_events[3]) if 0 < t < t_end]
-    compression = float(1.0 - min([np.hypot(sol.y[0], sol.y[1]).min(),
-                                    *(math.hypot(y[0], y[1]) for y in turns)]))
-    base.update(friction_ratio=friction, min_normal_force=min_n,
-                max_compression=compression, stance_solution=sol.sol)
+    min_n = float(min(ground_force(p.y, R, rest)[1].min() for p, rest in pieces))
+    turns = [y for p, _ in pieces for y, t in zip(p.y_events[3], p.t_events[3]) if 0 < t < t_end]
+    compression = float(1.0 - min([*(np.hypot(p.y[0], p.y[1]).min() for p, _ in pieces),
+                                   *(math.hypot(y[0], y[1]) for y in turns)]))
+    dense = sol.sol if len(pieces) == 1 else _StanceSolution(sol.sol, last.sol, t_switch)
+    base.update(friction_ratio=friction, min_normal_force=min_n, max_compression=compression,
+                stance_solution=dense, switch_time=t_switch, switch_length=l_switch)
 
-    if t_ground.size:
+    if ground_events:
+        tg, yg = ground_events[0]
         return Stride(**base, outcome=Outcome.FALL, fail_phase="stance",
-                      fail_time=t_td + float(t_ground[0]), fail_state=absolute(sol.y_events[1][0]))
+                      fail_time=t_td + float(tg), fail_state=absolute(yg))
     if not t_lift.size:
         return Stride(**base, outcome=Outcome.NO_LIFTOFF, fail_phase="stance",
                       fail_time=t_td + t_end, fail_state=absolute(end))
 
     lo_abs = absolute(end)
-    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)))
+    energy = 0.0 if thrust == 0.0 else float(thrust_energy_change(thrust, l_switch, R))
+    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)), energy_change=energy)
     if math.isfinite(cof) and friction > cof:
+        cone = [(t, y) for p, _ in pieces for t, y in zip(p.t_events[4], p.y_events[4])]
         if abs(s_td[0]) > cof * s_td[1]:
             where_t, where_s = t_td, td_abs
         else:
-            where_t, where_s = t_td + float(sol.t_events[4][0]), absolute(sol.y_events[4][0])
+            where_t, where_s = t_td + float(cone[0][0]), absolute(cone[0][1])
         return Stride(**base, outcome=Outcome.SLIP, fail_phase="stance",
                       fail_time=where_t, fail_state=where_s)
     if end[3] <= 0.0:
