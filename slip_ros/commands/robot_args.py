@@ -40,11 +40,13 @@ def add_robot_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--leg-length", type=float, default=PAPER_ROBOT.leg_length, help="leg rest length l0, m")
     g.add_argument("--gravity", type=float, default=PAPER_ROBOT.gravity, help="gravity, m/s^2")
     g.add_argument("--cof", type=float, default=PAPER_ROBOT.cof, help="toe-ground friction coefficient")
+    g.add_argument("--max-thrust", type=float, default=PAPER_ROBOT.max_thrust,
+                   help="actuator limit of the per-stride rest-length change, a fraction of the leg length")
 
 
 def robot_from_args(args) -> Robot:
     return Robot(mass=args.mass, stiffness=args.stiffness, leg_length=args.leg_length,
-                 gravity=args.gravity, cof=args.cof)
+                 gravity=args.gravity, cof=args.cof, max_thrust=args.max_thrust)
 
 
 def add_apex_args(p: argparse.ArgumentParser, speed: float = 1.0, height: float = 0.35) -> None:

@@ -11,7 +11,8 @@ _COLUMNS = [("stride", "stride", "{:d}"), ("td angle", "touchdown_angle", "{:+.3
             ("lo angle", "liftoff_angle", "{:+.3f}"), ("stance s", "stance_time", "{:.4f}"),
             ("flight s", "flight_time", "{:.4f}"), ("apex m/s", "apex_speed", "{:+.4f}"),
             ("apex m", "apex_height", "{:.4f}"), ("apex x m", "apex_x", "{:.4f}"),
-            ("CoF need", "friction_ratio", "{:.3f}"), ("outcome", "outcome", "{}")]
+            ("CoF need", "friction_ratio", "{:.3f}"), ("thrust", "thrust", "{:+.4f}"),
+            ("dE J", "energy_change", "{:+.4f}"), ("outcome", "outcome", "{}")]
 
 
 def format_table(records: list[dict]) -> str:
@@ -35,6 +36,9 @@ def main(argv=None, prog="slip-ros simulate") -> int:
                         "(default: the 1st-order fixed point of the start apex)")
     p.add_argument("--policy", choices=["fixed", "mirror"], default="fixed",
                    help="fixed: same angle every stride; mirror: next touchdown = -liftoff angle")
+    p.add_argument("--thrust", type=float, default=0.0,
+                   help="rest-length change at maximum compression every stride, a fraction of the leg "
+                        "length, |thrust| <= --max-thrust (> 0 pumps energy in, < 0 takes it out)")
     p.add_argument("--strides", type=int, default=6, help=f"number of strides, 1 to {MAX_STRIDES}")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     add_robot_args(p)
@@ -46,6 +50,7 @@ def main(argv=None, prog="slip-ros simulate") -> int:
                     "a few ms of integration and about 1 KB of output each")
         if args.angle is not None:
             check_angle("--angle", args.angle)
+        robot.check_thrust(args.thrust, "--thrust")
         angle = args.angle
         if angle is None:
             from ..planning.fixed_points import fixed_point_angles_si
@@ -54,16 +59,16 @@ def main(argv=None, prog="slip-ros simulate") -> int:
                 raise ValueError(f"no 1st-order fixed point at {args.speed} m/s, {args.height} m; "
                                  "give --angle")
             angle = min(angles, key=abs)
-        records = simulate_si(robot, args.speed, args.height, angle, args.policy, args.strides)
+        records = simulate_si(robot, args.speed, args.height, angle, args.policy, args.strides, args.thrust)
     except ValueError as exc:
         return fail(prog, str(exc))
     if args.json:
         print_json({"robot": robot.to_dict(), "relative_stiffness": robot.R,
                     "start": {"speed": args.speed, "height": args.height, "touchdown_angle": angle},
-                    "policy": args.policy, "strides": records})
+                    "policy": args.policy, "thrust": args.thrust, "strides": records})
     else:
         print(f"robot: {robot.describe()}")
         print(f"start apex: {args.speed:g} m/s, {args.height:g} m; first touchdown {angle:.4f} deg; "
-              f"policy {args.policy}")
+              f"policy {args.policy}; thrust {args.thrust:g} l0 every stride")
         print(format_table(records))
     return 0 if records[-1]["outcome"] == "ok" else 1

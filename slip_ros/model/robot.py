@@ -131,7 +131,7 @@ class Robot:
 
     def check_thrust(self, thrust, name: str = "thrust") -> None:
         """Validate thrusts (scalar or array, fraction of l0) against this robot's max_thrust."""
-        check_thrust(thrust, self.max_thrust, name, "the actuator limit max_thrust")
+        check_thrust(thrust, self.max_thrust, name, "the actuator limit max_thrust =")
 
     def describe(self) -> str:
         return (f"m={self.mass:g} kg, k={self.stiffness:g} N/m, l0={self.leg_length:g} m, "
@@ -201,5 +201,5 @@ def check_thrust(thrust, limit: float = MAX_THRUST, name: str = "thrust",
         raise ValueError(f"{name} must be finite (fraction of the leg length), got {float(u[bad].flat[0])!r}")
     bad = ~(np.abs(u) <= limit)
     if bad.any():
-        raise ValueError(f"{name} {float(u[bad].flat[0])!r} is beyond {limit_name}: |{name}| <= {limit:g} "
-                         "of the leg length")
+        raise ValueError(f"{name} {float(u[bad].flat[0])!r} is beyond {limit_name} {limit:g} "
+                         f"(|thrust| at most {limit:g} of the leg length)")

@@ -6,7 +6,9 @@ apex it starts at and the stride before it:
     policy(index, speed, height, previous) -> angle
 
 with index the stride number (0 first), speed and height the non-dimensional apex, and
-previous the preceding ``Stride`` (None for the first).
+previous the preceding ``Stride`` (None for the first).  The thrust of each stride (the
+rest-length change at maximum compression, fraction of l0) is a constant or a callable
+of the same arguments.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import numbers
 from typing import Callable, Iterator, Union
 
 from .outcome import Outcome
-from .robot import Robot, check_touchdown_angle
+from .robot import Robot, check_thrust, check_touchdown_angle
 from .stride import Stride, stride
 
 __all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "iter_strides", "simulate",
@@ -60,20 +62,35 @@ def make_policy(policy: Union[str, Policy], first_angle: float) -> Policy:
 
 def iter_strides(speed: float, height: float, first_angle: float, R: float,
                  policy: Union[str, Policy] = "fixed", strides: int = 10,
-                 cof: float = math.inf) -> Iterator[Stride]:
+                 cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
+                 max_thrust: float | None = None) -> Iterator[Stride]:
     """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
 
     Each stride starts at the apex where the one before ended; positions in each Stride
     are measured from its own start apex.  Only the previous stride is kept, so the
-    memory used does not grow with the number of strides.
+    memory used does not grow with the number of strides.  thrust: a constant or a
+    callable like a policy; max_thrust: the actuator limit it is checked against (default
+    the stride maps' limit).
     """
     if not (isinstance(strides, numbers.Integral) and 1 <= strides <= MAX_STRIDES):
         raise ValueError(f"strides must be an integer from 1 to {MAX_STRIDES}, got {strides!r}")
     choose = make_policy(policy, first_angle)
+
+    def check(u):
+        if max_thrust is None:
+            check_thrust(u)
+        else:
+            check_thrust(u, max_thrust, "thrust", "the actuator limit max_thrust =")
+        return float(u)
+    if callable(thrust):
+        push = lambda *args: check(thrust(*args))   # noqa: E731
+    else:
+        constant = check(thrust)
+        push = lambda *args: constant               # noqa: E731
     previous = None
     for index in range(strides):
         angle = choose(index, speed, height, previous)
-        s = stride(speed, height, angle, R, cof)
+        s = stride(speed, height, angle, R, cof, push(index, speed, height, previous))
         yield s
         if s.outcome is not Outcome.OK:
             return
@@ -82,20 +99,26 @@ def iter_strides(speed: float, height: float, first_angle: float, R: float,
 
 def simulate(speed: float, height: float, first_angle: float, R: float,
              policy: Union[str, Policy] = "fixed", strides: int = 10,
-             cof: float = math.inf) -> list[Stride]:
+             cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
+             max_thrust: float | None = None) -> list[Stride]:
     """iter_strides() as a list (each Stride holds its dense stance solution)."""
-    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof))
+    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust))
 
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
-                policy: Union[str, Policy] = "fixed", strides: int = 10) -> list[dict]:
-    """Strides in SI units: speed (m/s), height (m), angle (deg); returns stride_record()s
-    (the dense stance solutions are not kept)."""
+                policy: Union[str, Policy] = "fixed", strides: int = 10,
+                thrust: Union[float, Policy] = 0.0) -> list[dict]:
+    """Strides in SI units: speed (m/s), height (m), angle (deg), thrust (fraction of l0,
+    within the robot's max_thrust; constant or a policy-like callable of the
+    non-dimensional apex); returns stride_record()s (the dense stance solutions are not
+    kept)."""
     robot.check_apex(speed, height)
+    if not callable(thrust):
+        robot.check_thrust(thrust)
     v, l0 = robot.velocity_scale, robot.leg_length
     records, x0, t0 = [], 0.0, 0.0
     for i, s in enumerate(iter_strides(speed / v, height / l0, math.radians(first_angle_deg), robot.R,
-                                       policy, strides, robot.cof)):
+                                       policy, strides, robot.cof, thrust, robot.max_thrust)):
         records.append(stride_record(s, robot, index=i, x_offset=x0, t_offset=t0))
         if s.ok:
             x0 += s.apex_x * l0
@@ -108,7 +131,8 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
     """One stride in SI units (m, m/s, s, deg, N); NaN fields become None.
 
     apex_* describe the apex the stride ends in; start_* the apex it starts from;
-    x positions are offset by x_offset (m), times by t_offset (s).
+    x positions are offset by x_offset (m), times by t_offset (s); thrust is the
+    rest-length change (fraction of l0) and energy_change the energy it adds (J).
     """
     l0, ts, vs, fs = robot.leg_length, robot.time_scale, robot.velocity_scale, robot.force_scale
 
@@ -133,6 +157,8 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "friction_ratio": fin(s.friction_ratio),
         "max_compression": fin(s.max_compression),
         "min_normal_force": fin(s.min_normal_force, fs),
+        "thrust": s.thrust,
+        "energy_change": fin(s.energy_change, fs * l0),
         "outcome": s.outcome.label,
         "fail_phase": s.fail_phase,
         "fail_time": fin(s.fail_time, ts, t_offset),
