@@ -25,6 +25,7 @@
     fallback: mirror      # mirror | hold
     max_strides: 0        # 0 = unlimited
     on_fault: stop        # stop | reset
+    wait_for_subscribers: 0  # hold the start until /slip/apex has this many subscribers (the launch sets it)
 
     # planner
     table: ""             # "" = the shipped config/paper_robot_table.npz

@@ -3,6 +3,7 @@ commands and parameters, reset, faults, and the standalone process."""
 import math
 import os
 import random
+import signal
 import subprocess
 import sys
 import threading
@@ -386,6 +387,38 @@ def test_default_is_real_time(ctx):
         sim.destroy_node()
 
 
+def test_start_gate_holds_the_start_until_the_subscribers_matched(harness):
+    """wait_for_subscribers=2 with one subscriber: nothing is published; a second
+    subscriber of /slip/apex starts the run, and it gets the run from its first apex."""
+    h = harness({"max_strides": 3, "command_timeout": 0.05, "wait_for_subscribers": 2})
+    h.sim.start()
+    time.sleep(1.0)
+    assert not h.rec.msgs["/clock"] and not h.rec.msgs["/slip/apex"], "published before the gate opened"
+    late = []
+    h.extra_node("late").create_subscription(Odometry, "/slip/apex", late.append, KEEP_ALL)
+    wait_for(h.sim.done.is_set, 20.0, "the run after the second subscriber matched")
+    h.drain()
+    wait_for(lambda: len(late) == 4, 5.0, "4 apexes at the late subscriber")
+    assert [stamp(m) for m in late] == [stamp(m) for m in h.rec.msgs["/slip/apex"]]
+    assert stamp(late[0]) == 0.0 and stamp_clock(h.rec.msgs["/clock"][0]) == 0.0
+    assert not h.rec.statuses("sim: start")
+
+
+def test_start_gate_gives_up_after_its_timeout_with_a_warning(harness):
+    h = harness({"max_strides": 2, "command_timeout": 0.05, "wait_for_subscribers": 5})
+    h.sim._gate.timeout = 0.5             # START_TIMEOUT (30 s) for the test
+    started = time.monotonic()
+    h.run(timeout=20)
+    assert time.monotonic() - started >= 0.5
+    h.drain()
+    warn = h.rec.statuses("sim: start", DiagnosticStatus.WARN)
+    assert len(warn) == 1 and "1 of wait_for_subscribers=5" in warn[0].message, warn
+    values = h.rec.values(warn[0])
+    assert (values["matched"], values["wait_for_subscribers"]) == ("1", "5")
+    assert float(values["waited_s"]) >= 0.5
+    assert len(h.rec.msgs["/slip/apex"]) == 3                    # then ran as usual
+
+
 def test_hold_fallback_and_no_commander(harness):
     h = harness({"max_strides": 3, "command_timeout": 0.05, "fallback": "hold",
                  "touchdown_angle": 0.15})
@@ -543,7 +576,8 @@ def test_standalone_process_falls_back_and_exits(domains):
     try:
         proc = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args",
                                  "-p", "max_strides:=12", "-p", "real_time_factor:=0.0",
-                                 "-p", "command_timeout:=0.25"], env=env,
+                                 "-p", "command_timeout:=0.25", "-p", "wait_for_subscribers:=1"],
+                                env=env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         deadline = time.monotonic() + 60
         while proc.poll() is None and time.monotonic() < deadline:
@@ -556,8 +590,9 @@ def test_standalone_process_falls_back_and_exits(domains):
         warn = listener.statuses("sim: command", DiagnosticStatus.WARN)
         assert warn, out
         assert all(listener.values(s)["fallback"] == "mirror" and "missing" in s.message for s in warn)
-        ok = listener.statuses("sim: stride", DiagnosticStatus.OK)
-        assert len(ok) >= 3 and listener.values(ok[-1])["stride"] == "11"    # ran to the end
+        assert "Traceback" not in out and "Failed to publish" not in out, out
+        ok = listener.statuses("sim: stride", DiagnosticStatus.OK)    # all, from the first
+        assert [listener.values(s)["stride"] for s in ok] == [str(i) for i in range(12)], out
         assert listener.values(warn[-1])["stride"] == "11"
     finally:
         if proc.poll() is None:
@@ -565,6 +600,30 @@ def test_standalone_process_falls_back_and_exits(domains):
         ex.shutdown()
         listener.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.02, 0.2])
+def test_repeated_ctrl_c_stops_cleanly(domains, gap):
+    """SIGINT twice (as under ros2 launch: the terminal's to the group, then launch's):
+    exit 0, no traceback, nothing logged after the shutdown."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domains[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args",
+                             "-p", "real_time_factor:=0.0", "-p", "command_timeout:=0.05"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out = ""
+        time.sleep(3.0)                     # stepping by now
+        for _ in range(2):
+            proc.send_signal(signal.SIGINT)
+            time.sleep(gap)
+        out = proc.communicate(timeout=20)[0]
+        assert proc.returncode == 0, out
+        assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+        assert "Failed to publish log message" not in out, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def test_real_time_low_apex_stumbles_unless_commanded(harness):

@@ -17,7 +17,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
            "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
-           "spin_until", "accept_integer_literals", "split_ros_args"]
+           "spin_until", "ignore_interrupts", "accept_integer_literals", "split_ros_args"]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
@@ -106,6 +106,15 @@ def stop_on_signals(stop: threading.Event) -> None:
     loop can close its work, e.g. a bag, before rclpy shuts down)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.set())
+
+
+def ignore_interrupts() -> None:
+    """From here on Ctrl-C is ignored: call it where a main that stopped on
+    :func:`stop_on_signals` starts closing its node.  Under ``ros2 launch`` SIGINT comes
+    twice (the terminal's to the process group, then launch's own); a second one must
+    not interrupt the shutdown, nor kill the interpreter at its exit, where Python puts
+    the default action back."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def spin_until(node, done: Callable[[], bool], period: float = 0.1) -> None:

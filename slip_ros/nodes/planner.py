@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import threading
 import time
@@ -70,7 +69,8 @@ from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
 from .common import ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters, event_qos, \
-    leg_angle_from_quaternion, leg_quaternion, robot_parameter_error, split_ros_args, stop_on_signals
+    ignore_interrupts, leg_angle_from_quaternion, leg_quaternion, robot_parameter_error, \
+    split_ros_args, stop_on_signals
 
 __all__ = ["Planner", "main"]
 
@@ -419,9 +419,7 @@ def main(args=None, prog=None) -> int:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     finally:
-        # from here on Ctrl-C is ignored (also during the interpreter's exit, where Python
-        # would otherwise put back the default action and die of the signal)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        ignore_interrupts()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -78,30 +78,24 @@ import math
 import os
 import sys
 import threading
-import time
-from collections import deque
-from dataclasses import dataclass
 
-import numpy as np
 import rclpy
 import rclpy.exceptions
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.duration import Duration
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-from ..model.hopper import Hopper, StrideTimeline, fixed_point_angle
+from ..model.hopper import StrideTimeline
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
-from .common import (ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters,
-                     split_ros_args)
-from .sim_pacing import LockstepPacer, use_sim_profile
-from .sim_params import (DESCRIPTORS, DOUBLE_PARAMS, ON_FAULT, ROBOT_NOTE, check_command,
-                         usage, validate_parameter)
-from .sim_stream import StreamPublisher, schedule, set_stamp
+from .common import ROBOT_PARAMS, ignore_interrupts, split_ros_args, stop_on_signals
+from .sim_commands import CommandArbitration
+from .sim_pacing import LockstepPacer, StartGate, use_sim_profile
+from .sim_params import ON_FAULT, SimParameters, check_command, usage
+from .sim_report import diagnostic_array, stride_status
+from .sim_stream import StreamPublisher, schedule
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 
@@ -120,23 +114,9 @@ def _msg_class(name: str, table: dict):
     return _type_class(table[name])
 
 
-def _fmt(value) -> str:
-    """KeyValue text: floats in full (round-trip) precision."""
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    return str(value)
-
-
 def robot_message(robot: Robot) -> str:
     """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof."""
     return json.dumps({name: float(getattr(robot, name)) for name in ROBOT_PARAMS})
-
-
-@dataclass
-class _Command:
-    value: float
-    window: int | None   # apex window it arrived in (None: no window open)
-    wall: float          # time.monotonic() at arrival
 
 
 class _Interrupted(Exception):
@@ -144,7 +124,7 @@ class _Interrupted(Exception):
 
 
 # ----------------------------------------------------------------------------------------
-class SlipSim(Node):
+class SlipSim(SimParameters, CommandArbitration, Node):
     """The simulator node.  Call start() to begin stepping (main() does), stop() to halt,
     close() to stop and destroy.  ``done`` is set when max_strides is reached; ``faulted``
     while halted after a fault (on_fault = stop); ``error`` holds an unexpected exception
@@ -161,31 +141,13 @@ class SlipSim(Node):
         self.faulted = threading.Event()
         self.error: BaseException | None = None
         self._cv = threading.Condition()
-        self._commands: deque[_Command] = deque()
-        self._window: int | None = None          # open command window (apex token)
-        self._window_counter = 0
+        self._init_commands()
         self._stop_request = False
         self._reset_request: dict | None = None  # {"done": Event, "ok": bool, "message": str}
         self._thread: threading.Thread | None = None
         self._closed = False
-        self._fp_cache: dict = {}
-        self._internal_set = False
-        self._angle_auto = False
 
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        declare_robot_parameters(self, ROBOT_NOTE)
-        accept_integer_literals(self, DOUBLE_PARAMS)
-        for name, (default, descriptor) in DESCRIPTORS.items():
-            if name == "touchdown_angle":
-                continue
-            self.declare_parameter(name, default, descriptor)
-        # touchdown_angle defaults to the fixed point of the start apex, computed only when
-        # no override (command line, parameter file, parameter_overrides) gives it.
-        auto = "touchdown_angle" not in self._parameter_overrides
-        default = (self._fixed_point(self._robot_from_params(), self._p("speed"), self._p("height"))
-                   if auto else 0.0)
-        self.declare_parameter("touchdown_angle", default, DESCRIPTORS["touchdown_angle"][1])
-        self._angle_auto = auto
+        self._declare_parameters()
 
         reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -204,6 +166,8 @@ class SlipSim(Node):
         self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
                                               self._on_reset)
 
+        wanted = self._p("wait_for_subscribers")
+        self._gate = StartGate(self._pubs["/slip/apex"], wanted) if wanted > 0 else None
         self._hopper = self._new_hopper(0.0)
         self._stream: StreamPublisher | None = None
         self._new_run()
@@ -215,55 +179,7 @@ class SlipSim(Node):
             f"{self._hopper.start_angle:.6f} rad ({math.degrees(self._hopper.start_angle):.4f} deg"
             f"{', 1st-order fixed point' if self._angle_auto else ''})")
 
-    # -- parameters -----------------------------------------------------------------------
-    def _p(self, name):
-        return self.get_parameter(name).value
-
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        for p in params:
-            if p.name not in DESCRIPTORS and p.name not in ROBOT_PARAMS:
-                continue
-            reason = validate_parameter(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        if any(p.name == "touchdown_angle" for p in params) and not self._internal_set:
-            self._angle_auto = False
-        return SetParametersResult(successful=True)
-
-    def _robot_from_params(self) -> Robot:
-        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS})
-
-    def _fixed_point(self, robot: Robot, speed: float, height: float) -> float:
-        key = (tuple(robot.to_dict().values()), speed, height)
-        if key not in self._fp_cache:
-            try:
-                self._fp_cache[key] = fixed_point_angle(robot, speed, height)
-            except ValueError as exc:
-                raise ValueError(f"{exc}: give the parameter touchdown_angle") from exc
-        return self._fp_cache[key]
-
-    def _new_hopper(self, t: float) -> Hopper:
-        """A hopper from the current robot/start parameters, at sim time t (ValueError if bad)."""
-        robot = self._robot_from_params()
-        speed, height = float(self._p("speed")), float(self._p("height"))
-        if self._angle_auto:
-            angle = self._fixed_point(robot, speed, height)
-            if angle != self._p("touchdown_angle"):
-                self._internal_set = True
-                try:
-                    self.set_parameters([Parameter("touchdown_angle", value=angle)])
-                finally:
-                    self._internal_set = False
-        else:
-            angle = float(self._p("touchdown_angle"))
-        return Hopper(robot, speed, height, angle, time=t)
-
     # -- callbacks (executor threads) -------------------------------------------------------
-    def _on_command(self, msg) -> None:
-        with self._cv:
-            self._commands.append(_Command(float(msg.data), self._window, time.monotonic()))
-            self._cv.notify_all()
-
     def _on_reset(self, request, response):
         ok, message = self.reset(timeout=10.0)
         response.success, response.message = ok, message
@@ -299,8 +215,7 @@ class SlipSim(Node):
             return
         self.stop()
         if rclpy.ok(context=self.context):
-            for pub in self._pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=1.0))
+            LockstepPacer(self._pubs.values(), timeout=1.0).wait()
         self.destroy_node()
 
     def destroy_node(self) -> None:
@@ -408,7 +323,32 @@ class SlipSim(Node):
             self._cv.wait(timeout)
             self._check_control()
 
+    def _open_start_gate(self) -> None:
+        """Hold the start back until the expected subscribers matched (or the gate's timeout)."""
+        gate = self._gate
+        while True:
+            with self._cv:
+                self._check_control()
+                outcome = gate.poll()
+                if outcome is not None:
+                    break
+                self._cv.wait(0.01)
+        self._gate = None
+        if outcome == "matched":
+            self.get_logger().info(f"start: {gate.matched()} subscribers of /slip/apex matched "
+                                   f"after {gate.waited:.2f} s")
+            return
+        message = (f"start: {gate.matched()} of wait_for_subscribers={gate.wanted} subscribers of "
+                   f"/slip/apex matched within {gate.timeout:g} s; starting anyway (what is "
+                   "published before a subscriber matches does not reach it)")
+        self.get_logger().warning(message)
+        self._diagnose("sim: start", DiagnosticStatus.WARN, message,
+                       {"wait_for_subscribers": gate.wanted, "matched": gate.matched(),
+                        "waited_s": gate.waited}, self._hopper.time)
+
     def _iterate(self) -> None:
+        if self._gate is not None:
+            self._open_start_gate()
         hop = self._hopper
         if self.faulted.is_set():
             self._idle(1.0)
@@ -463,142 +403,29 @@ class SlipSim(Node):
                        {"topics": " ".join(topics), "waited_s": waited,
                         "stride": self._hopper.index}, self._hopper.time)
 
-    # -- commands -------------------------------------------------------------------------
-    def _publish_apex(self, open_window: bool) -> None:
-        """Report commands that missed their window, open the next one, publish the apex."""
-        with self._cv:
-            stale = list(self._commands)
-            self._commands.clear()
-            self._window_counter += 1
-            self._window = self._window_counter if open_window else None
-        for c in stale:
-            self._diagnose("sim: command", DiagnosticStatus.WARN, "late command ignored",
-                           {"value": c.value, "stride": self._hopper.index - 1,
-                            "reason": "arrived after the touchdown of the stride it was sent "
-                                      "for had been decided"},
-                           self._hopper.time)
-        self._apex_published = True
-        apex = self._hopper.apex
-        self._stream.clock(apex.time)
-        self._stream.event(apex, orientation=False)
-
-    def _take_commands(self) -> list[_Command]:
-        """Commands of the open window (call with the lock held)."""
-        mine = [c for c in self._commands if c.window == self._window]
-        for c in mine:
-            self._commands.remove(c)
-        return mine
-
-    def _close_window(self) -> None:
-        with self._cv:
-            self._window = None
-
-    def _lockstep_command(self) -> tuple[StrideTimeline, dict]:
-        """Wait up to command_timeout wall s for a valid command; (preview timeline, source
-        info).  A NaN, infinite or out-of-range command is reported and ignored: a valid one
-        later in the window still applies; commands after the applied one are reported."""
-        hop = self._hopper
-        timeout = float(self._p("command_timeout"))
-        deadline = time.monotonic() + timeout
-        applied, refused, extra = None, None, []
-        with self._cv:
-            while applied is None:
-                self._check_control()
-                commands = self._take_commands()
-                for c in commands:
-                    if applied is not None:
-                        extra.append(c)
-                        continue
-                    reason = check_command(c.value)
-                    if reason is None:
-                        applied = c.value
-                    else:
-                        refused = (reason, c.value)
-                        self._diagnose("sim: command", DiagnosticStatus.WARN,
-                                       f"command refused: {reason}",
-                                       {"stride": hop.index, "value": c.value, "reason": reason},
-                                       hop.time)
-                if applied is not None:
-                    break
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    break
-                self._cv.wait(remaining)
-            self._window = None
-        for c in extra:
-            self._diagnose("sim: command", DiagnosticStatus.WARN, "extra command ignored",
-                           {"stride": hop.index, "value": c.value,
-                            "reason": "another command of this apex was applied"}, hop.time)
-        if applied is not None:
-            return hop.preview(applied), self._applied(applied)
-        rule = self._p("fallback")
-        if refused is not None:
-            reason, value = refused
-            return self._fallback(hop, rule, f"{reason} (no valid command within "
-                                             f"command_timeout={timeout:g} s)", value)
-        return self._fallback(hop, rule, f"missing: no command within command_timeout="
-                                         f"{timeout:g} s of the apex", None)
-
-    def _fallback(self, hop: Hopper, rule: str, reason: str, value) -> tuple[StrideTimeline, dict]:
-        angle = hop.fallback_angle(rule)
-        source = {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
-                  "values": {"stride": hop.index, "reason": reason, "fallback": rule,
-                             "applied_angle": angle, "applied_angle_deg": math.degrees(angle)}}
-        if value is not None:
-            source["values"]["value"] = value
-        self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
-        return hop.preview(angle), source
-
-    def _applied(self, value: float) -> dict:
-        source = {"level": DiagnosticStatus.OK, "message": "command applied",
-                  "values": {"stride": self._hopper.index, "applied_angle": value,
-                             "applied_angle_deg": math.degrees(value)}}
-        self._diagnose("sim: command", source["level"], source["message"], source["values"],
-                       self._hopper.time)
-        return source
-
-    def _sim_now(self, rtf: float, wall: float | None = None) -> float:
-        wall0, sim0 = self._anchor
-        return sim0 + ((time.monotonic() if wall is None else wall) - wall0) * rtf
-
-    def _paced_descent(self, rtf: float) -> tuple[StrideTimeline, dict]:
-        """Real-time descent from the apex: commands change the angle until touchdown."""
-        hop = self._hopper
-        if self._anchor is None:
-            self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
-        rule = self._p("fallback")
-        angle, commanded, refused = hop.fallback_angle(rule), False, None
-        descent = hop.descent(angle)
-        while True:
-            if self._play(descent, self._last_clock, descent.t_end, include_end=False,
-                          rtf=rtf, interrupt_on_command=True):
-                break                                     # reached touchdown
-            with self._cv:
-                commands = self._take_commands()
-            for c in commands:
-                t_arrival = max(self._sim_now(rtf, c.wall), hop.time)
-                reason = check_command(c.value)
-                if reason is None:
-                    new = hop.descent(c.value)
-                    t_new = math.inf if new.stumbles else new.touchdown_time
-                    if t_arrival >= t_new:
-                        reason = (f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
-                                  f"time t={t_new:.6f} s")
-                if reason:
-                    refused = (reason, c.value)
-                    self._diagnose("sim: command", DiagnosticStatus.WARN, f"command refused: {reason}",
-                                   {"stride": hop.index, "value": c.value, "reason": reason,
-                                    "angle_in_effect": angle}, t_arrival)
-                    continue
-                angle, commanded = c.value, True
-                descent = hop.descent(angle)
-        self._close_window()
-        if commanded:
-            return hop.preview(angle), self._applied(angle)
-        reason, value = refused if refused else ("missing: no command before touchdown", None)
-        return self._fallback(hop, rule, reason, value)
-
     # -- publishing -------------------------------------------------------------------------
+    def _diagnose(self, name: str, level: bytes, message: str, values: dict, t: float) -> None:
+        """One status on /diagnostics, stamped t s of sim time (not before the last /clock)."""
+        if math.isfinite(self._last_clock):
+            t = max(t, self._last_clock)
+        self._pubs["/diagnostics"].publish(diagnostic_array(name, level, message, values, t))
+
+    def _stride_report(self, tl: StrideTimeline, source: dict) -> None:
+        """OK summary of a stride, or ERROR for a fault (then on_fault)."""
+        level, message, values, t = stride_status(tl, source)
+        if level == DiagnosticStatus.OK:
+            self._diagnose("sim: stride", level, message, values, t)
+            return
+        self.get_logger().error(message)
+        self._fault_diag = ("sim: stride", level, message, values, t)
+        self._diagnose(*self._fault_diag)
+        if self._p("on_fault") == "reset":
+            ok, _ = self._do_reset(keep_count=True)
+            if not ok:
+                self.faulted.set()
+        else:
+            self.faulted.set()
+
     def _publish_robot(self) -> None:
         """The robot in force on /slip/robot (latched), at start and after every reset."""
         msg = _msg_class("/slip/robot", TOPICS)()
@@ -621,70 +448,16 @@ class SlipSim(Node):
         self._check_control()
         return True
 
-    def _wait_until(self, t: float, rtf: float, interrupt_on_command: bool) -> bool:
-        if self._anchor is None:
-            self._anchor = (time.monotonic(), max(self._last_clock, self._hopper.time))
-        wall0, sim0 = self._anchor
-        due = wall0 + (t - sim0) / rtf
-        with self._cv:
-            while True:
-                self._check_control()
-                if interrupt_on_command and any(c.window == self._window for c in self._commands):
-                    return False
-                delay = due - time.monotonic()
-                if delay <= 0:
-                    break
-                self._cv.wait(delay)
-        if delay < -0.25:            # too far behind wall time to catch up: re-anchor
-            self._anchor = (time.monotonic(), t)
-        return True
-
-    def _diagnose(self, name: str, level: bytes, message: str, values: dict, t: float) -> None:
-        array = DiagnosticArray()
-        set_stamp(array.header.stamp, max(t, self._last_clock) if math.isfinite(self._last_clock) else t)
-        array.status = [DiagnosticStatus(level=level, name=name, message=message,
-                                         hardware_id="slip_hopper",
-                                         values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])]
-        self._pubs["/diagnostics"].publish(array)
-
-    def _stride_report(self, tl: StrideTimeline, source: dict) -> None:
-        """OK summary of a stride, or ERROR for a fault (then on_fault)."""
-        r = tl.robot
-        commanded = source["level"] == DiagnosticStatus.OK
-        values = {"stride": tl.index, "touchdown_angle": tl.angle,
-                  "touchdown_angle_deg": math.degrees(tl.angle),
-                  "angle_source": "command" if commanded else source["values"]["fallback"],
-                  "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z}
-        if tl.ok:
-            a = tl.apex
-            energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)
-            values.update(apex_speed=a.vx, apex_height=a.z, apex_x=a.x, apex_time=a.time,
-                          liftoff_angle=tl.liftoff.leg_angle,
-                          stance_time=tl.liftoff.time - tl.touchdown.time,
-                          friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy)
-            self._diagnose("sim: stride", DiagnosticStatus.OK,
-                           f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m", values, a.time)
-            return
-        f = tl.failure
-        values.update(fail_phase=f.phase, fail_time=f.time, fail_x=f.x, fail_z=f.z,
-                      fail_vx=f.vx, fail_vz=f.vz, **f.details)
-        message = f"stride {tl.index} failed: {f.describe()}"
-        self.get_logger().error(message)
-        self._fault_diag = ("sim: stride", DiagnosticStatus.ERROR, message, values, f.time)
-        self._diagnose(*self._fault_diag)
-        if self._p("on_fault") == "reset":
-            ok, _ = self._do_reset(keep_count=True)
-            if not ok:
-                self.faulted.set()
-        else:
-            self.faulted.set()
-
 
 # ----------------------------------------------------------------------------------------
 def main(args=None, prog=None) -> int:
     """Run the sim node until max_strides (exit 0), SIGINT/SIGTERM (0) or an error (1/2)."""
     argv = list(sys.argv) if args is None else [prog or "sim", *args]
     prog = prog or "sim"
+    # Ctrl-C and SIGTERM only end the spin loop; the node then stops, lets its subscribers
+    # acknowledge and is destroyed before rclpy shuts down (nothing logs to a dead context).
+    stop = threading.Event()
+    stop_on_signals(stop)
     rest, error = split_ros_args(argv, prog)
     if error:
         print(error, file=sys.stderr)
@@ -696,29 +469,25 @@ def main(args=None, prog=None) -> int:
         print(f"{prog}: error: unrecognized arguments {rest} (parameters go after --ros-args)",
               file=sys.stderr)
         return 2
-    profile = use_sim_profile(os.environ)
-    rclpy.init(args=argv)
+    profile, warning = use_sim_profile(os.environ)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node, code = None, 0
     try:
         node = SlipSim()
-        node.get_logger().info(profile)
+        (node.get_logger().warning if warning else node.get_logger().info)(profile)
         node.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not node.done.is_set():
+        while rclpy.ok() and not node.done.is_set() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
         code = 1 if node.error is not None else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
-    except RuntimeError:
-        # Ctrl-C / SIGTERM shuts the context down under a callback in progress: rclpy then
-        # fails to take the message it was handed.  Not an error of this node.
-        if rclpy.ok():
-            raise
     except (ValueError, rclpy.exceptions.InvalidParameterValueException) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         code = 2
     finally:
+        ignore_interrupts()
         if node is not None:
             node.close()
         rclpy.try_shutdown()

@@ -20,6 +20,10 @@ Two things make that wait short:
 
 A subscriber that never acknowledges (stopped, vanished without a goodbye) holds a
 stride back at most ``timeout`` seconds; the sim then goes on and reports it.
+
+The start gate (``StartGate``) holds the first /clock and apex back until the expected
+subscribers have matched (the sim's ``wait_for_subscribers``): what is published before
+a subscriber matched never reaches it, reliable or not.
 """
 from __future__ import annotations
 
@@ -30,7 +34,8 @@ from typing import Callable, Iterable
 
 from rclpy.duration import Duration
 
-__all__ = ["PROFILE_FILE", "PROFILE_ENV", "use_sim_profile", "LockstepPacer", "PACE_TIMEOUT"]
+__all__ = ["PROFILE_FILE", "PROFILE_ENV", "use_sim_profile", "LockstepPacer", "PACE_TIMEOUT",
+           "StartGate", "START_TIMEOUT", "START_SETTLE"]
 
 PROFILE_FILE = Path(__file__).resolve().with_name("fastdds_sim.xml")
 #: the variables Fast DDS 2.x reads its default profile file from, and the file it loads
@@ -39,29 +44,31 @@ PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"
 CWD_PROFILE = "DEFAULT_FASTRTPS_PROFILES.xml"
 _FASTRTPS = ("rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
 PACE_TIMEOUT = 2.0      # s of wall time a stride waits at most for the acknowledgements
+START_TIMEOUT = 30.0    # s of wall time the start waits at most for its subscribers
+START_SETTLE = 0.2       # s of wall time the subscribers stay matched before the start
 
 
-def use_sim_profile(environ=os.environ) -> str:
+def use_sim_profile(environ=os.environ, profile: Path = PROFILE_FILE) -> tuple[str, bool]:
     """Point Fast DDS at the sim's profile (call before rclpy.init; Fast DDS reads its
-    profiles once per process).  Returns what was done, for the log.  A profile the
-    user set (either variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working
-    directory) is left alone, and so is any other RMW."""
+    profiles once per process).  Returns what was done, for the log, and whether it is a
+    warning (the profile is missing from the installation).  A profile the user set
+    (either variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working directory) is
+    left alone, and so is any other RMW."""
     rmw = environ.get("RMW_IMPLEMENTATION", "")
     if rmw and rmw not in _FASTRTPS:
-        return f"RMW_IMPLEMENTATION={rmw}: no Fast DDS profile set"
+        return f"RMW_IMPLEMENTATION={rmw}: no Fast DDS profile set", False
     for name in PROFILE_ENV:
         if environ.get(name):
             return (f"Fast DDS profile of {name}={environ[name]} kept: lock-step waits for "
-                    "the acknowledgements at its writers' heartbeat period")
+                    "the acknowledgements at its writers' heartbeat period"), False
     if Path(CWD_PROFILE).is_file():
         return (f"Fast DDS profile ./{CWD_PROFILE} kept: lock-step waits for the "
-                "acknowledgements at its writers' heartbeat period")
-    if not PROFILE_FILE.is_file():
-        return (f"WARNING: {PROFILE_FILE} is missing from the installation: reliable "
-                "subscribers in other processes acknowledge only every 3 s, one stride each "
-                "in lock-step")
-    environ[PROFILE_ENV[0]] = str(PROFILE_FILE)
-    return f"Fast DDS writer profile {PROFILE_FILE} (heartbeat 10 ms)"
+                "acknowledgements at its writers' heartbeat period"), False
+    if not profile.is_file():
+        return (f"{profile} is missing from the installation: reliable subscribers in "
+                "other processes acknowledge only every 3 s, one stride each in lock-step"), True
+    environ[PROFILE_ENV[0]] = str(profile)
+    return f"Fast DDS writer profile {profile} (heartbeat 10 ms)", False
 
 
 class LockstepPacer:
@@ -95,3 +102,37 @@ class LockstepPacer:
             if self.report is not None:
                 self.report(late, waited)
         return not late
+
+
+class StartGate:
+    """Open once ``publisher`` has ``wanted`` matched subscribers, and kept them for
+    ``settle`` s (the subscribers' other endpoints match meanwhile), or once ``timeout``
+    s have passed since the first poll (wall time)."""
+
+    def __init__(self, publisher, wanted: int, timeout: float = START_TIMEOUT,
+                 settle: float = START_SETTLE, clock: Callable[[], float] = time.monotonic):
+        self.publisher, self.wanted = publisher, wanted
+        self.timeout, self.settle, self.clock = timeout, settle, clock
+        self.started: float | None = None
+        self._matched_at: float | None = None
+        self.waited = 0.0
+
+    def matched(self) -> int:
+        return self.publisher.get_subscription_count()
+
+    def poll(self) -> str | None:
+        """None while closed; "matched" or "timeout" when it opens."""
+        now = self.clock()
+        if self.started is None:
+            self.started = now
+        self.waited = now - self.started
+        if self.matched() >= self.wanted:
+            if self._matched_at is None:
+                self._matched_at = now
+            if now - self._matched_at >= self.settle:
+                return "matched"
+        else:
+            self._matched_at = None
+        if self.waited >= self.timeout:
+            return "timeout"
+        return None

@@ -1,5 +1,6 @@
 """The sim node's parameters: descriptors with their defaults, validation beyond the
-descriptors' ranges, the command check and the usage text.
+descriptors' ranges, the command check, the usage text, and the node's parameter
+handling (``SimParameters``: declared, checked, read into a hopper).
 
 Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 param set
 /sim speed 2``): see ``common.accept_integer_literals``.
@@ -8,13 +9,18 @@ from __future__ import annotations
 
 import math
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.parameter import Parameter
 
-from ..model.hopper import FALLBACKS
-from .common import ROBOT_PARAMS, robot_parameter_error
+from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
+from ..model.robot import Robot
+from .common import (ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters,
+                     robot_parameter_error)
+from .sim_pacing import START_TIMEOUT
 
 __all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "check_command",
-           "validate_parameter", "usage"]
+           "validate_parameter", "usage", "SimParameters"]
 
 ON_FAULT = ("stop", "reset")
 HALF_PI = 0.5 * math.pi
@@ -65,6 +71,11 @@ DESCRIPTORS = {
         type=ParameterType.PARAMETER_INTEGER, description="stop stepping after this many "
         "strides since start or reset (0 = unlimited)",
         integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
+    "wait_for_subscribers": (0, ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description="at start: hold the first /clock and "
+        "apex back until /slip/apex has this many matched subscribers (at most "
+        f"{START_TIMEOUT:g} s of wall time, then a warning; 0 = start at once)", read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=1000)])),
     "on_fault": ("stop", ParameterDescriptor(
         type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
         description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
@@ -99,9 +110,9 @@ def validate_parameter(name: str, value) -> str | None:
     elif name == "on_fault":
         if value not in ON_FAULT:
             return f"on_fault must be one of {'|'.join(ON_FAULT)}, got {value!r}"
-    elif name == "max_strides":
+    elif name in ("max_strides", "wait_for_subscribers"):
         if value < 0:
-            return f"max_strides must be >= 0, got {value!r}"
+            return f"{name} must be >= 0, got {value!r}"
     return None
 
 
@@ -114,3 +125,69 @@ def usage(prog: str) -> str:
         shown = "the 1st-order fixed point of the start apex" if default is None else default
         lines.append(f"  {name:<17} (default {shown}) {d.description}")
     return "\n".join(lines)
+
+
+class SimParameters:
+    """The parameter half of :class:`slip_ros.nodes.sim.SlipSim` (a mixin): declaring,
+    checking and reading them, and the hopper they describe."""
+
+    def _declare_parameters(self) -> None:
+        self._fp_cache: dict = {}
+        self._internal_set = False
+        self._angle_auto = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        declare_robot_parameters(self, ROBOT_NOTE)
+        accept_integer_literals(self, DOUBLE_PARAMS)
+        for name, (default, descriptor) in DESCRIPTORS.items():
+            if name == "touchdown_angle":
+                continue
+            self.declare_parameter(name, default, descriptor)
+        # touchdown_angle defaults to the fixed point of the start apex, computed only when
+        # no override (command line, parameter file, parameter_overrides) gives it.
+        auto = "touchdown_angle" not in self._parameter_overrides
+        default = (self._fixed_point(self._robot_from_params(), self._p("speed"), self._p("height"))
+                   if auto else 0.0)
+        self.declare_parameter("touchdown_angle", default, DESCRIPTORS["touchdown_angle"][1])
+        self._angle_auto = auto
+
+    def _p(self, name):
+        return self.get_parameter(name).value
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name not in DESCRIPTORS and p.name not in ROBOT_PARAMS:
+                continue
+            reason = validate_parameter(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        if any(p.name == "touchdown_angle" for p in params) and not self._internal_set:
+            self._angle_auto = False
+        return SetParametersResult(successful=True)
+
+    def _robot_from_params(self) -> Robot:
+        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS})
+
+    def _fixed_point(self, robot: Robot, speed: float, height: float) -> float:
+        key = (tuple(robot.to_dict().values()), speed, height)
+        if key not in self._fp_cache:
+            try:
+                self._fp_cache[key] = fixed_point_angle(robot, speed, height)
+            except ValueError as exc:
+                raise ValueError(f"{exc}: give the parameter touchdown_angle") from exc
+        return self._fp_cache[key]
+
+    def _new_hopper(self, t: float) -> Hopper:
+        """A hopper from the current robot/start parameters, at sim time t (ValueError if bad)."""
+        robot = self._robot_from_params()
+        speed, height = float(self._p("speed")), float(self._p("height"))
+        if self._angle_auto:
+            angle = self._fixed_point(robot, speed, height)
+            if angle != self._p("touchdown_angle"):
+                self._internal_set = True
+                try:
+                    self.set_parameters([Parameter("touchdown_angle", value=angle)])
+                finally:
+                    self._internal_set = False
+        else:
+            angle = float(self._p("touchdown_angle"))
+        return Hopper(robot, speed, height, angle, time=t)

@@ -1,0 +1,57 @@
+"""The sim's reports on /diagnostics: the DiagnosticArray of one status, and the
+per-stride status ("sim: stride": OK summary, or ERROR with the values explaining a
+fault)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from ..model.hopper import StrideTimeline
+from .sim_stream import set_stamp
+
+__all__ = ["HARDWARE_ID", "fmt", "diagnostic_array", "stride_status"]
+
+HARDWARE_ID = "slip_hopper"
+
+
+def fmt(value) -> str:
+    """KeyValue text: floats in full (round-trip) precision."""
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)
+
+
+def diagnostic_array(name: str, level: bytes, message: str, values: dict, t: float) -> DiagnosticArray:
+    """One status, stamped t s of sim time."""
+    array = DiagnosticArray()
+    set_stamp(array.header.stamp, t)
+    array.status = [DiagnosticStatus(level=level, name=name, message=message, hardware_id=HARDWARE_ID,
+                                     values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])]
+    return array
+
+
+def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, float]:
+    """(level, message, values, sim time) of the "sim: stride" status of a stepped stride;
+    ``source`` is the command report of the stride (level OK = commanded, else the
+    fallback's values)."""
+    r = tl.robot
+    commanded = source["level"] == DiagnosticStatus.OK
+    values = {"stride": tl.index, "touchdown_angle": tl.angle,
+              "touchdown_angle_deg": math.degrees(tl.angle),
+              "angle_source": "command" if commanded else source["values"]["fallback"],
+              "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z}
+    if tl.ok:
+        a = tl.apex
+        energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)
+        values.update(apex_speed=a.vx, apex_height=a.z, apex_x=a.x, apex_time=a.time,
+                      liftoff_angle=tl.liftoff.leg_angle,
+                      stance_time=tl.liftoff.time - tl.touchdown.time,
+                      friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy)
+        return (DiagnosticStatus.OK, f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m",
+                values, a.time)
+    f = tl.failure
+    values.update(fail_phase=f.phase, fail_time=f.time, fail_x=f.x, fail_z=f.z,
+                  fail_vx=f.vx, fail_vz=f.vz, **f.details)
+    return DiagnosticStatus.ERROR, f"stride {tl.index} failed: {f.describe()}", values, f.time
