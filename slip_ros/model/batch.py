@@ -195,6 +195,7 @@ def _integrate_stance(s, R, mu, u, cols, out, outcome, step=DEFAULT_STEP):
              cone_x=np.where(np.abs(s[0]) > mu * s[1], s[0], np.nan),
              cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
     refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
+    any_switch = False
     for _ in range(MAX_STANCE_STEPS):
         if not w["col"].size:
             break
@@ -262,10 +263,13 @@ def _integrate_stance(s, R, mu, u, cols, out, outcome, step=DEFAULT_STEP):
             lifted[e] = first & ending[e]
             tau[e] = t_end
             new[:, e] = s_end
-        _track_step(w, st, new, tau, refine_gamma, refine_leg)
+        # the leg turn of a step that ends or starts at the switch is located already
+        known_turn = switched | (w["t"] == w["sw_t"]) if any_switch else None
+        _track_step(w, st, new, tau, refine_gamma, refine_leg, known_turn)
         w["t"] = w["t"] + tau
         w["st"] = new
         if switched.any():          # the rest length changes at the located maximum compression
+            any_switch = True
             k = np.flatnonzero(switched)
             l_min = np.hypot(new[0, k], new[1, k])
             rest_k = 1.0 + w["u"][k]
@@ -323,15 +327,20 @@ def _inside_stance(st, h, R, Rl, rest, at_touchdown, max_halvings: int = 60):
     return t0, s0, g0
 
 
-def _track_step(w, st, new, tau, refine_gamma, refine_leg):
-    """Update the running extrema over one step from ``st`` to ``new`` (length tau)."""
+def _track_step(w, st, new, tau, refine_gamma, refine_leg, known_turn=None):
+    """Update the running extrema over one step from ``st`` to ``new`` (length tau).
+
+    known_turn: columns whose leg turn in this step is located already (at the switch)."""
     Ra, Rl, ma = w["R"], w["Rl"], w["mu"]
     L0, L1 = angular_momentum(st), angular_momentum(new)
     flip = np.flatnonzero(L0 * L1 < 0)
     if flip.size:
         refine_gamma.append((w["col"][flip], st[:, flip], tau[flip], L0[flip], L1[flip], Ra[flip], Rl[flip]))
     r0, r1 = leg_rate(st), leg_rate(new)
-    turn = np.flatnonzero((r0 < 0) & (r1 >= 0))
+    turning = (r0 < 0) & (r1 >= 0)
+    if known_turn is not None:
+        turning &= ~known_turn
+    turn = np.flatnonzero(turning)
     if turn.size:
         refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn], Rl[turn]))
     finite_mu = np.isfinite(ma)
