@@ -1,20 +1,25 @@
 """Sim, planner and recorder as separate processes, with config/slip.yaml.
 
     ros2 launch slip_ros slip.launch.py [params_file:=FILE] [record:=false] [output:=BAG]
-        [real_time_factor:=1.0] [speed:=1.0] [height:=0.35] [state_rate:=200.0]
-        [behavior:=run] [target_speed:=1.5]
+        [real_time_factor:=R] [speed:=V] [height:=H] [state_rate:=HZ] [max_strides:=N]
+        [behavior:=B] [target_speed:=V]
 
 The parameters given as launch arguments are set on top of the parameter file; those
-left out keep the file's values (real_time_factor excepted: 1.0, real time, unless
-given; 0 = as fast as possible, lock-stepped with the planner).
+left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, ...).
 `ros2 launch slip_ros slip.launch.py --show-args` lists the arguments.
+
+The sim holds its first /clock and apex back until the planner and, with record:=true,
+the recorder have subscribed (its parameter wait_for_subscribers), so the bag has the
+run from its first stride.  When the sim exits (max_strides reached, an error) the
+launch shuts down: the planner stops and the recorder closes the bag.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -26,19 +31,21 @@ PARAMETER_ARGUMENTS = {
     "speed": (float, ("sim",), "start apex horizontal speed, m/s"),
     "height": (float, ("sim",), "start apex height, m"),
     "state_rate": (float, ("sim",), "/slip/state, /slip/leg, /slip/ground_force rate, Hz of sim time"),
+    "max_strides": (int, ("sim",), "the sim stops after this many strides (0 = unlimited), "
+                                   "and the launch with it"),
     "behavior": (str, ("planner",), "behaviour at start: run | jump | clear_obstacle | reverse | "
                                     "shuttle | passive | target"),
     "target_speed": (float, ("planner",), "next apex speed for target, m/s (signed)"),
 }
-DEFAULTS = {"real_time_factor": "1.0"}
 
 
 def _typed(name, kind, text):
-    if kind is float:
+    if kind in (float, int):
         try:
-            return float(text)
+            return kind(text)
         except ValueError:
-            raise ValueError(f"launch argument {name}:={text!r} is not a number") from None
+            what = "a number" if kind is float else "an integer"
+            raise ValueError(f"launch argument {name}:={text!r} is not {what}") from None
     return text
 
 
@@ -51,15 +58,23 @@ def _nodes(context):
             for node in nodes:
                 overrides[node][name] = _typed(name, kind, text)
     output = LaunchConfiguration("output").perform(context)
-    return [
-        Node(package="slip_ros", executable="sim", name="sim", output="screen",
-             parameters=[params, overrides["sim"]]),
+    record = IfCondition(LaunchConfiguration("record")).evaluate(context)
+    # the sim starts once the planner (and the recorder) subscribed to /slip/apex
+    overrides["sim"]["wait_for_subscribers"] = 2 if record else 1
+    sim = Node(package="slip_ros", executable="sim", name="sim", output="screen",
+               parameters=[params, overrides["sim"]])
+    nodes = [
+        sim,
         Node(package="slip_ros", executable="planner", name="planner", output="screen",
              parameters=[params, overrides["planner"]]),
-        Node(package="slip_ros", executable="recorder", name="recorder", output="screen",
-             parameters=[params, {"output": output}],
-             condition=IfCondition(LaunchConfiguration("record"))),
+        # the sim's exit ends the launch: the others get SIGINT, the recorder closes its bag
+        RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
+            Shutdown(reason="the sim exited")])),
     ]
+    if record:
+        nodes.append(Node(package="slip_ros", executable="recorder", name="recorder",
+                          output="screen", parameters=[params, {"output": output}]))
+    return nodes
 
 
 def generate_launch_description():
@@ -70,9 +85,8 @@ def generate_launch_description():
         DeclareLaunchArgument("record", default_value="true", description="record an MCAP bag"),
         DeclareLaunchArgument("output", default_value="",
                               description="bag directory ('' = ./slip_YYYY_MM_DD-HH_MM_SS)"),
-        *[DeclareLaunchArgument(name, default_value=DEFAULTS.get(name, ""),
-                                description=f"{text}" + ("" if name in DEFAULTS else
-                                                         " ('' = the parameter file's value)"))
+        *[DeclareLaunchArgument(name, default_value="",
+                                description=f"{text} ('' = the parameter file's value)")
           for name, (_, _, text) in PARAMETER_ARGUMENTS.items()],
         OpaqueFunction(function=_nodes),
     ])

@@ -7,10 +7,21 @@ it under CI=true), one quiet ROS domain for the module.
 import time
 
 import pytest
+import yaml
 
 from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get
 
 LAUNCH = "ros2 launch slip_ros slip.launch.py"
+
+
+#: what the sim publishes: none of it may be missing at the start of a launch's bag
+SIM_TOPICS = ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/leg",
+              "/slip/ground_force", "/slip/markers", "/slip/robot")
+
+
+def sim_missed(report) -> dict:
+    """The sim's topics with messages the recorder reports missed at the start."""
+    return {t: n for t in SIM_TOPICS if (n := report["missed_at_start"].get(t, 0))}
 
 
 def stop_launch(launch, timeout=30.0) -> str:
@@ -45,8 +56,9 @@ def test_launch_real_time_with_arguments(ros_cli, tmp_path):
     assert launch.alive(), launch.output()[-3000:]
     out = stop_launch(launch)
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
-    counts, _ = check_bag(bag, state_rate=100.0)
+    counts, report = check_bag(bag, state_rate=100.0)
     assert counts["/slip/apex"] >= 8, counts          # real time: about 2.8 strides a second
+    assert not sim_missed(report), report    # the start waits for the recorder
 
 
 def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
@@ -66,6 +78,8 @@ def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
     counts, report = check_bag(bag, state_rate=200.0)
     # a stride is 0.36 s of sim time: real time would give about 3 strides a second
     assert counts["/slip/apex"] >= 10 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
+    # the start waits for the recorder: the bag has the sim's run from its first stride
+    assert not sim_missed(report), report
     # a command every stride: those in the bag and those the recorder reports it missed at the start
     commands = counts["/slip/touchdown_angle"] + report["missed_at_start"]["/slip/touchdown_angle"]
     assert commands >= counts["/slip/apex"] - 1, (counts, report)
@@ -93,3 +107,37 @@ def test_launch_bad_argument_one_line(ros_cli, argument):
     assert "Traceback" not in done.stdout, done.stdout
     errors = [line for line in done.stdout.splitlines() if "ERROR" in line]
     assert len(errors) == 1 and argument.split(":=")[1] in errors[0], done.stdout
+
+
+def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tmp_path):
+    """A parameter file's real_time_factor 0 holds without a launch argument; the bag has
+    every stride from the first; the sim's exit at max_strides ends the launch and the
+    recorder closes the bag."""
+    strides = 150
+    config = ros_cli.ws / "install" / "slip_ros" / "share" / "slip_ros" / "config" / "slip.yaml"
+    doc = yaml.safe_load(config.read_text())
+    doc["/**"]["ros__parameters"].update(real_time_factor=0.0, max_strides=strides)
+    params = tmp_path / "lock_step.yaml"
+    params.write_text(yaml.safe_dump(doc))
+    bag = tmp_path / "bag"
+    started = time.monotonic()
+    launch = ros_cli.start(f"{LAUNCH} params_file:={params} output:={bag}", "launch_max_strides")
+    echo_once(ros_cli, "/slip/apex", timeout=40)
+    assert param_get(ros_cli, "/sim", "real_time_factor") == 0.0
+    try:
+        code = launch.popen.wait(timeout=90)      # 150 strides are 54 s of sim time
+    except Exception:
+        launch.stop()
+        raise AssertionError(f"the launch did not end after max_strides:\n{launch.output()[-3000:]}")
+    wall = time.monotonic() - started
+    out = launch.output()
+    assert code == 0, out[-4000:]
+    assert "Traceback" not in out and "process has died" not in out, out[-4000:]
+    assert f"max_strides={strides} reached" in out and "closed bag" in out, out[-4000:]
+    assert not LOSS.search(out), out[-4000:]
+    counts, report = check_bag(bag, state_rate=200.0)
+    assert not sim_missed(report), report
+    assert counts["/slip/apex"] == strides + 1, counts
+    commands = counts["/slip/touchdown_angle"] + report["missed_at_start"]["/slip/touchdown_angle"]
+    assert commands >= strides, (counts, report)
+    print(f"{strides} lock-step strides, launch to end: {wall:.1f} s wall")

@@ -201,3 +201,12 @@ def test_ros2_param_set_integer_literal(ros):
     _wait(future.done, 10.0, "get_parameters")
     msg = future.result().values[0]
     assert msg.type == 3 and msg.double_value == 2.0, msg          # PARAMETER_DOUBLE
+
+
+def test_missing_profile_is_a_warning_and_sets_nothing(tmp_path):
+    from slip_ros.nodes.sim_pacing import PROFILE_FILE, use_sim_profile
+    environ = {}
+    message, warning = use_sim_profile(environ, profile=tmp_path / "fastdds_sim.xml")
+    assert warning and "missing" in message and environ == {}
+    message, warning = use_sim_profile(environ)
+    assert not warning and environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(PROFILE_FILE)

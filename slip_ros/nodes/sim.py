@@ -167,7 +167,7 @@ class SlipSim(SimParameters, CommandArbitration, Node):
                                               self._on_reset)
 
         wanted = self._p("wait_for_subscribers")
-        self._gate = StartGate(self._pubs["/slip/apex"], wanted) if wanted > 0 else None
+        self._gate = StartGate(self, self._pubs["/slip/apex"], wanted) if wanted > 0 else None
         self._hopper = self._new_hopper(0.0)
         self._stream: StreamPublisher | None = None
         self._new_run()

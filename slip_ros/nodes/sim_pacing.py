@@ -105,20 +105,24 @@ class LockstepPacer:
 
 
 class StartGate:
-    """Open once ``publisher`` has ``wanted`` matched subscribers, and kept them for
-    ``settle`` s (the subscribers' other endpoints match meanwhile), or once ``timeout``
-    s have passed since the first poll (wall time)."""
+    """Open once ``publisher`` of ``node`` has ``wanted`` matched subscribers, and kept
+    them for ``settle`` s (the subscribers' other endpoints match meanwhile), or once
+    ``timeout`` s have passed since the first poll (wall time).  Subscribers of hidden
+    nodes (name starting with "_": ``ros2 topic echo``, ``ros2 topic hz``) do not count."""
 
-    def __init__(self, publisher, wanted: int, timeout: float = START_TIMEOUT,
+    def __init__(self, node, publisher, wanted: int, timeout: float = START_TIMEOUT,
                  settle: float = START_SETTLE, clock: Callable[[], float] = time.monotonic):
-        self.publisher, self.wanted = publisher, wanted
+        self.node, self.publisher, self.wanted = node, publisher, wanted
         self.timeout, self.settle, self.clock = timeout, settle, clock
         self.started: float | None = None
         self._matched_at: float | None = None
         self.waited = 0.0
 
     def matched(self) -> int:
-        return self.publisher.get_subscription_count()
+        """Matched subscribers, those of hidden nodes left out."""
+        hidden = sum(info.node_name.startswith("_") for info in
+                     self.node.get_subscriptions_info_by_topic(self.publisher.topic_name))
+        return max(self.publisher.get_subscription_count() - hidden, 0)
 
     def poll(self) -> str | None:
         """None while closed; "matched" or "timeout" when it opens."""
