@@ -158,7 +158,9 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
         _wait(lambda: len(apexes.wall) >= n0 + 3, 3 * 2.0 + 5.0, "strides with a frozen reader")
         assert time.monotonic() - t0 < 3 * 2.0 + 5.0
         _wait(lambda: pacing, 10, "the pacing warning on /diagnostics")
-        assert "did not acknowledge" in pacing[0].message and "/slip/state" in pacing[0].message
+        # the topics whose last samples the reader had not acknowledged when it froze
+        assert "did not acknowledge" in pacing[0].message, pacing[0].message
+        assert any(topic in pacing[0].message for topic in PACED), pacing[0].message
     finally:
         os.killpg(reader.pid, signal.SIGKILL)
         reader.wait()
