@@ -13,6 +13,7 @@
     leg_length: 0.275     # m, rest length l0
     gravity: 9.81         # m/s^2
     cof: 0.7              # toe-ground friction coefficient
+    max_thrust: 0.05      # sim: |thrust| limit of /slip/leg_command, fraction of l0
 
     # sim
     speed: 1.0            # m/s, start apex horizontal speed
@@ -25,7 +26,9 @@
     fallback: mirror      # mirror | hold
     max_strides: 0        # 0 = unlimited
     on_fault: stop        # stop | reset
-    wait_for_subscribers: 0  # hold the start until /slip/apex has this many subscribers (the launch sets it)
+    # sim and planner: hold the start until the subscribers matched (sim: /slip/apex has this
+    # many; planner: /slip/touchdown_angle this many, its other topics one less); the launch sets it
+    wait_for_subscribers: 0
 
     # planner
     table: ""             # "" = the shipped config/paper_robot_table.npz

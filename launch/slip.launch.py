@@ -9,8 +9,9 @@ left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, .
 `ros2 launch slip_ros slip.launch.py --show-args` lists the arguments.
 
 The sim holds its first /clock and apex back until the planner and, with record:=true,
-the recorder have subscribed (its parameter wait_for_subscribers), so the bag has the
-run from its first stride.  When the sim exits (max_strides reached, an error) the
+the recorder have subscribed to /slip/apex, and the planner subscribes to /slip/apex only
+once the sim and the recorder have subscribed to its topics (both nodes' parameter
+wait_for_subscribers), so the bag has every topic from the first stride.  When the sim exits (max_strides reached, an error) the
 launch shuts down: the planner stops and the recorder closes the bag.
 """
 import os
@@ -59,8 +60,10 @@ def _nodes(context):
                 overrides[node][name] = _typed(name, kind, text)
     output = LaunchConfiguration("output").perform(context)
     record = IfCondition(LaunchConfiguration("record")).evaluate(context)
-    # the sim starts once the planner (and the recorder) subscribed to /slip/apex
+    # the sim starts once the planner (and the recorder) subscribed to /slip/apex; the
+    # planner subscribes to it once the sim (and the recorder) subscribed to its topics
     overrides["sim"]["wait_for_subscribers"] = 2 if record else 1
+    overrides["planner"]["wait_for_subscribers"] = 2 if record else 1
     sim = Node(package="slip_ros", executable="sim", name="sim", output="screen",
                parameters=[params, overrides["sim"]])
     nodes = [

@@ -1,7 +1,8 @@
 """The planner as a process of its own (`python -m slip_ros.nodes.planner`) beside the sim
 in another, as `ros2 run` / `ros2 launch` start them, driven over DDS from this process:
 service calls with successes and refusals interleaved, parameters with integer literals,
-the start-up ``behavior``, bad arguments, repeated Ctrl-C, and the sim's robot.
+the start-up ``behavior``, bad arguments, repeated Ctrl-C, the sim's robot, and the start
+gate (``wait_for_subscribers``).
 
 The sim runs in real time here (real_time_factor 1.0), so the pace of the strides does
 not depend on how the subscribers in this process acknowledge.
@@ -19,12 +20,13 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from conftest import quiet_domain_id  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 V0, Z0 = 1.0, 0.35                       # the sim's start apex, m/s and m
@@ -217,6 +219,7 @@ def _reset_and_wait_for_a_command(probe, timeout=30.0):
     (["--ros-args", "--bogus"], ["unknown ROS arguments", "--bogus"]),
     (["--ros-args", "-p", "behavior:=fly"], ["'fly'", "run, jump, clear_obstacle, reverse, shuttle, passive, target"]),
     (["--ros-args", "-p", "target_speed:=fast"], ["target_speed", "'fast'"]),
+    (["--ros-args", "-p", "wait_for_subscribers:=-1"], ["wait_for_subscribers", "-1", "range"]),
 ])
 def test_bad_start_arguments_are_one_line_and_exit_2(tmp_path, args, words):
     proc = Process(tmp_path, "planner", *args)
@@ -335,3 +338,99 @@ def test_robot_of_the_sim_after_a_reset(probe, sim, planner):
     k = len(probe.apexes)
     assert all(abs(a[1] - V0) < 1e-3 and abs(a[2] - Z0) < 1e-3 for a in probe.wait_apexes(k + 3)[k + 1:])
     assert math.isfinite(probe.commands[-1])
+
+
+# ------------------------------------------------------------------ the start gate
+PLANNER_TOPICS = {"/slip/touchdown_angle": Float64, "/slip/prediction": Odometry, "/slip/behavior": String}
+
+
+@pytest.fixture
+def own_domain(monkeypatch):
+    """A quiet ROS domain of its own (no sim, no probe): a context in it, and the
+    environment processes started from the test inherit."""
+    module_domain = os.environ["ROS_DOMAIN_ID"]
+    while (domain := str(quiet_domain_id(1, 100))) == module_domain:
+        pass
+    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(domain))
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def _wait(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f"no {what} within {timeout} s"
+        time.sleep(0.05)
+
+
+def _planner_subscribes_apex(node) -> bool:
+    return any(i.node_name == "planner" for i in node.get_subscriptions_info_by_topic("/slip/apex"))
+
+
+def test_start_gate_subscribes_to_the_apex_once_sim_and_recorder_subscribed(tmp_path, own_domain):
+    """wait_for_subscribers 2 (as the launch with the recorder): /slip/apex only once
+    /slip/touchdown_angle has 2 subscribers and /slip/prediction, /slip/behavior 1; a
+    hidden node's (``ros2 topic echo``) do not count."""
+    nodes = [rclpy.create_node(name, context=own_domain) for name in ("_echo", "fake_sim", "fake_recorder")]
+    echo, fake_sim, fake_recorder = nodes
+    try:
+        for topic, kind in PLANNER_TOPICS.items():
+            echo.create_subscription(kind, topic, lambda msg: None, 10)
+        command = fake_sim.create_subscription(Float64, "/slip/touchdown_angle", lambda msg: None, 10)
+        proc = Process(tmp_path, "planner", "--ros-args", "-p", "wait_for_subscribers:=2")
+        try:
+            proc.wait_output("[planner]: table ")
+            assert proc.popen.poll() is None, proc.output()
+            # the planner's publishers matched both, and it did not subscribe
+            _wait(lambda: command.get_publisher_count() == 1, 30, "planner publisher matched")
+            time.sleep(2.0)               # the gate polls every 0.05 s and settles 0.2 s
+            assert not _planner_subscribes_apex(fake_sim), proc.output()
+            assert "start:" not in proc.output()
+            for topic, kind in PLANNER_TOPICS.items():
+                fake_recorder.create_subscription(kind, topic, lambda msg: None, 10)
+            _wait(lambda: _planner_subscribes_apex(fake_sim), 30, "planner subscription to /slip/apex")
+            out = proc.output()
+            assert "start: subscribers matched" in out and "/slip/touchdown_angle 2 of 2" in out, out
+            assert "/slip/prediction 1 of 1" in out and "/slip/behavior 1 of 1" in out, out
+        finally:
+            code = proc.stop()
+        out = proc.output()
+        assert code == 0 and "Traceback" not in out, out
+    finally:
+        for node in nodes:
+            node.destroy_node()
+
+
+def test_start_gate_timeout_warns_and_subscribes_anyway(own_domain):
+    from slip_ros.nodes.planner import Planner
+    planner = Planner(context=own_domain, parameter_overrides=[Parameter("wait_for_subscribers", value=3)])
+    observer = rclpy.create_node("gate_observer", context=own_domain)
+    warnings = []
+    observer.create_subscription(DiagnosticArray, "/diagnostics", lambda m: warnings.extend(
+        s for s in m.status if s.name == "planner: start" and s.level == DiagnosticStatus.WARN), 10)
+    observer.create_subscription(Float64, "/slip/touchdown_angle", lambda msg: None, 10)
+    executor = SingleThreadedExecutor(context=own_domain)
+    executor.add_node(planner)
+    executor.add_node(observer)
+    try:
+        assert planner.get_parameter("wait_for_subscribers").value == 3
+        planner._gate.timeout = 1.0       # START_TIMEOUT (30 s) for the test
+        started = time.monotonic()
+        while not warnings and time.monotonic() - started < 20:
+            if time.monotonic() - started < 0.8:
+                assert "/slip/apex" not in [s.topic_name for s in planner.subscriptions]
+            executor.spin_once(timeout_sec=0.05)
+        assert len(warnings) == 1, "no WARN 'planner: start' within 20 s"
+        assert time.monotonic() - started >= 1.0
+        message = warnings[0].message
+        assert "wait_for_subscribers=3" in message and "/slip/touchdown_angle 1 of 3" in message, message
+        assert "/slip/prediction 0 of 2" in message, message
+        values = {kv.key: kv.value for kv in warnings[0].values}
+        assert (values["wait_for_subscribers"], values["/slip/touchdown_angle"]) == ("3", "1"), values
+        assert "/slip/apex" in [s.topic_name for s in planner.subscriptions]
+    finally:
+        executor.shutdown()
+        planner.destroy_node()
+        observer.destroy_node()

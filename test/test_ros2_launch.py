@@ -14,14 +14,11 @@ from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get
 LAUNCH = "ros2 launch slip_ros slip.launch.py"
 
 
-#: what the sim publishes: none of it may be missing at the start of a launch's bag
-SIM_TOPICS = ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/leg",
-              "/slip/ground_force", "/slip/markers", "/slip/robot")
-
-
-def sim_missed(report) -> dict:
-    """The sim's topics with messages the recorder reports missed at the start."""
-    return {t: n for t in SIM_TOPICS if (n := report["missed_at_start"].get(t, 0))}
+def missed(report) -> dict:
+    """The topics with messages the recorder reports missed at the start: none, the sim's
+    and the planner's alike (the sim waits for the planner and the recorder to subscribe
+    to /slip/apex, the planner for the sim and the recorder to subscribe to its topics)."""
+    return {t: n for t, n in report["missed_at_start"].items() if n}
 
 
 def stop_launch(launch, timeout=30.0) -> str:
@@ -58,7 +55,7 @@ def test_launch_real_time_with_arguments(ros_cli, tmp_path):
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
     counts, report = check_bag(bag, state_rate=100.0)
     assert counts["/slip/apex"] >= 8, counts          # real time: about 2.8 strides a second
-    assert not sim_missed(report), report    # the start waits for the recorder
+    assert not missed(report), report       # the start waits for the recorder
 
 
 def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
@@ -78,11 +75,10 @@ def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
     counts, report = check_bag(bag, state_rate=200.0)
     # a stride is 0.36 s of sim time: real time would give about 3 strides a second
     assert counts["/slip/apex"] >= 10 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
-    # the start waits for the recorder: the bag has the sim's run from its first stride
-    assert not sim_missed(report), report
-    # a command every stride: those in the bag and those the recorder reports it missed at the start
-    commands = counts["/slip/touchdown_angle"] + report["missed_at_start"]["/slip/touchdown_angle"]
-    assert commands >= counts["/slip/apex"] - 1, (counts, report)
+    # the start waits for the recorder: the bag has every topic from the first stride,
+    # a command every stride
+    assert not missed(report), report
+    assert counts["/slip/touchdown_angle"] >= counts["/slip/apex"] - 1, (counts, report)
 
 
 def test_launch_without_recorder(ros_cli, tmp_path):
@@ -136,8 +132,7 @@ def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tm
     assert f"max_strides={strides} reached" in out and "closed bag" in out, out[-4000:]
     assert not LOSS.search(out), out[-4000:]
     counts, report = check_bag(bag, state_rate=200.0)
-    assert not sim_missed(report), report
+    assert not missed(report), report
     assert counts["/slip/apex"] == strides + 1, counts
-    commands = counts["/slip/touchdown_angle"] + report["missed_at_start"]["/slip/touchdown_angle"]
-    assert commands >= strides, (counts, report)
+    assert counts["/slip/touchdown_angle"] >= strides, (counts, report)
     print(f"{strides} lock-step strides, launch to end: {wall:.1f} s wall")

@@ -1,11 +1,13 @@
-"""What the nodes share: robot parameters, QoS, the leg-angle quaternion convention and
-the stop-on-signal main loop of the nodes that close their work before rclpy shuts down."""
+"""What the nodes share: robot parameters, QoS, the leg-angle quaternion convention, the
+start gate (hold a node's start until its subscribers matched) and the stop-on-signal
+main loop of the nodes that close their work before rclpy shuts down."""
 from __future__ import annotations
 
 import math
 import signal
 import threading
-from typing import Callable
+import time
+from typing import Callable, Mapping
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -17,12 +19,15 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
            "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
-           "spin_until", "ignore_interrupts", "accept_integer_literals", "split_ros_args"]
+           "spin_until", "ignore_interrupts", "accept_integer_literals", "split_ros_args",
+           "StartGate", "START_TIMEOUT", "START_SETTLE"]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
 ROBOT_DEFAULTS = {"mass": (4.0, "kg"), "stiffness": (12000.0, "N/m"), "leg_length": (0.275, "m"),
                   "gravity": (9.81, "m/s^2"), "cof": (0.7, "")}
+START_TIMEOUT = 30.0    # s of wall time a start waits at most for its subscribers
+START_SETTLE = 0.2      # s of wall time the subscribers stay matched before the start
 _UPPER = {"mass": 1e4, "stiffness": 1e9, "leg_length": 100.0, "gravity": 1000.0, "cof": 1e6}
 
 
@@ -124,3 +129,50 @@ def spin_until(node, done: Callable[[], bool], period: float = 0.1) -> None:
             rclpy.spin_once(node, timeout_sec=period)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+
+
+class StartGate:
+    """Open once every publisher in ``wanted`` (publisher -> count) of ``node`` has that
+    many matched subscribers, and kept them for ``settle`` s (the subscribers' other
+    endpoints match meanwhile), or once ``timeout`` s have passed since the first poll
+    (wall time).  Subscribers of hidden nodes (name starting with "_": ``ros2 topic
+    echo``, ``ros2 topic hz``) do not count.
+
+    What a publisher sends before a subscriber matched never reaches it, reliable or
+    not: the sim holds its first /clock and apex back with one, the planner its
+    subscription to /slip/apex."""
+
+    def __init__(self, node, wanted: Mapping, timeout: float = START_TIMEOUT,
+                 settle: float = START_SETTLE, clock: Callable[[], float] = time.monotonic):
+        self.node, self.wanted = node, dict(wanted)
+        self.timeout, self.settle, self.clock = timeout, settle, clock
+        self.started: float | None = None
+        self._matched_at: float | None = None
+        self.waited = 0.0
+
+    def matched(self, publisher) -> int:
+        """Matched subscribers of ``publisher``, those of hidden nodes left out."""
+        hidden = sum(info.node_name.startswith("_") for info in
+                     self.node.get_subscriptions_info_by_topic(publisher.topic_name))
+        return max(publisher.get_subscription_count() - hidden, 0)
+
+    def describe(self) -> str:
+        """Matched of wanted, topic by topic: '/slip/apex 1 of 2, ...'."""
+        return ", ".join(f"{pub.topic_name} {self.matched(pub)} of {n}" for pub, n in self.wanted.items())
+
+    def poll(self) -> str | None:
+        """None while closed; "matched" or "timeout" when it opens."""
+        now = self.clock()
+        if self.started is None:
+            self.started = now
+        self.waited = now - self.started
+        if all(self.matched(pub) >= n for pub, n in self.wanted.items()):
+            if self._matched_at is None:
+                self._matched_at = now
+            if now - self._matched_at >= self.settle:
+                return "matched"
+        else:
+            self._matched_at = None
+        if self.waited >= self.timeout:
+            return "timeout"
+        return None

@@ -35,6 +35,15 @@ every request with that reason (``robot_mismatch``); a sequence under way is aba
 When the sim's robot matches again (another reset), it commands again from the next
 apex.  Without any /slip/robot message (a replay of an older bag) it commands as usual.
 
+The start.  With ``wait_for_subscribers`` N > 0 (integer, read-only; 0 = at once) the
+planner subscribes to /slip/apex only once /slip/touchdown_angle has N matched
+subscribers and /slip/prediction and /slip/behavior have N - 1 (the sim subscribes to
+the command only, a recorder to every planner topic); subscribers of hidden nodes
+(``ros2 topic echo``) do not count.  The sim's own start gate counts the subscribers of
+/slip/apex, so it starts only after whoever records the planner has matched it.  After
+30 s of wall time the planner warns (log and /diagnostics "planner: start") and
+subscribes anyway.
+
 The planner plans one stride ahead: after each command it predicts the next apex from
 the apex as it arrived (with the scalar stride map the sim integrates) and computes that
 apex's command, so at the apex it only checks the apex against the prediction and
@@ -53,7 +62,9 @@ import rclpy
 import rclpy.utilities
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, \
+    SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -68,7 +79,7 @@ from ..planning.behaviors import SEQUENCES, Command, SequencerState, busy_reason
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
-from .common import ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters, event_qos, \
+from .common import ROBOT_PARAMS, START_TIMEOUT, StartGate, accept_integer_literals, declare_robot_parameters, event_qos, \
     ignore_interrupts, leg_angle_from_quaternion, leg_quaternion, robot_parameter_error, \
     split_ros_args, stop_on_signals
 
@@ -100,6 +111,13 @@ class Planner(Node):
         self.declare_parameter("target_speed", 1.5, ParameterDescriptor(
             type=ParameterType.PARAMETER_DOUBLE, description="next apex speed for target, m/s (signed)",
             floating_point_range=[FloatingPointRange(from_value=-100.0, to_value=100.0)]))
+        self.declare_parameter("wait_for_subscribers", 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has this "
+                        "many matched subscribers and /slip/prediction, /slip/behavior this many "
+                        f"minus one (at most {START_TIMEOUT:g} s of wall time, then a warning; "
+                        "0 = at once)",
+            integer_range=[IntegerRange(from_value=0, to_value=1000)]))
         start = self.get_parameter("behavior").value
         if start not in BEHAVIORS:
             raise ValueError(f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}")
@@ -134,13 +152,47 @@ class Planner(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", event_qos())
         # created first: when the robot and an apex wait together, the robot is taken first
         self.create_subscription(String, "/slip/robot", self._on_robot, latched)
-        self.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
         self.create_subscription(Odometry, "/slip/liftoff", self._on_liftoff, event_qos())
+        wanted = self.get_parameter("wait_for_subscribers").value
+        self._gate = None
+        if wanted > 0:
+            self._gate = StartGate(self, {self._angle_pub: wanted, self._prediction_pub: wanted - 1,
+                                          self._behavior_pub: wanted - 1})
+            # wall time: /clock may not run before the sim starts
+            self._gate_timer = self.create_timer(0.05, self._poll_start_gate,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._subscribe_apex()
         for name in BEHAVIORS:
             self.create_service(Trigger, f"/planner/{name}",
                                 lambda req, res, name=name: self._on_service(name, res))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_behavior(start)
+
+    # --- the start ---------------------------------------------------------------------
+    def _subscribe_apex(self) -> None:
+        self.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
+
+    def _poll_start_gate(self) -> None:
+        gate = self._gate
+        outcome = gate.poll()
+        if outcome is None:
+            return
+        self.destroy_timer(self._gate_timer)
+        self._gate = None
+        if outcome == "matched":
+            self.get_logger().info(f"start: subscribers matched after {gate.waited:.2f} s "
+                                   f"({gate.describe()}); subscribing to /slip/apex")
+        else:
+            message = (f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
+                       f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to /slip/apex "
+                       "anyway (what is published before a subscriber matches does not reach it)")
+            self.get_logger().warning(message)
+            self._diagnose(DiagnosticStatus.WARN, "planner: start", message,
+                           {"wait_for_subscribers": str(gate.wanted[self._angle_pub]),
+                            **{pub.topic_name: str(gate.matched(pub)) for pub in gate.wanted},
+                            "waited_s": f"{gate.waited:.3f}"})
+        self._subscribe_apex()
 
     def _new_state(self, behavior: str) -> SequencerState:
         return SequencerState(behavior, obstacle_height=self.get_parameter("obstacle_height").value,
@@ -221,8 +273,9 @@ class Planner(Node):
         table = self.table.robot
         try:
             values = json.loads(text)
-            if not isinstance(values, dict) or set(values) != set(ROBOT_PARAMS):
-                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)}")
+            # max_thrust (the sim's actuator limit) may come along: the table has no thrust axis
+            if not isinstance(values, dict) or not set(ROBOT_PARAMS) <= set(values) <= {*ROBOT_PARAMS, "max_thrust"}:
+                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)} (and max_thrust)")
             sim = Robot(**{k: float(values[k]) for k in ROBOT_PARAMS})
         except (ValueError, TypeError) as exc:
             return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "

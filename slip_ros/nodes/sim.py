@@ -46,7 +46,9 @@ topic                    type                         content
                                                       ERROR fault with the explaining values
 =======================  ===========================  =======================================
 
-Subscribes /slip/touchdown_angle (std_msgs/Float64, rad).  A command belongs to the stride
+Subscribes /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and /slip/leg_command
+(sensor_msgs/JointState: positions of leg_angle, rad, and leg_length, m = l0*(1 + thrust),
+|thrust| <= max_thrust; see nodes.sim_commands).  A command belongs to the stride
 whose apex was published last before it arrived.  Service /sim/reset (std_srvs/Trigger):
 back to the start apex at x = 0, robot and start parameters re-read; sim time goes on
 (the restart takes the next state tick), so /clock stays strictly increasing.
@@ -90,9 +92,9 @@ from rclpy.signals import SignalHandlerOptions
 from ..model.hopper import StrideTimeline
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
-from .common import ROBOT_PARAMS, ignore_interrupts, split_ros_args, stop_on_signals
+from .common import ROBOT_PARAMS, StartGate, ignore_interrupts, split_ros_args, stop_on_signals
 from .sim_commands import CommandArbitration
-from .sim_pacing import LockstepPacer, StartGate, use_sim_profile
+from .sim_pacing import LockstepPacer, use_sim_profile
 from .sim_params import ON_FAULT, SimParameters, check_command, usage
 from .sim_report import diagnostic_array, stride_status
 from .sim_stream import StreamPublisher, schedule
@@ -115,8 +117,9 @@ def _msg_class(name: str, table: dict):
 
 
 def robot_message(robot: Robot) -> str:
-    """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof."""
-    return json.dumps({name: float(getattr(robot, name)) for name in ROBOT_PARAMS})
+    """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof,
+    max_thrust (fraction of l0)."""
+    return json.dumps({name: float(getattr(robot, name)) for name in (*ROBOT_PARAMS, "max_thrust")})
 
 
 class _Interrupted(Exception):
@@ -160,14 +163,12 @@ class SlipSim(SimParameters, CommandArbitration, Node):
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._pacer = LockstepPacer([self._pubs[name] for name in _PACED], report=self._pace_late)
-        self._command_sub = self.create_subscription(
-            _msg_class("/slip/touchdown_angle", TOPICS), "/slip/touchdown_angle",
-            self._on_command, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._subscribe_commands()             # /slip/touchdown_angle, /slip/leg_command
         self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
                                               self._on_reset)
 
         wanted = self._p("wait_for_subscribers")
-        self._gate = StartGate(self, self._pubs["/slip/apex"], wanted) if wanted > 0 else None
+        self._gate = StartGate(self, {self._pubs["/slip/apex"]: wanted}) if wanted > 0 else None
         self._hopper = self._new_hopper(0.0)
         self._stream: StreamPublisher | None = None
         self._new_run()
@@ -334,16 +335,18 @@ class SlipSim(SimParameters, CommandArbitration, Node):
                     break
                 self._cv.wait(0.01)
         self._gate = None
+        apex = self._pubs["/slip/apex"]
+        matched, wanted = gate.matched(apex), gate.wanted[apex]
         if outcome == "matched":
-            self.get_logger().info(f"start: {gate.matched()} subscribers of /slip/apex matched "
+            self.get_logger().info(f"start: {matched} subscribers of /slip/apex matched "
                                    f"after {gate.waited:.2f} s")
             return
-        message = (f"start: {gate.matched()} of wait_for_subscribers={gate.wanted} subscribers of "
+        message = (f"start: {matched} of wait_for_subscribers={wanted} subscribers of "
                    f"/slip/apex matched within {gate.timeout:g} s; starting anyway (what is "
                    "published before a subscriber matches does not reach it)")
         self.get_logger().warning(message)
         self._diagnose("sim: start", DiagnosticStatus.WARN, message,
-                       {"wait_for_subscribers": gate.wanted, "matched": gate.matched(),
+                       {"wait_for_subscribers": wanted, "matched": matched,
                         "waited_s": gate.waited}, self._hopper.time)
 
     def _iterate(self) -> None:
@@ -377,7 +380,7 @@ class SlipSim(SimParameters, CommandArbitration, Node):
         else:
             timeline, source = self._lockstep_command()
             self._anchor = None
-        self._pending = (hop.step(timeline.angle, timeline), source)
+        self._pending = (hop.step(timeline.angle, timeline, timeline.thrust), source)
         self.strides += 1
         self._apex_published = False
         self._finish_stride(rtf)

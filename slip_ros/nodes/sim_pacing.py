@@ -21,9 +21,9 @@ Two things make that wait short:
 A subscriber that never acknowledges (stopped, vanished without a goodbye) holds a
 stride back at most ``timeout`` seconds; the sim then goes on and reports it.
 
-The start gate (``StartGate``) holds the first /clock and apex back until the expected
-subscribers have matched (the sim's ``wait_for_subscribers``): what is published before
-a subscriber matched never reaches it, reliable or not.
+The start gate (``common.StartGate``) holds the first /clock and apex back until the
+expected subscribers have matched (the sim's ``wait_for_subscribers``): what is published
+before a subscriber matched never reaches it, reliable or not.
 """
 from __future__ import annotations
 
@@ -34,8 +34,7 @@ from typing import Callable, Iterable
 
 from rclpy.duration import Duration
 
-__all__ = ["PROFILE_FILE", "PROFILE_ENV", "use_sim_profile", "LockstepPacer", "PACE_TIMEOUT",
-           "StartGate", "START_TIMEOUT", "START_SETTLE"]
+__all__ = ["PROFILE_FILE", "PROFILE_ENV", "use_sim_profile", "LockstepPacer", "PACE_TIMEOUT"]
 
 PROFILE_FILE = Path(__file__).resolve().with_name("fastdds_sim.xml")
 #: the variables Fast DDS 2.x reads its default profile file from, and the file it loads
@@ -44,8 +43,6 @@ PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"
 CWD_PROFILE = "DEFAULT_FASTRTPS_PROFILES.xml"
 _FASTRTPS = ("rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
 PACE_TIMEOUT = 2.0      # s of wall time a stride waits at most for the acknowledgements
-START_TIMEOUT = 30.0    # s of wall time the start waits at most for its subscribers
-START_SETTLE = 0.2       # s of wall time the subscribers stay matched before the start
 
 
 def use_sim_profile(environ=os.environ, profile: Path = PROFILE_FILE) -> tuple[str, bool]:
@@ -102,41 +99,3 @@ class LockstepPacer:
             if self.report is not None:
                 self.report(late, waited)
         return not late
-
-
-class StartGate:
-    """Open once ``publisher`` of ``node`` has ``wanted`` matched subscribers, and kept
-    them for ``settle`` s (the subscribers' other endpoints match meanwhile), or once
-    ``timeout`` s have passed since the first poll (wall time).  Subscribers of hidden
-    nodes (name starting with "_": ``ros2 topic echo``, ``ros2 topic hz``) do not count."""
-
-    def __init__(self, node, publisher, wanted: int, timeout: float = START_TIMEOUT,
-                 settle: float = START_SETTLE, clock: Callable[[], float] = time.monotonic):
-        self.node, self.publisher, self.wanted = node, publisher, wanted
-        self.timeout, self.settle, self.clock = timeout, settle, clock
-        self.started: float | None = None
-        self._matched_at: float | None = None
-        self.waited = 0.0
-
-    def matched(self) -> int:
-        """Matched subscribers, those of hidden nodes left out."""
-        hidden = sum(info.node_name.startswith("_") for info in
-                     self.node.get_subscriptions_info_by_topic(self.publisher.topic_name))
-        return max(self.publisher.get_subscription_count() - hidden, 0)
-
-    def poll(self) -> str | None:
-        """None while closed; "matched" or "timeout" when it opens."""
-        now = self.clock()
-        if self.started is None:
-            self.started = now
-        self.waited = now - self.started
-        if self.matched() >= self.wanted:
-            if self._matched_at is None:
-                self._matched_at = now
-            if now - self._matched_at >= self.settle:
-                return "matched"
-        else:
-            self._matched_at = None
-        if self.waited >= self.timeout:
-            return "timeout"
-        return None

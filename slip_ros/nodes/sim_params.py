@@ -15,9 +15,8 @@ from rclpy.parameter import Parameter
 
 from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
 from ..model.robot import Robot
-from .common import (ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters,
+from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
                      robot_parameter_error)
-from .sim_pacing import START_TIMEOUT
 
 __all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "check_command",
            "validate_parameter", "usage", "SimParameters"]
