@@ -11,8 +11,9 @@ left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, .
 The sim holds its first /clock and apex back until the planner and, with record:=true,
 the recorder have subscribed to /slip/apex, and the planner subscribes to /slip/apex only
 once the sim and the recorder have subscribed to its topics (both nodes' parameter
-wait_for_subscribers), so the bag has every topic from the first stride.  When the sim exits (max_strides reached, an error) the
-launch shuts down: the planner stops and the recorder closes the bag.
+wait_for_subscribers), so the bag has every topic from the first stride.  When the sim
+exits (max_strides reached, an error) the launch shuts down: the planner stops and the
+recorder closes the bag.
 """
 import os
 
