@@ -13,6 +13,7 @@
     leg_length: 0.275     # m, rest length l0
     gravity: 9.81         # m/s^2
     cof: 0.7              # toe-ground friction coefficient
+    max_thrust: 0.05      # sim: |thrust| limit of /slip/leg_command, fraction of l0
 
     # sim
     speed: 1.0            # m/s, start apex horizontal speed

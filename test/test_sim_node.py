@@ -355,7 +355,8 @@ def test_robot_latched_at_start_and_after_reset(harness, ctx):
     late.create_subscription(String, "/slip/robot", lambda m: got.append(json.loads(m.data)), QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     wait_for(lambda: got, 10.0, "latched /slip/robot")          # joined after it was published
-    assert got[0] == {"mass": 4.0, "stiffness": 12000.0, "leg_length": 0.275, "gravity": 9.81, "cof": 0.7}
+    assert got[0] == {"mass": 4.0, "stiffness": 12000.0, "leg_length": 0.275, "gravity": 9.81, "cof": 0.7,
+                      "max_thrust": 0.05}
     h.run(until=lambda: len(h.rec.msgs["/slip/apex"]) >= 2)
     assert h.sim.set_parameters([Parameter("mass", value=8.0)])[0].successful
     time.sleep(0.3)

@@ -273,8 +273,10 @@ class Planner(Node):
         table = self.table.robot
         try:
             values = json.loads(text)
-            if not isinstance(values, dict) or set(values) != set(ROBOT_PARAMS):
-                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)}")
+            # max_thrust (the sim's actuator limit) may come along: the table has no thrust axis
+            if not (isinstance(values, dict)
+                    and set(ROBOT_PARAMS) <= set(values) <= {*ROBOT_PARAMS, "max_thrust"}):
+                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)} (and max_thrust)")
             sim = Robot(**{k: float(values[k]) for k in ROBOT_PARAMS})
         except (ValueError, TypeError) as exc:
             return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "

@@ -46,7 +46,9 @@ topic                    type                         content
                                                       ERROR fault with the explaining values
 =======================  ===========================  =======================================
 
-Subscribes /slip/touchdown_angle (std_msgs/Float64, rad).  A command belongs to the stride
+Subscribes /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and /slip/leg_command
+(sensor_msgs/JointState: positions of leg_angle, rad, and leg_length, m = l0*(1 + thrust),
+|thrust| <= max_thrust; see nodes.sim_commands).  A command belongs to the stride
 whose apex was published last before it arrived.  Service /sim/reset (std_srvs/Trigger):
 back to the start apex at x = 0, robot and start parameters re-read; sim time goes on
 (the restart takes the next state tick), so /clock stays strictly increasing.
@@ -115,8 +117,9 @@ def _msg_class(name: str, table: dict):
 
 
 def robot_message(robot: Robot) -> str:
-    """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof."""
-    return json.dumps({name: float(getattr(robot, name)) for name in ROBOT_PARAMS})
+    """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof,
+    max_thrust (fraction of l0)."""
+    return json.dumps({name: float(getattr(robot, name)) for name in (*ROBOT_PARAMS, "max_thrust")})
 
 
 class _Interrupted(Exception):
@@ -160,9 +163,7 @@ class SlipSim(SimParameters, CommandArbitration, Node):
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._pacer = LockstepPacer([self._pubs[name] for name in _PACED], report=self._pace_late)
-        self._command_sub = self.create_subscription(
-            _msg_class("/slip/touchdown_angle", TOPICS), "/slip/touchdown_angle",
-            self._on_command, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._subscribe_commands()             # /slip/touchdown_angle, /slip/leg_command
         self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
                                               self._on_reset)
 
@@ -379,7 +380,7 @@ class SlipSim(SimParameters, CommandArbitration, Node):
         else:
             timeline, source = self._lockstep_command()
             self._anchor = None
-        self._pending = (hop.step(timeline.angle, timeline), source)
+        self._pending = (hop.step(timeline.angle, timeline, timeline.thrust), source)
         self.strides += 1
         self._apex_published = False
         self._finish_stride(rtf)

@@ -1,13 +1,19 @@
 """The sim's commands: one window per apex, the arbitration of what arrives in it.
 
+Two command topics: /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and
+/slip/leg_command (sensor_msgs/JointState: position of joint leg_angle, rad, and of
+leg_length, m, the rest length after the thrust, l0*(1 + u); velocity and effort are not
+read).  Both share the window: whichever arrives first and is valid is the stride's command.
+
 A command belongs to the stride whose apex was published last before it arrived (its
 window).  Lock-step: the stepping thread waits up to command_timeout wall seconds after
 the apex for a valid command.  Real time: during the descent the leg shows the angle in
 effect and a valid command applies if it arrives (in sim time) before the touchdown it
-would give.  A NaN, infinite or out-of-range command is reported and ignored, so a valid
-one later in the same window still applies; commands after the applied one, and those
+would give.  A NaN, infinite or out-of-range command (for a leg command also: joints
+other than leg_angle and leg_length, a thrust beyond max_thrust) is reported and ignored,
+so a valid one later in the same window still applies; commands after the applied one, and those
 that arrive after their stride was decided (reported at the next apex), are ignored.
-Missing or refused: the fallback rule's angle, reported on /diagnostics.
+Missing or refused: the fallback rule's angle with thrust 0, reported on /diagnostics.
 """
 from __future__ import annotations
 
@@ -18,17 +24,26 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
 from ..model.hopper import Hopper, StrideTimeline
-from .sim_params import check_command
+from .sim_params import check_command, check_leg_command
 
 __all__ = ["Command", "CommandArbitration"]
 
 
 @dataclass
 class Command:
-    value: float
+    value: float | str   # /slip/touchdown_angle: the angle (rad); /slip/leg_command: the message as text
     window: int | None   # apex window it arrived in (None: no window open)
     wall: float          # time.monotonic() at arrival
+    leg: tuple | None = None   # /slip/leg_command: (joint names, positions)
+
+    @property
+    def topic(self) -> str:
+        return "/slip/touchdown_angle" if self.leg is None else "/slip/leg_command"
 
 
 class CommandArbitration:
@@ -44,10 +59,30 @@ class CommandArbitration:
         self._window: int | None = None          # open command window (apex token)
         self._window_counter = 0
 
+    def _subscribe_commands(self) -> None:
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self._command_sub = self.create_subscription(Float64, "/slip/touchdown_angle",
+                                                     self._on_command, qos)
+        self._leg_command_sub = self.create_subscription(JointState, "/slip/leg_command",
+                                                         self._on_leg_command, qos)
+
     def _on_command(self, msg) -> None:
+        self._add_command(float(msg.data))
+
+    def _on_leg_command(self, msg) -> None:
+        names, positions = list(msg.name), [float(p) for p in msg.position]
+        self._add_command(f"name={names} position={positions}", (names, positions))
+
+    def _add_command(self, value, leg=None) -> None:
         with self._cv:
-            self._commands.append(Command(float(msg.data), self._window, time.monotonic()))
+            self._commands.append(Command(value, self._window, time.monotonic(), leg))
             self._cv.notify_all()
+
+    def _check(self, c: Command) -> tuple[float, float, str | None]:
+        """(angle rad, thrust, None) of a command, or (.., .., why it cannot be applied)."""
+        if c.leg is None:
+            return c.value, 0.0, check_command(c.value)
+        return check_leg_command(*c.leg, self._hopper.robot)
 
     def _publish_apex(self, open_window: bool) -> None:
         """Report commands that missed their window, open the next one, publish the apex."""
@@ -58,7 +93,7 @@ class CommandArbitration:
             self._window = self._window_counter if open_window else None
         for c in stale:
             self._diagnose("sim: command", DiagnosticStatus.WARN, "late command ignored",
-                           {"value": c.value, "stride": self._hopper.index - 1,
+                           {"value": c.value, "topic": c.topic, "stride": self._hopper.index - 1,
                             "reason": "arrived after the touchdown of the stride it was sent "
                                       "for had been decided"},
                            self._hopper.time)
@@ -94,15 +129,15 @@ class CommandArbitration:
                     if applied is not None:
                         extra.append(c)
                         continue
-                    reason = check_command(c.value)
+                    angle, thrust, reason = self._check(c)
                     if reason is None:
-                        applied = c.value
+                        applied = (angle, thrust, c)
                     else:
                         refused = (reason, c.value)
                         self._diagnose("sim: command", DiagnosticStatus.WARN,
                                        f"command refused: {reason}",
-                                       {"stride": hop.index, "value": c.value, "reason": reason},
-                                       hop.time)
+                                       {"stride": hop.index, "value": c.value, "topic": c.topic,
+                                        "reason": reason}, hop.time)
                 if applied is not None:
                     break
                 remaining = deadline - time.monotonic()
@@ -112,10 +147,10 @@ class CommandArbitration:
             self._window = None
         for c in extra:
             self._diagnose("sim: command", DiagnosticStatus.WARN, "extra command ignored",
-                           {"stride": hop.index, "value": c.value,
+                           {"stride": hop.index, "value": c.value, "topic": c.topic,
                             "reason": "another command of this apex was applied"}, hop.time)
         if applied is not None:
-            return hop.preview(applied), self._applied(applied)
+            return hop.preview(applied[0], applied[1]), self._applied(*applied)
         rule = self._p("fallback")
         if refused is not None:
             reason, value = refused
@@ -128,16 +163,19 @@ class CommandArbitration:
         angle = hop.fallback_angle(rule)
         source = {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
                   "values": {"stride": hop.index, "reason": reason, "fallback": rule,
-                             "applied_angle": angle, "applied_angle_deg": math.degrees(angle)}}
+                             "applied_angle": angle, "applied_angle_deg": math.degrees(angle),
+                             "applied_thrust": 0.0}}
         if value is not None:
             source["values"]["value"] = value
         self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
         return hop.preview(angle), source
 
-    def _applied(self, value: float) -> dict:
+    def _applied(self, angle: float, thrust: float, c: Command) -> dict:
+        l0 = self._hopper.robot.leg_length
         source = {"level": DiagnosticStatus.OK, "message": "command applied",
-                  "values": {"stride": self._hopper.index, "applied_angle": value,
-                             "applied_angle_deg": math.degrees(value)}}
+                  "values": {"stride": self._hopper.index, "topic": c.topic, "applied_angle": angle,
+                             "applied_angle_deg": math.degrees(angle), "applied_thrust": thrust,
+                             "applied_leg_length": l0 * (1.0 + thrust)}}
         self._diagnose("sim: command", source["level"], source["message"], source["values"],
                        self._hopper.time)
         return source
@@ -152,7 +190,7 @@ class CommandArbitration:
         if self._anchor is None:
             self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
         rule = self._p("fallback")
-        angle, commanded, refused = hop.fallback_angle(rule), False, None
+        angle, thrust, commanded, refused = hop.fallback_angle(rule), 0.0, None, None
         descent = hop.descent(angle)
         while True:
             if self._play(descent, self._last_clock, descent.t_end, include_end=False,
@@ -162,9 +200,9 @@ class CommandArbitration:
                 commands = self._take_commands()
             for c in commands:
                 t_arrival = max(self._sim_now(rtf, c.wall), hop.time)
-                reason = check_command(c.value)
+                new_angle, new_thrust, reason = self._check(c)
                 if reason is None:
-                    new = hop.descent(c.value)
+                    new = hop.descent(new_angle)
                     t_new = math.inf if new.stumbles else new.touchdown_time
                     if t_arrival >= t_new:
                         reason = (f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
@@ -172,14 +210,15 @@ class CommandArbitration:
                 if reason:
                     refused = (reason, c.value)
                     self._diagnose("sim: command", DiagnosticStatus.WARN, f"command refused: {reason}",
-                                   {"stride": hop.index, "value": c.value, "reason": reason,
-                                    "angle_in_effect": angle}, t_arrival)
+                                   {"stride": hop.index, "value": c.value, "topic": c.topic,
+                                    "reason": reason, "angle_in_effect": angle,
+                                    "thrust_in_effect": thrust}, t_arrival)
                     continue
-                angle, commanded = c.value, True
+                angle, thrust, commanded = new_angle, new_thrust, c
                 descent = hop.descent(angle)
         self._close_window()
-        if commanded:
-            return hop.preview(angle), self._applied(angle)
+        if commanded is not None:
+            return hop.preview(angle, thrust), self._applied(angle, thrust, commanded)
         reason, value = refused if refused else ("missing: no command before touchdown", None)
         return self._fallback(hop, rule, reason, value)
 

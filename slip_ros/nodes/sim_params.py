@@ -14,16 +14,21 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.parameter import Parameter
 
 from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
-from ..model.robot import Robot
+from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
 from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
                      robot_parameter_error)
 
-__all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "check_command",
-           "validate_parameter", "usage", "SimParameters"]
+__all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "LEG_JOINTS",
+           "check_command", "check_leg_command", "validate_parameter", "usage", "SimParameters"]
 
 ON_FAULT = ("stop", "reset")
 HALF_PI = 0.5 * math.pi
 ROBOT_NOTE = " (takes effect at the next /sim/reset)"
+#: the joints of /slip/leg and /slip/leg_command
+LEG_JOINTS = ("leg_angle", "leg_length")
+#: a commanded rest length within this fraction of l0 beyond l0*(1 +- max_thrust) is taken
+#: as the limit itself: the rounding of l0*(1 + u) by the sender, not a thrust beyond it
+THRUST_ROUNDING = 1e-12
 
 
 def check_command(value: float) -> str | None:
@@ -36,6 +41,32 @@ def check_command(value: float) -> str | None:
         return (f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, "
                 "outside (-90, 90) deg")
     return None
+
+
+def check_leg_command(names, positions, robot: Robot) -> tuple[float, float, str | None]:
+    """(touchdown angle rad, thrust u, None) of a /slip/leg_command JointState's ``name``
+    and ``position`` (joints leg_angle, rad, and leg_length, m: the rest length after the
+    thrust, l0*(1 + u)), or (nan, nan, why it cannot be applied)."""
+    names, positions = list(names), [float(p) for p in positions]
+    bad = (math.nan, math.nan)
+    if sorted(names) != sorted(LEG_JOINTS):
+        return (*bad, f"joints must be {' and '.join(LEG_JOINTS)} (each once), got {names!r}")
+    if len(positions) != len(names):
+        return (*bad, f"{len(names)} joint names but {len(positions)} positions")
+    given = dict(zip(names, positions))
+    angle, length = given["leg_angle"], given["leg_length"]
+    reason = check_command(angle)
+    if reason:
+        return (*bad, f"leg_angle {reason}")
+    if not math.isfinite(length):
+        return (*bad, f"leg_length {'NaN' if math.isnan(length) else f'infinite ({length})'}")
+    l0, limit = robot.leg_length, robot.max_thrust
+    u = length / l0 - 1.0
+    if not abs(u) <= limit + THRUST_ROUNDING:
+        return (*bad, f"thrust beyond the actuator limit: leg_length {length:.9g} m is l0*(1 + {u:.6g}) "
+                      f"with l0 = {l0:g} m, |thrust| at most max_thrust = {limit:g} "
+                      f"(leg_length within [{l0 * (1 - limit):.9g}, {l0 * (1 + limit):.9g}] m)")
+    return angle, max(-limit, min(limit, u)), None
 
 
 def _float_param(description, lo, hi, extra=""):
@@ -53,6 +84,10 @@ DESCRIPTORS = {
         "start touchdown angle, rad from the vertical, + = foot ahead (next reset); until set "
         "it follows the start apex, recomputed at each reset",
         -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
+    "max_thrust": (DEFAULT_MAX_THRUST, _float_param(
+        "robot actuator limit: largest |thrust| of /slip/leg_command, a fraction of the leg "
+        "length (the rest length after maximum compression within l0*(1 +- max_thrust))" + ROBOT_NOTE,
+        0.0, MAX_THRUST)),
     "real_time_factor": (1.0, _float_param(
         "sim time / wall time (1 = real time); 0 = as fast as possible, in lockstep with the "
         "commands", 0.0, 1000.0)),
@@ -93,6 +128,9 @@ def validate_parameter(name: str, value) -> str | None:
     if name in ("height", "state_rate", "command_timeout"):
         if not (math.isfinite(value) and value > 0):
             return f"{name} must be a positive finite number, got {value!r}"
+    elif name == "max_thrust":
+        if not (math.isfinite(value) and 0 <= value <= MAX_THRUST):
+            return f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg length), got {value!r}"
     elif name in ("real_time_factor", "marker_rate"):
         if not (math.isfinite(value) and value >= 0):
             return f"{name} must be a non-negative finite number, got {value!r}"
@@ -164,7 +202,8 @@ class SimParameters:
         return SetParametersResult(successful=True)
 
     def _robot_from_params(self) -> Robot:
-        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS})
+        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS},
+                     max_thrust=float(self._p("max_thrust")))
 
     def _fixed_point(self, robot: Robot, speed: float, height: float) -> float:
         key = (tuple(robot.to_dict().values()), speed, height)

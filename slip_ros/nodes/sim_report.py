@@ -1,6 +1,9 @@
 """The sim's reports on /diagnostics: the DiagnosticArray of one status, and the
 per-stride status ("sim: stride": OK summary, or ERROR with the values explaining a
-fault)."""
+fault).  The OK summary carries the stride's thrust (fraction of l0) and the energy
+change it gave, energy_change (J, next apex energy - start apex energy; 0 at thrust 0),
+beside the next apex's energy energy_J = m*(g*z + vx^2/2) and the leg length at maximum
+compression, min_leg_length (m), where the thrust acts."""
 from __future__ import annotations
 
 import math
@@ -41,14 +44,17 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
     values = {"stride": tl.index, "touchdown_angle": tl.angle,
               "touchdown_angle_deg": math.degrees(tl.angle),
               "angle_source": "command" if commanded else source["values"]["fallback"],
-              "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z}
+              "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z,
+              "thrust": tl.thrust}
     if tl.ok:
         a = tl.apex
         energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)
         values.update(apex_speed=a.vx, apex_height=a.z, apex_x=a.x, apex_time=a.time,
                       liftoff_angle=tl.liftoff.leg_angle,
                       stance_time=tl.liftoff.time - tl.touchdown.time,
-                      friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy)
+                      friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy,
+                      energy_change=tl.energy_change,
+                      min_leg_length=(1.0 - tl.stride.max_compression) * r.leg_length)
         return (DiagnosticStatus.OK, f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m",
                 values, a.time)
     f = tl.failure
