@@ -14,7 +14,10 @@ falls, i.e. the next apex speed v1 (signed).  Every behaviour is a target for v1
 The table stores the forward stride map on a regular grid over apex speed x apex height
 x touchdown angle (non-dimensional; the grid axes are the quantities the simulator
 publishes at every apex): next apex speed, liftoff angle and friction ratio, NaN where
-the stride fails.  A query interpolates the map bilinearly in (v, y) -- only where all
+the stride fails, and the leg length at maximum compression (``min_length``, l_min of the
+conservative stride: the compression comes before a thrust switches the rest length, so
+l_min does not depend on the thrust and the energy a thrust u adds has the closed form
+R/2 [max(0, 1 + u - l_min)^2 - (1 - l_min)^2]; see planning.energy).  A query interpolates the map bilinearly in (v, y) -- only where all
 four corner strides succeed -- brackets the target along the angle axis, then refines
 the chosen angle on the exact (batch) stride map until the target is hit to far below
 1e-3 m/s.  States outside the grid and targets no angle reaches are refused with the
@@ -22,12 +25,14 @@ reason, never extrapolated.  Per grid point the table also holds the entries of 
 jump and reverse (angle, whether the stride respects the friction cone at the robot's
 CoF and leaves room for the next touchdown).
 
-File format (``.npz``, format name ``slip_ros.lookup_table``, version 1): arrays
+File format (``.npz``, format name ``slip_ros.lookup_table``, version 2): arrays
 ``speeds``, ``heights`` (non-dim), ``angles`` (rad), ``next_speed``, ``liftoff_angle``,
-``friction_ratio`` (shape (n_speed, n_height, n_angle)), ``<behaviour>_angle``,
+``friction_ratio``, ``min_length`` (l0; shape (n_speed, n_height, n_angle), NaN exactly
+where the stride fails), ``<behaviour>_angle``,
 ``<behaviour>_friction_ok``, ``<behaviour>_ground_ok`` for run/jump/reverse (shape
 (n_speed, n_height)), and ``metadata``: a JSON string with format, version, robot (SI),
-relative_stiffness, cof, grid description and generator (package version).
+relative_stiffness, cof, grid description and generator (package version).  Version 1
+(without ``min_length``) is refused with that reason: rebuild it with ``slip-ros table build``.
 """
 from __future__ import annotations
 
@@ -49,10 +54,10 @@ __all__ = ["FORMAT", "VERSION", "TABLE_BEHAVIORS", "PlanError", "Plan", "LookupT
            "build_table", "default_grid"]
 
 FORMAT = "slip_ros.lookup_table"
-VERSION = 1
+VERSION = 2
 TABLE_BEHAVIORS = ("run", "jump", "reverse")
 _GRID_ARRAYS = ("speeds", "heights", "angles")
-_MAP_ARRAYS = ("next_speed", "liftoff_angle", "friction_ratio")
+_MAP_ARRAYS = ("next_speed", "liftoff_angle", "friction_ratio", "min_length")
 _REFINE_POINTS = 17
 
 
@@ -108,6 +113,7 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
         maps["next_speed"][i] = np.where(ok, b.apex_speed, np.nan)
         maps["liftoff_angle"][i] = np.where(ok, b.liftoff_angle, np.nan)
         maps["friction_ratio"][i] = np.where(ok, b.friction_ratio, np.nan)
+        maps["min_length"][i] = np.where(ok, 1.0 - b.max_compression, np.nan)
         if progress:
             progress(i + 1, speeds.size)
     meta = {"format": FORMAT, "version": VERSION, "robot": robot.to_dict(),
@@ -173,6 +179,10 @@ class LookupTable:
             raise ValueError(f"lookup table {path}: metadata is not JSON ({exc})") from None
         if meta.get("format") != FORMAT:
             raise ValueError(f"lookup table {path}: format {meta.get('format')!r} is not {FORMAT!r}")
+        if meta.get("version") == 1:
+            raise ValueError(f"lookup table {path}: version 1 not supported: it lacks the leg length at "
+                             f"maximum compression (min_length) the thrust planning needs (this slip_ros "
+                             f"reads version {VERSION}); rebuild it with `slip-ros table build`")
         if meta.get("version") != VERSION:
             raise ValueError(f"lookup table {path}: version {meta.get('version')!r} not supported "
                              f"(this slip_ros reads version {VERSION}); rebuild it with `slip-ros table build`")
@@ -201,6 +211,11 @@ class LookupTable:
                 raise ValueError(f"lookup table {path}: {k!r} has NaN where the stride succeeded")
         if not valid.any():
             raise ValueError(f"lookup table {path}: no successful stride in the table")
+        with np.errstate(invalid="ignore"):
+            bad = valid & ~((maps["min_length"] > 0) & (maps["min_length"] <= 1))
+        if bad.any():
+            raise ValueError(f"lookup table {path}: 'min_length' must lie in (0, 1] leg lengths, got "
+                             f"{float(maps['min_length'][bad].flat[0])!r}")
         entries = {}
         for b in TABLE_BEHAVIORS:
             angle = np.asarray(data[f"{b}_angle"], dtype=float)
