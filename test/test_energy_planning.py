@@ -196,6 +196,10 @@ def test_table_min_length_is_the_leg_length_at_maximum_compression(table):
             if math.isfinite(s.switch_length):
                 assert s.switch_length == pytest.approx(l_min, abs=1e-6)       # stored as float32
         assert 1.0 - stride(v, y, g, R).max_compression == pytest.approx(l_min, abs=1e-6)
+        for a, u in enumerate(table.thrusts):           # the thrust axis: next speed with that thrust
+            s = stride(v, y, g, R, thrust=u)
+            stored = table.maps["thrust_next_speed"][i, k, j, a]
+            assert (s.apex_speed == pytest.approx(stored, abs=1e-5)) if s.ok else np.isnan(stored)
         checked += 1
     assert checked >= 4
 
@@ -227,4 +231,10 @@ def test_version_1_tables_are_refused_with_the_reason(table, tmp_path):
     with open(old, "wb") as fh:
         np.savez_compressed(fh, **arrays)
     with pytest.raises(ValueError, match=r"'min_length' must lie in \(0, 1\]"):
+        LookupTable.load(old)
+    arrays["min_length"] = table.maps["min_length"].astype(np.float32)
+    arrays["thrust_next_speed"] = arrays["thrust_next_speed"][..., :1]
+    with open(old, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    with pytest.raises(ValueError, match="'thrust_next_speed' has shape"):
         LookupTable.load(old)

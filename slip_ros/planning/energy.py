@@ -77,7 +77,7 @@ RULES = ("toward", "hold")
 #: accuracy every planned final stride meets on the exact batch map (SI)
 SPEED_TOL = 1e-3
 HEIGHT_TOL = 1e-3
-_TOL = 1e-7                 # non-dim Newton tolerance on next speed and next height
+_TOL = 1e-5                 # non-dim Newton tolerance on next speed and next height
 _MAX_NEWTON = 8
 _FD = 1e-6                  # finite-difference steps in gamma (rad) and u
 _CANDIDATES = 4             # brackets refined per query at most
@@ -240,7 +240,19 @@ def plan_energy_stride(table: LookupTable, speed: float, height: float, target_s
     glo = curves["liftoff_angle"]
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.sqrt((Et - (1.0 + u) * np.cos(glo)) / (E - np.cos(glo)))
-    pred = np.where(usable, curves["next_speed"] * scale - vt, np.nan)
+        # next speed with thrust u: Lagrange through the table's thrust axis and u = 0 where all
+        # those strides succeed, else the conservative next speed scaled by the liftoff energy
+        nodes = np.concatenate((table.thrusts, [0.0]))
+        values = np.concatenate((curves["thrust_next_speed"], curves["next_speed"][:, None]), axis=1)
+        lagrange = np.zeros(angles.shape)
+        for a, ua in enumerate(nodes):
+            w = np.ones(angles.shape)
+            for c, uc in enumerate(nodes):
+                if c != a:
+                    w = w * (u - uc) / (ua - uc)
+            lagrange = lagrange + w * values[:, a]
+        speed_u = np.where(np.isfinite(lagrange), lagrange, curves["next_speed"] * scale)
+    pred = np.where(usable, speed_u - vt, np.nan)
     tried = set()
     failure = None
     for attempt in range(2):
@@ -286,7 +298,7 @@ def plan_energy_stride(table: LookupTable, speed: float, height: float, target_s
     # would a larger thrust do it?  (the prediction with the model's limit in place of u_max)
     with np.errstate(invalid="ignore"):
         wider = np.isfinite(lmin) & np.isfinite(u) & (np.abs(u) <= MAX_THRUST) & cone
-    hit, roots, t = _roots(np.where(wider, curves["next_speed"] * scale - vt, np.nan), angles)
+    hit, roots, t = _roots(np.where(wider, speed_u - vt, np.nan), angles)
     if hit.size:
         k = int(np.argmin(np.abs(roots)))
         need = float(u[hit[k]] + t[k] * (u[hit[k] + 1] - u[hit[k]]))

@@ -28,7 +28,9 @@ CoF and leaves room for the next touchdown).
 File format (``.npz``, format name ``slip_ros.lookup_table``, version 2): arrays
 ``speeds``, ``heights`` (non-dim), ``angles`` (rad), ``next_speed``, ``liftoff_angle``,
 ``friction_ratio``, ``min_length`` (l0; shape (n_speed, n_height, n_angle), NaN exactly
-where the stride fails), ``<behaviour>_angle``,
+where the stride fails), ``thrusts`` (the thrust axis, fraction of l0) and
+``thrust_next_speed`` (shape (n_speed, n_height, n_angle, n_thrust): the next apex speed
+with those thrusts, NaN where the stride fails; the energy planning's predictor), ``<behaviour>_angle``,
 ``<behaviour>_friction_ok``, ``<behaviour>_ground_ok`` for run/jump/reverse (shape
 (n_speed, n_height)), and ``metadata``: a JSON string with format, version, robot (SI),
 relative_stiffness, cof, grid description and generator (package version).  Version 1
@@ -47,7 +49,7 @@ import numpy as np
 from .. import __version__
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
-from ..model.robot import Robot
+from ..model.robot import MAX_THRUST, Robot
 from .roots import refine_brackets
 
 __all__ = ["FORMAT", "VERSION", "TABLE_BEHAVIORS", "PlanError", "Plan", "LookupTable",
@@ -59,6 +61,8 @@ TABLE_BEHAVIORS = ("run", "jump", "reverse")
 _GRID_ARRAYS = ("speeds", "heights", "angles")
 _MAP_ARRAYS = ("next_speed", "liftoff_angle", "friction_ratio", "min_length")
 _REFINE_POINTS = 17
+#: thrust axis of the table (fraction of l0): the default actuator limit either way
+TABLE_THRUSTS = (-0.05, 0.05)
 
 
 class PlanError(ValueError):
@@ -107,6 +111,8 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
     grid = default_grid(robot) if grid is None else grid
     speeds, heights, angles = (np.asarray(grid[k], dtype=float) for k in _GRID_ARRAYS)
     maps = {k: np.full((speeds.size, heights.size, angles.size), np.nan) for k in _MAP_ARRAYS}
+    thrusts = np.asarray(grid.get("thrusts", TABLE_THRUSTS), dtype=float)
+    maps["thrust_next_speed"] = np.full((speeds.size, heights.size, angles.size, thrusts.size), np.nan)
     for i, v in enumerate(speeds):
         b = stride_batch(v, heights[:, None], angles[None, :], robot.R)
         ok = b.outcome == Outcome.OK
@@ -114,6 +120,8 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
         maps["liftoff_angle"][i] = np.where(ok, b.liftoff_angle, np.nan)
         maps["friction_ratio"][i] = np.where(ok, b.friction_ratio, np.nan)
         maps["min_length"][i] = np.where(ok, 1.0 - b.max_compression, np.nan)
+        bt = stride_batch(v, heights[:, None, None], angles[None, :, None], robot.R, thrust=thrusts[None, None, :])
+        maps["thrust_next_speed"][i] = np.where(bt.outcome == Outcome.OK, bt.apex_speed, np.nan)
         if progress:
             progress(i + 1, speeds.size)
     meta = {"format": FORMAT, "version": VERSION, "robot": robot.to_dict(),
@@ -121,7 +129,7 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
             "grid": {k: [float(grid[k][0]), float(grid[k][-1]), int(len(grid[k]))] for k in _GRID_ARRAYS},
             "units": "speeds in sqrt(g*l0), heights in l0, angles in rad from the vertical",
             "generator": f"slip_ros {__version__}", "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    table = LookupTable(meta, speeds, heights, angles, maps, {})
+    table = LookupTable(meta, speeds, heights, angles, maps, {}, thrusts)
     table.entries = table._grid_entries()
     return table
 
@@ -129,8 +137,9 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
 class LookupTable:
     """A loaded or freshly built table; query with :meth:`plan`."""
 
-    def __init__(self, meta, speeds, heights, angles, maps, entries):
+    def __init__(self, meta, speeds, heights, angles, maps, entries, thrusts):
         self.meta = meta
+        self.thrusts = thrusts
         self.speeds, self.heights, self.angles = speeds, heights, angles
         self.maps = maps
         self.entries = entries
@@ -142,6 +151,7 @@ class LookupTable:
     def save(self, path) -> Path:
         path = Path(path)
         arrays = {k: getattr(self, k) for k in _GRID_ARRAYS}
+        arrays["thrusts"] = self.thrusts
         arrays.update({k: v.astype(np.float32) for k, v in self.maps.items()})
         for name, entry in self.entries.items():
             for key, value in entry.items():
@@ -189,7 +199,7 @@ class LookupTable:
         for key in ("robot", "relative_stiffness", "cof", "grid", "generator"):
             if key not in meta:
                 raise ValueError(f"lookup table {path}: metadata lacks field {key!r}")
-        needed = list(_GRID_ARRAYS) + list(_MAP_ARRAYS) + [
+        needed = list(_GRID_ARRAYS) + list(_MAP_ARRAYS) + ["thrusts", "thrust_next_speed"] + [
             f"{b}_{k}" for b in TABLE_BEHAVIORS for k in ("angle", "friction_ok", "ground_ok")]
         for key in needed:
             if key not in files:
@@ -216,6 +226,18 @@ class LookupTable:
         if bad.any():
             raise ValueError(f"lookup table {path}: 'min_length' must lie in (0, 1] leg lengths, got "
                              f"{float(maps['min_length'][bad].flat[0])!r}")
+        thrusts = np.asarray(data["thrusts"], dtype=float)
+        if not (thrusts.ndim == 1 and thrusts.size >= 1 and np.all(np.isfinite(thrusts)) and np.all(thrusts != 0)
+                and np.all(np.abs(thrusts) <= MAX_THRUST) and np.all(np.diff(thrusts) > 0)):
+            raise ValueError(f"lookup table {path}: grid 'thrusts' must be non-zero, increasing and within "
+                             f"+-{MAX_THRUST:g}")
+        tmap = np.asarray(data["thrust_next_speed"], dtype=float)
+        if tmap.shape != shape + (thrusts.size,):
+            raise ValueError(f"lookup table {path}: 'thrust_next_speed' has shape {tmap.shape}, grid needs "
+                             f"{shape + (thrusts.size,)}")
+        if np.isinf(tmap).any():
+            raise ValueError(f"lookup table {path}: 'thrust_next_speed' holds infinite values")
+        maps["thrust_next_speed"] = tmap
         entries = {}
         for b in TABLE_BEHAVIORS:
             angle = np.asarray(data[f"{b}_angle"], dtype=float)
@@ -224,7 +246,7 @@ class LookupTable:
             entries[b] = {"angle": angle, "friction_ok": np.asarray(data[f"{b}_friction_ok"], dtype=bool),
                           "ground_ok": np.asarray(data[f"{b}_ground_ok"], dtype=bool)}
         try:
-            table = cls(meta, *grids, maps, entries)
+            table = cls(meta, *grids, maps, entries, thrusts)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"lookup table {path}: bad robot in metadata ({exc})") from None
         if not math.isclose(table.robot.R, float(meta["relative_stiffness"]), rel_tol=1e-9):
@@ -345,7 +367,7 @@ class LookupTable:
         w = ((1 - a) * (1 - c), a * (1 - c), (1 - a) * c, a * c)
         corners = ((i, k), (i + 1, k), (i, k + 1), (i + 1, k + 1))
         out = {}
-        for name in _MAP_ARRAYS:
+        for name in self.maps:
             m = self.maps[name]
             out[name] = sum(wi * m[ci, ki] for wi, (ci, ki) in zip(w, corners))   # NaN if any corner failed
         out["next_height"] = y + 0.5 * v * v - 0.5 * out["next_speed"] ** 2       # energy conservation
