@@ -35,10 +35,13 @@ scores best under the rule; every such apex is asked whether the final stride is
 from there (one-stride lookahead), so a transition that one intermediate stride allows
 is always found in two.  Rules (``rule=``):
 
-    toward  (default) the next apex nearest the target in (speed, height), with the
+    toward  the next apex nearest the target in (speed, height), with the
             energy moving toward E* at the full thrust
     hold    the next apex at the height (speed change) or speed (height change) of the
             start apex, i.e. the energy goes into the quantity that changes
+
+    auto    (default) both, the plan with fewer strides (measured: toward needs 7 strides
+            for 1 -> 4 m/s where hold needs 6; hold finds no way to -2.5 m/s, toward 2)
 
 A transition that the limits cannot reach within max_strides, or whose strides would
 break the friction cone or the ground clearance, is refused with the reason.  The number
@@ -73,7 +76,7 @@ from .table import LookupTable, PlanError
 __all__ = ["PlanError", "REASONS", "RULES", "EnergyPlan", "plan_energy_stride", "plan_transition", "SPEED_TOL", "HEIGHT_TOL"]
 
 REASONS = ("actuator_limit", "friction_cone", "ground_clearance", "outside_table", "no_angle", "invalid_request")
-RULES = ("toward", "hold")
+RULES = ("auto", "toward", "hold")
 #: accuracy every planned final stride meets on the exact batch map (SI)
 SPEED_TOL = 1e-3
 HEIGHT_TOL = 1e-3
@@ -344,11 +347,29 @@ def _intermediate(table, v, y, vt, yt, u_max, rule, v_start, y_start):
 
 def plan_transition(table: LookupTable, speed: float, height: float, target_speed: float,
                     target_height: float, u_max: float, max_strides: int = 50,
-                    rule: str = "toward") -> list[EnergyPlan]:
+                    rule: str = "auto") -> list[EnergyPlan]:
     """Strides taking the apex (speed m/s, height m) to (target_speed, target_height), the last
     one exact; PlanError with the reason when the limits cannot within max_strides."""
     if rule not in RULES:
         raise PlanError("invalid_request", f"rule must be one of {', '.join(RULES)}, got {rule!r}")
+    if rule == "auto":
+        best, error = None, None
+        for r in ("toward", "hold"):
+            try:
+                plans = plan_transition(table, speed, height, target_speed, target_height, u_max,
+                                        max_strides if best is None else len(best) - 1, r)
+            except PlanError as exc:
+                if exc.reason in ("outside_table", "invalid_request"):
+                    raise
+                error = error or exc
+                continue
+            if best is None or len(plans) < len(best):
+                best = plans
+            if len(best) == 1:
+                break
+        if best is None:
+            raise error
+        return best
     if not (isinstance(max_strides, int) and max_strides >= 1):
         raise PlanError("invalid_request", f"max_strides must be a positive integer, got {max_strides!r}")
     _check_request(table, speed, height, target_speed, target_height, u_max)
