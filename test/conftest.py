@@ -332,8 +332,19 @@ def call(cli: RosCli, behaviour: str) -> tuple[bool, str]:
     return match.group(1) == "True", ast.literal_eval(match.group(2))
 
 
+def run_graph_query(run, command: str, attempts: int = 3, **kwargs) -> subprocess.CompletedProcess:
+    """run(command) again while the ros2 command line answers "Node not found": its
+    graph can be incomplete while discovery is still going on (the kit's README)."""
+    for _ in range(attempts):
+        done = run(command, **kwargs)
+        if "Node not found" not in (done.stdout or ""):
+            break
+        time.sleep(1.0)
+    return done
+
+
 def param_get(cli: RosCli, node: str, name: str):
-    done = cli.run(f"ros2 param get {node} {name}", timeout=30)
+    done = run_graph_query(cli.run, f"ros2 param get {node} {name}", timeout=30)
     assert done.returncode == 0, done.stdout
     match = re.search(r"(\w+) value is: (.*)$", done.stdout.strip(), re.M)
     assert match, done.stdout
@@ -343,7 +354,7 @@ def param_get(cli: RosCli, node: str, name: str):
 
 def param_set(cli: RosCli, node: str, name: str, value: str) -> tuple[bool, list[str]]:
     """`ros2 param set` -> (accepted, the output's non-empty lines)."""
-    done = cli.run(f"ros2 param set {node} {name} {value}", timeout=30)
+    done = run_graph_query(cli.run, f"ros2 param set {node} {name} {value}", timeout=30)
     lines = [line for line in done.stdout.splitlines() if line.strip()]
     assert done.returncode is not None, f"ros2 param set {node} {name} {value} hung"
     return "Set parameter successful" in done.stdout, lines
@@ -351,7 +362,7 @@ def param_set(cli: RosCli, node: str, name: str, value: str) -> tuple[bool, list
 
 def param_dump(cli: RosCli, node: str) -> dict:
     """`ros2 param dump NODE` -> {name: value}."""
-    done = cli.run(f"ros2 param dump {node}", timeout=30)
+    done = run_graph_query(cli.run, f"ros2 param dump {node}", timeout=30)
     assert done.returncode == 0, done.stdout
     return yaml.safe_load(done.stdout)[node]["ros__parameters"]
 

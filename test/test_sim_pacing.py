@@ -21,6 +21,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from conftest import run_graph_query  # noqa: E402
 from slip_ros.nodes.recorder import message_class  # noqa: E402
 from slip_ros.topics import TOPICS  # noqa: E402
 
@@ -129,8 +130,12 @@ from slip_ros.topics import TOPICS
 rclpy.init()
 node = rclpy.create_node("stopped_reader")
 qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE)
-subs = [node.create_subscription(message_class(TOPICS[t]), t, lambda m: None, qos, raw=True)
-        for t in ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers")]
+topics = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers")
+heard = set()
+subs = [node.create_subscription(message_class(TOPICS[t]), t, lambda m, t=t: heard.add(t), qos, raw=True)
+        for t in topics]
+while len(heard) < len(topics):          # matched with every paced writer of the sim
+    rclpy.spin_once(node, timeout_sec=0.1)
 print("ready", flush=True)
 while True:
     rclpy.spin_once(node, timeout_sec=0.1)
@@ -150,9 +155,7 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
     reader = subprocess.Popen([sys.executable, "-c", _STOPPED_READER], env=env, stdout=subprocess.PIPE,
                               text=True, start_new_session=True)
     try:
-        assert reader.stdout.readline().strip() == "ready"
-        _wait(lambda: node.count_subscribers("/slip/state") >= 1, 15, "the reader in the graph")
-        time.sleep(1.0)                           # matched with the sim's writers
+        assert reader.stdout.readline().strip() == "ready"     # it has heard every paced topic
         os.killpg(reader.pid, signal.SIGSTOP)
         n0, t0 = len(apexes.wall), time.monotonic()
         _wait(lambda: len(apexes.wall) >= n0 + 3, 3 * 2.0 + 5.0, "strides with a frozen reader")
@@ -193,8 +196,8 @@ def test_ros2_param_set_integer_literal(ros):
     apexes = Apexes(node)
     sim("command_timeout:=0.05", "state_rate:=20.0", "marker_rate:=0.0")
     _wait(lambda: apexes.wall, 30, "the sim running")
-    out = subprocess.run([ros2, "param", "set", "/sim", "speed", "2"], env=env, capture_output=True,
-                         text=True, timeout=60)
+    out = run_graph_query(lambda cmd: subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60),
+                          [ros2, "param", "set", "/sim", "speed", "2"])
     assert out.returncode == 0 and "Set parameter successful" in out.stdout, out
     from rclpy.parameter_client import AsyncParameterClient
     client = AsyncParameterClient(node, "sim")
