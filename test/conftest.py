@@ -333,11 +333,14 @@ def call(cli: RosCli, behaviour: str) -> tuple[bool, str]:
 
 
 def run_graph_query(run, command: str, attempts: int = 3, **kwargs) -> subprocess.CompletedProcess:
-    """run(command) again while the ros2 command line answers "Node not found": its
-    graph can be incomplete while discovery is still going on (the kit's README)."""
+    """run(command) again while the ros2 command line answers "Node not found" or that
+    its wait for the node's parameter services timed out: its graph can be incomplete
+    while discovery is still going on (the kit's README), and on a loaded machine the
+    services can take longer than the command line's wait."""
     for _ in range(attempts):
         done = run(command, **kwargs)
-        if "Node not found" not in (done.stdout or ""):
+        said = (done.stdout or "") + (done.stderr or "")
+        if "Node not found" not in said and "Wait for service timed out" not in said:
             break
         time.sleep(1.0)
     return done

@@ -14,6 +14,12 @@ from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get
 LAUNCH = "ros2 launch slip_ros slip.launch.py"
 
 
+def report_duration(bag) -> float:
+    """The bag's duration (s of sim time) from its metadata.yaml."""
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return info["duration"]["nanoseconds"] * 1e-9
+
+
 def missed(report) -> dict:
     """The topics with messages the recorder reports missed at the start: none, the sim's
     and the planner's alike (the sim waits for the planner and the recorder to subscribe
@@ -118,8 +124,6 @@ def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tm
     bag = tmp_path / "bag"
     started = time.monotonic()
     launch = ros_cli.start(f"{LAUNCH} params_file:={params} output:={bag}", "launch_max_strides")
-    echo_once(ros_cli, "/slip/apex", timeout=40)
-    assert param_get(ros_cli, "/sim", "real_time_factor") == 0.0
     try:
         code = launch.popen.wait(timeout=90)      # 150 strides are 54 s of sim time
     except Exception:
@@ -135,4 +139,8 @@ def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tm
     assert not missed(report), report
     assert counts["/slip/apex"] == strides + 1, counts
     assert counts["/slip/touchdown_angle"] >= strides, (counts, report)
-    print(f"{strides} lock-step strides, launch to end: {wall:.1f} s wall")
+    # The file's real_time_factor 0 held: the run's sim time went by faster than the wall
+    # time of the whole launch, start-up included (in real time it could not).
+    sim_time = report_duration(bag)
+    assert sim_time > 40.0 and wall < sim_time, (sim_time, wall)
+    print(f"{strides} lock-step strides, {sim_time:.1f} s of sim time, launch to end: {wall:.1f} s wall")
