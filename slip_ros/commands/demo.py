@@ -95,6 +95,13 @@ class _Client:
               f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg",
               flush=True)
 
+    def wait_behavior(self, timeout: float) -> bool:
+        """Until the latched /slip/behavior has arrived (True) or timeout s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while self.behavior == "?" and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return self.behavior != "?"
+
     def wait_apexes(self, count: int, timeout: float) -> bool:
         """Until ``count`` apexes have been seen in all (True) or timeout s pass (False)."""
         with self.cv:
@@ -147,6 +154,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
         client = _Client(client_node, args.quiet)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: bringup.stop.set())
+        client.wait_behavior(10.0)       # the planner's latched behaviour, for the first lines
         t0 = time.monotonic()
         bringup.start()
         if not client.wait_apexes(1, 30.0):

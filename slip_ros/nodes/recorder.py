@@ -415,8 +415,13 @@ class Recorder(Node):
         if self._clock_backs:
             log.warning(f"/clock went backwards {self._clock_backs} time(s) (sim restarts): "
                         "the bag holds one run after the other")
-        silent = sorted(set(self._pending) | {t.name for t in self._topics.values()
-                                               if not t.received})
+        quiet = sorted(set(self._pending) | {t.name for t in self._topics.values() if not t.received})
+        # A topic nobody publishes (a command topic no node uses in this run) is news, not
+        # a fault; one whose publisher sent nothing the recorder received is a warning.
+        silent = [name for name in quiet if self._published(name)]
+        unpublished = [name for name in quiet if name not in silent]
+        if unpublished:
+            log.info(f"not published during the recording: {', '.join(unpublished)}")
         if silent:
             log.warning(f"no messages received on {', '.join(silent)}")
         if self._intake.error is not None:
@@ -425,6 +430,14 @@ class Recorder(Node):
         if self._writing.error is not None:
             log.error(f"writing failed: {self._writing.error}; "
                       f"{self._writing.dropped_after_error} message(s) not written")
+
+    def _published(self, name: str) -> bool:
+        """Whether a publisher of ``name`` is in the graph (True when that cannot be asked
+        any more, so that a silent topic is still warned about)."""
+        try:
+            return self.count_publishers(name) > 0
+        except Exception:  # noqa: BLE001 - the context is already shut down
+            return True
 
     @property
     def writer_error(self) -> BaseException | None:
