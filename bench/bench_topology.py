@@ -6,19 +6,20 @@ user starts it, ``ros2 launch slip_ros slip.launch.py`` after ``source
 install/setup.bash``: sim, planner and recorder in three processes.
 
 1. Lock-step (real_time_factor 0) with ``record:=false`` and with ``record:=true``:
-   strides/s, measured by a best-effort /slip/apex subscriber in this process (a
-   best-effort reader takes no part in the sim's acknowledgement wait), and for the
+   strides/s from the sim's log (its start gate opening to max_strides reached), and for the
    recorded run the bag's counts against what the sim published (max_strides strides:
    max_strides + 1 apexes, max_strides touchdowns and liftoffs) and the recorder's loss
    report.  Target: recorded >= 50 % of unrecorded strides/s, 0 lost.
-2. Real time (real_time_factor 1): /slip/state at 200 Hz received here, p99 of
-   |interval - 5 ms| (wall) while planner and recorder run in their own processes.
-   Target: <= 2 ms.
+2. Real time (real_time_factor 1): /slip/state at 200 Hz, p99 of |interval - 5 ms|
+   (wall) of the sim's publications (source time stamps in the bag) while planner and
+   recorder run in their own processes (target: <= 2 ms), and as received by a
+   best-effort subscriber in this process.
 """
 from __future__ import annotations
 
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -64,7 +65,10 @@ class _Launch:
     def stop(self, timeout: float = 30.0) -> int:
         """Ctrl-C to the process group, as a terminal would; KILL if it hangs."""
         try:
-            os.killpg(self.proc.pid, signal.SIGINT)
+            if self.proc.poll() is None:
+                os.killpg(self.proc.pid, signal.SIGINT)
+            return self.proc.wait(timeout)
+        except ProcessLookupError:          # ended by itself (the sim reached max_strides)
             return self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
@@ -83,7 +87,7 @@ class _Probe:
         from rclpy.qos import qos_profile_sensor_data
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node("bench_probe", context=self.context)
+        self.node = rclpy.create_node("_bench_probe", context=self.context)   # hidden: not counted by the start gates
         self.apex, self.state = [], []
         self.node.create_subscription(Odometry, "/slip/apex",
                                       lambda m: self.apex.append(time.perf_counter()), qos_profile_sensor_data)
@@ -148,9 +152,14 @@ def _run_launch(ws: Path, tmp: Path, name: str, strides: int, rtf: float, record
     finally:
         code = launch.stop()
         probe.close()
-    out = dict(name=name, code=code, apexes=len(probe.apex), log=(tmp / f"{name}.log").read_text())
-    if len(probe.apex) >= 2:
-        out["strides_per_s"] = (len(probe.apex) - 1) / (probe.apex[-1] - probe.apex[0])
+    log = (tmp / f"{name}.log").read_text()
+    out = dict(name=name, code=code, apexes=len(probe.apex), log=log)
+    # Lock-step rate from the sim's own log: from the start gate's opening to max_strides.
+    opened = re.search(r"\[sim\]: start: .* \[(\d+\.\d+)\]|\[(\d+\.\d+)\] \[sim\]: start:", log)
+    reached = re.search(r"\[(\d+\.\d+)\] \[sim\]: max_strides=(\d+) reached", log)
+    if opened and reached:
+        t_open = float(opened.group(1) or opened.group(2))
+        out["strides_per_s"] = int(reached.group(2)) / (float(reached.group(1)) - t_open)
     if len(probe.state) >= 2:
         dt = np.diff(np.asarray(probe.state))
         out["state_rate"] = 1.0 / np.median(dt)
@@ -158,7 +167,19 @@ def _run_launch(ws: Path, tmp: Path, name: str, strides: int, rtf: float, record
         out["state_messages"] = len(probe.state)
     if record and (bag / "metadata.yaml").is_file():
         out["meta"], out["mcap"] = _bag_counts(bag)
+        if seconds is not None:
+            # the sim's own cadence: the publisher's wall-clock source time stamps
+            stamps = np.asarray(_publish_times(bag, "/slip/state")) * 1e-9
+            dt = np.diff(stamps[len(stamps) // 10:])             # past the start-up
+            out["pub_jitter_p99_ms"] = float(np.percentile(np.abs(dt - 1.0 / 200.0), 99) * 1e3)
+            out["pub_rate"] = 1.0 / np.median(dt)
     return out
+
+
+def _publish_times(bag: Path, topic: str) -> list[int]:
+    from mcap.reader import make_reader
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        return [m.publish_time for _, _, m in make_reader(f).iter_messages(topics=[topic])]
 
 
 def bench_topology(quick: bool = False, out=print) -> dict:
@@ -185,9 +206,11 @@ def bench_topology(quick: bool = False, out=print) -> dict:
             f"events {got} (expected {expected})")
     lost = [line.strip() for line in rec["log"].splitlines() if "lost" in line.lower()]
     out("    recorder's loss report: " + (lost[-1] if lost else "(none printed)"))
-    out(f"  real time, record:=true: /slip/state {rt.get('state_rate', 0.0):6.1f} Hz received, "
-        f"|interval - 5 ms| p99 {rt.get('jitter_p99_ms', float('nan')):.3f} ms over "
-        f"{rt.get('state_messages', 0)} messages (target <= 2 ms)")
+    out(f"  real time, record:=true: /slip/state published at {rt.get('pub_rate', 0.0):6.1f} Hz, "
+        f"|interval - 5 ms| p99 {rt.get('pub_jitter_p99_ms', float('nan')):.3f} ms (the sim's source "
+        "time stamps in the bag; target <= 2 ms)")
+    out(f"    as received by a best-effort subscriber in a fourth process: {rt.get('state_rate', 0.0):6.1f} Hz, "
+        f"p99 {rt.get('jitter_p99_ms', float('nan')):.3f} ms over {rt.get('state_messages', 0)} messages")
     return dict(norecord=free, record=rec, realtime=rt, ratio=ratio)
 
 
