@@ -181,8 +181,16 @@ class _Walk:
         return self.view[self._take(1, 1)]
 
     def string(self) -> str:
-        n = self.u32()
-        at = self._take(n, 1)
+        # u32 length (4-aligned), then n bytes with the NUL: one step, the hot path of
+        # DiagnosticArray (some 20 strings a message)
+        off = (self.off + 3) & ~3
+        at = self.base + off + 4
+        if at > self.end:
+            raise IndexError("past the end of the message")
+        n = self._U32.unpack_from(self.view, at - 4)[0]
+        if at + n > self.end:
+            raise IndexError("past the end of the message")
+        self.off = off + 4 + n
         return str(self.view[at:at + max(n - 1, 0)], "utf-8")   # without the NUL
 
 
