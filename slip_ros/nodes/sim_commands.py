@@ -34,6 +34,11 @@ from .sim_params import check_command, check_leg_command
 __all__ = ["Command", "CommandArbitration"]
 
 
+#: s of wall time before the next message is due that a job in a gap of the real-time
+#: stream may start (a stance integration takes 2-3 ms here)
+IDLE_MARGIN = 0.004
+
+
 @dataclass
 class Command:
     value: float | str   # /slip/touchdown_angle: the angle (rad); /slip/leg_command: the message as text
@@ -55,6 +60,10 @@ class CommandArbitration:
     """
 
     def _init_commands(self) -> None:
+        # Real time: work to do in the gaps of the stream (the stance integration of the
+        # stride a command asks for), run where the next message is due in IDLE_MARGIN
+        # or later, so that deciding the stride at touchdown holds no message back.
+        self._idle_jobs: deque = deque()
         self._commands: deque[Command] = deque()
         self._window: int | None = None          # open command window (apex token)
         self._window_counter = 0
@@ -159,7 +168,9 @@ class CommandArbitration:
         return self._fallback(hop, rule, f"missing: no command within command_timeout="
                                          f"{timeout:g} s of the apex", None)
 
-    def _fallback(self, hop: Hopper, rule: str, reason: str, value) -> tuple[StrideTimeline, dict]:
+    def _fallback(self, hop: Hopper, rule: str, reason: str, value,
+                  timeline: StrideTimeline | None = None) -> tuple[StrideTimeline, dict]:
+        """The fallback stride (``timeline``: its preview, if already integrated)."""
         angle = hop.fallback_angle(rule)
         source = {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
                   "values": {"stride": hop.index, "reason": reason, "fallback": rule,
@@ -168,7 +179,7 @@ class CommandArbitration:
         if value is not None:
             source["values"]["value"] = value
         self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
-        return hop.preview(angle), source
+        return (timeline if timeline is not None else hop.preview(angle)), source
 
     def _applied(self, angle: float, thrust: float, c: Command) -> dict:
         l0 = self._hopper.robot.leg_length
@@ -191,6 +202,20 @@ class CommandArbitration:
             self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
         rule = self._p("fallback")
         angle, thrust, commanded, refused = hop.fallback_angle(rule), 0.0, None, None
+        previews: dict = {}                      # (angle, thrust) -> the stride, once integrated
+
+        def ahead(a: float, u: float) -> None:   # integrate it in a gap of the stream
+            def job():
+                try:
+                    previews[a, u] = hop.preview(a, u)
+                except Exception:  # noqa: BLE001 - integrated again at touchdown, raising there
+                    pass
+            if (a, u) not in previews:
+                previews[a, u] = None
+                self._idle_jobs.append(job)
+
+        def stride(a: float, u: float) -> StrideTimeline:
+            return previews.get((a, u)) or hop.preview(a, u)
         descent = hop.descent(angle)
         while True:
             if self._play(descent, self._last_clock, descent.t_end, include_end=False,
@@ -216,11 +241,13 @@ class CommandArbitration:
                     continue
                 angle, thrust, commanded = new_angle, new_thrust, c
                 descent = hop.descent(angle)
+                ahead(angle, thrust)
         self._close_window()
+        self._idle_jobs.clear()
         if commanded is not None:
-            return hop.preview(angle, thrust), self._applied(angle, thrust, commanded)
+            return stride(angle, thrust), self._applied(angle, thrust, commanded)
         reason, value = refused if refused else ("missing: no command before touchdown", None)
-        return self._fallback(hop, rule, reason, value)
+        return self._fallback(hop, rule, reason, value, stride(hop.fallback_angle(rule), 0.0))
 
     def _wait_until(self, t: float, rtf: float, interrupt_on_command: bool) -> bool:
         """Real time: wait until sim time t is due; False at once if interrupt_on_command
@@ -229,6 +256,8 @@ class CommandArbitration:
             self._anchor = (time.monotonic(), max(self._last_clock, self._hopper.time))
         wall0, sim0 = self._anchor
         due = wall0 + (t - sim0) / rtf
+        while self._idle_jobs and due - time.monotonic() >= IDLE_MARGIN:
+            self._idle_jobs.popleft()()
         with self._cv:
             while True:
                 self._check_control()
