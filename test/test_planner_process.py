@@ -277,16 +277,20 @@ def test_behavior_at_start_is_applied_and_the_parameter_names_the_behaviour_in_f
     assert probe.call("/sim/reset").success
     probe.wait_apexes(len(probe.apexes) + 1)
     k_cmd = len(probe.commands)
+    with probe.cv:
+        k_start = len(probe.apexes)           # no stride before this one can be the planner's
     proc = planner("-p", "behavior:=shuttle")
     assert probe.get_params("planner", "behavior")["behavior"][1] == "shuttle"
     probe.wait_for(lambda: len(probe.commands) > k_cmd, 30, "the planner's first command")
     with probe.cv:
-        n = len(probe.apexes)         # the first command is for the last apex (give or take one)
+        n = len(probe.apexes)         # the first command is for an apex before this
     apexes = probe.wait_apexes(n + 10)
     # shuttle from the first apex the planner planned from: one stride to -v, then the
     # mirror rule: the speed alternates between +V0 and -V0, the hopper between two places
-    flips = [i for i in range(n - 3, len(apexes) - 1) if apexes[i][1] > 0 > apexes[i + 1][1]]
-    assert flips and n - 2 <= flips[0] <= n, (n, apexes[n - 3:], proc.output())
+    # (the probe may match the new planner's publisher after the sim does, so n can lag
+    # the planner's first command by a few strides under load, never lead it)
+    flips = [i for i in range(k_start, len(apexes) - 1) if apexes[i][1] > 0 > apexes[i + 1][1]]
+    assert flips and k_start <= flips[0] <= n, (k_start, n, apexes[n - 3:], proc.output())
     flip = flips[0]
     speeds = [a[1] for a in apexes[flip:]]
     assert len(speeds) >= 6 and all(abs(abs(v) - V0) < 1e-3 for v in speeds), apexes
