@@ -2,7 +2,6 @@
 commands and parameters, reset, faults, and the standalone process."""
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from conftest import quiet_domain_id  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.sim import SlipSim  # noqa: E402
@@ -42,8 +42,13 @@ TOPIC_TYPES = {"/clock": Clock, "/slip/state": Odometry, "/slip/apex": Odometry,
 
 
 def _domain_ids(n):
-    rng = random.Random(os.getpid() * 7919 + time.time_ns())
-    return rng.sample(range(1, 101), n)
+    """n different ROS domains where no other node is seen (conftest.quiet_domain_id)."""
+    ids: list[int] = []
+    while len(ids) < n:
+        domain = quiet_domain_id(1, 100)
+        if domain not in ids:
+            ids.append(domain)
+    return ids
 
 
 @pytest.fixture(scope="module")
