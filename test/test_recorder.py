@@ -446,11 +446,12 @@ def test_default_output_name(tmp_path, monkeypatch):
 BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-def start_sim(log: Path, command_timeout=0.02):
+def start_sim(log: Path, command_timeout=0.02, wait_for_subscribers=0):
     """The sim in lock-step, as fast as possible (no planner: each apex waits
-    command_timeout s of wall time for a command, then takes the fallback angle)."""
+    command_timeout s of wall time for a command, then takes the fallback angle);
+    wait_for_subscribers: its start gate on /slip/apex."""
     cmd = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "-p", "real_time_factor:=0.0",
-           "-p", f"command_timeout:={command_timeout}"]
+           "-p", f"command_timeout:={command_timeout}", "-p", f"wait_for_subscribers:={wait_for_subscribers}"]
     return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
                             env=dict(os.environ), start_new_session=True)
 
@@ -593,14 +594,14 @@ def test_sim_restart_while_recording(node, tmp_path):
             time.sleep(0.05)
         # the first run long enough (0.25 s of wall time per apex) for the recorder to match it
         log = tmp_path / "sim0.log"
-        sims.append((start_sim(log, command_timeout=0.25), log))
+        sims.append((start_sim(log, command_timeout=0.25, wait_for_subscribers=1), log))
         clock.wait(lambda v: v and v[-1] >= 3 * 10**9, [sims[-1][0]], [log], timeout=120)
         assert stop(*sims[-1]) == 0, log.read_text()
         # the second run slower (1 s per apex) so that the recorder has matched it before
         # its sim time passes the first run's
         log = tmp_path / "sim1.log"
         mark = len(clock.values)
-        sims.append((start_sim(log, command_timeout=1.0), log))
+        sims.append((start_sim(log, command_timeout=1.0, wait_for_subscribers=1), log))   # the recorder
         clock.wait(lambda v: len(v) > mark + 100, [sims[-1][0]], [log], timeout=120)
         assert stop(*sims[-1]) == 0, log.read_text()
         assert finish(rec, rec_log, signal.SIGINT) == 0, rec_log.read_text()
