@@ -79,14 +79,16 @@ def test_behaviours_with_refusals_interleaved(nodes):
     asked = set()
 
     def expect(behaviour, success, contains=None):
-        """Ask; a request refused while a sequence is under way ("busy") is asked again
-        after its strides, as the refusal says."""
+        """Ask; a request refused while a sequence is under way ("busy"), or before the
+        sim's first apex has reached the planner (a loaded machine), is asked again, as
+        the refusal says."""
         asked.add(behaviour)
         deadline = time.monotonic() + 20
         while True:
             ok, message = call(cli, behaviour)
             nodes.assert_alive(f"/planner/{behaviour} -> {ok}: {message}")
-            if ok or "(busy)" not in message or time.monotonic() > deadline:
+            transient = "(busy)" in message or "no apex received from the sim yet" in message
+            if ok or not transient or time.monotonic() > deadline:
                 break
             time.sleep(0.3)
         assert ok is success, f"/planner/{behaviour}: expected success={success}, got {ok}: {message}"
