@@ -582,7 +582,7 @@ def test_sim_restart_while_recording(node, tmp_path):
     """A sim restarted during a recording sends /clock back to 0: the recorder warns once
     (log, /diagnostics "recorder: clock", metadata), records on, and each run keeps its
     sim times."""
-    sim_log, rec_log = tmp_path / "sim.log", tmp_path / "recorder.log"
+    rec_log = tmp_path / "recorder.log"
     out = tmp_path / "restart"
     rec = start_recorder(out, log=rec_log)
     clock = SimTime(node)
