@@ -77,12 +77,12 @@ def _publish_loop(seconds: float, record_to: str | None):
     sp = StreamPublisher(pubs, PAPER_ROBOT.leg_length)
     recorder = executor = spin = None
     if record_to is not None:
+        from slip_ros.nodes.common import SpinThread
         from slip_ros.nodes.recorder import Recorder
         recorder = Recorder(parameter_overrides=[Parameter("output", value=record_to)])
         executor = SingleThreadedExecutor()
         executor.add_node(recorder)
-        spin = threading.Thread(target=executor.spin, daemon=True)
-        spin.start()
+        spin = SpinThread(executor).start()
         end = time.monotonic() + 20.0
         while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < end:
             time.sleep(0.05)
@@ -101,8 +101,7 @@ def _publish_loop(seconds: float, record_to: str | None):
     written = None
     if recorder is not None:
         written = recorder.close().message_count
-        executor.shutdown()
-        spin.join(timeout=5.0)
+        spin.stop()
         recorder.destroy_node()
     node.destroy_node()
     return laps * per_lap / wall, per_lap, (written, laps * per_lap)

@@ -25,7 +25,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -85,6 +84,7 @@ class _Probe:
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import qos_profile_sensor_data
+        from slip_ros.nodes.common import SpinThread
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("_bench_probe", context=self.context)   # hidden: not counted by the start gates
@@ -95,18 +95,11 @@ class _Probe:
                                       lambda m: self.state.append(time.perf_counter()), qos_profile_sensor_data)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - ends with the context
-            pass
+        self.spin = SpinThread(self.executor).start()
 
     def close(self):
         import rclpy
-        self.executor.shutdown(timeout_sec=2.0)
+        self.spin.stop(timeout=2.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
@@ -189,7 +182,7 @@ def bench_topology(quick: bool = False, out=print) -> dict:
         tmp = Path(tmpdir)
         t0 = time.perf_counter()
         ws = colcon_install(tmp / "ws")
-        out(f"== ros2 launch topology (sim, planner, recorder in three processes) ==")
+        out("== ros2 launch topology (sim, planner, recorder in three processes) ==")
         out(f"  colcon build {time.perf_counter() - t0:.1f} s")
         free = _run_launch(ws, tmp, "norecord", strides, 0.0, record=False)
         rec = _run_launch(ws, tmp, "record", strides, 0.0, record=True)

@@ -15,6 +15,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.topics import LATCHED_TOPICS, TOPICS  # noqa: E402
 
 STRIDES = 100
@@ -45,8 +46,7 @@ def run(tmp_path_factory):
         witness.create_subscription(message_class(type_name), topic, counter(topic), qos, raw=True)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(witness)
-    spin = threading.Thread(target=ex.spin, daemon=True)
-    spin.start()
+    spin = SpinThread(ex).start()
     b = Bringup(context=context)
     b.start()
     assert b.wait(timeout=240), "the bringup did not reach max_strides"
@@ -54,7 +54,7 @@ def run(tmp_path_factory):
     lost = dict(b.recorder.lost_counts)
     import time
     time.sleep(1.0)                      # the witness takes what is still in flight
-    ex.shutdown()
+    spin.stop()
     witness.destroy_node()
     rclpy.try_shutdown(context=context)
     return Path(summary.path), dict(counts), summary, lost

@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from slip_ros.nodes.common import SpinThread  # noqa: E402
 
 G = 9.81
 V0, Z0 = 1.0, 0.35
@@ -318,8 +319,7 @@ def test_separate_processes_jump_and_planner_loss():
     from rclpy.executors import SingleThreadedExecutor
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
-    spin = threading.Thread(target=ex.spin, daemon=True)
-    spin.start()
+    spin = SpinThread(ex).start()
     try:
         probe.client("/planner/jump")         # the planner is up and commanding
         probe.wait_apexes(len(probe.apexes) + 3, timeout=40)
@@ -336,7 +336,7 @@ def test_separate_processes_jump_and_planner_loss():
         assert any("missing" in d[2] or "no command" in d[2] for d in warns), probe.diagnostics[-5:]
         assert sim.poll() is None, "the sim must keep running"
     finally:
-        ex.shutdown()
+        spin.stop()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         _stop(planner)

@@ -28,6 +28,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from slip_ros.nodes.common import SpinThread  # noqa: E402
 
 V0, Z0 = 1.0, 0.35                       # the sim's start apex, m/s and m
 SIM_ARGS = ("-p", "real_time_factor:=1.0", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0")
@@ -111,8 +112,7 @@ class Probe:
             (ord(s.level), s.name, s.message) for s in m.status]), 1000)   # level: a byte
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor).start()
 
     def _on(self, log, convert):
         def callback(msg):
@@ -160,7 +160,7 @@ class Probe:
         return self._call(SetParameters, f"/{node}/set_parameters", request, 10.0).results[0]
 
     def close(self):
-        self.executor.shutdown()
+        self.spin.stop()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
-from slip_ros.nodes.common import leg_quaternion  # noqa: E402
+from slip_ros.nodes.common import SpinThread, leg_quaternion  # noqa: E402
 from slip_ros.topics import BEHAVIORS  # noqa: E402
 
 G = 9.81
@@ -71,8 +71,7 @@ class StandIn:
         for node in (self.planner, self.node):
             ex = SingleThreadedExecutor(context=context)
             ex.add_node(node)
-            threading.Thread(target=ex.spin, daemon=True).start()
-            self.executors.append(ex)
+            self.executors.append(SpinThread(ex).start())
         self.speed, self.height, self.x, self.t = V0, Z0, 0.0, 0.0
         self.pending = None           # the command for the apex published last
         for _ in range(200):                     # discovery within this process: the planner's subscriptions
@@ -139,8 +138,8 @@ class StandIn:
         return self.planner.get_parameter("behavior").value
 
     def close(self):
-        for ex in self.executors:
-            ex.shutdown()
+        for spin in self.executors:
+            spin.stop()
         self.planner.destroy_node()
         self.node.destroy_node()
 

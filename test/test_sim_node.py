@@ -29,6 +29,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from conftest import quiet_domain_id  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
+from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.sim import SlipSim  # noqa: E402
 
@@ -143,7 +144,7 @@ class Harness:
                 self.ex.add_node(n)
         self.rec_ex = SingleThreadedExecutor(context=ctx)      # the collector spins apart
         self.rec_ex.add_node(self.rec)
-        self.threads = [threading.Thread(target=e.spin, daemon=True) for e in (self.ex, self.rec_ex)]
+        self.threads = [SpinThread(e) for e in (self.ex, self.rec_ex)]
         for t in self.threads:
             t.start()
         wait_for(lambda: self.sim._pubs["/slip/apex"].get_subscription_count() >= (2 if self.cmd else 1)
@@ -176,9 +177,8 @@ class Harness:
             return
         self.closed = True
         self.sim.stop()
-        for e, t in zip((self.ex, self.rec_ex), self.threads):
-            e.shutdown()
-            t.join(5.0)
+        for t in self.threads:
+            t.stop()
         for n in (self.cmd, self.rec, *self.extra):
             if n is not None:
                 n.destroy_node()

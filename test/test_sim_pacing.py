@@ -22,6 +22,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from conftest import run_graph_query  # noqa: E402
+from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.nodes.recorder import message_class  # noqa: E402
 from slip_ros.topics import TOPICS  # noqa: E402
 
@@ -41,8 +42,7 @@ def ros():
     node = rclpy.create_node("pacing_probe", context=context)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
-    spin = threading.Thread(target=ex.spin, daemon=True)
-    spin.start()
+    spin = SpinThread(ex).start()
     procs = []
 
     def sim(*params):
@@ -58,7 +58,7 @@ def ros():
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    ex.shutdown()
+    spin.stop()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
 

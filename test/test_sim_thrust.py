@@ -5,10 +5,7 @@ The energy a thrust gives is measured on /slip/apex (m*g*z + m*vx^2/2 of consecu
 apexes) and compared with the closed form 1/2 k [(l0(1+u) - l_min)^2 - (l0 - l_min)^2],
 l_min taken from the stance samples of /slip/leg."""
 import json
-import math
 import os
-import threading
-import time
 
 import pytest
 

@@ -28,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ..resources import DEFAULT_PARAMS, config_file
-from .common import stop_on_signals
+from .common import SpinThread, stop_on_signals
 from .sim_pacing import use_sim_profile
 
 __all__ = ["Bringup", "ros_argv", "main"]
@@ -57,7 +57,7 @@ class Bringup:
             raise
         self.context = context
         self.nodes = []
-        self._executors, self._spins = [], []
+        self._spins = []
         self._started = False
         for node in (self.recorder, self.planner, self.sim):
             if node is not None:
@@ -66,22 +66,12 @@ class Bringup:
         self.summary = None
         self.stop = threading.Event()
 
-    @staticmethod
-    def _spin_executor(executor):
-        try:
-            executor.spin()
-        except Exception:  # noqa: BLE001 - the executor stops when the context shuts down
-            if rclpy.ok(context=executor.context):
-                raise
-
     def add_node(self, node) -> None:
         """Spin another node of the same context in its own executor thread."""
         executor = SingleThreadedExecutor(context=self.context)
         executor.add_node(node)
-        spin = threading.Thread(target=self._spin_executor, args=(executor,), daemon=True,
-                                name=f"executor-{node.get_name()}")
+        spin = SpinThread(executor, name=f"executor-{node.get_name()}")
         self.nodes.append(node)
-        self._executors.append(executor)
         self._spins.append(spin)
         if self._started:
             spin.start()
@@ -115,11 +105,8 @@ class Bringup:
         self.sim.stop()
         if self.recorder is not None:
             self.summary = self.recorder.close()
-        for executor in self._executors:
-            executor.shutdown(timeout_sec=5.0)
         for spin in self._spins:
-            if spin.is_alive():
-                spin.join(timeout=5.0)
+            spin.stop(timeout=5.0)
         for node in self.nodes:
             node.destroy_node()
         return self.summary

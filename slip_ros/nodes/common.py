@@ -131,6 +131,48 @@ def spin_until(node, done: Callable[[], bool], period: float = 0.1) -> None:
         pass
 
 
+class SpinThread:
+    """Spin an executor in a daemon thread that can be stopped safely.
+
+    ``Executor.shutdown()`` destroys the executor's guard condition without waiting for a
+    ``spin()`` in another thread to leave its wait set (ros2/rclpy#968), which can crash
+    the process.  This thread spins with ``spin_once(timeout_sec=period)`` until
+    :meth:`stop`, which ends the loop, joins the thread and only then shuts the executor
+    down (period: s of wall time, the longest a stop waits for the loop)."""
+
+    def __init__(self, executor, name: str = "executor", period: float = 0.05):
+        self.executor = executor
+        self.period = period
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True, name=name)
+
+    def _run(self) -> None:
+        context = self.executor.context
+        try:
+            while not self._stop.is_set() and rclpy.ok(context=context):
+                self.executor.spin_once(timeout_sec=self.period)
+        except ExternalShutdownException:
+            pass
+        except Exception:  # noqa: BLE001 - a context shut down under the loop ends it
+            if rclpy.ok(context=context) and not self._stop.is_set():
+                raise
+
+    def start(self) -> "SpinThread":
+        self.thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> bool:
+        """End the loop, join the thread (at most ``timeout`` s), shut the executor down.
+        False if the thread did not end in time (the executor is then left as it is)."""
+        self._stop.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout)
+        if self.thread.is_alive():
+            return False
+        self.executor.shutdown(timeout_sec=timeout)
+        return True
+
+
 class StartGate:
     """Open once every publisher in ``wanted`` (publisher -> count) of ``node`` has that
     many matched subscribers, and kept them for ``settle`` s (the subscribers' other
