@@ -13,7 +13,7 @@
     leg_length: 0.275     # m, rest length l0
     gravity: 9.81         # m/s^2
     cof: 0.7              # toe-ground friction coefficient
-    max_thrust: 0.05      # sim: |thrust| limit of /slip/leg_command, fraction of l0
+    max_thrust: 0.05      # |thrust| limit, fraction of l0 (sim: of /slip/leg_command; planner: of its commands)
 
     # sim
     speed: 1.0            # m/s, start apex horizontal speed
@@ -32,9 +32,14 @@
 
     # planner
     table: ""             # "" = the shipped config/paper_robot_table.npz
-    behavior: run         # run | jump | clear_obstacle | reverse | shuttle | passive | target
+    behavior: run         # run | jump | clear_obstacle | reverse | shuttle | passive | target | speed | height | hold_energy
     obstacle_height: 0.1  # m, for clear_obstacle
-    target_speed: 1.5     # m/s (signed), for target
+    target_speed: 1.5     # m/s (signed), for target and speed
+    target_height: 0.35   # m, for height
+    jump_height: 0.0      # m; > 0: jump to a top at this height with the thrust (0 = the paper's jump)
+    reverse_speed: 0.0    # m/s; > 0: reverse to this speed with the thrust (0 = the paper's reverse)
+    shuttle_speed: 0.0    # m/s; > 0: shuttle at this speed amplitude with the thrust (0 = the paper's)
+    max_transition_strides: 30   # the most strides one leg of an energy behaviour may take
 
     # recorder: output "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
     compression: zstd     # zstd | none

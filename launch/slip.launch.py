@@ -36,8 +36,10 @@ PARAMETER_ARGUMENTS = {
     "max_strides": (int, ("sim",), "the sim stops after this many strides (0 = unlimited), "
                                    "and the launch with it"),
     "behavior": (str, ("planner",), "behaviour at start: run | jump | clear_obstacle | reverse | "
-                                    "shuttle | passive | target"),
-    "target_speed": (float, ("planner",), "next apex speed for target, m/s (signed)"),
+                                    "shuttle | passive | target | speed | height | hold_energy"),
+    "target_speed": (float, ("planner",), "next apex speed for target and speed, m/s (signed)"),
+    "target_height": (float, ("planner",), "apex height for height, m"),
+    "max_thrust": (float, ("sim", "planner"), "|thrust| limit, fraction of the leg length"),
 }
 
 

@@ -32,8 +32,10 @@ DEFAULT_RECORD_TOPICS = tuple(TOPICS)
 SERVICES = {
     "/sim/reset": "std_srvs/srv/Trigger",
     "/recorder/stop": "std_srvs/srv/Trigger",
-    **{f"/planner/{b}": "std_srvs/srv/Trigger" for b in
-       ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target")},
 }
 
-BEHAVIORS = ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target")
+#: the planner's behaviours, each with its service /planner/<behavior> (the last three
+#: use the thrust: energy pumping and dumping)
+BEHAVIORS = ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target",
+             "speed", "height", "hold_energy")
+SERVICES.update({f"/planner/{b}": "std_srvs/srv/Trigger" for b in BEHAVIORS})

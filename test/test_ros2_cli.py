@@ -14,7 +14,8 @@ import pytest
 
 from conftest import LOSS, call, check_bag, echo_once, param_get, param_set
 
-BEHAVIOURS = ["run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target"]
+BEHAVIOURS = ["run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target", "speed", "height",
+              "hold_energy"]
 NODE_EXECUTABLES = ["sim", "planner", "recorder"]
 
 
@@ -108,6 +109,15 @@ def test_behaviours_with_refusals_interleaved(nodes):
     expect("target", False)                  # no angle reaches 60 m/s at this energy
     assert param_set(cli, "/planner", "target_speed", "1.0")[0]
     expect("target", True)                   # backwards to +1.0 m/s, then run
+    # the energy behaviours: the thrust on /slip/leg_command
+    assert param_set(cli, "/planner", "target_speed", "1.5")[0]
+    expect("speed", True, contains="energy stride")                     # 1.0 -> 1.5 m/s, pumping
+    assert param_set(cli, "/planner", "target_height", "0.45")[0]
+    assert param_set(cli, "/planner", "max_thrust", "0")[0]             # an integer literal
+    expect("height", False, contains="actuator_limit")                  # success -> refusal
+    assert param_set(cli, "/planner", "max_thrust", "0.05")[0]
+    expect("height", True)                                              # refusal -> success
+    expect("hold_energy", True, contains="hold_energy every stride")
     expect("shuttle", True)
     expect("passive", True)
     expect("run", True)

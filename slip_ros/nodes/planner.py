@@ -9,6 +9,13 @@ commanded leg angle as on /slip/touchdown) and the behaviour on /slip/behavior
 where a stride of the new behaviour is commanded, just before that command, so in a bag
 the last /slip/behavior before a stride's command names the behaviour of that stride.
 
+Strides with a thrust (energy pumping and dumping: the behaviours speed, height,
+hold_energy, and jump, reverse, shuttle with jump_height, reverse_speed, shuttle_speed
+> 0) are commanded on /slip/leg_command instead (sensor_msgs/JointState: joints
+leg_angle, rad, and leg_length, the rest length after the thrust, m = l0 (1 + u)); one
+command per apex either way.  The thrust limit is the smaller of the parameter
+``max_thrust`` and the sim's max_thrust on /slip/robot.
+
 Behaviours (slip_ros.planning.behaviors has the stride-by-stride rules) are switched by
 the std_srvs/Trigger services /planner/<behavior> or by setting the parameter
 ``behavior``.  A request is planned at once for the next stride (the stride from the
@@ -17,8 +24,9 @@ success false, why it cannot (friction cone, ground clearance, outside the table
 angle at this energy, no apex yet) -- the current behaviour then stays as it was.
 
 * While a behaviour's opening strides are under way (jump, clear_obstacle: 2 strides;
-  reverse, shuttle, target: 1), every request is refused (``busy``) with the strides
-  still to come: ask again after them.  Nothing is queued.
+  reverse, shuttle, target: 1; an energy behaviour: its planned strides), every request
+  is refused (``busy``) with the strides still to come: ask again after them.  Nothing
+  is queued.
 * The parameter ``behavior`` always names the behaviour of the coming stride: it reads
   "jump" from the accepted request until the jump's mirror stride is commanded, then
   "run"; a shuttle stays "shuttle", passive "passive".
@@ -51,7 +59,6 @@ publishes.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import threading
@@ -62,14 +69,14 @@ import rclpy
 import rclpy.utilities
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, \
-    SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
@@ -79,9 +86,9 @@ from ..planning.behaviors import SEQUENCES, Command, SequencerState, busy_reason
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
-from .common import ROBOT_PARAMS, START_TIMEOUT, StartGate, accept_integer_literals, declare_robot_parameters, event_qos, \
-    ignore_interrupts, leg_angle_from_quaternion, leg_quaternion, robot_parameter_error, \
-    split_ros_args, stop_on_signals
+from .common import ROBOT_PARAMS, StartGate, event_qos, ignore_interrupts, leg_angle_from_quaternion, \
+    leg_quaternion, robot_parameter_error, split_ros_args, stop_on_signals
+from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, sim_robot
 
 __all__ = ["Planner", "main"]
 
@@ -96,28 +103,8 @@ class Planner(Node):
 
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
-        declare_robot_parameters(self)
-        accept_integer_literals(self, ("obstacle_height", "target_speed"))
-        self.declare_parameter("table", "", ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description=f"lookup table file ('' = the shipped {DEFAULT_TABLE})"))
-        self.declare_parameter("behavior", "run", ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, additional_constraints=" | ".join(BEHAVIORS),
-            description="behaviour of the coming stride; setting it requests the behaviour like its "
-                        "service; at start: planned from the first apex it can be planned from"))
-        self.declare_parameter("obstacle_height", 0.1, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, description="obstacle height for clear_obstacle, m",
-            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=10.0)]))
-        self.declare_parameter("target_speed", 1.5, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, description="next apex speed for target, m/s (signed)",
-            floating_point_range=[FloatingPointRange(from_value=-100.0, to_value=100.0)]))
-        self.declare_parameter("wait_for_subscribers", 0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has this "
-                        "many matched subscribers and /slip/prediction, /slip/behavior this many "
-                        f"minus one (at most {START_TIMEOUT:g} s of wall time, then a warning; "
-                        "0 = at once)",
-            integer_range=[IntegerRange(from_value=0, to_value=1000)]))
+        declare_planner_parameters(self)
+        self._sim_max_thrust = None  # the sim's actuator limit (/slip/robot), fraction of l0
         start = self.get_parameter("behavior").value
         if start not in BEHAVIORS:
             raise ValueError(f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}")
@@ -147,6 +134,7 @@ class Planner(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
         self._angle_pub = self.create_publisher(Float64, "/slip/touchdown_angle", event_qos())
+        self._leg_pub = self.create_publisher(JointState, "/slip/leg_command", event_qos())
         self._prediction_pub = self.create_publisher(Odometry, "/slip/prediction", event_qos())
         self._behavior_pub = self.create_publisher(String, "/slip/behavior", latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", event_qos())
@@ -195,8 +183,15 @@ class Planner(Node):
         self._subscribe_apex()
 
     def _new_state(self, behavior: str) -> SequencerState:
-        return SequencerState(behavior, obstacle_height=self.get_parameter("obstacle_height").value,
-                              target_speed=self.get_parameter("target_speed").value)
+        values = {name: self.get_parameter(name).value for name in BEHAVIOR_PARAMS if name != "max_thrust"}
+        return SequencerState(behavior, **values, u_max=self.max_thrust,
+                              max_strides=self.get_parameter("max_transition_strides").value)
+
+    @property
+    def max_thrust(self) -> float:
+        """The thrust limit of the energy strides: the parameter, and the sim's if smaller."""
+        own = self.get_parameter("max_thrust").value
+        return own if self._sim_max_thrust is None else min(own, self._sim_max_thrust)
 
     def _set_state(self, state: SequencerState) -> None:
         """The state of the coming stride; the parameter ``behavior`` follows it."""
@@ -226,8 +221,13 @@ class Planner(Node):
             self._ahead = planned
             self._start_request = None
             self._set_state(new)
-            plan = planned[0].plan
-            return True, (f"{plan.describe()} [{describe_behavior(behavior)}] from the next apex "
+            command, after = planned[0], planned[1]
+            form = describe_behavior(behavior)
+            if new.energy_form:              # the whole plan: this stride and the ones after it
+                n = 1 + (len(after.plan) if after.behavior == new.behavior else 0)
+                form = (f"{n} energy stride{'s' if n > 1 else ''}, then {after.steady_label}"
+                        if behavior != "hold_energy" else "hold_energy every stride")
+            return True, (f"{command.plan.describe()} [{form}] from the next apex "
                           f"({speed:+.4f} m/s, {height:.4f} m)")
 
     def _on_service(self, behavior, response):
@@ -254,8 +254,8 @@ class Planner(Node):
                     f"{p.name} is fixed at start: it must match the lookup table's robot")
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
-            elif p.name in ("obstacle_height", "target_speed") and not math.isfinite(p.value):
-                return SetParametersResult(successful=False, reason=f"{p.name} must be finite, got {p.value}")
+            elif parameter_error(p.name, p.value):
+                return SetParametersResult(successful=False, reason=parameter_error(p.name, p.value))
         for p in params:
             if p.name == "behavior" and not self._setting_behavior:
                 self._setting_behavior = True      # this set itself gives the parameter its value
@@ -272,12 +272,7 @@ class Planner(Node):
         """Why the robot on /slip/robot cannot be commanded with this table, or None."""
         table = self.table.robot
         try:
-            values = json.loads(text)
-            # max_thrust (the sim's actuator limit) may come along: the table has no thrust axis
-            if not (isinstance(values, dict)
-                    and set(ROBOT_PARAMS) <= set(values) <= {*ROBOT_PARAMS, "max_thrust"}):
-                raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)} (and max_thrust)")
-            sim = Robot(**{k: float(values[k]) for k in ROBOT_PARAMS})
+            sim, self._sim_max_thrust = sim_robot(text)   # max_thrust: the sim's actuator limit
         except (ValueError, TypeError) as exc:
             return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
                     f"the lookup table is for {table.describe()}: no commands until it can")
@@ -339,7 +334,7 @@ class Planner(Node):
                     return
             command, after, planned_for = planned
             self._publish_behavior(command.behavior)
-            self._angle_pub.publish(Float64(data=command.angle))
+            self._publish_command(command)
             self.latencies.append(time.perf_counter() - received)
             self.commands += 1
             self._set_state(after)
@@ -353,7 +348,8 @@ class Planner(Node):
                 self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
                 dx = command.plan.next_x
             else:
-                nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R)
+                nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R,
+                             thrust=command.thrust)
                 if not nxt.ok:
                     self._report(msg, f"the stride commanded at {math.degrees(command.angle):+.3f} deg "
                                  f"ends in {nxt.outcome.label}")
@@ -397,6 +393,17 @@ class Planner(Node):
         if len(self._memo) > 256:
             self._memo.popitem(last=False)
         return result
+
+    def _publish_command(self, command: Command) -> None:
+        """One command per apex: /slip/touchdown_angle, or /slip/leg_command with a thrust."""
+        if command.thrust == 0.0:
+            self._angle_pub.publish(Float64(data=command.angle))
+            return
+        msg = JointState(name=["leg_angle", "leg_length"],
+                         position=[command.angle, self._l0 * (1.0 + command.thrust)])
+        if self._last_stamp is not None:
+            msg.header.stamp = self._last_stamp
+        self._leg_pub.publish(msg)
 
     def _matches(self, speed, height) -> bool:
         return (self._next is not None and abs(speed - self._next[0]) <= SEND_TOLERANCE

@@ -14,6 +14,32 @@ A behaviour is a sequence of stride rules, then what follows (SI units; angles r
                     between two places with zero mean speed
     target          1 stride to the next apex speed target_speed (signed), then run
 
+With the thrust (energy pumping and dumping, planning.energy) per stride a touchdown
+angle and a thrust u, |u| <= u_max; these strides are the "energy" rule:
+
+    speed           the fewest strides to (target_speed, the current height), then run
+    height          the fewest strides to (the current speed, target_height), then run
+    hold_energy     every stride: back to the energy the behaviour started with (apex
+                    energy height z + v^2/2g, m), at the current speed
+    jump            with jump_height > 0: the fewest strides to a 0 m/s top at jump_height
+                    (pumping when the energy does not reach it), the fewest back to the
+                    apex before the jump, then run
+    reverse         with reverse_speed > 0: the fewest strides to -sign(v) reverse_speed at
+                    the current height, then run
+    shuttle         with shuttle_speed > 0: the fewest strides to sign(v) shuttle_speed at
+                    the current height, then turns for ever: the fewest strides from the
+                    apex at +-shuttle_speed to the one at -+shuttle_speed, each turn the
+                    mirror image of the one before (zero mean speed; a one-stride turn is
+                    the paper's reverse stride, with the thrust ~0).  The amplitude is
+                    shuttle_speed, also where one reverse stride would break the friction
+                    cone (the turn then takes more strides)
+
+An energy form is planned whole when it is accepted (planning.energy.plan_transition,
+at most max_strides strides a leg), so a request the actuator cannot serve is refused
+then, with the reason, and changes nothing.  Each planned stride is commanded as it
+was planned when the apex arrives where the plan says (to REPLAN_TOLERANCE); otherwise
+the rest of that leg is planned again from the apex as it is.
+
 The opening strides of jump, clear_obstacle, reverse, shuttle and target form a
 *sequence*: it is under way from the moment the behaviour is accepted until its last
 opening stride has been commanded (``SequencerState.in_sequence``).  A request for any
@@ -37,9 +63,16 @@ import numpy as np
 
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
+from .energy import EnergyPlan, plan_energy_stride, plan_transition
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "SequencerState", "Command", "step", "describe_behavior", "busy_reason"]
+__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "describe_behavior",
+           "busy_reason", "REPLAN_TOLERANCE"]
+
+#: an apex this far (m/s and m) from where a planned energy stride starts re-plans its leg
+REPLAN_TOLERANCE = 1e-4
+#: energy behaviours: always planned with the thrust
+ENERGY_BEHAVIORS = ("speed", "height", "hold_energy")
 
 #: behaviour -> (rules of its first strides, behaviour that follows)
 SEQUENCES = {
@@ -50,11 +83,26 @@ SEQUENCES = {
     "reverse": (("reverse",), "run"),
     "shuttle": (("reverse",), "shuttle_mirror"),
     "target": (("target",), "run"),
+    "speed": (("energy",), "run"),
+    "height": (("energy",), "run"),
+    "hold_energy": ((), "hold_energy"),
+    "shuttle_turn": ((), "shuttle_turn"),
 }
-_STEADY = {"run": "run", "passive": "mirror", "shuttle_mirror": "mirror"}
+_STEADY = {"run": "run", "passive": "mirror", "shuttle_mirror": "mirror", "hold_energy": "hold_energy",
+           "shuttle_turn": "turn"}
+#: a planned thrust this small is no thrust (the stride is commanded as a touchdown angle)
+THRUST_EPSILON = 1e-9
+#: the energy forms of the paper's behaviours: the parameter that selects them (> 0)
+_ENERGY_FORMS = {"jump": "jump_height", "reverse": "reverse_speed", "shuttle": "shuttle_speed"}
 
 
-def describe_behavior(name: str) -> str:
+def describe_behavior(name: str, state: "SequencerState | None" = None) -> str:
+    if state is not None and state.energy_form:
+        tail = {"jump": " up and back"}.get(name, "")
+        after = {"shuttle": "shuttle turns", "hold_energy": "hold_energy every stride"}.get(name, "run")
+        n = len(state.plan)
+        strides = f"{n} energy stride{'s' if n != 1 else ''}" if state.expanded else "energy strides"
+        return after if name == "hold_energy" else f"{strides}{tail} -> {after}"
     rules, after = SEQUENCES[name]
     after = "shuttle (mirror rule)" if after == "shuttle_mirror" else after
     return (" -> ".join(rules) + f" -> {after}") if rules else f"{name} every stride"
@@ -67,12 +115,30 @@ class SequencerState:
     behavior: str = "run"
     index: int = 0                       # stride number within the behaviour
     obstacle_height: float = 0.1         # m
-    target_speed: float = 0.0            # m/s
+    target_speed: float = 0.0            # m/s (target, speed)
+    target_height: float = 0.0           # m (height)
+    jump_height: float = 0.0             # m; > 0: the jump's energy form
+    reverse_speed: float = 0.0           # m/s; > 0: the reverse's energy form
+    shuttle_speed: float = 0.0           # m/s; > 0: the shuttle's energy form
+    u_max: float = 0.0                   # |thrust| limit of the energy strides (fraction of l0)
+    max_strides: int = 30                # strides a leg of an energy form may take at most
+    energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
+    shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
+    plan: tuple = ()                     # the energy strides still to come (EnergyPlan)
+    expanded: bool = False               # True once the energy form has been planned
+
+    @property
+    def energy_form(self) -> bool:
+        """True for a behaviour planned with the thrust (its energy form)."""
+        if self.behavior in ENERGY_BEHAVIORS:
+            return True
+        parameter = _ENERGY_FORMS.get(self.behavior)
+        return parameter is not None and getattr(self, parameter) > 0
 
     @property
     def label(self) -> str:
         """The behaviour a stride of this state belongs to (published on /slip/behavior)."""
-        return "shuttle" if self.behavior == "shuttle_mirror" else self.behavior
+        return "shuttle" if self.behavior in ("shuttle_mirror", "shuttle_turn") else self.behavior
 
     @property
     def in_sequence(self) -> bool:
@@ -85,22 +151,34 @@ class SequencerState:
         behavior = self.behavior
         while behavior not in _STEADY:
             behavior = SEQUENCES[behavior][1]
-        return "shuttle" if behavior == "shuttle_mirror" else behavior
+        return "shuttle" if behavior in ("shuttle_mirror", "shuttle_turn") else behavior
 
     def remaining(self) -> tuple[str, ...]:
         """The rules of the opening strides still to come (empty when steady)."""
-        return SEQUENCES[self.behavior][0][self.index:] if self.in_sequence else ()
+        if not self.in_sequence:
+            return ()
+        if self.energy_form:
+            return ("energy",) * len(self.plan) if self.expanded else ("energy",)
+        return SEQUENCES[self.behavior][0][self.index:]
 
     def rule(self) -> str:
-        """The stride rule of this state: a table behaviour or 'mirror'."""
+        """The stride rule of this state: a table behaviour, 'mirror', 'energy' (a planned
+        stride with thrust) or 'hold_energy'."""
         if self.behavior in _STEADY:
             return _STEADY[self.behavior]
+        if self.energy_form:
+            return "energy"
         return SEQUENCES[self.behavior][0][self.index]
 
     def advanced(self) -> "SequencerState":
         """The state for the stride after this one."""
         if self.behavior in _STEADY:
             return self
+        if self.energy_form:
+            if len(self.plan) > 1:
+                return replace(self, plan=self.plan[1:], index=self.index + 1)
+            after = "shuttle_turn" if self.behavior == "shuttle" else "run"
+            return replace(self, behavior=after, index=0, plan=(), expanded=False)
         rules, after = SEQUENCES[self.behavior]
         if self.index + 1 < len(rules):
             return replace(self, index=self.index + 1)
@@ -121,12 +199,13 @@ def busy_reason(state: SequencerState) -> str | None:
 
 @dataclass(frozen=True)
 class Command:
-    """One stride's command and its prediction (SI)."""
+    """One stride's command and its prediction (SI; thrust a fraction of l0)."""
 
     angle: float
     rule: str
     behavior: str
-    plan: Plan
+    plan: Plan | EnergyPlan
+    thrust: float = 0.0
 
 
 def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: float | None) -> Plan:
@@ -146,15 +225,117 @@ def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: f
                 ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
 
 
+def _transition(table, state, speed, height, target_speed, target_height, what):
+    """plan_transition with the state's limits; the refusal says which leg."""
+    try:
+        return plan_transition(table, speed, height, target_speed, target_height, state.u_max,
+                               max_strides=state.max_strides)
+    except PlanError as exc:
+        raise PlanError(exc.reason, f"{state.label}: {what}: {exc}") from None
+
+
+def _expand(table: LookupTable, state: SequencerState, speed: float, height: float) -> SequencerState:
+    """Plan an energy form whole from the apex (speed m/s, height m)."""
+    b = state.behavior
+    if b in ("reverse", "shuttle") and abs(speed) < 1e-3:
+        raise PlanError("invalid_request", f"{b} needs a running hopper: the apex speed is {speed:+.4f} m/s")
+    direction = math.copysign(1.0, speed)
+    if b == "speed":
+        plans = _transition(table, state, speed, height, state.target_speed, height,
+                            f"to {state.target_speed:+.3f} m/s at {height:.3f} m")
+    elif b == "height":
+        plans = _transition(table, state, speed, height, speed, state.target_height,
+                            f"to {state.target_height:.3f} m at {speed:+.3f} m/s")
+    elif b == "jump":
+        up = _transition(table, state, speed, height, 0.0, state.jump_height,
+                         f"up to a 0 m/s top at {state.jump_height:.3f} m")
+        top = up[-1]
+        back = _transition(table, state, top.next_speed, top.next_height, speed, height,
+                           f"back from the top to ({speed:+.3f} m/s, {height:.3f} m)")
+        plans = [*up, *back]
+    elif b == "reverse":
+        plans = _transition(table, state, speed, height, -direction * state.reverse_speed, height,
+                            f"to {-direction * state.reverse_speed:+.3f} m/s at {height:.3f} m")
+    elif b == "shuttle":
+        amplitude = direction * state.shuttle_speed
+        plans = _transition(table, state, speed, height, amplitude, height,
+                            f"to the amplitude {amplitude:+.3f} m/s at {height:.3f} m")
+        _transition(table, state, amplitude, height, -amplitude, height,      # refused here if it cannot
+                    f"the turn from {amplitude:+.3f} to {-amplitude:+.3f} m/s at {height:.3f} m")
+        state = replace(state, shuttle_height=height)
+    else:
+        raise PlanError("invalid_request", f"{b} has no energy form")
+    return replace(state, plan=tuple(plans), expanded=True)
+
+
+def _off_plan(state: SequencerState, speed: float, height: float) -> bool:
+    first = state.plan[0]
+    return abs(first.start_speed - speed) > REPLAN_TOLERANCE or abs(first.start_height - height) > REPLAN_TOLERANCE
+
+
+def _replanned(table: LookupTable, state: SequencerState, speed: float, height: float) -> SequencerState:
+    """The rest of the current leg planned again from the apex as it is (it is not where the
+    leg's next stride starts)."""
+    k = next(i for i, p in enumerate(state.plan) if p.final)      # the leg ends at its final stride
+    goal = state.plan[k]
+    leg = _transition(table, state, speed, height, goal.next_speed, goal.next_height,
+                      f"re-planned from ({speed:+.4f} m/s, {height:.4f} m) to "
+                      f"({goal.next_speed:+.3f} m/s, {goal.next_height:.3f} m)")
+    return replace(state, plan=(*leg, *state.plan[k + 1:]))
+
+
+def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height: float) -> EnergyPlan:
+    """The stride back to the state's energy level at the current speed (or the first stride
+    of the fewest that get there)."""
+    g = table.robot.gravity
+    target = state.energy_height - speed * speed / (2.0 * g)
+    if not target > 0:
+        raise PlanError("ground_clearance", f"hold_energy: at {speed:+.3f} m/s the energy "
+                        f"{state.energy_height:.4f} m leaves no apex height")
+    try:
+        return plan_energy_stride(table, speed, height, speed, target, state.u_max)
+    except PlanError as exc:
+        if exc.reason != "actuator_limit":
+            raise PlanError(exc.reason, f"hold_energy: {exc}") from None
+    return _transition(table, state, speed, height, speed, target,
+                       f"back to the energy {state.energy_height:.4f} m")[0]
+
+
 def step(table: LookupTable, state: SequencerState, speed: float, height: float,
          previous_liftoff: float | None) -> tuple[Command, SequencerState]:
     """The command for the stride from apex (speed m/s, height m) and the state after it.
 
     Raises PlanError (with its reason) when the stride's rule has no admissible angle:
-    no angle, outside the table, friction cone or ground clearance violated.
+    no angle, outside the table, friction cone or ground clearance violated, or (energy
+    strides) beyond the actuator's thrust limit.
     """
+    if state.behavior == "hold_energy" and not math.isfinite(state.energy_height):
+        state = replace(state, energy_height=height + speed * speed / (2.0 * table.robot.gravity))
     rule = state.rule()
-    if rule == "mirror":
+    thrust = 0.0
+    after = None
+    if rule == "turn":                     # the shuttle's turns: planned one turn at a time
+        if not state.plan:
+            goal = -math.copysign(state.shuttle_speed, speed)
+            state = replace(state, plan=tuple(_transition(
+                table, state, speed, height, goal, state.shuttle_height,
+                f"the turn to {goal:+.3f} m/s at {state.shuttle_height:.3f} m")))
+        elif _off_plan(state, speed, height):
+            state = _replanned(table, state, speed, height)
+        plan = state.plan[0]
+        thrust = plan.thrust
+        after = replace(state, plan=state.plan[1:])
+    elif rule == "energy":
+        if not state.expanded:
+            state = _expand(table, state, speed, height)
+        elif _off_plan(state, speed, height):
+            state = _replanned(table, state, speed, height)
+        plan = state.plan[0]
+        thrust = plan.thrust
+    elif rule == "hold_energy":
+        plan = _hold_energy(table, state, speed, height)
+        thrust = plan.thrust
+    elif rule == "mirror":
         plan = _mirror(table, speed, height, previous_liftoff)
     else:
         plan = table.plan(rule, speed, height, obstacle_height=state.obstacle_height,
@@ -165,4 +346,7 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
     if not plan.ground_ok:
         raise PlanError("ground_clearance", f"{rule}: after the stride at {math.degrees(plan.angle):+.2f} deg "
                         "the body lifts off downwards: no room for the next touchdown")
-    return Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan), state.advanced()
+    if abs(thrust) < THRUST_EPSILON:
+        thrust = 0.0
+    return (Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
+            state.advanced() if after is None else after)
