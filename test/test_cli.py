@@ -89,6 +89,9 @@ BAD = [
     (["figures", "--out", "OUT", "--mass", "-4"], ["mass"]),
     (["demo", "--script", "run:1000000000"], ["run:1000000000", "10000"]),
     (["demo", "--script", "run:-3"], ["run:-3"]),
+    (["demo", "--script", "speed=fast:3"], ["speed=fast:3", "'fast'", "not a number"]),
+    (["demo", "--script", "speed=nan:3"], ["speed=nan:3", "not finite"]),
+    (["demo", "--script", "passive=1:3"], ["passive=1:3", "takes no value"]),
     (["analyze", "OUT", "--map-grid", "100000000"], ["--map-grid 100000000", "1000"]),
     (["analyze", "OUT", "--map-grid", "3"], ["--map-grid 3", "10"]),
     (["analyze", "OUT", "--period-tol", "nan"], ["--period-tol", "nan"]),
@@ -179,8 +182,24 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
     client = _Client.__new__(_Client)          # the callbacks alone, without a node
     client.quiet, client.cv, client.apexes, client.behavior = False, threading.Condition(), 0, "run"
     client.recent, client._angle = deque(maxlen=8), lambda q: 0.1
+    client.thrusts, client.leg_length = {}, 0.275
     for k in range(3):
         client._on_apex(msg(0.3 * k))
+        if k == 1:                             # a /slip/leg_command for stride 1, stamped at its apex
+            leg = msg(0.3 * k)
+            leg.name, leg.position = ["leg_angle", "leg_length"], [0.1, 0.275 * 1.03]
+            client._on_leg_command(leg)
         client._on_touchdown(msg(0.3 * k + 0.1))
-    numbers = [int(line.split()[1]) for line in capsys.readouterr().out.splitlines()]
-    assert numbers == [0, 1, 2]
+    lines = capsys.readouterr().out.splitlines()
+    assert [int(line.split()[1]) for line in lines] == [0, 1, 2]
+    assert [line.split("thrust")[1].strip() for line in lines] == ["+0.0000", "+0.0300", "+0.0000"]
+
+
+def test_demo_script_values_set_the_behaviours_parameters():
+    from slip_ros.commands.demo import DEFAULT_SCRIPT, parse_script
+    assert parse_script("run:2,speed=2.0:6,height=0.45:5,jump=0.5,shuttle=1.5:8") == [
+        ("run", 2, None), ("speed", 6, ("target_speed", 2.0)), ("height", 5, ("target_height", 0.45)),
+        ("jump", 5, ("jump_height", 0.5)), ("shuttle", 8, ("shuttle_speed", 1.5))]
+    steps = parse_script(DEFAULT_SCRIPT)        # the default speeds up, climbs, slows back down
+    energy = [(name, setting[1]) for name, _, setting in steps if setting is not None]
+    assert energy == [("speed", 2.0), ("height", 0.45), ("speed", 1.0), ("height", 0.35)]

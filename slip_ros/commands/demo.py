@@ -3,8 +3,14 @@
 A client node in the same process calls the planner's behaviour services in the order of
 the script, each followed by a number of strides, and prints a line per stride
 (behaviour, apex speed and height, touchdown angle).  Everything is recorded; the bag's
-path is printed at the end.  Script syntax: ``behavior:strides,...``, e.g. the default
-``run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4``.
+path is printed at the end.  Script syntax: ``behavior[=value]:strides,...``; a value
+sets the behaviour's planner parameter before the call (speed, target: target_speed m/s;
+height: target_height m; jump: jump_height m; reverse: reverse_speed m/s; shuttle:
+shuttle_speed m/s; clear_obstacle: obstacle_height m).  The default runs the paper's
+behaviours, then with the thrust speeds up to 2 m/s, climbs to 0.45 m and slows back
+down to 1 m/s at 0.35 m:
+``run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4,``
+``speed=2.0:6,height=0.45:5,speed=1.0:5,height=0.35:5,run:4``.
 """
 from __future__ import annotations
 
@@ -18,28 +24,47 @@ from collections import deque
 from ..topics import BEHAVIORS
 from .robot_args import fail, parser
 
-__all__ = ["main", "parse_script", "DEFAULT_SCRIPT", "MAX_STEP_STRIDES"]
+__all__ = ["main", "parse_script", "DEFAULT_SCRIPT", "MAX_STEP_STRIDES", "SCRIPT_PARAMETERS"]
 
 #: Most strides one script item waits for (the demo runs as fast as possible, about
 #: 50 strides/s: 10000 strides are a few minutes; the bag grows by about 10 KB a stride).
 MAX_STEP_STRIDES = 10_000
-DEFAULT_SCRIPT = "run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4"
+DEFAULT_SCRIPT = ("run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4,"
+                  "speed=2.0:6,height=0.45:5,speed=1.0:5,height=0.35:5,run:4")
+#: behaviour -> the planner parameter a script value sets
+SCRIPT_PARAMETERS = {"speed": "target_speed", "target": "target_speed", "height": "target_height",
+                     "jump": "jump_height", "reverse": "reverse_speed", "shuttle": "shuttle_speed",
+                     "clear_obstacle": "obstacle_height"}
 
 
-def parse_script(text: str) -> list[tuple[str, int]]:
-    """'run:5,jump:3' -> [('run', 5), ('jump', 3)]; ValueError naming the bad item."""
+def parse_script(text: str) -> list[tuple[str, int, tuple[str, float] | None]]:
+    """'run:5,speed=2.0:3' -> [('run', 5, None), ('speed', 3, ('target_speed', 2.0))];
+    ValueError naming the bad item."""
     steps = []
     for item in filter(None, (s.strip() for s in text.split(","))):
-        name, _, count = item.partition(":")
+        head, _, count = item.partition(":")
+        name, eq, value = head.partition("=")
         if name not in BEHAVIORS:
             raise ValueError(f"script item {item!r}: unknown behaviour {name!r} (one of {', '.join(BEHAVIORS)})")
+        setting = None
+        if eq:
+            if name not in SCRIPT_PARAMETERS:
+                raise ValueError(f"script item {item!r}: {name} takes no value (values go with "
+                                 f"{', '.join(SCRIPT_PARAMETERS)})")
+            try:
+                number = float(value)
+            except ValueError:
+                raise ValueError(f"script item {item!r}: value {value!r} is not a number") from None
+            if not math.isfinite(number):
+                raise ValueError(f"script item {item!r}: value {value!r} is not finite")
+            setting = (SCRIPT_PARAMETERS[name], number)
         try:
             n = int(count) if count else 5
         except ValueError:
             raise ValueError(f"script item {item!r}: stride count {count!r} is not an integer") from None
         if not 1 <= n <= MAX_STEP_STRIDES:
             raise ValueError(f"script item {item!r}: stride count must be from 1 to {MAX_STEP_STRIDES}")
-        steps.append((name, n))
+        steps.append((name, n, setting))
     if not steps:
         raise ValueError("the script is empty")
     return steps
@@ -57,6 +82,7 @@ class _Client:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         self.node = node
         self.quiet = quiet
+        self.leg_length = None                 # m, of the bringup's robot (for the thrust)
         self.cv = threading.Condition()
         self.apexes = 0
         self.behavior = "?"
@@ -64,10 +90,20 @@ class _Client:
         self._angle = leg_angle_from_quaternion
         self.clients = {b: node.create_client(Trigger, f"/planner/{b}") for b in BEHAVIORS}
         self._req = Trigger.Request
+        self._params = None
         node.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
         node.create_subscription(Odometry, "/slip/touchdown", self._on_touchdown, event_qos())
+        from sensor_msgs.msg import JointState
+        self.thrusts = {}                      # apex sim time (stamp of /slip/leg_command) -> thrust
+        node.create_subscription(JointState, "/slip/leg_command", self._on_leg_command, event_qos())
         node.create_subscription(String, "/slip/behavior", self._on_behavior, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    def _on_leg_command(self, msg):
+        given = dict(zip(msg.name, msg.position))
+        if "leg_length" in given and self.leg_length:
+            with self.cv:
+                self.thrusts[round(self._time(msg), 6)] = given["leg_length"] / self.leg_length - 1.0
 
     def _on_behavior(self, msg):
         self.behavior = msg.data
@@ -91,9 +127,11 @@ class _Client:
         if self.quiet or not before:
             return
         t, v, z, index = before[-1]
+        with self.cv:
+            thrust = self.thrusts.pop(round(t, 6), 0.0)
         print(f"stride {index:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
-              f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg",
-              flush=True)
+              f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg"
+              f"   thrust {thrust:+.4f}", flush=True)
 
     def wait_behavior(self, timeout: float) -> bool:
         """Until the latched /slip/behavior has arrived (True) or timeout s pass (False)."""
@@ -106,6 +144,22 @@ class _Client:
         """Until ``count`` apexes have been seen in all (True) or timeout s pass (False)."""
         with self.cv:
             return self.cv.wait_for(lambda: self.apexes >= count, timeout)
+
+    def set_parameter(self, name: str, value: float, timeout: float = 10.0) -> str | None:
+        """Set a planner parameter over DDS (as `ros2 param set`); the refusal's reason, or None."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        if self._params is None:
+            self._params = AsyncParameterClient(self.node, "planner")
+        if not self._params.wait_for_services(timeout_sec=timeout):
+            raise RuntimeError("the planner's parameter services are not available")
+        future = self._params.set_parameters([Parameter(name, value=float(value))])
+        done = threading.Event()
+        future.add_done_callback(lambda f: done.set())
+        if not done.wait(timeout):
+            raise RuntimeError(f"setting {name} on the planner did not answer within {timeout} s")
+        result = future.result().results[0]
+        return None if result.successful else result.reason
 
     def call(self, behavior: str, timeout: float = 10.0):
         client = self.clients[behavior]
@@ -152,6 +206,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
         client_node = Node("demo")
         bringup.add_node(client_node)
         client = _Client(client_node, args.quiet)
+        client.leg_length = bringup.sim.get_parameter("leg_length").value
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: bringup.stop.set())
         client.wait_behavior(10.0)       # the planner's latched behaviour, for the first lines
@@ -159,10 +214,14 @@ def main(argv=None, prog="slip-ros demo") -> int:
         bringup.start()
         if not client.wait_apexes(1, 30.0):
             raise RuntimeError("no apex from the sim within 30 s")
-        for behavior, strides in script:
+        for behavior, strides, setting in script:
             if bringup.ended:
                 break
-            reply = client.call(behavior)
+            if setting is not None:
+                refused = client.set_parameter(*setting)
+                if refused:
+                    print(f"-- {setting[0]} := {setting[1]:g}: REFUSED: {refused}", flush=True)
+            reply = client.call(behavior, timeout=30.0)
             print(f"-- /planner/{behavior}: {'ok' if reply.success else 'REFUSED'}: {reply.message}", flush=True)
             target = client.apexes + strides
             while not client.wait_apexes(target, 0.5):
