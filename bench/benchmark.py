@@ -1,11 +1,13 @@
 """slip_ros benchmark: prints each figure beside a baseline measured in the same run.
 
-    python bench/benchmark.py [--quick] [--only physics,thrust,map,table,ros,recorder,topology,analysis]
+    python bench/benchmark.py [--quick] [--only physics,thrust,energy,map,table,ros,recorder,topology,analysis]
 
 physics   batch stride map vs scipy solve_ivp (DOP853, rtol 1e-12, events) on the same
           strides: strides/s, ratio, largest apex difference (non-dimensional)
 thrust    the batch map with thrust (rest length switched at maximum compression) vs
           solve_ivp with the same events on the same strides
+energy    the (gamma, u) planning queries: one-stride p50/p99 beside one stride_batch call
+          of one stride measured in the same run, multi-stride transitions, table size
 map       the Fig. 7 map on a 300 x 300 grid, and the full lookup table for the paper's
           robot, each beside the time solve_ivp per stride would take (measured on a sample)
 ros       rclpy's own publish ceiling, then the bringup in lockstep with the planner and
@@ -101,7 +103,7 @@ def bench_map(quick: bool) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="smaller samples")
-    p.add_argument("--only", default="physics,thrust,map,ros,recorder,topology,analysis")
+    p.add_argument("--only", default="physics,thrust,energy,map,ros,recorder,topology,analysis")
     args = p.parse_args()
     parts = args.only.split(",")
     if "physics" in parts:
@@ -109,6 +111,9 @@ def main() -> None:
     if "thrust" in parts:
         from bench_thrust import bench_thrust            # noqa: PLC0415
         bench_thrust(args.quick)
+    if "energy" in parts:
+        from bench_energy import bench_energy            # noqa: PLC0415
+        bench_energy(queries=50 if args.quick else 200, build=False)
     if "map" in parts or "table" in parts:
         bench_map(args.quick)
     if "ros" in parts or "recorder" in parts:
