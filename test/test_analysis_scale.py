@@ -40,7 +40,11 @@ def bag(tmp_path_factory):
 
 
 def _used(reader):
-    return {t: reader.topics[t].type for t in _READ if t in reader.topics}
+    return {t: reader.topics[t].type for t in _READ if reader.message_counts.get(t, 0)}
+
+
+#: read by the analysis, published only by some runs (thrust commands): not in every bag
+OPTIONAL = ("/slip/leg_command",)
 
 
 # the fields, taken from a decoded message object by hand (rosbags' and mcap_ros2's alike)
@@ -49,9 +53,15 @@ def _stamp(m):
 
 
 def _joint(m):
-    names = list(m.name)
-    i = names.index("leg_length")
-    return {"position": float(m.position[i]), "effort": float(m.effort[i]), "has": True}
+    names, position, effort = list(m.name), list(m.position), list(m.effort)
+    i = names.index("leg_length") if "leg_length" in names else -1
+    a = names.index("leg_angle") if "leg_angle" in names else -1
+    has_length, has_angle = 0 <= i < len(position), 0 <= a < len(position)
+    has = has_length and i < len(effort)
+    return {"position": float(position[i]) if has_length else 0.0,
+            "effort": float(effort[i]) if has else 0.0, "has": has,
+            "angle": float(position[a]) if has_angle else 0.0, "has_angle": has_angle,
+            "has_length": has_length, "names": len(names), "positions": len(position)}
 
 
 EXPECT = {
@@ -96,7 +106,7 @@ def _columns_by_path(reader, path):
 def test_every_message_equals_mcap_ros2_and_rosbags(bag, path):
     reader = BagReader(bag)
     topics = _used(reader)
-    assert set(topics) == set(_READ)
+    assert set(_READ) - set(OPTIONAL) <= set(topics) <= set(_READ)
     cols, data = _columns_by_path(reader, path)
     checked = 0
     for topic, type_name in topics.items():
@@ -120,9 +130,11 @@ def test_read_events_same_for_every_decoder(bag):
                 assert np.array_equal(getattr(getattr(ev, track), f),
                                       getattr(getattr(ref, track), f), equal_nan=True), (name, track, f)
         for f in ("force_t", "force_x", "force_z", "leg_t", "leg_length", "spring_force",
-                  "command_t", "command"):
+                  "command_t", "command", "command_key", "leg_command_t", "leg_command_angle",
+                  "leg_command_length", "leg_command_shape_ok", "leg_command_key"):
             assert np.array_equal(getattr(ev, f), getattr(ref, f)), (name, f)
         assert ev.behaviors == ref.behaviors and ev.statuses == ref.statuses
+        assert ev.robots == ref.robots and len(ev.robots) >= 1
         assert ev.warnings == ref.warnings == [] and ev.restarts == []
     assert len(ref.apex) == BagReader(bag).message_counts["/slip/apex"]
 

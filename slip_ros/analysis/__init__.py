@@ -8,6 +8,8 @@
   behaviour of each stride, the switches, and the stride map's residuals;
 - :mod:`.robot`: the robot parameters the recorded motion implies (a mismatch check);
 - :mod:`.classify`: periodicity of each stretch of strides and the Fig. 7 areas;
+- :mod:`.targets`: energy per behaviour and each behaviour segment's steady state and
+  whether its final apex is on it (the behaviours' targets);
 - :mod:`.plots`: PNG figures (matplotlib Agg canvas);
 - :mod:`.report`: CSV, JSON and the summary.
 

@@ -116,34 +116,46 @@ def wrench_stamped(batch: MessageBatch):
     return {"sec": sec, "nanosec": nanosec, "fx": fx, "fz": fz}, c.ok
 
 
-def joint_state(batch: MessageBatch, joint: str = "leg_length"):
-    """sensor_msgs/JointState: stamp and the position and effort of ``joint``; ``has``
-    is False where the message names no such joint (or lacks its position/effort)."""
+def joint_state(batch: MessageBatch, joint: str = "leg_length", angle_joint: str = "leg_angle"):
+    """sensor_msgs/JointState: stamp, the position and effort of ``joint`` (``has``: the
+    message names it and has its position and effort) and the position of ``angle_joint``
+    (``angle``); ``has_length`` / ``has_angle``: the joint is named and has a position;
+    ``names`` / ``positions``: the number of joint names and of positions.  Where a
+    name occurs twice the first counts (a command naming a joint twice is told by
+    ``names``)."""
     c = _Cursor(batch)
     sec, nanosec = c.header()
     names = c.count(5)                                    # a string takes >= 5 bytes
-    key = np.frombuffer(joint.encode() + b"\0", dtype=np.uint8)
-    index = np.full(len(batch), -1, dtype=np.int64)
+    keys = [np.frombuffer(j.encode() + b"\0", dtype=np.uint8) for j in (joint, angle_joint)]
+    index = [np.full(len(batch), -1, dtype=np.int64) for _ in keys]
     for j in range(int(names.max()) if names.size else 0):
         active = c.ok & (names > j)
         n, at = c.string(active)
-        same = active & c.ok & (n == key.size) & (index < 0)
-        if same.any():
-            rows = np.flatnonzero(same)
-            text = c.buf[at[rows, None] + np.arange(key.size)]
-            index[rows[np.all(text == key, axis=1)]] = j
+        for key, found in zip(keys, index):
+            same = active & c.ok & (n == key.size) & (found < 0)
+            if same.any():
+                rows = np.flatnonzero(same)
+                text = c.buf[at[rows, None] + np.arange(key.size)]
+                found[rows[np.all(text == key, axis=1)]] = j
+    length_at, angle_at = index
     n_pos = c.count(8)
     at_pos = c.doubles(n_pos)
     n_vel = c.count(8)
     c.doubles(n_vel)
     n_eff = c.count(8)
     at_eff = c.doubles(n_eff)
-    has = c.ok & (index >= 0) & (index < n_pos) & (index < n_eff)
-    i = np.maximum(index, 0)
-    position = read_at(c.buf, np.where(has, at_pos + 8 * i, 0), "<f8")
+    has_length = c.ok & (length_at >= 0) & (length_at < n_pos)
+    has = has_length & (length_at < n_eff)
+    has_angle = c.ok & (angle_at >= 0) & (angle_at < n_pos)
+    i, a = np.maximum(length_at, 0), np.maximum(angle_at, 0)
+    position = read_at(c.buf, np.where(has_length, at_pos + 8 * i, 0), "<f8")
     effort = read_at(c.buf, np.where(has, at_eff + 8 * i, 0), "<f8")
-    return {"sec": sec, "nanosec": nanosec, "position": position, "effort": effort,
-            "has": has}, c.ok
+    angle = read_at(c.buf, np.where(has_angle, at_pos + 8 * a, 0), "<f8")
+    zero = np.zeros(len(batch))
+    return {"sec": sec, "nanosec": nanosec, "position": np.where(has_length, position, zero),
+            "effort": np.where(has, effort, zero), "has": has,
+            "angle": np.where(has_angle, angle, zero), "has_angle": has_angle,
+            "has_length": has_length, "names": names, "positions": n_pos}, c.ok
 
 
 def float64(batch: MessageBatch):

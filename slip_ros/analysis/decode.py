@@ -13,8 +13,11 @@ Three decoders give the same columns:
 
 Columns per message type (numpy arrays, one entry per message decoded):
 Odometry sec, nanosec, x, z, qy, qw, vx, vz; WrenchStamped sec, nanosec, fx, fz;
-JointState sec, nanosec, position, effort (of the ``leg_length`` joint) and has (the
-message names it); Float64 data; String data (str); DiagnosticArray sec, nanosec and
+JointState sec, nanosec, position, effort (of the ``leg_length`` joint; 0 where absent),
+has (the message names it with a position and an effort), angle (position of the
+``leg_angle`` joint; 0 where absent), has_length and has_angle (the joint is named and
+has a position), names and positions (their counts; /slip/leg_command is checked with
+them as the sim checks it); Float64 data; String data (str); DiagnosticArray sec, nanosec and
 status (tuples level, name, message, ((key, value), ...))).  Every topic also has
 ``log_time_ns`` and ``write_key`` ((file, chunk, record): the order messages were
 written in).  Messages that no decoder can read are counted in ``failed``.
@@ -40,13 +43,16 @@ COLUMNS = {
     "geometry_msgs/msg/WrenchStamped": {"sec": np.int64, "nanosec": np.int64, "fx": float,
                                         "fz": float},
     "sensor_msgs/msg/JointState": {"sec": np.int64, "nanosec": np.int64, "position": float,
-                                   "effort": float, "has": bool},
+                                   "effort": float, "has": bool, "angle": float,
+                                   "has_angle": bool, "has_length": bool, "names": np.int64,
+                                   "positions": np.int64},
     "std_msgs/msg/Float64": {"data": float},
     "std_msgs/msg/String": {"data": object},
     "diagnostic_msgs/msg/DiagnosticArray": {"sec": np.int64, "nanosec": np.int64,
                                             "status": object},
 }
 _JOINT = "leg_length"
+_ANGLE_JOINT = "leg_angle"
 
 
 @dataclass
@@ -85,11 +91,15 @@ def _row(type_name: str, msg) -> dict:
         f = msg.wrench.force
         row.update(fx=f.x, fz=f.z)
     elif type_name == "sensor_msgs/msg/JointState":
-        names = list(msg.name)
+        names, position, effort = list(msg.name), list(msg.position), list(msg.effort)
         i = names.index(_JOINT) if _JOINT in names else -1
-        has = 0 <= i < min(len(msg.position), len(msg.effort))
-        row.update(position=float(msg.position[i]) if has else 0.0,
-                   effort=float(msg.effort[i]) if has else 0.0, has=has)
+        a = names.index(_ANGLE_JOINT) if _ANGLE_JOINT in names else -1
+        has_length, has_angle = 0 <= i < len(position), 0 <= a < len(position)
+        has = has_length and i < len(effort)
+        row.update(position=float(position[i]) if has_length else 0.0,
+                   effort=float(effort[i]) if has else 0.0, has=has,
+                   angle=float(position[a]) if has_angle else 0.0, has_angle=has_angle,
+                   has_length=has_length, names=len(names), positions=len(position))
     elif type_name == "diagnostic_msgs/msg/DiagnosticArray":
         row["status"] = tuple((_level(s.level), str(s.name), str(s.message),
                                tuple((str(kv.key), str(kv.value)) for kv in s.values))

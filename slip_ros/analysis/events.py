@@ -2,7 +2,10 @@
 
 Times are sim time in s: the header stamp of stamped messages (Odometry, WrenchStamped,
 JointState, DiagnosticArray), the MCAP log time of the others (Float64 commands, String
-behaviours), which the slip_ros recorder takes from /clock at receipt.  Leg angles are
+behaviours and robots), which the slip_ros recorder takes from /clock at receipt.  A
+/slip/leg_command (JointState) is therefore placed by its header stamp: its sender
+should stamp it with the apex it answers, as the planner stamps /slip/prediction
+(unstamped, it falls in the first stride's window, and the sim's reports decide).  Leg angles are
 rad from the vertical (+ = foot ahead in +x), recovered from the event orientation
 q = (0, -sin(g/2), 0, cos(g/2)) as g = -2 atan2(q.y, q.w) (see slip_ros.nodes.sim).
 
@@ -40,7 +43,7 @@ __all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_a
 EVENT_TOPICS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
 _ODOMETRY = ("/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/state", "/slip/prediction")
 _READ = _ODOMETRY + ("/slip/ground_force", "/slip/leg", "/slip/touchdown_angle",
-                     "/slip/behavior", "/diagnostics")
+                     "/slip/leg_command", "/slip/behavior", "/slip/robot", "/diagnostics")
 
 
 def leg_angle(q) -> float:
@@ -124,6 +127,16 @@ class BagEvents:
     spring_force: np.ndarray
     command_t: np.ndarray             # /slip/touchdown_angle: s, rad
     command: np.ndarray
+    command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
+    # /slip/leg_command: s (header stamp), leg_angle rad, leg_length m (the rest length
+    # after the thrust), shape_ok (exactly the joints leg_angle and leg_length, a position
+    # each, as the sim requires) and the write keys (file, chunk, record)
+    leg_command_t: np.ndarray = field(default_factory=lambda: np.empty(0))
+    leg_command_angle: np.ndarray = field(default_factory=lambda: np.empty(0))
+    leg_command_length: np.ndarray = field(default_factory=lambda: np.empty(0))
+    leg_command_shape_ok: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
+    leg_command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
+    robots: list = field(default_factory=list)      # /slip/robot: (t s, JSON text)
     behaviors: list = field(default_factory=list)   # (t s, label)
     statuses: list = field(default_factory=list)    # Status, time order
     warnings: list = field(default_factory=list)
@@ -232,12 +245,26 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             order = np.argsort(t, kind="stable")
             return (t[order],) + tuple(np.asarray(pick(topic, n), dtype=float)[order] for n in names)
 
+        def keys(topic):
+            """Write keys in the time order of series()."""
+            if topic not in cols:
+                return np.empty((0, 3), np.int64)
+            return cols[topic].write_key[select(topic)][np.argsort(pick(topic), kind="stable")]
+
         leg_t, leg_length, spring = series("/slip/leg", "position", "effort")
         if "/slip/leg" in cols:
             has = pick("/slip/leg", "has")[np.argsort(pick("/slip/leg"), kind="stable")]
             leg_t, leg_length, spring = leg_t[has], leg_length[has], spring[has]
         force_t, force_x, force_z = series("/slip/ground_force", "fx", "fz")
         command_t, command = series("/slip/touchdown_angle", "data")
+        command_key = keys("/slip/touchdown_angle")
+        leg_cmd = series("/slip/leg_command", "angle", "position", "names", "positions",
+                         "has_angle", "has_length")
+        leg_command_t, leg_command_angle, leg_command_length = leg_cmd[:3]
+        names, positions, has_angle, has_length = leg_cmd[3:]
+        shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
+        robots = sorted(zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist()),
+                        key=lambda r: r[0])
         all_t = [pick(topic) for topic in cols]
         all_t = np.concatenate(all_t) if all_t else np.empty(0)
         behaviors = sorted(zip(pick("/slip/behavior").tolist(),
@@ -257,7 +284,10 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             prediction=track("/slip/prediction", True),
             force_t=force_t, force_x=force_x, force_z=force_z,
             leg_t=leg_t, leg_length=leg_length, spring_force=spring,
-            command_t=command_t, command=command,
+            command_t=command_t, command=command, command_key=command_key,
+            leg_command_t=leg_command_t, leg_command_angle=leg_command_angle,
+            leg_command_length=leg_command_length, leg_command_shape_ok=shape_ok,
+            leg_command_key=keys("/slip/leg_command"), robots=robots,
             behaviors=behaviors, statuses=statuses, warnings=warnings, run=run), all_t
 
     whole, _ = events(lambda topic: slice(None), 0, None)

@@ -4,9 +4,13 @@
   with touchdown, liftoff and apex events and the behaviour switches; below it x over
   sim time (the path folds back on itself when the hopper reverses);
 - :func:`plot_apexes`: start apex speed and height per stride and the residuals;
+- :func:`plot_energy`: apex energy per stride (J), the thrust of each stride and the
+  energy change it gave (recorded, and the stride map's closed form), with the
+  behaviours as coloured bands;
 - :func:`plot_map`: the strides on the Fig. 7 behaviour map computed for the robot at
   the bag's first apex height: each stride a point (start speed, touchdown angle),
-  mirrored (|v0|, sign(v0) gamma) when it starts backwards.
+  mirrored (|v0|, sign(v0) gamma) when it starts backwards; a stride with thrust is a
+  cross (the map is the conservative stride map's: it does not predict that stride).
 
 SI units on the axes (m, m/s, s), angles in degrees from the vertical.
 """
@@ -24,14 +28,16 @@ from ..figures import draw_behavior_map
 from ..planning.behavior_map import behavior_map
 from .events import BagEvents
 from .strides import StrideTable
+from .targets import segments
 
-__all__ = ["plot_path", "plot_apexes", "plot_map", "behavior_colours", "passes", "DPI"]
+__all__ = ["plot_path", "plot_apexes", "plot_energy", "plot_map", "behavior_colours", "passes", "DPI"]
 
 DPI = 110
 _PALETTE = {"run": "tab:blue", "jump": "tab:green", "clear_obstacle": "tab:olive",
             "reverse": "tab:orange", "shuttle": "tab:purple", "passive": "tab:gray",
-            "target": "tab:brown"}
-_EXTRA = ("tab:pink", "tab:cyan", "tab:red", "black")
+            "target": "tab:brown", "speed": "tab:cyan", "height": "tab:pink",
+            "hold_energy": "tab:red"}
+_EXTRA = ("black", "darkgoldenrod", "teal", "navy")
 
 
 def behavior_colours(labels) -> dict:
@@ -281,6 +287,98 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
     return path
 
 
+#: strides up to which the energy plot draws bars (beyond: one line per stride, much faster)
+_MAX_BARS = 300
+
+
+def _bars(ax, x, height, colours, label=None):
+    if x.size <= _MAX_BARS:
+        ax.bar(x, height, width=0.7, color=colours, edgecolor="black", lw=0.5, zorder=3, label=label)
+    else:
+        ax.vlines(x, 0.0, height, colors=colours, lw=1.0, zorder=3, label=label)
+
+
+def plot_energy(table: StrideTable, path: Path) -> Path:
+    """Apex energy m g z + m vx^2/2 (J) at the start of each stride (and the last end
+    apex), the thrust of each stride (fraction of l0; rest-length change in mm on the
+    right) and its energy change (J): recorded (next apex - this apex) as bars, the
+    stride map's closed form as markers."""
+    labels = table.data["behavior"]
+    colours = behavior_colours(labels)
+    n = len(table)
+    k = np.arange(n)
+    e = table.column("energy_J").astype(float)
+    de = table.column("energy_change_J").astype(float)
+    model = table.column("energy_change_model_J").astype(float)
+    u = table.column("thrust").astype(float)
+    l0 = table.robot.leg_length
+    fig = _figure((13, 8.5))
+    ax_e, ax_u, ax_d = fig.subplots(3, 1, sharex=True, height_ratios=(1.2, 0.8, 0.9))
+    for ax in (ax_e, ax_u, ax_d):
+        _bands(ax, table, colours)
+        ax.grid(alpha=0.3)
+    xe, ye = k.astype(float), e
+    if n and np.isfinite(de[-1]):                       # the last stride's end apex
+        xe, ye = np.append(xe, n), np.append(e, e[-1] + de[-1])
+    ax_e.plot(xe, ye, color="0.4", lw=0.8, zorder=2)
+    small = n > _MAX_BARS                              # long bags: smaller marks
+    for b, c in colours.items():
+        sel = np.array([lab == b for lab in labels])
+        ax_e.plot(k[sel], e[sel], "o", color=c, ms=2 if small else 5, mec="black",
+                  mew=0 if small else 0.4, zorder=3)
+    if xe.size > n:
+        ax_e.plot(xe[-1:], ye[-1:], "o", color="white", ms=5, mec="black", mew=0.6, zorder=3)
+    finite = ye[np.isfinite(ye)]
+    if finite.size:                                    # flat data: do not zoom into rounding noise
+        mid, half = 0.5 * (finite.max() + finite.min()), 0.5 * (finite.max() - finite.min())
+        half = max(half * 1.12, 0.05)
+        ax_e.set_ylim(mid - half, mid + 1.4 * half)   # headroom for the behaviours' labels
+    ax_e.ticklabel_format(axis="y", useOffset=False)
+    segs = segments(labels)
+    if len(segs) <= 40:                                # each behaviour's energy change, on its band
+        for a, b in segs:
+            d = de[a:b + 1]
+            if np.isfinite(d).any() and abs(np.nansum(d)) >= 1e-3:
+                ax_e.text(0.5 * (a + b), 0.97, f"{np.nansum(d):+.3g} J", ha="center", va="top",
+                          fontsize=8.5, color="0.15", transform=ax_e.get_xaxis_transform(),
+                          bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=colours[labels[a]], alpha=0.85))
+    ax_e.set_ylabel("apex energy (J)\n$m g z + m \\dot x^2/2$")
+    bar_colour = [colours[b] for b in labels]
+    pushed = np.where(np.isfinite(u), u, 0.0)
+    _bars(ax_u, k, pushed, bar_colour)
+    ax_u.axhline(0.0, color="0.3", lw=0.7)
+    span = max(float(np.max(np.abs(pushed))) if n else 0.0, table.robot.max_thrust, 1e-3)
+    ax_u.set_ylim(-1.15 * span, 1.15 * span)
+    ax_u.set_ylabel("thrust u\n(fraction of $l_0$)")
+    mm = ax_u.secondary_yaxis("right", functions=(lambda x: x * l0 * 1e3, lambda y: y / (l0 * 1e3)))
+    mm.set_ylabel("rest-length change (mm)")
+    have = np.isfinite(de)
+    _bars(ax_d, k[have], de[have], [bar_colour[i] for i in np.flatnonzero(have)],
+          label="recorded: next apex - this apex")
+    mk = np.isfinite(model)
+    ax_d.plot(k[mk], model[mk], "." if small else "_", color="black", ms=2 if small else 11,
+              mew=1.6, ls="none", zorder=4,
+              label="stride map: $k/2\\,[(l_0(1+u)-l_{min})^2-(l_0-l_{min})^2]$")
+    ax_d.axhline(0.0, color="0.3", lw=0.7)
+    ax_d.set_ylabel("energy change\nof the stride (J)")
+    big = np.abs(np.concatenate((de[have], model[mk])))
+    if big.size and big.max() < 1e-6:                  # conservative run: show the scale of 0
+        ax_d.set_ylim(-1e-3, 1e-3)
+    ax_d.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.06, 1.0))
+    ax_d.set_xlabel("stride (energy at its start apex, hollow: the last end apex; thrust and "
+                    "energy change of the stride)")
+    ax_d.set_xlim(-0.7, n + 0.3)
+    handles = [Patch(color=c, alpha=0.35, label=b) for b, c in colours.items()]
+    ax_e.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.06, 1.0), fontsize=9,
+                title="behaviour")
+    strides = int(np.sum(pushed != 0))
+    total = float(np.nansum(de)) if have.any() else 0.0
+    ax_e.set_title(f"Energy per stride ({n} strides, {strides} with thrust; energy change "
+                   f"{total:+.4g} J) - m = {table.robot.mass:g} kg, $l_0$ = {l0:g} m", fontsize=11)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
 def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: float = 0.1,
              height_tol: float = 1e-3) -> Path:
     """The strides on the Fig. 7 map at the first stride's start apex height.
@@ -313,20 +411,23 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
     labels = table.data["behavior"]
     colours = behavior_colours(labels)
     same = np.abs(y0 - height) <= height_tol
+    thrust = table.column("thrust").astype(float) != 0
     groups: dict[tuple, list[int]] = {}
     for k in np.flatnonzero(have):
-        key = (labels[k], round(float(px[k]), 2), round(float(py[k]), 1), bool(same[k]), sign[k] < 0)
+        key = (labels[k], round(float(px[k]), 2), round(float(py[k]), 1), bool(same[k]), sign[k] < 0,
+               bool(thrust[k]))
         groups.setdefault(key, []).append(int(k))
-    for (b, _, _, at_height, mirrored), ks in groups.items():
+    for (b, _, _, at_height, mirrored, pushed), ks in groups.items():
         c = colours[b]
         x, yv = float(np.mean(px[ks])), float(np.mean(py[ks]))
-        ax.plot([x], [yv], "<" if mirrored else "o", ms=10, color=c if at_height else "white",
+        marker = "X" if pushed else "<" if mirrored else "o"
+        ax.plot([x], [yv], marker, ms=11 if pushed else 10, color=c if at_height else "white",
                 mec=c if not at_height else "black", mew=1.8 if not at_height else 0.8, zorder=5,
                 clip_on=False)
     # one label per place: the behaviours and stride numbers there
     places: dict[tuple, list[str]] = {}
-    for (b, xr, ar, at_height, mirrored), ks in groups.items():
-        text = f"{b} {_ranges(ks)}"
+    for (b, xr, ar, at_height, mirrored, pushed), ks in groups.items():
+        text = f"{b}{' (thrust)' if pushed else ''} {_ranges(ks)}"
         places.setdefault((xr, ar), []).append(text)
     for i, ((xr, ar), texts) in enumerate(sorted(places.items())):
         ax.annotate("\n".join(texts), (xr, ar), xytext=(12, 10 if i % 2 else -16),
@@ -338,6 +439,9 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
                        label="backward stride, mirrored (|v0|, -gamma)"),
                 Line2D([], [], marker="o", ms=8, color="white", mec="0.3", mew=1.8, ls="none",
                        label=f"start height not {height:.3f} m (other map)")]
+    if thrust[have].any():
+        handles.append(Line2D([], [], marker="X", ms=9, color="0.5", mec="black", ls="none",
+                              label="stride with thrust: not on this (conservative) map"))
     ax.set_xlim(0.0, vmax)
     ax.set_ylim(angles[0], angles[-1])
     ax.set_xlabel("start apex speed |$\\dot x_0$| (m/s)")

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..model.robot import Robot
 from .events import BagEvents
 from .strides import COLUMNS, StrideTable
+from .targets import behavior_targets, energy_summary
 
 __all__ = ["summary", "write_csv", "write_json", "text_report", "clean"]
 
@@ -32,10 +33,15 @@ def clean(obj):
 
 
 def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source: str,
-            implied: dict, warnings: list[str], errors: list[str]) -> dict:
+            implied: dict, warnings: list[str], errors: list[str], period_tol: float = 1e-4,
+            recorded: list | None = None) -> dict:
     """What ``--json`` prints: counts, runs of the sim (restarts: where its time went
-    back), strides, behaviours, switches, stretches, the largest residuals, the robot,
-    the recovery flag, warnings and errors."""
+    back), strides, behaviours, switches, stretches, the largest residuals, the energy
+    (start, end, change, thrust range, per behaviour: :func:`.targets.energy_summary`),
+    the behaviours' segments with their steady states and targets
+    (:func:`.targets.behavior_targets`, apexes equal within period_tol), the robot
+    (assumed, implied by the motion, ``recorded``: the bag's /slip/robot), the recovery
+    flag, warnings and errors."""
     out = {
         "bag": ev.path,
         "truncated": ev.truncated,
@@ -46,9 +52,10 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
         "runs": len(ev.split()),
         "restarts": list(ev.restarts),
         "strides": 0, "strides_ok": 0, "outcomes": {}, "behaviors": {}, "switches": [],
-        "stretches": [], "largest_residual": None,
+        "stretches": [], "largest_residual": None, "energy": None, "behavior_targets": [],
         "robot": {"assumed": robot.to_dict(), "source": robot_source, "R": robot.R,
-                  "implied_by_bag": {k: (v.to_dict() if v else None) for k, v in implied.items()}},
+                  "implied_by_bag": {k: (v.to_dict() if v else None) for k, v in implied.items()},
+                  "recorded": list(recorded or [])},
         "warnings": list(warnings),
         "errors": list(errors),
     }
@@ -60,6 +67,9 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
                    behaviors=table.behavior_counts(), switches=table.switches,
                    stretches=[s.to_dict() for s in table.stretches],
                    largest_residual=table.max_residual())
+        if len(table):
+            out.update(energy=energy_summary(table),
+                       behavior_targets=behavior_targets(table, period_tol))
     return clean(out)
 
 
@@ -95,16 +105,20 @@ def text_report(info: dict, table: StrideTable | None) -> str:
     runs = info.get("runs", 1) > 1                        # a run column where the sim restarted
     if table is not None and len(table):
         lines.append((f"{'run':>3} " if runs else "") + f"{'stride':>6} {'t s':>8}  {'behaviour':<14} {'v0 m/s':>8} {'y0 m':>7} "
-                     f"{'td deg':>8} {'lo deg':>8} {'stance s':>8} {'v1 m/s':>8} {'y1 m':>7} "
+                     f"{'E0 J':>9} {'td deg':>8} {'thrust':>7} {'lo deg':>8} {'stance s':>8} {'v1 m/s':>8} "
+                     f"{'y1 m':>7} {'dE J':>9} "
                      f"{'CoF map':>7} {'CoF rec':>7} {'area':>4} {'per':>3}  {'outcome':<11} "
                      f"{'res v m/s':>9} {'res y m':>9}")
         for r in table.rows():
             lines.append(
                 (f"{r['run']:>3} " if runs else "") + f"{r['stride']:>6} {_f(r['t_s'], '.3f', 8)}  {r['behavior']:<14} "
                 f"{_f(r['speed_mps'], '+.4f', 8)} {_f(r['height_m'], '.4f', 7)} "
-                f"{_f(r['touchdown_deg'], '+.3f', 8)} {_f(r['liftoff_deg'], '+.3f', 8)} "
+                f"{_f(r['energy_J'], '.4f', 9)} "
+                f"{_f(r['touchdown_deg'], '+.3f', 8)} {_f(r['thrust'], '+.4f', 7)} "
+                f"{_f(r['liftoff_deg'], '+.3f', 8)} "
                 f"{_f(r['stance_time_s'], '.4f', 8)} {_f(r['next_speed_mps'], '+.4f', 8)} "
-                f"{_f(r['next_height_m'], '.4f', 7)} {_f(r['friction_model'], '.3f', 7)} "
+                f"{_f(r['next_height_m'], '.4f', 7)} {_f(r['energy_change_J'], '+.2e', 9)} "
+                f"{_f(r['friction_model'], '.3f', 7)} "
                 f"{_f(r['friction_measured'], '.3f', 7)} {r['area'] or '-':>4} "
                 f"{_f(r['period'], '.0f', 3)}  {r['outcome']:<11} "
                 f"{_f(r['residual_speed_mps'], '.1e', 9)} {_f(r['residual_height_m'], '.1e', 9)}"
@@ -132,6 +146,7 @@ def text_report(info: dict, table: StrideTable | None) -> str:
             ap = "; ".join(f"{p['speed_mps']:+.4f} m/s {p['height_m']:.4f} m" for p in s["period_apexes"])
             lines.append(f"  strides {s['first_stride']:>3}-{s['last_stride']:<3} {s['behavior']:<14} "
                          f"{s['periodicity']}" + (f" ({ap})" if ap else ""))
+        lines += _energy_lines(info)
         res = info["largest_residual"] or {}
         lines.append("largest residual vs the stride map: " + ", ".join(
             f"{k.replace('residual_', '')}={v:.2e}" for k, v in res.items()
@@ -143,3 +158,77 @@ def text_report(info: dict, table: StrideTable | None) -> str:
     for w in info["warnings"]:
         lines.append(f"warning: {w}")
     return "\n".join(lines)
+
+
+#: behaviour segments listed one line each in the text report (all of them in the JSON)
+MAX_SEGMENT_LINES = 40
+
+
+def _u_range(lo, hi) -> str:
+    if lo is None or (lo == 0 and hi == 0):
+        return "no thrust"
+    return f"thrust {lo:+.4f}" if lo == hi else f"thrust {lo:+.4f}..{hi:+.4f}"
+
+
+def _apex_text(a) -> str:
+    return f"{a['speed_mps']:+.4f} m/s {a['height_m']:.4f} m"
+
+
+def _energy_lines(info: dict) -> list[str]:
+    """The energy and the behaviours' targets as text lines."""
+    e = info.get("energy")
+    if not e:
+        return []
+    lines = []
+    change = "-" if e["change_J"] is None else f"{e['change_J']:+.6g} J"
+    lines.append(f"energy: {e['start_J']:.6g} J at the first apex, {e['end_J']:.6g} J at the last; "
+                 f"change over the strides {change}; {e['thrust_strides']} stride(s) with thrust"
+                 + ("" if not e["thrust_strides"] else f" ({_u_range(e['thrust_min'], e['thrust_max'])})")
+                 + ("" if e["largest_energy_residual_J"] is None else
+                    f"; largest |energy change - stride map| {e['largest_energy_residual_J']:.2e} J"))
+    lines.append("energy change per behaviour: " + ", ".join(
+        f"{b} {'-' if v['energy_change_J'] is None else format(v['energy_change_J'], '+.6g')} J "
+        f"({v['strides']} strides" + (f", {v['thrust_strides']} with {_u_range(v['thrust_min'], v['thrust_max'])}"
+                                      if v["thrust_strides"] else "") + ")"
+        for b, v in e["per_behavior"].items()))
+    segs = info.get("behavior_targets") or []
+    if segs:
+        lines.append("behaviours, their energy and where they settle:")
+    for g in segs[:MAX_SEGMENT_LINES]:
+        head = (f"  strides {g['first_stride']:>3}-{g['last_stride']:<3} {g['behavior']:<12} "
+                f"{g['strides']} stride(s), {_u_range(g['thrust_min'], g['thrust_max'])}, energy "
+                f"{g['energy_start_J']:.4f} -> "
+                + ("-" if g["energy_end_J"] is None else f"{g['energy_end_J']:.4f} J")
+                + ("" if g["energy_change_J"] is None else f" ({g['energy_change_J']:+.4g} J)"))
+        parts = [head]
+        if g["final_apex"]:
+            parts.append(f"final apex {_apex_text(g['final_apex'])}")
+        if g.get("top"):
+            parts.append(f"top {_apex_text(g['top'])} at stride {g['top']['stride']}")
+        if g.get("back_to_start"):
+            b = g["back_to_start"]
+            parts.append(f"back to its start apex within {abs(b['speed_mps']):.1e} m/s, {abs(b['height_m']):.1e} m")
+        if g.get("energy_drift_J") is not None:
+            parts.append(f"energy held within {g['energy_drift_J']:.2e} J")
+        st = g["steady"]
+        if st:
+            ap = "; ".join(_apex_text(a) for a in st["apexes"])
+            period = f"period {st['period']}, repeated {st['repeats']}x"
+            if st["strides_to_settle"] == 0 and not st["in_next_behavior"]:
+                parts.append(f"periodic from its first stride ({ap}; {period})")
+            else:
+                where = " (in the behaviour after it)" if st["in_next_behavior"] else ""
+                parts.append(f"settled after {st['strides_to_settle']} stride(s) at {ap}{where}, {period}: "
+                             + ("target reached (the final apex is the settled one)" if g["reached"] else
+                                "the final apex is not on it" if g["reached"] is False else
+                                "final apex unknown"))
+        else:
+            parts.append("no steady state in the recording")
+        pred = g["prediction_of_final_apex"]
+        if pred:
+            parts.append(f"planner predicted the final apex within {abs(pred['residual_speed_mps']):.1e} m/s, "
+                         f"{abs(pred['residual_height_m']):.1e} m")
+        lines.append("; ".join(parts))
+    if len(segs) > MAX_SEGMENT_LINES:
+        lines.append(f"  ... {len(segs) - MAX_SEGMENT_LINES} more behaviour segments in analysis.json")
+    return lines

@@ -4,15 +4,23 @@ The bags carry no parameter record, but the motion pins most parameters down exa
 
     leg_length  z / cos(gamma) at every touchdown (the leg touches down at rest length)
     gravity     vz^2 / (2 (z_apex - z)) from each liftoff to the next apex (ballistic flight)
-    stiffness   F / (l0 - l) over the /slip/leg samples in compression (linear spring)
+    stiffness   F / (l0 - l) over the /slip/leg samples while the leg shortens (linear
+                spring; the rest length is l0 until the maximum compression, where a
+                thrust changes it, so only the samples before it count: those whose next
+                sample is shorter)
     mass        energy_J / (g z + v^2 / 2) of the sim's per-stride OK reports on /diagnostics
     cof         the ``cof`` value of those reports
 
 Each estimate is the median over its samples, with the samples' spread (max - min),
 pooled over the runs of a bag (a sim restarted during the recording).
+
+The sim also publishes its robot on /slip/robot (JSON, latched: at start and after every
+reset); :func:`recorded_robots` reads what the bag holds of it and
+:func:`recorded_mismatches` compares it with the robot assumed.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
@@ -21,10 +29,12 @@ import numpy as np
 from ..model.robot import Robot
 from .events import BagEvents
 
-__all__ = ["Estimate", "implied_robot", "robot_mismatches", "PARAMETERS"]
+__all__ = ["Estimate", "implied_robot", "robot_mismatches", "recorded_robots",
+           "recorded_mismatches", "PARAMETERS"]
 
 PARAMETERS = ("mass", "stiffness", "leg_length", "gravity", "cof")
-_UNITS = {"mass": "kg", "stiffness": "N/m", "leg_length": "m", "gravity": "m/s^2", "cof": ""}
+_UNITS = {"mass": "kg", "stiffness": "N/m", "leg_length": "m", "gravity": "m/s^2", "cof": "",
+          "max_thrust": ""}
 
 
 @dataclass(frozen=True)
@@ -76,7 +86,9 @@ def implied_robot(ev: BagEvents, fallback: Robot) -> dict:
     l0 = out["leg_length"].value if out["leg_length"] else fallback.leg_length
     grav = out["gravity"].value if out["gravity"] else fallback.gravity
     compression = l0 - ev.leg_length
-    use = compression > 1e-6 * l0
+    shortening = np.zeros(compression.size, dtype=bool)
+    shortening[:-1] = ev.leg_length[1:] < ev.leg_length[:-1]     # before the maximum compression
+    use = (compression > 1e-6 * l0) & shortening
     with np.errstate(divide="ignore", invalid="ignore"):
         out["stiffness"] = _estimate(ev.spring_force[use] / compression[use],
                                      "/slip/leg spring force / compression")
@@ -105,4 +117,36 @@ def robot_mismatches(implied: dict, robot: Robot, rtol: float = 1e-6) -> list[st
             out.append(f"robot mismatch: the bag implies {name} = {est.value:.6g}{unit} "
                        f"({est.source}, {est.samples} samples), the analysis assumes "
                        f"{assumed:g}{unit}")
+    return out
+
+
+def recorded_robots(ev: BagEvents) -> list[dict]:
+    """The distinct robots of the bag's /slip/robot messages, in time order (dicts of the
+    JSON: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof, max_thrust), each
+    with ``t_s``, its first time; a message that is not such JSON is left out."""
+    out, seen = [], set()
+    for t, text in ev.robots:
+        try:
+            doc = json.loads(text)
+            values = {k: float(doc[k]) for k in PARAMETERS}
+            if "max_thrust" in doc:
+                values["max_thrust"] = float(doc["max_thrust"])
+        except (ValueError, TypeError, KeyError):
+            continue
+        key = tuple(sorted(values.items()))
+        if key not in seen:
+            seen.add(key)
+            out.append(dict(values, t_s=float(t)))
+    return out
+
+
+def recorded_mismatches(recorded: list[dict], robot: Robot, rtol: float = 1e-9) -> list[str]:
+    """One warning per recorded robot whose parameters differ from the robot assumed."""
+    out = []
+    for r in recorded:
+        differ = [f"{k} = {r[k]:g}{' ' + _UNITS[k] if _UNITS[k] else ''} (assumed {getattr(robot, k):g})"
+                  for k in (*PARAMETERS, "max_thrust") if k in r
+                  and not math.isclose(r[k], getattr(robot, k), rel_tol=rtol, abs_tol=1e-12)]
+        if differ:
+            out.append(f"robot mismatch: /slip/robot at t={r['t_s']:.3f} s says " + ", ".join(differ))
     return out

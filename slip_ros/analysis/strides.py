@@ -2,9 +2,18 @@
 
 Stride k runs from apex k (``/slip/apex``) over its touchdown and liftoff to apex k+1.
 Its window is [t_k, t_(k+1)): the first touchdown after t_k and the first liftoff after
-that touchdown, both before t_(k+1), belong to it; so do the first command
-(``/slip/touchdown_angle``) and the first planner prediction (``/slip/prediction``)
-in the window.
+that touchdown, both before t_(k+1), belong to it; so do its commands
+(``/slip/touchdown_angle``, thrust 0, and ``/slip/leg_command``, the thrust
+u = leg_length / l0 - 1) and the first planner prediction (``/slip/prediction``) in the
+window.  The command that applied is the one the sim reports applying ("sim: command"
+OK: topic, angle, rest length), found among the window's messages (else taken from the
+report, and noted), or without reports the first valid message of the window (the
+sim's lock-step rule); its thrust is cross-checked with the sim's "sim: stride" report.
+See :func:`_applied_commands`.
+
+Energy (J, datum the ground z = 0): E = m g z + m vx^2 / 2 at each apex, for the robot
+assumed; energy_change_J = E(apex k+1) - E(apex k) for a successful stride, beside the
+stride map's closed form k/2 [max(0, l0(1+u) - l_min)^2 - (l0 - l_min)^2].
 
 Behaviour: the planner publishes ``/slip/behavior`` at the apex whose stride starts
 the new behaviour (beside that stride's command), so a behaviour message recorded in
@@ -22,9 +31,14 @@ Outcome of stride k:
     unknown      /slip/touchdown or /slip/liftoff was not recorded at all.
 
 The stride map is re-run here (``slip_ros.model.batch.stride_batch``, all strides in
-one call) from each recorded start apex and touchdown angle; residual = recorded next
-apex - the map's prediction (SI).  Friction ratio: the map's max |F_x|/F_z of the
+one call) from each recorded start apex, touchdown angle and thrust; residual = recorded
+next apex - the map's prediction (SI).  Friction ratio: the map's max |F_x|/F_z of the
 stance, and the same over the recorded /slip/ground_force samples of the stance.
+
+Fig. 7 area and line are those of the conservative map (the energy stays on its curve):
+a stride with thrust (u != 0) gets neither (empty).  The period compares apexes in speed
+and height, so a stride with thrust has period 1 only if its energy change is below the
+tolerance.
 """
 from __future__ import annotations
 
@@ -36,7 +50,7 @@ import numpy as np
 
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
-from ..model.robot import Robot
+from ..model.robot import MAX_THRUST, Robot
 from .classify import area_label, fig7_area, fig7_line, stretches, stride_periods
 from .events import BagEvents
 
@@ -55,19 +69,31 @@ COLUMNS = {
     "x_m": ("m", "start apex position"),
     "speed_mps": ("m/s", "start apex horizontal speed"),
     "height_m": ("m", "start apex height"),
-    "command_deg": ("deg", "commanded touchdown angle (/slip/touchdown_angle)"),
+    "energy_J": ("J", "start apex energy m g z + m vx^2 / 2 (datum: the ground, z = 0)"),
+    "command_deg": ("deg", "touchdown angle of the command that applied (/slip/touchdown_angle "
+                           "or /slip/leg_command); without one, the first command of the window"),
+    "thrust": ("", "rest-length change at maximum compression, fraction of l0, of the command "
+                   "that applied (/slip/leg_command: leg_length / l0 - 1; 0 for "
+                   "/slip/touchdown_angle and for the fallback)"),
+    "command_topic": ("", "topic of the command that applied ('' = none: the fallback)"),
     "angle_source": ("", "how the sim chose the angle (command, fallback mirror/hold)"),
     "touchdown_deg": ("deg", "touchdown angle (/slip/touchdown)"),
     "liftoff_deg": ("deg", "liftoff angle (/slip/liftoff)"),
     "stance_time_s": ("s", "liftoff time - touchdown time"),
     "next_speed_mps": ("m/s", "end apex horizontal speed"),
     "next_height_m": ("m", "end apex height"),
+    "energy_change_J": ("J", "end apex energy - start apex energy (the thrust's work)"),
+    "energy_change_model_J": ("J", "the stride map's energy change at the stride's thrust: "
+                                   "k/2 [max(0, l0(1+u) - l_min)^2 - (l0 - l_min)^2]"),
     "friction_model": ("", "stride map's max |Fx|/Fz in stance (the CoF it needs)"),
     "friction_measured": ("", "max |Fx|/Fz over the recorded /slip/ground_force stance samples"),
     "outcome": ("", "ok, the sim's fault, incomplete, interrupted or unknown"),
-    "area": ("", "Fig. 7 area of the stride: 1, 2, 3, on a border 2/3 or 1/2, 0 = failed"),
-    "line": ("", "Fig. 7 line the stride lies on: first_order, zero_mean, point_reach"),
-    "period": ("", "1: next apex = start apex; 2: apex after next = start apex"),
+    "area": ("", "Fig. 7 area of the stride: 1, 2, 3, on a border 2/3 or 1/2, 0 = failed; "
+                 "empty for a stride with thrust (the map is the conservative one)"),
+    "line": ("", "Fig. 7 line the stride lies on: first_order, zero_mean, point_reach; "
+                 "empty for a stride with thrust"),
+    "period": ("", "1: next apex = start apex; 2: apex after next = start apex (apexes in "
+                   "speed and height, so with thrust the energy must come back too)"),
     "residual_speed_mps": ("m/s", "recorded - stride map next apex speed"),
     "residual_height_m": ("m", "recorded - stride map next apex height"),
     "residual_x_m": ("m", "recorded - stride map apex-to-apex distance"),
@@ -76,7 +102,14 @@ COLUMNS = {
     "notes": ("", "fault messages, refused or late commands"),
 }
 _FLOAT = [c for c in COLUMNS if c not in ("stride", "run", "behavior", "angle_source",
-                                          "outcome", "area", "line", "period", "notes")]
+                                          "command_topic", "outcome", "area", "line", "period",
+                                          "notes")]
+#: a commanded rest length within this fraction of l0 beyond l0 (1 +- max_thrust) is the
+#: limit itself (as the sim takes it: the sender's rounding of l0 (1 + u))
+THRUST_ROUNDING = 1e-12
+#: a command matches the sim's report of the command it applied within these (rad; m per m of l0)
+_MATCH_ANGLE, _MATCH_LENGTH = 1e-12, 1e-9
+_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
 
 
 @dataclass
@@ -90,6 +123,9 @@ class StrideTable:
     stretches: list = field(default_factory=list)    # classify.Stretch
     model_next_speed: np.ndarray | None = None       # m/s, the stride map's next apex
     model_next_height: np.ndarray | None = None      # m
+    #: strides whose applied command (the sim's report) is not among the recorded
+    #: messages of their window: angle and thrust from the report
+    commands_from_reports: int = 0
 
     def __len__(self) -> int:
         return len(self.data["stride"])
@@ -130,7 +166,8 @@ class StrideTable:
         data["stride"] = np.arange(offset)
         return cls(robot=tables[0].robot, data=data, switches=switches, stretches=parts,
                    model_next_speed=np.concatenate([t.model_next_speed for t in tables]),
-                   model_next_height=np.concatenate([t.model_next_height for t in tables]))
+                   model_next_height=np.concatenate([t.model_next_height for t in tables]),
+                   commands_from_reports=sum(t.commands_from_reports for t in tables))
 
     def max_residual(self) -> dict:
         """Largest |residual| of speed (m/s), height (m), x (m), over the ok strides; and
@@ -211,18 +248,27 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
         above = z1 >= z_lo - tol
         cont[k] = same_v & ahead & above
 
-    # commands, their source, notes and faults (diagnostics)
-    if ev.command_t.size:
-        i_cmd = _first_in(ev.command_t, A.t, t_next, closed_lo=True)
-        sel = i_cmd >= 0
-        d["command_deg"][sel] = np.degrees(ev.command[i_cmd[sel]])
+    # faults, the sim's reports of each stride's command and thrust, notes (diagnostics)
     source = [""] * n
     faults: dict[int, str] = {}
     fault_text: dict[int, list[str]] = {}
+    applied: dict[int, dict] = {}        # window -> values of the sim's "command applied"
+    fell_back: set[int] = set()          # windows where the sim reports its fallback
+    reported_thrust = nan()              # the sim's "sim: stride" thrust of each stride
     for s in ev.statuses:
+        if s.name == "sim: stride" and s.level == 0:
+            # stamped at the stride's end apex: the stride is the last one starting before
+            k = int(np.searchsorted(A.t, s.t, side="left")) - 1 if n else -1
+            if k >= 0:
+                reported_thrust[k] = s.number("thrust")
+            continue
         when = s.number("fail_time")
         when = s.t if not math.isfinite(when) else when
         k = int(_window_of([when], A.t)[0]) if n else -1
+        if s.name == "sim: command" and s.level == 0 and k >= 0:
+            applied.setdefault(k, s.values)
+        elif s.name == "sim: command" and "fallback" in s.values and k >= 0:
+            fell_back.add(k)
         if s.level >= 2 and s.name.startswith("sim"):
             if k < 0:
                 continue
@@ -238,7 +284,9 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                     source[k] = f"fallback {s.values['fallback']}"
                 if s.message.startswith("late command") and k > 0:
                     k -= 1                         # reported at the apex after its stride
-                notes[k].append(f"sim: {s.message} ({s.values.get('reason', '')})".replace(" ()", ""))
+                reason = s.values.get("reason", "")
+                notes[k].append(f"sim: {s.message}" + (f" ({reason})" if reason and reason not in s.message
+                                                       else ""))
         elif s.level >= 1 and s.name.startswith("planner") and k >= 0:
             notes[k].append(f"planner: {s.message}")
     for k, texts in fault_text.items():
@@ -264,6 +312,19 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     for c in ("next_speed_mps", "next_height_m"):
         d[c][~ok] = np.nan
 
+    # the command that applied and its thrust
+    cmd_deg, thrust, topic, from_reports = _applied_commands(ev, A, robot, applied, fell_back, notes)
+    d["command_deg"], d["thrust"] = cmd_deg, thrust
+    differs = np.isfinite(reported_thrust) & ~(np.abs(thrust - reported_thrust) <= 1e-9)
+    for k in np.flatnonzero(differs):
+        notes[k].append(f"thrust {thrust[k]:+.9g} from the command, the sim reports "
+                        f"{reported_thrust[k]:+.9g}")
+
+    # apex energies (J, datum the ground)
+    d["energy_J"] = robot.mass * (robot.gravity * A.z + 0.5 * A.vx * A.vx)
+    d["energy_change_J"][:-1] = d["energy_J"][1:] - d["energy_J"][:-1]
+    d["energy_change_J"][~ok] = np.nan
+
     # behaviour of each stride
     label = [None] * n
     for tb, name in ev.behaviors:
@@ -282,12 +343,13 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     angle = np.radians(np.where(np.isfinite(d["touchdown_deg"]), d["touchdown_deg"], d["command_deg"]))
     vs, l0 = robot.velocity_scale, robot.leg_length
     valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi) & np.isfinite(A.vx)
-             & np.isfinite(A.z) & (A.z > 0))
+             & np.isfinite(A.z) & (A.z > 0) & (np.abs(thrust) <= MAX_THRUST))
     model_v, model_z = nan(), nan()
     if valid.any():
         v = np.flatnonzero(valid)
-        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R)
+        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R, thrust=thrust[v])
         d["friction_model"][v] = b.friction_ratio
+        d["energy_change_model_J"][v] = b.energy_change * (robot.mass * robot.gravity * l0)
         model_v[v] = b.apex_speed * vs
         model_z[v] = b.apex_height * l0
         fine = ok[v] & (b.outcome == Outcome.OK)
@@ -328,7 +390,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     fault = np.array([o not in ("ok", "incomplete", "interrupted", "unknown") for o in outcome],
                      dtype=bool)
     area[fault] = 0
-    line = [name if o else "" for name, o in zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok)]
+    conservative = thrust == 0          # the Fig. 7 map is the conservative stride map's
+    area[~conservative & ~fault] = np.nan
+    line = [name if o and c else "" for name, o, c in
+            zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok, conservative)]
     d["area"] = [area_label(a, l) for a, l in zip(area, line)]
     d["line"] = line
     period = stride_periods(start, end, ok, period_tol).astype(float)
@@ -336,9 +401,105 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     period[period == 0] = np.nan
     d["period"] = [int(p) if np.isfinite(p) else math.nan for p in period]
     d["angle_source"] = source
+    d["command_topic"] = topic
     d["notes"] = ["; ".join(x) for x in notes]
     t_end = np.where(ok, t_next, np.nan)
     parts = stretches(label, ok, start, end, A.t, t_end, period_tol)
     data = {c: d[c] for c in COLUMNS}
     return StrideTable(robot=robot, data=data, switches=switches, stretches=parts,
-                       model_next_speed=model_v, model_next_height=model_z)
+                       model_next_speed=model_v, model_next_height=model_z,
+                       commands_from_reports=from_reports)
+
+
+def _applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set,
+                      notes: list):
+    """Per stride: the touchdown angle (deg) and thrust (fraction of l0) of the command that
+    applied, and its topic ('' = none applied); and how many strides took them from the
+    sim's report for want of a matching message.
+
+    Both command topics share the stride's window [t_k, t_(k+1)); a message's time is its
+    log time (/slip/touchdown_angle) or header stamp (/slip/leg_command).  Where the sim's
+    report "sim: command: command applied" of the window was recorded, the applied command
+    is the window's message that matches it (topic, angle, rest length), or, where none
+    does (a message not recorded, or stamped outside its window), the report's own values;
+    without a report, the first valid message of the window (the lock-step rule; valid as
+    the sim checks it: angle in (-90, 90) deg, a leg command with exactly the joints
+    leg_angle and leg_length and |u| <= max_thrust of the robot assumed).  No command (or the
+    sim reports its fallback): the first message of the window for the angle (a refused
+    one), thrust 0 (the fallback's)."""
+    n = len(A)
+    l0, limit = robot.leg_length, robot.max_thrust
+    na, nl = ev.command_t.size, ev.leg_command_t.size
+    t = np.concatenate((ev.command_t, ev.leg_command_t))
+    is_leg = np.concatenate((np.zeros(na, bool), np.ones(nl, bool)))
+    angle = np.concatenate((ev.command, ev.leg_command_angle))
+    length = np.concatenate((np.full(na, np.nan), ev.leg_command_length))
+    key = np.concatenate((ev.command_key.reshape(-1, 3), ev.leg_command_key.reshape(-1, 3)))
+    if key.shape[0] != t.size:                       # events built without write keys
+        key = np.zeros((t.size, 3), np.int64)
+    shape_ok = np.concatenate((np.ones(na, bool), np.asarray(ev.leg_command_shape_ok, bool)))
+    with np.errstate(invalid="ignore"):
+        u = np.where(is_leg, length / l0 - 1.0, 0.0)
+        valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi)
+                 & (~is_leg | (shape_ok & np.isfinite(u) & (np.abs(u) <= limit + THRUST_ROUNDING))))
+    u = np.where(valid, np.clip(u, -limit, limit), np.nan)
+    window = _window_of(t, A.t) if n else np.full(t.size, -1)
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], t, window))
+    order = order[window[order] >= 0]
+    first_any = np.full(n, -1)
+    first_valid = np.full(n, -1)
+    if order.size:
+        w = window[order]
+        at = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
+        first_any[w[at]] = order[at]
+        good = order[valid[order]]
+        if good.size:
+            wg = window[good]
+            at = np.flatnonzero(np.r_[True, wg[1:] != wg[:-1]])
+            first_valid[wg[at]] = good[at]
+
+    chosen = first_valid.copy()
+    chosen[[k for k in fell_back if 0 <= k < n and k not in applied]] = -1
+    cmd_deg = np.full(n, np.nan)
+    thrust = np.zeros(n)
+    topic = [""] * n
+    for k, values in applied.items():
+        if not 0 <= k < n:
+            continue
+        rep_leg = values.get("topic") == _TOPICS[1]
+        rep_angle = _number(values, "applied_angle")
+        rep_length = _number(values, "applied_leg_length")
+
+        def matches(i):
+            return (is_leg[i] == rep_leg and valid[i]
+                    and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
+                    and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0))
+        if chosen[k] >= 0 and matches(chosen[k]):
+            continue
+        mine = order[window[order] == k]
+        hit = [int(i) for i in mine if matches(i)]
+        if hit:
+            chosen[k] = hit[0]       # real time: a later command may have replaced the first
+            continue
+        chosen[k] = -2                                       # from the report
+        cmd_deg[k] = math.degrees(rep_angle)
+        rep_u = _number(values, "applied_thrust")
+        thrust[k] = rep_u if math.isfinite(rep_u) else 0.0
+        topic[k] = _TOPICS[1] if rep_leg else _TOPICS[0]
+        notes[k].append(f"no recorded {topic[k]} message in the stride's window matches the "
+                        "command the sim applied: angle and thrust from its report")
+    use = chosen >= 0
+    cmd_deg[use] = np.degrees(angle[chosen[use]])
+    thrust[use] = u[chosen[use]]
+    for k in np.flatnonzero(use):
+        topic[k] = _TOPICS[1] if is_leg[chosen[k]] else _TOPICS[0]
+    none = (chosen == -1) & (first_any >= 0)
+    cmd_deg[none] = np.degrees(angle[first_any[none]])
+    return cmd_deg, thrust, topic, int(np.sum(chosen == -2))
+
+
+def _number(values: dict, key: str) -> float:
+    try:
+        return float(values[key])
+    except (KeyError, ValueError, TypeError):
+        return math.nan

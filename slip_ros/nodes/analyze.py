@@ -1,15 +1,20 @@
 """`analyze`: offline analysis of a recorded bag (directory or .mcap), without ROS.
 
 Reconstructs every stride from the sim's events (apex -> touchdown -> liftoff -> apex)
-into a table (behaviour in force, touchdown/liftoff angles, apex speed and height,
-stance time, friction ratios, outcome, Fig. 7 area, periodicity, residuals against the
-stride map re-run here and against the planner's /slip/prediction), lists the behaviour
-switches and the periodicity of each stretch, and writes strides.csv, analysis.json and
-PNG plots to --out (default: BAG_analysis next to the bag).
+into a table (behaviour in force, the command that applied and its thrust, touchdown/
+liftoff angles, apex speed, height and energy, the energy change, stance time, friction
+ratios, outcome, Fig. 7 area, periodicity, residuals against the stride map re-run here
+at the stride's thrust and against the planner's /slip/prediction), lists the behaviour
+switches, the periodicity of each stretch, the energy (start, end, change per behaviour,
+thrust range) and for each behaviour segment where its strides settle (steady state,
+period, whether the behaviour's final apex is on it), and writes strides.csv,
+analysis.json and PNG plots (path, apexes, energy, Fig. 7 map) to --out (default:
+BAG_analysis next to the bag).
 
 The robot is not recorded in the bag: give it with --mass ... (default: the paper's
 robot) or take it from the motion with --robot-from-bag; the parameters the motion
-implies are always checked against the robot assumed.  A truncated bag (writer killed)
+implies, and the sim's /slip/robot where recorded, are always checked against the robot
+assumed.  A truncated bag (writer killed)
 is analysed as far as it was recovered; an unreadable metadata.yaml is reported and the
 bag read from its .mcap files.  A sim restarted during the recording (its time going
 back) is reported and each of its runs analysed apart (column ``run``; stride numbers
@@ -28,7 +33,8 @@ from pathlib import Path
 
 from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
 from ..analysis.report import summary, text_report, write_csv, write_json
-from ..analysis.robot import PARAMETERS, implied_robot, robot_mismatches
+from ..analysis.robot import (PARAMETERS, implied_robot, recorded_mismatches, recorded_robots,
+                              robot_mismatches)
 from ..analysis.strides import StrideTable, reconstruct
 from ..bag import BagError, BagReader
 from ..commands.robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
@@ -67,7 +73,8 @@ def positive(text: str) -> float:
 
 def _parser(prog: str):
     p = parser(prog, "Offline analysis of a recorded slip_ros bag (directory or .mcap), without "
-                     "ROS: per-stride table, behaviours, periodicity, residuals, plots.")
+                     "ROS: per-stride table, behaviours, energy and thrust, periodicity, targets, "
+                     "residuals, plots.")
     p.add_argument("bag", help="bag directory (with metadata.yaml) or a single .mcap file")
     p.add_argument("--out", default=None, help="output directory (default: BAG_analysis beside the bag)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
@@ -77,7 +84,8 @@ def _parser(prog: str):
                    help="use the robot the recorded motion implies instead of --mass ... "
                         "(needs touchdowns, flights, /slip/leg and the sim's stride reports)")
     p.add_argument("--period-tol", type=positive, default=1e-4,
-                   help="apexes equal within this (m/s and m) for periodicity and the Fig. 7 lines")
+                   help="apexes equal within this (m/s and m) for periodicity, the steady "
+                        "states of the behaviours and the Fig. 7 lines")
     p.add_argument("--warn-residual", type=positive, default=1e-5,
                    help="warn when a stride map residual exceeds this (m/s or m)")
     p.add_argument("--map-grid", type=int, default=120, help="Fig. 7 map points per axis")
@@ -137,6 +145,8 @@ def main(args=None, prog=None) -> int:
         source = "implied by the bag"
     else:
         warnings += robot_mismatches(implied, robot)
+    recorded = recorded_robots(ev)
+    warnings += recorded_mismatches(recorded, robot)
 
     table = None
     tables = [None] * len(ev.split())
@@ -167,6 +177,11 @@ def main(args=None, prog=None) -> int:
                 run = f"run {r['run']}, " if ev.restarts else ""
                 warnings.append(f"stride {r['stride']} ({run}t={r['t_s']:.3f} s): {r['outcome']}"
                                 + (f": {r['notes']}" if r["notes"] else ""))
+        if table.commands_from_reports:
+            warnings.append(f"{table.commands_from_reports} stride(s): the command the sim reports "
+                            "applying is not among the recorded command messages of the stride's "
+                            "window (not recorded, or a /slip/leg_command stamped with another time "
+                            "than the apex it answers): angle and thrust taken from the sim's report")
         if "unknown" in table.behavior_counts():
             warnings.append("no /slip/behavior before some strides: their behaviour is unknown")
 
@@ -183,7 +198,7 @@ def main(args=None, prog=None) -> int:
     if analysed:
         written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
     if not opts.no_plots and (analysed or len(ev.state)):
-        from ..analysis.plots import plot_apexes, plot_map, plot_path
+        from ..analysis.plots import plot_apexes, plot_energy, plot_map, plot_path
         if ev.restarts:             # one path figure per run: each run keeps its own times
             offset = 0
             for run, part in zip(ev.split(), tables):
@@ -196,13 +211,14 @@ def main(args=None, prog=None) -> int:
             written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
         if analysed:
             written["apex_plot"] = str(plot_apexes(table, out_dir / "apexes.png"))
+            written["energy_plot"] = str(plot_energy(table, out_dir / "energy.png"))
             try:
                 written["map_plot"] = str(plot_map(table, out_dir / "behavior_map.png",
                                                    grid=opts.map_grid,
                                                    obstacle_height=opts.obstacle_height))
             except ValueError as exc:         # e.g. a start apex the map cannot be made for
                 errors.append(f"Fig. 7 map not drawn: {exc}")
-    info = summary(ev, table, robot, source, implied, warnings, errors)
+    info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
     if anything:
         written["json"] = str(out_dir / "analysis.json")
         info["outputs"] = written
