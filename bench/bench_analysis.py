@@ -97,7 +97,7 @@ def bench_analysis(strides: int = 3000, out=print, bag: str | os.PathLike | None
             f"({n}): {res['old_wall_s']:.2f} s wall, {res['old_cpu_s']:.2f} s CPU")
         for key, what in (("read", "read_events (the used topics' fields, numpy)"),
                           ("analyze", "analyze --no-plots (read + strides + CSV/JSON)"),
-                          ("analyze_plots", "analyze with its 3 plots")):
+                          ("analyze_plots", "analyze with its 4 plots (path, apexes, energy, Fig. 7 map)")):
             out(f"   {what}: {res[f'{key}_wall_s']:.2f} s wall ({res[f'ratio_{key}_wall']:.1f}x), "
                 f"{res[f'{key}_cpu_s']:.2f} s CPU ({res[f'ratio_{key}_cpu']:.1f}x)")
         res["strides"] = len(ev.apex)

@@ -1,6 +1,7 @@
 """Offline bag analysis on a bag recorded by a real scripted demo (sim + planner +
-recorder over DDS): behaviours, jump/reverse/shuttle physics, periodicity, residuals,
-outputs, and bad input (missing, not MCAP, truncated, without /slip/apex)."""
+recorder over DDS): behaviours, jump/reverse/shuttle physics, the thrust behaviours
+speed and height reaching the requested apex, periodicity, residuals, outputs, and bad
+input (missing, not MCAP, truncated, without /slip/apex)."""
 import csv
 import importlib.util
 import json
@@ -24,8 +25,9 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
                                 reason="the demo bag needs ROS 2 (rclpy)")
 
-SCRIPT = "run:4,jump:3,run:3,reverse:3,run:3,shuttle:4"
-EXPECTED = ["run", "jump", "run", "reverse", "run", "shuttle"]
+SCRIPT = "run:4,jump:3,run:3,reverse:3,run:3,shuttle:4,run:3,speed=2.0:5,height=0.45:5"
+EXPECTED = ["run", "jump", "run", "reverse", "run", "shuttle", "run", "speed", "run", "height", "run"]
+TARGETS = {"speed": (2.0, None), "height": (None, 0.45)}    # m/s, m asked of the planner
 ROBOT = Robot()
 G = ROBOT.gravity
 
@@ -138,7 +140,7 @@ def test_periodicity(full, rows):
     shuttle = [s for s in stretches if s["behavior"] == "shuttle"]
     assert shuttle and all(s["periodicity"] == "2nd-order" for s in shuttle)
     runs = [s for s in stretches if s["behavior"] == "run"]
-    assert len(runs) == 3 and all(s["periodicity"] == "1st-order" for s in runs)
+    assert len(runs) == EXPECTED.count("run") and all(s["periodicity"] == "1st-order" for s in runs)
     # independently from the table: shuttle apexes alternate +v, -v and return after two
     sh = [r for r in _ok(rows) if r["behavior"] == "shuttle"]
     for a, b in zip(sh, sh[1:]):
@@ -150,6 +152,36 @@ def test_periodicity(full, rows):
             assert r["next_speed_mps"] == pytest.approx(r["speed_mps"], abs=1e-6)
             assert r["next_height_m"] == pytest.approx(r["height_m"], abs=1e-6)
             assert r["period"] == 1 and r["area"] == "2/3"
+
+
+def test_speed_and_height_reach_the_requested_apex(full, rows):
+    """speed=2.0 and height=0.45 with the thrust: the analysis finds where each behaviour
+    settles (in the run after it), at the speed or height asked of the planner, with the
+    other one kept, and that the behaviour's final apex is that apex; the energy each
+    gave is m g dz + m d(v^2)/2 of its start and final apexes."""
+    segs = [g for g in full["summary"]["behavior_targets"] if g["behavior"] in TARGETS]
+    assert [g["behavior"] for g in segs] == ["speed", "height"]
+    for g in segs:
+        want_v, want_z = TARGETS[g["behavior"]]
+        first, last = rows[g["first_stride"]], rows[g["last_stride"]]
+        st = g["steady"]
+        assert g["reached"] is True and st["period"] == 1 and st["in_next_behavior"]
+        assert st["strides_to_settle"] == g["strides"] >= 1 and g["thrust_strides"] >= 1
+        apex = st["apexes"][0]
+        assert apex["speed_mps"] == pytest.approx(want_v if want_v else first["speed_mps"], abs=1e-3)
+        assert apex["height_m"] == pytest.approx(want_z if want_z else first["height_m"], abs=1e-3)
+        e0 = ROBOT.mass * (G * first["height_m"] + 0.5 * first["speed_mps"] ** 2)
+        e1 = ROBOT.mass * (G * last["next_height_m"] + 0.5 * last["next_speed_mps"] ** 2)
+        assert g["energy_change_J"] == pytest.approx(e1 - e0, rel=1e-9) and e1 - e0 > 1.0
+        for r in rows[g["first_stride"]:g["last_stride"] + 1]:
+            if r["thrust"]:                      # off the conservative Fig. 7 map
+                assert r["area"] == "" and r["line"] == ""
+            else:
+                assert r["area"] != ""
+            assert abs(r["residual_speed_mps"]) <= 1e-6 and abs(r["residual_height_m"]) <= 1e-6
+    per = full["summary"]["energy"]["per_behavior"]
+    assert per["speed"]["energy_change_J"] > 1.0 and per["height"]["energy_change_J"] > 1.0
+    assert per["speed"]["thrust_strides"] >= 1 and 0 < per["speed"]["thrust_max"] <= ROBOT.max_thrust
 
 
 def test_residuals_against_an_independent_stride_map(rows):

@@ -35,6 +35,7 @@ from slip_ros.analysis.events import read_events  # noqa: E402
 from slip_ros.bag import BagReader  # noqa: E402
 from slip_ros.model.hopper import fixed_point_angle  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
+from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes import analyze  # noqa: E402
 from test_thrust import reference_stride  # noqa: E402
 
@@ -48,7 +49,7 @@ STRIDES = 13                       # max_strides: strides 0..12 complete, 13 inc
 PLAN = {0: ("speed", 0.03), 1: ("speed", 0.03), 2: ("speed", 0.03),
         3: ("run", None), 4: ("run", None), 5: ("run", None), 6: ("run", 0.0),
         7: ("height", -0.03), 8: ("height", -0.03)}
-AFTER = ("run", None)
+AFTER = ("hold_energy", None)
 #: stride 6: first a leg command beyond max_thrust (refused by the sim), then the valid
 #: one (on one topic, so that they arrive in this order)
 REFUSED_AT, REFUSED_U = 6, 0.2
@@ -60,9 +61,10 @@ def planned(i: int):
 
 class Commander:
     """An rclpy node in this process: at the i-th /slip/apex it publishes the behaviour
-    label when it changes (latched, as the planner does), then the stride's command at
-    the apex's fixed-point angle: a JointState (leg_angle, leg_length = l0 (1 + u))
-    stamped with the apex, or a Float64 angle."""
+    label when it changes (latched, as the planner does), its prediction of the next apex
+    (/slip/prediction, stamped with the apex; the scalar stride map at the thrust), then
+    the stride's command at the apex's fixed-point angle: a JointState (leg_angle,
+    leg_length = l0 (1 + u)) stamped with the apex, or a Float64 angle."""
 
     def __init__(self, domain: int):
         import rclpy
@@ -83,6 +85,8 @@ class Commander:
         self.leg = self.node.create_publisher(JointState, "/slip/leg_command", keep_all)
         self.angle = self.node.create_publisher(Float64, "/slip/touchdown_angle", keep_all)
         self.behavior = self.node.create_publisher(String, "/slip/behavior", latched)
+        self.prediction = self.node.create_publisher(Odometry, "/slip/prediction", keep_all)
+        self._Odometry = Odometry
         self.node.create_subscription(Odometry, "/slip/apex", self._on_apex, keep_all)
         self.sent: list[dict] = []                  # per apex: label, u, angle, apex
         self.errors: list[str] = []
@@ -100,10 +104,16 @@ class Commander:
         except ValueError as exc:                   # reported by the test, not raised in a callback
             self.errors.append(f"apex {i}: {exc}")
             return
-        self.sent.append({"label": label, "u": u, "angle": gamma, "speed": v, "height": z})
+        nxt = stride(v / VS, z / L0, gamma, ROBOT.R, thrust=u or 0.0)
+        self.sent.append({"label": label, "u": u, "angle": gamma, "speed": v, "height": z,
+                          "predicted": (nxt.apex_speed * VS, nxt.apex_height * L0)})
         if label != self._label:
             self.behavior.publish(self._String(data=label))
             self._label = label
+        p = self._Odometry()
+        p.header = msg.header
+        p.twist.twist.linear.x, p.pose.pose.position.z = self.sent[-1]["predicted"]
+        self.prediction.publish(p)
         if i == REFUSED_AT:
             self.leg.publish(self._leg(msg, gamma, REFUSED_U))
         if u is None:
@@ -119,7 +129,8 @@ class Commander:
         return cmd
 
     def subscribers(self) -> int:
-        return min(p.get_subscription_count() for p in (self.leg, self.angle, self.behavior))
+        return min(p.get_subscription_count() for p in (self.leg, self.angle, self.behavior,
+                                                         self.prediction))
 
     def close(self) -> None:
         self.spin.stop()
@@ -281,6 +292,7 @@ def test_residuals_at_the_thrust_as_small_as_conservative(analysed):
     res = analysed["summary"]["largest_residual"]
     assert res["residual_speed_mps"] <= 1e-9 and res["residual_height_m"] <= 1e-9
     assert analysed["summary"]["energy"]["largest_energy_residual_J"] <= 1e-8
+    assert res["planner_residual_speed_mps"] <= 1e-8 and res["planner_residual_height_m"] <= 1e-8
 
 
 def test_no_fig7_label_on_a_thrust_stride(analysed):
@@ -306,8 +318,9 @@ def test_summary_energy_and_targets(analysed):
     assert per["speed"]["energy_change_J"] == pytest.approx(sum(r["energy_change_J"] for r in ok[:3]), rel=1e-12)
     assert per["speed"]["energy_change_J"] > 0 > per["height"]["energy_change_J"]
     assert abs(per["run"]["energy_change_J"]) < 1e-9 and per["run"]["thrust_strides"] == 0
+    assert abs(per["hold_energy"]["energy_change_J"]) < 1e-9
     segs = {(g["behavior"], g["first_stride"]): g for g in s["behavior_targets"]}
-    speed, height = segs["speed", 0], segs["height", 7]
+    speed, height, hold = segs["speed", 0], segs["height", 7], segs["hold_energy", 9]
     for g, n in ((speed, 3), (height, 2)):
         st = g["steady"]
         assert g["strides"] == n and g["thrust_strides"] == n
@@ -319,9 +332,16 @@ def test_summary_energy_and_targets(analysed):
         assert st["apexes"][0]["height_m"] == after["height_m"]
         assert g["final_apex"]["speed_mps"] == rows[g["last_stride"]]["next_speed_mps"]
         assert g["energy_change_J"] == pytest.approx(g["energy_end_J"] - g["energy_start_J"], rel=1e-9)
+        # the planner's (here: the commander's) prediction of the final apex, recorded
+        pred = g["prediction_of_final_apex"]
+        assert abs(pred["residual_speed_mps"]) <= 1e-8 and abs(pred["residual_height_m"]) <= 1e-8
     assert speed["final_apex"]["energy_J"] > speed["start_apex"]["energy_J"] + 1.0
     run = segs["run", 3]
     assert run["steady"]["strides_to_settle"] == 0 and not run["steady"]["in_next_behavior"]
+    # hold_energy: the energy it started with, held to the integration's rounding; the
+    # recording ends inside its last stride, so its final apex is its last complete one
+    assert hold["energy_drift_J"] < 1e-9 and hold["final_stride"] == STRIDES - 1
+    assert hold["energy_start_J"] == rows[9]["energy_J"] and hold["steady"]["period"] == 1
 
 
 def test_text_report_names_the_energy(recorded, tmp_path, capsys):
@@ -410,3 +430,19 @@ def test_unstamped_leg_commands_taken_from_the_sims_reports(recorded, tmp_path, 
     assert moved == [1, 2, 6, 7, 8], moved
     assert any(w.startswith("5 stride(s): the command the sim reports applying") for w in s["warnings"])
     assert s["largest_residual"]["residual_speed_mps"] <= 1e-9
+
+
+def test_steady_state_search():
+    """The smallest period and the earliest stride from which the apexes repeat."""
+    from slip_ros.analysis.targets import steady_state
+    a, b, c = (1.0, 0.35), (-1.0, 0.35), (1.2, 0.4)
+    assert steady_state([c, (1.1, 0.38), a, a, a], 1e-4) == (2, 1, 2)
+    # a shuttle: +v, -v, +v, ... is period 2 from the start
+    assert steady_state([a, b, a, b, a], 1e-4) == (0, 2, 3)
+    # a turn over two strides each way: period 4, seen once again
+    turn = [a, c, b, (-1.2, 0.4)]
+    assert steady_state(turn + turn + [a], 1e-4) == (0, 4, 5)
+    assert steady_state(turn + turn[:2], 1e-4) is None        # not yet a whole period again
+    assert steady_state([a, (1.0 + 5e-5, 0.35), a], 1e-4) == (0, 1, 2)   # within tol
+    assert steady_state([c, a], 1e-4) is None
+

@@ -293,7 +293,9 @@ _MAX_BARS = 300
 
 def _bars(ax, x, height, colours, label=None):
     if x.size <= _MAX_BARS:
-        ax.bar(x, height, width=0.7, color=colours, edgecolor="black", lw=0.5, zorder=3, label=label)
+        top = float(np.max(np.abs(height))) if x.size else 0.0
+        edge = ["black" if abs(h) > 2e-3 * top else "none" for h in height]   # no ticks at 0
+        ax.bar(x, height, width=0.7, color=colours, edgecolor=edge, lw=0.5, zorder=3, label=label)
     else:
         ax.vlines(x, 0.0, height, colors=colours, lw=1.0, zorder=3, label=label)
 
