@@ -1,9 +1,12 @@
-"""Reproductions of the paper's Figs. 2-10 (PNG) and Table II (CSV, Markdown).
+"""Reproductions of the paper's Figs. 2-10 (PNG) and Table II (CSV, Markdown), and the
+energy figure (energy.png, energy.csv): Fig. 7's question with the thrust as a third input.
 
 Every figure is computed here from the model (numerical stride map; Table II also from
 the analytic stance approximation) for a given robot; the paper's own values only
-appear where the paper printed them (Table II's "paper" column).  Plotting uses
-matplotlib's Agg canvas directly (no pyplot state, no display needed).
+appear where the paper printed them (Table II's "paper" column).  The energy figure is
+what planning.energy.plan_transition (the planner node's energy planner) answers from
+the start apex (1.0 m/s, height) to each target apex.  Plotting uses matplotlib's Agg
+canvas directly (no pyplot state, no display needed).
 
 Conventions: SI on the axes (m, m/s, deg), angles from the vertical, positive = foot
 ahead in +x; second touchdown by the mirror rule gamma_td,2 = -gamma_lo,1.
@@ -13,7 +16,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,16 +28,22 @@ from matplotlib.patches import Patch
 
 from .model.analytic import TABLE_II_ROWS, table_ii
 from .model.batch import stride_batch
+from .model.dynamics import thrust_energy_change
 from .model.outcome import Outcome
 from .model.robot import Robot
 from .model.simulate import simulate
 from .model.stride import Stride
 from .planning.behavior_map import BehaviorMap, behavior_map
+from .planning.energy import PlanError, plan_transition
 from .planning.fixed_points import fixed_points
+from .planning.table import LookupTable, build_table, default_grid
+from .resources import DEFAULT_TABLE, config_file
 
 __all__ = ["FIGURES", "FigureSettings", "make_figures", "stride_path", "response_path",
            "trace_lines", "draw_behavior_map", "first_stride_succeeds", "principal_fixed_points", "fig2_data", "fig3_data", "fig7_map",
-           "RESPONSES", "write_table_ii", "parse_only"]
+           "RESPONSES", "write_table_ii", "parse_only", "EnergyMap", "EnergyTarget", "energy_map",
+           "energy_table", "check_energy", "energy_examples", "plan_targets", "plot_energy", "write_energy_csv",
+           "ENERGY_SPEEDS", "ENERGY_HEIGHTS", "ENERGY_MAX_STRIDES", "ENERGY_CSV_COLUMNS"]
 
 #: start points of the paper's two-stride response figures: (speed m/s, angle deg)
 FIXED_POINT_START = (1.0, 6.13)
@@ -59,7 +68,9 @@ class FigureSettings:
 
     height: start apex height (m); obstacle_height: Fig. 7's dark green line (m);
     grid: Fig. 7 points per axis; fig2_grid: (n_R, n_speed) of Fig. 2; fig3_points:
-    speeds of Fig. 3.
+    speeds of Fig. 3; energy_grid: target points per axis of the energy figure;
+    table: lookup table file of the energy figure (None: the shipped one); jobs: worker
+    processes of the energy figure's plans.
     """
 
     robot: Robot
@@ -69,6 +80,9 @@ class FigureSettings:
     fig2_grid: tuple = (26, 50)
     fig3_points: int = 100
     dpi: int = 120
+    energy_grid: int = 25
+    table: str | None = None
+    jobs: int = 1
 
     def __post_init__(self):
         if not (math.isfinite(self.height) and self.height > self.robot.leg_length):
@@ -78,6 +92,10 @@ class FigureSettings:
             raise ValueError(f"obstacle height must be positive, got {self.obstacle_height!r} m")
         if not (isinstance(self.grid, int) and self.grid >= 10):
             raise ValueError(f"grid must be an integer of at least 10, got {self.grid!r}")
+        if not (isinstance(self.energy_grid, int) and self.energy_grid >= 3):
+            raise ValueError(f"energy grid must be an integer of at least 3, got {self.energy_grid!r}")
+        if not (isinstance(self.jobs, int) and self.jobs >= 1):
+            raise ValueError(f"jobs must be a positive integer, got {self.jobs!r}")
 
     @property
     def y0(self) -> float:
@@ -550,9 +568,408 @@ def _md_value(values, i, digits):
     return f"{values[i]:.{digits}f}"
 
 
+# --- energy planning: the thrust as a third input --------------------------------------
+
+#: the energy figure's target axes (SI); the shipped table spans 0.2805..0.5555 m, +-4.93 m/s
+ENERGY_SPEEDS = (-2.5, 4.0)
+ENERGY_HEIGHTS = (0.30, 0.55)
+#: strides one transition may take: the planner node's max_transition_strides (config/slip.yaml)
+ENERGY_MAX_STRIDES = 30
+#: below this many targets the plans run in this process
+ENERGY_POOL_MIN = 120
+#: hatch of a refused target per PlanError reason
+REASON_HATCH = {"actuator_limit": "////", "friction_cone": "\\\\\\\\", "ground_clearance": "xxx",
+                "outside_table": "...", "no_angle": "+++", "invalid_request": "---"}
+_EXAMPLE_COLOURS = ("crimson", "darkviolet", "black")
+
+
+def energy_examples(height: float) -> tuple:
+    """The worked transitions from the start apex (1.0 m/s, height m):
+    (label, target speed m/s, target height m)."""
+    return ((f"speed up: 1.0 → 2.0 m/s at {height:g} m", 2.0, height),
+            ("vertical jump: to 0.50 m at 0 m/s", 0.0, 0.50),
+            (f"reverse: 1.0 → −1.5 m/s at {height:g} m", -1.5, height))
+
+
+@dataclass(frozen=True)
+class EnergyTarget:
+    """A target apex (SI) and what plan_transition answers for it from the start apex."""
+
+    kind: str                 # "grid", "curve" (on the start's energy curve) or "example"
+    speed: float              # m/s
+    height: float             # m
+    plans: tuple = ()         # EnergyPlan per stride; () when refused
+    reason: str = ""          # PlanError.reason when refused
+    message: str = ""         # PlanError message when refused
+
+    @property
+    def strides(self) -> int:
+        """Strides of the plan; 0 when refused."""
+        return len(self.plans)
+
+
+@dataclass(frozen=True)
+class EnergyMap:
+    """plan_transition from one start apex to every target of a (speed, height) grid, to
+    targets on the start's conservative energy curve and to the worked examples."""
+
+    robot: Robot
+    start: tuple              # (speed m/s, height m)
+    u_max: float              # |thrust| limit, fraction of l0
+    max_strides: int
+    speeds: np.ndarray        # target speed axis, m/s
+    heights: np.ndarray       # target height axis, m
+    grid: tuple               # EnergyTarget per cell, speed index outer
+    curve: tuple
+    examples: tuple
+    labels: tuple             # of the examples
+    one_stride: tuple = (math.nan, math.nan)   # least and most energy one stride from the start can add, J
+
+    def cell(self, i: int, j: int) -> EnergyTarget:
+        return self.grid[i * self.heights.size + j]
+
+    @property
+    def strides(self) -> np.ndarray:
+        """(n_speed, n_height) strides per cell, 0 where refused."""
+        return np.array([t.strides for t in self.grid]).reshape(self.speeds.size, self.heights.size)
+
+    @property
+    def energy_height(self) -> float:
+        """The start apex's energy as a height, y0 + v0^2/(2 g) (m)."""
+        v0, y0 = self.start
+        return y0 + v0 * v0 / (2.0 * self.robot.gravity)
+
+    def energy_change(self, speed, height):
+        """Apex energy of (speed m/s, height m) minus the start's, J."""
+        r = self.robot
+        return r.mass * r.gravity * (np.asarray(height) - self.energy_height) + 0.5 * r.mass * np.asarray(speed) ** 2
+
+
+def _same_physics(a: Robot, b: Robot) -> bool:
+    """Robots equal but for max_thrust (which a table does not depend on)."""
+    return replace(a, max_thrust=b.max_thrust).same_as(b)
+
+
+def _table_path(settings: FigureSettings) -> Path:
+    return Path(settings.table) if settings.table else config_file(DEFAULT_TABLE)
+
+
+def check_energy(settings: FigureSettings) -> None:
+    """Before any work: the energy figure's table loads, is for settings.robot (when given
+    as settings.table) and holds the start apex (1.0 m/s, settings.height); ValueError or
+    OSError with a one-line message otherwise."""
+    path = _table_path(settings)
+    table = LookupTable.load(path)
+    r = settings.robot
+    if _same_physics(table.robot, r):
+        speeds, heights = table.speeds, table.heights
+    elif settings.table:
+        raise ValueError(f"lookup table {path} is for {table.robot.describe()}, not for "
+                         f"{r.describe()}; build one with `slip-ros table build`")
+    else:                                   # energy_table builds one on the default grid
+        grid = default_grid(r)
+        speeds, heights = grid["speeds"], grid["heights"]
+    v, y = FIXED_POINT_START[0] / r.velocity_scale, settings.height / r.leg_length
+    if not (speeds[0] <= v <= speeds[-1] and heights[0] <= y <= heights[-1]):
+        raise ValueError(f"the energy figure's start apex ({FIXED_POINT_START[0]:g} m/s, {settings.height:g} m) "
+                         f"is outside the lookup table (height {heights[0] * r.leg_length:.4g}.."
+                         f"{heights[-1] * r.leg_length:.4g} m)")
+
+
+def energy_table(settings: FigureSettings, progress=None) -> LookupTable:
+    """The lookup table of the energy figure: settings.table (refused when it is for another
+    robot), else the shipped one, else (another robot) one built for settings.robot (about
+    a minute).  progress: optional callable(stage, done, total), stage "table" while building."""
+    path = _table_path(settings)
+    table = LookupTable.load(path)
+    if _same_physics(table.robot, settings.robot):
+        return table
+    if settings.table:
+        raise ValueError(f"lookup table {path} is for {table.robot.describe()}, not for "
+                         f"{settings.robot.describe()}; build one with `slip-ros table build`")
+    return build_table(settings.robot, progress=(lambda d, n: progress("table", d, n)) if progress else None)
+
+
+def _plan_one(table, start_speed, start_height, speed, height, u_max, max_strides):
+    try:
+        return tuple(plan_transition(table, start_speed, start_height, speed, height, u_max, max_strides)), "", ""
+    except PlanError as exc:
+        return (), exc.reason, str(exc)
+
+
+_WORKER_TABLE: LookupTable | None = None      # the table of a worker process (inherited at fork)
+
+
+def _plan_chunk(requests):
+    return [_plan_one(_WORKER_TABLE, *r) for r in requests]
+
+
+def plan_targets(table: LookupTable, start: tuple, targets, u_max: float, max_strides: int = ENERGY_MAX_STRIDES,
+                 jobs: int = 1, progress=None, pool_min: int = ENERGY_POOL_MIN) -> list[tuple]:
+    """plan_transition(table, *start, speed, height, u_max, max_strides) for each target
+    (speed m/s, height m): per target (plans, reason, message), plans () when refused.
+
+    jobs > 1 spreads the targets over that many forked worker processes (interleaved
+    chunks, so the costly far targets are shared); each answer is the same call's, only
+    computed elsewhere (fewer than pool_min targets run here).  progress: optional
+    callable("energy", done, total)."""
+    global _WORKER_TABLE
+    requests = [(float(start[0]), float(start[1]), float(v), float(y), float(u_max), int(max_strides))
+                for v, y in targets]
+    n = len(requests)
+    import multiprocessing
+    if jobs <= 1 or n < pool_min or "fork" not in multiprocessing.get_all_start_methods():
+        out = []
+        for k, r in enumerate(requests):
+            out.append(_plan_one(table, *r))
+            if progress:
+                progress("energy", k + 1, n)
+        return out
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    chunks = min(n, 16 * jobs)
+    index = [list(range(c, n, chunks)) for c in range(chunks)]
+    out: list = [None] * n
+    _WORKER_TABLE = table           # fork: the workers inherit it, nothing to pickle or re-import
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+            futures = {pool.submit(_plan_chunk, [requests[k] for k in idx]): idx for idx in index}
+            done = 0
+            for f in as_completed(futures):
+                for k, answer in zip(futures[f], f.result()):
+                    out[k] = answer
+                done += len(futures[f])
+                if progress:
+                    progress("energy", done, n)
+    finally:
+        _WORKER_TABLE = None
+    return out
+
+
+def energy_map(settings: FigureSettings, table: LookupTable | None = None, grid: int | None = None,
+               progress=None) -> EnergyMap:
+    """The energy figure's plans from (1.0 m/s, settings.height) with |u| <= the robot's
+    max_thrust: a grid x grid target grid over ENERGY_SPEEDS x ENERGY_HEIGHTS, targets on
+    the start's energy curve (between the grid rows, both directions, and its top) and
+    the worked examples.  progress: optional callable(stage, done, total)."""
+    r = settings.robot
+    if table is None:
+        check_energy(settings)
+        table = energy_table(settings, progress)
+    n = grid or settings.energy_grid
+    start = (FIXED_POINT_START[0], settings.height)
+    speeds = np.linspace(*ENERGY_SPEEDS, n)
+    heights = np.linspace(*ENERGY_HEIGHTS, n)
+    e_height = start[1] + start[0] ** 2 / (2.0 * r.gravity)
+    cells = [("grid", float(v), float(y)) for v in speeds for y in heights]
+    curve = []
+    for y in 0.5 * (heights[1:] + heights[:-1]):       # between the rows: clear of the cell numbers
+        if y < e_height:
+            v = math.sqrt(2.0 * r.gravity * (e_height - y))
+            curve += [("curve", s * v, float(y)) for s in (1.0, -1.0) if ENERGY_SPEEDS[0] <= s * v <= ENERGY_SPEEDS[1]]
+    if ENERGY_HEIGHTS[0] <= e_height <= ENERGY_HEIGHTS[1]:
+        curve.append(("curve", 0.0, e_height))
+    examples = energy_examples(settings.height)
+    ex = [("example", float(v), float(y)) for _, v, y in examples]
+    wanted = cells + curve + ex
+    answers = plan_targets(table, start, [(v, y) for _, v, y in wanted], r.max_thrust, ENERGY_MAX_STRIDES,
+                           settings.jobs, progress)
+    targets = [EnergyTarget(kind, v, y, *a) for (kind, v, y), a in zip(wanted, answers)]
+    nc, nu = len(cells), len(curve)
+    return EnergyMap(robot=r, start=start, u_max=r.max_thrust, max_strides=ENERGY_MAX_STRIDES,
+                     speeds=speeds, heights=heights, grid=tuple(targets[:nc]),
+                     curve=tuple(targets[nc:nc + nu]), examples=tuple(targets[nc + nu:]),
+                     labels=tuple(label for label, _, _ in examples), one_stride=one_stride_energy(r, *start))
+
+
+def one_stride_energy(robot: Robot, speed: float, height: float, step_deg: float = 0.25) -> tuple:
+    """The least and the most energy (J) one stride from the apex (speed m/s, height m)
+    can add with |u| <= robot.max_thrust: the closed form R/2 [(1 + u - l_min)^2 -
+    (1 - l_min)^2] at u = -+max_thrust over the touchdown angles (step_deg apart) whose
+    conservative stride succeeds within the friction cone (l_min from that stride)."""
+    g = np.radians(np.arange(-89.0, 89.0, step_deg))
+    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, g, robot.R)
+    with np.errstate(invalid="ignore"):
+        ok = (b.outcome == Outcome.OK) & (b.friction_ratio <= robot.cof)
+    if not ok.any():
+        return (math.nan, math.nan)
+    l_min = 1.0 - b.max_compression[ok]
+    mgl = robot.mass * robot.gravity * robot.leg_length
+    return (float(np.min(thrust_energy_change(-robot.max_thrust, l_min, robot.R))) * mgl,
+            float(np.max(thrust_energy_change(robot.max_thrust, l_min, robot.R))) * mgl)
+
+
+ENERGY_CSV_COLUMNS = ("kind", "target_speed_mps", "target_height_m", "energy_change_J", "strides", "reason",
+                      "thrusts", "touchdown_angles_deg", "message")
+
+
+def write_energy_csv(m: EnergyMap, path: Path) -> Path:
+    """One row per target: kind (grid, curve, example), the target apex (m/s, m), its energy
+    minus the start's (J), the strides (empty when refused) and the reason, the thrust
+    (fraction of l0) and touchdown angle (deg) of each stride (';'-separated)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(ENERGY_CSV_COLUMNS)
+        for t in (*m.grid, *m.curve, *m.examples):
+            w.writerow([t.kind, repr(t.speed), repr(t.height), f"{float(m.energy_change(t.speed, t.height)):.6f}",
+                        t.strides or "", t.reason,
+                        ";".join(repr(p.thrust) for p in t.plans),
+                        ";".join(repr(math.degrees(p.angle)) for p in t.plans), t.message])
+    return path
+
+
+def _stride_colours(n_max: int):
+    from matplotlib import colormaps
+    from matplotlib.colors import BoundaryNorm
+    cmap = ListedColormap(colormaps["YlGnBu"](np.linspace(0.12, 0.95, n_max)))
+    return cmap, BoundaryNorm(np.arange(0.5, n_max + 1.0), n_max)
+
+
+def _energy_background(ax, m: EnergyMap, cmap, norm, numbers: bool, alpha: float = 1.0) -> list:
+    """The stride map, refused cells hatched, iso-energy lines, the conservative curve and the
+    start apex; returns the legend handles."""
+    from matplotlib.patches import Rectangle
+    sp, hg = m.speeds, m.heights
+    n = m.strides
+    ax.pcolormesh(sp, hg, np.ma.masked_equal(n, 0).T, cmap=cmap, norm=norm, shading="nearest",
+                  alpha=alpha, rasterized=True)
+    dv, dh = sp[1] - sp[0], hg[1] - hg[0]
+    reasons = {}
+    for i in range(sp.size):
+        for j in range(hg.size):
+            t = m.cell(i, j)
+            if not t.strides:
+                ax.add_patch(Rectangle((sp[i] - dv / 2, hg[j] - dh / 2), dv, dh, facecolor="0.88",
+                                       edgecolor="0.45", lw=0, hatch=REASON_HATCH.get(t.reason, "ooo"),
+                                       alpha=alpha, zorder=1))
+                reasons[t.reason] = reasons.get(t.reason, 0) + 1
+            elif numbers:
+                dark = t.strides > 0.55 * norm.N
+                ax.text(sp[i], hg[j], str(t.strides), ha="center", va="center", fontsize=6.5,
+                        color="white" if dark else "0.15", zorder=2)
+    V, Y = np.meshgrid(np.linspace(sp[0] - dv / 2, sp[-1] + dv / 2, 300),
+                       np.linspace(hg[0] - dh / 2, hg[-1] + dh / 2, 200))
+    dE = m.energy_change(V, Y)
+    step = _nice_step(float(np.ptp(dE)) / 12)
+    levels = [lv for lv in np.arange(math.floor(dE.min() / step) * step, dE.max() + step, step) if abs(lv) > 1e-9]
+    cs = ax.contour(V, Y, dE, levels=levels, colors="0.2", linewidths=0.8, linestyles="--", alpha=max(alpha, 0.6),
+                    zorder=3)
+    ax.clabel(cs, fmt=lambda x: f"{x:+g} J", fontsize=7.5, inline_spacing=3)
+    ax.contour(V, Y, dE, levels=[0.0], colors="black", linewidths=2.2, zorder=3)
+    reach = sorted({e for e in m.one_stride if math.isfinite(e) and abs(e) > 1e-9 and dE.min() < e < dE.max()})
+    if reach:                                # (u_max = 0: both are the conservative curve)
+        ax.contour(V, Y, dE, levels=reach, colors="darkred", linewidths=1.8, linestyles=":", zorder=3)
+    v0, y0 = m.start
+    ax.plot([v0], [y0], marker="*", ms=17, color="gold", mec="black", mew=1.0, ls="none", zorder=6)
+    handles = [Line2D([], [], marker="*", ms=13, color="gold", mec="black", ls="none",
+                      label=f"start apex ({v0:g} m/s, {y0:g} m)"),
+               Line2D([], [], color="black", lw=2.2,
+                      label=f"its energy curve $y + \\dot x^2/2g$ = {m.energy_height:.3f} m:\n"
+                            "no energy to add (thrust 0)"),
+               Line2D([], [], color="0.2", lw=0.8, ls="--",
+                      label="iso-energy lines: the energy the thrust must add\nto reach a target, J")]
+    if reach:
+        lo, hi = m.one_stride
+        handles.append(Line2D([], [], color="darkred", lw=1.8, ls=":",
+                              label=f"the most one stride from the start can change it: {lo:+.2f} .. {hi:+.2f} J\n"
+                                    f"(|u| = {m.u_max:g}, any touchdown angle in the friction cone)"))
+    for reason, count in sorted(reasons.items()):
+        handles.append(Patch(facecolor="0.88", edgecolor="0.45", hatch=REASON_HATCH.get(reason, "ooo"),
+                             label=f"refused: {reason} ({count} cells)"))
+    return handles
+
+
+def _nice_step(x: float) -> float:
+    e = 10.0 ** math.floor(math.log10(x))
+    return next(k * e for k in (1, 2, 2.5, 5, 10) if k * e >= x)
+
+
+def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
+    r = settings.robot
+    n_max = max([1] + [t.strides for t in (*m.grid, *m.curve, *m.examples)])
+    cmap, norm = _stride_colours(n_max)
+    fig = _figure((17, 8.6))
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.2, 1.0), height_ratios=(1.0, 0.13))
+    ax = fig.add_subplot(gs[0, 0])
+    leg1, leg2 = fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[1, 1])
+    leg1.axis("off")
+    leg2.axis("off")
+    handles = _energy_background(ax, m, cmap, norm, numbers=m.speeds.size <= 40)
+    cv = [t for t in m.curve if t.strides]
+    if cv:
+        ax.scatter([t.speed for t in cv], [t.height for t in cv], c=[t.strides for t in cv], cmap=cmap, norm=norm,
+                   s=34, edgecolors="black", linewidths=1.0, zorder=5)
+        u = max(abs(p.thrust) for t in cv for p in t.plans)
+        handles.insert(2, Line2D([], [], marker="o", ms=6, mfc="white", mec="black", ls="none",
+                                 label="targets on that curve (colour = strides): "
+                                       + (f"|thrust| ≤ {u:.1e}" if u > 0 else "thrust 0 on every stride")))
+    bad = [t for t in m.curve if not t.strides]
+    if bad:
+        ax.scatter([t.speed for t in bad], [t.height for t in bad], marker="x", color="red", s=30, zorder=5)
+        handles.insert(3, Line2D([], [], marker="x", color="red", ls="none", label="target on that curve refused"))
+    if all(t.strides for t in m.grid):
+        handles.append(Patch(facecolor="none", edgecolor="none",
+                             label=f"every grid target reachable (none refused in {len(m.grid)})"))
+    ax.set_xlim(m.speeds[0] - (m.speeds[1] - m.speeds[0]) / 2, m.speeds[-1] + (m.speeds[1] - m.speeds[0]) / 2)
+    ax.set_ylim(m.heights[0] - (m.heights[1] - m.heights[0]) / 2, m.heights[-1] + (m.heights[1] - m.heights[0]) / 2)
+    ax.set_xlabel("target apex speed $\\dot x^*$ (m/s, + = forward)")
+    ax.set_ylabel("target apex height $y^*$ (m)")
+    leg1.legend(handles=handles, loc="upper center", ncol=2, fontsize=8.5, frameon=False, borderaxespad=0)
+    ax.set_title(f"strides plan_transition needs from ({m.start[0]:g} m/s, {m.start[1]:g} m) to each target "
+                 f"apex\n|thrust| ≤ {m.u_max:g} $l_0$ per stride, at most {m.max_strides} strides "
+                 f"(the planner's limit); cell = target, number = strides", fontsize=10)
+    fig.colorbar(ax.collections[0], ax=ax, ticks=range(1, n_max + 1), pad=0.01, fraction=0.04, aspect=35,
+                 label="strides to reach the target apex")
+
+    a2 = fig.add_subplot(gs[0, 1])
+    _energy_background(a2, m, cmap, norm, numbers=False, alpha=0.35)
+    lines = []
+    pts = [m.start]
+    for t, label, colour in zip(m.examples, m.labels, _EXAMPLE_COLOURS):
+        if not t.strides:
+            a2.plot([t.speed], [t.height], marker="X", ms=11, color=colour, mec="white", ls="none", zorder=7)
+            lines.append(Line2D([], [], marker="X", color=colour, ls="none", label=f"{label}: refused ({t.reason})"))
+            pts.append((t.speed, t.height))
+            continue
+        path_v = [m.start[0]] + [p.next_speed for p in t.plans]
+        path_y = [m.start[1]] + [p.next_height for p in t.plans]
+        pts += list(zip(path_v, path_y))
+        a2.plot(path_v, path_y, "-", color=colour, lw=1.4, alpha=0.8, zorder=6)
+        for k in range(t.strides):
+            a2.annotate("", (path_v[k + 1], path_y[k + 1]), (path_v[k], path_y[k]),
+                        arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.6, mutation_scale=15,
+                                        shrinkA=4, shrinkB=5), zorder=6)
+        a2.plot(path_v[1:-1], path_y[1:-1], "o", color=colour, ms=7, mec="white", mew=1.0, zorder=7)
+        a2.plot(path_v[-1:], path_y[-1:], "s", color=colour, ms=9, mec="white", mew=1.2, zorder=7)
+        for k, p in enumerate(t.plans):      # a long plan: its first and last strides in full
+            full = t.strides <= 4 or k in (0, t.strides - 1)
+            a2.annotate(f"{k + 1}: u = {p.thrust:+.3f}\n    γ = {math.degrees(p.angle):+.1f}°" if full else str(k + 1),
+                        (p.next_speed, p.next_height), xytext=(7, -3 if k < t.strides - 1 else 6),
+                        textcoords="offset points", fontsize=7.5 if full else 6.5, color=colour, zorder=8,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
+        dE = sum(p.energy_change for p in t.plans)
+        lines.append(Line2D([], [], color=colour, marker="s", lw=1.6,
+                            label=f"{label}: {t.strides} stride{'s' if t.strides > 1 else ''}, {dE:+.2f} J"))
+    pv, py = np.array(pts).T
+    a2.set_xlim(pv.min() - 0.45, pv.max() + 0.75)
+    a2.set_ylim(py.min() - 0.03, py.max() + 0.04)
+    a2.plot([m.start[0]], [m.start[1]], marker="*", ms=17, color="gold", mec="black", ls="none", zorder=9)
+    lines += [Line2D([], [], marker="o", color="0.3", mec="white", ls="none",
+                     label="apex after stride k (label: k, the thrust u of stride k\nin $l_0$, its touchdown angle γ)"),
+              Line2D([], [], marker="s", color="0.3", mec="white", ls="none", label="target apex (last stride)")]
+    leg2.legend(handles=lines, loc="upper center", ncol=2, fontsize=8.5, frameon=False, borderaxespad=0)
+    a2.set_xlabel("apex speed $\\dot x$ (m/s)")
+    a2.set_ylabel("apex height y (m)")
+    a2.set_title("three transitions, apex by apex (background: the map at left, faded)\n"
+                 "a stride at u = 0 stays on the iso-energy line it starts on; thrust u > 0 lifts it across them",
+                 fontsize=10)
+    fig.suptitle(f"Energy planning: the thrust u as a third input beside the touchdown angle — "
+                 f"{_robot_text(r)}, max thrust {r.max_thrust:g} $l_0$", fontsize=12)
+    return _save(fig, path, settings.dpi)
+
+
 # --- driver ---------------------------------------------------------------------------
 
-FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "table2")
+FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "table2", "energy")
 
 
 def parse_only(text: str | None) -> list[str]:
@@ -574,10 +991,12 @@ def parse_only(text: str | None) -> list[str]:
     return [f for f in FIGURES if f in wanted]
 
 
-def make_figures(settings: FigureSettings, out_dir, only=None, log=None) -> list[Path]:
+def make_figures(settings: FigureSettings, out_dir, only=None, log=None, progress=None) -> list[Path]:
     """Write the selected figures into out_dir (created); returns the files written.
 
-    log: optional callable(name, paths, seconds) called after each item.
+    log: optional callable(name, paths, seconds) called after each item; progress:
+    optional callable(stage, done, total) while the energy figure plans ("energy") or
+    builds a lookup table for a robot other than the shipped table's ("table").
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -595,6 +1014,9 @@ def make_figures(settings: FigureSettings, out_dir, only=None, log=None) -> list
             paths = [plot_response(settings, RESPONSES[name], out / f"{name}.png")]
         elif name == "table2":
             paths = write_table_ii(settings.robot, out / "table2.csv", out / "table2.md")
+        elif name == "energy":
+            m = energy_map(settings, progress=progress)
+            paths = [plot_energy(settings, out / "energy.png", m), write_energy_csv(m, out / "energy.csv")]
         else:
             raise ValueError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
         written += paths

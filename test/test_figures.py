@@ -19,12 +19,13 @@ PNGS = [f"{name}.png" for name in FIGURES if name.startswith("fig")]
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     d = tmp_path_factory.mktemp("figures")
-    assert main(["--out", str(d), "--grid", "30"]) == 0
+    assert main(["--out", str(d), "--grid", "30", "--energy-grid", "3", "--no-progress"]) == 0
     return d
 
 
 def test_every_png_written_and_readable(out):
     assert len(PNGS) == 9
+    assert (out / "energy.png").is_file() and (out / "energy.csv").is_file()    # test_energy_figure.py
     for name in PNGS:
         path = out / name
         assert path.is_file() and path.stat().st_size > 20000, name
