@@ -188,3 +188,27 @@ def test_reverse_to_another_speed_and_hold_energy(world):
     assert probe.get_params("planner", "behavior")["behavior"][1] == "hold_energy"
     _ask(probe, planner, "run", True)
     assert math.isfinite(height)
+
+
+def test_the_sims_thrust_limit_bounds_the_planner(world):
+    """The sim's max_thrust (on /slip/robot, at its reset) limits the planner's commands
+    below the planner's own max_thrust; the request is then refused, and a request is
+    recorded as a `planner: request` status with its target."""
+    probe, legs, sim, planner = world
+    assert probe.set_param("sim", "max_thrust", 0.0).successful
+    assert probe.call("/sim/reset").success
+    probe.wait_apexes(len(probe.apexes) + 3)
+    time.sleep(0.5)                                   # /slip/robot (latched) reaches the planner
+    assert probe.set_param("planner", "target_speed", 2.0).successful
+    message = _ask(probe, planner, "speed", False)
+    assert "actuator_limit" in message and "u_max 0" in message, message
+    assert probe.set_param("sim", "max_thrust", U_MAX).successful
+    assert probe.call("/sim/reset").success
+    probe.wait_apexes(len(probe.apexes) + 3)
+    time.sleep(0.5)
+    mark = len(probe.apexes)
+    _ask(probe, planner, "speed", True)
+    _settles(probe, mark, 2.0, 0.35, within=8)
+    with probe.cv:
+        requests = [st for d in probe.diagnostics for st in d if st[1] == "planner: request"]
+    assert requests, "no planner: request status"

@@ -88,7 +88,7 @@ from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
 from .common import ROBOT_PARAMS, StartGate, event_qos, ignore_interrupts, leg_angle_from_quaternion, \
     leg_quaternion, robot_parameter_error, split_ros_args, stop_on_signals
-from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, sim_robot
+from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
 
 __all__ = ["Planner", "main"]
 
@@ -223,12 +223,20 @@ class Planner(Node):
             self._set_state(new)
             command, after = planned[0], planned[1]
             form = describe_behavior(behavior)
+            final, n = command.plan, 1
             if new.energy_form:              # the whole plan: this stride and the ones after it
-                n = 1 + (len(after.plan) if after.behavior == new.behavior else 0)
+                rest = after.plan if after.behavior == new.behavior else ()
+                n, final = 1 + len(rest), (rest[-1] if rest else command.plan)
                 form = (f"{n} energy stride{'s' if n > 1 else ''}, then {after.steady_label}"
                         if behavior != "hold_energy" else "hold_energy every stride")
-            return True, (f"{command.plan.describe()} [{form}] from the next apex "
-                          f"({speed:+.4f} m/s, {height:.4f} m)")
+            message = (f"{command.plan.describe()} [{form}] from the next apex "
+                       f"({speed:+.4f} m/s, {height:.4f} m)")
+            # recorded with the run: what was asked, and the apex the plan ends on
+            self._diagnose(DiagnosticStatus.OK, "planner: request", message, {
+                "request": behavior, "strides": str(n), "from_speed": f"{speed:.9g}", "from_height": f"{height:.9g}",
+                "target_speed": f"{final.next_speed:.9g}", "target_height": f"{final.next_height:.9g}",
+                "max_thrust": f"{new.u_max:.9g}"})
+            return True, message
 
     def _on_service(self, behavior, response):
         response.success, response.message = self.request(behavior)
@@ -268,23 +276,11 @@ class Planner(Node):
         return SetParametersResult(successful=True)
 
     # --- the sim's robot -------------------------------------------------------------------
-    def _robot_mismatch(self, text: str) -> str | None:
-        """Why the robot on /slip/robot cannot be commanded with this table, or None."""
-        table = self.table.robot
-        try:
-            sim, self._sim_max_thrust = sim_robot(text)   # max_thrust: the sim's actuator limit
-        except (ValueError, TypeError) as exc:
-            return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
-                    f"the lookup table is for {table.describe()}: no commands until it can")
-        if table.same_as(sim):
-            return None
-        return (f"the sim's robot ({sim.describe()}) is not the lookup table's ({table.describe()}): "
-                "no commands until the sim is reset with the table's robot (or the planner started "
-                "with a table for this one: slip-ros table build)")
-
     def _on_robot(self, msg: String) -> None:
-        problem = self._robot_mismatch(msg.data)
+        problem, limit = robot_problem(self.table.robot, msg.data)
         with self._lock:
+            if limit is not None or problem is None:
+                self._sim_max_thrust = limit       # the sim's actuator limit (None: not given)
             before, self._robot_problem = self._robot_problem, problem
             if problem is None:
                 if before is not None:

@@ -17,7 +17,7 @@ from ..topics import BEHAVIORS
 from .common import ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters
 
 __all__ = ["BEHAVIOR_PARAMS", "MAX_TRANSITION_STRIDES", "declare_planner_parameters", "parameter_error",
-           "sim_robot"]
+           "sim_robot", "robot_problem"]
 
 #: the most strides one leg of an energy behaviour may take (the parameter's upper bound)
 MAX_TRANSITION_STRIDES = 200
@@ -102,3 +102,18 @@ def sim_robot(text: str) -> tuple[Robot, float | None]:
         if not 0.0 <= limit <= MAX_THRUST:
             raise ValueError(f"max_thrust {limit!r} is outside [0, {MAX_THRUST:g}]")
     return robot, limit
+
+
+def robot_problem(table: Robot, text: str) -> tuple[str | None, float | None]:
+    """(why the robot on /slip/robot cannot be commanded with a table for ``table``, or
+    None; the sim's max_thrust, or None when it is not given or cannot be read)."""
+    try:
+        sim, limit = sim_robot(text)
+    except (ValueError, TypeError) as exc:
+        return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
+                f"the lookup table is for {table.describe()}: no commands until it can"), None
+    if table.same_as(sim):
+        return None, limit
+    return (f"the sim's robot ({sim.describe()}) is not the lookup table's ({table.describe()}): "
+            "no commands until the sim is reset with the table's robot (or the planner started "
+            "with a table for this one: slip-ros table build)"), limit
