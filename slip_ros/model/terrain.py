@@ -1,0 +1,177 @@
+"""Terrain: the ground height as a function of x, and where a descending foot meets it.
+
+The ground is piecewise constant: ``heights[i]`` from ``edges[i]`` on (to the next edge),
+``base`` before the first edge.  Units are the caller's (the stride maps use lengths in
+l0, x measured as the maps measure it); ``Terrain.scaled`` converts.
+
+Where the foot lands.  From an apex at (x, y) with horizontal speed v (g = 1, lengths
+in l0: time in sqrt(l0/g)) the body flies ballistically, y(t) = y - t^2/2, and the leg
+is held at the touchdown angle gamma at its rest length, so the foot is at
+(x + v t + sin gamma, y - t^2/2 - cos gamma).  Touchdown is the first t >= 0 where the
+foot reaches the ground under it.  Over a level piece at height h that is
+t = sqrt(2 (y - cos gamma - h)); a foot that arrives at an edge lower than the piece
+beyond it hits that step's face (a stumble: the apex is too low for the leg over the
+ground ahead), as does a foot below the ground at the apex itself.  The stance then
+runs on the level piece, so the stride over it is the flat stride from the apex height
+y - h (the SLIP is invariant under vertical translation) with every height shifted by h.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Terrain", "touchdown_ground", "MAX_EDGES"]
+
+#: the most edges a terrain may hold (a random terrain of 1e6 blocks is ~16 MB)
+MAX_EDGES = 1_000_000
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """Piecewise-constant ground: ``heights[i]`` on [edges[i], edges[i+1]), ``base`` before
+    edges[0].  edges strictly increasing, all values finite."""
+
+    edges: np.ndarray
+    heights: np.ndarray
+    base: float = 0.0
+
+    def __post_init__(self):
+        edges = np.asarray(self.edges, dtype=float).reshape(-1)
+        heights = np.asarray(self.heights, dtype=float).reshape(-1)
+        if edges.shape != heights.shape:
+            raise ValueError(f"terrain: {edges.size} edges but {heights.size} heights")
+        if edges.size > MAX_EDGES:
+            raise ValueError(f"terrain: {edges.size} steps, at most {MAX_EDGES}")
+        if not (np.all(np.isfinite(edges)) and np.all(np.isfinite(heights)) and math.isfinite(self.base)):
+            bad = [v for v in (*edges, *heights, self.base) if not math.isfinite(v)][0]
+            raise ValueError(f"terrain: every step x and height must be finite, got {bad!r}")
+        if edges.size > 1 and not np.all(np.diff(edges) > 0):
+            k = int(np.flatnonzero(~(np.diff(edges) > 0))[0])
+            raise ValueError(f"terrain: step x must increase, got {edges[k]!r} then {edges[k + 1]!r}")
+        object.__setattr__(self, "edges", edges)
+        object.__setattr__(self, "heights", heights)
+        object.__setattr__(self, "base", float(self.base))
+
+    # --- construction ----------------------------------------------------------------
+    @classmethod
+    def flat(cls, height: float = 0.0) -> "Terrain":
+        return cls(np.empty(0), np.empty(0), height)
+
+    @classmethod
+    def steps(cls, steps) -> "Terrain":
+        """From [(x, height), ...]: the ground is at ``height`` from ``x`` on, 0 before the
+        first step (the YAML form ``steps: [[x, height], ...]``)."""
+        pairs = np.asarray(steps, dtype=float)
+        if pairs.size == 0:
+            return cls.flat()
+        if pairs.ndim != 2 or pairs.shape[1] != 2:
+            raise ValueError(f"terrain steps must be [x, height] pairs, got {np.asarray(steps).tolist()!r}")
+        return cls(pairs[:, 0], pairs[:, 1])
+
+    @classmethod
+    def random_blocks(cls, amplitude: float, block_length: float, length: float, seed: int,
+                      start: float = 0.0) -> "Terrain":
+        """Blocks of ``block_length`` from ``start`` over ``length``, each at a height drawn
+        uniformly from [-amplitude, +amplitude] (seeded: numpy's default generator); flat
+        (0) before ``start`` and after the last block."""
+        for name, value in (("amplitude", amplitude), ("block_length", block_length), ("length", length)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"terrain {name} must be finite and non-negative, got {value!r}")
+        if not block_length > 0:
+            raise ValueError(f"terrain block_length must be positive, got {block_length!r}")
+        n = int(math.ceil(length / block_length))
+        if n + 1 > MAX_EDGES:
+            raise ValueError(f"terrain: {length:g} / {block_length:g} makes {n} blocks, at most {MAX_EDGES - 1}")
+        rng = np.random.default_rng(seed)
+        edges = start + block_length * np.arange(n + 1)
+        heights = np.append(rng.uniform(-amplitude, amplitude, n), 0.0)
+        return cls(edges, heights)
+
+    @classmethod
+    def from_yaml(cls, path) -> "Terrain":
+        """A YAML file ``steps: [[x, height], ...]`` (m)."""
+        import yaml
+        try:
+            with open(path) as f:
+                doc = yaml.safe_load(f)
+        except OSError as exc:
+            raise ValueError(f"terrain file {path}: {exc.strerror or exc}") from None
+        except yaml.YAMLError as exc:
+            raise ValueError(f"terrain file {path}: not YAML ({str(exc).splitlines()[0]})") from None
+        if not (isinstance(doc, dict) and set(doc) == {"steps"} and isinstance(doc["steps"], list)):
+            raise ValueError(f"terrain file {path}: expected a mapping with one key, steps: [[x, height], ...]")
+        try:
+            return cls.steps(doc["steps"])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"terrain file {path}: {exc}") from None
+
+    def scaled(self, factor: float) -> "Terrain":
+        """Every length multiplied by ``factor`` (m -> l0: 1/l0)."""
+        return Terrain(self.edges * factor, self.heights * factor, self.base * factor)
+
+    def shifted(self, dx: float) -> "Terrain":
+        """The same ground seen from an origin ``dx`` further along x."""
+        return Terrain(self.edges - dx, self.heights, self.base)
+
+    @property
+    def is_flat(self) -> bool:
+        return self.edges.size == 0 or bool(np.all(self.heights == self.base))
+
+    # --- queries ---------------------------------------------------------------------
+    def height(self, x):
+        """Ground height at x (scalar or array)."""
+        x = np.asarray(x, dtype=float)
+        k = np.searchsorted(self.edges, x, side="right") - 1
+        h = np.where(k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base, self.base)
+        return float(h) if h.ndim == 0 else h
+
+
+def touchdown_ground(terrain: Terrain, x, y, v, gamma):
+    """Height of the ground where the foot lands (lengths in l0, x as the terrain's),
+    from apexes at (x, y) with speed v and touchdown angles gamma (broadcast); NaN where
+    the foot hits a step's face or is below the ground at the apex (a stumble)."""
+    x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, v, gamma)))
+    shape = x.shape
+    x, y, v, gamma = (a.ravel() for a in (x, y, v, gamma))
+    foot_x0 = x + np.sin(gamma)
+    clearance = y - np.cos(gamma)                  # foot height at the apex
+    out = np.full(x.shape, np.nan)
+    edges, heights = terrain.edges, terrain.heights
+    level = np.asarray(terrain.height(foot_x0), dtype=float).reshape(-1)
+    active = clearance > level                     # the foot starts above the ground under it
+    t_prev = np.zeros(x.shape)
+    forward = v >= 0
+    # index of the next edge the foot crosses (forwards: the first edge > foot_x0;
+    # backwards: the last edge <= foot_x0)
+    nxt = np.where(forward, np.searchsorted(edges, foot_x0, side="right"),
+                   np.searchsorted(edges, foot_x0, side="right") - 1)
+    for _ in range(edges.size + 1):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        drop = clearance[idx] - level[idx]
+        t_land = np.sqrt(2.0 * np.maximum(drop, 0.0))
+        k = nxt[idx]
+        has_edge = np.where(forward[idx], k < edges.size, k >= 0) & (v[idx] != 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            edge_x = edges[np.clip(k, 0, max(edges.size - 1, 0))] if edges.size else np.full(idx.size, np.nan)
+            t_edge = np.where(has_edge, (edge_x - foot_x0[idx]) / v[idx], np.inf)
+        lands = t_land <= t_edge
+        out[idx[lands]] = level[idx[lands]]
+        active[idx[lands]] = False
+        go = ~lands                                  # the foot reaches the edge first
+        j = idx[go]
+        if j.size == 0:
+            break
+        kk = k[go]
+        new_level = np.where(forward[j], heights[kk], np.where(kk - 1 >= 0, heights[np.clip(kk - 1, 0, None)],
+                                                               terrain.base))
+        foot_h = clearance[j] - 0.5 * t_edge[go] ** 2
+        hit_face = foot_h <= new_level              # below the next piece: its face is in the way
+        active[j[hit_face]] = False                  # NaN: stumble
+        level[j] = new_level
+        t_prev[j] = t_edge[go]
+        nxt[j] = np.where(forward[j], kk + 1, kk - 1)
+    return out.reshape(shape) if shape else float(out[0])
