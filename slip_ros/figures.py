@@ -580,7 +580,7 @@ ENERGY_POOL_MIN = 120
 #: hatch of a refused target per PlanError reason
 REASON_HATCH = {"actuator_limit": "////", "friction_cone": "\\\\\\\\", "ground_clearance": "xxx",
                 "outside_table": "...", "no_angle": "+++", "invalid_request": "---"}
-_EXAMPLE_COLOURS = ("crimson", "darkviolet", "black")
+_EXAMPLE_COLOURS = ("crimson", "darkviolet", "darkorange")
 
 
 def energy_examples(height: float) -> tuple:
@@ -678,8 +678,8 @@ def check_energy(settings: FigureSettings) -> None:
 
 def energy_table(settings: FigureSettings, progress=None) -> LookupTable:
     """The lookup table of the energy figure: settings.table (refused when it is for another
-    robot), else the shipped one, else (another robot) one built for settings.robot (about
-    a minute).  progress: optional callable(stage, done, total), stage "table" while building."""
+    robot), else the shipped one, else (another robot) one built for settings.robot (some
+    15 s).  progress: optional callable(stage, done, total), stage "table" while building."""
     path = _table_path(settings)
     table = LookupTable.load(path)
     if _same_physics(table.robot, settings.robot):
@@ -933,21 +933,20 @@ def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
         path_v = [m.start[0]] + [p.next_speed for p in t.plans]
         path_y = [m.start[1]] + [p.next_height for p in t.plans]
         pts += list(zip(path_v, path_y))
-        a2.plot(path_v, path_y, "-", color=colour, lw=1.4, alpha=0.8, zorder=6)
         for k in range(t.strides):
             a2.annotate("", (path_v[k + 1], path_y[k + 1]), (path_v[k], path_y[k]),
-                        arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.6, mutation_scale=15,
+                        arrowprops=dict(arrowstyle="-|>", color=colour, lw=2.0, mutation_scale=16,
                                         shrinkA=4, shrinkB=5), zorder=6)
         a2.plot(path_v[1:-1], path_y[1:-1], "o", color=colour, ms=7, mec="white", mew=1.0, zorder=7)
         a2.plot(path_v[-1:], path_y[-1:], "s", color=colour, ms=9, mec="white", mew=1.2, zorder=7)
         for k, p in enumerate(t.plans):      # a long plan: its first and last strides in full
             full = t.strides <= 4 or k in (0, t.strides - 1)
             a2.annotate(f"{k + 1}: u = {p.thrust:+.3f}\n    γ = {math.degrees(p.angle):+.1f}°" if full else str(k + 1),
-                        (p.next_speed, p.next_height), xytext=(7, -3 if k < t.strides - 1 else 6),
+                        (p.next_speed, p.next_height), xytext=(7, -22 if k < t.strides - 1 else 6),
                         textcoords="offset points", fontsize=7.5 if full else 6.5, color=colour, zorder=8,
                         bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
         dE = sum(p.energy_change for p in t.plans)
-        lines.append(Line2D([], [], color=colour, marker="s", lw=1.6,
+        lines.append(Line2D([], [], color=colour, marker="s", lw=2.0,
                             label=f"{label}: {t.strides} stride{'s' if t.strides > 1 else ''}, {dE:+.2f} J"))
     pv, py = np.array(pts).T
     a2.set_xlim(pv.min() - 0.45, pv.max() + 0.75)

@@ -43,7 +43,7 @@ def main(argv=None, prog="slip-ros figures") -> int:
                    help=f"worker processes of the energy figure's plans, 1 to {cpus} (this machine's cores)")
     p.add_argument("--table", default=None,
                    help="lookup table file of the energy figure (default: the shipped table; for another "
-                        "robot one is built, about a minute)")
+                        "robot one is built first, some 15 s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--height", type=float, default=0.35,
                    help=f"start apex height, m: above the leg length; {APEX_LIMITS}")
