@@ -91,3 +91,45 @@ def test_yaml_file(tmp_path):
         Terrain.from_yaml(p)
     with pytest.raises(ValueError, match="No such file"):
         Terrain.from_yaml(tmp_path / "missing.yaml")
+
+
+def _absolute_reference(v, y, gamma, R, ground):
+    """Apex -> next apex with the foot on ground at height ``ground``, integrated in world
+    coordinates (no shift of the datum): flight to the touchdown where y - cos(gamma) =
+    ground, stance with the spring from the foot at (xf, ground), liftoff at l = 1, flight
+    to the apex."""
+    from scipy.integrate import solve_ivp
+    t_td = math.sqrt(2 * (y - math.cos(gamma) - ground))
+    x, yy, vx, vy = v * t_td, y - 0.5 * t_td ** 2, v, -t_td
+    xf = x + math.sin(gamma)
+
+    def rhs(t, s):
+        dx, dy = s[0] - xf, s[1] - ground
+        l = math.hypot(dx, dy)
+        f = R * (1.0 - l) / l
+        return [s[2], s[3], f * dx, f * dy - 1.0]
+
+    def lift(t, s):
+        return math.hypot(s[0] - xf, s[1] - ground) - 1.0
+    lift.terminal, lift.direction = True, 1
+    sol = solve_ivp(rhs, (0, 10), [x, yy, vx, vy], method="DOP853", rtol=1e-12, atol=1e-13,
+                    events=lift, first_step=1e-6)
+    # the first crossing at t = 0 is the touchdown itself: the event needs l rising through 1
+    xl, yl, vxl, vyl = sol.y_events[0][-1]
+    return vxl, yl + 0.5 * vyl ** 2
+
+
+@pytest.mark.parametrize("ground", [0.08, -0.12])
+def test_the_stride_on_raised_or_lowered_ground_against_a_world_frame_integration(ground):
+    from slip_ros.model.stride import stride
+    R, v, y, g = 84.1, 0.61, 1.27, 0.1
+    s = stride(v, y, g, R, ground=ground)
+    v_ref, y_ref = _absolute_reference(v, y, g, R, ground)
+    assert s.ok and s.ground == ground
+    assert s.apex_speed == pytest.approx(v_ref, abs=1e-9)
+    assert s.apex_height == pytest.approx(y_ref, abs=1e-9)
+    assert s.touchdown[1] == pytest.approx(ground + math.cos(g), abs=1e-12)
+    # energy with the world datum is conserved (no thrust)
+    assert s.apex_height + s.apex_speed ** 2 / 2 == pytest.approx(y + v * v / 2, abs=1e-9)
+    # a ground above the apex's reach is a stumble, not an error
+    assert stride(v, y, g, R, ground=y + 0.1).outcome.label == "stumble"

@@ -11,11 +11,17 @@ compression (dl/dt crossing 0 upwards, a terminal solver event) the rest length 
 when the leg reaches its new rest length, or at once if it is already longer.  In flight
 the leg returns to l0, so every touchdown is at rest length 1.  u = 0 is the
 conservative stride, integrated in one piece exactly as without thrust.
+
+Ground: a stride may land on ground at height ``ground`` (l0, the datum of the apex
+height).  The SLIP is invariant under vertical translation, so that stride is the flat
+stride from the apex height height - ground with every height shifted back by ground;
+the stance solution stays relative to the foot, which stands at (foot_x, ground).  An
+apex at or below that ground is a stumble.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -64,6 +70,7 @@ class Stride:
     min_normal_force: float = math.nan   # smallest N_G inside stance, units of m*g
     max_compression: float = math.nan    # largest 1 - l
     thrust: float = 0.0                  # rest-length change u at maximum compression (fraction of l0)
+    ground: float = 0.0                  # height of the ground the foot lands on (l0)
     switch_time: float = math.nan        # touchdown -> maximum compression, where the rest length changed
     switch_length: float = math.nan      # leg length l_min there
     energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0), closed form
@@ -148,7 +155,7 @@ def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0, turn_
 
 
 def stride(speed: float, height: float, angle: float, R: float,
-           cof: float = math.inf, thrust: float = 0.0) -> Stride:
+           cof: float = math.inf, thrust: float = 0.0, ground: float = 0.0) -> Stride:
     """Map an apex (speed, height) and touchdown angle to the next apex.
 
     speed: horizontal apex velocity (units sqrt(g*l0), signed); height: apex height (l0);
@@ -156,8 +163,29 @@ def stride(speed: float, height: float, angle: float, R: float,
     ahead in the direction of +x); R: relative stiffness; cof: friction coefficient
     (inf: no friction check); thrust: rest-length change u at maximum compression
     (fraction of l0, |u| <= MAX_THRUST; a robot's own limit is checked by its
-    ``check_thrust``).
+    ``check_thrust``); ground: height of the ground the foot lands on (l0, the datum of
+    ``height``; see the module docstring).
     """
+    if ground == 0.0:
+        return _flat_stride(speed, height, angle, R, cof, thrust)
+    if not (isinstance(ground, (int, float)) and math.isfinite(ground)):
+        raise ValueError(f"ground height must be a finite number (l0), got {ground!r}")
+    ground = float(ground)
+    if not height - ground > 0:          # the body at or below the ground ahead
+        check_touchdown_angle(angle)
+        return Stride(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
+                      touchdown_angle=float(angle), thrust=float(thrust), ground=ground,
+                      outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
+                      fail_state=(0.0, float(height), float(speed), 0.0))
+    s = _flat_stride(speed, height - ground, angle, R, cof, thrust)
+    up = lambda state: (state[0], state[1] + ground, *state[2:])  # noqa: E731
+    return replace(s, start_height=float(height), ground=ground, touchdown=up(s.touchdown),
+                   liftoff=up(s.liftoff), apex_height=s.apex_height + ground, fail_state=up(s.fail_state))
+
+
+def _flat_stride(speed: float, height: float, angle: float, R: float,
+                 cof: float = math.inf, thrust: float = 0.0) -> Stride:
+    """stride() on flat ground at height 0."""
     check_apex(speed, height)
     check_apex_bounds(speed, height)
     check_touchdown_angle(angle)
