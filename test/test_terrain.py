@@ -133,3 +133,51 @@ def test_the_stride_on_raised_or_lowered_ground_against_a_world_frame_integratio
     assert s.apex_height + s.apex_speed ** 2 / 2 == pytest.approx(y + v * v / 2, abs=1e-9)
     # a ground above the apex's reach is a stumble, not an error
     assert stride(v, y, g, R, ground=y + 0.1).outcome.label == "stumble"
+
+
+def test_simulate_over_steps_and_a_push(tmp_path, capsys):
+    """`slip-ros simulate --terrain FILE --push T,DVX,DVZ --json`: the ground under each
+    touchdown foot is the file's, the energy with the world datum is conserved over the
+    steps (the SLIP is conservative on any level), and a horizontal push in flight adds
+    exactly m/2 ((v + dvx)^2 - v^2)."""
+    import json
+    from slip_ros.cli import main
+    from slip_ros.model.robot import PAPER_ROBOT as robot
+    path = tmp_path / "steps.yaml"
+    path.write_text("steps: [[0.6, 0.02], [1.2, -0.01]]\n")
+    assert main(["simulate", "--terrain", str(path), "--strides", "8", "--push", "1.0,0.1,0.0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["strides"]
+    terrain = Terrain.from_yaml(path)
+    for r in rows:
+        assert r["ground_height"] == terrain.height(r["foot_x"])
+        assert r["apex_height"] > 0 and r["outcome"] == "ok"
+    assert {r["ground_height"] for r in rows} == {0.0, 0.02, -0.01}
+    pushed = [i for i, r in enumerate(rows) if r["push"] is not None]
+    assert len(pushed) == 1 and rows[pushed[0]]["push"] == {"time": 1.0, "dvx": 0.1, "dvz": 0.0}
+    k = pushed[0]
+    before = [r["energy"] for r in rows[:k]]
+    after = [r["energy"] for r in rows[k:]]
+    assert max(before) - min(before) < 1e-9 and max(after) - min(after) < 1e-9
+    v = rows[k - 1]["apex_speed"]
+    assert after[0] - before[0] == pytest.approx(0.5 * robot.mass * ((v + 0.1) ** 2 - v ** 2), abs=1e-9)
+    # the pushed stride starts where the push left the body, later than the apex before
+    assert rows[k]["start_time"] <= 1.0 and rows[k]["start_speed"] == pytest.approx(v + 0.1, abs=1e-12)
+
+
+@pytest.mark.parametrize("push, words", [("1,2", "three numbers"), ("-1,0,0", "time"),
+                                         ("1,nan,0", "DVX"), ("1,0,1e9", "DVZ")])
+def test_bad_push_is_one_line(capsys, push, words):
+    from slip_ros.cli import main
+    assert main(["simulate", f"--push={push}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
+
+
+def test_bad_terrain_file_is_one_line(tmp_path, capsys):
+    from slip_ros.cli import main
+    path = tmp_path / "bad.yaml"
+    path.write_text("steps: [[1.0, 0.1], [0.5, 0.2]]\n")
+    assert main(["simulate", "--terrain", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "increase" in err and str(path) in err

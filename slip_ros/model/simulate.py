@@ -9,6 +9,16 @@ with index the stride number (0 first), speed and height the non-dimensional ape
 previous the preceding ``Stride`` (None for the first).  The thrust of each stride (the
 rest-length change at maximum compression, fraction of l0) is a constant or a callable
 of the same arguments.
+
+Terrain and pushes (both off by default).  ``terrain`` (model.terrain.Terrain, lengths
+in l0, x measured from the first start apex) gives each stride the ground its foot lands
+on (a foot that meets a step's face is a stumble); apex heights stay above the world
+datum (the flat ground, 0).  ``pushes`` are (t, dvx, dvz): a velocity change at time t
+(from the first start apex, sqrt(l0/g); m/s-like speeds in sqrt(g l0)) applied in
+flight, or at the liftoff that ends a stance it falls into (the next flight phase).  A
+push in a stride's descending flight restarts that stride from the apex of the new
+ballistic arc through the pushed state (in the past when the push points down), with
+the same touchdown angle; one in the rising flight moves the next apex there.
 """
 from __future__ import annotations
 
@@ -16,9 +26,12 @@ import math
 import numbers
 from typing import Callable, Iterator, Union
 
+from dataclasses import replace
+
 from .outcome import Outcome
 from .robot import Robot, check_thrust, check_touchdown_angle
 from .stride import Stride, stride
+from .terrain import Terrain, touchdown_ground
 
 __all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "iter_strides", "simulate",
            "simulate_si", "stride_record", "MAX_STRIDES"]
@@ -60,17 +73,50 @@ def make_policy(policy: Union[str, Policy], first_angle: float) -> Policy:
     raise ValueError(f"policy must be 'fixed', 'mirror' or a callable, got {policy!r}")
 
 
+def _arc_apex(x, y, vx, vy):
+    """The apex of the ballistic arc through (x, y) with velocity (vx, vy): (x, y, time
+    from the state to that apex; negative when it lies in the past)."""
+    return x + vx * vy, y + 0.5 * vy * vy, vy
+
+
+def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: float,
+                  ground: float = 0.0):
+    """A push (dvx, dvz) at time tau after the start apex of stride s, in its descending
+    flight: (the stride from the new arc's apex, that apex's (x, time) relative to the
+    start apex).  ValueError outside the descending flight."""
+    if not 0.0 <= tau < s.t_touchdown:
+        raise ValueError(f"a push at {tau:g} is not in the descending flight (touchdown at {s.t_touchdown:g})")
+    x, y, vx, vy = s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed + dvx, -tau + dvz
+    xa, ya, ta = _arc_apex(x, y, vx, vy)
+    new = stride(vx, ya, s.touchdown_angle, R, cof, s.thrust, ground)
+    return new, xa, tau + ta
+
+
 def iter_strides(speed: float, height: float, first_angle: float, R: float,
                  policy: Union[str, Policy] = "fixed", strides: int = 10,
                  cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-                 max_thrust: float | None = None) -> Iterator[Stride]:
+                 max_thrust: float | None = None, terrain: Terrain | None = None,
+                 pushes=()) -> Iterator[Stride]:
+    """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
+    (See :func:`iter_placed_strides`, which also gives where each stride starts.)"""
+    for s, _, _ in iter_placed_strides(speed, height, first_angle, R, policy, strides, cof, thrust,
+                                       max_thrust, terrain, pushes):
+        yield s
+
+
+def iter_placed_strides(speed: float, height: float, first_angle: float, R: float,
+                        policy: Union[str, Policy] = "fixed", strides: int = 10,
+                        cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
+                        max_thrust: float | None = None, terrain: Terrain | None = None,
+                        pushes=()) -> Iterator[tuple[Stride, float, float]]:
     """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
 
     Each stride starts at the apex where the one before ended; positions in each Stride
     are measured from its own start apex.  Only the previous stride is kept, so the
     memory used does not grow with the number of strides.  thrust: a constant or a
     callable like a policy; max_thrust: the actuator limit it is checked against (default
-    the stride maps' limit).
+    the stride maps' limit); terrain, pushes: see the module docstring.  Yields (stride,
+    x, t): x and t of its start apex from the first one; a pushed stride carries ``push``.
     """
     if not (isinstance(strides, numbers.Integral) and 1 <= strides <= MAX_STRIDES):
         raise ValueError(f"strides must be an integer from 1 to {MAX_STRIDES}, got {strides!r}")
@@ -87,14 +133,50 @@ def iter_strides(speed: float, height: float, first_angle: float, R: float,
     else:
         constant = check(thrust)
         push = lambda *args: constant               # noqa: E731
+    pending = sorted((float(t), float(dx), float(dz)) for t, dx, dz in pushes)
+    for t, dx, dz in pending:
+        if not (math.isfinite(t) and t >= 0 and math.isfinite(dx) and math.isfinite(dz)):
+            raise ValueError(f"a push needs a time >= 0 and finite velocity changes, got ({t!r}, {dx!r}, {dz!r})")
     previous = None
+    x0 = t0 = 0.0
     for index in range(strides):
         angle = choose(index, speed, height, previous)
-        s = stride(speed, height, angle, R, cof, push(index, speed, height, previous))
-        yield s
+        u = push(index, speed, height, previous)
+        s = _ground_stride(speed, height, angle, R, cof, u, terrain, x0)
+        while pending and s.ok and pending[0][0] < t0 + s.duration:
+            t, dvx, dvz = pending.pop(0)
+            tau = max(t - t0, 0.0)
+            if tau < s.t_touchdown:                    # descending flight: a new arc to this touchdown
+                new, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof)
+                x0, t0 = x0 + xa, t0 + ta
+                new = _ground_stride(new.start_speed, new.start_height, angle, R, cof, u, terrain, x0)
+                s = new
+            else:                                       # stance (-> at liftoff) or rising flight
+                tau = max(tau, s.t_touchdown + s.stance_time)
+                delta = s.duration - tau                # time left to the next apex
+                x, y = s.apex_x - s.apex_speed * delta, s.apex_height - 0.5 * delta * delta
+                xa, ya, ta = _arc_apex(x, y, s.apex_speed + dvx, delta + dvz)
+                s = replace(s, apex_x=xa, apex_height=ya, apex_speed=s.apex_speed + dvx,
+                            t_rise=s.t_rise - delta + ta)
+                if not ya > 0:
+                    raise ValueError(f"the push at {t:g} drives the body into the ground")
+            s = replace(s, push=(t, dvx, dvz))
+        yield s, x0, t0
         if s.outcome is not Outcome.OK:
             return
+        x0, t0 = x0 + s.apex_x, t0 + s.duration
         speed, height, previous = s.apex_speed, s.apex_height, s
+
+
+def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
+    """The stride with its foot on the terrain (flat ground without one); x0: where its
+    start apex lies on the terrain's x axis."""
+    if terrain is None:
+        return stride(speed, height, angle, R, cof, u)
+    ground = touchdown_ground(terrain, x0, height, speed, angle)
+    if math.isnan(ground):                   # the foot meets a step's face
+        ground = height                      # stride() reports an apex at the ground as a stumble
+    return stride(speed, height, angle, R, cof, u, ground)
 
 
 def simulate(speed: float, height: float, first_angle: float, R: float,
@@ -107,23 +189,23 @@ def simulate(speed: float, height: float, first_angle: float, R: float,
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
                 policy: Union[str, Policy] = "fixed", strides: int = 10,
-                thrust: Union[float, Policy] = 0.0) -> list[dict]:
+                thrust: Union[float, Policy] = 0.0, terrain: Terrain | None = None,
+                pushes=()) -> list[dict]:
     """Strides in SI units: speed (m/s), height (m), angle (deg), thrust (fraction of l0,
     within the robot's max_thrust; constant or a policy-like callable of the
-    non-dimensional apex); returns stride_record()s (the dense stance solutions are not
+    non-dimensional apex), terrain (lengths in m, x from the start apex), pushes [(t s,
+    dvx m/s, dvz m/s), ...]; returns stride_record()s (the dense stance solutions are not
     kept)."""
     robot.check_apex(speed, height)
     if not callable(thrust):
         robot.check_thrust(thrust)
-    v, l0 = robot.velocity_scale, robot.leg_length
-    records, x0, t0 = [], 0.0, 0.0
-    for i, s in enumerate(iter_strides(speed / v, height / l0, math.radians(first_angle_deg), robot.R,
-                                       policy, strides, robot.cof, thrust, robot.max_thrust)):
-        records.append(stride_record(s, robot, index=i, x_offset=x0, t_offset=t0))
-        if s.ok:
-            x0 += s.apex_x * l0
-            t0 += s.duration * robot.time_scale
-    return records
+    v, l0, ts = robot.velocity_scale, robot.leg_length, robot.time_scale
+    scaled = None if terrain is None else terrain.scaled(1.0 / l0)
+    kicks = [(t / ts, dvx / v, dvz / v) for t, dvx, dvz in pushes]
+    return [stride_record(s, robot, index=i, x_offset=x * l0, t_offset=t * ts)
+            for i, (s, x, t) in enumerate(iter_placed_strides(
+                speed / v, height / l0, math.radians(first_angle_deg), robot.R, policy, strides, robot.cof,
+                thrust, robot.max_thrust, scaled, kicks))]
 
 
 def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0,
@@ -132,7 +214,10 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
 
     apex_* describe the apex the stride ends in; start_* the apex it starts from;
     x positions are offset by x_offset (m), times by t_offset (s); thrust is the
-    rest-length change (fraction of l0) and energy_change the energy it adds (J).
+    rest-length change (fraction of l0) and energy_change the energy it adds (J);
+    ground_height the ground under the touchdown foot (m) and energy the start apex's
+    energy m g z + m v^2/2 (J, datum z = 0); push the push applied in the stride (time
+    from the start, s; dvx, dvz m/s), or None.
     """
     l0, ts, vs, fs = robot.leg_length, robot.time_scale, robot.velocity_scale, robot.force_scale
 
@@ -159,6 +244,9 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "min_normal_force": fin(s.min_normal_force, fs),
         "thrust": s.thrust,
         "energy_change": fin(s.energy_change, fs * l0),
+        "ground_height": s.ground * l0,
+        "energy": (s.start_height + 0.5 * s.start_speed ** 2) * fs * l0,
+        "push": None if s.push is None else {"time": s.push[0] * ts, "dvx": s.push[1] * vs, "dvz": s.push[2] * vs},
         "outcome": s.outcome.label,
         "fail_phase": s.fail_phase,
         "fail_time": fin(s.fail_time, ts, t_offset),

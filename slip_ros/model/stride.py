@@ -71,6 +71,7 @@ class Stride:
     max_compression: float = math.nan    # largest 1 - l
     thrust: float = 0.0                  # rest-length change u at maximum compression (fraction of l0)
     ground: float = 0.0                  # height of the ground the foot lands on (l0)
+    push: tuple | None = None            # (t, dvx, dvz) a simulation applied in this stride (model.simulate)
     switch_time: float = math.nan        # touchdown -> maximum compression, where the rest length changed
     switch_length: float = math.nan      # leg length l_min there
     energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0), closed form
