@@ -138,3 +138,40 @@ def test_refusals_name_the_reason(table):
     with pytest.raises(PlanError) as exc:
         step(table, SequencerState("reverse", reverse_speed=1.0, u_max=U_MAX), 0.0, 0.40, None)
     assert exc.value.reason == "invalid_request"
+
+
+def _walk(table, state, terrain, strides):
+    """step_on_terrain commands run on the scalar map with the foot on that ground (SI)."""
+    from slip_ros.model.terrain import touchdown_ground
+    from slip_ros.planning.behaviors import step_on_terrain
+    r = table.robot
+    vs, l0 = r.velocity_scale, r.leg_length
+    speed, height, x, liftoff, rows = 1.0, 0.35, 0.0, None, []
+    for _ in range(strides):
+        command, state, ground = step_on_terrain(table, state, speed, height, x, liftoff, terrain)
+        landed = touchdown_ground(terrain.scaled(1 / l0), x / l0, height / l0, speed / vs, command.angle) * l0
+        assert landed == ground
+        s = stride(speed / vs, height / l0, command.angle, r.R, thrust=command.thrust, ground=ground / l0)
+        assert s.ok, s.outcome
+        speed, height, liftoff = s.apex_speed * vs, s.apex_height * l0, s.liftoff_angle
+        x += s.apex_x * l0
+        rows.append((ground, speed, height, command.thrust))
+    return rows
+
+
+def test_known_terrain_run_and_hold_energy_over_steps(table):
+    """Steps up and down of 2 cm: run keeps the apex where the energy puts it (its height
+    above the new ground changes by the step); hold_energy keeps the energy above the ground
+    it lands on, pumping after a step up and dumping after a step down."""
+    from slip_ros.model.terrain import Terrain
+    terrain = Terrain.steps([[1.0, 0.02], [2.2, 0.0], [3.4, -0.02]])
+    rows = _walk(table, SequencerState("run"), terrain, 14)
+    assert {g for g, *_ in rows} == {0.0, 0.02, -0.02}
+    e0 = 0.35 + 1.0 / (2 * 9.81)
+    for g, v, z, u in rows:
+        assert u == 0.0 and z + v * v / (2 * 9.81) == pytest.approx(e0, abs=1e-9)     # conservative
+    rows = _walk(table, SequencerState("hold_energy", u_max=U_MAX), terrain, 14)
+    for g, v, z, u in rows:                      # the energy above the ground it landed on, restored
+        assert (z - g) + v * v / (2 * 9.81) == pytest.approx(e0, abs=2e-4), (g, v, z)
+    thrusts = {g: u for g, v, z, u in rows if abs(u) > 1e-6}
+    assert thrusts[0.02] > 0 and thrusts[-0.02] < 0

@@ -66,7 +66,7 @@ from ..model.outcome import Outcome
 from .energy import EnergyPlan, plan_energy_stride, plan_transition
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "describe_behavior",
+__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "step_on_terrain", "describe_behavior",
            "busy_reason", "REPLAN_TOLERANCE"]
 
 #: an apex this far (m/s and m) from where a planned energy stride starts re-plans its leg
@@ -350,3 +350,33 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
         thrust = 0.0
     return (Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
             state.advanced() if after is None else after)
+
+
+def step_on_terrain(table: LookupTable, state: SequencerState, speed: float, height: float, x: float,
+                    previous_liftoff: float | None, terrain) -> tuple[Command, SequencerState, float]:
+    """:func:`step` over known terrain (model.terrain.Terrain, m; x of the apex on its axis, m):
+    the stride is planned with the apex height above the ground its foot will land on, which
+    depends on the angle chosen, so the two are iterated to agreement (the ground is piecewise
+    constant: one or two rounds).  Returns (command, state after, ground height m); the
+    command's plan predicts heights above that ground (add it for the world datum).
+    Raises PlanError (ground_clearance) when the foot would meet a step's face at every
+    angle tried."""
+    from ..model.terrain import touchdown_ground
+    l0 = table.robot.leg_length
+    ground = float(terrain.height(x))          # first guess: the ground under the body
+    seen = []
+    for _ in range(4):
+        command, after = step(table, state, speed, height - ground, previous_liftoff)
+        landing = touchdown_ground(terrain.scaled(1.0 / l0), x / l0, height / l0, speed / table.robot.velocity_scale,
+                                   command.angle) * l0
+        if math.isnan(landing):
+            raise PlanError("ground_clearance", f"{command.rule}: at {math.degrees(command.angle):+.2f} deg the "
+                            f"foot meets a step's face ahead of x = {x:.3f} m: the apex ({height:.3f} m) is too low")
+        if abs(landing - ground) <= 1e-12:
+            return command, after, ground
+        if landing in seen:                    # alternating between two levels: no consistent angle
+            break
+        seen.append(landing)
+        ground = landing
+    raise PlanError("no_angle", f"{state.rule()}: near the step edge ahead of x = {x:.3f} m the angle planned for "
+                    f"one ground level lands on another ({', '.join(f'{g:+.3f}' for g in seen)} m)")
