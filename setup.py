@@ -42,6 +42,7 @@ setup(
         "setuptools",
         "numpy>=1.24",
         "scipy>=1.10",
+        "numba>=0.60",
         "matplotlib>=3.7",
         "pyyaml>=6",
         "tqdm>=4.60",

@@ -1,28 +1,33 @@
 """The vectorised stride map: many apex-to-apex strides at once, no Python loop per stride.
 
 Same physics, conventions and outcomes as ``stride.stride`` (non-dimensional units,
-angles in rad from the vertical, x measured from the start apex).  Stance is integrated
-with 8th-order steps, each a fixed fraction of the stride's local radial period
-1/sqrt(R + 3 L^2/l^4) (L the angular momentum about the foot); liftoff, ground contact,
-the extrema of the leg angle and of the leg length, and the friction-cone crossing are
-located inside their step.
+angles in rad from the vertical, x measured from the start apex).  The flights are closed
+form (numpy, all strides together); the stances are integrated by a compiled kernel
+(``stance_jit``, numba), one stride after the other, with 8th-order steps, each a fixed
+fraction of the stride's local radial period 1/sqrt(R + 3 L^2/l^4) (L the angular
+momentum about the foot); liftoff, ground contact, the extrema of the leg angle and of
+the leg length, and the friction-cone crossing are located inside their step.
 
 Thrust (per stride, fraction of l0): at the first minimum of the leg length, located
 inside its step like the other events (the step is cut there), the stride's rest length
 becomes 1 + u and the integration goes on from the located state; liftoff is where the
 leg reaches its rest length, at once where it is already longer.  Strides with u = 0 take
 exactly the operations they took without thrust.
+
+The kernel is compiled on the first call in a process, or loaded from numba's on-disk
+cache (next to stance_jit.py, else numba's user cache directory, NUMBA_CACHE_DIR).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import (angular_momentum, apex_after_liftoff, leg_angle, leg_rate,
-                       stance_rhs, thrust_energy_change, touchdown_state)
-from .fixed_step import locate_event, rk_step
+from .dynamics import apex_after_liftoff, leg_rate, touchdown_state
+from .fixed_step import EVENT_MAX_ITER
 from .outcome import Outcome, UnresolvedStride
+from .stance_jit import ERR_CAP, ERR_EVENT, ERR_STEP, ROW, ROWS, run_stances
 from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
 from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
@@ -30,13 +35,17 @@ __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
 
 #: Step length as a fraction of 1/sqrt(R + 3 L^2/l^4), the local stance time scale.
 DEFAULT_STEP = 0.25
-#: strides integrated together (larger batches are split to stay in cache)
-CHUNK = 16384
 #: Iteration cap of the stance loop.  A stance lasts at most STANCE_TIME_LIMIT = 20 with
 #: steps of at least 0.25/sqrt(R + 3 L^2/l^4); inside the input limits (R <= 1e6, apex
 #: energy <= 5000) a stance of the largest R at the time limit takes about 8e4 steps and
 #: a stride that ends takes well under 1e3.  Reaching the cap raises UnresolvedStride.
 MAX_STANCE_STEPS = 200_000
+
+_TD = slice(ROW["td_x"], ROW["td_vy"] + 1)                  # rows td_x, td_y, td_vx, td_vy
+_LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)                  # rows lo_x, lo_y, lo_vx, lo_vy
+_FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)          # rows fail_time, fail_x, fail_y
+assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy") and ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
+assert ROWS[_FAIL] == ("fail_time", "fail_x", "fail_y")
 
 
 @dataclass
@@ -89,18 +98,13 @@ class StrideBatch:
         return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}
 
 
-def _rhs(state, R, Rl):
-    return stance_rhs(state, R, Rl)
-
-
-def _length_excess(z, rest):
-    """l - rest: negative in stance, zero at liftoff."""
-    return np.hypot(z[0], z[1]) - rest
-
-
-def _radial(z):
-    """l * dl/dt (the sign of the leg rate)."""
-    return z[0] * z[2] + z[1] * z[3]
+def _flat_broadcast(values):
+    """The broadcast shape of values and each as a flat, C-contiguous float array of that size."""
+    arrays = [np.asarray(a, dtype=float) for a in values]
+    shape = np.broadcast(*arrays).shape
+    n = math.prod(shape)
+    return shape, [a.ravel() if a.shape == shape else np.full(n, a.flat[0]) if a.size == 1
+                   else np.broadcast_to(a, shape).ravel() for a in arrays]
 
 
 def _validate(speed, height, angle, R, cof, thrust):
@@ -126,279 +130,81 @@ def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = 
     integration step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to
     about 1e-11.
     """
-    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle, R, cof, thrust)))
-    shape = arrays[0].shape
-    v0, y0, g0, Rr, mu, u = (a.ravel().copy() for a in arrays)
+    shape, (v0, y0, g0, Rr, mu, u) = _flat_broadcast((speed, height, angle, R, cof, thrust))
     _validate(v0, y0, g0, Rr, mu, u)
     n = v0.size
-    nan = lambda: np.full(n, np.nan)  # noqa: E731
-    out = {f.name: nan() for f in fields(StrideBatch) if f.name != "outcome"}
+    res = np.full((len(ROWS), n), np.nan)       # one block: the field rows the stance kernel writes
+    out = dict(zip(ROWS, res))
     out["thrust"][:] = u
     outcome = np.full(n, Outcome.OK, dtype=np.int8)
 
     t_td, x_td, s = touchdown_state(v0, y0, g0)
-    stumble = ~np.isfinite(t_td)
-    outcome[stumble] = Outcome.STUMBLE
-    out["fail_time"][stumble] = 0.0
-    out["fail_x"][stumble] = 0.0
-    out["fail_y"][stumble] = y0[stumble]
+    stumble = np.isnan(t_td)
     out["t_touchdown"][:] = t_td
     out["foot_x"][:] = x_td - s[0]
-    for k, i in (("td_x", None), ("td_y", 1), ("td_vx", 2), ("td_vy", 3)):
-        out[k][:] = x_td if i is None else s[i]
-        out[k][stumble] = np.nan                # no touchdown
-
+    res[_TD] = x_td, s[1], s[2], s[3]
+    if stumble.any():
+        outcome[stumble] = Outcome.STUMBLE
+        res[_TD, stumble] = np.nan              # no touchdown
+        res[_FAIL, stumble] = 0.0
+        out["fail_y"][stumble] = y0[stumble]
     unloaded = ~stumble & (leg_rate(np.where(stumble, 1.0, s)) >= 0)
-    outcome[unloaded] = Outcome.UNLOADED_TOUCHDOWN
-    out["fail_time"][unloaded] = t_td[unloaded]
-    out["fail_x"][unloaded] = x_td[unloaded]
-    out["fail_y"][unloaded] = s[1][unloaded]
+    if unloaded.any():
+        outcome[unloaded] = Outcome.UNLOADED_TOUCHDOWN
+        out["fail_time"][unloaded] = t_td[unloaded]
+        out["fail_x"][unloaded] = x_td[unloaded]
+        out["fail_y"][unloaded] = s[1][unloaded]
 
-    live = np.flatnonzero(~stumble & ~unloaded)
-    for chunk in np.array_split(live, max(1, -(-live.size // CHUNK))):   # cache-sized pieces
-        _integrate_stance(s[:, chunk], Rr[chunk], mu[chunk], u[chunk], chunk, out, outcome, step)
+    live = np.flatnonzero(~(stumble | unloaded))
+    if live.size:
+        _integrate_stances(live, s, Rr, mu, u, res, outcome, step)
 
     # Flight from liftoff to the next apex.
-    lifted = np.isfinite(out["stance_time"])
-    lo = np.stack((out["lo_x"] - out["foot_x"], out["lo_y"], out["lo_vx"], out["lo_vy"]))
-    slip = lifted & np.isfinite(mu) & (out["friction_ratio"] > mu)
+    lifted = ~np.isnan(out["stance_time"])
+    slip = lifted & (out["friction_ratio"] > mu)            # false where mu = inf
     outcome[slip] = Outcome.SLIP
     no_apex = lifted & ~slip & (out["lo_vy"] <= 0)
-    outcome[no_apex] = Outcome.NO_APEX
-    t_no = t_td + out["stance_time"]
-    out["fail_time"][no_apex] = t_no[no_apex]
-    out["fail_x"][no_apex] = out["lo_x"][no_apex]
-    out["fail_y"][no_apex] = out["lo_y"][no_apex]
+    if no_apex.any():
+        outcome[no_apex] = Outcome.NO_APEX
+        out["fail_time"][no_apex] = t_td[no_apex] + out["stance_time"][no_apex]
+        out["fail_x"][no_apex] = out["lo_x"][no_apex]
+        out["fail_y"][no_apex] = out["lo_y"][no_apex]
     good = outcome == Outcome.OK
-    t_rise, dx, v_ap, y_ap = apex_after_liftoff(lo[:, good])
-    out["t_rise"][good] = t_rise
-    out["apex_speed"][good] = v_ap
-    out["apex_height"][good] = y_ap
-    out["apex_x"][good] = out["lo_x"][good] + dx
+    if good.any():
+        lo = res[_LO][:, good]
+        lo[0] -= out["foot_x"][good]            # relative to the foot
+        t_rise, dx, v_ap, y_ap = apex_after_liftoff(lo)
+        out["t_rise"][good] = t_rise
+        out["apex_speed"][good] = v_ap
+        out["apex_height"][good] = y_ap
+        out["apex_x"][good] = out["lo_x"][good] + dx
 
-    result = {k: v.reshape(shape) for k, v in out.items()}
-    return StrideBatch(outcome=outcome.reshape(shape), **result)
-
-
-def _integrate_stance(s, R, mu, u, cols, out, outcome, step=DEFAULT_STEP):
-    """Integrate the stances of global columns ``cols`` (states s relative to the foot).
-
-    Results are written into ``out`` and ``outcome``.  The working set is kept compact:
-    columns whose stance has ended are dropped from every per-column array.
-    """
-    w = dict(col=cols, st=s.copy(), R=R, mu=mu, u=u,
-             rest=np.ones(cols.size), Rl=R * 1.0, pend=u != 0.0,
-             sw_t=np.full(cols.size, np.nan), sw_l=np.full(cols.size, np.nan),
-             h=np.full(cols.size, float(step)),
-             t=np.zeros(cols.size), fric=np.abs(s[0]) / s[1], min_n=np.zeros(cols.size),
-             min_l=np.ones(cols.size), cone_t=np.where(np.abs(s[0]) > mu * s[1], 0.0, np.nan),
-             cone_x=np.where(np.abs(s[0]) > mu * s[1], s[0], np.nan),
-             cone_y=np.where(np.abs(s[0]) > mu * s[1], s[1], np.nan))
-    refine_gamma, refine_leg = [], []      # interior extrema to locate after the loop
-    any_switch = False
-    for _ in range(MAX_STANCE_STEPS):
-        if not w["col"].size:
-            break
-        st, Ra, Rl, rest = w["st"], w["R"], w["Rl"], w["rest"]
-        # step: a fraction of the local radial period, 1/sqrt(R + 3 L^2/l^4) (L = l^2 dgamma/dt),
-        # so deep compressions and fast swings are resolved as well as the touchdown
-        l2 = st[0] ** 2 + st[1] ** 2
-        L = angular_momentum(st)
-        with np.errstate(over="ignore"):
-            h = np.minimum(w["h"] / np.sqrt(Ra + 3.0 * L * L / (l2 * l2)),
-                           _stride.STANCE_TIME_LIMIT - w["t"])      # and end on the limit exactly
-        if not np.all(h > 0):       # an underflowed or NaN step would never end the stance
-            k = int(np.flatnonzero(~(h > 0))[0])
-            raise UnresolvedStride(f"stance step {h[k]!r} at t = {w['t'][k]:.6g} (state {st[:, k].tolist()}, "
-                                   f"R = {Ra[k]:.6g}) cannot advance the integration")
-        new = rk_step(_rhs, st, h, Ra, Rl)
-        g_lo = np.sqrt(new[0] ** 2 + new[1] ** 2) - rest
-        lift, ground = g_lo >= 0.0, new[1] <= 0.0
-        ending = lift | ground
-        switching = None
-        if w["pend"].any():         # thrust pending: does this step pass the leg's turn?
-            p = np.flatnonzero(w["pend"])
-            r0, r1 = _radial(st[:, p]), _radial(new[:, p])
-            turn = (r0 < 0.0) & (r1 >= 0.0)
-            if turn.any():
-                switching = np.zeros(ending.shape, dtype=bool)
-                switching[p[turn]] = True
-        lifted = np.zeros(ending.shape, dtype=bool)
-        switched = np.zeros(ending.shape, dtype=bool)
-        tau = h
-        events = ending if switching is None else ending | switching
-        if events.any():
-            tau = h.copy()
-            e = np.flatnonzero(events)
-            tl = np.full(e.size, np.inf)
-            tg = np.full(e.size, np.inf)
-            sl = np.full((4, e.size), np.nan)
-            sg = np.full((4, e.size), np.nan)
-            li, gi = np.flatnonzero(lift[e]), np.flatnonzero(ground[e])
-            if li.size:
-                c = e[li]
-                t0, s0, g0 = _inside_stance(st[:, c], h[c], Ra[c], Rl[c], rest[c], w["t"][c] == 0.0)
-                dt, sl[:, li] = locate_event(_rhs, _length_excess, s0, h[c] - t0, g0, g_lo[c],
-                                             (Ra[c], Rl[c]), (rest[c],))
-                tl[li] = t0 + dt
-            if gi.size:
-                c = e[gi]
-                tg[gi], sg[:, gi] = locate_event(_rhs, lambda z: z[1], st[:, c], h[c],
-                                                 st[1, c], new[1, c], (Ra[c], Rl[c]))
-            first = tl <= tg
-            t_end = np.where(first, tl, tg)
-            s_end = np.where(first, sl, sg)
-            if switching is not None:
-                si = np.flatnonzero(switching[e])
-                if si.size:
-                    c = e[si]
-                    ts, ss = locate_event(_rhs, _radial, st[:, c], h[c], _radial(st[:, c]), _radial(new[:, c]),
-                                          (Ra[c], Rl[c]))
-                    sw = ts < t_end[si]
-                    k = si[sw]
-                    t_end[k], s_end[:, k] = ts[sw], ss[:, sw]
-                    first[k] = False
-                    switched[e[k]] = True
-                    ending[e[k]] = False
-            lifted[e] = first & ending[e]
-            tau[e] = t_end
-            new[:, e] = s_end
-        # the leg turn of a step that ends or starts at the switch is located already
-        known_turn = switched | (w["t"] == w["sw_t"]) if any_switch else None
-        _track_step(w, st, new, tau, refine_gamma, refine_leg, known_turn)
-        w["t"] = w["t"] + tau
-        w["st"] = new
-        if switched.any():          # the rest length changes at the located maximum compression
-            any_switch = True
-            k = np.flatnonzero(switched)
-            l_min = np.hypot(new[0, k], new[1, k])
-            rest_k = 1.0 + w["u"][k]
-            w["rest"][k] = rest_k
-            w["Rl"][k] = w["R"][k] * rest_k
-            w["pend"][k] = False
-            w["sw_t"][k] = w["t"][k]
-            w["sw_l"][k] = l_min
-            at_once = l_min >= rest_k         # already longer than the new rest length: leaves now
-            lifted[k[at_once]] = True
-            ending[k[at_once]] = True
-        finished = ending | (w["t"] >= _stride.STANCE_TIME_LIMIT)
-        if finished.any():
-            _finish(w, finished, lifted[finished], ending[finished], out, outcome)
-            keep = ~finished
-            w = {k: (v[:, keep] if v.ndim == 2 else v[keep]) for k, v in w.items()}
-    else:
-        if w["col"].size:
-            raise UnresolvedStride(f"stance integration of {w['col'].size} strides did not end within "
-                                   f"{MAX_STANCE_STEPS} steps (t = {w['t'].min():.6g} of "
-                                   f"{_stride.STANCE_TIME_LIMIT:g})")
-
-    for pending, event, key in ((refine_gamma, angular_momentum, "gamma"), (refine_leg, leg_rate, "leg")):
-        for col, st, tau, g0, g1, Ra, Rl in pending:
-            _, se = locate_event(_rhs, event, st, tau, g0, g1, (Ra, Rl))
-            if key == "gamma":
-                out["friction_ratio"][col] = np.maximum(out["friction_ratio"][col], np.abs(se[0]) / se[1])
-            else:
-                out["max_compression"][col] = np.maximum(out["max_compression"][col],
-                                                         1.0 - np.hypot(se[0], se[1]))
+    if len(shape) != 1:
+        out = {k: v.reshape(shape) for k, v in out.items()}
+        outcome = outcome.reshape(shape)
+    return StrideBatch(outcome=outcome, **out)
 
 
-def _inside_stance(st, h, R, Rl, rest, at_touchdown, max_halvings: int = 60):
-    """Where to start locating liftoff inside a step of length h from states st.
-
-    Returns (t0, s0, g0): time into the step, state there and l - rest there.  That is
-    the step's start, except for a step that starts at touchdown, where l - 1 = 0 is a
-    trivial root the bracketing would converge to: there the first of h/2, h/4, ... that
-    is still clearly inside stance (l - 1 below rounding) is used.
-    """
-    t0 = np.zeros(h.shape)
-    s0 = st.copy()
-    g0 = np.minimum(np.hypot(st[0], st[1]) - rest, -1e-300)
-    idx = np.flatnonzero(at_touchdown)
-    tau = 0.5 * h[idx]
-    for _ in range(max_halvings):
-        if idx.size == 0:
-            break
-        z = rk_step(_rhs, st[:, idx], tau, R[idx], Rl[idx])
-        g = np.hypot(z[0], z[1]) - 1.0
-        inside = g < -1e-14
-        j = idx[inside]
-        t0[j], s0[:, j], g0[j] = tau[inside], z[:, inside], g[inside]
-        idx, tau = idx[~inside], 0.5 * tau[~inside]
-    return t0, s0, g0
-
-
-def _track_step(w, st, new, tau, refine_gamma, refine_leg, known_turn=None):
-    """Update the running extrema over one step from ``st`` to ``new`` (length tau).
-
-    known_turn: columns whose leg turn in this step is located already (at the switch)."""
-    Ra, Rl, ma = w["R"], w["Rl"], w["mu"]
-    L0, L1 = angular_momentum(st), angular_momentum(new)
-    flip = np.flatnonzero(L0 * L1 < 0)
-    if flip.size:
-        refine_gamma.append((w["col"][flip], st[:, flip], tau[flip], L0[flip], L1[flip], Ra[flip], Rl[flip]))
-    r0, r1 = leg_rate(st), leg_rate(new)
-    turning = (r0 < 0) & (r1 >= 0)
-    if known_turn is not None:
-        turning &= ~known_turn
-    turn = np.flatnonzero(turning)
-    if turn.size:
-        refine_leg.append((w["col"][turn], st[:, turn], tau[turn], r0[turn], r1[turn], Ra[turn], Rl[turn]))
-    finite_mu = np.isfinite(ma)
-    mu_f = np.where(finite_mu, ma, 0.0)
-    c0 = np.abs(st[0]) - mu_f * st[1]
-    c1 = np.abs(new[0]) - mu_f * new[1]
-    cross = np.flatnonzero(finite_mu & (c0 <= 0) & (c1 > 0) & np.isnan(w["cone_t"]))
-    if cross.size:
-        tc, sc = locate_event(_rhs, lambda z, m: np.abs(z[0]) - m * z[1], st[:, cross],
-                              tau[cross], c0[cross], c1[cross], (Ra[cross], Rl[cross]), (mu_f[cross],))
-        w["cone_t"][cross] = w["t"][cross] + tc
-        w["cone_x"][cross], w["cone_y"][cross] = sc[0], sc[1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        np.maximum(w["fric"], np.where(new[1] > 0, np.abs(new[0]) / new[1], np.inf), out=w["fric"])
-    l_end = np.sqrt(new[0] ** 2 + new[1] ** 2)
-    np.minimum(w["min_n"], Ra * (w["rest"] - l_end) * new[1] / l_end, out=w["min_n"])
-    np.minimum(w["min_l"], l_end, out=w["min_l"])
-
-
-def _finish(w, fin, lifted, ended, out, outcome):
-    """Record the end of stance for the working-set columns selected by mask ``fin``.
-
-    lifted / ended (per selected column): stance ended by liftoff / by liftoff or ground
-    contact (the located contact state has y = 0 only to rounding, so ``ended`` and not
-    the sign of y tells a fall from a timeout).
-    """
-    g = w["col"][fin]
-    end = w["st"][:, fin]
-    t = w["t"][fin]
-    foot = out["foot_x"][g]
-    out["friction_ratio"][g] = w["fric"][fin]
-    out["min_normal_force"][g] = w["min_n"][fin]
-    out["max_compression"][g] = 1.0 - w["min_l"][fin]
-    grounded = ~lifted & ended
-    timeout = ~lifted & ~grounded
-    outcome[g[grounded]] = Outcome.FALL
-    outcome[g[timeout]] = Outcome.NO_LIFTOFF
-    bad = ~lifted
-    out["fail_time"][g[bad]] = out["t_touchdown"][g[bad]] + t[bad]
-    out["fail_x"][g[bad]] = foot[bad] + end[0, bad]
-    out["fail_y"][g[bad]] = end[1, bad]
-    gk = g[lifted]
-    out["stance_time"][gk] = t[lifted]
-    out["lo_x"][gk] = foot[lifted] + end[0, lifted]
-    out["lo_y"][gk] = end[1, lifted]
-    out["lo_vx"][gk] = end[2, lifted]
-    out["lo_vy"][gk] = end[3, lifted]
-    out["liftoff_angle"][gk] = leg_angle(end[:, lifted])
-    sw_t, sw_l = w["sw_t"][fin], w["sw_l"][fin]
-    out["switch_time"][g] = sw_t
-    out["switch_length"][g] = sw_l
-    changed = np.isfinite(sw_l[lifted])
-    out["energy_change"][gk] = np.where(
-        changed, thrust_energy_change(w["u"][fin][lifted], np.where(changed, sw_l[lifted], 1.0),
-                                      w["R"][fin][lifted]), 0.0)
-    # where the friction cone was first left (used by slipping strides)
-    slip = lifted & np.isfinite(w["cone_t"][fin])
-    gs = g[slip]
-    out["fail_time"][gs] = out["t_touchdown"][gs] + w["cone_t"][fin][slip]
-    out["fail_x"][gs] = foot[slip] + w["cone_x"][fin][slip]
-    out["fail_y"][gs] = w["cone_y"][fin][slip]
+def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
+    """The stances of strides ``cols`` (touchdown states s relative to the foot), written
+    into the field rows ``res`` and ``outcome``; a numerical failure raises UnresolvedStride."""
+    err = np.zeros(cols.size, dtype=np.int8)
+    info = np.zeros((cols.size, 6))
+    t_limit = float(_stride.STANCE_TIME_LIMIT)
+    run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit, int(MAX_STANCE_STEPS),
+                res, outcome, err, info)
+    if not err.any():
+        return
+    for code in (ERR_STEP, ERR_EVENT, ERR_CAP):
+        bad = np.flatnonzero(err == code)
+        if not bad.size:
+            continue
+        k = int(bad[0])
+        if code == ERR_STEP:
+            raise UnresolvedStride(f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} (state "
+                                   f"{info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot advance the integration")
+        if code == ERR_EVENT:
+            raise UnresolvedStride(f"event location did not converge in {EVENT_MAX_ITER} iterations for "
+                                   f"{bad.size} of {cols.size} strides")
+        raise UnresolvedStride(f"stance integration of {bad.size} strides did not end within "
+                               f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of {t_limit:g})")

@@ -1,10 +1,13 @@
 """Vectorised fixed-step Dormand-Prince 8(5,3) steps and event location over many states.
 
 The Butcher tableau is scipy's (``scipy.integrate.DOP853``).  Each state column gets its
-own step length, so a batch of stances with different time scales advances together.
-Events are located inside a step by a bracketed Illinois (modified regula falsi)
-iteration on partial steps taken from the step's start, so a located event is exact to
-the order of the method, not to the nearest step.
+own step length.  Events are located inside a step by a bracketed Illinois (modified
+regula falsi) iteration on partial steps taken from the step's start, so a located event
+is exact to the order of the method, not to the nearest step.
+
+The stride map's stance (``stance_jit``) runs the same steps, the same Illinois update
+and the same tolerances (TABLEAU_A, TABLEAU_B, EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER
+below) compiled, one stride at a time.
 """
 from __future__ import annotations
 
@@ -13,10 +16,20 @@ from scipy.integrate import DOP853
 
 from .outcome import UnresolvedStride
 
-__all__ = ["rk_step", "locate_event", "illinois_update"]
+__all__ = ["rk_step", "locate_event", "illinois_update", "TABLEAU_A", "TABLEAU_B",
+           "EVENT_TOL", "EVENT_GTOL", "EVENT_MAX_ITER"]
 
-_A = DOP853.A[: DOP853.n_stages, : DOP853.n_stages]
-_B = DOP853.B
+#: DOP853's stage coefficients (n_stages x n_stages, lower triangular) and weights
+TABLEAU_A = np.ascontiguousarray(DOP853.A[: DOP853.n_stages, : DOP853.n_stages], dtype=float)
+TABLEAU_B = np.ascontiguousarray(DOP853.B, dtype=float)
+#: event location: bracket below EVENT_TOL * step or |event| below EVENT_GTOL, at most
+#: EVENT_MAX_ITER Illinois iterations (inside the stride maps' input limits 30 are the most seen)
+EVENT_TOL = 1e-15
+EVENT_GTOL = 1e-14
+EVENT_MAX_ITER = 60
+
+_A = TABLEAU_A
+_B = TABLEAU_B
 _NS = DOP853.n_stages
 
 
@@ -48,15 +61,15 @@ def illinois_update(a, b, ga, gb, side, idx, t, gt) -> None:
 
 
 def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
-                 g1: np.ndarray, args=(), event_args=(), tol: float = 1e-15, gtol: float = 1e-14, max_iter: int = 60):
+                 g1: np.ndarray, args=(), event_args=(), tol: float = EVENT_TOL, gtol: float = EVENT_GTOL,
+                 max_iter: int = EVENT_MAX_ITER):
     """Find tau in [0, h] where event(state(tau)) = 0, given its values g0, g1 at the ends.
 
     state0 (d, n) is the state at the step's start; g0 and g1 must differ in sign;
     args and event_args are per-column arguments of rhs and of event.
     Returns (tau, state_at_tau).  Converges superlinearly; stops when every column's
     bracket is below tol*h or its event value is below gtol in magnitude.  A column
-    still unconverged after max_iter iterations raises UnresolvedStride (inside the
-    stride maps' input limits 30 iterations are the most seen).
+    still unconverged after max_iter iterations raises UnresolvedStride.
     """
     a = np.zeros_like(h)
     b = h.copy()
