@@ -25,6 +25,9 @@ TRANSITIONS = (("1.0 -> 2.0 m/s at 0.35 m", 2.0, 0.35), ("climb to 0.50 m", 1.0,
 def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float = 0.05) -> dict:
     """Measure and print; returns the numbers (ms, s, counts)."""
     table = LookupTable.load(config_file(DEFAULT_TABLE))
+    t0 = time.perf_counter()
+    stride_batch(0.6, 1.27, 0.1, PAPER_ROBOT.R, thrust=0.02)     # the one-time JIT compile / cache load
+    first_call = time.perf_counter() - t0
     rng = np.random.default_rng(0)
     times, planned, worst_v, worst_y = [], 0, 0.0, 0.0
     for _ in range(queries):
@@ -48,6 +51,9 @@ def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float
         stride_batch(0.6, 1.27, 0.1, PAPER_ROBOT.R, thrust=0.02)
         one.append(time.perf_counter() - t0)
     res["batch_call_p50_ms"] = float(np.percentile(one, 50) * 1e3)
+    res["first_call_s"] = first_call
+    out(f"first stride_batch call in this process {first_call:.2f} s (the stance kernel's compile or load "
+        "from numba's cache; before the timings)")
     out(f"baseline, same run: one stride_batch call (1 stride) p50 {res['batch_call_p50_ms']:.2f} ms; "
         "a query makes 2 (Newton on the exact map) in the median")
     out(f"one-stride query: {planned}/{queries} planned, p50 {res['stride_p50_ms']:.2f} ms, "

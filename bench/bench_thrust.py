@@ -48,7 +48,9 @@ def bench_thrust(quick: bool = False, out=print) -> dict:
     repeats = 2 if quick else 3
     v, y, g, u = _strides(n, rng)
     R = PAPER_ROBOT.R
-    stride_batch(v[:100], y[:100], g[:100], R, thrust=u[:100])          # warm-up
+    t0 = time.perf_counter()
+    stride_batch(v[:100], y[:100], g[:100], R, thrust=u[:100])          # warm-up: the one-time JIT compile / cache load
+    first_call = time.perf_counter() - t0
     holder = {}
 
     def run_batch():
@@ -74,7 +76,8 @@ def bench_thrust(quick: bool = False, out=print) -> dict:
     result = {"strides": n, "sample": sample, "batch_rate": batch_rate, "batch_zero_thrust_rate": zero_rate,
               "solve_ivp_rate": ivp_rate, "solve_ivp_zero_thrust_rate": ivp_zero_rate,
               "ratio": batch_rate / ivp_rate, "ratio_zero_thrust": zero_rate / ivp_zero_rate, "max_apex_diff": diff,
-              "max_energy_change_diff": de_diff, "outcomes_agree": agree, "ok_compared": ok}
+              "max_energy_change_diff": de_diff, "outcomes_agree": agree, "ok_compared": ok,
+              "first_call_s": first_call}
     out("== thrust: batch stride map vs solve_ivp with the same events (same strides, |u| <= "
         f"{PAPER_ROBOT.max_thrust:g}) ==")
     out(f"  batch map, thrust   {batch_rate:12.0f} strides/s   ({n} strides, best of {repeats})")
@@ -85,6 +88,8 @@ def bench_thrust(quick: bool = False, out=print) -> dict:
         f"{result['ratio_zero_thrust']:.0f} x)")
     out(f"  max |apex diff|     {diff:12.2e}            (non-dim, {ok} ok strides; target <= 1e-8)")
     out(f"  max |dE diff|       {de_diff:12.2e}            (non-dim; outcomes agree {agree}/{sample})")
+    out(f"  first call          {first_call:12.2f} s        (100 strides: the stance kernel's one-time compile "
+        "or load from numba's cache; not in the rates)")
     return result
 
 

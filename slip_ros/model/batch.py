@@ -14,21 +14,22 @@ becomes 1 + u and the integration goes on from the located state; liftoff is whe
 leg reaches its rest length, at once where it is already longer.  Strides with u = 0 take
 exactly the operations they took without thrust.
 
-The kernel is compiled on the first call in a process, or loaded from numba's on-disk
-cache (next to stance_jit.py, else numba's user cache directory, NUMBA_CACHE_DIR).
+The kernel is compiled once (about 3 s) and cached on disk by numba: in __pycache__ next
+to stance_jit.py where that is writable, else in numba's user cache directory
+(NUMBA_CACHE_DIR overrides both); a later process loads it on its first call (about 0.2 s).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .dynamics import apex_after_liftoff, leg_rate, touchdown_state
 from .fixed_step import EVENT_MAX_ITER
 from .outcome import Outcome, UnresolvedStride
-from .stance_jit import ERR_CAP, ERR_EVENT, ERR_STEP, ROW, ROWS, run_stances
 from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
+from .stance_jit import ERR_CAP, ERR_EVENT, ERR_STEP, ROW, ROWS, run_stances
 from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
@@ -96,6 +97,9 @@ class StrideBatch:
     def counts(self) -> dict:
         """Number of strides per outcome label."""
         return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}
+
+
+assert sorted(ROWS) == sorted(f.name for f in fields(StrideBatch) if f.name != "outcome")
 
 
 def _flat_broadcast(values):

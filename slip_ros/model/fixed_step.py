@@ -23,7 +23,8 @@ __all__ = ["rk_step", "locate_event", "illinois_update", "TABLEAU_A", "TABLEAU_B
 TABLEAU_A = np.ascontiguousarray(DOP853.A[: DOP853.n_stages, : DOP853.n_stages], dtype=float)
 TABLEAU_B = np.ascontiguousarray(DOP853.B, dtype=float)
 #: event location: bracket below EVENT_TOL * step or |event| below EVENT_GTOL, at most
-#: EVENT_MAX_ITER Illinois iterations (inside the stride maps' input limits 30 are the most seen)
+#: EVENT_MAX_ITER Illinois iterations (inside the stride maps' input limits 30 are the most
+#: seen).  stance_jit holds a copy (its compiled cache cannot see this file) and checks it.
 EVENT_TOL = 1e-15
 EVENT_GTOL = 1e-14
 EVENT_MAX_ITER = 60

@@ -21,8 +21,9 @@ the stance time limit:
 The results go straight into the batch map's field rows (``ROWS``) at the stride's
 column; FALL and NO_LIFTOFF into its outcome.  Numerical failures are reported per
 stride in ``err`` (ERR_*) with the values the message needs in ``errinfo``; the caller
-raises UnresolvedStride.  Compiled once and cached on disk next to this file (or in
-numba's user cache directory where that is read-only): ``warm_up`` forces it.
+raises UnresolvedStride.  Compiled once and cached on disk (in __pycache__ next to this
+file, or numba's user cache directory where that is read-only; NUMBA_CACHE_DIR overrides
+both); ``warm_up`` compiles or loads it and runs one stride.
 """
 from __future__ import annotations
 
@@ -47,17 +48,25 @@ ROW = {name: i for i, name in enumerate(ROWS)}
     ROW[k] for k in ("t_touchdown", "stance_time", "foot_x", "lo_x", "lo_y", "lo_vx", "lo_vy",
                      "liftoff_angle", "friction_ratio", "min_normal_force", "max_compression",
                      "switch_time", "switch_length", "energy_change", "fail_time", "fail_x", "fail_y"))
-_FALL = int(Outcome.FALL)
-_NO_LIFTOFF = int(Outcome.NO_LIFTOFF)
 
 #: err codes: none; a step that cannot advance (errinfo: h, t, state); an event not
 #: located within EVENT_MAX_ITER iterations; MAX_STANCE_STEPS reached (errinfo[1]: t)
 ERR_OK, ERR_STEP, ERR_EVENT, ERR_CAP = 0, 1, 2, 3
 
+# Globals are frozen into the compiled code, and numba's cache is invalidated by changes
+# to this file only: the values other modules own are therefore written out here and
+# checked against their owners on import (the tableau is scipy's, fixed).
+_TOL, _GTOL, _MAX_ITER = 1e-15, 1e-14, 60
+_FALL, _NO_LIFTOFF = 3, 4
+if (_TOL, _GTOL, _MAX_ITER) != (EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER):
+    raise ImportError(f"stance_jit's event tolerances {(_TOL, _GTOL, _MAX_ITER)} differ from fixed_step's "
+                      f"{(EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER)}: change them in stance_jit.py too")
+if (_FALL, _NO_LIFTOFF) != (Outcome.FALL, Outcome.NO_LIFTOFF):
+    raise ImportError(f"stance_jit's outcome codes {(_FALL, _NO_LIFTOFF)} differ from Outcome's "
+                      f"{(int(Outcome.FALL), int(Outcome.NO_LIFTOFF))}: change them in stance_jit.py too")
 _NS = TABLEAU_B.size
-_A = TABLEAU_A            # frozen into the compiled code as constants
+_A = TABLEAU_A
 _B = TABLEAU_B
-_TOL, _GTOL, _MAX_ITER = EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER
 
 # event functions
 _LIFT, _GROUND, _RADIAL, _ANGMOM, _LEGRATE, _CONE = 0, 1, 2, 3, 4, 5
