@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     "fixed-point": ("slip_ros.commands.fixed_point", "1st-order fixed-point touchdown angle(s) for an apex"),
     "table": ("slip_ros.commands.table", "build or show the planner's fixed-point lookup table"),
     "figures": ("slip_ros.commands.figures", "reproduce the paper's figures and Table II"),
+    "robustness": ("slip_ros.commands.robustness", "Monte Carlo robustness study: policies on random terrain, pushes, noise"),
     "sim": ("slip_ros.nodes.sim", "ROS 2 simulator node"),
     "planner": ("slip_ros.nodes.planner", "ROS 2 planner node with behaviour services"),
     "recorder": ("slip_ros.nodes.recorder", "ROS 2 recorder node writing rosbag2 MCAP bags"),

@@ -1,0 +1,895 @@
+"""Monte Carlo robustness study: how long each touchdown policy keeps the hopper running
+on random terrain, under pushes and with noisy state and actuation (issue 11, section 3).
+
+Every run starts at the same apex (default 1.0 m/s, 0.35 m for the paper's robot) and
+takes up to S strides on the batch stride map (``model.batch.stride_batch``), all runs of
+all configurations of one stride index in one vectorised call.  A run ends at its first
+fault: any stride outcome other than OK (stumble, including a foot meeting a step's
+face, slip beyond the friction cone, fall, ...), or, for the table policies, an apex
+(as the policy is given it) outside the lookup table's grid.
+
+Units: non-dimensional inside (lengths / l0, speeds / sqrt(g l0), energy / (m g l0),
+angles in rad from the vertical, + = foot ahead); SI in :class:`Row` and every output.
+
+Disturbances (swept one at a time, the others off):
+
+* terrain: per run its own random blocks of equal length L (default 0.5 l0: shorter than
+  the stride of ~1.12 l0, so consecutive touchdowns meet independent heights, the
+  "frequent ground changes" of Wu & Geyer 2013), each at a height drawn uniformly from
+  [-A, +A] (A the amplitude, a fraction of l0); flat (0) before x = 0, where the first
+  apex is.  The ground at x is ``A * U[run, floor(x / L)]`` with U ~ uniform(-1, 1) drawn
+  once from the seed (common random numbers: every policy and amplitude sees the same
+  pattern).  Where the foot lands is :func:`touchdown_blocks` (the same rule as
+  ``model.terrain.touchdown_ground``: the foot meeting a step's face is a stumble);
+* pushes: after the apex at which the policy chose its touchdown angle (and thrust), with
+  probability PUSH_RATE per stride, a velocity change of the given size in a uniformly
+  random direction of the sagittal plane.  The stride is then taken from the apex of the
+  new ballistic arc with the angle already chosen; the policy sees the result at the
+  next apex;
+* noise: Gaussian, seeded, on the apex the policy is given (speed and height; its x is
+  exact) and on the touchdown angle applied; level 1 is NOISE_UNIT (0.02 m/s, 2 mm,
+  0.5 deg standard deviations), a level scales all three.
+
+Policies (the touchdown angle gamma is limited to the table's angle range, +-50 deg):
+
+* ``fixed``: the start apex's 1st-order fixed-point angle (exact, from the stride map), held;
+* ``mirror``: gamma_td = -gamma_lo of the stride before (the paper's 2nd-order rule);
+* ``raibert``: gamma = gamma* + k (v - v_ref), gamma* the start's fixed-point angle, k =
+  RAIBERT_GAIN (tuned on this study's disturbances, see the README);
+* ``table`` (angle only): the touchdown angle whose next apex speed is v_ref, computed on
+  the lookup table's grid points from its stored next-speed map (the root nearest the
+  vertical, linear along the angle axis) and interpolated bilinearly over the apex
+  (speed, height above the ground): a deadbeat speed controller.  It cannot change the
+  energy, so the apex height follows the ground;
+* ``table_thrust`` (angle + thrust): per stride the target apex (v_ref, y_ref) above a
+  reference ground; the angle from the table's grid (the next-speed map with the thrust,
+  a quadratic in the thrust through the table's thrust axis -0.05, 0, +0.05, with the
+  thrust of the closed form below), interpolated over (speed, height, target height), and
+  the thrust that restores the target energy,
+  u = l_min - 1 + sqrt((1 - l_min)^2 + 2 dE / R), l_min the table's leg length at maximum
+  compression interpolated at the chosen angle, dE the energy to restore (planning/energy.py),
+  |u| <= max_thrust (saturated there).
+
+Terrain knowledge (table policies only; the others use no height):
+
+* known: the policy has the terrain (as a planner subscribed to it would).  It plans with
+  the apex height above the ground where its foot will land, and places the foot: among
+  the blocks near the landing point and small angle offsets it takes the touchdown that
+  lands on a block's top at least FOOT_MARGIN from its edges with the smallest change of
+  the planned angle.  ``table_thrust`` sets its target apex y_ref above the highest ground
+  within LOOKAHEAD ahead of the apex (so the next foot has the clearance of the start apex
+  over any block it may meet);
+* blind: it uses the apex height above the ground of its last stance (and the start's
+  datum at first); ``table_thrust`` aims y_ref above that ground.
+
+Model limits: the terrain is checked only for the descending foot (touchdown) -- the body
+and the swinging leg after liftoff pass through higher blocks; the stance runs on the
+level piece the foot landed on (the SLIP is invariant under a vertical translation).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..model.batch import stride_batch
+from ..model.outcome import Outcome
+from ..model.robot import PAPER_ROBOT, Robot
+from ..model.terrain import Terrain
+from ..planning.fixed_points import fixed_point_angles
+from ..planning.table import LookupTable
+
+__all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "BlockTerrains",
+           "touchdown_blocks", "TablePolicies", "Study", "run_study", "run_parallel", "write_outputs",
+           "plot_survival", "format_table", "study_json", "settings_dict", "write_csv", "disturbance",
+           "NOISE_UNIT", "PUSH_RATE", "RAIBERT_GAIN", "FOOT_MARGIN", "LOOKAHEAD", "DEFAULT_AMPLITUDES",
+           "DEFAULT_PUSHES", "DEFAULT_NOISE", "DEFAULT_BLOCK_LENGTH", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
+           "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS"]
+
+POLICIES = ("fixed", "mirror", "raibert", "table", "table_thrust")
+#: (policy, terrain known): the policies without a height input have only the blind form
+VARIANTS = (("fixed", False), ("mirror", False), ("raibert", False), ("table", True), ("table", False),
+            ("table_thrust", True), ("table_thrust", False))
+DEFAULT_AMPLITUDES = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+DEFAULT_PUSHES = (0.1, 0.2, 0.3, 0.5)          # m/s
+DEFAULT_NOISE = (0.5, 1.0, 2.0, 4.0)           # levels of NOISE_UNIT
+DEFAULT_BLOCK_LENGTH = 0.5                     # l0
+#: standard deviations at noise level 1: apex speed (m/s), apex height (m), touchdown angle (rad)
+NOISE_UNIT = (0.02, 0.002, math.radians(0.5))
+#: probability of a push per stride
+PUSH_RATE = 0.1
+#: raibert gain k (rad per sqrt(g l0) of speed error): 0.3 rad/(sqrt(g l0)) = 10.4 deg per m/s
+#: for the paper's robot; tuned on the study's disturbances (README)
+RAIBERT_GAIN = 0.3
+#: least distance (l0) of a known-terrain foot placement from a block's edge
+FOOT_MARGIN = 0.03
+#: table_thrust with known terrain: target apex above the highest ground this far ahead (l0)
+LOOKAHEAD = 3.0
+#: limit of every policy's touchdown angle (rad): the lookup table's angle range
+ANGLE_LIMIT = math.radians(50.0)
+#: offsets of the planned angle tried by the known-terrain foot placement (rad)
+_OFFSETS = np.radians(np.array([0.0, -0.25, 0.25, -0.5, 0.5, -1.0, 1.0, -1.5, 1.5, -2.0, 2.0,
+                                -3.0, 3.0, -4.0, 4.0, -5.0, 5.0, -6.5, 6.5, -8.0, 8.0]))
+#: candidate blocks of the foot placement: the block under the nominal landing and its neighbours
+_BLOCK_SPAN = (-1, 0, 1, 2)
+#: fault codes beyond the stride outcomes
+FAULT_OUTSIDE_TABLE = 100
+FAULT_NO_ANGLE = 101
+FAULT_STEP_FACE = 102          # a stumble: the descending foot meets a step's face
+FAULT_LABELS = {**{int(o): o.label for o in Outcome}, FAULT_OUTSIDE_TABLE: "outside_table",
+                FAULT_NO_ANGLE: "no_angle", FAULT_STEP_FACE: "step_face"}
+_CHUNK = 1024                                  # terrain blocks drawn per seeded chunk
+
+
+# --- the stride on raised ground -------------------------------------------------------
+
+def ground_stride(speed, height, angle, R, cof, thrust, ground):
+    """The batch stride with the foot landing on ground at height ``ground`` (l0, the datum
+    of ``height``): the flat stride from height - ground, the next apex height shifted by
+    ground.  The one place to swap for stride_batch(..., ground=) when it has that input.
+    Returns the StrideBatch with apex_height on the datum of ``height``."""
+    b = stride_batch(speed, np.asarray(height) - ground, angle, R, cof, thrust)
+    b.apex_height = b.apex_height + ground
+    return b
+
+
+# --- per-run random block terrains -----------------------------------------------------
+
+class BlockTerrains:
+    """Each run's terrain: blocks of length L from x = 0, block k at height
+    amplitude * U[run, k], U ~ uniform(-1, 1); 0 before x = 0 and beyond the drawn blocks.
+
+    U is drawn in seeded chunks of _CHUNK blocks per run (numpy's default generator seeded
+    with (seed, chunk)), on demand, so a run's terrain does not depend on how far the
+    other runs went.
+    """
+
+    def __init__(self, runs: int, block_length: float, seed: int):
+        self.runs, self.L, self.seed = int(runs), float(block_length), int(seed)
+        self.U = np.empty((self.runs, 0))
+
+    def ensure(self, x_max: float) -> None:
+        """Blocks drawn up to x_max (l0)."""
+        need = int(math.floor(x_max / self.L)) + 2
+        while self.U.shape[1] < need:
+            c = self.U.shape[1] // _CHUNK
+            rng = np.random.default_rng([self.seed, 7, c])
+            self.U = np.concatenate((self.U, rng.uniform(-1.0, 1.0, (self.runs, _CHUNK))), axis=1)
+
+    def block(self, x):
+        """Index of the block holding x (x exactly on an edge: the block from it on)."""
+        x = np.asarray(x, dtype=float)
+        k = np.floor(x / self.L)
+        k = np.where(x < k * self.L, k - 1, k)           # rounding of x / L at an edge
+        k = np.where(x >= (k + 1) * self.L, k + 1, k)
+        return k.astype(np.int64)
+
+    def level(self, run, amplitude, k):
+        """Height of block k (int array) of the runs: 0 outside the drawn blocks."""
+        k = np.asarray(k)
+        inside = (k >= 0) & (k < self.U.shape[1])
+        u = self.U[run, np.clip(k, 0, max(self.U.shape[1] - 1, 0))] if self.U.shape[1] else 0.0
+        return np.where(inside, amplitude * u, 0.0)
+
+    def height(self, run, amplitude, x):
+        return self.level(run, amplitude, self.block(x))
+
+    def terrain(self, run: int, amplitude: float, length: float | None = None) -> Terrain:
+        """One run's ground as a model.terrain.Terrain (l0): for checks against it."""
+        n = self.U.shape[1] if length is None else int(math.ceil(length / self.L))
+        self.ensure(n * self.L)
+        edges = self.L * np.arange(n + 1)
+        return Terrain(edges, np.append(amplitude * self.U[run, :n], 0.0))
+
+    def max_ahead(self, run, amplitude, x, distance: float):
+        """Highest ground over [x, x + distance] of each run (l0)."""
+        k0 = self.block(x)
+        n = int(math.ceil(distance / self.L)) + 1
+        ks = k0[:, None] + np.arange(n)[None, :]
+        inside = ks * self.L <= (np.asarray(x) + distance)[:, None]
+        lv = self.level(np.asarray(run)[:, None], np.asarray(amplitude)[:, None], ks)
+        return np.max(np.where(inside, lv, -np.inf), axis=1)
+
+
+def touchdown_blocks(terrains: BlockTerrains, run, amplitude, x, y, v, gamma):
+    """Where the descending foot lands on each run's blocks: (ground height, landing x),
+    NaN where the foot meets a step's face or is at or below the ground under it at the
+    apex (a stumble).  Apex at (x, y) with speed v, leg at rest length at angle gamma
+    (lengths l0, g = 1); the rule of model.terrain.touchdown_ground, vectorised over
+    runs with a terrain each (all arrays broadcast to one shape, 1-D)."""
+    run, amplitude, x, y, v, gamma = (np.asarray(a) for a in np.broadcast_arrays(run, amplitude, x, y, v, gamma))
+    L = terrains.L
+    foot0 = x + np.sin(gamma)
+    clearance = y - np.cos(gamma)
+    k = terrains.block(foot0)
+    level = terrains.level(run, amplitude, k)
+    ground = np.full(x.shape, np.nan)
+    land_x = np.full(x.shape, np.nan)
+    active = clearance > level
+    forward = v >= 0
+    step = np.where(forward, 1, -1)
+    for _ in range(100000):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        t_land = np.sqrt(2.0 * np.maximum(clearance[idx] - level[idx], 0.0))
+        vi = v[idx]
+        edge = np.where(forward[idx], k[idx] + 1, k[idx]) * L
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_edge = np.where(vi != 0, (edge - foot0[idx]) / vi, np.inf)
+        lands = t_land <= t_edge
+        li = idx[lands]
+        ground[li] = level[li]
+        land_x[li] = foot0[li] + v[li] * t_land[lands]
+        active[li] = False
+        j = idx[~lands]
+        if j.size == 0:
+            break
+        te = t_edge[~lands]
+        k[j] = k[j] + step[j]
+        new_level = terrains.level(run[j], amplitude[j], k[j])
+        face = clearance[j] - 0.5 * te * te <= new_level
+        active[j[face]] = False
+        level[j] = new_level
+    return ground, land_x
+
+
+# --- table policies in vectorised form --------------------------------------------------
+
+def _roots_nearest_vertical(f, angles):
+    """Per leading index the root of f along the last (angle) axis nearest 0 rad,
+    linear between the grid angles; NaN where f changes sign nowhere."""
+    a, b = f[..., :-1], f[..., 1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        hit = np.isfinite(a) & np.isfinite(b) & (np.sign(a) != np.sign(b))
+        t = np.where(hit, a / (a - b), np.nan)
+    root = angles[:-1] + t * np.diff(angles)
+    score = np.where(hit, np.abs(root), np.inf)
+    j = np.argmin(score, axis=-1)
+    best = np.take_along_axis(root, j[..., None], -1)[..., 0]
+    return np.where(np.isfinite(np.take_along_axis(score, j[..., None], -1)[..., 0]), best, np.nan)
+
+
+def _corners(grid, x):
+    """Cell index and fraction of x on a regular or irregular increasing grid."""
+    i = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, grid.size - 2)
+    return i, (x - grid[i]) / (grid[i + 1] - grid[i])
+
+
+def _interp(values, grids, points):
+    """Multilinear interpolation of ``values`` (shape of the grids) at points (tuple of
+    arrays), NaN corners left out and the weights of the others renormalised; NaN where
+    every corner is NaN.  Points must lie inside the grids."""
+    cells = [_corners(g, p) for g, p in zip(grids, points)]
+    total = 0.0
+    weight = 0.0
+    for corner in np.ndindex(*(2,) * len(grids)):
+        idx = tuple(i + c for (i, _), c in zip(cells, corner))
+        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner)], axis=0)
+        val = values[idx]
+        ok = np.isfinite(val)
+        total = total + np.where(ok, w * np.where(ok, val, 0.0), 0.0)
+        weight = weight + np.where(ok, w, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(weight > 1e-12, total / weight, np.nan)
+
+
+def _thrust_for(l_min, dE, R, u_lo, u_hi):
+    """Closed-form thrust restoring dE (planning/energy.py), saturated to [u_lo, u_hi];
+    where not even leaving at once dumps dE, u_lo."""
+    rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
+    with np.errstate(invalid="ignore"):
+        u = np.where(rad >= 0, l_min - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), u_lo)
+    return np.clip(np.where(np.isfinite(u), u, 0.0), u_lo, u_hi)
+
+
+class TablePolicies:
+    """The table's grid turned into the two vectorised angle maps of the table policies.
+
+    ``speed_angle[i, k]``: at grid apex (speeds[i], heights[k]) the angle whose next apex
+    speed is v_ref (the conservative next-speed map).  ``thrust_angle[i, k, q]``: the angle
+    whose next apex speed is v_ref with the thrust u(gamma) that brings the energy to
+    heights[q] + v_ref^2/2 (next speed with thrust: the quadratic in u through the table's
+    thrust axis, u saturated at the limit).  Both interpolated (multi)linearly at the apex.
+    """
+
+    def __init__(self, table: LookupTable, v_ref: float, u_max: float):
+        self.table = table
+        self.sp, self.hg, self.an = table.speeds, table.heights, table.angles
+        self.R = table.robot.R
+        thr = np.asarray(table.thrusts, dtype=float)
+        if not (thr.size == 2 and thr[0] < 0 < thr[1]):
+            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one positive thrust")
+        self.u_lo, self.u_hi = max(float(thr[0]), -u_max), min(float(thr[1]), u_max)
+        self.v_ref = float(v_ref)
+        F = table.maps["next_speed"]
+        self.l_min = table.maps["min_length"]
+        self.speed_angle = _roots_nearest_vertical(F - v_ref, self.an)
+        t0, t1 = float(thr[0]), float(thr[1])
+        Fm, Fp = table.maps["thrust_next_speed"][..., 0], table.maps["thrust_next_speed"][..., 1]
+        E = self.hg[None, :, None] + 0.5 * self.sp[:, None, None] ** 2
+        out = np.full((self.sp.size, self.hg.size, self.hg.size), np.nan)
+        for q, yt in enumerate(self.hg):
+            dE = yt + 0.5 * v_ref * v_ref - E
+            u = _thrust_for(self.l_min, dE, self.R, self.u_lo, self.u_hi)
+            v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
+                  + Fp * (u - t0) * u / ((t1 - t0) * t1))
+            out[:, :, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
+        self.thrust_angle = out
+
+    def inside(self, v, y):
+        return (v >= self.sp[0]) & (v <= self.sp[-1]) & (y >= self.hg[0]) & (y <= self.hg[-1])
+
+    def angle(self, v, y):
+        """Angle-only deadbeat angle at apexes (v, y) inside the grid (NaN: none)."""
+        return _interp(self.speed_angle, (self.sp, self.hg), (v, y))
+
+    def angle_thrust(self, v, y, y_target, gamma=None):
+        """(angle, thrust) for the target apex (v_ref, y_target), all relative to the ground
+        of the stride; y_target limited to the grid's heights.  gamma: use this angle
+        instead of the planned one (the thrust is then computed at it)."""
+        yt = np.clip(y_target, self.hg[0], self.hg[-1])
+        g = _interp(self.thrust_angle, (self.sp, self.hg, self.hg), (v, y, yt)) if gamma is None else gamma
+        return g, self.thrust(v, y, yt, g)
+
+    def predict(self, v, y, gamma, u):
+        """Next apex (speed, height) of the stride (v, y, gamma) with thrust u, from the
+        table: the next speed quadratic in u through the thrust axis, the height from the
+        closed-form energy change (all relative to the stride's ground)."""
+        gq = np.clip(gamma, self.an[0], self.an[-1])
+        grids, pts = (self.sp, self.hg, self.an), (v, y, gq)
+        f0 = _interp(self.table.maps["next_speed"], grids, pts)
+        fm = _interp(self.table.maps["thrust_next_speed"][..., 0], grids, pts)
+        fp = _interp(self.table.maps["thrust_next_speed"][..., 1], grids, pts)
+        lm = _interp(self.l_min, grids, pts)
+        t0, t1 = (float(t) for t in self.table.thrusts)
+        v1 = fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1) + fp * (u - t0) * u / ((t1 - t0) * t1)
+        gain = 0.5 * self.R * (np.maximum(0.0, 1.0 + u - lm) ** 2 - (1.0 - lm) ** 2)
+        return v1, y + 0.5 * v * v + gain - 0.5 * v1 * v1
+
+    def height_thrust(self, v, y, y_target, gamma, samples: int = 21):
+        """The thrust in [u_lo, u_hi] whose predicted next apex height is nearest y_target at
+        a given angle (the speed then follows): the thrust of a foot placed off the plan."""
+        us = np.linspace(self.u_lo, self.u_hi, samples)
+        v1, h1 = self.predict(v[:, None], y[:, None], gamma[:, None], us[None, :])
+        cost = np.where(np.isfinite(h1), (h1 - y_target[:, None]) ** 2 + 0.1 * (v1 - self.v_ref) ** 2, np.inf)
+        j = np.argmin(cost, axis=1)
+        return np.where(np.isfinite(cost[np.arange(v.size), j]), us[j], self.thrust(v, y, y_target, gamma))
+
+    def thrust(self, v, y, y_target, gamma):
+        gq = np.clip(np.where(np.isfinite(gamma), gamma, 0.0), self.an[0], self.an[-1])
+        lm = _interp(self.l_min, (self.sp, self.hg, self.an), (v, y, gq))
+        dE = y_target + 0.5 * self.v_ref ** 2 - (y + 0.5 * v * v)
+        return _thrust_for(np.where(np.isfinite(lm), lm, 1.0), dE, self.R, self.u_lo, self.u_hi)
+
+
+# --- settings and results ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class StudySettings:
+    """What the study runs (SI at the interface: m/s, m; amplitudes and block length in l0)."""
+
+    robot: Robot = PAPER_ROBOT
+    speed: float = 1.0                       # start apex and v_ref, m/s
+    height: float = 0.35                     # start apex and y_ref, m
+    runs: int = 200
+    strides: int = 1000
+    amplitudes: tuple = DEFAULT_AMPLITUDES   # fractions of l0
+    pushes: tuple = DEFAULT_PUSHES           # m/s
+    noise: tuple = DEFAULT_NOISE             # levels of NOISE_UNIT
+    block_length: float = DEFAULT_BLOCK_LENGTH
+    seed: int = 0
+    raibert_gain: float = RAIBERT_GAIN
+    variants: tuple = VARIANTS
+
+    def configs(self) -> list:
+        """(sweep, policy, terrain_known, amplitude, push, noise) of every configuration: the
+        terrain sweep for every variant; the push and noise sweeps (flat ground, where known
+        and blind coincide) for the known form of the table policies and the others."""
+        out = []
+        for a in self.amplitudes:
+            out += [("terrain", p, k, float(a), 0.0, 0.0) for p, k in self.variants]
+        flat = [(p, k) for p, k in self.variants if k or p not in ("table", "table_thrust")
+                or (p, True) not in self.variants]
+        for s in self.pushes:
+            out += [("push", p, k, 0.0, float(s), 0.0) for p, k in flat]
+        for n in self.noise:
+            out += [("noise", p, k, 0.0, 0.0, float(n)) for p, k in flat]
+        return out
+
+
+@dataclass
+class Row:
+    """One configuration's result (SI; amplitude a fraction of l0)."""
+
+    sweep: str
+    policy: str
+    terrain_known: bool
+    amplitude: float
+    push: float                 # m/s
+    noise: float                # level of NOISE_UNIT
+    runs: int
+    strides: int
+    survival: float             # fraction of runs with no fault in all strides
+    median_strides: float       # strides completed before the first fault (strides if none)
+    speed_error: float          # m/s RMS of apex speed - v_ref over the surviving strides
+    energy_drift: float         # J, RMS over runs of the apex energy change (datum z = 0) to the last apex
+    faults: dict = field(default_factory=dict)   # first-fault label -> runs
+
+    def json_row(self) -> dict:
+        return {"policy": self.policy, "terrain_known": self.terrain_known, "amplitude": self.amplitude,
+                "survival": self.survival, "median_strides": self.median_strides,
+                "speed_error": _finite(self.speed_error), "sweep": self.sweep, "push": self.push,
+                "noise": self.noise, "energy_drift": _finite(self.energy_drift), "runs": self.runs,
+                "strides": self.strides, "faults": self.faults}
+
+
+def _finite(x):
+    return float(x) if math.isfinite(x) else None
+
+
+# --- the study --------------------------------------------------------------------------
+
+class Study:
+    """All configurations' runs as lanes of one vectorised simulation."""
+
+    def __init__(self, settings: StudySettings, table: LookupTable, configs: list | None = None):
+        s = self.settings = settings
+        r = s.robot
+        self.R, self.cof = r.R, r.cof
+        self.vs, self.l0 = r.velocity_scale, r.leg_length
+        self.v_ref, self.y_ref = s.speed / self.vs, s.height / self.l0
+        angles = fixed_point_angles(self.v_ref, self.y_ref, self.R)
+        if not angles:
+            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point")
+        self.gamma0 = min(angles, key=abs)
+        self.tables = TablePolicies(table, self.v_ref, r.max_thrust)
+        if not self.tables.inside(self.v_ref, self.y_ref):
+            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the lookup table's grid")
+        self.configs = s.configs() if configs is None else configs
+        self.terrains = BlockTerrains(s.runs, s.block_length, s.seed)
+        self.terrains.ensure(10.0)
+
+    # per-stride random numbers: the same for every configuration (common random numbers)
+    def _draws(self, stride: int):
+        rng = np.random.default_rng([self.settings.seed, 11, stride])
+        return rng.standard_normal((self.settings.runs, 3)), rng.random((self.settings.runs, 2))
+
+    def run(self, progress=None, trace=None) -> list[Row]:
+        """Every configuration's runs; progress(stride, strides, lanes alive, lanes);
+        trace(dict) after every stride with the live lanes' apex (x, Y, v: after a push),
+        angle, thrust, ground, fault code (-1: none) and next apex (NaN where none)."""
+        s = self.settings
+        n_cfg = len(self.configs)
+        lanes = n_cfg * s.runs
+        cfg = np.repeat(np.arange(n_cfg), s.runs)
+        run = np.tile(np.arange(s.runs), n_cfg)
+        pol = np.array([POLICIES.index(c[1]) for c in self.configs])[cfg]
+        known = np.array([c[2] for c in self.configs])[cfg]
+        amp = np.array([c[3] for c in self.configs])[cfg]
+        push = np.array([c[4] for c in self.configs])[cfg] / self.vs
+        noise = np.array([c[5] for c in self.configs])[cfg]
+        # lane state (world datum z = 0, x from the start apex)
+        st = dict(lane=np.arange(lanes), x=np.zeros(lanes), Y=np.full(lanes, self.y_ref),
+                  v=np.full(lanes, self.v_ref), G=np.zeros(lanes), glo=np.full(lanes, -self.gamma0))
+        E0 = self.y_ref + 0.5 * self.v_ref ** 2
+        done = np.zeros(lanes, dtype=np.int64)          # strides completed
+        fault = np.full(lanes, -1, dtype=np.int64)
+        sq = np.zeros(lanes)                              # sum of squared speed errors over apexes
+        energy = np.full(lanes, E0)                       # apex energy at the last apex
+        sig = np.asarray(NOISE_UNIT) / np.array([self.vs, self.l0, 1.0])
+        for k in range(s.strides):
+            lane = st["lane"]
+            if lane.size == 0:
+                break
+            z, w = self._draws(k)
+            rl = run[lane]
+            nz = noise[lane][:, None] * sig[None, :] * z[rl]
+            ov, oY = st["v"] + nz[:, 0], st["Y"] + nz[:, 1]
+            gamma, u, pfault = self._policies(lane, pol[lane], known[lane], amp[lane], rl, st, ov, oY)
+            gamma = np.clip(gamma + nz[:, 2], -ANGLE_LIMIT, ANGLE_LIMIT)
+            # a push after the apex: the stride from the new arc's apex
+            v, Y, x = st["v"], st["Y"], st["x"]
+            pushed = (push[lane] > 0) & (w[rl, 0] < PUSH_RATE)
+            if pushed.any():
+                th = 2.0 * math.pi * w[rl, 1]
+                dvx, dvz = push[lane] * np.cos(th), push[lane] * np.sin(th)
+                v = np.where(pushed, v + dvx, v)
+                Y = np.where(pushed, Y + 0.5 * dvz * dvz, Y)
+                x = np.where(pushed, x + v * dvz, x)
+            on_terrain = amp[lane] > 0
+            G = np.zeros(lane.size)
+            if on_terrain.any():
+                t = np.flatnonzero(on_terrain)
+                self.terrains.ensure(float(np.max(x[t])) + 20.0)
+                G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t])
+            stumble = ~np.isfinite(G) & (pfault < 0)
+            ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
+            code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
+            if stumble.any():          # above the ground under the foot at the apex: a step's face
+                t = np.flatnonzero(stumble)
+                under = self.terrains.height(rl[t], amp[lane][t], x[t] + np.sin(gamma[t]))
+                code[t[Y[t] - np.cos(gamma[t]) > under]] = FAULT_STEP_FACE
+            nxt = {}
+            idx = np.flatnonzero(ok_in)
+            if idx.size:
+                b = ground_stride(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx], G[idx])
+                code[idx] = np.where(b.outcome == Outcome.OK, -1, b.outcome)
+                nxt = dict(v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x, glo=b.liftoff_angle)
+            code[~ok_in & (code < 0)] = int(Outcome.STUMBLE)
+            alive = code < 0
+            if trace is not None:
+                full = {key: np.full(lane.size, np.nan) for key in ("v", "Y", "x")}
+                for key in full:
+                    if idx.size:
+                        full[key][idx] = nxt[key]
+                trace(dict(stride=k, lane=lane, run=rl, x=x, Y=Y, v=v, gamma=gamma, thrust=u, ground=G,
+                           code=code, pushed=pushed, next_v=full["v"], next_Y=full["Y"], next_x=full["x"]))
+            dead = lane[~alive]
+            fault[dead] = code[~alive]
+            # survivors: the new apex
+            keep = np.flatnonzero(alive)
+            pos = np.searchsorted(idx, keep)
+            new = {"lane": lane[keep], "G": G[keep]}
+            for key in ("v", "Y", "x", "glo"):
+                new[key] = nxt[key][pos] if keep.size else np.empty(0)
+            st = new
+            lk = st["lane"]
+            done[lk] += 1
+            sq[lk] += (st["v"] - self.v_ref) ** 2
+            energy[lk] = st["Y"] + 0.5 * st["v"] ** 2
+            if progress:
+                progress(k + 1, s.strides, lk.size, lanes)
+        return self._rows(cfg, done, fault, sq, energy, E0)
+
+    def _policies(self, lane, pol, known, amp, rl, st, ov, oY):
+        """Touchdown angle, thrust and policy fault (-1: none) of every live lane."""
+        n = lane.size
+        gamma = np.full(n, self.gamma0)
+        u = np.zeros(n)
+        pfault = np.full(n, -1, dtype=np.int64)
+        P = {p: pol == i for i, p in enumerate(POLICIES)}
+        m = P["mirror"]
+        gamma[m] = -st["glo"][m]
+        m = P["raibert"]
+        gamma[m] = self.gamma0 + self.settings.raibert_gain * (ov[m] - self.v_ref)
+        for name in ("table", "table_thrust"):
+            for kn in (False, True):
+                sel = np.flatnonzero(P[name] & (known == kn))
+                if sel.size == 0:
+                    continue
+                if kn:
+                    g, uu, f = self._known(name, sel, amp, rl, st, ov, oY)
+                else:
+                    g, uu, f = self._blind(name, sel, st, ov, oY)
+                gamma[sel], u[sel], pfault[sel] = g, uu, f
+        return gamma, u, pfault
+
+    def _plan(self, name, v, y, yt):
+        """(angle, thrust, fault) of a table policy from (v, y) above the stride's ground
+        (as the policy believes it) and the target height yt above it (table_thrust)."""
+        T = self.tables
+        inside = T.inside(v, y)
+        vq, yq = np.where(inside, v, self.v_ref), np.where(inside, y, self.y_ref)
+        if name == "table":
+            g, u = T.angle(vq, yq), np.zeros(v.size)
+        else:
+            g, u = T.angle_thrust(vq, yq, yt)
+            none = ~np.isfinite(g)
+            if none.any():               # no angle reaches the target: the speed angle, the height thrust
+                j = np.flatnonzero(none)
+                g[j] = T.angle(vq[j], yq[j])
+                ok = np.isfinite(g[j])
+                j = j[ok]
+                if j.size:
+                    u[j] = T.height_thrust(vq[j], yq[j], np.clip(yt[j], T.hg[0], T.hg[-1]), g[j])
+        f = np.where(~inside, FAULT_OUTSIDE_TABLE, np.where(np.isfinite(g), -1, FAULT_NO_ANGLE))
+        return np.where(f < 0, g, self.gamma0), np.where(f < 0, u, 0.0), f
+
+    def _blind(self, name, sel, st, ov, oY):
+        Gb = st["G"][sel]                                 # the ground of the last stance
+        return self._plan(name, ov[sel], oY[sel] - Gb, np.full(sel.size, self.y_ref))
+
+    def _known(self, name, sel, amp, rl, st, ov, oY):
+        """Known terrain: plan for each candidate block near the landing and place the foot
+        on the one whose plan, with the smallest angle offset, lands on its top at least
+        FOOT_MARGIN from its edges; where none does, the plan for the nominal block."""
+        T = self.terrains
+        a, r, x = amp[sel], rl[sel], st["x"][sel]
+        v, Y = ov[sel], oY[sel]
+        n = sel.size
+        yt0 = np.full(n, self.y_ref)
+        g_out, u_out, f_out = self._plan(name, v, Y, yt0)          # flat ground: plan on it
+        m = np.flatnonzero(a > 0)
+        if m.size == 0:
+            return g_out, u_out, f_out
+        a, r, x, v, Y = a[m], r[m], x[m], v[m], Y[m]
+        Yt = self.y_ref + T.max_ahead(r, a, x, LOOKAHEAD) if name == "table_thrust" else yt0[m]
+        # the blocks around the landing of the start's angle on the ground under the foot
+        g0 = self.gamma0
+        G0 = T.height(r, a, x + math.sin(g0))
+        k_nom = T.block(x + math.sin(g0) + v * np.sqrt(2.0 * np.maximum(Y - math.cos(g0) - G0, 0.0)))
+        span = np.asarray(_BLOCK_SPAN)
+        nb, no = span.size, _OFFSETS.size
+        kb = k_nom[:, None] + span[None, :]                                    # (m, nb)
+        Gb = T.level(r[:, None], a[:, None], kb)
+        rep = lambda q: np.repeat(q, nb)                                       # noqa: E731
+        g, u, f = (q.reshape(-1, nb) for q in self._plan(name, rep(v), rep(Y) - Gb.ravel(),
+                                                          rep(Yt) - Gb.ravel()))
+        gc = np.clip(g[:, :, None] + _OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)   # (m, nb, no)
+        full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()   # noqa: E731
+        Gl, xl = touchdown_blocks(T, full(r), full(a), full(x), full(Y), full(v), gc.ravel())
+        Gl, xl = Gl.reshape(gc.shape), xl.reshape(gc.shape)
+        kk = np.broadcast_to(kb[:, :, None], gc.shape)
+        with np.errstate(invalid="ignore"):
+            on = np.isfinite(Gl) & (T.block(np.where(np.isfinite(xl), xl, -1.0)) == kk)
+            margin = np.minimum(xl - kk * T.L, (kk + 1) * T.L - xl)
+            good = (f < 0)[:, :, None] & on & (margin > 0)
+        # clear of the edges by FOOT_MARGIN first (smallest offset, then largest margin), then
+        # the landings closer to an edge (largest margin)
+        tight = np.where(margin >= FOOT_MARGIN, 0.0, 1.0 + FOOT_MARGIN - margin)
+        score = np.where(good, tight + np.abs(_OFFSETS)[None, None, :] - 1e-6 * np.minimum(margin, 1.0), np.inf)
+        flat_score = score.reshape(m.size, -1)
+        best = np.argmin(flat_score, axis=1)
+        found = np.isfinite(flat_score[np.arange(m.size), best])
+        bi, oi = np.divmod(best, no)
+        rows = np.arange(m.size)
+        nominal = int(np.flatnonzero(span == 0)[0])
+        gam = np.where(found, gc[rows, bi, oi], g[:, nominal])
+        uu = np.where(found, u[rows, bi], u[:, nominal])
+        ff = np.where(found, -1, f[:, nominal])
+        if name == "table_thrust":                    # the thrust at the angle actually chosen
+            Gs = Gb[rows, bi]
+            redo = found & (oi != 0)
+            if redo.any():
+                j = np.flatnonzero(redo)
+                uu[j] = self.tables.height_thrust(v[j], Y[j] - Gs[j], np.clip(Yt[j] - Gs[j], self.tables.hg[0],
+                                                                             self.tables.hg[-1]), gam[j])
+        g_out[m], u_out[m], f_out[m] = np.where(ff < 0, gam, self.gamma0), np.where(ff < 0, uu, 0.0), ff
+        return g_out, u_out, f_out
+
+    def _rows(self, cfg, done, fault, sq, energy, E0) -> list[Row]:
+        s = self.settings
+        r = s.robot
+        ej = r.mass * r.gravity * r.leg_length
+        rows = []
+        for c, (sweep, p, kn, a, pu, nz) in enumerate(self.configs):
+            sel = cfg == c
+            d, f = done[sel], fault[sel]
+            total = int(d.sum())
+            faults = {}
+            for code in np.unique(f[f >= 0]):
+                faults[FAULT_LABELS[int(code)]] = int(np.count_nonzero(f == code))
+            rows.append(Row(sweep=sweep, policy=p, terrain_known=bool(kn), amplitude=a, push=pu, noise=nz,
+                            runs=s.runs, strides=s.strides, survival=float(np.mean(f < 0)),
+                            median_strides=float(np.median(d)),
+                            speed_error=float(math.sqrt(sq[sel].sum() / total) * self.vs) if total else math.nan,
+                            energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
+                            faults=faults))
+        return rows
+
+
+def run_study(settings: StudySettings, table: LookupTable, progress=None) -> list[Row]:
+    return Study(settings, table).run(progress)
+
+
+# --- several processes ------------------------------------------------------------------
+
+def _worker(settings, table, configs, queue, index):
+    try:
+        def progress(k, total, alive, lanes):
+            queue.put(("progress", index, k, alive))
+        rows = Study(settings, table, configs).run(progress)
+        queue.put(("done", index, rows))
+    except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
+        queue.put(("error", index, f"{type(exc).__name__}: {exc}"))
+
+
+def run_parallel(settings: StudySettings, table: LookupTable, jobs: int = 1, progress=None) -> list[Row]:
+    """The study with its configurations dealt over ``jobs`` processes (fork).  The
+    results do not depend on jobs: every random number is drawn from (seed, run, stride).
+    progress(done, total, alive): strides done summed over the processes."""
+    configs = settings.configs()
+    jobs = max(1, min(int(jobs), len(configs)))
+    if jobs == 1:
+        def one(k, total, alive, lanes):
+            if progress:
+                progress(k, total, alive)
+        return Study(settings, table, configs).run(one)
+    import multiprocessing as mp
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    parts = [configs[j::jobs] for j in range(jobs)]
+    procs = [ctx.Process(target=_worker, args=(settings, table, part, queue, j), daemon=True)
+             for j, part in enumerate(parts)]
+    for p in procs:
+        p.start()
+    done = [0] * jobs
+    alive = [len(part) * settings.runs for part in parts]
+    results = [None] * jobs
+    try:
+        while any(r is None for r in results):
+            try:
+                kind, j, *payload = queue.get(timeout=5.0)
+            except Exception:  # noqa: BLE001 - queue.Empty: is every process still there?
+                dead = [j for j, p in enumerate(procs) if not p.is_alive() and results[j] is None]
+                if dead:
+                    raise RuntimeError(f"study process {dead[0]} ended without a result "
+                                       f"(exit code {procs[dead[0]].exitcode})") from None
+                continue
+            if kind == "error":
+                raise RuntimeError(f"study process {j}: {payload[0]}")
+            if kind == "done":
+                results[j] = payload[0]
+                done[j] = settings.strides
+                alive[j] = 0
+            else:
+                done[j], alive[j] = payload
+            if progress:
+                progress(sum(done), jobs * settings.strides, sum(alive))
+    finally:
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+            p.join()
+    order = {c: i for i, c in enumerate(configs)}
+    rows = [r for part in results for r in part]
+    return sorted(rows, key=lambda r: order[(r.sweep, r.policy, r.terrain_known, r.amplitude, r.push, r.noise)])
+
+
+# --- outputs ------------------------------------------------------------------------------
+
+CSV_COLUMNS = ("sweep", "policy", "terrain_known", "amplitude", "push", "noise", "runs", "strides", "survival",
+               "median_strides", "speed_error", "energy_drift", "faults")
+_SWEEP_TITLE = {"terrain": "terrain amplitude", "push": "push", "noise": "noise level"}
+
+
+def disturbance(row: Row) -> float:
+    return {"terrain": row.amplitude, "push": row.push, "noise": row.noise}[row.sweep]
+
+
+def _disturbance_text(row: Row) -> str:
+    if row.sweep == "terrain":
+        return f"+-{100 * row.amplitude:g} % l0"
+    if row.sweep == "push":
+        return f"{row.push:g} m/s"
+    return f"x{row.noise:g}"
+
+
+def _variant(row: Row) -> str:
+    if row.policy in ("table", "table_thrust"):
+        return f"{row.policy} ({'known' if row.terrain_known else 'blind'})"
+    return row.policy
+
+
+def format_table(rows: list[Row]) -> str:
+    """The per-configuration table: survival, median strides to the first fault, speed
+    error (m/s RMS over the surviving strides), energy drift (J RMS), first faults."""
+    head = (f"{'sweep':<8} {'disturbance':>12}  {'policy':<22} {'survival':>8} {'median':>7} "
+            f"{'speed err':>9} {'E drift':>8}  first faults")
+    units = f"{'':<8} {'':>12}  {'':<22} {'':>8} {'strides':>7} {'m/s RMS':>9} {'J RMS':>8}"
+    out = [head, units, "-" * len(head)]
+    last = None
+    for r in rows:
+        if last is not None and (r.sweep, disturbance(r)) != last:
+            out.append("")
+        last = (r.sweep, disturbance(r))
+        faults = ", ".join(f"{k} {v}" for k, v in sorted(r.faults.items(), key=lambda kv: -kv[1])) or "-"
+        err = f"{r.speed_error:9.3f}" if math.isfinite(r.speed_error) else f"{'-':>9}"
+        out.append(f"{r.sweep:<8} {_disturbance_text(r):>12}  {_variant(r):<22} {100 * r.survival:7.1f}% "
+                   f"{r.median_strides:7.0f} {err} {r.energy_drift:8.3f}  {faults}")
+    return "\n".join(out)
+
+
+def settings_dict(settings: StudySettings) -> dict:
+    s = settings
+    return {"robot": s.robot.to_dict(), "relative_stiffness": s.robot.R, "start_speed": s.speed,
+            "start_height": s.height, "runs": s.runs, "strides": s.strides,
+            "amplitudes": list(s.amplitudes), "pushes": list(s.pushes), "noise": list(s.noise),
+            "block_length": s.block_length, "seed": s.seed, "raibert_gain": s.raibert_gain,
+            "raibert_gain_deg_per_mps": math.degrees(s.raibert_gain) / s.robot.velocity_scale,
+            "push_rate": PUSH_RATE,
+            "noise_unit": {"speed_mps": NOISE_UNIT[0], "height_m": NOISE_UNIT[1],
+                           "angle_deg": math.degrees(NOISE_UNIT[2])},
+            "foot_margin": FOOT_MARGIN, "lookahead": LOOKAHEAD,
+            "units": "amplitude and block_length in l0, push in m/s, noise in levels of noise_unit, "
+                     "speed_error m/s RMS, energy_drift J RMS"}
+
+
+def write_csv(rows: list[Row], path: Path) -> Path:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            d = asdict(r)
+            d["faults"] = ";".join(f"{k}={v}" for k, v in sorted(r.faults.items()))
+            w.writerow([d[c] for c in CSV_COLUMNS])
+    return path
+
+
+def study_json(settings: StudySettings, rows: list[Row], seconds: float | None = None) -> dict:
+    out = {"settings": settings_dict(settings), "results": [r.json_row() for r in rows]}
+    if seconds is not None:
+        out["seconds"] = round(seconds, 2)
+    return out
+
+
+_COLOURS = {"fixed": "tab:gray", "mirror": "tab:purple", "raibert": "tab:orange", "table": "tab:blue",
+            "table_thrust": "tab:red"}
+
+
+def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int = 110) -> Path:
+    """Survival (top) and median strides to the first fault (bottom) against each
+    disturbance's size, one curve per policy and terrain knowledge."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    sweeps = [sw for sw in ("terrain", "push", "noise") if any(r.sweep == sw for r in rows)]
+    fig = Figure(figsize=(4.6 * len(sweeps) + 1.2, 7.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, len(sweeps), squeeze=False, sharex="col")
+    r0 = settings.robot
+    unit = NOISE_UNIT
+    xlabels = {"terrain": "random-block amplitude (% of leg length $l_0$)",
+               "push": "push size (m/s, 1 in 10 strides, random direction)",
+               "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, {math.degrees(unit[2]):g} deg s.d.)"}
+    for c, sw in enumerate(sweeps):
+        top, bottom = axes[0, c], axes[1, c]
+        sel = [r for r in rows if r.sweep == sw]
+        zero = [r for r in rows if r.sweep == "terrain" and r.amplitude == 0.0] if sw != "terrain" else []
+        for p, kn in settings.variants:
+            if sw != "terrain" and p in ("table", "table_thrust") and not kn:
+                continue                       # flat ground: known and blind are the same runs
+            pts = [r for r in sel if r.policy == p and r.terrain_known == kn]
+            pts += [r for r in zero if r.policy == p and r.terrain_known == kn]
+            if not pts:
+                continue
+            pts.sort(key=disturbance)
+            xs = np.array([disturbance(r) for r in pts]) * (100.0 if sw == "terrain" else 1.0)
+            label = p if p not in ("table", "table_thrust") else (
+                f"{p}, terrain {'known' if kn else 'blind'}" if sw == "terrain" else p)
+            style = dict(color=_COLOURS[p], ls="-" if (kn or p not in ("table", "table_thrust")) else "--",
+                         marker="o" if kn else "s", ms=4, lw=2.2 if p == "table_thrust" and kn else 1.4)
+            top.plot(xs, [100 * r.survival for r in pts], label=label, **style)
+            bottom.plot(xs, [max(r.median_strides, 0.8) for r in pts], **style)
+        top.set_ylim(-3, 103)
+        top.set_ylabel(f"runs without a fault in {settings.strides} strides (%)")
+        bottom.set_yscale("log")
+        bottom.set_ylim(0.8, settings.strides * 1.6)
+        bottom.set_ylabel("median strides to the first fault")
+        bottom.set_xlabel(xlabels[sw])
+        top.set_title(f"{_SWEEP_TITLE[sw]}" + (f" (blocks {settings.block_length:g} $l_0$ long)" if sw == "terrain" else
+                                                " (flat ground)"))
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+        if sw == "terrain":
+            l0 = r0.leg_length
+            for ax in (top, bottom):
+                ax.axvline(10, color="tab:red", lw=0.8, ls=":")
+                ax.axvline(30, color="k", lw=0.8, ls=":")
+            top.text(9.5, 6, "goal: table_thrust\n(known) >= 99 %\nat +-10 % $l_0$", fontsize=7.5,
+                     color="tab:red", va="bottom", ha="right")
+            top.text(29.4, 8, f"Wu & Geyer 2013 (blind):\nground changes up to\n30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)",
+                     fontsize=7.5, ha="right", va="bottom")
+            top.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.6), framealpha=0.9)
+        else:
+            top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+    fig.suptitle(f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} strides per point "
+                 f"from ({settings.speed:g} m/s, {settings.height:g} m); R = {r0.R:.1f}, CoF {r0.cof:g}, "
+                 f"|thrust| <= {r0.max_thrust:g} $l_0$", fontsize=10)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def write_outputs(settings: StudySettings, rows: list[Row], out_dir, seconds: float | None = None) -> list[Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [plot_survival(settings, rows, out / "robustness.png"), write_csv(rows, out / "robustness.csv")]
+    with open(out / "robustness.json", "w") as fh:
+        json.dump(study_json(settings, rows, seconds), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    paths.append(out / "robustness.json")
+    return paths
