@@ -103,12 +103,15 @@ assert sorted(ROWS) == sorted(f.name for f in fields(StrideBatch) if f.name != "
 
 
 def _flat_broadcast(values):
-    """The broadcast shape of values and each as a flat, C-contiguous float array of that size."""
+    """The broadcast shape of values and each as a flat, C-contiguous, writable float array
+    of that size (the stance kernel is compiled for these only: a read-only array would
+    make numba compile it again)."""
     arrays = [np.asarray(a, dtype=float) for a in values]
     shape = np.broadcast(*arrays).shape
     n = math.prod(shape)
-    return shape, [a.ravel() if a.shape == shape else np.full(n, a.flat[0]) if a.size == 1
-                   else np.broadcast_to(a, shape).ravel() for a in arrays]
+    flat = [a.ravel() if a.shape == shape else np.full(n, a.flat[0]) if a.size == 1
+            else np.broadcast_to(a, shape).ravel() for a in arrays]
+    return shape, [a if a.flags.writeable else a.copy() for a in flat]
 
 
 def _validate(speed, height, angle, R, cof, thrust):
