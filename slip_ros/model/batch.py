@@ -20,6 +20,7 @@ to stance_jit.py where that is writable, else in numba's user cache directory
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 
@@ -29,7 +30,6 @@ from .dynamics import apex_after_liftoff, leg_rate, touchdown_state
 from .fixed_step import EVENT_MAX_ITER
 from .outcome import Outcome, UnresolvedStride
 from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
-from .stance_jit import ERR_CAP, ERR_EVENT, ERR_STEP, ROW, ROWS, run_stances
 from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
@@ -41,12 +41,6 @@ DEFAULT_STEP = 0.25
 #: energy <= 5000) a stance of the largest R at the time limit takes about 8e4 steps and
 #: a stride that ends takes well under 1e3.  Reaching the cap raises UnresolvedStride.
 MAX_STANCE_STEPS = 200_000
-
-_TD = slice(ROW["td_x"], ROW["td_vy"] + 1)                  # rows td_x, td_y, td_vx, td_vy
-_LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)                  # rows lo_x, lo_y, lo_vx, lo_vy
-_FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)          # rows fail_time, fail_x, fail_y
-assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy") and ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
-assert ROWS[_FAIL] == ("fail_time", "fail_x", "fail_y")
 
 
 @dataclass
@@ -99,7 +93,14 @@ class StrideBatch:
         return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}
 
 
-assert sorted(ROWS) == sorted(f.name for f in fields(StrideBatch) if f.name != "outcome")
+#: the result block's rows: StrideBatch's fields but outcome, in their order
+ROWS = tuple(f.name for f in fields(StrideBatch) if f.name != "outcome")
+ROW = {name: i for i, name in enumerate(ROWS)}
+_TD = slice(ROW["td_x"], ROW["td_vy"] + 1)                  # rows td_x, td_y, td_vx, td_vy
+_LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)                  # rows lo_x, lo_y, lo_vx, lo_vy
+_FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)          # rows fail_time, fail_x, fail_y
+assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy") and ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
+assert ROWS[_FAIL] == ("fail_time", "fail_x", "fail_y")
 
 
 def _flat_broadcast(values):
@@ -195,23 +196,33 @@ def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = 
 def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
     """The stances of strides ``cols`` (touchdown states s relative to the foot), written
     into the field rows ``res`` and ``outcome``; a numerical failure raises UnresolvedStride."""
+    jit, rows = _stance_kernel()
     err = np.zeros(cols.size, dtype=np.int8)
     info = np.zeros((cols.size, 6))
     t_limit = float(_stride.STANCE_TIME_LIMIT)
-    run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit, int(MAX_STANCE_STEPS),
-                res, outcome, err, info)
+    jit.run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit, int(MAX_STANCE_STEPS),
+                    res, rows, outcome, err, info)
     if not err.any():
         return
-    for code in (ERR_STEP, ERR_EVENT, ERR_CAP):
+    for code in (jit.ERR_STEP, jit.ERR_EVENT, jit.ERR_CAP):
         bad = np.flatnonzero(err == code)
         if not bad.size:
             continue
         k = int(bad[0])
-        if code == ERR_STEP:
+        if code == jit.ERR_STEP:
             raise UnresolvedStride(f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} (state "
                                    f"{info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot advance the integration")
-        if code == ERR_EVENT:
+        if code == jit.ERR_EVENT:
             raise UnresolvedStride(f"event location did not converge in {EVENT_MAX_ITER} iterations for "
                                    f"{bad.size} of {cols.size} strides")
         raise UnresolvedStride(f"stance integration of {bad.size} strides did not end within "
                                f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of {t_limit:g})")
+
+
+@functools.cache
+def _stance_kernel():
+    """The stance kernel's module and the rows of its FIELDS in the result block.  Imported
+    on the first stance of a process: numba (about 0.3 s to import) is loaded only where
+    a stance is integrated."""
+    from . import stance_jit
+    return stance_jit, np.array([ROW[name] for name in stance_jit.FIELDS], dtype=np.int64)

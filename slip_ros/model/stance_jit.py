@@ -18,7 +18,7 @@ the stance time limit:
   leg-angle extrema (L = 0: |px|/py there) and the leg turns (dl/dt = 0: l there; not
   again the turn located as the thrust switch).
 
-The results go straight into the batch map's field rows (``ROWS``) at the stride's
+The results go straight into the batch map's result rows (``FIELDS``) at the stride's
 column; FALL and NO_LIFTOFF into its outcome.  Numerical failures are reported per
 stride in ``err`` (ERR_*) with the values the message needs in ``errinfo``; the caller
 raises UnresolvedStride.  Compiled once and cached on disk (in __pycache__ next to this
@@ -35,19 +35,16 @@ from numba import njit
 from .fixed_step import EVENT_GTOL, EVENT_MAX_ITER, EVENT_TOL, TABLEAU_A, TABLEAU_B
 from .outcome import Outcome
 
-__all__ = ["ROWS", "ROW", "ERR_OK", "ERR_STEP", "ERR_EVENT", "ERR_CAP", "run_stances", "warm_up"]
+__all__ = ["FIELDS", "ERR_OK", "ERR_STEP", "ERR_EVENT", "ERR_CAP", "run_stances", "warm_up"]
 
-#: field rows of the batch map's result block, in this order (StrideBatch's fields but outcome)
-ROWS = ("t_touchdown", "stance_time", "t_rise", "foot_x", "td_x", "td_y", "td_vx", "td_vy",
-        "lo_x", "lo_y", "lo_vx", "lo_vy", "liftoff_angle", "apex_speed", "apex_height", "apex_x",
-        "friction_ratio", "min_normal_force", "max_compression", "thrust", "switch_time",
-        "switch_length", "energy_change", "fail_time", "fail_x", "fail_y")
-ROW = {name: i for i, name in enumerate(ROWS)}
-(_T_TD, _STANCE, _FOOT, _LO_X, _LO_Y, _LO_VX, _LO_VY, _LO_ANGLE, _FRIC, _MIN_N, _COMP,
- _SW_T, _SW_L, _DE, _FAIL_T, _FAIL_X, _FAIL_Y) = (
-    ROW[k] for k in ("t_touchdown", "stance_time", "foot_x", "lo_x", "lo_y", "lo_vx", "lo_vy",
-                     "liftoff_angle", "friction_ratio", "min_normal_force", "max_compression",
-                     "switch_time", "switch_length", "energy_change", "fail_time", "fail_x", "fail_y"))
+#: the result fields the kernel reads (t_touchdown, foot_x) and writes; run_stances gets
+#: their rows in the caller's result block as ``rows`` (rows[k]: FIELDS[k]), so that the
+#: block's layout is the caller's and never frozen into the compiled code
+FIELDS = ("t_touchdown", "foot_x", "stance_time", "lo_x", "lo_y", "lo_vx", "lo_vy", "liftoff_angle",
+          "friction_ratio", "min_normal_force", "max_compression", "switch_time", "switch_length",
+          "energy_change", "fail_time", "fail_x", "fail_y")
+(_T_TD, _FOOT, _STANCE, _LO_X, _LO_Y, _LO_VX, _LO_VY, _LO_ANGLE, _FRIC, _MIN_N, _COMP,
+ _SW_T, _SW_L, _DE, _FAIL_T, _FAIL_X, _FAIL_Y) = range(len(FIELDS))
 
 #: err codes: none; a step that cannot advance (errinfo: h, t, state); an event not
 #: located within EVENT_MAX_ITER iterations; MAX_STANCE_STEPS reached (errinfo[1]: t)
@@ -209,7 +206,7 @@ def _inside_stance(z, h, R, Rl, rest, at_touchdown, K):
 
 
 @njit(cache=True)
-def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, outcome, err, errinfo, K):
+def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo, K):
     """The stance of stride c (touchdown state s[:, c]); j: its slot in err/errinfo."""
     z = (s[0, c], s[1, c], s[2, c], s[3, c])
     rest = 1.0
@@ -336,53 +333,55 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, outcome, err, err
         return
 
     x, y, vx, vy = z
-    foot = res[_FOOT, c]
-    res[_FRIC, c] = _nmax(fric, gam_max)
-    res[_MIN_N, c] = min_n
-    res[_COMP, c] = _nmax(1.0 - min_l, comp_max)
-    res[_SW_T, c] = sw_t
-    res[_SW_L, c] = sw_l
+    foot = res[rows[_FOOT], c]
+    res[rows[_FRIC], c] = _nmax(fric, gam_max)
+    res[rows[_MIN_N], c] = min_n
+    res[rows[_COMP], c] = _nmax(1.0 - min_l, comp_max)
+    res[rows[_SW_T], c] = sw_t
+    res[rows[_SW_L], c] = sw_l
     if not lifted:                           # ground contact (located) or the time limit
         outcome[c] = _FALL if ending else _NO_LIFTOFF
-        res[_FAIL_T, c] = res[_T_TD, c] + t
-        res[_FAIL_X, c] = foot + x
-        res[_FAIL_Y, c] = y
+        res[rows[_FAIL_T], c] = res[rows[_T_TD], c] + t
+        res[rows[_FAIL_X], c] = foot + x
+        res[rows[_FAIL_Y], c] = y
         return
-    res[_STANCE, c] = t
-    res[_LO_X, c] = foot + x
-    res[_LO_Y, c] = y
-    res[_LO_VX, c] = vx
-    res[_LO_VY, c] = vy
-    res[_LO_ANGLE, c] = math.atan2(-x, y)
+    res[rows[_STANCE], c] = t
+    res[rows[_LO_X], c] = foot + x
+    res[rows[_LO_Y], c] = y
+    res[rows[_LO_VX], c] = vx
+    res[rows[_LO_VY], c] = vy
+    res[rows[_LO_ANGLE], c] = math.atan2(-x, y)
     if math.isfinite(sw_l):                  # thrust_energy_change, closed form
         m = 1.0 + u - sw_l
         if not m >= 0.0:
             m = 0.0 if m == m else m
-        res[_DE, c] = 0.5 * R * (m * m - (1.0 - sw_l) * (1.0 - sw_l))
+        res[rows[_DE], c] = 0.5 * R * (m * m - (1.0 - sw_l) * (1.0 - sw_l))
     else:
-        res[_DE, c] = 0.0
+        res[rows[_DE], c] = 0.0
     if math.isfinite(cone_t):                # where the friction cone was first left
-        res[_FAIL_T, c] = res[_T_TD, c] + cone_t
-        res[_FAIL_X, c] = foot + cone_x
-        res[_FAIL_Y, c] = cone_y
+        res[rows[_FAIL_T], c] = res[rows[_T_TD], c] + cone_t
+        res[rows[_FAIL_X], c] = foot + cone_x
+        res[rows[_FAIL_Y], c] = cone_y
 
 
 @njit(cache=True)
-def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, outcome, err, errinfo):
+def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo):
     """Integrate the stances of strides ``cols`` (int64) of a batch: touchdown states s
     (4, n) relative to the foot, R, mu (cof, inf: none) and u (thrust) of shape (n,).
-    Writes res (len(ROWS), n; t_touchdown and foot_x read from it) and outcome (n,) at
-    those columns, err (len(cols),) int8 and errinfo (len(cols), 6) per stride."""
+    Writes the result block res (rows[k]: FIELDS[k]; t_touchdown and foot_x read from it)
+    and outcome (n,) at those columns, err (len(cols),) int8 and errinfo (len(cols), 6)
+    per stride.  Arrays C-contiguous and writable, rows int64."""
     K = np.empty((_NS, 4))
     for j in range(cols.size):
         c = cols[j]
-        _stance(j, c, s, R[c], mu[c], u[c], hfrac, t_limit, max_steps, res, outcome, err, errinfo, K)
+        _stance(j, c, s, R[c], mu[c], u[c], hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo, K)
 
 
 def warm_up() -> None:
     """Compile (or load from the cache) and run once on a single stride."""
     s = np.array([[-0.1], [0.995], [1.0], [-0.7]])
     one = np.ones(1)
-    res = np.zeros((len(ROWS), 1))
+    res = np.zeros((len(FIELDS), 1))
     run_stances(np.zeros(1, dtype=np.int64), s, 84.1 * one, np.inf * one, 0.01 * one, 0.25, 20.0, 1000,
-                res, np.zeros(1, dtype=np.int8), np.zeros(1, dtype=np.int8), np.zeros((1, 6)))
+                res, np.arange(len(FIELDS)), np.zeros(1, dtype=np.int8), np.zeros(1, dtype=np.int8),
+                np.zeros((1, 6)))
