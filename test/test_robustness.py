@@ -86,10 +86,17 @@ def test_terrain_is_seeded_and_independent_of_how_far_it_was_drawn():
 
 # --- strides on raised ground: the scalar solve_ivp map shifted by the ground ----------------
 
-@pytest.mark.parametrize("policy", ["table_thrust", "mirror"])
-def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, policy):
-    s = _settings(runs=6, strides=8, amplitudes=(0.1,), variants=((policy, policy == "table_thrust"),))
+@pytest.mark.parametrize("policy, terrain", [("table_thrust", "blocks"), ("mirror", "blocks"),
+                                             ("table_thrust", "levels")])
+def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, policy, terrain):
+    s = _settings(runs=6, strides=8, amplitudes=(0.1,), variants=((policy, policy == "table_thrust"),),
+                  terrain=terrain)
     _, log = _traced(s, table)
+    if terrain == "levels":                  # stride k on the level 0.1 U[run, k]
+        terr = rb.BlockTerrains(6, 1.0, s.seed)
+        terr.ensure(20.0)
+        for d in log:
+            np.testing.assert_array_equal(d["ground"], 0.1 * terr.U[d["run"], d["stride"]])
     compared = thrusts = 0
     for d in log[:6]:
         for i in range(min(3, d["lane"].size)):

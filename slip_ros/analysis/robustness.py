@@ -20,7 +20,9 @@ Disturbances (swept one at a time, the others off):
   apex is.  The ground at x is ``A * U[run, floor(x / L)]`` with U ~ uniform(-1, 1) drawn
   once from the seed (common random numbers: every policy and amplitude sees the same
   pattern).  Where the foot lands is :func:`touchdown_blocks` (the same rule as
-  ``model.terrain.touchdown_ground``: the foot meeting a step's face is a stumble);
+  ``model.terrain.touchdown_ground``: the foot meeting a step's face is a stumble).
+  ``terrain="levels"`` instead gives stride n the flat ground A * U[run, n] (the ground
+  changes between strides, never in the foot's way: the setting of Wu & Geyer 2013);
 * pushes: after the apex at which the policy chose its touchdown angle (and thrust), with
   probability PUSH_RATE per stride, a velocity change of the given size in a uniformly
   random direction of the sagittal plane.  The stride is then taken from the apex of the
@@ -59,8 +61,14 @@ Terrain knowledge (table policies only; the others use no height):
   the planned angle.  ``table_thrust`` sets its target apex y_ref above the highest ground
   within LOOKAHEAD ahead of the apex (so the next foot has the clearance of the start apex
   over any block it may meet);
-* blind: it uses the apex height above the ground of its last stance (and the start's
-  datum at first); ``table_thrust`` aims y_ref above that ground.
+  On the levels terrain there are no faces to avoid: it plans on the stride's level, and
+  table_thrust aims above the highest of the next LEVELS_AHEAD levels;
+* blind: it uses the apex height above the ground of its last stance (the start's
+  ground at first); ``table_thrust`` aims at the start apex height over the start's
+  ground (it knows the height of the ground it stood on from its own stance), i.e. it
+  holds the start's energy.  (Aiming y_ref above the last stance's ground instead
+  passes every ground change into the energy: measured, it fails from 15 % l0 on the
+  levels terrain where this survives 20 %.)
 
 Model limits: the terrain is checked only for the descending foot (touchdown) -- the body
 and the swinging leg after liftoff pass through higher blocks; the stance runs on the
@@ -88,7 +96,7 @@ __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "Blo
            "plot_survival", "format_table", "study_json", "settings_dict", "write_csv", "disturbance",
            "NOISE_UNIT", "PUSH_RATE", "RAIBERT_GAIN", "FOOT_MARGIN", "LOOKAHEAD", "DEFAULT_AMPLITUDES",
            "DEFAULT_PUSHES", "DEFAULT_NOISE", "DEFAULT_BLOCK_LENGTH", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
-           "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS"]
+           "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS", "TERRAINS", "LEVELS_AHEAD"]
 
 POLICIES = ("fixed", "mirror", "raibert", "table", "table_thrust")
 #: (policy, terrain known): the policies without a height input have only the blind form
@@ -116,6 +124,11 @@ _OFFSETS = np.radians(np.array([0.0, -0.25, 0.25, -0.5, 0.5, -1.0, 1.0, -1.5, 1.
                                 -3.0, 3.0, -4.0, 4.0, -5.0, 5.0, -6.5, 6.5, -8.0, 8.0]))
 #: candidate blocks of the foot placement: the block under the nominal landing and its neighbours
 _BLOCK_SPAN = (-1, 0, 1, 2)
+#: terrain kinds: random blocks along x (step faces in the foot's way), or a new random level
+#: per stride (no faces: the ground changes between strides, as in Wu & Geyer 2013)
+TERRAINS = ("blocks", "levels")
+#: levels terrain, table_thrust known: target apex above the highest of this many next levels
+LEVELS_AHEAD = 3
 #: fault codes beyond the stride outcomes
 FAULT_OUTSIDE_TABLE = 100
 FAULT_NO_ANGLE = 101
@@ -382,6 +395,7 @@ class StudySettings:
     pushes: tuple = DEFAULT_PUSHES           # m/s
     noise: tuple = DEFAULT_NOISE             # levels of NOISE_UNIT
     block_length: float = DEFAULT_BLOCK_LENGTH
+    terrain: str = "blocks"                  # "blocks" or "levels" (TERRAINS)
     seed: int = 0
     raibert_gain: float = RAIBERT_GAIN
     variants: tuple = VARIANTS
@@ -451,8 +465,13 @@ class Study:
         if not self.tables.inside(self.v_ref, self.y_ref):
             raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the lookup table's grid")
         self.configs = s.configs() if configs is None else configs
-        self.terrains = BlockTerrains(s.runs, s.block_length, s.seed)
-        self.terrains.ensure(10.0)
+        if s.terrain not in TERRAINS:
+            raise ValueError(f"terrain {s.terrain!r} is not one of {', '.join(TERRAINS)}")
+        self.levels = s.terrain == "levels"
+        # levels: "block" k is the level of stride k (block length 1 in stride units)
+        self.terrains = BlockTerrains(s.runs, 1.0 if self.levels else s.block_length, s.seed)
+        self.terrains.ensure(s.strides + LEVELS_AHEAD + 2 if self.levels else 10.0)
+        self._stride = 0
 
     # per-stride random numbers: the same for every configuration (common random numbers)
     def _draws(self, stride: int):
@@ -487,6 +506,7 @@ class Study:
             if lane.size == 0:
                 break
             z, w = self._draws(k)
+            self._stride = k
             rl = run[lane]
             nz = noise[lane][:, None] * sig[None, :] * z[rl]
             ov, oY = st["v"] + nz[:, 0], st["Y"] + nz[:, 1]
@@ -503,14 +523,18 @@ class Study:
                 x = np.where(pushed, x + v * dvz, x)
             on_terrain = amp[lane] > 0
             G = np.zeros(lane.size)
-            if on_terrain.any():
+            if on_terrain.any() and self.levels:      # a level per stride: the flat stride on it
+                t = np.flatnonzero(on_terrain)
+                G[t] = self.terrains.level(rl[t], amp[lane][t], np.full(t.size, k))
+                G[t[Y[t] - G[t] <= np.cos(gamma[t])]] = np.nan      # too low for the leg: a stumble
+            elif on_terrain.any():
                 t = np.flatnonzero(on_terrain)
                 self.terrains.ensure(float(np.max(x[t])) + 20.0)
                 G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t])
             stumble = ~np.isfinite(G) & (pfault < 0)
             ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
             code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
-            if stumble.any():          # above the ground under the foot at the apex: a step's face
+            if stumble.any() and not self.levels:    # above the ground under the foot at the apex: a step's face
                 t = np.flatnonzero(stumble)
                 under = self.terrains.height(rl[t], amp[lane][t], x[t] + np.sin(gamma[t]))
                 code[t[Y[t] - np.cos(gamma[t]) > under]] = FAULT_STEP_FACE
@@ -592,7 +616,9 @@ class Study:
 
     def _blind(self, name, sel, st, ov, oY):
         Gb = st["G"][sel]                                 # the ground of the last stance
-        return self._plan(name, ov[sel], oY[sel] - Gb, np.full(sel.size, self.y_ref))
+        # table_thrust: the start's apex over the start's ground (the hopper knows the height of
+        # the ground it stood on from its own stance), i.e. it holds the start's energy
+        return self._plan(name, ov[sel], oY[sel] - Gb, self.y_ref - Gb)
 
     def _known(self, name, sel, amp, rl, st, ov, oY):
         """Known terrain: plan for each candidate block near the landing and place the foot
@@ -608,6 +634,16 @@ class Study:
         if m.size == 0:
             return g_out, u_out, f_out
         a, r, x, v, Y = a[m], r[m], x[m], v[m], Y[m]
+        if self.levels:              # this stride's level; table_thrust: above the next ones too
+            k = np.full(m.size, self._stride)
+            G = T.level(r, a, k)
+            if name == "table_thrust":
+                ahead = np.max([T.level(r, a, k + j) for j in range(LEVELS_AHEAD)], axis=0)
+                g, u, f = self._plan(name, v, Y - G, self.y_ref + ahead - G)
+            else:
+                g, u, f = self._plan(name, v, Y - G, yt0[m])
+            g_out[m], u_out[m], f_out[m] = g, u, f
+            return g_out, u_out, f_out
         Yt = self.y_ref + T.max_ahead(r, a, x, LOOKAHEAD) if name == "table_thrust" else yt0[m]
         # the blocks around the landing of the start's angle on the ground under the foot
         g0 = self.gamma0
@@ -790,7 +826,7 @@ def settings_dict(settings: StudySettings) -> dict:
     return {"robot": s.robot.to_dict(), "relative_stiffness": s.robot.R, "start_speed": s.speed,
             "start_height": s.height, "runs": s.runs, "strides": s.strides,
             "amplitudes": list(s.amplitudes), "pushes": list(s.pushes), "noise": list(s.noise),
-            "block_length": s.block_length, "seed": s.seed, "raibert_gain": s.raibert_gain,
+            "terrain": s.terrain, "block_length": s.block_length, "seed": s.seed, "raibert_gain": s.raibert_gain,
             "raibert_gain_deg_per_mps": math.degrees(s.raibert_gain) / s.robot.velocity_scale,
             "push_rate": PUSH_RATE,
             "noise_unit": {"speed_mps": NOISE_UNIT[0], "height_m": NOISE_UNIT[1],
@@ -861,8 +897,9 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
         bottom.set_ylim(0.8, settings.strides * 1.6)
         bottom.set_ylabel("median strides to the first fault")
         bottom.set_xlabel(xlabels[sw])
-        top.set_title(f"{_SWEEP_TITLE[sw]}" + (f" (blocks {settings.block_length:g} $l_0$ long)" if sw == "terrain" else
-                                                " (flat ground)"))
+        where = (f" (blocks {settings.block_length:g} $l_0$ long)" if settings.terrain == "blocks"
+                 else " (a new level every stride, no step faces)")
+        top.set_title(_SWEEP_TITLE[sw] + (where if sw == "terrain" else " (flat ground)"))
         for ax in (top, bottom):
             ax.grid(alpha=0.3)
         if sw == "terrain":

@@ -63,7 +63,7 @@ def parse_list(name: str, text: str, low: float, high: float, what: str, allow_l
 
 def main(argv=None, prog="slip-ros robustness") -> int:
     from ..analysis.robustness import (DEFAULT_AMPLITUDES, DEFAULT_BLOCK_LENGTH, DEFAULT_NOISE, DEFAULT_PUSHES,
-                                       NOISE_UNIT, PUSH_RATE, RAIBERT_GAIN)
+                                       NOISE_UNIT, PUSH_RATE, RAIBERT_GAIN, TERRAINS)
     cpus = _cpus()
     p = parser(prog, "Monte Carlo robustness study on the batch stride map: N runs x S strides per policy "
                      "(fixed, mirror, raibert, table, table_thrust; the table ones with terrain known and "
@@ -78,6 +78,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     p.add_argument("--block-length", type=float, default=DEFAULT_BLOCK_LENGTH,
                    help=f"length of the terrain blocks, fraction of l0, {BLOCK_LENGTHS[0]:g} to {BLOCK_LENGTHS[1]:g} "
                         "(0.5: shorter than a stride, ~1.1 l0, so every touchdown meets a new height)")
+    p.add_argument("--terrain", choices=TERRAINS, default="blocks",
+                   help="blocks: random blocks along x, a foot meeting a step's face stumbles; levels: a new "
+                        "random flat level every stride, no faces (the ground changes of Wu & Geyer 2013)")
     p.add_argument("--pushes", default=",".join(f"{a:g}" for a in DEFAULT_PUSHES),
                    help=f"push sizes, m/s, each in (0, {MAX_PUSH:g}] ('' for none): flat ground, a push in a "
                         f"random sagittal direction after the apex with probability {PUSH_RATE:g} per stride")
@@ -129,7 +132,8 @@ def main(argv=None, prog="slip-ros robustness") -> int:
                              f"{robot.leg_length:g} m")
         settings = StudySettings(robot=robot, speed=args.speed, height=args.height, runs=args.runs,
                                  strides=args.strides, amplitudes=amplitudes, pushes=pushes, noise=noise,
-                                 block_length=args.block_length, seed=args.seed, raibert_gain=gain)
+                                 block_length=args.block_length, terrain=args.terrain, seed=args.seed,
+                                 raibert_gain=gain)
         work = len(settings.configs()) * args.runs * args.strides
         if work > MAX_WORK:
             raise ValueError(f"{len(settings.configs())} configurations x {args.runs} runs x {args.strides} strides "
@@ -172,8 +176,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     if args.json:
         print_json(study_json(settings, rows, seconds))
         return 0
+    ground = (f"blocks {args.block_length:g} l0 long" if args.terrain == "blocks" else "a new level every stride")
     print(f"robot: {robot.describe()}; start apex {args.speed:g} m/s, {args.height:g} m; "
-          f"{args.runs} runs x {args.strides} strides per configuration; seed {args.seed}")
+          f"{args.runs} runs x {args.strides} strides per configuration; terrain: {ground}; seed {args.seed}")
     print(format_table(rows))
     print(f"{len(rows)} configurations in {seconds:.1f} s ({args.jobs} process{'es' if args.jobs > 1 else ''})")
     for path in written:
