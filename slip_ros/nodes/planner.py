@@ -81,6 +81,7 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from ..model.robot import Robot
+from ..model.stance_jit import warm_up
 from ..model.stride import stride
 from ..planning.behaviors import SEQUENCES, Command, SequencerState, busy_reason, describe_behavior, step
 from ..planning.table import LookupTable, PlanError
@@ -113,6 +114,7 @@ class Planner(Node):
         path = self.get_parameter("table").value or str(config_file(DEFAULT_TABLE))
         self.table = LookupTable.load(path)
         self.table.check_robot(robot)          # a table for another robot is refused here
+        warm_up()                              # the compiled stance: loaded now, not at the first request
         self._vs, self._l0 = robot.velocity_scale, robot.leg_length
         self.get_logger().info(f"table {path} for {robot.describe()}")
 
