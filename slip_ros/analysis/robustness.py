@@ -111,7 +111,13 @@ NOISE_UNIT = (0.02, 0.002, math.radians(0.5))
 #: probability of a push per stride
 PUSH_RATE = 0.1
 #: raibert gain k (rad per sqrt(g l0) of speed error): 0.3 rad/(sqrt(g l0)) = 10.4 deg per m/s
-#: for the paper's robot; tuned on the study's disturbances (README)
+#: for the paper's robot.  Tuned with seed 1 (the study's default is 0) on blocks of +-2 and
+#: +-5 % l0, pushes of 0.3 and 0.5 m/s and noise levels 2 and 4, 200 x 1000 strides each:
+#: k = 0.2, 0.3, 0.4, 0.5, 0.6, 0.7 survived 2.91, 3.39, 2.76, 2.26, 2.05, 2.01 of those 6
+#: (summed fractions; the terrain ones none).  Pushes want a low gain (the angle-only policy
+#: cannot shed the energy a push brings, a high gain puts it all into height), noise a high
+#: one (0.2 lets the noise through).  The linearised apex map has its speed eigenvalue
+#: 1.38 - 2.2 k: 1.38 (unstable) at k = 0, 0.72 at 0.3, deadbeat at 0.63.
 RAIBERT_GAIN = 0.3
 #: least distance (l0) of a known-terrain foot placement from a block's edge
 FOOT_MARGIN = 0.03
@@ -433,13 +439,14 @@ class Row:
     speed_error: float          # m/s RMS of apex speed - v_ref over the surviving strides
     energy_drift: float         # J, RMS over runs of the apex energy change (datum z = 0) to the last apex
     faults: dict = field(default_factory=dict)   # first-fault label -> runs
+    strides_done: int = 0       # strides simulated over all runs (the faulting ones included)
 
     def json_row(self) -> dict:
         return {"policy": self.policy, "terrain_known": self.terrain_known, "amplitude": self.amplitude,
                 "survival": self.survival, "median_strides": self.median_strides,
                 "speed_error": _finite(self.speed_error), "sweep": self.sweep, "push": self.push,
                 "noise": self.noise, "energy_drift": _finite(self.energy_drift), "runs": self.runs,
-                "strides": self.strides, "faults": self.faults}
+                "strides": self.strides, "faults": self.faults, "strides_done": self.strides_done}
 
 
 def _finite(x):
@@ -705,7 +712,7 @@ class Study:
                             median_strides=float(np.median(d)),
                             speed_error=float(math.sqrt(sq[sel].sum() / total) * self.vs) if total else math.nan,
                             energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
-                            faults=faults))
+                            faults=faults, strides_done=int(d.sum() + np.count_nonzero(f >= 0))))
         return rows
 
 
@@ -864,12 +871,13 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     sweeps = [sw for sw in ("terrain", "push", "noise") if any(r.sweep == sw for r in rows)]
-    fig = Figure(figsize=(4.6 * len(sweeps) + 1.2, 7.4), layout="constrained")
+    fig = Figure(figsize=(max(4.6 * len(sweeps) + 1.2, 8.0), 7.4), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(sweeps), squeeze=False, sharex="col")
     r0 = settings.robot
     unit = NOISE_UNIT
-    xlabels = {"terrain": "random-block amplitude (% of leg length $l_0$)",
+    xlabels = {"terrain": f"random-{'block' if settings.terrain == 'blocks' else 'level'} amplitude "
+                          "(% of leg length $l_0$)",
                "push": "push size (m/s, 1 in 10 strides, random direction)",
                "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, {math.degrees(unit[2]):g} deg s.d.)"}
     for c, sw in enumerate(sweeps):
@@ -907,16 +915,18 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
             for ax in (top, bottom):
                 ax.axvline(10, color="tab:red", lw=0.8, ls=":")
                 ax.axvline(30, color="k", lw=0.8, ls=":")
-            top.text(9.5, 6, "goal: table_thrust\n(known) >= 99 %\nat +-10 % $l_0$", fontsize=7.5,
-                     color="tab:red", va="bottom", ha="right")
-            top.text(29.4, 8, f"Wu & Geyer 2013 (blind):\nground changes up to\n30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)",
-                     fontsize=7.5, ha="right", va="bottom")
-            top.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.6), framealpha=0.9)
+            from matplotlib.lines import Line2D
+            handles, labels = top.get_legend_handles_labels()
+            handles += [Line2D([], [], color="tab:red", lw=0.8, ls=":"), Line2D([], [], color="k", lw=0.8, ls=":")]
+            labels += ["goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
+                       f"Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)"]
+            top.legend(handles, labels, fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.55), framealpha=0.9)
         else:
             top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+    sep = "; " if len(sweeps) > 1 else "\n"
     fig.suptitle(f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} strides per point "
-                 f"from ({settings.speed:g} m/s, {settings.height:g} m); R = {r0.R:.1f}, CoF {r0.cof:g}, "
-                 f"|thrust| <= {r0.max_thrust:g} $l_0$", fontsize=10)
+                 f"from ({settings.speed:g} m/s, {settings.height:g} m){sep}R = {r0.R:.1f}, CoF {r0.cof:g}, "
+                 f"|thrust| <= {r0.max_thrust:g} $l_0$, seed {settings.seed}", fontsize=10)
     fig.savefig(path, dpi=dpi)
     return path
 

@@ -180,7 +180,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     print(f"robot: {robot.describe()}; start apex {args.speed:g} m/s, {args.height:g} m; "
           f"{args.runs} runs x {args.strides} strides per configuration; terrain: {ground}; seed {args.seed}")
     print(format_table(rows))
-    print(f"{len(rows)} configurations in {seconds:.1f} s ({args.jobs} process{'es' if args.jobs > 1 else ''})")
+    total = sum(r.strides_done for r in rows)
+    print(f"{len(rows)} configurations, {total} strides in {seconds:.1f} s ({total / seconds:,.0f} strides/s, "
+          f"{args.jobs} process{'es' if args.jobs > 1 else ''})")
     for path in written:
         print(f"wrote {path}")
     return 0
