@@ -222,7 +222,10 @@ def test_table_angles_hit_their_targets_on_the_exact_map(table):
 # --- the command ------------------------------------------------------------------------
 
 def _cli(capsys, *args):
-    code = cli_main(["robustness", "--no-progress", *args])
+    try:
+        code = cli_main(["robustness", "--no-progress", *args])
+    except SystemExit as exc:                 # argparse's own errors (one line, see robot_args.Parser)
+        code = exc.code
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -274,6 +277,8 @@ def test_table_and_outputs(capsys, tmp_path):
     (["--jobs", "999"], "--jobs 999"),
     (["--table", "/nonexistent.npz"], "--table /nonexistent.npz"),
     (["--runs", "2000", "--strides", "1000"], "at most 1e+08"),
+    (["--out", "/nonexistent/dir/out"], "directory /nonexistent/dir does not exist"),
+    (["--terrain", "hills"], "--terrain"),
 ])
 def test_bad_values_are_one_line_errors(capsys, args, words):
     code, out, err = _cli(capsys, *args)

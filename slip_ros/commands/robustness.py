@@ -139,8 +139,14 @@ def main(argv=None, prog="slip-ros robustness") -> int:
             raise ValueError(f"{len(settings.configs())} configurations x {args.runs} runs x {args.strides} strides "
                              f"= {work:.3g} strides, at most {MAX_WORK:.0e} (fewer runs, strides or sweep values)")
         out = Path(args.out) if args.out else None
-        if out is not None and out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out}: exists and is not a directory")
+        if out is not None:                       # before the minute of work
+            if out.exists() and not out.is_dir():
+                raise ValueError(f"--out {out}: exists and is not a directory")
+            where = out if out.is_dir() else out.parent
+            if not where.is_dir():
+                raise ValueError(f"--out {out}: directory {where} does not exist")
+            if not os.access(where, os.W_OK | os.X_OK):
+                raise ValueError(f"--out {out}: {where} is not writable")
         table = _table(args, robot)
     except (OSError, ValueError) as exc:
         return fail(prog, str(exc))
