@@ -181,3 +181,27 @@ def test_bad_terrain_file_is_one_line(tmp_path, capsys):
     assert main(["simulate", "--terrain", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "increase" in err and str(path) in err
+
+
+def test_batch_ground_input_equals_the_scalar_map():
+    """stride_batch(..., ground=) against stride(..., ground=) (an independent integration)
+    over raised and lowered ground, thrust included; an apex at or below its ground is a
+    stumble in both."""
+    from slip_ros.model.batch import stride_batch
+    from slip_ros.model.stride import stride
+    rng = np.random.default_rng(7)
+    R = 84.1
+    v, y = rng.uniform(-1.5, 1.5, 40), rng.uniform(1.1, 1.6, 40)
+    g, gamma = rng.uniform(-0.2, 0.2, 40), rng.uniform(-0.4, 0.4, 40)
+    u = rng.uniform(-0.05, 0.05, 40)
+    b = stride_batch(v, y, gamma, R, 0.7, u, ground=g)
+    for k in range(40):
+        s = stride(v[k], y[k], gamma[k], R, 0.7, u[k], ground=g[k])
+        assert int(b.outcome[k]) == int(s.outcome), k
+        if s.ok:
+            assert abs(b.apex_height[k] - s.apex_height) < 1e-9 and abs(b.apex_speed[k] - s.apex_speed) < 1e-9
+            assert abs(b.td_y[k] - s.touchdown[1]) < 1e-12 and abs(b.lo_y[k] - s.liftoff[1]) < 1e-9
+    below = stride_batch(0.6, 1.2, 0.1, R, ground=np.array([1.2, 1.5]))
+    assert [int(o) for o in below.outcome] == [int(stride(0.6, 1.2, 0.1, R, ground=1.2).outcome)] * 2
+    with pytest.raises(ValueError, match="finite"):
+        stride_batch(0.6, 1.2, 0.1, R, ground=np.nan)

@@ -148,12 +148,8 @@ _CHUNK = 1024                                  # terrain blocks drawn per seeded
 
 def ground_stride(speed, height, angle, R, cof, thrust, ground):
     """The batch stride with the foot landing on ground at height ``ground`` (l0, the datum
-    of ``height``): the flat stride from height - ground, the next apex height shifted by
-    ground.  The one place to swap for stride_batch(..., ground=) when it has that input.
-    Returns the StrideBatch with apex_height on the datum of ``height``."""
-    b = stride_batch(speed, np.asarray(height) - ground, angle, R, cof, thrust)
-    b.apex_height = b.apex_height + ground
-    return b
+    of ``height``): stride_batch's ground input (heights on the datum of ``height``)."""
+    return stride_batch(speed, height, angle, R, cof, thrust, ground=ground)
 
 
 # --- per-run random block terrains -----------------------------------------------------

@@ -129,15 +129,45 @@ def _validate(speed, height, angle, R, cof, thrust):
     check_thrust(thrust)
 
 
-def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = DEFAULT_STEP) -> StrideBatch:
+def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = DEFAULT_STEP,
+                 ground=0.0) -> StrideBatch:
     """Apex (speed, height) and touchdown angle -> next apex, for arrays of strides.
 
-    speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R, cof and
+    speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R, cof,
     thrust (rest-length change at maximum compression, fraction of l0, |u| <= MAX_THRUST)
-    are broadcast together; cof = inf skips the friction check.  step sets the
-    integration step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to
-    about 1e-11.
+    and ground (height of the ground the foot lands on, l0, the datum of ``height``) are
+    broadcast together; cof = inf skips the friction check.  step sets the integration
+    step (see DEFAULT_STEP); apex values agree with a tight solve_ivp to about 1e-11.
+    Over ground at G the stride is the flat one from the apex height height - G with
+    every height (touchdown, liftoff, apex, failure) shifted back by G, as stride.stride
+    does; an apex at or below its ground is a stumble.
     """
+    if np.ndim(ground) == 0 and ground == 0.0:
+        return _flat_stride_batch(speed, height, angle, R, cof, thrust, step)
+    g = np.asarray(ground, dtype=float)
+    if not np.all(np.isfinite(g)):
+        raise ValueError(f"ground height must be finite (l0), got {g[~np.isfinite(g)].flat[0]!r}")
+    h = np.asarray(height, dtype=float)
+    rel = h - g
+    below = ~(rel > 0)
+    b = _flat_stride_batch(speed, np.where(below, 2.0, rel), angle, R, cof, thrust, step)
+    shape = b.outcome.shape
+    g, below, h = (np.broadcast_to(a, shape) for a in (g, below, h))
+    for name in ("td_y", "lo_y", "apex_height", "fail_y"):
+        getattr(b, name)[...] += g
+    if below.any():
+        for f in fields(StrideBatch):
+            if f.name not in ("outcome", "thrust"):
+                getattr(b, f.name)[below] = np.nan
+        b.outcome[below] = Outcome.STUMBLE
+        b.fail_time[below] = 0.0
+        b.fail_x[below] = 0.0
+        b.fail_y[below] = h[below]
+    return b
+
+
+def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatch:
+    """stride_batch() on flat ground at height 0."""
     shape, (v0, y0, g0, Rr, mu, u) = _flat_broadcast((speed, height, angle, R, cof, thrust))
     _validate(v0, y0, g0, Rr, mu, u)
     n = v0.size
