@@ -26,6 +26,12 @@
     fallback: mirror      # mirror | hold
     max_strides: 0        # 0 = unlimited
     on_fault: stop        # stop | reset
+    # the world (sim; all off by default, each takes effect at /sim/reset; see nodes/sim_world.py)
+    terrain: ""           # "" flat | a YAML file (steps: [[x, height], ...], m) | random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]]
+    apex_noise_speed: 0.0 # m/s, std of the noise on /slip/apex's speed (the true apex on /slip/apex_true)
+    apex_noise_height: 0.0  # m, std of the noise on /slip/apex's height
+    angle_noise: 0.0      # rad, std of the noise on the touchdown angle the sim applies
+    noise_seed: 0         # numpy default_rng seed, restarted at each /sim/reset
     # sim and planner: hold the start until the subscribers matched (sim: /slip/apex has this
     # many; planner: /slip/touchdown_angle this many, its other topics one less); the launch sets it
     wait_for_subscribers: 0
@@ -40,6 +46,7 @@
     reverse_speed: 0.0    # m/s; > 0: reverse to this speed with the thrust (0 = the paper's reverse)
     shuttle_speed: 0.0    # m/s; > 0: shuttle at this speed amplitude with the thrust (0 = the paper's)
     max_transition_strides: 30   # the most strides one leg of an energy behaviour may take
+    use_terrain: true     # plan above the ground the foot lands on, from /slip/terrain (false: blind)
 
     # recorder: output "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
     compression: zstd     # zstd | none

@@ -20,10 +20,15 @@ TOPICS = {
     "/slip/prediction": "nav_msgs/msg/Odometry",
     "/slip/robot": "std_msgs/msg/String",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    # the sim's world (nodes.sim_world): the true apex beside a noisy /slip/apex, the
+    # terrain, and the pushes it is given
+    "/slip/apex_true": "nav_msgs/msg/Odometry",
+    "/slip/terrain": "nav_msgs/msg/Path",
+    "/sim/push": "geometry_msgs/msg/Vector3Stamped",
 }
 
 #: topics published transient-local (late joiners get the last message)
-LATCHED_TOPICS = ("/slip/behavior", "/slip/robot")
+LATCHED_TOPICS = ("/slip/behavior", "/slip/robot", "/slip/terrain")
 
 #: what the recorder records by default: everything the sim and planner publish
 DEFAULT_RECORD_TOPICS = tuple(TOPICS)

@@ -357,6 +357,11 @@ def test_push_refusals_and_a_push_before_a_fault():
     with pytest.raises(ValueError, match="after the touchdown"):
         h.push(0.1, 0.0, tl.t_end + 0.2, angle=g0)
     assert h.time == tl.t_end and h.current is tl                      # nothing changed
+    # a push at the apex the hopper is at moves it: the next stride carries the push
+    p = h.push(0.0, 0.3)
+    assert p.timeline is None and h.height == pytest.approx(0.35 + 0.3 ** 2 / (2 * G), abs=1e-12)
+    nxt = h.step(g0)
+    assert nxt.pushes == (p,) and nxt.live_from == tl.t_end < nxt.t_start
     slip = Hopper(ROBOT, 1.0, 0.35, 0.6)
     s = slip.step(0.6)
     with pytest.raises(ValueError, match="fails in stance"):

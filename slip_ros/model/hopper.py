@@ -162,8 +162,10 @@ class StrideTimeline:
     ``live_from`` (s, default t_start) is the earliest time the timeline describes the
     body: after a push in the descending flight the stride starts at the apex of the
     new arc (earlier or later than the push), and only the part from the push on is
-    the body's.  ``pushes``: the ``Push`` records that acted in the stride.  Heights are
-    above the world datum; in stance the foot stands at (foot x, the stride's ground).
+    the body's.  ``pushes``: the ``Push`` records that acted in the stride.  ``details``:
+    values a failure reports besides its own (on a terrain: ground_height, and step_x,
+    step_height at a step's face).  Heights are above the world datum; in stance the
+    foot stands at (foot x, the stride's ground).
     """
 
     def __init__(self, robot: Robot, index: int, t_start: float, x_start: float, s: Stride,
@@ -174,7 +176,7 @@ class StrideTimeline:
         self.live_from = self.t_start if live_from is None else float(live_from)
         # (tau, x, y, vx, vy): the rising flight from a push on (non-dim, x from the start apex)
         self._rises = tuple(rises)
-        self._details = dict(details or {})        # added to a failure's details
+        self.details = dict(details or {})        # added to a failure's details
         self.pushes = tuple(pushes)
         self.angle = s.touchdown_angle
         self.thrust = s.thrust
@@ -219,7 +221,7 @@ class StrideTimeline:
     def ground(self) -> float:
         """Height (m) of the ground the foot lands on (0 on flat ground; with a terrain its
         height as given, or of the ground under the foot where it stumbles)."""
-        return self._details.get("ground_height", self.stride.ground * self._l0)
+        return self.details.get("ground_height", self.stride.ground * self._l0)
 
     @property
     def energy_change(self) -> float:
@@ -258,7 +260,7 @@ class StrideTimeline:
             px, py = s.touchdown[0] - s.foot_x, s.touchdown[1] - s.ground
             tvx, tvy = s.touchdown[2], s.touchdown[3]
             details = {"leg_rate": (px * tvx + py * tvy) * vs, "touchdown_angle": s.touchdown_angle}
-        details.update(self._details)
+        details.update(self.details)
         return Failure(s.outcome, s.fail_phase, self.t_start + s.fail_time * self._ts,
                        self.x_start + x * l0, y * l0, vx * vs, vy * vs, details)
 
@@ -464,6 +466,7 @@ class Hopper:
         self.current: StrideTimeline | None = None
         self.failure: Failure | None = None
         self.live_from = self.time
+        self._apex_pushes: tuple = ()          # pushes that moved the apex the hopper is at
 
     @property
     def apex(self) -> Event:
@@ -506,9 +509,12 @@ class Hopper:
             r = self.robot
             s = _stumble(r, self.speed / r.velocity_scale, self.height / r.leg_length, angle, thrust, 0.0, 0.0)
             return StrideTimeline(r, self.index, self.time, self.x, s, self.live_from,
-                                  details={"reason": "the leg is at or beyond the horizontal"})
-        return self._timeline(self.index, self.time, self.x, self.speed, self.height, float(angle),
-                              float(thrust), self.live_from)
+                                  details={"reason": "the leg is at or beyond the horizontal"},
+                                  pushes=self._apex_pushes)
+        tl = self._timeline(self.index, self.time, self.x, self.speed, self.height, float(angle),
+                            float(thrust), self.live_from)
+        tl.pushes = self._apex_pushes
+        return tl
 
     def _seen_terrain(self, t0: float, x0: float, speed: float, angle: float,
                       live_from: float) -> tuple[Terrain, Terrain]:
@@ -614,6 +620,7 @@ class Hopper:
     def _advance(self, timeline: StrideTimeline) -> None:
         """The hopper at the end of ``timeline``, the stride stepped last."""
         self.current = timeline
+        self._apex_pushes = ()
         if timeline.ok:
             a = timeline.apex
             self.time, self.x, self.speed, self.height = a.time, a.x, a.vx, a.z
@@ -684,6 +691,7 @@ class Hopper:
         record = self._record(t, t, "flight", dvx, dvz, self.index, x, z, vx, vz)
         self.time, self.x, self.speed, self.height = ta, xa, vx2, za
         self.live_from = t
+        self._apex_pushes += (record,)
         return record
 
     def _push_stride(self, tl: StrideTimeline, t: float, dvx: float, dvz: float) -> Push:
@@ -723,7 +731,7 @@ class Hopper:
                               fail_state=(math.nan,) * 4)
             rises = tl._rises + ((tau, (x - tl.x_start) / l0, z / l0, vx2 / vs, vz2 / vs),)
             new = StrideTimeline(r, tl.index, tl.t_start, tl.x_start, replace(s, **fields), tl.live_from,
-                                 rises, tl._details, tl.pushes + (record,))
+                                 rises, tl.details, tl.pushes + (record,))
             if new.ok and za > 0:
                 r.check_apex(vx2, za)
         self._advance(new)

@@ -17,7 +17,10 @@ topic                    type                         content
                                                       pose.pose.orientation = identity,
                                                       twist.twist.linear = (vx, 0, vz) m/s
 /slip/apex               nav_msgs/Odometry            one per apex, same mapping as /slip/state
-                                                      (vz = 0), orientation identity
+                                                      (vz = 0), orientation identity: the apex
+                                                      as measured (with apex noise: noisy)
+/slip/apex_true          nav_msgs/Odometry            with apex noise only: the true apex, just
+                                                      before each /slip/apex (nodes.sim_world)
 /slip/touchdown,         nav_msgs/Odometry            one per event, same mapping, and
 /slip/liftoff                                         pose.pose.orientation = the leg frame:
                                                       rotation by gamma about -y, i.e.
@@ -39,18 +42,25 @@ topic                    type                         content
                                                       line (1), foot (2), ground (3), trail:
                                                       one segment per tick, ids 100-399 in
                                                       turn (see nodes.sim_stream)
+/slip/terrain            nav_msgs/Path                latched (reliable, transient-local), at
+                                                      start and after every reset: the ground
+                                                      profile, poses (x, 0, z) m, a step as two
+                                                      poses at its x (nodes.sim_world)
 /diagnostics             diagnostic_msgs/             "sim: command": OK applied / WARN missing,
                          DiagnosticArray              late, NaN, infinite or out-of-range
                                                       command with the fallback applied;
                                                       "sim: stride": OK per-stride summary /
-                                                      ERROR fault with the explaining values
+                                                      ERROR fault with the explaining values;
+                                                      "sim: push": OK applied / WARN refused
 =======================  ===========================  =======================================
 
 Subscribes /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and /slip/leg_command
 (sensor_msgs/JointState: positions of leg_angle, rad, and leg_length, m = l0*(1 + thrust),
 |thrust| <= max_thrust; see nodes.sim_commands).  A command belongs to the stride
-whose apex was published last before it arrived.  Service /sim/reset (std_srvs/Trigger):
-back to the start apex at x = 0, robot and start parameters re-read; sim time goes on
+whose apex was published last before it arrived.  Subscribes /sim/push
+(geometry_msgs/Vector3Stamped: a velocity change; terrain, pushes and noise are described
+in nodes.sim_world, all off by default).  Service /sim/reset (std_srvs/Trigger):
+back to the start apex at x = 0, robot, start and world parameters re-read; sim time goes on
 (the restart takes the next state tick), so /clock stays strictly increasing.
 
 Timing.  real_time_factor = 0: as fast as possible, in lockstep: after each apex the sim
@@ -98,6 +108,7 @@ from .sim_pacing import LockstepPacer, use_sim_profile
 from .sim_params import ON_FAULT, SimParameters, check_command, usage
 from .sim_report import diagnostic_array, stride_status
 from .sim_stream import StreamPublisher, schedule
+from .sim_world import World
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 
@@ -127,7 +138,7 @@ class _Interrupted(Exception):
 
 
 # ----------------------------------------------------------------------------------------
-class SlipSim(SimParameters, CommandArbitration, Node):
+class SlipSim(SimParameters, CommandArbitration, World, Node):
     """The simulator node.  Call start() to begin stepping (main() does), stop() to halt,
     close() to stop and destroy.  ``done`` is set when max_strides is reached; ``faulted``
     while halted after a fault (on_fault = stop); ``error`` holds an unexpected exception
@@ -157,22 +168,25 @@ class SlipSim(SimParameters, CommandArbitration, Node):
         self._pubs = {name: self.create_publisher(_msg_class(name, TOPICS), name, reliable)
                       for name in ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown",
                                    "/slip/liftoff", "/slip/leg", "/slip/ground_force",
-                                   "/slip/markers", "/diagnostics")}
+                                   "/slip/markers", "/diagnostics", "/slip/apex_true")}
         self._robot_pub = self.create_publisher(
             _msg_class("/slip/robot", TOPICS), "/slip/robot",
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._pacer = LockstepPacer([self._pubs[name] for name in _PACED], report=self._pace_late)
         self._subscribe_commands()             # /slip/touchdown_angle, /slip/leg_command
+        self._init_world(lambda name: _msg_class(name, TOPICS))   # /slip/terrain, /sim/push
         self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
                                               self._on_reset)
 
         wanted = self._p("wait_for_subscribers")
         self._gate = StartGate(self, {self._pubs["/slip/apex"]: wanted}) if wanted > 0 else None
         self._hopper = self._new_hopper(0.0)
+        self._new_noise()
         self._stream: StreamPublisher | None = None
         self._new_run()
         self._publish_robot()
+        self._publish_terrain()
         self.strides = 0                       # strides stepped since start/reset
         self.get_logger().info(
             f"sim ready: {self._hopper.robot.describe()}; start apex "
@@ -246,13 +260,16 @@ class SlipSim(SimParameters, CommandArbitration, Node):
 
     def _new_run(self) -> None:
         self._apex_published = False
-        stream = StreamPublisher(self._pubs, self._hopper.robot.leg_length)  # new marker scale
+        stream = StreamPublisher(self._pubs, self._hopper.robot.leg_length,  # new marker scale
+                                 self._hopper.terrain)                     # and ground
         if self._stream is not None:
             stream.last_clock = self._stream.last_clock
         self._stream = stream
         self._anchor = None                    # (wall, sim) of the real-time pacing
         self._fault_diag: tuple | None = None
         self._pending = None                   # (timeline, source) stepped, not yet all published
+        self._push_at: float | None = None     # the stream item a due push interrupted
+        self._held = None                      # the fallback 'hold' holds the start angle again
 
     def _do_reset(self, keep_count: bool = False) -> tuple[bool, str]:
         t = self._hopper.time
@@ -267,8 +284,13 @@ class SlipSim(SimParameters, CommandArbitration, Node):
             self.get_logger().error(message)
             return False, message
         self._hopper = hopper
+        if keep_count:
+            self._renew_noise_deviations()     # an on_fault reset: the noise sequence goes on
+        else:
+            self._new_noise()
         self._new_run()
         self._publish_robot()
+        self._publish_terrain()
         if not keep_count:
             self.strides = 0
             self.done.clear()
@@ -354,11 +376,13 @@ class SlipSim(SimParameters, CommandArbitration, Node):
             self._open_start_gate()
         hop = self._hopper
         if self.faulted.is_set():
+            self._drop_pushes("the sim is halted after a fault (/sim/reset restarts it)")
             self._idle(1.0)
             if self._fault_diag is not None:          # keep the fault visible while halted
                 self._diagnose(*self._fault_diag)
             return
         if self.done.is_set():
+            self._drop_pushes("the sim is done (max_strides reached)")
             self._idle(1.0)
             return
         if self._pending is not None:
@@ -380,6 +404,7 @@ class SlipSim(SimParameters, CommandArbitration, Node):
         else:
             timeline, source = self._lockstep_command()
             self._anchor = None
+        self._held = source["values"]["applied_angle"]
         self._pending = (hop.step(timeline.angle, timeline, timeline.thrust), source)
         self.strides += 1
         self._apex_published = False
@@ -393,7 +418,11 @@ class SlipSim(SimParameters, CommandArbitration, Node):
         timeline, source = self._pending
         if rtf == 0:
             self._pacer.wait()
-        self._play(timeline, self._last_clock, timeline.t_end, include_end=True, rtf=rtf)
+        while not self._play(timeline, self._last_clock, timeline.t_end, include_end=True, rtf=rtf):
+            self._apply_pushes(self._push_at)             # a push due: the stride re-planned from it
+            self._push_at = None
+            timeline = self._hopper.current
+            self._pending = (timeline, source)
         self._pending = None
         self._stride_report(timeline, source)
 
@@ -439,7 +468,8 @@ class SlipSim(SimParameters, CommandArbitration, Node):
               rtf: float, interrupt_on_command: bool = False) -> bool:
         """Publish a StrideTimeline's (or Descent's) stream over (t_from, t_to]; paced when rtf > 0.
 
-        Returns False if interrupted by a command of the open window (paced descent only).
+        Returns False if interrupted by a command of the open window (paced descent only)
+        or by a push due before the next item (``_push_at``: that item's time).
         """
         stream = schedule(tl, t_from, t_to, include_end, float(self._p("state_rate")),
                           float(self._p("marker_rate")))
@@ -449,6 +479,9 @@ class SlipSim(SimParameters, CommandArbitration, Node):
 
     def _unless_interrupted(self, t: float) -> bool:
         self._check_control()
+        if self._push_due(t):
+            self._push_at = t
+            return False
         return True
 
 

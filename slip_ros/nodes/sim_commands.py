@@ -109,7 +109,7 @@ class CommandArbitration:
         self._apex_published = True
         apex = self._hopper.apex
         self._stream.clock(apex.time)
-        self._stream.event(apex, orientation=False)
+        self._publish_apex_event(apex)             # measured (and true), nodes.sim_world
 
     def _take_commands(self) -> list[Command]:
         """Commands of the open window (call with the lock held)."""
@@ -159,7 +159,7 @@ class CommandArbitration:
                            {"stride": hop.index, "value": c.value, "topic": c.topic,
                             "reason": "another command of this apex was applied"}, hop.time)
         if applied is not None:
-            return hop.preview(applied[0], applied[1]), self._applied(*applied)
+            return self._preview(applied[0], applied[1]), self._applied(*applied)
         rule = self._p("fallback")
         if refused is not None:
             reason, value = refused
@@ -171,15 +171,16 @@ class CommandArbitration:
     def _fallback(self, hop: Hopper, rule: str, reason: str, value,
                   timeline: StrideTimeline | None = None) -> tuple[StrideTimeline, dict]:
         """The fallback stride (``timeline``: its preview, if already integrated)."""
-        angle = hop.fallback_angle(rule)
+        angle = self._fallback_angle(rule)
         source = {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
                   "values": {"stride": hop.index, "reason": reason, "fallback": rule,
                              "applied_angle": angle, "applied_angle_deg": math.degrees(angle),
                              "applied_thrust": 0.0}}
         if value is not None:
             source["values"]["value"] = value
+        self._noise_values(source["values"], angle)
         self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
-        return (timeline if timeline is not None else hop.preview(angle)), source
+        return (timeline if timeline is not None else self._preview(angle)), source
 
     def _applied(self, angle: float, thrust: float, c: Command) -> dict:
         l0 = self._hopper.robot.leg_length
@@ -187,6 +188,7 @@ class CommandArbitration:
                   "values": {"stride": self._hopper.index, "topic": c.topic, "applied_angle": angle,
                              "applied_angle_deg": math.degrees(angle), "applied_thrust": thrust,
                              "applied_leg_length": l0 * (1.0 + thrust)}}
+        self._noise_values(source["values"], angle)
         self._diagnose("sim: command", source["level"], source["message"], source["values"],
                        self._hopper.time)
         return source
@@ -201,13 +203,13 @@ class CommandArbitration:
         if self._anchor is None:
             self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
         rule = self._p("fallback")
-        angle, thrust, commanded, refused = hop.fallback_angle(rule), 0.0, None, None
+        angle, thrust, commanded, refused = self._fallback_angle(rule), 0.0, None, None
         previews: dict = {}                      # (angle, thrust) -> the stride, once integrated
 
         def ahead(a: float, u: float) -> None:   # integrate it in a gap of the stream
             def job():
                 try:
-                    previews[a, u] = hop.preview(a, u)
+                    previews[a, u] = self._preview(a, u)
                 except Exception:  # noqa: BLE001 - integrated again at touchdown, raising there
                     pass
             if (a, u) not in previews:
@@ -215,20 +217,28 @@ class CommandArbitration:
                 self._idle_jobs.append(job)
 
         def stride(a: float, u: float) -> StrideTimeline:
-            return previews.get((a, u)) or hop.preview(a, u)
-        descent = hop.descent(angle)
+            return previews.get((a, u)) or self._preview(a, u)
+        descent = self._descent(angle)
         while True:
             if self._play(descent, self._last_clock, descent.t_end, include_end=False,
                           rtf=rtf, interrupt_on_command=True):
                 break                                     # reached touchdown
+            if self._push_at is not None:                 # a push moved the apex: a new descent
+                self._apply_pushes(self._push_at, angle=self._actuate(angle))
+                self._push_at = None
+                previews.clear()
+                self._idle_jobs.clear()
+                if commanded is not None:
+                    ahead(angle, thrust)
+                descent = self._descent(angle)
             with self._cv:
                 commands = self._take_commands()
             for c in commands:
                 t_arrival = max(self._sim_now(rtf, c.wall), hop.time)
                 new_angle, new_thrust, reason = self._check(c)
                 if reason is None:
-                    new = hop.descent(new_angle)
-                    t_new = math.inf if new.stumbles else new.touchdown_time
+                    new = self._descent(new_angle)
+                    t_new = new.deadline
                     if t_arrival >= t_new:
                         reason = (f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
                                   f"time t={t_new:.6f} s")
@@ -240,14 +250,14 @@ class CommandArbitration:
                                     "thrust_in_effect": thrust}, t_arrival)
                     continue
                 angle, thrust, commanded = new_angle, new_thrust, c
-                descent = hop.descent(angle)
+                descent = self._descent(angle)
                 ahead(angle, thrust)
         self._close_window()
         self._idle_jobs.clear()
         if commanded is not None:
             return stride(angle, thrust), self._applied(angle, thrust, commanded)
         reason, value = refused if refused else ("missing: no command before touchdown", None)
-        return self._fallback(hop, rule, reason, value, stride(hop.fallback_angle(rule), 0.0))
+        return self._fallback(hop, rule, reason, value, stride(self._fallback_angle(rule), 0.0))
 
     def _wait_until(self, t: float, rtf: float, interrupt_on_command: bool) -> bool:
         """Real time: wait until sim time t is due; False at once if interrupt_on_command
@@ -261,6 +271,9 @@ class CommandArbitration:
         with self._cv:
             while True:
                 self._check_control()
+                if self._push_due(t):
+                    self._push_at = t
+                    return False
                 if interrupt_on_command and any(c.window == self._window for c in self._commands):
                     return False
                 delay = due - time.monotonic()

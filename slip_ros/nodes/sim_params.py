@@ -1,6 +1,7 @@
 """The sim node's parameters: descriptors with their defaults, validation beyond the
 descriptors' ranges, the command check, the usage text, and the node's parameter
-handling (``SimParameters``: declared, checked, read into a hopper).
+handling (``SimParameters``: declared, checked, read into a hopper).  The world's
+parameters (terrain, noise; off by default) are described in nodes.sim_world.
 
 Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 param set
 /sim speed 2``): see ``common.accept_integer_literals``.
@@ -17,6 +18,7 @@ from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
 from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
 from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
                      robot_parameter_error)
+from .sim_world import TERRAIN_SYNTAX, parse_terrain
 
 __all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "LEG_JOINTS",
            "check_command", "check_leg_command", "validate_parameter", "usage", "SimParameters"]
@@ -26,6 +28,8 @@ HALF_PI = 0.5 * math.pi
 ROBOT_NOTE = " (takes effect at the next /sim/reset)"
 #: the joints of /slip/leg and /slip/leg_command
 LEG_JOINTS = ("leg_angle", "leg_length")
+#: the world's noise parameters: name -> (upper bound, unit)
+NOISE_PARAMS = {"apex_noise_speed": (10.0, "m/s"), "apex_noise_height": (1.0, "m"), "angle_noise": (0.5, "rad")}
 #: a commanded rest length within this fraction of l0 beyond l0*(1 +- max_thrust) is taken
 #: as the limit itself: the rounding of l0*(1 + u) by the sender, not a thrust beyond it
 THRUST_ROUNDING = 1e-12
@@ -114,6 +118,25 @@ DESCRIPTORS = {
         type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
         description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
                     "from the start apex and keep going)")),
+    "terrain": ("", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, additional_constraints=TERRAIN_SYNTAX,
+        description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] (m, x from "
+                    "the start apex, the ground at height from x on, 0 before the first step); "
+                    "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m = 200, m = 0): "
+                    "blocks of uniform random height in [-AMPLITUDE, AMPLITUDE]" + ROBOT_NOTE)),
+    "apex_noise_speed": (0.0, _float_param(
+        "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
+        "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE, 0.0, NOISE_PARAMS["apex_noise_speed"][0])),
+    "apex_noise_height": (0.0, _float_param(
+        "standard deviation of the Gaussian noise on the height of /slip/apex, m" + ROBOT_NOTE,
+        0.0, NOISE_PARAMS["apex_noise_height"][0])),
+    "angle_noise": (0.0, _float_param(
+        "standard deviation of the Gaussian noise on the touchdown angle the sim applies, rad" + ROBOT_NOTE,
+        0.0, NOISE_PARAMS["angle_noise"][0])),
+    "noise_seed": (0, ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description="seed of the noise (numpy default_rng; "
+        "three standard normals per apex: speed, height, angle), restarted at each /sim/reset" + ROBOT_NOTE,
+        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
 }
 
 #: the double parameters of DESCRIPTORS (the robot's are declared by common)
@@ -147,9 +170,18 @@ def validate_parameter(name: str, value) -> str | None:
     elif name == "on_fault":
         if value not in ON_FAULT:
             return f"on_fault must be one of {'|'.join(ON_FAULT)}, got {value!r}"
-    elif name in ("max_strides", "wait_for_subscribers"):
+    elif name in ("max_strides", "wait_for_subscribers", "noise_seed"):
         if value < 0:
             return f"{name} must be >= 0, got {value!r}"
+    elif name in NOISE_PARAMS:
+        bound, unit = NOISE_PARAMS[name]
+        if not (math.isfinite(value) and 0 <= value <= bound):
+            return f"{name} must lie in [0, {bound:g}] {unit} (a standard deviation), got {value!r}"
+    elif name == "terrain":
+        try:
+            parse_terrain(value)
+        except ValueError as exc:
+            return str(exc)
     return None
 
 
@@ -159,7 +191,8 @@ def usage(prog: str) -> str:
     lines.append(f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
                  f"default the paper's){ROBOT_NOTE}")
     for name, (default, d) in DESCRIPTORS.items():
-        shown = "the 1st-order fixed point of the start apex" if default is None else default
+        shown = ("the 1st-order fixed point of the start apex" if default is None
+                 else "'' = flat" if default == "" else default)
         lines.append(f"  {name:<17} (default {shown}) {d.description}")
     return "\n".join(lines)
 
@@ -228,4 +261,4 @@ class SimParameters:
                     self._internal_set = False
         else:
             angle = float(self._p("touchdown_angle"))
-        return Hopper(robot, speed, height, angle, time=t)
+        return Hopper(robot, speed, height, angle, time=t, terrain=parse_terrain(self._p("terrain")))

@@ -3,7 +3,10 @@ per-stride status ("sim: stride": OK summary, or ERROR with the values explainin
 fault).  The OK summary carries the stride's thrust (fraction of l0) and the energy
 change it gave, energy_change (J, next apex energy - start apex energy; 0 at thrust 0),
 beside the next apex's energy energy_J = m*(g*z + vx^2/2) and the leg length at maximum
-compression, min_leg_length (m), where the thrust acts."""
+compression, min_leg_length (m), where the thrust acts.  Over a terrain it carries
+ground_height (m, the ground the foot landed on; a stumble at a step's face: step_x,
+step_height), and a stride a push acted in: pushes (how many), push_time, push_where,
+push_dvx, push_dvz of the last, push_energy_change_J of all (J)."""
 from __future__ import annotations
 
 import math
@@ -46,6 +49,12 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
               "angle_source": "command" if commanded else source["values"]["fallback"],
               "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z,
               "thrust": tl.thrust}
+    if "ground_height" in tl.details:
+        values["ground_height"] = tl.ground
+    if tl.pushes:
+        p = tl.pushes[-1]
+        values.update(pushes=len(tl.pushes), push_time=p.time, push_where=p.where, push_dvx=p.dvx,
+                      push_dvz=p.dvz, push_energy_change_J=sum(q.energy_change for q in tl.pushes))
     if tl.ok:
         a = tl.apex
         energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)

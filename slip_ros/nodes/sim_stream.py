@@ -10,7 +10,8 @@ them.  It fills the same message objects each time: rclpy serializes a message d
 serves the one thread that publishes the stream.
 
 Markers (frame ``world``, namespace ``slip``): body sphere (id 0), leg line (1), foot
-sphere (2, red in stance), ground strip under the body (3) and the trail: one line
+sphere (2, red in stance), ground under the body (3: a flat strip, or over a terrain
+its profile, a LINE_STRIP 40 leg lengths wide centred on the body) and the trail: one line
 segment per marker tick, from the body's previous marker position to the current one,
 ids ``TRAIL_ID0 + k mod TRAIL_SEGMENTS``, so a viewer keeps the last TRAIL_SEGMENTS
 segments (10 s at 30 Hz) while every array stays the same size.  The first array after
@@ -29,14 +30,19 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..model.hopper import STANCE, Samples
+from ..model.terrain import Terrain
 from .common import leg_quaternion
 
-__all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "TRAIL_SEGMENTS",
-           "TRAIL_ID0", "set_stamp"]
+__all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS", "TRAIL_SEGMENTS",
+           "TRAIL_ID0", "set_stamp", "terrain_profile"]
 
 #: topics a StreamPublisher publishes on (its ``publishers`` mapping needs them all)
 STREAM_TOPICS = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers",
                  "/slip/apex", "/slip/touchdown", "/slip/liftoff")
+#: topics it publishes on when the mapping has them (``event(..., topic=)``)
+OPTIONAL_TOPICS = ("/slip/apex_true",)
+#: half the width of the ground marker, leg lengths
+GROUND_HALF_WIDTH = 20.0
 TRAIL_SEGMENTS = 300
 TRAIL_ID0 = 100
 _EVENT, _STATE, _MARKER = 0, 1, 2      # order of items at the same instant
@@ -52,6 +58,22 @@ class Stream(NamedTuple):
     samples: Samples | None
 
 
+def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float) -> list[tuple[float, float]]:
+    """The ground over [x_lo, x_hi] as a polyline (x, z) (m): each step inside it as two
+    points at its x, the height before it and after it."""
+    edges = terrain.edges
+    inside = np.flatnonzero((edges > x_lo) & (edges < x_hi))
+    z_lo = float(terrain.height(x_lo))
+    points = [(float(x_lo), z_lo)]
+    before = z_lo
+    for k in inside.tolist():
+        x, after = float(edges[k]), float(terrain.heights[k])
+        points += [(x, before), (x, after)]
+        before = after
+    points.append((float(x_hi), before))
+    return points
+
+
 def _ticks(rate: float, t_start: float, t_from: float, t_to: float, include_end: bool) -> np.ndarray:
     if rate <= 0:
         return np.empty(0)
@@ -63,10 +85,11 @@ def _ticks(rate: float, t_start: float, t_from: float, t_to: float, include_end:
 def schedule(tl, t_from: float, t_to: float, include_end: bool, state_rate: float,
              marker_rate: float) -> Stream:
     """State ticks, marker ticks and events of ``tl`` in (t_from, t_to] (or (t_from, t_to)
-    without the end; t_from = -inf: from the timeline's start).  A failed stride's
-    stream ends with a state tick at the failure."""
-    state_t = _ticks(state_rate, tl.t_start, t_from, t_to, include_end)
-    marker_t = _ticks(marker_rate, tl.t_start, t_from, t_to, include_end)
+    without the end; t_from = -inf: from the timeline's start, or from its live_from, the
+    push it restarts at).  A failed stride's stream ends with a state tick at the failure."""
+    start = getattr(tl, "live_from", tl.t_start)
+    state_t = _ticks(state_rate, start, t_from, t_to, include_end)
+    marker_t = _ticks(marker_rate, start, t_from, t_to, include_end)
     if include_end and not tl.ok and t_to > t_from:
         state_t = np.append(state_t[state_t < t_to], t_to)   # the state at the failure
     events = [e for e in (tl.touchdown, tl.liftoff) if e is not None and t_from < e.time
@@ -89,16 +112,17 @@ def set_stamp(stamp, t: float) -> None:
 class StreamPublisher:
     """Publishes a stride's stream with reused message objects (module docstring).
 
-    publishers: topic -> rclpy Publisher for every topic of STREAM_TOPICS;
-    leg_length: m, the scale of the markers.  ``last_clock`` is the last /clock
-    published (s; -inf before the first): /clock only moves forward.
+    publishers: topic -> rclpy Publisher for every topic of STREAM_TOPICS (and those of
+    OPTIONAL_TOPICS it may publish on); leg_length: m, the scale of the markers; terrain:
+    the ground (m; None: flat), drawn as the ground marker.  ``last_clock`` is the last
+    /clock published (s; -inf before the first): /clock only moves forward.
     """
 
-    def __init__(self, publishers: dict, leg_length: float):
+    def __init__(self, publishers: dict, leg_length: float, terrain: Terrain | None = None):
         missing = [t for t in STREAM_TOPICS if t not in publishers]
         if missing:
             raise KeyError(f"StreamPublisher needs publishers on {missing}")
-        self._pub = {t: publishers[t].publish for t in STREAM_TOPICS}
+        self._pub = {t: publishers[t].publish for t in STREAM_TOPICS + OPTIONAL_TOPICS if t in publishers}
         self.last_clock = -math.inf
         self._clock = Clock()
         self._odom = Odometry()
@@ -113,9 +137,14 @@ class StreamPublisher:
         self._body = self._marker(0, Marker.SPHERE, (0.1, 0.4, 0.9, 1.0), (0.25 * r0,) * 3)
         self._leg_line = self._marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0), (0.03 * r0, 0.0, 0.0))
         self._foot = self._marker(2, Marker.SPHERE, (0.5, 0.5, 0.5, 1.0), (0.08 * r0,) * 3)
-        self._ground = self._marker(3, Marker.CUBE, (0.45, 0.6, 0.35, 1.0),
-                                    (40.0 * r0, 4.0 * r0, 0.02 * r0))
-        self._ground.pose.position.z = -0.01 * r0
+        self._terrain = None if terrain is None or terrain.is_flat else terrain
+        self._half_width = GROUND_HALF_WIDTH * r0
+        if self._terrain is None:
+            self._ground = self._marker(3, Marker.CUBE, (0.45, 0.6, 0.35, 1.0),
+                                        (2 * GROUND_HALF_WIDTH * r0, 4.0 * r0, 0.02 * r0))
+            self._ground.pose.position.z = -0.01 * r0
+        else:
+            self._ground = self._marker(3, Marker.LINE_STRIP, (0.45, 0.6, 0.35, 1.0), (0.02 * r0, 0.0, 0.0))
         self._segment = self._marker(TRAIL_ID0, Marker.LINE_LIST, (0.1, 0.4, 0.9, 0.5),
                                      (0.01 * r0, 0.0, 0.0))
         self._clear = Marker(ns="slip", action=Marker.DELETEALL)
@@ -145,9 +174,9 @@ class StreamPublisher:
             self._pub["/clock"](self._clock)
             self.last_clock = t
 
-    def event(self, e, orientation: bool) -> None:
-        """An Event (model.hopper) on /slip/<kind>; orientation: the leg frame as pose
-        orientation (touchdown, liftoff), else identity (apex)."""
+    def event(self, e, orientation: bool, topic: str | None = None) -> None:
+        """An Event (model.hopper) on /slip/<kind> (or ``topic``); orientation: the leg
+        frame as pose orientation (touchdown, liftoff), else identity (apex)."""
         m = self._event
         set_stamp(m.header.stamp, e.time)
         p, v, q = m.pose.pose.position, m.twist.twist.linear, m.pose.pose.orientation
@@ -157,7 +186,7 @@ class StreamPublisher:
             q.y, q.w = leg.y, leg.w
         else:
             q.y, q.w = 0.0, 1.0
-        self._pub[f"/slip/{e.kind}"](m)
+        self._pub[topic or f"/slip/{e.kind}"](m)
 
     def emit(self, stream: Stream, before: Callable[[float], bool] | None = None) -> bool:
         """Publish the stream's items in order, each after /clock at its instant.
@@ -209,7 +238,11 @@ class StreamPublisher:
         self._leg_line.points = [Point(x=x, z=z), Point(x=foot_x, z=foot_z)]
         foot.pose.position.x, foot.pose.position.z = foot_x, foot_z
         foot.color.r, foot.color.g, foot.color.b = (0.9, 0.2, 0.1) if stance else (0.5, 0.5, 0.5)
-        self._ground.pose.position.x = x
+        if self._terrain is None:
+            self._ground.pose.position.x = x
+        else:
+            self._ground.points = [Point(x=px, z=pz) for px, pz in
+                                   terrain_profile(self._terrain, x - self._half_width, x + self._half_width)]
         markers += [body, self._leg_line, foot, self._ground]
         if self._trail_last is not None:
             seg = self._segment
