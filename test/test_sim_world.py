@@ -299,9 +299,14 @@ def test_pushes_over_dds_change_the_energy_by_half_m_dv(sim_run):
     (stride 3), one in a stance (stride 6: at its liftoff), one stamped 0 while the sim
     waits at apex 9 (at that apex), one in a rising flight (stride 12), one stamped in the
     past: each applied one changes the apex energy by m/2 (|v + dv|^2 - |v|^2), v from the
-    apex or liftoff before it; every other stride keeps it."""
-    run = sim_run({"command_timeout": 0.1, "max_strides": 16, "state_rate": 50.0, "marker_rate": 0.0})
+    apex or liftoff before it; every other stride keeps it.  The test answers every apex
+    with the mirror angle (-previous liftoff angle) 50 ms after any push of that apex,
+    so the sim, waiting for the command, has the push before its stride starts."""
+    from std_msgs.msg import Float64
+    run = sim_run({"command_timeout": 5.0, "max_strides": 16, "state_rate": 50.0, "marker_rate": 0.0})
     lis = run.lis
+    command = lis.create_publisher(Float64, "/slip/touchdown_angle", KEEP_ALL)
+    wait_for(lambda: command.get_subscription_count() >= 1, 10, "the sim's command subscription")
     bad = [((1.0, math.nan, 0.0), {}, "vector.x (dvx) is NaN"), ((1.0, 0.0, math.inf), {}, "vector.z (dvz) is infinite"),
            ((1.0, 10.5, 0.0), {}, "beyond the bound |dvx| <= 10 m/s"), ((1.0, 0.1, 0.0), {"y": 0.1}, "vector.y must be 0"),
            ((1.0, 0.1, 0.0), {"frame": "map"}, "frame_id must be 'world'")]
@@ -309,20 +314,30 @@ def test_pushes_over_dds_change_the_energy_by_half_m_dv(sim_run):
         lis.push(*args, **kw)
     plan = {3: (0.03, 0.1, 0.15), 6: (0.15, -0.1, 0.1), 9: (None, 0.05, 0.2), 12: (0.25, 0.0, -0.2)}
     sent = {}
+    gamma0 = fixed_point()
 
-    def on_apex(k, msg):
+    def answer(k, msg):
         if k in plan:
             dt, dvx, dvz = plan[k]
             sent[k] = 0.0 if dt is None else stamp(msg) + dt
             lis.push(sent[k], dvx, dvz)
         elif k == 14:
             lis.push(stamp(lis.msgs["/slip/apex"][2]), 0.1, 0.0)     # in the past
+        if k > 0:
+            wait_for(lambda: len(lis.msgs["/slip/liftoff"]) >= k, 5.0, f"liftoff {k - 1}")
+        time.sleep(0.05)
+        angle = gamma0 if k == 0 else -leg_angle(lis.msgs["/slip/liftoff"][k - 1].pose.pose.orientation)
+        command.publish(Float64(data=angle))
+
+    def on_apex(k, msg):
+        threading.Thread(target=answer, args=(k, msg), daemon=True).start()
     lis.on_apex = on_apex
     time.sleep(0.3)
     run.start()
     assert run.wait_exit(60) == 0, run.output()
     apex, lo = lis.msgs["/slip/apex"], lis.msgs["/slip/liftoff"]
     assert len(apex) == 17 and not lis.statuses("sim: stride", ERROR), run.output()
+    assert len(lis.statuses("sim: command", OK)) == 16 and not lis.statuses("sim: command", WARN)
     refused = lis.statuses("sim: push", WARN)
     assert len(refused) == 6
     for s, (_, _, words) in zip(refused, bad):
@@ -424,14 +439,15 @@ def test_angle_noise_is_seeded_and_reproducible(sim_run):
 
 
 def test_defaults_unchanged_parameters_refused_and_terrain_at_reset(sim_run, tmp_path):
-    """The default run: no /slip/apex_true, no push report, the old report keys, the flat
-    ground cube, a flat /slip/terrain; bad world parameters refused in one line; a
-    terrain set takes effect at /sim/reset (a new /slip/terrain, a strip marker)."""
+    """The default run: no /slip/apex_true, no /slip/terrain, no push report, the old report
+    keys, the flat ground cube; bad world parameters refused in one line; a terrain set
+    takes effect at /sim/reset (/slip/terrain, a strip marker), and a reset back to flat
+    ground publishes the flat profile."""
     run = sim_run({"command_timeout": 0.01, "state_rate": 20.0})
     lis = run.lis
     run.start()
     wait_for(lambda: len(lis.msgs["/slip/apex"]) >= 6, 30, "6 apexes")
-    assert not lis.msgs["/slip/apex_true"] and not lis.statuses("sim: push")
+    assert not lis.msgs["/slip/apex_true"] and not lis.msgs["/slip/terrain"] and not lis.statuses("sim: push")
     stride_keys = {"stride", "touchdown_angle", "touchdown_angle_deg", "angle_source", "outcome", "start_speed",
                    "start_height", "thrust", "apex_speed", "apex_height", "apex_x", "apex_time", "liftoff_angle",
                    "stance_time", "friction_ratio", "cof", "energy_J", "energy_change", "min_leg_length"}
@@ -443,8 +459,6 @@ def test_defaults_unchanged_parameters_refused_and_terrain_at_reset(sim_run, tmp
         assert a.twist.twist.linear.x == pytest.approx(1.0, abs=1e-6) and a.pose.pose.position.z == pytest.approx(0.35, abs=1e-6)
     grounds = [m for a in lis.msgs["/slip/markers"] for m in a.markers if m.id == 3]
     assert grounds and all(m.type == Marker.CUBE for m in grounds)
-    (flat,) = lis.msgs["/slip/terrain"]
-    assert [(p.pose.position.x, p.pose.position.z) for p in flat.poses] == [(-20 * L0, 0.0), (20 * L0, 0.0)]
 
     # parameters over DDS
     from rclpy.parameter_client import AsyncParameterClient
@@ -473,18 +487,27 @@ def test_defaults_unchanged_parameters_refused_and_terrain_at_reset(sim_run, tmp
     path.write_text("steps: [[0.4, 0.02]]\n")
     assert all(r.successful for r in set_params([Parameter("terrain", value=str(path))]))
     time.sleep(0.3)
-    assert len(lis.msgs["/slip/terrain"]) == 1
+    assert not lis.msgs["/slip/terrain"]
     reset = lis.create_client(Trigger, "/sim/reset")
     assert reset.wait_for_service(10.0)
-    future = reset.call_async(Trigger.Request())
-    wait_for(future.done, 10.0, "/sim/reset")
-    assert future.result().success, future.result().message
-    wait_for(lambda: len(lis.msgs["/slip/terrain"]) == 2, 10.0, "/slip/terrain after the reset")
-    pts = [(p.pose.position.x, p.pose.position.z) for p in lis.msgs["/slip/terrain"][1].poses]
+
+    def do_reset():
+        future = reset.call_async(Trigger.Request())
+        wait_for(future.done, 10.0, "/sim/reset")
+        assert future.result().success, future.result().message
+    do_reset()
+    wait_for(lambda: len(lis.msgs["/slip/terrain"]) == 1, 10.0, "/slip/terrain after the reset")
+    pts = [(p.pose.position.x, p.pose.position.z) for p in lis.msgs["/slip/terrain"][0].poses]
     assert np.allclose(pts, [(-20 * L0, 0.0), (0.4, 0.0), (0.4, 0.02), (0.4 + 20 * L0, 0.02)], rtol=0, atol=1e-12)
     n_markers = len(lis.msgs["/slip/markers"])
     wait_for(lambda: len(lis.msgs["/slip/markers"]) > n_markers + 20, 10.0, "markers after the reset")
     assert [m for m in lis.msgs["/slip/markers"][-1].markers if m.id == 3][0].type == Marker.LINE_STRIP
+    # back to flat ground: the flat profile, so that a late joiner does not keep the step
+    assert all(r.successful for r in set_params([Parameter("terrain", value="")]))
+    do_reset()
+    wait_for(lambda: len(lis.msgs["/slip/terrain"]) == 2, 10.0, "the flat /slip/terrain after the reset")
+    flat = lis.msgs["/slip/terrain"][1]
+    assert [(p.pose.position.x, p.pose.position.z) for p in flat.poses] == [(-20 * L0, 0.0), (20 * L0, 0.0)]
 
 
 def test_random_terrain_and_a_bad_terrain_at_start(sim_run, domain, tmp_path):
@@ -507,3 +530,37 @@ def test_random_terrain_and_a_bad_terrain_at_start(sim_run, domain, tmp_path):
                           env=env, capture_output=True, text=True, timeout=60, start_new_session=True)
     err = (done.stdout + done.stderr).strip()
     assert done.returncode == 2 and len(err.splitlines()) == 1 and "expected random:" in err and "Traceback" not in err, err
+
+
+def test_real_time_push_in_the_descent_before_the_stride_is_decided(sim_run):
+    """Real time (the stride decided at touchdown): a push stamped in stride 1's descent
+    moves its apex while the descent plays; /slip/state follows the pushed arc in closed
+    form from the push to the touchdown, the energy changes by m/2 (|v + dv|^2 - |v|^2)."""
+    run = sim_run({"real_time_factor": 1.0, "max_strides": 3, "state_rate": 200.0, "marker_rate": 0.0})
+    lis = run.lis
+    states = []
+    lis.create_subscription(Odometry, "/slip/state", states.append, KEEP_ALL)
+    wait_for(lambda: lis.count_publishers("/slip/state") >= 1, 10, "/slip/state")
+    t_p, dvx, dvz = 0.36, 0.1, 0.3
+    lis.push(t_p, dvx, dvz)
+    time.sleep(0.3)
+    run.start()
+    assert run.wait_exit(30) == 0, run.output()
+    apex, td = lis.msgs["/slip/apex"], lis.msgs["/slip/touchdown"]
+    assert len(apex) == 4 and stamp(apex[1]) < t_p < stamp(td[1])
+    (s,) = lis.statuses("sim: push", OK)
+    v = lis.values(s)
+    assert v["where"] == "flight" and float(v["time"]) == pytest.approx(t_p, abs=1e-9)
+    vx, vz = apex[1].twist.twist.linear.x, -G * (t_p - stamp(apex[1]))
+    expected = 0.5 * M * ((vx + dvx) ** 2 - vx ** 2 + (vz + dvz) ** 2 - vz ** 2)
+    assert energy(apex[2]) - energy(apex[1]) == pytest.approx(expected, abs=1e-7)
+    x_p = apex[1].pose.pose.position.x + vx * (t_p - stamp(apex[1]))
+    z_p = apex[1].pose.pose.position.z - 0.5 * G * (t_p - stamp(apex[1])) ** 2
+    after = [m for m in states if t_p < stamp(m) < stamp(td[1])]
+    assert len(after) >= 5
+    for m in after:
+        d = stamp(m) - t_p
+        assert m.pose.pose.position.x == pytest.approx(x_p + (vx + dvx) * d, abs=1e-9)
+        assert m.pose.pose.position.z == pytest.approx(z_p + (vz + dvz) * d - 0.5 * G * d * d, abs=1e-9)
+    report = lis.values([r for r in lis.statuses("sim: stride", OK) if lis.values(r)["stride"] == "1"][0])
+    assert report["pushes"] == "1" and float(report["push_energy_change_J"]) == pytest.approx(expected, abs=1e-7)

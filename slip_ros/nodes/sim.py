@@ -43,9 +43,10 @@ topic                    type                         content
                                                       one segment per tick, ids 100-399 in
                                                       turn (see nodes.sim_stream)
 /slip/terrain            nav_msgs/Path                latched (reliable, transient-local), at
-                                                      start and after every reset: the ground
-                                                      profile, poses (x, 0, z) m, a step as two
-                                                      poses at its x (nodes.sim_world)
+                                                      start and after every reset once a
+                                                      terrain is set: the ground profile,
+                                                      poses (x, 0, z) m, a step as two poses
+                                                      at its x (nodes.sim_world)
 /diagnostics             diagnostic_msgs/             "sim: command": OK applied / WARN missing,
                          DiagnosticArray              late, NaN, infinite or out-of-range
                                                       command with the fallback applied;
@@ -76,7 +77,8 @@ as late at the next apex.
 
 Faults (outcome != OK: stumble, slip, fall, no liftoff, no apex, unloaded touchdown):
 ERROR on /diagnostics with the values explaining them (friction_ratio vs cof, apex_height
-vs leg_reach = l0*cos(gamma), fail_* position and velocity, ...); the stride's stream ends
+vs leg_reach = l0*cos(gamma), over a terrain ground_height and, for a foot that meets
+a step's face, step_x and step_height, fail_* position and velocity, ...); the stride's stream ends
 at the failure.  on_fault = stop halts (ERROR repeated at 1 Hz wall, ``faulted`` set) until
 /sim/reset; on_fault = reset restarts from the start apex (the stride count goes on).
 max_strides counts strides since start-up or the last /sim/reset, failed ones included.
@@ -87,25 +89,21 @@ import functools
 import importlib
 import json
 import math
-import os
 import sys
 import threading
 
 import rclpy
-import rclpy.exceptions
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from ..model.hopper import StrideTimeline
 from ..model.robot import Robot
 from ..topics import SERVICES, TOPICS
-from .common import ROBOT_PARAMS, StartGate, ignore_interrupts, split_ros_args, stop_on_signals
+from .common import ROBOT_PARAMS, StartGate
 from .sim_commands import CommandArbitration
-from .sim_pacing import LockstepPacer, use_sim_profile
-from .sim_params import ON_FAULT, SimParameters, check_command, usage
+from .sim_pacing import LockstepPacer
+from .sim_params import ON_FAULT, SimParameters, check_command
 from .sim_report import diagnostic_array, stride_status
 from .sim_stream import StreamPublisher, schedule
 from .sim_world import World
@@ -487,47 +485,10 @@ class SlipSim(SimParameters, CommandArbitration, World, Node):
 
 # ----------------------------------------------------------------------------------------
 def main(args=None, prog=None) -> int:
-    """Run the sim node until max_strides (exit 0), SIGINT/SIGTERM (0) or an error (1/2)."""
-    argv = list(sys.argv) if args is None else [prog or "sim", *args]
-    prog = prog or "sim"
-    # Ctrl-C and SIGTERM only end the spin loop; the node then stops, lets its subscribers
-    # acknowledge and is destroyed before rclpy shuts down (nothing logs to a dead context).
-    stop = threading.Event()
-    stop_on_signals(stop)
-    rest, error = split_ros_args(argv, prog)
-    if error:
-        print(error, file=sys.stderr)
-        return 2
-    if rest:
-        if rest[0] in ("-h", "--help"):
-            print(usage(prog))
-            return 0
-        print(f"{prog}: error: unrecognized arguments {rest} (parameters go after --ros-args)",
-              file=sys.stderr)
-        return 2
-    profile, warning = use_sim_profile(os.environ)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node, code = None, 0
-    try:
-        node = SlipSim()
-        (node.get_logger().warning if warning else node.get_logger().info)(profile)
-        node.start()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.done.is_set() and not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        code = 1 if node.error is not None else 0
-    except ExternalShutdownException:
-        pass
-    except (ValueError, rclpy.exceptions.InvalidParameterValueException) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        ignore_interrupts()
-        if node is not None:
-            node.close()
-        rclpy.try_shutdown()
-    return code
+    """Run the sim node until max_strides (exit 0), SIGINT/SIGTERM (0) or an error (1/2)
+    (nodes.sim_main)."""
+    from .sim_main import main as run
+    return run(args, prog)
 
 
 if __name__ == "__main__":

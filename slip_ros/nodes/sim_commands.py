@@ -56,7 +56,11 @@ class CommandArbitration:
 
     The node provides ``_cv`` (the condition of the stepping thread), ``_hopper``,
     ``_stream``, ``_anchor`` ((wall, sim) of the real-time pacing), ``_last_clock``,
-    ``_p(name)``, ``_check_control()``, ``_play(...)`` and ``_diagnose(...)``; :meth:`_init_commands` sets up the rest.
+    ``_p(name)``, ``_check_control()``, ``_play(...)`` and ``_diagnose(...)``, and
+    (nodes.sim_world) ``_preview``/``_descent``/``_fallback_angle`` (the applied angle
+    with its noise), ``_publish_apex_event``, ``_push_due``/``_apply_pushes`` and
+    ``_push_at``; :meth:`_init_commands` sets up the rest.  A push due during a
+    real-time descent moves the apex (and the descent) before the stride is decided.
     """
 
     def _init_commands(self) -> None:

@@ -31,10 +31,12 @@ noise; "sim: command" reports the commanded (or fallback) angle as applied_angle
 with angle noise, angle_noise and the actuated angle.  A bag then holds both.
 
 /slip/terrain (nav_msgs/Path, reliable, transient-local): the ground profile at start
-and after every reset, stamped with the sim time of the start apex, frame world: poses at
-(x, 0, z), orientation identity, each step as two poses at its x (the height before it,
-then after it), from 20 leg lengths before the first step (or x = 0) to 20 after the last
-(beyond them the ground keeps the end heights).  Flat ground: two poses at z = 0.
+and after every reset once a terrain is set (a run on flat ground that never had one
+publishes none: no message means flat ground at z = 0), stamped with the sim time of the
+start apex, frame world: poses at (x, 0, z), orientation identity, each step as two
+poses at its x (the height before it, then after it), from 20 leg lengths before the
+first step (or x = 0) to 20 after the last (beyond them the ground keeps the end
+heights).  Flat ground (a reset back to terrain ''): two poses at z = 0.
 ``terrain_from_message`` turns it back into a Terrain.
 
 /sim/push (geometry_msgs/Vector3Stamped): vector.x, vector.z = dvx, dvz (m/s; vector.y
@@ -212,6 +214,7 @@ class World:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._terrain_pub = self.create_publisher(msg_class("/slip/terrain"), "/slip/terrain", latched)
+        self._terrain_published = False          # once a terrain was set, every reset publishes
         self._push_inbox: deque = deque()
         self._pushes: list = []                  # accepted, not yet applied: (time or None, dvx, dvz)
         self._noise: ApexNoise | None = None
@@ -240,8 +243,12 @@ class World:
                                       ("apex_noise_speed", "apex_noise_height", "angle_noise"))
 
     def _publish_terrain(self) -> None:
+        """/slip/terrain at start and reset: while a terrain is set, or after one was."""
         hop = self._hopper
+        if hop.terrain is None and not self._terrain_published:
+            return
         self._terrain_pub.publish(terrain_message(hop.terrain, hop.robot.leg_length, hop.time))
+        self._terrain_published = True
 
     # -- noise ----------------------------------------------------------------------------
     def _publish_apex_event(self, apex: Event) -> None:
