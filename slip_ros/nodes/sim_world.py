@@ -52,7 +52,9 @@ whose stance fails before its liftoff, and pushes still pending when the sim hal
 Applied: "sim: push" OK, stamped at the time it acted, with the values, where
 ('flight' or 'at liftoff'), the body's velocity before and after and the energy change
 m/2 (|v + dv|^2 - |v|^2) (J).  A stamped push waits (in sim time, across resets) until
-the sim reaches it.
+the sim reaches it.  A push in the rising flight that leaves the body falling puts the
+next apex (the new arc's) before the push: /slip/apex then carries that apex with its
+earlier stamp, after the /clock of the push (/clock itself only moves forward).
 """
 from __future__ import annotations
 
