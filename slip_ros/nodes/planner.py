@@ -67,8 +67,8 @@ from collections import OrderedDict
 
 import rclpy
 import rclpy.utilities
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Odometry
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
@@ -83,13 +83,15 @@ from std_srvs.srv import Trigger
 from ..model.robot import Robot
 from ..model.stance_jit import warm_up
 from ..model.stride import stride
-from ..planning.behaviors import SEQUENCES, Command, SequencerState, busy_reason, describe_behavior, step
+from ..planning.behaviors import SEQUENCES, SequencerState, busy_reason, describe_behavior, step, step_on_terrain
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
 from .common import ROBOT_PARAMS, StartGate, event_qos, ignore_interrupts, leg_angle_from_quaternion, \
-    leg_quaternion, robot_parameter_error, split_ros_args, stop_on_signals
+    robot_parameter_error, split_ros_args, stop_on_signals
+from .planner_outputs import PlannerOutputs
 from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
+from .sim_world import terrain_from_message
 
 __all__ = ["Planner", "main"]
 
@@ -99,7 +101,7 @@ SEND_TOLERANCE = 1e-6
 MEMO_QUANTUM = 1e-9
 
 
-class Planner(Node):
+class Planner(PlannerOutputs, Node):
     """Chooses each touchdown angle from the fixed-point lookup table."""
 
     def __init__(self, **kwargs):
@@ -124,7 +126,8 @@ class Planner(Node):
         self._start_refusal = None  # the last reason the start request could not be planned
         self._robot_problem = None  # why nothing is commanded: the sim's robot is not the table's
         self._published_behavior = None
-        self._next = None           # (speed, height, liftoff angle) predicted for the next apex
+        self._next = None           # (speed, height, liftoff angle, x) predicted for the next apex
+        self._terrain = None        # model.terrain.Terrain (m) from /slip/terrain; None: flat at 0
         self._ahead = None          # (command, state after, apex) planned for self._next
         self._last_liftoff = None
         self._last_stamp = None     # sim time of the last apex
@@ -142,6 +145,8 @@ class Planner(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", event_qos())
         # created first: when the robot and an apex wait together, the robot is taken first
         self.create_subscription(String, "/slip/robot", self._on_robot, latched)
+        if self.get_parameter("use_terrain").value:
+            self.create_subscription(Path, "/slip/terrain", self._on_terrain, latched)
         self.create_subscription(Odometry, "/slip/liftoff", self._on_liftoff, event_qos())
         wanted = self.get_parameter("wait_for_subscribers").value
         self._gate = None
@@ -215,9 +220,9 @@ class Planner(Node):
             if busy is not None:
                 return False, f"{behavior} refused (busy): {busy}; still {self._state.label}"
             new = self._new_state(behavior)
-            speed, height, liftoff = self._next
+            speed, height, liftoff, x = self._next
             try:
-                planned = self._plan(new, speed, height, liftoff)
+                planned = self._plan(new, speed, height, liftoff, x)
             except PlanError as exc:
                 return False, f"{behavior} refused ({exc.reason}): {exc}; still {self._state.label}"
             self._ahead = planned
@@ -299,6 +304,20 @@ class Planner(Node):
                 self.get_logger().error(problem)
             self._diagnose(DiagnosticStatus.ERROR, "planner: robot", problem, {"sim_robot": msg.data})
 
+    def _on_terrain(self, msg: Path) -> None:
+        try:
+            terrain = terrain_from_message(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"{exc}: planning as on flat ground")
+            terrain = None
+        with self._lock:
+            self._terrain = None if terrain is None or terrain.is_flat and terrain.base == 0.0 else terrain
+            self._ahead = None                     # planned for the ground as it was
+            self._memo.clear()
+        if self._terrain is not None:
+            self.get_logger().info(f"terrain from /slip/terrain: {self._terrain.edges.size} steps; "
+                                   "each stride planned above the ground its foot lands on")
+
     # --- the stride loop -----------------------------------------------------------------
     def _on_liftoff(self, msg: Odometry) -> None:
         with self._lock:
@@ -308,6 +327,7 @@ class Planner(Node):
         received = time.perf_counter()
         speed = msg.twist.twist.linear.x
         height = msg.pose.pose.position.z
+        x = msg.pose.pose.position.x
         with self._lock:
             self._last_stamp = msg.header.stamp
             ahead, self._ahead = self._ahead, None
@@ -316,12 +336,12 @@ class Planner(Node):
                 self._diagnose(DiagnosticStatus.ERROR, "planner: robot", self._robot_problem,
                                self._apex_values(msg))
                 return
-            planned = self._plan_start(msg, speed, height) if self._start_request is not None else None
+            planned = self._plan_start(msg, speed, height, x) if self._start_request is not None else None
             if planned is None and ahead is not None and self._matches(speed, height):
                 planned = ahead
             if planned is None:
                 try:
-                    planned = self._plan(self._state, speed, height, self._last_liftoff)
+                    planned = self._plan(self._state, speed, height, self._last_liftoff, x)
                 except PlanError as exc:
                     message = f"no command for this apex ({exc.reason}): {exc}"
                     if self._state.in_sequence:    # nothing left to plan it from: back to run
@@ -330,7 +350,7 @@ class Planner(Node):
                     self._report(msg, message)
                     self._next = None
                     return
-            command, after, planned_for = planned
+            command, after, planned_for, ground = planned
             self._publish_behavior(command.behavior)
             self._publish_command(command)
             self.latencies.append(time.perf_counter() - received)
@@ -341,31 +361,34 @@ class Planner(Node):
             # (to MEMO_QUANTUM), the plan's own prediction holds; otherwise (a command
             # planned ahead for an apex up to SEND_TOLERANCE away, a reset, ...) predict it
             # from the apex as it is, with the scalar stride map the sim integrates.
+            # Heights of a plan are above the ground its foot lands on (0 without terrain).
             if abs(planned_for[0] - speed) <= MEMO_QUANTUM \
-                    and abs(planned_for[1] - height) <= MEMO_QUANTUM:
-                self._next = (command.plan.next_speed, command.plan.next_height, command.plan.liftoff_angle)
+                    and abs(planned_for[1] - height) <= MEMO_QUANTUM \
+                    and (self._terrain is None or abs(planned_for[2] - x) <= MEMO_QUANTUM):
                 dx = command.plan.next_x
+                self._next = (command.plan.next_speed, command.plan.next_height + ground,
+                              command.plan.liftoff_angle, x + dx)
             else:
                 nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R,
-                             thrust=command.thrust)
+                             thrust=command.thrust, ground=ground / self._l0)
                 if not nxt.ok:
                     self._report(msg, f"the stride commanded at {math.degrees(command.angle):+.3f} deg "
                                  f"ends in {nxt.outcome.label}")
                     self._next = self._ahead = None
                     return
-                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle)
                 dx = nxt.apex_x * self._l0
+                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle, x + dx)
             self._publish_prediction(msg, command, dx)
             try:
                 self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
 
-    def _plan_start(self, apex: Odometry, speed: float, height: float):
+    def _plan_start(self, apex: Odometry, speed: float, height: float, x: float):
         """The start-up behaviour planned from this apex, or None (reported) if it cannot be."""
         behavior = self._start_request
         try:
-            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff)
+            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff, x)
         except PlanError as exc:
             if exc.reason != self._start_refusal:
                 self._start_refusal = exc.reason
@@ -377,71 +400,31 @@ class Planner(Node):
                                f"{height:.4f} m): {planned[0].plan.describe()}")
         return planned
 
-    def _plan(self, state: SequencerState, speed: float, height: float, liftoff):
-        """behaviors.step -> (command, state after, the apex it was computed for), memoised
-        on the apex quantised to MEMO_QUANTUM: in steady running (and shuttling) the same
-        apexes recur, and so do their commands."""
-        q = lambda x: None if x is None else round(x / MEMO_QUANTUM)  # noqa: E731
-        key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None)
+    def _plan(self, state: SequencerState, speed: float, height: float, liftoff, x: float = 0.0):
+        """behaviors.step (over the known terrain: step_on_terrain) -> (command, state after,
+        the apex (speed, height, x) it was computed for, the ground height m its foot lands
+        on), memoised on the apex quantised to MEMO_QUANTUM: in steady running (and
+        shuttling) the same apexes recur, and so do their commands."""
+        q = lambda v: None if v is None else round(v / MEMO_QUANTUM)  # noqa: E731
+        terrain = self._terrain
+        key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None,
+               None if terrain is None else (id(terrain), q(x)))
         if key in self._memo:
             self._memo.move_to_end(key)
             return self._memo[key]
-        result = (*step(self.table, state, speed, height, liftoff), (speed, height))
+        if terrain is None:
+            result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
+        else:
+            command, after, ground = step_on_terrain(self.table, state, speed, height, x, liftoff, terrain)
+            result = (command, after, (speed, height, x), ground)
         self._memo[key] = result
         if len(self._memo) > 256:
             self._memo.popitem(last=False)
         return result
 
-    def _publish_command(self, command: Command) -> None:
-        """One command per apex: /slip/touchdown_angle, or /slip/leg_command with a thrust."""
-        if command.thrust == 0.0:
-            self._angle_pub.publish(Float64(data=command.angle))
-            return
-        msg = JointState(name=["leg_angle", "leg_length"],
-                         position=[command.angle, self._l0 * (1.0 + command.thrust)])
-        if self._last_stamp is not None:
-            msg.header.stamp = self._last_stamp
-        self._leg_pub.publish(msg)
-
     def _matches(self, speed, height) -> bool:
         return (self._next is not None and abs(speed - self._next[0]) <= SEND_TOLERANCE
                 and abs(height - self._next[1]) <= SEND_TOLERANCE)
-
-    def _publish_behavior(self, label: str) -> None:
-        if label != self._published_behavior:
-            self._behavior_pub.publish(String(data=label))
-            self._published_behavior = label
-
-    def _publish_prediction(self, apex: Odometry, command: Command, dx: float) -> None:
-        p = Odometry()
-        p.header.stamp = apex.header.stamp
-        p.header.frame_id = apex.header.frame_id or "world"
-        p.child_frame_id = "body"
-        p.pose.pose.position.x = apex.pose.pose.position.x + dx
-        p.pose.pose.position.z = self._next[1]
-        p.pose.pose.orientation = leg_quaternion(command.angle)
-        p.twist.twist.linear.x = self._next[0]
-        self._prediction_pub.publish(p)
-
-    @staticmethod
-    def _apex_values(apex: Odometry) -> dict:
-        return {"apex_speed": f"{apex.twist.twist.linear.x:.9g}",
-                "apex_height": f"{apex.pose.pose.position.z:.9g}"}
-
-    def _report(self, apex: Odometry, message: str) -> None:
-        """A stride without its planned command: WARN in the log and on /diagnostics."""
-        self.get_logger().warning(message)
-        self._diagnose(DiagnosticStatus.WARN, "planner: command", message, self._apex_values(apex))
-
-    def _diagnose(self, level, name: str, message: str, values: dict) -> None:
-        arr = DiagnosticArray()
-        if self._last_stamp is not None:
-            arr.header.stamp = self._last_stamp
-        st = DiagnosticStatus(level=level, name=name, hardware_id="slip_ros", message=message)
-        st.values = [KeyValue(key="behavior", value=self._state.label)] + \
-            [KeyValue(key=k, value=v) for k, v in values.items()]
-        arr.status = [st]
-        self._diag_pub.publish(arr)
 
 
 def main(args=None, prog=None) -> int:

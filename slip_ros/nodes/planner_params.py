@@ -73,6 +73,10 @@ def declare_planner_parameters(node) -> None:
         description="the most strides one leg of an energy behaviour may take; a target further away "
                     "is refused (actuator_limit)",
         integer_range=[IntegerRange(from_value=1, to_value=MAX_TRANSITION_STRIDES)]))
+    node.declare_parameter("use_terrain", True, ParameterDescriptor(
+        type=ParameterType.PARAMETER_BOOL, read_only=True,
+        description="plan each stride above the ground its foot lands on, from the sim's /slip/terrain "
+                    "(false: blind, every apex height taken above z = 0)"))
     node.declare_parameter("wait_for_subscribers", 0, ParameterDescriptor(
         type=ParameterType.PARAMETER_INTEGER, read_only=True,
         description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has this "
