@@ -46,10 +46,10 @@ class Terrain:
             raise ValueError(f"terrain: {edges.size} steps, at most {MAX_EDGES}")
         if not (np.all(np.isfinite(edges)) and np.all(np.isfinite(heights)) and math.isfinite(self.base)):
             bad = [v for v in (*edges, *heights, self.base) if not math.isfinite(v)][0]
-            raise ValueError(f"terrain: every step x and height must be finite, got {bad!r}")
+            raise ValueError(f"terrain: every step x and height must be finite, got {float(bad)!r}")
         if edges.size > 1 and not np.all(np.diff(edges) > 0):
             k = int(np.flatnonzero(~(np.diff(edges) > 0))[0])
-            raise ValueError(f"terrain: step x must increase, got {edges[k]!r} then {edges[k + 1]!r}")
+            raise ValueError(f"terrain: step x must increase, got {float(edges[k])!r} then {float(edges[k + 1])!r}")
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "heights", heights)
         object.__setattr__(self, "base", float(self.base))
