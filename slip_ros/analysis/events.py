@@ -41,7 +41,8 @@ __all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_a
 
 #: the topics a stride table cannot be made without
 EVENT_TOPICS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
-_ODOMETRY = ("/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/state", "/slip/prediction")
+_ODOMETRY = ("/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/state", "/slip/prediction",
+             "/slip/apex_true")
 _READ = _ODOMETRY + ("/slip/ground_force", "/slip/leg", "/slip/touchdown_angle",
                      "/slip/leg_command", "/slip/behavior", "/slip/robot", "/diagnostics")
 
@@ -221,6 +222,12 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
                 r = np.searchsorted(back, np.arange(t.size), side="right")
         run_of[topic] = r
     counts = dict(reader.message_counts)
+    # with apex noise the sim publishes the measured apex on /slip/apex and the true one on
+    # /slip/apex_true: the strides are rebuilt from the true one
+    apex_topic = "/slip/apex_true" if len(cols.get("/slip/apex_true", ())) else "/slip/apex"
+    if apex_topic == "/slip/apex_true":
+        warnings.append("apexes from /slip/apex_true (the sim's true apex; /slip/apex carries the measured, "
+                        "noisy one the planner was given)")
 
     def events(select, run: int, carry: str | None) -> BagEvents:
         def pick(topic, name=None):
@@ -279,7 +286,7 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         return BagEvents(
             path=str(reader.path), counts=counts, types=types, truncated=reader.truncated,
             reason=reader.reason, start=reader.start_ns / 1e9, end=reader.end_ns / 1e9,
-            apex=track("/slip/apex", False), touchdown=track("/slip/touchdown", True),
+            apex=track(apex_topic, False), touchdown=track("/slip/touchdown", True),
             liftoff=track("/slip/liftoff", True), state=track("/slip/state", False),
             prediction=track("/slip/prediction", True),
             force_t=force_t, force_x=force_x, force_z=force_z,
