@@ -236,14 +236,14 @@ def test_json_schema(capsys):
     assert code == 0, err
     doc = json.loads(out)
     rows = doc["results"]
-    assert len(rows) == 2 * len(rb.VARIANTS) + 5
+    assert len(rows) == 2 * len(rb.VARIANTS) + 6
     for r in rows:
         for key, kind in (("policy", str), ("terrain_known", bool), ("amplitude", float), ("survival", float),
                           ("median_strides", float)):
             assert isinstance(r[key], kind), (key, r)
         assert r["speed_error"] is None or isinstance(r["speed_error"], float)
         assert 0.0 <= r["survival"] <= 1.0 and 0 <= r["median_strides"] <= 15
-    assert {r["policy"] for r in rows} == {"fixed", "mirror", "raibert", "table", "table_thrust"}
+    assert {r["policy"] for r in rows} == {"fixed", "mirror", "raibert", "table", "table_thrust", "retraction"}
     assert {r["amplitude"] for r in rows if r["sweep"] == "terrain"} == {0.0, 0.1}
     assert {(r["policy"], r["terrain_known"]) for r in rows if r["sweep"] == "terrain"} == set(rb.VARIANTS)
     assert doc["settings"]["runs"] == 3 and doc["settings"]["seed"] == 0
@@ -257,7 +257,7 @@ def test_table_and_outputs(capsys, tmp_path):
     for name in ("robustness.png", "robustness.csv", "robustness.json"):
         assert (tmp_path / "o" / name).stat().st_size > 100
     lines = (tmp_path / "o" / "robustness.csv").read_text().splitlines()
-    assert lines[0].startswith("sweep,policy,terrain_known,amplitude") and len(lines) == 1 + len(rb.VARIANTS) + 5
+    assert lines[0].startswith("sweep,policy,terrain_known,amplitude") and len(lines) == 1 + len(rb.VARIANTS) + 6
 
 
 @pytest.mark.parametrize("args, words", [
@@ -279,6 +279,8 @@ def test_table_and_outputs(capsys, tmp_path):
     (["--runs", "2000", "--strides", "1000"], "at most 1e+08"),
     (["--out", "/nonexistent/dir/out"], "directory /nonexistent/dir does not exist"),
     (["--terrain", "hills"], "--terrain"),
+    (["--retraction-rate", "-5"], "--retraction-rate -5"),
+    (["--retraction-apex", "60"], "--retraction-apex 60"),
 ])
 def test_bad_values_are_one_line_errors(capsys, args, words):
     code, out, err = _cli(capsys, *args)
@@ -293,4 +295,112 @@ def test_seed_determines_the_result(table):
     b = rb.run_parallel(s, table, jobs=2)                  # processes do not change it
     assert [x.json_row() for x in a] == [x.json_row() for x in b]
     c = rb.run_parallel(rb.StudySettings(**{**s.__dict__, "seed": 1}), table, jobs=1)
+    assert [x.json_row() for x in a] != [x.json_row() for x in c]
+
+
+# --- swing-leg retraction ----------------------------------------------------------------
+
+def _retraction_scan(terr, run, amp, x, y, v, ga, omega, n=200_001):
+    """(t, ground) of the retracting foot's first contact by sampling its path with the
+    time-varying angle (None: at or below the ground at the apex, or a step's face)."""
+    t_end = math.sqrt(2 * (y - math.cos(rb.ANGLE_LIMIT) + amp)) + 1e-3
+    t = np.linspace(0.0, t_end, n)
+    s = 1.0 if v >= 0 else -1.0
+    g = np.clip(ga - s * omega * t, -rb.ANGLE_LIMIT, rb.ANGLE_LIMIT)
+    fx, fy = x + v * t + np.sin(g), y - 0.5 * t * t - np.cos(g)
+    ground = terr.height(np.full(n, run), amp, fx)
+    below = fy <= ground
+    k = int(np.argmax(below))
+    if k == 0:
+        return None
+    if ground[k] != ground[k - 1] and fy[k - 1] - 1e-6 <= ground[k]:     # the ground jumped above the foot
+        return None
+    # the contact on the top: linear between the samples
+    f0, f1 = fy[k - 1] - ground[k], fy[k] - ground[k]
+    return t[k - 1] + (t[k] - t[k - 1]) * f0 / (f0 - f1), ground[k]
+
+
+def test_retraction_touchdown_against_a_scan_of_the_foot_path():
+    terr = rb.BlockTerrains(4, 0.3, seed=2)
+    terr.ensure(30.0)
+    rng = np.random.default_rng(8)
+    n = 80
+    run, amp = rng.integers(0, 4, n), np.full(n, 0.15)
+    x, y = rng.uniform(0.0, 20.0, n), rng.uniform(1.0, 1.5, n)
+    v, ga = rng.uniform(-1.5, 1.5, n), rng.uniform(-0.5, 0.5, n)
+    omega = rng.choice([0.0, 0.15, 0.6, 1.5], n)
+    t_max = np.sqrt(2 * (y - math.cos(rb.ANGLE_LIMIT) + amp)) + 1e-3
+    t, G, out = rb.retraction_touchdown(lambda i, fx: terr.height(run[i], amp[i], fx), x, y, v, ga, omega, t_max)
+    lands = faces = 0
+    for i in range(n):
+        want = _retraction_scan(terr, run[i], amp[i], x[i], y[i], v[i], ga[i], omega[i])
+        if want is None:
+            assert out[i] in (1, 2), (i, out[i], t[i])
+            faces += out[i] == 2
+            continue
+        assert out[i] == 0, (i, out[i], want)
+        assert abs(t[i] - want[0]) < 1e-5 and G[i] == want[1]
+        # the foot is on the ground at the contact, to the bisection's tolerance
+        g = rb.retraction_angle(ga[i], omega[i], v[i], t[i])
+        assert abs(y[i] - 0.5 * t[i] ** 2 - math.cos(g) - G[i]) < 1e-10
+        assert terr.height(np.array([run[i]]), amp[i], np.array([x[i] + v[i] * t[i] + math.sin(g)]))[0] == G[i]
+        lands += 1
+    assert lands > 30 and faces > 3
+
+
+def test_retraction_step_down_lands_steeper_and_later():
+    """On a flat level: a lower ground means a later contact and a leg turned further back."""
+    y, v, ga, w = 1.3, 0.6, 0.3, 0.15
+    t, G, out = rb.retraction_touchdown(lambda i, fx: np.array([-0.2, 0.0, 0.2])[i], np.zeros(3), y, v, ga, w, 2.0)
+    assert np.all(out == 0) and t[0] > t[1] > t[2]
+    g = rb.retraction_angle(ga, w, v, t)
+    assert g[0] < g[1] < g[2] < ga
+    np.testing.assert_allclose(y - 0.5 * t ** 2 - np.cos(g), [-0.2, 0.0, 0.2], atol=1e-10)
+
+
+@pytest.mark.parametrize("terrain", ["levels", "blocks"])
+def test_retraction_strides_equal_the_scalar_map_shifted_by_the_ground(table, terrain):
+    s = _settings(runs=6, strides=6, amplitudes=(0.1,), variants=(("retraction", False),), terrain=terrain)
+    _, log = _traced(s, table)
+    study = rb.Study(s, table)
+    ga, w = study.gamma_apex, study.omega
+    assert w == rb.RETRACTION_RATE and 0.2 < ga < 0.7
+    compared = 0
+    for d in log[:5]:
+        for i in range(min(3, d["lane"].size)):
+            if d["code"][i] >= 0:
+                continue
+            G, Y, g = float(d["ground"][i]), float(d["Y"][i]), float(d["gamma"][i])
+            # the touchdown angle is the retracting leg's at the foot's contact with that ground
+            t = (ga - g) / w if d["v"][i] >= 0 else (g + ga) / w       # mirrored running in -x
+            assert abs(Y - 0.5 * t * t - math.cos(g) - G) < 1e-9
+            ref = stride(float(d["v"][i]), Y - G, g, R, COF)
+            assert ref.outcome is Outcome.OK
+            assert abs(ref.apex_speed - d["next_v"][i]) < 1e-8
+            assert abs(ref.apex_height + G - d["next_Y"][i]) < 1e-8
+            assert abs(ref.apex_x + d["x"][i] - d["next_x"][i]) < 1e-8
+            compared += 1
+    assert compared >= 10
+    grounds = np.concatenate([d["ground"] for d in log])
+    assert np.ptp(grounds[np.isfinite(grounds)]) > 0.05
+
+
+def test_retraction_without_rotation_is_the_fixed_policy(table):
+    s = _settings(runs=2, strides=150, variants=(("fixed", False), ("retraction", False)),
+                  retraction_rate=0.0, retraction_apex=None)
+    rows, log = _traced(s, table)
+    for d in log:
+        n = d["lane"].size // 2
+        for key in ("gamma", "next_v", "next_Y", "next_x"):
+            np.testing.assert_allclose(d[key][n:], d[key][:n], rtol=0, atol=1e-12)
+    assert rows[0].median_strides == rows[1].median_strides < 150          # and it falls as fixed does
+
+
+def test_retraction_is_seeded(table):
+    s = _settings(runs=10, strides=60, amplitudes=(0.2,), noise=(2.0,), terrain="blocks",
+                  variants=(("retraction", False),))
+    a = rb.run_parallel(s, table, jobs=1)
+    b = rb.run_parallel(s, table, jobs=1)
+    assert [x.json_row() for x in a] == [x.json_row() for x in b]
+    c = rb.run_parallel(rb.StudySettings(**{**s.__dict__, "seed": 3}), table, jobs=1)
     assert [x.json_row() for x in a] != [x.json_row() for x in c]

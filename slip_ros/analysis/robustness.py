@@ -38,6 +38,15 @@ Policies (the touchdown angle gamma is limited to the table's angle range, +-50 
 * ``mirror``: gamma_td = -gamma_lo of the stride before (the paper's 2nd-order rule);
 * ``raibert``: gamma = gamma* + k (v - v_ref), gamma* the start's fixed-point angle, k =
   RAIBERT_GAIN (tuned on this study's disturbances, see the README);
+* ``retraction`` (blind, Seyfarth et al. 2003): swing-leg retraction, the leg at
+  gamma(t) = gamma_apex - omega t after the apex (mirrored running in -x; held at the angle
+  limit), omega = RETRACTION_RATE, gamma_apex the angle whose flat-ground contact from the
+  start apex is at the fixed-point angle (tuned, see RETRACTION_RATE).  The
+  touchdown is the foot's first contact with the ground under it (retraction_touchdown:
+  a step down comes later at a steeper angle, a step up earlier at a flatter one), the
+  stride then stride_batch's from the apex at the angle of that contact (flight is
+  ballistic and the leg massless: only the angle at contact matters).  Noise on the
+  angle shifts gamma_apex; after a push the clock starts at the new arc's apex;
 * ``table`` (angle only): the touchdown angle whose next apex speed is v_ref, computed on
   the lookup table's grid points from its stored next-speed map (the root nearest the
   vertical, linear along the angle axis) and interpolated bilinearly over the apex
@@ -96,12 +105,13 @@ __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "Blo
            "plot_survival", "format_table", "study_json", "settings_dict", "write_csv", "disturbance",
            "NOISE_UNIT", "PUSH_RATE", "RAIBERT_GAIN", "FOOT_MARGIN", "LOOKAHEAD", "DEFAULT_AMPLITUDES",
            "DEFAULT_PUSHES", "DEFAULT_NOISE", "DEFAULT_BLOCK_LENGTH", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
-           "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS", "TERRAINS", "LEVELS_AHEAD"]
+           "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS", "TERRAINS", "LEVELS_AHEAD",
+           "RETRACTION_RATE", "RETRACTION_APEX", "retraction_angle", "retraction_touchdown"]
 
-POLICIES = ("fixed", "mirror", "raibert", "table", "table_thrust")
+POLICIES = ("fixed", "mirror", "raibert", "table", "table_thrust", "retraction")
 #: (policy, terrain known): the policies without a height input have only the blind form
 VARIANTS = (("fixed", False), ("mirror", False), ("raibert", False), ("table", True), ("table", False),
-            ("table_thrust", True), ("table_thrust", False))
+            ("table_thrust", True), ("table_thrust", False), ("retraction", False))
 DEFAULT_AMPLITUDES = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 DEFAULT_PUSHES = (0.1, 0.2, 0.3, 0.5)          # m/s
 DEFAULT_NOISE = (0.5, 1.0, 2.0, 4.0)           # levels of NOISE_UNIT
@@ -119,6 +129,20 @@ PUSH_RATE = 0.1
 #: one (0.2 lets the noise through).  The linearised apex map has its speed eigenvalue
 #: 1.38 - 2.2 k: 1.38 (unstable) at k = 0, 0.72 at 0.3, deadbeat at 0.63.
 RAIBERT_GAIN = 0.3
+#: blind ``retraction`` policy (Seyfarth et al. 2003): the leg turns back at omega rad per
+#: sqrt(l0/g) (sqrt(l0/g) = 0.167 s for the paper's robot: 0.15 is Seyfarth's ~50 deg/s) from
+#: gamma_apex at the apex; gamma_apex None: the angle whose flat-ground contact from the start
+#: apex is at its fixed-point angle gamma* (the start is a periodic run at v_ref).  Tuned with
+#: seed 1 (the study's default is 0) on levels of +-5 ... 30 % l0, 40 runs x 1000 strides,
+#: omega -0.3 ... 1.2: omega = 0.5 (171 deg/s, gamma_apex 27.5 deg) keeps 100 % of the runs
+#: to +-15 % (0.4: 95 %, 0.6: 100 %, 0.3: 92 %, 0.15: 60 % at +-10 %); from +-15 % on the
+#: survivors drift off v_ref (speed error 0.86 m/s RMS).  A fixed gamma_apex of 15 ... 21 deg
+#: with omega 0.15 survives +-30 % in 100 % of runs -- by slowing to a hop in place (speed
+#: error ~1 m/s), not a run: rejected.  Speed feedback on gamma_apex (retraction_gain, k
+#: of raibert) makes every omega > 0 worse than raibert alone.
+RETRACTION_RATE = 0.5
+RETRACTION_APEX = None
+RETRACTION_GAIN = 0.0
 #: least distance (l0) of a known-terrain foot placement from a block's edge
 FOOT_MARGIN = 0.03
 #: table_thrust with known terrain: target apex above the highest ground this far ahead (l0)
@@ -251,6 +275,76 @@ def touchdown_blocks(terrains: BlockTerrains, run, amplitude, x, y, v, gamma):
         active[j[face]] = False
         level[j] = new_level
     return ground, land_x
+
+
+# --- swing-leg retraction: the first contact of a leg rotating in flight --------------------
+
+def retraction_angle(gamma_apex, omega, v, t):
+    """The leg angle at time t (sqrt(l0/g)) after the apex: gamma_apex - omega t running in +x
+    (v >= 0), gamma_apex + omega t in -x (the mirror), held at +-ANGLE_LIMIT once there."""
+    s = np.where(np.asarray(v) >= 0, 1.0, -1.0)
+    return np.clip(gamma_apex - s * omega * t, -ANGLE_LIMIT, ANGLE_LIMIT)
+
+
+def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96, tol: float = 1e-12):
+    """First contact of the retracting leg's foot with the ground, vectorised over lanes.
+
+    The foot of a leg at rest length at angle gamma(t) (:func:`retraction_angle`) from the
+    apex (x, y, speed v; lengths l0, g = 1) is at (x + v t + sin gamma(t), y - t^2/2 -
+    cos gamma(t)).  ``ground(i, fx)``: the ground height under foot x ``fx`` of lanes ``i``
+    (piecewise constant).  The first t in [0, t_max] where the foot is at or below the
+    ground: bracketed on a grid of ``samples`` times, then bisected to ``tol``.
+    Returns (t, ground height, outcome): outcome 0 a landing on a top, 1 the foot at or below
+    the ground at the apex, 2 a step's face (the ground under the foot jumped above it at a
+    block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.
+    Contacts shorter than the grid step (a foot grazing a corner between two samples) are
+    not seen."""
+    x, y, v, gamma_apex = (np.asarray(a, dtype=float) for a in np.broadcast_arrays(x, y, v, gamma_apex))
+    n = x.size
+    omega = np.broadcast_to(np.asarray(omega, dtype=float), x.shape)
+    t_max = np.broadcast_to(np.asarray(t_max, dtype=float), x.shape)
+    lanes = np.arange(n)
+
+    def foot(i, t):
+        a = retraction_angle(gamma_apex[i], omega[i], v[i], t)
+        return x[i] + v[i] * t + np.sin(a), y[i] - 0.5 * t * t - np.cos(a)
+
+    def gap(i, t):
+        fx, fy = foot(i, t)
+        return fy - ground(i, fx)
+
+    out_t = np.full(n, np.nan)
+    out_g = np.full(n, np.nan)
+    outcome = np.zeros(n, dtype=np.int64)
+    frac = np.linspace(0.0, 1.0, samples)
+    T = t_max[:, None] * frac[None, :]                                  # (n, samples)
+    I = np.broadcast_to(lanes[:, None], T.shape)
+    H = gap(I.ravel(), T.ravel()).reshape(T.shape)
+    below = H <= 0
+    j = np.argmax(below, axis=1)
+    hit = below[lanes, j]
+    outcome[~hit] = 3
+    outcome[hit & (j == 0)] = 1
+    idx = np.flatnonzero(hit & (j > 0))
+    if idx.size == 0:
+        return out_t, out_g, outcome
+    lo, hi = T[idx, j[idx] - 1], T[idx, j[idx]]
+    while True:
+        wide = hi - lo > tol
+        if not wide.any():
+            break
+        mid = 0.5 * (lo + hi)
+        b = gap(idx, mid) <= 0
+        hi = np.where(wide & b, mid, hi)
+        lo = np.where(wide & ~b, mid, lo)
+    fx, fy = foot(idx, hi)
+    G = ground(idx, fx)
+    # on a top the gap is continuous: ~0 at hi; at a face the ground jumped above the foot
+    face = fy - G < -1e-9
+    outcome[idx[face]] = 2
+    ok = idx[~face]
+    out_t[ok], out_g[ok] = hi[~face], G[~face]
+    return out_t, out_g, outcome
 
 
 # --- table policies in vectorised form --------------------------------------------------
@@ -400,6 +494,12 @@ class StudySettings:
     terrain: str = "blocks"                  # "blocks" or "levels" (TERRAINS)
     seed: int = 0
     raibert_gain: float = RAIBERT_GAIN
+    retraction_rate: float = RETRACTION_RATE  # rad per sqrt(l0/g)
+    #: leg angle at the apex (rad); None: the one whose flat-ground touchdown from the start
+    #: apex is its fixed-point angle gamma* (gamma* + omega t_fall)
+    retraction_apex: float | None = RETRACTION_APEX
+    #: speed feedback on the apex angle, rad per sqrt(g l0) (0: pure retraction)
+    retraction_gain: float = RETRACTION_GAIN
     variants: tuple = VARIANTS
 
     def configs(self) -> list:
@@ -464,6 +564,13 @@ class Study:
         if not angles:
             raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point")
         self.gamma0 = min(angles, key=abs)
+        # retraction: the apex angle whose flat-ground touchdown from the start apex is gamma0
+        self.omega = float(s.retraction_rate)
+        if s.retraction_apex is None:
+            ga = self.gamma0 + self.omega * math.sqrt(2.0 * (self.y_ref - math.cos(self.gamma0)))
+        else:
+            ga = float(s.retraction_apex)
+        self.gamma_apex = float(np.clip(ga, -ANGLE_LIMIT, ANGLE_LIMIT))
         self.tables = TablePolicies(table, self.v_ref, r.max_thrust)
         if not self.tables.inside(self.v_ref, self.y_ref):
             raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the lookup table's grid")
@@ -524,7 +631,8 @@ class Study:
                 v = np.where(pushed, v + dvx, v)
                 Y = np.where(pushed, Y + 0.5 * dvz * dvz, Y)
                 x = np.where(pushed, x + v * dvz, x)
-            on_terrain = amp[lane] > 0
+            retr = pol[lane] == POLICIES.index("retraction")
+            on_terrain = (amp[lane] > 0) & ~retr
             G = np.zeros(lane.size)
             if on_terrain.any() and self.levels:      # a level per stride: the flat stride on it
                 t = np.flatnonzero(on_terrain)
@@ -534,13 +642,20 @@ class Study:
                 t = np.flatnonzero(on_terrain)
                 self.terrains.ensure(float(np.max(x[t])) + 20.0)
                 G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t])
+            r_out = None
+            if retr.any():                             # the retracting leg's first contact
+                t = np.flatnonzero(retr)
+                gamma[t], G[t], r_out = self._retraction(rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t], k)
             stumble = ~np.isfinite(G) & (pfault < 0)
             ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
             code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
             if stumble.any() and not self.levels:    # above the ground under the foot at the apex: a step's face
                 t = np.flatnonzero(stumble)
                 under = self.terrains.height(rl[t], amp[lane][t], x[t] + np.sin(gamma[t]))
-                code[t[Y[t] - np.cos(gamma[t]) > under]] = FAULT_STEP_FACE
+                code[t[(Y[t] - np.cos(gamma[t]) > under) & ~retr[t]]] = FAULT_STEP_FACE
+            if r_out is not None:
+                t = np.flatnonzero(retr)
+                code[t[r_out == 2]] = FAULT_STEP_FACE
             nxt = {}
             idx = np.flatnonzero(ok_in)
             if idx.size:
@@ -584,6 +699,9 @@ class Study:
         gamma[m] = -st["glo"][m]
         m = P["raibert"]
         gamma[m] = self.gamma0 + self.settings.raibert_gain * (ov[m] - self.v_ref)
+        m = P["retraction"]                  # the angle at the apex; the touchdown angle follows in flight
+        ga = self.gamma_apex + self.settings.retraction_gain * (np.abs(ov[m]) - self.v_ref)
+        gamma[m] = np.where(ov[m] >= 0, ga, -ga)
         for name in ("table", "table_thrust"):
             for kn in (False, True):
                 sel = np.flatnonzero(P[name] & (known == kn))
@@ -595,6 +713,23 @@ class Study:
                     g, uu, f = self._blind(name, sel, st, ov, oY)
                 gamma[sel], u[sel], pfault[sel] = g, uu, f
         return gamma, u, pfault
+
+    def _retraction(self, r, a, x, Y, v, gamma_apex, k):
+        """Touchdown angle, ground and outcome (retraction_touchdown's) of retracting legs
+        from the apex (x, Y, v) with the apex angle gamma_apex, on this stride's ground."""
+        T = self.terrains
+        if self.levels:
+            lev = T.level(r, a, np.full(r.size, k))
+            ground = lambda i, fx: lev[i]                                       # noqa: E731
+            low = lev
+        else:
+            self.terrains.ensure(float(np.max(x)) + 20.0)
+            ground = lambda i, fx: T.height(r[i], a[i], fx)                      # noqa: E731
+            low = -a
+        t_max = np.sqrt(2.0 * np.maximum(Y - math.cos(ANGLE_LIMIT) - low, 0.0)) + 1e-3
+        t, G, out = retraction_touchdown(ground, x, Y, v, gamma_apex, self.omega, t_max)
+        g = np.where(out == 0, retraction_angle(gamma_apex, self.omega, v, np.where(out == 0, t, 0.0)), gamma_apex)
+        return g, G, out
 
     def _plan(self, name, v, y, yt):
         """(angle, thrust, fault) of a table policy from (v, y) above the stride's ground
@@ -831,6 +966,10 @@ def settings_dict(settings: StudySettings) -> dict:
             "amplitudes": list(s.amplitudes), "pushes": list(s.pushes), "noise": list(s.noise),
             "terrain": s.terrain, "block_length": s.block_length, "seed": s.seed, "raibert_gain": s.raibert_gain,
             "raibert_gain_deg_per_mps": math.degrees(s.raibert_gain) / s.robot.velocity_scale,
+            "retraction_rate": s.retraction_rate,
+            "retraction_apex_deg": None if s.retraction_apex is None else math.degrees(s.retraction_apex),
+            "retraction_gain": s.retraction_gain,
+            "retraction_rate_deg_per_s": math.degrees(s.retraction_rate) / math.sqrt(s.robot.leg_length / s.robot.gravity),
             "push_rate": PUSH_RATE,
             "noise_unit": {"speed_mps": NOISE_UNIT[0], "height_m": NOISE_UNIT[1],
                            "angle_deg": math.degrees(NOISE_UNIT[2])},
@@ -858,7 +997,7 @@ def study_json(settings: StudySettings, rows: list[Row], seconds: float | None =
 
 
 _COLOURS = {"fixed": "tab:gray", "mirror": "tab:purple", "raibert": "tab:orange", "table": "tab:blue",
-            "table_thrust": "tab:red"}
+            "table_thrust": "tab:red", "retraction": "tab:green"}
 
 
 def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int = 110) -> Path:

@@ -63,10 +63,11 @@ def parse_list(name: str, text: str, low: float, high: float, what: str, allow_l
 
 def main(argv=None, prog="slip-ros robustness") -> int:
     from ..analysis.robustness import (DEFAULT_AMPLITUDES, DEFAULT_BLOCK_LENGTH, DEFAULT_NOISE, DEFAULT_PUSHES,
-                                       NOISE_UNIT, PUSH_RATE, RAIBERT_GAIN, TERRAINS)
+                                       NOISE_UNIT, PUSH_RATE, RAIBERT_GAIN, RETRACTION_APEX, RETRACTION_RATE,
+                                       TERRAINS)
     cpus = _cpus()
     p = parser(prog, "Monte Carlo robustness study on the batch stride map: N runs x S strides per policy "
-                     "(fixed, mirror, raibert, table, table_thrust; the table ones with terrain known and "
+                     "(fixed, mirror, raibert, table, table_thrust, retraction; the table ones with terrain known and "
                      "blind) on random block terrain, under pushes and with noise. A run ends at its first "
                      "fault. Prints survival, median strides to the first fault, speed error and energy drift.")
     p.add_argument("--runs", type=int, default=200, help=f"runs per configuration, 1 to {MAX_RUNS}")
@@ -91,6 +92,12 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     p.add_argument("--raibert-gain", type=float, default=None,
                    help=f"raibert gain k, deg of touchdown angle per m/s of speed error, 0 to 100 (default "
                         f"{RAIBERT_GAIN:g} rad per sqrt(g l0), 10.4 deg per m/s for the paper's robot)")
+    p.add_argument("--retraction-rate", type=float, default=None,
+                   help=f"retraction policy: the leg's backward rotation in flight, deg/s, 0 to 2000 (default "
+                        f"{RETRACTION_RATE:g} rad per sqrt(l0/g), 171 deg/s for the paper's robot)")
+    p.add_argument("--retraction-apex", type=float, default=None,
+                   help="retraction policy: the leg angle at the apex, deg from the vertical, -50 to 50 (default: the "
+                        "angle whose flat-ground touchdown from the start apex is its fixed-point angle)")
     p.add_argument("--seed", type=int, default=0, help="seed of the terrain, pushes and noise, 0 to 2^63-1")
     add_apex_args(p)
     p.add_argument("--table", default=None,
@@ -124,6 +131,16 @@ def main(argv=None, prog="slip-ros robustness") -> int:
             if not (math.isfinite(args.raibert_gain) and 0 <= args.raibert_gain <= 100):
                 raise ValueError(f"--raibert-gain {args.raibert_gain:g}: must lie in [0, 100] deg per m/s")
             gain = math.radians(args.raibert_gain) * robot.velocity_scale
+        rate = RETRACTION_RATE
+        if args.retraction_rate is not None:
+            if not (math.isfinite(args.retraction_rate) and 0 <= args.retraction_rate <= 2000):
+                raise ValueError(f"--retraction-rate {args.retraction_rate:g}: must lie in [0, 2000] deg/s")
+            rate = math.radians(args.retraction_rate) * math.sqrt(robot.leg_length / robot.gravity)
+        apex = RETRACTION_APEX
+        if args.retraction_apex is not None:
+            if not (math.isfinite(args.retraction_apex) and -50 <= args.retraction_apex <= 50):
+                raise ValueError(f"--retraction-apex {args.retraction_apex:g}: must lie in [-50, 50] deg")
+            apex = math.radians(args.retraction_apex)
         check_apex_args(robot, args)
         if not args.speed > 0:
             raise ValueError(f"--speed {args.speed:g}: the study runs forwards, give a positive speed")
@@ -133,7 +150,7 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         settings = StudySettings(robot=robot, speed=args.speed, height=args.height, runs=args.runs,
                                  strides=args.strides, amplitudes=amplitudes, pushes=pushes, noise=noise,
                                  block_length=args.block_length, terrain=args.terrain, seed=args.seed,
-                                 raibert_gain=gain)
+                                 raibert_gain=gain, retraction_rate=rate, retraction_apex=apex)
         work = len(settings.configs()) * args.runs * args.strides
         if work > MAX_WORK:
             raise ValueError(f"{len(settings.configs())} configurations x {args.runs} runs x {args.strides} strides "
