@@ -110,8 +110,15 @@ def _strides_after(probe, service, n, first=None, within=12):
     ``within`` strides of the call.  Without it the stride after the call's apex is taken.
     """
     probe.client(service)                 # the service is up: the call itself is quick
-    k = len(probe.apexes)
-    reply = probe.call(service)
+    deadline = time.monotonic() + 30.0
+    while True:
+        k = len(probe.apexes)
+        reply = probe.call(service)
+        # a planner whose apex subscription has not matched the sim yet (discovery under
+        # load) says so: asked again, as the refusal says
+        if reply.success or "no apex received" not in reply.message or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
     assert reply.success, reply.message
     if first is None:
         return reply, probe.wait_apexes(k + n + 3)[k + 1:k + n + 2]

@@ -90,12 +90,14 @@ class Collector(Node):
         self.lock = threading.Lock()
         self.msgs = {t: [] for t in TOPIC_TYPES}
         self.log = []                     # (topic, msg) in arrival order
+        self.arrived = {t: [] for t in TOPIC_TYPES}   # wall time (monotonic s) of each message
         for topic, kind in TOPIC_TYPES.items():
             self.create_subscription(kind, topic, lambda m, t=topic: self._add(t, m), KEEP_ALL)
 
     def _add(self, topic, msg):
         with self.lock:
             self.msgs[topic].append(msg)
+            self.arrived[topic].append(time.monotonic())
             self.log.append((topic, msg))
 
     def statuses(self, name=None, level=None):
@@ -553,13 +555,16 @@ def test_real_time_pacing_and_late_command(harness):
             return None
         return policy(i, m)
     h.cmd.policy = delayed
-    t0 = time.monotonic()
     h.run(timeout=20)
-    wall = time.monotonic() - t0
     h.settle("/slip/apex", 7)
     sim_t = stamp(h.rec.msgs["/slip/apex"][-1])
     assert sim_t == pytest.approx(6 * 0.3105, abs=0.01)
-    assert wall == pytest.approx(sim_t, abs=0.25)            # paced at real time
+    # paced at real time: the wall time between the first and the last apex (the start-up
+    # before the first apex is not pacing) is their sim time apart
+    with h.rec.lock:
+        wall = h.rec.arrived["/slip/apex"][-1] - h.rec.arrived["/slip/apex"][0]
+        span = sim_t - stamp(h.rec.msgs["/slip/apex"][0])
+    assert wall == pytest.approx(span, abs=0.15)
     warn = h.rec.statuses("sim: command", DiagnosticStatus.WARN)
     msgs = [s.message for s in warn]
     assert any("missing: no command before touchdown" in m for m in msgs), msgs
