@@ -47,6 +47,8 @@
     shuttle_speed: 0.0    # m/s; > 0: shuttle at this speed amplitude with the thrust (0 = the paper's)
     max_transition_strides: 30   # the most strides one leg of an energy behaviour may take
     use_terrain: true     # plan above the ground the foot lands on, from /slip/terrain (false: blind)
+    blind_policy: table   # run without a known terrain: table | raibert
+    raibert_gain: 10.4    # deg per m/s, for blind_policy raibert
 
     # recorder: output "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
     compression: zstd     # zstd | none

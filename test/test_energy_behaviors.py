@@ -175,3 +175,35 @@ def test_known_terrain_run_and_hold_energy_over_steps(table):
         assert (z - g) + v * v / (2 * 9.81) == pytest.approx(e0, abs=2e-4), (g, v, z)
     thrusts = {g: u for g, v, z, u in rows if abs(u) > 1e-6}
     assert thrusts[0.02] > 0 and thrusts[-0.02] < 0
+
+
+def test_blind_raibert_run_returns_to_its_speed_over_uneven_ground(table):
+    """Raibert's rule (blind: no apex height used) on the scalar map: on flat ground it is the
+    fixed point; after the ground drops and rises by 1-2 cm each stride it keeps running and
+    its speed stays near the reference, where holding the fixed-point angle runs away."""
+    import math as m
+    r = table.robot
+    vs, l0 = r.velocity_scale, r.leg_length
+    k = m.radians(10.4)
+    state = SequencerState("run", raibert_gain=k)
+    command, after = step(table, state, 1.0, 0.35, None)
+    assert command.angle == pytest.approx(table.plan("run", 1.0, 0.35).angle, abs=1e-12)
+    assert after.raibert_speed == 1.0
+    grounds = [0.0, 0.015, -0.01, 0.02, 0.0, -0.015, 0.01, -0.02] * 4
+    speeds = {}
+    for name, st in (("raibert", after), ("fixed", None)):
+        v, y, ok = 1.0, 0.35, 0
+        for g in grounds:
+            if st is None:
+                angle = command.angle                        # the fixed-point angle, held
+            else:
+                c, st = step(table, st, v, y, None)          # blind: the apex height above z = 0, as measured
+                angle = c.angle
+            s = stride(v / vs, y / l0, angle, r.R, r.cof, ground=g / l0)
+            if not s.ok:
+                break
+            ok += 1
+            v, y = s.apex_speed * vs, s.apex_height * l0
+        speeds[name] = (ok, v)
+    assert speeds["raibert"][0] == len(grounds) and abs(speeds["raibert"][1] - 1.0) < 0.2, speeds
+    assert speeds["fixed"][0] < len(grounds) or abs(speeds["fixed"][1] - 1.0) > abs(speeds["raibert"][1] - 1.0)

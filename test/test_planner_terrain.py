@@ -96,3 +96,17 @@ def test_blind_planner_does_not_read_the_terrain(world):
         if s.get("outcome", "ok") == "ok" and "apex_speed" in s:
             v, z = float(s["apex_speed"]), float(s["apex_height"])
             assert abs(M * G * z + 0.5 * M * v * v - e0) < 1e-6
+
+
+def test_blind_raibert_planner_over_the_steps(world):
+    """-p use_terrain:=false -p blind_policy:=raibert: the planner commands every stride over
+    the steps without reading the terrain, and the run stays near its start speed."""
+    probe, grounds, start = world
+    sim, planner = start("-p", "use_terrain:=false", "-p", "blind_policy:=raibert")
+    sim.popen.wait(90)
+    assert "max_strides=16 reached" in sim.output(), sim.output()[-2000:]
+    with grounds.lock:
+        strides = list(grounds.strides)
+    assert [s["angle_source"] for s in strides] == ["command"] * len(strides), strides
+    assert {float(s.get("ground_height", 0.0)) for s in strides} >= {0.02, -0.02}
+    assert all(s["outcome"] == "ok" and abs(float(s["apex_speed"]) - 1.0) < 0.25 for s in strides), strides

@@ -205,3 +205,15 @@ def test_batch_ground_input_equals_the_scalar_map():
     assert [int(o) for o in below.outcome] == [int(stride(0.6, 1.2, 0.1, R, ground=1.2).outcome)] * 2
     with pytest.raises(ValueError, match="finite"):
         stride_batch(0.6, 1.2, 0.1, R, ground=np.nan)
+
+
+def test_a_push_acts_on_a_failing_stride():
+    """A push in the descending flight of a stride that would fail (a touchdown angle that
+    slips) restarts it from the new arc and is kept on it."""
+    from slip_ros.model.simulate import simulate
+    R = 84.1
+    # at 40 deg the foot slips (|tan| > cof 0.7); the push at t = 0.05 acts before touchdown
+    plain = simulate(0.6, 1.27, 0.70, R, strides=1, cof=0.7)
+    assert plain[0].outcome.label == "slip"
+    pushed = simulate(0.6, 1.27, 0.70, R, strides=1, cof=0.7, pushes=[(0.05, 0.3, 0.0)])
+    assert pushed[0].push == (0.05, 0.3, 0.0) and pushed[0].start_speed == pytest.approx(0.9)

@@ -30,7 +30,7 @@ from dataclasses import replace
 
 from .outcome import Outcome
 from .robot import Robot, check_thrust, check_touchdown_angle
-from .stride import Stride, stride
+from .stride import Stride, stride, stumble_at_apex
 from .terrain import Terrain, touchdown_ground
 
 __all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "iter_strides", "simulate",
@@ -143,7 +143,7 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
         angle = choose(index, speed, height, previous)
         u = push(index, speed, height, previous)
         s = _ground_stride(speed, height, angle, R, cof, u, terrain, x0)
-        while pending and s.ok and pending[0][0] < t0 + s.duration:
+        while pending and pending[0][0] < t0 + _pushable(s):
             t, dvx, dvz = pending.pop(0)
             tau = max(t - t0, 0.0)
             if tau < s.t_touchdown:                    # descending flight: a new arc to this touchdown
@@ -157,9 +157,7 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
                 x, y = s.apex_x - s.apex_speed * delta, s.apex_height - 0.5 * delta * delta
                 xa, ya, ta = _arc_apex(x, y, s.apex_speed + dvx, delta + dvz)
                 s = replace(s, apex_x=xa, apex_height=ya, apex_speed=s.apex_speed + dvx,
-                            t_rise=s.t_rise - delta + ta)
-                if not ya > 0:
-                    raise ValueError(f"the push at {t:g} drives the body into the ground")
+                            t_rise=s.t_rise - delta + ta)     # the next stride judges a low apex
             s = replace(s, push=(t, dvx, dvz))
         yield s, x0, t0
         if s.outcome is not Outcome.OK:
@@ -168,10 +166,20 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
         speed, height, previous = s.apex_speed, s.apex_height, s
 
 
+def _pushable(s: Stride) -> float:
+    """How long after its start apex a push still acts on stride s: to its next apex, or, for
+    a failed stride, only in its descending flight (its stance never reaches a liftoff)."""
+    if s.ok:
+        return s.duration
+    return s.t_touchdown if math.isfinite(s.t_touchdown) else 0.0
+
+
 def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
     """The stride with its foot on the terrain (flat ground without one); x0: where its
     start apex lies on the terrain's x axis."""
     if terrain is None:
+        if not height > 0:                   # a push drove the apex to or below the ground
+            return stumble_at_apex(speed, height, angle, R, cof, u)
         return stride(speed, height, angle, R, cof, u)
     ground = touchdown_ground(terrain, x0, height, speed, angle)
     if math.isnan(ground):                   # the foot meets a step's face
@@ -182,9 +190,10 @@ def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
 def simulate(speed: float, height: float, first_angle: float, R: float,
              policy: Union[str, Policy] = "fixed", strides: int = 10,
              cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-             max_thrust: float | None = None) -> list[Stride]:
+             max_thrust: float | None = None, terrain: Terrain | None = None, pushes=()) -> list[Stride]:
     """iter_strides() as a list (each Stride holds its dense stance solution)."""
-    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust))
+    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust,
+                             terrain, pushes))
 
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,

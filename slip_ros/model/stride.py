@@ -173,15 +173,21 @@ def stride(speed: float, height: float, angle: float, R: float,
         raise ValueError(f"ground height must be a finite number (l0), got {ground!r}")
     ground = float(ground)
     if not height - ground > 0:          # the body at or below the ground ahead
-        check_touchdown_angle(angle)
-        return Stride(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
-                      touchdown_angle=float(angle), thrust=float(thrust), ground=ground,
-                      outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
-                      fail_state=(0.0, float(height), float(speed), 0.0))
+        return stumble_at_apex(speed, height, angle, R, cof, thrust, ground)
     s = _flat_stride(speed, height - ground, angle, R, cof, thrust)
     up = lambda state: (state[0], state[1] + ground, *state[2:])  # noqa: E731
     return replace(s, start_height=float(height), ground=ground, touchdown=up(s.touchdown),
                    liftoff=up(s.liftoff), apex_height=s.apex_height + ground, fail_state=up(s.fail_state))
+
+
+def stumble_at_apex(speed: float, height: float, angle: float, R: float, cof: float = math.inf,
+                    thrust: float = 0.0, ground: float = 0.0) -> Stride:
+    """The stride of an apex at or below the ground ahead: a stumble at the apex."""
+    check_touchdown_angle(angle)
+    return Stride(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
+                  touchdown_angle=float(angle), thrust=float(thrust), ground=float(ground),
+                  outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
+                  fail_state=(0.0, float(height), float(speed), 0.0))
 
 
 def _flat_stride(speed: float, height: float, angle: float, R: float,

@@ -60,6 +60,7 @@ publishes.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 import sys
 import threading
 import time
@@ -108,6 +109,8 @@ class Planner(PlannerOutputs, Node):
         super().__init__("planner", **kwargs)
         declare_planner_parameters(self)
         self._sim_max_thrust = None  # the sim's actuator limit (/slip/robot), fraction of l0
+        if self.get_parameter("blind_policy").value not in ("table", "raibert"):
+            raise ValueError(f"blind_policy {self.get_parameter('blind_policy').value!r} is not one of table, raibert")
         start = self.get_parameter("behavior").value
         if start not in BEHAVIORS:
             raise ValueError(f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}")
@@ -191,8 +194,10 @@ class Planner(PlannerOutputs, Node):
 
     def _new_state(self, behavior: str) -> SequencerState:
         values = {name: self.get_parameter(name).value for name in BEHAVIOR_PARAMS if name != "max_thrust"}
+        raibert = self.get_parameter("blind_policy").value == "raibert"
         return SequencerState(behavior, **values, u_max=self.max_thrust,
-                              max_strides=self.get_parameter("max_transition_strides").value)
+                              max_strides=self.get_parameter("max_transition_strides").value,
+                              raibert_gain=math.radians(self.get_parameter("raibert_gain").value) if raibert else 0.0)
 
     @property
     def max_thrust(self) -> float:
@@ -415,7 +420,8 @@ class Planner(PlannerOutputs, Node):
         if terrain is None:
             result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
         else:
-            command, after, ground = step_on_terrain(self.table, state, speed, height, x, liftoff, terrain)
+            known = replace(state, raibert_gain=0.0)      # the terrain known: the table's angles
+            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff, terrain)
             result = (command, after, (speed, height, x), ground)
         self._memo[key] = result
         if len(self._memo) > 256:

@@ -58,7 +58,7 @@ BEHAVIOR_PARAMS = {
 def declare_planner_parameters(node) -> None:
     """Declare the robot, the table, the behaviour and its parameters, and the start gate."""
     declare_robot_parameters(node)
-    accept_integer_literals(node, tuple(BEHAVIOR_PARAMS))
+    accept_integer_literals(node, tuple(BEHAVIOR_PARAMS) + ("raibert_gain",))
     node.declare_parameter("table", "", ParameterDescriptor(
         type=ParameterType.PARAMETER_STRING, read_only=True,
         description=f"lookup table file ('' = the shipped {DEFAULT_TABLE})"))
@@ -77,6 +77,15 @@ def declare_planner_parameters(node) -> None:
         type=ParameterType.PARAMETER_BOOL, read_only=True,
         description="plan each stride above the ground its foot lands on, from the sim's /slip/terrain "
                     "(false: blind, every apex height taken above z = 0)"))
+    node.declare_parameter("blind_policy", "table", ParameterDescriptor(
+        type=ParameterType.PARAMETER_STRING, read_only=True, additional_constraints="table | raibert",
+        description="run without a known terrain: table (the fixed point of each apex) or raibert "
+                    "(gamma* + raibert_gain (v - v_ref), no apex height used; the robustness study's best "
+                    "blind policy on uneven ground)"))
+    node.declare_parameter("raibert_gain", 10.4, ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+        description="blind_policy raibert: deg of touchdown angle per m/s of speed error",
+        floating_point_range=[FloatingPointRange(from_value=0.0, to_value=90.0)]))
     node.declare_parameter("wait_for_subscribers", 0, ParameterDescriptor(
         type=ParameterType.PARAMETER_INTEGER, read_only=True,
         description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has this "

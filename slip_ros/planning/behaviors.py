@@ -124,6 +124,9 @@ class SequencerState:
     max_strides: int = 30                # strides a leg of an energy form may take at most
     energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
     shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
+    raibert_gain: float = 0.0            # rad per m/s; > 0: run by Raibert's rule (blind, see step)
+    raibert_speed: float = math.nan      # m/s: its reference speed (set at its first stride)
+    raibert_angle: float = math.nan      # rad: the fixed-point angle of its reference apex
     plan: tuple = ()                     # the energy strides still to come (EnergyPlan)
     expanded: bool = False               # True once the energy form has been planned
 
@@ -301,6 +304,25 @@ def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height
                        f"back to the energy {state.energy_height:.4f} m")[0]
 
 
+def _raibert(table: LookupTable, state: SequencerState, speed: float, height: float) -> Plan:
+    """Raibert's foot placement, blind (no apex height used): gamma = gamma* + k (v - v_ref),
+    gamma* the fixed-point angle of the apex the run started at, v_ref its speed."""
+    robot = table.robot
+    angle = state.raibert_angle + state.raibert_gain * (speed - state.raibert_speed)
+    if not abs(angle) < 1.4:
+        raise PlanError("no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach")
+    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R)
+    if b.outcome != Outcome.OK:
+        raise PlanError("no_angle", f"run (raibert): the stride at {math.degrees(angle):+.3f} deg fails "
+                        f"({Outcome(int(b.outcome)).label})")
+    fr = float(b.friction_ratio)
+    return Plan(behavior="run", angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
+                next_height=float(b.apex_height) * robot.leg_length,
+                next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
+                friction_ratio=fr, friction_ok=fr <= robot.cof,
+                ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
+
+
 def step(table: LookupTable, state: SequencerState, speed: float, height: float,
          previous_liftoff: float | None) -> tuple[Command, SequencerState]:
     """The command for the stride from apex (speed m/s, height m) and the state after it.
@@ -335,6 +357,11 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
     elif rule == "hold_energy":
         plan = _hold_energy(table, state, speed, height)
         thrust = plan.thrust
+    elif rule == "run" and state.raibert_gain > 0:
+        if not math.isfinite(state.raibert_speed):
+            ref = table.plan("run", speed, height)
+            state = replace(state, raibert_speed=speed, raibert_angle=ref.angle)
+        plan = _raibert(table, state, speed, height)
     elif rule == "mirror":
         plan = _mirror(table, speed, height, previous_liftoff)
     else:
