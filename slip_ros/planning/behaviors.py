@@ -211,21 +211,27 @@ class Command:
     thrust: float = 0.0
 
 
-def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: float | None) -> Plan:
-    if previous_liftoff is None or not math.isfinite(previous_liftoff):
-        raise PlanError("invalid_request", "the mirror rule needs the liftoff angle of the stride before")
+def _stride_plan(table: LookupTable, speed: float, height: float, angle: float, behavior: str,
+                 what: str) -> Plan:
+    """The Plan of the stride at ``angle`` from the apex (speed m/s, height m) on the exact
+    batch map; PlanError (no_angle) naming ``what`` when it fails."""
     robot = table.robot
-    angle = -previous_liftoff
     b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R)
     if b.outcome != Outcome.OK:
-        raise PlanError("no_angle", f"the mirror stride at {math.degrees(angle):+.3f} deg fails "
+        raise PlanError("no_angle", f"{what} at {math.degrees(angle):+.3f} deg fails "
                         f"({Outcome(int(b.outcome)).label})")
     fr = float(b.friction_ratio)
-    return Plan(behavior="mirror", angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
+    return Plan(behavior=behavior, angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
                 next_height=float(b.apex_height) * robot.leg_length,
                 next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
                 friction_ratio=fr, friction_ok=fr <= robot.cof,
                 ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
+
+
+def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: float | None) -> Plan:
+    if previous_liftoff is None or not math.isfinite(previous_liftoff):
+        raise PlanError("invalid_request", "the mirror rule needs the liftoff angle of the stride before")
+    return _stride_plan(table, speed, height, -previous_liftoff, "mirror", "the mirror stride")
 
 
 def _transition(table, state, speed, height, target_speed, target_height, what):
@@ -307,20 +313,10 @@ def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height
 def _raibert(table: LookupTable, state: SequencerState, speed: float, height: float) -> Plan:
     """Raibert's foot placement, blind (no apex height used): gamma = gamma* + k (v - v_ref),
     gamma* the fixed-point angle of the apex the run started at, v_ref its speed."""
-    robot = table.robot
     angle = state.raibert_angle + state.raibert_gain * (speed - state.raibert_speed)
     if not abs(angle) < 1.4:
         raise PlanError("no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach")
-    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R)
-    if b.outcome != Outcome.OK:
-        raise PlanError("no_angle", f"run (raibert): the stride at {math.degrees(angle):+.3f} deg fails "
-                        f"({Outcome(int(b.outcome)).label})")
-    fr = float(b.friction_ratio)
-    return Plan(behavior="run", angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
-                next_height=float(b.apex_height) * robot.leg_length,
-                next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
-                friction_ratio=fr, friction_ok=fr <= robot.cof,
-                ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
+    return _stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")
 
 
 def step(table: LookupTable, state: SequencerState, speed: float, height: float,
