@@ -2,7 +2,7 @@
 
     ros2 launch slip_ros slip.launch.py [params_file:=FILE] [record:=false] [output:=BAG]
         [real_time_factor:=R] [speed:=V] [height:=H] [state_rate:=HZ] [max_strides:=N]
-        [behavior:=B] [target_speed:=V]
+        [behavior:=B] [target_speed:=V] [namespace:=/robot1]
 
 The parameters given as launch arguments are set on top of the parameter file; those
 left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, ...).
@@ -14,6 +14,12 @@ once the sim and the recorder have subscribed to its topics (both nodes' paramet
 wait_for_subscribers), so the bag has every topic from the first stride.  When the sim
 exits (max_strides reached, an error) the launch shuts down: the planner stops and the
 recorder closes the bag.
+
+namespace:=/robot1 puts the three nodes in /robot1: every topic and service moves with
+them (/robot1/slip/apex, /robot1/planner/jump, /robot1/clock, ...; the bag records those),
+so robots launched under different namespaces in one domain do not disturb each other.
+/clock is remapped to /robot1/clock for the three nodes (rclpy's time source subscribes
+the absolute /clock).
 """
 import os
 
@@ -53,8 +59,25 @@ def _typed(name, kind, text):
     return text
 
 
+def _namespace(text):
+    """The launch argument namespace: "" or "/" -> "/", "robot1" -> "/robot1"."""
+    from rclpy.validate_namespace import validate_namespace
+    namespace = "/" + text.strip().strip("/")
+    try:
+        validate_namespace(namespace)
+    except Exception as exc:                # rclpy's InvalidNamespaceException
+        why = str(exc).splitlines()[0].removeprefix("Invalid namespace: ").rstrip(":")
+        raise ValueError(f"launch argument namespace:={text!r} is not a ROS namespace "
+                         f"({why})") from None
+    return namespace
+
+
 def _nodes(context):
     params = LaunchConfiguration("params_file").perform(context)
+    namespace = _namespace(LaunchConfiguration("namespace").perform(context))
+    # the whole robot in the namespace, its sim time too (the sim publishes it there)
+    where = {} if namespace == "/" else {"namespace": namespace,
+                                         "remappings": [("/clock", f"{namespace}/clock")]}
     overrides = {"sim": {}, "planner": {}}
     for name, (kind, nodes, _) in PARAMETER_ARGUMENTS.items():
         text = LaunchConfiguration(name).perform(context)
@@ -68,18 +91,18 @@ def _nodes(context):
     overrides["sim"]["wait_for_subscribers"] = 2 if record else 1
     overrides["planner"]["wait_for_subscribers"] = 2 if record else 1
     sim = Node(package="slip_ros", executable="sim", name="sim", output="screen",
-               parameters=[params, overrides["sim"]])
+               parameters=[params, overrides["sim"]], **where)
     nodes = [
         sim,
         Node(package="slip_ros", executable="planner", name="planner", output="screen",
-             parameters=[params, overrides["planner"]]),
+             parameters=[params, overrides["planner"]], **where),
         # the sim's exit ends the launch: the others get SIGINT, the recorder closes its bag
         RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
             Shutdown(reason="the sim exited")])),
     ]
     if record:
         nodes.append(Node(package="slip_ros", executable="recorder", name="recorder",
-                          output="screen", parameters=[params, {"output": output}]))
+                          output="screen", parameters=[params, {"output": output}], **where))
     return nodes
 
 
@@ -91,6 +114,9 @@ def generate_launch_description():
         DeclareLaunchArgument("record", default_value="true", description="record an MCAP bag"),
         DeclareLaunchArgument("output", default_value="",
                               description="bag directory ('' = ./slip_YYYY_MM_DD-HH_MM_SS)"),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="ROS namespace of the robot: sim, planner, recorder "
+                                          "and all their topics and services ('' = none)"),
         *[DeclareLaunchArgument(name, default_value="",
                                 description=f"{text} ('' = the parameter file's value)")
           for name, (_, _, text) in PARAMETER_ARGUMENTS.items()],

@@ -1,8 +1,21 @@
 """Names and types of every topic and service of the package (one place for nodes,
-recorder, replay and analysis).  Types are given as rosbag2 spells them."""
+recorder, replay and analysis).  Types are given as rosbag2 spells them.
+
+Namespaces.  The names below are those of a robot in the root namespace (the default).
+The nodes create their topics and services with the :func:`relative` names
+(``slip/apex``, ``planner/jump``, ``clock``, ``diagnostics``, ...), so that a namespace
+(``--ros-args -r __ns:=/robot1``, or the launch file's ``namespace:=/robot1``) moves a
+whole robot: /robot1/slip/apex, /robot1/planner/jump, /robot1/clock (each lock-step sim
+has its own sim time), /robot1/diagnostics (a robot's statuses stay with the robot; a
+global aggregator takes them with ``-r diagnostics:=/diagnostics``).  A bag of a
+namespaced robot holds the namespaced names; :func:`split_namespace` and
+:func:`robot_namespaces` take them apart.
+"""
 from __future__ import annotations
 
-__all__ = ["TOPICS", "LATCHED_TOPICS", "DEFAULT_RECORD_TOPICS", "SERVICES", "BEHAVIORS"]
+__all__ = ["TOPICS", "LATCHED_TOPICS", "DEFAULT_RECORD_TOPICS", "SERVICES", "BEHAVIORS",
+           "ROOT", "relative", "in_namespace", "split_namespace", "base_name",
+           "robot_namespaces"]
 
 #: topic -> message type
 TOPICS = {
@@ -44,3 +57,55 @@ SERVICES = {
 BEHAVIORS = ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target",
              "speed", "height", "hold_energy")
 SERVICES.update({f"/planner/{b}": "std_srvs/srv/Trigger" for b in BEHAVIORS})
+
+
+#: the root namespace
+ROOT = "/"
+
+
+def relative(name: str) -> str:
+    """The name a node creates for a topic or service of the tables above:
+    ``"/slip/apex"`` -> ``"slip/apex"``, resolved in the node's namespace."""
+    if name not in TOPICS and name not in SERVICES:
+        raise ValueError(f"{name!r} is not a slip_ros topic or service")
+    return name[1:]
+
+
+def in_namespace(name: str, namespace: str) -> str:
+    """A table name in ``namespace``: ``("/slip/apex", "/robot1")`` -> ``"/robot1/slip/apex"``
+    (``"/"``: the name itself)."""
+    return name if namespace == ROOT else namespace.rstrip("/") + name
+
+
+#: the table names, longest first (a namespace is what is left in front of one)
+_BASES = sorted({*TOPICS, *SERVICES}, key=len, reverse=True)
+
+
+def split_namespace(name: str) -> tuple[str, str] | None:
+    """``"/robot1/slip/apex"`` -> ``("/robot1", "/slip/apex")``, ``"/slip/apex"`` ->
+    ``("/", "/slip/apex")``; None for a name that is no topic or service of the tables
+    in any namespace."""
+    for base in _BASES:
+        if name == base:
+            return ROOT, base
+        if name.endswith(base) and name.startswith("/") and len(name) > len(base) + 1:
+            return name[:-len(base)], base
+    return None
+
+
+def base_name(name: str) -> str:
+    """The table name of ``name`` in any namespace (``"/robot1/clock"`` -> ``"/clock"``);
+    ``name`` itself when it is none."""
+    split = split_namespace(name)
+    return name if split is None else split[1]
+
+
+def robot_namespaces(names) -> list[str]:
+    """The namespaces of the robots among topic ``names`` (a bag's, the graph's), sorted:
+    those holding a /slip/ topic of :data:`TOPICS` ("/" for the root namespace)."""
+    found = set()
+    for name in names:
+        split = split_namespace(name)
+        if split is not None and split[1].startswith("/slip/") and split[1] in TOPICS:
+            found.add(split[0])
+    return sorted(found)

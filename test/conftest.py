@@ -272,12 +272,16 @@ LOSS = re.compile(r"lost in transport [1-9]|missing before publication|middlewar
 EVENTS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
 
 
-def check_bag(bag: Path, state_rate: float | None = None) -> tuple[dict[str, int], dict]:
+def check_bag(bag: Path, state_rate: float | None = None,
+              namespace: str = "") -> tuple[dict[str, int], dict]:
     """metadata.yaml against the MCAP summary (per-topic counts, total), no message lost
     in transport in the recorder's report (metadata custom_data), every event message
     decoded, the events in stride order (apex -> touchdown -> liftoff -> apex ..., none
     missing or repeated) and, with STATE_RATE, /slip/state without a gap in sim time.
+    NAMESPACE ("/robot1"): the robot's topics are NAMESPACE/slip/...
     Returns the per-topic counts and the recorder's report (its JSON in custom_data)."""
+    events_of = tuple(namespace + e for e in EVENTS)
+    state = namespace + "/slip/state"
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -301,20 +305,20 @@ def check_bag(bag: Path, state_rate: float | None = None) -> tuple[dict[str, int
             (per_topic, in_mcap)
         assert meta["message_count"] == summary.statistics.message_count == sum(in_mcap.values())
         events, states = [], []
-        topics = list(EVENTS) + (["/slip/state"] if state_rate else [])
+        topics = list(events_of) + ([state] if state_rate else [])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=topics, log_time_order=True):
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            (states if channel.topic == "/slip/state" else events).append((stamp, channel.topic))
-    assert len(events) == sum(per_topic.get(t, 0) for t in EVENTS), "event messages that do not decode"
-    kinds = [topic for _, topic in sorted(events, key=lambda e: (e[0], EVENTS.index(e[1])))]
+            (states if channel.topic == state else events).append((stamp, channel.topic))
+    assert len(events) == sum(per_topic.get(t, 0) for t in events_of), "event messages that do not decode"
+    kinds = [topic for _, topic in sorted(events, key=lambda e: (e[0], events_of.index(e[1])))]
     assert kinds, f"no stride events in {bag}"
-    first = EVENTS.index(kinds[0])
+    first = events_of.index(kinds[0])
     for i, topic in enumerate(kinds):
-        expected = EVENTS[(first + i) % 3]
+        expected = events_of[(first + i) % 3]
         assert topic == expected, f"event #{i} is {topic}, expected {expected}: a message is missing or repeated"
     if state_rate:
         stamps = sorted(s for s, _ in states)
-        assert len(stamps) == per_topic["/slip/state"]
+        assert len(stamps) == per_topic[state]
         gaps = [b - a for a, b in zip(stamps, stamps[1:])]
         assert gaps and max(gaps) <= 1.5 / state_rate, f"/slip/state gap of {max(gaps):.4f} s sim time"
     return per_topic, report

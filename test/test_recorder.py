@@ -381,10 +381,10 @@ def test_kill9_leaves_recoverable_bag(node, tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--ros-args", "-p", "compression:=gzip"], "compression 'gzip'"),
-    (["--ros-args", "-p", "topics:=[slip/state]"], "not an absolute topic name"),
+    (["--ros-args", "-p", "topics:=[slip//state]"], "'slip//state' is not a topic name"),
     (["--ros-args", "-p", "chunk_size:=10"], "chunk_size"),
     (["--ros-args", "-p", "clock:=gps"], "clock 'gps' is not one of"),
-], ids=["compression", "relative-topic", "chunk-size", "clock"])
+], ids=["compression", "invalid-topic", "chunk-size", "clock"])
 def test_bad_parameters_are_refused(node, tmp_path, args, message):
     out = tmp_path / "never"
     proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out),

@@ -88,15 +88,15 @@ class _Client:
         self.behavior = "?"
         self.recent = deque(maxlen=8)          # (sim time, speed, height, index) of recent apexes
         self._angle = leg_angle_from_quaternion
-        self.clients = {b: node.create_client(Trigger, f"/planner/{b}") for b in BEHAVIORS}
+        self.clients = {b: node.create_client(Trigger, f"planner/{b}") for b in BEHAVIORS}
         self._req = Trigger.Request
         self._params = None
-        node.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
-        node.create_subscription(Odometry, "/slip/touchdown", self._on_touchdown, event_qos())
+        node.create_subscription(Odometry, "slip/apex", self._on_apex, event_qos())
+        node.create_subscription(Odometry, "slip/touchdown", self._on_touchdown, event_qos())
         from sensor_msgs.msg import JointState
         self.thrusts = {}                      # apex sim time (stamp of /slip/leg_command) -> thrust
-        node.create_subscription(JointState, "/slip/leg_command", self._on_leg_command, event_qos())
-        node.create_subscription(String, "/slip/behavior", self._on_behavior, QoSProfile(
+        node.create_subscription(JointState, "slip/leg_command", self._on_leg_command, event_qos())
+        node.create_subscription(String, "slip/behavior", self._on_behavior, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
     def _on_leg_command(self, msg):

@@ -18,7 +18,9 @@ assumed.  A truncated bag (writer killed)
 is analysed as far as it was recovered; an unreadable metadata.yaml is reported and the
 bag read from its .mcap files.  A sim restarted during the recording (its time going
 back) is reported and each of its runs analysed apart (column ``run``; stride numbers
-count on over the bag).  Only the topics the analysis uses are read, their fields taken
+count on over the bag).  A bag of a robot in a namespace (/robot1/slip/apex, ...) is
+analysed as one without; a bag holding several robots needs --namespace.  Only the
+topics the analysis uses are read, their fields taken
 straight from the CDR bytes (--decoder numpy; rclpy and mcap_ros2 decode every message,
 slower).  Problems are printed one line each on stderr.
 Exit status: 0 when something was analysed (strides; or, without /slip/apex, the body
@@ -37,6 +39,7 @@ from ..analysis.robot import (PARAMETERS, implied_robot, recorded_mismatches, re
                               robot_mismatches)
 from ..analysis.strides import StrideTable, reconstruct
 from ..bag import BagError, BagReader
+from ..bag.robots import robot_reader
 from ..commands.robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 from ..model.robot import PAPER_ROBOT, Robot
 
@@ -61,6 +64,11 @@ def _strip_ros_args(argv: list[str]) -> list[str]:
         elif not skipping:
             out.append(a)
     return out
+
+
+def _table(ev, robot: Robot, period_tol: float) -> StrideTable:
+    """The bag's strides, run by run, for ``robot``."""
+    return StrideTable.concat([reconstruct(run, robot, period_tol) for run in ev.split()])
 
 
 def positive(text: str) -> float:
@@ -91,6 +99,9 @@ def _parser(prog: str):
     p.add_argument("--map-grid", type=int, default=120, help="Fig. 7 map points per axis")
     p.add_argument("--obstacle-height", type=positive, default=0.1,
                    help="obstacle height of the map's dark green line, m")
+    p.add_argument("--namespace", default=None, metavar="NS",
+                   help="the robot to analyse, by its namespace (/robot1; / for none): needed "
+                        "when the bag holds several; default: the bag's only one")
     p.add_argument("--decoder", choices=DECODERS, default="numpy",
                    help="how messages are decoded: numpy (the fields used, straight from the "
                         "CDR bytes; default), rclpy or mcap_ros2 (every message, slower)")
@@ -115,6 +126,7 @@ def main(args=None, prog=None) -> int:
 
     try:
         reader = BagReader(opts.bag, without_metadata=True)
+        reader, namespace = robot_reader(reader, opts.namespace)   # /robot1/slip/... as /slip/...
         ev = read_events(reader, opts.decoder)
     except (BagError, ValueError) as exc:
         return fail(prog, str(exc))
@@ -125,15 +137,21 @@ def main(args=None, prog=None) -> int:
     warnings: list[str] = list(ev.warnings)
     if reader.metadata_error:
         errors.append(f"{reader.metadata_error}; analysing the .mcap file(s) without it")
-    if ev.restarts:
-        said = next(w for w in ev.warnings if w.startswith("the sim restarted"))
+    for said in [w for w in ev.warnings if w.startswith(("the sim restarted", "the sim was reset"))]:
         print(f"{prog}: warning: {ev.path}: {said}", file=sys.stderr)
     if ev.truncated:
         warnings.insert(0, f"truncated bag, analysed what was recovered: {ev.reason}")
         print(f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered "
               f"({ev.reason})", file=sys.stderr)
-    implied = implied_robot(ev, robot)
-    if opts.robot_from_bag:
+    recorded = recorded_robots(ev)
+    warnings += recorded_mismatches(recorded, robot)
+
+    table = None
+    tables = [None] * len(ev.split())
+    strides_made = "/slip/apex" in ev.types and ev.has("/slip/apex")
+    if opts.robot_from_bag:            # the robot first, from the strides on their own ground
+        implied = implied_robot(ev, robot, _table(ev, robot, opts.period_tol)
+                                if strides_made else None)
         missing = [k for k in PARAMETERS if implied[k] is None]
         if missing:
             return fail(prog, f"{ev.path}: --robot-from-bag: the bag does not determine "
@@ -143,13 +161,6 @@ def main(args=None, prog=None) -> int:
         except ValueError as exc:
             return fail(prog, f"{ev.path}: --robot-from-bag: {exc}")
         source = "implied by the bag"
-    else:
-        warnings += robot_mismatches(implied, robot)
-    recorded = recorded_robots(ev)
-    warnings += recorded_mismatches(recorded, robot)
-
-    table = None
-    tables = [None] * len(ev.split())
     missing = [t for t in EVENT_TOPICS if t not in ev.types]
     empty = [t for t in EVENT_TOPICS if t in ev.types and not ev.has(t)]
     topics = ", ".join(sorted(ev.counts)) or "none"
@@ -168,13 +179,15 @@ def main(args=None, prog=None) -> int:
                f"{v:.3g} {'m/s' if k.endswith('mps') else 'm'}"
                for k, v in res.items() if v is not None and not k.startswith("planner")
                and v > opts.warn_residual]
+        if not opts.robot_from_bag:    # the robot the strides rebuilt on their ground imply
+            implied = implied_robot(ev, robot, table)
         if big:
             warnings.append(f"large residuals against the stride map ({', '.join(big)} > "
                             f"{opts.warn_residual:g}): the bag was probably recorded with "
                             f"another robot than {robot.describe()}")
         for r in table.rows():
             if r["outcome"] not in ("ok", "incomplete", "unknown"):
-                run = f"run {r['run']}, " if ev.restarts else ""
+                run = f"run {r['run']}, " if len(ev.split()) > 1 else ""
                 warnings.append(f"stride {r['stride']} ({run}t={r['t_s']:.3f} s): {r['outcome']}"
                                 + (f": {r['notes']}" if r["notes"] else ""))
         if table.commands_from_reports:
@@ -185,6 +198,10 @@ def main(args=None, prog=None) -> int:
         if "unknown" in table.behavior_counts():
             warnings.append("no /slip/behavior before some strides: their behaviour is unknown")
 
+    if not opts.robot_from_bag:
+        if table is None:
+            implied = implied_robot(ev, robot)
+        warnings += robot_mismatches(implied, robot)
     out_dir = Path(opts.out) if opts.out else default_output(Path(opts.bag))
     written: dict[str, str] = {}
     analysed = table is not None and len(table) > 0
@@ -199,7 +216,7 @@ def main(args=None, prog=None) -> int:
         written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
     if not opts.no_plots and (analysed or len(ev.state)):
         from ..analysis.plots import plot_apexes, plot_energy, plot_map, plot_path
-        if ev.restarts:             # one path figure per run: each run keeps its own times
+        if len(ev.split()) > 1:     # one path figure per run: each run keeps its own times
             offset = 0
             for run, part in zip(ev.split(), tables):
                 if part is not None:
@@ -219,6 +236,7 @@ def main(args=None, prog=None) -> int:
             except ValueError as exc:         # e.g. a start apex the map cannot be made for
                 errors.append(f"Fig. 7 map not drawn: {exc}")
     info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
+    info["namespace"] = namespace
     if anything:
         written["json"] = str(out_dir / "analysis.json")
         info["outputs"] = written
@@ -231,6 +249,8 @@ def main(args=None, prog=None) -> int:
     if opts.json:
         print_json(info)
     else:
+        if namespace != "/":
+            print(f"robot: namespace {namespace} (topics {namespace}/slip/...)")
         print(text_report(info, table))
         if written:
             print("wrote: " + ", ".join(written.values()))

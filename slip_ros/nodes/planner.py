@@ -90,6 +90,7 @@ from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
 from .common import ROBOT_PARAMS, StartGate, event_qos, ignore_interrupts, leg_angle_from_quaternion, \
     robot_parameter_error, split_ros_args, stop_on_signals
+from .namespaces import clock_remap_problem
 from .planner_outputs import PlannerOutputs
 from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
 from .sim_world import terrain_from_message
@@ -141,16 +142,16 @@ class Planner(PlannerOutputs, Node):
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-        self._angle_pub = self.create_publisher(Float64, "/slip/touchdown_angle", event_qos())
-        self._leg_pub = self.create_publisher(JointState, "/slip/leg_command", event_qos())
-        self._prediction_pub = self.create_publisher(Odometry, "/slip/prediction", event_qos())
-        self._behavior_pub = self.create_publisher(String, "/slip/behavior", latched)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", event_qos())
+        self._angle_pub = self.create_publisher(Float64, "slip/touchdown_angle", event_qos())
+        self._leg_pub = self.create_publisher(JointState, "slip/leg_command", event_qos())
+        self._prediction_pub = self.create_publisher(Odometry, "slip/prediction", event_qos())
+        self._behavior_pub = self.create_publisher(String, "slip/behavior", latched)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", event_qos())
         # created first: when the robot and an apex wait together, the robot is taken first
-        self.create_subscription(String, "/slip/robot", self._on_robot, latched)
+        self.create_subscription(String, "slip/robot", self._on_robot, latched)
         if self.get_parameter("use_terrain").value:
-            self.create_subscription(Path, "/slip/terrain", self._on_terrain, latched)
-        self.create_subscription(Odometry, "/slip/liftoff", self._on_liftoff, event_qos())
+            self.create_subscription(Path, "slip/terrain", self._on_terrain, latched)
+        self.create_subscription(Odometry, "slip/liftoff", self._on_liftoff, event_qos())
         wanted = self.get_parameter("wait_for_subscribers").value
         self._gate = None
         if wanted > 0:
@@ -162,14 +163,16 @@ class Planner(PlannerOutputs, Node):
         else:
             self._subscribe_apex()
         for name in BEHAVIORS:
-            self.create_service(Trigger, f"/planner/{name}",
+            self.create_service(Trigger, f"planner/{name}",
                                 lambda req, res, name=name: self._on_service(name, res))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_behavior(start)
+        if clock_remap_problem(self):          # use_sim_time in a namespace, /clock not remapped
+            self.get_logger().warning(clock_remap_problem(self))
 
     # --- the start ---------------------------------------------------------------------
     def _subscribe_apex(self) -> None:
-        self.create_subscription(Odometry, "/slip/apex", self._on_apex, event_qos())
+        self.create_subscription(Odometry, "slip/apex", self._on_apex, event_qos())
 
     def _poll_start_gate(self) -> None:
         gate = self._gate

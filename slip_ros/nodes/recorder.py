@@ -68,7 +68,8 @@ from slip_ros.nodes.recorder_clock import LogClock
 from slip_ros.nodes.recorder_intake import (Intake, IntakeGroup, RecordedTopic, bag_qos,
                                             not_spun)
 from slip_ros.nodes.recorder_writer import WriterThread
-from slip_ros.topics import DEFAULT_RECORD_TOPICS, LATCHED_TOPICS, SERVICES, TOPICS
+from slip_ros.topics import (DEFAULT_RECORD_TOPICS, LATCHED_TOPICS, ROOT, SERVICES, TOPICS,
+                             base_name, relative)
 
 __all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class",
            "RECORDING_KEY"]
@@ -86,9 +87,11 @@ RECORDING_KEY = "slip_ros.recording"
 _CLOCK_WARNINGS = 10  # /clock restarts logged one by one; later ones counted
 
 
-def default_output() -> Path:
-    """``./slip_YYYY_MM_DD-HH_MM_SS`` (local wall time), like ``ros2 bag record``'s default."""
-    return Path.cwd() / time.strftime("slip_%Y_%m_%d-%H_%M_%S")
+def default_output(namespace: str = ROOT) -> Path:
+    """``./slip_YYYY_MM_DD-HH_MM_SS`` (local wall time), like ``ros2 bag record``'s default;
+    in a namespace ``/robot1``: ``./slip_robot1_YYYY_...`` (two robots started together)."""
+    robot = namespace.strip("/").replace("/", "_")
+    return Path.cwd() / time.strftime(f"slip_{robot + '_' if robot else ''}%Y_%m_%d-%H_%M_%S")
 
 
 def message_class(type_name: str):
@@ -107,8 +110,10 @@ class Recorder(Node):
     """Record topics into one bag (module docstring: QoS, time stamps, losses, closing).
 
     Parameters (read-only after start): ``output`` (bag directory, created; default
-    ``./slip_YYYY_MM_DD-HH_MM_SS``), ``topics`` (absolute names or ``["all"]``; default
-    every topic of ``slip_ros.topics``), ``compression`` (zstd | none), ``chunk_size``
+    ``./slip_YYYY_MM_DD-HH_MM_SS``), ``topics`` (names, relative ones resolved in the
+    recorder's namespace, or ``["all"]``; default every topic of ``slip_ros.topics``,
+    relative: under ``-r __ns:=/robot1`` /robot1/slip/apex, ...), ``compression`` (zstd |
+    none), ``chunk_size``
     (bytes, default 786432 as rosbag2), ``timestamp`` (header | receive), ``clock``
     (sim | wall: the recording clock) and ``discovery_period`` (s of wall time).
     """
@@ -121,9 +126,11 @@ class Recorder(Node):
         self.declare_parameter("output", "", ParameterDescriptor(
             description="bag directory to create (never overwritten); empty: "
                         "./slip_YYYY_MM_DD-HH_MM_SS", **ro))
-        self.declare_parameter("topics", list(DEFAULT_RECORD_TOPICS), ParameterDescriptor(
+        self.declare_parameter("topics", [relative(t) for t in DEFAULT_RECORD_TOPICS],
+                               ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY,
-            description='absolute topic names, or ["all"]: every topic as it appears', **ro))
+            description='topic names (relative: in the recorder\'s namespace), or ["all"]: '
+                        'every topic as it appears', **ro))
         self.declare_parameter("compression", "zstd", ParameterDescriptor(
             description="MCAP chunk compression: zstd | none", **ro))
         self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE, ParameterDescriptor(
@@ -144,8 +151,12 @@ class Recorder(Node):
         self._timestamp = self.get_parameter("timestamp").value
         topics = list(self.get_parameter("topics").value)
         self._all = topics == ["all"]
+        if not self._all:                      # relative names: in this node's namespace
+            topics = [self.resolve_topic_name(t) for t in topics]
+        self._clock_topic = self.resolve_topic_name(relative(CLOCK_TOPIC))
         output = self.get_parameter("output").value
-        self.output = Path(output).expanduser() if output else default_output()
+        self.output = (Path(output).expanduser() if output
+                       else default_output(self.get_namespace()))
 
         self.stop_requested = threading.Event()
         self._topics: dict[str, RecordedTopic] = {}
@@ -162,7 +173,7 @@ class Recorder(Node):
                                  compression=self.get_parameter("compression").value,
                                  chunk_size=self.get_parameter("chunk_size").value)
         self._writing = WriterThread(self._writer)
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+        self._diagnostics = self.create_publisher(DiagnosticArray, relative(DIAGNOSTICS_TOPIC),
                                                   event_qos())
         self._intake_group = IntakeGroup()
         self._intake = Intake(self, self._topics, self._log_clock, self._writing,
@@ -171,13 +182,13 @@ class Recorder(Node):
                               on_first_clock=self._publish_held_diagnostics)
 
         for name in topics if not self._all else ():
-            if name in TOPICS:
-                self._subscribe(name, TOPICS[name])
-        if self._sim_time and CLOCK_TOPIC not in self._topics:
+            if base_name(name) in TOPICS:
+                self._subscribe(name, TOPICS[base_name(name)])
+        if self._sim_time and self._clock_topic not in self._topics:
             # /clock not recorded (yet): follow it anyway for the receive times
-            tracker = RecordedTopic(CLOCK_TOPIC, TOPICS[CLOCK_TOPIC], True, record=False)
+            tracker = RecordedTopic(self._clock_topic, TOPICS[CLOCK_TOPIC], True, record=False)
             tracker.subscription = self.create_subscription(
-                message_class(TOPICS[CLOCK_TOPIC]), CLOCK_TOPIC, not_spun,
+                message_class(TOPICS[CLOCK_TOPIC]), self._clock_topic, not_spun,
                 QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
                            reliability=ReliabilityPolicy.BEST_EFFORT), raw=True,
                 callback_group=self._intake_group,
@@ -186,7 +197,7 @@ class Recorder(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(self.get_parameter("discovery_period").value,
                                             self._discover, clock=self._steady)
-        self._stop_service = self.create_service(Trigger, STOP_SERVICE, self._on_stop)
+        self._stop_service = self.create_service(Trigger, relative(STOP_SERVICE), self._on_stop)
         self._intake.start()
         self.get_logger().info(
             f"recording {'all topics' if self._all else f'{len(topics)} topic(s)'} to "
@@ -205,10 +216,16 @@ class Recorder(Node):
                     return SetParametersResult(successful=False,
                                                reason='topics: "all" must be the only entry')
                 for n in names:
-                    if n != "all" and (not n.startswith("/") or n.endswith("/") or " " in n):
+                    try:
+                        if n != "all":
+                            self.resolve_topic_name(n)
+                    except Exception as exc:  # noqa: BLE001 - rclpy's invalid-name errors
+                        why = str(exc).splitlines()[0].split(", at ")[0]
+                        why = why.removeprefix("failed to resolve name: ")
                         return SetParametersResult(
-                            successful=False, reason=f"topics: {n!r} is not an absolute topic name")
-                if len(set(names)) != len(names):
+                            successful=False, reason=f"topics: {n!r} is not a topic name ({why})")
+                if len({n if n == "all" else self.resolve_topic_name(n) for n in names}) \
+                        != len(names):
                     return SetParametersResult(successful=False, reason="topics: duplicates")
             elif p.name == "compression" and v not in COMPRESSION:
                 return SetParametersResult(
@@ -242,7 +259,7 @@ class Recorder(Node):
         if offers:
             latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
         else:
-            latched = name in LATCHED_TOPICS
+            latched = base_name(name) in LATCHED_TOPICS
         return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=reliability,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                           else DurabilityPolicy.VOLATILE)
@@ -283,7 +300,7 @@ class Recorder(Node):
         topic.latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         topic.subscription = subscription
         self._pending.discard(name)
-        if name == CLOCK_TOPIC:
+        if name == self._clock_topic:
             tracker = self._intake.tracker
             self._intake.clock_topic = topic
             if tracker is not None:

@@ -11,7 +11,9 @@ messages are republished as they are; otherwise the node generates ``/clock`` fr
 the log times (bags recorded by slip_ros carry simulation time there): one tick
 before every message with a newer log time, and ticks at ``clock_frequency`` Hz
 (bag time, interpolated) while waiting between messages.  Nodes with
-``use_sim_time:=true`` then follow the replayed time.
+``use_sim_time:=true`` then follow the replayed time.  Topics keep their recorded
+names: a bag of a robot in namespace /robot1 is replayed on /robot1/slip/..., its clock
+is /robot1/clock (generated there when not replayed).
 
 QoS: each topic is offered as its publishers offered it when it was recorded
 (``offered_qos_profiles``): reliability, durability (transient-local where it
@@ -46,7 +48,7 @@ from slip_ros.bag import BagError, BagReader, QosProfile
 from slip_ros.bag.qos import INFINITE, UNSPECIFIED
 from slip_ros.nodes.common import accept_integer_literals, spin_until, split_ros_args, stop_on_signals
 from slip_ros.nodes.recorder import message_class
-from slip_ros.topics import LATCHED_TOPICS
+from slip_ros.topics import LATCHED_TOPICS, base_name, in_namespace, robot_namespaces
 
 __all__ = ["Replay", "main", "publisher_qos"]
 
@@ -68,7 +70,7 @@ def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfil
     Returns (profile, warning or None)."""
     warning = None
     if not offers:
-        latched = topic in LATCHED_TOPICS
+        latched = base_name(topic) in LATCHED_TOPICS
         return QoSProfile(history=HistoryPolicy.KEEP_LAST,
                           depth=1 if latched else _MIN_VOLATILE_DEPTH,
                           reliability=ReliabilityPolicy.RELIABLE,
@@ -170,12 +172,16 @@ class Replay(Node):
             if warning:
                 self.get_logger().warning(warning)
             self.publishers_by_topic[name] = self.create_publisher(cls, name, qos)
+        # a bag of one namespaced robot (/robot1/slip/...): its clock is /robot1/clock
+        robots = robot_namespaces(self.reader.topics)
+        self.clock_topic = in_namespace(CLOCK_TOPIC, robots[0]) if len(robots) == 1 else CLOCK_TOPIC
         self.generate_clock = (self.get_parameter("clock").value
-                               and CLOCK_TOPIC not in self.publishers_by_topic)
+                               and self.clock_topic not in self.publishers_by_topic)
         self._clock_pub = None
         if self.generate_clock:
             self._clock_pub = self.create_publisher(
-                Clock, CLOCK_TOPIC, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+                Clock, self.clock_topic, QoSProfile(depth=100,
+                                                    reliability=ReliabilityPolicy.RELIABLE))
         start = self.reader.start_ns + int(round(self.get_parameter("start_offset").value * 1e9))
         self.start_ns = start
         self.published = {name: 0 for name in self.publishers_by_topic}
@@ -188,7 +194,7 @@ class Replay(Node):
             f"replaying {len(self.publishers_by_topic)} topic(s) of {path} "
             f"({self.reader.message_count} messages, {self.reader.duration_ns * 1e-9:.3f} s) "
             f"at rate {self.rate}" + (", looping" if self.loop else "")
-            + (", generating /clock" if self.generate_clock else ""))
+            + (f", generating {self.clock_topic}" if self.generate_clock else ""))
         self._wait_for_subscribers = self.get_parameter("wait_for_subscribers").value
 
     # -- parameters ---------------------------------------------------------------------

@@ -99,8 +99,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..model.hopper import StrideTimeline
 from ..model.robot import Robot
-from ..topics import SERVICES, TOPICS
+from ..topics import SERVICES, TOPICS, relative
 from .common import ROBOT_PARAMS, StartGate
+from .namespaces import PublisherWatch
 from .sim_commands import CommandArbitration
 from .sim_pacing import LockstepPacer
 from .sim_params import ON_FAULT, SimParameters, check_command
@@ -163,19 +164,21 @@ class SlipSim(SimParameters, CommandArbitration, World, Node):
 
         reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.RELIABLE)
-        self._pubs = {name: self.create_publisher(_msg_class(name, TOPICS), name, reliable)
+        # relative names: a namespace moves the whole robot (slip_ros.topics)
+        self._pubs = {name: self.create_publisher(_msg_class(name, TOPICS), relative(name),
+                                                  reliable)
                       for name in ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown",
                                    "/slip/liftoff", "/slip/leg", "/slip/ground_force",
                                    "/slip/markers", "/diagnostics", "/slip/apex_true")}
         self._robot_pub = self.create_publisher(
-            _msg_class("/slip/robot", TOPICS), "/slip/robot",
+            _msg_class("/slip/robot", TOPICS), relative("/slip/robot"),
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._pacer = LockstepPacer([self._pubs[name] for name in _PACED], report=self._pace_late)
         self._subscribe_commands()             # /slip/touchdown_angle, /slip/leg_command
         self._init_world(lambda name: _msg_class(name, TOPICS))   # /slip/terrain, /sim/push
-        self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES), "/sim/reset",
-                                              self._on_reset)
+        self._reset_srv = self.create_service(_msg_class("/sim/reset", SERVICES),
+                                              relative("/sim/reset"), self._on_reset)
 
         wanted = self._p("wait_for_subscribers")
         self._gate = StartGate(self, {self._pubs["/slip/apex"]: wanted}) if wanted > 0 else None
@@ -186,6 +189,10 @@ class SlipSim(SimParameters, CommandArbitration, World, Node):
         self._publish_robot()
         self._publish_terrain()
         self.strides = 0                       # strides stepped since start/reset
+        # a second sim in this namespace: warned about (nodes.namespaces)
+        self._watch = PublisherWatch(self, [self._pubs["/clock"], self._pubs["/slip/apex"]],
+                                     lambda level, message, values: self._diagnose(
+                                         "sim: graph", level, message, values, 0.0))
         self.get_logger().info(
             f"sim ready: {self._hopper.robot.describe()}; start apex "
             f"{self._hopper.start_speed:g} m/s, {self._hopper.start_height:g} m, touchdown "
@@ -358,11 +365,11 @@ class SlipSim(SimParameters, CommandArbitration, World, Node):
         apex = self._pubs["/slip/apex"]
         matched, wanted = gate.matched(apex), gate.wanted[apex]
         if outcome == "matched":
-            self.get_logger().info(f"start: {matched} subscribers of /slip/apex matched "
+            self.get_logger().info(f"start: {matched} subscribers of {apex.topic_name} matched "
                                    f"after {gate.waited:.2f} s")
             return
         message = (f"start: {matched} of wait_for_subscribers={wanted} subscribers of "
-                   f"/slip/apex matched within {gate.timeout:g} s; starting anyway (what is "
+                   f"{apex.topic_name} matched within {gate.timeout:g} s; starting anyway (what is "
                    "published before a subscriber matches does not reach it)")
         self.get_logger().warning(message)
         self._diagnose("sim: start", DiagnosticStatus.WARN, message,

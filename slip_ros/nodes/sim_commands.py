@@ -74,9 +74,9 @@ class CommandArbitration:
 
     def _subscribe_commands(self) -> None:
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self._command_sub = self.create_subscription(Float64, "/slip/touchdown_angle",
+        self._command_sub = self.create_subscription(Float64, "slip/touchdown_angle",
                                                      self._on_command, qos)
-        self._leg_command_sub = self.create_subscription(JointState, "/slip/leg_command",
+        self._leg_command_sub = self.create_subscription(JointState, "slip/leg_command",
                                                          self._on_leg_command, qos)
 
     def _on_command(self, msg) -> None:

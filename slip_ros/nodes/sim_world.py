@@ -215,7 +215,7 @@ class World:
     def _init_world(self, msg_class) -> None:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._terrain_pub = self.create_publisher(msg_class("/slip/terrain"), "/slip/terrain", latched)
+        self._terrain_pub = self.create_publisher(msg_class("/slip/terrain"), "slip/terrain", latched)
         self._terrain_published = False          # once a terrain was set, every reset publishes
         self._push_inbox: deque = deque()
         self._pushes: list = []                  # accepted, not yet applied: (time or None, dvx, dvz)
@@ -223,7 +223,7 @@ class World:
         self._angle_offset = 0.0                 # angle noise of the stride from the last apex, rad
         self._held: float | None = None          # the last applied (commanded or fallback) angle
         self._push_sub = self.create_subscription(
-            Vector3Stamped, "/sim/push", self._on_push,
+            Vector3Stamped, "sim/push", self._on_push,
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     # -- parameters -> the world of a run -------------------------------------------------
