@@ -18,7 +18,9 @@ has (the message names it with a position and an effort), angle (position of the
 ``leg_angle`` joint; 0 where absent), has_length and has_angle (the joint is named and
 has a position), names and positions (their counts; /slip/leg_command is checked with
 them as the sim checks it); Float64 data; String data (str); DiagnosticArray sec, nanosec and
-status (tuples level, name, message, ((key, value), ...))).  Every topic also has
+status (tuples level, name, message, ((key, value), ...))); Path sec, nanosec and
+points (((x, z), ...) of its poses, m; a few messages a bag: decoded as objects).  Every
+topic also has
 ``log_time_ns`` and ``write_key`` ((file, chunk, record): the order messages were
 written in).  Messages that no decoder can read are counted in ``failed``.
 """
@@ -50,6 +52,7 @@ COLUMNS = {
     "std_msgs/msg/String": {"data": object},
     "diagnostic_msgs/msg/DiagnosticArray": {"sec": np.int64, "nanosec": np.int64,
                                             "status": object},
+    "nav_msgs/msg/Path": {"sec": np.int64, "nanosec": np.int64, "points": object},
 }
 _JOINT = "leg_length"
 _ANGLE_JOINT = "leg_angle"
@@ -100,6 +103,9 @@ def _row(type_name: str, msg) -> dict:
                    effort=float(effort[i]) if has else 0.0, has=has,
                    angle=float(position[a]) if has_angle else 0.0, has_angle=has_angle,
                    has_length=has_length, names=len(names), positions=len(position))
+    elif type_name == "nav_msgs/msg/Path":
+        row["points"] = tuple((float(p.pose.position.x), float(p.pose.position.z))
+                              for p in msg.poses)
     elif type_name == "diagnostic_msgs/msg/DiagnosticArray":
         row["status"] = tuple((_level(s.level), str(s.name), str(s.message),
                                tuple((str(kv.key), str(kv.value)) for kv in s.values))

@@ -20,10 +20,26 @@ topic, /slip/state where recorded, is the reference; within one run they only gr
 Each restart starts a new run.  A topic of one publisher whose own times go back as
 many times is cut where they do (the restarted sim's first apex may be written just
 before its first state); any other message (/diagnostics has several publishers, and a
-sparse topic may show no step back) belongs to the run in force when it was written.  :attr:`BagEvents.runs` holds one BagEvents per run (``run`` = 0, 1, ...),
-:attr:`BagEvents.restarts` where the time went back.  The behaviour in force carries
-over into the next run (the planner is not restarted with the sim) until the run's own
-/slip/behavior says otherwise.
+sparse topic may show no step back) belongs to the run in force when it was written.
+
+Sim resets.  A /sim/reset (or an on_fault reset) puts the hopper back at its start apex
+(x = 0) while sim time runs on; the sim publishes its robot on /slip/robot (latched)
+after every reset, so each /slip/robot message of a run after its first one (the one
+in force when the recorder joined; a repeat of the same text at the same time is a
+re-delivery) marks a reset.  The message is logged at the sim time of its publication,
+the last /clock before the restart; the new run starts at the first apex at or after
+it at x = 0 (else the first one after it), and every message from that time on
+belongs to the new run.  :attr:`BagEvents.runs` holds one BagEvents per run (``run`` =
+0, 1, ...), :attr:`BagEvents.restarts` where the time went back, :attr:`BagEvents.resets`
+where a reset started a run.  The behaviour in force carries over into the next run
+(the planner is not restarted with the sim) until the run's own /slip/behavior says
+otherwise.
+
+Apexes.  With apex noise the sim publishes the measured (noisy) apex on /slip/apex and
+the true one on /slip/apex_true, with the same stamp, just before it.  Each apex is taken
+from /slip/apex_true where there is one at its stamp, else from /slip/apex (exact when no
+apex noise is set): :attr:`BagEvents.apex_true` says which, apex by apex, so a run where
+the noise was switched on mid-run keeps every stride.
 """
 from __future__ import annotations
 
@@ -44,7 +60,8 @@ EVENT_TOPICS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
 _ODOMETRY = ("/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/state", "/slip/prediction",
              "/slip/apex_true")
 _READ = _ODOMETRY + ("/slip/ground_force", "/slip/leg", "/slip/touchdown_angle",
-                     "/slip/leg_command", "/slip/behavior", "/slip/robot", "/diagnostics")
+                     "/slip/leg_command", "/slip/behavior", "/slip/robot", "/diagnostics",
+                     "/slip/terrain")
 
 
 def leg_angle(q) -> float:
@@ -138,12 +155,18 @@ class BagEvents:
     leg_command_shape_ok: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
     leg_command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
     robots: list = field(default_factory=list)      # /slip/robot: (t s, JSON text)
+    terrains: list = field(default_factory=list)    # /slip/terrain: (t s, ((x, z), ...) m)
+    #: per apex of ``apex``: True where it is /slip/apex_true's, False where /slip/apex's
+    apex_true: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
     behaviors: list = field(default_factory=list)   # (t s, label)
     statuses: list = field(default_factory=list)    # Status, time order
     warnings: list = field(default_factory=list)
     run: int = 0                                    # this run's number (0 = the first)
     runs: list = field(default_factory=list)        # BagEvents per run (bag: >= 2 runs)
     restarts: list = field(default_factory=list)    # dicts run, from_s, to_s, topic
+    resets: list = field(default_factory=list)      # dicts run, t_s (its first apex), robot_s
+    #: the run ends in a reset (its /slip/robot time, s; None: it ends otherwise)
+    reset_at: float | None = None
 
     def has(self, topic: str) -> bool:
         return self.counts.get(topic, 0) > 0
@@ -222,12 +245,22 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
                 r = np.searchsorted(back, np.arange(t.size), side="right")
         run_of[topic] = r
     counts = dict(reader.message_counts)
-    # with apex noise the sim publishes the measured apex on /slip/apex and the true one on
-    # /slip/apex_true: the strides are rebuilt from the true one
-    apex_topic = "/slip/apex_true" if len(cols.get("/slip/apex_true", ())) else "/slip/apex"
-    if apex_topic == "/slip/apex_true":
-        warnings.append("apexes from /slip/apex_true (the sim's true apex; /slip/apex carries the measured, "
-                        "noisy one the planner was given)")
+    boundaries = _resets(cols, times, run_of, len(starts) + 1)
+    offset = np.cumsum([0] + [len(b) + 1 for b in boundaries])
+    for topic in cols:
+        r = run_of[topic]
+        local = np.zeros(r.size, dtype=np.int64)
+        for base, b in enumerate(boundaries):
+            if b:
+                mine = r == base
+                local[mine] = np.searchsorted(np.array([x[0] for x in b]), times[topic][mine],
+                                              side="right")
+        run_of[topic] = offset[r] + local
+    for x in restarts:
+        x["run"] = int(offset[x["run"]])
+    resets = [{"run": int(offset[base]) + j + 1, "t_s": float(t_b), "robot_s": float(t_r)}
+              for base, b in enumerate(boundaries) for j, (t_b, t_r) in enumerate(b)]
+    n_runs = int(offset[-1])
 
     def events(select, run: int, carry: str | None) -> BagEvents:
         def pick(topic, name=None):
@@ -258,6 +291,20 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
                 return np.empty((0, 3), np.int64)
             return cols[topic].write_key[select(topic)][np.argsort(pick(topic), kind="stable")]
 
+        def apex_track():
+            """/slip/apex with each apex replaced by /slip/apex_true's at the same stamp."""
+            measured, true = track("/slip/apex", False), track("/slip/apex_true", False)
+            if not len(true):
+                return measured, np.zeros(len(measured), bool)
+            i = np.minimum(np.searchsorted(true.t, measured.t), len(true) - 1)
+            alone = true.t[i] != measured.t
+            cols_ = [np.concatenate((getattr(measured, f)[alone], getattr(true, f)))
+                     for f in ("t", "x", "z", "vx", "vz", "angle")]
+            is_true = np.concatenate((np.zeros(int(alone.sum()), bool), np.ones(len(true), bool)))
+            order = np.argsort(cols_[0], kind="stable")
+            return Track(*(c[order] for c in cols_)), is_true[order]
+
+        apex, apex_true = apex_track()
         leg_t, leg_length, spring = series("/slip/leg", "position", "effort")
         if "/slip/leg" in cols:
             has = pick("/slip/leg", "has")[np.argsort(pick("/slip/leg"), kind="stable")]
@@ -272,6 +319,8 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
         robots = sorted(zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist()),
                         key=lambda r: r[0])
+        terrains = sorted(zip(pick("/slip/terrain").tolist(),
+                              pick("/slip/terrain", "points").tolist()), key=lambda r: r[0])
         all_t = [pick(topic) for topic in cols]
         all_t = np.concatenate(all_t) if all_t else np.empty(0)
         behaviors = sorted(zip(pick("/slip/behavior").tolist(),
@@ -286,7 +335,7 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         return BagEvents(
             path=str(reader.path), counts=counts, types=types, truncated=reader.truncated,
             reason=reader.reason, start=reader.start_ns / 1e9, end=reader.end_ns / 1e9,
-            apex=track(apex_topic, False), touchdown=track("/slip/touchdown", True),
+            apex=apex, apex_true=apex_true, touchdown=track("/slip/touchdown", True),
             liftoff=track("/slip/liftoff", True), state=track("/slip/state", False),
             prediction=track("/slip/prediction", True),
             force_t=force_t, force_x=force_x, force_z=force_z,
@@ -294,14 +343,20 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             command_t=command_t, command=command, command_key=command_key,
             leg_command_t=leg_command_t, leg_command_angle=leg_command_angle,
             leg_command_length=leg_command_length, leg_command_shape_ok=shape_ok,
-            leg_command_key=keys("/slip/leg_command"), robots=robots,
+            leg_command_key=keys("/slip/leg_command"), robots=robots, terrains=terrains,
             behaviors=behaviors, statuses=statuses, warnings=warnings, run=run), all_t
 
     whole, _ = events(lambda topic: slice(None), 0, None)
-    if not restarts:
+    n_true = int(whole.apex_true.sum())
+    if n_true:
+        warnings.append(f"apexes: {n_true} from /slip/apex_true (the sim's true apex, published "
+                        f"while apex noise is set), {len(whole.apex) - n_true} from /slip/apex "
+                        "(no true apex at their stamp: the apex as published, exact without apex "
+                        "noise); /slip/apex carries the measured apex the planner was given")
+    if n_runs == 1:
         return whole
     runs, carry = [], None
-    for r in range(len(restarts) + 1):
+    for r in range(n_runs):
         ev, t = events(lambda topic, r=r: run_of[topic] == r, r, carry)
         ev.counts = {topic: int(np.sum(run_of[topic] == r)) for topic in cols}
         ev.warnings = []
@@ -309,11 +364,50 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             ev.start, ev.end = float(t.min()), float(t.max())
         if ev.behaviors:
             carry = ev.behaviors[-1][1]
+        ev.reset_at = next((x["robot_s"] for x in resets if x["run"] == r + 1), None)
         runs.append(ev)
-    whole.runs, whole.restarts = runs, restarts
-    jumps = ", ".join(f"{x['from_s']:.3f} s -> {x['to_s']:.3f} s" for x in restarts[:5])
-    more = f" and {len(restarts) - 5} more" if len(restarts) > 5 else ""
-    warnings.append(f"the sim restarted {len(restarts)} time(s) during the recording (sim time "
-                    f"on {restarts[0]['topic']} went back: {jumps}{more}): {len(runs)} runs "
-                    "analysed apart (column run; stride numbers count on over the bag)")
+    whole.runs, whole.restarts, whole.resets = runs, restarts, resets
+    if restarts:
+        jumps = ", ".join(f"{x['from_s']:.3f} s -> {x['to_s']:.3f} s" for x in restarts[:5])
+        more = f" and {len(restarts) - 5} more" if len(restarts) > 5 else ""
+        warnings.append(f"the sim restarted {len(restarts)} time(s) during the recording (sim "
+                        f"time on {restarts[0]['topic']} went back: {jumps}{more}): {len(runs)} "
+                        "runs analysed apart (column run; stride numbers count on over the bag)")
+    if resets:
+        at = ", ".join(f"{x['t_s']:.3f} s" for x in resets[:5])
+        more = f" and {len(resets) - 5} more" if len(resets) > 5 else ""
+        warnings.append(f"the sim was reset {len(resets)} time(s) during the recording "
+                        f"(/slip/robot published again while sim time ran on; new runs from "
+                        f"{at}{more}): {len(runs)} runs analysed apart (column run; stride "
+                        "numbers count on over the bag)")
     return whole
+
+
+def _resets(cols: dict, times: dict, run_of: dict, n: int) -> list:
+    """Per run of the restarts (0 .. n-1): [(first apex time s of the run a reset starts,
+    the /slip/robot time s that marks it), ...] (module docstring)."""
+    out = [[] for _ in range(n)]
+    if "/slip/robot" not in cols or "/slip/apex" not in cols:
+        return out
+    robot_t, text = times["/slip/robot"], cols["/slip/robot"].columns["data"]
+    apex_t, apex_x = times["/slip/apex"], cols["/slip/apex"].columns["x"]
+    for base in range(n):
+        mine = run_of["/slip/apex"] == base
+        t, x = apex_t[mine], apex_x[mine]
+        order = np.argsort(t, kind="stable")
+        t, x = t[order], x[order]
+        previous = None
+        for k, i in enumerate(np.flatnonzero(run_of["/slip/robot"] == base)):   # write order
+            key = (float(robot_t[i]), text[i])
+            if k == 0 or key == previous:        # in force at the join, or re-delivered
+                previous = key
+                continue
+            previous = key
+            t_r = key[0]
+            at_start = np.flatnonzero((t >= t_r) & (x == 0.0))
+            later = np.flatnonzero(t > t_r)
+            j = at_start[0] if at_start.size else later[0] if later.size else None
+            if j is None or j == 0 or (out[base] and t[j] <= out[base][-1][0]):
+                continue
+            out[base].append((float(t[j]), t_r))
+    return out

@@ -312,6 +312,9 @@ def plot_energy(table: StrideTable, path: Path) -> Path:
     e = table.column("energy_J").astype(float)
     de = table.column("energy_change_J").astype(float)
     model = table.column("energy_change_model_J").astype(float)
+    if "pushes" in table.data:            # the rebuilt stride's change: thrust work + pushes
+        model = model + np.where(table.column("pushes") > 0,
+                                 table.column("push_energy_J").astype(float), 0.0)
     u = table.column("thrust").astype(float)
     l0 = table.robot.leg_length
     fig = _figure((13, 8.5))
@@ -360,7 +363,8 @@ def plot_energy(table: StrideTable, path: Path) -> Path:
     mk = np.isfinite(model)
     ax_d.plot(k[mk], model[mk], "." if small else "_", color="black", ms=2 if small else 11,
               mew=1.6, ls="none", zorder=4,
-              label="stride map: $k/2\\,[(l_0(1+u)-l_{min})^2-(l_0-l_{min})^2]$")
+              label="stride map: $k/2\\,[(l_0(1+u)-l_{min})^2-(l_0-l_{min})^2]$"
+                    + (" + push energy" if table.pushes else ""))
     ax_d.axhline(0.0, color="0.3", lw=0.7)
     ax_d.set_ylabel("energy change\nof the stride (J)")
     big = np.abs(np.concatenate((de[have], model[mk])))

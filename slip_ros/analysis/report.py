@@ -36,8 +36,10 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
             implied: dict, warnings: list[str], errors: list[str], period_tol: float = 1e-4,
             recorded: list | None = None) -> dict:
     """What ``--json`` prints: counts, runs of the sim (restarts: where its time went
-    back), strides, behaviours, switches, stretches, the largest residuals, the energy
-    (start, end, change, thrust range, per behaviour: :func:`.targets.energy_summary`),
+    back; resets: where a /sim/reset started a run), the apexes per topic they were taken
+    from, strides, behaviours, switches, stretches, the largest residuals, the pushes
+    applied (time, dv, energy) and refused, the energy (start, end, change = thrust work
+    + push energy, per run, thrust range, per behaviour: :func:`.targets.energy_summary`),
     the behaviours' segments with their steady states and targets
     (:func:`.targets.behavior_targets`, apexes equal within period_tol), the robot
     (assumed, implied by the motion, ``recorded``: the bag's /slip/robot), the recovery
@@ -51,6 +53,10 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
         "topics": dict(sorted(ev.counts.items())),
         "runs": len(ev.split()),
         "restarts": list(ev.restarts),
+        "resets": list(ev.resets),
+        "apexes": {"/slip/apex_true": int(sum(ev.apex_true)),
+                   "/slip/apex": len(ev.apex) - int(sum(ev.apex_true))},
+        "pushes": [], "refused_pushes": [],
         "strides": 0, "strides_ok": 0, "outcomes": {}, "behaviors": {}, "switches": [],
         "stretches": [], "largest_residual": None, "energy": None, "behavior_targets": [],
         "robot": {"assumed": robot.to_dict(), "source": robot_source, "R": robot.R,
@@ -66,7 +72,8 @@ def summary(ev: BagEvents, table: StrideTable | None, robot: Robot, robot_source
         out.update(strides=len(table), strides_ok=int(table.ok.sum()), outcomes=outcomes,
                    behaviors=table.behavior_counts(), switches=table.switches,
                    stretches=[s.to_dict() for s in table.stretches],
-                   largest_residual=table.max_residual())
+                   largest_residual=table.max_residual(), pushes=table.pushes,
+                   refused_pushes=table.refused_pushes)
         if len(table):
             out.update(energy=energy_summary(table),
                        behavior_targets=behavior_targets(table, period_tol))
@@ -139,6 +146,10 @@ def text_report(info: dict, table: StrideTable | None) -> str:
     if info["strides"]:
         outcomes = ", ".join(f"{v} {k}" for k, v in info["outcomes"].items())
         lines.append(f"strides: {info['strides']} ({outcomes})")
+        src = info.get("apexes") or {}
+        if src.get("/slip/apex_true"):
+            lines.append(f"start apexes: {src['/slip/apex_true']} from /slip/apex_true (the "
+                         f"sim's true apex), {src['/slip/apex']} from /slip/apex")
         lines.append("behaviours: " + ", ".join(f"{k} {v}" for k, v in info["behaviors"].items()))
         for s in info["switches"]:
             lines.append(f"  switch at stride {s['stride']} (t={s['t_s']:.3f} s): {s['from']} -> {s['to']}")
@@ -146,6 +157,7 @@ def text_report(info: dict, table: StrideTable | None) -> str:
             ap = "; ".join(f"{p['speed_mps']:+.4f} m/s {p['height_m']:.4f} m" for p in s["period_apexes"])
             lines.append(f"  strides {s['first_stride']:>3}-{s['last_stride']:<3} {s['behavior']:<14} "
                          f"{s['periodicity']}" + (f" ({ap})" if ap else ""))
+        lines += _push_lines(info)
         lines += _energy_lines(info)
         res = info["largest_residual"] or {}
         lines.append("largest residual vs the stride map: " + ", ".join(
@@ -174,6 +186,31 @@ def _apex_text(a) -> str:
     return f"{a['speed_mps']:+.4f} m/s {a['height_m']:.4f} m"
 
 
+#: pushes listed one line each in the text report (all of them in the JSON)
+MAX_PUSH_LINES = 40
+
+
+def _push_lines(info: dict) -> list[str]:
+    """The pushes the sim applied (time, where, dv, energy) and refused, as text lines."""
+    pushes, refused = info.get("pushes") or [], info.get("refused_pushes") or []
+    if not (pushes or refused):
+        return []
+    total = sum(p["energy_J"] for p in pushes if p["energy_J"] is not None)
+    lines = [f"pushes: {len(pushes)} applied (energy {total:+.6g} J in all), "
+             f"{len(refused)} refused"]
+    runs = info.get("runs", 1) > 1
+    for p in pushes[:MAX_PUSH_LINES]:
+        asked = "at the next flight" if p["stamp_s"] == 0 else f"stamped {p['stamp_s']:.6f} s"
+        lines.append(f"  t={p['time_s']:.6f} s " + (f"run {p['run']} " if runs else "")
+                     + f"stride {p['stride']} {p['where']} ({asked}): dv=({p['dvx_mps']:+.4g}, "
+                     f"{p['dvz_mps']:+.4g}) m/s, energy {_f(p['energy_J'], '+.6g', 0)} J")
+    if len(pushes) > MAX_PUSH_LINES:
+        lines.append(f"  ... {len(pushes) - MAX_PUSH_LINES} more pushes in analysis.json")
+    for p in refused[:MAX_PUSH_LINES]:
+        lines.append(f"  refused at t={p['t_s']:.6f} s: {p['reason']}")
+    return lines
+
+
 def _energy_lines(info: dict) -> list[str]:
     """The energy and the behaviours' targets as text lines."""
     e = info.get("energy")
@@ -181,11 +218,32 @@ def _energy_lines(info: dict) -> list[str]:
         return []
     lines = []
     change = "-" if e["change_J"] is None else f"{e['change_J']:+.6g} J"
+    balance = ("" if e["change_J"] is None else
+               f" = thrust work {_f(e['thrust_work_J'], '+.6g', 0)} J + push energy "
+               f"{_f(e['push_energy_J'], '+.6g', 0)} J ({_f(e['unexplained_J'], '+.2e', 0)} J "
+               "unexplained)")
     lines.append(f"energy: {e['start_J']:.6g} J at the first apex, {e['end_J']:.6g} J at the last; "
-                 f"change over the strides {change}; {e['thrust_strides']} stride(s) with thrust"
+                 f"change over the successful strides {change}{balance}; "
+                 f"{e['thrust_strides']} stride(s) with thrust"
                  + ("" if not e["thrust_strides"] else f" ({_u_range(e['thrust_min'], e['thrust_max'])})")
                  + ("" if e["largest_energy_residual_J"] is None else
-                    f"; largest |energy change - stride map| {e['largest_energy_residual_J']:.2e} J"))
+                    f"; largest |energy change - thrust work - push energy| of a stride "
+                    f"{e['largest_energy_residual_J']:.2e} J"))
+    per_run = e["per_run"] if len(e["per_run"]) > 1 or e["pushes"] else []
+    for r in per_run[:MAX_SEGMENT_LINES]:
+        if r["change_J"] is None:
+            continue
+        lines.append(
+            f"  run {r['run']}: {r['start_J']:.6g} J at its first apex, {r['end_J']:.6g} J at its "
+            f"last; over its {r['strides_ok']} successful strides {r['change_J']:+.6g} J = thrust "
+            f"work {_f(r['thrust_work_J'], '+.6g', 0)} J + push energy "
+            f"{_f(r['push_energy_J'], '+.6g', 0)} J ({_f(r['unexplained_J'], '+.2e', 0)} J "
+            "unexplained)"
+            + ("" if r["chain_complete"] else "; strides not ok between them: last - first "
+               "differs from the change"))
+    if len(per_run) > MAX_SEGMENT_LINES:
+        lines.append(f"  ... {len(per_run) - MAX_SEGMENT_LINES} more runs in analysis.json")
+    lines.append(f"  energy datum: {e['datum']}")
     lines.append("energy change per behaviour: " + ", ".join(
         f"{b} {'-' if v['energy_change_J'] is None else format(v['energy_change_J'], '+.6g')} J "
         f"({v['strides']} strides" + (f", {v['thrust_strides']} with {_u_range(v['thrust_min'], v['thrust_max'])}"

@@ -2,8 +2,11 @@
 
 The bags carry no parameter record, but the motion pins most parameters down exactly:
 
-    leg_length  z / cos(gamma) at every touchdown (the leg touches down at rest length)
-    gravity     vz^2 / (2 (z_apex - z)) from each liftoff to the next apex (ballistic flight)
+    leg_length  (z - G) / cos(gamma) at every touchdown (the leg touches down at rest
+                length), G the height of the ground the foot lands on in the stride
+                rebuilt over the run's terrain (0 on flat ground; the table's ground_m)
+    gravity     vz^2 / (2 (z_apex - z)) from each liftoff to the next apex (ballistic
+                flight; not across a push the sim reports)
     stiffness   F / (l0 - l) over the /slip/leg samples while the leg shortens (linear
                 spring; the rest length is l0 until the maximum compression, where a
                 thrust changes it, so only the samples before it count: those whose next
@@ -28,6 +31,7 @@ import numpy as np
 
 from ..model.robot import Robot
 from .events import BagEvents
+from .world import applied_pushes
 
 __all__ = ["Estimate", "implied_robot", "robot_mismatches", "recorded_robots",
            "recorded_mismatches", "PARAMETERS"]
@@ -70,17 +74,29 @@ def _gravity_samples(ev: BagEvents) -> np.ndarray:
     rise = A.z[i] - LO.z[has]
     same = np.abs(A.vx[i] - LO.vx[has]) <= 1e-6 * (1 + np.abs(LO.vx[has]))
     use = same & (rise > 1e-4)
+    pushed = np.sort([p.time for p in applied_pushes(ev)])
+    if pushed.size:     # a push in the flight (or at its liftoff) ends the ballistic arc
+        first = np.append(pushed, np.inf)[np.searchsorted(pushed, LO.t[has], side="left")]
+        use &= ~(first <= A.t[i])
     with np.errstate(divide="ignore", invalid="ignore"):
         return LO.vz[has][use] ** 2 / (2.0 * rise[use])
 
 
-def implied_robot(ev: BagEvents, fallback: Robot) -> dict:
+def implied_robot(ev: BagEvents, fallback: Robot, table=None) -> dict:
     """Parameter name -> Estimate (or None where the bag cannot tell).  ``fallback``
-    supplies l0 and g to the stiffness and mass estimates where the bag gives none."""
+    supplies l0 and g to the stiffness and mass estimates where the bag gives none;
+    ``table`` (the bag's StrideTable) the ground under each touchdown (without one:
+    every touchdown on flat ground at z = 0)."""
     out: dict[str, Estimate | None] = {}
-    TD = ev.touchdown
+    if table is not None:
+        z, ground = table.column("touchdown_z_m"), table.column("ground_m")
+        angle = np.radians(table.column("touchdown_deg"))
+        source = "(touchdown height - ground under the foot) / cos(angle)"
+    else:
+        z, ground, angle = ev.touchdown.z, 0.0, ev.touchdown.angle
+        source = "touchdown height / cos(angle)"
     with np.errstate(divide="ignore", invalid="ignore"):
-        out["leg_length"] = _estimate(TD.z / np.cos(TD.angle), "touchdown height / cos(angle)")
+        out["leg_length"] = _estimate((z - ground) / np.cos(angle), source)
     out["gravity"] = _estimate(np.concatenate([_gravity_samples(r) for r in ev.split()]),
                                "liftoff -> apex flight")
     l0 = out["leg_length"].value if out["leg_length"] else fallback.leg_length

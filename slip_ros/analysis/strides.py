@@ -51,8 +51,10 @@ import numpy as np
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from ..model.robot import MAX_THRUST, Robot
+from ..model.terrain import touchdown_ground
 from .classify import area_label, fig7_area, fig7_line, stretches, stride_periods
 from .events import BagEvents
+from .world import PUSH_ENERGY_TOL, applied_pushes, rebuild_pushed, refused_pushes, run_terrain
 
 __all__ = ["COLUMNS", "StrideTable", "reconstruct", "UNKNOWN_BEHAVIOR"]
 
@@ -65,11 +67,14 @@ COLUMNS = {
     "stride": ("", "stride number in the bag (0 = first recorded apex; counts on over runs)"),
     "run": ("", "run of the sim the stride belongs to (0; +1 at each sim restart in the bag)"),
     "t_s": ("s", "sim time of the start apex"),
+    "apex_topic": ("", "topic of the start apex: /slip/apex_true (the sim's true apex, while "
+                       "apex noise is set) where the bag has one at its stamp, else /slip/apex"),
     "behavior": ("", "behaviour in force (from /slip/behavior)"),
     "x_m": ("m", "start apex position"),
     "speed_mps": ("m/s", "start apex horizontal speed"),
     "height_m": ("m", "start apex height"),
-    "energy_J": ("J", "start apex energy m g z + m vx^2 / 2 (datum: the ground, z = 0)"),
+    "energy_J": ("J", "start apex energy m g z + m vx^2 / 2 (datum: the world's z = 0, the "
+                      "flat ground; over a terrain too)"),
     "command_deg": ("deg", "touchdown angle of the command that applied (/slip/touchdown_angle "
                            "or /slip/leg_command); without one, the first command of the window"),
     "thrust": ("", "rest-length change at maximum compression, fraction of l0, of the command "
@@ -78,13 +83,22 @@ COLUMNS = {
     "command_topic": ("", "topic of the command that applied ('' = none: the fallback)"),
     "angle_source": ("", "how the sim chose the angle (command, fallback mirror/hold)"),
     "touchdown_deg": ("deg", "touchdown angle (/slip/touchdown)"),
+    "touchdown_z_m": ("m", "body height at touchdown (/slip/touchdown)"),
+    "ground_m": ("m", "height of the ground the foot lands on in the stride rebuilt (the run's "
+                      "/slip/terrain; 0 on flat ground); NaN: it meets a step's face"),
     "liftoff_deg": ("deg", "liftoff angle (/slip/liftoff)"),
     "stance_time_s": ("s", "liftoff time - touchdown time"),
     "next_speed_mps": ("m/s", "end apex horizontal speed"),
     "next_height_m": ("m", "end apex height"),
-    "energy_change_J": ("J", "end apex energy - start apex energy (the thrust's work)"),
-    "energy_change_model_J": ("J", "the stride map's energy change at the stride's thrust: "
-                                   "k/2 [max(0, l0(1+u) - l_min)^2 - (l0 - l_min)^2]"),
+    "energy_change_J": ("J", "end apex energy - start apex energy (the thrust's work + the "
+                             "pushes' energy; the ground height does not enter: the stance is "
+                             "conservative on any level)"),
+    "energy_change_model_J": ("J", "the thrust's work in the stride rebuilt (over its ground, "
+                                   "with its pushes): k/2 [max(0, l0(1+u) - l_min)^2 - "
+                                   "(l0 - l_min)^2]"),
+    "pushes": ("", "pushes the sim applied in the stride ('sim: push' reports)"),
+    "push_energy_J": ("J", "their energy, m/2 (|v + dv|^2 - |v|^2) with v the rebuilt stride's "
+                           "velocity at each push"),
     "friction_model": ("", "stride map's max |Fx|/Fz in stance (the CoF it needs)"),
     "friction_measured": ("", "max |Fx|/Fz over the recorded /slip/ground_force stance samples"),
     "outcome": ("", "ok, the sim's fault, incomplete, interrupted or unknown"),
@@ -94,7 +108,8 @@ COLUMNS = {
                  "empty for a stride with thrust"),
     "period": ("", "1: next apex = start apex; 2: apex after next = start apex (apexes in "
                    "speed and height, so with thrust the energy must come back too)"),
-    "residual_speed_mps": ("m/s", "recorded - stride map next apex speed"),
+    "residual_speed_mps": ("m/s", "recorded - stride map next apex speed (the stride rebuilt "
+                                  "over its ground, with its pushes)"),
     "residual_height_m": ("m", "recorded - stride map next apex height"),
     "residual_x_m": ("m", "recorded - stride map apex-to-apex distance"),
     "planner_residual_speed_mps": ("m/s", "recorded - planner-predicted next apex speed"),
@@ -102,6 +117,7 @@ COLUMNS = {
     "notes": ("", "fault messages, refused or late commands"),
 }
 _FLOAT = [c for c in COLUMNS if c not in ("stride", "run", "behavior", "angle_source",
+                                          "apex_topic", "pushes",
                                           "command_topic", "outcome", "area", "line", "period",
                                           "notes")]
 #: a commanded rest length within this fraction of l0 beyond l0 (1 +- max_thrust) is the
@@ -126,6 +142,11 @@ class StrideTable:
     #: strides whose applied command (the sim's report) is not among the recorded
     #: messages of their window: angle and thrust from the report
     commands_from_reports: int = 0
+    #: the pushes the sim applied (dicts: stride, run, time_s, stamp_s, where, dvx_mps,
+    #: dvz_mps, energy_J rebuilt, energy_reported_J the sim's) and those it refused
+    #: (dicts: run, t_s, stamp, dvx, dvz, reason)
+    pushes: list = field(default_factory=list)
+    refused_pushes: list = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.data["stride"])
@@ -158,7 +179,9 @@ class StrideTable:
             values = [t.data[c] for t in tables]
             data[c] = (np.concatenate(values) if all(isinstance(v, np.ndarray) for v in values)
                        else [x for v in values for x in v])
+        pushes = []
         for t in tables:
+            pushes += [dict(p, stride=p["stride"] + offset) for p in t.pushes]
             switches += [dict(s, stride=s["stride"] + offset) for s in t.switches]
             parts += [dataclasses.replace(p, first=p.first + offset, last=p.last + offset)
                       for p in t.stretches]
@@ -167,7 +190,8 @@ class StrideTable:
         return cls(robot=tables[0].robot, data=data, switches=switches, stretches=parts,
                    model_next_speed=np.concatenate([t.model_next_speed for t in tables]),
                    model_next_height=np.concatenate([t.model_next_height for t in tables]),
-                   commands_from_reports=sum(t.commands_from_reports for t in tables))
+                   commands_from_reports=sum(t.commands_from_reports for t in tables),
+                   pushes=pushes, refused_pushes=[p for t in tables for p in t.refused_pushes])
 
     def max_residual(self) -> dict:
         """Largest |residual| of speed (m/s), height (m), x (m), over the ok strides; and
@@ -226,6 +250,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     has_lo = i_lo >= 0
     if len(TD):
         d["touchdown_deg"][has_td] = np.degrees(TD.angle[i_td[has_td]])
+        d["touchdown_z_m"][has_td] = TD.z[i_td[has_td]]
+    is_true = np.asarray(ev.apex_true, bool)
+    d["apex_topic"] = ["/slip/apex_true" if t else "/slip/apex"
+                       for t in (is_true if is_true.size == n else np.zeros(n, bool))]
     if len(LO):
         lo = i_lo[has_lo]
         d["liftoff_deg"][has_lo] = np.degrees(LO.angle[lo])
@@ -234,20 +262,6 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     d["next_speed_mps"][:-1] = A.vx[1:] if n else []
     d["next_height_m"][:-1] = A.z[1:] if n else []
 
-    # does apex k+1 continue the flight from the liftoff of stride k?
-    cont = np.zeros(n, dtype=bool)
-    full = has_td & has_lo & has_next
-    if full.any():
-        k = np.flatnonzero(full)
-        lo = i_lo[k]
-        vx_lo, x_lo, z_lo = LO.vx[lo], LO.x[lo], LO.z[lo]
-        vx1, x1, z1 = A.vx[k + 1], A.x[k + 1], A.z[k + 1]
-        tol = CONTINUITY_TOL
-        same_v = np.abs(vx1 - vx_lo) <= tol * (1.0 + np.abs(vx_lo))
-        ahead = (x1 - x_lo) * np.sign(vx_lo) >= -tol * (1.0 + np.abs(x_lo))
-        above = z1 >= z_lo - tol
-        cont[k] = same_v & ahead & above
-
     # faults, the sim's reports of each stride's command and thrust, notes (diagnostics)
     source = [""] * n
     faults: dict[int, str] = {}
@@ -255,16 +269,21 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     applied: dict[int, dict] = {}        # window -> values of the sim's "command applied"
     fell_back: set[int] = set()          # windows where the sim reports its fallback
     reported_thrust = nan()              # the sim's "sim: stride" thrust of each stride
+    reported_ground = nan()              # and the ground it landed on (over a terrain)
+    hopper_index: dict[int, int] = {}    # window -> the sim's stride counter (command reports)
     for s in ev.statuses:
         if s.name == "sim: stride" and s.level == 0:
             # stamped at the stride's end apex: the stride is the last one starting before
             k = int(np.searchsorted(A.t, s.t, side="left")) - 1 if n else -1
             if k >= 0:
                 reported_thrust[k] = s.number("thrust")
+                reported_ground[k] = s.number("ground_height")
             continue
         when = s.number("fail_time")
         when = s.t if not math.isfinite(when) else when
         k = int(_window_of([when], A.t)[0]) if n else -1
+        if s.name == "sim: command" and "applied_angle" in s.values and k >= 0:
+            hopper_index.setdefault(k, _int(s.values.get("stride")))
         if s.name == "sim: command" and s.level == 0 and k >= 0:
             applied.setdefault(k, s.values)
         elif s.name == "sim: command" and "fallback" in s.values and k >= 0:
@@ -292,6 +311,35 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     for k, texts in fault_text.items():
         notes[k] = texts + notes[k]
 
+    # the pushes the sim applied, each in the stride the sim applied it in (its counter,
+    # matched with the command reports of the windows; else the window of its time)
+    pushes_of: dict[int, list] = {}
+    window_of_index = {i: k for k, i in sorted(hopper_index.items(), reverse=True) if i >= 0}
+    for p in applied_pushes(ev):
+        k = window_of_index.get(p.stride, int(_window_of([p.time], A.t)[0]) if n else -1)
+        if 0 <= k < n:
+            pushes_of.setdefault(k, []).append(p)
+    d["pushes"] = np.array([len(pushes_of.get(k, ())) for k in range(n)])
+
+    # does apex k+1 continue the flight from the liftoff of stride k (or from the last push
+    # after it)?
+    cont = np.zeros(n, dtype=bool)
+    full = has_td & has_lo & has_next
+    if full.any():
+        k = np.flatnonzero(full)
+        lo = i_lo[k]
+        vx_lo, x_lo, z_lo = LO.vx[lo].copy(), LO.x[lo].copy(), LO.z[lo].copy()
+        for j, kk in enumerate(k):
+            after = [p for p in pushes_of.get(kk, ()) if p.time >= LO.t[lo[j]]]
+            if after:
+                vx_lo[j], x_lo[j], z_lo[j] = after[-1].vx + after[-1].dvx, after[-1].x, after[-1].z
+        vx1, x1, z1 = A.vx[k + 1], A.x[k + 1], A.z[k + 1]
+        tol = CONTINUITY_TOL
+        same_v = np.abs(vx1 - vx_lo) <= tol * (1.0 + np.abs(vx_lo))
+        ahead = (x1 - x_lo) * np.sign(vx_lo) >= -tol * (1.0 + np.abs(x_lo))
+        above = z1 >= z_lo - tol
+        cont[k] = same_v & ahead & above
+
     # outcome
     covered = min((track.t[-1] for track in (A, TD, LO) if len(track)), default=-np.inf)
     unrecorded = [t for t in ("/slip/touchdown", "/slip/liftoff") if t not in ev.types]
@@ -307,6 +355,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             outcome.append("incomplete")
         else:
             outcome.append("interrupted")
+    if n and outcome[-1] == "incomplete" and ev.reset_at is not None:
+        outcome[-1] = "interrupted"
+        notes[-1].append(f"the sim was reset at t={ev.reset_at:.6f} s (/sim/reset, or its "
+                         "on_fault reset): the next run starts from its start apex")
     d["outcome"] = outcome
     ok = np.array([o == "ok" for o in outcome], dtype=bool)
     for c in ("next_speed_mps", "next_height_m"):
@@ -339,17 +391,36 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     switches = [{"stride": k, "t_s": float(A.t[k]), "from": label[k - 1], "to": label[k]}
                 for k in range(1, n) if label[k] != label[k - 1]]
 
-    # stride map from each start apex and touchdown angle (the command where no touchdown)
+    # stride map from each start apex and touchdown angle (the command where no touchdown),
+    # the foot on the ground it meets (the run's terrain: touchdown_ground, as the sim)
     angle = np.radians(np.where(np.isfinite(d["touchdown_deg"]), d["touchdown_deg"], d["command_deg"]))
     vs, l0 = robot.velocity_scale, robot.leg_length
     valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi) & np.isfinite(A.vx)
-             & np.isfinite(A.z) & (A.z > 0) & (np.abs(thrust) <= MAX_THRUST))
-    model_v, model_z = nan(), nan()
-    if valid.any():
+             & np.isfinite(A.z) & (np.abs(thrust) <= MAX_THRUST))
+    ground = np.where(valid, 0.0, np.nan)                          # l0
+    terrain, problem = run_terrain(ev)
+    if problem and n:
+        notes[0].append(problem)
+    if terrain is not None and valid.any():
         v = np.flatnonzero(valid)
-        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R, thrust=thrust[v])
+        ground[v] = touchdown_ground(terrain.scaled(1.0 / l0), A.x[v] / l0, A.z[v] / l0,
+                                     A.vx[v] / vs, angle[v])
+    d["ground_m"] = ground * l0
+    pushed = np.array([k in pushes_of for k in range(n)], dtype=bool)
+    face = valid & ~pushed & np.isnan(ground)
+    for k in np.flatnonzero(face & ok):
+        notes[k].append("over the terrain the foot meets a step's face (a stumble), "
+                        "the sim reached the next apex")
+    valid &= ~pushed
+    batch = valid & ~face & (A.z > ground * l0)
+    model_v, model_z = nan(), nan()
+    if batch.any():
+        v = np.flatnonzero(batch)
+        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R, thrust=thrust[v],
+                         ground=ground[v] if terrain is not None else 0.0)
         d["friction_model"][v] = b.friction_ratio
         d["energy_change_model_J"][v] = b.energy_change * (robot.mass * robot.gravity * l0)
+        d["push_energy_J"][v] = 0.0
         model_v[v] = b.apex_speed * vs
         model_z[v] = b.apex_height * l0
         fine = ok[v] & (b.outcome == Outcome.OK)
@@ -363,6 +434,46 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                 notes[kk].append(f"stride map predicts {o.label}, the sim reached the next apex")
             elif math.isfinite(b.friction_ratio[j]) and b.friction_ratio[j] > robot.cof:
                 notes[kk].append(f"needs CoF {b.friction_ratio[j]:.3f} > {robot.cof:g} of the assumed robot")
+    # pushed strides: rebuilt with their pushes (model.hopper, as the sim applies them)
+    push_rows = []
+    for k in sorted(pushes_of):
+        ps = pushes_of[k]
+        rows = [{"stride": k, "time_s": p.time, "stamp_s": p.stamp, "where": p.where,
+                 "dvx_mps": p.dvx, "dvz_mps": p.dvz, "energy_J": math.nan,
+                 "energy_reported_J": p.energy_J} for p in ps]
+        push_rows += rows
+        if not (np.isfinite(angle[k]) and np.abs(angle[k]) < 0.5 * np.pi):
+            notes[k].append("pushed stride not rebuilt: no touchdown angle")
+            continue
+        try:
+            tl, records, problems = rebuild_pushed(robot, A.t[k], A.x[k], A.vx[k], A.z[k],
+                                                   float(angle[k]), float(thrust[k]), terrain, ps)
+        except ValueError as exc:
+            notes[k].append(f"pushed stride not rebuilt: {exc}")
+            continue
+        notes[k] += problems
+        for row, rec in zip(rows, records):
+            row["energy_J"] = rec.energy_change
+            if not abs(rec.energy_change - row["energy_reported_J"]) <= PUSH_ENERGY_TOL:
+                notes[k].append(f"push at t={rec.time:.6f} s: energy {rec.energy_change:+.9g} J "
+                                f"rebuilt, the sim reports {row['energy_reported_J']:+.9g} J")
+        d["ground_m"][k] = tl.ground
+        d["push_energy_J"][k] = sum(r.energy_change for r in records)
+        d["friction_model"][k] = tl.friction_ratio
+        d["energy_change_model_J"][k] = tl.energy_change if tl.liftoff is not None else math.nan
+        if tl.ok:
+            model_v[k], model_z[k] = tl.apex.vx, tl.apex.z
+            if ok[k]:
+                d["residual_speed_mps"][k] = A.vx[k + 1] - tl.apex.vx
+                d["residual_height_m"][k] = A.z[k + 1] - tl.apex.z
+                d["residual_x_m"][k] = (A.x[k + 1] - A.x[k]) - tl.apex.x
+        elif outcome[k] == "ok":
+            notes[k].append(f"rebuilt with its pushes the stride ends in {tl.outcome.label}, "
+                            "the sim reached the next apex")
+    differs = np.isfinite(reported_ground) & ~(np.abs(d["ground_m"] - reported_ground) <= 1e-12)
+    for k in np.flatnonzero(differs):
+        notes[k].append(f"ground {d['ground_m'][k]:.9g} m rebuilt, the sim reports "
+                        f"{reported_ground[k]:.9g} m")
 
     # measured friction ratio over the stance samples
     if ev.force_t.size:
@@ -406,9 +517,13 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     t_end = np.where(ok, t_next, np.nan)
     parts = stretches(label, ok, start, end, A.t, t_end, period_tol)
     data = {c: d[c] for c in COLUMNS}
+    for row in push_rows:
+        row["run"] = ev.run
+    refused = [dict(p, run=ev.run) for p in refused_pushes(ev)]
     return StrideTable(robot=robot, data=data, switches=switches, stretches=parts,
                        model_next_speed=model_v, model_next_height=model_z,
-                       commands_from_reports=from_reports)
+                       commands_from_reports=from_reports, pushes=push_rows,
+                       refused_pushes=refused)
 
 
 def _applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set,
@@ -496,6 +611,13 @@ def _applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: 
     none = (chosen == -1) & (first_any >= 0)
     cmd_deg[none] = np.degrees(angle[first_any[none]])
     return cmd_deg, thrust, topic, int(np.sum(chosen == -2))
+
+
+def _int(value) -> int:
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        return -1
 
 
 def _number(values: dict, key: str) -> float:

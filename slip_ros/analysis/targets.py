@@ -1,8 +1,11 @@
 """Energy per stride and the behaviours' targets, from a stride table.
 
-Energy (J, datum the ground): the apex energy E = m g z + m vx^2 / 2 of each start apex
-(table column ``energy_J``), its change over each successful stride (``energy_change_J``,
-the thrust's work) and, per behaviour label, the sum of those changes and the thrust range.
+Energy (J, datum the world's z = 0, the flat ground, over a terrain too): the apex energy
+E = m g z + m vx^2 / 2 of each start apex (table column ``energy_J``), its change over
+each successful stride (``energy_change_J`` = the thrust's work + the pushes' energy:
+the stance is conservative on any level, so the ground height does not enter), the
+balance over the bag and per run (:data:`ENERGY_DATUM`), and per behaviour label the
+sum of those changes and the thrust range.
 
 Targets.  The bag holds no target as such: a behaviour's target is judged by where its
 strides lead.  A *segment* is a run of consecutive strides with one behaviour label (as
@@ -67,20 +70,52 @@ def _range(u: np.ndarray) -> tuple:
     return (float(u.min()), float(u.max())) if u.size else (None, None)
 
 
+def _balance(e, de, work, push, sel) -> dict:
+    """The energy balance of the strides ``sel`` (J): first and last apex energy, the change
+    over their successful strides = thrust work + push energy, and the rest."""
+    ok = sel & np.isfinite(de)
+    change, w, p = (float(np.sum(a[ok])) if ok.any() else None for a in (de, work, push))
+    idx = np.flatnonzero(sel)
+    return {"start_J": _f(e[idx[0]]) if idx.size else None,
+            "end_J": _f(e[idx[-1]]) if idx.size else None,
+            "strides": int(idx.size), "strides_ok": int(ok.sum()),
+            # every stride between the first and the last apex ok: end - start = change
+            "chain_complete": bool(idx.size and ok[idx[:-1]].all()),
+            "change_J": change, "thrust_work_J": w, "push_energy_J": p,
+            "unexplained_J": None if change is None else change - w - p}
+
+
+#: the datum of every apex energy of the analysis
+ENERGY_DATUM = ("m g z + m vx^2 / 2 at the apex, z above the world's z = 0 (the flat ground); "
+                "over a terrain the ground height does not enter the change: the stance is "
+                "conservative on any level, so change = thrust work + push energy")
+
+
 def energy_summary(table: StrideTable) -> dict:
     """Energy at the first and the last recorded apex (J), the total change over the
-    successful strides, the thrust range and the strides with thrust, the largest
-    |recorded - stride map| energy change, and the same per behaviour label."""
+    successful strides and what it is made of (the thrust's work in the strides rebuilt,
+    the pushes' energy, the rest: ``unexplained_J``), the same per run, the thrust range
+    and the strides with thrust, the largest |change - thrust work - push energy| of a
+    stride, and the change and thrust per behaviour label."""
     e = table.column("energy_J").astype(float)
     de = table.column("energy_change_J").astype(float)
     model = table.column("energy_change_model_J").astype(float)
+    # no push in a stride: no push energy (also where the stride was not rebuilt)
+    push = np.where(table.column("pushes") > 0, table.column("push_energy_J").astype(float), 0.0)
     u = table.column("thrust").astype(float)
     labels = table.data["behavior"]
     lo, hi = _range(u)
-    res = np.abs(de - model)
+    res = np.abs(de - model - push)
     res = res[np.isfinite(res)]
-    out = {"start_J": _f(e[0]) if e.size else None, "end_J": _f(e[-1]) if e.size else None,
-           "change_J": float(np.nansum(de)) if np.isfinite(de).any() else None,
+    runs = table.column("run")
+    whole = _balance(e, de, model, push, np.ones(e.size, bool))
+    out = {"datum": ENERGY_DATUM,
+           "start_J": whole["start_J"], "end_J": whole["end_J"], "change_J": whole["change_J"],
+           "thrust_work_J": whole["thrust_work_J"], "push_energy_J": whole["push_energy_J"],
+           "unexplained_J": whole["unexplained_J"],
+           "pushes": int(np.sum(table.column("pushes"))),
+           "per_run": [dict(_balance(e, de, model, push, runs == r), run=int(r))
+                       for r in dict.fromkeys(runs.tolist())],
            "thrust_min": lo, "thrust_max": hi, "thrust_strides": int(np.sum(u != 0)),
            "largest_energy_residual_J": float(res.max()) if res.size else None,
            "per_behavior": {}}

@@ -4,7 +4,9 @@ logged at.  No ROS here (the recorder's intake feeds it the ``/clock`` messages 
 ``clock:=sim`` (default).  The recording clock is the simulation's: every ``/clock``
 message taken is kept as (middleware reception time, publisher's source time, sim time).
 
-- *Receive time* of a message: the sim time of the last ``/clock`` received before it
+- *Receive time* of a message (one without a stamp of its own, or a /sim/push stamped 0:
+  "at the next flight", see nodes.recorder_intake.ZERO_STAMP_TOPICS): the sim time of
+  the last ``/clock`` received before it
   (reception time stamps compared, so the order of takes does not matter); a message
   received before the first ``/clock`` is logged at the first ``/clock``'s time.
 - *Publication time* of a latched (transient-local) message: the sim time of the last

@@ -10,7 +10,8 @@ writer thread.
 
 Per message: the log time (its own stamp, or the :class:`LogClock`'s receive or
 publication time; messages arriving before the first ``/clock`` are held back until
-it comes), the publication sequence number, and the losses it reveals.  Losses on a
+it comes; a stamp of 0 on a topic of :data:`ZERO_STAMP_TOPICS`, where 0 means "no time":
+the receive time, as for a message without a stamp), the publication sequence number, and the losses it reveals.  Losses on a
 topic with one publisher: a gap in the sequence numbers (lost in transport), and the
 sequence numbers before the first message received from a publisher (published before
 the recorder matched it: a publisher started before the recorder, or a sim restarted
@@ -37,7 +38,13 @@ from slip_ros.bag import QosProfile
 from slip_ros.nodes.recorder_clock import LogClock
 from slip_ros.nodes.recorder_writer import WriterThread
 
-__all__ = ["IntakeGroup", "not_spun", "RecordedTopic", "Intake", "stamp_of", "bag_qos"]
+__all__ = ["IntakeGroup", "not_spun", "RecordedTopic", "Intake", "stamp_of", "bag_qos",
+           "ZERO_STAMP_TOPICS"]
+
+#: topics whose header stamp 0 is not a time: a /sim/push stamped 0 acts "at the next
+#: flight" (nodes.sim_world), so it is logged when it arrives (a namespaced robot's
+#: /robot1/sim/push too), not at t = 0
+ZERO_STAMP_TOPICS = ("/sim/push",)
 
 _BATCH = 2000  # messages taken per intake wake-up before the intake waits (and sees events) again
 _ROUND = 16    # messages taken per topic in one round of a wake-up
@@ -114,6 +121,8 @@ class RecordedTopic:
         self.missed_at_start = 0   # published before the recorder matched the publisher
         self.lost_events = 0       # middleware message-lost events
         self.unstamped = 0         # header mode: negative stamp, receive time used instead
+        # header mode: a stamp of 0 is "no time" (ZERO_STAMP_TOPICS): logged at receipt
+        self.zero_is_unset = any(name == t or name.endswith(t) for t in ZERO_STAMP_TOPICS)
         self.last_clock: int | None = None  # /clock: the last value this subscription gave
 
     @property
@@ -292,6 +301,8 @@ class Intake:
             log_time = stamp_of(data)
             if log_time is None:
                 topic.unstamped += 1
+            elif log_time == 0 and topic.zero_is_unset:
+                log_time = None                  # the receive time below
         if log_time is None:
             if topic.latched:
                 log_time = self.clock.publication_time(source, received)
