@@ -44,7 +44,8 @@ def _used(reader):
 
 
 #: read by the analysis, published only by some runs (thrust commands): not in every bag
-OPTIONAL = ("/slip/leg_command", "/slip/apex_true")   # absent: no thrust, no apex noise
+#: absent: no thrust, no apex noise, flat ground
+OPTIONAL = ("/slip/leg_command", "/slip/apex_true", "/slip/terrain")
 
 
 # the fields, taken from a decoded message object by hand (rosbags' and mcap_ros2's alike)

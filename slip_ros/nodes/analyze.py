@@ -143,9 +143,6 @@ def main(args=None, prog=None) -> int:
         warnings.insert(0, f"truncated bag, analysed what was recovered: {ev.reason}")
         print(f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered "
               f"({ev.reason})", file=sys.stderr)
-    recorded = recorded_robots(ev)
-    warnings += recorded_mismatches(recorded, robot)
-
     table = None
     tables = [None] * len(ev.split())
     strides_made = "/slip/apex" in ev.types and ev.has("/slip/apex")
@@ -161,6 +158,8 @@ def main(args=None, prog=None) -> int:
         except ValueError as exc:
             return fail(prog, f"{ev.path}: --robot-from-bag: {exc}")
         source = "implied by the bag"
+    recorded = recorded_robots(ev)
+    warnings += recorded_mismatches(recorded, robot)
     missing = [t for t in EVENT_TOPICS if t not in ev.types]
     empty = [t for t in EVENT_TOPICS if t in ev.types and not ev.has(t)]
     topics = ", ".join(sorted(ev.counts)) or "none"

@@ -11,7 +11,8 @@ writer thread.
 Per message: the log time (its own stamp, or the :class:`LogClock`'s receive or
 publication time; messages arriving before the first ``/clock`` are held back until
 it comes; a stamp of 0 on a topic of :data:`ZERO_STAMP_TOPICS`, where 0 means "no time":
-the receive time, as for a message without a stamp), the publication sequence number, and the losses it reveals.  Losses on a
+the receive time, as for a message without a stamp), the publication sequence number,
+and the losses it reveals.  Losses on a
 topic with one publisher: a gap in the sequence numbers (lost in transport), and the
 sequence numbers before the first message received from a publisher (published before
 the recorder matched it: a publisher started before the recorder, or a sim restarted
