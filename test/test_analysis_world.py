@@ -22,6 +22,7 @@ with solve_ivp (rtol 1e-12): RESIDUAL_TOL = 1e-8 (m/s, m) bounds their differenc
 margin of 100 or more; a wrong ground (a step of 0.02 m) or a push left out gives 1e-3
 and more.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -37,8 +38,9 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                reason="the recording needs ROS 2 (rclpy)")
+pytestmark = pytest.mark.skipif(
+    importlib.util.find_spec("rclpy") is None, reason="the recording needs ROS 2 (rclpy)"
+)
 
 from conftest import quiet_domain_id  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
@@ -52,15 +54,21 @@ RESIDUAL_TOL = 1e-8
 STAMPED = [(0.36, 0.12, 0.15), (1.05, -0.1, 0.1), (1.75, 0.05, -0.12)]
 #: stamp-0 pushes, sent when the driver sees these apexes (0-based over the bag)
 AT_NEXT_FLIGHT = {6: (-0.08, 0.12), 10: (0.06, -0.1), 24: (0.05, 0.1)}
-RESET_AT = 15                     # the driver switches apex noise on and resets at this apex
-NOISE = (0.02, 0.004)             # m/s, m
-AFTER_RESET = 20                  # max_strides: counted from the reset
+RESET_AT = 15  # the driver switches apex noise on and resets at this apex
+NOISE = (0.02, 0.004)  # m/s, m
+AFTER_RESET = 20  # max_strides: counted from the reset
 STEPS = [[0.8, 0.02], [2.0, 0.0], [3.2, -0.02]]
 
 
 def _start(module, args, env, log):
-    return subprocess.Popen([sys.executable, "-m", module, *args], env=env, start_new_session=True,
-                            stdin=subprocess.DEVNULL, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args],
+        env=env,
+        start_new_session=True,
+        stdin=subprocess.DEVNULL,
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+    )
 
 
 def _stop(proc, timeout=30.0):
@@ -99,17 +107,20 @@ class Driver:
         from std_srvs.srv import Trigger
 
         from slip_ros.nodes.common import SpinThread
+
         self._rclpy, self._Vector3Stamped, self._Odometry = rclpy, Vector3Stamped, Odometry
         self._Trigger = Trigger
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node("world_driver", context=self.context)
-        self.qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        self.qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+        )
         self.push_pub = self.node.create_publisher(Vector3Stamped, "/sim/push", self.qos)
         self.params = AsyncParameterClient(self.node, "sim")
         self.reset = self.node.create_client(Trigger, "/sim/reset")
-        self.apexes: list[float] = []           # stamps, in arrival order
-        self.sent: list[dict] = []              # the stamp-0 pushes: apex index, its stamp
+        self.apexes: list[float] = []  # stamps, in arrival order
+        self.sent: list[dict] = []  # the stamp-0 pushes: apex index, its stamp
         self.errors: list[str] = []
         self.hook = None
         executor = SingleThreadedExecutor(context=self.context)
@@ -140,6 +151,7 @@ class Driver:
 
     def set_parameters(self, **values) -> None:
         from rclpy.parameter import Parameter
+
         assert self.params.wait_for_services(10.0), "the sim's parameter services"
         future = self.params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         _wait(future.done, 20.0, "set_parameters")
@@ -159,16 +171,37 @@ class Driver:
 
 
 def _analyze(bag, out):
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--json",
-                           "--out", str(out)], capture_output=True, text=True, timeout=300,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    text = subprocess.run([sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--no-plots",
-                           "--out", str(out / "text")], capture_output=True, text=True, timeout=300,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
+    text = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.cli",
+            "analyze",
+            str(bag),
+            "--no-plots",
+            "--out",
+            str(out / "text"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+    )
     assert text.returncode == 0, text.stderr[-3000:]
-    return {"summary": json.loads(proc.stdout), "stderr": proc.stderr, "text": text.stdout,
-            "doc": json.loads((out / "analysis.json").read_text())}
+    return {
+        "summary": json.loads(proc.stdout),
+        "stderr": proc.stderr,
+        "text": text.stdout,
+        "doc": json.loads((out / "analysis.json").read_text()),
+    }
 
 
 def _messages(bag, topics):
@@ -176,10 +209,13 @@ def _messages(bag, topics):
     read with mcap + mcap_ros2 (not the analysis' reader)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     out = []
     with open(next(bag.glob("*.mcap")), "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, message, msg in reader.iter_decoded_messages(topics=topics, log_time_order=True):
+        for _, channel, message, msg in reader.iter_decoded_messages(
+            topics=topics, log_time_order=True
+        ):
             out.append((channel.topic, message.log_time * 1e-9, msg))
     return out
 
@@ -197,19 +233,40 @@ def pushed(tmp_path_factory):
     bag = tmp / "bag"
     domain = quiet_domain_id(160, 175)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
-    recorder = _start("slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env,
-                      tmp / "recorder.log")
+    recorder = _start(
+        "slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env, tmp / "recorder.log"
+    )
     driver, planner, sim = None, None, None
     try:
         driver = Driver(domain)
         _wait(lambda: driver.push_pub.get_subscription_count() >= 1, 30, "the recorder")
-        planner = _start("slip_ros.nodes.planner", ["--ros-args", "-p", "behavior:=hold_energy",
-                                                    "-p", "max_thrust:=0.05"], env, tmp / "planner.log")
+        planner = _start(
+            "slip_ros.nodes.planner",
+            ["--ros-args", "-p", "behavior:=hold_energy", "-p", "max_thrust:=0.05"],
+            env,
+            tmp / "planner.log",
+        )
         # the start gate: the recorder's, the planner's and the driver's /slip/apex
-        sim = _start("slip_ros.nodes.sim", ["--ros-args", "-p", "real_time_factor:=0.0",
-                                            "-p", "state_rate:=50.0", "-p", "marker_rate:=0.0",
-                                            "-p", "command_timeout:=5.0", "-p", f"max_strides:={AFTER_RESET}",
-                                            "-p", "wait_for_subscribers:=3"], env, tmp / "sim.log")
+        sim = _start(
+            "slip_ros.nodes.sim",
+            [
+                "--ros-args",
+                "-p",
+                "real_time_factor:=0.0",
+                "-p",
+                "state_rate:=50.0",
+                "-p",
+                "marker_rate:=0.0",
+                "-p",
+                "command_timeout:=5.0",
+                "-p",
+                f"max_strides:={AFTER_RESET}",
+                "-p",
+                "wait_for_subscribers:=3",
+            ],
+            env,
+            tmp / "sim.log",
+        )
         _wait(lambda: driver.push_pub.get_subscription_count() >= 2, 30, "the sim's /sim/push")
         for t, dvx, dvz in STAMPED:
             driver.push(t, dvx, dvz)
@@ -219,15 +276,17 @@ def pushed(tmp_path_factory):
                 driver.sent.append({"apex": k, "apex_t": driver.apexes[k]})
                 driver.push(0.0, *AT_NEXT_FLIGHT[k])
             if k == RESET_AT:
-                driver.set_parameters(apex_noise_speed=NOISE[0], apex_noise_height=NOISE[1],
-                                      noise_seed=5)
+                driver.set_parameters(
+                    apex_noise_speed=NOISE[0], apex_noise_height=NOISE[1], noise_seed=5
+                )
                 driver.call_reset()
                 driver.reset_after = len(driver.apexes)
+
         driver.hook = hook
-        time.sleep(0.5)                         # the stamped pushes reach the sim
+        time.sleep(0.5)  # the stamped pushes reach the sim
         driver.listen()
         assert sim.wait(timeout=180) == 0, (tmp / "sim.log").read_text()[-3000:]
-        time.sleep(0.5)                         # the last messages reach the recorder
+        time.sleep(0.5)  # the last messages reach the recorder
     finally:
         for proc in (sim, planner):
             if proc is not None:
@@ -235,10 +294,17 @@ def pushed(tmp_path_factory):
         code = _stop(recorder)
         if driver is not None:
             driver.close()
-    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[-3000:]
+    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[
+        -3000:
+    ]
     assert not driver.errors, driver.errors
-    return {"bag": bag, "driver": driver, "env": env, "tmp": tmp,
-            "analysis": _analyze(bag, tmp / "analysis")}
+    return {
+        "bag": bag,
+        "driver": driver,
+        "env": env,
+        "tmp": tmp,
+        "analysis": _analyze(bag, tmp / "analysis"),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -249,18 +315,37 @@ def steps(tmp_path_factory):
     path = tmp / "steps.yaml"
     path.write_text(f"steps: {STEPS}\n")
     env = dict(os.environ, ROS_DOMAIN_ID=str(quiet_domain_id(160, 175)), PYTHONUNBUFFERED="1")
-    recorder = _start("slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env,
-                      tmp / "recorder.log")
-    planner = _start("slip_ros.nodes.planner", ["--ros-args", "-p", "max_thrust:=0.05"], env,
-                     tmp / "planner.log")
+    recorder = _start(
+        "slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env, tmp / "recorder.log"
+    )
+    planner = _start(
+        "slip_ros.nodes.planner", ["--ros-args", "-p", "max_thrust:=0.05"], env, tmp / "planner.log"
+    )
     sim = None
     try:
-        time.sleep(1.0)                         # the recorder and the planner up (the gate waits)
-        sim = _start("slip_ros.nodes.sim", ["--ros-args", "-p", "real_time_factor:=0.0",
-                                            "-p", "state_rate:=50.0", "-p", "marker_rate:=0.0",
-                                            "-p", "command_timeout:=5.0", "-p", f"terrain:={path}",
-                                            "-p", "max_strides:=18", "-p", "wait_for_subscribers:=2"],
-                     env, tmp / "sim.log")
+        time.sleep(1.0)  # the recorder and the planner up (the gate waits)
+        sim = _start(
+            "slip_ros.nodes.sim",
+            [
+                "--ros-args",
+                "-p",
+                "real_time_factor:=0.0",
+                "-p",
+                "state_rate:=50.0",
+                "-p",
+                "marker_rate:=0.0",
+                "-p",
+                "command_timeout:=5.0",
+                "-p",
+                f"terrain:={path}",
+                "-p",
+                "max_strides:=18",
+                "-p",
+                "wait_for_subscribers:=2",
+            ],
+            env,
+            tmp / "sim.log",
+        )
         assert sim.wait(timeout=180) == 0, (tmp / "sim.log").read_text()[-3000:]
         time.sleep(0.5)
     finally:
@@ -268,7 +353,9 @@ def steps(tmp_path_factory):
             if proc is not None:
                 _stop(proc)
         code = _stop(recorder)
-    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[-3000:]
+    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[
+        -3000:
+    ]
     return {"bag": bag, "analysis": _analyze(bag, tmp / "analysis")}
 
 
@@ -280,7 +367,7 @@ def test_every_stride_from_the_true_apex_where_there_is_one(pushed):
     msgs = _messages(pushed["bag"], ["/slip/apex", "/slip/apex_true"])
     measured = [m for topic, _, m in msgs if topic == "/slip/apex"]
     true = {_stamp(m): m for topic, _, m in msgs if topic == "/slip/apex_true"}
-    assert true and len(true) < len(measured)                # the noise came on mid-run
+    assert true and len(true) < len(measured)  # the noise came on mid-run
     s, rows = pushed["analysis"]["summary"], pushed["analysis"]["doc"]["table"]
     assert s["strides"] == len(rows) == len(measured)
     assert s["apexes"] == {"/slip/apex_true": len(true), "/slip/apex": len(measured) - len(true)}
@@ -289,15 +376,24 @@ def test_every_stride_from_the_true_apex_where_there_is_one(pushed):
         assert row["t_s"] == t
         src = true.get(t, m)
         assert row["apex_topic"] == ("/slip/apex_true" if t in true else "/slip/apex")
-        assert (row["speed_mps"], row["height_m"]) == (src.twist.twist.linear.x, src.pose.pose.position.z)
+        assert (row["speed_mps"], row["height_m"]) == (
+            src.twist.twist.linear.x,
+            src.pose.pose.position.z,
+        )
     first_true = min(true)
-    assert [r["t_s"] for r in rows if r["t_s"] < first_true]          # the strides before the noise
+    assert [r["t_s"] for r in rows if r["t_s"] < first_true]  # the strides before the noise
     assert all(r["apex_topic"] == "/slip/apex" for r in rows if r["t_s"] < first_true)
     text = pushed["analysis"]["text"]
-    assert (f"start apexes: {len(true)} from /slip/apex_true (the sim's true apex), "
-            f"{len(measured) - len(true)} from /slip/apex") in text, text[-3000:]
+    assert (
+        f"start apexes: {len(true)} from /slip/apex_true (the sim's true apex), "
+        f"{len(measured) - len(true)} from /slip/apex"
+    ) in text, text[-3000:]
     # the noise did act: the measured apexes differ from the true ones
-    dv = [m.twist.twist.linear.x - true[_stamp(m)].twist.twist.linear.x for m in measured if _stamp(m) in true]
+    dv = [
+        m.twist.twist.linear.x - true[_stamp(m)].twist.twist.linear.x
+        for m in measured
+        if _stamp(m) in true
+    ]
     assert np.std(dv) > 0.3 * NOISE[0]
 
 
@@ -305,9 +401,12 @@ def test_a_reset_while_sim_time_runs_on_starts_a_run(pushed):
     """(d) The /sim/reset (sim time going on): two runs, the second from the start apex at
     x = 0; no stride of one run stitched to an apex of the other; said once on stderr."""
     s, rows = pushed["analysis"]["summary"], pushed["analysis"]["doc"]["table"]
-    assert s["runs"] == 2 and s["restarts"] == [] and len(s["resets"]) == 1, (s["runs"], s["resets"])
+    assert s["runs"] == 2 and s["restarts"] == [] and len(s["resets"]) == 1, (
+        s["runs"],
+        s["resets"],
+    )
     robot_msgs = [t for topic, t, _ in _messages(pushed["bag"], ["/slip/robot"])]
-    assert len(robot_msgs) == 2                                     # at start and at the reset
+    assert len(robot_msgs) == 2  # at start and at the reset
     reset = s["resets"][0]
     run0, run1 = ([r for r in rows if r["run"] == k] for k in (0, 1))
     assert run1[0]["t_s"] == reset["t_s"] > robot_msgs[1] >= run0[-1]["t_s"]
@@ -330,11 +429,11 @@ def _push_energy_from_events(report, apexes, liftoffs):
     ap = [m for m in apexes if _stamp(m) <= t]
     if report["where"] == "at liftoff":
         vx, vz = lo[-1].twist.twist.linear.x, lo[-1].twist.twist.linear.z
-    elif lo and _stamp(lo[-1]) > _stamp(ap[-1]):           # rising flight
+    elif lo and _stamp(lo[-1]) > _stamp(ap[-1]):  # rising flight
         vx, vz = lo[-1].twist.twist.linear.x, lo[-1].twist.twist.linear.z - G * (t - _stamp(lo[-1]))
-    else:                                                   # descending flight (at the apex: vz = 0)
+    else:  # descending flight (at the apex: vz = 0)
         vx, vz = ap[-1].twist.twist.linear.x, -G * (t - _stamp(ap[-1]))
-    return 0.5 * M * ((vx + dvx) ** 2 - vx ** 2 + (vz + dvz) ** 2 - vz ** 2)
+    return 0.5 * M * ((vx + dvx) ** 2 - vx**2 + (vz + dvz) ** 2 - vz**2)
 
 
 def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
@@ -343,14 +442,19 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     change (the bag's true apexes) = the thrust's work (closed form at the sim's l_min)
     + the pushes' energy from the events; the totals per run add up the same way."""
     bag = pushed["bag"]
-    msgs = _messages(bag, ["/slip/apex", "/slip/apex_true", "/slip/liftoff", "/diagnostics",
-                           "/slip/leg_command"])
+    msgs = _messages(
+        bag, ["/slip/apex", "/slip/apex_true", "/slip/liftoff", "/diagnostics", "/slip/leg_command"]
+    )
     true = {_stamp(m): m for topic, _, m in msgs if topic == "/slip/apex_true"}
-    apexes = sorted((true.get(_stamp(m), m) for topic, _, m in msgs if topic == "/slip/apex"), key=_stamp)
+    apexes = sorted(
+        (true.get(_stamp(m), m) for topic, _, m in msgs if topic == "/slip/apex"), key=_stamp
+    )
     liftoffs = sorted((m for topic, _, m in msgs if topic == "/slip/liftoff"), key=_stamp)
     statuses = [s for topic, _, a in msgs if topic == "/diagnostics" for s in a.status]
     values = lambda s: {kv.key: kv.value for kv in s.values}  # noqa: E731
-    level = lambda s: int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)  # noqa: E731
+    level = lambda s: (
+        int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
+    )  # noqa: E731
     applied = [values(s) for s in statuses if s.name == "sim: push" and level(s) == 0]
     refused = [s.message for s in statuses if s.name == "sim: push" and level(s) != 0]
     assert not refused, refused
@@ -361,7 +465,11 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     assert len(listed) == len(applied) and s["refused_pushes"] == []
     for p, rep in zip(listed, applied):
         assert (p["time_s"], p["dvx_mps"], p["dvz_mps"], p["where"]) == (
-            float(rep["time"]), float(rep["dvx"]), float(rep["dvz"]), rep["where"])
+            float(rep["time"]),
+            float(rep["dvx"]),
+            float(rep["dvz"]),
+            rep["where"],
+        )
         independent = _push_energy_from_events(rep, apexes, liftoffs)
         assert abs(independent) > 1e-3
         # v from stamps rounded to the ns: |dE| <= m |v + dv| g 1e-9 s ~ 4e-8 J
@@ -370,27 +478,37 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     assert sum(r["pushes"] for r in rows) == len(applied)
     # thrust work per stride, closed form at the sim's reported minimum leg length
     reports = [values(x) for x in statuses if x.name == "sim: stride" and level(x) == 0]
-    energy = lambda m: M * (G * m.pose.pose.position.z + 0.5 * m.twist.twist.linear.x ** 2)  # noqa: E731
+    energy = lambda m: M * (
+        G * m.pose.pose.position.z + 0.5 * m.twist.twist.linear.x**2
+    )  # noqa: E731
     by_t = {_stamp(m): k for k, m in enumerate(apexes)}
     checked = 0
     for k, r in enumerate(rows[:-1]):
         if r["outcome"] != "ok":
             continue
-        assert abs(r["residual_speed_mps"]) < RESIDUAL_TOL and abs(r["residual_height_m"]) < RESIDUAL_TOL, r
+        assert (
+            abs(r["residual_speed_mps"]) < RESIDUAL_TOL
+            and abs(r["residual_height_m"]) < RESIDUAL_TOL
+        ), r
         u = r["thrust"]
         # the sim's stride report of this stride: the one whose apex_time is the next apex
         rep = [v for v in reports if abs(float(v["apex_time"]) - rows[k + 1]["t_s"]) < 1e-9]
         assert len(rep) == 1, k
         l_min = float(rep[0]["min_leg_length"])
         work = 0.5 * K * (max(0.0, L0 * (1 + u) - l_min) ** 2 - (L0 - l_min) ** 2)
-        pushes = sum(_push_energy_from_events(p, apexes, liftoffs) for p in applied
-                     if r["t_s"] <= float(p["time"]) < rows[k + 1]["t_s"])
+        pushes = sum(
+            _push_energy_from_events(p, apexes, liftoffs)
+            for p in applied
+            if r["t_s"] <= float(p["time"]) < rows[k + 1]["t_s"]
+        )
         change = energy(apexes[by_t[rows[k + 1]["t_s"]]]) - energy(apexes[by_t[r["t_s"]]])
         assert change == pytest.approx(work + pushes, abs=2e-7), (k, change, work, pushes)
-        assert r["energy_change_J"] == pytest.approx(r["energy_change_model_J"] + r["push_energy_J"], abs=1e-8)
+        assert r["energy_change_J"] == pytest.approx(
+            r["energy_change_model_J"] + r["push_energy_J"], abs=1e-8
+        )
         checked += 1
     assert checked >= len(rows) - 3
-    assert sum(1 for r in rows if r["thrust"] != 0) >= 3           # hold_energy pumped
+    assert sum(1 for r in rows if r["thrust"] != 0) >= 3  # hold_energy pumped
     pushed_ok = [r for r in rows if r["pushes"] and r["outcome"] == "ok"]
     assert len(pushed_ok) == len({p["stride"] for p in listed})
     e = s["energy"]
@@ -399,7 +517,9 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
         first, last = apexes[by_t[mine[0]["t_s"]]], apexes[by_t[mine[-1]["t_s"]]]
         assert run["chain_complete"]
         assert run["change_J"] == pytest.approx(energy(last) - energy(first), abs=1e-6)
-        assert run["change_J"] == pytest.approx(run["thrust_work_J"] + run["push_energy_J"], abs=1e-7)
+        assert run["change_J"] == pytest.approx(
+            run["thrust_work_J"] + run["push_energy_J"], abs=1e-7
+        )
         assert abs(run["unexplained_J"]) < 1e-7
     assert e["push_energy_J"] == pytest.approx(sum(p["energy_J"] for p in listed), abs=1e-12)
     assert abs(e["unexplained_J"]) < 1e-7 and e["largest_energy_residual_J"] < 1e-8
@@ -430,23 +550,33 @@ def test_a_stamp_0_push_is_logged_at_its_arrival_and_replayed_there(pushed):
     from rosgraph_msgs.msg import Clock
 
     from slip_ros.nodes.common import SpinThread
+
     domain = quiet_domain_id(160, 175)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("replay_listener", context=context)
     qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
     clock, got = [0.0], []
-    node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec),
-                             qos)
-    node.create_subscription(Vector3Stamped, "/sim/push", lambda m: got.append((clock[0], _stamp(m))), qos)
+    node.create_subscription(
+        Clock, "/clock", lambda m: clock.__setitem__(0, m.clock.sec + 1e-9 * m.clock.nanosec), qos
+    )
+    node.create_subscription(
+        Vector3Stamped, "/sim/push", lambda m: got.append((clock[0], _stamp(m))), qos
+    )
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     spin = SpinThread(ex, "replay_listener").start()
     env = dict(pushed["env"], ROS_DOMAIN_ID=str(domain))
-    replay = _start("slip_ros.nodes.replay", [str(bag), "--rate", "4.0", "--topics", "/clock", "/sim/push",
-                                              "--wait-for-subscribers"], env, pushed["tmp"] / "replay.log")
+    replay = _start(
+        "slip_ros.nodes.replay",
+        [str(bag), "--rate", "4.0", "--topics", "/clock", "/sim/push", "--wait-for-subscribers"],
+        env,
+        pushed["tmp"] / "replay.log",
+    )
     try:
-        _wait(lambda: len(got) >= len(pushes) or replay.poll() is not None, 120, "the replayed pushes")
+        _wait(
+            lambda: len(got) >= len(pushes) or replay.poll() is not None, 120, "the replayed pushes"
+        )
         replay.wait(timeout=60)
     finally:
         _stop(replay)
