@@ -141,40 +141,57 @@ def test_refusals_name_the_reason(table):
 
 
 def _walk(table, state, terrain, strides):
-    """step_on_terrain commands run on the scalar map with the foot on that ground (SI)."""
+    """step_on_terrain commands run on the scalar map with the foot on that ground (SI):
+    rows (apex x, ground landed on, thrust, next apex speed, next apex height world z)."""
     from slip_ros.model.terrain import touchdown_ground
-    from slip_ros.planning.behaviors import step_on_terrain
+    from slip_ros.planning.foothold import TerrainGround
+    from slip_ros.planning.on_terrain import step_on_terrain
     r = table.robot
     vs, l0 = r.velocity_scale, r.leg_length
-    speed, height, x, liftoff, rows = 1.0, 0.35, 0.0, None, []
+    ground_l0 = TerrainGround(terrain.scaled(1 / l0))
+    speed, height, x, liftoff, stance, rows = 1.0, 0.35, 0.0, None, 0.0, []
     for _ in range(strides):
-        command, state, ground = step_on_terrain(table, state, speed, height, x, liftoff, terrain)
+        command, state, ground = step_on_terrain(table, state, speed, height, x, liftoff, ground_l0, stance)
         landed = touchdown_ground(terrain.scaled(1 / l0), x / l0, height / l0, speed / vs, command.angle) * l0
         assert landed == ground
         s = stride(speed / vs, height / l0, command.angle, r.R, thrust=command.thrust, ground=ground / l0)
         assert s.ok, s.outcome
-        speed, height, liftoff = s.apex_speed * vs, s.apex_height * l0, s.liftoff_angle
+        assert abs(command.plan.next_speed - s.apex_speed * vs) < 1e-6          # its prediction, above
+        assert abs(command.plan.next_height + ground - s.apex_height * l0) < 1e-6   # the ground landed on
+        rows.append((x, ground, command.thrust, s.apex_speed * vs, s.apex_height * l0))
+        speed, height, liftoff, stance = s.apex_speed * vs, s.apex_height * l0, s.liftoff_angle, ground
         x += s.apex_x * l0
-        rows.append((ground, speed, height, command.thrust))
     return rows
 
 
 def test_known_terrain_run_and_hold_energy_over_steps(table):
-    """Steps up and down of 2 cm: run keeps the apex where the energy puts it (its height
-    above the new ground changes by the step); hold_energy keeps the energy above the ground
-    it lands on, pumping after a step up and dumping after a step down."""
+    """Steps up and down of 2 cm, the robustness study's known-terrain policies: run (table:
+    angle only, the next apex speed the reference 1 m/s) keeps the energy, so its apex stays
+    at 0.35 m world z over every step; hold_energy (table_thrust) aims its start energy above
+    the highest ground within 3 l0 ahead of each apex, pumping before the step up and dumping
+    after the steps down, at the reference speed."""
     from slip_ros.model.terrain import Terrain
-    terrain = Terrain.steps([[1.0, 0.02], [2.2, 0.0], [3.4, -0.02]])
-    rows = _walk(table, SequencerState("run"), terrain, 14)
-    assert {g for g, *_ in rows} == {0.0, 0.02, -0.02}
-    e0 = 0.35 + 1.0 / (2 * 9.81)
-    for g, v, z, u in rows:
-        assert u == 0.0 and z + v * v / (2 * 9.81) == pytest.approx(e0, abs=1e-9)     # conservative
-    rows = _walk(table, SequencerState("hold_energy", u_max=U_MAX), terrain, 14)
-    for g, v, z, u in rows:                      # the energy above the ground it landed on, restored
-        assert (z - g) + v * v / (2 * 9.81) == pytest.approx(e0, abs=2e-4), (g, v, z)
-    thrusts = {g: u for g, v, z, u in rows if abs(u) > 1e-6}
-    assert thrusts[0.02] > 0 and thrusts[-0.02] < 0
+    steps = [[1.0, 0.02], [2.2, 0.0], [3.4, -0.02]]
+    terrain = Terrain.steps(steps)
+    l0, g = table.robot.leg_length, 9.81
+    e0 = 0.35 + 1.0 / (2 * g)
+    rows = _walk(table, SequencerState("run"), terrain, 16)
+    assert {ground for _, ground, *_ in rows} == {0.0, 0.02, -0.02}
+    for x, ground, u, v, z in rows:
+        assert u == 0.0 and z + v * v / (2 * g) == pytest.approx(e0, abs=1e-9)     # conservative
+        assert abs(v - 1.0) < 2e-3 and abs(z - 0.35) < 2e-4                          # the table's deadbeat
+    rows = _walk(table, SequencerState("hold_energy", u_max=U_MAX), terrain, 16)
+    assert {ground for _, ground, *_ in rows} == {0.0, 0.02, -0.02}
+    targets = []
+    for x, ground, u, v, z in rows:
+        ahead = max([float(terrain.height(x))] + [h for e, h in steps if x < e <= x + 3.0 * l0])
+        targets.append(ahead)
+        assert z + v * v / (2 * g) == pytest.approx(e0 + ahead, abs=1e-4), (x, ground, v, z)
+        assert abs(v - 1.0) < 2e-3
+    assert targets[:2] == [0.0, 0.02] and {0.02, 0.0, -0.02} <= set(targets)
+    rises = [u for (x, ground, u, v, z), t, before in zip(rows, targets, [0.0] + targets) if t > before]
+    falls = [u for (x, ground, u, v, z), t, before in zip(rows, targets, [0.0] + targets) if t < before]
+    assert rises and falls and all(u > 0 for u in rises) and all(u < 0 for u in falls)
 
 
 def test_blind_raibert_run_returns_to_its_speed_over_uneven_ground(table):
@@ -188,7 +205,7 @@ def test_blind_raibert_run_returns_to_its_speed_over_uneven_ground(table):
     state = SequencerState("run", raibert_gain=k)
     command, after = step(table, state, 1.0, 0.35, None)
     assert command.angle == pytest.approx(table.plan("run", 1.0, 0.35).angle, abs=1e-12)
-    assert after.raibert_speed == 1.0
+    assert after.reference_speed == 1.0
     grounds = [0.0, 0.015, -0.01, 0.02, 0.0, -0.015, 0.01, -0.02] * 4
     speeds = {}
     for name, st in (("raibert", after), ("fixed", None)):

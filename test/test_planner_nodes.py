@@ -154,7 +154,10 @@ def fresh(bringup):
     assert probe.set_param("planner", "obstacle_height", 0.1).successful
     assert probe.set_param("planner", "target_speed", 1.5).successful
     assert probe.call("/sim/reset").success
-    assert probe.call("/planner/run").success
+    deadline = time.monotonic() + 30.0
+    while not (reply := probe.call("/planner/run")).success:   # a new run: planned from its first apex
+        assert "no apex received" in reply.message and time.monotonic() < deadline, reply.message
+        time.sleep(0.05)
     k = len(probe.apexes)
     apexes = probe.wait_apexes(k + 4)[k + 1:]
     assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes), apexes
@@ -225,7 +228,7 @@ def test_two_jumps_in_a_row_do_not_hop_in_place(fresh):
     first, second = probe.call("/planner/jump"), probe.call("/planner/jump")
     assert first.success, first.message
     if second.success:              # only once the first had returned to run, from a running apex
-        assert "from the next apex (+1.0000 m/s, 0.3500 m)" in second.message, second.message
+        assert "from the next apex (+1.0000 m/s, 0.3500 m world z)" in second.message, second.message
     else:
         assert "refused (busy)" in second.message and "ask again" in second.message, second.message
     apexes = probe.wait_apexes(k + 14)[k:]

@@ -97,7 +97,8 @@ from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from ..model.robot import PAPER_ROBOT, Robot
 from ..model.terrain import Terrain
-from ..planning.fixed_points import fixed_point_angles
+from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD, aim_height, choose_foothold
+from ..planning.policies import FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolicies, raibert_angle, reference_angle
 from ..planning.table import LookupTable
 
 __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "BlockTerrains",
@@ -143,25 +144,12 @@ RAIBERT_GAIN = 0.3
 RETRACTION_RATE = 0.5
 RETRACTION_APEX = None
 RETRACTION_GAIN = 0.0
-#: least distance (l0) of a known-terrain foot placement from a block's edge
-FOOT_MARGIN = 0.03
-#: table_thrust with known terrain: target apex above the highest ground this far ahead (l0)
-LOOKAHEAD = 3.0
-#: limit of every policy's touchdown angle (rad): the lookup table's angle range
-ANGLE_LIMIT = math.radians(50.0)
-#: offsets of the planned angle tried by the known-terrain foot placement (rad)
-_OFFSETS = np.radians(np.array([0.0, -0.25, 0.25, -0.5, 0.5, -1.0, 1.0, -1.5, 1.5, -2.0, 2.0,
-                                -3.0, 3.0, -4.0, 4.0, -5.0, 5.0, -6.5, 6.5, -8.0, 8.0]))
-#: candidate blocks of the foot placement: the block under the nominal landing and its neighbours
-_BLOCK_SPAN = (-1, 0, 1, 2)
 #: terrain kinds: random blocks along x (step faces in the foot's way), or a new random level
 #: per stride (no faces: the ground changes between strides, as in Wu & Geyer 2013)
 TERRAINS = ("blocks", "levels")
 #: levels terrain, table_thrust known: target apex above the highest of this many next levels
 LEVELS_AHEAD = 3
 #: fault codes beyond the stride outcomes
-FAULT_OUTSIDE_TABLE = 100
-FAULT_NO_ANGLE = 101
 FAULT_STEP_FACE = 102          # a stumble: the descending foot meets a step's face
 FAULT_LABELS = {**{int(o): o.label for o in Outcome}, FAULT_OUTSIDE_TABLE: "outside_table",
                 FAULT_NO_ANGLE: "no_angle", FAULT_STEP_FACE: "step_face"}
@@ -277,6 +265,29 @@ def touchdown_blocks(terrains: BlockTerrains, run, amplitude, x, y, v, gamma):
     return ground, land_x
 
 
+class _RunBlocks:
+    """The block terrains of lanes i (their runs and amplitudes) as the ground of
+    planning.foothold: block k is piece k."""
+
+    def __init__(self, terrains: BlockTerrains, run, amplitude):
+        self.T, self.run, self.amplitude = terrains, run, amplitude
+
+    def piece(self, i, x):
+        return self.T.block(x)
+
+    def level(self, i, k):
+        return self.T.level(self.run[i], self.amplitude[i], k)
+
+    def bounds(self, i, k):
+        return k * self.T.L, (k + 1) * self.T.L
+
+    def touchdown(self, i, x, y, v, gamma):
+        return touchdown_blocks(self.T, self.run[i], self.amplitude[i], x, y, v, gamma)
+
+    def max_ahead(self, i, x, distance):
+        return self.T.max_ahead(self.run[i], self.amplitude[i], x, distance)
+
+
 # --- swing-leg retraction: the first contact of a leg rotating in flight --------------------
 
 def retraction_angle(gamma_apex, omega, v, t):
@@ -345,135 +356,6 @@ def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int
     ok = idx[~face]
     out_t[ok], out_g[ok] = hi[~face], G[~face]
     return out_t, out_g, outcome
-
-
-# --- table policies in vectorised form --------------------------------------------------
-
-def _roots_nearest_vertical(f, angles):
-    """Per leading index the root of f along the last (angle) axis nearest 0 rad,
-    linear between the grid angles; NaN where f changes sign nowhere."""
-    a, b = f[..., :-1], f[..., 1:]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        hit = np.isfinite(a) & np.isfinite(b) & (np.sign(a) != np.sign(b))
-        t = np.where(hit, a / (a - b), np.nan)
-    root = angles[:-1] + t * np.diff(angles)
-    score = np.where(hit, np.abs(root), np.inf)
-    j = np.argmin(score, axis=-1)
-    best = np.take_along_axis(root, j[..., None], -1)[..., 0]
-    return np.where(np.isfinite(np.take_along_axis(score, j[..., None], -1)[..., 0]), best, np.nan)
-
-
-def _corners(grid, x):
-    """Cell index and fraction of x on a regular or irregular increasing grid."""
-    i = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, grid.size - 2)
-    return i, (x - grid[i]) / (grid[i + 1] - grid[i])
-
-
-def _interp(values, grids, points):
-    """Multilinear interpolation of ``values`` (shape of the grids) at points (tuple of
-    arrays), NaN corners left out and the weights of the others renormalised; NaN where
-    every corner is NaN.  Points must lie inside the grids."""
-    cells = [_corners(g, p) for g, p in zip(grids, points)]
-    total = 0.0
-    weight = 0.0
-    for corner in np.ndindex(*(2,) * len(grids)):
-        idx = tuple(i + c for (i, _), c in zip(cells, corner))
-        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner)], axis=0)
-        val = values[idx]
-        ok = np.isfinite(val)
-        total = total + np.where(ok, w * np.where(ok, val, 0.0), 0.0)
-        weight = weight + np.where(ok, w, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(weight > 1e-12, total / weight, np.nan)
-
-
-def _thrust_for(l_min, dE, R, u_lo, u_hi):
-    """Closed-form thrust restoring dE (planning/energy.py), saturated to [u_lo, u_hi];
-    where not even leaving at once dumps dE, u_lo."""
-    rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
-    with np.errstate(invalid="ignore"):
-        u = np.where(rad >= 0, l_min - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), u_lo)
-    return np.clip(np.where(np.isfinite(u), u, 0.0), u_lo, u_hi)
-
-
-class TablePolicies:
-    """The table's grid turned into the two vectorised angle maps of the table policies.
-
-    ``speed_angle[i, k]``: at grid apex (speeds[i], heights[k]) the angle whose next apex
-    speed is v_ref (the conservative next-speed map).  ``thrust_angle[i, k, q]``: the angle
-    whose next apex speed is v_ref with the thrust u(gamma) that brings the energy to
-    heights[q] + v_ref^2/2 (next speed with thrust: the quadratic in u through the table's
-    thrust axis, u saturated at the limit).  Both interpolated (multi)linearly at the apex.
-    """
-
-    def __init__(self, table: LookupTable, v_ref: float, u_max: float):
-        self.table = table
-        self.sp, self.hg, self.an = table.speeds, table.heights, table.angles
-        self.R = table.robot.R
-        thr = np.asarray(table.thrusts, dtype=float)
-        if not (thr.size == 2 and thr[0] < 0 < thr[1]):
-            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one positive thrust")
-        self.u_lo, self.u_hi = max(float(thr[0]), -u_max), min(float(thr[1]), u_max)
-        self.v_ref = float(v_ref)
-        F = table.maps["next_speed"]
-        self.l_min = table.maps["min_length"]
-        self.speed_angle = _roots_nearest_vertical(F - v_ref, self.an)
-        t0, t1 = float(thr[0]), float(thr[1])
-        Fm, Fp = table.maps["thrust_next_speed"][..., 0], table.maps["thrust_next_speed"][..., 1]
-        E = self.hg[None, :, None] + 0.5 * self.sp[:, None, None] ** 2
-        out = np.full((self.sp.size, self.hg.size, self.hg.size), np.nan)
-        for q, yt in enumerate(self.hg):
-            dE = yt + 0.5 * v_ref * v_ref - E
-            u = _thrust_for(self.l_min, dE, self.R, self.u_lo, self.u_hi)
-            v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
-                  + Fp * (u - t0) * u / ((t1 - t0) * t1))
-            out[:, :, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
-        self.thrust_angle = out
-
-    def inside(self, v, y):
-        return (v >= self.sp[0]) & (v <= self.sp[-1]) & (y >= self.hg[0]) & (y <= self.hg[-1])
-
-    def angle(self, v, y):
-        """Angle-only deadbeat angle at apexes (v, y) inside the grid (NaN: none)."""
-        return _interp(self.speed_angle, (self.sp, self.hg), (v, y))
-
-    def angle_thrust(self, v, y, y_target, gamma=None):
-        """(angle, thrust) for the target apex (v_ref, y_target), all relative to the ground
-        of the stride; y_target limited to the grid's heights.  gamma: use this angle
-        instead of the planned one (the thrust is then computed at it)."""
-        yt = np.clip(y_target, self.hg[0], self.hg[-1])
-        g = _interp(self.thrust_angle, (self.sp, self.hg, self.hg), (v, y, yt)) if gamma is None else gamma
-        return g, self.thrust(v, y, yt, g)
-
-    def predict(self, v, y, gamma, u):
-        """Next apex (speed, height) of the stride (v, y, gamma) with thrust u, from the
-        table: the next speed quadratic in u through the thrust axis, the height from the
-        closed-form energy change (all relative to the stride's ground)."""
-        gq = np.clip(gamma, self.an[0], self.an[-1])
-        grids, pts = (self.sp, self.hg, self.an), (v, y, gq)
-        f0 = _interp(self.table.maps["next_speed"], grids, pts)
-        fm = _interp(self.table.maps["thrust_next_speed"][..., 0], grids, pts)
-        fp = _interp(self.table.maps["thrust_next_speed"][..., 1], grids, pts)
-        lm = _interp(self.l_min, grids, pts)
-        t0, t1 = (float(t) for t in self.table.thrusts)
-        v1 = fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1) + fp * (u - t0) * u / ((t1 - t0) * t1)
-        gain = 0.5 * self.R * (np.maximum(0.0, 1.0 + u - lm) ** 2 - (1.0 - lm) ** 2)
-        return v1, y + 0.5 * v * v + gain - 0.5 * v1 * v1
-
-    def height_thrust(self, v, y, y_target, gamma, samples: int = 21):
-        """The thrust in [u_lo, u_hi] whose predicted next apex height is nearest y_target at
-        a given angle (the speed then follows): the thrust of a foot placed off the plan."""
-        us = np.linspace(self.u_lo, self.u_hi, samples)
-        v1, h1 = self.predict(v[:, None], y[:, None], gamma[:, None], us[None, :])
-        cost = np.where(np.isfinite(h1), (h1 - y_target[:, None]) ** 2 + 0.1 * (v1 - self.v_ref) ** 2, np.inf)
-        j = np.argmin(cost, axis=1)
-        return np.where(np.isfinite(cost[np.arange(v.size), j]), us[j], self.thrust(v, y, y_target, gamma))
-
-    def thrust(self, v, y, y_target, gamma):
-        gq = np.clip(np.where(np.isfinite(gamma), gamma, 0.0), self.an[0], self.an[-1])
-        lm = _interp(self.l_min, (self.sp, self.hg, self.an), (v, y, gq))
-        dE = y_target + 0.5 * self.v_ref ** 2 - (y + 0.5 * v * v)
-        return _thrust_for(np.where(np.isfinite(lm), lm, 1.0), dE, self.R, self.u_lo, self.u_hi)
 
 
 # --- settings and results ---------------------------------------------------------------
@@ -560,10 +442,10 @@ class Study:
         self.R, self.cof = r.R, r.cof
         self.vs, self.l0 = r.velocity_scale, r.leg_length
         self.v_ref, self.y_ref = s.speed / self.vs, s.height / self.l0
-        angles = fixed_point_angles(self.v_ref, self.y_ref, self.R)
-        if not angles:
-            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point")
-        self.gamma0 = min(angles, key=abs)
+        try:
+            self.gamma0 = reference_angle(self.v_ref, self.y_ref, self.R)
+        except ValueError:
+            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point") from None
         # retraction: the apex angle whose flat-ground touchdown from the start apex is gamma0
         self.omega = float(s.retraction_rate)
         if s.retraction_apex is None:
@@ -698,7 +580,7 @@ class Study:
         m = P["mirror"]
         gamma[m] = -st["glo"][m]
         m = P["raibert"]
-        gamma[m] = self.gamma0 + self.settings.raibert_gain * (ov[m] - self.v_ref)
+        gamma[m] = raibert_angle(self.gamma0, self.settings.raibert_gain, ov[m], self.v_ref)
         m = P["retraction"]                  # the angle at the apex; the touchdown angle follows in flight
         ga = self.gamma_apex + self.settings.retraction_gain * (np.abs(ov[m]) - self.v_ref)
         gamma[m] = np.where(ov[m] >= 0, ga, -ga)
@@ -733,24 +615,10 @@ class Study:
 
     def _plan(self, name, v, y, yt):
         """(angle, thrust, fault) of a table policy from (v, y) above the stride's ground
-        (as the policy believes it) and the target height yt above it (table_thrust)."""
-        T = self.tables
-        inside = T.inside(v, y)
-        vq, yq = np.where(inside, v, self.v_ref), np.where(inside, y, self.y_ref)
-        if name == "table":
-            g, u = T.angle(vq, yq), np.zeros(v.size)
-        else:
-            g, u = T.angle_thrust(vq, yq, yt)
-            none = ~np.isfinite(g)
-            if none.any():               # no angle reaches the target: the speed angle, the height thrust
-                j = np.flatnonzero(none)
-                g[j] = T.angle(vq[j], yq[j])
-                ok = np.isfinite(g[j])
-                j = j[ok]
-                if j.size:
-                    u[j] = T.height_thrust(vq[j], yq[j], np.clip(yt[j], T.hg[0], T.hg[-1]), g[j])
-        f = np.where(~inside, FAULT_OUTSIDE_TABLE, np.where(np.isfinite(g), -1, FAULT_NO_ANGLE))
-        return np.where(f < 0, g, self.gamma0), np.where(f < 0, u, 0.0), f
+        (as the policy believes it) and the target height yt above it (table_thrust): the
+        start's fixed-point angle where it faults."""
+        g, u, f = self.tables.plan(name, v, y, yt)
+        return np.where(f < 0, g, self.gamma0), u, f
 
     def _blind(self, name, sel, st, ov, oY):
         Gb = st["G"][sel]                                 # the ground of the last stance
@@ -782,48 +650,18 @@ class Study:
                 g, u, f = self._plan(name, v, Y - G, yt0[m])
             g_out[m], u_out[m], f_out[m] = g, u, f
             return g_out, u_out, f_out
-        Yt = self.y_ref + T.max_ahead(r, a, x, LOOKAHEAD) if name == "table_thrust" else yt0[m]
-        # the blocks around the landing of the start's angle on the ground under the foot
-        g0 = self.gamma0
-        G0 = T.height(r, a, x + math.sin(g0))
-        k_nom = T.block(x + math.sin(g0) + v * np.sqrt(2.0 * np.maximum(Y - math.cos(g0) - G0, 0.0)))
-        span = np.asarray(_BLOCK_SPAN)
-        nb, no = span.size, _OFFSETS.size
-        kb = k_nom[:, None] + span[None, :]                                    # (m, nb)
-        Gb = T.level(r[:, None], a[:, None], kb)
-        rep = lambda q: np.repeat(q, nb)                                       # noqa: E731
-        g, u, f = (q.reshape(-1, nb) for q in self._plan(name, rep(v), rep(Y) - Gb.ravel(),
-                                                          rep(Yt) - Gb.ravel()))
-        gc = np.clip(g[:, :, None] + _OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)   # (m, nb, no)
-        full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()   # noqa: E731
-        Gl, xl = touchdown_blocks(T, full(r), full(a), full(x), full(Y), full(v), gc.ravel())
-        Gl, xl = Gl.reshape(gc.shape), xl.reshape(gc.shape)
-        kk = np.broadcast_to(kb[:, :, None], gc.shape)
-        with np.errstate(invalid="ignore"):
-            on = np.isfinite(Gl) & (T.block(np.where(np.isfinite(xl), xl, -1.0)) == kk)
-            margin = np.minimum(xl - kk * T.L, (kk + 1) * T.L - xl)
-            good = (f < 0)[:, :, None] & on & (margin > 0)
-        # clear of the edges by FOOT_MARGIN first (smallest offset, then largest margin), then
-        # the landings closer to an edge (largest margin)
-        tight = np.where(margin >= FOOT_MARGIN, 0.0, 1.0 + FOOT_MARGIN - margin)
-        score = np.where(good, tight + np.abs(_OFFSETS)[None, None, :] - 1e-6 * np.minimum(margin, 1.0), np.inf)
-        flat_score = score.reshape(m.size, -1)
-        best = np.argmin(flat_score, axis=1)
-        found = np.isfinite(flat_score[np.arange(m.size), best])
-        bi, oi = np.divmod(best, no)
-        rows = np.arange(m.size)
-        nominal = int(np.flatnonzero(span == 0)[0])
-        gam = np.where(found, gc[rows, bi, oi], g[:, nominal])
-        uu = np.where(found, u[rows, bi], u[:, nominal])
-        ff = np.where(found, -1, f[:, nominal])
-        if name == "table_thrust":                    # the thrust at the angle actually chosen
-            Gs = Gb[rows, bi]
-            redo = found & (oi != 0)
-            if redo.any():
-                j = np.flatnonzero(redo)
-                uu[j] = self.tables.height_thrust(v[j], Y[j] - Gs[j], np.clip(Yt[j] - Gs[j], self.tables.hg[0],
-                                                                             self.tables.hg[-1]), gam[j])
-        g_out[m], u_out[m], f_out[m] = np.where(ff < 0, gam, self.gamma0), np.where(ff < 0, uu, 0.0), ff
+        ground = _RunBlocks(T, r, a)
+        lanes = np.arange(m.size)
+        Yt = aim_height(ground, lanes, x, self.y_ref) if name == "table_thrust" else yt0[m]
+        replan = None
+        if name == "table_thrust":            # the thrust at the angle actually chosen
+            hg = self.tables.hg
+            replan = lambda i, yb, ytb, gam: self.tables.height_thrust(   # noqa: E731
+                v[i], yb, np.clip(ytb, hg[0], hg[-1]), gam)
+        hold = choose_foothold(ground, lanes, x, Y, v, Yt, self.gamma0,
+                               lambda i, yb, ytb: self._plan(name, v[i], yb, ytb), replan)
+        ff = hold.fault
+        g_out[m], u_out[m], f_out[m] = np.where(ff < 0, hold.angle, self.gamma0), np.where(ff < 0, hold.thrust, 0.0), ff
         return g_out, u_out, f_out
 
     def _rows(self, cfg, done, fault, sq, energy, E0) -> list[Row]:

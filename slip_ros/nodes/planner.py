@@ -43,6 +43,25 @@ every request with that reason (``robot_mismatch``); a sequence under way is aba
 When the sim's robot matches again (another reset), it commands again from the next
 apex.  Without any /slip/robot message (a replay of an older bag) it commands as usual.
 
+Known terrain (``use_terrain``, the default: the sim's /slip/terrain).  Each stride is
+decided as the robustness study decides it, by the same code (planning.on_terrain):
+run is the study's ``table`` policy and hold_energy its ``table_thrust`` (reference: the
+behaviour's first apex, its speed and its height above the ground of the stance before
+it), the foot placed on a block's top clear of its edges (planning.foothold); every other
+behaviour plans its own rule above the ground its foot lands on, placed the same way.
+So the study's survival (README, robustness study, terrain known) is this planner's.
+
+Heights.  Every height in an answer, a diagnostic or a topic is world z (m), named so;
+over a terrain with the ground it is measured from beside it (planner_outputs).  A
+target_height is above the ground the stride lands on.
+
+A new run.  The sim publishes its robot on /slip/robot after every /sim/reset: each such
+message after the first (or, should the apex come first, an apex back at x = 0) starts a
+new run: the planner drops what it had planned, takes up the behaviour given at start
+(``-p behavior:=...``, run by default) from the run's first apex it can be planned from,
+and says so in the log and on /diagnostics ("planner: reset", OK).  A request before the
+run's first apex is refused ("no apex received from the sim yet since its reset").
+
 The start.  With ``wait_for_subscribers`` N > 0 (integer, read-only; 0 = at once) the
 planner subscribes to /slip/apex only once /slip/touchdown_angle has N matched
 subscribers and /slip/prediction and /slip/behavior have N - 1 (the sim subscribes to
@@ -84,7 +103,9 @@ from std_srvs.srv import Trigger
 from ..model.robot import Robot
 from ..model.stance_jit import warm_up
 from ..model.stride import stride
-from ..planning.behaviors import SEQUENCES, SequencerState, busy_reason, describe_behavior, step, step_on_terrain
+from ..planning.behaviors import SEQUENCES, SequencerState, busy_reason, describe_behavior, step
+from ..planning.foothold import TerrainGround
+from ..planning.on_terrain import step_on_terrain
 from ..planning.table import LookupTable, PlanError
 from ..resources import DEFAULT_TABLE, config_file
 from ..topics import BEHAVIORS
@@ -92,6 +113,7 @@ from .common import ROBOT_PARAMS, StartGate, event_qos, ignore_interrupts, leg_a
     robot_parameter_error, split_ros_args, stop_on_signals
 from .namespaces import clock_remap_problem
 from .planner_outputs import PlannerOutputs
+from .planner_runs import PlannerRuns
 from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
 from .sim_world import terrain_from_message
 
@@ -103,7 +125,7 @@ SEND_TOLERANCE = 1e-6
 MEMO_QUANTUM = 1e-9
 
 
-class Planner(PlannerOutputs, Node):
+class Planner(PlannerRuns, PlannerOutputs, Node):
     """Chooses each touchdown angle from the fixed-point lookup table."""
 
     def __init__(self, **kwargs):
@@ -126,12 +148,19 @@ class Planner(PlannerOutputs, Node):
 
         self._lock = threading.RLock()
         self._state = self._new_state("run")
+        self._start_behavior = start   # the behaviour given at start: every new run (a reset) begins with it
         self._start_request = None if start == "run" else start   # planned at the first apex it can be
         self._start_refusal = None  # the last reason the start request could not be planned
         self._robot_problem = None  # why nothing is commanded: the sim's robot is not the table's
         self._published_behavior = None
-        self._next = None           # (speed, height, liftoff angle, x) predicted for the next apex
+        self._next = None           # (speed, height, liftoff angle, x, stance ground) of the next apex
         self._terrain = None        # model.terrain.Terrain (m) from /slip/terrain; None: flat at 0
+        self._ground = None         # the terrain as planning.foothold.TerrainGround (l0)
+        self._stance_ground = 0.0   # m: the ground of the stance before the coming apex (None: unknown)
+        self._robots = 0            # /slip/robot messages received (each after the first: a new run)
+        self._last_x = None         # x of the last apex (m): an apex back at x = 0 is a new run
+        self._fresh_run = True      # no apex yet in this run
+        self._stream_restart = False  # this run was noticed on the apex stream, before its /slip/robot
         self._ahead = None          # (command, state after, apex) planned for self._next
         self._last_liftoff = None
         self._last_stamp = None     # sim time of the last apex
@@ -223,20 +252,21 @@ class Planner(PlannerOutputs, Node):
             if self._robot_problem is not None:
                 return False, f"{behavior} refused (robot_mismatch): {self._robot_problem}"
             if self._next is None:
-                return False, f"{behavior}: no apex received from the sim yet, nothing to plan from"
+                since = " since its reset" if self._robots > 1 and self._fresh_run else ""
+                return False, f"{behavior}: no apex received from the sim yet{since}, nothing to plan from"
             busy = busy_reason(self._state)
             if busy is not None:
                 return False, f"{behavior} refused (busy): {busy}; still {self._state.label}"
             new = self._new_state(behavior)
-            speed, height, liftoff, x = self._next
+            speed, height, liftoff, x, stance = self._next
             try:
-                planned = self._plan(new, speed, height, liftoff, x)
+                planned = self._plan(new, speed, height, liftoff, x, stance)
             except PlanError as exc:
                 return False, f"{behavior} refused ({exc.reason}): {exc}; still {self._state.label}"
             self._ahead = planned
             self._start_request = None
             self._set_state(new)
-            command, after = planned[0], planned[1]
+            command, after, ground = planned[0], planned[1], planned[3]
             form = describe_behavior(behavior)
             final, n = command.plan, 1
             if new.energy_form:              # the whole plan: this stride and the ones after it
@@ -244,13 +274,13 @@ class Planner(PlannerOutputs, Node):
                 n, final = 1 + len(rest), (rest[-1] if rest else command.plan)
                 form = (f"{n} energy stride{'s' if n > 1 else ''}, then {after.steady_label}"
                         if behavior != "hold_energy" else "hold_energy every stride")
-            message = (f"{command.plan.describe()} [{form}] from the next apex "
-                       f"({speed:+.4f} m/s, {height:.4f} m)")
-            # recorded with the run: what was asked, and the apex the plan ends on
+            message = (f"{self._describe(command.plan, ground)} [{form}] from the next apex "
+                       f"({speed:+.4f} m/s, {self._height_text(height, stance)})")
+            # recorded with the run: what was asked, and the apex the plan ends on (world z)
             self._diagnose(DiagnosticStatus.OK, "planner: request", message, {
                 "request": behavior, "strides": str(n), "from_speed": f"{speed:.9g}", "from_height": f"{height:.9g}",
-                "target_speed": f"{final.next_speed:.9g}", "target_height": f"{final.next_height:.9g}",
-                "max_thrust": f"{new.u_max:.9g}"})
+                "target_speed": f"{final.next_speed:.9g}", "target_height": f"{final.next_height + ground:.9g}",
+                "max_thrust": f"{new.u_max:.9g}", **self._datum_values(from_ground=stance, target_ground=ground)})
             return True, message
 
     def _on_service(self, behavior, response):
@@ -294,6 +324,12 @@ class Planner(PlannerOutputs, Node):
     def _on_robot(self, msg: String) -> None:
         problem, limit = robot_problem(self.table.robot, msg.data)
         with self._lock:
+            self._robots += 1
+            if self._robots > 1:                   # the sim publishes its robot after every reset
+                if self._stream_restart:           # already begun at this run's first apex
+                    self._stream_restart = False
+                else:
+                    self._new_run("the sim was reset: a new /slip/robot")
             if limit is not None or problem is None:
                 self._sim_max_thrust = limit       # the sim's actuator limit (None: not given)
             before, self._robot_problem = self._robot_problem, problem
@@ -320,6 +356,7 @@ class Planner(PlannerOutputs, Node):
             terrain = None
         with self._lock:
             self._terrain = None if terrain is None or terrain.is_flat and terrain.base == 0.0 else terrain
+            self._ground = None if self._terrain is None else TerrainGround(self._terrain.scaled(1.0 / self._l0))
             self._ahead = None                     # planned for the ground as it was
             self._memo.clear()
         if self._terrain is not None:
@@ -337,6 +374,7 @@ class Planner(PlannerOutputs, Node):
         height = msg.pose.pose.position.z
         x = msg.pose.pose.position.x
         with self._lock:
+            self._notice_restart(x)
             self._last_stamp = msg.header.stamp
             ahead, self._ahead = self._ahead, None
             if self._robot_problem is not None:
@@ -344,12 +382,13 @@ class Planner(PlannerOutputs, Node):
                 self._diagnose(DiagnosticStatus.ERROR, "planner: robot", self._robot_problem,
                                self._apex_values(msg))
                 return
-            planned = self._plan_start(msg, speed, height, x) if self._start_request is not None else None
+            stance = self._stance(x)
+            planned = self._plan_start(msg, speed, height, x, stance) if self._start_request is not None else None
             if planned is None and ahead is not None and self._matches(speed, height):
                 planned = ahead
             if planned is None:
                 try:
-                    planned = self._plan(self._state, speed, height, self._last_liftoff, x)
+                    planned = self._plan(self._state, speed, height, self._last_liftoff, x, stance)
                 except PlanError as exc:
                     message = f"no command for this apex ({exc.reason}): {exc}"
                     if self._state.in_sequence:    # nothing left to plan it from: back to run
@@ -357,6 +396,7 @@ class Planner(PlannerOutputs, Node):
                         self._set_state(self._new_state("run"))
                     self._report(msg, message)
                     self._next = None
+                    self._stance_ground = None     # the sim's fallback lands where it lands
                     return
             command, after, planned_for, ground = planned
             self._publish_behavior(command.behavior)
@@ -365,6 +405,7 @@ class Planner(PlannerOutputs, Node):
             self.commands += 1
             self._set_state(after)
             self._last_liftoff = None
+            self._stance_ground = ground
             # Predict the next apex.  When this apex is where the command was planned for
             # (to MEMO_QUANTUM), the plan's own prediction holds; otherwise (a command
             # planned ahead for an apex up to SEND_TOLERANCE away, a reset, ...) predict it
@@ -375,7 +416,7 @@ class Planner(PlannerOutputs, Node):
                     and (self._terrain is None or abs(planned_for[2] - x) <= MEMO_QUANTUM):
                 dx = command.plan.next_x
                 self._next = (command.plan.next_speed, command.plan.next_height + ground,
-                              command.plan.liftoff_angle, x + dx)
+                              command.plan.liftoff_angle, x + dx, ground)
             else:
                 nxt = stride(speed / self._vs, height / self._l0, command.angle, self.table.robot.R,
                              thrust=command.thrust, ground=ground / self._l0)
@@ -385,18 +426,19 @@ class Planner(PlannerOutputs, Node):
                     self._next = self._ahead = None
                     return
                 dx = nxt.apex_x * self._l0
-                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle, x + dx)
+                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle, x + dx,
+                              ground)
             self._publish_prediction(msg, command, dx)
             try:
                 self._ahead = self._plan(after, *self._next)
             except PlanError:
                 self._ahead = None                 # planned (and reported) at the apex itself
 
-    def _plan_start(self, apex: Odometry, speed: float, height: float, x: float):
+    def _plan_start(self, apex: Odometry, speed: float, height: float, x: float, stance: float):
         """The start-up behaviour planned from this apex, or None (reported) if it cannot be."""
         behavior = self._start_request
         try:
-            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff, x)
+            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff, x, stance)
         except PlanError as exc:
             if exc.reason != self._start_refusal:
                 self._start_refusal = exc.reason
@@ -405,18 +447,20 @@ class Planner(PlannerOutputs, Node):
             return None
         self._start_request = None
         self.get_logger().info(f"behavior {behavior} (set at start) from the apex ({speed:+.4f} m/s, "
-                               f"{height:.4f} m): {planned[0].plan.describe()}")
+                               f"{self._height_text(height, stance)}): {self._describe(planned[0].plan, planned[3])}")
         return planned
 
-    def _plan(self, state: SequencerState, speed: float, height: float, liftoff, x: float = 0.0):
-        """behaviors.step (over the known terrain: step_on_terrain) -> (command, state after,
-        the apex (speed, height, x) it was computed for, the ground height m its foot lands
+    def _plan(self, state: SequencerState, speed: float, height: float, liftoff, x: float = 0.0,
+              stance: float = 0.0):
+        """behaviors.step (over the known terrain: on_terrain.step_on_terrain, the stance
+        ground m the datum of a behaviour's reference apex) -> (command, state after, the
+        apex (speed, height, x) it was computed for, the ground height m its foot lands
         on), memoised on the apex quantised to MEMO_QUANTUM: in steady running (and
         shuttling) the same apexes recur, and so do their commands."""
         q = lambda v: None if v is None else round(v / MEMO_QUANTUM)  # noqa: E731
         terrain = self._terrain
         key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None,
-               None if terrain is None else (id(terrain), q(x)))
+               None if terrain is None else (id(terrain), q(x), q(stance)))
         if key in self._memo:
             self._memo.move_to_end(key)
             return self._memo[key]
@@ -424,7 +468,8 @@ class Planner(PlannerOutputs, Node):
             result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
         else:
             known = replace(state, raibert_gain=0.0)      # the terrain known: the table's angles
-            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff, terrain)
+            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff, self._ground,
+                                                     stance)
             result = (command, after, (speed, height, x), ground)
         self._memo[key] = result
         if len(self._memo) > 256:

@@ -1,6 +1,12 @@
 """The planner node's outputs: the command per apex (/slip/touchdown_angle or
 /slip/leg_command), the behaviour, the prediction of the next apex and /diagnostics
-(a mixin of ``planner.Planner``, which creates the publishers)."""
+(a mixin of ``planner.Planner``, which creates the publishers).
+
+Heights.  Every height the planner publishes or says is world z (m, the datum of the sim's
+frame world: the flat ground's z = 0), and named so; over a known terrain the ground it is
+measured from stands beside it ("0.3613 m world z (0.3413 m above the ground at +0.0200
+m)"): a plan's heights are above the ground its stride lands on, an apex's above the ground
+of the stance before it.  /slip/prediction is in frame world."""
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -45,10 +51,26 @@ class PlannerOutputs:
         p.twist.twist.linear.x = self._next[0]
         self._prediction_pub.publish(p)
 
-    @staticmethod
-    def _apex_values(apex: Odometry) -> dict:
+    def _height_text(self, z: float, ground: float | None) -> str:
+        """World z (m) named, over a terrain with the ground (m) it is above beside it."""
+        if self._terrain is None:
+            return f"{z:.4f} m world z"
+        return f"{z:.4f} m world z ({z - ground:.4f} m above the ground at {ground:+.4f} m)"
+
+    def _describe(self, plan, ground: float) -> str:
+        """A plan's one line with its next apex height as world z (its heights are above
+        ``ground``, m)."""
+        return plan.describe(lambda h: self._height_text(h + ground, ground))
+
+    def _datum_values(self, **grounds) -> dict:
+        """The datum of a diagnostic's heights, and over a terrain the grounds (m) named."""
+        if self._terrain is None:
+            return {"height_datum": "world z (flat ground at z = 0)"}
+        return {"height_datum": "world z", **{k: f"{v:.9g}" for k, v in grounds.items() if v is not None}}
+
+    def _apex_values(self, apex: Odometry) -> dict:
         return {"apex_speed": f"{apex.twist.twist.linear.x:.9g}",
-                "apex_height": f"{apex.pose.pose.position.z:.9g}"}
+                "apex_height": f"{apex.pose.pose.position.z:.9g}", **self._datum_values(apex_ground=self._stance_ground)}
 
     def _report(self, apex: Odometry, message: str) -> None:
         """A stride without its planned command: WARN in the log and on /diagnostics."""

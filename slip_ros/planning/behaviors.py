@@ -64,10 +64,11 @@ import numpy as np
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from .energy import EnergyPlan, plan_energy_stride, plan_transition
+from .policies import raibert_angle, reference_angle
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "step_on_terrain", "describe_behavior",
-           "busy_reason", "REPLAN_TOLERANCE"]
+__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "stride_plan", "describe_behavior",
+           "busy_reason", "REPLAN_TOLERANCE", "THRUST_EPSILON"]
 
 #: an apex this far (m/s and m) from where a planned energy stride starts re-plans its leg
 REPLAN_TOLERANCE = 1e-4
@@ -125,8 +126,9 @@ class SequencerState:
     energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
     shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
     raibert_gain: float = 0.0            # rad per m/s; > 0: run by Raibert's rule (blind, see step)
-    raibert_speed: float = math.nan      # m/s: its reference speed (set at its first stride)
-    raibert_angle: float = math.nan      # rad: the fixed-point angle of its reference apex
+    reference_speed: float = math.nan    # m/s: the speed raibert (blind) and run, hold_energy over a
+                                         # known terrain return to: the behaviour's first apex's
+    reference_angle: float = math.nan    # rad: the fixed-point angle of that reference apex
     plan: tuple = ()                     # the energy strides still to come (EnergyPlan)
     expanded: bool = False               # True once the energy form has been planned
 
@@ -211,12 +213,13 @@ class Command:
     thrust: float = 0.0
 
 
-def _stride_plan(table: LookupTable, speed: float, height: float, angle: float, behavior: str,
-                 what: str) -> Plan:
-    """The Plan of the stride at ``angle`` from the apex (speed m/s, height m) on the exact
-    batch map; PlanError (no_angle) naming ``what`` when it fails."""
+def stride_plan(table: LookupTable, speed: float, height: float, angle: float, behavior: str,
+                what: str, thrust: float = 0.0) -> Plan:
+    """The Plan of the stride at ``angle`` with ``thrust`` (fraction of l0) from the apex
+    (speed m/s, height m) on the exact batch map; PlanError (no_angle) naming ``what`` when
+    it fails."""
     robot = table.robot
-    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R)
+    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R, thrust=thrust)
     if b.outcome != Outcome.OK:
         raise PlanError("no_angle", f"{what} at {math.degrees(angle):+.3f} deg fails "
                         f"({Outcome(int(b.outcome)).label})")
@@ -225,13 +228,14 @@ def _stride_plan(table: LookupTable, speed: float, height: float, angle: float, 
                 next_height=float(b.apex_height) * robot.leg_length,
                 next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
                 friction_ratio=fr, friction_ok=fr <= robot.cof,
-                ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0)
+                ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0,
+                thrust=float(thrust))
 
 
 def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: float | None) -> Plan:
     if previous_liftoff is None or not math.isfinite(previous_liftoff):
         raise PlanError("invalid_request", "the mirror rule needs the liftoff angle of the stride before")
-    return _stride_plan(table, speed, height, -previous_liftoff, "mirror", "the mirror stride")
+    return stride_plan(table, speed, height, -previous_liftoff, "mirror", "the mirror stride")
 
 
 def _transition(table, state, speed, height, target_speed, target_height, what):
@@ -313,10 +317,10 @@ def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height
 def _raibert(table: LookupTable, state: SequencerState, speed: float, height: float) -> Plan:
     """Raibert's foot placement, blind (no apex height used): gamma = gamma* + k (v - v_ref),
     gamma* the fixed-point angle of the apex the run started at, v_ref its speed."""
-    angle = state.raibert_angle + state.raibert_gain * (speed - state.raibert_speed)
+    angle = raibert_angle(state.reference_angle, state.raibert_gain, speed, state.reference_speed)
     if not abs(angle) < 1.4:
         raise PlanError("no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach")
-    return _stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")
+    return stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")
 
 
 def step(table: LookupTable, state: SequencerState, speed: float, height: float,
@@ -354,9 +358,14 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
         plan = _hold_energy(table, state, speed, height)
         thrust = plan.thrust
     elif rule == "run" and state.raibert_gain > 0:
-        if not math.isfinite(state.raibert_speed):
-            ref = table.plan("run", speed, height)
-            state = replace(state, raibert_speed=speed, raibert_angle=ref.angle)
+        if not math.isfinite(state.reference_speed):
+            robot = table.robot
+            try:
+                gamma = reference_angle(speed / robot.velocity_scale, height / robot.leg_length, robot.R)
+            except ValueError:
+                raise PlanError("no_angle", f"run (raibert): the apex ({speed:+.4f} m/s, {height:.4f} m) has "
+                                "no fixed point to take as the reference") from None
+            state = replace(state, reference_speed=speed, reference_angle=gamma)
         plan = _raibert(table, state, speed, height)
     elif rule == "mirror":
         plan = _mirror(table, speed, height, previous_liftoff)
@@ -373,33 +382,3 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
         thrust = 0.0
     return (Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
             state.advanced() if after is None else after)
-
-
-def step_on_terrain(table: LookupTable, state: SequencerState, speed: float, height: float, x: float,
-                    previous_liftoff: float | None, terrain) -> tuple[Command, SequencerState, float]:
-    """:func:`step` over known terrain (model.terrain.Terrain, m; x of the apex on its axis, m):
-    the stride is planned with the apex height above the ground its foot will land on, which
-    depends on the angle chosen, so the two are iterated to agreement (the ground is piecewise
-    constant: one or two rounds).  Returns (command, state after, ground height m); the
-    command's plan predicts heights above that ground (add it for the world datum).
-    Raises PlanError (ground_clearance) when the foot would meet a step's face at every
-    angle tried."""
-    from ..model.terrain import touchdown_ground
-    l0 = table.robot.leg_length
-    ground = float(terrain.height(x))          # first guess: the ground under the body
-    seen = []
-    for _ in range(4):
-        command, after = step(table, state, speed, height - ground, previous_liftoff)
-        landing = touchdown_ground(terrain.scaled(1.0 / l0), x / l0, height / l0, speed / table.robot.velocity_scale,
-                                   command.angle) * l0
-        if math.isnan(landing):
-            raise PlanError("ground_clearance", f"{command.rule}: at {math.degrees(command.angle):+.2f} deg the "
-                            f"foot meets a step's face ahead of x = {x:.3f} m: the apex ({height:.3f} m) is too low")
-        if abs(landing - ground) <= 1e-12:
-            return command, after, ground
-        if landing in seen:                    # alternating between two levels: no consistent angle
-            break
-        seen.append(landing)
-        ground = landing
-    raise PlanError("no_angle", f"{state.rule()}: near the step edge ahead of x = {x:.3f} m the angle planned for "
-                    f"one ground level lands on another ({', '.join(f'{g:+.3f}' for g in seen)} m)")

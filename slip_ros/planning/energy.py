@@ -112,9 +112,11 @@ class EnergyPlan:
     def feasible(self) -> bool:
         return self.friction_ok and self.ground_ok
 
-    def describe(self) -> str:
+    def describe(self, height_text=None) -> str:
+        """One line; height_text as Plan.describe's."""
+        at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
         return (f"touchdown {math.degrees(self.angle):+.3f} deg, thrust {self.thrust:+.4f} -> next apex "
-                f"{self.next_speed:+.4f} m/s at {self.next_height:.4f} m (energy {self.energy_change:+.3f} J, "
+                f"{self.next_speed:+.4f} m/s at {at} (energy {self.energy_change:+.3f} J, "
                 f"CoF needed {self.friction_ratio:.3f})")
 
 

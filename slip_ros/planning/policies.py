@@ -1,0 +1,226 @@
+"""The robustness study's touchdown policies (analysis.robustness) in the form a planner
+calls: the two table policies over the lookup table's grid, vectorised over apexes, and
+Raibert's rule.  The study and the planner node (planning.on_terrain) use these; nothing
+here knows the terrain (planning.foothold places the foot).
+
+Units: non-dimensional (lengths l0, speeds sqrt(g l0), energy m g l0, angles rad from the
+vertical); apex heights above the ground of the stride.
+
+* ``table`` (angle only): the touchdown angle whose next apex speed is v_ref, computed on
+  the lookup table's grid points from its stored next-speed map (the root nearest the
+  vertical, linear along the angle axis) and interpolated bilinearly over the apex (speed,
+  height): a deadbeat speed controller.  It cannot change the energy;
+* ``table_thrust`` (angle + thrust): the target apex (v_ref, y_target); the angle from the
+  table's grid (the next-speed map with the thrust, a quadratic in the thrust through the
+  table's thrust axis, with the thrust of the closed form below), interpolated over (speed,
+  height, target height), and the thrust that restores the target energy,
+  u = l_min - 1 + sqrt((1 - l_min)^2 + 2 dE / R), l_min the table's leg length at maximum
+  compression interpolated at the chosen angle (planning/energy.py), saturated at the limit;
+  where no angle reaches the target, the speed angle and the thrust whose predicted height
+  is nearest the target;
+* ``raibert``: gamma = gamma* + k (v - v_ref), gamma* the fixed-point angle of the
+  reference apex (:func:`reference_angle`).
+
+Faults of :meth:`TablePolicies.plan`: FAULT_OUTSIDE_TABLE (the apex off the grid),
+FAULT_NO_ANGLE (no root), -1 none.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .fixed_points import fixed_point_angles
+from .table import LookupTable
+
+__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "raibert_angle",
+           "reference_angle"]
+
+#: the table policies' names
+TABLE_POLICIES = ("table", "table_thrust")
+#: fault codes of TablePolicies.plan (beyond the stride outcomes)
+FAULT_OUTSIDE_TABLE = 100
+FAULT_NO_ANGLE = 101
+
+
+def reference_angle(v: float, y: float, R: float) -> float:
+    """The 1st-order fixed-point angle nearest the vertical of the apex (v, y) (rad);
+    ValueError when it has none."""
+    angles = fixed_point_angles(v, y, R)
+    if not angles:
+        raise ValueError(f"the apex ({v:g}, {y:g}) (non-dimensional) has no 1st-order fixed point")
+    return min(angles, key=abs)
+
+
+def raibert_angle(gamma_ref, gain, v, v_ref):
+    """Raibert's foot placement, blind: gamma_ref + gain (v - v_ref) (rad; gain in rad per
+    unit of speed, v and v_ref in that unit)."""
+    return gamma_ref + gain * (v - v_ref)
+
+
+def _roots_nearest_vertical(f, angles):
+    """Per leading index the root of f along the last (angle) axis nearest 0 rad,
+    linear between the grid angles; NaN where f changes sign nowhere."""
+    a, b = f[..., :-1], f[..., 1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        hit = np.isfinite(a) & np.isfinite(b) & (np.sign(a) != np.sign(b))
+        t = np.where(hit, a / (a - b), np.nan)
+    root = angles[:-1] + t * np.diff(angles)
+    score = np.where(hit, np.abs(root), np.inf)
+    j = np.argmin(score, axis=-1)
+    best = np.take_along_axis(root, j[..., None], -1)[..., 0]
+    return np.where(np.isfinite(np.take_along_axis(score, j[..., None], -1)[..., 0]), best, np.nan)
+
+
+def _corners(grid, x):
+    """Cell index and fraction of x on a regular or irregular increasing grid."""
+    i = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, grid.size - 2)
+    return i, (x - grid[i]) / (grid[i + 1] - grid[i])
+
+
+def _interp(values, grids, points):
+    """Multilinear interpolation of ``values`` (shape of the grids) at points (tuple of
+    arrays), NaN corners left out and the weights of the others renormalised; NaN where
+    every corner is NaN.  Points must lie inside the grids."""
+    cells = [_corners(g, p) for g, p in zip(grids, points)]
+    total = 0.0
+    weight = 0.0
+    for corner in np.ndindex(*(2,) * len(grids)):
+        idx = tuple(i + c for (i, _), c in zip(cells, corner))
+        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner)], axis=0)
+        val = values[idx]
+        ok = np.isfinite(val)
+        total = total + np.where(ok, w * np.where(ok, val, 0.0), 0.0)
+        weight = weight + np.where(ok, w, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(weight > 1e-12, total / weight, np.nan)
+
+
+def _thrust_for(l_min, dE, R, u_lo, u_hi):
+    """Closed-form thrust restoring dE (planning/energy.py), saturated to [u_lo, u_hi];
+    where not even leaving at once dumps dE, u_lo."""
+    rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
+    with np.errstate(invalid="ignore"):
+        u = np.where(rad >= 0, l_min - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), u_lo)
+    return np.clip(np.where(np.isfinite(u), u, 0.0), u_lo, u_hi)
+
+
+class TablePolicies:
+    """The table's grid turned into the two vectorised angle maps of the table policies.
+
+    ``speed_angle[i, k]``: at grid apex (speeds[i], heights[k]) the angle whose next apex
+    speed is v_ref (the conservative next-speed map).  ``thrust_angle[i, k, q]``: the angle
+    whose next apex speed is v_ref with the thrust u(gamma) that brings the energy to
+    heights[q] + v_ref^2/2 (next speed with thrust: the quadratic in u through the table's
+    thrust axis, u saturated at the limit).  Both interpolated (multi)linearly at the apex.
+    """
+
+    def __init__(self, table: LookupTable, v_ref: float, u_max: float):
+        self.table = table
+        self.sp, self.hg, self.an = table.speeds, table.heights, table.angles
+        self.R = table.robot.R
+        thr = np.asarray(table.thrusts, dtype=float)
+        if not (thr.size == 2 and thr[0] < 0 < thr[1]):
+            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one positive thrust")
+        self.u_lo, self.u_hi = max(float(thr[0]), -u_max), min(float(thr[1]), u_max)
+        self.v_ref = float(v_ref)
+        F = table.maps["next_speed"]
+        self.l_min = table.maps["min_length"]
+        self.speed_angle = _roots_nearest_vertical(F - v_ref, self.an)
+        # thrust_angle's target-height columns, computed when first needed (~40 ms each)
+        self._thrust_angle = np.full((self.sp.size, self.hg.size, self.hg.size), np.nan)
+        self._columns = np.zeros(self.hg.size, dtype=bool)
+
+    @property
+    def thrust_angle(self) -> np.ndarray:
+        """thrust_angle[i, k, q] (class docstring), every column."""
+        self._ensure(np.arange(self.hg.size))
+        return self._thrust_angle
+
+    def _ensure(self, columns) -> None:
+        """Compute the target-height columns ``columns`` of thrust_angle not yet computed."""
+        table, F = self.table, self.table.maps["next_speed"]
+        t0, t1 = (float(t) for t in table.thrusts)
+        Fm, Fp = table.maps["thrust_next_speed"][..., 0], table.maps["thrust_next_speed"][..., 1]
+        E = self.hg[None, :, None] + 0.5 * self.sp[:, None, None] ** 2
+        v_ref = self.v_ref
+        for q in np.unique(columns):
+            if self._columns[q]:
+                continue
+            dE = self.hg[q] + 0.5 * v_ref * v_ref - E
+            u = _thrust_for(self.l_min, dE, self.R, self.u_lo, self.u_hi)
+            v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
+                  + Fp * (u - t0) * u / ((t1 - t0) * t1))
+            self._thrust_angle[:, :, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
+            self._columns[q] = True
+
+    def inside(self, v, y):
+        return (v >= self.sp[0]) & (v <= self.sp[-1]) & (y >= self.hg[0]) & (y <= self.hg[-1])
+
+    def angle(self, v, y):
+        """Angle-only deadbeat angle at apexes (v, y) inside the grid (NaN: none)."""
+        return _interp(self.speed_angle, (self.sp, self.hg), (v, y))
+
+    def angle_thrust(self, v, y, y_target, gamma=None):
+        """(angle, thrust) for the target apex (v_ref, y_target), all relative to the ground
+        of the stride; y_target limited to the grid's heights.  gamma: use this angle
+        instead of the planned one (the thrust is then computed at it)."""
+        yt = np.clip(y_target, self.hg[0], self.hg[-1])
+        if gamma is None:
+            q, _ = _corners(self.hg, yt)
+            self._ensure(np.concatenate((np.ravel(q), np.ravel(q) + 1)))
+            g = _interp(self._thrust_angle, (self.sp, self.hg, self.hg), (v, y, yt))
+        else:
+            g = gamma
+        return g, self.thrust(v, y, yt, g)
+
+    def predict(self, v, y, gamma, u):
+        """Next apex (speed, height) of the stride (v, y, gamma) with thrust u, from the
+        table: the next speed quadratic in u through the thrust axis, the height from the
+        closed-form energy change (all relative to the stride's ground)."""
+        gq = np.clip(gamma, self.an[0], self.an[-1])
+        grids, pts = (self.sp, self.hg, self.an), (v, y, gq)
+        f0 = _interp(self.table.maps["next_speed"], grids, pts)
+        fm = _interp(self.table.maps["thrust_next_speed"][..., 0], grids, pts)
+        fp = _interp(self.table.maps["thrust_next_speed"][..., 1], grids, pts)
+        lm = _interp(self.l_min, grids, pts)
+        t0, t1 = (float(t) for t in self.table.thrusts)
+        v1 = fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1) + fp * (u - t0) * u / ((t1 - t0) * t1)
+        gain = 0.5 * self.R * (np.maximum(0.0, 1.0 + u - lm) ** 2 - (1.0 - lm) ** 2)
+        return v1, y + 0.5 * v * v + gain - 0.5 * v1 * v1
+
+    def height_thrust(self, v, y, y_target, gamma, samples: int = 21):
+        """The thrust in [u_lo, u_hi] whose predicted next apex height is nearest y_target at
+        a given angle (the speed then follows): the thrust of a foot placed off the plan."""
+        us = np.linspace(self.u_lo, self.u_hi, samples)
+        v1, h1 = self.predict(v[:, None], y[:, None], gamma[:, None], us[None, :])
+        cost = np.where(np.isfinite(h1), (h1 - y_target[:, None]) ** 2 + 0.1 * (v1 - self.v_ref) ** 2, np.inf)
+        j = np.argmin(cost, axis=1)
+        return np.where(np.isfinite(cost[np.arange(v.size), j]), us[j], self.thrust(v, y, y_target, gamma))
+
+    def thrust(self, v, y, y_target, gamma):
+        gq = np.clip(np.where(np.isfinite(gamma), gamma, 0.0), self.an[0], self.an[-1])
+        lm = _interp(self.l_min, (self.sp, self.hg, self.an), (v, y, gq))
+        dE = y_target + 0.5 * self.v_ref ** 2 - (y + 0.5 * v * v)
+        return _thrust_for(np.where(np.isfinite(lm), lm, 1.0), dE, self.R, self.u_lo, self.u_hi)
+
+    def plan(self, name: str, v, y, yt):
+        """(angle, thrust, fault) of the table policy ``name`` from the apexes (v, y) above
+        the stride's ground (as the policy believes it) and the target heights yt above it
+        (table_thrust); angle NaN and thrust 0 where fault >= 0."""
+        inside = self.inside(v, y)
+        vq, yq = np.where(inside, v, self.sp[0]), np.where(inside, y, self.hg[0])   # any grid point
+        if name == "table":
+            g, u = self.angle(vq, yq), np.zeros(v.size)
+        elif name == "table_thrust":
+            g, u = self.angle_thrust(vq, yq, yt)
+            none = ~np.isfinite(g)
+            if none.any():               # no angle reaches the target: the speed angle, the height thrust
+                j = np.flatnonzero(none)
+                g[j] = self.angle(vq[j], yq[j])
+                ok = np.isfinite(g[j])
+                j = j[ok]
+                if j.size:
+                    u[j] = self.height_thrust(vq[j], yq[j], np.clip(yt[j], self.hg[0], self.hg[-1]), g[j])
+        else:
+            raise ValueError(f"table policy {name!r} is not one of {', '.join(TABLE_POLICIES)}")
+        f = np.where(~inside, FAULT_OUTSIDE_TABLE, np.where(np.isfinite(g), -1, FAULT_NO_ANGLE))
+        return np.where(f < 0, g, np.nan), np.where(f < 0, u, 0.0), f
