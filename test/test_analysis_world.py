@@ -57,7 +57,9 @@ AT_NEXT_FLIGHT = {6: (-0.08, 0.12), 10: (0.06, -0.1), 24: (0.05, 0.1)}
 RESET_AT = 15  # the driver switches apex noise on and resets at this apex
 NOISE = (0.02, 0.004)  # m/s, m
 AFTER_RESET = 20  # max_strides: counted from the reset
-STEPS = [[0.8, 0.02], [2.0, 0.0], [3.2, -0.02]]
+#: most touchdowns off the world's z = 0: the leg length z / cos(gamma) of a flat-ground
+#: reading is off at most of them (and so the stiffness it implies)
+STEPS = [[0.8, 0.02], [2.2, 0.04], [3.6, 0.02]]
 
 
 def _start(module, args, env, log):
@@ -616,5 +618,6 @@ def test_steps_bag_no_robot_mismatch_and_residuals_at_integration_level(steps):
         level = [h for x, h in STEPS if foot >= x][-1] if foot >= STEPS[0][0] else 0.0
         assert row["ground_m"] == level and row["touchdown_z_m"] == td.pose.pose.position.z
         grounds.add(level)
-    assert grounds == {0.0, 0.02, -0.02}, grounds
+    assert grounds == {0.0, 0.02, 0.04}, grounds
+    assert sum(1 for r in rows if r["ground_m"] not in (0.0, None)) > len(rows) / 2
     assert s["outcomes"] == {"ok": len(rows) - 1, "incomplete": 1}, s["outcomes"]
