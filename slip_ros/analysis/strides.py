@@ -11,9 +11,11 @@ report, and noted), or without reports the first valid message of the window (th
 sim's lock-step rule); its thrust is cross-checked with the sim's "sim: stride" report.
 See :func:`_applied_commands`.
 
-Energy (J, datum the ground z = 0): E = m g z + m vx^2 / 2 at each apex, for the robot
-assumed; energy_change_J = E(apex k+1) - E(apex k) for a successful stride, beside the
-stride map's closed form k/2 [max(0, l0(1+u) - l_min)^2 - (l0 - l_min)^2].
+Energy (J, datum the world's z = 0, over a terrain too): E = m g z + m vx^2 / 2 at each
+apex, for the robot assumed; energy_change_J = E(apex k+1) - E(apex k) for a successful
+stride, beside the thrust's work in the stride rebuilt, k/2 [max(0, l0(1+u) - l_min)^2 -
+(l0 - l_min)^2], and the pushes' energy: change = thrust work + push energy (the stance
+is conservative on any level, so the ground height does not enter).
 
 Behaviour: the planner publishes ``/slip/behavior`` at the apex whose stride starts
 the new behaviour (beside that stride's command), so a behaviour message recorded in
@@ -31,8 +33,13 @@ Outcome of stride k:
     unknown      /slip/touchdown or /slip/liftoff was not recorded at all.
 
 The stride map is re-run here (``slip_ros.model.batch.stride_batch``, all strides in
-one call) from each recorded start apex, touchdown angle and thrust; residual = recorded
-next apex - the map's prediction (SI).  Friction ratio: the map's max |F_x|/F_z of the
+one call) from each recorded start apex, touchdown angle and thrust, the foot on the
+ground it meets over the run's terrain (``model.terrain.touchdown_ground``, as the sim;
+column ground_m); a stride the sim reports pushes in is rebuilt with them instead
+(:func:`.world.rebuild_pushed`: model.hopper, as the sim applies them), the pushes
+assigned by the sim's stride counter (matched with the command reports) or else by
+time; residual = recorded next apex - the rebuilt stride's (SI).  A stride whose apex
+k+1 follows a push after its liftoff continues the flight from that push.  Friction ratio: the map's max |F_x|/F_z of the
 stance, and the same over the recorded /slip/ground_force samples of the stance.
 
 Fig. 7 area and line are those of the conservative map (the energy stays on its curve):
