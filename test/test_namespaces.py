@@ -332,10 +332,16 @@ def test_second_sim_in_a_namespace_is_warned_about(ros_cli, tmp_path):
     """`ros2 run slip_ros sim -r __ns:=/robot3` twice: both sims warn (log and
     /robot3/diagnostics) that /robot3/clock and /robot3/slip/apex have two publishers."""
     cli = ros_cli
-    run = "ros2 run slip_ros sim --ros-args -r __ns:=/robot3 -p max_strides:=100"
+    run = "ros2 run slip_ros sim --ros-args -r __ns:=/robot3 -p max_strides:=300"
     first = cli.start(run, "sim3a")
     diagnostics = cli.start("ros2 topic echo /robot3/diagnostics "
                             "diagnostic_msgs/msg/DiagnosticArray", "diag3")
+    deadline = time.monotonic() + 60          # the echo receives the first sim's statuses
+    while time.monotonic() < deadline and "sim: " not in diagnostics.output():
+        assert first.alive(), first.output()[-2000:]
+        time.sleep(0.2)
+    assert "sim: " in diagnostics.output(), diagnostics.output()[-2000:] + first.output()[-2000:]
+    assert "publishers of" not in first.output(), first.output()[-2000:]     # one sim: quiet
     second = cli.start(run, "sim3b")
     wanted = ("2 publishers of /robot3/clock", "2 publishers of /robot3/slip/apex")
     deadline = time.monotonic() + 60

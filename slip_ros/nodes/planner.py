@@ -212,10 +212,12 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
         self._gate = None
         if outcome == "matched":
             self.get_logger().info(f"start: subscribers matched after {gate.waited:.2f} s "
-                                   f"({gate.describe()}); subscribing to /slip/apex")
+                                   f"({gate.describe()}); subscribing to "
+                                   f"{self.resolve_topic_name('slip/apex')}")
         else:
             message = (f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
-                       f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to /slip/apex "
+                       f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to "
+                       f"{self.resolve_topic_name('slip/apex')} "
                        "anyway (what is published before a subscriber matches does not reach it)")
             self.get_logger().warning(message)
             self._diagnose(DiagnosticStatus.WARN, "planner: start", message,

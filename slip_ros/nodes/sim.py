@@ -4,6 +4,9 @@ The node is the clock source: it publishes /clock and stamps everything with its
 sim time (s since start; do not set use_sim_time on it).  Frames follow REP-103: x
 forward, z up, motion in the x-z plane of frame ``world`` (origin on the ground, x = 0
 at the start apex).  Leg angle gamma: rad from the vertical, positive = foot ahead (+x).
+The names below are those of the root namespace: in a namespace (-r __ns:=/robot1) every
+topic and service of the table moves under it, /clock too (slip_ros.topics); another
+publisher of its clock or apex topic is warned about (nodes.namespaces).
 
 Message mapping (every header.stamp = sim time; Odometry covariances are unused, zero)
 
@@ -80,7 +83,8 @@ ERROR on /diagnostics with the values explaining them (friction_ratio vs cof, ap
 vs leg_reach = l0*cos(gamma), over a terrain ground_height and, for a foot that meets
 a step's face, step_x and step_height, fail_* position and velocity, ...); the stride's stream ends
 at the failure.  on_fault = stop halts (ERROR repeated at 1 Hz wall, ``faulted`` set) until
-/sim/reset; on_fault = reset restarts from the start apex (the stride count goes on).
+/sim/reset; on_fault = reset restarts from the start apex (the stride count goes on); the
+ERROR's message (and the log) ends with which of the two happens.
 max_strides counts strides since start-up or the last /sim/reset, failed ones included.
 """
 from __future__ import annotations
@@ -453,10 +457,14 @@ class SlipSim(SimParameters, CommandArbitration, World, Node):
         if level == DiagnosticStatus.OK:
             self._diagnose("sim: stride", level, message, values, t)
             return
+        reset = self._p("on_fault") == "reset"
+        message += (": on_fault=reset, restarting from the start apex" if reset else
+                    f": the sim is halted (on_fault=stop); {self._reset_srv.service_name} "
+                    "restarts it from the start apex")
         self.get_logger().error(message)
         self._fault_diag = ("sim: stride", level, message, values, t)
         self._diagnose(*self._fault_diag)
-        if self._p("on_fault") == "reset":
+        if reset:
             ok, _ = self._do_reset(keep_count=True)
             if not ok:
                 self.faulted.set()
