@@ -151,13 +151,17 @@ def _walk(table, state, terrain, strides):
     ground_l0 = TerrainGround(terrain.scaled(1 / l0))
     speed, height, x, liftoff, stance, rows = 1.0, 0.35, 0.0, None, 0.0, []
     for _ in range(strides):
-        command, state, ground = step_on_terrain(table, state, speed, height, x, liftoff, ground_l0, stance)
-        landed = touchdown_ground(terrain.scaled(1 / l0), x / l0, height / l0, speed / vs, command.angle) * l0
+        command, state, ground = step_on_terrain(table, state, speed, height, x, liftoff, ground_l0,
+                                                 stance)
+        landed = touchdown_ground(terrain.scaled(1 / l0), x / l0, height / l0, speed / vs,
+                                  command.angle) * l0
         assert landed == ground
-        s = stride(speed / vs, height / l0, command.angle, r.R, thrust=command.thrust, ground=ground / l0)
+        s = stride(speed / vs, height / l0, command.angle, r.R, thrust=command.thrust,
+                   ground=ground / l0)
         assert s.ok, s.outcome
-        assert abs(command.plan.next_speed - s.apex_speed * vs) < 1e-6          # its prediction, above
-        assert abs(command.plan.next_height + ground - s.apex_height * l0) < 1e-6   # the ground landed on
+        # its prediction: heights above the ground landed on
+        assert abs(command.plan.next_speed - s.apex_speed * vs) < 1e-6
+        assert abs(command.plan.next_height + ground - s.apex_height * l0) < 1e-6
         rows.append((x, ground, command.thrust, s.apex_speed * vs, s.apex_height * l0))
         speed, height, liftoff, stance = s.apex_speed * vs, s.apex_height * l0, s.liftoff_angle, ground
         x += s.apex_x * l0
@@ -179,7 +183,7 @@ def test_known_terrain_run_and_hold_energy_over_steps(table):
     assert {ground for _, ground, *_ in rows} == {0.0, 0.02, -0.02}
     for x, ground, u, v, z in rows:
         assert u == 0.0 and z + v * v / (2 * g) == pytest.approx(e0, abs=1e-9)     # conservative
-        assert abs(v - 1.0) < 2e-3 and abs(z - 0.35) < 2e-4                          # the table's deadbeat
+        assert abs(v - 1.0) < 2e-3 and abs(z - 0.35) < 2e-4                # the table's deadbeat
     rows = _walk(table, SequencerState("hold_energy", u_max=U_MAX), terrain, 16)
     assert {ground for _, ground, *_ in rows} == {0.0, 0.02, -0.02}
     targets = []
@@ -189,8 +193,8 @@ def test_known_terrain_run_and_hold_energy_over_steps(table):
         assert z + v * v / (2 * g) == pytest.approx(e0 + ahead, abs=1e-4), (x, ground, v, z)
         assert abs(v - 1.0) < 2e-3
     assert targets[:2] == [0.0, 0.02] and {0.02, 0.0, -0.02} <= set(targets)
-    rises = [u for (x, ground, u, v, z), t, before in zip(rows, targets, [0.0] + targets) if t > before]
-    falls = [u for (x, ground, u, v, z), t, before in zip(rows, targets, [0.0] + targets) if t < before]
+    moves = [(row[2], t - before) for row, t, before in zip(rows, targets, [0.0] + targets)]
+    rises, falls = [u for u, d in moves if d > 0], [u for u, d in moves if d < 0]
     assert rises and falls and all(u > 0 for u in rises) and all(u < 0 for u in falls)
 
 

@@ -41,14 +41,15 @@ def _study_on(table, spec, policy, strides):
     l0 = table.robot.leg_length
     amplitude, length = (float(v) for v in spec.split(":")[1].split(",")[:2])
     terrain = parse_terrain(spec, l0)
-    settings = rb.StudySettings(runs=1, strides=strides, amplitudes=(amplitude / l0,), pushes=(), noise=(),
-                                block_length=length / l0, variants=((policy, True),), seed=0)
+    settings = rb.StudySettings(runs=1, strides=strides, amplitudes=(amplitude / l0,), pushes=(),
+                                noise=(), block_length=length / l0, variants=((policy, True),),
+                                seed=0)
     study = rb.Study(settings, table)
     study.terrains.U = (terrain.heights[:-1] / amplitude)[None, :]
     assert study.terrains.terrain(0, amplitude / l0).height(np.array([0.01, 7.3])) == pytest.approx(
         terrain.scaled(1 / l0).height(np.array([0.01, 7.3])), abs=1e-15)
     trace = []
-    rows = study.run(trace=lambda d: trace.append({k: np.array(v, copy=True) for k, v in d.items()}))
+    rows = study.run(trace=lambda d: trace.append({k: np.array(v) for k, v in d.items()}))
     return rows, trace, terrain
 
 
@@ -72,12 +73,14 @@ def test_the_node_commands_the_studys_decision_at_every_stride(table, spec, beha
     state, stance = SequencerState(behavior, u_max=r.max_thrust), 0.0
     for d in trace:
         x, y, v = float(d["x"][0]), float(d["Y"][0]), float(d["v"][0])
-        command, state, landed = step_on_terrain(table, state, v * vs, y * l0, x * l0, None, ground, stance * l0)
+        command, state, landed = step_on_terrain(table, state, v * vs, y * l0, x * l0, None, ground,
+                                                 stance * l0)
         assert command.angle == pytest.approx(float(d["gamma"][0]), abs=1e-12), d["stride"]
         assert command.thrust == pytest.approx(float(d["thrust"][0]), abs=1e-9), d["stride"]
         assert landed / l0 == pytest.approx(float(d["ground"][0]), abs=1e-15), d["stride"]
         assert command.plan.next_speed / vs == pytest.approx(float(d["next_v"][0]), abs=1e-9)
-        assert (command.plan.next_height + landed) / l0 == pytest.approx(float(d["next_Y"][0]), abs=1e-9)
+        next_y = (command.plan.next_height + landed) / l0
+        assert next_y == pytest.approx(float(d["next_Y"][0]), abs=1e-9)
         stance = float(d["ground"][0])
 
 
@@ -118,3 +121,39 @@ def test_foothold_vectorised_equals_lane_by_lane_and_the_sims_terrain_equals_the
             margin = min(land - terrain.edges[k], terrain.edges[k + 1] - land)
             assert margin == pytest.approx(together.margin[i], abs=1e-12)
     assert np.all(together.margin[together.found & (together.offset == 0)] >= FOOT_MARGIN)
+
+
+@pytest.mark.parametrize("behavior, values", [("speed", {"target_speed": 1.4}), ("jump", {}),
+                                              ("clear_obstacle", {"obstacle_height": 0.06})])
+def test_the_other_behaviours_over_blocks_land_on_tops_as_predicted(table, behavior, values):
+    """A behaviour without a study policy plans its own rule above the ground its foot lands
+    on, placed by the same foothold decision: over the study's blocks it runs 60 strides
+    (then run) with every foot on a block's top, the next apex as predicted on the scalar
+    map (1e-6), and the speed behaviour reaching its target (the thrust recomputed where
+    the foot was moved)."""
+    from slip_ros.model.stride import stride
+    r = table.robot
+    vs, l0 = r.velocity_scale, r.leg_length
+    terrain = parse_terrain(TERRAINS[0], l0)
+    scaled = terrain.scaled(1 / l0)
+    ground = TerrainGround(scaled)
+    state = SequencerState(behavior, u_max=r.max_thrust, **values)
+    speed, height, x, liftoff, stance, labels, speeds = 1.0, 0.35, 0.0, None, 0.0, [], []
+    for k in range(60):
+        command, state, landed = step_on_terrain(table, state, speed, height, x, liftoff, ground,
+                                                 stance)
+        G = touchdown_ground(scaled, x / l0, height / l0, speed / vs, command.angle)
+        assert G * l0 == landed, k                                  # a top, not a face
+        s = stride(speed / vs, height / l0, command.angle, r.R, r.cof, command.thrust, G)
+        assert s.ok, (k, s.outcome)
+        assert command.plan.next_speed == pytest.approx(s.apex_speed * vs, abs=1e-6)
+        assert command.plan.next_height + landed == pytest.approx(s.apex_height * l0, abs=1e-6)
+        labels.append(command.behavior)
+        speed, height, liftoff = s.apex_speed * vs, s.apex_height * l0, s.liftoff_angle
+        stance, x = landed, x + s.apex_x * l0
+        speeds.append(speed)
+    assert labels[0] == behavior and labels[-1] == "run", labels
+    if behavior == "speed":                  # a moved final stride misses: the leg goes on to it
+        reached = labels.index("run") - 1
+        assert abs(speeds[reached] - 1.4) < 1e-3, list(zip(labels, speeds))
+        assert abs(np.median(speeds[reached:]) - 1.4) < 5e-3, list(zip(labels, speeds))

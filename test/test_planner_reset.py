@@ -10,7 +10,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
-from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse fixture)
+from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse)
 
 M, G = 4.0, 9.81
 E_START = M * G * 0.35 + 0.5 * M * 1.0 ** 2          # the sim's start apex, J (15.73)
@@ -26,7 +26,8 @@ def _call(probe, service, timeout=30.0):
     after a reset: no apex of the new run yet)."""
     deadline = time.monotonic() + timeout
     while not (reply := probe.call(service)).success:
-        assert ("busy" in reply.message or "no apex" in reply.message) and time.monotonic() < deadline, reply.message
+        assert "busy" in reply.message or "no apex" in reply.message, reply.message
+        assert time.monotonic() < deadline, reply.message
         time.sleep(0.05)
     return reply
 
@@ -34,11 +35,13 @@ def _call(probe, service, timeout=30.0):
 def test_reset_is_a_new_run_back_to_the_start_behaviour(tmp_path):
     probe = Probe()
     behaviors = []
-    probe.node.create_subscription(String, "/slip/behavior", lambda m: behaviors.append(m.data), 100)
-    planner = Process(tmp_path, "planner", "--ros-args", "-p", "behavior:=hold_energy", "-p", "max_thrust:=0.05",
-                      "-p", "target_height:=0.42")
-    sim = Process(tmp_path, "sim", "--ros-args", "-p", "real_time_factor:=0.0", "-p", "state_rate:=10.0",
-                  "-p", "marker_rate:=0.0", "-p", "command_timeout:=5.0", "-p", "wait_for_subscribers:=2")
+    probe.node.create_subscription(String, "/slip/behavior", lambda m: behaviors.append(m.data),
+                                   100)
+    planner = Process(tmp_path, "planner", "--ros-args", "-p", "behavior:=hold_energy",
+                      "-p", "max_thrust:=0.05", "-p", "target_height:=0.42")
+    sim = Process(tmp_path, "sim", "--ros-args", "-p", "real_time_factor:=0.0",
+                  "-p", "state_rate:=10.0", "-p", "marker_rate:=0.0", "-p", "command_timeout:=5.0",
+                  "-p", "wait_for_subscribers:=2")                    # the planner and the probe
     try:
         probe.wait_apexes(3, timeout=60)
         _call(probe, "/planner/height")
@@ -51,22 +54,26 @@ def test_reset_is_a_new_run_back_to_the_start_behaviour(tmp_path):
         with probe.cv:
             mark = len(probe.diagnostics)
         assert probe.call("/sim/reset").success
-        probe.wait_for(lambda: any(s[1] == "planner: reset" for d in probe.diagnostics[mark:] for s in d), 30,
+        def statuses():
+            return [s for d in probe.diagnostics[mark:] for s in d]
+        probe.wait_for(lambda: any(s[1] == "planner: reset" for s in statuses()), 30,
                        "a 'planner: reset' status")
-        said = [s for d in probe.diagnostics[mark:] for s in d if s[1] == "planner: reset"]
+        said = [s for s in statuses() if s[1] == "planner: reset"]
         assert len(said) == 1 and said[0][0] == 0, said                       # OK, once
-        assert "back to the start behaviour hold_energy" in said[0][2] and "hold_energy is dropped" in said[0][2]
+        assert "back to the start behaviour hold_energy" in said[0][2], said
+        assert "the plan of hold_energy is dropped" in said[0][2], said
         planner.wait_output("new run (the sim was reset", timeout=10)
-        probe.wait_for(lambda: any(a[0] == 0.0 for a in probe.apexes[k:]), 30, "the start apex again")
+        probe.wait_for(lambda: any(a[0] == 0.0 for a in probe.apexes[k:]), 30,
+                       "the start apex again")
         start = next(i for i in range(k, len(probe.apexes)) if probe.apexes[i][0] == 0.0)
         after = probe.wait_apexes(start + 25)[start:start + 25]
         # the energy after the reset stays the reset's: hold_energy anchored at the new start
-        assert all(abs(_energy(a) - E_START) < 1e-3 for a in after), [round(_energy(a), 4) for a in after]
+        assert all(abs(_energy(a) - E_START) < 1e-3 for a in after), [_energy(a) for a in after]
         assert all(abs(a[1] - 1.0) < 1e-3 and abs(a[2] - 0.35) < 1e-3 for a in after), after
         assert probe.get_params("planner", "behavior")["behavior"][1] == "hold_energy"
         assert behaviors[-1] == "hold_energy", behaviors
         with probe.cv:
-            warned = [s for d in probe.diagnostics[mark:] for s in d if s[0] > 0 and s[1].startswith("planner")]
+            warned = [s for s in statuses() if s[0] > 0 and s[1].startswith("planner")]
         assert not warned, warned
     finally:
         codes = [(p, p.stop()) for p in (sim, planner)]

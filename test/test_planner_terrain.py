@@ -14,7 +14,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse fixture)
+from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse)
 
 M, G = 4.0, 9.81
 U_MAX = 0.05
@@ -28,10 +28,13 @@ class Grounds:
 
     def __init__(self, node):
         self.lock = threading.Lock()
-        self.strides, self.requests, self.warnings, self.apexes, self.predictions = [], [], [], [], []
+        self.strides, self.requests, self.warnings = [], [], []
+        self.apexes, self.predictions = [], []
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 1000)
-        node.create_subscription(Odometry, "/slip/apex", lambda m: self._odometry(self.apexes, m), 1000)
-        node.create_subscription(Odometry, "/slip/prediction", lambda m: self._odometry(self.predictions, m), 1000)
+        node.create_subscription(Odometry, "/slip/apex",
+                                 lambda m: self._odometry(self.apexes, m), 1000)
+        node.create_subscription(Odometry, "/slip/prediction",
+                                 lambda m: self._odometry(self.predictions, m), 1000)
 
     def _odometry(self, log, m):
         with self.lock:
@@ -61,7 +64,8 @@ def world(tmp_path):
         path.write_text(terrain)
         sim = Process(tmp_path, "sim", "--ros-args", "-p", "real_time_factor:=0.0", "-p", "state_rate:=20.0",
                       "-p", "marker_rate:=0.0", "-p", "command_timeout:=3.0", "-p", f"terrain:={path}",
-                      "-p", f"max_strides:={strides}", "-p", "wait_for_subscribers:=3")   # planner, probe, Grounds
+                      "-p", f"max_strides:={strides}",
+                      "-p", "wait_for_subscribers:=3")        # planner, probe, Grounds (apex)
         planner = Process(tmp_path, "planner", "--ros-args", "-p", f"max_thrust:={U_MAX}", *planner_args)
         started.extend((planner, sim))
         return sim, planner
@@ -164,20 +168,22 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
         assert "busy" in reply.message and time.monotonic() < deadline, reply.message
     sim.popen.wait(90)
     assert "max_strides=30 reached" in sim.output(), sim.output()[-2000:]
-    m = re.search(rf"next apex {NUMBER} m/s at {HEIGHT}.* from the next apex \({NUMBER} m/s, {HEIGHT}\)$",
-                  reply.message)
+    m = re.search(rf"next apex {NUMBER} m/s at {HEIGHT}.* from the next apex "
+                  rf"\({NUMBER} m/s, {HEIGHT}\)$", reply.message)
     assert m, reply.message
     z1, h1, g1, v0, z0, h0, g0 = (float(q) for q in m.groups()[1:4] + m.groups()[4:])
-    assert g1 == 0.02 and g0 == 0.02 and abs(z1 - h1 - g1) < 2e-4 and abs(z0 - h0 - g0) < 2e-4, reply.message
+    assert g1 == 0.02 and g0 == 0.02, reply.message
+    assert abs(z1 - h1 - g1) < 2e-4 and abs(z0 - h0 - g0) < 2e-4, reply.message
     with grounds.lock:
-        apexes, strides, requests = list(grounds.apexes), list(grounds.strides), list(grounds.requests)
+        apexes, strides = list(grounds.apexes), list(grounds.strides)
+        requests = list(grounds.requests)
         predictions, warnings = list(grounds.predictions), list(grounds.warnings)
     assert not warnings, warnings
     message, values = requests[-1]
     assert message == reply.message and values["height_datum"] == "world z", values
     assert float(values["from_ground"]) == 0.02 and float(values["target_ground"]) == 0.02, values
     assert abs(float(values["target_height"]) - 0.44) < 1e-3, values            # 0.42 above 0.02
-    planned_from = [a for a in apexes if abs(a[3] - float(values["from_height"])) < 1e-6     # 9 digits
+    planned_from = [a for a in apexes if abs(a[3] - float(values["from_height"])) < 1e-6   # .9g
                     and abs(a[2] - float(values["from_speed"])) < 1e-6]
     assert planned_from and abs(planned_from[0][3] - z0) < 1e-4, (values, apexes)
     last = strides[-5:]
@@ -188,6 +194,7 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
     for t, x, v, z in predictions:                   # stamped with the apex it was made at
         if t in times and times.index(t) + 1 < len(apexes):
             nxt = apexes[times.index(t) + 1]
-            assert abs(nxt[3] - z) < 1e-6 and abs(nxt[2] - v) < 1e-6 and abs(nxt[1] - x) < 1e-6, (t, z, nxt)
+            assert abs(nxt[3] - z) < 1e-6 and abs(nxt[2] - v) < 1e-6, (t, z, nxt)
+            assert abs(nxt[1] - x) < 1e-6, (t, x, nxt)
             checked += 1
     assert checked >= 20, (checked, len(predictions))

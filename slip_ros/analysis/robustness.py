@@ -98,7 +98,8 @@ from ..model.outcome import Outcome
 from ..model.robot import PAPER_ROBOT, Robot
 from ..model.terrain import Terrain
 from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD, aim_height, choose_foothold
-from ..planning.policies import FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolicies, raibert_angle, reference_angle
+from ..planning.policies import (FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolicies, raibert_angle,
+                                 reference_angle)
 from ..planning.table import LookupTable
 
 __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "BlockTerrains",
@@ -445,7 +446,8 @@ class Study:
         try:
             self.gamma0 = reference_angle(self.v_ref, self.y_ref, self.R)
         except ValueError:
-            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point") from None
+            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order "
+                             "fixed point") from None
         # retraction: the apex angle whose flat-ground touchdown from the start apex is gamma0
         self.omega = float(s.retraction_rate)
         if s.retraction_apex is None:
@@ -661,7 +663,8 @@ class Study:
         hold = choose_foothold(ground, lanes, x, Y, v, Yt, self.gamma0,
                                lambda i, yb, ytb: self._plan(name, v[i], yb, ytb), replan)
         ff = hold.fault
-        g_out[m], u_out[m], f_out[m] = np.where(ff < 0, hold.angle, self.gamma0), np.where(ff < 0, hold.thrust, 0.0), ff
+        g_out[m], u_out[m], f_out[m] = (np.where(ff < 0, hold.angle, self.gamma0),
+                                        np.where(ff < 0, hold.thrust, 0.0), ff)
         return g_out, u_out, f_out
 
     def _rows(self, cfg, done, fault, sq, energy, E0) -> list[Row]:

@@ -148,19 +148,19 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
 
         self._lock = threading.RLock()
         self._state = self._new_state("run")
-        self._start_behavior = start   # the behaviour given at start: every new run (a reset) begins with it
+        self._start_behavior = start   # given at start: every new run (a reset) begins with it
         self._start_request = None if start == "run" else start   # planned at the first apex it can be
         self._start_refusal = None  # the last reason the start request could not be planned
         self._robot_problem = None  # why nothing is commanded: the sim's robot is not the table's
         self._published_behavior = None
-        self._next = None           # (speed, height, liftoff angle, x, stance ground) of the next apex
+        self._next = None           # the next apex: (speed, height, liftoff angle, x, stance ground)
         self._terrain = None        # model.terrain.Terrain (m) from /slip/terrain; None: flat at 0
         self._ground = None         # the terrain as planning.foothold.TerrainGround (l0)
-        self._stance_ground = 0.0   # m: the ground of the stance before the coming apex (None: unknown)
-        self._robots = 0            # /slip/robot messages received (each after the first: a new run)
+        self._stance_ground = 0.0   # m: the ground of the stance before the coming apex (None: ?)
+        self._robots = 0            # /slip/robot messages received (after the first: a new run)
         self._last_x = None         # x of the last apex (m): an apex back at x = 0 is a new run
         self._fresh_run = True      # no apex yet in this run
-        self._stream_restart = False  # this run was noticed on the apex stream, before its /slip/robot
+        self._stream_restart = False  # this run was noticed on the apex stream before /slip/robot
         self._ahead = None          # (command, state after, apex) planned for self._next
         self._last_liftoff = None
         self._last_stamp = None     # sim time of the last apex
@@ -255,7 +255,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
                 return False, f"{behavior} refused (robot_mismatch): {self._robot_problem}"
             if self._next is None:
                 since = " since its reset" if self._robots > 1 and self._fresh_run else ""
-                return False, f"{behavior}: no apex received from the sim yet{since}, nothing to plan from"
+                return False, (f"{behavior}: no apex received from the sim yet{since}, nothing to "
+                               "plan from")
             busy = busy_reason(self._state)
             if busy is not None:
                 return False, f"{behavior} refused (busy): {busy}; still {self._state.label}"
@@ -281,8 +282,9 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
             # recorded with the run: what was asked, and the apex the plan ends on (world z)
             self._diagnose(DiagnosticStatus.OK, "planner: request", message, {
                 "request": behavior, "strides": str(n), "from_speed": f"{speed:.9g}", "from_height": f"{height:.9g}",
-                "target_speed": f"{final.next_speed:.9g}", "target_height": f"{final.next_height + ground:.9g}",
-                "max_thrust": f"{new.u_max:.9g}", **self._datum_values(from_ground=stance, target_ground=ground)})
+                "target_speed": f"{final.next_speed:.9g}",
+                "target_height": f"{final.next_height + ground:.9g}", "max_thrust": f"{new.u_max:.9g}",
+                **self._datum_values(from_ground=stance, target_ground=ground)})
             return True, message
 
     def _on_service(self, behavior, response):
@@ -358,7 +360,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
             terrain = None
         with self._lock:
             self._terrain = None if terrain is None or terrain.is_flat and terrain.base == 0.0 else terrain
-            self._ground = None if self._terrain is None else TerrainGround(self._terrain.scaled(1.0 / self._l0))
+            self._ground = (None if self._terrain is None
+                            else TerrainGround(self._terrain.scaled(1.0 / self._l0)))
             self._ahead = None                     # planned for the ground as it was
             self._memo.clear()
         if self._terrain is not None:
@@ -385,7 +388,9 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
                                self._apex_values(msg))
                 return
             stance = self._stance(x)
-            planned = self._plan_start(msg, speed, height, x, stance) if self._start_request is not None else None
+            planned = None
+            if self._start_request is not None:
+                planned = self._plan_start(msg, speed, height, x, stance)
             if planned is None and ahead is not None and self._matches(speed, height):
                 planned = ahead
             if planned is None:
@@ -428,8 +433,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
                     self._next = self._ahead = None
                     return
                 dx = nxt.apex_x * self._l0
-                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0, nxt.liftoff_angle, x + dx,
-                              ground)
+                self._next = (nxt.apex_speed * self._vs, nxt.apex_height * self._l0,
+                              nxt.liftoff_angle, x + dx, ground)
             self._publish_prediction(msg, command, dx)
             try:
                 self._ahead = self._plan(after, *self._next)
@@ -440,7 +445,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
         """The start-up behaviour planned from this apex, or None (reported) if it cannot be."""
         behavior = self._start_request
         try:
-            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff, x, stance)
+            planned = self._plan(self._new_state(behavior), speed, height, self._last_liftoff, x,
+                                 stance)
         except PlanError as exc:
             if exc.reason != self._start_refusal:
                 self._start_refusal = exc.reason
@@ -449,7 +455,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
             return None
         self._start_request = None
         self.get_logger().info(f"behavior {behavior} (set at start) from the apex ({speed:+.4f} m/s, "
-                               f"{self._height_text(height, stance)}): {self._describe(planned[0].plan, planned[3])}")
+                               f"{self._height_text(height, stance)}): "
+                               f"{self._describe(planned[0].plan, planned[3])}")
         return planned
 
     def _plan(self, state: SequencerState, speed: float, height: float, liftoff, x: float = 0.0,
@@ -470,8 +477,8 @@ class Planner(PlannerRuns, PlannerOutputs, Node):
             result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
         else:
             known = replace(state, raibert_gain=0.0)      # the terrain known: the table's angles
-            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff, self._ground,
-                                                     stance)
+            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff,
+                                                     self._ground, stance)
             result = (command, after, (speed, height, x), ground)
         self._memo[key] = result
         if len(self._memo) > 256:

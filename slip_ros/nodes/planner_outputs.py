@@ -66,11 +66,13 @@ class PlannerOutputs:
         """The datum of a diagnostic's heights, and over a terrain the grounds (m) named."""
         if self._terrain is None:
             return {"height_datum": "world z (flat ground at z = 0)"}
-        return {"height_datum": "world z", **{k: f"{v:.9g}" for k, v in grounds.items() if v is not None}}
+        named = {k: f"{v:.9g}" for k, v in grounds.items() if v is not None}
+        return {"height_datum": "world z", **named}
 
     def _apex_values(self, apex: Odometry) -> dict:
         return {"apex_speed": f"{apex.twist.twist.linear.x:.9g}",
-                "apex_height": f"{apex.pose.pose.position.z:.9g}", **self._datum_values(apex_ground=self._stance_ground)}
+                "apex_height": f"{apex.pose.pose.position.z:.9g}",
+                **self._datum_values(apex_ground=self._stance_ground)}
 
     def _report(self, apex: Odometry, message: str) -> None:
         """A stride without its planned command: WARN in the log and on /diagnostics."""

@@ -37,7 +37,8 @@ class PlannerRuns:
     def _notice_restart(self, x: float) -> None:
         """An apex back at x = 0 (the sim's start apex after a reset) before the reset's
         /slip/robot arrived begins the new run here."""
-        restarted = x == 0.0 and self._last_x is not None and self._last_x != 0.0 and not self._fresh_run
+        restarted = (x == 0.0 and self._last_x is not None and self._last_x != 0.0
+                     and not self._fresh_run)
         self._stream_restart = False
         if restarted:
             self._new_run("the apex stream restarted at x = 0")

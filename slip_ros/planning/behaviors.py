@@ -67,8 +67,8 @@ from .energy import EnergyPlan, plan_energy_stride, plan_transition
 from .policies import raibert_angle, reference_angle
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "stride_plan", "describe_behavior",
-           "busy_reason", "REPLAN_TOLERANCE", "THRUST_EPSILON"]
+__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "stride_plan",
+           "describe_behavior", "busy_reason", "REPLAN_TOLERANCE", "THRUST_EPSILON"]
 
 #: an apex this far (m/s and m) from where a planned energy stride starts re-plans its leg
 REPLAN_TOLERANCE = 1e-4
@@ -126,8 +126,8 @@ class SequencerState:
     energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
     shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
     raibert_gain: float = 0.0            # rad per m/s; > 0: run by Raibert's rule (blind, see step)
-    reference_speed: float = math.nan    # m/s: the speed raibert (blind) and run, hold_energy over a
-                                         # known terrain return to: the behaviour's first apex's
+    reference_speed: float = math.nan    # m/s: the speed raibert (blind) and run, hold_energy
+                                         # over a known terrain return to: the first apex's
     reference_angle: float = math.nan    # rad: the fixed-point angle of that reference apex
     plan: tuple = ()                     # the energy strides still to come (EnergyPlan)
     expanded: bool = False               # True once the energy form has been planned
@@ -219,7 +219,8 @@ def stride_plan(table: LookupTable, speed: float, height: float, angle: float, b
     (speed m/s, height m) on the exact batch map; PlanError (no_angle) naming ``what`` when
     it fails."""
     robot = table.robot
-    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R, thrust=thrust)
+    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R,
+                     thrust=thrust)
     if b.outcome != Outcome.OK:
         raise PlanError("no_angle", f"{what} at {math.degrees(angle):+.3f} deg fails "
                         f"({Outcome(int(b.outcome)).label})")
@@ -361,10 +362,11 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
         if not math.isfinite(state.reference_speed):
             robot = table.robot
             try:
-                gamma = reference_angle(speed / robot.velocity_scale, height / robot.leg_length, robot.R)
+                gamma = reference_angle(speed / robot.velocity_scale, height / robot.leg_length,
+                                        robot.R)
             except ValueError:
-                raise PlanError("no_angle", f"run (raibert): the apex ({speed:+.4f} m/s, {height:.4f} m) has "
-                                "no fixed point to take as the reference") from None
+                what = f"run (raibert): the apex ({speed:+.4f} m/s, {height:.4f} m)"
+                raise PlanError("no_angle", f"{what}: no fixed point as its reference") from None
             state = replace(state, reference_speed=speed, reference_angle=gamma)
         plan = _raibert(table, state, speed, height)
     elif rule == "mirror":

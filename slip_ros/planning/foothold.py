@@ -95,29 +95,31 @@ def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanR
     n = lanes.size
     g0 = np.asarray(reference_angle, dtype=float)
     G0 = ground.level(lanes, ground.piece(lanes, x + np.sin(g0)))
-    k_nom = ground.piece(lanes, x + np.sin(g0) + v * np.sqrt(2.0 * np.maximum(y - np.cos(g0) - G0, 0.0)))
+    drop = np.sqrt(2.0 * np.maximum(y - np.cos(g0) - G0, 0.0))
+    k_nom = ground.piece(lanes, x + np.sin(g0) + v * drop)
     span = np.asarray(FOOTHOLD_SPAN)
     nb, no = span.size, ANGLE_OFFSETS.size
     kb = k_nom[:, None] + span[None, :]                                         # (n, nb)
     Gb = ground.level(np.broadcast_to(lanes[:, None], kb.shape), kb)
     rep = lambda q: np.repeat(q, nb)                                            # noqa: E731
-    g, u, f = (np.asarray(q).reshape(-1, nb) for q in plan(rep(lanes), rep(y) - Gb.ravel(),
-                                                          rep(target) - Gb.ravel()))
-    gc = np.clip(g[:, :, None] + ANGLE_OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)   # (n, nb, no)
+    planned = plan(rep(lanes), rep(y) - Gb.ravel(), rep(target) - Gb.ravel())
+    g, u, f = (np.asarray(q).reshape(-1, nb) for q in planned)
+    gc = np.clip(g[:, :, None] + ANGLE_OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)  # n nb no
     full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()        # noqa: E731
     Gl, xl = ground.touchdown(full(lanes), full(x), full(y), full(v), gc.ravel())
     Gl, xl = Gl.reshape(gc.shape), xl.reshape(gc.shape)
     kk = np.broadcast_to(kb[:, :, None], gc.shape)
     lo, hi = ground.bounds(np.broadcast_to(lanes[:, None, None], gc.shape), kk)
     with np.errstate(invalid="ignore"):
-        on = np.isfinite(Gl) & (ground.piece(full(lanes), np.where(np.isfinite(xl), xl, -1.0).ravel())
-                                .reshape(gc.shape) == kk)
+        where = ground.piece(full(lanes), np.where(np.isfinite(xl), xl, -1.0).ravel())
+        on = np.isfinite(Gl) & (where.reshape(gc.shape) == kk)
         margin = np.minimum(xl - lo, hi - xl)
         good = (f < 0)[:, :, None] & on & (margin > 0)
     # clear of the edges by FOOT_MARGIN first (smallest offset, then largest margin), then
     # the landings closer to an edge (largest margin)
     tight = np.where(margin >= FOOT_MARGIN, 0.0, 1.0 + FOOT_MARGIN - margin)
-    score = np.where(good, tight + np.abs(ANGLE_OFFSETS)[None, None, :] - 1e-6 * np.minimum(margin, 1.0), np.inf)
+    cost = tight + np.abs(ANGLE_OFFSETS)[None, None, :] - 1e-6 * np.minimum(margin, 1.0)
+    score = np.where(good, cost, np.inf)
     flat_score = score.reshape(n, -1)
     best = np.argmin(flat_score, axis=1)
     rows = np.arange(n)
@@ -135,8 +137,8 @@ def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanR
         if redo.any():
             j = np.flatnonzero(redo)
             thrust[j] = replan(lanes[j], y[j] - chosen[j], target[j] - chosen[j], angle[j])
-    return Foothold(angle=angle, thrust=thrust, fault=fault, ground=chosen, found=found, candidate=bi,
-                    offset=oi, margin=np.where(found, margin[rows, bi, oi], np.nan))
+    return Foothold(angle=angle, thrust=thrust, fault=fault, ground=chosen, found=found,
+                    candidate=bi, offset=oi, margin=np.where(found, margin[rows, bi, oi], np.nan))
 
 
 def aim_height(ground, lanes, x, height: float):
@@ -153,10 +155,11 @@ class TerrainGround:
         self.terrain = terrain
         self.edges = terrain.edges
         self._levels = np.concatenate(([terrain.base], terrain.heights))   # piece k at k + 1
-        self._ends = np.concatenate(([-np.inf], self.edges, [np.inf]))     # piece k: [k + 1], [k + 2]
+        self._ends = np.concatenate(([-np.inf], self.edges, [np.inf]))     # piece k: [k+1], [k+2]
 
     def piece(self, i, x):
-        return np.searchsorted(self.edges, np.asarray(x, dtype=float), side="right").astype(np.int64) - 1
+        x = np.asarray(x, dtype=float)
+        return np.searchsorted(self.edges, x, side="right").astype(np.int64) - 1
 
     def level(self, i, k):
         k = np.asarray(k)
@@ -165,11 +168,14 @@ class TerrainGround:
 
     def bounds(self, i, k):
         k = np.asarray(k)
-        return self._ends[np.clip(k + 1, 0, self._ends.size - 1)], self._ends[np.clip(k + 2, 0, self._ends.size - 1)]
+        last = self._ends.size - 1
+        return self._ends[np.clip(k + 1, 0, last)], self._ends[np.clip(k + 2, 0, last)]
 
     def touchdown(self, i, x, y, v, gamma):
-        x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, v, gamma)))
-        G = np.asarray(touchdown_ground(self.terrain, x, y, v, gamma), dtype=float).reshape(x.shape)
+        x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                               for a in (x, y, v, gamma)))
+        G = np.asarray(touchdown_ground(self.terrain, x, y, v, gamma), dtype=float)
+        G = G.reshape(x.shape)
         with np.errstate(invalid="ignore"):
             land = x + np.sin(gamma) + v * np.sqrt(2.0 * np.maximum(y - np.cos(gamma) - G, 0.0))
         return G, np.where(np.isfinite(G), land, np.nan)

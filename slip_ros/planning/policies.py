@@ -31,8 +31,8 @@ import numpy as np
 from .fixed_points import fixed_point_angles
 from .table import LookupTable
 
-__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "raibert_angle",
-           "reference_angle"]
+__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
+           "raibert_angle", "reference_angle"]
 
 #: the table policies' names
 TABLE_POLICIES = ("table", "table_thrust")
@@ -119,7 +119,8 @@ class TablePolicies:
         self.R = table.robot.R
         thr = np.asarray(table.thrusts, dtype=float)
         if not (thr.size == 2 and thr[0] < 0 < thr[1]):
-            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one positive thrust")
+            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one "
+                             "positive thrust")
         self.u_lo, self.u_hi = max(float(thr[0]), -u_max), min(float(thr[1]), u_max)
         self.v_ref = float(v_ref)
         F = table.maps["next_speed"]
@@ -183,7 +184,8 @@ class TablePolicies:
         fp = _interp(self.table.maps["thrust_next_speed"][..., 1], grids, pts)
         lm = _interp(self.l_min, grids, pts)
         t0, t1 = (float(t) for t in self.table.thrusts)
-        v1 = fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1) + fp * (u - t0) * u / ((t1 - t0) * t1)
+        v1 = (fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1)
+              + fp * (u - t0) * u / ((t1 - t0) * t1))
         gain = 0.5 * self.R * (np.maximum(0.0, 1.0 + u - lm) ** 2 - (1.0 - lm) ** 2)
         return v1, y + 0.5 * v * v + gain - 0.5 * v1 * v1
 
@@ -192,9 +194,11 @@ class TablePolicies:
         a given angle (the speed then follows): the thrust of a foot placed off the plan."""
         us = np.linspace(self.u_lo, self.u_hi, samples)
         v1, h1 = self.predict(v[:, None], y[:, None], gamma[:, None], us[None, :])
-        cost = np.where(np.isfinite(h1), (h1 - y_target[:, None]) ** 2 + 0.1 * (v1 - self.v_ref) ** 2, np.inf)
+        miss = (h1 - y_target[:, None]) ** 2 + 0.1 * (v1 - self.v_ref) ** 2
+        cost = np.where(np.isfinite(h1), miss, np.inf)
         j = np.argmin(cost, axis=1)
-        return np.where(np.isfinite(cost[np.arange(v.size), j]), us[j], self.thrust(v, y, y_target, gamma))
+        fallback = self.thrust(v, y, y_target, gamma)
+        return np.where(np.isfinite(cost[np.arange(v.size), j]), us[j], fallback)
 
     def thrust(self, v, y, y_target, gamma):
         gq = np.clip(np.where(np.isfinite(gamma), gamma, 0.0), self.an[0], self.an[-1])
@@ -213,13 +217,14 @@ class TablePolicies:
         elif name == "table_thrust":
             g, u = self.angle_thrust(vq, yq, yt)
             none = ~np.isfinite(g)
-            if none.any():               # no angle reaches the target: the speed angle, the height thrust
+            if none.any():         # no angle reaches the target: the speed angle, the height thrust
                 j = np.flatnonzero(none)
                 g[j] = self.angle(vq[j], yq[j])
                 ok = np.isfinite(g[j])
                 j = j[ok]
                 if j.size:
-                    u[j] = self.height_thrust(vq[j], yq[j], np.clip(yt[j], self.hg[0], self.hg[-1]), g[j])
+                    yc = np.clip(yt[j], self.hg[0], self.hg[-1])
+                    u[j] = self.height_thrust(vq[j], yq[j], yc, g[j])
         else:
             raise ValueError(f"table policy {name!r} is not one of {', '.join(TABLE_POLICIES)}")
         f = np.where(~inside, FAULT_OUTSIDE_TABLE, np.where(np.isfinite(g), -1, FAULT_NO_ANGLE))

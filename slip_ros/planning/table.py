@@ -88,7 +88,7 @@ class Plan:
     friction_ok: bool
     ground_ok: bool
     target_error: float       # error bound of the refinement: next speed (m/s) or toe clearance (m)
-    thrust: float = 0.0       # rest-length change at maximum compression (fraction of l0) of the stride
+    thrust: float = 0.0       # the stride's rest-length change at maximum compression (l0)
 
     @property
     def feasible(self) -> bool:
@@ -99,8 +99,8 @@ class Plan:
         "H m", the datum of the plan: above the ground of its stride)."""
         at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
         thrust = f", thrust {self.thrust:+.4f}" if self.thrust else ""
-        return (f"{self.behavior}: touchdown {math.degrees(self.angle):+.3f} deg{thrust} -> next apex "
-                f"{self.next_speed:+.4f} m/s at {at} (CoF needed {self.friction_ratio:.3f})")
+        return (f"{self.behavior}: touchdown {math.degrees(self.angle):+.3f} deg{thrust} -> next "
+                f"apex {self.next_speed:+.4f} m/s at {at} (CoF needed {self.friction_ratio:.3f})")
 
 
 def default_grid(robot: Robot) -> dict:
