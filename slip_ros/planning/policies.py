@@ -126,32 +126,36 @@ class TablePolicies:
         F = table.maps["next_speed"]
         self.l_min = table.maps["min_length"]
         self.speed_angle = _roots_nearest_vertical(F - v_ref, self.an)
-        # thrust_angle's target-height columns, computed when first needed (~40 ms each)
+        # thrust_angle, its grid cells computed when first needed (a column of them ~40 ms)
         self._thrust_angle = np.full((self.sp.size, self.hg.size, self.hg.size), np.nan)
-        self._columns = np.zeros(self.hg.size, dtype=bool)
+        self._done = np.zeros(self._thrust_angle.shape, dtype=bool)
 
     @property
     def thrust_angle(self) -> np.ndarray:
-        """thrust_angle[i, k, q] (class docstring), every column."""
-        self._ensure(np.arange(self.hg.size))
+        """thrust_angle[i, k, q] (class docstring), every cell."""
+        grid = np.indices(self._thrust_angle.shape).reshape(3, -1)
+        self._ensure(*grid)
         return self._thrust_angle
 
-    def _ensure(self, columns) -> None:
-        """Compute the target-height columns ``columns`` of thrust_angle not yet computed."""
-        table, F = self.table, self.table.maps["next_speed"]
-        t0, t1 = (float(t) for t in table.thrusts)
-        Fm, Fp = table.maps["thrust_next_speed"][..., 0], table.maps["thrust_next_speed"][..., 1]
-        E = self.hg[None, :, None] + 0.5 * self.sp[:, None, None] ** 2
+    def _ensure(self, i, k, q) -> None:
+        """Compute the cells (i, k, q) (int arrays) of thrust_angle not yet computed: each
+        cell's angle axis as the whole grid would give it."""
+        todo = ~self._done[i, k, q]
+        if not todo.any():
+            return
+        i, k, q = np.unique(np.stack((i[todo], k[todo], q[todo])), axis=1)
+        maps = self.table.maps
+        t0, t1 = (float(t) for t in self.table.thrusts)
+        F, Fm, Fp = (maps["next_speed"][i, k], maps["thrust_next_speed"][i, k, :, 0],
+                     maps["thrust_next_speed"][i, k, :, 1])
+        E = self.hg[k, None] + 0.5 * self.sp[i, None] ** 2
         v_ref = self.v_ref
-        for q in np.unique(columns):
-            if self._columns[q]:
-                continue
-            dE = self.hg[q] + 0.5 * v_ref * v_ref - E
-            u = _thrust_for(self.l_min, dE, self.R, self.u_lo, self.u_hi)
-            v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
-                  + Fp * (u - t0) * u / ((t1 - t0) * t1))
-            self._thrust_angle[:, :, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
-            self._columns[q] = True
+        dE = self.hg[q, None] + 0.5 * v_ref * v_ref - E
+        u = _thrust_for(self.l_min[i, k], dE, self.R, self.u_lo, self.u_hi)
+        v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
+              + Fp * (u - t0) * u / ((t1 - t0) * t1))
+        self._thrust_angle[i, k, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
+        self._done[i, k, q] = True
 
     def inside(self, v, y):
         return (v >= self.sp[0]) & (v <= self.sp[-1]) & (y >= self.hg[0]) & (y <= self.hg[-1])
@@ -166,8 +170,12 @@ class TablePolicies:
         instead of the planned one (the thrust is then computed at it)."""
         yt = np.clip(y_target, self.hg[0], self.hg[-1])
         if gamma is None:
-            q, _ = _corners(self.hg, yt)
-            self._ensure(np.concatenate((np.ravel(q), np.ravel(q) + 1)))
+            points = np.broadcast_arrays(v, y, yt)
+            grids = (self.sp, self.hg, self.hg)
+            lo = [np.ravel(_corners(grid, p)[0]) for grid, p in zip(grids, points)]
+            corners = list(np.ndindex(2, 2, 2))          # the cells _interp reads
+            self._ensure(*(np.concatenate([c + d[axis] for d in corners])
+                           for axis, c in enumerate(lo)))
             g = _interp(self._thrust_angle, (self.sp, self.hg, self.hg), (v, y, yt))
         else:
             g = gamma
