@@ -50,5 +50,10 @@
     blind_policy: table   # run without a known terrain: table | raibert
     raibert_gain: 10.4    # deg per m/s, for blind_policy raibert
 
-    # recorder: output "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
+    # recorder
+    output: ""            # bag directory; "" = ./slip_YYYY_MM_DD-HH_MM_SS (never overwritten)
     compression: zstd     # zstd | none
+    chunk_size: 786432    # bytes, MCAP chunk size before compression
+    timestamp: header     # log time: header | receive
+    clock: sim            # recording clock: sim (/clock) | wall
+    discovery_period: 0.5 # s (wall), graph polling for topics not yet subscribed

@@ -2,10 +2,15 @@
 
     ros2 launch slip_ros slip.launch.py [params_file:=FILE] [record:=false] [output:=BAG]
         [real_time_factor:=R] [speed:=V] [height:=H] [state_rate:=HZ] [max_strides:=N]
-        [behavior:=B] [target_speed:=V] [namespace:=/robot1]
+        [behavior:=B] [target_speed:=V] [target_height:=H] [max_thrust:=U] [on_fault:=F]
+        [terrain:=T] [apex_noise_speed:=S] [apex_noise_height:=S] [angle_noise:=S]
+        [noise_seed:=N] [use_terrain:=B] [blind_policy:=P] [namespace:=/robot1]
 
 The parameters given as launch arguments are set on top of the parameter file; those
-left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, ...).
+left out keep the file's values (config/slip.yaml: real time, 1.0 m/s, 0.35 m, flat
+ground, no noise, ...).  A params_file that does not exist or is not YAML, and an
+argument of the wrong type, end the launch with one line before any node starts; a value
+a node refuses (e.g. a terrain beyond its bounds) ends that node, with one line.
 `ros2 launch slip_ros slip.launch.py --show-args` lists the arguments.
 
 The sim holds its first /clock and apex back until the planner and, with record:=true,
@@ -46,10 +51,28 @@ PARAMETER_ARGUMENTS = {
     "target_speed": (float, ("planner",), "next apex speed for target and speed, m/s (signed)"),
     "target_height": (float, ("planner",), "apex height for height, m"),
     "max_thrust": (float, ("sim", "planner"), "|thrust| limit, fraction of the leg length"),
+    "on_fault": (str, ("sim",), "after a failed stride: stop (halt until /sim/reset) | reset "
+                                "(restart from the start apex)"),
+    "terrain": (str, ("sim",), "the ground: a YAML file steps: [[x, height], ...] (m) or "
+                               "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
+                               "integer, m, m); the file's '' = flat"),
+    "apex_noise_speed": (float, ("sim",), "std of the noise on the speed of /slip/apex, m/s"),
+    "apex_noise_height": (float, ("sim",), "std of the noise on the height of /slip/apex, m"),
+    "angle_noise": (float, ("sim",), "std of the noise on the touchdown angle the sim applies, "
+                                     "rad"),
+    "noise_seed": (int, ("sim",), "seed of the noise (numpy default_rng), restarted at each reset"),
+    "use_terrain": (bool, ("planner",), "plan above the ground from /slip/terrain: true | false "
+                                        "(blind)"),
+    "blind_policy": (str, ("planner",), "without a known terrain: table | raibert"),
 }
+_BOOLEANS = {"true": True, "false": False}
 
 
 def _typed(name, kind, text):
+    if kind is bool:
+        if text.strip().lower() not in _BOOLEANS:
+            raise ValueError(f"launch argument {name}:={text!r} is not true or false")
+        return _BOOLEANS[text.strip().lower()]
     if kind in (float, int):
         try:
             return kind(text)
@@ -72,8 +95,25 @@ def _namespace(text):
     return namespace
 
 
+def _params_file(path):
+    """The launch argument params_file: a readable YAML file (else ValueError, one line)."""
+    import yaml
+    try:
+        with open(path) as f:
+            doc = yaml.safe_load(f)
+    except OSError as exc:
+        raise ValueError(f"launch argument params_file:={path!r}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"launch argument params_file:={path!r} is not YAML "
+                         f"({' '.join(str(exc).split())})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"launch argument params_file:={path!r} is not a ROS 2 parameter file "
+                         "(a mapping of node names to ros__parameters)")
+    return path
+
+
 def _nodes(context):
-    params = LaunchConfiguration("params_file").perform(context)
+    params = _params_file(LaunchConfiguration("params_file").perform(context))
     namespace = _namespace(LaunchConfiguration("namespace").perform(context))
     # the whole robot in the namespace, its sim time too (the sim publishes it there)
     where = {} if namespace == "/" else {"namespace": namespace,

@@ -280,3 +280,80 @@ def test_integer_literals_for_double_parameters(bag):
     assert proc.returncode == 0, proc.stderr
     assert "at rate 4.0" in proc.stderr + proc.stdout
     assert time.monotonic() - t0 < 20
+
+
+@pytest.mark.parametrize("seen_at, matched_at", [(0.15, 0.5), (2.5, 2.6), (None, None)])
+def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag, seen_at, matched_at):
+    """The first message waits for the graph (scripted here): a subscription seen late in
+    the delay and matched later still holds it back until everything has been matched and
+    quiet for the delay; one seen only after seconds of an empty graph (a participant that
+    was up before, discovered at its next announcement) is waited for too; with nobody at
+    all, the wait ends DISCOVERY_ANNOUNCEMENT s after the node started.  (A fixed delay
+    opened at 0.2 s in every case.)"""
+    from slip_ros.nodes.replay import DISCOVERY_ANNOUNCEMENT, Replay
+    node = Replay(context=ros.context, parameter_overrides=[
+        Parameter("bag", value=str(bag)), Parameter("delay", value=0.2)])
+    try:
+        t0 = time.monotonic()
+        nodes, topics = node._discovered()
+        assert all(can == 0 for _, can, _ in topics), topics
+
+        def scripted():
+            """/slip/state: a subscription from seen_at on, matched from matched_at on."""
+            t = time.monotonic() - t0
+            seen = seen_at is not None and t >= seen_at
+            matched = matched_at is not None and t >= matched_at
+            return (nodes + ((("late", "/"),) if seen else ()),
+                    tuple((name, can + (seen and name == "/slip/state"), n + (matched and name == "/slip/state"))
+                          for name, can, n in topics))
+        node._discovered = scripted
+        node._wait_for_discovery()
+        waited = time.monotonic() - t0
+        if matched_at is None:
+            assert DISCOVERY_ANNOUNCEMENT - (t0 - node._created) - 0.05 <= waited < DISCOVERY_ANNOUNCEMENT + 1.0
+        else:
+            assert matched_at + 0.2 <= waited < matched_at + 1.5, waited
+    finally:
+        node.destroy_node()
+
+
+def test_a_subscriber_up_before_the_replay_gets_every_apex_of_a_full_bag(ros, tmp_path):
+    """A bag of a whole run (sim, planner, recorder: every topic) replayed, all topics:
+    a subscriber that was up before the replay gets every apex, the first too."""
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import ReliabilityPolicy
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "slip_ros.nodes.bringup", "--ros-args",
+                           "-p", "max_strides:=40", "-p", f"output:={out}"],
+                          capture_output=True, text=True, timeout=180, env=dict(os.environ))
+    assert done.returncode == 0, done.stdout + done.stderr
+    reader = BagReader(out)
+    assert len(reader.topics) >= 10, sorted(reader.topics)
+    apexes = [m.data for m in reader.messages(["/slip/apex"])]
+    assert len(apexes) == 41
+    got = []
+    sub = ros.create_subscription(Odometry, "/slip/apex", lambda m: got.append(m),
+                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        proc = replay(out, "--rate", "5", wait=False)
+        executor = SingleThreadedExecutor(context=ros.context)
+        executor.add_node(ros)
+        end = time.monotonic() + 90
+        while proc.poll() is None and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        stop = time.monotonic() + 1.0
+        while time.monotonic() < stop:
+            executor.spin_once(timeout_sec=0.05)
+        executor.remove_node(ros)
+        executor.shutdown()
+        log = proc.communicate(timeout=30)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        ros.destroy_subscription(sub)
+    assert proc.returncode == 0, log
+    assert "discovery: " in log, log
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in got]
+    first = deserialize_message(apexes[0], Odometry).header.stamp
+    assert len(got) == len(apexes), (len(got), len(apexes), stamps[:3], log[-2000:])
+    assert stamps[0] == first.sec + 1e-9 * first.nanosec

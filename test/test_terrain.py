@@ -77,8 +77,10 @@ def test_bad_terrain_is_refused_with_the_value():
         Terrain.steps([[1.0, 0.1, 3.0]])
     with pytest.raises(ValueError, match="block_length"):
         Terrain.random_blocks(0.1, 0.0, 10.0, seed=1)
-    with pytest.raises(ValueError, match="at most"):
+    with pytest.raises(ValueError, match="at least"):
         Terrain.random_blocks(0.1, 1e-9, 10.0, seed=1)
+    with pytest.raises(ValueError, match="at most"):
+        Terrain.random_blocks(0.1, 0.01, 1000.0, seed=1)
 
 
 def test_yaml_file(tmp_path):

@@ -10,7 +10,9 @@ the three nodes gave 4-7 strides/s with events only, against 67 here.
 Parameters come from the shipped config/slip.yaml (sections sim, planner, recorder and
 ``/**`` for the robot, shared by sim and planner), then from any --ros-args the user
 gives (``-p name:=value`` applies to every node that has the parameter; ``-p
-sim:name:=value`` is not ROS syntax -- use --params-file for per-node values).
+sim:name:=value`` is not ROS syntax -- use --params-file for per-node values).  A value
+of another type than the shipped file's (``-p speed:=abc``, ``-p max_strides:=1.5``) is
+refused in one line, exit 2: rcl would otherwise keep the file's value without a word.
 
 The run ends when the sim reaches max_strides, on Ctrl-C / SIGTERM, or when the
 recorder's /recorder/stop service is called; the bag is then closed with its summary
@@ -23,15 +25,20 @@ import threading
 import time
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from ..resources import DEFAULT_PARAMS, config_file
-from .common import SpinThread, stop_on_signals
+from .common import SpinThread, parameter_error_text, split_ros_args, stop_on_signals
 from .sim_pacing import use_sim_profile
 
-__all__ = ["Bringup", "ros_argv", "main"]
+__all__ = ["Bringup", "ros_argv", "override_type_error", "main"]
+
+#: the node names bringup runs, as a parameter file names them
+_NODE_KEYS = ("/**", "**", "sim", "/sim", "planner", "/planner", "recorder", "/recorder")
+_TRUE_FALSE = {"true", "false", "yes", "no", "on", "off", "y", "n"}
+_KINDS = {bool: "a boolean (true or false)", int: "an integer", float: "a number", str: "a string"}
 
 
 def ros_argv(prog: str, user_args: list[str]) -> list[str]:
@@ -39,6 +46,80 @@ def ros_argv(prog: str, user_args: list[str]) -> list[str]:
     (real_time_factor 0, unlike the sim node's real-time default), then the user's --ros-args."""
     return [prog, "--ros-args", "--params-file", str(config_file(DEFAULT_PARAMS)),
             "-p", "real_time_factor:=0.0"] + list(user_args)
+
+
+def _rule_value(text: str):
+    """The value of a ``-p name:=VALUE`` rule typed as rcl types it (a YAML scalar):
+    bool, int, float or str; None for a list (not checked here)."""
+    text = text.strip()
+    if text.startswith("["):
+        return None
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
+        return text[1:-1]
+    if text.lower() in _TRUE_FALSE:
+        return text.lower() in ("true", "yes", "on", "y")
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _user_values(user_args: list[str]) -> list[tuple[str, object, str]]:
+    """(name, value, what it is) of the user's ``-p`` rules and ``--params-file`` entries
+    for the nodes bringup runs (ValueError: a file that cannot be read)."""
+    import yaml
+    out, ros = [], False
+    args = iter(user_args)
+    for arg in args:
+        if arg == "--ros-args":
+            ros = True
+        elif arg == "--":
+            ros = False
+        elif ros and arg in ("-p", "--param"):
+            rule = next(args, "")
+            if ":=" in rule:
+                key, text = rule.split(":=", 1)
+                name, value = key.split(":")[-1], _rule_value(text)
+                if value is not None:
+                    out.append((name, value, f"parameter {name}:={text}"))
+        elif ros and arg == "--params-file":
+            path = next(args, "")
+            try:
+                with open(path) as f:
+                    doc = yaml.safe_load(f) or {}
+            except (OSError, yaml.YAMLError) as exc:
+                raise ValueError(f"--params-file {path}: {' '.join(str(exc).split())}") from None
+            for key, section in (doc.items() if isinstance(doc, dict) else ()):
+                params = section.get("ros__parameters") if isinstance(section, dict) else None
+                if key in _NODE_KEYS and isinstance(params, dict):
+                    out += [(name, value, f"parameter {name}: {value!r} of --params-file {path}")
+                            for name, value in params.items()]
+    return out
+
+
+def override_type_error(user_args: list[str], shipped: dict) -> str | None:
+    """Why one of the user's values does not have the type of the shipped file's value of
+    that parameter (an integer for a number is fine: the nodes take it as that number),
+    or None.  rcl merges a -p rule or a parameter file into the shipped file's values and,
+    where the types differ, keeps the file's value without a word."""
+    for name, value, where in _user_values(user_args):
+        if name not in shipped or value is None or isinstance(value, (list, dict)):
+            continue
+        want, got = type(shipped[name]), type(value)
+        if got is want or (want is float and got is int):
+            continue
+        return (f"{where} is {_KINDS.get(got, got.__name__)}; "
+                f"{name} takes {_KINDS.get(want, want.__name__)}")
+    return None
+
+
+def shipped_parameters() -> dict:
+    """The ``/**`` parameters of the shipped config/slip.yaml: name -> value."""
+    import yaml
+    doc = yaml.safe_load(config_file(DEFAULT_PARAMS).read_text())
+    return dict(doc["/**"]["ros__parameters"])
 
 
 class Bringup:
@@ -115,12 +196,22 @@ class Bringup:
 def main(args=None, prog=None) -> int:
     prog = prog or "bringup"
     user = list(sys.argv[1:] if args is None else args)
-    plain = remove_ros_args([prog] + user)[1:]
+    plain, error = split_ros_args([prog] + user, prog)
+    if error:
+        print(error, file=sys.stderr)
+        return 2
     if any(a in ("-h", "--help") for a in plain):
         print(f"usage: {prog} [--ros-args -p max_strides:=200 -p output:=BAG ...]\n\n{__doc__}")
         return 0
     if plain:
         print(f"{prog}: unexpected arguments {plain}", file=sys.stderr)
+        return 2
+    try:
+        error = override_type_error(user, shipped_parameters())
+    except ValueError as exc:
+        error = str(exc)
+    if error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
         return 2
     use_sim_profile()              # fast lock-step with subscribers in other processes too
     rclpy.init(args=ros_argv(prog, user), signal_handler_options=SignalHandlerOptions.NO)
@@ -128,8 +219,8 @@ def main(args=None, prog=None) -> int:
     try:
         try:
             bringup = Bringup()
-        except (ValueError, FileNotFoundError, RuntimeError) as exc:
-            print(f"{prog}: error: {exc}", file=sys.stderr)
+        except (ValueError, FileNotFoundError, RuntimeError, ParameterException) as exc:
+            print(f"{prog}: error: {parameter_error_text(exc)}", file=sys.stderr)
             return 2
         stop_on_signals(bringup.stop)
         bringup.start()

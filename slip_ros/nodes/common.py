@@ -1,9 +1,12 @@
 """What the nodes share: robot parameters, QoS, the leg-angle quaternion convention, the
-start gate (hold a node's start until its subscribers matched) and the stop-on-signal
-main loop of the nodes that close their work before rclpy shuts down."""
+start gate (hold a node's start until its subscribers matched), the one-line errors of
+a bad parameter at start, and the stop-on-signal main loop of the nodes that close their
+work before rclpy shuts down."""
 from __future__ import annotations
 
+import contextlib
 import math
+import re
 import signal
 import threading
 import time
@@ -20,7 +23,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 __all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
            "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
            "spin_until", "ignore_interrupts", "accept_integer_literals", "split_ros_args",
-           "StartGate", "START_TIMEOUT", "START_SETTLE"]
+           "StartGate", "START_TIMEOUT", "START_SETTLE", "parameter_error_text",
+           "declaration_errors"]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
@@ -61,7 +65,8 @@ def accept_integer_literals(node, names) -> None:
 
 def split_ros_args(argv: list[str], prog: str) -> tuple[list[str] | None, str | None]:
     """(the node's own arguments after argv[0], None), or (None, a one-line error) for
-    ROS arguments rcl does not know (``--ros-args --bogus``)."""
+    ROS arguments rcl does not know (``--ros-args --bogus``) or cannot parse (a
+    ``--params-file`` that does not exist or is not YAML)."""
     import rclpy.utilities
     from rclpy.impl.implementation_singleton import rclpy_implementation
     try:
@@ -69,6 +74,60 @@ def split_ros_args(argv: list[str], prog: str) -> tuple[list[str] | None, str | 
     except rclpy_implementation.UnknownROSArgsError as exc:
         return None, (f"{prog}: error: unknown ROS arguments {exc} (see `ros2 run --help` and "
                       f"'--ros-args --help'; node parameters are given as -p NAME:=VALUE)")
+    except rclpy_implementation.RCLInvalidROSArgsError as exc:
+        # e.g. a --params-file that does not exist or is not YAML; rcl's source locations dropped
+        text = re.sub(r",? at /\S+:\d+", "", _one_line(exc))
+        text = text.removeprefix("Failed to parse ROS arguments: ")
+        return None, f"{prog}: error: bad ROS arguments: {text}"
+
+
+#: rclpy's parameter types in words
+_TYPE_WORDS = {"BOOL": "a boolean (true or false)", "INTEGER": "an integer", "DOUBLE": "a number",
+               "STRING": "a string", "BYTE_ARRAY": "a list of bytes",
+               "BOOL_ARRAY": "a list of booleans", "INTEGER_ARRAY": "a list of integers",
+               "DOUBLE_ARRAY": "a list of numbers", "STRING_ARRAY": "a list of strings",
+               "NOT_SET": "no value"}
+# the texts of rclpy's InvalidParameterTypeException and InvalidParameterValueException
+_WRONG_TYPE = re.compile(r"Trying to set parameter '(?P<name>[^']*)' to '(?P<value>.*)' of type "
+                         r"'(?:Type\.)?(?P<given>\w+)', "
+                         r"expecting type '(?:Type\.)?(?P<expected>\w+)'", re.S)
+_BAD_VALUE = re.compile(r"Invalid parameter value \((?P<value>.*)\) for parameter\. "
+                        r"Reason: (?P<reason>.*): (?P<name>[^:]*)$", re.S)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def parameter_error_text(exc: BaseException) -> str:
+    """One line for a parameter refused at start (rclpy's ParameterException): its name,
+    the value given and the type it takes (``-p speed:=abc``), or the value and why it was
+    refused; other exceptions as their text on one line."""
+    text = str(exc)
+    match = _WRONG_TYPE.search(text)
+    if match:
+        name, value = match["name"], _one_line(match["value"])
+        given = _TYPE_WORDS.get(match["given"], match["given"].lower())
+        expected = _TYPE_WORDS.get(match["expected"], match["expected"].lower())
+        return f"parameter {name}:={value} is {given}; {name} takes {expected}"
+    match = _BAD_VALUE.search(text)
+    if match:
+        name, value, reason = match["name"], match["value"], _one_line(match["reason"])
+        reason = reason.removeprefix(f"{name} {value!r}: ")      # said already
+        return f"parameter {name}:={_one_line(value)} refused: {reason}"
+    return _one_line(text)
+
+
+@contextlib.contextmanager
+def declaration_errors():
+    """Around a node's parameter declarations: rclpy's ParameterException (a wrong type
+    or a refused value from the command line or a parameter file) becomes a ValueError
+    with :func:`parameter_error_text`, which every node's main prints as one line, exit 2."""
+    from rclpy.exceptions import ParameterException
+    try:
+        yield
+    except ParameterException as exc:
+        raise ValueError(parameter_error_text(exc)) from None
 
 
 def declare_robot_parameters(node, note: str = "") -> None:

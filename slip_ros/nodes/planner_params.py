@@ -14,7 +14,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
 from ..resources import DEFAULT_TABLE
 from ..topics import BEHAVIORS
-from .common import ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters
+from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declaration_errors,
+                     declare_robot_parameters)
 
 __all__ = ["BEHAVIOR_PARAMS", "MAX_TRANSITION_STRIDES", "declare_planner_parameters", "parameter_error",
            "sim_robot", "robot_problem"]
@@ -56,7 +57,13 @@ BEHAVIOR_PARAMS = {
 
 
 def declare_planner_parameters(node) -> None:
-    """Declare the robot, the table, the behaviour and its parameters, and the start gate."""
+    """Declare the robot, the table, the behaviour and its parameters, and the start gate;
+    ValueError (one line: common.parameter_error_text) for a value or type refused."""
+    with declaration_errors():
+        _declare(node)
+
+
+def _declare(node) -> None:
     declare_robot_parameters(node)
     accept_integer_literals(node, tuple(BEHAVIOR_PARAMS) + ("raibert_gain",))
     node.declare_parameter("table", "", ParameterDescriptor(

@@ -62,8 +62,8 @@ from std_srvs.srv import Trigger
 from slip_ros.bag import BagWriter
 from slip_ros.bag.definitions import DefinitionError, first_field_type
 from slip_ros.bag.writer import DEFAULT_CHUNK_SIZE
-from slip_ros.nodes.common import (accept_integer_literals, event_qos, spin_until,
-                                   split_ros_args, stop_on_signals)
+from slip_ros.nodes.common import (accept_integer_literals, event_qos, parameter_error_text,
+                                   spin_until, split_ros_args, stop_on_signals)
 from slip_ros.nodes.recorder_clock import LogClock
 from slip_ros.nodes.recorder_intake import (Intake, IntakeGroup, RecordedTopic, bag_qos,
                                             not_spun)
@@ -543,7 +543,7 @@ def main(args=None, prog=None) -> int:
         try:
             node = Recorder(parameter_overrides=overrides)
         except Exception as exc:  # invalid parameter, existing output, ...
-            print(f"{name}: error: {exc}", file=sys.stderr)
+            print(f"{name}: error: {parameter_error_text(exc)}", file=sys.stderr)
             return 2
         spin_until(node, lambda: stop.is_set() or node.stop_requested.is_set())
         node.close()

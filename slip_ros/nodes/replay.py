@@ -15,6 +15,16 @@ before every message with a newer log time, and ticks at ``clock_frequency`` Hz
 names: a bag of a robot in namespace /robot1 is replayed on /robot1/slip/..., its clock
 is /robot1/clock (generated there when not replayed).
 
+Discovery: the first message waits until the graph has been quiet for ``delay`` s
+(default 0.5): nothing newly discovered, and every subscription on a replayed topic (of
+its type, with a compatible QoS) matched by the topic's publisher; while it shows no
+subscriber of any replayed topic, until DISCOVERY_ANNOUNCEMENT (3.5) s after the node
+started, by when a participant that was up before has announced itself (Fast DDS's
+announcement period is 3 s).  What a publisher sends before it matched a subscriber
+never reaches it, reliable or not, and a fixed delay was too short on a loaded machine:
+a subscriber up before the replay missed its first apexes.  ``delay`` 0 starts at
+once; ``wait_for_subscribers`` waits for a subscriber on every topic.
+
 QoS: each topic is offered as its publishers offered it when it was recorded
 (``offered_qos_profiles``): reliability, durability (transient-local where it
 was), deadline, lifespan, liveliness.  History is KEEP_LAST with the recorded depth
@@ -44,9 +54,10 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from slip_ros.bag import BagError, BagReader, QosProfile
+from slip_ros.bag import BagReader, QosProfile
 from slip_ros.bag.qos import INFINITE, UNSPECIFIED
-from slip_ros.nodes.common import accept_integer_literals, spin_until, split_ros_args, stop_on_signals
+from slip_ros.nodes.common import (accept_integer_literals, parameter_error_text, spin_until,
+                                   split_ros_args, stop_on_signals)
 from slip_ros.nodes.recorder import message_class
 from slip_ros.topics import LATCHED_TOPICS, base_name, in_namespace, robot_namespaces
 
@@ -56,6 +67,12 @@ CLOCK_TOPIC = "/clock"
 _MIN_VOLATILE_DEPTH = 1000
 _ACK_TIMEOUT_S = 5.0
 _DOUBLE_PARAMETERS = ("rate", "start_offset", "delay", "clock_frequency")
+#: s of wall time the discovery wait goes on at most after ``delay`` (then a warning)
+DISCOVERY_TIMEOUT = 10.0
+#: s of wall time from the node's start within which a participant that was up before it
+#: has announced itself (Fast DDS's default announcement period, 3 s, and a margin): while
+#: the graph shows no subscriber of any replayed topic, the first message waits that long
+DISCOVERY_ANNOUNCEMENT = 3.5
 
 
 def _rclpy_duration(d: tuple[int, int]) -> Duration | None:
@@ -107,12 +124,24 @@ def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfil
                       else DurabilityPolicy.VOLATILE, **kwargs), warning
 
 
+def _can_match(offered: QoSProfile, requested: QoSProfile) -> bool:
+    """Whether a subscription requesting ``requested`` can match a publisher offering
+    ``offered``, by reliability and durability (a subscription that cannot match on its
+    deadline or liveliness is waited for until the discovery timeout)."""
+    if (requested.reliability == ReliabilityPolicy.RELIABLE
+            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+        return False
+    return not (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                and offered.durability == DurabilityPolicy.VOLATILE)
+
+
 class Replay(Node):
     """Republish a bag; parameters: bag, rate, start_offset, loop, topics, delay,
     wait_for_subscribers, clock, clock_frequency (see the module docstring)."""
 
     def __init__(self, **kwargs):
         super().__init__("replay", **kwargs)
+        self._created = time.monotonic()       # the discovery of the others starts here
         self.add_on_set_parameters_callback(self._on_set_parameters)
         accept_integer_literals(self, _DOUBLE_PARAMETERS)
         ro = {"read_only": True}
@@ -130,7 +159,8 @@ class Replay(Node):
             type=ParameterType.PARAMETER_STRING_ARRAY,
             description="topics to replay; empty: all", **ro))
         self.declare_parameter("delay", 0.5, ParameterDescriptor(
-            description="wait before the first message (discovery), s",
+            description="discovery: the first message waits until the graph has been quiet "
+                        "(nothing new, every subscriber matched) this long, s",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)], **ro))
         self.declare_parameter("wait_for_subscribers", False, ParameterDescriptor(
             description="before starting, wait (up to 30 s) until every topic has a subscriber",
@@ -159,6 +189,7 @@ class Replay(Node):
         self.clock_period_ns = int(1e9 / self.get_parameter("clock_frequency").value)
         names = wanted or sorted(self.reader.topics)
         self.publishers_by_topic = {}
+        self._offers = {}              # topic -> (publisher, type, QoS): the discovery wait
         for name in names:
             info = self.reader.topics[name]
             try:
@@ -172,6 +203,7 @@ class Replay(Node):
             if warning:
                 self.get_logger().warning(warning)
             self.publishers_by_topic[name] = self.create_publisher(cls, name, qos)
+            self._offers[name] = (self.publishers_by_topic[name], info.type, qos)
         # a bag of one namespaced robot (/robot1/slip/...): its clock is /robot1/clock
         robots = robot_namespaces(self.reader.topics)
         self.clock_topic = in_namespace(CLOCK_TOPIC, robots[0]) if len(robots) == 1 else CLOCK_TOPIC
@@ -179,9 +211,10 @@ class Replay(Node):
                                and self.clock_topic not in self.publishers_by_topic)
         self._clock_pub = None
         if self.generate_clock:
-            self._clock_pub = self.create_publisher(
-                Clock, self.clock_topic, QoSProfile(depth=100,
-                                                    reliability=ReliabilityPolicy.RELIABLE))
+            clock_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+            self._clock_pub = self.create_publisher(Clock, self.clock_topic, clock_qos)
+            self._offers[self.clock_topic] = (self._clock_pub, "rosgraph_msgs/msg/Clock",
+                                              clock_qos)
         start = self.reader.start_ns + int(round(self.get_parameter("start_offset").value * 1e9))
         self.start_ns = start
         self.published = {name: 0 for name in self.publishers_by_topic}
@@ -242,7 +275,26 @@ class Replay(Node):
             time.sleep(max(0.0, min((wake - now_bag) / (self.rate * 1e9), 0.1)))
         return last_clock_ns
 
+    def _discovered(self) -> tuple:
+        """What the graph shows now: the node names, and per replayed topic (and the
+        generated clock) the subscriptions that can match its publisher (same type,
+        compatible QoS) and how many of them it has matched."""
+        seen = []
+        for name, (pub, kind, qos) in self._offers.items():
+            can = sum(1 for info in self.get_subscriptions_info_by_topic(name)
+                      if info.topic_type == kind and _can_match(qos, info.qos_profile))
+            seen.append((name, can, pub.get_subscription_count()))
+        nodes = tuple(sorted(self.get_node_names_and_namespaces()))
+        return nodes, tuple(seen)
+
     def _wait_for_discovery(self) -> None:
+        """Hold the first message back until the graph has been quiet for ``delay`` s:
+        nothing new discovered and every subscription it shows on a replayed topic matched
+        by its publisher (what is published before a publisher matched a subscriber never
+        reaches it, reliable or not); while it shows no subscriber at all, until
+        DISCOVERY_ANNOUNCEMENT s after the node started.  At most DISCOVERY_TIMEOUT s after
+        the delay, then a warning.  With ``wait_for_subscribers``, first every topic needs
+        a subscriber.  ``delay`` 0: no wait but for the subscriptions already seen."""
         if self._wait_for_subscribers:
             deadline = time.monotonic() + 30.0
             while not self._stop.is_set() and time.monotonic() < deadline:
@@ -254,9 +306,32 @@ class Replay(Node):
                     missing = [n for n, p in self.publishers_by_topic.items()
                                if p.get_subscription_count() == 0]
                     self.get_logger().warning(f"no subscriber after 30 s on {', '.join(missing)}")
-        end = time.monotonic() + self.delay
-        while not self._stop.is_set() and time.monotonic() < end:
-            time.sleep(min(0.05, end - time.monotonic()))
+        start = time.monotonic()
+        deadline = start + self.delay + DISCOVERY_TIMEOUT
+        last, quiet_since = None, start
+        while not self._stop.is_set():
+            now = time.monotonic()
+            state = self._discovered()
+            if state != last:
+                last, quiet_since = state, now
+            matched = all(n >= can for _, can, n in state[1])
+            # no subscriber seen yet: one that was up before may still announce itself
+            alone = self.delay > 0 and not any(can for _, can, _ in state[1])
+            announced = not alone or now - self._created >= DISCOVERY_ANNOUNCEMENT
+            if (matched and announced and now - quiet_since >= self.delay
+                    and now - start >= self.delay):
+                break
+            if now >= deadline:
+                late = [f"{name} ({n} of {can})" for name, can, n in state[1] if n < can]
+                self.get_logger().warning(
+                    f"discovery still going on after {now - start:.1f} s"
+                    + (f", subscribers not matched yet: {', '.join(late)}" if late else "")
+                    + "; replaying anyway (a subscriber matched late misses what came before)")
+                break
+            time.sleep(0.02)
+        subscribers = sum(n for _, _, n in (last or ((), ()))[1])
+        self.get_logger().info(f"discovery: {subscribers} matched subscription(s) after "
+                               f"{time.monotonic() - start:.2f} s; replaying")
 
     def _run(self) -> None:
         try:
@@ -301,7 +376,8 @@ def _parse(argv: list[str], prog: str | None) -> list[Parameter]:
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--delay", type=float, default=None, metavar="S",
-                        help="wait before the first message (default 0.5 s)")
+                        help="discovery: the graph quiet this long before the first message "
+                             "(default 0.5 s; 0: at once)")
     parser.add_argument("--wait-for-subscribers", action="store_true",
                         help="wait until every topic has a subscriber before starting")
     parser.add_argument("--no-clock", action="store_true",
@@ -338,11 +414,8 @@ def main(args=None, prog=None) -> int:
     try:
         try:
             node = Replay(parameter_overrides=overrides)
-        except (BagError, ValueError, ImportError) as exc:
-            print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
-            return 2
-        except Exception as exc:  # rclpy parameter exceptions (out of range, wrong type)
-            print(f"{prog or 'replay'}: error: {exc}", file=sys.stderr)
+        except Exception as exc:  # a bad bag, rclpy's parameter exceptions (range, type)
+            print(f"{prog or 'replay'}: error: {parameter_error_text(exc)}", file=sys.stderr)
             return 2
         node.start()
         spin_until(node, lambda: stop.is_set() or node.done.is_set())

@@ -12,7 +12,7 @@ import rclpy.exceptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from .common import ignore_interrupts, split_ros_args, stop_on_signals
+from .common import ignore_interrupts, parameter_error_text, split_ros_args, stop_on_signals
 from .sim import SlipSim
 from .sim_pacing import use_sim_profile
 from .sim_params import usage
@@ -53,8 +53,8 @@ def main(args=None, prog=None) -> int:
         code = 1 if node.error is not None else 0
     except ExternalShutdownException:
         pass
-    except (ValueError, rclpy.exceptions.InvalidParameterValueException) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
+        print(f"{prog}: error: {parameter_error_text(exc)}", file=sys.stderr)
         code = 2
     finally:
         ignore_interrupts()

@@ -18,10 +18,11 @@ from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
 from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
 from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
                      robot_parameter_error)
-from .sim_world import TERRAIN_SYNTAX, parse_terrain
+from .sim_world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
 
 __all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "LEG_JOINTS",
-           "check_command", "check_leg_command", "validate_parameter", "usage", "SimParameters"]
+           "check_command", "check_leg_command", "validate_parameter", "world_error",
+           "WORLD_PARAMS", "usage", "SimParameters"]
 
 ON_FAULT = ("stop", "reset")
 HALF_PI = 0.5 * math.pi
@@ -177,12 +178,23 @@ def validate_parameter(name: str, value) -> str | None:
         bound, unit = NOISE_PARAMS[name]
         if not (math.isfinite(value) and 0 <= value <= bound):
             return f"{name} must lie in [0, {bound:g}] {unit} (a standard deviation), got {value!r}"
-    elif name == "terrain":
-        try:
-            parse_terrain(value)
-        except ValueError as exc:
-            return str(exc)
     return None
+
+
+#: the parameters :func:`world_error` reads together (a set of any of them checks them all)
+WORLD_PARAMS = ("terrain", "leg_length", "height")
+
+
+def world_error(terrain: str, leg_length: float, height: float) -> str | None:
+    """Why the terrain parameter cannot be the ground of a robot of ``leg_length`` (m)
+    starting at an apex ``height`` (m) above the datum, or None: the terrain's syntax and
+    bounds (nodes.sim_world.parse_terrain), and the start apex above the ground under it."""
+    try:
+        ground = parse_terrain(terrain, leg_length)
+    except ValueError as exc:
+        return str(exc)
+    reason = check_start_apex(ground, height)
+    return None if reason is None else f"terrain {terrain!r}: {reason}"
 
 
 def usage(prog: str) -> str:
@@ -202,6 +214,8 @@ class SimParameters:
     checking and reading them, and the hopper they describe."""
 
     def _declare_parameters(self) -> None:
+        """Declare every parameter; rclpy's ParameterException for a value or type refused
+        (the mains print common.parameter_error_text)."""
         self._fp_cache: dict = {}
         self._internal_set = False
         self._angle_auto = False
@@ -224,15 +238,37 @@ class SimParameters:
         return self.get_parameter(name).value
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            return self._check_parameters(params)
+        except Exception as exc:  # noqa: BLE001 - a check that fails refuses, the sim runs on
+            names = ", ".join(f"{p.name}={p.value!r}"[:200] for p in params)
+            why = f"{names}: the check failed ({type(exc).__name__}: {exc})"
+            return SetParametersResult(successful=False, reason=why)
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
             if p.name not in DESCRIPTORS and p.name not in ROBOT_PARAMS:
                 continue
             reason = validate_parameter(p.name, p.value)
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
+        reason = self._world_error(params)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
         if any(p.name == "touchdown_angle" for p in params) and not self._internal_set:
             self._angle_auto = False
         return SetParametersResult(successful=True)
+
+    def _world_error(self, params: list[Parameter]) -> str | None:
+        """world_error of the values ``params`` would give (checked once all of
+        WORLD_PARAMS are declared, i.e. from the declaration of terrain on)."""
+        if not any(p.name in WORLD_PARAMS for p in params):
+            return None
+        values = {name: self._p(name) for name in WORLD_PARAMS if self.has_parameter(name)}
+        values.update({p.name: p.value for p in params if p.name in WORLD_PARAMS})
+        if len(values) < len(WORLD_PARAMS):
+            return None
+        return world_error(values["terrain"], float(values["leg_length"]), float(values["height"]))
 
     def _robot_from_params(self) -> Robot:
         return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS},
@@ -261,4 +297,8 @@ class SimParameters:
                     self._internal_set = False
         else:
             angle = float(self._p("touchdown_angle"))
-        return Hopper(robot, speed, height, angle, time=t, terrain=parse_terrain(self._p("terrain")))
+        terrain = parse_terrain(self._p("terrain"), robot.leg_length)
+        reason = check_start_apex(terrain, height)
+        if reason:
+            raise ValueError(reason)
+        return Hopper(robot, speed, height, angle, time=t, terrain=terrain)

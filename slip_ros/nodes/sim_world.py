@@ -68,10 +68,11 @@ from nav_msgs.msg import Path
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.hopper import Event, StrideTimeline
-from ..model.terrain import Terrain
+from ..model.terrain import BOUNDS, MAX_SEED, Terrain
 from .sim_stream import set_stamp, terrain_profile
 
-__all__ = ["parse_terrain", "terrain_message", "terrain_from_message", "ApexNoise", "check_push",
+__all__ = ["parse_terrain", "check_start_apex", "terrain_message", "terrain_from_message",
+           "ApexNoise", "check_push",
            "World", "MAX_PUSH", "RANDOM_LENGTH", "PROFILE_MARGIN", "TERRAIN_SYNTAX"]
 
 #: the largest |dvx|, |dvz| (m/s) a /sim/push may give
@@ -81,19 +82,26 @@ RANDOM_LENGTH = 200.0
 #: leg lengths of ground /slip/terrain shows beyond the first and last step
 PROFILE_MARGIN = 20.0
 TERRAIN_SYNTAX = ("'' (flat), a YAML file path (steps: [[x, height], ...], m), or "
-                  "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m, m)")
+                  "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m, m); "
+                  f"bounds in leg lengths l0: {BOUNDS}")
 
 
-def parse_terrain(spec: str) -> Terrain | None:
-    """The terrain of a ``terrain`` parameter (module docstring; m): None for '' (flat
-    ground, the paper's); ValueError with the value and the reason otherwise."""
+def parse_terrain(spec: str, leg_length: float) -> Terrain | None:
+    """The terrain of a ``terrain`` parameter (module docstring; m) for a robot of rest
+    length ``leg_length`` (m): None for '' (flat ground, the paper's); ValueError with the
+    value and the reason otherwise, also for a number beyond the bounds (model.terrain:
+    BOUNDS, in leg lengths l0)."""
     if not isinstance(spec, str):
         raise ValueError(f"terrain must be a string: {TERRAIN_SYNTAX}; got {spec!r}")
     text = spec.strip()
     if not text:
         return None
     if not text.startswith("random:"):
-        return Terrain.from_yaml(text)
+        terrain = Terrain.from_yaml(text)
+        try:
+            return terrain.check_bounds(leg_length, " m")
+        except ValueError as exc:
+            raise ValueError(f"terrain file {text}: {_reason(exc, leg_length)}") from None
     parts = [p.strip() for p in text[len("random:"):].split(",")]
     if not 3 <= len(parts) <= 5:
         raise ValueError(f"terrain {spec!r}: expected random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] "
@@ -102,21 +110,43 @@ def parse_terrain(spec: str) -> Terrain | None:
     values = []
     for name, part in zip(names, parts):
         try:
-            values.append(int(part) if name == "SEED" else float(part))
+            if name == "SEED":
+                if not (part.isdigit() and len(part) <= 10 and int(part) <= MAX_SEED):
+                    raise ValueError
+                values.append(int(part))
+            else:
+                values.append(float(part))
         except ValueError:
-            kind = "an integer" if name == "SEED" else "a number (m)"
-            raise ValueError(f"terrain {spec!r}: {name} must be {kind}, got {part!r}") from None
+            kind = f"an integer in [0, {MAX_SEED}]" if name == "SEED" else "a number (m)"
+            raise ValueError(f"terrain {spec!r}: {name} must be {kind}, "
+                             f"got {part[:40]!r}") from None
     amplitude, block, seed, *rest = values
     length = rest[0] if rest else RANDOM_LENGTH
     start = rest[1] if len(rest) > 1 else 0.0
-    if seed < 0:
-        raise ValueError(f"terrain {spec!r}: SEED must be >= 0, got {seed}")
-    if not math.isfinite(start):
-        raise ValueError(f"terrain {spec!r}: START must be finite, got {start!r}")
     try:
-        return Terrain.random_blocks(amplitude, block, length, seed, start)
+        return Terrain.random_blocks(amplitude, block, length, seed, start,
+                                     leg_length=leg_length, unit=" m")
     except ValueError as exc:
-        raise ValueError(f"terrain {spec!r}: {exc}") from None
+        raise ValueError(f"terrain {spec!r}: {_reason(exc, leg_length)}") from None
+
+
+def _reason(exc: ValueError, leg_length: float) -> str:
+    """A model.terrain error without its 'terrain' prefix, with the leg length its bound
+    is relative to."""
+    text = str(exc)
+    for prefix in ("terrain: ", "terrain "):
+        text = text.removeprefix(prefix)
+    return text + (f" (leg_length l0 = {leg_length:g} m)" if " l0" in text else "")
+
+
+def check_start_apex(terrain: Terrain | None, height: float) -> str | None:
+    """Why a start apex at ``height`` (m) above the datum cannot start over ``terrain``
+    (m): the ground under it (x = 0) is at or above it; None if it can."""
+    ground = 0.0 if terrain is None else float(terrain.height(0.0))
+    if height > ground:
+        return None
+    return (f"the start apex height {height:.6g} m is inside the ground: the terrain is at "
+            f"{ground:.6g} m under it (x = 0); the start apex must be above the ground")
 
 
 def terrain_message(terrain: Terrain | None, leg_length: float, t: float) -> Path:
@@ -228,7 +258,7 @@ class World:
 
     # -- parameters -> the world of a run -------------------------------------------------
     def _world_terrain(self) -> Terrain | None:
-        return parse_terrain(self._p("terrain"))
+        return parse_terrain(self._p("terrain"), float(self._p("leg_length")))
 
     def _new_noise(self) -> None:
         """The noise of the parameters, its sequence from noise_seed (start, /sim/reset)."""
