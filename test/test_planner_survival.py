@@ -13,8 +13,9 @@ lock-step, 1000 strides, and no fault, no fallback, no refused stride.
   the study's own run over those levels (which survives 1000 strides at +-20 % l0; raibert
   survives up to 25 % there).
 
-SLOW: each test runs 1000 lock-stepped strides (measured on 2 loaded cores: about 60-110 s
-each); they are what the planner node promises, so they stay in the suite.
+SLOW: each test runs 1000 lock-stepped strides (measured on this 2-core machine: 22-28 s
+each, 36-43 s while other test runs loaded it); they are what the planner node promises, so
+they stay in the suite.
 """
 import math
 import threading
