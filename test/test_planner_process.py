@@ -218,7 +218,7 @@ def _reset_and_wait_for_a_command(probe, timeout=30.0):
 @pytest.mark.parametrize("args, words", [
     (["--ros-args", "--bogus"], ["unknown ROS arguments", "--bogus"]),
     (["--ros-args", "-p", "behavior:=fly"], ["'fly'", "run, jump, clear_obstacle, reverse, shuttle, passive, target"]),
-    (["--ros-args", "-p", "target_speed:=fast"], ["target_speed", "'fast'"]),
+    (["--ros-args", "-p", "target_speed:=fast"], ["target_speed", "fast", "number"]),
     (["--ros-args", "-p", "wait_for_subscribers:=-1"], ["wait_for_subscribers", "-1", "range"]),
 ])
 def test_bad_start_arguments_are_one_line_and_exit_2(tmp_path, args, words):
