@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 
 from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
 from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
+from ..model.terrain import BOUNDS
 from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
                      robot_parameter_error)
 from .sim_world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
@@ -124,7 +125,8 @@ DESCRIPTORS = {
         description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] (m, x from "
                     "the start apex, the ground at height from x on, 0 before the first step); "
                     "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m = 200, m = 0): "
-                    "blocks of uniform random height in [-AMPLITUDE, AMPLITUDE]" + ROBOT_NOTE)),
+                    "blocks of uniform random height in [-AMPLITUDE, AMPLITUDE]; bounded in leg "
+                    f"lengths l0 ({BOUNDS}), the start apex above the ground" + ROBOT_NOTE)),
     "apex_noise_speed": (0.0, _float_param(
         "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
         "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE, 0.0, NOISE_PARAMS["apex_noise_speed"][0])),

@@ -11,6 +11,11 @@ Parameters (like the robot's, they take effect at /sim/reset; see nodes.sim_para
   path of a YAML file ``steps: [[x, height], ...]`` (m: the ground is at ``height`` from
   ``x`` on, 0 before the first step).  x is measured from the start apex (x = 0 of frame
   world at every reset); heights are above the world datum, the flat ground's z = 0.
+  Every number is bounded by what the robot can meet, in its leg lengths l0
+  (model.terrain: heights within +-5 l0, step x within +-1e4 l0, pieces at least
+  0.01 l0, at most 20000 steps, SEED in [0, 2^32 - 1]), and the start apex must be above
+  the ground under it; anything else is refused when set (the reason names the value
+  and the bound) and at the reset that would take it.
 * ``apex_noise_speed`` (m/s), ``apex_noise_height`` (m), ``angle_noise`` (rad): standard
   deviations of Gaussian noise; ``noise_seed`` (integer).  At every apex the sim draws
   three standard normals (n_speed, n_height, n_angle) from numpy's default generator
