@@ -16,7 +16,8 @@ import time
 import pytest
 from conftest import quiet_domain_id
 
-from slip_ros.model.terrain import MAX_EXTENT, MAX_FILE_BYTES, MAX_GROUND, MAX_STEPS, MIN_PIECE, Terrain
+from slip_ros.model.terrain import (MAX_EXTENT, MAX_FILE_BYTES, MAX_GROUND, MAX_STEPS, MIN_PIECE,
+                                    Terrain)
 from slip_ros.nodes.sim_params import world_error
 from slip_ros.nodes.sim_world import check_start_apex, parse_terrain
 
@@ -33,7 +34,8 @@ def one_line(text: str) -> str:
 
 # --- the bounds, without ROS -----------------------------------------------------------------
 @pytest.mark.parametrize("spec, words", [
-    ("random:1e308,0.2,1", ["amplitude 1e+308 m", f"+-{MAX_GROUND:g} l0 = +-{MAX_GROUND * L0:g} m"]),
+    ("random:1e308,0.2,1", ["amplitude 1e+308 m",
+                            f"+-{MAX_GROUND:g} l0 = +-{MAX_GROUND * L0:g} m"]),
     ("random:1e200,0.2,1", ["amplitude 1e+200 m", "ground height bound"]),
     ("random:0.03,1e-320,1", ["block_length", f"at least {MIN_PIECE:g} l0 = {MIN_PIECE * L0:g} m"]),
     ("random:0.03,0.2,1,1e308", ["start + length 1e+308 m", f"+-{MAX_EXTENT:g} l0"]),
@@ -74,7 +76,8 @@ def test_steps_files_beyond_the_bounds_are_refused(tmp_path):
     refused("[[0.8, 1e300]]", "step 1 (x = 0.8 m): height 1e+300 m", "+-1.375 m")
     refused("[[0.8, 0.02], [1.0, -1.5]]", "step 2 (x = 1 m): height -1.5 m", "ground height bound")
     refused(f"[[{MAX_EXTENT * L0 * 1.001!r}, 0.1]]", "extent bound +-10000 l0 = +-2750 m")
-    refused("[[0.8, 0.02], [0.801, 0.0]]", "0.001 m apart", f"at least {MIN_PIECE:g} l0 = 0.00275 m")
+    refused("[[0.8, 0.02], [0.801, 0.0]]", "0.001 m apart",
+            f"at least {MIN_PIECE:g} l0 = 0.00275 m")
     # at the bounds: taken
     path = tmp_path / "ok.yaml"
     path.write_text(f"steps: [[0.8, {MAX_GROUND * L0!r}], [{0.8 + MIN_PIECE * L0!r}, "
@@ -146,12 +149,14 @@ def test_wrong_parameter_type_at_start_is_one_line(domain, module, pre, name, va
     done = run_node(domain, module, *pre, "--ros-args", "-p", f"{name}:={value}")
     line = one_line(done.stderr)
     assert done.returncode == 2, (done.returncode, done.stderr)
-    assert line.startswith(f"{module}: error: parameter {name}:={value} is {given}; {name} takes {takes}"), line
+    said = f"{module}: error: parameter {name}:={value} is {given}; {name} takes {takes}"
+    assert line.startswith(said), line
     assert not done.stdout.strip(), done.stdout
 
 
 @pytest.mark.parametrize("value, words", [
-    ("random:1e308,0.2,1", "amplitude 1e+308 m is beyond the ground height bound +-5 l0 = +-1.375 m"),
+    ("random:1e308,0.2,1",
+     "amplitude 1e+308 m is beyond the ground height bound +-5 l0 = +-1.375 m"),
     ("random:0.03,0.2,1,1e308", "start + length 1e+308 m is beyond the extent bound"),
     ("random:0.03,1e-320,1", "block_length must be at least 0.01 l0 = 0.00275 m"),
     ("STEPS_1E300", "height 1e+300 m (3.63636e+300 l0) is beyond the ground height bound"),
@@ -160,11 +165,13 @@ def test_wrong_parameter_type_at_start_is_one_line(domain, module, pre, name, va
 def test_terrain_refused_at_start_is_one_line(domain, tmp_path, value, words):
     if value.startswith("STEPS"):
         path = tmp_path / "steps.yaml"
-        path.write_text("steps: [[0.8, 1e300]]\n" if value == "STEPS_1E300" else "steps: [[-1.0, 0.5]]\n")
+        huge = value == "STEPS_1E300"
+        path.write_text("steps: [[0.8, 1e300]]\n" if huge else "steps: [[-1.0, 0.5]]\n")
         value = str(path)
     done = run_node(domain, "sim", "--ros-args", "-p", f"terrain:={value}")
     line = one_line(done.stderr)
-    assert done.returncode == 2 and line.startswith(f"sim: error: parameter terrain:={value} refused: "), line
+    assert done.returncode == 2, done.stderr
+    assert line.startswith(f"sim: error: parameter terrain:={value} refused: "), line
     assert words in line, line
 
 
@@ -172,7 +179,8 @@ def test_params_file_that_is_not_there_is_one_line(domain):
     for module in ("sim", "bringup"):
         done = run_node(domain, module, "--ros-args", "--params-file", "/no/such.yaml")
         line = one_line(done.stderr)
-        assert done.returncode == 2 and "/no/such.yaml" in line and line.startswith(f"{module}: error:"), line
+        assert done.returncode == 2 and "/no/such.yaml" in line, line
+        assert line.startswith(f"{module}: error:"), line
 
 
 # --- the texts after a fault and at the start gate --------------------------------------------
@@ -227,15 +235,17 @@ def test_the_fault_message_says_what_the_sim_does_next(domain, on_fault, namespa
     """A start apex too low for the leg (the foot below the ground at the apex): the first
     stride fails; the ERROR says whether the sim halts (and which service restarts it) or
     restarts."""
-    args = ["--ros-args", "-p", "height:=0.2", "-p", "touchdown_angle:=0.1", "-p", "real_time_factor:=0.0",
-            "-p", "command_timeout:=0.01", "-p", f"on_fault:={on_fault}"]
+    args = ["--ros-args", "-p", "height:=0.2", "-p", "touchdown_angle:=0.1",
+            "-p", "real_time_factor:=0.0", "-p", "command_timeout:=0.01",
+            "-p", f"on_fault:={on_fault}"]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]
     proc = start_node(domain, "sim", *args)
     out = Output(proc)
     try:
         line = out.wait_for(r"stride 0 failed")
-        assert "ERROR" in line and (line.endswith(says) if namespace is None else says in line), line
+        assert "ERROR" in line, line
+        assert line.endswith(says) if namespace is None else says in line, line
         if on_fault == "reset":
             out.wait_for(r"reset to the start apex", timeout=10.0)
     finally:

@@ -283,7 +283,8 @@ def test_integer_literals_for_double_parameters(bag):
 
 
 @pytest.mark.parametrize("seen_at, matched_at", [(0.15, 0.5), (2.5, 2.6), (None, None)])
-def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag, seen_at, matched_at):
+def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag, seen_at,
+                                                                        matched_at):
     """The first message waits for the graph (scripted here): a subscription seen late in
     the delay and matched later still holds it back until everything has been matched and
     quiet for the delay; one seen only after seconds of an empty graph (a participant that
@@ -303,14 +304,16 @@ def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag
             t = time.monotonic() - t0
             seen = seen_at is not None and t >= seen_at
             matched = matched_at is not None and t >= matched_at
+            late = {"/slip/state": (int(seen), int(matched))}
             return (nodes + ((("late", "/"),) if seen else ()),
-                    tuple((name, can + (seen and name == "/slip/state"), n + (matched and name == "/slip/state"))
+                    tuple((name, can + late.get(name, (0, 0))[0], n + late.get(name, (0, 0))[1])
                           for name, can, n in topics))
         node._discovered = scripted
         node._wait_for_discovery()
         waited = time.monotonic() - t0
         if matched_at is None:
-            assert DISCOVERY_ANNOUNCEMENT - (t0 - node._created) - 0.05 <= waited < DISCOVERY_ANNOUNCEMENT + 1.0
+            floor = DISCOVERY_ANNOUNCEMENT - (t0 - node._created)
+            assert floor - 0.05 <= waited < DISCOVERY_ANNOUNCEMENT + 1.0, (floor, waited)
         else:
             assert matched_at + 0.2 <= waited < matched_at + 1.5, waited
     finally:

@@ -68,18 +68,20 @@ def test_unknown_ros_argument_is_one_line(ros_cli, executable):
 
 @pytest.mark.parametrize("executable, args, words", [
     ("sim", "-p speed:=abc", "parameter speed:=abc is a string; speed takes a number"),
-    ("sim", "-p noise_seed:=1.5", "parameter noise_seed:=1.5 is a number; noise_seed takes an integer"),
-    ("sim", "-p terrain:=random:1e308,0.2,1", "amplitude 1e+308 m is beyond the ground height bound"),
-    ("planner", "-p use_terrain:=3", "parameter use_terrain:=3 is an integer; use_terrain takes a boolean"),
-    ("recorder", "-p chunk_size:=abc", "parameter chunk_size:=abc is a string; chunk_size takes an integer"),
+    ("sim", "-p noise_seed:=1.5", "noise_seed:=1.5 is a number; noise_seed takes an integer"),
+    ("sim", "-p terrain:=random:1e308,0.2,1", "amplitude 1e+308 m is beyond the ground height"),
+    ("planner", "-p use_terrain:=3", "use_terrain:=3 is an integer; use_terrain takes a boolean"),
+    ("recorder", "-p chunk_size:=abc", "chunk_size:=abc is a string; chunk_size takes an integer"),
     ("replay", "-p rate:=abc", "parameter rate:=abc is a string; rate takes a number"),
-    ("bringup", "-p max_strides:=1.5", "parameter max_strides:=1.5 is a number; max_strides takes an integer"),
+    ("bringup", "-p max_strides:=1.5", "max_strides:=1.5 is a number; max_strides takes an "
+                                       "integer"),
 ])
 def test_bad_parameter_at_start_is_one_line_exit_2(ros_cli, tmp_path, executable, args, words):
     """`ros2 run` with a wrong-typed (or refused) parameter: one line naming it, exit 2."""
     bag = f" {tmp_path / 'no_bag'}" if executable == "replay" else ""
     done = ros_cli.run(f"ros2 run slip_ros {executable}{bag} --ros-args {args}", timeout=60)
-    lines = [line for line in done.stdout.splitlines() if line.strip() and not line.startswith("[ros2run]")]
+    lines = [line for line in done.stdout.splitlines()
+             if line.strip() and not line.startswith("[ros2run]")]
     assert done.returncode == 2, done.stdout
     assert "Traceback" not in done.stdout and len(lines) == 1, done.stdout
     assert lines[0].startswith(f"{executable}: error: ") and words in lines[0], lines
@@ -183,12 +185,15 @@ def test_sim_refuses_a_terrain_beyond_its_bounds_and_runs_on(nodes, tmp_path):
     huge.write_text("steps: [[0.8, 1e300]]\n")
     inside = tmp_path / "inside.yaml"
     inside.write_text("steps: [[-1.0, 0.5]]\n")
-    cases = [("random:1e308,0.2,1", "amplitude 1e+308 m is beyond the ground height bound +-5 l0 = +-1.375 m"),
-             ("random:0.03,0.2,1,1e308", "start + length 1e+308 m is beyond the extent bound +-10000 l0"),
+    cases = [("random:1e308,0.2,1", "amplitude 1e+308 m is beyond the ground height bound "
+                                    "+-5 l0 = +-1.375 m"),
+             ("random:0.03,0.2,1,1e308", "start + length 1e+308 m is beyond the extent bound "
+                                         "+-10000 l0"),
              ("random:0.03,1e-320,1", "block_length must be at least 0.01 l0 = 0.00275 m"),
              ("random:1e200,0.2,1", "amplitude 1e+200 m (3.63636e+200 l0) is beyond"),
              (str(huge), "step 1 (x = 0.8 m): height 1e+300 m (3.63636e+300 l0) is beyond"),
-             (str(inside), "the start apex height 0.35 m is inside the ground: the terrain is at 0.5 m")]
+             (str(inside), "the start apex height 0.35 m is inside the ground: the terrain is "
+                           "at 0.5 m")]
     for value, words in cases:
         ok, lines = param_set(cli, "/sim", "terrain", value)
         assert not ok and len(lines) == 1 and lines[0].startswith("Setting parameter failed"), lines

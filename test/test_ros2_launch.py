@@ -103,8 +103,9 @@ def test_launch_without_recorder(ros_cli, tmp_path):
     assert "[recorder" not in out and not bag.exists(), out[-3000:]
 
 
-@pytest.mark.parametrize("argument", ["speed:=fast", "real_time_factor:=x", "params_file:=/no/such.yaml",
-                                      "use_terrain:=maybe", "noise_seed:=1.5"])
+@pytest.mark.parametrize("argument", ["speed:=fast", "real_time_factor:=x",
+                                      "params_file:=/no/such.yaml", "use_terrain:=maybe",
+                                      "noise_seed:=1.5"])
 def test_launch_bad_argument_one_line(ros_cli, argument):
     """A bad argument, a params_file that is not there: one line, no node started."""
     done = ros_cli.run(f"{LAUNCH} {argument}", timeout=40)
@@ -115,8 +116,8 @@ def test_launch_bad_argument_one_line(ros_cli, argument):
     assert "process started" not in done.stdout, done.stdout
 
 
-WORLD_ARGUMENTS = ("terrain", "apex_noise_speed", "apex_noise_height", "angle_noise", "noise_seed", "on_fault",
-                   "use_terrain", "blind_policy")
+WORLD_ARGUMENTS = ("terrain", "apex_noise_speed", "apex_noise_height", "angle_noise", "noise_seed",
+                   "on_fault", "use_terrain", "blind_policy")
 
 
 def test_launch_show_args_lists_the_world_arguments(ros_cli):
@@ -133,23 +134,26 @@ def test_launch_world_arguments_reach_the_nodes(ros_cli, tmp_path):
     from slip_ros.nodes.sim_world import terrain_message
     terrain = "random:0.02,0.15,5,6"
     launch = ros_cli.start(f"{LAUNCH} record:=false real_time_factor:=0.0 terrain:={terrain} "
-                           "apex_noise_speed:=0.01 apex_noise_height:=0.002 angle_noise:=0.001 noise_seed:=7 "
-                           "on_fault:=reset use_terrain:=false blind_policy:=raibert", "launch_world")
+                           "apex_noise_speed:=0.01 apex_noise_height:=0.002 angle_noise:=0.001 "
+                           "noise_seed:=7 on_fault:=reset use_terrain:=false "
+                           "blind_policy:=raibert", "launch_world")
     try:
         echo_once(ros_cli, "/slip/apex", timeout=40)
         sim = param_dump(ros_cli, "/sim")
-        assert (sim["terrain"], sim["apex_noise_speed"], sim["apex_noise_height"], sim["angle_noise"],
-                sim["noise_seed"], sim["on_fault"]) == (terrain, 0.01, 0.002, 0.001, 7, "reset"), sim
+        given = [sim[k] for k in ("terrain", "apex_noise_speed", "apex_noise_height", "angle_noise",
+                                  "noise_seed", "on_fault")]
+        assert given == [terrain, 0.01, 0.002, 0.001, 7, "reset"], sim
         planner = param_dump(ros_cli, "/planner")
         assert (planner["use_terrain"], planner["blind_policy"]) == (False, "raibert"), planner
         # the terrain the sim reports is the one of the argument (Terrain.random_blocks, m)
         profile = echo_once(ros_cli, "/slip/terrain", kind="nav_msgs/msg/Path")
         got = [(p["pose"]["position"]["x"], p["pose"]["position"]["z"]) for p in profile["poses"]]
         expected = Terrain.random_blocks(0.02, 0.15, 6.0, 5)
-        want = [(p.pose.position.x, p.pose.position.z) for p in terrain_message(expected, 0.275, 0.0).poses]
-        flat = [v for point in got for v in point]
-        assert len(got) == len(want) and flat == pytest.approx([v for point in want for v in point], abs=1e-9), \
-            (got[:4], want[:4])
+        want = [(p.pose.position.x, p.pose.position.z)
+                for p in terrain_message(expected, 0.275, 0.0).poses]
+        assert len(got) == len(want), (got[:4], want[:4])
+        assert [v for point in got for v in point] == pytest.approx(
+            [v for point in want for v in point], abs=1e-9), (got[:4], want[:4])
     finally:
         stop_launch(launch)
 
