@@ -185,6 +185,21 @@ def test_bad_terrain_file_is_one_line(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "increase" in err and str(path) in err
 
 
+@pytest.mark.parametrize("steps, words", [
+    ("[[0.8, 1e300]]", "ground height bound"),
+    ("[[1e9, 0.1]]", "extent"),
+])
+def test_simulate_terrain_beyond_the_bounds_is_one_line(tmp_path, capsys, steps, words):
+    """`slip-ros simulate --terrain` takes the sim's terrain bounds (scaled by l0)."""
+    from slip_ros.cli import main
+    path = tmp_path / "far.yaml"
+    path.write_text(f"steps: {steps}\n")
+    assert main(["simulate", "--terrain", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
+    assert "0000000000" not in err
+
+
 def test_batch_ground_input_equals_the_scalar_map():
     """stride_batch(..., ground=) against stride(..., ground=) (an independent integration)
     over raised and lowered ground, thrust included; an apex at or below its ground is a

@@ -5,7 +5,7 @@ every reset once a terrain is set: the ground profile, poses at (x, 0, z) m in f
 world, a step as two consecutive poses at its x (the height before it, then after it),
 x measured from the run's start apex (x = 0 of frame world at every reset), heights
 above the world datum z = 0.  No message in a run means flat ground at z = 0 (a run
-that never had a terrain publishes none).  :func:`terrain_from_profile` turns a profile
+that never had a terrain publishes none).  :meth:`Terrain.from_profile` turns a profile
 back into a :class:`slip_ros.model.terrain.Terrain` (m); :func:`run_terrain` picks the
 one of a run.
 
@@ -30,7 +30,7 @@ from ..model.hopper import Hopper, StrideTimeline
 from ..model.robot import Robot
 from ..model.terrain import Terrain
 
-__all__ = ["terrain_from_profile", "run_terrain", "PushReport", "applied_pushes",
+__all__ = ["run_terrain", "PushReport", "applied_pushes",
            "refused_pushes", "rebuild_pushed", "STAMP_ROUNDING", "PUSH_ENERGY_TOL"]
 
 #: s, the rounding of a message stamp (to the ns)
@@ -38,26 +38,6 @@ STAMP_ROUNDING = 0.5e-9
 #: J, the rebuilt push energy matches the sim's within this: the push's state is rebuilt
 #: from stamps rounded to the ns, |dE| <= m |v + dv| g STAMP_ROUNDING (~2e-8 J at 4 kg, 5 m/s)
 PUSH_ENERGY_TOL = 1e-7
-
-
-def terrain_from_profile(points) -> Terrain:
-    """The Terrain (m) of a /slip/terrain profile ((x, z), ...): a step where two
-    consecutive points share their x.  ValueError if the points are not such a profile."""
-    pts = [(float(x), float(z)) for x, z in points]
-    if len(pts) < 2:
-        raise ValueError(f"/slip/terrain: a profile needs at least 2 poses, got {len(pts)}")
-    edges, heights = [], []
-    for (x0, z0), (x1, z1) in zip(pts, pts[1:]):
-        if x1 == x0:
-            edges.append(x0)
-            heights.append(z1)
-        elif x1 < x0:
-            raise ValueError(f"/slip/terrain: x must not decrease along the profile, got {x0!r} "
-                             f"then {x1!r}")
-        elif z1 != z0:
-            raise ValueError(f"/slip/terrain: a level piece must keep its height, got {z0!r} then "
-                             f"{z1!r} between x = {x0!r} and {x1!r}")
-    return Terrain(np.array(edges), np.array(heights), pts[0][1])
 
 
 def run_terrain(ev) -> tuple[Terrain | None, str | None]:
@@ -70,7 +50,7 @@ def run_terrain(ev) -> tuple[Terrain | None, str | None]:
     before = [m for m in ev.terrains if m[0] <= t0]
     t, points = before[-1] if before else ev.terrains[0]
     try:
-        terrain = terrain_from_profile(points)
+        terrain = Terrain.from_profile(points)
     except ValueError as exc:
         return None, f"{exc} (message at t={t:.3f} s): the strides rebuilt on flat ground"
     if terrain.is_flat and terrain.base == 0.0:

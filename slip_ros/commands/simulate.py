@@ -81,7 +81,7 @@ def main(argv=None, prog="slip-ros simulate") -> int:
         terrain = None
         if args.terrain is not None:
             from ..model.terrain import Terrain
-            terrain = Terrain.from_yaml(args.terrain)
+            terrain = Terrain.from_yaml(args.terrain).check_bounds(robot.leg_length, " m")
         pushes = [_push(text) for text in args.push]
         angle = args.angle
         if angle is None:

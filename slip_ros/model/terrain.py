@@ -164,6 +164,27 @@ class Terrain:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"terrain file {path}: {exc}") from None
 
+    @classmethod
+    def from_profile(cls, points, name: str = "/slip/terrain") -> "Terrain":
+        """The Terrain of a ground profile ((x, z), ...) as /slip/terrain draws it: a step
+        where two consecutive points share their x.  ValueError (naming ``name``) if the
+        points are not such a profile."""
+        pts = [(float(x), float(z)) for x, z in points]
+        if len(pts) < 2:
+            raise ValueError(f"{name}: a profile needs at least 2 poses, got {len(pts)}")
+        edges, heights = [], []
+        for (x0, z0), (x1, z1) in zip(pts, pts[1:]):
+            if x1 == x0:
+                edges.append(x0)
+                heights.append(z1)
+            elif x1 < x0:
+                raise ValueError(f"{name}: x must not decrease along the profile, got {x0!r} "
+                                 f"then {x1!r}")
+            elif z1 != z0:
+                raise ValueError(f"{name}: a level piece must keep its height, got {z0!r} then "
+                                 f"{z1!r} between x = {x0!r} and {x1!r}")
+        return cls(np.array(edges), np.array(heights), pts[0][1])
+
     def check_bounds(self, leg_length: float = 1.0, unit: str = "") -> "Terrain":
         """This terrain, or ValueError with the first value beyond the bounds (module
         docstring) for a leg of ``leg_length`` (the terrain's unit; ``unit`` names it)."""

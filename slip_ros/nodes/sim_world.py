@@ -181,22 +181,9 @@ def terrain_message(terrain: Terrain | None, leg_length: float, t: float) -> Pat
 
 
 def terrain_from_message(msg: Path) -> Terrain:
-    """The Terrain (m) of a /slip/terrain message: a step where two consecutive poses share
-    their x.  ValueError if the poses are not such a profile."""
-    pts = [(p.pose.position.x, p.pose.position.z) for p in msg.poses]
-    if len(pts) < 2:
-        raise ValueError(f"/slip/terrain: a profile needs at least 2 poses, got {len(pts)}")
-    edges, heights = [], []
-    for (x0, z0), (x1, z1) in zip(pts, pts[1:]):
-        if x1 == x0:
-            edges.append(x0)
-            heights.append(z1)
-        elif x1 < x0:
-            raise ValueError(f"/slip/terrain: x must not decrease along the profile, got {x0!r} then {x1!r}")
-        elif z1 != z0:
-            raise ValueError(f"/slip/terrain: a level piece must keep its height, got {z0!r} then {z1!r} "
-                             f"between x = {x0!r} and {x1!r}")
-    return Terrain(np.array(edges), np.array(heights), pts[0][1])
+    """The Terrain (m) of a /slip/terrain message (``Terrain.from_profile`` of its poses'
+    x and z).  ValueError if the poses are not such a profile."""
+    return Terrain.from_profile((p.pose.position.x, p.pose.position.z) for p in msg.poses)
 
 
 class ApexNoise:
