@@ -22,8 +22,9 @@ from slip_ros.model.stride import stride
 from slip_ros.nodes import analyze
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                reason="the demo bag needs ROS 2 (rclpy)")
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
+                                 reason="the demo bag needs ROS 2 (rclpy)")]
 
 SCRIPT = "run:4,jump:3,run:3,reverse:3,run:3,shuttle:4,run:3,speed=2.0:5,height=0.45:5"
 EXPECTED = ["run", "jump", "run", "reverse", "run", "shuttle", "run", "speed", "run", "height", "run"]

@@ -19,6 +19,8 @@ from slip_ros.analysis.strides import reconstruct  # noqa: E402
 from slip_ros.bag import BagReader  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 SIGMA_V, SIGMA_Z = 0.05, 0.01          # m/s, m
 
 

@@ -15,8 +15,9 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                reason="the recording needs ROS 2 (rclpy)")
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
+                                 reason="the recording needs ROS 2 (rclpy)")]
 # strides of the first and of the restarted sim, in real time: the recorder discovers each
 # sim process anew (about a second, more on a loaded machine) and misses what comes before
 # (strides, start speed m/s): the restarted sim runs at another speed, so that a stride of

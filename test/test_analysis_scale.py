@@ -23,7 +23,8 @@ from slip_ros.bag.writer import TopicInfo
 from slip_ros.topics import TOPICS
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
-pytestmark = pytest.mark.skipif(not HAVE_RCLPY, reason="the demo bag needs ROS 2 (rclpy)")
+pytestmark = [pytest.mark.ros, pytest.mark.slow,
+              pytest.mark.skipif(not HAVE_RCLPY, reason="the demo bag needs ROS 2 (rclpy)")]
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
 

@@ -38,9 +38,9 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.skipif(
-    importlib.util.find_spec("rclpy") is None, reason="the recording needs ROS 2 (rclpy)"
-)
+pytestmark = [pytest.mark.ros,
+              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
+                                 reason="the recording needs ROS 2 (rclpy)")]
 
 from conftest import quiet_domain_id  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402

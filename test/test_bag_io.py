@@ -33,6 +33,8 @@ from slip_ros.bag import BagError, BagReader, BagWriter, QosProfile  # noqa: E40
 from slip_ros.bag.definitions import full_definition, type_hash  # noqa: E402
 from slip_ros.topics import TOPICS  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 TYPES = sorted(set(TOPICS.values()) | {"sensor_msgs/msg/PointCloud2", "std_msgs/msg/Header",
                                        "geometry_msgs/msg/PoseArray"})
 

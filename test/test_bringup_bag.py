@@ -18,6 +18,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.topics import LATCHED_TOPICS, TOPICS  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 STRIDES = 100
 
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 SLIP_ROS = shutil.which("slip-ros", path=os.path.dirname(sys.executable)) or shutil.which("slip-ros")
 
@@ -165,6 +167,7 @@ def test_help_states_the_apex_limits():
 
 # --- the demo numbers strides as `slip-ros analyze` does --------------------------------
 
+@pytest.mark.ros
 def test_demo_numbers_strides_from_0_like_analyze(capsys):
     """analysis.strides: stride k starts at the k-th recorded apex, 0 the first.  The demo's
     print-out of a touchdown names the stride of the apex before it."""
@@ -195,6 +198,7 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
     assert [line.split("thrust")[1].strip() for line in lines] == ["+0.0000", "+0.0300", "+0.0000"]
 
 
+@pytest.mark.ros
 def test_demo_script_values_set_the_behaviours_parameters():
     from slip_ros.commands.demo import DEFAULT_SCRIPT, parse_script
     assert parse_script("run:2,speed=2.0:6,height=0.45:5,jump=0.5,shuttle=1.5:8") == [

@@ -11,6 +11,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from slip_ros.resources import DEFAULT_PARAMS, config_file  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.fixture(scope="module")
 def declared(tmp_path_factory):

@@ -23,6 +23,7 @@ def out(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_every_png_written_and_readable(out):
     assert len(PNGS) == 9
     assert (out / "energy.png").is_file() and (out / "energy.csv").is_file()    # test_energy_figure.py

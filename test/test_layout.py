@@ -16,6 +16,8 @@ import pytest
 
 from conftest import colcon_build, colcon_env
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ["sim", "planner", "recorder", "replay", "analyze", "bringup"]
 

@@ -18,6 +18,8 @@ from conftest import ANSWER, LOSS, check_bag, quiet_domain_node
 from slip_ros.topics import (SERVICES, TOPICS, in_namespace, relative, robot_namespaces,
                              split_namespace)
 
+pytestmark = pytest.mark.ros
+
 LAUNCH = "ros2 launch slip_ros slip.launch.py"
 ROBOTS = ("/robot1", "/robot2")
 

@@ -21,6 +21,8 @@ from slip_ros.model.terrain import (MAX_EXTENT, MAX_FILE_BYTES, MAX_GROUND, MAX_
 from slip_ros.nodes.sim_params import world_error
 from slip_ros.nodes.sim_world import check_start_apex, parse_terrain
 
+pytestmark = pytest.mark.ros
+
 L0 = 0.275           # the paper's leg length, m (the sim's default)
 LONG_NUMBER = re.compile(r"\d{20,}")
 

@@ -19,6 +19,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse fixture)
 
+pytestmark = pytest.mark.ros
+
 M, K, L0, G = 4.0, 12000.0, 0.275, 9.81       # the paper's robot (the sim's defaults)
 U_MAX = 0.05
 SIM_ARGS = ("-p", "real_time_factor:=0.0", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0",

@@ -53,6 +53,7 @@ def _study_on(table, spec, policy, strides):
     return rows, trace, terrain
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", TERRAINS)
 @pytest.mark.parametrize("policy", ["table", "table_thrust"])
 def test_the_study_survives_the_sims_terrain(table, spec, policy):

@@ -25,6 +25,8 @@ from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 G = 9.81
 V0, Z0 = 1.0, 0.35
 ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)        # apex height with all energy in height, m

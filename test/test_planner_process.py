@@ -30,6 +30,8 @@ from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 V0, Z0 = 1.0, 0.35                       # the sim's start apex, m/s and m
 SIM_ARGS = ("-p", "real_time_factor:=1.0", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0")
 

@@ -28,6 +28,8 @@ from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.common import SpinThread, leg_quaternion  # noqa: E402
 from slip_ros.topics import BEHAVIORS  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 G = 9.81
 V0, Z0 = 1.0, 0.35
 ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)

@@ -12,6 +12,8 @@ rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
 from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse)
 
+pytestmark = pytest.mark.ros
+
 M, G = 4.0, 9.81
 E_START = M * G * 0.35 + 0.5 * M * 1.0 ** 2          # the sim's start apex, J (15.73)
 

@@ -31,6 +31,8 @@ from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (dom
 from slip_ros.analysis import robustness as rb  # noqa: E402
 from slip_ros.model.robot import PAPER_ROBOT  # noqa: E402
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 STRIDES = 1000
 L0 = PAPER_ROBOT.leg_length
 

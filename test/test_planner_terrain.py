@@ -16,6 +16,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse)
 
+pytestmark = pytest.mark.ros
+
 M, G = 4.0, 9.81
 U_MAX = 0.05
 STEPS = "steps: [[0.8, 0.02], [2.0, 0.0], [3.2, -0.02]]\n"

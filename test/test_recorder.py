@@ -31,6 +31,8 @@ from rclpy.serialization import serialize_message  # noqa: E402
 
 from slip_ros.bag import BagReader  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 N = 600  # messages per topic and run
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
 LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)

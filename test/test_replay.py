@@ -26,6 +26,8 @@ from std_msgs.msg import Float64, String  # noqa: E402
 from slip_ros.bag import BagReader  # noqa: E402
 from slip_ros.nodes.recorder import Recorder  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
 LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STEPS = 200

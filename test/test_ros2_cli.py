@@ -14,6 +14,8 @@ import pytest
 
 from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get, param_set
 
+pytestmark = pytest.mark.ros
+
 BEHAVIOURS = ["run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target", "speed", "height",
               "hold_energy"]
 NODE_EXECUTABLES = ["sim", "planner", "recorder"]

@@ -12,6 +12,8 @@ import yaml
 
 from conftest import LOSS, call, check_bag, echo_once, param_dump, param_get
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 LAUNCH = "ros2 launch slip_ros slip.launch.py"
 
 

@@ -33,6 +33,8 @@ from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.sim import SlipSim  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 ROBOT = Robot()
 L0, K = ROBOT.leg_length, ROBOT.stiffness
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)

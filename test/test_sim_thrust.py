@@ -22,6 +22,8 @@ from std_msgs.msg import Float64, String  # noqa: E402
 
 from test_sim_node import KEEP_ALL, ROBOT, Harness, _domain_ids, fixed_point, stamp, wait_for  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 L0, K, M, G = ROBOT.leg_length, ROBOT.stiffness, ROBOT.mass, ROBOT.gravity
 OK, WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
 

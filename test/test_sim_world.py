@@ -37,6 +37,8 @@ from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 ROBOT = Robot()
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
