@@ -1,12 +1,34 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS profile of the sim's process (slip_ros.nodes.sim_pacing.use_sim_profile):
-     reliable writers send their periodic heartbeat every 10 ms instead of every 3 s, so a
-     reliable reader in another process acknowledges within ~10 ms and the lock-stepped sim
-     does not wait 3 s per stride for it.  A writer sends periodic heartbeats only while some
-     of its samples are unacknowledged.  Every other setting keeps its default, and rmw
-     applies the ROS QoS of each publisher on top of this profile. -->
+<!-- Fast DDS profile of the sim's process (slip_ros.nodes.sim_pacing.use_sim_profile).
+     * Writers send their periodic heartbeat every 10 ms instead of every 3 s, so a reliable
+       reader in another process acknowledges within ~10 ms and the lock-stepped sim does not
+       wait 3 s per stride for it.  A writer sends periodic heartbeats only while some of its
+       samples are unacknowledged.
+     * The participant uses UDPv4 only, no shared memory.  A write into a shared-memory port
+       takes that port's interprocess mutex, shared with every process writing to the same
+       reader; with `ros2` command-line calls starting and ending beside the sim, writes
+       blocked for 0.2-0.35 s with the GIL held (no CPU used: waiting on that mutex), so the
+       sim froze and a command missed its window (bench/bench_margin.py).  Loopback UDP
+       never blocks the writer on another process.
+     Every other setting keeps its default, and rmw applies the ROS QoS of each publisher on
+     top of this profile (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw set its own
+     transports, shared memory included). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>slip_ros_udpv4</transport_id>
+        <type>UDPv4</type>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="slip_ros_participant" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>slip_ros_udpv4</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
     <data_writer profile_name="slip_ros_sim_writer" is_default_profile="true">
       <times>
         <heartbeatPeriod>

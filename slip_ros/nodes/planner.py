@@ -79,6 +79,7 @@ publishes.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import replace
 import sys
 import threading
@@ -115,6 +116,7 @@ from .namespaces import clock_remap_problem
 from .planner_outputs import PlannerOutputs
 from .planner_runs import PlannerRuns
 from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
+from .sim_pacing import use_sim_profile
 from .sim_world import terrain_from_message
 
 __all__ = ["Planner", "main"]
@@ -510,10 +512,14 @@ def main(args=None, prog=None) -> int:
         print(f"{prog}: error: unrecognized arguments {plain} (parameters go after --ros-args)",
               file=sys.stderr)
         return 2
+    # the sim's Fast DDS profile: no shared memory, whose locks other processes could hold
+    # the command up with (nodes.sim_pacing)
+    profile, warning = use_sim_profile(os.environ)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = Planner()
+        (node.get_logger().warning if warning else node.get_logger().info)(profile)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set():

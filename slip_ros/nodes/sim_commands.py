@@ -6,10 +6,15 @@ leg_length, m, the rest length after the thrust, l0*(1 + u); velocity and effort
 read).  Both share the window: whichever arrives first and is valid is the stride's command.
 
 A command belongs to the stride whose apex was published last before it arrived (its
-window).  Lock-step: the stepping thread waits up to command_timeout wall seconds after
-the apex for a valid command.  Real time: during the descent the leg shows the angle in
-effect and a valid command applies if it arrives (in sim time) before the touchdown it
-would give.  A NaN, infinite or out-of-range command (for a leg command also: joints
+window); it arrives when it reaches the sim's process (its DDS reception time), not when
+the node's executor gets to it.  Lock-step: the stepping thread waits up to
+command_timeout wall seconds after the apex for a valid command.  Real time: during the
+descent the leg shows the angle in effect and a valid command applies if it arrives (in
+sim time) before the touchdown it would give; the report of an applied command gives its
+``margin_s`` (s of sim time from its arrival to that touchdown).  The descent is paced
+from the apex's publication: an apex published late (the sim behind wall time on a
+loaded machine) restarts the pacing there, so the window is the whole descent in wall
+time and sim time falls that much behind wall time.  A NaN, infinite or out-of-range command (for a leg command also: joints
 other than leg_angle and leg_length, a thrust beyond max_thrust) is reported and ignored,
 so a valid one later in the same window still applies; commands after the applied one, and those
 that arrive after their stride was decided (reported at the next apex), are ignored.
@@ -31,19 +36,32 @@ from std_msgs.msg import Float64
 from ..model.hopper import Hopper, StrideTimeline
 from .sim_params import check_command, check_leg_command
 
-__all__ = ["Command", "CommandArbitration"]
+__all__ = ["Command", "CommandArbitration", "arrival_time"]
 
 
 #: s of wall time before the next message is due that a job in a gap of the real-time
 #: stream may start (a stance integration takes 2-3 ms here)
 IDLE_MARGIN = 0.004
+#: s: a command's arrival is its DDS reception time, taken as at most this long before
+#: its callback ran (a wall-clock step in between cannot move it further)
+MAX_RECEPTION_DELAY = 1.0
+
+
+def arrival_time(info) -> float:
+    """time.monotonic() at which a message reached this process: the ``received_timestamp``
+    (ns, system clock) of its rclpy MessageInfo, or now when there is none."""
+    now = time.monotonic()
+    received = (info or {}).get("received_timestamp", 0)
+    if not received:
+        return now
+    return now - min(max(time.time() - received * 1e-9, 0.0), MAX_RECEPTION_DELAY)
 
 
 @dataclass
 class Command:
     value: float | str   # /slip/touchdown_angle: the angle (rad); /slip/leg_command: the message as text
     window: int | None   # apex window it arrived in (None: no window open)
-    wall: float          # time.monotonic() at arrival
+    wall: float          # time.monotonic() at arrival (arrival_time)
     leg: tuple | None = None   # /slip/leg_command: (joint names, positions)
 
     @property
@@ -71,6 +89,7 @@ class CommandArbitration:
         self._commands: deque[Command] = deque()
         self._window: int | None = None          # open command window (apex token)
         self._window_counter = 0
+        self._apex_wall: float | None = None      # time.monotonic() of the last apex published
 
     def _subscribe_commands(self) -> None:
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -79,16 +98,22 @@ class CommandArbitration:
         self._leg_command_sub = self.create_subscription(JointState, "slip/leg_command",
                                                          self._on_leg_command, qos)
 
-    def _on_command(self, msg) -> None:
-        self._add_command(float(msg.data))
+    def _on_command(self, msg, info=None) -> None:
+        self._add_command(float(msg.data), arrival=arrival_time(info))
 
-    def _on_leg_command(self, msg) -> None:
+    def _on_leg_command(self, msg, info=None) -> None:
         names, positions = list(msg.name), [float(p) for p in msg.position]
-        self._add_command(f"name={names} position={positions}", (names, positions))
+        self._add_command(f"name={names} position={positions}", (names, positions),
+                          arrival_time(info))
 
-    def _add_command(self, value, leg=None) -> None:
+    def _add_command(self, value, leg=None, arrival: float | None = None) -> None:
+        """A command that arrived at ``arrival`` (time.monotonic(); None: now).  Arrived
+        before the open window's apex was published, it belongs to no window: it is
+        reported as late at the next apex."""
+        arrival = time.monotonic() if arrival is None else arrival
         with self._cv:
-            self._commands.append(Command(value, self._window, time.monotonic(), leg))
+            early = self._apex_wall is not None and arrival < self._apex_wall
+            self._commands.append(Command(value, None if early else self._window, arrival, leg))
             self._cv.notify_all()
 
     def _check(self, c: Command) -> tuple[float, float, str | None]:
@@ -98,18 +123,21 @@ class CommandArbitration:
         return check_leg_command(*c.leg, self._hopper.robot)
 
     def _publish_apex(self, open_window: bool) -> None:
-        """Report commands that missed their window, open the next one, publish the apex."""
+        """Report commands that missed their window, open the next one, publish the apex.
+        (What arrives while the reports go out has no window: reported at the next apex.)"""
         with self._cv:
             stale = list(self._commands)
             self._commands.clear()
-            self._window_counter += 1
-            self._window = self._window_counter if open_window else None
         for c in stale:
             self._diagnose("sim: command", DiagnosticStatus.WARN, "late command ignored",
                            {"value": c.value, "topic": c.topic, "stride": self._hopper.index - 1,
                             "reason": "arrived after the touchdown of the stride it was sent "
                                       "for had been decided"},
                            self._hopper.time)
+        with self._cv:
+            self._window_counter += 1
+            self._window = self._window_counter if open_window else None
+            self._apex_wall = time.monotonic()     # the window opens as the apex goes out
         self._apex_published = True
         apex = self._hopper.apex
         self._stream.clock(apex.time)
@@ -186,12 +214,17 @@ class CommandArbitration:
         self._diagnose("sim: command", source["level"], source["message"], source["values"], hop.time)
         return (timeline if timeline is not None else self._preview(angle)), source
 
-    def _applied(self, angle: float, thrust: float, c: Command) -> dict:
+    def _applied(self, angle: float, thrust: float, c: Command,
+                 margin: float | None = None) -> dict:
+        """The report of an applied command; margin: real time, s of sim time from its
+        arrival to the touchdown it gives (``margin_s``)."""
         l0 = self._hopper.robot.leg_length
         source = {"level": DiagnosticStatus.OK, "message": "command applied",
                   "values": {"stride": self._hopper.index, "topic": c.topic, "applied_angle": angle,
                              "applied_angle_deg": math.degrees(angle), "applied_thrust": thrust,
                              "applied_leg_length": l0 * (1.0 + thrust)}}
+        if margin is not None:
+            source["values"]["margin_s"] = margin
         self._noise_values(source["values"], angle)
         self._diagnose("sim: command", source["level"], source["message"], source["values"],
                        self._hopper.time)
@@ -201,13 +234,27 @@ class CommandArbitration:
         wall0, sim0 = self._anchor
         return sim0 + ((time.monotonic() if wall is None else wall) - wall0) * rtf
 
+    def _anchor_at_apex(self, rtf: float) -> None:
+        """Real time: the descent is paced from the apex's publication, so a command has
+        the whole descent in wall time.  An apex published late (the sim behind wall time:
+        the machine loaded) moves the anchor there; sim time then runs that much behind
+        wall time instead of the descent being played faster to catch up, which would
+        take the time from the planner's window."""
+        t = max(self._last_clock, self._hopper.time)
+        if self._anchor is None or self._apex_wall is None:
+            self._anchor = (time.monotonic(), t)
+            return
+        wall0, sim0 = self._anchor
+        if self._apex_wall > wall0 + (t - sim0) / rtf:
+            self._anchor = (self._apex_wall, t)
+
     def _paced_descent(self, rtf: float) -> tuple[StrideTimeline, dict]:
         """Real-time descent from the apex: commands change the angle until touchdown."""
         hop = self._hopper
-        if self._anchor is None:
-            self._anchor = (time.monotonic(), max(self._last_clock, hop.time))
+        self._anchor_at_apex(rtf)
         rule = self._p("fallback")
         angle, thrust, commanded, refused = self._fallback_angle(rule), 0.0, None, None
+        margin = None                            # s of sim time, arrival -> its touchdown
         previews: dict = {}                      # (angle, thrust) -> the stride, once integrated
 
         def ahead(a: float, u: float) -> None:   # integrate it in a gap of the stream
@@ -254,12 +301,13 @@ class CommandArbitration:
                                     "thrust_in_effect": thrust}, t_arrival)
                     continue
                 angle, thrust, commanded = new_angle, new_thrust, c
+                margin = t_new - t_arrival
                 descent = self._descent(angle)
                 ahead(angle, thrust)
         self._close_window()
         self._idle_jobs.clear()
         if commanded is not None:
-            return stride(angle, thrust), self._applied(angle, thrust, commanded)
+            return stride(angle, thrust), self._applied(angle, thrust, commanded, margin)
         reason, value = refused if refused else ("missing: no command before touchdown", None)
         return self._fallback(hop, rule, reason, value, stride(self._fallback_angle(rule), 0.0))
 

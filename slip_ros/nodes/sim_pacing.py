@@ -24,6 +24,14 @@ stride back at most ``timeout`` seconds; the sim then goes on and reports it.
 The start gate (``common.StartGate``) holds the first /clock and apex back until the
 expected subscribers have matched (the sim's ``wait_for_subscribers``): what is published
 before a subscriber matched never reaches it, reliable or not.
+
+The same profile takes shared memory out of the sim's and the planner's processes
+(UDPv4 on loopback only).  A write into a Fast DDS shared-memory port takes a lock that
+every process writing to that reader shares; beside ``ros2`` command-line calls (each a
+short-lived DDS participant) writes blocked there for 0.2-0.35 s with the GIL held, the
+whole process froze, and a real-time command missed its window (bench/bench_margin.py:
+stalls and fallbacks with shared memory, none without).  The price is lock-step
+throughput with a recorder in another process (about a quarter fewer strides/s here).
 """
 from __future__ import annotations
 
@@ -46,11 +54,12 @@ PACE_TIMEOUT = 2.0      # s of wall time a stride waits at most for the acknowle
 
 
 def use_sim_profile(environ=os.environ, profile: Path = PROFILE_FILE) -> tuple[str, bool]:
-    """Point Fast DDS at the sim's profile (call before rclpy.init; Fast DDS reads its
-    profiles once per process).  Returns what was done, for the log, and whether it is a
-    warning (the profile is missing from the installation).  A profile the user set
-    (either variable, or a DEFAULT_FASTRTPS_PROFILES.xml in the working directory) is
-    left alone, and so is any other RMW."""
+    """Point Fast DDS at the shipped profile (the sim's and the planner's processes; call
+    before rclpy.init: Fast DDS reads its profiles once per process).  Returns what was
+    done, for the log, and whether it is a warning (the profile is missing from the
+    installation).  A profile the user set (either variable, or a
+    DEFAULT_FASTRTPS_PROFILES.xml in the working directory) is left alone, and so is any
+    other RMW."""
     rmw = environ.get("RMW_IMPLEMENTATION", "")
     if rmw and rmw not in _FASTRTPS:
         return f"RMW_IMPLEMENTATION={rmw}: no Fast DDS profile set", False
@@ -63,9 +72,10 @@ def use_sim_profile(environ=os.environ, profile: Path = PROFILE_FILE) -> tuple[s
                 "acknowledgements at its writers' heartbeat period"), False
     if not profile.is_file():
         return (f"{profile} is missing from the installation: reliable subscribers in "
-                "other processes acknowledge only every 3 s, one stride each in lock-step"), True
+                "other processes acknowledge only every 3 s, one stride each in lock-step, "
+                "and shared memory stays on"), True
     environ[PROFILE_ENV[0]] = str(profile)
-    return f"Fast DDS writer profile {profile} (heartbeat 10 ms)", False
+    return f"Fast DDS profile {profile} (UDPv4 only, writers' heartbeat 10 ms)", False
 
 
 class LockstepPacer:
