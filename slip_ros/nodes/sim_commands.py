@@ -98,10 +98,11 @@ class CommandArbitration:
         self._leg_command_sub = self.create_subscription(JointState, "slip/leg_command",
                                                          self._on_leg_command, qos)
 
-    def _on_command(self, msg, info=None) -> None:
+    # (msg, info): rclpy passes the MessageInfo to a callback that takes two arguments
+    def _on_command(self, msg, info) -> None:
         self._add_command(float(msg.data), arrival=arrival_time(info))
 
-    def _on_leg_command(self, msg, info=None) -> None:
+    def _on_leg_command(self, msg, info) -> None:
         names, positions = list(msg.name), [float(p) for p in msg.position]
         self._add_command(f"name={names} position={positions}", (names, positions),
                           arrival_time(info))
