@@ -149,7 +149,7 @@ def report(r: dict, c: dict, title: str, out=print) -> None:
         out(f"    {label:42s}{np.median(v):8.2f}{np.percentile(v, 99):8.2f}{v.max():8.2f}")
     m = c["margin"] * 1e3
     if m.size:
-        out(f"    {'margin: touchdown - arrival (median, p1, min)':42s}{np.median(m):8.2f}"
+        out(f"    {'margin: touchdown - arrival (med, p1, min)':42s}{np.median(m):8.2f}"
             f"{np.percentile(m, 1):8.2f}{m.min():8.2f}")
 
 

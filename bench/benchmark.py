@@ -1,6 +1,7 @@
 """slip_ros benchmark: prints each figure beside a baseline measured in the same run.
 
-    python bench/benchmark.py [--quick] [--only physics,thrust,energy,map,table,ros,recorder,topology,analysis]
+    python bench/benchmark.py [--quick] [--only physics,thrust,energy,map,table,ros,recorder,topology,
+                                          margin,analysis]
 
 physics   batch stride map vs scipy solve_ivp (DOP853, rtol 1e-12, events) on the same
           strides: strides/s, ratio, largest apex difference (non-dimensional)
@@ -16,6 +17,10 @@ recorder  the recorder's sustained rate (msgs/s, MB/s), bag size per simulated m
 topology  `ros2 launch` (three processes, after a colcon build): lock-step strides/s
           recorded vs not, the bag against what was published, real-time /slip/state
           jitter (needs the ros2 command line: ../shared/ros2cli)
+margin    real time, sim and planner in their own processes: where a command's time goes
+          (apex -> planner -> command -> the sim), its margin before touchdown and the
+          fallbacks, quiet and beside loops of `ros2` CLI calls, beside the same load with
+          Fast DDS shared memory on (needs the ros2 command line)
 analysis  `slip-ros analyze` on a 3,000-stride bringup bag vs decoding it with mcap_ros2
 """
 from __future__ import annotations
@@ -103,7 +108,8 @@ def bench_map(quick: bool) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="smaller samples")
-    p.add_argument("--only", default="physics,thrust,energy,map,ros,recorder,topology,analysis")
+    p.add_argument("--only", default="physics,thrust,energy,map,ros,recorder,topology,margin,"
+                                     "analysis")
     args = p.parse_args()
     parts = args.only.split(",")
     if "physics" in parts:
@@ -131,6 +137,13 @@ def main() -> None:
         else:
             from bench_topology import bench_topology   # noqa: PLC0415 - needs rclpy and ros2
             bench_topology(args.quick)
+    if "margin" in parts:
+        import shutil
+        if shutil.which("ros2") is None:
+            print("== margin: skipped (no `ros2` command: source .venv/bin/ros2-env.sh) ==")
+        else:
+            from bench_margin import bench_margin       # noqa: PLC0415 - needs rclpy and ros2
+            bench_margin(args.quick)
     if "analysis" in parts:
         from bench_analysis import bench_analysis       # noqa: PLC0415
         bench_analysis(strides=500 if args.quick else 3000)
