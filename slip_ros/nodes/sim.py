@@ -71,7 +71,8 @@ Timing.  real_time_factor = 0: as fast as possible, in lockstep: after each apex
 waits up to command_timeout wall seconds for the command.  real_time_factor > 0: sim time
 is paced to wall time; during the descent the leg shows the angle in effect (the fallback
 until a valid command arrives) and a command applies if it arrives (in sim time) before
-the touchdown it would give; the stride is decided at touchdown.
+the touchdown it would give; the stride is decided at touchdown.  The descent is paced
+from the apex's publication, so a late apex does not shorten it (nodes.sim_commands).
 Missing, late, NaN, infinite or out-of-range (outside (-90, 90) deg) commands are not
 applied: the fallback is ("mirror": -liftoff angle of the previous stride; "hold": the
 last applied angle; before the first stride both give the start touchdown_angle), and

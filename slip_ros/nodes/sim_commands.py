@@ -14,10 +14,11 @@ sim time) before the touchdown it would give; the report of an applied command g
 ``margin_s`` (s of sim time from its arrival to that touchdown).  The descent is paced
 from the apex's publication: an apex published late (the sim behind wall time on a
 loaded machine) restarts the pacing there, so the window is the whole descent in wall
-time and sim time falls that much behind wall time.  A NaN, infinite or out-of-range command (for a leg command also: joints
-other than leg_angle and leg_length, a thrust beyond max_thrust) is reported and ignored,
-so a valid one later in the same window still applies; commands after the applied one, and those
-that arrive after their stride was decided (reported at the next apex), are ignored.
+time and sim time falls that much behind wall time.  A NaN, infinite or out-of-range
+command (for a leg command also: joints other than leg_angle and leg_length, a thrust
+beyond max_thrust) is reported and ignored, so a valid one later in the same window still
+applies; commands after the applied one, and those that arrive after their stride was
+decided (reported at the next apex), are ignored.
 Missing or refused: the fallback rule's angle with thrust 0, reported on /diagnostics.
 """
 from __future__ import annotations
