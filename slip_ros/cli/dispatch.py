@@ -1,7 +1,7 @@
-"""The `slip-ros` command: every tool and node of the package as a subcommand.
+"""The `slip-ros` dispatcher: every tool and node of the package as a subcommand.
 
-Each subcommand lives in its own module with a ``main(argv)``; it is imported only when
-called, so the offline tools work without ROS 2 installed.
+Each subcommand lives in its own module with a ``main(argv, prog)``; it is imported only
+when called, so the offline tools work without ROS 2 installed.
 """
 from __future__ import annotations
 
@@ -13,19 +13,19 @@ __all__ = ["main", "SUBCOMMANDS"]
 
 #: name -> (module, one-line help)
 SUBCOMMANDS = {
-    "simulate": ("slip_ros.commands.simulate", "simulate strides from an apex and print the per-stride table"),
-    "table2": ("slip_ros.commands.table2", "the paper's Table II: analytic approximation beside the numerical stride map"),
-    "fixed-point": ("slip_ros.commands.fixed_point", "1st-order fixed-point touchdown angle(s) for an apex"),
-    "table": ("slip_ros.commands.table", "build or show the planner's fixed-point lookup table"),
-    "figures": ("slip_ros.commands.figures", "reproduce the paper's figures and Table II"),
-    "robustness": ("slip_ros.commands.robustness", "Monte Carlo robustness study: policies on random terrain, pushes, noise"),
+    "simulate": ("slip_ros.cli.simulate", "simulate strides from an apex and print the per-stride table"),
+    "table2": ("slip_ros.cli.table2", "the paper's Table II: analytic approximation beside the numerical stride map"),
+    "fixed-point": ("slip_ros.cli.fixed_point", "1st-order fixed-point touchdown angle(s) for an apex"),
+    "table": ("slip_ros.cli.table", "build or show the planner's fixed-point lookup table"),
+    "figures": ("slip_ros.cli.figures", "reproduce the paper's figures and Table II"),
+    "robustness": ("slip_ros.cli.robustness", "Monte Carlo robustness study: policies on random terrain, pushes, noise"),
     "sim": ("slip_ros.nodes.sim", "ROS 2 simulator node"),
     "planner": ("slip_ros.nodes.planner", "ROS 2 planner node with behaviour services"),
     "recorder": ("slip_ros.nodes.recorder", "ROS 2 recorder node writing rosbag2 MCAP bags"),
     "replay": ("slip_ros.nodes.replay", "republish a recorded bag with its original timing"),
-    "analyze": ("slip_ros.nodes.analyze", "analyse a recorded bag: per-stride table, behaviours, plots"),
+    "analyze": ("slip_ros.cli.analyze", "analyse a recorded bag: per-stride table, behaviours, plots"),
     "bringup": ("slip_ros.nodes.bringup", "sim, planner and recorder in one process"),
-    "demo": ("slip_ros.commands.demo", "scripted behaviour demo over real ROS 2 services, recorded to MCAP"),
+    "demo": ("slip_ros.cli.demo", "scripted behaviour demo over real ROS 2 services, recorded to MCAP"),
 }
 
 
@@ -62,7 +62,3 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     return int(result or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
