@@ -12,6 +12,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = "slip_ros"
 NODES = ["sim", "planner", "recorder", "replay", "analyze", "bringup"]
+OFFLINE = {"analyze"}                  # executables whose verb lives in slip_ros.cli
 HERE = os.path.dirname(os.path.realpath(__file__))    # colcon --symlink-install links setup.py
 ROS_WHEELS = [line.strip() for line in open(os.path.join(HERE, "requirements-ros.txt"))
               if line.strip() and not line.startswith("#")]
@@ -20,7 +21,8 @@ if os.environ.get("COLCON"):
     # colcon sets COLCON=1 while it builds: then the node names, and only they, go to
     # lib/slip_ros (see setup.cfg), which is what `ros2 run` / `ros2 pkg executables`
     # list; the offline tools stay reachable as `python -m slip_ros.cli <command>`.
-    scripts = [f"{name} = slip_ros.nodes.{name}:main" for name in NODES]
+    scripts = [f"{name} = slip_ros.{'cli' if name in OFFLINE else 'nodes'}.{name}:main"
+               for name in NODES]
 else:
     # pip: one command on the user's PATH, the nodes as its subcommands
     scripts = ["slip-ros = slip_ros.cli:main"]

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from slip_ros.analysis.events import _READ, read_events
 from slip_ros.bag import BagReader
-from slip_ros.nodes import analyze
+from slip_ros.cli import analyze
 
 
 def record_bag(strides: int, directory: Path) -> Path:

@@ -19,7 +19,7 @@ from slip_ros.analysis.strides import reconstruct
 from slip_ros.bag import BagError, BagReader, BagWriter
 from slip_ros.model.robot import Robot
 from slip_ros.model.stride import stride
-from slip_ros.nodes import analyze
+from slip_ros.cli import analyze
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 pytestmark = [pytest.mark.ros,

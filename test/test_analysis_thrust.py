@@ -37,7 +37,7 @@ from slip_ros.bag import BagReader  # noqa: E402
 from slip_ros.model.hopper import fixed_point_angle  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
-from slip_ros.nodes import analyze  # noqa: E402
+from slip_ros.cli import analyze  # noqa: E402
 from test_thrust import reference_stride  # noqa: E402
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)

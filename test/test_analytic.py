@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from slip_ros.commands import table2
+from slip_ros.cli import table2
 from slip_ros.model.analytic import (TABLE_II_COLUMNS, TABLE_II_PAPER, TABLE_II_ROWS, analytic_stride,
                                      stance_polar, table_ii)
 from slip_ros.model.outcome import Outcome

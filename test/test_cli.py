@@ -175,7 +175,7 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
     from collections import deque
     import threading
     from slip_ros.analysis.strides import COLUMNS
-    from slip_ros.commands.demo import _Client
+    from slip_ros.cli.demo import _Client
     assert "0 = first recorded apex" in COLUMNS["stride"][1]
 
     def msg(t, v=1.0, z=0.35):
@@ -200,7 +200,7 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
 
 @pytest.mark.ros
 def test_demo_script_values_set_the_behaviours_parameters():
-    from slip_ros.commands.demo import DEFAULT_SCRIPT, parse_script
+    from slip_ros.cli.demo import DEFAULT_SCRIPT, parse_script
     assert parse_script("run:2,speed=2.0:6,height=0.45:5,jump=0.5,shuttle=1.5:8") == [
         ("run", 2, None), ("speed", 6, ("target_speed", 2.0)), ("height", 5, ("target_height", 0.45)),
         ("jump", 5, ("jump_height", 0.5)), ("shuttle", 8, ("shuttle_speed", 1.5))]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from slip_ros.commands.figures import MAX_ENERGY_GRID, main
+from slip_ros.cli.figures import MAX_ENERGY_GRID, main
 from slip_ros.figures import (ENERGY_CSV_COLUMNS, ENERGY_HEIGHTS, ENERGY_SPEEDS, FIGURES, energy_examples,
                               parse_only, plan_targets)
 from slip_ros.model.robot import PAPER_ROBOT as ROBOT

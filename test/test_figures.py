@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from slip_ros.commands.figures import main
+from slip_ros.cli.figures import main
 from slip_ros.figures import FIGURES, parse_only, response_path, stride_path, trace_lines
 from slip_ros.model.analytic import TABLE_II_PAPER, TABLE_II_ROWS
 from slip_ros.model.robot import PAPER_ROBOT

@@ -1,8 +1,10 @@
 """The package's layers: each subpackage imports only the layers below it.
 
-model/ (physics) -> planning/ -> analysis/ -> nodes/ -> commands/ and the CLI; bag/ sits
-beside model/ and reads or writes files only.  Every import in every module counts,
-those inside functions too.  ``slip_ros`` (the package's ``__version__``),
+model/ (physics) -> planning/ -> studies/ -> analysis/ -> nodes/ -> cli/ (every verb, on
+top); bag/ sits beside model/ and reads or writes files only.  studies/ and analysis/ are
+siblings with one direction: analysis/ may draw a study's figure (the Fig. 7 map under a
+bag's strides), studies/ read no bag and import no analysis/.  Every import in every
+module counts, those inside functions too.  ``slip_ros`` (the package's ``__version__``),
 ``slip_ros.topics`` and ``slip_ros.resources`` are leaves every layer may use.
 """
 from __future__ import annotations
@@ -19,13 +21,14 @@ ALLOWED = {
     "model": set(),
     "bag": set(),
     "planning": {"model"},
-    "analysis": {"model", "planning", "bag", "figures"},
+    "studies": {"model", "planning"},
+    "analysis": {"model", "planning", "bag", "studies", "figures"},
     "figures": {"model", "planning"},
-    "nodes": {"model", "planning", "analysis", "bag", "figures", "commands"},
-    "commands": {"model", "planning", "analysis", "bag", "figures", "nodes"},
+    "nodes": {"model", "planning", "studies", "analysis", "bag", "figures"},
+    "cli": {"model", "planning", "studies", "analysis", "bag", "figures", "nodes"},
 }
 #: subpackages that must run without ROS
-NO_ROS = {"model", "bag", "planning", "analysis", "figures"}
+NO_ROS = {"model", "bag", "planning", "studies", "analysis", "figures"}
 ROS_MODULES = {"rclpy", "rosidl_runtime_py", "launch", "launch_ros", "ament_index_python",
                "std_msgs", "std_srvs", "nav_msgs", "geometry_msgs", "sensor_msgs",
                "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "builtin_interfaces",
@@ -83,8 +86,9 @@ MODULES = sorted(PACKAGE.rglob("*.py"))
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: _module_name(p))
 def test_imports_follow_the_layers(path):
     own = _layer(_module_name(path))
-    if own not in ALLOWED:
-        return                                   # the CLI entry point and the leaves
+    if own is None:
+        return                                   # the leaves
+    assert own in ALLOWED, f"{_module_name(path)}: {own}/ is in no layer of ALLOWED"
     bad = []
     for target in sorted(_imports(path)):
         layer = _layer(target)

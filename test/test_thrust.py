@@ -20,7 +20,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import slip_ros.model.hopper as hopper_module
-from slip_ros.commands import simulate as simulate_command
+from slip_ros.cli import simulate as simulate_command
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.dynamics import stance_energy
 from slip_ros.model.hopper import STANCE, Hopper, fixed_point_angle

@@ -45,7 +45,7 @@ from ..analysis.robot import (PARAMETERS, implied_robot, recorded_mismatches, re
 from ..analysis.strides import StrideTable, reconstruct
 from ..bag import BagError, BagReader
 from ..bag.robots import robot_reader
-from ..commands.robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
+from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 from ..model.robot import PAPER_ROBOT, Robot
 
 __all__ = ["main", "default_output"]
