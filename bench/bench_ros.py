@@ -189,7 +189,7 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
 
 
 def bench_ros(quick: bool, recorder: bool) -> None:
-    from slip_ros.nodes.sim_pacing import use_sim_profile
+    from slip_ros.nodes.dds_profile import use_sim_profile
     use_sim_profile()        # as the bringup does: fast acknowledgements from other processes
     import rclpy
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))

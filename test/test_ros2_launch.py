@@ -133,7 +133,7 @@ def test_launch_world_arguments_reach_the_nodes(ros_cli, tmp_path):
     """terrain, the noise, on_fault (sim) and use_terrain, blind_policy (planner) given as
     launch arguments: the nodes have them, and the sim publishes that terrain."""
     from slip_ros.model.terrain import Terrain
-    from slip_ros.nodes.sim_world import terrain_message
+    from slip_ros.nodes.terrain_msg import terrain_message
     terrain = "random:0.02,0.15,5,6"
     launch = ros_cli.start(f"{LAUNCH} record:=false real_time_factor:=0.0 terrain:={terrain} "
                            "apex_noise_speed:=0.01 apex_noise_height:=0.002 angle_noise:=0.001 "

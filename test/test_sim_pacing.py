@@ -210,7 +210,7 @@ def test_ros2_param_set_integer_literal(ros):
 
 
 def test_missing_profile_is_a_warning_and_sets_nothing(tmp_path):
-    from slip_ros.nodes.sim_pacing import PROFILE_FILE, use_sim_profile
+    from slip_ros.nodes.dds_profile import PROFILE_FILE, use_sim_profile
     environ = {}
     message, warning = use_sim_profile(environ, profile=tmp_path / "fastdds_sim.xml")
     assert warning and "missing" in message and environ == {}

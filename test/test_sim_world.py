@@ -253,7 +253,7 @@ def test_steps_file_energy_apexes_and_a_face_stumble(sim_run, tmp_path):
         before = h
     expected.append((WALL[0] + 20 * L0, WALL[1]))
     assert np.allclose(pts, expected, rtol=0, atol=1e-12) and terrain.header.frame_id == "world"
-    from slip_ros.nodes.sim_world import terrain_from_message
+    from slip_ros.nodes.terrain_msg import terrain_from_message
     back = terrain_from_message(terrain)
     assert back.edges.tolist() == [s[0] for s in steps] and back.heights.tolist() == [s[1] for s in steps]
     # each stride: the foot on the file's ground, the next apex by the world-frame integration
@@ -516,7 +516,7 @@ def test_random_terrain_and_a_bad_terrain_at_start(sim_run, domain, tmp_path):
     """random:0.02,0.15,5,6 is Terrain.random_blocks(0.02, 0.15, 6, 5) on /slip/terrain and
     under the feet; a bad terrain at start: exit 2 with a one-line error."""
     from slip_ros.model.terrain import Terrain
-    from slip_ros.nodes.sim_world import terrain_from_message
+    from slip_ros.nodes.terrain_msg import terrain_from_message
     run = sim_run({"terrain": "random:0.02,0.15,5,6", "command_timeout": 0.01, "max_strides": 8, "on_fault": "stop",
                    "marker_rate": 0.0})
     run.start()

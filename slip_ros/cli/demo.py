@@ -192,7 +192,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from ..nodes.bringup import Bringup, ros_argv
-    from ..nodes.sim_pacing import use_sim_profile
+    from ..nodes.dds_profile import use_sim_profile
     extra = ["--ros-args", "-p", f"output:={args.output}"] if args.output else []
     use_sim_profile()                # fast lock-step with subscribers in other processes too
     rclpy.init(args=ros_argv(prog, ros + extra), signal_handler_options=SignalHandlerOptions.NO)

@@ -31,7 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..resources import DEFAULT_PARAMS, config_file
 from .common import SpinThread, parameter_error_text, split_ros_args, stop_on_signals
-from .sim_pacing import use_sim_profile
+from .dds_profile import use_sim_profile
 
 __all__ = ["Bringup", "ros_argv", "override_type_error", "main"]
 

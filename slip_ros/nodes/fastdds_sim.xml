@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS profile of the sim's process (slip_ros.nodes.sim_pacing.use_sim_profile).
+<!-- Fast DDS profile of the sim's process (slip_ros.nodes.dds_profile.use_sim_profile).
      * Writers send their periodic heartbeat every 10 ms instead of every 3 s, so a reliable
        reader in another process acknowledges within ~10 ms and the lock-stepped sim does not
        wait 3 s per stride for it.  A writer sends periodic heartbeats only while some of its

@@ -116,8 +116,8 @@ from .namespaces import clock_remap_problem
 from .planner_outputs import PlannerOutputs
 from .planner_runs import PlannerRuns
 from .planner_params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error, robot_problem
-from .sim_pacing import use_sim_profile
-from .sim_world import terrain_from_message
+from .dds_profile import use_sim_profile
+from .terrain_msg import terrain_from_message
 
 __all__ = ["Planner", "main"]
 

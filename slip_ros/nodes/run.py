@@ -102,7 +102,7 @@ def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Ru
     ``args`` are the arguments after the program name (None: ``sys.argv[1:]``).  ``parse``
     turns the arguments that are not ROS arguments into what ``build`` takes (it may raise
     SystemExit with the status, having printed why).  ``profile``: point Fast DDS at the
-    sim's profile before rclpy starts (:func:`~slip_ros.nodes.sim.pacing.use_sim_profile`)
+    sim's profile before rclpy starts (:func:`~slip_ros.nodes.dds_profile.use_sim_profile`)
     and log what was done.  ``ros_args`` rewrites the arguments rclpy is started with.
     An exception of ``refused`` from ``build`` is a bad start: one line, exit status 2.
 
@@ -122,7 +122,7 @@ def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Ru
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     note = None
     if profile:
-        from .sim_pacing import use_sim_profile
+        from .dds_profile import use_sim_profile
         note = use_sim_profile(os.environ)
     rclpy.init(args=ros_args(argv) if ros_args else argv,
                signal_handler_options=SignalHandlerOptions.NO)

@@ -15,7 +15,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..model.hopper import StrideTimeline
-from .sim_stream import set_stamp
+from .terrain_msg import set_stamp
 
 __all__ = ["HARDWARE_ID", "fmt", "diagnostic_array", "stride_status"]
 

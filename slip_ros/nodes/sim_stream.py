@@ -32,9 +32,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..model.hopper import STANCE, Samples
 from ..model.terrain import Terrain
 from .common import leg_quaternion
+from .terrain_msg import set_stamp, terrain_profile
 
 __all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS", "TRAIL_SEGMENTS",
-           "TRAIL_ID0", "set_stamp", "terrain_profile"]
+           "TRAIL_ID0"]
 
 #: topics a StreamPublisher publishes on (its ``publishers`` mapping needs them all)
 STREAM_TOPICS = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers",
@@ -56,22 +57,6 @@ class Stream(NamedTuple):
 
     items: list
     samples: Samples | None
-
-
-def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float) -> list[tuple[float, float]]:
-    """The ground over [x_lo, x_hi] as a polyline (x, z) (m): each step inside it as two
-    points at its x, the height before it and after it."""
-    edges = terrain.edges
-    inside = np.flatnonzero((edges > x_lo) & (edges < x_hi))
-    z_lo = float(terrain.height(x_lo))
-    points = [(float(x_lo), z_lo)]
-    before = z_lo
-    for k in inside.tolist():
-        x, after = float(edges[k]), float(terrain.heights[k])
-        points += [(x, before), (x, after)]
-        before = after
-    points.append((float(x_hi), before))
-    return points
 
 
 def _ticks(rate: float, t_start: float, t_from: float, t_to: float, include_end: bool) -> np.ndarray:
@@ -101,12 +86,6 @@ def schedule(tl, t_from: float, t_to: float, include_end: bool, state_rate: floa
              + [(e.time, _EVENT, e) for e in events])
     items.sort(key=lambda item: (item[0], item[1]))
     return Stream(items, tl.sample(all_t) if all_t.size else None)
-
-
-def set_stamp(stamp, t: float) -> None:
-    """Set a builtin_interfaces/Time in place to t s (rounded to the ns)."""
-    ns = int(round(t * 1e9))
-    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 class StreamPublisher:

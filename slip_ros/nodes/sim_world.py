@@ -42,7 +42,7 @@ start apex, frame world: poses at (x, 0, z), orientation identity, each step as 
 poses at its x (the height before it, then after it), from 20 leg lengths before the
 first step (or x = 0) to 20 after the last (beyond them the ground keeps the end
 heights).  Flat ground (a reset back to terrain ''): two poses at z = 0.
-``terrain_from_message`` turns it back into a Terrain.
+``nodes.terrain_msg`` makes it and turns it back into a Terrain.
 
 /sim/push (geometry_msgs/Vector3Stamped): vector.x, vector.z = dvx, dvz (m/s; vector.y
 must be 0: the motion is planar; header.frame_id '' or 'world'), header.stamp = the sim
@@ -68,24 +68,20 @@ from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from nav_msgs.msg import Path
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ..model.hopper import Event, StrideTimeline
 from ..model.terrain import BOUNDS, MAX_SEED, Terrain
-from .sim_stream import set_stamp, terrain_profile
+from .terrain_msg import terrain_message
 
-__all__ = ["parse_terrain", "check_start_apex", "terrain_message", "terrain_from_message",
-           "ApexNoise", "check_push",
-           "World", "MAX_PUSH", "RANDOM_LENGTH", "PROFILE_MARGIN", "TERRAIN_SYNTAX"]
+__all__ = ["parse_terrain", "check_start_apex", "ApexNoise", "check_push",
+           "World", "MAX_PUSH", "RANDOM_LENGTH", "TERRAIN_SYNTAX"]
 
 #: the largest |dvx|, |dvz| (m/s) a /sim/push may give
 MAX_PUSH = 10.0
 #: m, the default LENGTH of a random terrain
 RANDOM_LENGTH = 200.0
-#: leg lengths of ground /slip/terrain shows beyond the first and last step
-PROFILE_MARGIN = 20.0
 TERRAIN_SYNTAX = ("'' (flat), a YAML file path (steps: [[x, height], ...], m), or "
                   "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m, m); "
                   f"bounds in leg lengths l0: {BOUNDS}")
@@ -152,38 +148,6 @@ def check_start_apex(terrain: Terrain | None, height: float) -> str | None:
         return None
     return (f"the start apex height {height:.6g} m is inside the ground: the terrain is at "
             f"{ground:.6g} m under it (x = 0); the start apex must be above the ground")
-
-
-def terrain_message(terrain: Terrain | None, leg_length: float, t: float) -> Path:
-    """/slip/terrain: the profile of ``terrain`` (m; None: flat at 0) as a nav_msgs/Path
-    stamped t s (module docstring)."""
-    margin = PROFILE_MARGIN * leg_length
-    if terrain is None or terrain.edges.size == 0:
-        base = 0.0 if terrain is None else terrain.base
-        lo, hi = -margin, margin
-        points = [(lo, base), (hi, base)]
-    else:
-        lo = min(0.0, float(terrain.edges[0])) - margin
-        hi = max(0.0, float(terrain.edges[-1])) + margin
-        points = terrain_profile(terrain, lo, hi)
-    msg = Path()
-    msg.header.frame_id = "world"
-    set_stamp(msg.header.stamp, t)
-    poses = []
-    for x, z in points:
-        p = PoseStamped()
-        p.header = msg.header
-        p.pose.position.x, p.pose.position.z = float(x), float(z)
-        p.pose.orientation.w = 1.0
-        poses.append(p)
-    msg.poses = poses
-    return msg
-
-
-def terrain_from_message(msg: Path) -> Terrain:
-    """The Terrain (m) of a /slip/terrain message (``Terrain.from_profile`` of its poses'
-    x and z).  ValueError if the poses are not such a profile."""
-    return Terrain.from_profile((p.pose.position.x, p.pose.position.z) for p in msg.poses)
 
 
 class ApexNoise:
