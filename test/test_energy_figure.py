@@ -10,8 +10,9 @@ import pytest
 from matplotlib.image import imread
 
 from slip_ros.cli.figures import MAX_ENERGY_GRID, main
-from slip_ros.figures import (ENERGY_CSV_COLUMNS, ENERGY_HEIGHTS, ENERGY_SPEEDS, FIGURES, energy_examples,
-                              parse_only, plan_targets)
+from slip_ros.studies.figures import FIGURES, parse_only
+from slip_ros.studies.figures.energy import (ENERGY_CSV_COLUMNS, ENERGY_HEIGHTS, ENERGY_SPEEDS,
+                                             energy_examples, plan_targets)
 from slip_ros.model.robot import PAPER_ROBOT as ROBOT
 from slip_ros.model.stride import stride
 from slip_ros.planning.energy import SPEED_TOL, HEIGHT_TOL

@@ -7,7 +7,9 @@ import pytest
 from matplotlib.image import imread
 
 from slip_ros.cli.figures import main
-from slip_ros.figures import FIGURES, parse_only, response_path, stride_path, trace_lines
+from slip_ros.studies.figures import FIGURES, parse_only
+from slip_ros.studies.figures.behavior_plot import trace_lines
+from slip_ros.studies.figures.responses import response_path, stride_path
 from slip_ros.model.analytic import TABLE_II_PAPER, TABLE_II_ROWS
 from slip_ros.model.robot import PAPER_ROBOT
 from slip_ros.model.simulate import simulate

@@ -22,13 +22,12 @@ ALLOWED = {
     "bag": set(),
     "planning": {"model"},
     "studies": {"model", "planning"},
-    "analysis": {"model", "planning", "bag", "studies", "figures"},
-    "figures": {"model", "planning"},
-    "nodes": {"model", "planning", "studies", "analysis", "bag", "figures"},
-    "cli": {"model", "planning", "studies", "analysis", "bag", "figures", "nodes"},
+    "analysis": {"model", "planning", "bag", "studies"},
+    "nodes": {"model", "planning", "studies", "analysis", "bag"},
+    "cli": {"model", "planning", "studies", "analysis", "bag", "nodes"},
 }
 #: subpackages that must run without ROS
-NO_ROS = {"model", "bag", "planning", "studies", "analysis", "figures"}
+NO_ROS = {"model", "bag", "planning", "studies", "analysis"}
 ROS_MODULES = {"rclpy", "rosidl_runtime_py", "launch", "launch_ros", "ament_index_python",
                "std_msgs", "std_srvs", "nav_msgs", "geometry_msgs", "sensor_msgs",
                "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "builtin_interfaces",

@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ..figures import draw_behavior_map
+from ..studies.figures.behavior_plot import draw_behavior_map
 from ..planning.behavior_map import behavior_map
 from .events import BagEvents
 from .strides import StrideTable

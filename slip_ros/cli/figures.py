@@ -27,7 +27,7 @@ def _cpus() -> int:
 
 
 def main(argv=None, prog="slip-ros figures") -> int:
-    from ..figures import FIGURES
+    from ..studies.figures import FIGURES
     p = parser(prog, "Reproduce the paper's figures (fig2 ... fig10 .png) and Table II "
                      "(table2.csv, table2.md) for a robot, and the energy figure (energy.png, energy.csv).")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
@@ -51,7 +51,7 @@ def main(argv=None, prog="slip-ros figures") -> int:
                    help="obstacle height of Fig. 7's obstacle clearance line, m (positive)")
     add_robot_args(p)
     args = p.parse_args(argv)
-    from ..figures import FigureSettings, check_energy, make_figures, parse_only
+    from ..studies.figures import FigureSettings, check_energy, make_figures, parse_only
     try:
         robot = robot_from_args(args)
         check_count("--grid", args.grid, 10, MAX_GRID, "Fig. 7 holds grid^2 strides in memory at once")
