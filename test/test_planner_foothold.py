@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from slip_ros.analysis import robustness as rb
-from slip_ros.model.terrain import touchdown_ground
+from slip_ros.model.terrain import BlockGround, touchdown_ground
 from slip_ros.nodes.sim_world import parse_terrain
 from slip_ros.planning.behaviors import SequencerState
 from slip_ros.planning.foothold import FOOT_MARGIN, TerrainGround, choose_foothold
@@ -103,13 +103,13 @@ def test_foothold_vectorised_equals_lane_by_lane_and_the_sims_terrain_equals_the
             lambda i, yb, ytb: policies.plan("table_thrust", vs_[i], yb, ytb),
             lambda i, yb, ytb, g: policies.height_thrust(vs_[i], yb, np.clip(ytb, 1.02, 2.02), g))
 
-    together = decide(rb._RunBlocks(T, runs, amp), x, y, v, target)
+    together = decide(BlockGround(T, runs, amp), x, y, v, target)
     assert together.found.sum() >= 30 and np.all(together.margin[together.found] > 0)
     assert np.count_nonzero(together.found & (together.offset > 0)) >= 3        # feet moved
     for i in range(40):
         s = slice(i, i + 1)
         terrain = T.terrain(i, 0.12, 60.0)
-        for ground in (rb._RunBlocks(T, runs[s], amp[s]), TerrainGround(terrain)):
+        for ground in (BlockGround(T, runs[s], amp[s]), TerrainGround(terrain)):
             d = decide(ground, x[s], y[s], v[s], target[s])
             for key in ("angle", "thrust", "found", "ground", "candidate", "offset"):
                 assert getattr(d, key)[0] == getattr(together, key)[i], (i, key)

@@ -96,7 +96,7 @@ import numpy as np
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from ..model.robot import PAPER_ROBOT, Robot
-from ..model.terrain import Terrain
+from ..model.terrain import BlockTerrains, touchdown_blocks
 from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD, aim_height, choose_foothold
 from ..planning.policies import (FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolicies, raibert_angle,
                                  reference_angle)
@@ -154,7 +154,6 @@ LEVELS_AHEAD = 3
 FAULT_STEP_FACE = 102          # a stumble: the descending foot meets a step's face
 FAULT_LABELS = {**{int(o): o.label for o in Outcome}, FAULT_OUTSIDE_TABLE: "outside_table",
                 FAULT_NO_ANGLE: "no_angle", FAULT_STEP_FACE: "step_face"}
-_CHUNK = 1024                                  # terrain blocks drawn per seeded chunk
 
 
 # --- the stride on raised ground -------------------------------------------------------
@@ -163,130 +162,6 @@ def ground_stride(speed, height, angle, R, cof, thrust, ground):
     """The batch stride with the foot landing on ground at height ``ground`` (l0, the datum
     of ``height``): stride_batch's ground input (heights on the datum of ``height``)."""
     return stride_batch(speed, height, angle, R, cof, thrust, ground=ground)
-
-
-# --- per-run random block terrains -----------------------------------------------------
-
-class BlockTerrains:
-    """Each run's terrain: blocks of length L from x = 0, block k at height
-    amplitude * U[run, k], U ~ uniform(-1, 1); 0 before x = 0 and beyond the drawn blocks.
-
-    U is drawn in seeded chunks of _CHUNK blocks per run (numpy's default generator seeded
-    with (seed, chunk)), on demand, so a run's terrain does not depend on how far the
-    other runs went.
-    """
-
-    def __init__(self, runs: int, block_length: float, seed: int):
-        self.runs, self.L, self.seed = int(runs), float(block_length), int(seed)
-        self.U = np.empty((self.runs, 0))
-
-    def ensure(self, x_max: float) -> None:
-        """Blocks drawn up to x_max (l0)."""
-        need = int(math.floor(x_max / self.L)) + 2
-        while self.U.shape[1] < need:
-            c = self.U.shape[1] // _CHUNK
-            rng = np.random.default_rng([self.seed, 7, c])
-            self.U = np.concatenate((self.U, rng.uniform(-1.0, 1.0, (self.runs, _CHUNK))), axis=1)
-
-    def block(self, x):
-        """Index of the block holding x (x exactly on an edge: the block from it on)."""
-        x = np.asarray(x, dtype=float)
-        k = np.floor(x / self.L)
-        k = np.where(x < k * self.L, k - 1, k)           # rounding of x / L at an edge
-        k = np.where(x >= (k + 1) * self.L, k + 1, k)
-        return k.astype(np.int64)
-
-    def level(self, run, amplitude, k):
-        """Height of block k (int array) of the runs: 0 outside the drawn blocks."""
-        k = np.asarray(k)
-        inside = (k >= 0) & (k < self.U.shape[1])
-        u = self.U[run, np.clip(k, 0, max(self.U.shape[1] - 1, 0))] if self.U.shape[1] else 0.0
-        return np.where(inside, amplitude * u, 0.0)
-
-    def height(self, run, amplitude, x):
-        return self.level(run, amplitude, self.block(x))
-
-    def terrain(self, run: int, amplitude: float, length: float | None = None) -> Terrain:
-        """One run's ground as a model.terrain.Terrain (l0): for checks against it."""
-        n = self.U.shape[1] if length is None else int(math.ceil(length / self.L))
-        self.ensure(n * self.L)
-        edges = self.L * np.arange(n + 1)
-        return Terrain(edges, np.append(amplitude * self.U[run, :n], 0.0))
-
-    def max_ahead(self, run, amplitude, x, distance: float):
-        """Highest ground over [x, x + distance] of each run (l0)."""
-        k0 = self.block(x)
-        n = int(math.ceil(distance / self.L)) + 1
-        ks = k0[:, None] + np.arange(n)[None, :]
-        inside = ks * self.L <= (np.asarray(x) + distance)[:, None]
-        lv = self.level(np.asarray(run)[:, None], np.asarray(amplitude)[:, None], ks)
-        return np.max(np.where(inside, lv, -np.inf), axis=1)
-
-
-def touchdown_blocks(terrains: BlockTerrains, run, amplitude, x, y, v, gamma):
-    """Where the descending foot lands on each run's blocks: (ground height, landing x),
-    NaN where the foot meets a step's face or is at or below the ground under it at the
-    apex (a stumble).  Apex at (x, y) with speed v, leg at rest length at angle gamma
-    (lengths l0, g = 1); the rule of model.terrain.touchdown_ground, vectorised over
-    runs with a terrain each (all arrays broadcast to one shape, 1-D)."""
-    run, amplitude, x, y, v, gamma = (np.asarray(a) for a in np.broadcast_arrays(run, amplitude, x, y, v, gamma))
-    L = terrains.L
-    foot0 = x + np.sin(gamma)
-    clearance = y - np.cos(gamma)
-    k = terrains.block(foot0)
-    level = terrains.level(run, amplitude, k)
-    ground = np.full(x.shape, np.nan)
-    land_x = np.full(x.shape, np.nan)
-    active = clearance > level
-    forward = v >= 0
-    step = np.where(forward, 1, -1)
-    for _ in range(100000):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        t_land = np.sqrt(2.0 * np.maximum(clearance[idx] - level[idx], 0.0))
-        vi = v[idx]
-        edge = np.where(forward[idx], k[idx] + 1, k[idx]) * L
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_edge = np.where(vi != 0, (edge - foot0[idx]) / vi, np.inf)
-        lands = t_land <= t_edge
-        li = idx[lands]
-        ground[li] = level[li]
-        land_x[li] = foot0[li] + v[li] * t_land[lands]
-        active[li] = False
-        j = idx[~lands]
-        if j.size == 0:
-            break
-        te = t_edge[~lands]
-        k[j] = k[j] + step[j]
-        new_level = terrains.level(run[j], amplitude[j], k[j])
-        face = clearance[j] - 0.5 * te * te <= new_level
-        active[j[face]] = False
-        level[j] = new_level
-    return ground, land_x
-
-
-class _RunBlocks:
-    """The block terrains of lanes i (their runs and amplitudes) as the ground of
-    planning.foothold: block k is piece k."""
-
-    def __init__(self, terrains: BlockTerrains, run, amplitude):
-        self.T, self.run, self.amplitude = terrains, run, amplitude
-
-    def piece(self, i, x):
-        return self.T.block(x)
-
-    def level(self, i, k):
-        return self.T.level(self.run[i], self.amplitude[i], k)
-
-    def bounds(self, i, k):
-        return k * self.T.L, (k + 1) * self.T.L
-
-    def touchdown(self, i, x, y, v, gamma):
-        return touchdown_blocks(self.T, self.run[i], self.amplitude[i], x, y, v, gamma)
-
-    def max_ahead(self, i, x, distance):
-        return self.T.max_ahead(self.run[i], self.amplitude[i], x, distance)
 
 
 # --- swing-leg retraction: the first contact of a leg rotating in flight --------------------
@@ -652,7 +527,7 @@ class Study:
                 g, u, f = self._plan(name, v, Y - G, yt0[m])
             g_out[m], u_out[m], f_out[m] = g, u, f
             return g_out, u_out, f_out
-        ground = _RunBlocks(T, r, a)
+        ground = T.ground(r, a)
         lanes = np.arange(m.size)
         Yt = aim_height(ground, lanes, x, self.y_ref) if name == "table_thrust" else yt0[m]
         replan = None

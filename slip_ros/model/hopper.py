@@ -49,7 +49,7 @@ from .outcome import Outcome
 from .robot import Robot, check_touchdown_angle
 from .simulate import _arc_apex
 from .stride import Stride, stride
-from .terrain import Terrain, touchdown_ground
+from .terrain import Terrain, TerrainGround, descend
 
 __all__ = ["FLIGHT", "STANCE", "Event", "Failure", "Samples", "StrideTimeline", "Descent", "Hopper",
            "Push", "fixed_point_angle", "FALLBACKS", "PUSH_WHERE"]
@@ -376,33 +376,6 @@ def _stumble(robot: Robot, speed: float, height: float, angle: float, thrust: fl
                   fail_state=(speed * tau, height - 0.5 * tau * tau, float(speed), -tau))
 
 
-def _face_hit(terrain: Terrain, x: float, y: float, v: float, gamma: float):
-    """Where the descending foot from an apex (x, y, speed v; non-dim, the terrain's axis)
-    at touchdown angle gamma meets a step's face: (time since the apex, the index of the
-    edge, the index of the piece beyond it: -1 for the base); None if it lands, or is
-    below the ground under it at the apex.  (The edge walk of
-    ``terrain.touchdown_ground``, which gives only NaN there.)"""
-    foot0 = x + math.sin(gamma)
-    clearance = y - math.cos(gamma)
-    level = float(terrain.height(foot0))
-    edges, heights = terrain.edges, terrain.heights
-    if not clearance > level or v == 0 or edges.size == 0:
-        return None
-    forward = v > 0
-    k = int(np.searchsorted(edges, foot0, side="right")) - (0 if forward else 1)
-    while 0 <= k < edges.size:
-        t_edge = (edges[k] - foot0) / v
-        if math.sqrt(2.0 * (clearance - level)) <= t_edge:
-            return None                                   # lands before the edge
-        piece = k if forward else k - 1
-        beyond = float(heights[piece]) if piece >= 0 else terrain.base
-        if clearance - 0.5 * t_edge * t_edge <= beyond:
-            return t_edge, k, piece
-        level = beyond
-        k += 1 if forward else -1
-    return None
-
-
 def _level(terrain: Terrain, piece: int) -> float:
     return float(terrain.heights[piece]) if piece >= 0 else terrain.base
 
@@ -535,16 +508,18 @@ class Hopper:
         l0 = r.leg_length
         nd, si = self._seen_terrain(t0, x0, speed, angle, live_from)
         v, h, x = speed / r.velocity_scale, height / l0, x0 / l0
-        ground = float(touchdown_ground(nd, x, h, v, angle))
+        land = descend(TerrainGround(nd), 0, x, h, v, angle, nd.edges.size)
+        ground = float(land.ground[0])
         foot = x + math.sin(angle)
         if not math.isnan(ground):
             if ground == nd.base:                          # the SI height of that level
                 return ground, si.base, None
             return ground, float(si.heights[np.flatnonzero(nd.heights == ground)[0]]), None
-        face = _face_hit(nd, x, h, v, angle)
-        if face is None:
+        tau = float(land.face_time[0])
+        if math.isnan(tau):                                # below the ground under it at the apex
             return math.nan, _level(si, _piece(nd, foot)), None
-        tau, k, piece = face
+        piece = int(land.face_piece[0])                    # the piece beyond the step
+        k = piece if v > 0 else piece + 1                  # the step's edge
         return math.nan, _level(si, piece - 1 if v > 0 else piece + 1), (tau, float(si.edges[k]), _level(si, piece))
 
     def _timeline(self, index: int, t0: float, x0: float, speed: float, height: float,

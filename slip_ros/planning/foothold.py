@@ -36,8 +36,8 @@ The ground is an object with, vectorised over lanes ``i`` (int arrays, any shape
 (its x extent, +-inf at the open ends), ``touchdown(i, x, y, v, gamma)`` ((ground height,
 landing x) of the foot from the apex (x, y) at speed v with the leg at gamma, NaN where it
 meets a side or is at or below the ground at the apex; model.terrain's rule) and
-``max_ahead(i, x, distance)``.  :class:`TerrainGround` is one model.terrain.Terrain for
-every lane.
+``max_ahead(i, x, distance)``.  model.terrain's :class:`TerrainGround` is one Terrain for
+every lane, its ``BlockGround`` a random block terrain per lane.
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..model.terrain import Terrain, touchdown_ground
+from ..model.terrain import TerrainGround
 
 __all__ = ["FOOT_MARGIN", "LOOKAHEAD", "ANGLE_OFFSETS", "FOOTHOLD_SPAN", "ANGLE_LIMIT", "Foothold",
            "TerrainGround", "choose_foothold", "aim_height"]
@@ -144,48 +144,3 @@ def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanR
 def aim_height(ground, lanes, x, height: float):
     """``height`` above the highest ground within LOOKAHEAD ahead of x (world datum, l0)."""
     return height + ground.max_ahead(np.asarray(lanes), np.asarray(x, dtype=float), LOOKAHEAD)
-
-
-class TerrainGround:
-    """One model.terrain.Terrain (lengths l0) as the ground of every lane.  Piece k is
-    [edges[k], edges[k+1]); -1 the ground before the first edge (base) and len(edges) - 1
-    the last piece, open to +inf; other indices have no piece (level NaN)."""
-
-    def __init__(self, terrain: Terrain):
-        self.terrain = terrain
-        self.edges = terrain.edges
-        self._levels = np.concatenate(([terrain.base], terrain.heights))   # piece k at k + 1
-        self._ends = np.concatenate(([-np.inf], self.edges, [np.inf]))     # piece k: [k+1], [k+2]
-
-    def piece(self, i, x):
-        x = np.asarray(x, dtype=float)
-        return np.searchsorted(self.edges, x, side="right").astype(np.int64) - 1
-
-    def level(self, i, k):
-        k = np.asarray(k)
-        inside = (k >= -1) & (k < self.edges.size)
-        return np.where(inside, self._levels[np.clip(k + 1, 0, self._levels.size - 1)], np.nan)
-
-    def bounds(self, i, k):
-        k = np.asarray(k)
-        last = self._ends.size - 1
-        return self._ends[np.clip(k + 1, 0, last)], self._ends[np.clip(k + 2, 0, last)]
-
-    def touchdown(self, i, x, y, v, gamma):
-        x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float)
-                                               for a in (x, y, v, gamma)))
-        G = np.asarray(touchdown_ground(self.terrain, x, y, v, gamma), dtype=float)
-        G = G.reshape(x.shape)
-        with np.errstate(invalid="ignore"):
-            land = x + np.sin(gamma) + v * np.sqrt(2.0 * np.maximum(y - np.cos(gamma) - G, 0.0))
-        return G, np.where(np.isfinite(G), land, np.nan)
-
-    def max_ahead(self, i, x, distance: float):
-        x = np.asarray(x, dtype=float)
-        out = np.asarray(self.terrain.height(x), dtype=float).copy()
-        e, h = self.edges, self.terrain.heights
-        for j in np.ndindex(x.shape):
-            inside = (e > x[j]) & (e <= x[j] + distance)
-            if inside.any():
-                out[j] = max(out[j], float(h[inside].max()))
-        return out

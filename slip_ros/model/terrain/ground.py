@@ -1,19 +1,9 @@
-"""Terrain: the ground height as a function of x, and where a descending foot meets it.
+"""The ground as a function of x: a piecewise-constant :class:`Terrain` and its bounds.
 
 The ground is piecewise constant: ``heights[i]`` from ``edges[i]`` on (to the next edge),
 ``base`` before the first edge.  Units are the caller's (the stride maps use lengths in
-l0, x measured as the maps measure it); ``Terrain.scaled`` converts.
-
-Where the foot lands.  From an apex at (x, y) with horizontal speed v (g = 1, lengths
-in l0: time in sqrt(l0/g)) the body flies ballistically, y(t) = y - t^2/2, and the leg
-is held at the touchdown angle gamma at its rest length, so the foot is at
-(x + v t + sin gamma, y - t^2/2 - cos gamma).  Touchdown is the first t >= 0 where the
-foot reaches the ground under it.  Over a level piece at height h that is
-t = sqrt(2 (y - cos gamma - h)); a foot that arrives at an edge lower than the piece
-beyond it hits that step's face (a stumble: the apex is too low for the leg over the
-ground ahead), as does a foot below the ground at the apex itself.  The stance then
-runs on the level piece, so the stride over it is the flat stride from the apex height
-y - h (the SLIP is invariant under vertical translation) with every height shifted by h.
+l0, x measured as the maps measure it); ``Terrain.scaled`` converts.  Where a descending
+foot meets it is model.terrain.touchdown's.
 
 Bounds.  A terrain a robot of rest length l0 meets (``Terrain.check_bounds``, and
 ``Terrain.random_blocks`` before it draws anything): every ground height within
@@ -31,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Terrain", "touchdown_ground", "MAX_EDGES", "MAX_GROUND", "MAX_EXTENT", "MIN_PIECE",
+__all__ = ["Terrain", "MAX_EDGES", "MAX_GROUND", "MAX_EXTENT", "MIN_PIECE",
            "MAX_STEPS", "MAX_SEED", "MAX_FILE_BYTES", "BOUNDS"]
 
 #: the most edges any Terrain may hold (memory: 1e6 edges are ~16 MB)
@@ -136,9 +126,15 @@ class Terrain:
             raise ValueError(f"terrain: length {length:.6g}{unit} / block_length "
                              f"{block_length:.6g}{unit} makes {n} blocks, at most {MAX_STEPS - 1}")
         rng = np.random.default_rng(int(seed))
-        edges = start + block_length * np.arange(n + 1)
-        heights = np.append(rng.uniform(-amplitude, amplitude, n), 0.0)
-        return cls(edges, heights)
+        return cls.blocks(rng.uniform(-amplitude, amplitude, n), block_length, start)
+
+    @classmethod
+    def blocks(cls, heights, block_length: float, start: float = 0.0) -> "Terrain":
+        """Blocks of ``block_length`` from ``start``, block k at ``heights[k]``; 0 before
+        ``start`` and after the last block (the geometry of every random block terrain)."""
+        heights = np.asarray(heights, dtype=float).reshape(-1)
+        edges = start + block_length * np.arange(heights.size + 1)
+        return cls(edges, np.append(heights, 0.0))
 
     @classmethod
     def from_yaml(cls, path) -> "Terrain":
@@ -229,52 +225,3 @@ class Terrain:
         k = np.searchsorted(self.edges, x, side="right") - 1
         h = np.where(k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base, self.base)
         return float(h) if h.ndim == 0 else h
-
-
-def touchdown_ground(terrain: Terrain, x, y, v, gamma):
-    """Height of the ground where the foot lands (lengths in l0, x as the terrain's),
-    from apexes at (x, y) with speed v and touchdown angles gamma (broadcast); NaN where
-    the foot hits a step's face or is below the ground at the apex (a stumble)."""
-    x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, v, gamma)))
-    shape = x.shape
-    x, y, v, gamma = (a.ravel() for a in (x, y, v, gamma))
-    foot_x0 = x + np.sin(gamma)
-    clearance = y - np.cos(gamma)                  # foot height at the apex
-    out = np.full(x.shape, np.nan)
-    edges, heights = terrain.edges, terrain.heights
-    level = np.asarray(terrain.height(foot_x0), dtype=float).reshape(-1)
-    active = clearance > level                     # the foot starts above the ground under it
-    t_prev = np.zeros(x.shape)
-    forward = v >= 0
-    # index of the next edge the foot crosses (forwards: the first edge > foot_x0;
-    # backwards: the last edge <= foot_x0)
-    nxt = np.where(forward, np.searchsorted(edges, foot_x0, side="right"),
-                   np.searchsorted(edges, foot_x0, side="right") - 1)
-    for _ in range(edges.size + 1):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        drop = clearance[idx] - level[idx]
-        t_land = np.sqrt(2.0 * np.maximum(drop, 0.0))
-        k = nxt[idx]
-        has_edge = np.where(forward[idx], k < edges.size, k >= 0) & (v[idx] != 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            edge_x = edges[np.clip(k, 0, max(edges.size - 1, 0))] if edges.size else np.full(idx.size, np.nan)
-            t_edge = np.where(has_edge, (edge_x - foot_x0[idx]) / v[idx], np.inf)
-        lands = t_land <= t_edge
-        out[idx[lands]] = level[idx[lands]]
-        active[idx[lands]] = False
-        go = ~lands                                  # the foot reaches the edge first
-        j = idx[go]
-        if j.size == 0:
-            break
-        kk = k[go]
-        new_level = np.where(forward[j], heights[kk], np.where(kk - 1 >= 0, heights[np.clip(kk - 1, 0, None)],
-                                                               terrain.base))
-        foot_h = clearance[j] - 0.5 * t_edge[go] ** 2
-        hit_face = foot_h <= new_level              # below the next piece: its face is in the way
-        active[j[hit_face]] = False                  # NaN: stumble
-        level[j] = new_level
-        t_prev[j] = t_edge[go]
-        nxt[j] = np.where(forward[j], kk + 1, kk - 1)
-    return out.reshape(shape) if shape else float(out[0])
