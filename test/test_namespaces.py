@@ -83,7 +83,7 @@ def test_nodes_names_in_a_namespace(ros_node, tmp_path, namespace):
         assert {ns("/slip/robot"), ns("/slip/terrain"), ns("/slip/liftoff"),
                 ns("/slip/apex")} <= subs, subs
         assert {ns(f"/planner/{b}") for b in ("run", "jump", "reverse", "hold_energy")} <= srvs
-        assert set(recorder._topics) | recorder._pending == {ns(t) for t in TOPICS}
+        assert set(recorder.topics) | recorder.pending == {ns(t) for t in TOPICS}
         assert ns("/recorder/stop") in _names(recorder)[2]
         # every name of the three is a table name in the namespace (nothing left global
         # but the ROS infrastructure: parameters, /rosout, type descriptions)

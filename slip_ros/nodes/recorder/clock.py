@@ -1,11 +1,12 @@
 """The recorder's clock of log times: what time a message without a stamp of its own is
-logged at.  No ROS here (the recorder's intake feeds it the ``/clock`` messages it takes).
+logged at, and which subscription feeds it.  No ROS here (the recorder's intake feeds it
+the ``/clock`` messages it takes).
 
 ``clock:=sim`` (default).  The recording clock is the simulation's: every ``/clock``
 message taken is kept as (middleware reception time, publisher's source time, sim time).
 
 - *Receive time* of a message (one without a stamp of its own, or a /sim/push stamped 0:
-  "at the next flight", see nodes.recorder_intake.ZERO_STAMP_TOPICS): the sim time of
+  "at the next flight", see :data:`.topics.ZERO_STAMP_TOPICS`): the sim time of
   the last ``/clock`` received before it
   (reception time stamps compared, so the order of takes does not matter); a message
   received before the first ``/clock`` is logged at the first ``/clock``'s time.
@@ -37,7 +38,7 @@ from __future__ import annotations
 import bisect
 import time
 
-__all__ = ["LogClock", "CLOCK_HISTORY"]
+__all__ = ["LogClock", "ClockSource", "CLOCK_HISTORY"]
 
 #: /clock messages kept for the look-ups (the oldest half is dropped past this)
 CLOCK_HISTORY = 100_000
@@ -124,3 +125,44 @@ class LogClock:
             return self.receive_time(received)
         i = bisect.bisect_right(self._src, source)
         return self._src_sim[i - 1] if i else self._src_sim[0]
+
+
+class ClockSource:
+    """The recording clock (``sim``: ``/clock``; else the wall clock) and the subscription
+    that feeds it.
+
+    The recorded ``/clock`` topic feeds the :class:`LogClock` once it is subscribed;
+    until then (``clock:=sim`` and ``/clock`` not recorded, or not found yet) a
+    *tracker*, a subscription of ``/clock`` kept for the clock alone, does.
+    ``topic`` and ``tracker`` are :class:`~.topics.RecordedTopic` objects.
+    """
+
+    def __init__(self, name: str, sim: bool, start_wall_ns: int | None = None):
+        self.name = name                       # the resolved /clock topic name
+        self.log_clock = LogClock(sim, start_wall_ns)
+        self.topic = None                      # the topic whose messages feed log_clock
+        self.tracker = None                    # a /clock subscription not recorded
+
+    @property
+    def sim(self) -> bool:
+        return self.log_clock.sim
+
+    def wants_tracker(self, subscribed) -> bool:
+        """Whether a tracker is needed: the sim clock, and ``/clock`` not among
+        ``subscribed`` (the recorded topic names)."""
+        return self.sim and self.name not in subscribed
+
+    def track(self, tracker) -> None:
+        """Feed the clock from ``tracker`` until the recorded ``/clock`` is subscribed."""
+        self.topic = self.tracker = tracker
+
+    def follow(self, topic):
+        """The recorded ``/clock`` ``topic`` is subscribed: it feeds the clock from now on.
+        Returns the tracker it replaces (to unsubscribe), or None."""
+        tracker, self.tracker = self.tracker, None
+        self.topic = topic
+        return tracker
+
+    def feeds(self, topic) -> bool:
+        """Whether messages of ``topic`` are /clock messages that feed the clock."""
+        return topic is self.topic or topic is self.tracker

@@ -8,9 +8,10 @@ alone (an event waited on apart from its subscription's data keeps Fast DDS's wa
 blocking), takes what is waiting topic by topic in rounds, and queues the batch for the
 writer thread.
 
-Per message: the log time (its own stamp, or the :class:`LogClock`'s receive or
+Per message: the log time (its own stamp, or the :class:`~.clock.LogClock`'s receive or
 publication time; messages arriving before the first ``/clock`` are held back until
-it comes; a stamp of 0 on a topic of :data:`ZERO_STAMP_TOPICS`, where 0 means "no time":
+it comes; a stamp of 0 on a topic of :data:`~.topics.ZERO_STAMP_TOPICS`, where 0 means
+"no time":
 the receive time, as for a message without a stamp), the publication sequence number,
 and the losses it reveals.  Losses on a
 topic with one publisher: a gap in the sequence numbers (lost in transport), and the
@@ -36,16 +37,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 
 from slip_ros.bag import QosProfile
 
-from slip_ros.nodes.recorder_clock import LogClock
-from slip_ros.nodes.recorder_writer import WriterThread
+from .clock import ClockSource
+from .topics import RecordedTopic
+from .writer import WriterThread
 
-__all__ = ["IntakeGroup", "not_spun", "RecordedTopic", "Intake", "stamp_of", "bag_qos",
-           "ZERO_STAMP_TOPICS"]
-
-#: topics whose header stamp 0 is not a time: a /sim/push stamped 0 acts "at the next
-#: flight" (nodes.sim_world), so it is logged when it arrives (a namespaced robot's
-#: /robot1/sim/push too), not at t = 0
-ZERO_STAMP_TOPICS = ("/sim/push",)
+__all__ = ["IntakeGroup", "not_spun", "Intake", "stamp_of", "bag_qos"]
 
 _BATCH = 2000  # messages taken per intake wake-up before the intake waits (and sees events) again
 _ROUND = 16    # messages taken per topic in one round of a wake-up
@@ -104,57 +100,35 @@ def stamp_of(data: bytes) -> int | None:
     return stamp if stamp >= 0 else None
 
 
-class RecordedTopic:
-    """Book-keeping of one recorded topic."""
-
-    def __init__(self, name: str, type_name: str, stamped: bool, record: bool = True):
-        self.name = name
-        self.type = type_name
-        self.stamped = stamped
-        self.record = record
-        self.latched = False       # subscribed transient-local
-        self.subscription = None
-        self.event_handlers = []   # its QoS event handlers, waited on by the intake
-        self.announced = False     # channel queued for the writer
-        self.received = 0
-        self.last_seq: int | None = None
-        self.seq_gaps = 0          # messages missing from publication sequence numbers
-        self.missed_at_start = 0   # published before the recorder matched the publisher
-        self.lost_events = 0       # middleware message-lost events
-        self.unstamped = 0         # header mode: negative stamp, receive time used instead
-        # header mode: a stamp of 0 is "no time" (ZERO_STAMP_TOPICS): logged at receipt
-        self.zero_is_unset = any(name == t or name.endswith(t) for t in ZERO_STAMP_TOPICS)
-        self.last_clock: int | None = None  # /clock: the last value this subscription gave
-
-    @property
-    def lost(self) -> int:
-        """Messages known lost in transport: sequence gaps + message-lost events."""
-        return self.seq_gaps + self.lost_events
-
-
 class Intake:
     """Takes the recorded subscriptions' messages in a thread (module docstring).
 
-    ``topics`` (name -> RecordedTopic) is the node's, shared; ``clock_topic`` is the
-    topic whose messages feed ``log_clock``; ``tracker`` a /clock subscription kept for
-    the clock alone (not recorded).  ``on_loss(topic, kind, count, seq)`` (kind "gap" or
-    "start"), ``on_clock_back(topic, from_ns, to_ns)`` and ``on_first_clock()`` are called
-    with the lock held.
+    ``context``: the rclpy context of the subscriptions (the thread ends with it);
+    ``logger``: where its errors go; ``topics`` (name -> RecordedTopic): the recorded
+    topics, read as they are subscribed; ``clock``: the recording clock and the topic
+    that feeds it (its tracker is taken as well); ``writer``: where the records go;
+    ``header_stamps``: log stamped messages at their stamp; ``publishers_info(name)``:
+    the publishers of a topic (their QoS and type hash go to the bag with its channel).
+    ``on_loss(topic, kind, count, seq)`` (kind "gap" or "start"),
+    ``on_clock_back(topic, from_ns, to_ns)`` and ``on_first_clock()`` are called with
+    the lock held.
     """
 
-    def __init__(self, node, topics: dict[str, RecordedTopic], log_clock: LogClock,
+    def __init__(self, context, logger, topics: dict[str, RecordedTopic], clock: ClockSource,
                  writer: WriterThread, header_stamps: bool,
+                 publishers_info: Callable[[str], list],
                  on_loss: Callable, on_clock_back: Callable, on_first_clock: Callable):
-        self.node = node
+        self.context = context
+        self.logger = logger
         self.topics = topics
-        self.clock = log_clock
+        self.source = clock
+        self.clock = clock.log_clock
         self.writer = writer
         self.header_stamps = header_stamps
+        self.publishers_info = publishers_info
         self.on_loss = on_loss
         self.on_clock_back = on_clock_back
         self.on_first_clock = on_first_clock
-        self.clock_topic: RecordedTopic | None = None
-        self.tracker: RecordedTopic | None = None
         self.lock = threading.RLock()       # one thread takes at a time (intake, close)
         self.closing = False
         self.error: BaseException | None = None
@@ -173,8 +147,8 @@ class Intake:
 
     def all_topics(self) -> list[RecordedTopic]:
         topics = list(self.topics.values())
-        if self.tracker is not None:
-            topics.append(self.tracker)
+        if self.source.tracker is not None:
+            topics.append(self.source.tracker)
         return topics
 
     @property
@@ -185,7 +159,7 @@ class Intake:
     # -- the thread ---------------------------------------------------------------------
     def _loop(self) -> None:
         """Wait on the recorded subscriptions (GIL released), take what is waiting, repeat."""
-        context = self.node.context
+        context = self.context
         try:
             while not self._stop.is_set() and context.ok():
                 topics = [t for t in self.all_topics() if t.subscription is not None]
@@ -220,7 +194,7 @@ class Intake:
         except Exception as exc:  # noqa: BLE001 - reported at close unless shutting down
             if context.ok() and not self._stop.is_set():
                 self.error = exc
-                self.node.get_logger().error(f"intake stopped: {exc!r}")
+                self.logger.error(f"intake stopped: {exc!r}")
 
     # -- takes --------------------------------------------------------------------------
     def flush(self) -> None:
@@ -245,7 +219,7 @@ class Intake:
                     self._on_message(topic, got[0], got[1])
                     taken += 1
         except Exception as exc:  # context already shut down, handle destroyed
-            self.node.get_logger().debug(f"{topic.name}: cannot take messages ({exc})")
+            self.logger.debug(f"{topic.name}: cannot take messages ({exc})")
         return taken
 
     def _take_waiting(self, budget: int) -> int:
@@ -283,7 +257,7 @@ class Intake:
             return
         received = info.get("received_timestamp") or 0
         source = info.get("source_timestamp") or 0
-        if topic is self.clock_topic or topic is self.tracker:
+        if self.source.feeds(topic):
             value = stamp_of(data)
             if value is not None:
                 first = self.clock.first is None
@@ -308,13 +282,14 @@ class Intake:
             if topic.latched:
                 log_time = self.clock.publication_time(source, received)
             else:
-                if topic is not self.clock_topic and self.clock_topic is not None and received:
+                feed = self.source.topic
+                if topic is not feed and feed is not None and received:
                     # every /clock message received before this one is already in the reader
-                    self.take(self.clock_topic, None)
+                    self.take(feed, None)
                 log_time = self.clock.receive_time(received)
         seq = info.get("publication_sequence_number") or 0
         if not topic.announced:
-            infos = self.node.get_publishers_info_by_topic(topic.name)
+            infos = self.publishers_info(topic.name)
             offers = tuple(bag_qos(i.qos_profile) for i in infos)
             hashes = {str(i.topic_type_hash) for i in infos}
             type_hash = hashes.pop() if len(hashes) == 1 else None

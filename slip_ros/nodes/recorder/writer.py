@@ -9,19 +9,25 @@ close.
 """
 from __future__ import annotations
 
+import os
 import queue
 import threading
+from typing import Mapping
 
-from slip_ros.bag import BagWriter
+from slip_ros.bag import BagSummary, BagWriter
 
 __all__ = ["WriterThread"]
 
 
 class WriterThread:
-    """Write queued batches into ``writer`` in a thread of its own."""
+    """Write queued batches into the bag ``path`` in a thread of its own.
 
-    def __init__(self, writer: BagWriter):
-        self.writer = writer
+    ``compression`` (zstd | none) and ``chunk_size`` (bytes) are the MCAP file's; the bag
+    directory is created at once (FileExistsError: it exists).
+    """
+
+    def __init__(self, path: str | os.PathLike, compression: str, chunk_size: int):
+        self.writer = BagWriter(path, compression=compression, chunk_size=chunk_size)
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.error: BaseException | None = None
         self.dropped_after_error = 0
@@ -39,6 +45,11 @@ class WriterThread:
         """Write what is queued, then end the thread (the bag stays open)."""
         self.queue.put(None)
         self._thread.join()
+
+    def close(self, custom_data: Mapping[str, str]) -> BagSummary:
+        """Close the bag (summary, indexes, metadata.yaml with ``custom_data``), after
+        :meth:`finish`."""
+        return self.writer.close(custom_data=custom_data)
 
     def _loop(self) -> None:
         writer = self.writer

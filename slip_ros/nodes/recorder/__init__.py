@@ -1,0 +1,29 @@
+"""The recorder node: every slip_ros topic into a rosbag2-compatible MCAP bag.
+
+Its parts, each handed what it uses: :mod:`.params` (parameters and command line),
+:mod:`.topics` (the topics to record, their book-keeping), :mod:`.clock` (the recording
+clock), :mod:`.subscriptions`, :mod:`.intake` (the thread that takes the messages),
+:mod:`.writer` (the thread that writes the bag), :mod:`.report` (losses and clock
+restarts); :mod:`.node` composes them, :mod:`.process` runs it.  The names below are
+imported when first used, so that the parts without ROS (:mod:`.topics`,
+:mod:`.clock`) import without rclpy.
+"""
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class",
+           "RECORDING_KEY"]
+
+_HOMES = {"Recorder": "node", "default_output": "node", "RECORDING_KEY": "node",
+          "main": "process", "bag_qos": "intake", "message_class": "topics"}
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
