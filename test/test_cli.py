@@ -174,7 +174,7 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
     from types import SimpleNamespace as NS
     from collections import deque
     import threading
-    from slip_ros.analysis.strides import COLUMNS
+    from slip_ros.analysis.stride_table import COLUMNS
     from slip_ros.cli.demo import _Client
     assert "0 = first recorded apex" in COLUMNS["stride"][1]
 

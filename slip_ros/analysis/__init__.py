@@ -5,7 +5,8 @@
   time-ordered arrays of the sim's events, samples and diagnostics, run by run where
   the sim was restarted during the recording;
 - :mod:`.strides`: the per-stride table (apex -> touchdown -> liftoff -> apex), the
-  behaviour of each stride, the switches, and the stride map's residuals;
+  behaviour of each stride, the switches, and the stride map's residuals (the table's
+  columns in :mod:`.stride_table`, the command that applied in :mod:`.applied_commands`);
 - :mod:`.robot`: the robot parameters the recorded motion implies (a mismatch check);
 - :mod:`.classify`: periodicity of each stretch of strides and the Fig. 7 areas;
 - :mod:`.targets`: energy per behaviour and each behaviour segment's steady state and
@@ -19,7 +20,8 @@ positive = foot ahead in +x.
 from .classify import Stretch, fig7_area, periodicity, stretches
 from .events import BagEvents, read_events
 from .robot import implied_robot
-from .strides import StrideTable, reconstruct
+from .stride_table import StrideTable
+from .strides import reconstruct
 
 __all__ = ["BagEvents", "read_events", "StrideTable", "reconstruct", "Stretch", "stretches",
            "periodicity", "fig7_area", "implied_robot"]

@@ -22,7 +22,7 @@ import struct
 
 import numpy as np
 
-from ..bag.reader import MessageBatch, read_at
+from ..bag.messages import MessageBatch, read_at
 
 __all__ = ["odometry", "wrench_stamped", "joint_state", "float64", "string",
            "diagnostic_array", "READERS"]

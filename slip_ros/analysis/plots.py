@@ -24,10 +24,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ..studies.figures.behavior_plot import draw_behavior_map
 from ..planning.behavior_map import behavior_map
+from ..studies.figures.behavior_plot import draw_behavior_map
 from .events import BagEvents
-from .strides import StrideTable
+from .stride_table import StrideTable
 from .targets import segments
 
 __all__ = ["plot_path", "plot_apexes", "plot_energy", "plot_map", "behavior_colours", "passes", "DPI"]

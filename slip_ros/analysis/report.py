@@ -1,7 +1,7 @@
 """Outputs of the analysis: the summary dict, CSV and JSON files, the text report.
 
 JSON is strict (NaN written as null).  CSV: one row per stride, the columns of
-:data:`slip_ros.analysis.strides.COLUMNS` (units in the names), floats in full
+:data:`slip_ros.analysis.stride_table.COLUMNS` (units in the names), floats in full
 precision, empty where undefined.
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..model.robot import Robot
 from .events import BagEvents
-from .strides import COLUMNS, StrideTable
+from .stride_table import COLUMNS, StrideTable
 from .targets import behavior_targets, energy_summary
 
 __all__ = ["summary", "write_csv", "write_json", "text_report", "clean"]

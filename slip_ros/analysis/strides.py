@@ -9,7 +9,7 @@ window.  The command that applied is the one the sim reports applying ("sim: com
 OK: topic, angle, rest length), found among the window's messages (else taken from the
 report, and noted), or without reports the first valid message of the window (the
 sim's lock-step rule); its thrust is cross-checked with the sim's "sim: stride" report.
-See :func:`_applied_commands`.
+See :func:`.applied_commands.applied_commands`.
 
 Energy (J, datum the world's z = 0, over a terrain too): E = m g z + m vx^2 / 2 at each
 apex, for the robot assumed; energy_change_J = E(apex k+1) - E(apex k) for a successful
@@ -49,9 +49,7 @@ tolerance.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,182 +57,17 @@ from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from ..model.robot import MAX_THRUST, Robot
 from ..model.terrain import touchdown_ground
+from .applied_commands import applied_commands
 from .classify import area_label, fig7_area, fig7_line, stretches, stride_periods
 from .events import BagEvents
+from .stride_table import COLUMNS, FLOAT_COLUMNS, UNKNOWN_BEHAVIOR, StrideTable
+from .windows import first_in, window_of
 from .world import PUSH_ENERGY_TOL, applied_pushes, rebuild_pushed, refused_pushes, run_terrain
 
-__all__ = ["COLUMNS", "StrideTable", "reconstruct", "UNKNOWN_BEHAVIOR"]
+__all__ = ["reconstruct"]
 
-UNKNOWN_BEHAVIOR = "unknown"
 #: relative/absolute tolerance of the flight continuity check (vx in m/s, x and z in m)
 CONTINUITY_TOL = 1e-6
-
-#: column -> (unit, description), in table order
-COLUMNS = {
-    "stride": ("", "stride number in the bag (0 = first recorded apex; counts on over runs)"),
-    "run": ("", "run of the sim the stride belongs to (0; +1 at each sim restart in the bag)"),
-    "t_s": ("s", "sim time of the start apex"),
-    "apex_topic": ("", "topic of the start apex: /slip/apex_true (the sim's true apex, while "
-                       "apex noise is set) where the bag has one at its stamp, else /slip/apex"),
-    "behavior": ("", "behaviour in force (from /slip/behavior)"),
-    "x_m": ("m", "start apex position"),
-    "speed_mps": ("m/s", "start apex horizontal speed"),
-    "height_m": ("m", "start apex height"),
-    "energy_J": ("J", "start apex energy m g z + m vx^2 / 2 (datum: the world's z = 0, the "
-                      "flat ground; over a terrain too)"),
-    "command_deg": ("deg", "touchdown angle of the command that applied (/slip/touchdown_angle "
-                           "or /slip/leg_command); without one, the first command of the window"),
-    "thrust": ("", "rest-length change at maximum compression, fraction of l0, of the command "
-                   "that applied (/slip/leg_command: leg_length / l0 - 1; 0 for "
-                   "/slip/touchdown_angle and for the fallback)"),
-    "command_topic": ("", "topic of the command that applied ('' = none: the fallback)"),
-    "angle_source": ("", "how the sim chose the angle (command, fallback mirror/hold)"),
-    "touchdown_deg": ("deg", "touchdown angle (/slip/touchdown)"),
-    "touchdown_z_m": ("m", "body height at touchdown (/slip/touchdown)"),
-    "ground_m": ("m", "height of the ground the foot lands on in the stride rebuilt (the run's "
-                      "/slip/terrain; 0 on flat ground); NaN: it meets a step's face"),
-    "liftoff_deg": ("deg", "liftoff angle (/slip/liftoff)"),
-    "stance_time_s": ("s", "liftoff time - touchdown time"),
-    "next_speed_mps": ("m/s", "end apex horizontal speed"),
-    "next_height_m": ("m", "end apex height"),
-    "energy_change_J": ("J", "end apex energy - start apex energy (the thrust's work + the "
-                             "pushes' energy; the ground height does not enter: the stance is "
-                             "conservative on any level)"),
-    "energy_change_model_J": ("J", "the thrust's work in the stride rebuilt (over its ground, "
-                                   "with its pushes): k/2 [max(0, l0(1+u) - l_min)^2 - "
-                                   "(l0 - l_min)^2]"),
-    "pushes": ("", "pushes the sim applied in the stride ('sim: push' reports)"),
-    "push_energy_J": ("J", "their energy, m/2 (|v + dv|^2 - |v|^2) with v the rebuilt stride's "
-                           "velocity at each push"),
-    "friction_model": ("", "stride map's max |Fx|/Fz in stance (the CoF it needs)"),
-    "friction_measured": ("", "max |Fx|/Fz over the recorded /slip/ground_force stance samples"),
-    "outcome": ("", "ok, the sim's fault, incomplete, interrupted or unknown"),
-    "area": ("", "Fig. 7 area of the stride: 1, 2, 3, on a border 2/3 or 1/2, 0 = failed; "
-                 "empty for a stride with thrust (the map is the conservative one)"),
-    "line": ("", "Fig. 7 line the stride lies on: first_order, zero_mean, point_reach; "
-                 "empty for a stride with thrust"),
-    "period": ("", "1: next apex = start apex; 2: apex after next = start apex (apexes in "
-                   "speed and height, so with thrust the energy must come back too)"),
-    "residual_speed_mps": ("m/s", "recorded - stride map next apex speed (the stride rebuilt "
-                                  "over its ground, with its pushes)"),
-    "residual_height_m": ("m", "recorded - stride map next apex height"),
-    "residual_x_m": ("m", "recorded - stride map apex-to-apex distance"),
-    "planner_residual_speed_mps": ("m/s", "recorded - planner-predicted next apex speed"),
-    "planner_residual_height_m": ("m", "recorded - planner-predicted next apex height"),
-    "notes": ("", "fault messages, refused or late commands"),
-}
-_FLOAT = [c for c in COLUMNS if c not in ("stride", "run", "behavior", "angle_source",
-                                          "apex_topic", "pushes",
-                                          "command_topic", "outcome", "area", "line", "period",
-                                          "notes")]
-#: a commanded rest length within this fraction of l0 beyond l0 (1 +- max_thrust) is the
-#: limit itself (as the sim takes it: the sender's rounding of l0 (1 + u))
-THRUST_ROUNDING = 1e-12
-#: a command matches the sim's report of the command it applied within these (rad; m per m of l0)
-_MATCH_ANGLE, _MATCH_LENGTH = 1e-12, 1e-9
-_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
-
-
-@dataclass
-class StrideTable:
-    """The per-stride table (``data``: column -> numpy array or list, COLUMNS order),
-    the behaviour switches and the classified stretches, for the robot assumed."""
-
-    robot: Robot
-    data: dict
-    switches: list = field(default_factory=list)     # dicts: stride, t, from, to
-    stretches: list = field(default_factory=list)    # classify.Stretch
-    model_next_speed: np.ndarray | None = None       # m/s, the stride map's next apex
-    model_next_height: np.ndarray | None = None      # m
-    #: strides whose applied command (the sim's report) is not among the recorded
-    #: messages of their window: angle and thrust from the report
-    commands_from_reports: int = 0
-    #: the pushes the sim applied (dicts: stride, run, time_s, stamp_s, where, dvx_mps,
-    #: dvz_mps, energy_J rebuilt, energy_reported_J the sim's) and those it refused
-    #: (dicts: run, t_s, stamp, dvx, dvz, reason)
-    pushes: list = field(default_factory=list)
-    refused_pushes: list = field(default_factory=list)
-
-    def __len__(self) -> int:
-        return len(self.data["stride"])
-
-    @property
-    def ok(self) -> np.ndarray:
-        return np.array([o == "ok" for o in self.data["outcome"]], dtype=bool)
-
-    def column(self, name: str) -> np.ndarray:
-        return np.asarray(self.data[name])
-
-    def rows(self) -> list[dict]:
-        """One dict per stride (floats; NaN where not defined)."""
-        return [{c: _py(self.data[c][i]) for c in COLUMNS} for i in range(len(self))]
-
-    def behavior_counts(self) -> dict:
-        out: dict[str, int] = {}
-        for b in self.data["behavior"]:
-            out[b] = out.get(b, 0) + 1
-        return out
-
-    @classmethod
-    def concat(cls, tables: list) -> "StrideTable":
-        """The tables of a bag's runs one after the other (strides renumbered over the
-        bag; switches and stretches moved along)."""
-        if len(tables) == 1:
-            return tables[0]
-        data, switches, parts, offset = {}, [], [], 0
-        for c in COLUMNS:
-            values = [t.data[c] for t in tables]
-            data[c] = (np.concatenate(values) if all(isinstance(v, np.ndarray) for v in values)
-                       else [x for v in values for x in v])
-        pushes = []
-        for t in tables:
-            pushes += [dict(p, stride=p["stride"] + offset) for p in t.pushes]
-            switches += [dict(s, stride=s["stride"] + offset) for s in t.switches]
-            parts += [dataclasses.replace(p, first=p.first + offset, last=p.last + offset)
-                      for p in t.stretches]
-            offset += len(t)
-        data["stride"] = np.arange(offset)
-        return cls(robot=tables[0].robot, data=data, switches=switches, stretches=parts,
-                   model_next_speed=np.concatenate([t.model_next_speed for t in tables]),
-                   model_next_height=np.concatenate([t.model_next_height for t in tables]),
-                   commands_from_reports=sum(t.commands_from_reports for t in tables),
-                   pushes=pushes, refused_pushes=[p for t in tables for p in t.refused_pushes])
-
-    def max_residual(self) -> dict:
-        """Largest |residual| of speed (m/s), height (m), x (m), over the ok strides; and
-        the planner's, where predictions were recorded (None when there is nothing)."""
-        out = {}
-        for key in ("residual_speed_mps", "residual_height_m", "residual_x_m",
-                    "planner_residual_speed_mps", "planner_residual_height_m"):
-            a = np.abs(self.column(key).astype(float))
-            a = a[np.isfinite(a)]
-            out[key] = float(a.max()) if a.size else None
-        return out
-
-
-def _py(v):
-    if isinstance(v, (np.floating, float)):
-        return float(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    return v
-
-
-def _first_in(times: np.ndarray, lo: np.ndarray, hi: np.ndarray, closed_lo: bool = False,
-              closed_hi: bool = False) -> np.ndarray:
-    """Index of the first entry of sorted ``times`` after ``lo`` (at or after if
-    closed_lo) and before ``hi`` (at or before if closed_hi), per window; -1 if none."""
-    i = np.searchsorted(times, lo, side="left" if closed_lo else "right")
-    if times.size == 0:
-        return np.full(np.shape(lo), -1)
-    ti = times[np.minimum(i, times.size - 1)]
-    inside = (i < times.size) & ((ti <= hi) if closed_hi else (ti < hi))
-    return np.where(inside, i, -1)
-
-
-def _window_of(t: np.ndarray | list, starts: np.ndarray) -> np.ndarray:
-    """Stride index whose window [t_k, t_(k+1)) holds each time (-1 before the first)."""
-    return np.searchsorted(starts, np.asarray(t, dtype=float), side="right") - 1
 
 
 def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> StrideTable:
@@ -243,17 +76,17 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     n = len(A)
     nan = lambda: np.full(n, np.nan)  # noqa: E731
     t_next = np.append(A.t[1:], np.inf)
-    d = {c: nan() for c in _FLOAT}
+    d = {c: nan() for c in FLOAT_COLUMNS}
     d["stride"] = np.arange(n)
     d["run"] = np.full(n, ev.run)
     d["t_s"], d["x_m"], d["speed_mps"], d["height_m"] = A.t.copy(), A.x.copy(), A.vx.copy(), A.z.copy()
     notes: list[list[str]] = [[] for _ in range(n)]
 
     # events of each window
-    i_td = _first_in(TD.t, A.t, t_next)
+    i_td = first_in(TD.t, A.t, t_next)
     has_td = i_td >= 0
     td_t = np.where(has_td, TD.t[np.maximum(i_td, 0)] if len(TD) else np.nan, np.nan)
-    i_lo = _first_in(LO.t, np.where(has_td, td_t, np.inf), t_next, closed_hi=True)
+    i_lo = first_in(LO.t, np.where(has_td, td_t, np.inf), t_next, closed_hi=True)
     has_lo = i_lo >= 0
     if len(TD):
         d["touchdown_deg"][has_td] = np.degrees(TD.angle[i_td[has_td]])
@@ -288,7 +121,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             continue
         when = s.number("fail_time")
         when = s.t if not math.isfinite(when) else when
-        k = int(_window_of([when], A.t)[0]) if n else -1
+        k = int(window_of([when], A.t)[0]) if n else -1
         if s.name == "sim: command" and "applied_angle" in s.values and k >= 0:
             hopper_index.setdefault(k, _int(s.values.get("stride")))
         if s.name == "sim: command" and s.level == 0 and k >= 0:
@@ -323,7 +156,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     pushes_of: dict[int, list] = {}
     window_of_index = {i: k for k, i in sorted(hopper_index.items(), reverse=True) if i >= 0}
     for p in applied_pushes(ev):
-        k = window_of_index.get(p.stride, int(_window_of([p.time], A.t)[0]) if n else -1)
+        k = window_of_index.get(p.stride, int(window_of([p.time], A.t)[0]) if n else -1)
         if 0 <= k < n:
             pushes_of.setdefault(k, []).append(p)
     d["pushes"] = np.array([len(pushes_of.get(k, ())) for k in range(n)])
@@ -372,7 +205,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
         d[c][~ok] = np.nan
 
     # the command that applied and its thrust
-    cmd_deg, thrust, topic, from_reports = _applied_commands(ev, A, robot, applied, fell_back, notes)
+    cmd_deg, thrust, topic, from_reports = applied_commands(ev, A, robot, applied, fell_back, notes)
     d["command_deg"], d["thrust"] = cmd_deg, thrust
     differs = np.isfinite(reported_thrust) & ~(np.abs(thrust - reported_thrust) <= 1e-9)
     for k in np.flatnonzero(differs):
@@ -387,7 +220,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     # behaviour of each stride
     label = [None] * n
     for tb, name in ev.behaviors:
-        k = max(int(_window_of([tb], A.t)[0]), 0) if n else -1
+        k = max(int(window_of([tb], A.t)[0]), 0) if n else -1
         if k >= 0:
             label[k] = name
     current = UNKNOWN_BEHAVIOR
@@ -496,7 +329,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     # the planner's own prediction
     P = ev.prediction
     if len(P):
-        i_p = _first_in(P.t, A.t, t_next, closed_lo=True)
+        i_p = first_in(P.t, A.t, t_next, closed_lo=True)
         k = np.flatnonzero((i_p >= 0) & ok)
         d["planner_residual_speed_mps"][k] = A.vx[k + 1] - P.vx[i_p[k]]
         d["planner_residual_height_m"][k] = A.z[k + 1] - P.z[i_p[k]]
@@ -533,102 +366,8 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                        refused_pushes=refused)
 
 
-def _applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set,
-                      notes: list):
-    """Per stride: the touchdown angle (deg) and thrust (fraction of l0) of the command that
-    applied, and its topic ('' = none applied); and how many strides took them from the
-    sim's report for want of a matching message.
-
-    Both command topics share the stride's window [t_k, t_(k+1)); a message's time is its
-    log time (/slip/touchdown_angle) or header stamp (/slip/leg_command).  Where the sim's
-    report "sim: command: command applied" of the window was recorded, the applied command
-    is the window's message that matches it (topic, angle, rest length), or, where none
-    does (a message not recorded, or stamped outside its window), the report's own values;
-    without a report, the first valid message of the window (the lock-step rule; valid as
-    the sim checks it: angle in (-90, 90) deg, a leg command with exactly the joints
-    leg_angle and leg_length and |u| <= max_thrust of the robot assumed).  No command (or the
-    sim reports its fallback): the first message of the window for the angle (a refused
-    one), thrust 0 (the fallback's)."""
-    n = len(A)
-    l0, limit = robot.leg_length, robot.max_thrust
-    na, nl = ev.command_t.size, ev.leg_command_t.size
-    t = np.concatenate((ev.command_t, ev.leg_command_t))
-    is_leg = np.concatenate((np.zeros(na, bool), np.ones(nl, bool)))
-    angle = np.concatenate((ev.command, ev.leg_command_angle))
-    length = np.concatenate((np.full(na, np.nan), ev.leg_command_length))
-    key = np.concatenate((ev.command_key.reshape(-1, 3), ev.leg_command_key.reshape(-1, 3)))
-    if key.shape[0] != t.size:                       # events built without write keys
-        key = np.zeros((t.size, 3), np.int64)
-    shape_ok = np.concatenate((np.ones(na, bool), np.asarray(ev.leg_command_shape_ok, bool)))
-    with np.errstate(invalid="ignore"):
-        u = np.where(is_leg, length / l0 - 1.0, 0.0)
-        valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi)
-                 & (~is_leg | (shape_ok & np.isfinite(u) & (np.abs(u) <= limit + THRUST_ROUNDING))))
-    u = np.where(valid, np.clip(u, -limit, limit), np.nan)
-    window = _window_of(t, A.t) if n else np.full(t.size, -1)
-    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], t, window))
-    order = order[window[order] >= 0]
-    first_any = np.full(n, -1)
-    first_valid = np.full(n, -1)
-    if order.size:
-        w = window[order]
-        at = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
-        first_any[w[at]] = order[at]
-        good = order[valid[order]]
-        if good.size:
-            wg = window[good]
-            at = np.flatnonzero(np.r_[True, wg[1:] != wg[:-1]])
-            first_valid[wg[at]] = good[at]
-
-    chosen = first_valid.copy()
-    chosen[[k for k in fell_back if 0 <= k < n and k not in applied]] = -1
-    cmd_deg = np.full(n, np.nan)
-    thrust = np.zeros(n)
-    topic = [""] * n
-    for k, values in applied.items():
-        if not 0 <= k < n:
-            continue
-        rep_leg = values.get("topic") == _TOPICS[1]
-        rep_angle = _number(values, "applied_angle")
-        rep_length = _number(values, "applied_leg_length")
-
-        def matches(i):
-            return (is_leg[i] == rep_leg and valid[i]
-                    and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
-                    and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0))
-        if chosen[k] >= 0 and matches(chosen[k]):
-            continue
-        mine = order[window[order] == k]
-        hit = [int(i) for i in mine if matches(i)]
-        if hit:
-            chosen[k] = hit[0]       # real time: a later command may have replaced the first
-            continue
-        chosen[k] = -2                                       # from the report
-        cmd_deg[k] = math.degrees(rep_angle)
-        rep_u = _number(values, "applied_thrust")
-        thrust[k] = rep_u if math.isfinite(rep_u) else 0.0
-        topic[k] = _TOPICS[1] if rep_leg else _TOPICS[0]
-        notes[k].append(f"no recorded {topic[k]} message in the stride's window matches the "
-                        "command the sim applied: angle and thrust from its report")
-    use = chosen >= 0
-    cmd_deg[use] = np.degrees(angle[chosen[use]])
-    thrust[use] = u[chosen[use]]
-    for k in np.flatnonzero(use):
-        topic[k] = _TOPICS[1] if is_leg[chosen[k]] else _TOPICS[0]
-    none = (chosen == -1) & (first_any >= 0)
-    cmd_deg[none] = np.degrees(angle[first_any[none]])
-    return cmd_deg, thrust, topic, int(np.sum(chosen == -2))
-
-
 def _int(value) -> int:
     try:
         return int(value)
     except (TypeError, ValueError):
         return -1
-
-
-def _number(values: dict, key: str) -> float:
-    try:
-        return float(values[key])
-    except (KeyError, ValueError, TypeError):
-        return math.nan

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from .strides import StrideTable
+from .stride_table import StrideTable
 
 __all__ = ["MAX_PERIOD", "segments", "energy_summary", "behavior_targets", "steady_state"]
 

@@ -40,13 +40,19 @@ from pathlib import Path
 
 from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
 from ..analysis.report import summary, text_report, write_csv, write_json
-from ..analysis.robot import (PARAMETERS, implied_robot, recorded_mismatches, recorded_robots,
-                              robot_mismatches)
-from ..analysis.strides import StrideTable, reconstruct
+from ..analysis.robot import (
+    PARAMETERS,
+    implied_robot,
+    recorded_mismatches,
+    recorded_robots,
+    robot_mismatches,
+)
+from ..analysis.stride_table import StrideTable
+from ..analysis.strides import reconstruct
 from ..bag import BagError, BagReader
 from ..bag.robots import robot_reader
-from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 from ..model.robot import PAPER_ROBOT, Robot
+from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 
 __all__ = ["main", "default_output"]
 

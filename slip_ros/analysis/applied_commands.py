@@ -1,0 +1,115 @@
+"""The command that applied in each stride: among the stride window's /slip/touchdown_angle
+and /slip/leg_command messages, the one the sim reports applying (else the report's own
+values), or without reports the first valid one (the sim's lock-step rule)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.robot import Robot
+from .events import BagEvents
+from .windows import window_of
+
+__all__ = ["applied_commands", "THRUST_ROUNDING"]
+
+#: a commanded rest length within this fraction of l0 beyond l0 (1 +- max_thrust) is the
+#: limit itself (as the sim takes it: the sender's rounding of l0 (1 + u))
+THRUST_ROUNDING = 1e-12
+#: a command matches the sim's report of the command it applied within these (rad; m per m of l0)
+_MATCH_ANGLE, _MATCH_LENGTH = 1e-12, 1e-9
+_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
+
+
+def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set,
+                     notes: list):
+    """Per stride: the touchdown angle (deg) and thrust (fraction of l0) of the command that
+    applied, and its topic ('' = none applied); and how many strides took them from the
+    sim's report for want of a matching message.
+
+    Both command topics share the stride's window [t_k, t_(k+1)); a message's time is its
+    log time (/slip/touchdown_angle) or header stamp (/slip/leg_command).  Where the sim's
+    report "sim: command: command applied" of the window was recorded, the applied command
+    is the window's message that matches it (topic, angle, rest length), or, where none
+    does (a message not recorded, or stamped outside its window), the report's own values;
+    without a report, the first valid message of the window (the lock-step rule; valid as
+    the sim checks it: angle in (-90, 90) deg, a leg command with exactly the joints
+    leg_angle and leg_length and |u| <= max_thrust of the robot assumed).  No command (or the
+    sim reports its fallback): the first message of the window for the angle (a refused
+    one), thrust 0 (the fallback's)."""
+    n = len(A)
+    l0, limit = robot.leg_length, robot.max_thrust
+    na, nl = ev.command_t.size, ev.leg_command_t.size
+    t = np.concatenate((ev.command_t, ev.leg_command_t))
+    is_leg = np.concatenate((np.zeros(na, bool), np.ones(nl, bool)))
+    angle = np.concatenate((ev.command, ev.leg_command_angle))
+    length = np.concatenate((np.full(na, np.nan), ev.leg_command_length))
+    key = np.concatenate((ev.command_key.reshape(-1, 3), ev.leg_command_key.reshape(-1, 3)))
+    if key.shape[0] != t.size:                       # events built without write keys
+        key = np.zeros((t.size, 3), np.int64)
+    shape_ok = np.concatenate((np.ones(na, bool), np.asarray(ev.leg_command_shape_ok, bool)))
+    with np.errstate(invalid="ignore"):
+        u = np.where(is_leg, length / l0 - 1.0, 0.0)
+        valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi)
+                 & (~is_leg | (shape_ok & np.isfinite(u) & (np.abs(u) <= limit + THRUST_ROUNDING))))
+    u = np.where(valid, np.clip(u, -limit, limit), np.nan)
+    window = window_of(t, A.t) if n else np.full(t.size, -1)
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], t, window))
+    order = order[window[order] >= 0]
+    first_any = np.full(n, -1)
+    first_valid = np.full(n, -1)
+    if order.size:
+        w = window[order]
+        at = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
+        first_any[w[at]] = order[at]
+        good = order[valid[order]]
+        if good.size:
+            wg = window[good]
+            at = np.flatnonzero(np.r_[True, wg[1:] != wg[:-1]])
+            first_valid[wg[at]] = good[at]
+
+    chosen = first_valid.copy()
+    chosen[[k for k in fell_back if 0 <= k < n and k not in applied]] = -1
+    cmd_deg = np.full(n, np.nan)
+    thrust = np.zeros(n)
+    topic = [""] * n
+    for k, values in applied.items():
+        if not 0 <= k < n:
+            continue
+        rep_leg = values.get("topic") == _TOPICS[1]
+        rep_angle = _number(values, "applied_angle")
+        rep_length = _number(values, "applied_leg_length")
+
+        def matches(i):
+            return (is_leg[i] == rep_leg and valid[i]
+                    and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
+                    and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0))
+        if chosen[k] >= 0 and matches(chosen[k]):
+            continue
+        mine = order[window[order] == k]
+        hit = [int(i) for i in mine if matches(i)]
+        if hit:
+            chosen[k] = hit[0]       # real time: a later command may have replaced the first
+            continue
+        chosen[k] = -2                                       # from the report
+        cmd_deg[k] = math.degrees(rep_angle)
+        rep_u = _number(values, "applied_thrust")
+        thrust[k] = rep_u if math.isfinite(rep_u) else 0.0
+        topic[k] = _TOPICS[1] if rep_leg else _TOPICS[0]
+        notes[k].append(f"no recorded {topic[k]} message in the stride's window matches the "
+                        "command the sim applied: angle and thrust from its report")
+    use = chosen >= 0
+    cmd_deg[use] = np.degrees(angle[chosen[use]])
+    thrust[use] = u[chosen[use]]
+    for k in np.flatnonzero(use):
+        topic[k] = _TOPICS[1] if is_leg[chosen[k]] else _TOPICS[0]
+    none = (chosen == -1) & (first_any >= 0)
+    cmd_deg[none] = np.degrees(angle[first_any[none]])
+    return cmd_deg, thrust, topic, int(np.sum(chosen == -2))
+
+
+def _number(values: dict, key: str) -> float:
+    try:
+        return float(values[key])
+    except (KeyError, ValueError, TypeError):
+        return math.nan
