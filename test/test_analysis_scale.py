@@ -17,8 +17,7 @@ from rosbags.typesys import Stores, get_typestore
 from slip_ros.analysis import cdr
 from slip_ros.analysis.decode import COLUMNS, decode_topics
 from slip_ros.analysis.events import _READ, read_events
-from slip_ros.bag import BagMessage, BagReader, BagWriter
-from slip_ros.bag import reader as bag_reader
+from slip_ros.bag import BagMessage, BagReader, BagWriter, mcap_file
 from slip_ros.bag.writer import TopicInfo
 from slip_ros.topics import TOPICS
 
@@ -171,12 +170,12 @@ def test_chunks_without_a_wanted_topic_stay_compressed(tmp_path, monkeypatch):
         for k in range(300):
             w.write("/b", payload(-k), 1000 + k)
     calls = []
-    real = bag_reader._McapFile._chunk_records
+    real = mcap_file.McapFile._chunk_records
 
     def counted(f, offset):
         calls.append(offset)
         return real(f, offset)
-    monkeypatch.setattr(bag_reader._McapFile, "_chunk_records", staticmethod(counted))
+    monkeypatch.setattr(mcap_file.McapFile, "_chunk_records", staticmethod(counted))
     reader = BagReader(out)
     values = np.concatenate([cdr.float64(b)[0]["data"] for b in reader.batches(["/a"])])
     assert values.tolist() == [float(k) for k in range(300)]

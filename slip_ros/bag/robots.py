@@ -11,7 +11,8 @@ from __future__ import annotations
 import dataclasses
 
 from ..topics import ROOT, in_namespace, robot_namespaces, split_namespace
-from .reader import BagError, BagReader
+from .messages import BagError
+from .reader import BagReader
 
 __all__ = ["RobotView", "robot_reader"]
 
