@@ -10,6 +10,7 @@ import pytest
 
 from slip_ros.analysis import robustness as rb
 from slip_ros.cli import main as cli_main
+from slip_ros.model.batch import stride_batch
 from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import PAPER_ROBOT
 from slip_ros.model.stride import stride
@@ -120,8 +121,8 @@ def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, po
 
 def test_ground_stride_matches_scalar_on_a_step_up_and_down():
     for G in (-0.2, 0.15):
-        b = rb.ground_stride(np.array([0.7]), np.array([1.4]), np.array([0.12]), R, COF, np.array([0.02]),
-                             np.array([G]))
+        b = stride_batch(np.array([0.7]), np.array([1.4]), np.array([0.12]), R, COF, np.array([0.02]),
+                         ground=np.array([G]))
         ref = stride(0.7, 1.4 - G, 0.12, R, COF, thrust=0.02)
         assert abs(b.apex_height[0] - (ref.apex_height + G)) < 1e-9
         assert abs(b.apex_speed[0] - ref.apex_speed) < 1e-9
@@ -203,7 +204,6 @@ def test_push_changes_the_energy_by_the_closed_form(table):
 
 
 def test_table_angles_hit_their_targets_on_the_exact_map(table):
-    from slip_ros.model.batch import stride_batch
     T = rb.TablePolicies(table, 1.0 / VS, 0.05)
     rng = np.random.default_rng(1)
     v, y = rng.uniform(0.4, 0.9, 400), rng.uniform(1.15, 1.7, 400)

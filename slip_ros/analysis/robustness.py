@@ -95,6 +95,7 @@ import numpy as np
 
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
+from ..model.push import push_arc
 from ..model.robot import PAPER_ROBOT, Robot
 from ..model.terrain import BlockTerrains, touchdown_blocks
 from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD, aim_height, choose_foothold
@@ -102,7 +103,7 @@ from ..planning.policies import (FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolic
                                  reference_angle)
 from ..planning.table import LookupTable
 
-__all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "ground_stride", "BlockTerrains",
+__all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "BlockTerrains",
            "touchdown_blocks", "TablePolicies", "Study", "run_study", "run_parallel", "write_outputs",
            "plot_survival", "format_table", "study_json", "settings_dict", "write_csv", "disturbance",
            "NOISE_UNIT", "PUSH_RATE", "RAIBERT_GAIN", "FOOT_MARGIN", "LOOKAHEAD", "DEFAULT_AMPLITUDES",
@@ -154,14 +155,6 @@ LEVELS_AHEAD = 3
 FAULT_STEP_FACE = 102          # a stumble: the descending foot meets a step's face
 FAULT_LABELS = {**{int(o): o.label for o in Outcome}, FAULT_OUTSIDE_TABLE: "outside_table",
                 FAULT_NO_ANGLE: "no_angle", FAULT_STEP_FACE: "step_face"}
-
-
-# --- the stride on raised ground -------------------------------------------------------
-
-def ground_stride(speed, height, angle, R, cof, thrust, ground):
-    """The batch stride with the foot landing on ground at height ``ground`` (l0, the datum
-    of ``height``): stride_batch's ground input (heights on the datum of ``height``)."""
-    return stride_batch(speed, height, angle, R, cof, thrust, ground=ground)
 
 
 # --- swing-leg retraction: the first contact of a leg rotating in flight --------------------
@@ -387,9 +380,8 @@ class Study:
             if pushed.any():
                 th = 2.0 * math.pi * w[rl, 1]
                 dvx, dvz = push[lane] * np.cos(th), push[lane] * np.sin(th)
-                v = np.where(pushed, v + dvx, v)
-                Y = np.where(pushed, Y + 0.5 * dvz * dvz, Y)
-                x = np.where(pushed, x + v * dvz, x)
+                xa, ya, va, _ = push_arc(x, Y, v, 0.0, dvx, dvz)
+                v, Y, x = (np.where(pushed, a, b) for a, b in ((va, v), (ya, Y), (xa, x)))
             retr = pol[lane] == POLICIES.index("retraction")
             on_terrain = (amp[lane] > 0) & ~retr
             G = np.zeros(lane.size)
@@ -418,7 +410,7 @@ class Study:
             nxt = {}
             idx = np.flatnonzero(ok_in)
             if idx.size:
-                b = ground_stride(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx], G[idx])
+                b = stride_batch(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx], ground=G[idx])
                 code[idx] = np.where(b.outcome == Outcome.OK, -1, b.outcome)
                 nxt = dict(v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x, glo=b.liftoff_angle)
             code[~ok_in & (code < 0)] = int(Outcome.STUMBLE)

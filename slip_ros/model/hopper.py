@@ -21,15 +21,16 @@ with the rest length in force; ground force = force of the ground on the foot
 
 Terrain (``Hopper(..., terrain=Terrain)``, lengths in m, x on the hopper's axis: 0 at
 the start apex; default None = flat ground at z = 0, the paper's).  Each stride lands on
-the ground where its descending foot meets the terrain (``terrain.touchdown_ground``);
+the ground where its descending foot meets the terrain (``model.terrain.descend``);
 stance runs with the foot at that height; a foot that meets a step's face, or is below
 the ground under it at the apex, is a stumble, reported with the step (``step_x``,
 ``step_height``) or the ground (``ground_height``) in the failure's details.
 
 Pushes (``Hopper.push(dvx, dvz, time)``, m/s): a velocity change, as in
 ``model.simulate``.  In a descending flight the stride restarts from the apex of the new
-ballistic arc through the pushed state (``StrideTimeline.live_from``: the push time; the
-arc's apex is in the past for a downward push), same touchdown angle and thrust; in
+ballistic arc through the pushed state (model.push; ``StrideTimeline.live_from``: the push
+time; the arc's apex is in the past for a downward push, and the foot then meets the
+terrain from where it is at the push on), same touchdown angle and thrust; in
 stance it acts at the liftoff; in the rising flight (or at liftoff) it moves the next
 apex to the new arc's apex (in the past when the push leaves the body falling: the next
 stride is then live from the push on, and one whose foot would be below the ground at
@@ -47,7 +48,7 @@ from scipy.optimize import brentq
 from .dynamics import ground_force
 from .outcome import Outcome
 from .robot import Robot, check_touchdown_angle
-from .simulate import _arc_apex
+from .push import push_arc
 from .stride import Stride, stride
 from .terrain import Terrain, TerrainGround, descend
 
@@ -380,25 +381,6 @@ def _level(terrain: Terrain, piece: int) -> float:
     return float(terrain.heights[piece]) if piece >= 0 else terrain.base
 
 
-def _piece(terrain: Terrain, x: float) -> int:
-    """Index of the piece under x (-1: the base before the first edge)."""
-    return int(np.searchsorted(terrain.edges, x, side="right")) - 1
-
-
-def _ahead(terrain: Terrain, foot_x: float, forward: bool, *others: Terrain) -> tuple[Terrain, ...]:
-    """The terrain as the foot meets it from foot_x on (moving forward or back): the ground
-    behind foot_x replaced by the level at foot_x, so that the part of an arc before a
-    push (not the body's path) meets nothing; ``others`` (the same terrain in other
-    units) cut at the same edges."""
-    k = _piece(terrain, foot_x)
-    keep = terrain.edges > foot_x if forward else terrain.edges <= foot_x
-    out = []
-    for t in (terrain, *others):
-        base = _level(t, k) if forward or not keep.any() else t.base
-        out.append(Terrain(t.edges[keep], t.heights[keep], base))
-    return tuple(out)
-
-
 class Hopper:
     """A SLIP hopper advanced stride by stride, in SI units.
 
@@ -489,37 +471,27 @@ class Hopper:
         tl.pushes = self._apex_pushes
         return tl
 
-    def _seen_terrain(self, t0: float, x0: float, speed: float, angle: float,
-                      live_from: float) -> tuple[Terrain, Terrain]:
-        """The terrain a descent from the apex at (t0, x0) meets, non-dim and in m: from
-        where the foot is at live_from on, when that is after the apex."""
-        if live_from > t0:
-            r = self.robot
-            foot = (x0 + speed * (live_from - t0)) / r.leg_length + math.sin(angle)
-            return _ahead(self._terrain_l0, foot, speed >= 0, self.terrain)
-        return self._terrain_l0, self.terrain
-
     def _landing(self, t0: float, x0: float, speed: float, height: float, angle: float,
                  live_from: float):
         """Where the descending foot meets the terrain: (ground l0, ground m, None) where it
         lands; (NaN, ground m under the foot, None) below the ground at the apex; (NaN,
-        ground m before the step, (tau non-dim, step x m, step height m)) at a face."""
+        ground m before the step, (tau non-dim, step x m, step height m)) at a face.  A
+        descent live from after its apex (a push) meets the ground from the foot at
+        live_from on (model.push)."""
         r = self.robot
         l0 = r.leg_length
-        nd, si = self._seen_terrain(t0, x0, speed, angle, live_from)
+        nd, si = self._terrain_l0, self.terrain
         v, h, x = speed / r.velocity_scale, height / l0, x0 / l0
-        land = descend(TerrainGround(nd), 0, x, h, v, angle, nd.edges.size)
-        ground = float(land.ground[0])
-        foot = x + math.sin(angle)
+        start = None
+        if live_from > t0:
+            start = (x0 + speed * (live_from - t0)) / l0 + math.sin(angle)
+        land = descend(TerrainGround(nd), 0, x, h, v, angle, nd.edges.size, start)
+        ground, piece, tau = float(land.ground[0]), int(land.piece[0]), float(land.face_time[0])
         if not math.isnan(ground):
-            if ground == nd.base:                          # the SI height of that level
-                return ground, si.base, None
-            return ground, float(si.heights[np.flatnonzero(nd.heights == ground)[0]]), None
-        tau = float(land.face_time[0])
+            return ground, _level(si, piece), None
         if math.isnan(tau):                                # below the ground under it at the apex
-            return math.nan, _level(si, _piece(nd, foot)), None
-        piece = int(land.face_piece[0])                    # the piece beyond the step
-        k = piece if v > 0 else piece + 1                  # the step's edge
+            return math.nan, _level(si, piece), None
+        k = piece if v > 0 else piece + 1                  # the step's edge; piece: beyond it
         return math.nan, _level(si, piece - 1 if v > 0 else piece + 1), (tau, float(si.edges[k]), _level(si, piece))
 
     def _timeline(self, index: int, t0: float, x0: float, speed: float, height: float,
@@ -612,7 +584,7 @@ class Hopper:
         velocity (vx, vz) (model.simulate's arc, in SI)."""
         r = self.robot
         l0, vs = r.leg_length, r.velocity_scale
-        xa, za, ta = _arc_apex(x / l0, z / l0, vx / vs, vz / vs)
+        xa, za, _, ta = push_arc(x / l0, z / l0, vx / vs, vz / vs)
         return xa * l0, za * l0, t + ta * r.time_scale
 
     def _record(self, requested, t, where, dvx, dvz, index, x, z, vx, vz) -> Push:

@@ -17,8 +17,9 @@ datum (the flat ground, 0).  ``pushes`` are (t, dvx, dvz): a velocity change at 
 (from the first start apex, sqrt(l0/g); m/s-like speeds in sqrt(g l0)) applied in
 flight, or at the liftoff that ends a stance it falls into (the next flight phase).  A
 push in a stride's descending flight restarts that stride from the apex of the new
-ballistic arc through the pushed state (in the past when the push points down), with
-the same touchdown angle; one in the rising flight moves the next apex there.
+ballistic arc through the pushed state (model.push; in the past when the push points
+down), with the same touchdown angle, its foot meeting the whole terrain from that apex
+on; one in the rising flight moves the next apex there.
 """
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ from typing import Callable, Iterator, Union
 from dataclasses import replace
 
 from .outcome import Outcome
-from .robot import Robot, check_thrust, check_touchdown_angle
+from .push import push_arc
+from .robot import Robot, check_apex, check_apex_bounds, check_thrust, check_touchdown_angle
 from .stride import Stride, stride, stumble_at_apex
 from .terrain import Terrain, touchdown_ground
 
@@ -73,22 +75,20 @@ def make_policy(policy: Union[str, Policy], first_angle: float) -> Policy:
     raise ValueError(f"policy must be 'fixed', 'mirror' or a callable, got {policy!r}")
 
 
-def _arc_apex(x, y, vx, vy):
-    """The apex of the ballistic arc through (x, y) with velocity (vx, vy): (x, y, time
-    from the state to that apex; negative when it lies in the past)."""
-    return x + vx * vy, y + 0.5 * vy * vy, vy
-
-
 def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: float,
-                  ground: float = 0.0):
+                  terrain: Terrain | None = None, x0: float = 0.0):
     """A push (dvx, dvz) at time tau after the start apex of stride s, in its descending
-    flight: (the stride from the new arc's apex, that apex's (x, time) relative to the
-    start apex).  ValueError outside the descending flight."""
+    flight: (the stride restarted from the new arc's apex (model.push) with s's angle and
+    thrust, that apex's (x, time) relative to s's start apex).  Its foot lands on the
+    terrain seen from that apex (the whole terrain; x0: where s's start apex lies on it).
+    ValueError outside the descending flight or for an apex beyond the stride maps' range."""
     if not 0.0 <= tau < s.t_touchdown:
         raise ValueError(f"a push at {tau:g} is not in the descending flight (touchdown at {s.t_touchdown:g})")
-    x, y, vx, vy = s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed + dvx, -tau + dvz
-    xa, ya, ta = _arc_apex(x, y, vx, vy)
-    new = stride(vx, ya, s.touchdown_angle, R, cof, s.thrust, ground)
+    xa, ya, vx, ta = push_arc(s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed,
+                              -tau, dvx, dvz)
+    check_apex(vx, ya)
+    check_apex_bounds(vx, ya)
+    new = _ground_stride(vx, ya, s.touchdown_angle, R, cof, s.thrust, terrain, x0 + xa)
     return new, xa, tau + ta
 
 
@@ -147,16 +147,14 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
             t, dvx, dvz = pending.pop(0)
             tau = max(t - t0, 0.0)
             if tau < s.t_touchdown:                    # descending flight: a new arc to this touchdown
-                new, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof)
+                s, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof, terrain, x0)
                 x0, t0 = x0 + xa, t0 + ta
-                new = _ground_stride(new.start_speed, new.start_height, angle, R, cof, u, terrain, x0)
-                s = new
             else:                                       # stance (-> at liftoff) or rising flight
                 tau = max(tau, s.t_touchdown + s.stance_time)
                 delta = s.duration - tau                # time left to the next apex
                 x, y = s.apex_x - s.apex_speed * delta, s.apex_height - 0.5 * delta * delta
-                xa, ya, ta = _arc_apex(x, y, s.apex_speed + dvx, delta + dvz)
-                s = replace(s, apex_x=xa, apex_height=ya, apex_speed=s.apex_speed + dvx,
+                xa, ya, va, ta = push_arc(x, y, s.apex_speed, delta, dvx, dvz)
+                s = replace(s, apex_x=xa, apex_height=ya, apex_speed=va,
                             t_rise=s.t_rise - delta + ta)     # the next stride judges a low apex
             s = replace(s, push=(t, dvx, dvz))
         yield s, x0, t0

@@ -34,24 +34,29 @@ class Landing(NamedTuple):
 
     ground: np.ndarray        # height of the ground it lands on; NaN: a stumble
     x: np.ndarray             # foot x at the landing; NaN where it does not land
+    piece: np.ndarray         # int: the piece it lands on, meets the face of, or starts below
     face_time: np.ndarray     # time from the apex at which it meets a step's face; NaN: none
-    face_piece: np.ndarray    # int: the piece whose face it meets (meaningful where face_time is)
 
 
-def descend(ground, lanes, x, y, v, gamma, max_edges: int) -> Landing:
+def descend(ground, lanes, x, y, v, gamma, max_edges: int, start=None) -> Landing:
     """The descending foot of each lane from the apex (x, y) at speed v with the leg at gamma
     (module docstring; all broadcast, flattened to 1-D), over ``ground``: it crosses at most
-    ``max_edges`` edges (a bound on the work; a ground with fewer is walked to its end)."""
+    ``max_edges`` edges (a bound on the work; a ground with fewer is walked to its end).
+
+    ``start`` (None: the foot at the apex): the foot x from which the ground counts, behind
+    the foot's path from the apex -- after a push whose arc's apex is in the past, the foot
+    at the push (model.push): the ground between is the level of the piece under ``start``.
+    """
     lanes, x, y, v, gamma = (np.asarray(a).reshape(-1)
                              for a in np.broadcast_arrays(lanes, x, y, v, gamma))
     foot0 = x + np.sin(gamma)
     clearance = y - np.cos(gamma)                  # foot height at the apex
-    k = np.asarray(ground.piece(lanes, foot0), dtype=np.int64).copy()
+    first = foot0 if start is None else np.broadcast_to(np.asarray(start, dtype=float), x.shape)
+    k = np.asarray(ground.piece(lanes, first), dtype=np.int64).copy()
     level = np.asarray(ground.level(lanes, k), dtype=float).copy()
     out = np.full(x.shape, np.nan)
     land_x = np.full(x.shape, np.nan)
     face_time = np.full(x.shape, np.nan)
-    face_piece = np.zeros(x.shape, dtype=np.int64)
     active = clearance > level                     # the foot starts above the ground under it
     forward = v >= 0
     for _ in range(max_edges + 1):
@@ -77,10 +82,9 @@ def descend(ground, lanes, x, y, v, gamma, max_edges: int) -> Landing:
         new_level = ground.level(lanes[j], k[j])
         face = clearance[j] - 0.5 * te * te <= new_level   # below the next piece: its face
         face_time[j[face]] = te[face]
-        face_piece[j[face]] = k[j[face]]
         active[j[face]] = False                    # NaN: stumble
         level[j] = new_level
-    return Landing(out, land_x, face_time, face_piece)
+    return Landing(out, land_x, k, face_time)
 
 
 def touchdown_ground(terrain: Terrain, x, y, v, gamma):
