@@ -1,7 +1,7 @@
 """ROS part of the benchmark (imported by benchmark.py; needs rclpy).
 
 1. Ceiling: a bare loop publishing one stride's messages over and over with the sim's
-   own publishing code (``slip_ros.nodes.sim_stream``: the same message types, reused
+   own publishing code (``slip_ros.nodes.sim.stream``: the same message types, reused
    objects and proportions as the sim at the default state and marker rates), from one
    process, with no physics (the stride is sampled once, before timing), no planner,
    no recorder and no subscriber.
@@ -46,7 +46,7 @@ def _stride_stream():
     """The paper's robot at its default start apex: one stride, sampled at the defaults."""
     from slip_ros.model.hopper import Hopper, fixed_point_angle
     from slip_ros.model.robot import PAPER_ROBOT
-    from slip_ros.nodes.sim_stream import schedule
+    from slip_ros.nodes.sim.stream import schedule
     angle = fixed_point_angle(PAPER_ROBOT, 1.0, 0.35)
     tl = Hopper(PAPER_ROBOT, 1.0, 0.35, angle).preview(angle)
     return tl, schedule(tl, -math.inf, tl.t_end, True, STATE_RATE, MARKER_RATE)
@@ -60,7 +60,7 @@ def _publish_loop(seconds: float, record_to: str | None):
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from slip_ros.nodes.recorder import message_class
-    from slip_ros.nodes.sim_stream import STREAM_TOPICS, StreamPublisher
+    from slip_ros.nodes.sim.stream import STREAM_TOPICS, StreamPublisher
     from slip_ros.model.robot import PAPER_ROBOT
     from slip_ros.topics import TOPICS
 

@@ -31,10 +31,11 @@ def _stamps(info) -> tuple[float, float, float]:
 
 
 def _hook_sim(log: dict) -> None:
-    from slip_ros.nodes.sim_commands import CommandArbitration
-    from slip_ros.nodes.sim_world import World
-    on_angle, on_leg = CommandArbitration._on_command, CommandArbitration._on_leg_command
-    descent, apex_event = CommandArbitration._paced_descent, World._publish_apex_event
+    from slip_ros.nodes.sim.commands import CommandArbiter
+    from slip_ros.nodes.sim.realtime import RealTimeDescent
+    from slip_ros.nodes.sim.stepping import Stepper
+    on_angle, on_leg = CommandArbiter.on_command, CommandArbiter.on_leg_command
+    descent, apex = RealTimeDescent.run, Stepper.publish_apex
 
     def on_command(self, msg, info):
         log["commands"].append(_stamps(info))
@@ -44,13 +45,13 @@ def _hook_sim(log: dict) -> None:
         log["commands"].append(_stamps(info))
         on_leg(self, msg, info)
 
-    def publish_apex_event(self, apex):
-        log["apex"].append((self._hopper.index, time.time()))
-        apex_event(self, apex)
+    def publish_apex(self, open_window):
+        log["apex"].append((self.hopper.index, time.time()))
+        apex(self, open_window)
 
-    def paced_descent(self, rtf):
-        timeline, source = descent(self, rtf)
-        wall0, sim0 = self._anchor
+    def paced_descent(self, hopper, rule, rtf, *args):
+        timeline, source = descent(self, hopper, rule, rtf, *args)
+        wall0, sim0 = self.pacer.anchor
         td = None if timeline.touchdown is None else \
             OFFSET + wall0 + (timeline.touchdown.time - sim0) / rtf
         values = source["values"]
@@ -58,9 +59,9 @@ def _hook_sim(log: dict) -> None:
                                values.get("margin_s")))
         return timeline, source
 
-    CommandArbitration._on_command, CommandArbitration._on_leg_command = on_command, on_leg_command
-    CommandArbitration._paced_descent = paced_descent
-    World._publish_apex_event = publish_apex_event
+    CommandArbiter.on_command, CommandArbiter.on_leg_command = on_command, on_leg_command
+    RealTimeDescent.run = paced_descent
+    Stepper.publish_apex = publish_apex
 
 
 def _hook_planner(log: dict) -> None:

@@ -26,7 +26,8 @@ from rclpy.context import Context  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from conftest import quiet_domain_id  # noqa: E402
-from slip_ros.nodes.sim_commands import CommandArbitration  # noqa: E402
+from slip_ros.nodes.sim.commands import CommandArbiter  # noqa: E402
+from slip_ros.nodes.sim.control import Control  # noqa: E402
 from test_planner_process import Probe, Process  # noqa: E402
 from test_sim_node import Harness, fixed_point, wait_for  # noqa: E402
 
@@ -100,13 +101,14 @@ def test_a_late_apex_still_gives_the_command_the_whole_descent(ctx):
     h = Harness(ctx, {"real_time_factor": 1.0, "max_strides": 5, "state_rate": 100.0},
                 policy=lambda i, m: gamma)
     try:
-        publish_apex = h.sim._publish_apex
+        stepper = h.sim.stepper
+        publish_apex = stepper.publish_apex
 
         def late(open_window):
-            if h.sim._hopper.index > 0:
+            if stepper.hopper.index > 0:
                 time.sleep(0.2)                  # the sim behind wall time at this apex
             publish_apex(open_window)
-        h.sim._publish_apex = late
+        stepper.publish_apex = late
         h.run(timeout=30)
         wait_for(lambda: len(h.rec.statuses("sim: stride")) >= 5, 10.0, "5 stride reports")
         warn = [s.message for s in h.rec.statuses("sim: command", DiagnosticStatus.WARN)]
@@ -117,24 +119,16 @@ def test_a_late_apex_still_gives_the_command_the_whole_descent(ctx):
         h.close()
 
 
-class _Commands(CommandArbitration):
-    """The command half alone, with the lock the node gives it."""
-
-    def __init__(self):
-        self._cv = threading.Condition()
-        self._init_commands()
-
-
 def test_a_command_received_before_its_window_opened_belongs_to_none():
-    box = _Commands()
-    box._window, box._apex_wall = 7, time.monotonic()      # window 7 opened just now
+    box = CommandArbiter(Control(), diagnose=lambda *status: None)
+    for _ in range(7):
+        box.open_window(True, stride=0, t=0.0)               # window 7 opened just now
     received = time.time_ns()
-    box._on_command(Float64(data=0.1), {"received_timestamp": received - 50_000_000})
-    box._on_command(Float64(data=0.2), {"received_timestamp": time.time_ns()})
-    box._on_command(Float64(data=0.3), {})                   # no reception time: now
-    first, second, third = box._commands
+    box.on_command(Float64(data=0.1), {"received_timestamp": received - 50_000_000})
+    box.on_command(Float64(data=0.2), {"received_timestamp": time.time_ns()})
+    box.on_command(Float64(data=0.3), {})                    # no reception time: now
+    first, second, third = box.commands
     assert (first.window, second.window, third.window) == (None, 7, 7)
-    assert first.wall < box._apex_wall <= second.wall <= third.wall
-    with box._cv:
-        assert [c.value for c in box._take_commands()] == [0.2, 0.3]
-    assert [c.value for c in box._commands] == [0.1]         # reported late at the next apex
+    assert first.wall < box.apex_wall <= second.wall <= third.wall
+    assert [c.value for c in box.take()] == [0.2, 0.3]
+    assert [c.value for c in box.commands] == [0.1]          # reported late at the next apex

@@ -18,8 +18,8 @@ from conftest import quiet_domain_id
 
 from slip_ros.model.terrain import (MAX_EXTENT, MAX_FILE_BYTES, MAX_GROUND, MAX_STEPS, MIN_PIECE,
                                     Terrain)
-from slip_ros.nodes.sim_params import world_error
-from slip_ros.nodes.sim_world import check_start_apex, parse_terrain
+from slip_ros.nodes.sim.params import world_error
+from slip_ros.nodes.sim.world import check_start_apex, parse_terrain
 
 pytestmark = pytest.mark.ros
 

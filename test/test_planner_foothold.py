@@ -17,7 +17,7 @@ import pytest
 
 from slip_ros.analysis import robustness as rb
 from slip_ros.model.terrain import BlockGround, touchdown_ground
-from slip_ros.nodes.sim_world import parse_terrain
+from slip_ros.nodes.sim.world import parse_terrain
 from slip_ros.planning.behaviors import SequencerState
 from slip_ros.planning.foothold import FOOT_MARGIN, TerrainGround, choose_foothold
 from slip_ros.planning.on_terrain import step_on_terrain

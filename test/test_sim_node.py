@@ -171,7 +171,7 @@ class Harness:
 
     def drain(self, timeout=10.0):
         """Wait until the collector has the sim's last /clock (every stream then is complete)."""
-        last = self.sim._last_clock
+        last = self.sim.outputs.last_clock
         wait_for(lambda: self.rec.msgs["/clock"] and stamp_clock(self.rec.msgs["/clock"][-1]) >= last - 1e-9,
                  timeout, f"/clock {last}: {({k: len(v) for k, v in self.rec.msgs.items()})}")
         time.sleep(0.1)

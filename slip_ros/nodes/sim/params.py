@@ -1,7 +1,8 @@
 """The sim node's parameters: descriptors with their defaults, validation beyond the
-descriptors' ranges, the command check, the usage text, and the node's parameter
-handling (``SimParameters``: declared, checked, read into a hopper).  The world's
-parameters (terrain, noise; off by default) are described in nodes.sim_world.
+descriptors' ranges, the command checks, the usage text, and :class:`Settings`, what the
+stepping reads at every stride.  No node here: nodes.sim.node_params declares them on
+the node.  The world's parameters (terrain, noise; off by default) are described in
+nodes.sim.world.
 
 Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 param set
 /sim speed 2``): see ``common.accept_integer_literals``.
@@ -10,20 +11,20 @@ from __future__ import annotations
 
 import math
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
-from rclpy.parameter import Parameter
+from dataclasses import dataclass
+from typing import Callable, Iterable, Mapping
 
-from ..model.hopper import FALLBACKS, Hopper, fixed_point_angle
-from ..model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
-from ..model.terrain import BOUNDS
-from .common import (ROBOT_PARAMS, START_TIMEOUT, accept_integer_literals, declare_robot_parameters,
-                     robot_parameter_error)
-from .sim_world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from ...model.hopper import FALLBACKS
+from ...model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
+from ...model.terrain import BOUNDS
+from ..common import ROBOT_PARAMS, START_TIMEOUT, robot_parameter_error
+from .world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
 
 __all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "LEG_JOINTS",
-           "check_command", "check_leg_command", "validate_parameter", "world_error",
-           "WORLD_PARAMS", "usage", "SimParameters"]
+           "NOISE_PARAMS", "check_command", "check_leg_command", "validate_parameter",
+           "world_error", "refusal", "WORLD_PARAMS", "usage", "Settings"]
 
 ON_FAULT = ("stop", "reset")
 HALF_PI = 0.5 * math.pi
@@ -190,7 +191,7 @@ WORLD_PARAMS = ("terrain", "leg_length", "height")
 def world_error(terrain: str, leg_length: float, height: float) -> str | None:
     """Why the terrain parameter cannot be the ground of a robot of ``leg_length`` (m)
     starting at an apex ``height`` (m) above the datum, or None: the terrain's syntax and
-    bounds (nodes.sim_world.parse_terrain), and the start apex above the ground under it."""
+    bounds (nodes.sim.world.parse_terrain), and the start apex above the ground under it."""
     try:
         ground = parse_terrain(terrain, leg_length)
     except ValueError as exc:
@@ -211,96 +212,42 @@ def usage(prog: str) -> str:
     return "\n".join(lines)
 
 
-class SimParameters:
-    """The parameter half of :class:`slip_ros.nodes.sim.SlipSim` (a mixin): declaring,
-    checking and reading them, and the hopper they describe."""
-
-    def _declare_parameters(self) -> None:
-        """Declare every parameter; rclpy's ParameterException for a value or type refused
-        (the mains print common.parameter_error_text)."""
-        self._fp_cache: dict = {}
-        self._internal_set = False
-        self._angle_auto = False
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        declare_robot_parameters(self, ROBOT_NOTE)
-        accept_integer_literals(self, DOUBLE_PARAMS)
-        for name, (default, descriptor) in DESCRIPTORS.items():
-            if name == "touchdown_angle":
-                continue
-            self.declare_parameter(name, default, descriptor)
-        # touchdown_angle defaults to the fixed point of the start apex, computed only when
-        # no override (command line, parameter file, parameter_overrides) gives it.
-        auto = "touchdown_angle" not in self._parameter_overrides
-        default = (self._fixed_point(self._robot_from_params(), self._p("speed"), self._p("height"))
-                   if auto else 0.0)
-        self.declare_parameter("touchdown_angle", default, DESCRIPTORS["touchdown_angle"][1])
-        self._angle_auto = auto
-
-    def _p(self, name):
-        return self.get_parameter(name).value
-
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        try:
-            return self._check_parameters(params)
-        except Exception as exc:  # noqa: BLE001 - a check that fails refuses, the sim runs on
-            names = ", ".join(f"{p.name}={p.value!r}"[:200] for p in params)
-            why = f"{names}: the check failed ({type(exc).__name__}: {exc})"
-            return SetParametersResult(successful=False, reason=why)
-
-    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        for p in params:
-            if p.name not in DESCRIPTORS and p.name not in ROBOT_PARAMS:
-                continue
-            reason = validate_parameter(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        reason = self._world_error(params)
+def refusal(changes: Iterable[tuple[str, object]], current: Mapping[str, object]) -> str | None:
+    """Why a set of parameters (name, value) is refused, or None: each value by
+    :func:`validate_parameter`, then the world they give with the ``current`` values of
+    WORLD_PARAMS (those declared so far; the world is checked once all are)."""
+    changes = list(changes)
+    for name, value in changes:
+        if name not in DESCRIPTORS and name not in ROBOT_PARAMS:
+            continue
+        reason = validate_parameter(name, value)
         if reason:
-            return SetParametersResult(successful=False, reason=reason)
-        if any(p.name == "touchdown_angle" for p in params) and not self._internal_set:
-            self._angle_auto = False
-        return SetParametersResult(successful=True)
+            return reason
+    if not any(name in WORLD_PARAMS for name, _ in changes):
+        return None
+    values = {name: current[name] for name in WORLD_PARAMS if name in current}
+    values.update({name: value for name, value in changes if name in WORLD_PARAMS})
+    if len(values) < len(WORLD_PARAMS):
+        return None
+    return world_error(values["terrain"], float(values["leg_length"]), float(values["height"]))
 
-    def _world_error(self, params: list[Parameter]) -> str | None:
-        """world_error of the values ``params`` would give (checked once all of
-        WORLD_PARAMS are declared, i.e. from the declaration of terrain on)."""
-        if not any(p.name in WORLD_PARAMS for p in params):
-            return None
-        values = {name: self._p(name) for name in WORLD_PARAMS if self.has_parameter(name)}
-        values.update({p.name: p.value for p in params if p.name in WORLD_PARAMS})
-        if len(values) < len(WORLD_PARAMS):
-            return None
-        return world_error(values["terrain"], float(values["leg_length"]), float(values["height"]))
 
-    def _robot_from_params(self) -> Robot:
-        return Robot(**{name: float(self._p(name)) for name in ROBOT_PARAMS},
-                     max_thrust=float(self._p("max_thrust")))
+@dataclass(frozen=True)
+class Settings:
+    """The parameters the stepping reads at every stride (a ``ros2 param set`` takes
+    effect at the next one; those of the robot, the start and the world at /sim/reset)."""
 
-    def _fixed_point(self, robot: Robot, speed: float, height: float) -> float:
-        key = (tuple(robot.to_dict().values()), speed, height)
-        if key not in self._fp_cache:
-            try:
-                self._fp_cache[key] = fixed_point_angle(robot, speed, height)
-            except ValueError as exc:
-                raise ValueError(f"{exc}: give the parameter touchdown_angle") from exc
-        return self._fp_cache[key]
+    real_time_factor: float     # sim time / wall time; 0: lock-step
+    state_rate: float           # Hz of sim time
+    marker_rate: float          # Hz of sim time (0: off)
+    command_timeout: float      # s of wall time (lock-step)
+    fallback: str               # one of model.hopper.FALLBACKS
+    max_strides: int            # 0: unlimited
+    on_fault: str               # one of ON_FAULT
 
-    def _new_hopper(self, t: float) -> Hopper:
-        """A hopper from the current robot/start parameters, at sim time t (ValueError if bad)."""
-        robot = self._robot_from_params()
-        speed, height = float(self._p("speed")), float(self._p("height"))
-        if self._angle_auto:
-            angle = self._fixed_point(robot, speed, height)
-            if angle != self._p("touchdown_angle"):
-                self._internal_set = True
-                try:
-                    self.set_parameters([Parameter("touchdown_angle", value=angle)])
-                finally:
-                    self._internal_set = False
-        else:
-            angle = float(self._p("touchdown_angle"))
-        terrain = parse_terrain(self._p("terrain"), robot.leg_length)
-        reason = check_start_apex(terrain, height)
-        if reason:
-            raise ValueError(reason)
-        return Hopper(robot, speed, height, angle, time=t, terrain=terrain)
+    @classmethod
+    def read(cls, value: Callable[[str], object]) -> Settings:
+        """The settings of ``value(name)``, a parameter's current value."""
+        return cls(float(value("real_time_factor")), float(value("state_rate")),
+                   float(value("marker_rate")), float(value("command_timeout")),
+                   str(value("fallback")), int(value("max_strides")), str(value("on_fault")))

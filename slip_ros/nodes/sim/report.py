@@ -14,8 +14,8 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from ..model.hopper import StrideTimeline
-from .terrain_msg import set_stamp
+from ...model.hopper import StrideTimeline
+from ..terrain_msg import set_stamp
 
 __all__ = ["HARDWARE_ID", "fmt", "diagnostic_array", "stride_status"]
 

@@ -4,7 +4,7 @@
 ``Descent``) at which the sim publishes: state ticks at ``state_rate``, marker ticks at
 ``marker_rate`` (Hz of sim time, on the multiples of 1/rate) and the touchdown and
 liftoff events, with the body and leg sampled at the ticks.  ``StreamPublisher`` turns
-them into messages (the mapping is the table of ``slip_ros.nodes.sim``) and publishes
+them into messages (the mapping: docs/ros-interface.md) and publishes
 them.  It fills the same message objects each time: rclpy serializes a message during
 ``publish``, so an object is free again when the call returns, and one set of objects
 serves the one thread that publishes the stream.
@@ -29,10 +29,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..model.hopper import STANCE, Samples
-from ..model.terrain import Terrain
-from .common import leg_quaternion
-from .terrain_msg import set_stamp, terrain_profile
+from ...model.hopper import STANCE, Samples
+from ...model.terrain import Terrain
+from ..common import leg_quaternion
+from ..terrain_msg import set_stamp, terrain_profile
 
 __all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS", "TRAIL_SEGMENTS",
            "TRAIL_ID0"]

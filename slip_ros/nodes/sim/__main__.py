@@ -1,0 +1,6 @@
+"""``python -m slip_ros.nodes.sim``: the sim node's process."""
+import sys
+
+from .process import main
+
+sys.exit(main())
