@@ -205,7 +205,7 @@ def test_blind_raibert_run_returns_to_its_speed_over_uneven_ground(table):
     import math as m
     r = table.robot
     vs, l0 = r.velocity_scale, r.leg_length
-    k = m.radians(10.4)
+    k = m.radians(10.4) * vs                    # rad per sqrt(g l0), the gain's unit
     state = SequencerState("run", raibert_gain=k)
     command, after = step(table, state, 1.0, 0.35, None)
     assert command.angle == pytest.approx(table.plan("run", 1.0, 0.35).angle, abs=1e-12)

@@ -14,6 +14,7 @@ from slip_ros.model.analytic import TABLE_II_PAPER, TABLE_II_ROWS
 from slip_ros.model.robot import PAPER_ROBOT
 from slip_ros.model.simulate import simulate
 from slip_ros.model.stride import stride
+from slip_ros.planning.policies import mirror_policy
 
 PNGS = [f"{name}.png" for name in FIGURES if name.startswith("fig")]
 
@@ -83,7 +84,8 @@ def test_stride_path_passes_through_the_stride_events():
 
 def test_response_path_joins_strides_and_returns_for_the_area_1_point():
     strides = simulate(1.0 / PAPER_ROBOT.velocity_scale, 0.35 / PAPER_ROBOT.leg_length,
-                       math.radians(32.0), PAPER_ROBOT.R, "mirror", 2, PAPER_ROBOT.cof)
+                       math.radians(32.0), PAPER_ROBOT.R, mirror_policy(math.radians(32.0)), 2,
+                       PAPER_ROBOT.cof)
     p = response_path(strides, PAPER_ROBOT)
     assert p["apex_speed"] == pytest.approx([1.0, p["apex_speed"][1], 1.0], abs=1e-8)
     assert p["apex_speed"][1] < -1.0                       # Area 1: backwards, faster

@@ -200,7 +200,9 @@ def test_terrain_strides_and_pushes_as_model_simulate():
     g0 = fixed_point_angle(ROBOT, 1.0, 0.35)
     terrain = Terrain.steps([[0.6, 0.02], [1.2, -0.01], [2.0, 0.015]])
     pushes = [(1.0, 0.1, 0.0), (1.75, -0.05, 0.3), (2.35, 0.0, -0.2)]
-    rows = simulate_si(ROBOT, 1.0, 0.35, _m.degrees(g0), "mirror", 12, terrain=terrain, pushes=pushes)
+    from slip_ros.planning.policies import mirror_policy
+    rows = simulate_si(ROBOT, 1.0, 0.35, _m.degrees(g0), mirror_policy(_m.radians(_m.degrees(g0))), 12,
+                       terrain=terrain, pushes=pushes)
     h = Hopper(ROBOT, 1.0, 0.35, g0, terrain=terrain)
     pending, wheres = list(pushes), []
     for row in rows:

@@ -24,6 +24,7 @@ from slip_ros.model.outcome import Outcome, UnresolvedStride
 from slip_ros.model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_ROBOT, Robot
 from slip_ros.model.simulate import MAX_STRIDES, simulate
 from slip_ros.model.stride import stride
+from slip_ros.planning.policies import Reference, scalar_policy
 
 R_PAPER = PAPER_ROBOT.R                      # 84.1
 V_SCALE = PAPER_ROBOT.velocity_scale         # m/s per unit speed
@@ -208,7 +209,8 @@ def _apex_energy(speed, height):
 ])
 def test_energy_is_the_same_at_every_apex(policy, start):
     speed, height, angle, R = start
-    strides = simulate(speed, height, angle, R, policy=policy, strides=60)
+    strides = simulate(speed, height, angle, R, policy=scalar_policy(policy, Reference(angle=angle)),
+                       strides=60)
     assert len(strides) == 60 and all(s.ok for s in strides), [s.outcome for s in strides]
     e0 = _apex_energy(speed, height)
     energies = np.array([_apex_energy(s.apex_speed, s.apex_height) for s in strides])

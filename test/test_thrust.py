@@ -28,6 +28,7 @@ from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import MAX_THRUST, PAPER_ROBOT, Robot
 from slip_ros.model.simulate import simulate, simulate_si
 from slip_ros.model.stride import stride
+from slip_ros.planning.policies import mirror_policy
 
 R_PAPER = PAPER_ROBOT.R
 V_SCALE, L0 = PAPER_ROBOT.velocity_scale, PAPER_ROBOT.leg_length
@@ -261,7 +262,8 @@ def test_friction_ratio_is_the_largest_tan_gamma_over_the_whole_stance(u):
 
 
 def test_multi_stride_energy_is_the_sum_of_the_closed_form_changes():
-    strides = simulate(1.0 / V_SCALE, 0.35 / L0, math.radians(6.123), R_PAPER, policy="mirror", strides=8,
+    strides = simulate(1.0 / V_SCALE, 0.35 / L0, math.radians(6.123), R_PAPER,
+                       policy=mirror_policy(math.radians(6.123)), strides=8,
                        thrust=lambda i, v, h, prev: 0.02 if i % 2 == 0 else -0.01)
     assert len(strides) == 8 and all(s.ok for s in strides)
     e = _energy(1.0 / V_SCALE, 0.35 / L0)

@@ -88,7 +88,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -98,9 +98,12 @@ from ..model.outcome import Outcome
 from ..model.push import push_arc
 from ..model.robot import PAPER_ROBOT, Robot
 from ..model.terrain import BlockTerrains, touchdown_blocks
-from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD, aim_height, choose_foothold
-from ..planning.policies import (FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, TablePolicies, raibert_angle,
-                                 reference_angle)
+from ..planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD
+from ..planning.policies import (FAULT_LABELS as POLICY_FAULTS, FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE,
+                                 HEIGHT_POLICIES, POLICIES, RAIBERT_GAIN, RETRACTION_APEX,
+                                 RETRACTION_GAIN, RETRACTION_RATE, Apexes, Reference, TablePolicies,
+                                 batch_policy, reference_angle, retraction_angle,
+                                 retraction_touchdown)
 from ..planning.table import LookupTable
 
 __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "BlockTerrains",
@@ -111,7 +114,6 @@ __all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "BlockTerrains",
            "FAULT_STEP_FACE", "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS", "TERRAINS", "LEVELS_AHEAD",
            "RETRACTION_RATE", "RETRACTION_APEX", "retraction_angle", "retraction_touchdown"]
 
-POLICIES = ("fixed", "mirror", "raibert", "table", "table_thrust", "retraction")
 #: (policy, terrain known): the policies without a height input have only the blind form
 VARIANTS = (("fixed", False), ("mirror", False), ("raibert", False), ("table", True), ("table", False),
             ("table_thrust", True), ("table_thrust", False), ("retraction", False))
@@ -123,29 +125,6 @@ DEFAULT_BLOCK_LENGTH = 0.5                     # l0
 NOISE_UNIT = (0.02, 0.002, math.radians(0.5))
 #: probability of a push per stride
 PUSH_RATE = 0.1
-#: raibert gain k (rad per sqrt(g l0) of speed error): 0.3 rad/(sqrt(g l0)) = 10.4 deg per m/s
-#: for the paper's robot.  Tuned with seed 1 (the study's default is 0) on blocks of +-2 and
-#: +-5 % l0, pushes of 0.3 and 0.5 m/s and noise levels 2 and 4, 200 x 1000 strides each:
-#: k = 0.2, 0.3, 0.4, 0.5, 0.6, 0.7 survived 2.91, 3.39, 2.76, 2.26, 2.05, 2.01 of those 6
-#: (summed fractions; the terrain ones none).  Pushes want a low gain (the angle-only policy
-#: cannot shed the energy a push brings, a high gain puts it all into height), noise a high
-#: one (0.2 lets the noise through).  The linearised apex map has its speed eigenvalue
-#: 1.38 - 2.2 k: 1.38 (unstable) at k = 0, 0.72 at 0.3, deadbeat at 0.63.
-RAIBERT_GAIN = 0.3
-#: blind ``retraction`` policy (Seyfarth et al. 2003): the leg turns back at omega rad per
-#: sqrt(l0/g) (sqrt(l0/g) = 0.167 s for the paper's robot: 0.15 is Seyfarth's ~50 deg/s) from
-#: gamma_apex at the apex; gamma_apex None: the angle whose flat-ground contact from the start
-#: apex is at its fixed-point angle gamma* (the start is a periodic run at v_ref).  Tuned with
-#: seed 1 (the study's default is 0) on levels of +-5 ... 30 % l0, 40 runs x 1000 strides,
-#: omega -0.3 ... 1.2: omega = 0.5 (171 deg/s, gamma_apex 27.5 deg) keeps 100 % of the runs
-#: to +-15 % (0.4: 95 %, 0.6: 100 %, 0.3: 92 %, 0.15: 60 % at +-10 %); from +-15 % on the
-#: survivors drift off v_ref (speed error 0.86 m/s RMS).  A fixed gamma_apex of 15 ... 21 deg
-#: with omega 0.15 survives +-30 % in 100 % of runs -- by slowing to a hop in place (speed
-#: error ~1 m/s), not a run: rejected.  Speed feedback on gamma_apex (retraction_gain, k
-#: of raibert) makes every omega > 0 worse than raibert alone.
-RETRACTION_RATE = 0.5
-RETRACTION_APEX = None
-RETRACTION_GAIN = 0.0
 #: terrain kinds: random blocks along x (step faces in the foot's way), or a new random level
 #: per stride (no faces: the ground changes between strides, as in Wu & Geyer 2013)
 TERRAINS = ("blocks", "levels")
@@ -153,78 +132,7 @@ TERRAINS = ("blocks", "levels")
 LEVELS_AHEAD = 3
 #: fault codes beyond the stride outcomes
 FAULT_STEP_FACE = 102          # a stumble: the descending foot meets a step's face
-FAULT_LABELS = {**{int(o): o.label for o in Outcome}, FAULT_OUTSIDE_TABLE: "outside_table",
-                FAULT_NO_ANGLE: "no_angle", FAULT_STEP_FACE: "step_face"}
-
-
-# --- swing-leg retraction: the first contact of a leg rotating in flight --------------------
-
-def retraction_angle(gamma_apex, omega, v, t):
-    """The leg angle at time t (sqrt(l0/g)) after the apex: gamma_apex - omega t running in +x
-    (v >= 0), gamma_apex + omega t in -x (the mirror), held at +-ANGLE_LIMIT once there."""
-    s = np.where(np.asarray(v) >= 0, 1.0, -1.0)
-    return np.clip(gamma_apex - s * omega * t, -ANGLE_LIMIT, ANGLE_LIMIT)
-
-
-def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96, tol: float = 1e-12):
-    """First contact of the retracting leg's foot with the ground, vectorised over lanes.
-
-    The foot of a leg at rest length at angle gamma(t) (:func:`retraction_angle`) from the
-    apex (x, y, speed v; lengths l0, g = 1) is at (x + v t + sin gamma(t), y - t^2/2 -
-    cos gamma(t)).  ``ground(i, fx)``: the ground height under foot x ``fx`` of lanes ``i``
-    (piecewise constant).  The first t in [0, t_max] where the foot is at or below the
-    ground: bracketed on a grid of ``samples`` times, then bisected to ``tol``.
-    Returns (t, ground height, outcome): outcome 0 a landing on a top, 1 the foot at or below
-    the ground at the apex, 2 a step's face (the ground under the foot jumped above it at a
-    block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.
-    Contacts shorter than the grid step (a foot grazing a corner between two samples) are
-    not seen."""
-    x, y, v, gamma_apex = (np.asarray(a, dtype=float) for a in np.broadcast_arrays(x, y, v, gamma_apex))
-    n = x.size
-    omega = np.broadcast_to(np.asarray(omega, dtype=float), x.shape)
-    t_max = np.broadcast_to(np.asarray(t_max, dtype=float), x.shape)
-    lanes = np.arange(n)
-
-    def foot(i, t):
-        a = retraction_angle(gamma_apex[i], omega[i], v[i], t)
-        return x[i] + v[i] * t + np.sin(a), y[i] - 0.5 * t * t - np.cos(a)
-
-    def gap(i, t):
-        fx, fy = foot(i, t)
-        return fy - ground(i, fx)
-
-    out_t = np.full(n, np.nan)
-    out_g = np.full(n, np.nan)
-    outcome = np.zeros(n, dtype=np.int64)
-    frac = np.linspace(0.0, 1.0, samples)
-    T = t_max[:, None] * frac[None, :]                                  # (n, samples)
-    I = np.broadcast_to(lanes[:, None], T.shape)
-    H = gap(I.ravel(), T.ravel()).reshape(T.shape)
-    below = H <= 0
-    j = np.argmax(below, axis=1)
-    hit = below[lanes, j]
-    outcome[~hit] = 3
-    outcome[hit & (j == 0)] = 1
-    idx = np.flatnonzero(hit & (j > 0))
-    if idx.size == 0:
-        return out_t, out_g, outcome
-    lo, hi = T[idx, j[idx] - 1], T[idx, j[idx]]
-    while True:
-        wide = hi - lo > tol
-        if not wide.any():
-            break
-        mid = 0.5 * (lo + hi)
-        b = gap(idx, mid) <= 0
-        hi = np.where(wide & b, mid, hi)
-        lo = np.where(wide & ~b, mid, lo)
-    fx, fy = foot(idx, hi)
-    G = ground(idx, fx)
-    # on a top the gap is continuous: ~0 at hi; at a face the ground jumped above the foot
-    face = fy - G < -1e-9
-    outcome[idx[face]] = 2
-    ok = idx[~face]
-    out_t[ok], out_g[ok] = hi[~face], G[~face]
-    return out_t, out_g, outcome
+FAULT_LABELS = {**{int(o): o.label for o in Outcome}, **POLICY_FAULTS, FAULT_STEP_FACE: "step_face"}
 
 
 # --- settings and results ---------------------------------------------------------------
@@ -316,14 +224,15 @@ class Study:
         except ValueError:
             raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order "
                              "fixed point") from None
-        # retraction: the apex angle whose flat-ground touchdown from the start apex is gamma0
-        self.omega = float(s.retraction_rate)
-        if s.retraction_apex is None:
-            ga = self.gamma0 + self.omega * math.sqrt(2.0 * (self.y_ref - math.cos(self.gamma0)))
-        else:
-            ga = float(s.retraction_apex)
-        self.gamma_apex = float(np.clip(ga, -ANGLE_LIMIT, ANGLE_LIMIT))
         self.tables = TablePolicies(table, self.v_ref, r.max_thrust)
+        reference = Reference(angle=self.gamma0, speed=self.v_ref, height=self.y_ref,
+                              raibert_gain=s.raibert_gain, retraction_rate=s.retraction_rate,
+                              retraction_apex=s.retraction_apex,
+                              retraction_gain=s.retraction_gain, tables=self.tables)
+        self.policies = {name: batch_policy(name, reference) for name in POLICIES}
+        self.retraction = self.policies["retraction"]
+        # retraction: by default the apex angle whose flat-ground touchdown from the start is gamma0
+        self.omega, self.gamma_apex = self.retraction.omega, self.retraction.gamma_apex
         if not self.tables.inside(self.v_ref, self.y_ref):
             raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the lookup table's grid")
         self.configs = s.configs() if configs is None else configs
@@ -440,30 +349,41 @@ class Study:
         return self._rows(cfg, done, fault, sq, energy, E0)
 
     def _policies(self, lane, pol, known, amp, rl, st, ov, oY):
-        """Touchdown angle, thrust and policy fault (-1: none) of every live lane."""
+        """Touchdown angle (retraction: at the apex), thrust and policy fault (-1: none) of
+        every live lane, each policy given the apexes as measured (ov, oY) and, for the
+        policies with a height input and the terrain known, the terrain."""
         n = lane.size
         gamma = np.full(n, self.gamma0)
         u = np.zeros(n)
         pfault = np.full(n, -1, dtype=np.int64)
-        P = {p: pol == i for i, p in enumerate(POLICIES)}
-        m = P["mirror"]
-        gamma[m] = -st["glo"][m]
-        m = P["raibert"]
-        gamma[m] = raibert_angle(self.gamma0, self.settings.raibert_gain, ov[m], self.v_ref)
-        m = P["retraction"]                  # the angle at the apex; the touchdown angle follows in flight
-        ga = self.gamma_apex + self.settings.retraction_gain * (np.abs(ov[m]) - self.v_ref)
-        gamma[m] = np.where(ov[m] >= 0, ga, -ga)
-        for name in ("table", "table_thrust"):
-            for kn in (False, True):
-                sel = np.flatnonzero(P[name] & (known == kn))
-                if sel.size == 0:
+        for i, name in enumerate(POLICIES):
+            sel = np.flatnonzero(pol == i)
+            if sel.size == 0:
+                continue
+            groups = [(sel, None)]
+            if name in HEIGHT_POLICIES:          # blind, then known (flat ground: as blind)
+                on = known[sel] & (amp[sel] > 0)
+                groups = [(sel[~on], None), (sel[on], "known")]
+            for part, how in groups:
+                if part.size == 0:
                     continue
-                if kn:
-                    g, uu, f = self._known(name, sel, amp, rl, st, ov, oY)
-                else:
-                    g, uu, f = self._blind(name, sel, st, ov, oY)
-                gamma[sel], u[sel], pfault[sel] = g, uu, f
+                apexes = self._apexes(part, st, ov, oY, rl, amp, how)
+                gamma[part], u[part], pfault[part] = self.policies[name](apexes)
         return gamma, u, pfault
+
+    def _apexes(self, part, st, ov, oY, rl, amp, how) -> Apexes:
+        """The apexes of lanes ``part`` as the policies are given them; ``how`` "known":
+        with this stride's terrain (levels: its level and the highest of the next
+        LEVELS_AHEAD; blocks: the lanes' blocks)."""
+        apexes = Apexes(ov[part], oY[part], st["x"][part], st["glo"][part], st["G"][part])
+        if how is None:
+            return apexes
+        T, r, a = self.terrains, rl[part], amp[part]
+        if self.levels:
+            k = np.full(part.size, self._stride)
+            ahead = np.max([T.level(r, a, k + j) for j in range(LEVELS_AHEAD)], axis=0)
+            return replace(apexes, level=T.level(r, a, k), level_ahead=ahead)
+        return replace(apexes, ground=T.ground(r, a))
 
     def _retraction(self, r, a, x, Y, v, gamma_apex, k):
         """Touchdown angle, ground and outcome (retraction_touchdown's) of retracting legs
@@ -477,62 +397,7 @@ class Study:
             self.terrains.ensure(float(np.max(x)) + 20.0)
             ground = lambda i, fx: T.height(r[i], a[i], fx)                      # noqa: E731
             low = -a
-        t_max = np.sqrt(2.0 * np.maximum(Y - math.cos(ANGLE_LIMIT) - low, 0.0)) + 1e-3
-        t, G, out = retraction_touchdown(ground, x, Y, v, gamma_apex, self.omega, t_max)
-        g = np.where(out == 0, retraction_angle(gamma_apex, self.omega, v, np.where(out == 0, t, 0.0)), gamma_apex)
-        return g, G, out
-
-    def _plan(self, name, v, y, yt):
-        """(angle, thrust, fault) of a table policy from (v, y) above the stride's ground
-        (as the policy believes it) and the target height yt above it (table_thrust): the
-        start's fixed-point angle where it faults."""
-        g, u, f = self.tables.plan(name, v, y, yt)
-        return np.where(f < 0, g, self.gamma0), u, f
-
-    def _blind(self, name, sel, st, ov, oY):
-        Gb = st["G"][sel]                                 # the ground of the last stance
-        # table_thrust: the start's apex over the start's ground (the hopper knows the height of
-        # the ground it stood on from its own stance), i.e. it holds the start's energy
-        return self._plan(name, ov[sel], oY[sel] - Gb, self.y_ref - Gb)
-
-    def _known(self, name, sel, amp, rl, st, ov, oY):
-        """Known terrain: plan for each candidate block near the landing and place the foot
-        on the one whose plan, with the smallest angle offset, lands on its top at least
-        FOOT_MARGIN from its edges; where none does, the plan for the nominal block."""
-        T = self.terrains
-        a, r, x = amp[sel], rl[sel], st["x"][sel]
-        v, Y = ov[sel], oY[sel]
-        n = sel.size
-        yt0 = np.full(n, self.y_ref)
-        g_out, u_out, f_out = self._plan(name, v, Y, yt0)          # flat ground: plan on it
-        m = np.flatnonzero(a > 0)
-        if m.size == 0:
-            return g_out, u_out, f_out
-        a, r, x, v, Y = a[m], r[m], x[m], v[m], Y[m]
-        if self.levels:              # this stride's level; table_thrust: above the next ones too
-            k = np.full(m.size, self._stride)
-            G = T.level(r, a, k)
-            if name == "table_thrust":
-                ahead = np.max([T.level(r, a, k + j) for j in range(LEVELS_AHEAD)], axis=0)
-                g, u, f = self._plan(name, v, Y - G, self.y_ref + ahead - G)
-            else:
-                g, u, f = self._plan(name, v, Y - G, yt0[m])
-            g_out[m], u_out[m], f_out[m] = g, u, f
-            return g_out, u_out, f_out
-        ground = T.ground(r, a)
-        lanes = np.arange(m.size)
-        Yt = aim_height(ground, lanes, x, self.y_ref) if name == "table_thrust" else yt0[m]
-        replan = None
-        if name == "table_thrust":            # the thrust at the angle actually chosen
-            hg = self.tables.hg
-            replan = lambda i, yb, ytb, gam: self.tables.height_thrust(   # noqa: E731
-                v[i], yb, np.clip(ytb, hg[0], hg[-1]), gam)
-        hold = choose_foothold(ground, lanes, x, Y, v, Yt, self.gamma0,
-                               lambda i, yb, ytb: self._plan(name, v[i], yb, ytb), replan)
-        ff = hold.fault
-        g_out[m], u_out[m], f_out[m] = (np.where(ff < 0, hold.angle, self.gamma0),
-                                        np.where(ff < 0, hold.thrust, 0.0), ff)
-        return g_out, u_out, f_out
+        return self.retraction.touchdown(ground, low, x, Y, v, gamma_apex)
 
     def _rows(self, cfg, done, fault, sq, energy, E0) -> list[Row]:
         s = self.settings

@@ -1,7 +1,10 @@
 """`slip-ros simulate`: strides from a start apex under a touchdown policy, as a table or JSON."""
 from __future__ import annotations
 
+import math
+
 from ..model.simulate import MAX_STRIDES, simulate_si
+from ..planning.policies import Reference, scalar_policy
 from .robot_args import (add_apex_args, add_robot_args, check_angle, check_apex_args, check_count, fail,
                          parser, print_json, robot_from_args)
 
@@ -91,7 +94,8 @@ def main(argv=None, prog="slip-ros simulate") -> int:
                 raise ValueError(f"no 1st-order fixed point at {args.speed} m/s, {args.height} m; "
                                  "give --angle")
             angle = min(angles, key=abs)
-        records = simulate_si(robot, args.speed, args.height, angle, args.policy, args.strides, args.thrust,
+        policy = scalar_policy(args.policy, Reference(angle=math.radians(angle)))
+        records = simulate_si(robot, args.speed, args.height, angle, policy, args.strides, args.thrust,
                               terrain, pushes)
     except ValueError as exc:
         return fail(prog, str(exc))

@@ -6,9 +6,10 @@ apex it starts at and the stride before it:
     policy(index, speed, height, previous) -> angle
 
 with index the stride number (0 first), speed and height the non-dimensional apex, and
-previous the preceding ``Stride`` (None for the first).  The thrust of each stride (the
-rest-length change at maximum compression, fraction of l0) is a constant or a callable
-of the same arguments.
+previous the preceding ``Stride`` (None for the first): a callable; the named policies
+(fixed, mirror, ...) are planning.policies' scalar forms.  Without one the first angle
+is held every stride.  The thrust of each stride (the rest-length change at maximum
+compression, fraction of l0) is a constant or a callable of the same arguments.
 
 Terrain and pushes (both off by default).  ``terrain`` (model.terrain.Terrain, lengths
 in l0, x measured from the first start apex) gives each stride the ground its foot lands
@@ -31,48 +32,19 @@ from dataclasses import replace
 
 from .outcome import Outcome
 from .push import push_arc
-from .robot import Robot, check_apex, check_apex_bounds, check_thrust, check_touchdown_angle
+from .robot import Robot, check_apex, check_apex_bounds, check_thrust
 from .stride import Stride, stride, stumble_at_apex
 from .terrain import Terrain, touchdown_ground
 
-__all__ = ["Policy", "fixed_policy", "mirror_policy", "make_policy", "iter_strides", "simulate",
+__all__ = ["Policy", "iter_strides", "iter_placed_strides", "pushed_stride", "simulate",
            "simulate_si", "stride_record", "MAX_STRIDES"]
 
+#: policy(index, speed, height, previous) -> angle (planning.policies.ScalarPolicy)
 Policy = Callable[[int, float, float, Union[Stride, None]], float]
 
 #: Most strides one simulation runs: a stride takes a few ms with solve_ivp, so this is
 #: about a minute of work and, as SI records, about 10 MB.
 MAX_STRIDES = 10_000
-
-
-def fixed_policy(angle: float) -> Policy:
-    """Touch down at the same angle (rad) every stride."""
-    check_touchdown_angle(angle)
-    return lambda index, speed, height, previous: angle
-
-
-def mirror_policy(first_angle: float) -> Policy:
-    """The mirror rule of the 2nd-order fixed points: gamma_td,n+1 = -gamma_lo,n.
-
-    By time reversibility of the conservative SLIP it returns the body to its start
-    apex after two strides.
-    """
-    check_touchdown_angle(first_angle)
-
-    def policy(index, speed, height, previous):
-        return first_angle if previous is None else -previous.liftoff_angle
-    return policy
-
-
-def make_policy(policy: Union[str, Policy], first_angle: float) -> Policy:
-    """'fixed', 'mirror' or a callable (returned as is)."""
-    if callable(policy):
-        return policy
-    if policy == "fixed":
-        return fixed_policy(first_angle)
-    if policy == "mirror":
-        return mirror_policy(first_angle)
-    raise ValueError(f"policy must be 'fixed', 'mirror' or a callable, got {policy!r}")
 
 
 def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: float,
@@ -93,7 +65,7 @@ def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: 
 
 
 def iter_strides(speed: float, height: float, first_angle: float, R: float,
-                 policy: Union[str, Policy] = "fixed", strides: int = 10,
+                 policy: Policy | None = None, strides: int = 10,
                  cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
                  max_thrust: float | None = None, terrain: Terrain | None = None,
                  pushes=()) -> Iterator[Stride]:
@@ -105,7 +77,7 @@ def iter_strides(speed: float, height: float, first_angle: float, R: float,
 
 
 def iter_placed_strides(speed: float, height: float, first_angle: float, R: float,
-                        policy: Union[str, Policy] = "fixed", strides: int = 10,
+                        policy: Policy | None = None, strides: int = 10,
                         cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
                         max_thrust: float | None = None, terrain: Terrain | None = None,
                         pushes=()) -> Iterator[tuple[Stride, float, float]]:
@@ -120,7 +92,10 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
     """
     if not (isinstance(strides, numbers.Integral) and 1 <= strides <= MAX_STRIDES):
         raise ValueError(f"strides must be an integer from 1 to {MAX_STRIDES}, got {strides!r}")
-    choose = make_policy(policy, first_angle)
+    if policy is not None and not callable(policy):
+        raise TypeError(f"policy must be a callable (planning.policies' scalar forms) or None, "
+                        f"got {policy!r}")
+    choose = policy if policy is not None else (lambda index, speed, height, prev: first_angle)
 
     def check(u):
         if max_thrust is None:
@@ -186,7 +161,7 @@ def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
 
 
 def simulate(speed: float, height: float, first_angle: float, R: float,
-             policy: Union[str, Policy] = "fixed", strides: int = 10,
+             policy: Policy | None = None, strides: int = 10,
              cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
              max_thrust: float | None = None, terrain: Terrain | None = None, pushes=()) -> list[Stride]:
     """iter_strides() as a list (each Stride holds its dense stance solution)."""
@@ -195,7 +170,7 @@ def simulate(speed: float, height: float, first_angle: float, R: float,
 
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
-                policy: Union[str, Policy] = "fixed", strides: int = 10,
+                policy: Policy | None = None, strides: int = 10,
                 thrust: Union[float, Policy] = 0.0, terrain: Terrain | None = None,
                 pushes=()) -> list[dict]:
     """Strides in SI units: speed (m/s), height (m), angle (deg), thrust (fraction of l0,

@@ -64,7 +64,7 @@ import numpy as np
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from .energy import EnergyPlan, plan_energy_stride, plan_transition
-from .policies import raibert_angle, reference_angle
+from .policies import Reference, reference_angle, scalar_policy
 from .table import LookupTable, Plan, PlanError
 
 __all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "stride_plan",
@@ -125,7 +125,8 @@ class SequencerState:
     max_strides: int = 30                # strides a leg of an energy form may take at most
     energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
     shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
-    raibert_gain: float = 0.0            # rad per m/s; > 0: run by Raibert's rule (blind, see step)
+    #: rad per sqrt(g l0) of speed error (planning.policies); > 0: run by Raibert's rule (blind)
+    raibert_gain: float = 0.0
     reference_speed: float = math.nan    # m/s: the speed raibert (blind) and run, hold_energy
                                          # over a known terrain return to: the first apex's
     reference_angle: float = math.nan    # rad: the fixed-point angle of that reference apex
@@ -317,8 +318,13 @@ def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height
 
 def _raibert(table: LookupTable, state: SequencerState, speed: float, height: float) -> Plan:
     """Raibert's foot placement, blind (no apex height used): gamma = gamma* + k (v - v_ref),
-    gamma* the fixed-point angle of the apex the run started at, v_ref its speed."""
-    angle = raibert_angle(state.reference_angle, state.raibert_gain, speed, state.reference_speed)
+    gamma* the fixed-point angle of the apex the run started at, v_ref its speed
+    (planning.policies' raibert)."""
+    vs, l0 = table.robot.velocity_scale, table.robot.leg_length
+    policy = scalar_policy("raibert", Reference(angle=state.reference_angle,
+                                                speed=state.reference_speed / vs,
+                                                raibert_gain=state.raibert_gain))
+    angle = policy(state.index, speed / vs, height / l0, None)
     if not abs(angle) < 1.4:
         raise PlanError("no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach")
     return stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")

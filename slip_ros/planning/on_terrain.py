@@ -33,8 +33,8 @@ import numpy as np
 from ..model.batch import stride_batch
 from .behaviors import THRUST_EPSILON, Command, SequencerState, step, stride_plan
 from .energy import _min_length, _thrust_for
-from .foothold import ANGLE_OFFSETS, FOOTHOLD_SPAN, TerrainGround, aim_height, choose_foothold
-from .policies import FAULT_OUTSIDE_TABLE, TablePolicies, reference_angle
+from .foothold import ANGLE_OFFSETS, FOOTHOLD_SPAN, TerrainGround, choose_foothold
+from .policies import FAULT_OUTSIDE_TABLE, TablePolicies, reference_angle, table_foothold
 from .table import LookupTable, PlanError
 
 __all__ = ["STUDY_POLICIES", "step_on_terrain", "table_policies"]
@@ -125,18 +125,9 @@ def _study_choice(table, state, v, Y, X, base, ground):
             state = replace(state, energy_height=(Y - base) * l0 + 0.5 * v * v * l0)
     v_ref = state.reference_speed / vs
     policies = table_policies(table, v_ref, state.u_max)
-    if name == "table_thrust":
-        y_ref = state.energy_height / l0 - 0.5 * v_ref * v_ref
-        target = aim_height(ground, _LANE, np.array([X]), y_ref)
-        hg = policies.hg
-        replan = lambda i, yb, ytb, gam: policies.height_thrust(   # noqa: E731
-            np.full(yb.shape, v), yb, np.clip(ytb, hg[0], hg[-1]), gam)
-    else:
-        target, replan = np.array([Y]), None           # angle only: no target height
-    hold = choose_foothold(ground, _LANE, np.array([X]), np.array([Y]), np.array([v]), target,
-                           state.reference_angle,
-                           lambda i, yb, ytb: policies.plan(name, np.full(yb.shape, v), yb, ytb),
-                           replan)
+    y_ref = state.energy_height / l0 - 0.5 * v_ref * v_ref if name == "table_thrust" else Y
+    hold = table_foothold(policies, name, ground, _LANE, np.array([X]), np.array([Y]),
+                          np.array([v]), y_ref, state.reference_angle)
     if hold.fault[0] >= 0:
         h = (Y - float(hold.ground[0])) * l0
         where = (f"({v * vs:+.4f} m/s, {h:.4f} m above the ground at "

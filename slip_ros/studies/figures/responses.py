@@ -12,6 +12,7 @@ from matplotlib.lines import Line2D
 from ...model.robot import Robot
 from ...model.simulate import simulate
 from ...model.stride import Stride
+from ...planning.policies import Reference, scalar_policy
 from .canvas import new_figure, robot_text, save_figure
 from .settings import FIXED_POINT_START, FigureSettings, fixed_point_angle
 
@@ -78,8 +79,9 @@ def response_path(strides: list[Stride], robot: Robot) -> dict:
 
 def _run(robot: Robot, speed: float, height: float, angle_deg: float, strides: int = 2,
          policy: str = "mirror") -> list[Stride]:
-    return simulate(speed / robot.velocity_scale, height / robot.leg_length, math.radians(angle_deg),
-                    robot.R, policy, strides, robot.cof)
+    angle = math.radians(angle_deg)
+    return simulate(speed / robot.velocity_scale, height / robot.leg_length, angle,
+                    robot.R, scalar_policy(policy, Reference(angle=angle)), strides, robot.cof)
 
 @dataclass(frozen=True)
 class Response:

@@ -1,10 +1,9 @@
-"""The robustness study's touchdown policies (analysis.robustness) in the form a planner
-calls: the two table policies over the lookup table's grid, vectorised over apexes, and
-Raibert's rule.  The study and the planner node (planning.on_terrain) use these; nothing
-here knows the terrain (planning.foothold places the foot).
+"""The table policies: the lookup table's grid turned into vectorised angle maps
+(:class:`TablePolicies`), and ``table`` and ``table_thrust`` as policies, blind or over a
+known terrain (:class:`Table`, :func:`table_foothold`).
 
 Units: non-dimensional (lengths l0, speeds sqrt(g l0), energy m g l0, angles rad from the
-vertical); apex heights above the ground of the stride.
+vertical); TablePolicies' apex heights are above the ground of the stride.
 
 * ``table`` (angle only): the touchdown angle whose next apex speed is v_ref, computed on
   the lookup table's grid points from its stored next-speed map (the root nearest the
@@ -17,9 +16,14 @@ vertical); apex heights above the ground of the stride.
   u = l_min - 1 + sqrt((1 - l_min)^2 + 2 dE / R), l_min the table's leg length at maximum
   compression interpolated at the chosen angle (planning/energy.py), saturated at the limit;
   where no angle reaches the target, the speed angle and the thrust whose predicted height
-  is nearest the target;
-* ``raibert``: gamma = gamma* + k (v - v_ref), gamma* the fixed-point angle of the
-  reference apex (:func:`reference_angle`).
+  is nearest the target.
+
+Terrain knowledge (:class:`Table`).  Blind: the apex height above the ground of the last
+stance; table_thrust aims at the reference height over that ground (it holds the reference
+energy).  Known ``ground``: the foot placed by planning.foothold among the pieces near
+the landing (:func:`table_foothold`), table_thrust aiming above the highest ground within
+LOOKAHEAD ahead.  Known ``level`` (a level per stride): planned on it, table_thrust aiming
+above ``level_ahead``.  Where a plan faults the angle is the reference angle.
 
 Faults of :meth:`TablePolicies.plan`: FAULT_OUTSIDE_TABLE (the apex off the grid),
 FAULT_NO_ANGLE (no root), -1 none.
@@ -28,32 +32,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fixed_points import fixed_point_angles
-from .table import LookupTable
+from ..foothold import Foothold, aim_height, choose_foothold
+from ..table import LookupTable
+from .protocol import FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, Apexes, Choice, Reference
 
-__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
-           "raibert_angle", "reference_angle"]
+__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "Table",
+           "table_foothold"]
 
 #: the table policies' names
 TABLE_POLICIES = ("table", "table_thrust")
-#: fault codes of TablePolicies.plan (beyond the stride outcomes)
-FAULT_OUTSIDE_TABLE = 100
-FAULT_NO_ANGLE = 101
-
-
-def reference_angle(v: float, y: float, R: float) -> float:
-    """The 1st-order fixed-point angle nearest the vertical of the apex (v, y) (rad);
-    ValueError when it has none."""
-    angles = fixed_point_angles(v, y, R)
-    if not angles:
-        raise ValueError(f"the apex ({v:g}, {y:g}) (non-dimensional) has no 1st-order fixed point")
-    return min(angles, key=abs)
-
-
-def raibert_angle(gamma_ref, gain, v, v_ref):
-    """Raibert's foot placement, blind: gamma_ref + gain (v - v_ref) (rad; gain in rad per
-    unit of speed, v and v_ref in that unit)."""
-    return gamma_ref + gain * (v - v_ref)
 
 
 def _roots_nearest_vertical(f, angles):
@@ -237,3 +224,60 @@ class TablePolicies:
             raise ValueError(f"table policy {name!r} is not one of {', '.join(TABLE_POLICIES)}")
         f = np.where(~inside, FAULT_OUTSIDE_TABLE, np.where(np.isfinite(g), -1, FAULT_NO_ANGLE))
         return np.where(f < 0, g, np.nan), np.where(f < 0, u, 0.0), f
+
+
+def table_foothold(tables: TablePolicies, name: str, ground, lanes, x, y, v, y_ref: float,
+                   angle: float) -> Foothold:
+    """The table policy ``name``'s touchdown over a known ground (planning.foothold) from
+    the apexes (x, y world datum, v) of ``lanes``: table_thrust aims at y_ref above the
+    highest ground within LOOKAHEAD ahead; ``angle`` the reference angle (the nominal
+    landing's, and a faulted plan's)."""
+    lanes = np.asarray(lanes)
+
+    def plan(i, yb, ytb):
+        g, u, f = tables.plan(name, np.broadcast_to(v, lanes.shape)[i], yb, ytb)
+        return np.where(f < 0, g, angle), u, f
+
+    if name == "table_thrust":
+        target = aim_height(ground, lanes, x, y_ref)
+        hg = tables.hg
+        replan = lambda i, yb, ytb, gam: tables.height_thrust(   # noqa: E731
+            np.broadcast_to(v, lanes.shape)[i], yb, np.clip(ytb, hg[0], hg[-1]), gam)
+    else:
+        target, replan = np.full(lanes.shape, y_ref), None     # angle only: no target height
+    return choose_foothold(ground, lanes, x, y, v, target, angle, plan, replan)
+
+
+class Table:
+    """The table policy ``name`` (table, table_thrust) of the reference apex, blind or over
+    the terrain the apexes carry (module docstring)."""
+
+    def __init__(self, reference: Reference, name: str):
+        reference.need(name, "angle", "speed", "height")
+        if not isinstance(reference.tables, TablePolicies):
+            raise ValueError(f"policy {name} needs the lookup table's TablePolicies")
+        if name not in TABLE_POLICIES:
+            raise ValueError(f"table policy {name!r} is not one of {', '.join(TABLE_POLICIES)}")
+        self.name, self.tables = name, reference.tables
+        self.angle, self.y_ref = reference.angle, reference.height
+
+    def plan(self, v, y, yt) -> Choice:
+        """TablePolicies.plan with the reference angle where it faults."""
+        g, u, f = self.tables.plan(self.name, v, y, yt)
+        return Choice(np.where(f < 0, g, self.angle), u, f)
+
+    def __call__(self, apexes: Apexes) -> Choice:
+        v, Y = apexes.speed, apexes.height
+        if apexes.level is not None:                   # known: a level per stride
+            G = apexes.level
+            if self.name == "table_thrust":
+                return self.plan(v, Y - G, self.y_ref + apexes.level_ahead - G)
+            return self.plan(v, Y - G, np.full(v.shape, self.y_ref))
+        if apexes.ground is not None:                  # known: the foot placed on the ground
+            hold = table_foothold(self.tables, self.name, apexes.ground, np.arange(apexes.size),
+                                  apexes.x, Y, v, self.y_ref, self.angle)
+            ok = hold.fault < 0
+            return Choice(np.where(ok, hold.angle, self.angle), np.where(ok, hold.thrust, 0.0),
+                          hold.fault)
+        Gb = apexes.stance_ground                      # blind: above the ground of the last stance
+        return self.plan(v, Y - Gb, self.y_ref - Gb)
