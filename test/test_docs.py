@@ -166,8 +166,6 @@ def _docstring_tables(path: Path) -> list[str]:
     return found
 
 
-@pytest.mark.xfail(strict=True, reason="the sim node's module docstring still carries a topic "
-                   "table; drop this marker when it goes")
 def test_no_topic_table_in_docstrings():
     sources = [p for d in ("slip_ros", "launch", "bench") for p in (ROOT / d).rglob("*.py")]
     offenders = [f"{p.relative_to(ROOT)}: {name}" for p in sources
