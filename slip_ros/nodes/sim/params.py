@@ -10,7 +10,6 @@ Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 par
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
@@ -32,7 +31,8 @@ ROBOT_NOTE = " (takes effect at the next /sim/reset)"
 #: the joints of /slip/leg and /slip/leg_command
 LEG_JOINTS = ("leg_angle", "leg_length")
 #: the world's noise parameters: name -> (upper bound, unit)
-NOISE_PARAMS = {"apex_noise_speed": (10.0, "m/s"), "apex_noise_height": (1.0, "m"), "angle_noise": (0.5, "rad")}
+NOISE_PARAMS = {"apex_noise_speed": (10.0, "m/s"), "apex_noise_height": (1.0, "m"),
+                "angle_noise": (0.5, "rad")}
 #: a commanded rest length within this fraction of l0 beyond l0*(1 +- max_thrust) is taken
 #: as the limit itself: the rounding of l0*(1 + u) by the sender, not a thrust beyond it
 THRUST_ROUNDING = 1e-12
@@ -60,7 +60,7 @@ def check_leg_command(names, positions, robot: Robot) -> tuple[float, float, str
         return (*bad, f"joints must be {' and '.join(LEG_JOINTS)} (each once), got {names!r}")
     if len(positions) != len(names):
         return (*bad, f"{len(names)} joint names but {len(positions)} positions")
-    given = dict(zip(names, positions))
+    given = dict(zip(names, positions, strict=True))
     angle, length = given["leg_angle"], given["leg_length"]
     reason = check_command(angle)
     if reason:
@@ -70,16 +70,18 @@ def check_leg_command(names, positions, robot: Robot) -> tuple[float, float, str
     l0, limit = robot.leg_length, robot.max_thrust
     u = length / l0 - 1.0
     if not abs(u) <= limit + THRUST_ROUNDING:
-        return (*bad, f"thrust beyond the actuator limit: leg_length {length:.9g} m is l0*(1 + {u:.6g}) "
-                      f"with l0 = {l0:g} m, |thrust| at most max_thrust = {limit:g} "
-                      f"(leg_length within [{l0 * (1 - limit):.9g}, {l0 * (1 + limit):.9g}] m)")
+        return (*bad, f"thrust beyond the actuator limit: leg_length {length:.9g} m is "
+                      f"l0*(1 + {u:.6g}) with l0 = {l0:g} m, |thrust| at most "
+                      f"max_thrust = {limit:g} (leg_length within "
+                      f"[{l0 * (1 - limit):.9g}, {l0 * (1 + limit):.9g}] m)")
     return angle, max(-limit, min(limit, u)), None
 
 
 def _float_param(description, lo, hi, extra=""):
-    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
-                               additional_constraints=extra,
-                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=description,
+        additional_constraints=extra,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
 
 
 #: name -> (default, descriptor); touchdown_angle's default (None) is the 1st-order fixed
@@ -93,7 +95,8 @@ DESCRIPTORS = {
         -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
     "max_thrust": (DEFAULT_MAX_THRUST, _float_param(
         "robot actuator limit: largest |thrust| of /slip/leg_command, a fraction of the leg "
-        "length (the rest length after maximum compression within l0*(1 +- max_thrust))" + ROBOT_NOTE,
+        "length (the rest length after maximum compression within l0*(1 +- max_thrust))"
+        + ROBOT_NOTE,
         0.0, MAX_THRUST)),
     "real_time_factor": (1.0, _float_param(
         "sim time / wall time (1 = real time); 0 = as fast as possible, in lockstep with the "
@@ -123,23 +126,27 @@ DESCRIPTORS = {
                     "from the start apex and keep going)")),
     "terrain": ("", ParameterDescriptor(
         type=ParameterType.PARAMETER_STRING, additional_constraints=TERRAIN_SYNTAX,
-        description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] (m, x from "
-                    "the start apex, the ground at height from x on, 0 before the first step); "
-                    "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m = 200, m = 0): "
-                    "blocks of uniform random height in [-AMPLITUDE, AMPLITUDE]; bounded in leg "
+        description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] "
+                    "(m, x from the start apex, the ground at height from x on, 0 before the "
+                    "first step); random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
+                    "integer, m = 200, m = 0): blocks of uniform random height in "
+                    "[-AMPLITUDE, AMPLITUDE]; bounded in leg "
                     f"lengths l0 ({BOUNDS}), the start apex above the ground" + ROBOT_NOTE)),
     "apex_noise_speed": (0.0, _float_param(
         "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
-        "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE, 0.0, NOISE_PARAMS["apex_noise_speed"][0])),
+        "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE,
+        0.0, NOISE_PARAMS["apex_noise_speed"][0])),
     "apex_noise_height": (0.0, _float_param(
         "standard deviation of the Gaussian noise on the height of /slip/apex, m" + ROBOT_NOTE,
         0.0, NOISE_PARAMS["apex_noise_height"][0])),
     "angle_noise": (0.0, _float_param(
-        "standard deviation of the Gaussian noise on the touchdown angle the sim applies, rad" + ROBOT_NOTE,
+        "standard deviation of the Gaussian noise on the touchdown angle the sim applies, rad"
+        + ROBOT_NOTE,
         0.0, NOISE_PARAMS["angle_noise"][0])),
     "noise_seed": (0, ParameterDescriptor(
         type=ParameterType.PARAMETER_INTEGER, description="seed of the noise (numpy default_rng; "
-        "three standard normals per apex: speed, height, angle), restarted at each /sim/reset" + ROBOT_NOTE,
+        "three standard normals per apex: speed, height, angle), restarted at each /sim/reset"
+        + ROBOT_NOTE,
         integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
 }
 
@@ -157,7 +164,8 @@ def validate_parameter(name: str, value) -> str | None:
             return f"{name} must be a positive finite number, got {value!r}"
     elif name == "max_thrust":
         if not (math.isfinite(value) and 0 <= value <= MAX_THRUST):
-            return f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg length), got {value!r}"
+            return (f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg "
+                    f"length), got {value!r}")
     elif name in ("real_time_factor", "marker_rate"):
         if not (math.isfinite(value) and value >= 0):
             return f"{name} must be a non-negative finite number, got {value!r}"

@@ -47,7 +47,8 @@ def check_push(msg) -> tuple[float, float, float, str | None]:
         return t, v.x, v.z, f"vector.y must be 0 (the motion is in the x-z plane), got {v.y!r}"
     for name, value in (("dvx", v.x), ("dvz", v.z)):
         if abs(value) > MAX_PUSH:
-            return t, v.x, v.z, f"{name} = {value:.6g} m/s is beyond the bound |{name}| <= {MAX_PUSH:g} m/s"
+            return t, v.x, v.z, (f"{name} = {value:.6g} m/s is beyond the bound "
+                                 f"|{name}| <= {MAX_PUSH:g} m/s")
     if msg.header.frame_id not in ("", "world"):
         return t, v.x, v.z, f"header.frame_id must be 'world' or empty, got {msg.header.frame_id!r}"
     return t, float(v.x), float(v.z), None

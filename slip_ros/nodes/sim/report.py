@@ -29,12 +29,14 @@ def fmt(value) -> str:
     return str(value)
 
 
-def diagnostic_array(name: str, level: bytes, message: str, values: dict, t: float) -> DiagnosticArray:
+def diagnostic_array(name: str, level: bytes, message: str, values: dict,
+                     t: float) -> DiagnosticArray:
     """One status, stamped t s of sim time."""
     array = DiagnosticArray()
     set_stamp(array.header.stamp, t)
-    array.status = [DiagnosticStatus(level=level, name=name, message=message, hardware_id=HARDWARE_ID,
-                                     values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])]
+    array.status = [DiagnosticStatus(
+        level=level, name=name, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])]
     return array
 
 

@@ -34,8 +34,8 @@ from ...model.terrain import Terrain
 from ..common import leg_quaternion
 from ..terrain_msg import set_stamp, terrain_profile
 
-__all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS", "TRAIL_SEGMENTS",
-           "TRAIL_ID0"]
+__all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS",
+           "TRAIL_SEGMENTS", "TRAIL_ID0"]
 
 #: topics a StreamPublisher publishes on (its ``publishers`` mapping needs them all)
 STREAM_TOPICS = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers",
@@ -59,7 +59,8 @@ class Stream(NamedTuple):
     samples: Samples | None
 
 
-def _ticks(rate: float, t_start: float, t_from: float, t_to: float, include_end: bool) -> np.ndarray:
+def _ticks(rate: float, t_start: float, t_from: float, t_to: float,
+           include_end: bool) -> np.ndarray:
     if rate <= 0:
         return np.empty(0)
     k0 = math.floor(t_from * rate) + 1 if math.isfinite(t_from) else math.ceil(t_start * rate)
@@ -101,7 +102,8 @@ class StreamPublisher:
         missing = [t for t in STREAM_TOPICS if t not in publishers]
         if missing:
             raise KeyError(f"StreamPublisher needs publishers on {missing}")
-        self._pub = {t: publishers[t].publish for t in STREAM_TOPICS + OPTIONAL_TOPICS if t in publishers}
+        self._pub = {t: publishers[t].publish for t in STREAM_TOPICS + OPTIONAL_TOPICS
+                     if t in publishers}
         self.last_clock = -math.inf
         self._clock = Clock()
         self._odom = Odometry()
@@ -114,7 +116,8 @@ class StreamPublisher:
         self._markers = MarkerArray()
         r0 = leg_length
         self._body = self._marker(0, Marker.SPHERE, (0.1, 0.4, 0.9, 1.0), (0.25 * r0,) * 3)
-        self._leg_line = self._marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0), (0.03 * r0, 0.0, 0.0))
+        self._leg_line = self._marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0),
+                                      (0.03 * r0, 0.0, 0.0))
         self._foot = self._marker(2, Marker.SPHERE, (0.5, 0.5, 0.5, 1.0), (0.08 * r0,) * 3)
         self._terrain = None if terrain is None or terrain.is_flat else terrain
         self._half_width = GROUND_HALF_WIDTH * r0
@@ -123,7 +126,8 @@ class StreamPublisher:
                                         (2 * GROUND_HALF_WIDTH * r0, 4.0 * r0, 0.02 * r0))
             self._ground.pose.position.z = -0.01 * r0
         else:
-            self._ground = self._marker(3, Marker.LINE_STRIP, (0.45, 0.6, 0.35, 1.0), (0.02 * r0, 0.0, 0.0))
+            self._ground = self._marker(3, Marker.LINE_STRIP, (0.45, 0.6, 0.35, 1.0),
+                                        (0.02 * r0, 0.0, 0.0))
         self._segment = self._marker(TRAIL_ID0, Marker.LINE_LIST, (0.1, 0.4, 0.9, 0.5),
                                      (0.01 * r0, 0.0, 0.0))
         self._clear = Marker(ns="slip", action=Marker.DELETEALL)
@@ -220,8 +224,9 @@ class StreamPublisher:
         if self._terrain is None:
             self._ground.pose.position.x = x
         else:
+            half = self._half_width
             self._ground.points = [Point(x=px, z=pz) for px, pz in
-                                   terrain_profile(self._terrain, x - self._half_width, x + self._half_width)]
+                                   terrain_profile(self._terrain, x - half, x + half)]
         markers += [body, self._leg_line, foot, self._ground]
         if self._trail_last is not None:
             seg = self._segment

@@ -84,11 +84,12 @@ def parse_terrain(spec: str, leg_length: float) -> Terrain | None:
             raise ValueError(f"terrain file {text}: {_reason(exc, leg_length)}") from None
     parts = [p.strip() for p in text[len("random:"):].split(",")]
     if not 3 <= len(parts) <= 5:
-        raise ValueError(f"terrain {spec!r}: expected random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] "
+        raise ValueError(f"terrain {spec!r}: expected "
+                         "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] "
                          f"(m, m, integer, m, m), got {len(parts)} values")
     names = ("AMPLITUDE", "BLOCK_LENGTH", "SEED", "LENGTH", "START")
     values = []
-    for name, part in zip(names, parts):
+    for name, part in zip(names, parts, strict=False):      # parts: 3 to 5
         try:
             if name == "SEED":
                 if not (part.isdigit() and len(part) <= 10 and int(part) <= MAX_SEED):
@@ -134,7 +135,8 @@ class ApexNoise:
     three standard normals of the next apex, scaled: (speed m/s, height m, angle rad)."""
 
     def __init__(self, seed: int, speed: float, height: float, angle: float):
-        self.seed, self.speed, self.height, self.angle = int(seed), float(speed), float(height), float(angle)
+        self.seed, self.speed = int(seed), float(speed)
+        self.height, self.angle = float(height), float(angle)
         self._rng = np.random.default_rng(self.seed)
 
     @property
