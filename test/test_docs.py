@@ -172,3 +172,55 @@ def test_no_topic_table_in_docstrings():
                  for name in _docstring_tables(p)]
     assert not offenders, ("topic tables in docstrings (the table is docs/ros-interface.md, "
                            f"the names slip_ros/topics.py): {offenders}")
+
+
+PACKAGE = ROOT / "slip_ros"
+_SUBPACKAGES = "model|planning|bag|analysis|studies|nodes|cli|topics|resources"
+_MODULE_NAME = re.compile(rf"`((?:slip_ros[./])?(?:{_SUBPACKAGES})(?:[./]\w+)*(?:\.py)?/?)`")
+_DATA_FILES = (".json", ".csv", ".png", ".md", ".yaml", ".npz", ".mcap", ".xml")
+
+
+def _defined(path: Path) -> dict[str, ast.AST]:
+    """Top-level names of a module (definitions, assignments, imports) -> their node."""
+    names = {}
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names[node.name] = node
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            for target in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                for name in ast.walk(target):
+                    if isinstance(name, ast.Name):
+                        names[name.id] = node
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            for alias in node.names:
+                names[(alias.asname or alias.name).split(".")[0]] = node
+    return names
+
+
+def _resolves(token: str) -> bool:
+    """Whether a module path (``planning/table.py``, ``nodes/sim/``) or dotted name
+    (``slip_ros.model.batch.stride_batch``, ``model.terrain.BOUNDS``) exists in slip_ros."""
+    token = token.removeprefix("slip_ros/").removeprefix("slip_ros.")
+    if "/" in token or token.endswith(".py"):
+        return (PACKAGE / token).exists()
+    here, parts = PACKAGE, token.split(".")
+    while parts and ((here / parts[0]).is_dir() or (here / f"{parts[0]}.py").is_file()):
+        here = here / parts.pop(0)
+    if not parts:
+        return True
+    module = here / "__init__.py" if here.is_dir() else here.with_suffix(".py")
+    names = _defined(module) if module.is_file() else {}
+    node = names.get(parts[0])
+    if node is None or len(parts) == 1:
+        return node is not None
+    return isinstance(node, ast.ClassDef) and any(
+        getattr(item, "name", None) == parts[1] or any(
+            isinstance(t, ast.Name) and t.id == parts[1] for t in getattr(item, "targets", []))
+        for item in node.body) and len(parts) == 2
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_module_names_exist(page):
+    tokens = {m.group(1) for m in _MODULE_NAME.finditer(_FENCE.sub("", page.read_text()))}
+    missing = sorted(t for t in tokens if not t.endswith(_DATA_FILES) and not _resolves(t))
+    assert not missing, f"{page.name} names modules or attributes slip_ros does not have: {missing}"
