@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from slip_ros.analysis import robustness as rb
+from slip_ros.studies import robustness as rb
 from slip_ros.model.terrain import BlockGround, touchdown_ground
 from slip_ros.nodes.sim.world import parse_terrain
 from slip_ros.planning.behaviors import SequencerState

@@ -28,7 +28,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from test_planner_process import Probe, Process, domain  # noqa: E402,F401  (domain: autouse)
 
-from slip_ros.analysis import robustness as rb  # noqa: E402
+from slip_ros.studies import robustness as rb  # noqa: E402
 from slip_ros.model.robot import PAPER_ROBOT  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

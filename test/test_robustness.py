@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from slip_ros.analysis import robustness as rb
+from slip_ros.studies import robustness as rb
 from slip_ros.cli import main as cli_main
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.outcome import Outcome

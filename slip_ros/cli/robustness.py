@@ -62,7 +62,7 @@ def parse_list(name: str, text: str, low: float, high: float, what: str, allow_l
 
 
 def main(argv=None, prog="slip-ros robustness") -> int:
-    from ..analysis.robustness import (DEFAULT_AMPLITUDES, DEFAULT_BLOCK_LENGTH, DEFAULT_NOISE, DEFAULT_PUSHES,
+    from ..studies.robustness import (DEFAULT_AMPLITUDES, DEFAULT_BLOCK_LENGTH, DEFAULT_NOISE, DEFAULT_PUSHES,
                                        NOISE_UNIT, PUSH_RATE, RAIBERT_GAIN, RETRACTION_APEX, RETRACTION_RATE,
                                        TERRAINS)
     cpus = _cpus()
@@ -110,7 +110,7 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     add_robot_args(p)
     args = p.parse_args(argv)
 
-    from ..analysis.robustness import StudySettings, run_parallel, study_json, format_table, write_outputs
+    from ..studies.robustness import StudySettings, run_parallel, study_json, format_table, write_outputs
     try:
         robot = robot_from_args(args)
         check_count("--runs", args.runs, 1, MAX_RUNS, "runs are simulated together, ~1 KB each")
