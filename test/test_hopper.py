@@ -4,9 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from reference import world_stride
 from scipy.optimize import brentq
 
-from slip_ros.model.hopper import (FLIGHT, STANCE, Hopper, StrideTimeline, fixed_point_angle)
+from slip_ros.model.hopper import FLIGHT, STANCE, Hopper, StrideTimeline, fixed_point_angle
 from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import Robot
 from slip_ros.model.stride import stride
@@ -196,6 +197,7 @@ def test_terrain_strides_and_pushes_as_model_simulate():
     flight): the hopper's apexes, grounds and positions are model.simulate's, stride by
     stride, under the mirror rule."""
     import math as _m
+
     from slip_ros.model.simulate import simulate_si
     g0 = fixed_point_angle(ROBOT, 1.0, 0.35)
     terrain = Terrain.steps([[0.6, 0.02], [1.2, -0.01], [2.0, 0.015]])
@@ -236,22 +238,11 @@ def test_stance_on_a_step_against_a_world_frame_integration(ground):
     assert tl.touchdown.z == pytest.approx(ground + L0 * math.cos(angle), abs=1e-12)
     foot_x = t_td * 1.0 + L0 * math.sin(angle)
     assert foot_x > 0.1                       # on the step
-
-    def rhs(t, s):
-        dx, dz = s[0] - foot_x, s[1] - ground
-        l = math.hypot(dx, dz)
-        f = K * (L0 - l) / (M * l)
-        return [s[2], s[3], f * dx, f * dz - G]
-
-    def lift(t, s):
-        return math.hypot(s[0] - foot_x, s[1] - ground) - L0
-    lift.terminal, lift.direction = True, 1
+    ref = world_stride(1.0, 0.35, angle, ground, k_over_m=K / M, leg_length=L0, gravity=G)
     ts = np.linspace(tl.touchdown.time, tl.liftoff.time, 40)
-    sol = solve_ivp(rhs, (t_td, 1.0), [t_td, 0.35 - 0.5 * G * t_td ** 2, 1.0, -G * t_td], method="DOP853",
-                    rtol=1e-12, atol=1e-13, events=lift, first_step=1e-7, dense_output=True)
-    assert sol.t_events[0][-1] == pytest.approx(tl.liftoff.time, abs=1e-9)
+    assert ref.t_liftoff == pytest.approx(tl.liftoff.time, abs=1e-9)
     s = tl.sample(ts)
-    ref = sol.sol(ts)
+    ref = ref.state(ts)
     assert np.allclose(s.x, ref[0], atol=1e-9) and np.allclose(s.z, ref[1], atol=1e-9)
     assert np.allclose(s.vx, ref[2], atol=1e-8) and np.allclose(s.vz, ref[3], atol=1e-8)
     foot_z = s.z - s.leg_length * np.cos(s.leg_angle)

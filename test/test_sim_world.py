@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from conftest import quiet_domain_id  # noqa: E402
+from reference import world_stride  # noqa: E402
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.common import SpinThread  # noqa: E402
@@ -80,26 +81,11 @@ def ground_at(steps, x):
 
 
 def reference_apex(vx, z, gamma, ground):
-    """The next apex (vx m/s, z m) from an apex by a world-frame integration: closed-form
-    fall to touchdown at ground + l0 cos(gamma), stance with the foot pinned at
-    (foot x, ground) (solve_ivp), ballistic rise."""
-    from scipy.integrate import solve_ivp
-    t_td = math.sqrt(2 * (z - L0 * math.cos(gamma) - ground) / G)
-    foot = vx * t_td + L0 * math.sin(gamma)
-
-    def rhs(t, s):
-        dx, dz = s[0] - foot, s[1] - ground
-        l = math.hypot(dx, dz)
-        f = K * (L0 - l) / (M * l)
-        return [s[2], s[3], f * dx, f * dz - G]
-
-    def lift(t, s):
-        return math.hypot(s[0] - foot, s[1] - ground) - L0
-    lift.terminal, lift.direction = True, 1
-    sol = solve_ivp(rhs, (t_td, t_td + 1.0), [vx * t_td, z - 0.5 * G * t_td ** 2, vx, -G * t_td],
-                    method="DOP853", rtol=1e-12, atol=1e-13, events=lift, first_step=1e-7)
-    xl, zl, vxl, vzl = sol.y_events[0][-1]
-    return vxl, zl + vzl * vzl / (2 * G)
+    """The next apex (vx m/s, z m) from an apex by the tests' world-frame integration
+    (reference.py): closed-form fall to touchdown at ground + l0 cos(gamma), stance with
+    the foot pinned at (foot x, ground) (solve_ivp), ballistic rise."""
+    ref = world_stride(vx, z, gamma, ground, k_over_m=K / M, leg_length=L0, gravity=G)
+    return ref.apex_speed, ref.apex_height
 
 
 class Listener(Node):

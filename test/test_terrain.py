@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from reference import world_stride
 
 from slip_ros.model.terrain import Terrain, touchdown_ground
 
@@ -97,28 +98,9 @@ def test_yaml_file(tmp_path):
 
 def _absolute_reference(v, y, gamma, R, ground):
     """Apex -> next apex with the foot on ground at height ``ground``, integrated in world
-    coordinates (no shift of the datum): flight to the touchdown where y - cos(gamma) =
-    ground, stance with the spring from the foot at (xf, ground), liftoff at l = 1, flight
-    to the apex."""
-    from scipy.integrate import solve_ivp
-    t_td = math.sqrt(2 * (y - math.cos(gamma) - ground))
-    x, yy, vx, vy = v * t_td, y - 0.5 * t_td ** 2, v, -t_td
-    xf = x + math.sin(gamma)
-
-    def rhs(t, s):
-        dx, dy = s[0] - xf, s[1] - ground
-        l = math.hypot(dx, dy)
-        f = R * (1.0 - l) / l
-        return [s[2], s[3], f * dx, f * dy - 1.0]
-
-    def lift(t, s):
-        return math.hypot(s[0] - xf, s[1] - ground) - 1.0
-    lift.terminal, lift.direction = True, 1
-    sol = solve_ivp(rhs, (0, 10), [x, yy, vx, vy], method="DOP853", rtol=1e-12, atol=1e-13,
-                    events=lift, first_step=1e-6)
-    # the first crossing at t = 0 is the touchdown itself: the event needs l rising through 1
-    xl, yl, vxl, vyl = sol.y_events[0][-1]
-    return vxl, yl + 0.5 * vyl ** 2
+    coordinates (no shift of the datum): the tests' world-frame reference (reference.py)."""
+    ref = world_stride(v, y, gamma, ground, k_over_m=R)
+    return ref.apex_speed, ref.apex_height
 
 
 @pytest.mark.parametrize("ground", [0.08, -0.12])
@@ -143,6 +125,7 @@ def test_simulate_over_steps_and_a_push(tmp_path, capsys):
     steps (the SLIP is conservative on any level), and a horizontal push in flight adds
     exactly m/2 ((v + dvx)^2 - v^2)."""
     import json
+
     from slip_ros.cli import main
     from slip_ros.model.robot import PAPER_ROBOT as robot
     path = tmp_path / "steps.yaml"
