@@ -33,7 +33,7 @@ TOPICS = {
     "/slip/prediction": "nav_msgs/msg/Odometry",
     "/slip/robot": "std_msgs/msg/String",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    # the sim's world (nodes.sim_world): the true apex beside a noisy /slip/apex, the
+    # the sim's world (nodes.sim.world): the true apex beside a noisy /slip/apex, the
     # terrain, and the pushes it is given
     "/slip/apex_true": "nav_msgs/msg/Odometry",
     "/slip/terrain": "nav_msgs/msg/Path",

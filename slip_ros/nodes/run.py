@@ -12,6 +12,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from .common import ignore_interrupts, parameter_error_text, split_ros_args, stop_on_signals
+from .dds_profile import use_sim_profile
 
 __all__ = ["Running", "NodeRun", "run_node", "no_arguments", "BAD_START"]
 
@@ -122,7 +123,6 @@ def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Ru
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     note = None
     if profile:
-        from .dds_profile import use_sim_profile
         note = use_sim_profile(os.environ)
     rclpy.init(args=ros_args(argv) if ros_args else argv,
                signal_handler_options=SignalHandlerOptions.NO)
