@@ -8,8 +8,7 @@ import json
 import pytest
 
 from slip_ros.nodes.recorder.clock import ClockSource
-from slip_ros.nodes.recorder.topics import (RecordedTopic, TopicSelection, has_stamp,
-                                            message_class)
+from slip_ros.nodes.recorder.topics import RecordedTopic, TopicSelection, has_stamp, message_class
 from slip_ros.topics import DEFAULT_RECORD_TOPICS, TOPICS
 
 
@@ -199,7 +198,7 @@ def test_clock_restarts_logged_then_counted_and_reported():
     log, sent = Log(), []
     findings = Findings(log, sent.append, source.log_clock)
     clock = RecordedTopic("/clock", "rosgraph_msgs/msg/Clock", True)
-    for i in range(CLOCK_WARNINGS + 2):
+    for _ in range(CLOCK_WARNINGS + 2):
         source.log_clock.on_clock(10, 0, 0, previous=20)
         findings.on_clock_back(clock, 20, 10)
     warnings = [text for level, text in log.lines if level == "warning"]

@@ -24,16 +24,14 @@ import sys
 import threading
 import time
 
-import rclpy
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 
 from ..resources import DEFAULT_PARAMS, config_file
-from .common import SpinThread, parameter_error_text, split_ros_args, stop_on_signals
+from .common import SpinThread
 from .dds_profile import use_sim_profile
+from .run import run_node
 
-__all__ = ["Bringup", "ros_argv", "override_type_error", "main"]
+__all__ = ["Bringup", "BringupRun", "ros_argv", "override_type_error", "main"]
 
 #: the node names bringup runs, as a parameter file names them
 _NODE_KEYS = ("/**", "**", "sim", "/sim", "planner", "/planner", "recorder", "/recorder")
@@ -193,46 +191,55 @@ class Bringup:
         return self.summary
 
 
-def main(args=None, prog=None) -> int:
-    prog = prog or "bringup"
-    user = list(sys.argv[1:] if args is None else args)
-    plain, error = split_ros_args([prog] + user, prog)
-    if error:
-        print(error, file=sys.stderr)
-        return 2
-    if any(a in ("-h", "--help") for a in plain):
-        print(f"usage: {prog} [--ros-args -p max_strides:=200 -p output:=BAG ...]\n\n{__doc__}")
-        return 0
-    if plain:
-        print(f"{prog}: unexpected arguments {plain}", file=sys.stderr)
-        return 2
-    try:
-        error = override_type_error(user, shipped_parameters())
-    except ValueError as exc:
-        error = str(exc)
-    if error:
-        print(f"{prog}: error: {error}", file=sys.stderr)
-        return 2
-    use_sim_profile()              # fast lock-step with subscribers in other processes too
-    rclpy.init(args=ros_argv(prog, user), signal_handler_options=SignalHandlerOptions.NO)
-    bringup = None
-    try:
-        try:
-            bringup = Bringup()
-        except (ValueError, FileNotFoundError, RuntimeError, ParameterException) as exc:
-            print(f"{prog}: error: {parameter_error_text(exc)}", file=sys.stderr)
-            return 2
-        stop_on_signals(bringup.stop)
-        bringup.start()
-        bringup.wait()
-        summary = bringup.close()
+class BringupRun:
+    """A :class:`Bringup` as :func:`~slip_ros.nodes.run.run_node` drives it: its nodes spin
+    in their own executor threads, the main thread only waits for the run's end."""
+
+    def __init__(self, bringup: Bringup):
+        self.bringup = bringup
+        self.logger = bringup.sim.get_logger()
+
+    def start(self) -> None:
+        self.bringup.start()
+
+    def spin_once(self, timeout: float) -> None:
+        self.bringup.wait(timeout)
+
+    def done(self) -> bool:
+        return self.bringup.ended
+
+    def close(self) -> int:
+        """Close the bag and the nodes, say where the bag is; 1 if the sim failed."""
+        summary = self.bringup.close()
         if summary is not None:
             print(f"bag: {summary.path} ({summary.message_count} messages)")
-        return 0 if bringup.sim.error is None else 1
-    finally:
-        if bringup is not None:
-            bringup.close()
-        rclpy.try_shutdown()
+        return 0 if self.bringup.sim.error is None else 1
+
+
+def main(args=None, prog=None) -> int:
+    """Run sim, planner and recorder until max_strides, SIGINT/SIGTERM or the recorder's
+    stop service (exit 0), a sim error (1) or a refused start (2)."""
+    prog = prog or "bringup"
+    user = list(sys.argv[1:] if args is None else args)
+
+    def parse(plain: list[str], _prog: str) -> None:
+        if any(a in ("-h", "--help") for a in plain):
+            print(f"usage: {prog} [--ros-args -p max_strides:=200 -p output:=BAG ...]\n\n{__doc__}")
+            raise SystemExit(0)
+        if plain:
+            print(f"{prog}: unexpected arguments {plain}", file=sys.stderr)
+            raise SystemExit(2)
+        try:
+            error = override_type_error(user, shipped_parameters())
+        except ValueError as exc:
+            error = str(exc)
+        if error:
+            print(f"{prog}: error: {error}", file=sys.stderr)
+            raise SystemExit(2)
+        use_sim_profile()          # fast lock-step with subscribers in other processes too
+
+    return run_node(prog, user, lambda _options: BringupRun(Bringup()), parse=parse,
+                    ros_args=lambda argv: ros_argv(prog, argv[1:]))
 
 
 if __name__ == "__main__":

@@ -43,22 +43,29 @@ import sys
 import threading
 import time
 
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rosgraph_msgs.msg import Clock
 
 from slip_ros.bag import BagReader, QosProfile
 from slip_ros.bag.qos import INFINITE, UNSPECIFIED
-from slip_ros.nodes.common import (accept_integer_literals, parameter_error_text, spin_until,
-                                   split_ros_args, stop_on_signals)
+from slip_ros.nodes.common import accept_integer_literals
 from slip_ros.nodes.recorder import message_class
+from slip_ros.nodes.run import NodeRun, run_node
 from slip_ros.topics import LATCHED_TOPICS, base_name, in_namespace, robot_namespaces
 
 __all__ = ["Replay", "main", "publisher_qos"]
@@ -401,34 +408,27 @@ def _parse(argv: list[str], prog: str | None) -> list[Parameter]:
 
 
 def main(args=None, prog=None) -> int:
-    argv = list(sys.argv if args is None else [prog or "replay", *args])
-    own, error = split_ros_args(argv, prog or "replay")
-    if error is not None:
-        print(error, file=sys.stderr)
-        return 2
-    overrides = _parse(own, prog)
-    stop = threading.Event()
-    stop_on_signals(stop)      # before the node exists: a signal while it starts is no traceback
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        try:
-            node = Replay(parameter_overrides=overrides)
-        except Exception as exc:  # a bad bag, rclpy's parameter exceptions (range, type)
-            print(f"{prog or 'replay'}: error: {parameter_error_text(exc)}", file=sys.stderr)
-            return 2
-        node.start()
-        spin_until(node, lambda: stop.is_set() or node.done.is_set())
-        node.stop()
-        total = sum(node.published.values())
-        node.get_logger().info(f"published {total} message(s)"
-                               + (f" and {node.clock_ticks} /clock tick(s)"
-                                  if node.generate_clock else ""))
-        return 1 if node.error is not None else 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Replay until the bag's end (exit 0), SIGINT/SIGTERM (0), a failure while replaying
+    (1) or a refused start (2: a bad bag or parameter)."""
+
+    def build(overrides) -> NodeRun:
+        node = Replay(parameter_overrides=overrides)
+
+        def finish() -> int:
+            try:
+                node.stop()
+                total = sum(node.published.values())
+                node.get_logger().info(f"published {total} message(s)"
+                                       + (f" and {node.clock_ticks} /clock tick(s)"
+                                          if node.generate_clock else ""))
+                return 1 if node.error is not None else 0
+            finally:
+                node.destroy_node()
+        return NodeRun(node, start=node.start, finished=node.done.is_set, finish=finish)
+
+    # a bad bag, rclpy's parameter exceptions (range, type): one line, exit 2
+    return run_node(prog or "replay", args, build, parse=lambda own, _prog: _parse(own, prog),
+                    refused=(Exception,))
 
 
 if __name__ == "__main__":
