@@ -224,3 +224,11 @@ def test_module_names_exist(page):
     tokens = {m.group(1) for m in _MODULE_NAME.finditer(_FENCE.sub("", page.read_text()))}
     missing = sorted(t for t in tokens if not t.endswith(_DATA_FILES) and not _resolves(t))
     assert not missing, f"{page.name} names modules or attributes slip_ros does not have: {missing}"
+
+
+def test_test_files_named_in_the_docs_exist():
+    text = _FENCE.sub("", (DOCS / "testing.md").read_text())
+    names = set(re.findall(r"`(test_[\w*]+\.py)`", text))
+    here = {p.name for p in Path(__file__).parent.rglob("test_*.py")}
+    missing = sorted(n for n in names if not any(Path(h).match(n) for h in here))
+    assert not missing, f"docs/testing.md names test files that do not exist: {missing}"
