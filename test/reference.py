@@ -43,8 +43,8 @@ def world_stride(vx: float, z: float, gamma: float, ground: float = 0.0, *,
 
     def rhs(t, s):
         dx, dz = s[0] - foot, s[1] - ground
-        l = math.hypot(dx, dz)
-        f = k_over_m * (l0 - l) / l
+        leg = math.hypot(dx, dz)
+        f = k_over_m * (l0 - leg) / leg
         return [s[2], s[3], f * dx, f * dz - g]
 
     def lift(t, s):

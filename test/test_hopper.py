@@ -67,11 +67,15 @@ def test_energy_and_newton_along_samples(angle):
         assert M * az == pytest.approx(b.ground_force_z[0] - M * G, rel=1e-5, abs=1e-6)
         # the massless leg: ground force along the leg, magnitude = spring force k (l0 - l)
         assert b.spring_force[0] == pytest.approx(K * (L0 - b.leg_length[0]), rel=1e-9)
-        assert math.hypot(b.ground_force_x[0], b.ground_force_z[0]) == pytest.approx(b.spring_force[0], rel=1e-9)
-        assert b.ground_force_x[0] / b.ground_force_z[0] == pytest.approx(-math.tan(b.leg_angle[0]), rel=1e-9)
+        assert math.hypot(b.ground_force_x[0], b.ground_force_z[0]) == pytest.approx(
+            b.spring_force[0], rel=1e-9)
+        assert b.ground_force_x[0] / b.ground_force_z[0] == pytest.approx(
+            -math.tan(b.leg_angle[0]), rel=1e-9)
         # rates are derivatives of the leg length and angle
-        assert b.leg_rate[0] == pytest.approx((a.leg_length[1] - a.leg_length[0]) / (2 * dt), rel=1e-5, abs=1e-8)
-        assert b.leg_angle_rate[0] == pytest.approx((a.leg_angle[1] - a.leg_angle[0]) / (2 * dt), rel=1e-5, abs=1e-8)
+        assert b.leg_rate[0] == pytest.approx((a.leg_length[1] - a.leg_length[0]) / (2 * dt),
+                                              rel=1e-5, abs=1e-8)
+        assert b.leg_angle_rate[0] == pytest.approx((a.leg_angle[1] - a.leg_angle[0]) / (2 * dt),
+                                                    rel=1e-5, abs=1e-8)
     assert np.all(s.phase[s.t < tl.touchdown.time] == FLIGHT)
     assert np.all(s.phase[(s.t > tl.touchdown.time) & (s.t < tl.liftoff.time)] == STANCE)
     flight = s.phase == FLIGHT
@@ -95,7 +99,8 @@ def test_flight_closed_form_and_events():
     assert ap.vx == pytest.approx(lo.vx, rel=1e-12) and ap.vz == 0.0
     # the event records are the samples at the event times
     for e in (tl.start, tl.touchdown, tl.liftoff, tl.apex):
-        assert np.allclose(state_of(tl.sample([e.time])), event_vector(e), rtol=0, atol=1e-9), e.kind
+        assert np.allclose(state_of(tl.sample([e.time])), event_vector(e), rtol=0,
+                           atol=1e-9), e.kind
     assert tl.touchdown.z == pytest.approx(L0 * math.cos(angle), rel=1e-12)
     assert lo.z == pytest.approx(L0 * math.cos(lo.leg_angle), rel=1e-9)
 
@@ -203,8 +208,8 @@ def test_terrain_strides_and_pushes_as_model_simulate():
     terrain = Terrain.steps([[0.6, 0.02], [1.2, -0.01], [2.0, 0.015]])
     pushes = [(1.0, 0.1, 0.0), (1.75, -0.05, 0.3), (2.35, 0.0, -0.2)]
     from slip_ros.planning.policies import mirror_policy
-    rows = simulate_si(ROBOT, 1.0, 0.35, _m.degrees(g0), mirror_policy(_m.radians(_m.degrees(g0))), 12,
-                       terrain=terrain, pushes=pushes)
+    mirror = mirror_policy(_m.radians(_m.degrees(g0)))
+    rows = simulate_si(ROBOT, 1.0, 0.35, _m.degrees(g0), mirror, 12, terrain=terrain, pushes=pushes)
     h = Hopper(ROBOT, 1.0, 0.35, g0, terrain=terrain)
     pending, wheres = list(pushes), []
     for row in rows:
@@ -217,8 +222,8 @@ def test_terrain_strides_and_pushes_as_model_simulate():
         assert tl.ok and row["outcome"] == "ok"
         assert tl.ground == pytest.approx(row["ground_height"], abs=1e-15)
         assert (tl.apex.vx, tl.apex.z, tl.apex.x, tl.apex.time) == pytest.approx(
-            (row["apex_speed"], row["apex_height"], row["apex_x"], row["start_time"] + row["flight_time"]
-             + row["stance_time"]), abs=1e-10)
+            (row["apex_speed"], row["apex_height"], row["apex_x"],
+             row["start_time"] + row["flight_time"] + row["stance_time"]), abs=1e-10)
     assert wheres == ["flight", "flight", "at liftoff"] and not pending
     assert {round(r["ground_height"], 12) for r in rows} == {0.0, 0.02, -0.01, 0.015}
 
@@ -228,7 +233,6 @@ def test_stance_on_a_step_against_a_world_frame_integration(ground):
     """A step at x = 0.1 m: the stance (foot pinned at (foot x, ground)) against solve_ivp
     in the world frame from the closed-form touchdown; the foot is on the ground in
     stance; energy m g z + m v^2/2 + k (l0 - l)^2/2 (datum z = 0) constant."""
-    from scipy.integrate import solve_ivp
     angle = 0.12
     h = Hopper(ROBOT, 1.0, 0.35, angle, terrain=Terrain.steps([[0.1, ground]]))
     tl = h.step(angle)
@@ -248,7 +252,8 @@ def test_stance_on_a_step_against_a_world_frame_integration(ground):
     foot_z = s.z - s.leg_length * np.cos(s.leg_angle)
     assert np.allclose(foot_z, ground, atol=1e-12)
     e0 = M * G * 0.35 + 0.5 * M
-    assert np.max(np.abs(energy(tl.sample(np.linspace(tl.t_start, tl.t_end, 500))) - e0)) < 1e-8 * e0
+    samples = tl.sample(np.linspace(tl.t_start, tl.t_end, 500))
+    assert np.max(np.abs(energy(samples) - e0)) < 1e-8 * e0
     assert M * G * tl.apex.z + 0.5 * M * tl.apex.vx ** 2 == pytest.approx(e0, rel=1e-10)
 
 
@@ -261,7 +266,8 @@ def test_a_step_face_is_a_stumble_where_the_foot_meets_it():
     tl = h.step(angle)
     f = tl.failure
     assert tl.outcome is Outcome.STUMBLE and tl.touchdown is None and f.phase == "flight"
-    assert (f.details["step_x"], f.details["step_height"], f.details["ground_height"]) == (wall, 0.2, 0.0)
+    assert (f.details["step_x"], f.details["step_height"],
+            f.details["ground_height"]) == (wall, 0.2, 0.0)
     t = np.linspace(0, 0.2, 2_000_001)
     foot_x, foot_z = 1.0 * t + L0 * math.sin(angle), 0.35 - 0.5 * G * t ** 2 - L0 * math.cos(angle)
     hit = t[np.argmax(foot_x >= wall)]
@@ -308,9 +314,11 @@ def test_a_push_changes_the_energy_by_half_m_dv(phase):
     assert (h.time, h.speed, h.height) == (a.time, a.vx, a.z) and new.pushes[-1].time == p.time
     before, after = tl.sample([t_act - 1e-9]), new.sample([t_act + 1e-9])
     assert (after.x[0], after.z[0]) == pytest.approx((before.x[0], before.z[0]), abs=1e-7)
-    assert (after.vx[0] - before.vx[0], after.vz[0] - before.vz[0]) == pytest.approx((0.15, 0.2), abs=1e-6)
+    assert (after.vx[0] - before.vx[0], after.vz[0] - before.vz[0]) == pytest.approx((0.15, 0.2),
+                                                                                      abs=1e-6)
     if phase == "descent":
-        assert new.live_from == t and new.angle == g0 and new.t_start > t      # pushed up: the apex ahead
+        # pushed up: the apex ahead
+        assert new.live_from == t and new.angle == g0 and new.t_start > t
         with pytest.raises(ValueError, match="sample times"):
             new.sample([t - 0.01])
     # the stride after runs from the new apex
@@ -332,10 +340,12 @@ def test_a_push_that_leaves_the_body_falling_after_liftoff():
     assert nxt.live_from == t and nxt.t_start < t
     s = nxt.sample([t])
     assert (s.x[0], s.z[0], s.vz[0]) == pytest.approx((p.x, p.z, vz), abs=1e-9)
-    # a vertical leg would be below the ground at the push (the body 1 mm above the liftoff): a stumble there
+    # a vertical leg would be below the ground at the push (the body 1 mm above the liftoff): a
+    # stumble there
     assert p.z - L0 < 0 < p.z - L0 * math.cos(0.3)
     stuck = h.preview(0.0)
-    assert stuck.outcome is Outcome.STUMBLE and stuck.failure.time == t and "push" in stuck.failure.details["reason"]
+    assert stuck.outcome is Outcome.STUMBLE and stuck.failure.time == t
+    assert "push" in stuck.failure.details["reason"]
 
 
 def test_push_refusals_and_a_push_before_a_fault():
@@ -373,7 +383,8 @@ def test_an_actuated_angle_beyond_the_horizontal_is_a_stumble():
     with pytest.raises(ValueError, match="touchdown angle"):
         h.preview(1.6)
     tl = h.preview(1.6, actuated=True)
-    assert tl.outcome is Outcome.STUMBLE and tl.failure.time == 0.0 and "horizontal" in tl.failure.details["reason"]
+    assert tl.outcome is Outcome.STUMBLE and tl.failure.time == 0.0
+    assert "horizontal" in tl.failure.details["reason"]
     assert h.descent(-1.6, actuated=True).stumbles
     assert h.step(1.6, tl).failure is tl.failure
 
@@ -391,4 +402,5 @@ def test_descent_on_terrain_matches_the_stride_and_flat_is_unchanged():
     # a flat Terrain gives the flat strides bit for bit
     flat = Hopper(ROBOT, 1.0, 0.35, 0.12, terrain=Terrain.flat()).step(0.12)
     plain = Hopper(ROBOT, 1.0, 0.35, 0.12).step(0.12)
-    assert (flat.apex.vx, flat.apex.z, flat.liftoff.time) == (plain.apex.vx, plain.apex.z, plain.liftoff.time)
+    assert (flat.apex.vx, flat.apex.z, flat.liftoff.time) == (plain.apex.vx, plain.apex.z,
+                                                              plain.liftoff.time)

@@ -80,8 +80,9 @@ def reference_stride(speed, height, angle, R):
     r, phi, rdot, phidot = sol.y_events[0][0]
     lo_vx = rdot * math.cos(phi) - r * phidot * math.sin(phi)
     lo_vy = rdot * math.sin(phi) + r * phidot * math.cos(phi)
-    return dict(t_touchdown=t_td, stance_time=float(sol.t_events[0][0]), liftoff_angle=phi - 0.5 * math.pi,
-                apex_speed=lo_vx, apex_height=r * math.sin(phi) + 0.5 * lo_vy ** 2, lo_vy=lo_vy,
+    return dict(t_touchdown=t_td, stance_time=float(sol.t_events[0][0]),
+                liftoff_angle=phi - 0.5 * math.pi, apex_speed=lo_vx,
+                apex_height=r * math.sin(phi) + 0.5 * lo_vy ** 2, lo_vy=lo_vy,
                 apex_x=speed * t_td + math.sin(angle) + r * math.cos(phi) + lo_vx * lo_vy, sol=sol)
 
 
@@ -91,7 +92,8 @@ def test_stride_matches_polar_reference(args):
     s = stride(*args)
     b = stride_batch(*args)
     assert s.outcome is Outcome.OK and int(b.outcome) == Outcome.OK
-    for key in ("t_touchdown", "stance_time", "liftoff_angle", "apex_speed", "apex_height", "apex_x"):
+    for key in ("t_touchdown", "stance_time", "liftoff_angle", "apex_speed", "apex_height",
+                "apex_x"):
         assert getattr(s, key) == pytest.approx(ref[key], abs=TOL, rel=0), key
         assert float(getattr(b, key)) == pytest.approx(ref[key], abs=TOL, rel=0), key
     assert s.t_rise == pytest.approx(ref["lo_vy"], abs=TOL)
@@ -128,7 +130,7 @@ FAILURES = {
     Outcome.UNLOADED_TOUCHDOWN: (3.0, 1.0, -0.5, R_PAPER, math.inf),   # leg behind, fast: extends
     Outcome.FALL: (0.3, 2.0, 0.3, 5.0, math.inf),                      # soft leg, high drop
     Outcome.NO_APEX: (3.0, 1.0, 0.05, 20.0, math.inf),                 # lifts off still descending
-    Outcome.SLIP: (0.6, 1.27, 0.3, R_PAPER, 0.2),                      # outside the cone at touchdown
+    Outcome.SLIP: (0.6, 1.27, 0.3, R_PAPER, 0.2),                      # outside the cone at td
 }
 #: Point 1 of Table II with CoF 0.15: inside the cone at touchdown (tan 6.13 deg = 0.107),
 #: outside at liftoff (tan 12.5 deg = 0.22): the slip starts inside stance.
@@ -142,8 +144,9 @@ def _random_strides(n, seed):
     g = rng.uniform(-1.0, 1.0, n)
     R = rng.uniform(4.0, 150.0, n)
     mu = rng.choice([math.inf, 0.3, 0.8], n)
-    designed = np.array(list(FAILURES.values()) + [SLIP_IN_STANCE] + [a + (math.inf,) for a in OK_STRIDES]).T
-    return [np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu), designed)]
+    designed = np.array(list(FAILURES.values()) + [SLIP_IN_STANCE]
+                        + [a + (math.inf,) for a in OK_STRIDES]).T
+    return [np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu), designed, strict=True)]
 
 
 def _assert_same(a, b, what):
@@ -156,7 +159,7 @@ def _assert_same(a, b, what):
 def test_batch_matches_scalar_on_random_strides_with_every_outcome():
     v, h, g, R, mu = _random_strides(300, seed=7)
     b = stride_batch(v, h, g, R, mu)
-    scalars = [stride(*args) for args in zip(v, h, g, R, mu)]
+    scalars = [stride(*args) for args in zip(v, h, g, R, mu, strict=True)]
     outcomes = {s.outcome for s in scalars}
     assert outcomes >= set(Outcome) - {Outcome.NO_LIFTOFF}
     np.testing.assert_array_equal(b.outcome, [s.outcome for s in scalars])
@@ -209,8 +212,8 @@ def _apex_energy(speed, height):
 ])
 def test_energy_is_the_same_at_every_apex(policy, start):
     speed, height, angle, R = start
-    strides = simulate(speed, height, angle, R, policy=scalar_policy(policy, Reference(angle=angle)),
-                       strides=60)
+    named = scalar_policy(policy, Reference(angle=angle))
+    strides = simulate(speed, height, angle, R, policy=named, strides=60)
     assert len(strides) == 60 and all(s.ok for s in strides), [s.outcome for s in strides]
     e0 = _apex_energy(speed, height)
     energies = np.array([_apex_energy(s.apex_speed, s.apex_height) for s in strides])
@@ -333,8 +336,9 @@ def _check_failed_batch(b, i, outcome):
         assert math.isnan(getattr(b, key)[i]), key
 
 
-_PHASE = {Outcome.STUMBLE: "flight", Outcome.UNLOADED_TOUCHDOWN: "touchdown", Outcome.FALL: "stance",
-          Outcome.NO_APEX: "liftoff", Outcome.SLIP: "stance", Outcome.NO_LIFTOFF: "stance"}
+_PHASE = {Outcome.STUMBLE: "flight", Outcome.UNLOADED_TOUCHDOWN: "touchdown",
+          Outcome.FALL: "stance", Outcome.NO_APEX: "liftoff", Outcome.SLIP: "stance",
+          Outcome.NO_LIFTOFF: "stance"}
 
 
 def test_every_failure_outcome_scalar_and_batch():
@@ -352,7 +356,8 @@ def test_every_failure_outcome_scalar_and_batch():
     assert fall.fail_state[1] == pytest.approx(0.0, abs=1e-12)
     assert math.isnan(fall.stance_time)
     no_apex = stride(*FAILURES[Outcome.NO_APEX])
-    assert no_apex.liftoff[3] < 0 and math.hypot(no_apex.liftoff[0] - no_apex.foot_x, no_apex.liftoff[1]) == \
+    assert no_apex.liftoff[3] < 0
+    assert math.hypot(no_apex.liftoff[0] - no_apex.foot_x, no_apex.liftoff[1]) == \
         pytest.approx(1.0, abs=1e-12)
     v, h, g, R, mu = SLIP_IN_STANCE
     slip = stride(v, h, g, R, mu)
@@ -397,8 +402,8 @@ def test_friction_ratio_is_tan_gamma_and_its_stance_maximum(args):
     rel = np.asarray(s.stance_solution(t))
     f_g, n_g = ground_force(rel, args[3])
     inner = slice(1, -1)                      # at touchdown and liftoff both forces vanish
-    np.testing.assert_allclose(np.abs(f_g[inner]) / n_g[inner], np.abs(np.tan(leg_angle(rel[:, inner]))),
-                               rtol=1e-9)
+    np.testing.assert_allclose(np.abs(f_g[inner]) / n_g[inner],
+                               np.abs(np.tan(leg_angle(rel[:, inner]))), rtol=1e-9)
     # the largest ratio: the sampled maximum, refined on the dense solution around it
     ratio = np.abs(rel[0]) / rel[1]
     k = int(np.argmax(ratio))
@@ -451,7 +456,8 @@ def test_stride_maps_reject_bad_input(args, words):
 def _ends_within(code: str, seconds: float) -> subprocess.CompletedProcess:
     """Run python code in a child; a child still running after ``seconds`` fails the test."""
     try:
-        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=seconds)
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              timeout=seconds)
     except subprocess.TimeoutExpired:
         pytest.fail(f"still running after {seconds} s: {code}")
 
@@ -475,7 +481,8 @@ def test_apex_energy_limit_scalar_and_batch(speed, height):
         stride_batch(np.array([1.0, speed]), np.array([1.3, height]), 0.1, R_PAPER)
 
 
-@pytest.mark.parametrize("speed,height,angle_deg", [(99.8, 10.0, 5.3709593), (1.0, 4990.0, 0.08729454),
+@pytest.mark.parametrize("speed,height,angle_deg", [(99.8, 10.0, 5.3709593),
+                                                    (1.0, 4990.0, 0.08729454),
                                                     (60.0, 3000.0, 5.14636267)])
 def test_maps_agree_with_an_independent_solve_at_the_limits(speed, height, angle_deg):
     """Just inside the energy limit (R at its limit too) the fixed-step batch map and the
@@ -488,7 +495,8 @@ def test_maps_agree_with_an_independent_solve_at_the_limits(speed, height, angle
     assert s.ok and b.ok
     assert float(b.apex_speed) == pytest.approx(s.apex_speed, abs=1e-10 * energy)
     assert float(b.apex_height) == pytest.approx(s.apex_height, abs=1e-11 * energy)
-    assert float(b.apex_height + 0.5 * b.apex_speed ** 2) == pytest.approx(energy, abs=1e-11 * energy)
+    assert float(b.apex_height + 0.5 * b.apex_speed ** 2) == pytest.approx(energy,
+                                                                            abs=1e-11 * energy)
 
 
 def test_relative_stiffness_limit():
@@ -522,11 +530,12 @@ def test_event_location_cap_is_an_error():
     # dx/dt = 1 from x = -0.5: the event x = 0 at t = 0.5, not located in one iteration
     rhs = lambda s: np.ones_like(s)   # noqa: E731
     s0 = np.array([[-0.5]])
-    tau, _ = locate_event(rhs, lambda z: z[0], s0, np.array([1.0]), np.array([-0.5]), np.array([0.5]))
+    tau, _ = locate_event(rhs, lambda z: z[0], s0, np.array([1.0]), np.array([-0.5]),
+                          np.array([0.5]))
     assert tau[0] == pytest.approx(0.5, abs=1e-14)
     with pytest.raises(UnresolvedStride, match="did not converge in 1 iterations"):
-        locate_event(rhs, lambda z: z[0] ** 3 + 0.1 * z[0], s0, np.array([1.0]), np.array([-0.1875]),
-                     np.array([0.175]), max_iter=1)
+        locate_event(rhs, lambda z: z[0] ** 3 + 0.1 * z[0], s0, np.array([1.0]),
+                     np.array([-0.1875]), np.array([0.175]), max_iter=1)
 
 
 def test_scalar_solver_failure_is_an_error_not_no_liftoff(monkeypatch):

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from slip_ros.studies import robustness as rb
 from slip_ros.cli import main as cli_main
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.outcome import Outcome
@@ -17,6 +16,7 @@ from slip_ros.model.stride import stride
 from slip_ros.model.terrain import touchdown_ground
 from slip_ros.planning.table import LookupTable
 from slip_ros.resources import DEFAULT_TABLE, config_file
+from slip_ros.studies import robustness as rb
 
 R, COF = PAPER_ROBOT.R, PAPER_ROBOT.cof
 VS, L0 = PAPER_ROBOT.velocity_scale, PAPER_ROBOT.leg_length
@@ -35,7 +35,8 @@ def _settings(**kw):
 
 def _traced(settings, table):
     log = []
-    rows = rb.Study(settings, table).run(trace=lambda d: log.append({k: np.copy(v) for k, v in d.items()}))
+    rows = rb.Study(settings, table).run(
+        trace=lambda d: log.append({k: np.copy(v) for k, v in d.items()}))
     return rows, log
 
 
@@ -53,7 +54,7 @@ def test_block_touchdown_equals_touchdown_ground():
     v = rng.uniform(-2.5, 2.5, n)
     v[:500] = 0.0                                        # straight down
     gamma = rng.uniform(-0.8, 0.8, n)
-    x[500:1000] = 0.5 * rng.integers(0, 100, 500) - np.sin(gamma[500:1000])   # foot starts on an edge
+    x[500:1000] = 0.5 * rng.integers(0, 100, 500) - np.sin(gamma[500:1000])   # foot on an edge
     G, xl = rb.touchdown_blocks(terr, run, amp, x, y, v, gamma)
     checked = 0
     for r in range(12):
@@ -69,7 +70,8 @@ def test_block_touchdown_equals_touchdown_ground():
     ok = np.isfinite(G)
     np.testing.assert_allclose(terr.height(run[ok], amp[ok], xl[ok]), G[ok])
     fall = y[ok] - np.cos(gamma[ok]) - G[ok]
-    np.testing.assert_allclose(xl[ok], x[ok] + np.sin(gamma[ok]) + v[ok] * np.sqrt(2 * fall), atol=1e-12)
+    np.testing.assert_allclose(xl[ok], x[ok] + np.sin(gamma[ok]) + v[ok] * np.sqrt(2 * fall),
+                               atol=1e-12)
 
 
 def test_terrain_is_seeded_and_independent_of_how_far_it_was_drawn():
@@ -90,8 +92,8 @@ def test_terrain_is_seeded_and_independent_of_how_far_it_was_drawn():
 @pytest.mark.parametrize("policy, terrain", [("table_thrust", "blocks"), ("mirror", "blocks"),
                                              ("table_thrust", "levels")])
 def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, policy, terrain):
-    s = _settings(runs=6, strides=8, amplitudes=(0.1,), variants=((policy, policy == "table_thrust"),),
-                  terrain=terrain)
+    s = _settings(runs=6, strides=8, amplitudes=(0.1,),
+                  variants=((policy, policy == "table_thrust"),), terrain=terrain)
     _, log = _traced(s, table)
     if terrain == "levels":                  # stride k on the level 0.1 U[run, k]
         terr = rb.BlockTerrains(6, 1.0, s.seed)
@@ -121,8 +123,8 @@ def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, po
 
 def test_ground_stride_matches_scalar_on_a_step_up_and_down():
     for G in (-0.2, 0.15):
-        b = stride_batch(np.array([0.7]), np.array([1.4]), np.array([0.12]), R, COF, np.array([0.02]),
-                         ground=np.array([G]))
+        b = stride_batch(np.array([0.7]), np.array([1.4]), np.array([0.12]), R, COF,
+                         np.array([0.02]), ground=np.array([G]))
         ref = stride(0.7, 1.4 - G, 0.12, R, COF, thrust=0.02)
         assert abs(b.apex_height[0] - (ref.apex_height + G)) < 1e-9
         assert abs(b.apex_speed[0] - ref.apex_speed) < 1e-9
@@ -182,7 +184,8 @@ def test_push_changes_the_energy_by_the_closed_form(table):
     before = {lane: (1.0 / VS, 0.35 / L0) for lane in range(40)}
     pushed = 0
     for d in log:
-        rng = np.random.default_rng([s.seed, 11, int(d["stride"])])       # the study's draws: noise, then pushes
+        # the study's draws: noise, then pushes
+        rng = np.random.default_rng([s.seed, 11, int(d["stride"])])
         rng.standard_normal((s.runs, 3))
         w = rng.random((s.runs, 2))
         for i, lane in enumerate(d["lane"]):
@@ -191,7 +194,8 @@ def test_push_changes_the_energy_by_the_closed_form(table):
                 th = 2 * math.pi * w[d["run"][i], 1]
                 dvx, dvz = size * math.cos(th), size * math.sin(th)
                 assert w[d["run"][i], 0] < rb.PUSH_RATE
-                assert abs(d["v"][i] - (v0 + dvx)) < 1e-12 and abs(d["Y"][i] - (y0 + 0.5 * dvz ** 2)) < 1e-12
+                assert abs(d["v"][i] - (v0 + dvx)) < 1e-12
+                assert abs(d["Y"][i] - (y0 + 0.5 * dvz ** 2)) < 1e-12
                 if d["code"][i] < 0:
                     e_next = d["next_Y"][i] + 0.5 * d["next_v"][i] ** 2
                     closed = y0 + 0.5 * v0 ** 2 + 0.5 * ((v0 + dvx) ** 2 + dvz ** 2 - v0 ** 2)
@@ -224,40 +228,44 @@ def test_table_angles_hit_their_targets_on_the_exact_map(table):
 def _cli(capsys, *args):
     try:
         code = cli_main(["robustness", "--no-progress", *args])
-    except SystemExit as exc:                 # argparse's own errors (one line, see robot_args.Parser)
+    except SystemExit as exc:         # argparse's own errors (one line, see robot_args.Parser)
         code = exc.code
     out = capsys.readouterr()
     return code, out.out, out.err
 
 
 def test_json_schema(capsys):
-    code, out, err = _cli(capsys, "--runs", "3", "--strides", "15", "--amplitudes", "0,0.1", "--pushes", "0.2",
-                          "--noise", "", "--json", "--jobs", "1")
+    code, out, err = _cli(capsys, "--runs", "3", "--strides", "15", "--amplitudes", "0,0.1",
+                          "--pushes", "0.2", "--noise", "", "--json", "--jobs", "1")
     assert code == 0, err
     doc = json.loads(out)
     rows = doc["results"]
     assert len(rows) == 2 * len(rb.VARIANTS) + 6
     for r in rows:
-        for key, kind in (("policy", str), ("terrain_known", bool), ("amplitude", float), ("survival", float),
-                          ("median_strides", float)):
+        for key, kind in (("policy", str), ("terrain_known", bool), ("amplitude", float),
+                          ("survival", float), ("median_strides", float)):
             assert isinstance(r[key], kind), (key, r)
         assert r["speed_error"] is None or isinstance(r["speed_error"], float)
         assert 0.0 <= r["survival"] <= 1.0 and 0 <= r["median_strides"] <= 15
-    assert {r["policy"] for r in rows} == {"fixed", "mirror", "raibert", "table", "table_thrust", "retraction"}
+    assert {r["policy"] for r in rows} == {"fixed", "mirror", "raibert", "table", "table_thrust",
+                                           "retraction"}
     assert {r["amplitude"] for r in rows if r["sweep"] == "terrain"} == {0.0, 0.1}
-    assert {(r["policy"], r["terrain_known"]) for r in rows if r["sweep"] == "terrain"} == set(rb.VARIANTS)
+    assert {(r["policy"], r["terrain_known"]) for r in rows
+            if r["sweep"] == "terrain"} == set(rb.VARIANTS)
     assert doc["settings"]["runs"] == 3 and doc["settings"]["seed"] == 0
 
 
 def test_table_and_outputs(capsys, tmp_path):
-    code, out, err = _cli(capsys, "--runs", "3", "--strides", "10", "--amplitudes", "0.05", "--pushes", "",
-                          "--noise", "1", "--out", str(tmp_path / "o"), "--jobs", "1")
+    code, out, err = _cli(capsys, "--runs", "3", "--strides", "10", "--amplitudes", "0.05",
+                          "--pushes", "", "--noise", "1", "--out", str(tmp_path / "o"),
+                          "--jobs", "1")
     assert code == 0, err
     assert "survival" in out and "table_thrust (known)" in out
     for name in ("robustness.png", "robustness.csv", "robustness.json"):
         assert (tmp_path / "o" / name).stat().st_size > 100
     lines = (tmp_path / "o" / "robustness.csv").read_text().splitlines()
-    assert lines[0].startswith("sweep,policy,terrain_known,amplitude") and len(lines) == 1 + len(rb.VARIANTS) + 6
+    assert lines[0].startswith("sweep,policy,terrain_known,amplitude")
+    assert len(lines) == 1 + len(rb.VARIANTS) + 6
 
 
 @pytest.mark.parametrize("args, words", [
@@ -313,7 +321,7 @@ def _retraction_scan(terr, run, amp, x, y, v, ga, omega, n=200_001):
     k = int(np.argmax(below))
     if k == 0:
         return None
-    if ground[k] != ground[k - 1] and fy[k - 1] - 1e-6 <= ground[k]:     # the ground jumped above the foot
+    if ground[k] != ground[k - 1] and fy[k - 1] - 1e-6 <= ground[k]:   # the ground jumped above it
         return None
     # the contact on the top: linear between the samples
     f0, f1 = fy[k - 1] - ground[k], fy[k] - ground[k]
@@ -330,7 +338,8 @@ def test_retraction_touchdown_against_a_scan_of_the_foot_path():
     v, ga = rng.uniform(-1.5, 1.5, n), rng.uniform(-0.5, 0.5, n)
     omega = rng.choice([0.0, 0.15, 0.6, 1.5], n)
     t_max = np.sqrt(2 * (y - math.cos(rb.ANGLE_LIMIT) + amp)) + 1e-3
-    t, G, out = rb.retraction_touchdown(lambda i, fx: terr.height(run[i], amp[i], fx), x, y, v, ga, omega, t_max)
+    t, G, out = rb.retraction_touchdown(lambda i, fx: terr.height(run[i], amp[i], fx), x, y, v, ga,
+                                        omega, t_max)
     lands = faces = 0
     for i in range(n):
         want = _retraction_scan(terr, run[i], amp[i], x[i], y[i], v[i], ga[i], omega[i])
@@ -343,7 +352,8 @@ def test_retraction_touchdown_against_a_scan_of_the_foot_path():
         # the foot is on the ground at the contact, to the bisection's tolerance
         g = rb.retraction_angle(ga[i], omega[i], v[i], t[i])
         assert abs(y[i] - 0.5 * t[i] ** 2 - math.cos(g) - G[i]) < 1e-10
-        assert terr.height(np.array([run[i]]), amp[i], np.array([x[i] + v[i] * t[i] + math.sin(g)]))[0] == G[i]
+        foot = np.array([x[i] + v[i] * t[i] + math.sin(g)])
+        assert terr.height(np.array([run[i]]), amp[i], foot)[0] == G[i]
         lands += 1
     assert lands > 30 and faces > 3
 
@@ -351,7 +361,8 @@ def test_retraction_touchdown_against_a_scan_of_the_foot_path():
 def test_retraction_step_down_lands_steeper_and_later():
     """On a flat level: a lower ground means a later contact and a leg turned further back."""
     y, v, ga, w = 1.3, 0.6, 0.3, 0.15
-    t, G, out = rb.retraction_touchdown(lambda i, fx: np.array([-0.2, 0.0, 0.2])[i], np.zeros(3), y, v, ga, w, 2.0)
+    t, G, out = rb.retraction_touchdown(lambda i, fx: np.array([-0.2, 0.0, 0.2])[i], np.zeros(3), y,
+                                        v, ga, w, 2.0)
     assert np.all(out == 0) and t[0] > t[1] > t[2]
     g = rb.retraction_angle(ga, w, v, t)
     assert g[0] < g[1] < g[2] < ga
@@ -360,7 +371,8 @@ def test_retraction_step_down_lands_steeper_and_later():
 
 @pytest.mark.parametrize("terrain", ["levels", "blocks"])
 def test_retraction_strides_equal_the_scalar_map_shifted_by_the_ground(table, terrain):
-    s = _settings(runs=6, strides=6, amplitudes=(0.1,), variants=(("retraction", False),), terrain=terrain)
+    s = _settings(runs=6, strides=6, amplitudes=(0.1,), variants=(("retraction", False),),
+                  terrain=terrain)
     _, log = _traced(s, table)
     study = rb.Study(s, table)
     ga, w = study.gamma_apex, study.omega
@@ -393,7 +405,7 @@ def test_retraction_without_rotation_is_the_fixed_policy(table):
         n = d["lane"].size // 2
         for key in ("gamma", "next_v", "next_Y", "next_x"):
             np.testing.assert_allclose(d[key][n:], d[key][:n], rtol=0, atol=1e-12)
-    assert rows[0].median_strides == rows[1].median_strides < 150          # and it falls as fixed does
+    assert rows[0].median_strides == rows[1].median_strides < 150     # and it falls as fixed does
 
 
 def test_retraction_is_seeded(table):

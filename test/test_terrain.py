@@ -31,7 +31,8 @@ def _scan(terrain, x, y, v, gamma, n=400_001):
 @pytest.mark.parametrize("seed", range(6))
 def test_random_blocks_against_a_scan_of_the_foot_path(seed):
     rng = np.random.default_rng(100 + seed)
-    terrain = Terrain.random_blocks(amplitude=0.1, block_length=0.3, length=10.0, seed=seed, start=-5.0)
+    terrain = Terrain.random_blocks(amplitude=0.1, block_length=0.3, length=10.0, seed=seed,
+                                    start=-5.0)
     agree = stumbles = 0
     for _ in range(60):
         x, y = rng.uniform(-3, 3), rng.uniform(1.0, 1.6)
@@ -50,7 +51,7 @@ def test_random_blocks_against_a_scan_of_the_foot_path(seed):
 def test_flat_and_single_step_closed_forms():
     flat = Terrain.flat()
     assert touchdown_ground(flat, 0.0, 1.2, 1.0, 0.1) == 0.0
-    assert math.isnan(touchdown_ground(flat, 0.0, 0.9, 1.0, 0.1))          # the foot below ground at the apex
+    assert math.isnan(touchdown_ground(flat, 0.0, 0.9, 1.0, 0.1))   # foot below ground at the apex
     up = Terrain.steps([[0.5, 0.05]])
     # the foot starts at x = sin(0.1) and reaches the edge at t = (0.5 - sin 0.1)/v; it lands
     # before it when sqrt(2 (y - cos 0.1)) is shorter
@@ -130,7 +131,8 @@ def test_simulate_over_steps_and_a_push(tmp_path, capsys):
     from slip_ros.model.robot import PAPER_ROBOT as robot
     path = tmp_path / "steps.yaml"
     path.write_text("steps: [[0.6, 0.02], [1.2, -0.01]]\n")
-    assert main(["simulate", "--terrain", str(path), "--strides", "8", "--push", "1.0,0.1,0.0", "--json"]) == 0
+    assert main(["simulate", "--terrain", str(path), "--strides", "8", "--push", "1.0,0.1,0.0",
+                 "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = out["strides"]
     terrain = Terrain.from_yaml(path)
@@ -145,9 +147,11 @@ def test_simulate_over_steps_and_a_push(tmp_path, capsys):
     after = [r["energy"] for r in rows[k:]]
     assert max(before) - min(before) < 1e-9 and max(after) - min(after) < 1e-9
     v = rows[k - 1]["apex_speed"]
-    assert after[0] - before[0] == pytest.approx(0.5 * robot.mass * ((v + 0.1) ** 2 - v ** 2), abs=1e-9)
+    assert after[0] - before[0] == pytest.approx(0.5 * robot.mass * ((v + 0.1) ** 2 - v ** 2),
+                                                 abs=1e-9)
     # the pushed stride starts where the push left the body, later than the apex before
-    assert rows[k]["start_time"] <= 1.0 and rows[k]["start_speed"] == pytest.approx(v + 0.1, abs=1e-12)
+    assert rows[k]["start_time"] <= 1.0
+    assert rows[k]["start_speed"] == pytest.approx(v + 0.1, abs=1e-12)
 
 
 @pytest.mark.parametrize("push, words", [("1,2", "three numbers"), ("-1,0,0", "time"),
@@ -199,10 +203,12 @@ def test_batch_ground_input_equals_the_scalar_map():
         s = stride(v[k], y[k], gamma[k], R, 0.7, u[k], ground=g[k])
         assert int(b.outcome[k]) == int(s.outcome), k
         if s.ok:
-            assert abs(b.apex_height[k] - s.apex_height) < 1e-9 and abs(b.apex_speed[k] - s.apex_speed) < 1e-9
+            assert abs(b.apex_height[k] - s.apex_height) < 1e-9
+            assert abs(b.apex_speed[k] - s.apex_speed) < 1e-9
             assert abs(b.td_y[k] - s.touchdown[1]) < 1e-12 and abs(b.lo_y[k] - s.liftoff[1]) < 1e-9
     below = stride_batch(0.6, 1.2, 0.1, R, ground=np.array([1.2, 1.5]))
-    assert [int(o) for o in below.outcome] == [int(stride(0.6, 1.2, 0.1, R, ground=1.2).outcome)] * 2
+    at_apex = int(stride(0.6, 1.2, 0.1, R, ground=1.2).outcome)
+    assert [int(o) for o in below.outcome] == [at_apex] * 2
     with pytest.raises(ValueError, match="finite"):
         stride_batch(0.6, 1.2, 0.1, R, ground=np.nan)
 

@@ -119,7 +119,8 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
     horizontal liftoff velocity from energy conservation (the paper's Table II), else
     from the differentiated formulas (see the module docstring).
     """
-    v0, y0, g0, Rr = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (speed, height, angle, R)))
+    v0, y0, g0, Rr = np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                           for x in (speed, height, angle, R)))
     _validate(v0, y0, g0, Rr)
     nan = np.full(v0.shape, np.nan)
     outcome = np.full(v0.shape, Outcome.OK, dtype=np.int8)
@@ -156,7 +157,8 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
     if energy_consistent:
         with np.errstate(invalid="ignore"):
             spare = 2.0 * (y0 + 0.5 * v0 * v0 - lo_py) - lo_vy * lo_vy
-            lo_vx = np.where(spare >= 0, np.sign(lo_vx) * np.sqrt(np.where(spare >= 0, spare, 0.0)), np.nan)
+            lo_vx = np.where(spare >= 0, np.sign(lo_vx) * np.sqrt(np.where(spare >= 0, spare, 0.0)),
+                             np.nan)
     no_apex = live & ~((lo_vy > 0) & np.isfinite(lo_vx))
     outcome[no_apex] = Outcome.NO_APEX
     good = outcome == Outcome.OK
@@ -168,17 +170,21 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
         td_vx=np.where(stumble, np.nan, v0), td_vy=vy_td, foot_x=foot_x, rdot_td=rdot0,
         phi_rate_td=omega0, omega_hat=w, stance_time=t_s, lo_x=foot_x + lo_px, lo_y=lo_py,
         lo_vx=lo_vx, lo_vy=lo_vy, liftoff_angle=phi - 0.5 * math.pi, t_rise=t_rise,
-        apex_speed=np.where(good, lo_vx, nan), apex_height=np.where(good, lo_py + 0.5 * lo_vy ** 2, nan),
+        apex_speed=np.where(good, lo_vx, nan),
+        apex_height=np.where(good, lo_py + 0.5 * lo_vy ** 2, nan),
         apex_x=np.where(good, foot_x + lo_px + lo_vx * lo_vy, nan), max_compression=compression,
         sweep=sweep, in_range=in_range)
 
 
 def _validate(speed, height, angle, R):
     checks = ((~np.isfinite(speed), "apex speed must be finite", speed, ""),
-              (~(np.isfinite(height) & (height > 0)), "apex height must be positive and finite", height, ""),
-              (~(np.abs(angle) < 0.5 * math.pi), "touchdown angle must lie in (-90, 90) deg from the vertical",
-               np.degrees(angle), " deg"),
-              (~(np.isfinite(R) & (R > 0)), "relative stiffness R must be positive and finite", R, ""))
+              (~(np.isfinite(height) & (height > 0)), "apex height must be positive and finite",
+               height, ""),
+              (~(np.abs(angle) < 0.5 * math.pi),
+               "touchdown angle must lie in (-90, 90) deg from the vertical", np.degrees(angle),
+               " deg"),
+              (~(np.isfinite(R) & (R > 0)), "relative stiffness R must be positive and finite", R,
+               ""))
     for bad, message, values, unit in checks:
         if bad.any():
             raise ValueError(f"{message}, got {float(values[bad].flat[0])!r}{unit}")
@@ -264,7 +270,7 @@ def _to_si(robot: Robot, rows: list[float]) -> list[float]:
     l0, ts, vs = robot.leg_length, robot.time_scale, robot.velocity_scale
     scale = {"m/s": vs, "m": l0, "s": ts, "rad/s": 1.0 / ts}
     return [math.degrees(v) if unit == "deg" else v * scale[unit]
-            for v, (_, _, unit) in zip(rows, TABLE_II_ROWS)]
+            for v, (_, _, unit) in zip(rows, TABLE_II_ROWS, strict=False)]
 
 
 def table_ii(robot: Robot, columns: dict | None = None) -> dict:
@@ -275,8 +281,9 @@ def table_ii(robot: Robot, columns: dict | None = None) -> dict:
     TABLE_II_ROWS order, SI units (m/s, m, deg, s, rad/s): "analytic" is analytic_stride,
     "analytic_energy" the same with energy_consistent=True, "numeric" stride.stride;
     "paper" holds the printed values for the paper's robot and columns, else None.  The
-    touchdown angle at apex n+1 is -(liftoff angle of stride n) of the same predictor; phidot_td is d(phi)/dt at touchdown (phi from +x
-    about the foot), t_fl the fall from apex to touchdown.  NaN past a failed stride.
+    touchdown angle at apex n+1 is -(liftoff angle of stride n) of the same predictor;
+    phidot_td is d(phi)/dt at touchdown (phi from +x about the foot), t_fl the fall from
+    apex to touchdown.  NaN past a failed stride.
     """
     columns = TABLE_II_COLUMNS if columns is None else columns
     l0, vs = robot.leg_length, robot.velocity_scale

@@ -26,11 +26,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import stride as _stride  # its STANCE_TIME_LIMIT, read at call time
 from .dynamics import apex_after_liftoff, leg_rate, touchdown_state
 from .fixed_step import EVENT_MAX_ITER
 from .outcome import Outcome, UnresolvedStride
 from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
-from . import stride as _stride     # its STANCE_TIME_LIMIT, read at call time
 
 __all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
 
@@ -99,7 +99,8 @@ ROW = {name: i for i, name in enumerate(ROWS)}
 _TD = slice(ROW["td_x"], ROW["td_vy"] + 1)                  # rows td_x, td_y, td_vx, td_vy
 _LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)                  # rows lo_x, lo_y, lo_vx, lo_vy
 _FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)          # rows fail_time, fail_x, fail_y
-assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy") and ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
+assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy")
+assert ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
 assert ROWS[_FAIL] == ("fail_time", "fail_x", "fail_y")
 
 
@@ -172,7 +173,7 @@ def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatc
     _validate(v0, y0, g0, Rr, mu, u)
     n = v0.size
     res = np.full((len(ROWS), n), np.nan)       # one block: the field rows the stance kernel writes
-    out = dict(zip(ROWS, res))
+    out = dict(zip(ROWS, res, strict=False))
     out["thrust"][:] = u
     outcome = np.full(n, Outcome.OK, dtype=np.int8)
 
@@ -230,8 +231,8 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
     err = np.zeros(cols.size, dtype=np.int8)
     info = np.zeros((cols.size, 6))
     t_limit = float(_stride.STANCE_TIME_LIMIT)
-    jit.run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit, int(MAX_STANCE_STEPS),
-                    res, rows, outcome, err, info)
+    jit.run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit,
+                    int(MAX_STANCE_STEPS), res, rows, outcome, err, info)
     if not err.any():
         return
     for code in (jit.ERR_STEP, jit.ERR_EVENT, jit.ERR_CAP):
@@ -240,13 +241,15 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
             continue
         k = int(bad[0])
         if code == jit.ERR_STEP:
-            raise UnresolvedStride(f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} (state "
-                                   f"{info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot advance the integration")
+            raise UnresolvedStride(f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} "
+                                   f"(state {info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot "
+                                   "advance the integration")
         if code == jit.ERR_EVENT:
-            raise UnresolvedStride(f"event location did not converge in {EVENT_MAX_ITER} iterations for "
-                                   f"{bad.size} of {cols.size} strides")
+            raise UnresolvedStride(f"event location did not converge in {EVENT_MAX_ITER} "
+                                   f"iterations for {bad.size} of {cols.size} strides")
         raise UnresolvedStride(f"stance integration of {bad.size} strides did not end within "
-                               f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of {t_limit:g})")
+                               f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of "
+                               f"{t_limit:g})")
 
 
 @functools.cache

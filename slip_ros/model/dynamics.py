@@ -19,18 +19,21 @@ import math
 import numpy as np
 
 __all__ = [
-    "stance_rhs", "stance_rhs_point", "leg_length", "leg_angle", "leg_rate", "angular_momentum",
-    "ground_force", "stance_energy", "touchdown_state", "apex_after_liftoff", "thrust_energy_change",
+    "stance_rhs", "stance_rhs_point", "leg_length", "leg_angle", "leg_rate",
+    "angular_momentum", "ground_force", "stance_energy", "touchdown_state", "apex_after_liftoff",
+    "thrust_energy_change",
 ]
 
 
-def stance_rhs(state: np.ndarray, R: float | np.ndarray, Rl: float | np.ndarray | None = None) -> np.ndarray:
+def stance_rhs(state: np.ndarray, R: float | np.ndarray,
+               Rl: float | np.ndarray | None = None) -> np.ndarray:
     """Time derivative of the stance state (eq. 21): spring along the leg plus gravity.
 
     Rl: R times the spring's rest length (default R: rest length 1).
     """
     px, py = state[0], state[1]
-    s = (R if Rl is None else Rl) / np.sqrt(px * px + py * py) - R   # spring force per unit length of p, R(rest-l)/l
+    # spring force per unit length of p, R(rest-l)/l
+    s = (R if Rl is None else Rl) / np.sqrt(px * px + py * py) - R
     out = np.empty_like(state)
     out[:2] = state[2:]
     np.multiply(s, px, out=out[2])
@@ -79,12 +82,13 @@ def ground_force(state: np.ndarray, R: float | np.ndarray,
     F_G = x'' = -R(rest-l) sin(gamma),  N_G = y'' + 1 = R(rest-l) cos(gamma).
     """
     px, py = state[0], state[1]
-    l = np.hypot(px, py)
-    s = R * (rest / l - 1.0)
+    length = np.hypot(px, py)
+    s = R * (rest / length - 1.0)
     return s * px, s * py
 
 
-def stance_energy(state: np.ndarray, R: float | np.ndarray, rest: float | np.ndarray = 1.0) -> np.ndarray:
+def stance_energy(state: np.ndarray, R: float | np.ndarray,
+                  rest: float | np.ndarray = 1.0) -> np.ndarray:
     """Total energy per unit m*g*l0: height + kinetic + spring (rest length ``rest``)."""
     px, py, vx, vy = state
     return py + 0.5 * (vx * vx + vy * vy) + 0.5 * R * (rest - np.hypot(px, py)) ** 2
@@ -112,7 +116,8 @@ def touchdown_state(speed, height, angle):
     stance state relative to the foot, for the touchdown angle gamma (rad).  Where the
     apex is too low for the leg (height <= cos gamma) t_td is NaN.
     """
-    speed, height, angle = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (speed, height, angle)))
+    speed, height, angle = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                                 for a in (speed, height, angle)))
     drop = height - np.cos(angle)
     with np.errstate(invalid="ignore"):
         t_td = np.where(drop > 0, np.sqrt(2.0 * np.where(drop > 0, drop, 0.0)), np.nan)

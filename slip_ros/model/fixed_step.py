@@ -62,8 +62,8 @@ def illinois_update(a, b, ga, gb, side, idx, t, gt) -> None:
 
 
 def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
-                 g1: np.ndarray, args=(), event_args=(), tol: float = EVENT_TOL, gtol: float = EVENT_GTOL,
-                 max_iter: int = EVENT_MAX_ITER):
+                 g1: np.ndarray, args=(), event_args=(), tol: float = EVENT_TOL,
+                 gtol: float = EVENT_GTOL, max_iter: int = EVENT_MAX_ITER):
     """Find tau in [0, h] where event(state(tau)) = 0, given its values g0, g1 at the ends.
 
     state0 (d, n) is the state at the step's start; g0 and g1 must differ in sign;
@@ -84,7 +84,8 @@ def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
             break
         ai, bi, gai, gbi = a[idx], b[idx], ga[idx], gb[idx]
         denom = gbi - gai
-        t = np.where(denom != 0, (ai * gbi - bi * gai) / np.where(denom != 0, denom, 1.0), 0.5 * (ai + bi))
+        t = np.where(denom != 0, (ai * gbi - bi * gai) / np.where(denom != 0, denom, 1.0),
+                     0.5 * (ai + bi))
         t = np.clip(t, ai, bi)
         gt = event(rk_step(rhs, state0[:, idx], t, *(a_[idx] for a_ in args)),
                    *(a_[idx] for a_ in event_args))

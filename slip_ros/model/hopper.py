@@ -3,9 +3,8 @@
 ``Hopper`` keeps the absolute horizontal position x (m) and the sim time (s) of the
 apex the hopper is at; ``Hopper.step(angle, thrust=u)`` runs one apex-to-apex stride with
 ``stride.stride`` (non-dimensional inside, SI outside) and returns a ``StrideTimeline``
-(model.timeline):
-the SI event records (start apex, touchdown, liftoff, next apex) and ``sample(times)``,
-the full state at any sim times within the stride.
+(model.timeline): the SI event records (start apex, touchdown, liftoff, next apex) and
+``sample(times)``, the full state at any sim times within the stride.
 
 Frame: x forward, z up, origin on the ground (x = 0 at the start apex; with a terrain
 the world datum z = 0 is the flat ground's level and every height is above it).  Leg angle:
@@ -50,8 +49,18 @@ from .push import push_arc
 from .robot import Robot, check_touchdown_angle
 from .stride import stride
 from .terrain import Terrain, TerrainGround, descend
-from .timeline import (FLIGHT, PUSH_WHERE, STANCE, Descent, Event, Failure, Push, Samples,
-                       StrideTimeline, stumble_in_flight)
+from .timeline import (
+    FLIGHT,
+    PUSH_WHERE,
+    STANCE,
+    Descent,
+    Event,
+    Failure,
+    Push,
+    Samples,
+    StrideTimeline,
+    stumble_in_flight,
+)
 
 __all__ = ["FLIGHT", "STANCE", "Event", "Failure", "Samples", "StrideTimeline", "Descent", "Hopper",
            "Push", "fixed_point_angle", "FALLBACKS", "PUSH_WHERE"]
@@ -140,12 +149,14 @@ class Hopper:
         leg horizontal or above: it cannot reach the ground) is a stumble at the apex
         instead of a ValueError."""
         if self.failure is not None:
-            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it first")
+            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it "
+                               "first")
         beyond = self._beyond_reach(angle, actuated)
         self.robot.check_thrust(thrust)
         if beyond:
             r = self.robot
-            s = stumble_in_flight(r, self.speed / r.velocity_scale, self.height / r.leg_length, angle, thrust, 0.0, 0.0)
+            s = stumble_in_flight(r, self.speed / r.velocity_scale, self.height / r.leg_length,
+                                  angle, thrust, 0.0, 0.0)
             return StrideTimeline(r, self.index, self.time, self.x, s, self.live_from,
                                   details={"reason": "the leg is at or beyond the horizontal"},
                                   pushes=self._apex_pushes)
@@ -175,7 +186,8 @@ class Hopper:
         if math.isnan(tau):                                # below the ground under it at the apex
             return math.nan, _level(si, piece), None
         k = piece if v > 0 else piece + 1                  # the step's edge; piece: beyond it
-        return math.nan, _level(si, piece - 1 if v > 0 else piece + 1), (tau, float(si.edges[k]), _level(si, piece))
+        before = _level(si, piece - 1 if v > 0 else piece + 1)
+        return math.nan, before, (tau, float(si.edges[k]), _level(si, piece))
 
     def _timeline(self, index: int, t0: float, x0: float, speed: float, height: float,
                   angle: float, thrust: float, live_from: float) -> StrideTimeline:
@@ -223,7 +235,7 @@ class Hopper:
             floor = float(self.terrain.height(self.x))
         d = Descent(r, self.index, self.time, self.x, self.speed, self.height, angle, ground,
                     face_time, floor, self.live_from)
-        if not d.stumbles and d.touchdown_time < self.live_from:     # the foot below the ground at the push
+        if not d.stumbles and d.touchdown_time < self.live_from:     # foot below ground at the push
             d = Descent(r, self.index, self.time, self.x, self.speed, self.height, angle, math.nan,
                         self.live_from - self.time, floor, self.live_from)
         return d
@@ -262,7 +274,8 @@ class Hopper:
             self.time = timeline.t_end
 
     # -- pushes ---------------------------------------------------------------------------
-    def _arc(self, x: float, z: float, vx: float, vz: float, t: float) -> tuple[float, float, float]:
+    def _arc(self, x: float, z: float, vx: float, vz: float,
+             t: float) -> tuple[float, float, float]:
         """(x m, z m, time s) of the apex of the ballistic arc through (x, z) at time t with
         velocity (vx, vz) (model.simulate's arc, in SI)."""
         r = self.robot
@@ -276,7 +289,8 @@ class Hopper:
         return Push(float(requested), float(t), where, float(dvx), float(dvz), int(index),
                     float(x), float(z), float(vx), float(vz), float(de))
 
-    def push(self, dvx: float, dvz: float, time: float | None = None, angle: float | None = None) -> Push:
+    def push(self, dvx: float, dvz: float, time: float | None = None,
+             angle: float | None = None) -> Push:
         """A velocity change (dvx, dvz m/s) at sim time ``time`` (s; default the hopper's
         time, the apex it is at), as model.simulate applies pushes: in the descending
         flight the stride restarts from the new arc's apex with the same touchdown angle
@@ -303,17 +317,20 @@ class Hopper:
         if tl is not None and tl.live_from <= t < tl.t_end:
             return self._push_stride(tl, t, float(dvx), float(dvz))
         if self.failure is not None:
-            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it first")
+            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it "
+                               "first")
         if t < self.live_from - 1e-12:
-            raise ValueError(f"a push at t={t:.9g} s comes before the hopper's state (t={self.live_from:.9g} s)")
+            raise ValueError(f"a push at t={t:.9g} s comes before the hopper's state "
+                             f"(t={self.live_from:.9g} s)")
         if angle is not None:
             d = self.descent(angle, actuated=True)
             limit = d.deadline if d.stumbles else d.touchdown_time
             if t >= limit:
-                raise ValueError(f"a push at t={t:.9g} s comes after the touchdown (t={limit:.9g} s) "
-                                 f"at the leg angle {angle:.6g} rad")
+                raise ValueError(f"a push at t={t:.9g} s comes after the touchdown "
+                                 f"(t={limit:.9g} s) at the leg angle {angle:.6g} rad")
         g, tau = self.robot.gravity, t - self.time
-        x, z, vx, vz = self.x + self.speed * tau, self.height - 0.5 * g * tau * tau, self.speed, -g * tau
+        x, z = self.x + self.speed * tau, self.height - 0.5 * g * tau * tau
+        vx, vz = self.speed, -g * tau
         vx2, vz2 = vx + dvx, vz + dvz
         xa, za, ta = self._arc(x, z, vx2, vz2, t)
         if za > 0:
@@ -329,7 +346,7 @@ class Hopper:
         r = self.robot
         l0, vs, ts = r.leg_length, r.velocity_scale, r.time_scale
         t_td = tl.touchdown.time if tl.touchdown is not None else math.inf
-        if t < t_td:                                       # descending flight: a new arc, same angle
+        if t < t_td:                                   # descending flight: a new arc, same angle
             smp = tl.sample([t])
             x, z, vx, vz = (float(a[0]) for a in (smp.x, smp.z, smp.vx, smp.vz))
             vx2, vz2 = vx + dvx, vz + dvz
@@ -340,8 +357,9 @@ class Hopper:
         else:
             lo = tl.liftoff
             if lo is None:
-                raise ValueError(f"the stride fails in stance ({tl.outcome.label} at t={tl.t_end:.6g} s) "
-                                 "before its liftoff: no flight phase follows for the push")
+                raise ValueError(f"the stride fails in stance ({tl.outcome.label} at "
+                                 f"t={tl.t_end:.6g} s) before its liftoff: no flight phase "
+                                 "follows for the push")
             if t <= lo.time:
                 where, t_act = ("at liftoff" if t < lo.time else "flight"), lo.time
                 x, z, vx, vz = lo.x, lo.z, lo.vx, lo.vz
@@ -356,12 +374,12 @@ class Hopper:
             tau = (t_act - tl.t_start) / ts
             fields = dict(apex_x=(xa - tl.x_start) / l0, apex_height=za / l0, apex_speed=vx2 / vs,
                           t_rise=(ta - lo.time) / ts, push=(tau, dvx / vs, dvz / vs))
-            if s.outcome is Outcome.NO_APEX and vz2 > 0:      # pushed up at liftoff: an apex after all
+            if s.outcome is Outcome.NO_APEX and vz2 > 0:      # pushed up at liftoff: an apex
                 fields.update(outcome=Outcome.OK, fail_phase=None, fail_time=math.nan,
                               fail_state=(math.nan,) * 4)
             rises = tl.rises + ((tau, (x - tl.x_start) / l0, z / l0, vx2 / vs, vz2 / vs),)
-            new = StrideTimeline(r, tl.index, tl.t_start, tl.x_start, replace(s, **fields), tl.live_from,
-                                 rises, tl.details, tl.pushes + (record,))
+            new = StrideTimeline(r, tl.index, tl.t_start, tl.x_start, replace(s, **fields),
+                                 tl.live_from, rises, tl.details, tl.pushes + (record,))
             if new.ok and za > 0:
                 r.check_apex(vx2, za)
         self._advance(new)
@@ -398,9 +416,10 @@ def fixed_point_angle(robot: Robot, speed: float, height: float, points: int = 4
                 try:
                     root = brentq(f, prev_a, a, xtol=1e-14, rtol=1e-14)
                 except (RuntimeError, ValueError) as exc:
-                    raise ValueError(f"the 1st-order fixed point for apex speed {speed:g} m/s, height "
-                                     f"{height:g} m was not resolved between {math.degrees(prev_a):.6g} and "
-                                     f"{math.degrees(a):.6g} deg: {exc}") from None
+                    raise ValueError(f"the 1st-order fixed point for apex speed {speed:g} m/s, "
+                                     f"height {height:g} m was not resolved between "
+                                     f"{math.degrees(prev_a):.6g} and {math.degrees(a):.6g} deg: "
+                                     f"{exc}") from None
                 return sign * float(root)
         prev_a, prev_f = a, fa
     raise ValueError(f"no 1st-order fixed point for apex speed {speed:g} m/s, height {height:g} m "

@@ -11,9 +11,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Robot", "PAPER_ROBOT", "check_touchdown_angle", "check_apex", "check_apex_bounds", "check_relative_stiffness",
-           "check_thrust", "MAX_APEX_ENERGY", "MAX_SPEED", "MAX_HEIGHT", "MAX_RELATIVE_STIFFNESS", "MAX_THRUST",
-           "DEFAULT_MAX_THRUST"]
+__all__ = ["Robot", "PAPER_ROBOT", "check_touchdown_angle", "check_apex", "check_apex_bounds",
+           "check_relative_stiffness", "check_thrust", "MAX_APEX_ENERGY", "MAX_SPEED", "MAX_HEIGHT",
+           "MAX_RELATIVE_STIFFNESS", "MAX_THRUST", "DEFAULT_MAX_THRUST"]
 
 #: Largest apex energy y + v^2/2 (units of m*g*l0) the stride maps accept.  Energy is
 #: conserved, so every apex a stride reaches stays below it too; it bounds the body's
@@ -66,19 +66,21 @@ class Robot:
         if not (isinstance(self.cof, (int, float)) and not math.isnan(self.cof) and self.cof >= 0):
             raise ValueError(f"cof must be a non-negative number, got {self.cof!r}")
         if not (isinstance(self.max_thrust, (int, float)) and 0 <= self.max_thrust <= MAX_THRUST):
-            raise ValueError(f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg length), "
-                             f"got {self.max_thrust!r}")
+            raise ValueError(f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg "
+                             f"length), got {self.max_thrust!r}")
         r = self.stiffness * self.leg_length / (self.mass * self.gravity)
         if not r <= MAX_RELATIVE_STIFFNESS:
-            raise ValueError(f"relative stiffness R = k*l0/(m*g) = {r:.4g} exceeds {MAX_RELATIVE_STIFFNESS:g} "
-                             f"(m={self.mass!r} kg, k={self.stiffness!r} N/m, l0={self.leg_length!r} m, "
-                             f"g={self.gravity!r} m/s^2): the spring force would be lost to rounding")
-        scales = (math.sqrt(self.leg_length / self.gravity), math.sqrt(self.gravity * self.leg_length),
-                  self.mass * self.gravity)
+            raise ValueError(f"relative stiffness R = k*l0/(m*g) = {r:.4g} exceeds "
+                             f"{MAX_RELATIVE_STIFFNESS:g} (m={self.mass!r} kg, "
+                             f"k={self.stiffness!r} N/m, l0={self.leg_length!r} m, "
+                             f"g={self.gravity!r} m/s^2): the spring force would be lost to "
+                             "rounding")
+        scales = (math.sqrt(self.leg_length / self.gravity),
+                  math.sqrt(self.gravity * self.leg_length), self.mass * self.gravity)
         if not all(math.isfinite(x) and x > 0 for x in scales):
-            raise ValueError(f"leg_length {self.leg_length!r} m, gravity {self.gravity!r} m/s^2 and mass "
-                             f"{self.mass!r} kg give a time, velocity or force scale that is 0 or "
-                             "infinite in floating point")
+            raise ValueError(f"leg_length {self.leg_length!r} m, gravity {self.gravity!r} m/s^2 "
+                             f"and mass {self.mass!r} kg give a time, velocity or force scale "
+                             "that is 0 or infinite in floating point")
 
     # --- non-dimensional form ---------------------------------------------------------
     @property
@@ -111,7 +113,7 @@ class Robot:
         return all(
             math.isclose(a, b, rel_tol=rtol, abs_tol=0.0)
             or (math.isinf(a) and math.isinf(b))
-            for a, b in zip(self.to_dict().values(), other.to_dict().values())
+            for a, b in zip(self.to_dict().values(), other.to_dict().values(), strict=False)
         )
 
     def apex_limits(self) -> str:
@@ -161,20 +163,23 @@ def check_apex(speed: float, height: float) -> None:
 def check_apex_bounds(speed, height) -> None:
     """Validate non-dimensional apexes (scalars or arrays; speed in sqrt(g*l0), height in l0):
     finite speed, positive height, energy height + speed^2/2 at most MAX_APEX_ENERGY."""
-    speed, height = np.broadcast_arrays(np.asarray(speed, dtype=float), np.asarray(height, dtype=float))
+    speed, height = np.broadcast_arrays(np.asarray(speed, dtype=float),
+                                        np.asarray(height, dtype=float))
     bad = ~np.isfinite(speed)
     if bad.any():
         raise ValueError(f"apex speed must be finite, got {float(speed[bad].flat[0])!r}")
     bad = ~(np.isfinite(height) & (height > 0))
     if bad.any():
-        raise ValueError(f"apex height must be positive and finite, got {float(height[bad].flat[0])!r}")
+        raise ValueError("apex height must be positive and finite, got "
+                         f"{float(height[bad].flat[0])!r}")
     with np.errstate(over="ignore"):
         bad = ~(height + 0.5 * speed * speed <= MAX_APEX_ENERGY)
     if bad.any():
         v, y = float(speed[bad].flat[0]), float(height[bad].flat[0])
-        raise ValueError(f"apex speed {v!r} sqrt(g*l0), height {y!r} l0 is beyond the range the stride "
-                         f"map resolves: height + speed^2/2 must be at most {MAX_APEX_ENERGY:g} "
-                         f"(speed up to {MAX_SPEED:g} sqrt(g*l0), height up to {MAX_HEIGHT:g} l0)")
+        raise ValueError(f"apex speed {v!r} sqrt(g*l0), height {y!r} l0 is beyond the range the "
+                         "stride map resolves: height + speed^2/2 must be at most "
+                         f"{MAX_APEX_ENERGY:g} (speed up to {MAX_SPEED:g} sqrt(g*l0), height up "
+                         f"to {MAX_HEIGHT:g} l0)")
 
 
 def check_relative_stiffness(R) -> None:
@@ -182,8 +187,8 @@ def check_relative_stiffness(R) -> None:
     R = np.asarray(R, dtype=float)
     bad = ~((R > 0) & (R <= MAX_RELATIVE_STIFFNESS))
     if bad.any():
-        raise ValueError(f"relative stiffness R must be positive and at most {MAX_RELATIVE_STIFFNESS:g}, "
-                         f"got {float(R[bad].flat[0])!r}")
+        raise ValueError("relative stiffness R must be positive and at most "
+                         f"{MAX_RELATIVE_STIFFNESS:g}, got {float(R[bad].flat[0])!r}")
 
 
 def check_thrust(thrust, limit: float = MAX_THRUST, name: str = "thrust",
@@ -195,10 +200,12 @@ def check_thrust(thrust, limit: float = MAX_THRUST, name: str = "thrust",
     try:
         u = np.asarray(thrust, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number (fraction of the leg length), got {thrust!r}") from None
+        raise ValueError(f"{name} must be a finite number (fraction of the leg length), "
+                         f"got {thrust!r}") from None
     bad = ~np.isfinite(u)
     if bad.any():
-        raise ValueError(f"{name} must be finite (fraction of the leg length), got {float(u[bad].flat[0])!r}")
+        raise ValueError(f"{name} must be finite (fraction of the leg length), "
+                         f"got {float(u[bad].flat[0])!r}")
     bad = ~(np.abs(u) <= limit)
     if bad.any():
         raise ValueError(f"{name} {float(u[bad].flat[0])!r} is beyond {limit_name} {limit:g} "

@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Callable, Iterator, Union
-
 from dataclasses import replace
+from typing import Callable, Iterator, Union
 
 from .outcome import Outcome
 from .push import push_arc
@@ -55,7 +54,8 @@ def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: 
     terrain seen from that apex (the whole terrain; x0: where s's start apex lies on it).
     ValueError outside the descending flight or for an apex beyond the stride maps' range."""
     if not 0.0 <= tau < s.t_touchdown:
-        raise ValueError(f"a push at {tau:g} is not in the descending flight (touchdown at {s.t_touchdown:g})")
+        raise ValueError(f"a push at {tau:g} is not in the descending flight (touchdown at "
+                         f"{s.t_touchdown:g})")
     xa, ya, vx, ta = push_arc(s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed,
                               -tau, dvx, dvz)
     check_apex(vx, ya)
@@ -111,7 +111,8 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
     pending = sorted((float(t), float(dx), float(dz)) for t, dx, dz in pushes)
     for t, dx, dz in pending:
         if not (math.isfinite(t) and t >= 0 and math.isfinite(dx) and math.isfinite(dz)):
-            raise ValueError(f"a push needs a time >= 0 and finite velocity changes, got ({t!r}, {dx!r}, {dz!r})")
+            raise ValueError("a push needs a time >= 0 and finite velocity changes, got "
+                             f"({t!r}, {dx!r}, {dz!r})")
     previous = None
     x0 = t0 = 0.0
     for index in range(strides):
@@ -121,7 +122,7 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
         while pending and pending[0][0] < t0 + _pushable(s):
             t, dvx, dvz = pending.pop(0)
             tau = max(t - t0, 0.0)
-            if tau < s.t_touchdown:                    # descending flight: a new arc to this touchdown
+            if tau < s.t_touchdown:                    # descending flight: a new arc
                 s, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof, terrain, x0)
                 x0, t0 = x0 + xa, t0 + ta
             else:                                       # stance (-> at liftoff) or rising flight
@@ -163,10 +164,11 @@ def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
 def simulate(speed: float, height: float, first_angle: float, R: float,
              policy: Policy | None = None, strides: int = 10,
              cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-             max_thrust: float | None = None, terrain: Terrain | None = None, pushes=()) -> list[Stride]:
+             max_thrust: float | None = None, terrain: Terrain | None = None,
+             pushes=()) -> list[Stride]:
     """iter_strides() as a list (each Stride holds its dense stance solution)."""
-    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust,
-                             terrain, pushes))
+    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust,
+                             max_thrust, terrain, pushes))
 
 
 def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
@@ -186,8 +188,8 @@ def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: floa
     kicks = [(t / ts, dvx / v, dvz / v) for t, dvx, dvz in pushes]
     return [stride_record(s, robot, index=i, x_offset=x * l0, t_offset=t * ts)
             for i, (s, x, t) in enumerate(iter_placed_strides(
-                speed / v, height / l0, math.radians(first_angle_deg), robot.R, policy, strides, robot.cof,
-                thrust, robot.max_thrust, scaled, kicks))]
+                speed / v, height / l0, math.radians(first_angle_deg), robot.R, policy, strides,
+                robot.cof, thrust, robot.max_thrust, scaled, kicks))]
 
 
 def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0,
@@ -212,7 +214,8 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "start_speed": s.start_speed * vs,
         "start_height": s.start_height * l0,
         "touchdown_angle": math.degrees(s.touchdown_angle),
-        "liftoff_angle": fin(math.degrees(s.liftoff_angle)) if math.isfinite(s.liftoff_angle) else None,
+        "liftoff_angle": (fin(math.degrees(s.liftoff_angle)) if math.isfinite(s.liftoff_angle)
+                          else None),
         "touchdown_time": fin(s.t_touchdown, ts, t_offset),
         "touchdown_height": fin(s.touchdown[1], l0),
         "foot_x": fin(s.foot_x, l0, x_offset),
@@ -228,7 +231,8 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "energy_change": fin(s.energy_change, fs * l0),
         "ground_height": s.ground * l0,
         "energy": (s.start_height + 0.5 * s.start_speed ** 2) * fs * l0,
-        "push": None if s.push is None else {"time": s.push[0] * ts, "dvx": s.push[1] * vs, "dvz": s.push[2] * vs},
+        "push": None if s.push is None else {"time": s.push[0] * ts, "dvx": s.push[1] * vs,
+                                             "dvz": s.push[2] * vs},
         "outcome": s.outcome.label,
         "fail_phase": s.fail_phase,
         "fail_time": fin(s.fail_time, ts, t_offset),

@@ -56,11 +56,13 @@ ERR_OK, ERR_STEP, ERR_EVENT, ERR_CAP = 0, 1, 2, 3
 _TOL, _GTOL, _MAX_ITER = 1e-15, 1e-14, 60
 _FALL, _NO_LIFTOFF = 3, 4
 if (_TOL, _GTOL, _MAX_ITER) != (EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER):
-    raise ImportError(f"stance_jit's event tolerances {(_TOL, _GTOL, _MAX_ITER)} differ from fixed_step's "
-                      f"{(EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER)}: change them in stance_jit.py too")
+    raise ImportError(f"stance_jit's event tolerances {(_TOL, _GTOL, _MAX_ITER)} differ from "
+                      f"fixed_step's {(EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER)}: change them in "
+                      "stance_jit.py too")
 if (_FALL, _NO_LIFTOFF) != (Outcome.FALL, Outcome.NO_LIFTOFF):
     raise ImportError(f"stance_jit's outcome codes {(_FALL, _NO_LIFTOFF)} differ from Outcome's "
-                      f"{(int(Outcome.FALL), int(Outcome.NO_LIFTOFF))}: change them in stance_jit.py too")
+                      f"{(int(Outcome.FALL), int(Outcome.NO_LIFTOFF))}: change them in "
+                      "stance_jit.py too")
 _NS = TABLEAU_B.size
 _A = TABLEAU_A
 _B = TABLEAU_B
@@ -249,7 +251,8 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
         ending = lift or ground
         r0 = x * vx + y * vy
         r1 = new[0] * new[2] + new[1] * new[3]
-        switching = pend and r0 < 0.0 and r1 >= 0.0      # thrust pending: this step passes the leg's turn
+        # thrust pending: this step passes the leg's turn
+        switching = pend and r0 < 0.0 and r1 >= 0.0
         switched = lifted = False
         tau = h
         if ending or switching:
@@ -316,7 +319,7 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
         min_l = _nmin(min_l, l_end)
         t = t + tau
         z = new
-        if switched:                         # the rest length changes at the located maximum compression
+        if switched:                         # the rest length changes at the maximum compression
             l_min = math.hypot(nx, ny)
             rest = 1.0 + u
             Rl = R * rest
@@ -374,7 +377,8 @@ def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome
     K = np.empty((_NS, 4))
     for j in range(cols.size):
         c = cols[j]
-        _stance(j, c, s, R[c], mu[c], u[c], hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo, K)
+        _stance(j, c, s, R[c], mu[c], u[c], hfrac, t_limit, max_steps, res, rows, outcome, err,
+                errinfo, K)
 
 
 def warm_up() -> None:
@@ -382,6 +386,6 @@ def warm_up() -> None:
     s = np.array([[-0.1], [0.995], [1.0], [-0.7]])
     one = np.ones(1)
     res = np.zeros((len(FIELDS), 1))
-    run_stances(np.zeros(1, dtype=np.int64), s, 84.1 * one, np.inf * one, 0.01 * one, 0.25, 20.0, 1000,
-                res, np.arange(len(FIELDS)), np.zeros(1, dtype=np.int8), np.zeros(1, dtype=np.int8),
-                np.zeros((1, 6)))
+    run_stances(np.zeros(1, dtype=np.int64), s, 84.1 * one, np.inf * one, 0.01 * one, 0.25, 20.0,
+                1000, res, np.arange(len(FIELDS)), np.zeros(1, dtype=np.int8),
+                np.zeros(1, dtype=np.int8), np.zeros((1, 6)))

@@ -26,10 +26,22 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import (apex_after_liftoff, ground_force, leg_angle,
-                       stance_rhs_point, thrust_energy_change, touchdown_state)
+from .dynamics import (
+    apex_after_liftoff,
+    ground_force,
+    leg_angle,
+    stance_rhs_point,
+    thrust_energy_change,
+    touchdown_state,
+)
 from .outcome import Outcome, UnresolvedStride
-from .robot import check_apex, check_apex_bounds, check_relative_stiffness, check_thrust, check_touchdown_angle
+from .robot import (
+    check_apex,
+    check_apex_bounds,
+    check_relative_stiffness,
+    check_thrust,
+    check_touchdown_angle,
+)
 
 __all__ = ["Stride", "stride", "STANCE_TIME_LIMIT", "RTOL", "ATOL"]
 
@@ -69,12 +81,12 @@ class Stride:
     friction_ratio: float = math.nan     # largest |F_G|/N_G in stance: the CoF the stride needs
     min_normal_force: float = math.nan   # smallest N_G inside stance, units of m*g
     max_compression: float = math.nan    # largest 1 - l
-    thrust: float = 0.0                  # rest-length change u at maximum compression (fraction of l0)
+    thrust: float = 0.0                  # rest-length change u at maximum compression (l0)
     ground: float = 0.0                  # height of the ground the foot lands on (l0)
-    push: tuple | None = None            # (t, dvx, dvz) a simulation applied in this stride (model.simulate)
-    switch_time: float = math.nan        # touchdown -> maximum compression, where the rest length changed
+    push: tuple | None = None            # (t, dvx, dvz) model.simulate applied in this stride
+    switch_time: float = math.nan        # touchdown -> maximum compression (rest length changed)
     switch_length: float = math.nan      # leg length l_min there
-    energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0), closed form
+    energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0)
     fail_phase: str | None = None
     fail_time: float = math.nan
     fail_state: tuple = _NAN4
@@ -127,7 +139,8 @@ class _StanceSolution:
         return out
 
 
-def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0, turn_terminal: bool = False):
+def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0,
+            turn_terminal: bool = False):
     if rest == 1.0 and t_start == 0.0:
         def liftoff(t, s):
             # l = 1 at touchdown is a trivial root: keep it out of the first step's bracket
@@ -177,7 +190,8 @@ def stride(speed: float, height: float, angle: float, R: float,
     s = _flat_stride(speed, height - ground, angle, R, cof, thrust)
     up = lambda state: (state[0], state[1] + ground, *state[2:])  # noqa: E731
     return replace(s, start_height=float(height), ground=ground, touchdown=up(s.touchdown),
-                   liftoff=up(s.liftoff), apex_height=s.apex_height + ground, fail_state=up(s.fail_state))
+                   liftoff=up(s.liftoff), apex_height=s.apex_height + ground,
+                   fail_state=up(s.fail_state))
 
 
 def stumble_at_apex(speed: float, height: float, angle: float, R: float, cof: float = math.inf,
@@ -198,7 +212,8 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
     check_touchdown_angle(angle)
     check_relative_stiffness(R)
     if not cof >= 0:
-        raise ValueError(f"friction coefficient cof must be non-negative (inf: no check), got {cof!r}")
+        raise ValueError("friction coefficient cof must be non-negative (inf: no check), "
+                         f"got {cof!r}")
     check_thrust(thrust)
     thrust = float(thrust)
     base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
@@ -225,9 +240,9 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
                         method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
                         events=_events(R, cof, rest, t0, turn_terminal))
         if sol.status < 0:      # the solver gave up: no outcome can be read from where it stopped
-            raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), touchdown "
-                                   f"{angle!r} rad, thrust {thrust!r}, R = {R!r} failed at "
-                                   f"t = {sol.t[-1]:.6g}: {sol.message}")
+            raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), "
+                                   f"touchdown {angle!r} rad, thrust {thrust!r}, R = {R!r} failed "
+                                   f"at t = {sol.t[-1]:.6g}: {sol.message}")
         return sol
 
     # pieces: (solution, rest length); with thrust the first ends at maximum compression
@@ -248,19 +263,22 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
     end = last.y[:, -1]
     t_end = float(last.t[-1])
     t_lift = np.array([t_end]) if immediate else last.t_events[0]
-    ground_events = [(t, y) for p, _ in pieces for t, y in zip(p.t_events[1], p.y_events[1])]
+    ground_events = [(t, y) for p, _ in pieces
+                     for t, y in zip(p.t_events[1], p.y_events[1], strict=False)]
 
     def absolute(s):
         return (float(s[0] + foot_x), float(s[1]), float(s[2]), float(s[3]))
 
     # Friction: the ground force lies along the leg, so |F_G|/N_G = |tan(gamma)|; its
     # largest value over stance is at touchdown, at the end, or at an extremum of gamma.
-    candidates = [s_td, end] + [y for p, _ in pieces for y, t in zip(p.y_events[2], p.t_events[2])
+    candidates = [s_td, end] + [y for p, _ in pieces
+                                for y, t in zip(p.y_events[2], p.t_events[2], strict=False)
                                 if 0 < t < t_end]
     gammas = np.abs(leg_angle(np.array(candidates).T))
     friction = float(np.tan(gammas.max()))
     min_n = float(min(ground_force(p.y, R, rest)[1].min() for p, rest in pieces))
-    turns = [y for p, _ in pieces for y, t in zip(p.y_events[3], p.t_events[3]) if 0 < t < t_end]
+    turns = [y for p, _ in pieces for y, t in zip(p.y_events[3], p.t_events[3], strict=False)
+             if 0 < t < t_end]
     compression = float(1.0 - min([*(np.hypot(p.y[0], p.y[1]).min() for p, _ in pieces),
                                    *(math.hypot(y[0], y[1]) for y in turns)]))
     dense = sol.sol if len(pieces) == 1 else _StanceSolution(sol.sol, last.sol, t_switch)
@@ -277,9 +295,11 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
 
     lo_abs = absolute(end)
     energy = 0.0 if thrust == 0.0 else float(thrust_energy_change(thrust, l_switch, R))
-    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)), energy_change=energy)
+    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)),
+                energy_change=energy)
     if math.isfinite(cof) and friction > cof:
-        cone = [(t, y) for p, _ in pieces for t, y in zip(p.t_events[4], p.y_events[4])]
+        cone = [(t, y) for p, _ in pieces
+                for t, y in zip(p.t_events[4], p.y_events[4], strict=False)]
         if abs(s_td[0]) > cof * s_td[1]:
             where_t, where_s = t_td, td_abs
         else:

@@ -16,8 +16,8 @@ from .outcome import Outcome
 from .robot import Robot
 from .stride import Stride
 
-__all__ = ["FLIGHT", "STANCE", "PUSH_WHERE", "Event", "Failure", "Samples", "Push", "StrideTimeline",
-           "Descent", "stumble_in_flight"]
+__all__ = ["FLIGHT", "STANCE", "PUSH_WHERE", "Event", "Failure", "Samples", "Push",
+           "StrideTimeline", "Descent", "stumble_in_flight"]
 
 #: phase codes of ``Samples.phase``
 FLIGHT, STANCE = 0, 1
@@ -151,9 +151,11 @@ class StrideTimeline:
             return Event(kind, index, self.t_start + tau * ts, self.x_start + x * l0, y * l0,
                          vx * vs, vy * vs, float(angle))
 
-        self.start = event("apex", 0.0, (0.0, s.start_height, s.start_speed, 0.0), s.touchdown_angle)
+        self.start = event("apex", 0.0, (0.0, s.start_height, s.start_speed, 0.0),
+                           s.touchdown_angle)
         has_td = math.isfinite(s.t_touchdown)
-        self.touchdown = event("touchdown", s.t_touchdown, s.touchdown, s.touchdown_angle) if has_td else None
+        self.touchdown = (event("touchdown", s.t_touchdown, s.touchdown, s.touchdown_angle)
+                          if has_td else None)
         physical_lo = math.isfinite(s.stance_time) and s.outcome in (Outcome.OK, Outcome.NO_APEX)
         self.liftoff = (event("liftoff", s.t_touchdown + s.stance_time, s.liftoff, s.liftoff_angle)
                         if physical_lo else None)
@@ -213,7 +215,8 @@ class StrideTimeline:
             details = {"friction_ratio": s.friction_ratio, "cof": r.cof,
                        "touchdown_angle": s.touchdown_angle}
         elif s.outcome is Outcome.FALL:
-            details = {"max_compression": s.max_compression * l0, "touchdown_angle": s.touchdown_angle}
+            details = {"max_compression": s.max_compression * l0,
+                       "touchdown_angle": s.touchdown_angle}
         elif s.outcome is Outcome.NO_LIFTOFF:
             details = {"stance_time_limit": (s.fail_time - s.t_touchdown) * self._ts,
                        "max_compression": s.max_compression * l0}
@@ -254,14 +257,14 @@ class StrideTimeline:
                 px, py, svx, svy = s.stance_state(tau[st] - t_td)   # py: above the foot's ground
                 x[st], y[st], vx[st], vy[st] = px, py + s.ground, svx, svy
                 rx = px - s.foot_x
-                l = np.hypot(rx, py)
+                leg = np.hypot(rx, py)
                 rest = s.rest_length(tau[st] - t_td)
                 angle[st] = np.arctan2(-rx, py)
-                angle_rate[st] = (rx * svy - py * svx) / (l * l)
-                length[st], rate[st] = l, (rx * svx + py * svy) / l
+                angle_rate[st] = (rx * svy - py * svx) / (leg * leg)
+                length[st], rate[st] = leg, (rx * svx + py * svy) / leg
                 gx, gz = ground_force(np.stack((rx, py)), s.R, rest)
                 fx[st], fz[st] = gx, gz
-                spring[st] = (rest - l) * s.R
+                spring[st] = (rest - leg) * s.R
                 phase[st] = STANCE
             rise = ~fall & ~st
             if rise.any():
@@ -270,7 +273,7 @@ class StrideTimeline:
                 t0, x0, y0, vx0, vy0 = (np.full(tr.shape, v) for v in (t_lo, lx, ly, lvx, lvy))
                 for tp, *pushed in self.rises:        # from a push on: the pushed arc
                     later = tr >= tp
-                    for arr, v in zip((t0, x0, y0, vx0, vy0), (tp, *pushed)):
+                    for arr, v in zip((t0, x0, y0, vx0, vy0), (tp, *pushed), strict=False):
                         arr[later] = v
                 d = tr - t0
                 x[rise], y[rise] = x0 + vx0 * d, y0 + vy0 * d - 0.5 * d * d
@@ -302,7 +305,8 @@ class Descent:
 
     def __init__(self, robot: Robot, index: int, t_start: float, x_start: float,
                  speed: float, height: float, angle: float, ground: float = 0.0,
-                 face_time: float | None = None, floor: float = 0.0, live_from: float | None = None):
+                 face_time: float | None = None, floor: float = 0.0,
+                 live_from: float | None = None):
         self.robot, self.index, self.angle = robot, index, float(angle)
         self.t_start, self.x_start, self.speed, self.height = t_start, x_start, speed, height
         self.live_from = t_start if live_from is None else float(live_from)
@@ -325,7 +329,8 @@ class Descent:
         g, tf = self.robot.gravity, t - self.t_start
         zero = np.zeros(t.shape)
         return Samples(t, self.x_start + self.speed * tf, self.height - 0.5 * g * tf * tf,
-                       np.full(t.shape, self.speed), -g * tf, np.full(t.shape, FLIGHT, dtype=np.int8),
+                       np.full(t.shape, self.speed), -g * tf,
+                       np.full(t.shape, FLIGHT, dtype=np.int8),
                        np.full(t.shape, self.angle), zero, np.full(t.shape, self.robot.leg_length),
                        zero, zero, zero, zero)
 

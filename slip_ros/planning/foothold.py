@@ -1,5 +1,5 @@
 """Foot placement over known terrain: the per-stride decision of a planner that has the
-ground.  The robustness study's known-terrain policies (analysis.robustness, vectorised
+ground.  The robustness study's known-terrain policies (studies.robustness, vectorised
 over its runs) and the planner node (planning.on_terrain.step_on_terrain, one apex) both
 call :func:`choose_foothold`; this is the one implementation of that decision.
 

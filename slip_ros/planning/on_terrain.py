@@ -110,7 +110,7 @@ def _study_choice(table, state, v, Y, X, base, ground):
     """The study's table / table_thrust policy: (state, angle, thrust, {}); base: the
     ground (l0) the reference apex is above."""
     robot = table.robot
-    vs, l0, g = robot.velocity_scale, robot.leg_length, robot.gravity
+    vs, l0 = robot.velocity_scale, robot.leg_length
     rule = state.rule()
     name = STUDY_POLICIES[rule]
     if not math.isfinite(state.reference_speed):      # the first stride: the reference apex

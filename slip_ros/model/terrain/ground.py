@@ -68,12 +68,14 @@ class Terrain:
             raise ValueError(f"terrain: {edges.size} edges but {heights.size} heights")
         if edges.size > MAX_EDGES:
             raise ValueError(f"terrain: {edges.size} steps, at most {MAX_EDGES}")
-        if not (np.all(np.isfinite(edges)) and np.all(np.isfinite(heights)) and math.isfinite(self.base)):
+        if not (np.all(np.isfinite(edges)) and np.all(np.isfinite(heights))
+                and math.isfinite(self.base)):
             bad = [v for v in (*edges, *heights, self.base) if not math.isfinite(v)][0]
             raise ValueError(f"terrain: every step x and height must be finite, got {float(bad)!r}")
         if edges.size > 1 and not np.all(np.diff(edges) > 0):
             k = int(np.flatnonzero(~(np.diff(edges) > 0))[0])
-            raise ValueError(f"terrain: step x must increase, got {float(edges[k])!r} then {float(edges[k + 1])!r}")
+            raise ValueError(f"terrain: step x must increase, got {float(edges[k])!r} then "
+                             f"{float(edges[k + 1])!r}")
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "heights", heights)
         object.__setattr__(self, "base", float(self.base))
@@ -91,7 +93,8 @@ class Terrain:
         if pairs.size == 0:
             return cls.flat()
         if pairs.ndim != 2 or pairs.shape[1] != 2:
-            raise ValueError(f"terrain steps must be [x, height] pairs, got {np.asarray(steps).tolist()!r}")
+            raise ValueError("terrain steps must be [x, height] pairs, got "
+                             f"{np.asarray(steps).tolist()!r}")
         return cls(pairs[:, 0], pairs[:, 1])
 
     @classmethod
@@ -152,9 +155,12 @@ class Terrain:
         except OSError as exc:
             raise ValueError(f"terrain file {path}: {exc.strerror or exc}") from None
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise ValueError(f"terrain file {path}: not YAML ({str(exc).splitlines()[0]})") from None
-        if not (isinstance(doc, dict) and set(doc) == {"steps"} and isinstance(doc["steps"], list)):
-            raise ValueError(f"terrain file {path}: expected a mapping with one key, steps: [[x, height], ...]")
+            raise ValueError(f"terrain file {path}: not YAML "
+                             f"({str(exc).splitlines()[0]})") from None
+        if not (isinstance(doc, dict) and set(doc) == {"steps"}
+                and isinstance(doc["steps"], list)):
+            raise ValueError(f"terrain file {path}: expected a mapping with one key, "
+                             "steps: [[x, height], ...]")
         try:
             return cls.steps(doc["steps"])
         except (TypeError, ValueError) as exc:
@@ -169,7 +175,7 @@ class Terrain:
         if len(pts) < 2:
             raise ValueError(f"{name}: a profile needs at least 2 poses, got {len(pts)}")
         edges, heights = [], []
-        for (x0, z0), (x1, z1) in zip(pts, pts[1:]):
+        for (x0, z0), (x1, z1) in zip(pts, pts[1:], strict=False):
             if x1 == x0:
                 edges.append(x0)
                 heights.append(z1)
@@ -187,7 +193,7 @@ class Terrain:
         l0 = float(leg_length)
         if self.edges.size > MAX_STEPS:
             raise ValueError(f"terrain: {self.edges.size} steps, at most {MAX_STEPS}")
-        for k, (x, h) in enumerate(zip(self.edges.tolist(), self.heights.tolist())):
+        for k, (x, h) in enumerate(zip(self.edges.tolist(), self.heights.tolist(), strict=False)):
             if not abs(x) <= MAX_EXTENT * l0:
                 raise _beyond(f"step {k + 1}: x =", x, MAX_EXTENT, "extent", l0, unit)
             if not abs(h) <= MAX_GROUND * l0:
@@ -223,5 +229,6 @@ class Terrain:
         """Ground height at x (scalar or array)."""
         x = np.asarray(x, dtype=float)
         k = np.searchsorted(self.edges, x, side="right") - 1
-        h = np.where(k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base, self.base)
+        h = np.where(k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base,
+                     self.base)
         return float(h) if h.ndim == 0 else h

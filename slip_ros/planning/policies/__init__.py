@@ -8,14 +8,44 @@ retraction: swing-leg retraction; registry: name -> factory.  Units: non-dimensi
 (the Raibert gain in rad per sqrt(g l0)).
 """
 from .lookup import TABLE_POLICIES, Table, TablePolicies, table_foothold
-from .protocol import (FAULT_LABELS, FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, Apexes, BatchPolicy,
-                       Choice, Reference, Scalar, ScalarPolicy)
-from .registry import (HEIGHT_POLICIES, POLICIES, REGISTRY, batch_policy, fixed_policy,
-                       mirror_policy, scalar_policy)
-from .retraction import (RETRACTION_APEX, RETRACTION_GAIN, RETRACTION_RATE, Retraction,
-                         retraction_angle, retraction_touchdown)
-from .rules import (RAIBERT_GAIN, Fixed, Mirror, Raibert, gain_from_deg_per_mps,
-                    gain_to_deg_per_mps, raibert_angle, reference_angle)
+from .protocol import (
+                       FAULT_LABELS,
+                       FAULT_NO_ANGLE,
+                       FAULT_OUTSIDE_TABLE,
+                       Apexes,
+                       BatchPolicy,
+                       Choice,
+                       Reference,
+                       Scalar,
+                       ScalarPolicy,
+)
+from .registry import (
+                       HEIGHT_POLICIES,
+                       POLICIES,
+                       REGISTRY,
+                       batch_policy,
+                       fixed_policy,
+                       mirror_policy,
+                       scalar_policy,
+)
+from .retraction import (
+                       RETRACTION_APEX,
+                       RETRACTION_GAIN,
+                       RETRACTION_RATE,
+                       Retraction,
+                       retraction_angle,
+                       retraction_touchdown,
+)
+from .rules import (
+                       RAIBERT_GAIN,
+                       Fixed,
+                       Mirror,
+                       Raibert,
+                       gain_from_deg_per_mps,
+                       gain_to_deg_per_mps,
+                       raibert_angle,
+                       reference_angle,
+)
 
 __all__ = ["Apexes", "Choice", "Reference", "BatchPolicy", "ScalarPolicy", "Scalar", "REGISTRY",
            "POLICIES", "HEIGHT_POLICIES", "batch_policy", "scalar_policy", "fixed_policy",

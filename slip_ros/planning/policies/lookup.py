@@ -67,12 +67,13 @@ def _interp(values, grids, points):
     """Multilinear interpolation of ``values`` (shape of the grids) at points (tuple of
     arrays), NaN corners left out and the weights of the others renormalised; NaN where
     every corner is NaN.  Points must lie inside the grids."""
-    cells = [_corners(g, p) for g, p in zip(grids, points)]
+    cells = [_corners(g, p) for g, p in zip(grids, points, strict=True)]
     total = 0.0
     weight = 0.0
     for corner in np.ndindex(*(2,) * len(grids)):
-        idx = tuple(i + c for (i, _), c in zip(cells, corner))
-        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner)], axis=0)
+        idx = tuple(i + c for (i, _), c in zip(cells, corner, strict=True))
+        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner, strict=True)],
+                    axis=0)
         val = values[idx]
         ok = np.isfinite(val)
         total = total + np.where(ok, w * np.where(ok, val, 0.0), 0.0)
@@ -159,7 +160,7 @@ class TablePolicies:
         if gamma is None:
             points = np.broadcast_arrays(v, y, yt)
             grids = (self.sp, self.hg, self.hg)
-            lo = [np.ravel(_corners(grid, p)[0]) for grid, p in zip(grids, points)]
+            lo = [np.ravel(_corners(grid, p)[0]) for grid, p in zip(grids, points, strict=True)]
             corners = list(np.ndindex(2, 2, 2))          # the cells _interp reads
             self._ensure(*(np.concatenate([c + d[axis] for d in corners])
                            for axis, c in enumerate(lo)))

@@ -77,7 +77,8 @@ def retraction_angle(gamma_apex, omega, v, t):
     return np.clip(gamma_apex - s * omega * t, -ANGLE_LIMIT, ANGLE_LIMIT)
 
 
-def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96, tol: float = 1e-12):
+def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96,
+                         tol: float = 1e-12):
     """First contact of the retracting leg's foot with the ground, vectorised over lanes.
 
     The foot of a leg at rest length at angle gamma(t) (:func:`retraction_angle`) from the
@@ -90,7 +91,8 @@ def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int
     block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.
     Contacts shorter than the grid step (a foot grazing a corner between two samples) are
     not seen."""
-    x, y, v, gamma_apex = (np.asarray(a, dtype=float) for a in np.broadcast_arrays(x, y, v, gamma_apex))
+    x, y, v, gamma_apex = (np.asarray(a, dtype=float)
+                           for a in np.broadcast_arrays(x, y, v, gamma_apex))
     n = x.size
     omega = np.broadcast_to(np.asarray(omega, dtype=float), x.shape)
     t_max = np.broadcast_to(np.asarray(t_max, dtype=float), x.shape)
@@ -109,8 +111,8 @@ def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int
     outcome = np.zeros(n, dtype=np.int64)
     frac = np.linspace(0.0, 1.0, samples)
     T = t_max[:, None] * frac[None, :]                                  # (n, samples)
-    I = np.broadcast_to(lanes[:, None], T.shape)
-    H = gap(I.ravel(), T.ravel()).reshape(T.shape)
+    lane_of = np.broadcast_to(lanes[:, None], T.shape)
+    H = gap(lane_of.ravel(), T.ravel()).reshape(T.shape)
     below = H <= 0
     j = np.argmax(below, axis=1)
     hit = below[lanes, j]

@@ -16,8 +16,8 @@ from .settings import NOISE_UNIT, PUSH_RATE, Row, StudySettings, disturbance
 __all__ = ["CSV_COLUMNS", "format_table", "settings_dict", "write_csv",
            "study_json", "write_outputs"]
 
-CSV_COLUMNS = ("sweep", "policy", "terrain_known", "amplitude", "push", "noise", "runs", "strides", "survival",
-               "median_strides", "speed_error", "energy_drift", "faults")
+CSV_COLUMNS = ("sweep", "policy", "terrain_known", "amplitude", "push", "noise", "runs", "strides",
+               "survival", "median_strides", "speed_error", "energy_drift", "faults")
 
 
 def _disturbance_text(row: Row) -> str:
@@ -46,10 +46,12 @@ def format_table(rows: list[Row]) -> str:
         if last is not None and (r.sweep, disturbance(r)) != last:
             out.append("")
         last = (r.sweep, disturbance(r))
-        faults = ", ".join(f"{k} {v}" for k, v in sorted(r.faults.items(), key=lambda kv: -kv[1])) or "-"
+        by_count = sorted(r.faults.items(), key=lambda kv: -kv[1])
+        faults = ", ".join(f"{k} {v}" for k, v in by_count) or "-"
         err = f"{r.speed_error:9.3f}" if math.isfinite(r.speed_error) else f"{'-':>9}"
-        out.append(f"{r.sweep:<8} {_disturbance_text(r):>12}  {_variant(r):<22} {100 * r.survival:7.1f}% "
-                   f"{r.median_strides:7.0f} {err} {r.energy_drift:8.3f}  {faults}")
+        out.append(f"{r.sweep:<8} {_disturbance_text(r):>12}  {_variant(r):<22} "
+                   f"{100 * r.survival:7.1f}% {r.median_strides:7.0f} {err} "
+                   f"{r.energy_drift:8.3f}  {faults}")
     return "\n".join(out)
 
 
@@ -58,18 +60,21 @@ def settings_dict(settings: StudySettings) -> dict:
     return {"robot": s.robot.to_dict(), "relative_stiffness": s.robot.R, "start_speed": s.speed,
             "start_height": s.height, "runs": s.runs, "strides": s.strides,
             "amplitudes": list(s.amplitudes), "pushes": list(s.pushes), "noise": list(s.noise),
-            "terrain": s.terrain, "block_length": s.block_length, "seed": s.seed, "raibert_gain": s.raibert_gain,
+            "terrain": s.terrain, "block_length": s.block_length, "seed": s.seed,
+            "raibert_gain": s.raibert_gain,
             "raibert_gain_deg_per_mps": gain_to_deg_per_mps(s.raibert_gain, s.robot.velocity_scale),
             "retraction_rate": s.retraction_rate,
-            "retraction_apex_deg": None if s.retraction_apex is None else math.degrees(s.retraction_apex),
+            "retraction_apex_deg": (None if s.retraction_apex is None
+                                    else math.degrees(s.retraction_apex)),
             "retraction_gain": s.retraction_gain,
-            "retraction_rate_deg_per_s": math.degrees(s.retraction_rate) / math.sqrt(s.robot.leg_length / s.robot.gravity),
+            "retraction_rate_deg_per_s": (math.degrees(s.retraction_rate)
+                                          / math.sqrt(s.robot.leg_length / s.robot.gravity)),
             "push_rate": PUSH_RATE,
             "noise_unit": {"speed_mps": NOISE_UNIT[0], "height_m": NOISE_UNIT[1],
                            "angle_deg": math.degrees(NOISE_UNIT[2])},
             "foot_margin": FOOT_MARGIN, "lookahead": LOOKAHEAD,
-            "units": "amplitude and block_length in l0, push in m/s, noise in levels of noise_unit, "
-                     "speed_error m/s RMS, energy_drift J RMS"}
+            "units": "amplitude and block_length in l0, push in m/s, noise in levels of "
+                     "noise_unit, speed_error m/s RMS, energy_drift J RMS"}
 
 
 def write_csv(rows: list[Row], path: Path) -> Path:
@@ -90,10 +95,13 @@ def study_json(settings: StudySettings, rows: list[Row], seconds: float | None =
     return out
 
 
-def write_outputs(settings: StudySettings, rows: list[Row], out_dir, seconds: float | None = None) -> list[Path]:
+def write_outputs(settings: StudySettings, rows: list[Row], out_dir,
+                  seconds: float | None = None) -> list[Path]:
+    """robustness.png, .csv and .json in ``out_dir`` (made if missing); their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [plot_survival(settings, rows, out / "robustness.png"), write_csv(rows, out / "robustness.csv")]
+    paths = [plot_survival(settings, rows, out / "robustness.png"),
+             write_csv(rows, out / "robustness.csv")]
     with open(out / "robustness.json", "w") as fh:
         json.dump(study_json(settings, rows, seconds), fh, indent=2, allow_nan=False)
         fh.write("\n")

@@ -19,7 +19,8 @@ def _worker(settings, table, configs, queue, index):
         queue.put(("error", index, f"{type(exc).__name__}: {exc}"))
 
 
-def run_parallel(settings: StudySettings, table: LookupTable, jobs: int = 1, progress=None) -> list[Row]:
+def run_parallel(settings: StudySettings, table: LookupTable, jobs: int = 1,
+                 progress=None) -> list[Row]:
     """The study with its configurations dealt over ``jobs`` processes (fork).  The
     results do not depend on jobs: every random number is drawn from (seed, run, stride).
     progress(done, total, alive): strides done summed over the processes."""
@@ -68,4 +69,5 @@ def run_parallel(settings: StudySettings, table: LookupTable, jobs: int = 1, pro
             p.join()
     order = {c: i for i, c in enumerate(configs)}
     rows = [r for part in results for r in part]
-    return sorted(rows, key=lambda r: order[(r.sweep, r.policy, r.terrain_known, r.amplitude, r.push, r.noise)])
+    return sorted(rows, key=lambda r: order[(r.sweep, r.policy, r.terrain_known, r.amplitude,
+                                             r.push, r.noise)])

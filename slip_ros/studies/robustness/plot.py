@@ -12,8 +12,8 @@ from .settings import NOISE_UNIT, Row, StudySettings, disturbance
 __all__ = ["plot_survival"]
 
 _SWEEP_TITLE = {"terrain": "terrain amplitude", "push": "push", "noise": "noise level"}
-_COLOURS = {"fixed": "tab:gray", "mirror": "tab:purple", "raibert": "tab:orange", "table": "tab:blue",
-            "table_thrust": "tab:red", "retraction": "tab:green"}
+_COLOURS = {"fixed": "tab:gray", "mirror": "tab:purple", "raibert": "tab:orange",
+            "table": "tab:blue", "table_thrust": "tab:red", "retraction": "tab:green"}
 
 
 def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int = 110) -> Path:
@@ -27,14 +27,16 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
     axes = fig.subplots(2, len(sweeps), squeeze=False, sharex="col")
     r0 = settings.robot
     unit = NOISE_UNIT
-    xlabels = {"terrain": f"random-{'block' if settings.terrain == 'blocks' else 'level'} amplitude "
-                          "(% of leg length $l_0$)",
+    kind = "block" if settings.terrain == "blocks" else "level"
+    xlabels = {"terrain": f"random-{kind} amplitude (% of leg length $l_0$)",
                "push": "push size (m/s, 1 in 10 strides, random direction)",
-               "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, {math.degrees(unit[2]):g} deg s.d.)"}
+               "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, "
+                        f"{math.degrees(unit[2]):g} deg s.d.)"}
     for c, sw in enumerate(sweeps):
         top, bottom = axes[0, c], axes[1, c]
         sel = [r for r in rows if r.sweep == sw]
-        zero = [r for r in rows if r.sweep == "terrain" and r.amplitude == 0.0] if sw != "terrain" else []
+        zero = ([r for r in rows if r.sweep == "terrain" and r.amplitude == 0.0]
+                if sw != "terrain" else [])
         for p, kn in settings.variants:
             if sw != "terrain" and p in ("table", "table_thrust") and not kn:
                 continue                       # flat ground: known and blind are the same runs
@@ -46,8 +48,9 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
             xs = np.array([disturbance(r) for r in pts]) * (100.0 if sw == "terrain" else 1.0)
             label = p if p not in ("table", "table_thrust") else (
                 f"{p}, terrain {'known' if kn else 'blind'}" if sw == "terrain" else p)
-            style = dict(color=_COLOURS[p], ls="-" if (kn or p not in ("table", "table_thrust")) else "--",
-                         marker="o" if kn else "s", ms=4, lw=2.2 if p == "table_thrust" and kn else 1.4)
+            solid = kn or p not in ("table", "table_thrust")
+            style = dict(color=_COLOURS[p], ls="-" if solid else "--", marker="o" if kn else "s",
+                         ms=4, lw=2.2 if p == "table_thrust" and kn else 1.4)
             top.plot(xs, [100 * r.survival for r in pts], label=label, **style)
             bottom.plot(xs, [max(r.median_strides, 0.8) for r in pts], **style)
         top.set_ylim(-3, 103)
@@ -68,15 +71,19 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
                 ax.axvline(30, color="k", lw=0.8, ls=":")
             from matplotlib.lines import Line2D
             handles, labels = top.get_legend_handles_labels()
-            handles += [Line2D([], [], color="tab:red", lw=0.8, ls=":"), Line2D([], [], color="k", lw=0.8, ls=":")]
+            handles += [Line2D([], [], color="tab:red", lw=0.8, ls=":"),
+                        Line2D([], [], color="k", lw=0.8, ls=":")]
             labels += ["goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
-                       f"Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)"]
-            top.legend(handles, labels, fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.55), framealpha=0.9)
+                       "Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ "
+                       f"({0.3 * l0 * 100:.2g} cm here)"]
+            top.legend(handles, labels, fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.55),
+                       framealpha=0.9)
         else:
             top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
     sep = "; " if len(sweeps) > 1 else "\n"
-    fig.suptitle(f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} strides per point "
-                 f"from ({settings.speed:g} m/s, {settings.height:g} m){sep}R = {r0.R:.1f}, CoF {r0.cof:g}, "
-                 f"|thrust| <= {r0.max_thrust:g} $l_0$, seed {settings.seed}", fontsize=10)
+    fig.suptitle(f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} "
+                 f"strides per point from ({settings.speed:g} m/s, {settings.height:g} m){sep}"
+                 f"R = {r0.R:.1f}, CoF {r0.cof:g}, |thrust| <= {r0.max_thrust:g} $l_0$, "
+                 f"seed {settings.seed}", fontsize=10)
     fig.savefig(path, dpi=dpi)
     return path

@@ -11,16 +11,17 @@ from dataclasses import dataclass, field
 
 from ...model.outcome import Outcome
 from ...model.robot import PAPER_ROBOT, Robot
-from ...planning.policies import (FAULT_LABELS as POLICY_FAULTS, RAIBERT_GAIN, RETRACTION_APEX,
-                                  RETRACTION_GAIN, RETRACTION_RATE)
+from ...planning.policies import FAULT_LABELS as POLICY_FAULTS
+from ...planning.policies import RAIBERT_GAIN, RETRACTION_APEX, RETRACTION_GAIN, RETRACTION_RATE
 
 __all__ = ["StudySettings", "Row", "VARIANTS", "DEFAULT_AMPLITUDES", "DEFAULT_PUSHES",
            "DEFAULT_NOISE", "DEFAULT_BLOCK_LENGTH", "NOISE_UNIT", "PUSH_RATE", "TERRAINS",
            "LEVELS_AHEAD", "FAULT_STEP_FACE", "FAULT_LABELS", "disturbance"]
 
 #: (policy, terrain known): the policies without a height input have only the blind form
-VARIANTS = (("fixed", False), ("mirror", False), ("raibert", False), ("table", True), ("table", False),
-            ("table_thrust", True), ("table_thrust", False), ("retraction", False))
+VARIANTS = (("fixed", False), ("mirror", False), ("raibert", False), ("table", True),
+            ("table", False), ("table_thrust", True), ("table_thrust", False),
+            ("retraction", False))
 DEFAULT_AMPLITUDES = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 DEFAULT_PUSHES = (0.1, 0.2, 0.3, 0.5)          # m/s
 DEFAULT_NOISE = (0.5, 1.0, 2.0, 4.0)           # levels of NOISE_UNIT
@@ -95,12 +96,13 @@ class Row:
     survival: float             # fraction of runs with no fault in all strides
     median_strides: float       # strides completed before the first fault (strides if none)
     speed_error: float          # m/s RMS of apex speed - v_ref over the surviving strides
-    energy_drift: float         # J, RMS over runs of the apex energy change (datum z = 0) to the last apex
+    energy_drift: float         # J, RMS over runs of the apex energy change (z = 0) to the end
     faults: dict = field(default_factory=dict)   # first-fault label -> runs
     strides_done: int = 0       # strides simulated over all runs (the faulting ones included)
 
     def json_row(self) -> dict:
-        return {"policy": self.policy, "terrain_known": self.terrain_known, "amplitude": self.amplitude,
+        return {"policy": self.policy, "terrain_known": self.terrain_known,
+                "amplitude": self.amplitude,
                 "survival": self.survival, "median_strides": self.median_strides,
                 "speed_error": _finite(self.speed_error), "sweep": self.sweep, "push": self.push,
                 "noise": self.noise, "energy_drift": _finite(self.energy_drift), "runs": self.runs,

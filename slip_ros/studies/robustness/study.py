@@ -34,11 +34,26 @@ from ...model.outcome import Outcome
 from ...model.push import push_arc
 from ...model.terrain import BlockTerrains, touchdown_blocks
 from ...planning.foothold import ANGLE_LIMIT
-from ...planning.policies import (HEIGHT_POLICIES, POLICIES, Apexes, Reference, TablePolicies,
-                                  batch_policy, reference_angle)
+from ...planning.policies import (
+    HEIGHT_POLICIES,
+    POLICIES,
+    Apexes,
+    Reference,
+    TablePolicies,
+    batch_policy,
+    reference_angle,
+)
 from ...planning.table import LookupTable
-from .settings import (FAULT_LABELS, FAULT_STEP_FACE, LEVELS_AHEAD, NOISE_UNIT, PUSH_RATE,
-                       TERRAINS, Row, StudySettings)
+from .settings import (
+    FAULT_LABELS,
+    FAULT_STEP_FACE,
+    LEVELS_AHEAD,
+    NOISE_UNIT,
+    PUSH_RATE,
+    TERRAINS,
+    Row,
+    StudySettings,
+)
 
 __all__ = ["Study", "run_study"]
 
@@ -67,7 +82,8 @@ class Study:
         # retraction: by default the apex angle whose flat-ground touchdown from the start is gamma0
         self.omega, self.gamma_apex = self.retraction.omega, self.retraction.gamma_apex
         if not self.tables.inside(self.v_ref, self.y_ref):
-            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the lookup table's grid")
+            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the "
+                             "lookup table's grid")
         self.configs = s.configs() if configs is None else configs
         if s.terrain not in TERRAINS:
             raise ValueError(f"terrain {s.terrain!r} is not one of {', '.join(TERRAINS)}")
@@ -114,7 +130,8 @@ class Study:
             rl = run[lane]
             nz = noise[lane][:, None] * sig[None, :] * z[rl]
             ov, oY = st["v"] + nz[:, 0], st["Y"] + nz[:, 1]
-            gamma, u, pfault = self._policies(lane, pol[lane], known[lane], amp[lane], rl, st, ov, oY)
+            gamma, u, pfault = self._policies(lane, pol[lane], known[lane], amp[lane], rl, st, ov,
+                                              oY)
             gamma = np.clip(gamma + nz[:, 2], -ANGLE_LIMIT, ANGLE_LIMIT)
             # a push after the apex: the stride from the new arc's apex
             v, Y, x = st["v"], st["Y"], st["x"]
@@ -134,15 +151,18 @@ class Study:
             elif on_terrain.any():
                 t = np.flatnonzero(on_terrain)
                 self.terrains.ensure(float(np.max(x[t])) + 20.0)
-                G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t])
+                G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t],
+                                           gamma[t])
             r_out = None
             if retr.any():                             # the retracting leg's first contact
                 t = np.flatnonzero(retr)
-                gamma[t], G[t], r_out = self._retraction(rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t], k)
+                gamma[t], G[t], r_out = self._retraction(rl[t], amp[lane][t], x[t], Y[t], v[t],
+                                                         gamma[t], k)
             stumble = ~np.isfinite(G) & (pfault < 0)
             ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
             code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
-            if stumble.any() and not self.levels:    # above the ground under the foot at the apex: a step's face
+            # above the ground under the foot at the apex: a step's face
+            if stumble.any() and not self.levels:
                 t = np.flatnonzero(stumble)
                 under = self.terrains.height(rl[t], amp[lane][t], x[t] + np.sin(gamma[t]))
                 code[t[(Y[t] - np.cos(gamma[t]) > under) & ~retr[t]]] = FAULT_STEP_FACE
@@ -152,9 +172,11 @@ class Study:
             nxt = {}
             idx = np.flatnonzero(ok_in)
             if idx.size:
-                b = stride_batch(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx], ground=G[idx])
+                b = stride_batch(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx],
+                                 ground=G[idx])
                 code[idx] = np.where(b.outcome == Outcome.OK, -1, b.outcome)
-                nxt = dict(v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x, glo=b.liftoff_angle)
+                nxt = dict(v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x,
+                           glo=b.liftoff_angle)
             code[~ok_in & (code < 0)] = int(Outcome.STUMBLE)
             alive = code < 0
             if trace is not None:
@@ -162,8 +184,9 @@ class Study:
                 for key in full:
                     if idx.size:
                         full[key][idx] = nxt[key]
-                trace(dict(stride=k, lane=lane, run=rl, x=x, Y=Y, v=v, gamma=gamma, thrust=u, ground=G,
-                           code=code, pushed=pushed, next_v=full["v"], next_Y=full["Y"], next_x=full["x"]))
+                trace(dict(stride=k, lane=lane, run=rl, x=x, Y=Y, v=v, gamma=gamma, thrust=u,
+                           ground=G, code=code, pushed=pushed, next_v=full["v"],
+                           next_Y=full["Y"], next_x=full["x"]))
             dead = lane[~alive]
             fault[dead] = code[~alive]
             # survivors: the new apex
@@ -244,10 +267,12 @@ class Study:
             faults = {}
             for code in np.unique(f[f >= 0]):
                 faults[FAULT_LABELS[int(code)]] = int(np.count_nonzero(f == code))
-            rows.append(Row(sweep=sweep, policy=p, terrain_known=bool(kn), amplitude=a, push=pu, noise=nz,
+            rows.append(Row(sweep=sweep, policy=p, terrain_known=bool(kn), amplitude=a, push=pu,
+                            noise=nz,
                             runs=s.runs, strides=s.strides, survival=float(np.mean(f < 0)),
                             median_strides=float(np.median(d)),
-                            speed_error=float(math.sqrt(sq[sel].sum() / total) * self.vs) if total else math.nan,
+                            speed_error=(float(math.sqrt(sq[sel].sum() / total) * self.vs)
+                                         if total else math.nan),
                             energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
                             faults=faults, strides_done=int(d.sum() + np.count_nonzero(f >= 0))))
         return rows
