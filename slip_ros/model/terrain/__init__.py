@@ -2,15 +2,15 @@
 and where a descending foot meets it (one edge walk for both)."""
 from .blocks import CHUNK, BlockGround, BlockTerrains, touchdown_blocks
 from .ground import (
-                     BOUNDS,
-                     MAX_EDGES,
-                     MAX_EXTENT,
-                     MAX_FILE_BYTES,
-                     MAX_GROUND,
-                     MAX_SEED,
-                     MAX_STEPS,
-                     MIN_PIECE,
-                     Terrain,
+    BOUNDS,
+    MAX_EDGES,
+    MAX_EXTENT,
+    MAX_FILE_BYTES,
+    MAX_GROUND,
+    MAX_SEED,
+    MAX_STEPS,
+    MIN_PIECE,
+    Terrain,
 )
 from .touchdown import Landing, TerrainGround, descend, touchdown_ground
 

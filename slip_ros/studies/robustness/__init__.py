@@ -8,35 +8,35 @@ planning.policies', the terrain model.terrain's.
 from ...model.terrain import BlockTerrains, touchdown_blocks
 from ...planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD
 from ...planning.policies import (
-                                  FAULT_NO_ANGLE,
-                                  FAULT_OUTSIDE_TABLE,
-                                  POLICIES,
-                                  RAIBERT_GAIN,
-                                  RETRACTION_APEX,
-                                  RETRACTION_GAIN,
-                                  RETRACTION_RATE,
-                                  TablePolicies,
-                                  retraction_angle,
-                                  retraction_touchdown,
+    FAULT_NO_ANGLE,
+    FAULT_OUTSIDE_TABLE,
+    POLICIES,
+    RAIBERT_GAIN,
+    RETRACTION_APEX,
+    RETRACTION_GAIN,
+    RETRACTION_RATE,
+    TablePolicies,
+    retraction_angle,
+    retraction_touchdown,
 )
 from .outputs import CSV_COLUMNS, format_table, settings_dict, study_json, write_csv, write_outputs
 from .parallel import run_parallel
 from .plot import plot_survival
 from .settings import (
-                                  DEFAULT_AMPLITUDES,
-                                  DEFAULT_BLOCK_LENGTH,
-                                  DEFAULT_NOISE,
-                                  DEFAULT_PUSHES,
-                                  FAULT_LABELS,
-                                  FAULT_STEP_FACE,
-                                  LEVELS_AHEAD,
-                                  NOISE_UNIT,
-                                  PUSH_RATE,
-                                  TERRAINS,
-                                  VARIANTS,
-                                  Row,
-                                  StudySettings,
-                                  disturbance,
+    DEFAULT_AMPLITUDES,
+    DEFAULT_BLOCK_LENGTH,
+    DEFAULT_NOISE,
+    DEFAULT_PUSHES,
+    FAULT_LABELS,
+    FAULT_STEP_FACE,
+    LEVELS_AHEAD,
+    NOISE_UNIT,
+    PUSH_RATE,
+    TERRAINS,
+    VARIANTS,
+    Row,
+    StudySettings,
+    disturbance,
 )
 from .study import Study, run_study
 
