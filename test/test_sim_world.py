@@ -487,8 +487,11 @@ def test_defaults_unchanged_parameters_refused_and_terrain_at_reset(sim_run, tmp
     wait_for(lambda: len(lis.msgs["/slip/terrain"]) == 1, 10.0, "/slip/terrain after the reset")
     pts = [(p.pose.position.x, p.pose.position.z) for p in lis.msgs["/slip/terrain"][0].poses]
     assert np.allclose(pts, [(-20 * L0, 0.0), (0.4, 0.0), (0.4, 0.02), (0.4 + 20 * L0, 0.02)], rtol=0, atol=1e-12)
-    n_markers = len(lis.msgs["/slip/markers"])
-    wait_for(lambda: len(lis.msgs["/slip/markers"]) > n_markers + 20, 10.0, "markers after the reset")
+    # markers stamped from the reset on: the listener may still take older ones after the
+    # terrain message (each topic has its own queue)
+    t_reset = stamp(lis.msgs["/slip/terrain"][0])
+    wait_for(lambda: sum(stamp(a.markers[-1]) >= t_reset for a in list(lis.msgs["/slip/markers"]))
+             > 20, 10.0, "markers after the reset")
     assert [m for m in lis.msgs["/slip/markers"][-1].markers if m.id == 3][0].type == Marker.LINE_STRIP
     # back to flat ground: the flat profile, so that a late joiner does not keep the step
     assert all(r.successful for r in set_params([Parameter("terrain", value="")]))
