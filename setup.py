@@ -5,6 +5,7 @@ colcon (native ROS 2 Jazzy): the node executables (only they) go to lib/slip_ros
 pip: one command, `slip-ros`, with the nodes as subcommands; ROS 2 itself comes from
 the `ros` extra (pinned PyPI wheels) or from a sourced ROS install.
 """
+
 import os
 from glob import glob
 
@@ -12,17 +13,21 @@ from setuptools import find_packages, setup
 
 PACKAGE = "slip_ros"
 NODES = ["sim", "planner", "recorder", "replay", "analyze", "bringup"]
-OFFLINE = {"analyze"}                  # executables whose verb lives in slip_ros.cli
-HERE = os.path.dirname(os.path.realpath(__file__))    # colcon --symlink-install links setup.py
-ROS_WHEELS = [line.strip() for line in open(os.path.join(HERE, "requirements-ros.txt"))
-              if line.strip() and not line.startswith("#")]
+OFFLINE = {"analyze"}  # executables whose verb lives in slip_ros.cli
+HERE = os.path.dirname(os.path.realpath(__file__))  # colcon --symlink-install links setup.py
+ROS_WHEELS = [
+    line.strip()
+    for line in open(os.path.join(HERE, "requirements-ros.txt"))
+    if line.strip() and not line.startswith("#")
+]
 
 if os.environ.get("COLCON"):
     # colcon sets COLCON=1 while it builds: then the node names, and only they, go to
     # lib/slip_ros (see setup.cfg), which is what `ros2 run` / `ros2 pkg executables`
     # list; the offline tools stay reachable as `python -m slip_ros.cli <command>`.
-    scripts = [f"{name} = slip_ros.{'cli' if name in OFFLINE else 'nodes'}.{name}:main"
-               for name in NODES]
+    scripts = [
+        f"{name} = slip_ros.{'cli' if name in OFFLINE else 'nodes'}.{name}:main" for name in NODES
+    ]
 else:
     # pip: one command on the user's PATH, the nodes as its subcommands
     scripts = ["slip-ros = slip_ros.cli:main"]
@@ -54,8 +59,13 @@ setup(
     ],
     extras_require={
         "ros": ROS_WHEELS,
-        "test": ["pytest>=7", "rosbags>=0.10,<0.12", "colcon-common-extensions>=0.3",
-                 "setuptools<80"],
+        "test": [
+            "pytest>=7",
+            "rosbags>=0.10,<0.12",
+            "colcon-common-extensions>=0.3",
+            "setuptools<80",
+            "ruff>=0.15,<0.18",
+        ],
     },
     zip_safe=False,
     maintainer="slip_ros maintainers",

@@ -3,6 +3,7 @@ and the lookup table build time for the paper's robot.
 
     python bench/bench_energy.py [--quick]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,15 +19,20 @@ from slip_ros.resources import DEFAULT_TABLE, config_file
 
 __all__ = ["bench_energy"]
 
-TRANSITIONS = (("1.0 -> 2.0 m/s at 0.35 m", 2.0, 0.35), ("climb to 0.50 m", 1.0, 0.50),
-               ("1.0 -> -1.5 m/s", -1.5, 0.35))
+TRANSITIONS = (
+    ("1.0 -> 2.0 m/s at 0.35 m", 2.0, 0.35),
+    ("climb to 0.50 m", 1.0, 0.50),
+    ("1.0 -> -1.5 m/s", -1.5, 0.35),
+)
 
 
 def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float = 0.05) -> dict:
     """Measure and print; returns the numbers (ms, s, counts)."""
     table = LookupTable.load(config_file(DEFAULT_TABLE))
     t0 = time.perf_counter()
-    stride_batch(0.6, 1.27, 0.1, PAPER_ROBOT.R, thrust=0.02)     # the one-time JIT compile / cache load
+    stride_batch(
+        0.6, 1.27, 0.1, PAPER_ROBOT.R, thrust=0.02
+    )  # the one-time JIT compile / cache load
     first_call = time.perf_counter() - t0
     rng = np.random.default_rng(0)
     times, planned, worst_v, worst_y = [], 0, 0.0, 0.0
@@ -42,22 +48,33 @@ def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float
         if p is not None:
             planned += 1
             worst_v, worst_y = max(worst_v, p.speed_error), max(worst_y, p.height_error)
-    res = {"stride_queries": queries, "stride_planned": planned,
-           "stride_p50_ms": float(np.percentile(times, 50) * 1e3), "stride_p99_ms": float(np.percentile(times, 99) * 1e3),
-           "stride_worst_speed_error_mps": worst_v, "stride_worst_height_error_m": worst_y}
+    res = {
+        "stride_queries": queries,
+        "stride_planned": planned,
+        "stride_p50_ms": float(np.percentile(times, 50) * 1e3),
+        "stride_p99_ms": float(np.percentile(times, 99) * 1e3),
+        "stride_worst_speed_error_mps": worst_v,
+        "stride_worst_height_error_m": worst_y,
+    }
     one = []
-    for _ in range(50):           # the floor: one exact batch-map call of one stride with thrust
+    for _ in range(50):  # the floor: one exact batch-map call of one stride with thrust
         t0 = time.perf_counter()
         stride_batch(0.6, 1.27, 0.1, PAPER_ROBOT.R, thrust=0.02)
         one.append(time.perf_counter() - t0)
     res["batch_call_p50_ms"] = float(np.percentile(one, 50) * 1e3)
     res["first_call_s"] = first_call
-    out(f"first stride_batch call in this process {first_call:.2f} s (the stance kernel's compile or load "
-        "from numba's cache; before the timings)")
-    out(f"baseline, same run: one stride_batch call (1 stride) p50 {res['batch_call_p50_ms']:.2f} ms; "
-        "a query makes 2 (Newton on the exact map) in the median")
-    out(f"one-stride query: {planned}/{queries} planned, p50 {res['stride_p50_ms']:.2f} ms, "
-        f"p99 {res['stride_p99_ms']:.2f} ms (target 5 ms); worst error {worst_v:.1e} m/s, {worst_y:.1e} m")
+    out(
+        f"first stride_batch call in this process {first_call:.2f} s (the stance kernel's compile or load "
+        "from numba's cache; before the timings)"
+    )
+    out(
+        f"baseline, same run: one stride_batch call (1 stride) p50 {res['batch_call_p50_ms']:.2f} ms; "
+        "a query makes 2 (Newton on the exact map) in the median"
+    )
+    out(
+        f"one-stride query: {planned}/{queries} planned, p50 {res['stride_p50_ms']:.2f} ms, "
+        f"p99 {res['stride_p99_ms']:.2f} ms (target 5 ms); worst error {worst_v:.1e} m/s, {worst_y:.1e} m"
+    )
     ttimes = []
     for name, ts, th in TRANSITIONS:
         runs = []
@@ -74,7 +91,9 @@ def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float
         t0 = time.perf_counter()
         build_table(PAPER_ROBOT)
         res["table_build_s"] = time.perf_counter() - t0
-        out(f"table build (paper's robot, 61 x 41 x 101, thrust axis 2): {res['table_build_s']:.1f} s")
+        out(
+            f"table build (paper's robot, 61 x 41 x 101, thrust axis 2): {res['table_build_s']:.1f} s"
+        )
     res["table_file_mb"] = config_file(DEFAULT_TABLE).stat().st_size / 1e6
     out(f"shipped table {res['table_file_mb']:.2f} MB (limit 20 MB)")
     return res

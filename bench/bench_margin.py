@@ -14,6 +14,7 @@ calls (node list, topic list, a planner service call, a sim parameter get), as a
 would run them beside it; and, as the baseline in the same session, the loaded run with
 Fast DDS shared memory on (the sim's profile before it took shared memory out).
 """
+
 from __future__ import annotations
 
 import json
@@ -31,9 +32,12 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 #: what the load loops run, in turn (each a short-lived DDS participant or daemon client)
-CLI_CALLS = ("ros2 node list", "ros2 topic list",
-             "ros2 service call /planner/run std_srvs/srv/Trigger",
-             "ros2 param get /sim state_rate")
+CLI_CALLS = (
+    "ros2 node list",
+    "ros2 topic list",
+    "ros2 service call /planner/run std_srvs/srv/Trigger",
+    "ros2 param get /sim state_rate",
+)
 #: the sim's profile before shared memory was taken out: the writers' heartbeat alone
 SHM_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>
@@ -67,15 +71,31 @@ def run(strides: int, loops: int, tmp: Path, name: str, profile: Path | None = N
     out = {who: tmp / f"{name}_{who}.json" for who in ("sim", "planner")}
     node = [sys.executable, str(HERE / "margin_nodes.py")]
     logs = {who: open(tmp / f"{name}_{who}.log", "w") for who in out}
-    planner = subprocess.Popen(node + ["planner", str(out["planner"]), "--ros-args",
-                                       "--log-level", "warn"],
-                               env=env, stdout=logs["planner"], stderr=subprocess.STDOUT,
-                               start_new_session=True)
-    sim = subprocess.Popen(node + ["sim", str(out["sim"]), "--ros-args", "-p",
-                                   f"max_strides:={strides}", "-p", "wait_for_subscribers:=1",
-                                   "--log-level", "warn"],
-                           env=env, stdout=logs["sim"], stderr=subprocess.STDOUT,
-                           start_new_session=True)
+    planner = subprocess.Popen(
+        node + ["planner", str(out["planner"]), "--ros-args", "--log-level", "warn"],
+        env=env,
+        stdout=logs["planner"],
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    sim = subprocess.Popen(
+        node
+        + [
+            "sim",
+            str(out["sim"]),
+            "--ros-args",
+            "-p",
+            f"max_strides:={strides}",
+            "-p",
+            "wait_for_subscribers:=1",
+            "--log-level",
+            "warn",
+        ],
+        env=env,
+        stdout=logs["sim"],
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     stop, calls, threads = threading.Event(), [], []
     load_before = os.getloadavg()[0]
     for _ in range(loops):
@@ -112,7 +132,7 @@ def components(r: dict) -> dict:
     sim, planner = r["sim"], r["planner"]
     apex = {k: t for k, t in sim["apex"]}
     callbacks = np.asarray(planner["apex"])
-    commands = np.asarray(sim["commands"]).reshape(-1, 3)       # source, received, callback
+    commands = np.asarray(sim["commands"]).reshape(-1, 3)  # source, received, callback
     chain = []
     for stride, td, level, margin in sim["strides"]:
         a, nxt = apex.get(stride), apex.get(stride + 1, np.inf)
@@ -126,31 +146,43 @@ def components(r: dict) -> dict:
         chain.append((seen[0] - a, src - seen[0], rcv - src, cb - rcv, td - a))
     chain = np.asarray(chain).reshape(-1, 5)
     levels = [s[2] for s in sim["strides"]]
-    return dict(apex_to_planner=chain[:, 0], planner=chain[:, 1], dds=chain[:, 2],
-                executor=chain[:, 3], window=chain[:, 4],
-                margin=np.asarray([s[3] for s in sim["strides"] if s[3] is not None]),
-                strides=len(levels), fallbacks=sum(level != 0 for level in levels),
-                cpu={who: r[who]["cpu_s"] / r[who]["wall_s"] for who in ("sim", "planner")})
+    return dict(
+        apex_to_planner=chain[:, 0],
+        planner=chain[:, 1],
+        dds=chain[:, 2],
+        executor=chain[:, 3],
+        window=chain[:, 4],
+        margin=np.asarray([s[3] for s in sim["strides"] if s[3] is not None]),
+        strides=len(levels),
+        fallbacks=sum(level != 0 for level in levels),
+        cpu={who: r[who]["cpu_s"] / r[who]["wall_s"] for who in ("sim", "planner")},
+    )
 
 
 def report(r: dict, c: dict, title: str, out=print) -> None:
     calls = len(r["calls"])
-    out(f"  {title}: {c['strides']} strides, {c['fallbacks']} fallbacks; load average "
+    out(
+        f"  {title}: {c['strides']} strides, {c['fallbacks']} fallbacks; load average "
         f"{r['load'][0]:.1f} before, {r['load'][1]:.1f} after"
         + (f"; {calls} CLI calls from {r['loops']} loops" if r["loops"] else "")
-        + f"; CPU sim {c['cpu']['sim']:.0%}, planner {c['cpu']['planner']:.0%} of a core")
+        + f"; CPU sim {c['cpu']['sim']:.0%}, planner {c['cpu']['planner']:.0%} of a core"
+    )
     out(f"    {'':42s}{'median':>8s}{'p99':>8s}{'max':>8s}  ms")
-    for key, label in (("apex_to_planner", "apex published -> planner callback"),
-                       ("planner", "planner callback -> command published"),
-                       ("dds", "command published -> reaches the sim"),
-                       ("executor", "reaches the sim -> sim's callback"),
-                       ("window", "window: apex published -> touchdown")):
+    for key, label in (
+        ("apex_to_planner", "apex published -> planner callback"),
+        ("planner", "planner callback -> command published"),
+        ("dds", "command published -> reaches the sim"),
+        ("executor", "reaches the sim -> sim's callback"),
+        ("window", "window: apex published -> touchdown"),
+    ):
         v = c[key] * 1e3
         out(f"    {label:42s}{np.median(v):8.2f}{np.percentile(v, 99):8.2f}{v.max():8.2f}")
     m = c["margin"] * 1e3
     if m.size:
-        out(f"    {'margin: touchdown - arrival (med, p1, min)':42s}{np.median(m):8.2f}"
-            f"{np.percentile(m, 1):8.2f}{m.min():8.2f}")
+        out(
+            f"    {'margin: touchdown - arrival (med, p1, min)':42s}{np.median(m):8.2f}"
+            f"{np.percentile(m, 1):8.2f}{m.min():8.2f}"
+        )
 
 
 def bench_margin(quick: bool = False, loops: int = 2, out=print) -> dict:
@@ -161,12 +193,15 @@ def bench_margin(quick: bool = False, loops: int = 2, out=print) -> dict:
         tmp = Path(tmpdir)
         shm = tmp / "shm_profile.xml"
         shm.write_text(SHM_PROFILE)
-        out(f"== real-time command margin: sim and planner in their own processes, "
-            f"{strides} strides each ==")
+        out(
+            f"== real-time command margin: sim and planner in their own processes, "
+            f"{strides} strides each =="
+        )
         for name, n_loops, profile, title in (
-                ("quiet", 0, None, "quiet"),
-                ("loaded", loops, None, f"beside {loops} loops of ros2 CLI calls"),
-                ("shm", loops, shm, f"baseline, shared memory on, beside {loops} loops")):
+            ("quiet", 0, None, "quiet"),
+            ("loaded", loops, None, f"beside {loops} loops of ros2 CLI calls"),
+            ("shm", loops, shm, f"baseline, shared memory on, beside {loops} loops"),
+        ):
             r = run(strides, n_loops, tmp, name, profile)
             c = components(r)
             report(r, c, title, out)

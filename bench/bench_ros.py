@@ -17,6 +17,7 @@ Printed: strides/s, real-time factor, total messages/s and its fraction of the
 ceiling, planner latency apex -> command (median, p99), recorder drops, and the CPU
 time per stride of each thread of the bringup.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-STATE_RATE, MARKER_RATE = 200.0, 30.0      # the defaults of config/slip.yaml
+STATE_RATE, MARKER_RATE = 200.0, 30.0  # the defaults of config/slip.yaml
 
 
 class _Count:
@@ -47,6 +48,7 @@ def _stride_stream():
     from slip_ros.model.hopper import Hopper, fixed_point_angle
     from slip_ros.model.robot import PAPER_ROBOT
     from slip_ros.nodes.sim.stream import schedule
+
     angle = fixed_point_angle(PAPER_ROBOT, 1.0, 0.35)
     tl = Hopper(PAPER_ROBOT, 1.0, 0.35, angle).preview(angle)
     return tl, schedule(tl, -math.inf, tl.t_end, True, STATE_RATE, MARKER_RATE)
@@ -59,9 +61,10 @@ def _publish_loop(seconds: float, record_to: str | None):
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from slip_ros.model.robot import PAPER_ROBOT
     from slip_ros.nodes.recorder import message_class
     from slip_ros.nodes.sim.stream import STREAM_TOPICS, StreamPublisher
-    from slip_ros.model.robot import PAPER_ROBOT
     from slip_ros.topics import TOPICS
 
     tl, stream = _stride_stream()
@@ -71,7 +74,9 @@ def _publish_loop(seconds: float, record_to: str | None):
     dry.emit(stream)
     per_lap = sum(c.n for c in counters.values())
 
-    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(
+        depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+    )
     node = Node("ceiling")
     pubs = {t: node.create_publisher(message_class(TOPICS[t]), t, qos) for t in STREAM_TOPICS}
     sp = StreamPublisher(pubs, PAPER_ROBOT.leg_length)
@@ -79,6 +84,7 @@ def _publish_loop(seconds: float, record_to: str | None):
     if record_to is not None:
         from slip_ros.nodes.common import SpinThread
         from slip_ros.nodes.recorder import Recorder
+
         recorder = Recorder(parameter_overrides=[Parameter("output", value=record_to)])
         executor = SingleThreadedExecutor()
         executor.add_node(recorder)
@@ -113,7 +119,9 @@ def _thread_cpu() -> dict[str, float]:
     out = {}
     for th in threading.enumerate():
         try:
-            fields = Path(f"/proc/self/task/{th.native_id}/stat").read_text().rsplit(")", 1)[1].split()
+            fields = (
+                Path(f"/proc/self/task/{th.native_id}/stat").read_text().rsplit(")", 1)[1].split()
+            )
             out[th.name] = (int(fields[11]) + int(fields[12])) / tick
         except (OSError, IndexError, ValueError):
             pass
@@ -125,8 +133,10 @@ def _child_recorder(args: list[str], b, timeout: float = 30.0):
     every publisher of sim and planner before the run starts."""
     import subprocess
     import sys
-    child = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", *args[1:]],
-                             start_new_session=True)
+
+    child = subprocess.Popen(
+        [sys.executable, "-m", "slip_ros.nodes.recorder", *args[1:]], start_new_session=True
+    )
     pubs = list(b.sim._pubs.values()) + [b.planner._angle_pub, b.planner._behavior_pub]
     end = time.monotonic() + timeout
     while any(p.get_subscription_count() < 1 for p in pubs):
@@ -138,23 +148,45 @@ def _child_recorder(args: list[str], b, timeout: float = 30.0):
 
 def _bag_summary(path: Path) -> dict:
     import json
+
     import yaml
+
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     report = json.loads(info["custom_data"]["slip_ros.recording"])
-    return dict(messages=info["message_count"], duration_ns=info["duration"]["nanoseconds"],
-                lost=sum(report["lost_in_transport"].values()) + sum(report["missed_at_start"].values()))
+    return dict(
+        messages=info["message_count"],
+        duration_ns=info["duration"]["nanoseconds"],
+        lost=sum(report["lost_in_transport"].values()) + sum(report["missed_at_start"].values()),
+    )
 
 
-def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out: str,
-                 recorder: str = "process"):
+def _bringup_run(
+    strides: int, state_rate: float, marker_rate: float, domain_out: str, recorder: str = "process"
+):
     """The bringup with the recorder in its process ("process") or in a child process
     ("child"); lock-step, as fast as possible."""
     import signal
+
     import rclpy
+
     from slip_ros.nodes.bringup import Bringup, ros_argv
-    args = ros_argv("bench", ["--ros-args", "-p", f"max_strides:={strides}", "-p", f"state_rate:={state_rate}",
-                              "-p", f"marker_rate:={marker_rate}", "-p", f"output:={domain_out}",
-                              "--log-level", "warn"])
+
+    args = ros_argv(
+        "bench",
+        [
+            "--ros-args",
+            "-p",
+            f"max_strides:={strides}",
+            "-p",
+            f"state_rate:={state_rate}",
+            "-p",
+            f"marker_rate:={marker_rate}",
+            "-p",
+            f"output:={domain_out}",
+            "--log-level",
+            "warn",
+        ],
+    )
     context = rclpy.Context()
     rclpy.init(args=args, context=context)
     child = None
@@ -173,15 +205,30 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
             os.killpg(child.pid, signal.SIGINT)
             child.wait(60)
             bag = _bag_summary(Path(domain_out))
-            return dict(wall=wall, strides=b.sim.strides, messages=bag["messages"], lost=bag["lost"],
-                        sim_time=bag["duration_ns"] * 1e-9)
+            return dict(
+                wall=wall,
+                strides=b.sim.strides,
+                messages=bag["messages"],
+                lost=bag["lost"],
+                sim_time=bag["duration_ns"] * 1e-9,
+            )
         sim_time = summary.duration_ns * 1e-9
         lost = sum(b.recorder.lost_counts.values())
         received = sum(b.recorder.received_counts.values())
         lat = np.array(b.planner.latencies)
-        return dict(wall=wall, cpu=cpu, strides=b.sim.strides, sim_time=sim_time, messages=summary.message_count,
-                    received=received, lost=lost, latency=lat, bytes=Path(summary.path).stat().st_size
-                    if Path(summary.path).is_file() else sum(f.stat().st_size for f in Path(summary.path).iterdir()))
+        return dict(
+            wall=wall,
+            cpu=cpu,
+            strides=b.sim.strides,
+            sim_time=sim_time,
+            messages=summary.message_count,
+            received=received,
+            lost=lost,
+            latency=lat,
+            bytes=Path(summary.path).stat().st_size
+            if Path(summary.path).is_file()
+            else sum(f.stat().st_size for f in Path(summary.path).iterdir()),
+        )
     finally:
         if child is not None and child.poll() is None:
             os.killpg(child.pid, signal.SIGKILL)
@@ -190,8 +237,10 @@ def _bringup_run(strides: int, state_rate: float, marker_rate: float, domain_out
 
 def bench_ros(quick: bool, recorder: bool) -> None:
     from slip_ros.nodes.dds_profile import use_sim_profile
-    use_sim_profile()        # as the bringup does: fast acknowledgements from other processes
+
+    use_sim_profile()  # as the bringup does: fast acknowledgements from other processes
     import rclpy
+
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
     seconds = 2.0 if quick else 4.0
     n = 60 if quick else 200
@@ -205,46 +254,71 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         ev = _bringup_run(n, 1e-3, 0.0, os.path.join(tmp, "events"))
         full = _bringup_run(n, STATE_RATE, MARKER_RATE, os.path.join(tmp, "full"))
     print("== ROS: rclpy ceiling and the bringup (sim + planner + recorder, lock-step) ==")
-    print(f"  ceiling: the sim's publishing code, bare loop        {ceiling:8.0f} msgs/s "
-          f"({per_lap} messages per stride at {STATE_RATE:g} Hz state, {MARKER_RATE:g} Hz markers)")
-    print(f"  the same loop with the recorder on                  {bound:8.0f} msgs/s = "
-          f"{bound / ceiling:5.1%} of the ceiling, {written} of {sent} recorded: the most a "
-          "process recording its own messages over DDS reaches here")
+    print(
+        f"  ceiling: the sim's publishing code, bare loop        {ceiling:8.0f} msgs/s "
+        f"({per_lap} messages per stride at {STATE_RATE:g} Hz state, {MARKER_RATE:g} Hz markers)"
+    )
+    print(
+        f"  the same loop with the recorder on                  {bound:8.0f} msgs/s = "
+        f"{bound / ceiling:5.1%} of the ceiling, {written} of {sent} recorded: the most a "
+        "process recording its own messages over DDS reaches here"
+    )
     for name, r in (("events only", ev), (f"default state rate {STATE_RATE:g} Hz", full)):
         lat = r["latency"] * 1e3
         rate = r["messages"] / r["wall"]
         print(f"  {name}:")
-        print(f"    strides/s {r['strides'] / r['wall']:8.1f}   real-time factor {r['sim_time'] / r['wall']:6.2f}   "
-              f"msgs/s {rate:8.0f} = {rate / ceiling:5.1%} of the ceiling (target >= 50 %)")
-        print(f"    planner latency apex -> command: median {np.median(lat):.3f} ms, p99 "
-              f"{np.percentile(lat, 99):.3f} ms (target <= 5 ms)")
-        print(f"    recorder: {r['messages']} written, {r['received']} received, {r['lost']} lost (target 0)")
+        print(
+            f"    strides/s {r['strides'] / r['wall']:8.1f}   real-time factor {r['sim_time'] / r['wall']:6.2f}   "
+            f"msgs/s {rate:8.0f} = {rate / ceiling:5.1%} of the ceiling (target >= 50 %)"
+        )
+        print(
+            f"    planner latency apex -> command: median {np.median(lat):.3f} ms, p99 "
+            f"{np.percentile(lat, 99):.3f} ms (target <= 5 ms)"
+        )
+        print(
+            f"    recorder: {r['messages']} written, {r['received']} received, {r['lost']} lost (target 0)"
+        )
         busy = sorted(((v, k) for k, v in r["cpu"].items() if v > 0.005), reverse=True)
-        print("    CPU ms per stride by thread: " + ", ".join(
-            f"{k} {1e3 * v / r['strides']:.1f}" for v, k in busy)
-            + f" (wall {1e3 * r['wall'] / r['strides']:.1f})")
+        print(
+            "    CPU ms per stride by thread: "
+            + ", ".join(f"{k} {1e3 * v / r['strides']:.1f}" for v, k in busy)
+            + f" (wall {1e3 * r['wall'] / r['strides']:.1f})"
+        )
     # The demo/bringup's arrangement: the recorder in the bringup's process (the default)
     # or in a child process, alternated twice at the default rates.
     with tempfile.TemporaryDirectory() as tmp:
         runs = {"process": [], "child": []}
         for i in range(2):
             for where in ("child", "process"):
-                runs[where].append(_bringup_run(n, STATE_RATE, MARKER_RATE, os.path.join(tmp, f"{where}{i}"),
-                                                recorder=where))
-    print("== the bringup's recorder: in its process or in a child process (alternated, default rates) ==")
+                runs[where].append(
+                    _bringup_run(
+                        n, STATE_RATE, MARKER_RATE, os.path.join(tmp, f"{where}{i}"), recorder=where
+                    )
+                )
+    print(
+        "== the bringup's recorder: in its process or in a child process (alternated, default rates) =="
+    )
     best = {}
     for where, rs in runs.items():
         rates = [r["strides"] / r["wall"] for r in rs]
         best[where] = max(rates)
-        print(f"  recorder in {'the bringup process' if where == 'process' else 'a child process  '}: "
-              + ", ".join(f"{x:6.1f}" for x in rates) + " strides/s; lost "
-              + ", ".join(str(r["lost"]) for r in rs) + f"; {rs[0]['messages']} messages a bag")
+        print(
+            f"  recorder in {'the bringup process' if where == 'process' else 'a child process  '}: "
+            + ", ".join(f"{x:6.1f}" for x in rates)
+            + " strides/s; lost "
+            + ", ".join(str(r["lost"]) for r in rs)
+            + f"; {rs[0]['messages']} messages a bag"
+        )
     faster = max(best, key=best.get)
-    print(f"  faster here: {faster} ({best[faster] / min(best.values()):.2f} x); the bringup uses: process")
+    print(
+        f"  faster here: {faster} ({best[faster] / min(best.values()):.2f} x); the bringup uses: process"
+    )
     if recorder:
         r = full
         minute = r["bytes"] / r["sim_time"] * 60.0
         print("== recorder at the bringup's top speed ==")
-        print(f"  sustained {r['messages'] / r['wall']:8.0f} msgs/s, {r['bytes'] / r['wall'] / 1e6:6.2f} MB/s written "
-              f"(published {r['received'] / r['wall']:8.0f} msgs/s)")
+        print(
+            f"  sustained {r['messages'] / r['wall']:8.0f} msgs/s, {r['bytes'] / r['wall'] / 1e6:6.2f} MB/s written "
+            f"(published {r['received'] / r['wall']:8.0f} msgs/s)"
+        )
         print(f"  bag size per simulated minute: {minute / 1e6:.2f} MB (zstd)")

@@ -13,6 +13,7 @@ sim      ``apex``: (stride, wall time the apex is published); ``commands``: (DDS
          command report's level, margin_s) of each real-time descent; ``cpu_s``, ``wall_s``
 planner  ``apex``: wall time each /slip/apex callback starts; ``cpu_s``, ``wall_s``
 """
+
 from __future__ import annotations
 
 import json
@@ -21,19 +22,23 @@ import sys
 import time
 from pathlib import Path
 
-OFFSET = time.time() - time.monotonic()      # time.monotonic() -> wall-clock time
+OFFSET = time.time() - time.monotonic()  # time.monotonic() -> wall-clock time
 
 
 def _stamps(info) -> tuple[float, float, float]:
     info = info or {}
-    return (info.get("source_timestamp", 0) * 1e-9, info.get("received_timestamp", 0) * 1e-9,
-            time.time())
+    return (
+        info.get("source_timestamp", 0) * 1e-9,
+        info.get("received_timestamp", 0) * 1e-9,
+        time.time(),
+    )
 
 
 def _hook_sim(log: dict) -> None:
     from slip_ros.nodes.sim.commands import CommandArbiter
     from slip_ros.nodes.sim.realtime import RealTimeDescent
     from slip_ros.nodes.sim.stepping import Stepper
+
     on_angle, on_leg = CommandArbiter.on_command, CommandArbiter.on_leg_command
     descent, apex = RealTimeDescent.run, Stepper.publish_apex
 
@@ -52,11 +57,20 @@ def _hook_sim(log: dict) -> None:
     def paced_descent(self, hopper, rule, rtf, *args):
         timeline, source = descent(self, hopper, rule, rtf, *args)
         wall0, sim0 = self.pacer.anchor
-        td = None if timeline.touchdown is None else \
-            OFFSET + wall0 + (timeline.touchdown.time - sim0) / rtf
+        td = (
+            None
+            if timeline.touchdown is None
+            else OFFSET + wall0 + (timeline.touchdown.time - sim0) / rtf
+        )
         values = source["values"]
-        log["strides"].append((values["stride"], td, int.from_bytes(source["level"], "little"),
-                               values.get("margin_s")))
+        log["strides"].append(
+            (
+                values["stride"],
+                td,
+                int.from_bytes(source["level"], "little"),
+                values.get("margin_s"),
+            )
+        )
         return timeline, source
 
     CommandArbiter.on_command, CommandArbiter.on_leg_command = on_command, on_leg_command
@@ -66,6 +80,7 @@ def _hook_sim(log: dict) -> None:
 
 def _hook_planner(log: dict) -> None:
     from slip_ros.nodes.planner import Planner
+
     on_apex = Planner._on_apex
 
     def timed(self, msg):

@@ -26,43 +26,72 @@ so robots launched under different namespaces in one domain do not disturb each 
 /clock is remapped to /robot1/clock for the three nodes (rclpy's time source subscribes
 the absolute /clock).
 """
+
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
+
 #: launch argument -> (node parameter type, nodes that take it, description); default "" =
 #: the parameter file's value
 PARAMETER_ARGUMENTS = {
-    "real_time_factor": (float, ("sim",), "sim time / wall time; 0 = as fast as possible, "
-                                          "lock-stepped with the planner"),
+    "real_time_factor": (
+        float,
+        ("sim",),
+        "sim time / wall time; 0 = as fast as possible, lock-stepped with the planner",
+    ),
     "speed": (float, ("sim",), "start apex horizontal speed, m/s"),
     "height": (float, ("sim",), "start apex height, m"),
-    "state_rate": (float, ("sim",), "/slip/state, /slip/leg, /slip/ground_force rate, Hz of sim time"),
-    "max_strides": (int, ("sim",), "the sim stops after this many strides (0 = unlimited), "
-                                   "and the launch with it"),
-    "behavior": (str, ("planner",), "behaviour at start: run | jump | clear_obstacle | reverse | "
-                                    "shuttle | passive | target | speed | height | hold_energy"),
+    "state_rate": (
+        float,
+        ("sim",),
+        "/slip/state, /slip/leg, /slip/ground_force rate, Hz of sim time",
+    ),
+    "max_strides": (
+        int,
+        ("sim",),
+        "the sim stops after this many strides (0 = unlimited), and the launch with it",
+    ),
+    "behavior": (
+        str,
+        ("planner",),
+        "behaviour at start: run | jump | clear_obstacle | reverse | "
+        "shuttle | passive | target | speed | height | hold_energy",
+    ),
     "target_speed": (float, ("planner",), "next apex speed for target and speed, m/s (signed)"),
     "target_height": (float, ("planner",), "apex height for height, m"),
     "max_thrust": (float, ("sim", "planner"), "|thrust| limit, fraction of the leg length"),
-    "on_fault": (str, ("sim",), "after a failed stride: stop (halt until /sim/reset) | reset "
-                                "(restart from the start apex)"),
-    "terrain": (str, ("sim",), "the ground: a YAML file steps: [[x, height], ...] (m) or "
-                               "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
-                               "integer, m, m); the file's '' = flat"),
+    "on_fault": (
+        str,
+        ("sim",),
+        "after a failed stride: stop (halt until /sim/reset) | reset (restart from the start apex)",
+    ),
+    "terrain": (
+        str,
+        ("sim",),
+        "the ground: a YAML file steps: [[x, height], ...] (m) or "
+        "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
+        "integer, m, m); the file's '' = flat",
+    ),
     "apex_noise_speed": (float, ("sim",), "std of the noise on the speed of /slip/apex, m/s"),
     "apex_noise_height": (float, ("sim",), "std of the noise on the height of /slip/apex, m"),
-    "angle_noise": (float, ("sim",), "std of the noise on the touchdown angle the sim applies, "
-                                     "rad"),
+    "angle_noise": (
+        float,
+        ("sim",),
+        "std of the noise on the touchdown angle the sim applies, rad",
+    ),
     "noise_seed": (int, ("sim",), "seed of the noise (numpy default_rng), restarted at each reset"),
-    "use_terrain": (bool, ("planner",), "plan above the ground from /slip/terrain: true | false "
-                                        "(blind)"),
+    "use_terrain": (
+        bool,
+        ("planner",),
+        "plan above the ground from /slip/terrain: true | false (blind)",
+    ),
     "blind_policy": (str, ("planner",), "without a known terrain: table | raibert"),
 }
 _BOOLEANS = {"true": True, "false": False}
@@ -85,30 +114,36 @@ def _typed(name, kind, text):
 def _namespace(text):
     """The launch argument namespace: "" or "/" -> "/", "robot1" -> "/robot1"."""
     from rclpy.validate_namespace import validate_namespace
+
     namespace = "/" + text.strip().strip("/")
     try:
         validate_namespace(namespace)
-    except Exception as exc:                # rclpy's InvalidNamespaceException
+    except Exception as exc:  # rclpy's InvalidNamespaceException
         why = str(exc).splitlines()[0].removeprefix("Invalid namespace: ").rstrip(":")
-        raise ValueError(f"launch argument namespace:={text!r} is not a ROS namespace "
-                         f"({why})") from None
+        raise ValueError(
+            f"launch argument namespace:={text!r} is not a ROS namespace ({why})"
+        ) from None
     return namespace
 
 
 def _params_file(path):
     """The launch argument params_file: a readable YAML file (else ValueError, one line)."""
     import yaml
+
     try:
         with open(path) as f:
             doc = yaml.safe_load(f)
     except OSError as exc:
         raise ValueError(f"launch argument params_file:={path!r}: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:
-        raise ValueError(f"launch argument params_file:={path!r} is not YAML "
-                         f"({' '.join(str(exc).split())})") from None
+        raise ValueError(
+            f"launch argument params_file:={path!r} is not YAML ({' '.join(str(exc).split())})"
+        ) from None
     if not isinstance(doc, dict):
-        raise ValueError(f"launch argument params_file:={path!r} is not a ROS 2 parameter file "
-                         "(a mapping of node names to ros__parameters)")
+        raise ValueError(
+            f"launch argument params_file:={path!r} is not a ROS 2 parameter file "
+            "(a mapping of node names to ros__parameters)"
+        )
     return path
 
 
@@ -116,8 +151,11 @@ def _nodes(context):
     params = _params_file(LaunchConfiguration("params_file").perform(context))
     namespace = _namespace(LaunchConfiguration("namespace").perform(context))
     # the whole robot in the namespace, its sim time too (the sim publishes it there)
-    where = {} if namespace == "/" else {"namespace": namespace,
-                                         "remappings": [("/clock", f"{namespace}/clock")]}
+    where = (
+        {}
+        if namespace == "/"
+        else {"namespace": namespace, "remappings": [("/clock", f"{namespace}/clock")]}
+    )
     overrides = {"sim": {}, "planner": {}}
     for name, (kind, nodes, _) in PARAMETER_ARGUMENTS.items():
         text = LaunchConfiguration(name).perform(context)
@@ -130,35 +168,70 @@ def _nodes(context):
     # planner subscribes to it once the sim (and the recorder) subscribed to its topics
     overrides["sim"]["wait_for_subscribers"] = 2 if record else 1
     overrides["planner"]["wait_for_subscribers"] = 2 if record else 1
-    sim = Node(package="slip_ros", executable="sim", name="sim", output="screen",
-               parameters=[params, overrides["sim"]], **where)
+    sim = Node(
+        package="slip_ros",
+        executable="sim",
+        name="sim",
+        output="screen",
+        parameters=[params, overrides["sim"]],
+        **where,
+    )
     nodes = [
         sim,
-        Node(package="slip_ros", executable="planner", name="planner", output="screen",
-             parameters=[params, overrides["planner"]], **where),
+        Node(
+            package="slip_ros",
+            executable="planner",
+            name="planner",
+            output="screen",
+            parameters=[params, overrides["planner"]],
+            **where,
+        ),
         # the sim's exit ends the launch: the others get SIGINT, the recorder closes its bag
-        RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
-            Shutdown(reason="the sim exited")])),
+        RegisterEventHandler(
+            OnProcessExit(target_action=sim, on_exit=[Shutdown(reason="the sim exited")])
+        ),
     ]
     if record:
-        nodes.append(Node(package="slip_ros", executable="recorder", name="recorder",
-                          output="screen", parameters=[params, {"output": output}], **where))
+        nodes.append(
+            Node(
+                package="slip_ros",
+                executable="recorder",
+                name="recorder",
+                output="screen",
+                parameters=[params, {"output": output}],
+                **where,
+            )
+        )
     return nodes
 
 
 def generate_launch_description():
     default_params = os.path.join(get_package_share_directory("slip_ros"), "config", "slip.yaml")
-    return LaunchDescription([
-        DeclareLaunchArgument("params_file", default_value=default_params,
-                              description="ROS 2 parameter file for sim, planner and recorder"),
-        DeclareLaunchArgument("record", default_value="true", description="record an MCAP bag"),
-        DeclareLaunchArgument("output", default_value="",
-                              description="bag directory ('' = ./slip_YYYY_MM_DD-HH_MM_SS)"),
-        DeclareLaunchArgument("namespace", default_value="",
-                              description="ROS namespace of the robot: sim, planner, recorder "
-                                          "and all their topics and services ('' = none)"),
-        *[DeclareLaunchArgument(name, default_value="",
-                                description=f"{text} ('' = the parameter file's value)")
-          for name, (_, _, text) in PARAMETER_ARGUMENTS.items()],
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                "params_file",
+                default_value=default_params,
+                description="ROS 2 parameter file for sim, planner and recorder",
+            ),
+            DeclareLaunchArgument("record", default_value="true", description="record an MCAP bag"),
+            DeclareLaunchArgument(
+                "output",
+                default_value="",
+                description="bag directory ('' = ./slip_YYYY_MM_DD-HH_MM_SS)",
+            ),
+            DeclareLaunchArgument(
+                "namespace",
+                default_value="",
+                description="ROS namespace of the robot: sim, planner, recorder "
+                "and all their topics and services ('' = none)",
+            ),
+            *[
+                DeclareLaunchArgument(
+                    name, default_value="", description=f"{text} ('' = the parameter file's value)"
+                )
+                for name, (_, _, text) in PARAMETER_ARGUMENTS.items()
+            ],
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -5,6 +5,7 @@ Search order, the same in every install mode:
 2. ``config/`` inside the installed Python package (pip install from a wheel or sdist);
 3. ``config/`` beside the package source (pip install -e, or a plain source checkout).
 """
+
 from __future__ import annotations
 
 import os
@@ -21,8 +22,11 @@ def config_dirs() -> list[Path]:
     dirs: list[Path] = []
     if os.environ.get("AMENT_PREFIX_PATH"):
         try:
-            from ament_index_python.packages import (PackageNotFoundError,
-                                                     get_package_share_directory)
+            from ament_index_python.packages import (
+                PackageNotFoundError,
+                get_package_share_directory,
+            )
+
             try:
                 dirs.append(Path(get_package_share_directory("slip_ros")) / "config")
             except PackageNotFoundError:

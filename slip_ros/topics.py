@@ -11,11 +11,22 @@ global aggregator takes them with ``-r diagnostics:=/diagnostics``).  A bag of a
 namespaced robot holds the namespaced names; :func:`split_namespace` and
 :func:`robot_namespaces` take them apart.
 """
+
 from __future__ import annotations
 
-__all__ = ["TOPICS", "LATCHED_TOPICS", "DEFAULT_RECORD_TOPICS", "SERVICES", "BEHAVIORS",
-           "ROOT", "relative", "in_namespace", "split_namespace", "base_name",
-           "robot_namespaces"]
+__all__ = [
+    "TOPICS",
+    "LATCHED_TOPICS",
+    "DEFAULT_RECORD_TOPICS",
+    "SERVICES",
+    "BEHAVIORS",
+    "ROOT",
+    "relative",
+    "in_namespace",
+    "split_namespace",
+    "base_name",
+    "robot_namespaces",
+]
 
 #: topic -> message type
 TOPICS = {
@@ -54,8 +65,18 @@ SERVICES = {
 
 #: the planner's behaviours, each with its service /planner/<behavior> (the last three
 #: use the thrust: energy pumping and dumping)
-BEHAVIORS = ("run", "jump", "clear_obstacle", "reverse", "shuttle", "passive", "target",
-             "speed", "height", "hold_energy")
+BEHAVIORS = (
+    "run",
+    "jump",
+    "clear_obstacle",
+    "reverse",
+    "shuttle",
+    "passive",
+    "target",
+    "speed",
+    "height",
+    "hold_energy",
+)
 SERVICES.update({f"/planner/{b}": "std_srvs/srv/Trigger" for b in BEHAVIORS})
 
 
@@ -89,7 +110,7 @@ def split_namespace(name: str) -> tuple[str, str] | None:
         if name == base:
             return ROOT, base
         if name.endswith(base) and name.startswith("/") and len(name) > len(base) + 1:
-            return name[:-len(base)], base
+            return name[: -len(base)], base
     return None
 
 

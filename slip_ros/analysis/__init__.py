@@ -17,11 +17,21 @@
 Units are SI (s, m, m/s, N); angles in the table are degrees from the vertical,
 positive = foot ahead in +x.
 """
+
 from .classify import Stretch, fig7_area, periodicity, stretches
 from .events import BagEvents, read_events
 from .robot import implied_robot
 from .stride_table import StrideTable
 from .strides import reconstruct
 
-__all__ = ["BagEvents", "read_events", "StrideTable", "reconstruct", "Stretch", "stretches",
-           "periodicity", "fig7_area", "implied_robot"]
+__all__ = [
+    "BagEvents",
+    "read_events",
+    "StrideTable",
+    "reconstruct",
+    "Stretch",
+    "stretches",
+    "periodicity",
+    "fig7_area",
+    "implied_robot",
+]

@@ -1,6 +1,7 @@
 """The command that applied in each stride: among the stride window's /slip/touchdown_angle
 and /slip/leg_command messages, the one the sim reports applying (else the report's own
 values), or without reports the first valid one (the sim's lock-step rule)."""
+
 from __future__ import annotations
 
 import math
@@ -21,8 +22,7 @@ _MATCH_ANGLE, _MATCH_LENGTH = 1e-12, 1e-9
 _TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
 
 
-def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set,
-                     notes: list):
+def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: set, notes: list):
     """Per stride: the touchdown angle (deg) and thrust (fraction of l0) of the command that
     applied, and its topic ('' = none applied); and how many strides took them from the
     sim's report for want of a matching message.
@@ -45,13 +45,16 @@ def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: s
     angle = np.concatenate((ev.command, ev.leg_command_angle))
     length = np.concatenate((np.full(na, np.nan), ev.leg_command_length))
     key = np.concatenate((ev.command_key.reshape(-1, 3), ev.leg_command_key.reshape(-1, 3)))
-    if key.shape[0] != t.size:                       # events built without write keys
+    if key.shape[0] != t.size:  # events built without write keys
         key = np.zeros((t.size, 3), np.int64)
     shape_ok = np.concatenate((np.ones(na, bool), np.asarray(ev.leg_command_shape_ok, bool)))
     with np.errstate(invalid="ignore"):
         u = np.where(is_leg, length / l0 - 1.0, 0.0)
-        valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi)
-                 & (~is_leg | (shape_ok & np.isfinite(u) & (np.abs(u) <= limit + THRUST_ROUNDING))))
+        valid = (
+            np.isfinite(angle)
+            & (np.abs(angle) < 0.5 * np.pi)
+            & (~is_leg | (shape_ok & np.isfinite(u) & (np.abs(u) <= limit + THRUST_ROUNDING)))
+        )
     u = np.where(valid, np.clip(u, -limit, limit), np.nan)
     window = window_of(t, A.t) if n else np.full(t.size, -1)
     order = np.lexsort((key[:, 2], key[:, 1], key[:, 0], t, window))
@@ -81,23 +84,29 @@ def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: s
         rep_length = _number(values, "applied_leg_length")
 
         def matches(i):
-            return (is_leg[i] == rep_leg and valid[i]
-                    and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
-                    and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0))
+            return (
+                is_leg[i] == rep_leg
+                and valid[i]
+                and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
+                and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0)
+            )
+
         if chosen[k] >= 0 and matches(chosen[k]):
             continue
         mine = order[window[order] == k]
         hit = [int(i) for i in mine if matches(i)]
         if hit:
-            chosen[k] = hit[0]       # real time: a later command may have replaced the first
+            chosen[k] = hit[0]  # real time: a later command may have replaced the first
             continue
-        chosen[k] = -2                                       # from the report
+        chosen[k] = -2  # from the report
         cmd_deg[k] = math.degrees(rep_angle)
         rep_u = _number(values, "applied_thrust")
         thrust[k] = rep_u if math.isfinite(rep_u) else 0.0
         topic[k] = _TOPICS[1] if rep_leg else _TOPICS[0]
-        notes[k].append(f"no recorded {topic[k]} message in the stride's window matches the "
-                        "command the sim applied: angle and thrust from its report")
+        notes[k].append(
+            f"no recorded {topic[k]} message in the stride's window matches the "
+            "command the sim applied: angle and thrust from its report"
+        )
     use = chosen >= 0
     cmd_deg[use] = np.degrees(angle[chosen[use]])
     thrust[use] = u[chosen[use]]

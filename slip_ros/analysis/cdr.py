@@ -16,6 +16,7 @@ Each reader returns (columns, ok): a dict of numpy arrays with one entry per mes
 (values undefined where ``ok`` is False) and the bool mask of the messages read.
 Stamps are builtin_interfaces/Time as (sec, nanosec).
 """
+
 from __future__ import annotations
 
 import struct
@@ -24,8 +25,15 @@ import numpy as np
 
 from ..bag.messages import MessageBatch, read_at
 
-__all__ = ["odometry", "wrench_stamped", "joint_state", "float64", "string",
-           "diagnostic_array", "READERS"]
+__all__ = [
+    "odometry",
+    "wrench_stamped",
+    "joint_state",
+    "float64",
+    "string",
+    "diagnostic_array",
+    "READERS",
+]
 
 _CDR_LE = (0x00, 0x01)
 
@@ -35,12 +43,15 @@ class _Cursor:
 
     def __init__(self, batch: MessageBatch):
         self.buf = batch.buffer
-        self.base = batch.start + 4                      # body starts after the header
-        self.end = batch.size - 4                        # body length
+        self.base = batch.start + 4  # body starts after the header
+        self.end = batch.size - 4  # body length
         head = batch.size >= 4
         first = np.where(head, batch.start, 0)
-        self.ok = (head & (self.buf[first] == _CDR_LE[0])
-                   & (self.buf[np.minimum(first + 1, self.buf.size - 1)] == _CDR_LE[1]))
+        self.ok = (
+            head
+            & (self.buf[first] == _CDR_LE[0])
+            & (self.buf[np.minimum(first + 1, self.buf.size - 1)] == _CDR_LE[1])
+        )
         self.off = np.zeros(len(batch), dtype=np.int64)
 
     def align(self, size: int, where=None) -> None:
@@ -97,14 +108,22 @@ def odometry(batch: MessageBatch):
     """nav_msgs/Odometry: stamp, pose.position x/z, pose.orientation y/w, twist.linear x/z."""
     c = _Cursor(batch)
     sec, nanosec = c.header()
-    c.string()                                            # child_frame_id
+    c.string()  # child_frame_id
     px, _, pz = (c.read("<f8") for _ in range(3))
     _, qy, _, qw = (c.read("<f8") for _ in range(4))
-    c.skip(36 * 8)                                        # pose covariance (8-aligned here)
+    c.skip(36 * 8)  # pose covariance (8-aligned here)
     vx, _, vz = (c.read("<f8") for _ in range(3))
-    c.skip(3 * 8 + 36 * 8)                                # angular, twist covariance
-    return {"sec": sec, "nanosec": nanosec, "x": px, "z": pz, "qy": qy, "qw": qw,
-            "vx": vx, "vz": vz}, c.ok
+    c.skip(3 * 8 + 36 * 8)  # angular, twist covariance
+    return {
+        "sec": sec,
+        "nanosec": nanosec,
+        "x": px,
+        "z": pz,
+        "qy": qy,
+        "qw": qw,
+        "vx": vx,
+        "vz": vz,
+    }, c.ok
 
 
 def wrench_stamped(batch: MessageBatch):
@@ -112,7 +131,7 @@ def wrench_stamped(batch: MessageBatch):
     c = _Cursor(batch)
     sec, nanosec = c.header()
     fx, _, fz = (c.read("<f8") for _ in range(3))
-    c.skip(3 * 8)                                         # torque
+    c.skip(3 * 8)  # torque
     return {"sec": sec, "nanosec": nanosec, "fx": fx, "fz": fz}, c.ok
 
 
@@ -125,7 +144,7 @@ def joint_state(batch: MessageBatch, joint: str = "leg_length", angle_joint: str
     ``names``)."""
     c = _Cursor(batch)
     sec, nanosec = c.header()
-    names = c.count(5)                                    # a string takes >= 5 bytes
+    names = c.count(5)  # a string takes >= 5 bytes
     keys = [np.frombuffer(j.encode() + b"\0", dtype=np.uint8) for j in (joint, angle_joint)]
     index = [np.full(len(batch), -1, dtype=np.int64) for _ in keys]
     for j in range(int(names.max()) if names.size else 0):
@@ -152,10 +171,18 @@ def joint_state(batch: MessageBatch, joint: str = "leg_length", angle_joint: str
     effort = read_at(c.buf, np.where(has, at_eff + 8 * i, 0), "<f8")
     angle = read_at(c.buf, np.where(has_angle, at_pos + 8 * a, 0), "<f8")
     zero = np.zeros(len(batch))
-    return {"sec": sec, "nanosec": nanosec, "position": np.where(has_length, position, zero),
-            "effort": np.where(has, effort, zero), "has": has,
-            "angle": np.where(has_angle, angle, zero), "has_angle": has_angle,
-            "has_length": has_length, "names": names, "positions": n_pos}, c.ok
+    return {
+        "sec": sec,
+        "nanosec": nanosec,
+        "position": np.where(has_length, position, zero),
+        "effort": np.where(has, effort, zero),
+        "has": has,
+        "angle": np.where(has_angle, angle, zero),
+        "has_angle": has_angle,
+        "has_length": has_length,
+        "names": names,
+        "positions": n_pos,
+    }, c.ok
 
 
 def float64(batch: MessageBatch):
@@ -171,7 +198,7 @@ class _Walk:
     _I32 = struct.Struct("<i")
 
     def __init__(self, view: memoryview, start: int, size: int):
-        if size < 4 or tuple(view[start:start + 2]) != _CDR_LE:
+        if size < 4 or tuple(view[start : start + 2]) != _CDR_LE:
             raise IndexError("not little-endian plain CDR")
         self.view, self.base, self.end, self.off = view, start + 4, start + size, 0
 
@@ -203,7 +230,7 @@ class _Walk:
         if at + n > self.end:
             raise IndexError("past the end of the message")
         self.off = off + 4 + n
-        return str(self.view[at:at + max(n - 1, 0)], "utf-8")   # without the NUL
+        return str(self.view[at : at + max(n - 1, 0)], "utf-8")  # without the NUL
 
 
 def _walked(batch: MessageBatch, read, columns: tuple):
@@ -228,11 +255,11 @@ def string(batch: MessageBatch):
 
 def _diagnostics(w: _Walk):
     sec, nanosec = w.i32(), w.u32()
-    w.string()                                            # frame_id
+    w.string()  # frame_id
     statuses = []
     for _ in range(w.u32()):
         level, name, message = w.u8(), w.string(), w.string()
-        w.string()                                        # hardware_id
+        w.string()  # hardware_id
         values = tuple((w.string(), w.string()) for _ in range(w.u32()))
         statuses.append((level, name, message, values))
     return sec, nanosec, tuple(statuses)
@@ -245,6 +272,11 @@ def diagnostic_array(batch: MessageBatch):
 
 
 #: message type -> reader
-READERS = {"nav_msgs/msg/Odometry": odometry, "geometry_msgs/msg/WrenchStamped": wrench_stamped,
-           "sensor_msgs/msg/JointState": joint_state, "std_msgs/msg/Float64": float64,
-           "std_msgs/msg/String": string, "diagnostic_msgs/msg/DiagnosticArray": diagnostic_array}
+READERS = {
+    "nav_msgs/msg/Odometry": odometry,
+    "geometry_msgs/msg/WrenchStamped": wrench_stamped,
+    "sensor_msgs/msg/JointState": joint_state,
+    "std_msgs/msg/Float64": float64,
+    "std_msgs/msg/String": string,
+    "diagnostic_msgs/msg/DiagnosticArray": diagnostic_array,
+}

@@ -18,14 +18,23 @@ A stride within ``tol`` (m/s) of a line of Fig. 7 lies on it: first_order (v1 = 
 border of areas 3 and 2, written "2/3"), zero_mean (v1 = -v0, border of 2 and 1, "1/2")
 or point_reach (v1 = 0, inside area 2).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Stretch", "fig7_area", "fig7_line", "area_label", "stride_periods", "periodicity",
-           "stretches", "PERIODS"]
+__all__ = [
+    "Stretch",
+    "fig7_area",
+    "fig7_line",
+    "area_label",
+    "stride_periods",
+    "periodicity",
+    "stretches",
+    "PERIODS",
+]
 
 PERIODS = ("1st-order", "2nd-order", "none")
 
@@ -109,20 +118,26 @@ class Stretch:
     behavior: str
     first: int
     last: int
-    t_start: float            # s, start apex of the first stride
-    t_end: float              # s, end apex of the last stride
+    t_start: float  # s, start apex of the first stride
+    t_end: float  # s, end apex of the last stride
     periodicity: str
-    apexes: tuple             # the distinct apexes of one period: ((speed, height), ...)
+    apexes: tuple  # the distinct apexes of one period: ((speed, height), ...)
 
     @property
     def strides(self) -> int:
         return self.last - self.first + 1
 
     def to_dict(self) -> dict:
-        return {"behavior": self.behavior, "first_stride": self.first, "last_stride": self.last,
-                "strides": self.strides, "t_start_s": self.t_start, "t_end_s": self.t_end,
-                "periodicity": self.periodicity,
-                "period_apexes": [{"speed_mps": v, "height_m": h} for v, h in self.apexes]}
+        return {
+            "behavior": self.behavior,
+            "first_stride": self.first,
+            "last_stride": self.last,
+            "strides": self.strides,
+            "t_start_s": self.t_start,
+            "t_end_s": self.t_end,
+            "periodicity": self.periodicity,
+            "period_apexes": [{"speed_mps": v, "height_m": h} for v, h in self.apexes],
+        }
 
 
 def stretches(behavior, ok, start, end, t_start, t_end, tol: float) -> list[Stretch]:
@@ -141,10 +156,12 @@ def stretches(behavior, ok, start, end, t_start, t_end, tol: float) -> list[Stre
         j = k
         while j + 1 < n and ok[j + 1] and behavior[j + 1] == behavior[k]:
             j += 1
-        seq = np.vstack((start[k:j + 1], end[j:j + 1]))
+        seq = np.vstack((start[k : j + 1], end[j : j + 1]))
         kind = periodicity(seq, tol)
         period = {"1st-order": 1, "2nd-order": 2}.get(kind, 0)
         apexes = tuple((float(v), float(h)) for v, h in seq[:period])
-        out.append(Stretch(str(behavior[k]), k, j, float(t_start[k]), float(t_end[j]), kind, apexes))
+        out.append(
+            Stretch(str(behavior[k]), k, j, float(t_start[k]), float(t_end[j]), kind, apexes)
+        )
         k = j + 1
     return out

@@ -24,6 +24,7 @@ topic also has
 ``log_time_ns`` and ``write_key`` ((file, chunk, record): the order messages were
 written in).  Messages that no decoder can read are counted in ``failed``.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -40,18 +41,37 @@ DECODERS = ("numpy", "rclpy", "mcap_ros2")
 
 #: message type -> column -> dtype
 COLUMNS = {
-    "nav_msgs/msg/Odometry": {"sec": np.int64, "nanosec": np.int64, "x": float, "z": float,
-                              "qy": float, "qw": float, "vx": float, "vz": float},
-    "geometry_msgs/msg/WrenchStamped": {"sec": np.int64, "nanosec": np.int64, "fx": float,
-                                        "fz": float},
-    "sensor_msgs/msg/JointState": {"sec": np.int64, "nanosec": np.int64, "position": float,
-                                   "effort": float, "has": bool, "angle": float,
-                                   "has_angle": bool, "has_length": bool, "names": np.int64,
-                                   "positions": np.int64},
+    "nav_msgs/msg/Odometry": {
+        "sec": np.int64,
+        "nanosec": np.int64,
+        "x": float,
+        "z": float,
+        "qy": float,
+        "qw": float,
+        "vx": float,
+        "vz": float,
+    },
+    "geometry_msgs/msg/WrenchStamped": {
+        "sec": np.int64,
+        "nanosec": np.int64,
+        "fx": float,
+        "fz": float,
+    },
+    "sensor_msgs/msg/JointState": {
+        "sec": np.int64,
+        "nanosec": np.int64,
+        "position": float,
+        "effort": float,
+        "has": bool,
+        "angle": float,
+        "has_angle": bool,
+        "has_length": bool,
+        "names": np.int64,
+        "positions": np.int64,
+    },
     "std_msgs/msg/Float64": {"data": float},
     "std_msgs/msg/String": {"data": object},
-    "diagnostic_msgs/msg/DiagnosticArray": {"sec": np.int64, "nanosec": np.int64,
-                                            "status": object},
+    "diagnostic_msgs/msg/DiagnosticArray": {"sec": np.int64, "nanosec": np.int64, "status": object},
     "nav_msgs/msg/Path": {"sec": np.int64, "nanosec": np.int64, "points": object},
 }
 _JOINT = "leg_length"
@@ -66,10 +86,10 @@ class TopicColumns:
     type: str
     columns: dict
     log_time_ns: np.ndarray
-    write_key: np.ndarray          # (n, 3) int64: file, chunk, record
+    write_key: np.ndarray  # (n, 3) int64: file, chunk, record
     failed: int = 0
     first_error: str | None = None
-    decoded_by: dict = field(default_factory=dict)   # decoder -> messages
+    decoded_by: dict = field(default_factory=dict)  # decoder -> messages
 
     def __len__(self) -> int:
         return int(self.log_time_ns.size)
@@ -99,17 +119,30 @@ def _row(type_name: str, msg) -> dict:
         a = names.index(_ANGLE_JOINT) if _ANGLE_JOINT in names else -1
         has_length, has_angle = 0 <= i < len(position), 0 <= a < len(position)
         has = has_length and i < len(effort)
-        row.update(position=float(position[i]) if has_length else 0.0,
-                   effort=float(effort[i]) if has else 0.0, has=has,
-                   angle=float(position[a]) if has_angle else 0.0, has_angle=has_angle,
-                   has_length=has_length, names=len(names), positions=len(position))
+        row.update(
+            position=float(position[i]) if has_length else 0.0,
+            effort=float(effort[i]) if has else 0.0,
+            has=has,
+            angle=float(position[a]) if has_angle else 0.0,
+            has_angle=has_angle,
+            has_length=has_length,
+            names=len(names),
+            positions=len(position),
+        )
     elif type_name == "nav_msgs/msg/Path":
-        row["points"] = tuple((float(p.pose.position.x), float(p.pose.position.z))
-                              for p in msg.poses)
+        row["points"] = tuple(
+            (float(p.pose.position.x), float(p.pose.position.z)) for p in msg.poses
+        )
     elif type_name == "diagnostic_msgs/msg/DiagnosticArray":
-        row["status"] = tuple((_level(s.level), str(s.name), str(s.message),
-                               tuple((str(kv.key), str(kv.value)) for kv in s.values))
-                              for s in msg.status)
+        row["status"] = tuple(
+            (
+                _level(s.level),
+                str(s.name),
+                str(s.message),
+                tuple((str(kv.key), str(kv.value)) for kv in s.values),
+            )
+            for s in msg.status
+        )
     return row
 
 
@@ -134,8 +167,9 @@ class _ObjectDecoder:
             try:
                 cls = getattr(importlib.import_module(f"{package}.msg"), name)
             except (ImportError, AttributeError) as exc:
-                raise ValueError(f"decoder rclpy: no message class for {type_name} "
-                                 f"({exc})") from None
+                raise ValueError(
+                    f"decoder rclpy: no message class for {type_name} ({exc})"
+                ) from None
             self._classes[type_name] = cls
         return self._deserialize(data, cls)
 
@@ -149,7 +183,7 @@ def decode_topics(reader: BagReader, topics: dict, decoder: str = "numpy") -> di
     out: dict[str, TopicColumns] = {}
     for t, type_name in topics.items():
         out[t] = TopicColumns(t, type_name, {}, np.empty(0, np.int64), np.empty((0, 3), np.int64))
-    for batch in (reader.batches(list(topics)) if topics else ()):
+    for batch in reader.batches(list(topics)) if topics else ():
         type_name = topics[batch.topic]
         spec = COLUMNS[type_name]
         n = len(batch)
@@ -160,8 +194,10 @@ def decode_topics(reader: BagReader, topics: dict, decoder: str = "numpy") -> di
             cols = {k: np.asarray(cols[k], dtype=spec[k]) for k in spec}
             tc.decoded_by["numpy"] = tc.decoded_by.get("numpy", 0) + int(ok.sum())
         else:
-            cols = {k: (np.empty(n, dtype=object) if d is object else np.zeros(n, dtype=d))
-                    for k, d in spec.items()}
+            cols = {
+                k: (np.empty(n, dtype=object) if d is object else np.zeros(n, dtype=d))
+                for k, d in spec.items()
+            }
             ok = np.zeros(n, dtype=bool)
         for i in np.flatnonzero(~ok):
             try:
@@ -176,12 +212,15 @@ def decode_topics(reader: BagReader, topics: dict, decoder: str = "numpy") -> di
             ok[i] = True
             tc.decoded_by[objects.kind] = tc.decoded_by.get(objects.kind, 0) + 1
         key = np.column_stack((np.full(n, batch.file), batch.chunk, batch.record))
-        parts[batch.topic].append(({k: v[ok] for k, v in cols.items()},
-                                   batch.log_time_ns[ok], key[ok]))
+        parts[batch.topic].append(
+            ({k: v[ok] for k, v in cols.items()}, batch.log_time_ns[ok], key[ok])
+        )
     for t, type_name in topics.items():
         tc = out[t]
         if parts[t]:
-            tc.columns = {k: np.concatenate([p[0][k] for p in parts[t]]) for k in COLUMNS[type_name]}
+            tc.columns = {
+                k: np.concatenate([p[0][k] for p in parts[t]]) for k in COLUMNS[type_name]
+            }
             tc.log_time_ns = np.concatenate([p[1] for p in parts[t]])
             tc.write_key = np.concatenate([p[2] for p in parts[t]]).astype(np.int64)
         else:

@@ -41,6 +41,7 @@ from /slip/apex_true where there is one at its stamp, else from /slip/apex (exac
 apex noise is set): :attr:`BagEvents.apex_true` says which, apex by apex, so a run where
 the noise was switched on mid-run keeps every stride.
 """
+
 from __future__ import annotations
 
 import math
@@ -52,16 +53,28 @@ from ..bag import BagReader
 from ..topics import TOPICS
 from .decode import DECODERS, decode_topics
 
-__all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_angle",
-           "DECODERS"]
+__all__ = ["Track", "Status", "BagEvents", "read_events", "EVENT_TOPICS", "leg_angle", "DECODERS"]
 
 #: the topics a stride table cannot be made without
 EVENT_TOPICS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
-_ODOMETRY = ("/slip/apex", "/slip/touchdown", "/slip/liftoff", "/slip/state", "/slip/prediction",
-             "/slip/apex_true")
-_READ = _ODOMETRY + ("/slip/ground_force", "/slip/leg", "/slip/touchdown_angle",
-                     "/slip/leg_command", "/slip/behavior", "/slip/robot", "/diagnostics",
-                     "/slip/terrain")
+_ODOMETRY = (
+    "/slip/apex",
+    "/slip/touchdown",
+    "/slip/liftoff",
+    "/slip/state",
+    "/slip/prediction",
+    "/slip/apex_true",
+)
+_READ = _ODOMETRY + (
+    "/slip/ground_force",
+    "/slip/leg",
+    "/slip/touchdown_angle",
+    "/slip/leg_command",
+    "/slip/behavior",
+    "/slip/robot",
+    "/diagnostics",
+    "/slip/terrain",
+)
 
 
 def leg_angle(q) -> float:
@@ -130,20 +143,20 @@ class BagEvents:
     types: dict
     truncated: bool
     reason: str | None
-    start: float                      # s, first / last log time of the bag
+    start: float  # s, first / last log time of the bag
     end: float
     apex: Track
     touchdown: Track
     liftoff: Track
     state: Track
-    prediction: Track                 # apex it was made at (t), predicted next apex (x, z, vx)
-    force_t: np.ndarray               # /slip/ground_force: s, N (horizontal, normal)
+    prediction: Track  # apex it was made at (t), predicted next apex (x, z, vx)
+    force_t: np.ndarray  # /slip/ground_force: s, N (horizontal, normal)
     force_x: np.ndarray
     force_z: np.ndarray
-    leg_t: np.ndarray                 # /slip/leg: s, leg length m, spring force N
+    leg_t: np.ndarray  # /slip/leg: s, leg length m, spring force N
     leg_length: np.ndarray
     spring_force: np.ndarray
-    command_t: np.ndarray             # /slip/touchdown_angle: s, rad
+    command_t: np.ndarray  # /slip/touchdown_angle: s, rad
     command: np.ndarray
     command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
     # /slip/leg_command: s (header stamp), leg_angle rad, leg_length m (the rest length
@@ -154,17 +167,17 @@ class BagEvents:
     leg_command_length: np.ndarray = field(default_factory=lambda: np.empty(0))
     leg_command_shape_ok: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
     leg_command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
-    robots: list = field(default_factory=list)      # /slip/robot: (t s, JSON text)
-    terrains: list = field(default_factory=list)    # /slip/terrain: (t s, ((x, z), ...) m)
+    robots: list = field(default_factory=list)  # /slip/robot: (t s, JSON text)
+    terrains: list = field(default_factory=list)  # /slip/terrain: (t s, ((x, z), ...) m)
     #: per apex of ``apex``: True where it is /slip/apex_true's, False where /slip/apex's
     apex_true: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
-    behaviors: list = field(default_factory=list)   # (t s, label)
-    statuses: list = field(default_factory=list)    # Status, time order
+    behaviors: list = field(default_factory=list)  # (t s, label)
+    statuses: list = field(default_factory=list)  # Status, time order
     warnings: list = field(default_factory=list)
-    run: int = 0                                    # this run's number (0 = the first)
-    runs: list = field(default_factory=list)        # BagEvents per run (bag: >= 2 runs)
-    restarts: list = field(default_factory=list)    # dicts run, from_s, to_s, topic
-    resets: list = field(default_factory=list)      # dicts run, t_s (its first apex), robot_s
+    run: int = 0  # this run's number (0 = the first)
+    runs: list = field(default_factory=list)  # BagEvents per run (bag: >= 2 runs)
+    restarts: list = field(default_factory=list)  # dicts run, from_s, to_s, topic
+    resets: list = field(default_factory=list)  # dicts run, t_s (its first apex), robot_s
     #: the run ends in a reset (its /slip/robot time, s; None: it ends otherwise)
     reset_at: float | None = None
 
@@ -176,8 +189,15 @@ class BagEvents:
         return list(self.runs) or [self]
 
 
-_STAMPED = ("/slip/state", "/slip/leg", "/slip/ground_force", "/slip/apex", "/slip/touchdown",
-             "/slip/liftoff", "/slip/prediction")
+_STAMPED = (
+    "/slip/state",
+    "/slip/leg",
+    "/slip/ground_force",
+    "/slip/apex",
+    "/slip/touchdown",
+    "/slip/liftoff",
+    "/slip/prediction",
+)
 
 
 #: topics whose messages come from more than one node (or are latched and re-sent)
@@ -207,8 +227,10 @@ def _restarts(cols: dict, times: dict) -> tuple[list, list]:
     t = times[ref]
     back = np.flatnonzero(t[1:] < t[:-1]) + 1
     keys = [cols[ref].write_key[i] for i in back]
-    info = [{"run": r + 1, "from_s": float(t[i - 1]), "to_s": float(t[i]), "topic": ref}
-            for r, i in enumerate(back)]
+    info = [
+        {"run": r + 1, "from_s": float(t[i - 1]), "to_s": float(t[i]), "topic": ref}
+        for r, i in enumerate(back)
+    ]
     return keys, info
 
 
@@ -222,15 +244,18 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         if topic not in types:
             continue
         if types[topic] != TOPICS[topic]:
-            warnings.append(f"topic {topic} has type {types[topic]}, expected {TOPICS[topic]}: "
-                            "ignored")
+            warnings.append(
+                f"topic {topic} has type {types[topic]}, expected {TOPICS[topic]}: ignored"
+            )
             continue
         wanted[topic] = types[topic]
     cols = decode_topics(reader, wanted, decoder)
     for topic, tc in cols.items():
         if tc.failed:
-            warnings.append(f"{tc.failed} message(s) on {topic} could not be decoded "
-                            f"(first: {tc.first_error}): skipped")
+            warnings.append(
+                f"{tc.failed} message(s) on {topic} could not be decoded "
+                f"(first: {tc.first_error}): skipped"
+            )
     times = {topic: _times(tc) for topic, tc in cols.items()}
     starts, restarts = _restarts(cols, times)
     run_of = {}
@@ -253,13 +278,17 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         for base, b in enumerate(boundaries):
             if b:
                 mine = r == base
-                local[mine] = np.searchsorted(np.array([x[0] for x in b]), times[topic][mine],
-                                              side="right")
+                local[mine] = np.searchsorted(
+                    np.array([x[0] for x in b]), times[topic][mine], side="right"
+                )
         run_of[topic] = offset[r] + local
     for x in restarts:
         x["run"] = int(offset[x["run"]])
-    resets = [{"run": int(offset[base]) + j + 1, "t_s": float(t_b), "robot_s": float(t_r)}
-              for base, b in enumerate(boundaries) for j, (t_b, t_r) in enumerate(b)]
+    resets = [
+        {"run": int(offset[base]) + j + 1, "t_s": float(t_b), "robot_s": float(t_r)}
+        for base, b in enumerate(boundaries)
+        for j, (t_b, t_r) in enumerate(b)
+    ]
     n_runs = int(offset[-1])
 
     def events(select, run: int, carry: str | None) -> BagEvents:
@@ -274,16 +303,26 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             if topic not in cols:
                 return Track.sorted(*(np.empty(0),) * 6)
             # math.atan2 per event (a few per stride), as leg_angle: numpy's may differ by an ulp
-            angle = (np.array([-2.0 * math.atan2(y, w) for y, w in
-                               zip(pick(topic, "qy").tolist(), pick(topic, "qw").tolist())])
-                     if with_angle else np.full(t.size, np.nan))
-            return Track.sorted(t, pick(topic, "x"), pick(topic, "z"), pick(topic, "vx"),
-                                pick(topic, "vz"), angle)
+            angle = (
+                np.array(
+                    [
+                        -2.0 * math.atan2(y, w)
+                        for y, w in zip(pick(topic, "qy").tolist(), pick(topic, "qw").tolist())
+                    ]
+                )
+                if with_angle
+                else np.full(t.size, np.nan)
+            )
+            return Track.sorted(
+                t, pick(topic, "x"), pick(topic, "z"), pick(topic, "vx"), pick(topic, "vz"), angle
+            )
 
         def series(topic, *names):
             t = pick(topic)
             order = np.argsort(t, kind="stable")
-            return (t[order],) + tuple(np.asarray(pick(topic, n), dtype=float)[order] for n in names)
+            return (t[order],) + tuple(
+                np.asarray(pick(topic, n), dtype=float)[order] for n in names
+            )
 
         def keys(topic):
             """Write keys in the time order of series()."""
@@ -298,8 +337,10 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
                 return measured, np.zeros(len(measured), bool)
             i = np.minimum(np.searchsorted(true.t, measured.t), len(true) - 1)
             alone = true.t[i] != measured.t
-            cols_ = [np.concatenate((getattr(measured, f)[alone], getattr(true, f)))
-                     for f in ("t", "x", "z", "vx", "vz", "angle")]
+            cols_ = [
+                np.concatenate((getattr(measured, f)[alone], getattr(true, f)))
+                for f in ("t", "x", "z", "vx", "vz", "angle")
+            ]
             is_true = np.concatenate((np.zeros(int(alone.sum()), bool), np.ones(len(true), bool)))
             order = np.argsort(cols_[0], kind="stable")
             return Track(*(c[order] for c in cols_)), is_true[order]
@@ -312,47 +353,87 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         force_t, force_x, force_z = series("/slip/ground_force", "fx", "fz")
         command_t, command = series("/slip/touchdown_angle", "data")
         command_key = keys("/slip/touchdown_angle")
-        leg_cmd = series("/slip/leg_command", "angle", "position", "names", "positions",
-                         "has_angle", "has_length")
+        leg_cmd = series(
+            "/slip/leg_command",
+            "angle",
+            "position",
+            "names",
+            "positions",
+            "has_angle",
+            "has_length",
+        )
         leg_command_t, leg_command_angle, leg_command_length = leg_cmd[:3]
         names, positions, has_angle, has_length = leg_cmd[3:]
         shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
-        robots = sorted(zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist()),
-                        key=lambda r: r[0])
-        terrains = sorted(zip(pick("/slip/terrain").tolist(),
-                              pick("/slip/terrain", "points").tolist()), key=lambda r: r[0])
+        robots = sorted(
+            zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist()),
+            key=lambda r: r[0],
+        )
+        terrains = sorted(
+            zip(pick("/slip/terrain").tolist(), pick("/slip/terrain", "points").tolist()),
+            key=lambda r: r[0],
+        )
         all_t = [pick(topic) for topic in cols]
         all_t = np.concatenate(all_t) if all_t else np.empty(0)
-        behaviors = sorted(zip(pick("/slip/behavior").tolist(),
-                               pick("/slip/behavior", "data").tolist()), key=lambda b: b[0])
+        behaviors = sorted(
+            zip(pick("/slip/behavior").tolist(), pick("/slip/behavior", "data").tolist()),
+            key=lambda b: b[0],
+        )
         if carry is not None and all_t.size:
             behaviors.insert(0, (float(all_t.min()), carry))
-        statuses = [Status(float(t), level, name, message, dict(values))
-                    for t, arr in zip(pick("/diagnostics").tolist(),
-                                      pick("/diagnostics", "status").tolist())
-                    for level, name, message, values in arr]
+        statuses = [
+            Status(float(t), level, name, message, dict(values))
+            for t, arr in zip(
+                pick("/diagnostics").tolist(), pick("/diagnostics", "status").tolist()
+            )
+            for level, name, message, values in arr
+        ]
         statuses.sort(key=lambda s: s.t)
         return BagEvents(
-            path=str(reader.path), counts=counts, types=types, truncated=reader.truncated,
-            reason=reader.reason, start=reader.start_ns / 1e9, end=reader.end_ns / 1e9,
-            apex=apex, apex_true=apex_true, touchdown=track("/slip/touchdown", True),
-            liftoff=track("/slip/liftoff", True), state=track("/slip/state", False),
+            path=str(reader.path),
+            counts=counts,
+            types=types,
+            truncated=reader.truncated,
+            reason=reader.reason,
+            start=reader.start_ns / 1e9,
+            end=reader.end_ns / 1e9,
+            apex=apex,
+            apex_true=apex_true,
+            touchdown=track("/slip/touchdown", True),
+            liftoff=track("/slip/liftoff", True),
+            state=track("/slip/state", False),
             prediction=track("/slip/prediction", True),
-            force_t=force_t, force_x=force_x, force_z=force_z,
-            leg_t=leg_t, leg_length=leg_length, spring_force=spring,
-            command_t=command_t, command=command, command_key=command_key,
-            leg_command_t=leg_command_t, leg_command_angle=leg_command_angle,
-            leg_command_length=leg_command_length, leg_command_shape_ok=shape_ok,
-            leg_command_key=keys("/slip/leg_command"), robots=robots, terrains=terrains,
-            behaviors=behaviors, statuses=statuses, warnings=warnings, run=run), all_t
+            force_t=force_t,
+            force_x=force_x,
+            force_z=force_z,
+            leg_t=leg_t,
+            leg_length=leg_length,
+            spring_force=spring,
+            command_t=command_t,
+            command=command,
+            command_key=command_key,
+            leg_command_t=leg_command_t,
+            leg_command_angle=leg_command_angle,
+            leg_command_length=leg_command_length,
+            leg_command_shape_ok=shape_ok,
+            leg_command_key=keys("/slip/leg_command"),
+            robots=robots,
+            terrains=terrains,
+            behaviors=behaviors,
+            statuses=statuses,
+            warnings=warnings,
+            run=run,
+        ), all_t
 
     whole, _ = events(lambda topic: slice(None), 0, None)
     n_true = int(whole.apex_true.sum())
     if n_true:
-        warnings.append(f"apexes: {n_true} from /slip/apex_true (the sim's true apex, published "
-                        f"while apex noise is set), {len(whole.apex) - n_true} from /slip/apex "
-                        "(no true apex at their stamp: the apex as published, exact without apex "
-                        "noise); /slip/apex carries the measured apex the planner was given")
+        warnings.append(
+            f"apexes: {n_true} from /slip/apex_true (the sim's true apex, published "
+            f"while apex noise is set), {len(whole.apex) - n_true} from /slip/apex "
+            "(no true apex at their stamp: the apex as published, exact without apex "
+            "noise); /slip/apex carries the measured apex the planner was given"
+        )
     if n_runs == 1:
         return whole
     runs, carry = [], None
@@ -370,16 +451,20 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
     if restarts:
         jumps = ", ".join(f"{x['from_s']:.3f} s -> {x['to_s']:.3f} s" for x in restarts[:5])
         more = f" and {len(restarts) - 5} more" if len(restarts) > 5 else ""
-        warnings.append(f"the sim restarted {len(restarts)} time(s) during the recording (sim "
-                        f"time on {restarts[0]['topic']} went back: {jumps}{more}): {len(runs)} "
-                        "runs analysed apart (column run; stride numbers count on over the bag)")
+        warnings.append(
+            f"the sim restarted {len(restarts)} time(s) during the recording (sim "
+            f"time on {restarts[0]['topic']} went back: {jumps}{more}): {len(runs)} "
+            "runs analysed apart (column run; stride numbers count on over the bag)"
+        )
     if resets:
         at = ", ".join(f"{x['t_s']:.3f} s" for x in resets[:5])
         more = f" and {len(resets) - 5} more" if len(resets) > 5 else ""
-        warnings.append(f"the sim was reset {len(resets)} time(s) during the recording "
-                        f"(/slip/robot published again while sim time ran on; new runs from "
-                        f"{at}{more}): {len(runs)} runs analysed apart (column run; stride "
-                        "numbers count on over the bag)")
+        warnings.append(
+            f"the sim was reset {len(resets)} time(s) during the recording "
+            f"(/slip/robot published again while sim time ran on; new runs from "
+            f"{at}{more}): {len(runs)} runs analysed apart (column run; stride "
+            "numbers count on over the bag)"
+        )
     return whole
 
 
@@ -397,9 +482,9 @@ def _resets(cols: dict, times: dict, run_of: dict, n: int) -> list:
         order = np.argsort(t, kind="stable")
         t, x = t[order], x[order]
         previous = None
-        for k, i in enumerate(np.flatnonzero(run_of["/slip/robot"] == base)):   # write order
+        for k, i in enumerate(np.flatnonzero(run_of["/slip/robot"] == base)):  # write order
             key = (float(robot_t[i]), text[i])
-            if k == 0 or key == previous:        # in force at the join, or re-delivered
+            if k == 0 or key == previous:  # in force at the join, or re-delivered
                 previous = key
                 continue
             previous = key

@@ -14,6 +14,7 @@
 
 SI units on the axes (m, m/s, s), angles in degrees from the vertical.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -30,13 +31,29 @@ from .events import BagEvents
 from .stride_table import StrideTable
 from .targets import segments
 
-__all__ = ["plot_path", "plot_apexes", "plot_energy", "plot_map", "behavior_colours", "passes", "DPI"]
+__all__ = [
+    "plot_path",
+    "plot_apexes",
+    "plot_energy",
+    "plot_map",
+    "behavior_colours",
+    "passes",
+    "DPI",
+]
 
 DPI = 110
-_PALETTE = {"run": "tab:blue", "jump": "tab:green", "clear_obstacle": "tab:olive",
-            "reverse": "tab:orange", "shuttle": "tab:purple", "passive": "tab:gray",
-            "target": "tab:brown", "speed": "tab:cyan", "height": "tab:pink",
-            "hold_energy": "tab:red"}
+_PALETTE = {
+    "run": "tab:blue",
+    "jump": "tab:green",
+    "clear_obstacle": "tab:olive",
+    "reverse": "tab:orange",
+    "shuttle": "tab:purple",
+    "passive": "tab:gray",
+    "target": "tab:brown",
+    "speed": "tab:cyan",
+    "height": "tab:pink",
+    "hold_energy": "tab:red",
+}
 _EXTRA = ("black", "darkgoldenrod", "teal", "navy")
 
 
@@ -90,7 +107,7 @@ def passes(table: StrideTable, max_rows: int = 6) -> list[tuple[int, int, int]]:
         j = k
         while j + 1 < n and labels[j + 1] == labels[k] and not broken[j]:
             j += 1
-        xs = x[k:j + 2]
+        xs = x[k : j + 2]
         dx = np.diff(xs) if xs.size > 1 else np.zeros(1)
         net, total = float(np.sum(dx)), float(np.sum(np.abs(dx)))
         direction = int(np.sign(net)) if abs(net) > 1e-3 and abs(net) >= 0.5 * total else 0
@@ -114,14 +131,13 @@ def _pieces(k: np.ndarray, labels, broken: np.ndarray) -> list[tuple[int, int]]:
     would be thousands of lines in a long bag)."""
     if k.size == 0:
         return []
-    new = np.flatnonzero(np.diff(k) != 0) + 1            # first sample of each stride
+    new = np.flatnonzero(np.diff(k) != 0) + 1  # first sample of each stride
     lab = np.asarray(labels, dtype=object)
     cut = new[(lab[k[new]] != lab[k[new - 1]]) | broken[k[new - 1]]]
     return list(zip(np.concatenate(([0], cut)).tolist(), np.concatenate((cut, [k.size])).tolist()))
 
 
-def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
-              run: int | None = None) -> Path:
+def plot_path(ev: BagEvents, table: StrideTable | None, path: Path, run: int | None = None) -> Path:
     """Body path z over x, one row per pass over the ground, with the events and the
     behaviour switches; below, x over sim time.  ``run``: the run of a bag whose sim
     restarted that ``ev`` and ``table`` hold (named in the title; strides are labelled
@@ -132,8 +148,9 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
     rows = passes(table) if labels else []
     t_apex = table.column("t_s").astype(float) if labels else np.empty(0)
     number = [int(k) for k in table.column("stride")] if labels else []
-    spans = [(t_apex[a], t_apex[b + 1] if b + 1 < len(t_apex) else np.inf, a, b, d)
-             for a, b, d in rows] or [(-np.inf, np.inf, 0, 0, 0)]
+    spans = [
+        (t_apex[a], t_apex[b + 1] if b + 1 < len(t_apex) else np.inf, a, b, d) for a, b, d in rows
+    ] or [(-np.inf, np.inf, 0, 0, 0)]
     fig = _figure((14, 2.0 * len(spans) + 4.2))
     axes = fig.subplots(len(spans) + 1, 1, height_ratios=[1.0] * len(spans) + [1.7])
     path_axes, bottom = list(axes[:-1]), axes[-1]
@@ -149,26 +166,55 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
             if k_of is not None:
                 k = k_of[idx]
                 for i0, i1 in _pieces(k, labels, broken):
-                    j = idx[i0:min(i1 + (0 if broken[k[i1 - 1]] else 1), idx.size)]  # join strides
+                    j = idx[
+                        i0 : min(i1 + (0 if broken[k[i1 - 1]] else 1), idx.size)
+                    ]  # join strides
                     ax.plot(S.x[j], S.z[j], color=colours[labels[k[i0]]], lw=1.4)
             else:
                 ax.plot(S.x[idx], S.z[idx], color="tab:blue", lw=1.4)
-        for track, marker, colour in ((ev.touchdown, "v", "tab:red"), (ev.liftoff, "^", "tab:green"),
-                                      (ev.apex, "o", "black")):
+        for track, marker, colour in (
+            (ev.touchdown, "v", "tab:red"),
+            (ev.liftoff, "^", "tab:green"),
+            (ev.apex, "o", "black"),
+        ):
             if len(track):
                 m = (track.t >= t0) & (track.t <= t1)
-                ax.plot(track.x[m], track.z[m], marker, color=colour, ms=4.5, ls="none",
-                        mec="black", mew=0.4, zorder=4)
+                ax.plot(
+                    track.x[m],
+                    track.z[m],
+                    marker,
+                    color=colour,
+                    ms=4.5,
+                    ls="none",
+                    mec="black",
+                    mew=0.4,
+                    zorder=4,
+                )
         if labels:
             way = {1: "forward", -1: "backward", 0: "in place"}[d] if len(spans) > 1 else "all"
-            ax.text(0.005, 0.04, f"strides {number[a]}-{number[b]} ({way})", transform=ax.transAxes, fontsize=8.5,
-                    va="bottom", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.7", alpha=0.9))
+            ax.text(
+                0.005,
+                0.04,
+                f"strides {number[a]}-{number[b]} ({way})",
+                transform=ax.transAxes,
+                fontsize=8.5,
+                va="bottom",
+                bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.7", alpha=0.9),
+            )
             for i, s in enumerate(sw for sw in table.switches if a <= sw["stride"] <= b):
                 k = s["stride"]
                 x, z = float(table.column("x_m")[k]), float(table.column("height_m")[k])
-                ax.annotate(f"{number[k]}: {s['to']}", (x, z), xytext=(0, 8 + 10 * (i % 2)),
-                            textcoords="offset points", fontsize=8, ha="center", color=colours[s["to"]],
-                            weight="bold", arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6))
+                ax.annotate(
+                    f"{number[k]}: {s['to']}",
+                    (x, z),
+                    xytext=(0, 8 + 10 * (i % 2)),
+                    textcoords="offset points",
+                    fontsize=8,
+                    ha="center",
+                    color=colours[s["to"]],
+                    weight="bold",
+                    arrowprops=dict(arrowstyle="-", color="0.5", lw=0.6),
+                )
         ax.set_ylabel("z (m)")
         ax.grid(alpha=0.3)
         ax.margins(y=0.25)
@@ -177,14 +223,34 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
         for ax in path_axes:
             ax.set_ylim(zlo - 0.03, zhi + 0.05)
     path_axes[-1].set_xlabel("x (m)")
-    for track, marker, colour, name in ((ev.touchdown, "v", "tab:red", "touchdown"),
-                                        (ev.liftoff, "^", "tab:green", "liftoff"),
-                                        (ev.apex, "o", "black", "apex")):
+    for track, marker, colour, name in (
+        (ev.touchdown, "v", "tab:red", "touchdown"),
+        (ev.liftoff, "^", "tab:green", "liftoff"),
+        (ev.apex, "o", "black", "apex"),
+    ):
         if len(track):
-            bottom.plot(track.t, track.x, marker, color=colour, ms=3.5, ls="none", mec="black",
-                        mew=0.3, zorder=4)
-            handles.append(Line2D([], [], marker=marker, color=colour, mec="black", ls="none",
-                                  label=f"{name} ({len(track)})"))
+            bottom.plot(
+                track.t,
+                track.x,
+                marker,
+                color=colour,
+                ms=3.5,
+                ls="none",
+                mec="black",
+                mew=0.3,
+                zorder=4,
+            )
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    marker=marker,
+                    color=colour,
+                    mec="black",
+                    ls="none",
+                    label=f"{name} ({len(track)})",
+                )
+            )
     if len(S):
         if k_of is not None:
             for i0, i1 in _pieces(k_of, labels, broken):
@@ -195,21 +261,40 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path,
     if labels:
         _switch_marks(bottom, table, colours, "t")
         for s in table.switches:
-            bottom.text(s["t_s"], 0.98, f" {number[s['stride']]}: {s['to']}",
-                        transform=bottom.get_xaxis_transform(), fontsize=8, color=colours[s["to"]],
-                        va="top", rotation=90)
+            bottom.text(
+                s["t_s"],
+                0.98,
+                f" {number[s['stride']]}: {s['to']}",
+                transform=bottom.get_xaxis_transform(),
+                fontsize=8,
+                color=colours[s["to"]],
+                va="top",
+                rotation=90,
+            )
         failed = broken
         if failed.any():
-            bottom.plot(t_apex[failed], table.column("x_m")[failed], "x", color="red", ms=9,
-                        mew=2, zorder=5)
-            handles.append(Line2D([], [], marker="x", color="red", mew=2, ls="none",
-                                  label="stride failed/interrupted (table)"))
+            bottom.plot(
+                t_apex[failed], table.column("x_m")[failed], "x", color="red", ms=9, mew=2, zorder=5
+            )
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    marker="x",
+                    color="red",
+                    mew=2,
+                    ls="none",
+                    label="stride failed/interrupted (table)",
+                )
+            )
     handles = [Line2D([], [], color=c, lw=2, label=b) for b, c in colours.items()] + handles
     handles.append(Line2D([], [], color="0.3", lw=1, ls="--", label="behaviour switch"))
     bottom.set_xlabel("sim time t (s)")
     bottom.set_ylabel("x (m)")
     bottom.grid(alpha=0.3)
-    path_axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8.5)
+    path_axes[0].legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8.5
+    )
     title = f"Body path z(x) from /slip/state ({len(S)} samples), one row per pass - {Path(ev.path).name}"
     if run is not None:
         title += f", run {run} of the sim"
@@ -244,8 +329,10 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
     for ax in (ax_v, ax_y, ax_r):
         _bands(ax, table, colours)
         ax.grid(alpha=0.3)
-    for ax, data, name, span in ((ax_v, v, "apex speed (m/s)", 0.05),
-                                 (ax_y, y, "apex height (m)", 0.01)):
+    for ax, data, name, span in (
+        (ax_v, v, "apex speed (m/s)", 0.05),
+        (ax_y, y, "apex height (m)", 0.01),
+    ):
         ax.plot(k, data, color="0.4", lw=0.8, zorder=2)
         for b, c in colours.items():
             sel = np.array([lab == b for lab in labels])
@@ -253,7 +340,7 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
         ax.set_ylabel(name)
         ax.ticklabel_format(axis="y", useOffset=False)
         finite = data[np.isfinite(data)]
-        if finite.size:                       # flat data: do not zoom into rounding noise
+        if finite.size:  # flat data: do not zoom into rounding noise
             mid, half = 0.5 * (finite.max() + finite.min()), 0.5 * (finite.max() - finite.min())
             half = max(half * 1.12, span)
             ax.set_ylim(mid - half, mid + half)
@@ -264,15 +351,23 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
     floor = 1e-16
     plotted = []
     for key, marker, colour, label in (
-            ("residual_speed_mps", "o", "tab:blue", "|speed - stride map| (m/s)"),
-            ("residual_height_m", "s", "tab:green", "|height - stride map| (m)"),
-            ("planner_residual_speed_mps", "^", "tab:red", "|speed - planner prediction| (m/s)"),
-            ("planner_residual_height_m", "v", "tab:orange", "|height - planner prediction| (m)")):
+        ("residual_speed_mps", "o", "tab:blue", "|speed - stride map| (m/s)"),
+        ("residual_height_m", "s", "tab:green", "|height - stride map| (m)"),
+        ("planner_residual_speed_mps", "^", "tab:red", "|speed - planner prediction| (m/s)"),
+        ("planner_residual_height_m", "v", "tab:orange", "|height - planner prediction| (m)"),
+    ):
         r = np.abs(table.column(key).astype(float))
         sel = np.isfinite(r)
         if sel.any():
-            ax_r.semilogy(k[sel] + 0.5, np.maximum(r[sel], floor), marker, color=colour, ms=4,
-                          ls="none", label=label)
+            ax_r.semilogy(
+                k[sel] + 0.5,
+                np.maximum(r[sel], floor),
+                marker,
+                color=colour,
+                ms=4,
+                ls="none",
+                label=label,
+            )
             plotted.append(label)
     ax_r.set_ylabel("|residual| of the\nnext apex")
     if plotted:
@@ -280,8 +375,13 @@ def plot_apexes(table: StrideTable, path: Path) -> Path:
     ax_r.set_xlabel("stride (start apex; residuals at the stride's end apex)")
     ax_r.set_xlim(-0.7, n - 0.3)
     handles = [Patch(color=c, alpha=0.35, label=b) for b, c in colours.items()]
-    ax_v.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=9,
-                title="behaviour")
+    ax_v.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.005, 1.0),
+        fontsize=9,
+        title="behaviour",
+    )
     ax_v.set_title(f"Apex states per stride ({n} strides)", fontsize=11)
     fig.savefig(path, dpi=DPI)
     return path
@@ -294,7 +394,7 @@ _MAX_BARS = 300
 def _bars(ax, x, height, colours, label=None):
     if x.size <= _MAX_BARS:
         top = float(np.max(np.abs(height))) if x.size else 0.0
-        edge = ["black" if abs(h) > 2e-3 * top else "none" for h in height]   # no ticks at 0
+        edge = ["black" if abs(h) > 2e-3 * top else "none" for h in height]  # no ticks at 0
         ax.bar(x, height, width=0.7, color=colours, edgecolor=edge, lw=0.5, zorder=3, label=label)
     else:
         ax.vlines(x, 0.0, height, colors=colours, lw=1.0, zorder=3, label=label)
@@ -312,9 +412,10 @@ def plot_energy(table: StrideTable, path: Path) -> Path:
     e = table.column("energy_J").astype(float)
     de = table.column("energy_change_J").astype(float)
     model = table.column("energy_change_model_J").astype(float)
-    if "pushes" in table.data:            # the rebuilt stride's change: thrust work + pushes
-        model = model + np.where(table.column("pushes") > 0,
-                                 table.column("push_energy_J").astype(float), 0.0)
+    if "pushes" in table.data:  # the rebuilt stride's change: thrust work + pushes
+        model = model + np.where(
+            table.column("pushes") > 0, table.column("push_energy_J").astype(float), 0.0
+        )
     u = table.column("thrust").astype(float)
     l0 = table.robot.leg_length
     fig = _figure((13, 8.5))
@@ -323,30 +424,48 @@ def plot_energy(table: StrideTable, path: Path) -> Path:
         _bands(ax, table, colours)
         ax.grid(alpha=0.3)
     xe, ye = k.astype(float), e
-    if n and np.isfinite(de[-1]):                       # the last stride's end apex
+    if n and np.isfinite(de[-1]):  # the last stride's end apex
         xe, ye = np.append(xe, n), np.append(e, e[-1] + de[-1])
     ax_e.plot(xe, ye, color="0.4", lw=0.8, zorder=2)
-    small = n > _MAX_BARS                              # long bags: smaller marks
+    small = n > _MAX_BARS  # long bags: smaller marks
     for b, c in colours.items():
         sel = np.array([lab == b for lab in labels])
-        ax_e.plot(k[sel], e[sel], "o", color=c, ms=2 if small else 5, mec="black",
-                  mew=0 if small else 0.4, zorder=3)
+        ax_e.plot(
+            k[sel],
+            e[sel],
+            "o",
+            color=c,
+            ms=2 if small else 5,
+            mec="black",
+            mew=0 if small else 0.4,
+            zorder=3,
+        )
     if xe.size > n:
         ax_e.plot(xe[-1:], ye[-1:], "o", color="white", ms=5, mec="black", mew=0.6, zorder=3)
     finite = ye[np.isfinite(ye)]
-    if finite.size:                                    # flat data: do not zoom into rounding noise
+    if finite.size:  # flat data: do not zoom into rounding noise
         mid, half = 0.5 * (finite.max() + finite.min()), 0.5 * (finite.max() - finite.min())
         half = max(half * 1.12, 0.05)
-        ax_e.set_ylim(mid - half, mid + 1.4 * half)   # headroom for the behaviours' labels
+        ax_e.set_ylim(mid - half, mid + 1.4 * half)  # headroom for the behaviours' labels
     ax_e.ticklabel_format(axis="y", useOffset=False)
     segs = segments(labels)
-    if len(segs) <= 40:                                # each behaviour's energy change, on its band
+    if len(segs) <= 40:  # each behaviour's energy change, on its band
         for a, b in segs:
-            d = de[a:b + 1]
+            d = de[a : b + 1]
             if np.isfinite(d).any() and abs(np.nansum(d)) >= 1e-3:
-                ax_e.text(0.5 * (a + b), 0.97, f"{np.nansum(d):+.3g} J", ha="center", va="top",
-                          fontsize=8.5, color="0.15", transform=ax_e.get_xaxis_transform(),
-                          bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=colours[labels[a]], alpha=0.85))
+                ax_e.text(
+                    0.5 * (a + b),
+                    0.97,
+                    f"{np.nansum(d):+.3g} J",
+                    ha="center",
+                    va="top",
+                    fontsize=8.5,
+                    color="0.15",
+                    transform=ax_e.get_xaxis_transform(),
+                    bbox=dict(
+                        boxstyle="round,pad=0.15", fc="white", ec=colours[labels[a]], alpha=0.85
+                    ),
+                )
     ax_e.set_ylabel("apex energy (J)\n$m g z + m \\dot x^2/2$")
     bar_colour = [colours[b] for b in labels]
     pushed = np.where(np.isfinite(u), u, 0.0)
@@ -358,35 +477,59 @@ def plot_energy(table: StrideTable, path: Path) -> Path:
     mm = ax_u.secondary_yaxis("right", functions=(lambda x: x * l0 * 1e3, lambda y: y / (l0 * 1e3)))
     mm.set_ylabel("rest-length change (mm)")
     have = np.isfinite(de)
-    _bars(ax_d, k[have], de[have], [bar_colour[i] for i in np.flatnonzero(have)],
-          label="recorded: next apex - this apex")
+    _bars(
+        ax_d,
+        k[have],
+        de[have],
+        [bar_colour[i] for i in np.flatnonzero(have)],
+        label="recorded: next apex - this apex",
+    )
     mk = np.isfinite(model)
-    ax_d.plot(k[mk], model[mk], "." if small else "_", color="black", ms=2 if small else 11,
-              mew=1.6, ls="none", zorder=4,
-              label="stride map: $k/2\\,[(l_0(1+u)-l_{min})^2-(l_0-l_{min})^2]$"
-                    + (" + push energy" if table.pushes else ""))
+    ax_d.plot(
+        k[mk],
+        model[mk],
+        "." if small else "_",
+        color="black",
+        ms=2 if small else 11,
+        mew=1.6,
+        ls="none",
+        zorder=4,
+        label="stride map: $k/2\\,[(l_0(1+u)-l_{min})^2-(l_0-l_{min})^2]$"
+        + (" + push energy" if table.pushes else ""),
+    )
     ax_d.axhline(0.0, color="0.3", lw=0.7)
     ax_d.set_ylabel("energy change\nof the stride (J)")
     big = np.abs(np.concatenate((de[have], model[mk])))
-    if big.size and big.max() < 1e-6:                  # conservative run: show the scale of 0
+    if big.size and big.max() < 1e-6:  # conservative run: show the scale of 0
         ax_d.set_ylim(-1e-3, 1e-3)
     ax_d.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.06, 1.0))
-    ax_d.set_xlabel("stride (energy at its start apex, hollow: the last end apex; thrust and "
-                    "energy change of the stride)")
+    ax_d.set_xlabel(
+        "stride (energy at its start apex, hollow: the last end apex; thrust and "
+        "energy change of the stride)"
+    )
     ax_d.set_xlim(-0.7, n + 0.3)
     handles = [Patch(color=c, alpha=0.35, label=b) for b, c in colours.items()]
-    ax_e.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.06, 1.0), fontsize=9,
-                title="behaviour")
+    ax_e.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.06, 1.0), fontsize=9, title="behaviour"
+    )
     strides = int(np.sum(pushed != 0))
     total = float(np.nansum(de)) if have.any() else 0.0
-    ax_e.set_title(f"Energy per stride ({n} strides, {strides} with thrust; energy change "
-                   f"{total:+.4g} J) - m = {table.robot.mass:g} kg, $l_0$ = {l0:g} m", fontsize=11)
+    ax_e.set_title(
+        f"Energy per stride ({n} strides, {strides} with thrust; energy change "
+        f"{total:+.4g} J) - m = {table.robot.mass:g} kg, $l_0$ = {l0:g} m",
+        fontsize=11,
+    )
     fig.savefig(path, dpi=DPI)
     return path
 
 
-def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: float = 0.1,
-             height_tol: float = 1e-3) -> Path:
+def plot_map(
+    table: StrideTable,
+    path: Path,
+    grid: int = 120,
+    obstacle_height: float = 0.1,
+    height_tol: float = 1e-3,
+) -> Path:
     """The strides on the Fig. 7 map at the first stride's start apex height.
 
     obstacle_height (m): the dark green line; height_tol (m): strides whose start height
@@ -396,9 +539,11 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
     vs, l0 = r.velocity_scale, r.leg_length
     v0 = table.column("speed_mps").astype(float)
     y0 = table.column("height_m").astype(float)
-    gamma = np.where(np.isfinite(table.column("touchdown_deg").astype(float)),
-                     table.column("touchdown_deg").astype(float),
-                     table.column("command_deg").astype(float))
+    gamma = np.where(
+        np.isfinite(table.column("touchdown_deg").astype(float)),
+        table.column("touchdown_deg").astype(float),
+        table.column("command_deg").astype(float),
+    )
     sign = np.where(v0 < 0, -1.0, 1.0)
     px, py = np.abs(v0), gamma * sign
     have = np.isfinite(px) & np.isfinite(py)
@@ -406,7 +551,7 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
     vmax = max(3.0, 1.1 * float(px[have].max()) if have.any() else 3.0)
     lo_a = min(-20.0, float(py[have].min()) - 5 if have.any() else -20.0)
     hi_a = max(60.0, float(py[have].max()) + 5 if have.any() else 60.0)
-    speeds = (np.arange(grid) + 0.5) * (vmax / grid)          # cells tile [0, vmax]
+    speeds = (np.arange(grid) + 0.5) * (vmax / grid)  # cells tile [0, vmax]
     angles = np.linspace(lo_a, hi_a, grid)
     m = behavior_map(r.R, height / l0, speeds / vs, np.radians(angles), r.cof, obstacle_height / l0)
 
@@ -420,43 +565,98 @@ def plot_map(table: StrideTable, path: Path, grid: int = 120, obstacle_height: f
     thrust = table.column("thrust").astype(float) != 0
     groups: dict[tuple, list[int]] = {}
     for k in np.flatnonzero(have):
-        key = (labels[k], round(float(px[k]), 2), round(float(py[k]), 1), bool(same[k]), sign[k] < 0,
-               bool(thrust[k]))
+        key = (
+            labels[k],
+            round(float(px[k]), 2),
+            round(float(py[k]), 1),
+            bool(same[k]),
+            sign[k] < 0,
+            bool(thrust[k]),
+        )
         groups.setdefault(key, []).append(int(k))
     for (b, _, _, at_height, mirrored, pushed), ks in groups.items():
         c = colours[b]
         x, yv = float(np.mean(px[ks])), float(np.mean(py[ks]))
         marker = "X" if pushed else "<" if mirrored else "o"
-        ax.plot([x], [yv], marker, ms=11 if pushed else 10, color=c if at_height else "white",
-                mec=c if not at_height else "black", mew=1.8 if not at_height else 0.8, zorder=5,
-                clip_on=False)
+        ax.plot(
+            [x],
+            [yv],
+            marker,
+            ms=11 if pushed else 10,
+            color=c if at_height else "white",
+            mec=c if not at_height else "black",
+            mew=1.8 if not at_height else 0.8,
+            zorder=5,
+            clip_on=False,
+        )
     # one label per place: the behaviours and stride numbers there
     places: dict[tuple, list[str]] = {}
     for (b, xr, ar, at_height, mirrored, pushed), ks in groups.items():
         text = f"{b}{' (thrust)' if pushed else ''} {_ranges(ks)}"
         places.setdefault((xr, ar), []).append(text)
     for i, ((xr, ar), texts) in enumerate(sorted(places.items())):
-        ax.annotate("\n".join(texts), (xr, ar), xytext=(12, 10 if i % 2 else -16),
-                    textcoords="offset points", fontsize=8, zorder=6,
-                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
-    handles += [Line2D([], [], marker="o", ms=8, color=c, mec="black", ls="none", label=f"stride: {b}")
-                for b, c in colours.items()]
-    handles += [Line2D([], [], marker="<", ms=8, color="0.5", mec="black", ls="none",
-                       label="backward stride, mirrored (|v0|, -gamma)"),
-                Line2D([], [], marker="o", ms=8, color="white", mec="0.3", mew=1.8, ls="none",
-                       label=f"start height not {height:.3f} m (other map)")]
+        ax.annotate(
+            "\n".join(texts),
+            (xr, ar),
+            xytext=(12, 10 if i % 2 else -16),
+            textcoords="offset points",
+            fontsize=8,
+            zorder=6,
+            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85),
+        )
+    handles += [
+        Line2D([], [], marker="o", ms=8, color=c, mec="black", ls="none", label=f"stride: {b}")
+        for b, c in colours.items()
+    ]
+    handles += [
+        Line2D(
+            [],
+            [],
+            marker="<",
+            ms=8,
+            color="0.5",
+            mec="black",
+            ls="none",
+            label="backward stride, mirrored (|v0|, -gamma)",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ms=8,
+            color="white",
+            mec="0.3",
+            mew=1.8,
+            ls="none",
+            label=f"start height not {height:.3f} m (other map)",
+        ),
+    ]
     if thrust[have].any():
-        handles.append(Line2D([], [], marker="X", ms=9, color="0.5", mec="black", ls="none",
-                              label="stride with thrust: not on this (conservative) map"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="X",
+                ms=9,
+                color="0.5",
+                mec="black",
+                ls="none",
+                label="stride with thrust: not on this (conservative) map",
+            )
+        )
     ax.set_xlim(0.0, vmax)
     ax.set_ylim(angles[0], angles[-1])
     ax.set_xlabel("start apex speed |$\\dot x_0$| (m/s)")
     ax.set_ylabel("touchdown angle $\\gamma_{td}$ (deg from vertical, + = foot ahead)")
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5,
-              borderaxespad=0)
-    ax.set_title(f"Strides on the Fig. 7 map at $y_0$ = {height:.4f} m "
-                 f"(mirror rule at the 2nd touchdown)\nm = {r.mass:g} kg, k = {r.stiffness:g} N/m, "
-                 f"$l_0$ = {l0:g} m, R = {r.R:.1f}, CoF = {r.cof:g}", fontsize=11)
+    ax.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5, borderaxespad=0
+    )
+    ax.set_title(
+        f"Strides on the Fig. 7 map at $y_0$ = {height:.4f} m "
+        f"(mirror rule at the 2nd touchdown)\nm = {r.mass:g} kg, k = {r.stiffness:g} N/m, "
+        f"$l_0$ = {l0:g} m, R = {r.R:.1f}, CoF = {r.cof:g}",
+        fontsize=11,
+    )
     fig.savefig(path, dpi=DPI)
     return path
 

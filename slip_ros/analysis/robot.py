@@ -21,6 +21,7 @@ The sim also publishes its robot on /slip/robot (JSON, latched: at start and aft
 reset); :func:`recorded_robots` reads what the bag holds of it and
 :func:`recorded_mismatches` compares it with the robot assumed.
 """
+
 from __future__ import annotations
 
 import json
@@ -33,12 +34,24 @@ from ..model.robot import Robot
 from .events import BagEvents
 from .world import applied_pushes
 
-__all__ = ["Estimate", "implied_robot", "robot_mismatches", "recorded_robots",
-           "recorded_mismatches", "PARAMETERS"]
+__all__ = [
+    "Estimate",
+    "implied_robot",
+    "robot_mismatches",
+    "recorded_robots",
+    "recorded_mismatches",
+    "PARAMETERS",
+]
 
 PARAMETERS = ("mass", "stiffness", "leg_length", "gravity", "cof")
-_UNITS = {"mass": "kg", "stiffness": "N/m", "leg_length": "m", "gravity": "m/s^2", "cof": "",
-          "max_thrust": ""}
+_UNITS = {
+    "mass": "kg",
+    "stiffness": "N/m",
+    "leg_length": "m",
+    "gravity": "m/s^2",
+    "cof": "",
+    "max_thrust": "",
+}
 
 
 @dataclass(frozen=True)
@@ -51,8 +64,12 @@ class Estimate:
     source: str
 
     def to_dict(self) -> dict:
-        return {"value": self.value, "samples": self.samples, "spread": self.spread,
-                "source": self.source}
+        return {
+            "value": self.value,
+            "samples": self.samples,
+            "spread": self.spread,
+            "source": self.source,
+        }
 
 
 def _estimate(values, source: str) -> Estimate | None:
@@ -75,7 +92,7 @@ def _gravity_samples(ev: BagEvents) -> np.ndarray:
     same = np.abs(A.vx[i] - LO.vx[has]) <= 1e-6 * (1 + np.abs(LO.vx[has]))
     use = same & (rise > 1e-4)
     pushed = np.sort([p.time for p in applied_pushes(ev)])
-    if pushed.size:     # a push in the flight (or at its liftoff) ends the ballistic arc
+    if pushed.size:  # a push in the flight (or at its liftoff) ends the ballistic arc
         first = np.append(pushed, np.inf)[np.searchsorted(pushed, LO.t[has], side="left")]
         use &= ~(first <= A.t[i])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -97,17 +114,19 @@ def implied_robot(ev: BagEvents, fallback: Robot, table=None) -> dict:
         source = "touchdown height / cos(angle)"
     with np.errstate(divide="ignore", invalid="ignore"):
         out["leg_length"] = _estimate((z - ground) / np.cos(angle), source)
-    out["gravity"] = _estimate(np.concatenate([_gravity_samples(r) for r in ev.split()]),
-                               "liftoff -> apex flight")
+    out["gravity"] = _estimate(
+        np.concatenate([_gravity_samples(r) for r in ev.split()]), "liftoff -> apex flight"
+    )
     l0 = out["leg_length"].value if out["leg_length"] else fallback.leg_length
     grav = out["gravity"].value if out["gravity"] else fallback.gravity
     compression = l0 - ev.leg_length
     shortening = np.zeros(compression.size, dtype=bool)
-    shortening[:-1] = ev.leg_length[1:] < ev.leg_length[:-1]     # before the maximum compression
+    shortening[:-1] = ev.leg_length[1:] < ev.leg_length[:-1]  # before the maximum compression
     use = (compression > 1e-6 * l0) & shortening
     with np.errstate(divide="ignore", invalid="ignore"):
-        out["stiffness"] = _estimate(ev.spring_force[use] / compression[use],
-                                     "/slip/leg spring force / compression")
+        out["stiffness"] = _estimate(
+            ev.spring_force[use] / compression[use], "/slip/leg spring force / compression"
+        )
     mass, cof = [], []
     for s in ev.statuses:
         if s.name == "sim: stride" and s.level == 0:
@@ -130,9 +149,11 @@ def robot_mismatches(implied: dict, robot: Robot, rtol: float = 1e-6) -> list[st
         assumed = getattr(robot, name)
         if not math.isclose(est.value, assumed, rel_tol=rtol, abs_tol=1e-12):
             unit = f" {_UNITS[name]}" if _UNITS[name] else ""
-            out.append(f"robot mismatch: the bag implies {name} = {est.value:.6g}{unit} "
-                       f"({est.source}, {est.samples} samples), the analysis assumes "
-                       f"{assumed:g}{unit}")
+            out.append(
+                f"robot mismatch: the bag implies {name} = {est.value:.6g}{unit} "
+                f"({est.source}, {est.samples} samples), the analysis assumes "
+                f"{assumed:g}{unit}"
+            )
     return out
 
 
@@ -160,9 +181,13 @@ def recorded_mismatches(recorded: list[dict], robot: Robot, rtol: float = 1e-9) 
     """One warning per recorded robot whose parameters differ from the robot assumed."""
     out = []
     for r in recorded:
-        differ = [f"{k} = {r[k]:g}{' ' + _UNITS[k] if _UNITS[k] else ''} (assumed {getattr(robot, k):g})"
-                  for k in (*PARAMETERS, "max_thrust") if k in r
-                  and not math.isclose(r[k], getattr(robot, k), rel_tol=rtol, abs_tol=1e-12)]
+        differ = [
+            f"{k} = {r[k]:g}{' ' + _UNITS[k] if _UNITS[k] else ''} (assumed {getattr(robot, k):g})"
+            for k in (*PARAMETERS, "max_thrust")
+            if k in r and not math.isclose(r[k], getattr(robot, k), rel_tol=rtol, abs_tol=1e-12)
+        ]
         if differ:
-            out.append(f"robot mismatch: /slip/robot at t={r['t_s']:.3f} s says " + ", ".join(differ))
+            out.append(
+                f"robot mismatch: /slip/robot at t={r['t_s']:.3f} s says " + ", ".join(differ)
+            )
     return out

@@ -47,6 +47,7 @@ a stride with thrust (u != 0) gets neither (empty).  The period compares apexes 
 and height, so a stride with thrust has period 1 only if its energy change is below the
 tolerance.
 """
+
 from __future__ import annotations
 
 import math
@@ -79,7 +80,12 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     d = {c: nan() for c in FLOAT_COLUMNS}
     d["stride"] = np.arange(n)
     d["run"] = np.full(n, ev.run)
-    d["t_s"], d["x_m"], d["speed_mps"], d["height_m"] = A.t.copy(), A.x.copy(), A.vx.copy(), A.z.copy()
+    d["t_s"], d["x_m"], d["speed_mps"], d["height_m"] = (
+        A.t.copy(),
+        A.x.copy(),
+        A.vx.copy(),
+        A.z.copy(),
+    )
     notes: list[list[str]] = [[] for _ in range(n)]
 
     # events of each window
@@ -92,8 +98,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
         d["touchdown_deg"][has_td] = np.degrees(TD.angle[i_td[has_td]])
         d["touchdown_z_m"][has_td] = TD.z[i_td[has_td]]
     is_true = np.asarray(ev.apex_true, bool)
-    d["apex_topic"] = ["/slip/apex_true" if t else "/slip/apex"
-                       for t in (is_true if is_true.size == n else np.zeros(n, bool))]
+    d["apex_topic"] = [
+        "/slip/apex_true" if t else "/slip/apex"
+        for t in (is_true if is_true.size == n else np.zeros(n, bool))
+    ]
     if len(LO):
         lo = i_lo[has_lo]
         d["liftoff_deg"][has_lo] = np.degrees(LO.angle[lo])
@@ -106,11 +114,11 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     source = [""] * n
     faults: dict[int, str] = {}
     fault_text: dict[int, list[str]] = {}
-    applied: dict[int, dict] = {}        # window -> values of the sim's "command applied"
-    fell_back: set[int] = set()          # windows where the sim reports its fallback
-    reported_thrust = nan()              # the sim's "sim: stride" thrust of each stride
-    reported_ground = nan()              # and the ground it landed on (over a terrain)
-    hopper_index: dict[int, int] = {}    # window -> the sim's stride counter (command reports)
+    applied: dict[int, dict] = {}  # window -> values of the sim's "command applied"
+    fell_back: set[int] = set()  # windows where the sim reports its fallback
+    reported_thrust = nan()  # the sim's "sim: stride" thrust of each stride
+    reported_ground = nan()  # and the ground it landed on (over a terrain)
+    hopper_index: dict[int, int] = {}  # window -> the sim's stride counter (command reports)
     for s in ev.statuses:
         if s.name == "sim: stride" and s.level == 0:
             # stamped at the stride's end apex: the stride is the last one starting before
@@ -142,10 +150,12 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                 if "fallback" in s.values:
                     source[k] = f"fallback {s.values['fallback']}"
                 if s.message.startswith("late command") and k > 0:
-                    k -= 1                         # reported at the apex after its stride
+                    k -= 1  # reported at the apex after its stride
                 reason = s.values.get("reason", "")
-                notes[k].append(f"sim: {s.message}" + (f" ({reason})" if reason and reason not in s.message
-                                                       else ""))
+                notes[k].append(
+                    f"sim: {s.message}"
+                    + (f" ({reason})" if reason and reason not in s.message else "")
+                )
         elif s.level >= 1 and s.name.startswith("planner") and k >= 0:
             notes[k].append(f"planner: {s.message}")
     for k, texts in fault_text.items():
@@ -186,7 +196,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     outcome = []
     for k in range(n):
         if unrecorded and k not in faults:
-            outcome.append("unknown")              # the bag cannot tell
+            outcome.append("unknown")  # the bag cannot tell
         elif k in faults:
             outcome.append(str(faults[k]))
         elif full[k] and cont[k]:
@@ -197,8 +207,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             outcome.append("interrupted")
     if n and outcome[-1] == "incomplete" and ev.reset_at is not None:
         outcome[-1] = "interrupted"
-        notes[-1].append(f"the sim was reset at t={ev.reset_at:.6f} s (/sim/reset, or its "
-                         "on_fault reset): the next run starts from its start apex")
+        notes[-1].append(
+            f"the sim was reset at t={ev.reset_at:.6f} s (/sim/reset, or its "
+            "on_fault reset): the next run starts from its start apex"
+        )
     d["outcome"] = outcome
     ok = np.array([o == "ok" for o in outcome], dtype=bool)
     for c in ("next_speed_mps", "next_height_m"):
@@ -209,8 +221,9 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     d["command_deg"], d["thrust"] = cmd_deg, thrust
     differs = np.isfinite(reported_thrust) & ~(np.abs(thrust - reported_thrust) <= 1e-9)
     for k in np.flatnonzero(differs):
-        notes[k].append(f"thrust {thrust[k]:+.9g} from the command, the sim reports "
-                        f"{reported_thrust[k]:+.9g}")
+        notes[k].append(
+            f"thrust {thrust[k]:+.9g} from the command, the sim reports {reported_thrust[k]:+.9g}"
+        )
 
     # apex energies (J, datum the ground)
     d["energy_J"] = robot.mass * (robot.gravity * A.z + 0.5 * A.vx * A.vx)
@@ -228,36 +241,55 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
         current = label[k] if label[k] is not None else current
         label[k] = current
     d["behavior"] = label
-    switches = [{"stride": k, "t_s": float(A.t[k]), "from": label[k - 1], "to": label[k]}
-                for k in range(1, n) if label[k] != label[k - 1]]
+    switches = [
+        {"stride": k, "t_s": float(A.t[k]), "from": label[k - 1], "to": label[k]}
+        for k in range(1, n)
+        if label[k] != label[k - 1]
+    ]
 
     # stride map from each start apex and touchdown angle (the command where no touchdown),
     # the foot on the ground it meets (the run's terrain: touchdown_ground, as the sim)
-    angle = np.radians(np.where(np.isfinite(d["touchdown_deg"]), d["touchdown_deg"], d["command_deg"]))
+    angle = np.radians(
+        np.where(np.isfinite(d["touchdown_deg"]), d["touchdown_deg"], d["command_deg"])
+    )
     vs, l0 = robot.velocity_scale, robot.leg_length
-    valid = (np.isfinite(angle) & (np.abs(angle) < 0.5 * np.pi) & np.isfinite(A.vx)
-             & np.isfinite(A.z) & (np.abs(thrust) <= MAX_THRUST))
-    ground = np.where(valid, 0.0, np.nan)                          # l0
+    valid = (
+        np.isfinite(angle)
+        & (np.abs(angle) < 0.5 * np.pi)
+        & np.isfinite(A.vx)
+        & np.isfinite(A.z)
+        & (np.abs(thrust) <= MAX_THRUST)
+    )
+    ground = np.where(valid, 0.0, np.nan)  # l0
     terrain, problem = run_terrain(ev)
     if problem and n:
         notes[0].append(problem)
     if terrain is not None and valid.any():
         v = np.flatnonzero(valid)
-        ground[v] = touchdown_ground(terrain.scaled(1.0 / l0), A.x[v] / l0, A.z[v] / l0,
-                                     A.vx[v] / vs, angle[v])
+        ground[v] = touchdown_ground(
+            terrain.scaled(1.0 / l0), A.x[v] / l0, A.z[v] / l0, A.vx[v] / vs, angle[v]
+        )
     d["ground_m"] = ground * l0
     pushed = np.array([k in pushes_of for k in range(n)], dtype=bool)
     face = valid & ~pushed & np.isnan(ground)
     for k in np.flatnonzero(face & ok):
-        notes[k].append("over the terrain the foot meets a step's face (a stumble), "
-                        "the sim reached the next apex")
+        notes[k].append(
+            "over the terrain the foot meets a step's face (a stumble), "
+            "the sim reached the next apex"
+        )
     valid &= ~pushed
     batch = valid & ~face & (A.z > ground * l0)
     model_v, model_z = nan(), nan()
     if batch.any():
         v = np.flatnonzero(batch)
-        b = stride_batch(A.vx[v] / vs, A.z[v] / l0, angle[v], robot.R, thrust=thrust[v],
-                         ground=ground[v] if terrain is not None else 0.0)
+        b = stride_batch(
+            A.vx[v] / vs,
+            A.z[v] / l0,
+            angle[v],
+            robot.R,
+            thrust=thrust[v],
+            ground=ground[v] if terrain is not None else 0.0,
+        )
         d["friction_model"][v] = b.friction_ratio
         d["energy_change_model_J"][v] = b.energy_change * (robot.mass * robot.gravity * l0)
         d["push_energy_J"][v] = 0.0
@@ -273,21 +305,42 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             if o != Outcome.OK and outcome[kk] == "ok":
                 notes[kk].append(f"stride map predicts {o.label}, the sim reached the next apex")
             elif math.isfinite(b.friction_ratio[j]) and b.friction_ratio[j] > robot.cof:
-                notes[kk].append(f"needs CoF {b.friction_ratio[j]:.3f} > {robot.cof:g} of the assumed robot")
+                notes[kk].append(
+                    f"needs CoF {b.friction_ratio[j]:.3f} > {robot.cof:g} of the assumed robot"
+                )
     # pushed strides: rebuilt with their pushes (model.hopper, as the sim applies them)
     push_rows = []
     for k in sorted(pushes_of):
         ps = pushes_of[k]
-        rows = [{"stride": k, "time_s": p.time, "stamp_s": p.stamp, "where": p.where,
-                 "dvx_mps": p.dvx, "dvz_mps": p.dvz, "energy_J": math.nan,
-                 "energy_reported_J": p.energy_J} for p in ps]
+        rows = [
+            {
+                "stride": k,
+                "time_s": p.time,
+                "stamp_s": p.stamp,
+                "where": p.where,
+                "dvx_mps": p.dvx,
+                "dvz_mps": p.dvz,
+                "energy_J": math.nan,
+                "energy_reported_J": p.energy_J,
+            }
+            for p in ps
+        ]
         push_rows += rows
         if not (np.isfinite(angle[k]) and np.abs(angle[k]) < 0.5 * np.pi):
             notes[k].append("pushed stride not rebuilt: no touchdown angle")
             continue
         try:
-            tl, records, problems = rebuild_pushed(robot, A.t[k], A.x[k], A.vx[k], A.z[k],
-                                                   float(angle[k]), float(thrust[k]), terrain, ps)
+            tl, records, problems = rebuild_pushed(
+                robot,
+                A.t[k],
+                A.x[k],
+                A.vx[k],
+                A.z[k],
+                float(angle[k]),
+                float(thrust[k]),
+                terrain,
+                ps,
+            )
         except ValueError as exc:
             notes[k].append(f"pushed stride not rebuilt: {exc}")
             continue
@@ -295,8 +348,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
         for row, rec in zip(rows, records):
             row["energy_J"] = rec.energy_change
             if not abs(rec.energy_change - row["energy_reported_J"]) <= PUSH_ENERGY_TOL:
-                notes[k].append(f"push at t={rec.time:.6f} s: energy {rec.energy_change:+.9g} J "
-                                f"rebuilt, the sim reports {row['energy_reported_J']:+.9g} J")
+                notes[k].append(
+                    f"push at t={rec.time:.6f} s: energy {rec.energy_change:+.9g} J "
+                    f"rebuilt, the sim reports {row['energy_reported_J']:+.9g} J"
+                )
         d["ground_m"][k] = tl.ground
         d["push_energy_J"][k] = sum(r.energy_change for r in records)
         d["friction_model"][k] = tl.friction_ratio
@@ -308,12 +363,15 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                 d["residual_height_m"][k] = A.z[k + 1] - tl.apex.z
                 d["residual_x_m"][k] = (A.x[k + 1] - A.x[k]) - tl.apex.x
         elif outcome[k] == "ok":
-            notes[k].append(f"rebuilt with its pushes the stride ends in {tl.outcome.label}, "
-                            "the sim reached the next apex")
+            notes[k].append(
+                f"rebuilt with its pushes the stride ends in {tl.outcome.label}, "
+                "the sim reached the next apex"
+            )
     differs = np.isfinite(reported_ground) & ~(np.abs(d["ground_m"] - reported_ground) <= 1e-12)
     for k in np.flatnonzero(differs):
-        notes[k].append(f"ground {d['ground_m'][k]:.9g} m rebuilt, the sim reports "
-                        f"{reported_ground[k]:.9g} m")
+        notes[k].append(
+            f"ground {d['ground_m'][k]:.9g} m rebuilt, the sim reports {reported_ground[k]:.9g} m"
+        )
 
     # measured friction ratio over the stance samples
     if ev.force_t.size:
@@ -338,13 +396,16 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     start = np.column_stack((A.vx, A.z))
     end = np.column_stack((d["next_speed_mps"], d["next_height_m"]))
     area = fig7_area(A.vx, d["next_speed_mps"])
-    fault = np.array([o not in ("ok", "incomplete", "interrupted", "unknown") for o in outcome],
-                     dtype=bool)
+    fault = np.array(
+        [o not in ("ok", "incomplete", "interrupted", "unknown") for o in outcome], dtype=bool
+    )
     area[fault] = 0
-    conservative = thrust == 0          # the Fig. 7 map is the conservative stride map's
+    conservative = thrust == 0  # the Fig. 7 map is the conservative stride map's
     area[~conservative & ~fault] = np.nan
-    line = [name if o and c else "" for name, o, c in
-            zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok, conservative)]
+    line = [
+        name if o and c else ""
+        for name, o, c in zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok, conservative)
+    ]
     d["area"] = [area_label(a, l) for a, l in zip(area, line)]
     d["line"] = line
     period = stride_periods(start, end, ok, period_tol).astype(float)
@@ -360,10 +421,17 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     for row in push_rows:
         row["run"] = ev.run
     refused = [dict(p, run=ev.run) for p in refused_pushes(ev)]
-    return StrideTable(robot=robot, data=data, switches=switches, stretches=parts,
-                       model_next_speed=model_v, model_next_height=model_z,
-                       commands_from_reports=from_reports, pushes=push_rows,
-                       refused_pushes=refused)
+    return StrideTable(
+        robot=robot,
+        data=data,
+        switches=switches,
+        stretches=parts,
+        model_next_speed=model_v,
+        model_next_height=model_z,
+        commands_from_reports=from_reports,
+        pushes=push_rows,
+        refused_pushes=refused,
+    )
 
 
 def _int(value) -> int:

@@ -33,6 +33,7 @@ was planned to reach) is given beside it where recorded.  Behaviour-specific:
 
 Units SI: m/s, m, J; thrust a fraction of l0.
 """
+
 from __future__ import annotations
 
 import math
@@ -76,19 +77,26 @@ def _balance(e, de, work, push, sel) -> dict:
     ok = sel & np.isfinite(de)
     change, w, p = (float(np.sum(a[ok])) if ok.any() else None for a in (de, work, push))
     idx = np.flatnonzero(sel)
-    return {"start_J": _f(e[idx[0]]) if idx.size else None,
-            "end_J": _f(e[idx[-1]]) if idx.size else None,
-            "strides": int(idx.size), "strides_ok": int(ok.sum()),
-            # every stride between the first and the last apex ok: end - start = change
-            "chain_complete": bool(idx.size and ok[idx[:-1]].all()),
-            "change_J": change, "thrust_work_J": w, "push_energy_J": p,
-            "unexplained_J": None if change is None else change - w - p}
+    return {
+        "start_J": _f(e[idx[0]]) if idx.size else None,
+        "end_J": _f(e[idx[-1]]) if idx.size else None,
+        "strides": int(idx.size),
+        "strides_ok": int(ok.sum()),
+        # every stride between the first and the last apex ok: end - start = change
+        "chain_complete": bool(idx.size and ok[idx[:-1]].all()),
+        "change_J": change,
+        "thrust_work_J": w,
+        "push_energy_J": p,
+        "unexplained_J": None if change is None else change - w - p,
+    }
 
 
 #: the datum of every apex energy of the analysis
-ENERGY_DATUM = ("m g z + m vx^2 / 2 at the apex, z above the world's z = 0 (the flat ground); "
-                "over a terrain the ground height does not enter the change: the stance is "
-                "conservative on any level, so change = thrust work + push energy")
+ENERGY_DATUM = (
+    "m g z + m vx^2 / 2 at the apex, z above the world's z = 0 (the flat ground); "
+    "over a terrain the ground height does not enter the change: the stance is "
+    "conservative on any level, so change = thrust work + push energy"
+)
 
 
 def energy_summary(table: StrideTable) -> dict:
@@ -109,24 +117,36 @@ def energy_summary(table: StrideTable) -> dict:
     res = res[np.isfinite(res)]
     runs = table.column("run")
     whole = _balance(e, de, model, push, np.ones(e.size, bool))
-    out = {"datum": ENERGY_DATUM,
-           "start_J": whole["start_J"], "end_J": whole["end_J"], "change_J": whole["change_J"],
-           "thrust_work_J": whole["thrust_work_J"], "push_energy_J": whole["push_energy_J"],
-           "unexplained_J": whole["unexplained_J"],
-           "pushes": int(np.sum(table.column("pushes"))),
-           "per_run": [dict(_balance(e, de, model, push, runs == r), run=int(r))
-                       for r in dict.fromkeys(runs.tolist())],
-           "thrust_min": lo, "thrust_max": hi, "thrust_strides": int(np.sum(u != 0)),
-           "largest_energy_residual_J": float(res.max()) if res.size else None,
-           "per_behavior": {}}
+    out = {
+        "datum": ENERGY_DATUM,
+        "start_J": whole["start_J"],
+        "end_J": whole["end_J"],
+        "change_J": whole["change_J"],
+        "thrust_work_J": whole["thrust_work_J"],
+        "push_energy_J": whole["push_energy_J"],
+        "unexplained_J": whole["unexplained_J"],
+        "pushes": int(np.sum(table.column("pushes"))),
+        "per_run": [
+            dict(_balance(e, de, model, push, runs == r), run=int(r))
+            for r in dict.fromkeys(runs.tolist())
+        ],
+        "thrust_min": lo,
+        "thrust_max": hi,
+        "thrust_strides": int(np.sum(u != 0)),
+        "largest_energy_residual_J": float(res.max()) if res.size else None,
+        "per_behavior": {},
+    }
     for b in dict.fromkeys(labels):
         sel = np.array([lab == b for lab in labels])
         lo, hi = _range(u[sel])
         d = de[sel]
         out["per_behavior"][b] = {
-            "strides": int(sel.sum()), "thrust_strides": int(np.sum(u[sel] != 0)),
+            "strides": int(sel.sum()),
+            "thrust_strides": int(np.sum(u[sel] != 0)),
             "energy_change_J": float(np.nansum(d)) if np.isfinite(d).any() else None,
-            "thrust_min": lo, "thrust_max": hi}
+            "thrust_min": lo,
+            "thrust_max": hi,
+        }
     return out
 
 
@@ -137,7 +157,7 @@ def steady_state(apexes: np.ndarray, tol: float, max_period: int = MAX_PERIOD):
     a = np.asarray(apexes, dtype=float).reshape(-1, 2)
     n = a.shape[0]
     for p in range(1, min(max_period, n // 2) + 1):
-        close = np.all(np.abs(a[p:] - a[:-p]) <= tol, axis=1)       # j = 0 .. n-p-1
+        close = np.all(np.abs(a[p:] - a[:-p]) <= tol, axis=1)  # j = 0 .. n-p-1
         bad = np.flatnonzero(~close)
         s = int(bad[-1]) + 1 if bad.size else 0
         repeats = close.size - s
@@ -150,7 +170,10 @@ def _apex_sequence(table: StrideTable, first: int, last: int) -> np.ndarray:
     """Start apexes of strides first..last and the end apex of the last, up to the first
     stride that did not end ok (then its start apex is the last one)."""
     v, z = table.column("speed_mps").astype(float), table.column("height_m").astype(float)
-    v1, z1 = table.column("next_speed_mps").astype(float), table.column("next_height_m").astype(float)
+    v1, z1 = (
+        table.column("next_speed_mps").astype(float),
+        table.column("next_height_m").astype(float),
+    )
     ok = table.ok
     rows = []
     for k in range(first, last + 1):
@@ -163,8 +186,11 @@ def _apex_sequence(table: StrideTable, first: int, last: int) -> np.ndarray:
 
 def _apex(table: StrideTable, v: float, z: float) -> dict:
     r = table.robot
-    return {"speed_mps": _f(v), "height_m": _f(z),
-            "energy_J": _f(r.mass * (r.gravity * z + 0.5 * v * v))}
+    return {
+        "speed_mps": _f(v),
+        "height_m": _f(z),
+        "energy_J": _f(r.mass * (r.gravity * z + 0.5 * v * v)),
+    }
 
 
 def behavior_targets(table: StrideTable, tol: float) -> list[dict]:
@@ -178,35 +204,52 @@ def behavior_targets(table: StrideTable, tol: float) -> list[dict]:
     de = table.column("energy_change_J").astype(float)
     u = table.column("thrust").astype(float)
     v, z = table.column("speed_mps").astype(float), table.column("height_m").astype(float)
-    v1, z1 = table.column("next_speed_mps").astype(float), table.column("next_height_m").astype(float)
+    v1, z1 = (
+        table.column("next_speed_mps").astype(float),
+        table.column("next_height_m").astype(float),
+    )
     pv = table.column("planner_residual_speed_mps").astype(float)
     pz = table.column("planner_residual_height_m").astype(float)
     number = table.column("stride")
     out = []
     for i, (a, last) in enumerate(segs):
-        lo, hi = _range(u[a:last + 1])
+        lo, hi = _range(u[a : last + 1])
         # the segment ends at its last successful stride (the recording may end in the next)
         b = last
         while b > a and not ok[b] and table.data["outcome"][b] == "incomplete":
             b -= 1
         done = bool(ok[b])
-        seg = {"behavior": str(labels[a]), "first_stride": int(number[a]), "last_stride": int(number[last]),
-               "strides": last - a + 1, "strides_ok": int(ok[a:last + 1].sum()),
-               "final_stride": int(number[b]) if done else None,
-               "thrust_strides": int(np.sum(u[a:last + 1] != 0)), "thrust_min": lo, "thrust_max": hi,
-               "energy_start_J": _f(e[a]),
-               "energy_end_J": _f(e[b] + de[b]) if done else None,
-               "energy_change_J": float(np.nansum(de[a:last + 1])) if np.isfinite(de[a:last + 1]).any() else None,
-               "start_apex": _apex(table, v[a], z[a]),
-               "final_apex": _apex(table, v1[b], z1[b]) if done else None,
-               "prediction_of_final_apex": None, "steady": None, "reached": None}
+        seg = {
+            "behavior": str(labels[a]),
+            "first_stride": int(number[a]),
+            "last_stride": int(number[last]),
+            "strides": last - a + 1,
+            "strides_ok": int(ok[a : last + 1].sum()),
+            "final_stride": int(number[b]) if done else None,
+            "thrust_strides": int(np.sum(u[a : last + 1] != 0)),
+            "thrust_min": lo,
+            "thrust_max": hi,
+            "energy_start_J": _f(e[a]),
+            "energy_end_J": _f(e[b] + de[b]) if done else None,
+            "energy_change_J": float(np.nansum(de[a : last + 1]))
+            if np.isfinite(de[a : last + 1]).any()
+            else None,
+            "start_apex": _apex(table, v[a], z[a]),
+            "final_apex": _apex(table, v1[b], z1[b]) if done else None,
+            "prediction_of_final_apex": None,
+            "steady": None,
+            "reached": None,
+        }
         if done and np.isfinite(pv[b]):
             seg["prediction_of_final_apex"] = {
-                "speed_mps": float(v1[b] - pv[b]), "height_m": float(z1[b] - pz[b]),
-                "residual_speed_mps": float(pv[b]), "residual_height_m": float(pz[b])}
+                "speed_mps": float(v1[b] - pv[b]),
+                "height_m": float(z1[b] - pz[b]),
+                "residual_speed_mps": float(pv[b]),
+                "residual_height_m": float(pz[b]),
+            }
         # the steady state: in the segment, else with the segment that follows
         found, seq, upto = None, None, b
-        for upto in ((b,) + ((segs[i + 1][1],) if i + 1 < len(segs) else ())):
+        for upto in (b,) + ((segs[i + 1][1],) if i + 1 < len(segs) else ()):
             seq = _apex_sequence(table, a, upto)
             found = steady_state(seq, tol)
             if found is not None:
@@ -214,21 +257,31 @@ def behavior_targets(table: StrideTable, tol: float) -> list[dict]:
         if found is not None:
             s, p, repeats = found
             period = [_apex(table, *seq[s + j]) for j in range(p)]
-            seg["steady"] = {"from_stride": int(number[a]) + s, "strides_to_settle": s,
-                             "period": p, "repeats": repeats, "apexes": period,
-                             "in_next_behavior": upto != b}
+            seg["steady"] = {
+                "from_stride": int(number[a]) + s,
+                "strides_to_settle": s,
+                "period": p,
+                "repeats": repeats,
+                "apexes": period,
+                "in_next_behavior": upto != b,
+            }
             if done:
                 final = np.array([v1[b], z1[b]])
-                seg["reached"] = bool(any(np.all(np.abs(final - seq[s + j]) <= tol) for j in range(p)))
+                seg["reached"] = bool(
+                    any(np.all(np.abs(final - seq[s + j]) <= tol) for j in range(p))
+                )
         name = seg["behavior"]
-        if name == "jump" and ok[a:b + 1].any():
-            ks = np.arange(a, b + 1)[ok[a:b + 1]]
+        if name == "jump" and ok[a : b + 1].any():
+            ks = np.arange(a, b + 1)[ok[a : b + 1]]
             top = ks[np.argmin(np.abs(v1[ks]))]
             seg["top"] = dict(_apex(table, v1[top], z1[top]), stride=int(number[top]))
             if done:
-                seg["back_to_start"] = {"speed_mps": float(v1[b] - v[a]), "height_m": float(z1[b] - z[a])}
+                seg["back_to_start"] = {
+                    "speed_mps": float(v1[b] - v[a]),
+                    "height_m": float(z1[b] - z[a]),
+                }
         elif name == "hold_energy":
-            energies = np.append(e[a:b + 1], e[b] + de[b] if done else np.nan)
+            energies = np.append(e[a : b + 1], e[b] + de[b] if done else np.nan)
             drift = np.abs(energies - e[a])
             seg["energy_drift_J"] = float(np.nanmax(drift)) if np.isfinite(drift).any() else None
         elif name == "reverse":

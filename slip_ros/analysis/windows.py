@@ -1,5 +1,6 @@
 """The stride windows of a bag: stride k owns the times in [t_k, t_(k+1)) between its
 start apex and the next; which window a time falls in, and a window's first event."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -7,8 +8,13 @@ import numpy as np
 __all__ = ["first_in", "window_of"]
 
 
-def first_in(times: np.ndarray, lo: np.ndarray, hi: np.ndarray, closed_lo: bool = False,
-             closed_hi: bool = False) -> np.ndarray:
+def first_in(
+    times: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    closed_lo: bool = False,
+    closed_hi: bool = False,
+) -> np.ndarray:
     """Index of the first entry of sorted ``times`` after ``lo`` (at or after if
     closed_lo) and before ``hi`` (at or before if closed_hi), per window; -1 if none."""
     i = np.searchsorted(times, lo, side="left" if closed_lo else "right")

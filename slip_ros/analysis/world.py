@@ -19,19 +19,25 @@ with the reason.  :func:`applied_pushes` and :func:`refused_pushes` read them;
 :func:`rebuild_pushed` rebuilds a stride with its pushes the way the sim applies them
 (:meth:`slip_ros.model.hopper.Hopper.push`).
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..model.hopper import Hopper, StrideTimeline
 from ..model.robot import Robot
 from ..model.terrain import Terrain
 
-__all__ = ["run_terrain", "PushReport", "applied_pushes",
-           "refused_pushes", "rebuild_pushed", "STAMP_ROUNDING", "PUSH_ENERGY_TOL"]
+__all__ = [
+    "run_terrain",
+    "PushReport",
+    "applied_pushes",
+    "refused_pushes",
+    "rebuild_pushed",
+    "STAMP_ROUNDING",
+    "PUSH_ENERGY_TOL",
+]
 
 #: s, the rounding of a message stamp (to the ns)
 STAMP_ROUNDING = 0.5e-9
@@ -91,10 +97,19 @@ def applied_pushes(ev) -> list[PushReport]:
     for s in ev.statuses:
         if s.name != "sim: push" or s.level != 0:
             continue
-        p = PushReport(s.number("time"), s.number("stamp"), s.values.get("where", ""),
-                       s.number("dvx"), s.number("dvz"), _int(s.values.get("stride")),
-                       s.number("x"), s.number("z"), s.number("vx_before"), s.number("vz_before"),
-                       s.number("energy_change_J"))
+        p = PushReport(
+            s.number("time"),
+            s.number("stamp"),
+            s.values.get("where", ""),
+            s.number("dvx"),
+            s.number("dvz"),
+            _int(s.values.get("stride")),
+            s.number("x"),
+            s.number("z"),
+            s.number("vx_before"),
+            s.number("vz_before"),
+            s.number("energy_change_J"),
+        )
         if all(math.isfinite(v) for v in (p.time, p.dvx, p.dvz)):
             out.append(p)
     out.sort(key=lambda p: p.time)
@@ -104,22 +119,39 @@ def applied_pushes(ev) -> list[PushReport]:
 def refused_pushes(ev) -> list[dict]:
     """The pushes the sim refused ("sim: push" WARN): t_s, stamp, dvx, dvz (as reported),
     reason."""
-    return [{"t_s": s.t, "stamp": s.number("stamp"), "dvx": s.number("dvx"),
-             "dvz": s.number("dvz"), "reason": s.values.get("reason", s.message)}
-            for s in ev.statuses if s.name == "sim: push" and s.level == 1]
+    return [
+        {
+            "t_s": s.t,
+            "stamp": s.number("stamp"),
+            "dvx": s.number("dvx"),
+            "dvz": s.number("dvz"),
+            "reason": s.values.get("reason", s.message),
+        }
+        for s in ev.statuses
+        if s.name == "sim: push" and s.level == 1
+    ]
 
 
-def rebuild_pushed(robot: Robot, t: float, x: float, speed: float, height: float,
-                   angle: float, thrust: float, terrain: Terrain | None,
-                   pushes: list[PushReport]) -> tuple[StrideTimeline, list, list[str]]:
+def rebuild_pushed(
+    robot: Robot,
+    t: float,
+    x: float,
+    speed: float,
+    height: float,
+    angle: float,
+    thrust: float,
+    terrain: Terrain | None,
+    pushes: list[PushReport],
+) -> tuple[StrideTimeline, list, list[str]]:
     """The stride from the apex at (t s, x m, speed m/s, height m) with touchdown angle
     (rad) and thrust (fraction of l0) over ``terrain`` (m, x of frame world; None: flat),
     the pushes applied at their reported times as the sim applies them.  Returns (the
     stride, its model.hopper.Push records, problems); positions in the stride are from
     its start apex (add x).  ValueError where the start apex or the angle is out of the
     model's range."""
-    hop = Hopper(robot, speed, height, angle, time=t,
-                 terrain=None if terrain is None else terrain.shifted(x))
+    hop = Hopper(
+        robot, speed, height, angle, time=t, terrain=None if terrain is None else terrain.shifted(x)
+    )
     hop.step(angle, thrust=thrust)
     records, problems = [], []
     for p in pushes:

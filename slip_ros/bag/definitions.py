@@ -14,6 +14,7 @@ Also here: the REP-2011 type hash (``RIHS01_...``) of a type, read from the
 No rclpy import; only ament_index_python (pure Python) is needed, and only when a
 definition is actually looked up.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,23 +23,50 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["DefinitionError", "SEPARATOR", "PRIMITIVE_TYPES", "MsgField", "parse_msg",
-           "split_type", "msg_path", "full_definition", "type_hash", "first_field_type"]
+__all__ = [
+    "DefinitionError",
+    "SEPARATOR",
+    "PRIMITIVE_TYPES",
+    "MsgField",
+    "parse_msg",
+    "split_type",
+    "msg_path",
+    "full_definition",
+    "type_hash",
+    "first_field_type",
+]
 
 #: the delimiter line rosbag2 writes before every dependent definition
 SEPARATOR = "=" * 80
 
 #: field types that are not messages (``string<=N`` bounded strings are parsed separately)
-PRIMITIVE_TYPES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-    "int32", "uint32", "int64", "uint64", "string", "wstring"})
+PRIMITIVE_TYPES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    }
+)
 
 _NAME = r"[A-Za-z][A-Za-z0-9_]*"
 _TYPE_NAME = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
 # "pkg/Type", "pkg/msg/Type", "Type", "string<=10", each optionally "[N]", "[<=N]", "[]"
 _FIELD_TYPE = re.compile(
     rf"^(?P<base>{_NAME}(?:/{_NAME}){{0,2}})(?P<strbound><=\d+)?"
-    r"(?P<array>\[(?:<=)?\d*\])?$")
+    r"(?P<array>\[(?:<=)?\d*\])?$"
+)
 _FIELD_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _CONSTANT_NAME = re.compile(r"^[A-Z][A-Z0-9_]*$")
 
@@ -75,7 +103,8 @@ def split_type(type_name: str) -> tuple[str, str, str]:
     match = _TYPE_NAME.match(type_name)
     if not match:
         raise DefinitionError(
-            f"message type {type_name!r} is not of the form 'pkg/msg/Type' or 'pkg/Type'")
+            f"message type {type_name!r} is not of the form 'pkg/msg/Type' or 'pkg/Type'"
+        )
     package, namespace, name = match.groups()
     return package, namespace or "msg", name
 
@@ -108,11 +137,15 @@ def parse_msg(text: str, where: str = "<msg>") -> list[MsgField]:
         match = _FIELD_TYPE.match(type_text)
         if not match:
             raise DefinitionError(f"{where}:{number}: cannot parse field type {type_text!r}")
-        base, strbound, array = match.group("base"), match.group("strbound") or "", \
-            match.group("array") or ""
+        base, strbound, array = (
+            match.group("base"),
+            match.group("strbound") or "",
+            match.group("array") or "",
+        )
         if strbound and base not in ("string", "wstring"):
             raise DefinitionError(
-                f"{where}:{number}: only strings can be bounded, got {type_text!r}")
+                f"{where}:{number}: only strings can be bounded, got {type_text!r}"
+            )
         constant = False
         value = None
         name_part = rest
@@ -120,7 +153,7 @@ def parse_msg(text: str, where: str = "<msg>") -> list[MsgField]:
         if eq != -1:
             # constant, as rosidl reads it: NAME = VALUE (blanks allowed around '=')
             constant = True
-            name_part, value = rest[:eq].strip(), rest[eq + 1:].strip()
+            name_part, value = rest[:eq].strip(), rest[eq + 1 :].strip()
             if not _CONSTANT_NAME.match(name_part):
                 raise DefinitionError(f"{where}:{number}: bad constant name {name_part!r}")
             if array:
@@ -145,17 +178,18 @@ def msg_path(type_name: str) -> Path:
     """Path of the installed .msg file of a type (DefinitionError if not installed)."""
     package, namespace, name = split_type(type_name)
     try:
-        from ament_index_python.packages import (PackageNotFoundError,
-                                                 get_package_share_directory)
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     except ImportError as exc:  # pragma: no cover - ament_index_python ships with ROS 2
-        raise DefinitionError(f"cannot look up {type_name!r}: ament_index_python is not "
-                              f"installed ({exc})") from exc
+        raise DefinitionError(
+            f"cannot look up {type_name!r}: ament_index_python is not installed ({exc})"
+        ) from exc
     try:
         share = Path(get_package_share_directory(package))
     except (PackageNotFoundError, ValueError) as exc:
         raise DefinitionError(
             f"cannot find the definition of {type_name!r}: package {package!r} is not in the "
-            f"ament index (is AMENT_PREFIX_PATH set, is the package installed?)") from exc
+            f"ament index (is AMENT_PREFIX_PATH set, is the package installed?)"
+        ) from exc
     path = share / namespace / f"{name}.msg"
     if not path.is_file():
         raise DefinitionError(f"cannot find the definition of {type_name!r}: no file {path}")
@@ -206,8 +240,10 @@ def type_hash(type_name: str) -> str:
     """REP-2011 hash ``RIHS01_<sha256 hex>`` of a type, from its installed type description."""
     path = msg_path(type_name).with_suffix(".json")
     if not path.is_file():
-        raise DefinitionError(f"no type description {path} for {type_name!r} "
-                              "(needs a ROS 2 Iron or newer build of the package)")
+        raise DefinitionError(
+            f"no type description {path} for {type_name!r} "
+            "(needs a ROS 2 Iron or newer build of the package)"
+        )
     with open(path, encoding="utf-8") as f:
         description = json.load(f)
     wanted = _normalized(type_name)

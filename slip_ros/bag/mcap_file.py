@@ -8,6 +8,7 @@ walk stops at the first incomplete one (``truncated``; ``reason`` says where the
 and what was recovered).  For the arrays only the chunks holding a wanted channel are
 decompressed and the messages found through the chunks' message indexes.
 """
+
 from __future__ import annotations
 
 import heapq
@@ -31,14 +32,14 @@ __all__ = ["McapFile", "MCAP_MAGIC"]
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4
 _RECORD_HEAD = struct.Struct("<BQ")
-_MESSAGE_HEAD = struct.Struct("<HIQQ")        # channel id, sequence, log time, publish time
-_MESSAGE_DATA = _RECORD_HEAD.size + _MESSAGE_HEAD.size   # record start -> message data
-_INDEX_HEAD = struct.Struct("<HI")            # message index: channel id, entries' byte length
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_MESSAGE_DATA = _RECORD_HEAD.size + _MESSAGE_HEAD.size  # record start -> message data
+_INDEX_HEAD = struct.Struct("<HI")  # message index: channel id, entries' byte length
 
 
 @dataclass
 class _ChunkRef:
-    offset: int          # file offset of the chunk record (opcode byte)
+    offset: int  # file offset of the chunk record (opcode byte)
     start_ns: int
     end_ns: int
 
@@ -54,12 +55,16 @@ class McapFile:
         with open(path, "rb") as f:
             head = f.read(len(MCAP_MAGIC))
             if head != MCAP_MAGIC:
-                raise BagError(f"{path}: not an MCAP file (starts with {head[:8]!r}, "
-                               f"expected MCAP magic)")
+                raise BagError(
+                    f"{path}: not an MCAP file (starts with {head[:8]!r}, expected MCAP magic)"
+                )
             f.seek(max(0, size - len(MCAP_MAGIC) - _FOOTER_RECORD))
             tail = f.read()
-        complete = (size >= 2 * len(MCAP_MAGIC) + _FOOTER_RECORD and tail.endswith(MCAP_MAGIC)
-                    and tail[0] == Opcode.FOOTER)
+        complete = (
+            size >= 2 * len(MCAP_MAGIC) + _FOOTER_RECORD
+            and tail.endswith(MCAP_MAGIC)
+            and tail[0] == Opcode.FOOTER
+        )
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.counts: dict[int, int] = {}
@@ -76,8 +81,10 @@ class McapFile:
             self._read_summary()
         else:
             if not recover:
-                raise BagError(f"{path}: truncated MCAP file (no footer: the writer did not "
-                               f"finish it); open with recover=True to read what is complete")
+                raise BagError(
+                    f"{path}: truncated MCAP file (no footer: the writer did not "
+                    f"finish it); open with recover=True to read what is complete"
+                )
             self._scan(size)
 
     # -- complete files -------------------------------------------------------------
@@ -89,8 +96,11 @@ class McapFile:
                 summary = reader.get_summary()
             except (McapError, struct.error, ValueError) as exc:
                 raise BagError(f"{self.path}: corrupt MCAP file ({exc})") from None
-        if summary is None or summary.statistics is None or (
-                summary.statistics.message_count and not summary.chunk_indexes):
+        if (
+            summary is None
+            or summary.statistics is None
+            or (summary.statistics.message_count and not summary.chunk_indexes)
+        ):
             # finished but written without a summary (or without chunk indexes): scan it
             # like a truncated file
             self.truncated = False
@@ -124,10 +134,15 @@ class McapFile:
                 opcode, length = _RECORD_HEAD.unpack(f.read(_RECORD_HEAD.size))
                 body = pos + _RECORD_HEAD.size
                 if body + length > size:
-                    name = Opcode(opcode).name if opcode in Opcode._value2member_map_ else \
-                        f"opcode {opcode:#x}"
-                    stop_reason = (f"file ends inside a {name} record at byte {pos} "
-                                   f"({body + length - size} bytes missing)")
+                    name = (
+                        Opcode(opcode).name
+                        if opcode in Opcode._value2member_map_
+                        else f"opcode {opcode:#x}"
+                    )
+                    stop_reason = (
+                        f"file ends inside a {name} record at byte {pos} "
+                        f"({body + length - size} bytes missing)"
+                    )
                     break
                 if opcode == Opcode.FOOTER:
                     break
@@ -157,12 +172,14 @@ class McapFile:
                                 self._count(r)
                                 n_msgs += 1
                         if any(isinstance(r, Message) for r in records):
-                            self._chunks.append(_ChunkRef(pos, chunk.message_start_time,
-                                                          chunk.message_end_time))
+                            self._chunks.append(
+                                _ChunkRef(pos, chunk.message_start_time, chunk.message_end_time)
+                            )
                     elif opcode == Opcode.DATA_END:
                         if not complete:
-                            stop_reason = f"data section ends at byte {pos} but the summary " \
-                                          "is incomplete"
+                            stop_reason = (
+                                f"data section ends at byte {pos} but the summary is incomplete"
+                            )
                         break
                 except Exception as exc:  # corrupt record content: keep what came before
                     stop_reason = f"unreadable {Opcode(opcode).name} record at byte {pos} ({exc})"
@@ -170,13 +187,17 @@ class McapFile:
                     break
                 pos = body + length
         if self.header is None:
-            raise BagError(f"{self.path}: truncated MCAP file: no complete header record "
-                           f"({size} bytes), nothing to recover")
+            raise BagError(
+                f"{self.path}: truncated MCAP file: no complete header record "
+                f"({size} bytes), nothing to recover"
+            )
         for cid in self.channels:
             self.counts.setdefault(cid, 0)
         if self.truncated:
-            self.reason = (f"{self.path.name}: no summary/footer ({stop_reason}); recovered "
-                           f"{len(self._chunks)} complete chunk(s), {n_msgs} message(s)")
+            self.reason = (
+                f"{self.path.name}: no summary/footer ({stop_reason}); recovered "
+                f"{len(self._chunks)} complete chunk(s), {n_msgs} message(s)"
+            )
 
     def _count(self, m: Message) -> None:
         self.counts[m.channel_id] = self.counts.get(m.channel_id, 0) + 1
@@ -200,29 +221,48 @@ class McapFile:
                     f.seek(ci.chunk_start_offset + ci.chunk_length)
                     index = f.read(ci.message_index_length)
                     base = ci.chunk_start_offset + ci.chunk_length
-                    found = {c: _indexed(buf, index, ci.message_index_offsets[c] - base, c)
-                             for c in wanted}
-                    if any(v is None for v in found.values()):   # index unusable: walk the chunk
+                    found = {
+                        c: _indexed(buf, index, ci.message_index_offsets[c] - base, c)
+                        for c in wanted
+                    }
+                    if any(v is None for v in found.values()):  # index unusable: walk the chunk
                         found = _walk(buf, set(wanted))
                     for c in wanted:
                         if c in found and found[c][0].size:
                             rec, log_time, size = found[c]
-                            yield (c, ci.chunk_start_offset, buf, rec + _MESSAGE_DATA, size,
-                                   log_time, rec)
+                            yield (
+                                c,
+                                ci.chunk_start_offset,
+                                buf,
+                                rec + _MESSAGE_DATA,
+                                size,
+                                log_time,
+                                rec,
+                            )
                 return
             for ref in sorted(self._chunks, key=lambda c: c.offset):
                 buf = self._chunk_records(f, ref.offset)
                 for c, (rec, log_time, size) in _walk(buf, channel_ids).items():
                     yield c, ref.offset, buf, rec + _MESSAGE_DATA, size, log_time, rec
-        loose = [(pos, m) for _, pos, _, m in sorted(self._loose, key=lambda x: x[1])
-                 if m.channel_id in channel_ids]
+        loose = [
+            (pos, m)
+            for _, pos, _, m in sorted(self._loose, key=lambda x: x[1])
+            if m.channel_id in channel_ids
+        ]
         for c in sorted({m.channel_id for _, m in loose}):
             ms = [(pos, m) for pos, m in loose if m.channel_id == c]
             sizes = np.array([len(m.data) for _, m in ms], dtype=np.int64)
             buf = np.frombuffer(b"".join(m.data for _, m in ms), dtype=np.uint8)
             start = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
-            yield (c, -1, buf, start, sizes, np.array([m.log_time for _, m in ms], dtype=np.int64),
-                   np.array([pos for pos, _ in ms], dtype=np.int64))
+            yield (
+                c,
+                -1,
+                buf,
+                start,
+                sizes,
+                np.array([m.log_time for _, m in ms], dtype=np.int64),
+                np.array([pos for pos, _ in ms], dtype=np.int64),
+            )
 
     @staticmethod
     def _chunk_records(f, offset: int) -> np.ndarray:
@@ -231,25 +271,30 @@ class McapFile:
         chunk = Chunk.read(ReadDataStream(f))
         if chunk.compression == "zstd":
             import zstandard
+
             data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
+
             data = lz4.frame.decompress(chunk.data)
         elif chunk.compression == "":
             data = chunk.data
         else:
-            raise BagError(f"chunk at byte {offset}: unsupported compression "
-                           f"{chunk.compression!r}")
+            raise BagError(f"chunk at byte {offset}: unsupported compression {chunk.compression!r}")
         return np.frombuffer(data, dtype=np.uint8)
 
     # -- messages -------------------------------------------------------------------
-    def messages(self, topics: set[str] | None, start_ns: int | None,
-                 end_ns: int | None) -> Iterator[tuple[int, Channel, Schema | None, Message]]:
+    def messages(
+        self, topics: set[str] | None, start_ns: int | None, end_ns: int | None
+    ) -> Iterator[tuple[int, Channel, Schema | None, Message]]:
         def wanted(m: Message) -> bool:
             ch = self.channels.get(m.channel_id)
-            return (ch is not None and (topics is None or ch.topic in topics)
-                    and (start_ns is None or m.log_time >= start_ns)
-                    and (end_ns is None or m.log_time < end_ns))
+            return (
+                ch is not None
+                and (topics is None or ch.topic in topics)
+                and (start_ns is None or m.log_time >= start_ns)
+                and (end_ns is None or m.log_time < end_ns)
+            )
 
         def out(m: Message):
             ch = self.channels[m.channel_id]
@@ -260,8 +305,11 @@ class McapFile:
                 reader = SeekingReader(f)
                 topic_list = None if topics is None else list(topics)
                 for schema, channel, m in reader.iter_messages(
-                        topics=topic_list, log_time_order=True, starting_at=start_ns,
-                        ending_before=end_ns):
+                    topics=topic_list,
+                    log_time_order=True,
+                    starting_at=start_ns,
+                    ending_before=end_ns,
+                ):
                     yield m.log_time, channel, schema, m
             return
         # truncated: merge chunks by time, decompressing only overlapping ones
@@ -295,8 +343,12 @@ def _indexed(buf: np.ndarray, index: bytes, at: int, channel: int):
         return None
     opcode, _ = _RECORD_HEAD.unpack_from(index, at)
     cid, nbytes = _INDEX_HEAD.unpack_from(index, at + _RECORD_HEAD.size)
-    if opcode != Opcode.MESSAGE_INDEX or cid != channel or nbytes % 16 or \
-            at + head + nbytes > len(index):
+    if (
+        opcode != Opcode.MESSAGE_INDEX
+        or cid != channel
+        or nbytes % 16
+        or at + head + nbytes > len(index)
+    ):
         return None
     pairs = np.frombuffer(index, dtype="<u8", count=nbytes // 8, offset=at + head).reshape(-1, 2)
     rec = pairs[:, 1].astype(np.int64)
@@ -304,9 +356,12 @@ def _indexed(buf: np.ndarray, index: bytes, at: int, channel: int):
         return None
     length = read_at(buf, rec + 1, "<u8").astype(np.int64)
     log_time = read_at(buf, rec + _RECORD_HEAD.size + 6, "<u8").astype(np.int64)
-    if not (np.all(buf[rec] == Opcode.MESSAGE) and np.all(read_at(buf, rec + 9, "<u2") == channel)
-            and np.all(length >= _MESSAGE_HEAD.size)
-            and np.all(rec + _RECORD_HEAD.size + length <= buf.size)):
+    if not (
+        np.all(buf[rec] == Opcode.MESSAGE)
+        and np.all(read_at(buf, rec + 9, "<u2") == channel)
+        and np.all(length >= _MESSAGE_HEAD.size)
+        and np.all(rec + _RECORD_HEAD.size + length <= buf.size)
+    ):
         return None
     return rec, log_time, length - _MESSAGE_HEAD.size
 

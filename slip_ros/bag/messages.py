@@ -1,5 +1,6 @@
 """What a bag reader hands out: one message (BagMessage), the messages of one topic as
 arrays (MessageBatch, read through read_at), and BagError when a bag cannot be read."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,13 +36,13 @@ class MessageBatch:
 
     topic: str
     type: str
-    buffer: np.ndarray        # uint8, the decompressed chunk records (or loose messages)
-    start: np.ndarray         # int64
-    size: np.ndarray          # int64
-    log_time_ns: np.ndarray   # int64
-    file: int                 # index of the .mcap file in the bag
-    chunk: np.ndarray         # int64, file offset of the chunk record
-    record: np.ndarray        # int64
+    buffer: np.ndarray  # uint8, the decompressed chunk records (or loose messages)
+    start: np.ndarray  # int64
+    size: np.ndarray  # int64
+    log_time_ns: np.ndarray  # int64
+    file: int  # index of the .mcap file in the bag
+    chunk: np.ndarray  # int64, file offset of the chunk record
+    record: np.ndarray  # int64
 
     def __len__(self) -> int:
         return int(self.start.size)
@@ -49,7 +50,7 @@ class MessageBatch:
     def data(self, i: int) -> bytes:
         """The CDR bytes of message i."""
         a = int(self.start[i])
-        return self.buffer[a:a + int(self.size[i])].tobytes()
+        return self.buffer[a : a + int(self.size[i])].tobytes()
 
 
 def read_at(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:

@@ -5,6 +5,7 @@ sequences indented under their key, ``""`` for empty strings, ``~`` for null).
 All times are nanoseconds: ``starting_time.nanoseconds_since_epoch`` is the
 smallest message log time, ``duration.nanoseconds`` = largest - smallest.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,8 +16,15 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
-__all__ = ["METADATA_FILE", "METADATA_VERSION", "ROS_DISTRO", "dump_yaml", "bag_metadata",
-           "write_metadata", "read_metadata"]
+__all__ = [
+    "METADATA_FILE",
+    "METADATA_VERSION",
+    "ROS_DISTRO",
+    "dump_yaml",
+    "bag_metadata",
+    "write_metadata",
+    "read_metadata",
+]
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -58,7 +66,7 @@ def _block(value: Any, indent: int) -> list[str]:
         for item in value:
             if isinstance(item, (Mapping, list, tuple)) and item:
                 sub = _block(item, indent + 2)
-                sub[0] = f"{pad}- {sub[0][indent + 2:]}"
+                sub[0] = f"{pad}- {sub[0][indent + 2 :]}"
                 lines += sub
             else:
                 lines.append(f"{pad}- {_scalar(item)}")
@@ -72,15 +80,23 @@ def dump_yaml(value: Mapping | list) -> str:
     return "\n".join(_block(value, 0)) + "\n"
 
 
-def bag_metadata(*, relative_file_paths: Iterable[str], files: Iterable[Mapping],
-                 topics: Iterable[Mapping], start_ns: int, end_ns: int, message_count: int,
-                 custom_data: Mapping[str, str] | None = None) -> dict:
+def bag_metadata(
+    *,
+    relative_file_paths: Iterable[str],
+    files: Iterable[Mapping],
+    topics: Iterable[Mapping],
+    start_ns: int,
+    end_ns: int,
+    message_count: int,
+    custom_data: Mapping[str, str] | None = None,
+) -> dict:
     """The ``rosbag2_bagfile_information`` mapping.
 
     ``topics``: dicts with name, type, serialization_format, offered_qos_profiles (list of
     QoS dicts), type_description_hash, message_count.  ``files``: dicts with path,
     start_ns, end_ns, message_count.
     """
+
     def duration(a, b):
         return {"nanoseconds": max(0, int(b) - int(a)) if message_count else 0}
 
@@ -91,21 +107,36 @@ def bag_metadata(*, relative_file_paths: Iterable[str], files: Iterable[Mapping]
         "starting_time": {"nanoseconds_since_epoch": int(start_ns) if message_count else 0},
         "message_count": int(message_count),
         "topics_with_message_count": [
-            {"topic_metadata": {"name": t["name"], "type": t["type"],
-                                "serialization_format": t["serialization_format"],
-                                "offered_qos_profiles": list(t["offered_qos_profiles"]),
-                                "type_description_hash": t["type_description_hash"]},
-             "message_count": int(t["message_count"])}
-            for t in topics],
+            {
+                "topic_metadata": {
+                    "name": t["name"],
+                    "type": t["type"],
+                    "serialization_format": t["serialization_format"],
+                    "offered_qos_profiles": list(t["offered_qos_profiles"]),
+                    "type_description_hash": t["type_description_hash"],
+                },
+                "message_count": int(t["message_count"]),
+            }
+            for t in topics
+        ],
         "compression_format": "",
         "compression_mode": "",
         "relative_file_paths": list(relative_file_paths),
-        "files": [{"path": f["path"],
-                   "starting_time": {"nanoseconds_since_epoch":
-                                     int(f["start_ns"]) if f["message_count"] else 0},
-                   "duration": {"nanoseconds": max(0, int(f["end_ns"]) - int(f["start_ns"]))
-                                if f["message_count"] else 0},
-                   "message_count": int(f["message_count"])} for f in files],
+        "files": [
+            {
+                "path": f["path"],
+                "starting_time": {
+                    "nanoseconds_since_epoch": int(f["start_ns"]) if f["message_count"] else 0
+                },
+                "duration": {
+                    "nanoseconds": max(0, int(f["end_ns"]) - int(f["start_ns"]))
+                    if f["message_count"]
+                    else 0
+                },
+                "message_count": int(f["message_count"]),
+            }
+            for f in files
+        ],
         "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": ROS_DISTRO,
     }
@@ -136,8 +167,12 @@ def read_metadata(path: str | os.PathLike) -> dict:
     if not isinstance(doc, dict) or not isinstance(doc.get("rosbag2_bagfile_information"), dict):
         raise ValueError(f"{path}: no 'rosbag2_bagfile_information' mapping: not rosbag2 metadata")
     info = doc["rosbag2_bagfile_information"]
-    for key in ("version", "storage_identifier", "relative_file_paths",
-                "topics_with_message_count"):
+    for key in (
+        "version",
+        "storage_identifier",
+        "relative_file_paths",
+        "topics_with_message_count",
+    ):
         if key not in info:
             raise ValueError(f"{path}: rosbag2 metadata lacks {key!r}")
     return info

@@ -8,6 +8,7 @@ is ``RMW_DURATION_INFINITE`` = 9223372036 s 854775807 ns.  In the MCAP channel
 metadata the same list is one YAML string (``YAML::Dump`` of the sequence); in
 metadata.yaml it is the YAML sequence itself.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -15,8 +16,17 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
-__all__ = ["QosProfile", "INFINITE", "UNSPECIFIED", "qos_to_yaml", "qos_from_yaml",
-           "HISTORY", "RELIABILITY", "DURABILITY", "LIVELINESS"]
+__all__ = [
+    "QosProfile",
+    "INFINITE",
+    "UNSPECIFIED",
+    "qos_to_yaml",
+    "qos_from_yaml",
+    "HISTORY",
+    "RELIABILITY",
+    "DURABILITY",
+    "LIVELINESS",
+]
 
 #: RMW_DURATION_INFINITE as (sec, nsec)
 INFINITE = (9223372036, 854775807)
@@ -26,11 +36,21 @@ UNSPECIFIED = (0, 0)
 HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
 RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
 DURABILITY = ("system_default", "transient_local", "volatile", "unknown", "best_available")
-LIVELINESS = ("system_default", "automatic", "manual_by_node", "manual_by_topic", "unknown",
-              "best_available")
+LIVELINESS = (
+    "system_default",
+    "automatic",
+    "manual_by_node",
+    "manual_by_topic",
+    "unknown",
+    "best_available",
+)
 # rmw enum values (rosbag2 metadata <= 8 stored these integers)
-_ENUMS = {"history": HISTORY, "reliability": RELIABILITY, "durability": DURABILITY,
-          "liveliness": LIVELINESS}
+_ENUMS = {
+    "history": HISTORY,
+    "reliability": RELIABILITY,
+    "durability": DURABILITY,
+    "liveliness": LIVELINESS,
+}
 
 
 def _duration(value: Any, what: str) -> tuple[int, int]:
@@ -73,18 +93,26 @@ class QosProfile:
 
     def to_dict(self) -> dict:
         """The mapping rosbag2 v9 writes (key order as rosbag2)."""
+
         def dur(d):
             return {"sec": d[0], "nsec": d[1]}
-        return {"history": self.history, "depth": self.depth,
-                "reliability": self.reliability, "durability": self.durability,
-                "deadline": dur(self.deadline), "lifespan": dur(self.lifespan),
-                "liveliness": self.liveliness,
-                "liveliness_lease_duration": dur(self.liveliness_lease_duration),
-                "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions}
+
+        return {
+            "history": self.history,
+            "depth": self.depth,
+            "reliability": self.reliability,
+            "durability": self.durability,
+            "deadline": dur(self.deadline),
+            "lifespan": dur(self.lifespan),
+            "liveliness": self.liveliness,
+            "liveliness_lease_duration": dur(self.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions,
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "QosProfile":
         """Parse a v9 (names) or older (rmw integers) profile mapping."""
+
         def policy(name):
             value = d[name]
             if isinstance(value, bool):
@@ -95,13 +123,19 @@ class QosProfile:
                     raise ValueError(f"QoS {name} value {value} is not an rmw policy")
                 return allowed[value]
             return str(value).lower()
+
         try:
-            return cls(history=policy("history"), depth=int(d["depth"]),
-                       reliability=policy("reliability"), durability=policy("durability"),
-                       deadline=d["deadline"], lifespan=d["lifespan"],
-                       liveliness=policy("liveliness"),
-                       liveliness_lease_duration=d["liveliness_lease_duration"],
-                       avoid_ros_namespace_conventions=bool(d["avoid_ros_namespace_conventions"]))
+            return cls(
+                history=policy("history"),
+                depth=int(d["depth"]),
+                reliability=policy("reliability"),
+                durability=policy("durability"),
+                deadline=d["deadline"],
+                lifespan=d["lifespan"],
+                liveliness=policy("liveliness"),
+                liveliness_lease_duration=d["liveliness_lease_duration"],
+                avoid_ros_namespace_conventions=bool(d["avoid_ros_namespace_conventions"]),
+            )
         except KeyError as exc:
             raise ValueError(f"QoS profile lacks {exc.args[0]!r}: {dict(d)!r}") from None
 
@@ -109,6 +143,7 @@ class QosProfile:
 def qos_to_yaml(profiles: Iterable[QosProfile]) -> str:
     """The channel-metadata string rosbag2 writes (``YAML::Dump`` layout, no final newline)."""
     from .metadata import dump_yaml
+
     items = [p.to_dict() for p in profiles]
     if not items:
         return "[]"

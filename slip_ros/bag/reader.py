@@ -17,6 +17,7 @@ footer; it is recovered as far as its chunks are complete (:mod:`.mcap_file`):
 :attr:`BagReader.truncated` is True and :attr:`BagReader.reason` says where the file
 ends and what was recovered.  Pass ``recover=False`` to get a BagError instead.
 """
+
 from __future__ import annotations
 
 import heapq
@@ -49,8 +50,9 @@ class BagReader:
     read instead and ``metadata_error`` says why (also in ``reason``).
     """
 
-    def __init__(self, path: str | os.PathLike, *, recover: bool = True,
-                 without_metadata: bool = False):
+    def __init__(
+        self, path: str | os.PathLike, *, recover: bool = True, without_metadata: bool = False
+    ):
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f"{self.path}: no such bag (file or directory does not exist)")
@@ -72,24 +74,26 @@ class BagReader:
                         raise BagError(self.metadata_error) from None
                     files = sorted(self.path.glob("*.mcap"), key=_split_index)
                     if not files:
-                        raise BagError(f"{self.metadata_error}, and no .mcap file beside it") \
-                            from None
+                        raise BagError(
+                            f"{self.metadata_error}, and no .mcap file beside it"
+                        ) from None
                     notes.append(f"{self.metadata_error}: read the .mcap file(s) without it")
             if self.metadata is not None:
                 if self.metadata.get("storage_identifier") != "mcap":
                     storage = self.metadata.get("storage_identifier")
-                    raise BagError(f"{self.path}: storage {storage!r} is not supported "
-                                   "(only mcap)")
+                    raise BagError(f"{self.path}: storage {storage!r} is not supported (only mcap)")
                 files = [self.path / p for p in self.metadata["relative_file_paths"]]
                 missing = [str(p) for p in files if not p.is_file()]
                 if missing:
-                    raise BagError(f"{self.path}: metadata.yaml lists missing file(s) "
-                                   f"{', '.join(missing)}")
+                    raise BagError(
+                        f"{self.path}: metadata.yaml lists missing file(s) {', '.join(missing)}"
+                    )
             elif self.metadata_error is None:
                 files = sorted(self.path.glob("*.mcap"), key=_split_index)
                 if not files:
-                    raise BagError(f"{self.path}: empty bag directory (no metadata.yaml and no "
-                                   ".mcap file)")
+                    raise BagError(
+                        f"{self.path}: empty bag directory (no metadata.yaml and no .mcap file)"
+                    )
                 notes.append("no metadata.yaml (the bag was not closed)")
         elif self.path.is_file():
             files = [self.path]
@@ -99,8 +103,7 @@ class BagReader:
         self._files = [McapFile(p, recover) for p in files]
         self.truncated = any(f.truncated for f in self._files)
         reasons = [f.reason for f in self._files if f.reason]
-        self.reason = "; ".join(notes + reasons) if self.truncated else (
-            "; ".join(notes) or None)
+        self.reason = "; ".join(notes + reasons) if self.truncated else ("; ".join(notes) or None)
 
         self.topics: dict[str, TopicInfo] = {}
         self.message_counts: dict[str, int] = {}
@@ -115,19 +118,26 @@ class BagReader:
                     try:
                         qos = tuple(qos_from_yaml(ch.metadata.get("offered_qos_profiles", "")))
                     except (ValueError, TypeError) as exc:
-                        raise BagError(f"{mf.path}: topic {ch.topic}: bad offered_qos_profiles "
-                                       f"({exc})") from None
+                        raise BagError(
+                            f"{mf.path}: topic {ch.topic}: bad offered_qos_profiles ({exc})"
+                        ) from None
                     self.topics[ch.topic] = TopicInfo(
-                        ch.topic, type_name, qos, ch.message_encoding,
-                        ch.metadata.get("topic_type_hash") or None)
-                self.message_counts[ch.topic] = self.message_counts.get(ch.topic, 0) + \
-                    mf.counts.get(cid, 0)
+                        ch.topic,
+                        type_name,
+                        qos,
+                        ch.message_encoding,
+                        ch.metadata.get("topic_type_hash") or None,
+                    )
+                self.message_counts[ch.topic] = self.message_counts.get(
+                    ch.topic, 0
+                ) + mf.counts.get(cid, 0)
         starts = [f.start_ns for f in self._files if f.start_ns is not None]
         ends = [f.end_ns for f in self._files if f.end_ns is not None]
         self.start_ns = min(starts) if starts else 0
         self.end_ns = max(ends) if ends else 0
         self._decoders: dict[tuple[int, int], Any] = {}
         from mcap_ros2.decoder import DecoderFactory
+
         self._decoder_factory = DecoderFactory()
 
     @property
@@ -145,20 +155,32 @@ class BagReader:
     def offered_qos(self, topic: str) -> tuple[QosProfile, ...]:
         return self.topics[topic].offered_qos_profiles
 
-    def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                 end_ns: int | None = None) -> Iterator[BagMessage]:
+    def messages(
+        self,
+        topics: Iterable[str] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[BagMessage]:
         """Messages in log-time order; optional topic filter and [start_ns, end_ns) window."""
         wanted = None if topics is None else set(topics)
         if wanted is not None:
             unknown = wanted - set(self.topics)
             if unknown:
-                raise BagError(f"{self.path}: no topic(s) {', '.join(sorted(unknown))} in bag "
-                               f"(has {', '.join(sorted(self.topics)) or 'none'})")
+                raise BagError(
+                    f"{self.path}: no topic(s) {', '.join(sorted(unknown))} in bag "
+                    f"(has {', '.join(sorted(self.topics)) or 'none'})"
+                )
         streams = [f.messages(wanted, start_ns, end_ns) for f in self._files]
         merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda x: x[0])
         for log_time, channel, schema, m in merged:
-            yield BagMessage(channel.topic, schema.name if schema else "", m.data, log_time,
-                             m.publish_time, m.sequence)
+            yield BagMessage(
+                channel.topic,
+                schema.name if schema else "",
+                m.data,
+                log_time,
+                m.publish_time,
+                m.sequence,
+            )
 
     def batches(self, topics: Iterable[str], group_bytes: int = 64 << 20) -> Iterator[MessageBatch]:
         """The messages of ``topics`` as arrays, one :class:`MessageBatch` per topic and
@@ -167,8 +189,10 @@ class BagReader:
         wanted = set(topics)
         unknown = wanted - set(self.topics)
         if unknown:
-            raise BagError(f"{self.path}: no topic(s) {', '.join(sorted(unknown))} in bag "
-                           f"(has {', '.join(sorted(self.topics)) or 'none'})")
+            raise BagError(
+                f"{self.path}: no topic(s) {', '.join(sorted(unknown))} in bag "
+                f"(has {', '.join(sorted(self.topics)) or 'none'})"
+            )
         for k, mf in enumerate(self._files):
             ids = {cid for cid, ch in mf.channels.items() if ch.topic in wanted}
             if not ids:
@@ -176,7 +200,7 @@ class BagReader:
             group: list = []
             held = 0
             for item in mf.batches(ids):
-                if group and item[2] is not group[-1][2]:          # a new chunk
+                if group and item[2] is not group[-1][2]:  # a new chunk
                     held += group[-1][2].size
                     if held >= group_bytes:
                         yield from self._group(mf, k, group)
@@ -202,8 +226,17 @@ class BagReader:
             cat = lambda j: np.concatenate([x[j] for x in items])  # noqa: E731
             start = np.concatenate([x[3] + base[id(x[2])] for x in items])
             chunk = np.concatenate([np.full(x[3].size, x[1], dtype=np.int64) for x in items])
-            yield MessageBatch(ch.topic, schema.name if schema else "", buf, start, cat(4),
-                               cat(5), k, chunk, cat(6))
+            yield MessageBatch(
+                ch.topic,
+                schema.name if schema else "",
+                buf,
+                start,
+                cat(4),
+                cat(5),
+                k,
+                chunk,
+                cat(6),
+            )
 
     def decode(self, message: BagMessage) -> Any:
         """Decode a message's CDR bytes (mcap_ros2 dynamic types; fields as in the .msg)."""
@@ -213,14 +246,22 @@ class BagReader:
             text = self.definitions.get(message.type)
             if text is None:
                 raise BagError(f"{self.path}: no ros2msg definition for {message.type!r}")
-            schema = Schema(id=len(self._decoders) + 1, name=message.type, encoding="ros2msg",
-                            data=text.encode())
+            schema = Schema(
+                id=len(self._decoders) + 1,
+                name=message.type,
+                encoding="ros2msg",
+                data=text.encode(),
+            )
             decoder = self._decoder_factory.decoder_for("cdr", schema)
             self._decoders[key] = decoder
         return decoder(message.data)
 
-    def decoded(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                end_ns: int | None = None) -> Iterator[tuple[BagMessage, Any]]:
+    def decoded(
+        self,
+        topics: Iterable[str] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[tuple[BagMessage, Any]]:
         """Like :meth:`messages`, paired with the decoded message."""
         for m in self.messages(topics, start_ns, end_ns):
             yield m, self.decode(m)
@@ -233,17 +274,19 @@ class BagReader:
 
     def __repr__(self) -> str:
         state = f", truncated: {self.reason}" if self.truncated else ""
-        return (f"BagReader({str(self.path)!r}: {self.message_count} messages on "
-                f"{len(self.topics)} topics{state})")
+        return (
+            f"BagReader({str(self.path)!r}: {self.message_count} messages on "
+            f"{len(self.topics)} topics{state})"
+        )
 
 
 def _reason(exc: Exception, path: Path) -> str:
     """One line saying why a file could not be read (without a leading "path: ")."""
     if isinstance(exc, UnicodeDecodeError):
-        return (f"not UTF-8 text: byte {exc.object[exc.start]:#04x} at offset {exc.start}")
+        return f"not UTF-8 text: byte {exc.object[exc.start]:#04x} at offset {exc.start}"
     text = " ".join(str(exc).split())
     prefix = f"{path}: "
-    text = text[len(prefix):] if text.startswith(prefix) else text
+    text = text[len(prefix) :] if text.startswith(prefix) else text
     return text if isinstance(exc, ValueError) else f"{type(exc).__name__}: {text}"
 
 

@@ -6,6 +6,7 @@ its /slip/ topics) and gives the one asked for, or the only one, as a reader who
 topics are named as in the root namespace (/slip/apex, ...), so that the analysis reads
 it as it reads a bag of a robot without a namespace.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,16 +26,19 @@ class RobotView:
     def __init__(self, reader: BagReader, namespace: str):
         self.reader, self.namespace = reader, namespace
         self._span_ns: tuple[int, int] | None = None
-        self._full = {}                                     # root name -> recorded name
+        self._full = {}  # root name -> recorded name
         for name in reader.topics:
             split = split_namespace(name)
             if split is not None and split[0] == namespace:
                 self._full[split[1]] = name
         self._root = {full: root for root, full in self._full.items()}
-        self.topics = {root: dataclasses.replace(reader.topics[full], name=root)
-                       for root, full in self._full.items()}
-        self.message_counts = {root: reader.message_counts.get(full, 0)
-                               for root, full in self._full.items()}
+        self.topics = {
+            root: dataclasses.replace(reader.topics[full], name=root)
+            for root, full in self._full.items()
+        }
+        self.message_counts = {
+            root: reader.message_counts.get(full, 0) for root, full in self._full.items()
+        }
 
     def __getattr__(self, name):
         return getattr(self.reader, name)
@@ -75,9 +79,11 @@ class RobotView:
     def _recorded(self, topics) -> list[str]:
         unknown = sorted(set(topics) - set(self._full))
         if unknown:
-            raise BagError(f"{self.reader.path}: no topic(s) {', '.join(unknown)} of robot "
-                           f"{self.namespace} in bag (it has "
-                           f"{', '.join(sorted(self.topics)) or 'none'})")
+            raise BagError(
+                f"{self.reader.path}: no topic(s) {', '.join(unknown)} of robot "
+                f"{self.namespace} in bag (it has "
+                f"{', '.join(sorted(self.topics)) or 'none'})"
+            )
         return [self._full[t] for t in topics]
 
     def batches(self, topics, **kwargs):
@@ -101,11 +107,15 @@ def robot_reader(reader: BagReader, namespace: str | None = None):
     if namespace is not None:
         namespace = namespace if namespace == ROOT else "/" + namespace.strip("/")
         if namespace not in robots:
-            raise BagError(f"{reader.path}: no robot in namespace {namespace} (the bag holds "
-                           f"{_listed(robots)})")
+            raise BagError(
+                f"{reader.path}: no robot in namespace {namespace} (the bag holds "
+                f"{_listed(robots)})"
+            )
     elif len(robots) > 1:
-        raise BagError(f"{reader.path}: the bag holds {len(robots)} robots "
-                       f"({_listed(robots)}): choose one with --namespace")
+        raise BagError(
+            f"{reader.path}: the bag holds {len(robots)} robots "
+            f"({_listed(robots)}): choose one with --namespace"
+        )
     else:
         namespace = robots[0] if robots else ROOT
     return (reader if namespace == ROOT else RobotView(reader, namespace)), namespace

@@ -20,6 +20,7 @@ operating system's hands at once; after ``kill -9`` the file (no summary, no
 metadata.yaml) is readable up to the last complete chunk with
 :class:`slip_ros.bag.reader.BagReader`.  A finished bag is never overwritten.
 """
+
 from __future__ import annotations
 
 import os
@@ -35,18 +36,21 @@ from .definitions import DefinitionError, full_definition, split_type, type_hash
 from .metadata import bag_metadata, dump_yaml, write_metadata
 from .qos import QosProfile, qos_to_yaml
 
-__all__ = ["BagWriter", "TopicInfo", "BagSummary", "DEFAULT_CHUNK_SIZE", "COMPRESSIONS",
-           "LIBRARY"]
+__all__ = ["BagWriter", "TopicInfo", "BagSummary", "DEFAULT_CHUNK_SIZE", "COMPRESSIONS", "LIBRARY"]
 
 #: rosbag2's MCAP default chunk size (libmcap McapWriterOptions::chunkSize), bytes
 DEFAULT_CHUNK_SIZE = 768 * 1024
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+COMPRESSIONS = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 
 
 def _library() -> str:
     try:
         from importlib.metadata import version
+
         ours = version("slip_ros")
     except Exception:  # not installed as a distribution (plain source checkout)
         ours = "source"
@@ -88,8 +92,9 @@ class BagSummary:
 
 def _is_ns(value) -> bool:
     """An integer (not a bool) >= 0: a time stamp in ns."""
-    return (type(value) is int or (isinstance(value, int) and not isinstance(value, bool))) \
-        and value >= 0
+    return (
+        type(value) is int or (isinstance(value, int) and not isinstance(value, bool))
+    ) and value >= 0
 
 
 class _UnbufferedFile:
@@ -132,8 +137,12 @@ def _check_custom_data(custom_data: Mapping) -> None:
 
 
 def _check_name(topic: str) -> None:
-    if not isinstance(topic, str) or not topic.startswith("/") or topic.endswith("/") \
-            and topic != "/":
+    if (
+        not isinstance(topic, str)
+        or not topic.startswith("/")
+        or topic.endswith("/")
+        and topic != "/"
+    ):
         raise ValueError(f"topic {topic!r} is not an absolute ROS topic name")
 
 
@@ -148,10 +157,15 @@ class BagWriter:
     metadata.yaml.  Thread-safe: one lock around every write and the close.
     """
 
-    def __init__(self, directory: str | os.PathLike,
-                 topics: Mapping[str, str] | Iterable[TopicInfo] = (), *,
-                 compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 custom_data: Mapping[str, str] | None = None):
+    def __init__(
+        self,
+        directory: str | os.PathLike,
+        topics: Mapping[str, str] | Iterable[TopicInfo] = (),
+        *,
+        compression: str = "zstd",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        custom_data: Mapping[str, str] | None = None,
+    ):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression {compression!r} is not one of {sorted(COMPRESSIONS)}")
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1024:
@@ -162,8 +176,10 @@ class BagWriter:
         if self.path.name in ("", ".", ".."):
             raise ValueError(f"bag directory {str(directory)!r} has no name")
         if self.path.exists():
-            raise FileExistsError(f"bag directory {self.path} already exists; refusing to "
-                                  "overwrite it (choose a new output name)")
+            raise FileExistsError(
+                f"bag directory {self.path} already exists; refusing to "
+                "overwrite it (choose a new output name)"
+            )
         self.compression = compression
         self.chunk_size = chunk_size
         self.custom_data = dict(custom_data) if custom_data else None
@@ -181,22 +197,34 @@ class BagWriter:
         self.path.mkdir()  # FileExistsError if another writer raced us here
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self._file = _UnbufferedFile(self.mcap_path)
-        self._mcap = Writer(self._file, chunk_size=chunk_size,
-                            compression=COMPRESSIONS[compression])
+        self._mcap = Writer(
+            self._file, chunk_size=chunk_size, compression=COMPRESSIONS[compression]
+        )
         self._mcap.start(profile="ros2", library=LIBRARY)
 
         items = topics.items() if isinstance(topics, Mapping) else topics
         for item in items:
             if isinstance(item, TopicInfo):
-                self.add_topic(item.name, item.type, item.offered_qos_profiles,
-                               serialization_format=item.serialization_format,
-                               topic_type_hash=item.type_hash)
+                self.add_topic(
+                    item.name,
+                    item.type,
+                    item.offered_qos_profiles,
+                    serialization_format=item.serialization_format,
+                    topic_type_hash=item.type_hash,
+                )
             else:
                 self.add_topic(*item)
 
     # -- topics -----------------------------------------------------------------------
-    def add_topic(self, name: str, type_name: str, offered_qos_profiles: Iterable[QosProfile] = (),
-                  *, serialization_format: str = "cdr", topic_type_hash: str | None = None) -> None:
+    def add_topic(
+        self,
+        name: str,
+        type_name: str,
+        offered_qos_profiles: Iterable[QosProfile] = (),
+        *,
+        serialization_format: str = "cdr",
+        topic_type_hash: str | None = None,
+    ) -> None:
         """Register a topic (schema + channel).  Re-adding it with the same type and QoS is a
         no-op, with another type or QoS a ValueError.  The type's .msg files must be installed."""
         _check_name(name)
@@ -210,8 +238,9 @@ class BagWriter:
             if name in self._topics:
                 known = self._topics[name]
                 if known.type != type_name:
-                    raise ValueError(f"topic {name} already in the bag with type "
-                                     f"{known.type}, not {type_name}")
+                    raise ValueError(
+                        f"topic {name} already in the bag with type {known.type}, not {type_name}"
+                    )
                 if known.offered_qos_profiles != profiles:
                     raise ValueError(f"topic {name} already in the bag with other offered QoS")
                 return
@@ -228,10 +257,12 @@ class BagWriter:
             metadata = {"offered_qos_profiles": qos_to_yaml(profiles)}
             if topic_type_hash:
                 metadata["topic_type_hash"] = topic_type_hash
-            channel_id = self._mcap.register_channel(name, serialization_format, schema_id,
-                                                     metadata)
-            self._topics[name] = TopicInfo(name, type_name, profiles, serialization_format,
-                                           topic_type_hash)
+            channel_id = self._mcap.register_channel(
+                name, serialization_format, schema_id, metadata
+            )
+            self._topics[name] = TopicInfo(
+                name, type_name, profiles, serialization_format, topic_type_hash
+            )
             self._channel_ids[name] = channel_id
             self._counts[name] = 0
 
@@ -240,8 +271,14 @@ class BagWriter:
         return dict(self._topics)
 
     # -- messages ---------------------------------------------------------------------
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
-              sequence: int = 0) -> None:
+    def write(
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        sequence: int = 0,
+    ) -> None:
         """Append one serialized message.  ``log_time_ns`` >= 0 (ns); ``publish_time_ns``
         defaults to ``log_time_ns``; ``sequence`` is stored modulo 2**32."""
         self.write_many(((topic, data, log_time_ns, publish_time_ns, sequence),))
@@ -257,17 +294,21 @@ class BagWriter:
             try:
                 for topic, data, log_time_ns, publish_time_ns, sequence in records:
                     if not _is_ns(log_time_ns):
-                        raise ValueError(f"log_time_ns must be an integer >= 0 ns, got "
-                                         f"{log_time_ns!r}")
+                        raise ValueError(
+                            f"log_time_ns must be an integer >= 0 ns, got {log_time_ns!r}"
+                        )
                     if publish_time_ns is None:
                         publish_time_ns = log_time_ns
                     elif not _is_ns(publish_time_ns):
-                        raise ValueError(f"publish_time_ns must be an integer >= 0 ns, got "
-                                         f"{publish_time_ns!r}")
+                        raise ValueError(
+                            f"publish_time_ns must be an integer >= 0 ns, got {publish_time_ns!r}"
+                        )
                     if type(data) is not bytes:
                         if not isinstance(data, (bytes, bytearray, memoryview)):
-                            raise TypeError("message data must be bytes (serialized CDR), got "
-                                            f"{type(data).__name__}")
+                            raise TypeError(
+                                "message data must be bytes (serialized CDR), got "
+                                f"{type(data).__name__}"
+                            )
                         data = bytes(data)
                     channel_id = channels.get(topic)
                     if channel_id is None:
@@ -303,12 +344,22 @@ class BagWriter:
         return bag_metadata(
             relative_file_paths=[name],
             files=[{"path": name, "start_ns": start, "end_ns": end, "message_count": count}],
-            topics=[{"name": t.name, "type": t.type,
-                     "serialization_format": t.serialization_format,
-                     "offered_qos_profiles": [p.to_dict() for p in t.offered_qos_profiles],
-                     "type_description_hash": t.type_hash or "",
-                     "message_count": self._counts[t.name]} for t in self._topics.values()],
-            start_ns=start, end_ns=end, message_count=count, custom_data=self.custom_data)
+            topics=[
+                {
+                    "name": t.name,
+                    "type": t.type,
+                    "serialization_format": t.serialization_format,
+                    "offered_qos_profiles": [p.to_dict() for p in t.offered_qos_profiles],
+                    "type_description_hash": t.type_hash or "",
+                    "message_count": self._counts[t.name],
+                }
+                for t in self._topics.values()
+            ],
+            start_ns=start,
+            end_ns=end,
+            message_count=count,
+            custom_data=self.custom_data,
+        )
 
     def close(self, custom_data: Mapping[str, str] | None = None) -> BagSummary:
         """Finish the MCAP file (summary, indexes) and write metadata.yaml.  Idempotent:
@@ -321,8 +372,9 @@ class BagWriter:
             if self._summary is not None:
                 return self._summary
             if self._close_error is not None:
-                raise RuntimeError(f"closing bag {self.path} failed earlier: "
-                                   f"{self._close_error}") from self._close_error
+                raise RuntimeError(
+                    f"closing bag {self.path} failed earlier: {self._close_error}"
+                ) from self._close_error
             if custom_data:
                 self.custom_data = {**(self.custom_data or {}), **custom_data}
             info = self._metadata()
@@ -338,9 +390,13 @@ class BagWriter:
                 self._file.close()
                 raise
             self._summary = BagSummary(
-                path=self.path, mcap_path=self.mcap_path, message_count=info["message_count"],
-                message_counts=dict(self._counts), start_ns=self._start_ns or 0,
-                end_ns=self._end_ns or 0)
+                path=self.path,
+                mcap_path=self.mcap_path,
+                message_count=info["message_count"],
+                message_counts=dict(self._counts),
+                start_ns=self._start_ns or 0,
+                end_ns=self._end_ns or 0,
+            )
             return self._summary
 
     def __enter__(self) -> "BagWriter":

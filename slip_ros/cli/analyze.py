@@ -32,6 +32,7 @@ Exit status: 0 when something was analysed (strides; or, without /slip/apex, the
 path and the robot the motion implies), 1 when the bag was read but holds nothing to
 analyse, 2 when it cannot be read or the options are bad.
 """
+
 from __future__ import annotations
 
 import math
@@ -91,31 +92,59 @@ def positive(text: str) -> float:
 
 
 def _parser(prog: str):
-    p = parser(prog, "Offline analysis of a recorded slip_ros bag (directory or .mcap), without "
-                     "ROS: per-stride table, behaviours, energy and thrust, periodicity, targets, "
-                     "residuals, plots.")
+    p = parser(
+        prog,
+        "Offline analysis of a recorded slip_ros bag (directory or .mcap), without "
+        "ROS: per-stride table, behaviours, energy and thrust, periodicity, targets, "
+        "residuals, plots.",
+    )
     p.add_argument("bag", help="bag directory (with metadata.yaml) or a single .mcap file")
-    p.add_argument("--out", default=None, help="output directory (default: BAG_analysis beside the bag)")
+    p.add_argument(
+        "--out", default=None, help="output directory (default: BAG_analysis beside the bag)"
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--no-plots", action="store_true", help="write CSV and JSON only")
     add_robot_args(p)
-    p.add_argument("--robot-from-bag", action="store_true",
-                   help="use the robot the recorded motion implies instead of --mass ... "
-                        "(needs touchdowns, flights, /slip/leg and the sim's stride reports)")
-    p.add_argument("--period-tol", type=positive, default=1e-4,
-                   help="apexes equal within this (m/s and m) for periodicity, the steady "
-                        "states of the behaviours and the Fig. 7 lines")
-    p.add_argument("--warn-residual", type=positive, default=1e-5,
-                   help="warn when a stride map residual exceeds this (m/s or m)")
+    p.add_argument(
+        "--robot-from-bag",
+        action="store_true",
+        help="use the robot the recorded motion implies instead of --mass ... "
+        "(needs touchdowns, flights, /slip/leg and the sim's stride reports)",
+    )
+    p.add_argument(
+        "--period-tol",
+        type=positive,
+        default=1e-4,
+        help="apexes equal within this (m/s and m) for periodicity, the steady "
+        "states of the behaviours and the Fig. 7 lines",
+    )
+    p.add_argument(
+        "--warn-residual",
+        type=positive,
+        default=1e-5,
+        help="warn when a stride map residual exceeds this (m/s or m)",
+    )
     p.add_argument("--map-grid", type=int, default=120, help="Fig. 7 map points per axis")
-    p.add_argument("--obstacle-height", type=positive, default=0.1,
-                   help="obstacle height of the map's dark green line, m")
-    p.add_argument("--namespace", default=None, metavar="NS",
-                   help="the robot to analyse, by its namespace (/robot1; / for none): needed "
-                        "when the bag holds several; default: the bag's only one")
-    p.add_argument("--decoder", choices=DECODERS, default="numpy",
-                   help="how messages are decoded: numpy (the fields used, straight from the "
-                        "CDR bytes; default), rclpy or mcap_ros2 (every message, slower)")
+    p.add_argument(
+        "--obstacle-height",
+        type=positive,
+        default=0.1,
+        help="obstacle height of the map's dark green line, m",
+    )
+    p.add_argument(
+        "--namespace",
+        default=None,
+        metavar="NS",
+        help="the robot to analyse, by its namespace (/robot1; / for none): needed "
+        "when the bag holds several; default: the bag's only one",
+    )
+    p.add_argument(
+        "--decoder",
+        choices=DECODERS,
+        default="numpy",
+        help="how messages are decoded: numpy (the fields used, straight from the "
+        "CDR bytes; default), rclpy or mcap_ros2 (every message, slower)",
+    )
     return p
 
 
@@ -124,20 +153,26 @@ def main(args=None, prog=None) -> int:
     argv = _strip_ros_args(list(sys.argv[1:] if args is None else args))
     opts = _parser(prog).parse_args(argv)
     try:
-        check_count("--map-grid", opts.map_grid, 10, 1000, "points per axis of the Fig. 7 map; "
-                    "1000 x 1000 strides is about 200 MB")
+        check_count(
+            "--map-grid",
+            opts.map_grid,
+            10,
+            1000,
+            "points per axis of the Fig. 7 map; 1000 x 1000 strides is about 200 MB",
+        )
     except ValueError as exc:
         return fail(prog, str(exc))
     try:
         robot = robot_from_args(opts)
     except ValueError as exc:
         return fail(prog, f"bad robot: {exc}")
-    source = ("the paper's robot (defaults)" if robot.same_as(PAPER_ROBOT)
-              else "from the command line")
+    source = (
+        "the paper's robot (defaults)" if robot.same_as(PAPER_ROBOT) else "from the command line"
+    )
 
     try:
         reader = BagReader(opts.bag, without_metadata=True)
-        reader, namespace = robot_reader(reader, opts.namespace)   # /robot1/slip/... as /slip/...
+        reader, namespace = robot_reader(reader, opts.namespace)  # /robot1/slip/... as /slip/...
         ev = read_events(reader, opts.decoder)
     except (BagError, ValueError) as exc:
         return fail(prog, str(exc))
@@ -148,22 +183,30 @@ def main(args=None, prog=None) -> int:
     warnings: list[str] = list(ev.warnings)
     if reader.metadata_error:
         errors.append(f"{reader.metadata_error}; analysing the .mcap file(s) without it")
-    for said in [w for w in ev.warnings if w.startswith(("the sim restarted", "the sim was reset"))]:
+    for said in [
+        w for w in ev.warnings if w.startswith(("the sim restarted", "the sim was reset"))
+    ]:
         print(f"{prog}: warning: {ev.path}: {said}", file=sys.stderr)
     if ev.truncated:
         warnings.insert(0, f"truncated bag, analysed what was recovered: {ev.reason}")
-        print(f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered "
-              f"({ev.reason})", file=sys.stderr)
+        print(
+            f"{prog}: warning: {ev.path}: truncated bag, analysed what was recovered ({ev.reason})",
+            file=sys.stderr,
+        )
     table = None
     tables = [None] * len(ev.split())
     strides_made = "/slip/apex" in ev.types and ev.has("/slip/apex")
-    if opts.robot_from_bag:            # the robot first, from the strides on their own ground
-        implied = implied_robot(ev, robot, _table(ev, robot, opts.period_tol)
-                                if strides_made else None)
+    if opts.robot_from_bag:  # the robot first, from the strides on their own ground
+        implied = implied_robot(
+            ev, robot, _table(ev, robot, opts.period_tol) if strides_made else None
+        )
         missing = [k for k in PARAMETERS if implied[k] is None]
         if missing:
-            return fail(prog, f"{ev.path}: --robot-from-bag: the bag does not determine "
-                              f"{', '.join(missing)} (give them with the robot options instead)")
+            return fail(
+                prog,
+                f"{ev.path}: --robot-from-bag: the bag does not determine "
+                f"{', '.join(missing)} (give them with the robot options instead)",
+            )
         try:
             robot = Robot(**{k: implied[k].value for k in PARAMETERS})
         except ValueError as exc:
@@ -176,35 +219,46 @@ def main(args=None, prog=None) -> int:
     topics = ", ".join(sorted(ev.counts)) or "none"
     if "/slip/apex" in missing or "/slip/apex" in empty:
         what = "no topic" if "/slip/apex" in missing else "no messages on"
-        errors.append(f"{ev.path}: {what} /slip/apex in the bag (has {topics}): cannot "
-                      "reconstruct strides")
+        errors.append(
+            f"{ev.path}: {what} /slip/apex in the bag (has {topics}): cannot reconstruct strides"
+        )
     else:
         if missing:
-            errors.append(f"{ev.path}: no topic {', '.join(missing)} in the bag (has {topics}): "
-                          "stride outcomes, angles and residuals unknown")
+            errors.append(
+                f"{ev.path}: no topic {', '.join(missing)} in the bag (has {topics}): "
+                "stride outcomes, angles and residuals unknown"
+            )
         tables = [reconstruct(run, robot, opts.period_tol) for run in ev.split()]
         table = StrideTable.concat(tables)
         res = table.max_residual()
-        big = [f"{k.replace('residual_', '').replace('_mps', '').replace('_m', '')} "
-               f"{v:.3g} {'m/s' if k.endswith('mps') else 'm'}"
-               for k, v in res.items() if v is not None and not k.startswith("planner")
-               and v > opts.warn_residual]
-        if not opts.robot_from_bag:    # the robot the strides rebuilt on their ground imply
+        big = [
+            f"{k.replace('residual_', '').replace('_mps', '').replace('_m', '')} "
+            f"{v:.3g} {'m/s' if k.endswith('mps') else 'm'}"
+            for k, v in res.items()
+            if v is not None and not k.startswith("planner") and v > opts.warn_residual
+        ]
+        if not opts.robot_from_bag:  # the robot the strides rebuilt on their ground imply
             implied = implied_robot(ev, robot, table)
         if big:
-            warnings.append(f"large residuals against the stride map ({', '.join(big)} > "
-                            f"{opts.warn_residual:g}): the bag was probably recorded with "
-                            f"another robot than {robot.describe()}")
+            warnings.append(
+                f"large residuals against the stride map ({', '.join(big)} > "
+                f"{opts.warn_residual:g}): the bag was probably recorded with "
+                f"another robot than {robot.describe()}"
+            )
         for r in table.rows():
             if r["outcome"] not in ("ok", "incomplete", "unknown"):
                 run = f"run {r['run']}, " if len(ev.split()) > 1 else ""
-                warnings.append(f"stride {r['stride']} ({run}t={r['t_s']:.3f} s): {r['outcome']}"
-                                + (f": {r['notes']}" if r["notes"] else ""))
+                warnings.append(
+                    f"stride {r['stride']} ({run}t={r['t_s']:.3f} s): {r['outcome']}"
+                    + (f": {r['notes']}" if r["notes"] else "")
+                )
         if table.commands_from_reports:
-            warnings.append(f"{table.commands_from_reports} stride(s): the command the sim reports "
-                            "applying is not among the recorded command messages of the stride's "
-                            "window (not recorded, or a /slip/leg_command stamped with another time "
-                            "than the apex it answers): angle and thrust taken from the sim's report")
+            warnings.append(
+                f"{table.commands_from_reports} stride(s): the command the sim reports "
+                "applying is not among the recorded command messages of the stride's "
+                "window (not recorded, or a /slip/leg_command stamped with another time "
+                "than the apex it answers): angle and thrust taken from the sim's report"
+            )
         if "unknown" in table.behavior_counts():
             warnings.append("no /slip/behavior before some strides: their behaviour is unknown")
 
@@ -226,24 +280,31 @@ def main(args=None, prog=None) -> int:
         written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
     if not opts.no_plots and (analysed or len(ev.state)):
         from ..analysis.plots import plot_apexes, plot_energy, plot_map, plot_path
-        if len(ev.split()) > 1:     # one path figure per run: each run keeps its own times
+
+        if len(ev.split()) > 1:  # one path figure per run: each run keeps its own times
             offset = 0
             for run, part in zip(ev.split(), tables):
                 if part is not None:
                     part.data["stride"] = part.column("stride") + offset  # as in the table
                     offset += len(part)
-                written[f"path_plot_run{run.run}"] = str(plot_path(
-                    run, part, out_dir / f"path_run{run.run}.png", run=run.run))
+                written[f"path_plot_run{run.run}"] = str(
+                    plot_path(run, part, out_dir / f"path_run{run.run}.png", run=run.run)
+                )
         else:
             written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
         if analysed:
             written["apex_plot"] = str(plot_apexes(table, out_dir / "apexes.png"))
             written["energy_plot"] = str(plot_energy(table, out_dir / "energy.png"))
             try:
-                written["map_plot"] = str(plot_map(table, out_dir / "behavior_map.png",
-                                                   grid=opts.map_grid,
-                                                   obstacle_height=opts.obstacle_height))
-            except ValueError as exc:         # e.g. a start apex the map cannot be made for
+                written["map_plot"] = str(
+                    plot_map(
+                        table,
+                        out_dir / "behavior_map.png",
+                        grid=opts.map_grid,
+                        obstacle_height=opts.obstacle_height,
+                    )
+                )
+            except ValueError as exc:  # e.g. a start apex the map cannot be made for
                 errors.append(f"Fig. 7 map not drawn: {exc}")
     info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
     info["namespace"] = namespace

@@ -12,6 +12,7 @@ down to 1 m/s at 0.35 m:
 ``run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4,``
 ``speed=2.0:6,height=0.45:5,speed=1.0:5,height=0.35:5,run:4``.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,12 +30,20 @@ __all__ = ["main", "parse_script", "DEFAULT_SCRIPT", "MAX_STEP_STRIDES", "SCRIPT
 #: Most strides one script item waits for (the demo runs as fast as possible, about
 #: 50 strides/s: 10000 strides are a few minutes; the bag grows by about 10 KB a stride).
 MAX_STEP_STRIDES = 10_000
-DEFAULT_SCRIPT = ("run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4,"
-                  "speed=2.0:6,height=0.45:5,speed=1.0:5,height=0.35:5,run:4")
+DEFAULT_SCRIPT = (
+    "run:6,jump:5,run:5,clear_obstacle:5,run:5,reverse:5,run:6,shuttle:6,run:4,"
+    "speed=2.0:6,height=0.45:5,speed=1.0:5,height=0.35:5,run:4"
+)
 #: behaviour -> the planner parameter a script value sets
-SCRIPT_PARAMETERS = {"speed": "target_speed", "target": "target_speed", "height": "target_height",
-                     "jump": "jump_height", "reverse": "reverse_speed", "shuttle": "shuttle_speed",
-                     "clear_obstacle": "obstacle_height"}
+SCRIPT_PARAMETERS = {
+    "speed": "target_speed",
+    "target": "target_speed",
+    "height": "target_height",
+    "jump": "jump_height",
+    "reverse": "reverse_speed",
+    "shuttle": "shuttle_speed",
+    "clear_obstacle": "obstacle_height",
+}
 
 
 def parse_script(text: str) -> list[tuple[str, int, tuple[str, float] | None]]:
@@ -45,12 +54,16 @@ def parse_script(text: str) -> list[tuple[str, int, tuple[str, float] | None]]:
         head, _, count = item.partition(":")
         name, eq, value = head.partition("=")
         if name not in BEHAVIORS:
-            raise ValueError(f"script item {item!r}: unknown behaviour {name!r} (one of {', '.join(BEHAVIORS)})")
+            raise ValueError(
+                f"script item {item!r}: unknown behaviour {name!r} (one of {', '.join(BEHAVIORS)})"
+            )
         setting = None
         if eq:
             if name not in SCRIPT_PARAMETERS:
-                raise ValueError(f"script item {item!r}: {name} takes no value (values go with "
-                                 f"{', '.join(SCRIPT_PARAMETERS)})")
+                raise ValueError(
+                    f"script item {item!r}: {name} takes no value (values go with "
+                    f"{', '.join(SCRIPT_PARAMETERS)})"
+                )
             try:
                 number = float(value)
             except ValueError:
@@ -61,9 +74,13 @@ def parse_script(text: str) -> list[tuple[str, int, tuple[str, float] | None]]:
         try:
             n = int(count) if count else 5
         except ValueError:
-            raise ValueError(f"script item {item!r}: stride count {count!r} is not an integer") from None
+            raise ValueError(
+                f"script item {item!r}: stride count {count!r} is not an integer"
+            ) from None
         if not 1 <= n <= MAX_STEP_STRIDES:
-            raise ValueError(f"script item {item!r}: stride count must be from 1 to {MAX_STEP_STRIDES}")
+            raise ValueError(
+                f"script item {item!r}: stride count must be from 1 to {MAX_STEP_STRIDES}"
+            )
         steps.append((name, n, setting))
     if not steps:
         raise ValueError("the script is empty")
@@ -75,18 +92,19 @@ class _Client:
 
     def __init__(self, node, quiet: bool):
         from nav_msgs.msg import Odometry
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
         from std_srvs.srv import Trigger
 
         from ..nodes.common import event_qos, leg_angle_from_quaternion
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
         self.node = node
         self.quiet = quiet
-        self.leg_length = None                 # m, of the bringup's robot (for the thrust)
+        self.leg_length = None  # m, of the bringup's robot (for the thrust)
         self.cv = threading.Condition()
         self.apexes = 0
         self.behavior = "?"
-        self.recent = deque(maxlen=8)          # (sim time, speed, height, index) of recent apexes
+        self.recent = deque(maxlen=8)  # (sim time, speed, height, index) of recent apexes
         self._angle = leg_angle_from_quaternion
         self.clients = {b: node.create_client(Trigger, f"planner/{b}") for b in BEHAVIORS}
         self._req = Trigger.Request
@@ -94,16 +112,27 @@ class _Client:
         node.create_subscription(Odometry, "slip/apex", self._on_apex, event_qos())
         node.create_subscription(Odometry, "slip/touchdown", self._on_touchdown, event_qos())
         from sensor_msgs.msg import JointState
-        self.thrusts = {}                      # apex sim time (stamp of /slip/leg_command) -> thrust
+
+        self.thrusts = {}  # apex sim time (stamp of /slip/leg_command) -> thrust
         node.create_subscription(JointState, "slip/leg_command", self._on_leg_command, event_qos())
-        node.create_subscription(String, "slip/behavior", self._on_behavior, QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        node.create_subscription(
+            String,
+            "slip/behavior",
+            self._on_behavior,
+            QoSProfile(
+                depth=1,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            ),
+        )
 
     def _on_leg_command(self, msg):
         given = dict(zip(msg.name, msg.position))
         if "leg_length" in given and self.leg_length:
             with self.cv:
-                self.thrusts[round(self._time(msg), 6)] = given["leg_length"] / self.leg_length - 1.0
+                self.thrusts[round(self._time(msg), 6)] = (
+                    given["leg_length"] / self.leg_length - 1.0
+                )
 
     def _on_behavior(self, msg):
         self.behavior = msg.data
@@ -115,8 +144,9 @@ class _Client:
     def _on_apex(self, msg):
         with self.cv:
             # stride k starts at the k-th apex (0 = the first), as `slip-ros analyze` numbers them
-            self.recent.append((self._time(msg), msg.twist.twist.linear.x, msg.pose.pose.position.z,
-                                self.apexes))
+            self.recent.append(
+                (self._time(msg), msg.twist.twist.linear.x, msg.pose.pose.position.z, self.apexes)
+            )
             self.apexes += 1
             self.cv.notify_all()
 
@@ -129,9 +159,12 @@ class _Client:
         t, v, z, index = before[-1]
         with self.cv:
             thrust = self.thrusts.pop(round(t, 6), 0.0)
-        print(f"stride {index:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
-              f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg"
-              f"   thrust {thrust:+.4f}", flush=True)
+        print(
+            f"stride {index:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
+            f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg"
+            f"   thrust {thrust:+.4f}",
+            flush=True,
+        )
 
     def wait_behavior(self, timeout: float) -> bool:
         """Until the latched /slip/behavior has arrived (True) or timeout s pass (False)."""
@@ -149,6 +182,7 @@ class _Client:
         """Set a planner parameter over DDS (as `ros2 param set`); the refusal's reason, or None."""
         from rclpy.parameter import Parameter
         from rclpy.parameter_client import AsyncParameterClient
+
         if self._params is None:
             self._params = AsyncParameterClient(self.node, "planner")
         if not self._params.wait_for_services(timeout_sec=timeout):
@@ -176,12 +210,14 @@ class _Client:
 def main(argv=None, prog="slip-ros demo") -> int:
     p = parser(prog, __doc__.split("\n\n")[0])
     p.add_argument("--script", default=DEFAULT_SCRIPT, help="behaviour:strides,... (see above)")
-    p.add_argument("--output", default="", help="bag directory (default ./slip_YYYY_MM_DD-HH_MM_SS)")
+    p.add_argument(
+        "--output", default="", help="bag directory (default ./slip_YYYY_MM_DD-HH_MM_SS)"
+    )
     p.add_argument("--quiet", action="store_true", help="no per-stride lines")
     p.add_argument("ros_args", nargs="*", help="after --ros-args: ROS parameters for the nodes")
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    args = p.parse_args(argv[:len(argv) - len(ros)])
+    ros = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    args = p.parse_args(argv[: len(argv) - len(ros)])
     try:
         script = parse_script(args.script)
     except ValueError as exc:
@@ -193,8 +229,9 @@ def main(argv=None, prog="slip-ros demo") -> int:
 
     from ..nodes.bringup import Bringup, ros_argv
     from ..nodes.dds_profile import use_sim_profile
+
     extra = ["--ros-args", "-p", f"output:={args.output}"] if args.output else []
-    use_sim_profile()                # fast lock-step with subscribers in other processes too
+    use_sim_profile()  # fast lock-step with subscribers in other processes too
     rclpy.init(args=ros_argv(prog, ros + extra), signal_handler_options=SignalHandlerOptions.NO)
     bringup = None
     status = 0
@@ -209,7 +246,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
         client.leg_length = bringup.sim.get_parameter("leg_length").value
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: bringup.stop.set())
-        client.wait_behavior(10.0)       # the planner's latched behaviour, for the first lines
+        client.wait_behavior(10.0)  # the planner's latched behaviour, for the first lines
         t0 = time.monotonic()
         bringup.start()
         if not client.wait_apexes(1, 30.0):
@@ -222,7 +259,10 @@ def main(argv=None, prog="slip-ros demo") -> int:
                 if refused:
                     print(f"-- {setting[0]} := {setting[1]:g}: REFUSED: {refused}", flush=True)
             reply = client.call(behavior, timeout=30.0)
-            print(f"-- /planner/{behavior}: {'ok' if reply.success else 'REFUSED'}: {reply.message}", flush=True)
+            print(
+                f"-- /planner/{behavior}: {'ok' if reply.success else 'REFUSED'}: {reply.message}",
+                flush=True,
+            )
             target = client.apexes + strides
             while not client.wait_apexes(target, 0.5):
                 if bringup.ended:
@@ -232,8 +272,10 @@ def main(argv=None, prog="slip-ros demo") -> int:
         if bringup.sim.error is not None:
             status = 1
         if summary is not None:
-            print(f"\n{client.apexes} strides in {wall:.1f} s wall; bag: {summary.path} "
-                  f"({summary.message_count} messages on {len(summary.message_counts)} topics)")
+            print(
+                f"\n{client.apexes} strides in {wall:.1f} s wall; bag: {summary.path} "
+                f"({summary.message_count} messages on {len(summary.message_counts)} topics)"
+            )
             print(f"analyse it with: slip-ros analyze {summary.path}")
     except RuntimeError as exc:
         status = fail(prog, str(exc))

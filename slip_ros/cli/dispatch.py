@@ -3,6 +3,7 @@
 Each subcommand lives in its own module with a ``main(argv, prog)``; it is imported only
 when called, so the offline tools work without ROS 2 installed.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -13,26 +14,47 @@ __all__ = ["main", "SUBCOMMANDS"]
 
 #: name -> (module, one-line help)
 SUBCOMMANDS = {
-    "simulate": ("slip_ros.cli.simulate", "simulate strides from an apex and print the per-stride table"),
-    "table2": ("slip_ros.cli.table2", "the paper's Table II: analytic approximation beside the numerical stride map"),
-    "fixed-point": ("slip_ros.cli.fixed_point", "1st-order fixed-point touchdown angle(s) for an apex"),
+    "simulate": (
+        "slip_ros.cli.simulate",
+        "simulate strides from an apex and print the per-stride table",
+    ),
+    "table2": (
+        "slip_ros.cli.table2",
+        "the paper's Table II: analytic approximation beside the numerical stride map",
+    ),
+    "fixed-point": (
+        "slip_ros.cli.fixed_point",
+        "1st-order fixed-point touchdown angle(s) for an apex",
+    ),
     "table": ("slip_ros.cli.table", "build or show the planner's fixed-point lookup table"),
     "figures": ("slip_ros.cli.figures", "reproduce the paper's figures and Table II"),
-    "robustness": ("slip_ros.cli.robustness", "Monte Carlo robustness study: policies on random terrain, pushes, noise"),
+    "robustness": (
+        "slip_ros.cli.robustness",
+        "Monte Carlo robustness study: policies on random terrain, pushes, noise",
+    ),
     "sim": ("slip_ros.nodes.sim", "ROS 2 simulator node"),
     "planner": ("slip_ros.nodes.planner", "ROS 2 planner node with behaviour services"),
     "recorder": ("slip_ros.nodes.recorder", "ROS 2 recorder node writing rosbag2 MCAP bags"),
     "replay": ("slip_ros.nodes.replay", "republish a recorded bag with its original timing"),
-    "analyze": ("slip_ros.cli.analyze", "analyse a recorded bag: per-stride table, behaviours, plots"),
+    "analyze": (
+        "slip_ros.cli.analyze",
+        "analyse a recorded bag: per-stride table, behaviours, plots",
+    ),
     "bringup": ("slip_ros.nodes.bringup", "sim, planner and recorder in one process"),
-    "demo": ("slip_ros.cli.demo", "scripted behaviour demo over real ROS 2 services, recorded to MCAP"),
+    "demo": (
+        "slip_ros.cli.demo",
+        "scripted behaviour demo over real ROS 2 services, recorded to MCAP",
+    ),
 }
 
 
 def _usage() -> str:
     width = max(map(len, SUBCOMMANDS))
-    lines = ["usage: slip-ros <command> [options]   (slip-ros <command> --help for its options)", "",
-             "commands:"]
+    lines = [
+        "usage: slip-ros <command> [options]   (slip-ros <command> --help for its options)",
+        "",
+        "commands:",
+    ]
     lines += [f"  {name:<{width}}  {text}" for name, (_, text) in SUBCOMMANDS.items()]
     return "\n".join(lines)
 
@@ -41,7 +63,8 @@ def _default_ament_prefix() -> None:
     """A pip install of the ROS wheels puts the ament index in the venv's share/: point
     AMENT_PREFIX_PATH there when nothing else set it (a sourced ROS install sets it)."""
     if not os.environ.get("AMENT_PREFIX_PATH") and os.path.isdir(
-            os.path.join(sys.prefix, "share", "ament_index")):
+        os.path.join(sys.prefix, "share", "ament_index")
+    ):
         os.environ["AMENT_PREFIX_PATH"] = sys.prefix
 
 
@@ -58,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     module = importlib.import_module(SUBCOMMANDS[name][0])
     try:
         result = module.main(rest, prog=f"slip-ros {name}")
-    except BrokenPipeError:              # output piped into e.g. `head`: stop quietly
+    except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     return int(result or 0)

@@ -1,4 +1,5 @@
 """`slip-ros fixed-point`: the 1st-order fixed-point touchdown angle(s) of an apex."""
+
 from __future__ import annotations
 
 import math
@@ -6,15 +7,25 @@ import math
 import numpy as np
 
 from ..planning.fixed_points import DEFAULT_ANGLES, fixed_points
-from .robot_args import (add_apex_args, add_robot_args, check_apex_args, fail, parser, print_json,
-                         robot_from_args)
+from .robot_args import (
+    add_apex_args,
+    add_robot_args,
+    check_apex_args,
+    fail,
+    parser,
+    print_json,
+    robot_from_args,
+)
 
 __all__ = ["main"]
 
 
 def main(argv=None, prog="slip-ros fixed-point") -> int:
-    p = parser(prog, "1st-order fixed points: touchdown angles whose next apex equals this apex "
-                     "(searched over -80..80 deg; friction checked after detection).")
+    p = parser(
+        prog,
+        "1st-order fixed points: touchdown angles whose next apex equals this apex "
+        "(searched over -80..80 deg; friction checked after detection).",
+    )
     add_apex_args(p)
     p.add_argument("--json", action="store_true", help="print JSON (key 'angles', deg)")
     add_robot_args(p)
@@ -22,24 +33,41 @@ def main(argv=None, prog="slip-ros fixed-point") -> int:
     try:
         robot = robot_from_args(args)
         check_apex_args(robot, args)
-        fp = fixed_points(args.speed / robot.velocity_scale, args.height / robot.leg_length, robot.R)
+        fp = fixed_points(
+            args.speed / robot.velocity_scale, args.height / robot.leg_length, robot.R
+        )
     except ValueError as exc:
         return fail(prog, str(exc))
     order = np.argsort(fp.angle)
-    rows = [{"angle": math.degrees(fp.angle[i]), "liftoff_angle": math.degrees(fp.liftoff_angle[i]),
-             "friction_ratio": float(fp.friction_ratio[i]), "feasible": bool(fp.friction_ratio[i] <= robot.cof)}
-            for i in order]
+    rows = [
+        {
+            "angle": math.degrees(fp.angle[i]),
+            "liftoff_angle": math.degrees(fp.liftoff_angle[i]),
+            "friction_ratio": float(fp.friction_ratio[i]),
+            "feasible": bool(fp.friction_ratio[i] <= robot.cof),
+        }
+        for i in order
+    ]
     if args.json:
-        print_json({"speed": args.speed, "height": args.height, "robot": robot.to_dict(),
-                    "relative_stiffness": robot.R, "angles": [r["angle"] for r in rows],
-                    "fixed_points": rows,
-                    "searched_deg": [math.degrees(DEFAULT_ANGLES[0]), math.degrees(DEFAULT_ANGLES[-1])]})
+        print_json(
+            {
+                "speed": args.speed,
+                "height": args.height,
+                "robot": robot.to_dict(),
+                "relative_stiffness": robot.R,
+                "angles": [r["angle"] for r in rows],
+                "fixed_points": rows,
+                "searched_deg": [math.degrees(DEFAULT_ANGLES[0]), math.degrees(DEFAULT_ANGLES[-1])],
+            }
+        )
         return 0 if rows else 1
     print(f"robot: {robot.describe()}; apex {args.speed:g} m/s, {args.height:g} m")
     if not rows:
         print("no 1st-order fixed point in -80..80 deg")
         return 1
     for r in rows:
-        print(f"touchdown {r['angle']:+.4f} deg  liftoff {r['liftoff_angle']:+.4f} deg  "
-              f"CoF needed {r['friction_ratio']:.3f}  {'feasible' if r['feasible'] else 'slips'} at CoF {robot.cof:g}")
+        print(
+            f"touchdown {r['angle']:+.4f} deg  liftoff {r['liftoff_angle']:+.4f} deg  "
+            f"CoF needed {r['friction_ratio']:.3f}  {'feasible' if r['feasible'] else 'slips'} at CoF {robot.cof:g}"
+        )
     return 0

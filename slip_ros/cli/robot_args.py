@@ -1,4 +1,5 @@
 """Command-line options shared by the offline tools: the robot, the start apex, checks."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,13 +13,26 @@ from pathlib import Path
 
 from ..model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_ROBOT, Robot
 
-__all__ = ["add_robot_args", "robot_from_args", "add_apex_args", "check_apex_args", "parser", "fail",
-           "print_json", "check_angle", "check_count", "check_output_file", "APEX_LIMITS"]
+__all__ = [
+    "add_robot_args",
+    "robot_from_args",
+    "add_apex_args",
+    "check_apex_args",
+    "parser",
+    "fail",
+    "print_json",
+    "check_angle",
+    "check_count",
+    "check_output_file",
+    "APEX_LIMITS",
+]
 
 #: The apex limits of the stride maps, for help texts.
-APEX_LIMITS = (f"0 < height and g*height + speed^2/2 <= {MAX_APEX_ENERGY:g} g*l0 "
-               f"(paper robot: |speed| <= {PAPER_ROBOT.velocity_scale * math.sqrt(2 * MAX_APEX_ENERGY):.0f} m/s, "
-               f"height <= {PAPER_ROBOT.leg_length * MAX_APEX_ENERGY:.0f} m)")
+APEX_LIMITS = (
+    f"0 < height and g*height + speed^2/2 <= {MAX_APEX_ENERGY:g} g*l0 "
+    f"(paper robot: |speed| <= {PAPER_ROBOT.velocity_scale * math.sqrt(2 * MAX_APEX_ENERGY):.0f} m/s, "
+    f"height <= {PAPER_ROBOT.leg_length * MAX_APEX_ENERGY:.0f} m)"
+)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -27,26 +41,47 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if "default" in text.lower() or action.default in (None, False, "") or action.default is argparse.SUPPRESS:
+        if (
+            "default" in text.lower()
+            or action.default in (None, False, "")
+            or action.default is argparse.SUPPRESS
+        ):
             return text
         return super()._get_help_string(action)
 
 
 def add_robot_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("robot (the paper's unless given; R = k*l0/(m*g) at most "
-                             f"{MAX_RELATIVE_STIFFNESS:g})")
+    g = p.add_argument_group(
+        f"robot (the paper's unless given; R = k*l0/(m*g) at most {MAX_RELATIVE_STIFFNESS:g})"
+    )
     g.add_argument("--mass", type=float, default=PAPER_ROBOT.mass, help="body mass, kg")
-    g.add_argument("--stiffness", type=float, default=PAPER_ROBOT.stiffness, help="leg stiffness, N/m")
-    g.add_argument("--leg-length", type=float, default=PAPER_ROBOT.leg_length, help="leg rest length l0, m")
+    g.add_argument(
+        "--stiffness", type=float, default=PAPER_ROBOT.stiffness, help="leg stiffness, N/m"
+    )
+    g.add_argument(
+        "--leg-length", type=float, default=PAPER_ROBOT.leg_length, help="leg rest length l0, m"
+    )
     g.add_argument("--gravity", type=float, default=PAPER_ROBOT.gravity, help="gravity, m/s^2")
-    g.add_argument("--cof", type=float, default=PAPER_ROBOT.cof, help="toe-ground friction coefficient")
-    g.add_argument("--max-thrust", type=float, default=PAPER_ROBOT.max_thrust,
-                   help="actuator limit of the per-stride rest-length change, a fraction of the leg length")
+    g.add_argument(
+        "--cof", type=float, default=PAPER_ROBOT.cof, help="toe-ground friction coefficient"
+    )
+    g.add_argument(
+        "--max-thrust",
+        type=float,
+        default=PAPER_ROBOT.max_thrust,
+        help="actuator limit of the per-stride rest-length change, a fraction of the leg length",
+    )
 
 
 def robot_from_args(args) -> Robot:
-    return Robot(mass=args.mass, stiffness=args.stiffness, leg_length=args.leg_length,
-                 gravity=args.gravity, cof=args.cof, max_thrust=args.max_thrust)
+    return Robot(
+        mass=args.mass,
+        stiffness=args.stiffness,
+        leg_length=args.leg_length,
+        gravity=args.gravity,
+        cof=args.cof,
+        max_thrust=args.max_thrust,
+    )
 
 
 def add_apex_args(p: argparse.ArgumentParser, speed: float = 1.0, height: float = 0.35) -> None:
@@ -64,7 +99,9 @@ def check_apex_args(robot: Robot, args) -> None:
 
 def check_angle(name: str, deg: float) -> float:
     if not (math.isfinite(deg) and -90.0 < deg < 90.0):
-        raise ValueError(f"{name} {deg:g}: a touchdown angle lies in (-90, 90) deg from the vertical")
+        raise ValueError(
+            f"{name} {deg:g}: a touchdown angle lies in (-90, 90) deg from the vertical"
+        )
     return deg
 
 
@@ -86,11 +123,13 @@ def check_output_file(name: str, path: Path, force: bool) -> None:
         raise ValueError(f"{name} {path}: directory {parent} does not exist")
     if path.exists() and not os.access(path, os.W_OK):
         raise ValueError(f"{name} {path}: the file is not writable")
-    try:                                       # the one sure test: create a file there
+    try:  # the one sure test: create a file there
         with tempfile.NamedTemporaryFile(dir=parent, prefix=".slip-ros-probe-"):
             pass
     except OSError as exc:
-        raise ValueError(f"{name} {path}: cannot write in {parent} ({exc.strerror or exc})") from None
+        raise ValueError(
+            f"{name} {path}: cannot write in {parent} ({exc.strerror or exc})"
+        ) from None
 
 
 class Parser(argparse.ArgumentParser):
@@ -101,7 +140,8 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(
-            r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^-(?:inf|infinity|nan)$", re.IGNORECASE)
+            r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^-(?:inf|infinity|nan)$", re.IGNORECASE
+        )
 
     def error(self, message):
         """One line, not argparse's usage block: the bad argument and where to look."""

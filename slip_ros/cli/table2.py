@@ -3,6 +3,7 @@
 Two strides from each start apex, mirror rule at the next touchdowns (gamma_td,n+1 =
 -gamma_lo,n).  SI units: m/s, m, deg, s, rad/s.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,8 +13,12 @@ from .robot_args import add_robot_args, fail, parser, print_json, robot_from_arg
 
 __all__ = ["main", "format_table"]
 
-_SOURCES = (("paper", "paper"), ("analytic", "analytic"), ("analytic_energy", "analytic+E"),
-            ("numeric", "numeric"))
+_SOURCES = (
+    ("paper", "paper"),
+    ("analytic", "analytic"),
+    ("analytic_energy", "analytic+E"),
+    ("numeric", "numeric"),
+)
 _WIDTH = 12
 
 
@@ -39,13 +44,19 @@ def format_table(table: dict) -> str:
         for i, (apex, var, unit) in enumerate(TABLE_II_ROWS):
             tag = apex if apex != previous else ""
             previous = apex
-            lines.append(f"{tag:6} {var + ' (' + unit + ')':18}"
-                         + "".join(_cell(None if col[key] is None else col[key][i], _digits(key, unit))
-                                   for key, _ in _SOURCES))
+            lines.append(
+                f"{tag:6} {var + ' (' + unit + ')':18}"
+                + "".join(
+                    _cell(None if col[key] is None else col[key][i], _digits(key, unit))
+                    for key, _ in _SOURCES
+                )
+            )
         lines.append("")
-    lines.append("paper: printed values; analytic: stance approximation (Geyer et al. 2005) with the "
-                 "liftoff velocity from its derivatives;\nanalytic+E: same, horizontal liftoff "
-                 "speed from energy conservation; numeric: the stride map (stride.stride).")
+    lines.append(
+        "paper: printed values; analytic: stance approximation (Geyer et al. 2005) with the "
+        "liftoff velocity from its derivatives;\nanalytic+E: same, horizontal liftoff "
+        "speed from energy conservation; numeric: the stride map (stride.stride)."
+    )
     return "\n".join(lines)
 
 
@@ -54,8 +65,11 @@ def _json_value(v):
 
 
 def main(argv=None, prog="slip-ros table2") -> int:
-    p = parser(prog, "The paper's Table II: two strides by the analytic stance approximation "
-                     "and by the numerical stride map, beside the paper's printed values.")
+    p = parser(
+        prog,
+        "The paper's Table II: two strides by the analytic stance approximation "
+        "and by the numerical stride map, beside the paper's printed values.",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     add_robot_args(p)
     args = p.parse_args(argv)
@@ -66,14 +80,23 @@ def main(argv=None, prog="slip-ros table2") -> int:
         return fail(prog, str(exc))
     if args.json:
         rows = [{"apex": a, "variable": v, "unit": u} for a, v, u in TABLE_II_ROWS]
-        print_json({
-            "robot": robot.to_dict(), "relative_stiffness": robot.R,
-            "rows": rows,
-            "columns": {name: {"start": dict(zip(("speed", "height", "touchdown_angle"), col["start"])),
-                               **{key: (None if col[key] is None else [_json_value(v) for v in col[key]])
-                                  for key, _ in _SOURCES}}
-                        for name, col in table.items()},
-        })
+        print_json(
+            {
+                "robot": robot.to_dict(),
+                "relative_stiffness": robot.R,
+                "rows": rows,
+                "columns": {
+                    name: {
+                        "start": dict(zip(("speed", "height", "touchdown_angle"), col["start"])),
+                        **{
+                            key: (None if col[key] is None else [_json_value(v) for v in col[key]])
+                            for key, _ in _SOURCES
+                        },
+                    }
+                    for name, col in table.items()
+                },
+            }
+        )
     else:
         print(f"robot: {robot.describe()}")
         if table[next(iter(TABLE_II_COLUMNS))]["paper"] is None:

@@ -26,6 +26,7 @@ Flight is ballistic in closed form.  Everything here is non-dimensional like
 and k/m = R; angles in rad from the vertical, positive = foot ahead in +x; x from the
 start apex); ``table_ii`` converts to SI.  Functions are vectorised over numpy arrays.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,9 +38,18 @@ from .outcome import Outcome
 from .robot import PAPER_ROBOT, Robot
 from .stride import stride as numeric_stride
 
-__all__ = ["AnalyticStride", "analytic_stride", "stance_polar", "VALID_COMPRESSION",
-           "VALID_SWEEP", "VALID_ATTACK", "TABLE_II_COLUMNS", "TABLE_II_ROWS", "TABLE_II_PAPER",
-           "table_ii"]
+__all__ = [
+    "AnalyticStride",
+    "analytic_stride",
+    "stance_polar",
+    "VALID_COMPRESSION",
+    "VALID_SWEEP",
+    "VALID_ATTACK",
+    "TABLE_II_COLUMNS",
+    "TABLE_II_ROWS",
+    "TABLE_II_PAPER",
+    "table_ii",
+]
 
 #: Validity range of the approximation quoted by the paper: compression up to 20 %,
 #: angular sweep up to 60 deg, angle of attack (from the horizontal) at least 60 deg.
@@ -100,12 +110,15 @@ def stance_polar(t, rdot0, omega0, R):
     the time derivatives taken analytically from the formulas.  Broadcasts its inputs.
     """
     w = np.sqrt(R + 3.0 * omega0 * omega0)
-    b = (omega0 * omega0 - 1.0) / (w * w)          # (omega0^2 l0 - g)/w^2 = -a
+    b = (omega0 * omega0 - 1.0) / (w * w)  # (omega0^2 l0 - g)/w^2 = -a
     a = -b
     s, c = np.sin(w * t), np.cos(w * t)
     dr = rdot0 / w * s + b * (1.0 - c)
-    dphi = (omega0 * (1.0 + 2.0 * a) * t - 2.0 * omega0 * a / w * s
-            - 2.0 * omega0 * rdot0 / (w * w) * (1.0 - c))
+    dphi = (
+        omega0 * (1.0 + 2.0 * a) * t
+        - 2.0 * omega0 * a / w * s
+        - 2.0 * omega0 * rdot0 / (w * w) * (1.0 - c)
+    )
     rdot = rdot0 * c + b * w * s
     phidot = omega0 * (1.0 + 2.0 * a) - 2.0 * omega0 * a * c - 2.0 * omega0 * rdot0 / w * s
     return dr, dphi, rdot, phidot
@@ -119,8 +132,9 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
     horizontal liftoff velocity from energy conservation (the paper's Table II), else
     from the differentiated formulas (see the module docstring).
     """
-    v0, y0, g0, Rr = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                           for x in (speed, height, angle, R)))
+    v0, y0, g0, Rr = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in (speed, height, angle, R))
+    )
     _validate(v0, y0, g0, Rr)
     nan = np.full(v0.shape, np.nan)
     outcome = np.full(v0.shape, Outcome.OK, dtype=np.int8)
@@ -132,9 +146,9 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
     t_td = np.sqrt(np.where(stumble, np.nan, 2.0 * np.where(stumble, 0.0, drop)))
     vy_td = -t_td
     x_td = v0 * t_td
-    px, py = -np.sin(g0), np.cos(g0)                # body relative to the foot, |p| = 1
+    px, py = -np.sin(g0), np.cos(g0)  # body relative to the foot, |p| = 1
     rdot0 = px * v0 + py * vy_td
-    omega0 = px * vy_td - py * v0                   # dphi/dt = p x v / |p|^2
+    omega0 = px * vy_td - py * v0  # dphi/dt = p x v / |p|^2
     unloaded = ~stumble & (rdot0 >= 0)
     outcome[unloaded] = Outcome.UNLOADED_TOUCHDOWN
     live = ~stumble & ~unloaded
@@ -151,40 +165,68 @@ def analytic_stride(speed, height, angle, R, energy_consistent: bool = False) ->
     lo_vy = rdot * np.sin(phi) + r * phidot * np.cos(phi)
     foot_x = x_td - px
     b = (omega0 * omega0 - 1.0) / (w * w)
-    compression = np.hypot(rdot0 / w, b) - b        # l0 - min r, at t_s/2 by symmetry
+    compression = np.hypot(rdot0 / w, b) - b  # l0 - min r, at t_s/2 by symmetry
     sweep = np.abs(dphi)
 
     if energy_consistent:
         with np.errstate(invalid="ignore"):
             spare = 2.0 * (y0 + 0.5 * v0 * v0 - lo_py) - lo_vy * lo_vy
-            lo_vx = np.where(spare >= 0, np.sign(lo_vx) * np.sqrt(np.where(spare >= 0, spare, 0.0)),
-                             np.nan)
+            lo_vx = np.where(
+                spare >= 0, np.sign(lo_vx) * np.sqrt(np.where(spare >= 0, spare, 0.0)), np.nan
+            )
     no_apex = live & ~((lo_vy > 0) & np.isfinite(lo_vx))
     outcome[no_apex] = Outcome.NO_APEX
     good = outcome == Outcome.OK
     t_rise = np.where(good, lo_vy, np.nan)
-    in_range = (good & (compression <= VALID_COMPRESSION) & (sweep <= VALID_SWEEP)
-                & (0.5 * math.pi - np.abs(g0) >= VALID_ATTACK))
+    in_range = (
+        good
+        & (compression <= VALID_COMPRESSION)
+        & (sweep <= VALID_SWEEP)
+        & (0.5 * math.pi - np.abs(g0) >= VALID_ATTACK)
+    )
     return AnalyticStride(
-        outcome=outcome, t_touchdown=t_td, touchdown_height=np.where(stumble, np.nan, py),
-        td_vx=np.where(stumble, np.nan, v0), td_vy=vy_td, foot_x=foot_x, rdot_td=rdot0,
-        phi_rate_td=omega0, omega_hat=w, stance_time=t_s, lo_x=foot_x + lo_px, lo_y=lo_py,
-        lo_vx=lo_vx, lo_vy=lo_vy, liftoff_angle=phi - 0.5 * math.pi, t_rise=t_rise,
+        outcome=outcome,
+        t_touchdown=t_td,
+        touchdown_height=np.where(stumble, np.nan, py),
+        td_vx=np.where(stumble, np.nan, v0),
+        td_vy=vy_td,
+        foot_x=foot_x,
+        rdot_td=rdot0,
+        phi_rate_td=omega0,
+        omega_hat=w,
+        stance_time=t_s,
+        lo_x=foot_x + lo_px,
+        lo_y=lo_py,
+        lo_vx=lo_vx,
+        lo_vy=lo_vy,
+        liftoff_angle=phi - 0.5 * math.pi,
+        t_rise=t_rise,
         apex_speed=np.where(good, lo_vx, nan),
-        apex_height=np.where(good, lo_py + 0.5 * lo_vy ** 2, nan),
-        apex_x=np.where(good, foot_x + lo_px + lo_vx * lo_vy, nan), max_compression=compression,
-        sweep=sweep, in_range=in_range)
+        apex_height=np.where(good, lo_py + 0.5 * lo_vy**2, nan),
+        apex_x=np.where(good, foot_x + lo_px + lo_vx * lo_vy, nan),
+        max_compression=compression,
+        sweep=sweep,
+        in_range=in_range,
+    )
 
 
 def _validate(speed, height, angle, R):
-    checks = ((~np.isfinite(speed), "apex speed must be finite", speed, ""),
-              (~(np.isfinite(height) & (height > 0)), "apex height must be positive and finite",
-               height, ""),
-              (~(np.abs(angle) < 0.5 * math.pi),
-               "touchdown angle must lie in (-90, 90) deg from the vertical", np.degrees(angle),
-               " deg"),
-              (~(np.isfinite(R) & (R > 0)), "relative stiffness R must be positive and finite", R,
-               ""))
+    checks = (
+        (~np.isfinite(speed), "apex speed must be finite", speed, ""),
+        (
+            ~(np.isfinite(height) & (height > 0)),
+            "apex height must be positive and finite",
+            height,
+            "",
+        ),
+        (
+            ~(np.abs(angle) < 0.5 * math.pi),
+            "touchdown angle must lie in (-90, 90) deg from the vertical",
+            np.degrees(angle),
+            " deg",
+        ),
+        (~(np.isfinite(R) & (R > 0)), "relative stiffness R must be positive and finite", R, ""),
+    )
     for bad, message, values, unit in checks:
         if bad.any():
             raise ValueError(f"{message}, got {float(values[bad].flat[0])!r}{unit}")
@@ -193,32 +235,101 @@ def _validate(speed, height, angle, R):
 # --- Table II ---------------------------------------------------------------------------
 
 #: Column name -> (apex speed m/s, apex height m, first touchdown angle deg).
-TABLE_II_COLUMNS = {"Fixed Point": (1.0, 0.35, 6.13), "Point 1": (1.5, 0.35, 6.13),
-                    "Point 2": (1.0, 0.35, 12.0)}
+TABLE_II_COLUMNS = {
+    "Fixed Point": (1.0, 0.35, 6.13),
+    "Point 1": (1.5, 0.35, 6.13),
+    "Point 2": (1.0, 0.35, 12.0),
+}
 
-_UNITS = {"xdot": "m/s", "y": "m", "gamma_td": "deg", "t_fl": "s", "y_td": "m",
-          "phidot_td": "rad/s", "t_st": "s"}
+_UNITS = {
+    "xdot": "m/s",
+    "y": "m",
+    "gamma_td": "deg",
+    "t_fl": "s",
+    "y_td": "m",
+    "phidot_td": "rad/s",
+    "t_st": "s",
+}
 _APEX_ROWS = ("xdot", "y", "gamma_td", "t_fl", "y_td")
 _TD_ROWS = ("phidot_td", "t_st")
 
 #: (apex, variable, unit) in the paper's order: apex state, fall time to touchdown,
 #: touchdown height, then (after apexes 1 and 2) phidot at touchdown and stance time.
-TABLE_II_ROWS = [(apex, var, _UNITS[var])
-                 for apex, variables in (("Apex1", _APEX_ROWS + _TD_ROWS),
-                                         ("Apex2", _APEX_ROWS + _TD_ROWS), ("Apex3", _APEX_ROWS))
-                 for var in variables]
+TABLE_II_ROWS = [
+    (apex, var, _UNITS[var])
+    for apex, variables in (
+        ("Apex1", _APEX_ROWS + _TD_ROWS),
+        ("Apex2", _APEX_ROWS + _TD_ROWS),
+        ("Apex3", _APEX_ROWS),
+    )
+    for var in variables
+]
 
 #: The values printed in the paper's Table II (its analytic calculation), same row order.
 TABLE_II_PAPER = {
-    "Fixed Point": [1.000, 0.350, 6.13, 0.125, 0.273, -3.140, 0.060,
-                    0.999, 0.350, 6.11, 0.125, 0.273, -3.138, 0.060,
-                    0.999, 0.350, 6.11, 0.125, 0.273],
-    "Point 1": [1.500, 0.350, 6.13, 0.125, 0.273, -4.948, 0.058,
-                1.652, 0.326, 12.31, 0.108, 0.269, -5.049, 0.058,
-                1.505, 0.349, 6.41, 0.124, 0.273],
-    "Point 2": [1.000, 0.350, 12.00, 0.129, 0.269, -2.604, 0.061,
-                0.580, 0.384, -1.73, 0.149, 0.275, -2.269, 0.061,
-                0.993, 0.357, 11.95, 0.130, 0.270],
+    "Fixed Point": [
+        1.000,
+        0.350,
+        6.13,
+        0.125,
+        0.273,
+        -3.140,
+        0.060,
+        0.999,
+        0.350,
+        6.11,
+        0.125,
+        0.273,
+        -3.138,
+        0.060,
+        0.999,
+        0.350,
+        6.11,
+        0.125,
+        0.273,
+    ],
+    "Point 1": [
+        1.500,
+        0.350,
+        6.13,
+        0.125,
+        0.273,
+        -4.948,
+        0.058,
+        1.652,
+        0.326,
+        12.31,
+        0.108,
+        0.269,
+        -5.049,
+        0.058,
+        1.505,
+        0.349,
+        6.41,
+        0.124,
+        0.273,
+    ],
+    "Point 2": [
+        1.000,
+        0.350,
+        12.00,
+        0.129,
+        0.269,
+        -2.604,
+        0.061,
+        0.580,
+        0.384,
+        -1.73,
+        0.149,
+        0.275,
+        -2.269,
+        0.061,
+        0.993,
+        0.357,
+        11.95,
+        0.130,
+        0.270,
+    ],
 }
 
 
@@ -254,6 +365,7 @@ def _numeric_step(R: float):
         if not s.ok:
             return phidot, s.stance_time, math.nan, math.nan, math.nan
         return phidot, s.stance_time, s.apex_speed, s.apex_height, s.liftoff_angle
+
     return step
 
 
@@ -263,14 +375,17 @@ def _analytic_step(R: float, energy_consistent: bool):
         if a.outcome != Outcome.OK:
             return a.phi_rate_td, a.stance_time, math.nan, math.nan, math.nan
         return a.phi_rate_td, a.stance_time, a.apex_speed, a.apex_height, a.liftoff_angle
+
     return step
 
 
 def _to_si(robot: Robot, rows: list[float]) -> list[float]:
     l0, ts, vs = robot.leg_length, robot.time_scale, robot.velocity_scale
     scale = {"m/s": vs, "m": l0, "s": ts, "rad/s": 1.0 / ts}
-    return [math.degrees(v) if unit == "deg" else v * scale[unit]
-            for v, (_, _, unit) in zip(rows, TABLE_II_ROWS, strict=False)]
+    return [
+        math.degrees(v) if unit == "deg" else v * scale[unit]
+        for v, (_, _, unit) in zip(rows, TABLE_II_ROWS, strict=False)
+    ]
 
 
 def table_ii(robot: Robot, columns: dict | None = None) -> dict:
@@ -287,8 +402,10 @@ def table_ii(robot: Robot, columns: dict | None = None) -> dict:
     """
     columns = TABLE_II_COLUMNS if columns is None else columns
     l0, vs = robot.leg_length, robot.velocity_scale
-    paper_robot = all(math.isclose(getattr(robot, k), getattr(PAPER_ROBOT, k), rel_tol=1e-9)
-                      for k in ("mass", "stiffness", "leg_length", "gravity"))
+    paper_robot = all(
+        math.isclose(getattr(robot, k), getattr(PAPER_ROBOT, k), rel_tol=1e-9)
+        for k in ("mass", "stiffness", "leg_length", "gravity")
+    )
     out = {}
     for name, (speed, height, angle_deg) in columns.items():
         try:
@@ -297,9 +414,11 @@ def table_ii(robot: Robot, columns: dict | None = None) -> dict:
             raise ValueError(f"Table II column {name!r}: {exc}") from None
         start = (speed / vs, height / l0, math.radians(angle_deg))
         printed = paper_robot and TABLE_II_COLUMNS.get(name) == (speed, height, angle_deg)
-        out[name] = {"start": (speed, height, angle_deg),
-                     "paper": list(TABLE_II_PAPER[name]) if printed else None,
-                     "analytic": _to_si(robot, _rows(_analytic_step(robot.R, False), *start)),
-                     "analytic_energy": _to_si(robot, _rows(_analytic_step(robot.R, True), *start)),
-                     "numeric": _to_si(robot, _rows(_numeric_step(robot.R), *start))}
+        out[name] = {
+            "start": (speed, height, angle_deg),
+            "paper": list(TABLE_II_PAPER[name]) if printed else None,
+            "analytic": _to_si(robot, _rows(_analytic_step(robot.R, False), *start)),
+            "analytic_energy": _to_si(robot, _rows(_analytic_step(robot.R, True), *start)),
+            "numeric": _to_si(robot, _rows(_numeric_step(robot.R), *start)),
+        }
     return out

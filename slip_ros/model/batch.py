@@ -18,6 +18,7 @@ The kernel is compiled once (about 3 s) and cached on disk by numba: in __pycach
 to stance_jit.py where that is writable, else in numba's user cache directory
 (NUMBA_CACHE_DIR overrides both); a later process loads it on its first call (about 0.2 s).
 """
+
 from __future__ import annotations
 
 import functools
@@ -96,9 +97,9 @@ class StrideBatch:
 #: the result block's rows: StrideBatch's fields but outcome, in their order
 ROWS = tuple(f.name for f in fields(StrideBatch) if f.name != "outcome")
 ROW = {name: i for i, name in enumerate(ROWS)}
-_TD = slice(ROW["td_x"], ROW["td_vy"] + 1)                  # rows td_x, td_y, td_vx, td_vy
-_LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)                  # rows lo_x, lo_y, lo_vx, lo_vy
-_FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)          # rows fail_time, fail_x, fail_y
+_TD = slice(ROW["td_x"], ROW["td_vy"] + 1)  # rows td_x, td_y, td_vx, td_vy
+_LO = slice(ROW["lo_x"], ROW["lo_vy"] + 1)  # rows lo_x, lo_y, lo_vx, lo_vy
+_FAIL = slice(ROW["fail_time"], ROW["fail_y"] + 1)  # rows fail_time, fail_x, fail_y
 assert ROWS[_TD] == ("td_x", "td_y", "td_vx", "td_vy")
 assert ROWS[_LO] == ("lo_x", "lo_y", "lo_vx", "lo_vy")
 assert ROWS[_FAIL] == ("fail_time", "fail_x", "fail_y")
@@ -111,8 +112,14 @@ def _flat_broadcast(values):
     arrays = [np.asarray(a, dtype=float) for a in values]
     shape = np.broadcast(*arrays).shape
     n = math.prod(shape)
-    flat = [a.ravel() if a.shape == shape else np.full(n, a.flat[0]) if a.size == 1
-            else np.broadcast_to(a, shape).ravel() for a in arrays]
+    flat = [
+        a.ravel()
+        if a.shape == shape
+        else np.full(n, a.flat[0])
+        if a.size == 1
+        else np.broadcast_to(a, shape).ravel()
+        for a in arrays
+    ]
     return shape, [a if a.flags.writeable else a.copy() for a in flat]
 
 
@@ -120,18 +127,23 @@ def _validate(speed, height, angle, R, cof, thrust):
     check_apex_bounds(speed, height)
     bad = ~(np.abs(angle) < np.pi / 2)
     if bad.any():
-        raise ValueError("touchdown angle must lie in (-90, 90) deg from the vertical, got "
-                         f"{np.degrees(angle[bad].flat[0])!r} deg")
+        raise ValueError(
+            "touchdown angle must lie in (-90, 90) deg from the vertical, got "
+            f"{np.degrees(angle[bad].flat[0])!r} deg"
+        )
     check_relative_stiffness(R)
     bad = ~(cof >= 0)
     if bad.any():
-        raise ValueError("friction coefficient cof must be non-negative (inf: no check), got "
-                         f"{cof[bad].flat[0]!r}")
+        raise ValueError(
+            "friction coefficient cof must be non-negative (inf: no check), got "
+            f"{cof[bad].flat[0]!r}"
+        )
     check_thrust(thrust)
 
 
-def stride_batch(speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = DEFAULT_STEP,
-                 ground=0.0) -> StrideBatch:
+def stride_batch(
+    speed, height, angle, R, cof=np.inf, thrust=0.0, step: float = DEFAULT_STEP, ground=0.0
+) -> StrideBatch:
     """Apex (speed, height) and touchdown angle -> next apex, for arrays of strides.
 
     speed (sqrt(g*l0), signed), height (l0), angle (rad from the vertical), R, cof,
@@ -172,7 +184,7 @@ def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatc
     shape, (v0, y0, g0, Rr, mu, u) = _flat_broadcast((speed, height, angle, R, cof, thrust))
     _validate(v0, y0, g0, Rr, mu, u)
     n = v0.size
-    res = np.full((len(ROWS), n), np.nan)       # one block: the field rows the stance kernel writes
+    res = np.full((len(ROWS), n), np.nan)  # one block: the field rows the stance kernel writes
     out = dict(zip(ROWS, res, strict=False))
     out["thrust"][:] = u
     outcome = np.full(n, Outcome.OK, dtype=np.int8)
@@ -184,7 +196,7 @@ def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatc
     res[_TD] = x_td, s[1], s[2], s[3]
     if stumble.any():
         outcome[stumble] = Outcome.STUMBLE
-        res[_TD, stumble] = np.nan              # no touchdown
+        res[_TD, stumble] = np.nan  # no touchdown
         res[_FAIL, stumble] = 0.0
         out["fail_y"][stumble] = y0[stumble]
     unloaded = ~stumble & (leg_rate(np.where(stumble, 1.0, s)) >= 0)
@@ -200,7 +212,7 @@ def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatc
 
     # Flight from liftoff to the next apex.
     lifted = ~np.isnan(out["stance_time"])
-    slip = lifted & (out["friction_ratio"] > mu)            # false where mu = inf
+    slip = lifted & (out["friction_ratio"] > mu)  # false where mu = inf
     outcome[slip] = Outcome.SLIP
     no_apex = lifted & ~slip & (out["lo_vy"] <= 0)
     if no_apex.any():
@@ -211,7 +223,7 @@ def _flat_stride_batch(speed, height, angle, R, cof, thrust, step) -> StrideBatc
     good = outcome == Outcome.OK
     if good.any():
         lo = res[_LO][:, good]
-        lo[0] -= out["foot_x"][good]            # relative to the foot
+        lo[0] -= out["foot_x"][good]  # relative to the foot
         t_rise, dx, v_ap, y_ap = apex_after_liftoff(lo)
         out["t_rise"][good] = t_rise
         out["apex_speed"][good] = v_ap
@@ -231,8 +243,21 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
     err = np.zeros(cols.size, dtype=np.int8)
     info = np.zeros((cols.size, 6))
     t_limit = float(_stride.STANCE_TIME_LIMIT)
-    jit.run_stances(cols.astype(np.int64, copy=False), s, R, mu, u, float(step), t_limit,
-                    int(MAX_STANCE_STEPS), res, rows, outcome, err, info)
+    jit.run_stances(
+        cols.astype(np.int64, copy=False),
+        s,
+        R,
+        mu,
+        u,
+        float(step),
+        t_limit,
+        int(MAX_STANCE_STEPS),
+        res,
+        rows,
+        outcome,
+        err,
+        info,
+    )
     if not err.any():
         return
     for code in (jit.ERR_STEP, jit.ERR_EVENT, jit.ERR_CAP):
@@ -241,15 +266,21 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
             continue
         k = int(bad[0])
         if code == jit.ERR_STEP:
-            raise UnresolvedStride(f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} "
-                                   f"(state {info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot "
-                                   "advance the integration")
+            raise UnresolvedStride(
+                f"stance step {float(info[k, 0])!r} at t = {info[k, 1]:.6g} "
+                f"(state {info[k, 2:].tolist()}, R = {R[cols[k]]:.6g}) cannot "
+                "advance the integration"
+            )
         if code == jit.ERR_EVENT:
-            raise UnresolvedStride(f"event location did not converge in {EVENT_MAX_ITER} "
-                                   f"iterations for {bad.size} of {cols.size} strides")
-        raise UnresolvedStride(f"stance integration of {bad.size} strides did not end within "
-                               f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of "
-                               f"{t_limit:g})")
+            raise UnresolvedStride(
+                f"event location did not converge in {EVENT_MAX_ITER} "
+                f"iterations for {bad.size} of {cols.size} strides"
+            )
+        raise UnresolvedStride(
+            f"stance integration of {bad.size} strides did not end within "
+            f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of "
+            f"{t_limit:g})"
+        )
 
 
 @functools.cache
@@ -258,4 +289,5 @@ def _stance_kernel():
     on the first stance of a process: numba (about 0.3 s to import) is loaded only where
     a stance is integrated."""
     from . import stance_jit
+
     return stance_jit, np.array([ROW[name] for name in stance_jit.FIELDS], dtype=np.int64)

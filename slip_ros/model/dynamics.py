@@ -12,6 +12,7 @@ over the trailing axes.
 The spring's rest length is l0 (1 here) unless given: a stride with thrust u changes it
 to 1 + u at maximum compression (see stride.py); ``Rl`` below is R times the rest length.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,14 +20,23 @@ import math
 import numpy as np
 
 __all__ = [
-    "stance_rhs", "stance_rhs_point", "leg_length", "leg_angle", "leg_rate",
-    "angular_momentum", "ground_force", "stance_energy", "touchdown_state", "apex_after_liftoff",
+    "stance_rhs",
+    "stance_rhs_point",
+    "leg_length",
+    "leg_angle",
+    "leg_rate",
+    "angular_momentum",
+    "ground_force",
+    "stance_energy",
+    "touchdown_state",
+    "apex_after_liftoff",
     "thrust_energy_change",
 ]
 
 
-def stance_rhs(state: np.ndarray, R: float | np.ndarray,
-               Rl: float | np.ndarray | None = None) -> np.ndarray:
+def stance_rhs(
+    state: np.ndarray, R: float | np.ndarray, Rl: float | np.ndarray | None = None
+) -> np.ndarray:
     """Time derivative of the stance state (eq. 21): spring along the leg plus gravity.
 
     Rl: R times the spring's rest length (default R: rest length 1).
@@ -73,8 +83,9 @@ def angular_momentum(state: np.ndarray) -> np.ndarray:
     return px * vy - py * vx
 
 
-def ground_force(state: np.ndarray, R: float | np.ndarray,
-                 rest: float | np.ndarray = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def ground_force(
+    state: np.ndarray, R: float | np.ndarray, rest: float | np.ndarray = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal and normal ground reaction force on the foot, in units of m*g.
 
     The leg is massless, so the ground force equals the spring force along the leg
@@ -87,8 +98,9 @@ def ground_force(state: np.ndarray, R: float | np.ndarray,
     return s * px, s * py
 
 
-def stance_energy(state: np.ndarray, R: float | np.ndarray,
-                  rest: float | np.ndarray = 1.0) -> np.ndarray:
+def stance_energy(
+    state: np.ndarray, R: float | np.ndarray, rest: float | np.ndarray = 1.0
+) -> np.ndarray:
     """Total energy per unit m*g*l0: height + kinetic + spring (rest length ``rest``)."""
     px, py, vx, vy = state
     return py + 0.5 * (vx * vx + vy * vy) + 0.5 * R * (rest - np.hypot(px, py)) ** 2
@@ -116,8 +128,9 @@ def touchdown_state(speed, height, angle):
     stance state relative to the foot, for the touchdown angle gamma (rad).  Where the
     apex is too low for the leg (height <= cos gamma) t_td is NaN.
     """
-    speed, height, angle = np.broadcast_arrays(*(np.asarray(a, dtype=float)
-                                                 for a in (speed, height, angle)))
+    speed, height, angle = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (speed, height, angle))
+    )
     drop = height - np.cos(angle)
     with np.errstate(invalid="ignore"):
         t_td = np.where(drop > 0, np.sqrt(2.0 * np.where(drop > 0, drop, 0.0)), np.nan)

@@ -9,6 +9,7 @@ The stride map's stance (``stance_jit``) runs the same steps, the same Illinois 
 and the same tolerances (TABLEAU_A, TABLEAU_B, EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER
 below) compiled, one stride at a time.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,8 +17,16 @@ from scipy.integrate import DOP853
 
 from .outcome import UnresolvedStride
 
-__all__ = ["rk_step", "locate_event", "illinois_update", "TABLEAU_A", "TABLEAU_B",
-           "EVENT_TOL", "EVENT_GTOL", "EVENT_MAX_ITER"]
+__all__ = [
+    "rk_step",
+    "locate_event",
+    "illinois_update",
+    "TABLEAU_A",
+    "TABLEAU_B",
+    "EVENT_TOL",
+    "EVENT_GTOL",
+    "EVENT_MAX_ITER",
+]
 
 #: DOP853's stage coefficients (n_stages x n_stages, lower triangular) and weights
 TABLEAU_A = np.ascontiguousarray(DOP853.A[: DOP853.n_stages, : DOP853.n_stages], dtype=float)
@@ -53,7 +62,7 @@ def illinois_update(a, b, ga, gb, side, idx, t, gt) -> None:
     function values gt at their new points t: t replaces the end of its sign, and the
     value kept at an end that stays twice in a row is halved."""
     ai, bi, gai, gbi = a[idx], b[idx], ga[idx], gb[idx]
-    left = np.sign(gt) == np.sign(gai)      # root lies in [t, b]
+    left = np.sign(gt) == np.sign(gai)  # root lies in [t, b]
     a[idx] = np.where(left, t, ai)
     ga[idx] = np.where(left, gt, np.where(side[idx] == -1, 0.5 * gai, gai))
     b[idx] = np.where(left, bi, t)
@@ -61,9 +70,19 @@ def illinois_update(a, b, ga, gb, side, idx, t, gt) -> None:
     side[idx] = np.where(left, 1, -1)
 
 
-def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
-                 g1: np.ndarray, args=(), event_args=(), tol: float = EVENT_TOL,
-                 gtol: float = EVENT_GTOL, max_iter: int = EVENT_MAX_ITER):
+def locate_event(
+    rhs,
+    event,
+    state0: np.ndarray,
+    h: np.ndarray,
+    g0: np.ndarray,
+    g1: np.ndarray,
+    args=(),
+    event_args=(),
+    tol: float = EVENT_TOL,
+    gtol: float = EVENT_GTOL,
+    max_iter: int = EVENT_MAX_ITER,
+):
     """Find tau in [0, h] where event(state(tau)) = 0, given its values g0, g1 at the ends.
 
     state0 (d, n) is the state at the step's start; g0 and g1 must differ in sign;
@@ -84,17 +103,22 @@ def locate_event(rhs, event, state0: np.ndarray, h: np.ndarray, g0: np.ndarray,
             break
         ai, bi, gai, gbi = a[idx], b[idx], ga[idx], gb[idx]
         denom = gbi - gai
-        t = np.where(denom != 0, (ai * gbi - bi * gai) / np.where(denom != 0, denom, 1.0),
-                     0.5 * (ai + bi))
+        t = np.where(
+            denom != 0, (ai * gbi - bi * gai) / np.where(denom != 0, denom, 1.0), 0.5 * (ai + bi)
+        )
         t = np.clip(t, ai, bi)
-        gt = event(rk_step(rhs, state0[:, idx], t, *(a_[idx] for a_ in args)),
-                   *(a_[idx] for a_ in event_args))
+        gt = event(
+            rk_step(rhs, state0[:, idx], t, *(a_[idx] for a_ in args)),
+            *(a_[idx] for a_ in event_args),
+        )
         tau[idx] = t
         illinois_update(a, b, ga, gb, side, idx, t, gt)
         done = (np.abs(gt) <= gtol) | (b[idx] - a[idx] <= tol * h[idx])
         active[idx[done]] = False
     else:
         if active.any():
-            raise UnresolvedStride(f"event location did not converge in {max_iter} iterations for "
-                                   f"{np.count_nonzero(active)} of {active.size} strides")
+            raise UnresolvedStride(
+                f"event location did not converge in {max_iter} iterations for "
+                f"{np.count_nonzero(active)} of {active.size} strides"
+            )
     return tau, rk_step(rhs, state0, tau, *args)

@@ -36,6 +36,7 @@ apex to the new arc's apex (in the past when the push leaves the body falling: t
 stride is then live from the push on, and one whose foot would be below the ground at
 the push is a stumble).
 """
+
 from __future__ import annotations
 
 import math
@@ -62,8 +63,20 @@ from .timeline import (
     stumble_in_flight,
 )
 
-__all__ = ["FLIGHT", "STANCE", "Event", "Failure", "Samples", "StrideTimeline", "Descent", "Hopper",
-           "Push", "fixed_point_angle", "FALLBACKS", "PUSH_WHERE"]
+__all__ = [
+    "FLIGHT",
+    "STANCE",
+    "Event",
+    "Failure",
+    "Samples",
+    "StrideTimeline",
+    "Descent",
+    "Hopper",
+    "Push",
+    "fixed_point_angle",
+    "FALLBACKS",
+    "PUSH_WHERE",
+]
 
 #: fallback rules for a missing or refused touchdown command
 FALLBACKS = ("mirror", "hold")
@@ -85,8 +98,15 @@ class Hopper:
     push after it).
     """
 
-    def __init__(self, robot: Robot, speed: float, height: float, touchdown_angle: float,
-                 time: float = 0.0, terrain: Terrain | None = None):
+    def __init__(
+        self,
+        robot: Robot,
+        speed: float,
+        height: float,
+        touchdown_angle: float,
+        time: float = 0.0,
+        terrain: Terrain | None = None,
+    ):
         if not isinstance(robot, Robot):
             raise TypeError(f"robot must be a Robot, got {type(robot).__name__}")
         if terrain is not None and not isinstance(terrain, Terrain):
@@ -113,7 +133,7 @@ class Hopper:
         self.current: StrideTimeline | None = None
         self.failure: Failure | None = None
         self.live_from = self.time
-        self._apex_pushes: tuple = ()          # pushes that moved the apex the hopper is at
+        self._apex_pushes: tuple = ()  # pushes that moved the apex the hopper is at
 
     @property
     def apex(self) -> Event:
@@ -149,24 +169,48 @@ class Hopper:
         leg horizontal or above: it cannot reach the ground) is a stumble at the apex
         instead of a ValueError."""
         if self.failure is not None:
-            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it "
-                               "first")
+            raise RuntimeError(
+                f"the hopper has failed ({self.failure.describe()}); reset() it first"
+            )
         beyond = self._beyond_reach(angle, actuated)
         self.robot.check_thrust(thrust)
         if beyond:
             r = self.robot
-            s = stumble_in_flight(r, self.speed / r.velocity_scale, self.height / r.leg_length,
-                                  angle, thrust, 0.0, 0.0)
-            return StrideTimeline(r, self.index, self.time, self.x, s, self.live_from,
-                                  details={"reason": "the leg is at or beyond the horizontal"},
-                                  pushes=self._apex_pushes)
-        tl = self._timeline(self.index, self.time, self.x, self.speed, self.height, float(angle),
-                            float(thrust), self.live_from)
+            s = stumble_in_flight(
+                r,
+                self.speed / r.velocity_scale,
+                self.height / r.leg_length,
+                angle,
+                thrust,
+                0.0,
+                0.0,
+            )
+            return StrideTimeline(
+                r,
+                self.index,
+                self.time,
+                self.x,
+                s,
+                self.live_from,
+                details={"reason": "the leg is at or beyond the horizontal"},
+                pushes=self._apex_pushes,
+            )
+        tl = self._timeline(
+            self.index,
+            self.time,
+            self.x,
+            self.speed,
+            self.height,
+            float(angle),
+            float(thrust),
+            self.live_from,
+        )
         tl.pushes = self._apex_pushes
         return tl
 
-    def _landing(self, t0: float, x0: float, speed: float, height: float, angle: float,
-                 live_from: float):
+    def _landing(
+        self, t0: float, x0: float, speed: float, height: float, angle: float, live_from: float
+    ):
         """Where the descending foot meets the terrain: (ground l0, ground m, None) where it
         lands; (NaN, ground m under the foot, None) below the ground at the apex; (NaN,
         ground m before the step, (tau non-dim, step x m, step height m)) at a face.  A
@@ -183,14 +227,23 @@ class Hopper:
         ground, piece, tau = float(land.ground[0]), int(land.piece[0]), float(land.face_time[0])
         if not math.isnan(ground):
             return ground, _level(si, piece), None
-        if math.isnan(tau):                                # below the ground under it at the apex
+        if math.isnan(tau):  # below the ground under it at the apex
             return math.nan, _level(si, piece), None
-        k = piece if v > 0 else piece + 1                  # the step's edge; piece: beyond it
+        k = piece if v > 0 else piece + 1  # the step's edge; piece: beyond it
         before = _level(si, piece - 1 if v > 0 else piece + 1)
         return math.nan, before, (tau, float(si.edges[k]), _level(si, piece))
 
-    def _timeline(self, index: int, t0: float, x0: float, speed: float, height: float,
-                  angle: float, thrust: float, live_from: float) -> StrideTimeline:
+    def _timeline(
+        self,
+        index: int,
+        t0: float,
+        x0: float,
+        speed: float,
+        height: float,
+        angle: float,
+        thrust: float,
+        live_from: float,
+    ) -> StrideTimeline:
         """The stride from the apex (t0 s, x0 m, speed m/s, height m) on the terrain."""
         r = self.robot
         l0, vs, ts = r.leg_length, r.velocity_scale, r.time_scale
@@ -201,20 +254,22 @@ class Hopper:
         else:
             ground, ground_m, face = self._landing(t0, x0, speed, height, angle, live_from)
             details = {"ground_height": ground_m}
-            if face is not None:                  # the foot meets a step's face
+            if face is not None:  # the foot meets a step's face
                 tau, step_x, step_height = face
                 s = stumble_in_flight(r, v, h, angle, thrust, ground_m / l0, tau)
                 details.update(step_x=step_x, step_height=step_height)
-            elif math.isnan(ground):              # the foot below the ground under it at the apex
+            elif math.isnan(ground):  # the foot below the ground under it at the apex
                 s = stumble_in_flight(r, v, h, angle, thrust, ground_m / l0, 0.0)
             else:
                 s = stride(v, h, angle, r.R, r.cof, thrust, ground=ground)
-        if live_from > t0:          # a stride live from a push on: nothing of it happens before
+        if live_from > t0:  # a stride live from a push on: nothing of it happens before
             first = s.t_touchdown if math.isfinite(s.t_touchdown) else s.fail_time
             if math.isfinite(first) and t0 + first * ts < live_from:
                 s = stumble_in_flight(r, v, h, angle, thrust, s.ground, (live_from - t0) / ts)
-                details["reason"] = ("at this touchdown angle the foot is below the ground when "
-                                     "the push leaves the body falling")
+                details["reason"] = (
+                    "at this touchdown angle the foot is below the ground when "
+                    "the push leaves the body falling"
+                )
         return StrideTimeline(r, index, t0, x0, s, live_from, details=details)
 
     def descent(self, angle: float, actuated: bool = False) -> Descent:
@@ -227,21 +282,45 @@ class Hopper:
         if beyond:
             ground = math.nan
         elif self._terrain_l0 is not None:
-            landing, ground, face = self._landing(self.time, self.x, self.speed, self.height, angle,
-                                                  self.live_from)
+            landing, ground, face = self._landing(
+                self.time, self.x, self.speed, self.height, angle, self.live_from
+            )
             if math.isnan(landing):
                 ground = math.nan
                 face_time = None if face is None else face[0] * ts
             floor = float(self.terrain.height(self.x))
-        d = Descent(r, self.index, self.time, self.x, self.speed, self.height, angle, ground,
-                    face_time, floor, self.live_from)
-        if not d.stumbles and d.touchdown_time < self.live_from:     # foot below ground at the push
-            d = Descent(r, self.index, self.time, self.x, self.speed, self.height, angle, math.nan,
-                        self.live_from - self.time, floor, self.live_from)
+        d = Descent(
+            r,
+            self.index,
+            self.time,
+            self.x,
+            self.speed,
+            self.height,
+            angle,
+            ground,
+            face_time,
+            floor,
+            self.live_from,
+        )
+        if not d.stumbles and d.touchdown_time < self.live_from:  # foot below ground at the push
+            d = Descent(
+                r,
+                self.index,
+                self.time,
+                self.x,
+                self.speed,
+                self.height,
+                angle,
+                math.nan,
+                self.live_from - self.time,
+                floor,
+                self.live_from,
+            )
         return d
 
-    def step(self, angle: float, timeline: StrideTimeline | None = None,
-             thrust: float = 0.0) -> StrideTimeline:
+    def step(
+        self, angle: float, timeline: StrideTimeline | None = None, thrust: float = 0.0
+    ) -> StrideTimeline:
         """Run one stride with touchdown angle ``angle`` (rad) and thrust ``thrust``
         (fraction of l0, within the robot's max_thrust) and advance to its next apex.
 
@@ -250,8 +329,13 @@ class Hopper:
         and further steps raise until ``reset()`` (a push before the failure can still
         re-plan the stride: see ``push``).
         """
-        if (timeline is None or timeline.angle != angle or timeline.thrust != thrust
-                or timeline.index != self.index or timeline.t_start != self.time):
+        if (
+            timeline is None
+            or timeline.angle != angle
+            or timeline.thrust != thrust
+            or timeline.index != self.index
+            or timeline.t_start != self.time
+        ):
             timeline = self.preview(angle, thrust)
         self.last_angle = float(angle)
         self.last_thrust = float(thrust)
@@ -274,8 +358,9 @@ class Hopper:
             self.time = timeline.t_end
 
     # -- pushes ---------------------------------------------------------------------------
-    def _arc(self, x: float, z: float, vx: float, vz: float,
-             t: float) -> tuple[float, float, float]:
+    def _arc(
+        self, x: float, z: float, vx: float, vz: float, t: float
+    ) -> tuple[float, float, float]:
         """(x m, z m, time s) of the apex of the ballistic arc through (x, z) at time t with
         velocity (vx, vz) (model.simulate's arc, in SI)."""
         r = self.robot
@@ -286,11 +371,23 @@ class Hopper:
     def _record(self, requested, t, where, dvx, dvz, index, x, z, vx, vz) -> Push:
         m = self.robot.mass
         de = 0.5 * m * ((vx + dvx) ** 2 + (vz + dvz) ** 2 - vx * vx - vz * vz)
-        return Push(float(requested), float(t), where, float(dvx), float(dvz), int(index),
-                    float(x), float(z), float(vx), float(vz), float(de))
+        return Push(
+            float(requested),
+            float(t),
+            where,
+            float(dvx),
+            float(dvz),
+            int(index),
+            float(x),
+            float(z),
+            float(vx),
+            float(vz),
+            float(de),
+        )
 
-    def push(self, dvx: float, dvz: float, time: float | None = None,
-             angle: float | None = None) -> Push:
+    def push(
+        self, dvx: float, dvz: float, time: float | None = None, angle: float | None = None
+    ) -> Push:
         """A velocity change (dvx, dvz m/s) at sim time ``time`` (s; default the hopper's
         time, the apex it is at), as model.simulate applies pushes: in the descending
         flight the stride restarts from the new arc's apex with the same touchdown angle
@@ -317,17 +414,21 @@ class Hopper:
         if tl is not None and tl.live_from <= t < tl.t_end:
             return self._push_stride(tl, t, float(dvx), float(dvz))
         if self.failure is not None:
-            raise RuntimeError(f"the hopper has failed ({self.failure.describe()}); reset() it "
-                               "first")
+            raise RuntimeError(
+                f"the hopper has failed ({self.failure.describe()}); reset() it first"
+            )
         if t < self.live_from - 1e-12:
-            raise ValueError(f"a push at t={t:.9g} s comes before the hopper's state "
-                             f"(t={self.live_from:.9g} s)")
+            raise ValueError(
+                f"a push at t={t:.9g} s comes before the hopper's state (t={self.live_from:.9g} s)"
+            )
         if angle is not None:
             d = self.descent(angle, actuated=True)
             limit = d.deadline if d.stumbles else d.touchdown_time
             if t >= limit:
-                raise ValueError(f"a push at t={t:.9g} s comes after the touchdown "
-                                 f"(t={limit:.9g} s) at the leg angle {angle:.6g} rad")
+                raise ValueError(
+                    f"a push at t={t:.9g} s comes after the touchdown "
+                    f"(t={limit:.9g} s) at the leg angle {angle:.6g} rad"
+                )
         g, tau = self.robot.gravity, t - self.time
         x, z = self.x + self.speed * tau, self.height - 0.5 * g * tau * tau
         vx, vz = self.speed, -g * tau
@@ -346,7 +447,7 @@ class Hopper:
         r = self.robot
         l0, vs, ts = r.leg_length, r.velocity_scale, r.time_scale
         t_td = tl.touchdown.time if tl.touchdown is not None else math.inf
-        if t < t_td:                                   # descending flight: a new arc, same angle
+        if t < t_td:  # descending flight: a new arc, same angle
             smp = tl.sample([t])
             x, z, vx, vz = (float(a[0]) for a in (smp.x, smp.z, smp.vx, smp.vz))
             vx2, vz2 = vx + dvx, vz + dvz
@@ -357,9 +458,11 @@ class Hopper:
         else:
             lo = tl.liftoff
             if lo is None:
-                raise ValueError(f"the stride fails in stance ({tl.outcome.label} at "
-                                 f"t={tl.t_end:.6g} s) before its liftoff: no flight phase "
-                                 "follows for the push")
+                raise ValueError(
+                    f"the stride fails in stance ({tl.outcome.label} at "
+                    f"t={tl.t_end:.6g} s) before its liftoff: no flight phase "
+                    "follows for the push"
+                )
             if t <= lo.time:
                 where, t_act = ("at liftoff" if t < lo.time else "flight"), lo.time
                 x, z, vx, vz = lo.x, lo.z, lo.vx, lo.vz
@@ -372,14 +475,32 @@ class Hopper:
             record = self._record(t, t_act, where, dvx, dvz, tl.index, x, z, vx, vz)
             s = tl.stride
             tau = (t_act - tl.t_start) / ts
-            fields = dict(apex_x=(xa - tl.x_start) / l0, apex_height=za / l0, apex_speed=vx2 / vs,
-                          t_rise=(ta - lo.time) / ts, push=(tau, dvx / vs, dvz / vs))
-            if s.outcome is Outcome.NO_APEX and vz2 > 0:      # pushed up at liftoff: an apex
-                fields.update(outcome=Outcome.OK, fail_phase=None, fail_time=math.nan,
-                              fail_state=(math.nan,) * 4)
+            fields = dict(
+                apex_x=(xa - tl.x_start) / l0,
+                apex_height=za / l0,
+                apex_speed=vx2 / vs,
+                t_rise=(ta - lo.time) / ts,
+                push=(tau, dvx / vs, dvz / vs),
+            )
+            if s.outcome is Outcome.NO_APEX and vz2 > 0:  # pushed up at liftoff: an apex
+                fields.update(
+                    outcome=Outcome.OK,
+                    fail_phase=None,
+                    fail_time=math.nan,
+                    fail_state=(math.nan,) * 4,
+                )
             rises = tl.rises + ((tau, (x - tl.x_start) / l0, z / l0, vx2 / vs, vz2 / vs),)
-            new = StrideTimeline(r, tl.index, tl.t_start, tl.x_start, replace(s, **fields),
-                                 tl.live_from, rises, tl.details, tl.pushes + (record,))
+            new = StrideTimeline(
+                r,
+                tl.index,
+                tl.t_start,
+                tl.x_start,
+                replace(s, **fields),
+                tl.live_from,
+                rises,
+                tl.details,
+                tl.pushes + (record,),
+            )
             if new.ok and za > 0:
                 r.check_apex(vx2, za)
         self._advance(new)
@@ -416,11 +537,15 @@ def fixed_point_angle(robot: Robot, speed: float, height: float, points: int = 4
                 try:
                     root = brentq(f, prev_a, a, xtol=1e-14, rtol=1e-14)
                 except (RuntimeError, ValueError) as exc:
-                    raise ValueError(f"the 1st-order fixed point for apex speed {speed:g} m/s, "
-                                     f"height {height:g} m was not resolved between "
-                                     f"{math.degrees(prev_a):.6g} and {math.degrees(a):.6g} deg: "
-                                     f"{exc}") from None
+                    raise ValueError(
+                        f"the 1st-order fixed point for apex speed {speed:g} m/s, "
+                        f"height {height:g} m was not resolved between "
+                        f"{math.degrees(prev_a):.6g} and {math.degrees(a):.6g} deg: "
+                        f"{exc}"
+                    ) from None
                 return sign * float(root)
         prev_a, prev_f = a, fa
-    raise ValueError(f"no 1st-order fixed point for apex speed {speed:g} m/s, height {height:g} m "
-                     f"({robot.describe()})")
+    raise ValueError(
+        f"no 1st-order fixed point for apex speed {speed:g} m/s, height {height:g} m "
+        f"({robot.describe()})"
+    )

@@ -1,4 +1,5 @@
 """How a stride ends."""
+
 from __future__ import annotations
 
 from enum import IntEnum

@@ -10,6 +10,7 @@ model.terrain.descend), model.simulate from the arc's apex (the whole terrain).
 
 Units: non-dimensional (lengths l0, speeds sqrt(g l0), time sqrt(l0/g), g = 1).
 """
+
 from __future__ import annotations
 
 __all__ = ["push_arc"]

@@ -22,6 +22,7 @@ ballistic arc through the pushed state (model.push; in the past when the push po
 down), with the same touchdown angle, its foot meeting the whole terrain from that apex
 on; one in the rising flight moves the next apex there.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,8 +36,16 @@ from .robot import Robot, check_apex, check_apex_bounds, check_thrust
 from .stride import Stride, stride, stumble_at_apex
 from .terrain import Terrain, touchdown_ground
 
-__all__ = ["Policy", "iter_strides", "iter_placed_strides", "pushed_stride", "simulate",
-           "simulate_si", "stride_record", "MAX_STRIDES"]
+__all__ = [
+    "Policy",
+    "iter_strides",
+    "iter_placed_strides",
+    "pushed_stride",
+    "simulate",
+    "simulate_si",
+    "stride_record",
+    "MAX_STRIDES",
+]
 
 #: policy(index, speed, height, previous) -> angle (planning.policies.ScalarPolicy)
 Policy = Callable[[int, float, float, Union[Stride, None]], float]
@@ -46,41 +55,68 @@ Policy = Callable[[int, float, float, Union[Stride, None]], float]
 MAX_STRIDES = 10_000
 
 
-def pushed_stride(s: Stride, tau: float, dvx: float, dvz: float, R: float, cof: float,
-                  terrain: Terrain | None = None, x0: float = 0.0):
+def pushed_stride(
+    s: Stride,
+    tau: float,
+    dvx: float,
+    dvz: float,
+    R: float,
+    cof: float,
+    terrain: Terrain | None = None,
+    x0: float = 0.0,
+):
     """A push (dvx, dvz) at time tau after the start apex of stride s, in its descending
     flight: (the stride restarted from the new arc's apex (model.push) with s's angle and
     thrust, that apex's (x, time) relative to s's start apex).  Its foot lands on the
     terrain seen from that apex (the whole terrain; x0: where s's start apex lies on it).
     ValueError outside the descending flight or for an apex beyond the stride maps' range."""
     if not 0.0 <= tau < s.t_touchdown:
-        raise ValueError(f"a push at {tau:g} is not in the descending flight (touchdown at "
-                         f"{s.t_touchdown:g})")
-    xa, ya, vx, ta = push_arc(s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed,
-                              -tau, dvx, dvz)
+        raise ValueError(
+            f"a push at {tau:g} is not in the descending flight (touchdown at {s.t_touchdown:g})"
+        )
+    xa, ya, vx, ta = push_arc(
+        s.start_speed * tau, s.start_height - 0.5 * tau * tau, s.start_speed, -tau, dvx, dvz
+    )
     check_apex(vx, ya)
     check_apex_bounds(vx, ya)
     new = _ground_stride(vx, ya, s.touchdown_angle, R, cof, s.thrust, terrain, x0 + xa)
     return new, xa, tau + ta
 
 
-def iter_strides(speed: float, height: float, first_angle: float, R: float,
-                 policy: Policy | None = None, strides: int = 10,
-                 cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-                 max_thrust: float | None = None, terrain: Terrain | None = None,
-                 pushes=()) -> Iterator[Stride]:
+def iter_strides(
+    speed: float,
+    height: float,
+    first_angle: float,
+    R: float,
+    policy: Policy | None = None,
+    strides: int = 10,
+    cof: float = math.inf,
+    thrust: Union[float, Policy] = 0.0,
+    max_thrust: float | None = None,
+    terrain: Terrain | None = None,
+    pushes=(),
+) -> Iterator[Stride]:
     """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
     (See :func:`iter_placed_strides`, which also gives where each stride starts.)"""
-    for s, _, _ in iter_placed_strides(speed, height, first_angle, R, policy, strides, cof, thrust,
-                                       max_thrust, terrain, pushes):
+    for s, _, _ in iter_placed_strides(
+        speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust, terrain, pushes
+    ):
         yield s
 
 
-def iter_placed_strides(speed: float, height: float, first_angle: float, R: float,
-                        policy: Policy | None = None, strides: int = 10,
-                        cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-                        max_thrust: float | None = None, terrain: Terrain | None = None,
-                        pushes=()) -> Iterator[tuple[Stride, float, float]]:
+def iter_placed_strides(
+    speed: float,
+    height: float,
+    first_angle: float,
+    R: float,
+    policy: Policy | None = None,
+    strides: int = 10,
+    cof: float = math.inf,
+    thrust: Union[float, Policy] = 0.0,
+    max_thrust: float | None = None,
+    terrain: Terrain | None = None,
+    pushes=(),
+) -> Iterator[tuple[Stride, float, float]]:
     """Yield up to ``strides`` strides from a non-dimensional apex; stops after a failed one.
 
     Each stride starts at the apex where the one before ended; positions in each Stride
@@ -93,8 +129,9 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
     if not (isinstance(strides, numbers.Integral) and 1 <= strides <= MAX_STRIDES):
         raise ValueError(f"strides must be an integer from 1 to {MAX_STRIDES}, got {strides!r}")
     if policy is not None and not callable(policy):
-        raise TypeError(f"policy must be a callable (planning.policies' scalar forms) or None, "
-                        f"got {policy!r}")
+        raise TypeError(
+            f"policy must be a callable (planning.policies' scalar forms) or None, got {policy!r}"
+        )
     choose = policy if policy is not None else (lambda index, speed, height, prev: first_angle)
 
     def check(u):
@@ -103,16 +140,18 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
         else:
             check_thrust(u, max_thrust, "thrust", "the actuator limit max_thrust =")
         return float(u)
+
     if callable(thrust):
-        push = lambda *args: check(thrust(*args))   # noqa: E731
+        push = lambda *args: check(thrust(*args))  # noqa: E731
     else:
         constant = check(thrust)
-        push = lambda *args: constant               # noqa: E731
+        push = lambda *args: constant  # noqa: E731
     pending = sorted((float(t), float(dx), float(dz)) for t, dx, dz in pushes)
     for t, dx, dz in pending:
         if not (math.isfinite(t) and t >= 0 and math.isfinite(dx) and math.isfinite(dz)):
-            raise ValueError("a push needs a time >= 0 and finite velocity changes, got "
-                             f"({t!r}, {dx!r}, {dz!r})")
+            raise ValueError(
+                f"a push needs a time >= 0 and finite velocity changes, got ({t!r}, {dx!r}, {dz!r})"
+            )
     previous = None
     x0 = t0 = 0.0
     for index in range(strides):
@@ -122,16 +161,17 @@ def iter_placed_strides(speed: float, height: float, first_angle: float, R: floa
         while pending and pending[0][0] < t0 + _pushable(s):
             t, dvx, dvz = pending.pop(0)
             tau = max(t - t0, 0.0)
-            if tau < s.t_touchdown:                    # descending flight: a new arc
+            if tau < s.t_touchdown:  # descending flight: a new arc
                 s, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof, terrain, x0)
                 x0, t0 = x0 + xa, t0 + ta
-            else:                                       # stance (-> at liftoff) or rising flight
+            else:  # stance (-> at liftoff) or rising flight
                 tau = max(tau, s.t_touchdown + s.stance_time)
-                delta = s.duration - tau                # time left to the next apex
+                delta = s.duration - tau  # time left to the next apex
                 x, y = s.apex_x - s.apex_speed * delta, s.apex_height - 0.5 * delta * delta
                 xa, ya, va, ta = push_arc(x, y, s.apex_speed, delta, dvx, dvz)
-                s = replace(s, apex_x=xa, apex_height=ya, apex_speed=va,
-                            t_rise=s.t_rise - delta + ta)     # the next stride judges a low apex
+                s = replace(
+                    s, apex_x=xa, apex_height=ya, apex_speed=va, t_rise=s.t_rise - delta + ta
+                )  # the next stride judges a low apex
             s = replace(s, push=(t, dvx, dvz))
         yield s, x0, t0
         if s.outcome is not Outcome.OK:
@@ -152,29 +192,47 @@ def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
     """The stride with its foot on the terrain (flat ground without one); x0: where its
     start apex lies on the terrain's x axis."""
     if terrain is None:
-        if not height > 0:                   # a push drove the apex to or below the ground
+        if not height > 0:  # a push drove the apex to or below the ground
             return stumble_at_apex(speed, height, angle, R, cof, u)
         return stride(speed, height, angle, R, cof, u)
     ground = touchdown_ground(terrain, x0, height, speed, angle)
-    if math.isnan(ground):                   # the foot meets a step's face
-        ground = height                      # stride() reports an apex at the ground as a stumble
+    if math.isnan(ground):  # the foot meets a step's face
+        ground = height  # stride() reports an apex at the ground as a stumble
     return stride(speed, height, angle, R, cof, u, ground)
 
 
-def simulate(speed: float, height: float, first_angle: float, R: float,
-             policy: Policy | None = None, strides: int = 10,
-             cof: float = math.inf, thrust: Union[float, Policy] = 0.0,
-             max_thrust: float | None = None, terrain: Terrain | None = None,
-             pushes=()) -> list[Stride]:
+def simulate(
+    speed: float,
+    height: float,
+    first_angle: float,
+    R: float,
+    policy: Policy | None = None,
+    strides: int = 10,
+    cof: float = math.inf,
+    thrust: Union[float, Policy] = 0.0,
+    max_thrust: float | None = None,
+    terrain: Terrain | None = None,
+    pushes=(),
+) -> list[Stride]:
     """iter_strides() as a list (each Stride holds its dense stance solution)."""
-    return list(iter_strides(speed, height, first_angle, R, policy, strides, cof, thrust,
-                             max_thrust, terrain, pushes))
+    return list(
+        iter_strides(
+            speed, height, first_angle, R, policy, strides, cof, thrust, max_thrust, terrain, pushes
+        )
+    )
 
 
-def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: float,
-                policy: Policy | None = None, strides: int = 10,
-                thrust: Union[float, Policy] = 0.0, terrain: Terrain | None = None,
-                pushes=()) -> list[dict]:
+def simulate_si(
+    robot: Robot,
+    speed: float,
+    height: float,
+    first_angle_deg: float,
+    policy: Policy | None = None,
+    strides: int = 10,
+    thrust: Union[float, Policy] = 0.0,
+    terrain: Terrain | None = None,
+    pushes=(),
+) -> list[dict]:
     """Strides in SI units: speed (m/s), height (m), angle (deg), thrust (fraction of l0,
     within the robot's max_thrust; constant or a policy-like callable of the
     non-dimensional apex), terrain (lengths in m, x from the start apex), pushes [(t s,
@@ -186,14 +244,29 @@ def simulate_si(robot: Robot, speed: float, height: float, first_angle_deg: floa
     v, l0, ts = robot.velocity_scale, robot.leg_length, robot.time_scale
     scaled = None if terrain is None else terrain.scaled(1.0 / l0)
     kicks = [(t / ts, dvx / v, dvz / v) for t, dvx, dvz in pushes]
-    return [stride_record(s, robot, index=i, x_offset=x * l0, t_offset=t * ts)
-            for i, (s, x, t) in enumerate(iter_placed_strides(
-                speed / v, height / l0, math.radians(first_angle_deg), robot.R, policy, strides,
-                robot.cof, thrust, robot.max_thrust, scaled, kicks))]
+    return [
+        stride_record(s, robot, index=i, x_offset=x * l0, t_offset=t * ts)
+        for i, (s, x, t) in enumerate(
+            iter_placed_strides(
+                speed / v,
+                height / l0,
+                math.radians(first_angle_deg),
+                robot.R,
+                policy,
+                strides,
+                robot.cof,
+                thrust,
+                robot.max_thrust,
+                scaled,
+                kicks,
+            )
+        )
+    ]
 
 
-def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0,
-                  t_offset: float = 0.0) -> dict:
+def stride_record(
+    s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0, t_offset: float = 0.0
+) -> dict:
     """One stride in SI units (m, m/s, s, deg, N); NaN fields become None.
 
     apex_* describe the apex the stride ends in; start_* the apex it starts from;
@@ -214,8 +287,9 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "start_speed": s.start_speed * vs,
         "start_height": s.start_height * l0,
         "touchdown_angle": math.degrees(s.touchdown_angle),
-        "liftoff_angle": (fin(math.degrees(s.liftoff_angle)) if math.isfinite(s.liftoff_angle)
-                          else None),
+        "liftoff_angle": (
+            fin(math.degrees(s.liftoff_angle)) if math.isfinite(s.liftoff_angle) else None
+        ),
         "touchdown_time": fin(s.t_touchdown, ts, t_offset),
         "touchdown_height": fin(s.touchdown[1], l0),
         "foot_x": fin(s.foot_x, l0, x_offset),
@@ -230,9 +304,10 @@ def stride_record(s: Stride, robot: Robot, index: int = 0, x_offset: float = 0.0
         "thrust": s.thrust,
         "energy_change": fin(s.energy_change, fs * l0),
         "ground_height": s.ground * l0,
-        "energy": (s.start_height + 0.5 * s.start_speed ** 2) * fs * l0,
-        "push": None if s.push is None else {"time": s.push[0] * ts, "dvx": s.push[1] * vs,
-                                             "dvz": s.push[2] * vs},
+        "energy": (s.start_height + 0.5 * s.start_speed**2) * fs * l0,
+        "push": None
+        if s.push is None
+        else {"time": s.push[0] * ts, "dvx": s.push[1] * vs, "dvz": s.push[2] * vs},
         "outcome": s.outcome.label,
         "fail_phase": s.fail_phase,
         "fail_time": fin(s.fail_time, ts, t_offset),

@@ -25,6 +25,7 @@ raises UnresolvedStride.  Compiled once and cached on disk (in __pycache__ next 
 file, or numba's user cache directory where that is read-only; NUMBA_CACHE_DIR overrides
 both); ``warm_up`` compiles or loads it and runs one stride.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,11 +41,44 @@ __all__ = ["FIELDS", "ERR_OK", "ERR_STEP", "ERR_EVENT", "ERR_CAP", "run_stances"
 #: the result fields the kernel reads (t_touchdown, foot_x) and writes; run_stances gets
 #: their rows in the caller's result block as ``rows`` (rows[k]: FIELDS[k]), so that the
 #: block's layout is the caller's and never frozen into the compiled code
-FIELDS = ("t_touchdown", "foot_x", "stance_time", "lo_x", "lo_y", "lo_vx", "lo_vy", "liftoff_angle",
-          "friction_ratio", "min_normal_force", "max_compression", "switch_time", "switch_length",
-          "energy_change", "fail_time", "fail_x", "fail_y")
-(_T_TD, _FOOT, _STANCE, _LO_X, _LO_Y, _LO_VX, _LO_VY, _LO_ANGLE, _FRIC, _MIN_N, _COMP,
- _SW_T, _SW_L, _DE, _FAIL_T, _FAIL_X, _FAIL_Y) = range(len(FIELDS))
+FIELDS = (
+    "t_touchdown",
+    "foot_x",
+    "stance_time",
+    "lo_x",
+    "lo_y",
+    "lo_vx",
+    "lo_vy",
+    "liftoff_angle",
+    "friction_ratio",
+    "min_normal_force",
+    "max_compression",
+    "switch_time",
+    "switch_length",
+    "energy_change",
+    "fail_time",
+    "fail_x",
+    "fail_y",
+)
+(
+    _T_TD,
+    _FOOT,
+    _STANCE,
+    _LO_X,
+    _LO_Y,
+    _LO_VX,
+    _LO_VY,
+    _LO_ANGLE,
+    _FRIC,
+    _MIN_N,
+    _COMP,
+    _SW_T,
+    _SW_L,
+    _DE,
+    _FAIL_T,
+    _FAIL_X,
+    _FAIL_Y,
+) = range(len(FIELDS))
 
 #: err codes: none; a step that cannot advance (errinfo: h, t, state); an event not
 #: located within EVENT_MAX_ITER iterations; MAX_STANCE_STEPS reached (errinfo[1]: t)
@@ -56,13 +90,17 @@ ERR_OK, ERR_STEP, ERR_EVENT, ERR_CAP = 0, 1, 2, 3
 _TOL, _GTOL, _MAX_ITER = 1e-15, 1e-14, 60
 _FALL, _NO_LIFTOFF = 3, 4
 if (_TOL, _GTOL, _MAX_ITER) != (EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER):
-    raise ImportError(f"stance_jit's event tolerances {(_TOL, _GTOL, _MAX_ITER)} differ from "
-                      f"fixed_step's {(EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER)}: change them in "
-                      "stance_jit.py too")
+    raise ImportError(
+        f"stance_jit's event tolerances {(_TOL, _GTOL, _MAX_ITER)} differ from "
+        f"fixed_step's {(EVENT_TOL, EVENT_GTOL, EVENT_MAX_ITER)}: change them in "
+        "stance_jit.py too"
+    )
 if (_FALL, _NO_LIFTOFF) != (Outcome.FALL, Outcome.NO_LIFTOFF):
-    raise ImportError(f"stance_jit's outcome codes {(_FALL, _NO_LIFTOFF)} differ from Outcome's "
-                      f"{(int(Outcome.FALL), int(Outcome.NO_LIFTOFF))}: change them in "
-                      "stance_jit.py too")
+    raise ImportError(
+        f"stance_jit's outcome codes {(_FALL, _NO_LIFTOFF)} differ from Outcome's "
+        f"{(int(Outcome.FALL), int(Outcome.NO_LIFTOFF))}: change them in "
+        "stance_jit.py too"
+    )
 _NS = TABLEAU_B.size
 _A = TABLEAU_A
 _B = TABLEAU_B
@@ -126,7 +164,7 @@ def _sign(v):
         return 1.0
     if v < 0.0:
         return -1.0
-    return v                # 0 or NaN (NaN equals no sign)
+    return v  # 0 or NaN (NaN equals no sign)
 
 
 @njit(cache=True)
@@ -173,7 +211,7 @@ def _locate(kind, p, z0, h, g0, g1, R, Rl, K):
         z = _rk(x, y, vx, vy, t, R, Rl, K)
         gt = _event(kind, z, p)
         tau = t
-        if _sign(gt) == _sign(ga):          # root in [t, b]
+        if _sign(gt) == _sign(ga):  # root in [t, b]
             a, ga = t, gt
             if side == 1:
                 gb = 0.5 * gb
@@ -219,7 +257,7 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
     fric = abs(z[0]) / z[1]
     min_n = 0.0
     min_l = 1.0
-    gam_max = comp_max = -math.inf           # refined extrema: |px|/py at L = 0, 1 - l at dl/dt = 0
+    gam_max = comp_max = -math.inf  # refined extrema: |px|/py at L = 0, 1 - l at dl/dt = 0
     finite_mu = math.isfinite(mu)
     mu_f = mu if finite_mu else 0.0
     if abs(z[0]) > mu * z[1]:
@@ -238,8 +276,8 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
         if h != h or left != left:
             h = math.nan
         elif left < h:
-            h = left                         # end on the time limit exactly
-        if not h > 0.0:                      # an underflowed or NaN step would never end the stance
+            h = left  # end on the time limit exactly
+        if not h > 0.0:  # an underflowed or NaN step would never end the stance
             err[j] = ERR_STEP
             errinfo[j, 0], errinfo[j, 1] = h, t
             errinfo[j, 2], errinfo[j, 3], errinfo[j, 4], errinfo[j, 5] = x, y, vx, vy
@@ -319,13 +357,13 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
         min_l = _nmin(min_l, l_end)
         t = t + tau
         z = new
-        if switched:                         # the rest length changes at the maximum compression
+        if switched:  # the rest length changes at the maximum compression
             l_min = math.hypot(nx, ny)
             rest = 1.0 + u
             Rl = R * rest
             pend = False
             sw_t, sw_l = t, l_min
-            if l_min >= rest:                # already longer than the new rest length: leaves now
+            if l_min >= rest:  # already longer than the new rest length: leaves now
                 lifted = ending = True
         if ending or t >= t_limit:
             done = True
@@ -342,7 +380,7 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
     res[rows[_COMP], c] = _nmax(1.0 - min_l, comp_max)
     res[rows[_SW_T], c] = sw_t
     res[rows[_SW_L], c] = sw_l
-    if not lifted:                           # ground contact (located) or the time limit
+    if not lifted:  # ground contact (located) or the time limit
         outcome[c] = _FALL if ending else _NO_LIFTOFF
         res[rows[_FAIL_T], c] = res[rows[_T_TD], c] + t
         res[rows[_FAIL_X], c] = foot + x
@@ -354,14 +392,14 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
     res[rows[_LO_VX], c] = vx
     res[rows[_LO_VY], c] = vy
     res[rows[_LO_ANGLE], c] = math.atan2(-x, y)
-    if math.isfinite(sw_l):                  # thrust_energy_change, closed form
+    if math.isfinite(sw_l):  # thrust_energy_change, closed form
         m = 1.0 + u - sw_l
         if not m >= 0.0:
             m = 0.0 if m == m else m
         res[rows[_DE], c] = 0.5 * R * (m * m - (1.0 - sw_l) * (1.0 - sw_l))
     else:
         res[rows[_DE], c] = 0.0
-    if math.isfinite(cone_t):                # where the friction cone was first left
+    if math.isfinite(cone_t):  # where the friction cone was first left
         res[rows[_FAIL_T], c] = res[rows[_T_TD], c] + cone_t
         res[rows[_FAIL_X], c] = foot + cone_x
         res[rows[_FAIL_Y], c] = cone_y
@@ -377,8 +415,23 @@ def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome
     K = np.empty((_NS, 4))
     for j in range(cols.size):
         c = cols[j]
-        _stance(j, c, s, R[c], mu[c], u[c], hfrac, t_limit, max_steps, res, rows, outcome, err,
-                errinfo, K)
+        _stance(
+            j,
+            c,
+            s,
+            R[c],
+            mu[c],
+            u[c],
+            hfrac,
+            t_limit,
+            max_steps,
+            res,
+            rows,
+            outcome,
+            err,
+            errinfo,
+            K,
+        )
 
 
 def warm_up() -> None:
@@ -386,6 +439,18 @@ def warm_up() -> None:
     s = np.array([[-0.1], [0.995], [1.0], [-0.7]])
     one = np.ones(1)
     res = np.zeros((len(FIELDS), 1))
-    run_stances(np.zeros(1, dtype=np.int64), s, 84.1 * one, np.inf * one, 0.01 * one, 0.25, 20.0,
-                1000, res, np.arange(len(FIELDS)), np.zeros(1, dtype=np.int8),
-                np.zeros(1, dtype=np.int8), np.zeros((1, 6)))
+    run_stances(
+        np.zeros(1, dtype=np.int64),
+        s,
+        84.1 * one,
+        np.inf * one,
+        0.01 * one,
+        0.25,
+        20.0,
+        1000,
+        res,
+        np.arange(len(FIELDS)),
+        np.zeros(1, dtype=np.int8),
+        np.zeros(1, dtype=np.int8),
+        np.zeros((1, 6)),
+    )

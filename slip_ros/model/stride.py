@@ -18,6 +18,7 @@ stride from the apex height height - ground with every height shifted back by gr
 the stance solution stays relative to the foot, which stands at (foot_x, ground).  An
 apex at or below that ground is a stumble.
 """
+
 from __future__ import annotations
 
 import math
@@ -68,9 +69,9 @@ class Stride:
     start_height: float
     touchdown_angle: float
     outcome: Outcome
-    t_touchdown: float = math.nan        # apex -> touchdown
+    t_touchdown: float = math.nan  # apex -> touchdown
     stance_time: float = math.nan
-    t_rise: float = math.nan             # liftoff -> next apex
+    t_rise: float = math.nan  # liftoff -> next apex
     foot_x: float = math.nan
     touchdown: tuple = _NAN4
     liftoff: tuple = _NAN4
@@ -78,15 +79,15 @@ class Stride:
     apex_speed: float = math.nan
     apex_height: float = math.nan
     apex_x: float = math.nan
-    friction_ratio: float = math.nan     # largest |F_G|/N_G in stance: the CoF the stride needs
-    min_normal_force: float = math.nan   # smallest N_G inside stance, units of m*g
-    max_compression: float = math.nan    # largest 1 - l
-    thrust: float = 0.0                  # rest-length change u at maximum compression (l0)
-    ground: float = 0.0                  # height of the ground the foot lands on (l0)
-    push: tuple | None = None            # (t, dvx, dvz) model.simulate applied in this stride
-    switch_time: float = math.nan        # touchdown -> maximum compression (rest length changed)
-    switch_length: float = math.nan      # leg length l_min there
-    energy_change: float = math.nan      # next apex energy - start apex energy (m*g*l0)
+    friction_ratio: float = math.nan  # largest |F_G|/N_G in stance: the CoF the stride needs
+    min_normal_force: float = math.nan  # smallest N_G inside stance, units of m*g
+    max_compression: float = math.nan  # largest 1 - l
+    thrust: float = 0.0  # rest-length change u at maximum compression (l0)
+    ground: float = 0.0  # height of the ground the foot lands on (l0)
+    push: tuple | None = None  # (t, dvx, dvz) model.simulate applied in this stride
+    switch_time: float = math.nan  # touchdown -> maximum compression (rest length changed)
+    switch_length: float = math.nan  # leg length l_min there
+    energy_change: float = math.nan  # next apex energy - start apex energy (m*g*l0)
     fail_phase: str | None = None
     fail_time: float = math.nan
     fail_state: tuple = _NAN4
@@ -139,19 +140,24 @@ class _StanceSolution:
         return out
 
 
-def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0,
-            turn_terminal: bool = False):
+def _events(
+    R: float, cof: float, rest: float = 1.0, t_start: float = 0.0, turn_terminal: bool = False
+):
     if rest == 1.0 and t_start == 0.0:
+
         def liftoff(t, s):
             # l = 1 at touchdown is a trivial root: keep it out of the first step's bracket
             return math.hypot(s[0], s[1]) - 1.0 if t > 0.0 else -1.0
     else:
+
         def liftoff(t, s):
             return math.hypot(s[0], s[1]) - rest
+
     liftoff.terminal, liftoff.direction = True, 1.0
 
     def ground(t, s):
         return s[1]
+
     ground.terminal, ground.direction = True, -1.0
 
     def angle_extremum(t, s):
@@ -159,17 +165,26 @@ def _events(R: float, cof: float, rest: float = 1.0, t_start: float = 0.0,
 
     def leg_turn(t, s):
         return s[0] * s[2] + s[1] * s[3]
+
     leg_turn.direction = 1.0
     leg_turn.terminal = turn_terminal
 
     def cone(t, s):
         return abs(s[0]) - cof * s[1]
+
     cone.direction = 1.0
     return [liftoff, ground, angle_extremum, leg_turn] + ([cone] if math.isfinite(cof) else [])
 
 
-def stride(speed: float, height: float, angle: float, R: float,
-           cof: float = math.inf, thrust: float = 0.0, ground: float = 0.0) -> Stride:
+def stride(
+    speed: float,
+    height: float,
+    angle: float,
+    R: float,
+    cof: float = math.inf,
+    thrust: float = 0.0,
+    ground: float = 0.0,
+) -> Stride:
     """Map an apex (speed, height) and touchdown angle to the next apex.
 
     speed: horizontal apex velocity (units sqrt(g*l0), signed); height: apex height (l0);
@@ -185,45 +200,80 @@ def stride(speed: float, height: float, angle: float, R: float,
     if not (isinstance(ground, (int, float)) and math.isfinite(ground)):
         raise ValueError(f"ground height must be a finite number (l0), got {ground!r}")
     ground = float(ground)
-    if not height - ground > 0:          # the body at or below the ground ahead
+    if not height - ground > 0:  # the body at or below the ground ahead
         return stumble_at_apex(speed, height, angle, R, cof, thrust, ground)
     s = _flat_stride(speed, height - ground, angle, R, cof, thrust)
     up = lambda state: (state[0], state[1] + ground, *state[2:])  # noqa: E731
-    return replace(s, start_height=float(height), ground=ground, touchdown=up(s.touchdown),
-                   liftoff=up(s.liftoff), apex_height=s.apex_height + ground,
-                   fail_state=up(s.fail_state))
+    return replace(
+        s,
+        start_height=float(height),
+        ground=ground,
+        touchdown=up(s.touchdown),
+        liftoff=up(s.liftoff),
+        apex_height=s.apex_height + ground,
+        fail_state=up(s.fail_state),
+    )
 
 
-def stumble_at_apex(speed: float, height: float, angle: float, R: float, cof: float = math.inf,
-                    thrust: float = 0.0, ground: float = 0.0) -> Stride:
+def stumble_at_apex(
+    speed: float,
+    height: float,
+    angle: float,
+    R: float,
+    cof: float = math.inf,
+    thrust: float = 0.0,
+    ground: float = 0.0,
+) -> Stride:
     """The stride of an apex at or below the ground ahead: a stumble at the apex."""
     check_touchdown_angle(angle)
-    return Stride(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
-                  touchdown_angle=float(angle), thrust=float(thrust), ground=float(ground),
-                  outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
-                  fail_state=(0.0, float(height), float(speed), 0.0))
+    return Stride(
+        R=R,
+        cof=cof,
+        start_speed=float(speed),
+        start_height=float(height),
+        touchdown_angle=float(angle),
+        thrust=float(thrust),
+        ground=float(ground),
+        outcome=Outcome.STUMBLE,
+        fail_phase="flight",
+        fail_time=0.0,
+        fail_state=(0.0, float(height), float(speed), 0.0),
+    )
 
 
-def _flat_stride(speed: float, height: float, angle: float, R: float,
-                 cof: float = math.inf, thrust: float = 0.0) -> Stride:
+def _flat_stride(
+    speed: float, height: float, angle: float, R: float, cof: float = math.inf, thrust: float = 0.0
+) -> Stride:
     """stride() on flat ground at height 0."""
     check_apex(speed, height)
     check_apex_bounds(speed, height)
     check_touchdown_angle(angle)
     check_relative_stiffness(R)
     if not cof >= 0:
-        raise ValueError("friction coefficient cof must be non-negative (inf: no check), "
-                         f"got {cof!r}")
+        raise ValueError(
+            f"friction coefficient cof must be non-negative (inf: no check), got {cof!r}"
+        )
     check_thrust(thrust)
     thrust = float(thrust)
-    base = dict(R=R, cof=cof, start_speed=float(speed), start_height=float(height),
-                touchdown_angle=float(angle), thrust=thrust)
+    base = dict(
+        R=R,
+        cof=cof,
+        start_speed=float(speed),
+        start_height=float(height),
+        touchdown_angle=float(angle),
+        thrust=thrust,
+    )
 
     t_td, x_td, s_td = touchdown_state(speed, height, angle)
     t_td, x_td = float(t_td), float(x_td)
     if not math.isfinite(t_td):
-        return Stride(**base, outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=0.0,
-                      fail_state=(0.0, float(height), float(speed), 0.0))
+        return Stride(
+            **base,
+            outcome=Outcome.STUMBLE,
+            fail_phase="flight",
+            fail_time=0.0,
+            fail_state=(0.0, float(height), float(speed), 0.0),
+        )
     s_td = s_td.astype(float)
     foot_x = x_td - s_td[0]
     td_abs = (x_td, float(s_td[1]), float(s_td[2]), float(s_td[3]))
@@ -231,18 +281,32 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
 
     l_rate = float(s_td[0] * s_td[2] + s_td[1] * s_td[3])
     if l_rate >= 0.0:
-        return Stride(**base, outcome=Outcome.UNLOADED_TOUCHDOWN, fail_phase="touchdown",
-                      fail_time=t_td, fail_state=td_abs)
+        return Stride(
+            **base,
+            outcome=Outcome.UNLOADED_TOUCHDOWN,
+            fail_phase="touchdown",
+            fail_time=t_td,
+            fail_state=td_abs,
+        )
 
     def integrate(state, t0, rest, turn_terminal):
         Rl = R * rest
-        sol = solve_ivp(lambda t, s: stance_rhs_point(t, s, R, Rl), (t0, STANCE_TIME_LIMIT), state,
-                        method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
-                        events=_events(R, cof, rest, t0, turn_terminal))
-        if sol.status < 0:      # the solver gave up: no outcome can be read from where it stopped
-            raise UnresolvedStride(f"stance integration from apex ({speed!r}, {height!r}), "
-                                   f"touchdown {angle!r} rad, thrust {thrust!r}, R = {R!r} failed "
-                                   f"at t = {sol.t[-1]:.6g}: {sol.message}")
+        sol = solve_ivp(
+            lambda t, s: stance_rhs_point(t, s, R, Rl),
+            (t0, STANCE_TIME_LIMIT),
+            state,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            dense_output=True,
+            events=_events(R, cof, rest, t0, turn_terminal),
+        )
+        if sol.status < 0:  # the solver gave up: no outcome can be read from where it stopped
+            raise UnresolvedStride(
+                f"stance integration from apex ({speed!r}, {height!r}), "
+                f"touchdown {angle!r} rad, thrust {thrust!r}, R = {R!r} failed "
+                f"at t = {sol.t[-1]:.6g}: {sol.message}"
+            )
         return sol
 
     # pieces: (solution, rest length); with thrust the first ends at maximum compression
@@ -255,7 +319,7 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
         z = sol.y[:, -1]
         l_switch = math.hypot(z[0], z[1])
         rest = 1.0 + thrust
-        if l_switch >= rest:            # already longer than the new rest length: leaves at once
+        if l_switch >= rest:  # already longer than the new rest length: leaves at once
             immediate = True
         else:
             pieces.append((integrate(z, t_switch, rest, False), rest))
@@ -263,52 +327,97 @@ def _flat_stride(speed: float, height: float, angle: float, R: float,
     end = last.y[:, -1]
     t_end = float(last.t[-1])
     t_lift = np.array([t_end]) if immediate else last.t_events[0]
-    ground_events = [(t, y) for p, _ in pieces
-                     for t, y in zip(p.t_events[1], p.y_events[1], strict=False)]
+    ground_events = [
+        (t, y) for p, _ in pieces for t, y in zip(p.t_events[1], p.y_events[1], strict=False)
+    ]
 
     def absolute(s):
         return (float(s[0] + foot_x), float(s[1]), float(s[2]), float(s[3]))
 
     # Friction: the ground force lies along the leg, so |F_G|/N_G = |tan(gamma)|; its
     # largest value over stance is at touchdown, at the end, or at an extremum of gamma.
-    candidates = [s_td, end] + [y for p, _ in pieces
-                                for y, t in zip(p.y_events[2], p.t_events[2], strict=False)
-                                if 0 < t < t_end]
+    candidates = [s_td, end] + [
+        y
+        for p, _ in pieces
+        for y, t in zip(p.y_events[2], p.t_events[2], strict=False)
+        if 0 < t < t_end
+    ]
     gammas = np.abs(leg_angle(np.array(candidates).T))
     friction = float(np.tan(gammas.max()))
     min_n = float(min(ground_force(p.y, R, rest)[1].min() for p, rest in pieces))
-    turns = [y for p, _ in pieces for y, t in zip(p.y_events[3], p.t_events[3], strict=False)
-             if 0 < t < t_end]
-    compression = float(1.0 - min([*(np.hypot(p.y[0], p.y[1]).min() for p, _ in pieces),
-                                   *(math.hypot(y[0], y[1]) for y in turns)]))
+    turns = [
+        y
+        for p, _ in pieces
+        for y, t in zip(p.y_events[3], p.t_events[3], strict=False)
+        if 0 < t < t_end
+    ]
+    compression = float(
+        1.0
+        - min(
+            [
+                *(np.hypot(p.y[0], p.y[1]).min() for p, _ in pieces),
+                *(math.hypot(y[0], y[1]) for y in turns),
+            ]
+        )
+    )
     dense = sol.sol if len(pieces) == 1 else _StanceSolution(sol.sol, last.sol, t_switch)
-    base.update(friction_ratio=friction, min_normal_force=min_n, max_compression=compression,
-                stance_solution=dense, switch_time=t_switch, switch_length=l_switch)
+    base.update(
+        friction_ratio=friction,
+        min_normal_force=min_n,
+        max_compression=compression,
+        stance_solution=dense,
+        switch_time=t_switch,
+        switch_length=l_switch,
+    )
 
     if ground_events:
         tg, yg = ground_events[0]
-        return Stride(**base, outcome=Outcome.FALL, fail_phase="stance",
-                      fail_time=t_td + float(tg), fail_state=absolute(yg))
+        return Stride(
+            **base,
+            outcome=Outcome.FALL,
+            fail_phase="stance",
+            fail_time=t_td + float(tg),
+            fail_state=absolute(yg),
+        )
     if not t_lift.size:
-        return Stride(**base, outcome=Outcome.NO_LIFTOFF, fail_phase="stance",
-                      fail_time=t_td + t_end, fail_state=absolute(end))
+        return Stride(
+            **base,
+            outcome=Outcome.NO_LIFTOFF,
+            fail_phase="stance",
+            fail_time=t_td + t_end,
+            fail_state=absolute(end),
+        )
 
     lo_abs = absolute(end)
     energy = 0.0 if thrust == 0.0 else float(thrust_energy_change(thrust, l_switch, R))
-    base.update(stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)),
-                energy_change=energy)
+    base.update(
+        stance_time=t_end, liftoff=lo_abs, liftoff_angle=float(leg_angle(end)), energy_change=energy
+    )
     if math.isfinite(cof) and friction > cof:
-        cone = [(t, y) for p, _ in pieces
-                for t, y in zip(p.t_events[4], p.y_events[4], strict=False)]
+        cone = [
+            (t, y) for p, _ in pieces for t, y in zip(p.t_events[4], p.y_events[4], strict=False)
+        ]
         if abs(s_td[0]) > cof * s_td[1]:
             where_t, where_s = t_td, td_abs
         else:
             where_t, where_s = t_td + float(cone[0][0]), absolute(cone[0][1])
-        return Stride(**base, outcome=Outcome.SLIP, fail_phase="stance",
-                      fail_time=where_t, fail_state=where_s)
+        return Stride(
+            **base, outcome=Outcome.SLIP, fail_phase="stance", fail_time=where_t, fail_state=where_s
+        )
     if end[3] <= 0.0:
-        return Stride(**base, outcome=Outcome.NO_APEX, fail_phase="liftoff",
-                      fail_time=t_td + t_end, fail_state=lo_abs)
+        return Stride(
+            **base,
+            outcome=Outcome.NO_APEX,
+            fail_phase="liftoff",
+            fail_time=t_td + t_end,
+            fail_state=lo_abs,
+        )
     t_rise, dx, v_apex, y_apex = apex_after_liftoff(end)
-    return Stride(**base, outcome=Outcome.OK, t_rise=float(t_rise), apex_speed=float(v_apex),
-                  apex_height=float(y_apex), apex_x=lo_abs[0] + float(dx))
+    return Stride(
+        **base,
+        outcome=Outcome.OK,
+        t_rise=float(t_rise),
+        apex_speed=float(v_apex),
+        apex_height=float(y_apex),
+        apex_x=lo_abs[0] + float(dx),
+    )

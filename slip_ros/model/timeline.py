@@ -3,6 +3,7 @@ state at any time (:class:`StrideTimeline`), and the closed-form fall before a t
 is decided (:class:`Descent`).  model.hopper builds them; frame, angles, thrust and forces
 are as model.hopper describes them.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,8 +17,18 @@ from .outcome import Outcome
 from .robot import Robot
 from .stride import Stride
 
-__all__ = ["FLIGHT", "STANCE", "PUSH_WHERE", "Event", "Failure", "Samples", "Push",
-           "StrideTimeline", "Descent", "stumble_in_flight"]
+__all__ = [
+    "FLIGHT",
+    "STANCE",
+    "PUSH_WHERE",
+    "Event",
+    "Failure",
+    "Samples",
+    "Push",
+    "StrideTimeline",
+    "Descent",
+    "stumble_in_flight",
+]
 
 #: phase codes of ``Samples.phase``
 FLIGHT, STANCE = 0, 1
@@ -30,8 +41,10 @@ def _sample_times(times, t_start: float, t_end: float, what: str) -> np.ndarray:
     t = np.asarray(times, dtype=float)
     tol = 1e-9 * max(1.0, abs(t_end))
     if t.size and (not np.all(np.isfinite(t)) or t.min() < t_start - tol or t.max() > t_end + tol):
-        raise ValueError(f"sample times must lie in the {what} [{t_start:.9g}, {t_end:.9g}] s, "
-                         f"got [{t.min():.9g}, {t.max():.9g}] s")
+        raise ValueError(
+            f"sample times must lie in the {what} [{t_start:.9g}, {t_end:.9g}] s, "
+            f"got [{t.min():.9g}, {t.max():.9g}] s"
+        )
     return t
 
 
@@ -67,10 +80,13 @@ class Failure:
     details: dict = field(default_factory=dict)
 
     def describe(self) -> str:
-        extra = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}"
-                          for k, v in self.details.items())
-        return (f"{self.outcome.label} in {self.phase} at t={self.time:.6g} s, "
-                f"x={self.x:.6g} m, z={self.z:.6g} m" + (f" ({extra})" if extra else ""))
+        extra = ", ".join(
+            f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in self.details.items()
+        )
+        return (
+            f"{self.outcome.label} in {self.phase} at t={self.time:.6g} s, "
+            f"x={self.x:.6g} m, z={self.z:.6g} m" + (f" ({extra})" if extra else "")
+        )
 
 
 class Samples(NamedTuple):
@@ -81,14 +97,14 @@ class Samples(NamedTuple):
     z: np.ndarray
     vx: np.ndarray
     vz: np.ndarray
-    phase: np.ndarray            # FLIGHT or STANCE
-    leg_angle: np.ndarray        # rad from the vertical, + = foot ahead
-    leg_angle_rate: np.ndarray   # rad/s
-    leg_length: np.ndarray       # m
-    leg_rate: np.ndarray         # m/s, + = extending
-    spring_force: np.ndarray     # N, + = compression
-    ground_force_x: np.ndarray   # N, horizontal force of the ground on the foot
-    ground_force_z: np.ndarray   # N, normal force
+    phase: np.ndarray  # FLIGHT or STANCE
+    leg_angle: np.ndarray  # rad from the vertical, + = foot ahead
+    leg_angle_rate: np.ndarray  # rad/s
+    leg_length: np.ndarray  # m
+    leg_rate: np.ndarray  # m/s, + = extending
+    spring_force: np.ndarray  # N, + = compression
+    ground_force_x: np.ndarray  # N, horizontal force of the ground on the foot
+    ground_force_z: np.ndarray  # N, normal force
 
 
 @dataclass(frozen=True)
@@ -131,15 +147,24 @@ class StrideTimeline:
     foot stands at (foot x, the stride's ground).
     """
 
-    def __init__(self, robot: Robot, index: int, t_start: float, x_start: float, s: Stride,
-                 live_from: float | None = None, rises: tuple = (), details: dict | None = None,
-                 pushes: tuple = ()):
+    def __init__(
+        self,
+        robot: Robot,
+        index: int,
+        t_start: float,
+        x_start: float,
+        s: Stride,
+        live_from: float | None = None,
+        rises: tuple = (),
+        details: dict | None = None,
+        pushes: tuple = (),
+    ):
         self.robot, self.index, self.stride = robot, index, s
         self.t_start, self.x_start = float(t_start), float(x_start)
         self.live_from = self.t_start if live_from is None else float(live_from)
         # (tau, x, y, vx, vy): the rising flight from a push on (non-dim, x from the start apex)
         self.rises = tuple(rises)
-        self.details = dict(details or {})        # added to a failure's details
+        self.details = dict(details or {})  # added to a failure's details
         self.pushes = tuple(pushes)
         self.angle = s.touchdown_angle
         self.thrust = s.thrust
@@ -148,20 +173,34 @@ class StrideTimeline:
 
         def event(kind, tau, state, angle):
             x, y, vx, vy = state
-            return Event(kind, index, self.t_start + tau * ts, self.x_start + x * l0, y * l0,
-                         vx * vs, vy * vs, float(angle))
+            return Event(
+                kind,
+                index,
+                self.t_start + tau * ts,
+                self.x_start + x * l0,
+                y * l0,
+                vx * vs,
+                vy * vs,
+                float(angle),
+            )
 
-        self.start = event("apex", 0.0, (0.0, s.start_height, s.start_speed, 0.0),
-                           s.touchdown_angle)
+        self.start = event(
+            "apex", 0.0, (0.0, s.start_height, s.start_speed, 0.0), s.touchdown_angle
+        )
         has_td = math.isfinite(s.t_touchdown)
-        self.touchdown = (event("touchdown", s.t_touchdown, s.touchdown, s.touchdown_angle)
-                          if has_td else None)
+        self.touchdown = (
+            event("touchdown", s.t_touchdown, s.touchdown, s.touchdown_angle) if has_td else None
+        )
         physical_lo = math.isfinite(s.stance_time) and s.outcome in (Outcome.OK, Outcome.NO_APEX)
-        self.liftoff = (event("liftoff", s.t_touchdown + s.stance_time, s.liftoff, s.liftoff_angle)
-                        if physical_lo else None)
+        self.liftoff = (
+            event("liftoff", s.t_touchdown + s.stance_time, s.liftoff, s.liftoff_angle)
+            if physical_lo
+            else None
+        )
         if s.ok:
-            self.apex = event("apex", s.duration, (s.apex_x, s.apex_height, s.apex_speed, 0.0),
-                              s.liftoff_angle)
+            self.apex = event(
+                "apex", s.duration, (s.apex_x, s.apex_height, s.apex_speed, 0.0), s.liftoff_angle
+            )
             self.failure = None
             self.t_end = self.apex.time
         else:
@@ -208,18 +247,27 @@ class StrideTimeline:
         x, y, vx, vy = s.fail_state
         details: dict = {}
         if s.outcome is Outcome.STUMBLE:
-            details = {"apex_height": s.start_height * l0,
-                       "leg_reach": l0 * math.cos(s.touchdown_angle),
-                       "touchdown_angle": s.touchdown_angle}
+            details = {
+                "apex_height": s.start_height * l0,
+                "leg_reach": l0 * math.cos(s.touchdown_angle),
+                "touchdown_angle": s.touchdown_angle,
+            }
         elif s.outcome is Outcome.SLIP:
-            details = {"friction_ratio": s.friction_ratio, "cof": r.cof,
-                       "touchdown_angle": s.touchdown_angle}
+            details = {
+                "friction_ratio": s.friction_ratio,
+                "cof": r.cof,
+                "touchdown_angle": s.touchdown_angle,
+            }
         elif s.outcome is Outcome.FALL:
-            details = {"max_compression": s.max_compression * l0,
-                       "touchdown_angle": s.touchdown_angle}
+            details = {
+                "max_compression": s.max_compression * l0,
+                "touchdown_angle": s.touchdown_angle,
+            }
         elif s.outcome is Outcome.NO_LIFTOFF:
-            details = {"stance_time_limit": (s.fail_time - s.t_touchdown) * self._ts,
-                       "max_compression": s.max_compression * l0}
+            details = {
+                "stance_time_limit": (s.fail_time - s.t_touchdown) * self._ts,
+                "max_compression": s.max_compression * l0,
+            }
         elif s.outcome is Outcome.NO_APEX:
             details = {"liftoff_vz": s.liftoff[3] * vs, "liftoff_angle": s.liftoff_angle}
         elif s.outcome is Outcome.UNLOADED_TOUCHDOWN:
@@ -227,20 +275,28 @@ class StrideTimeline:
             tvx, tvy = s.touchdown[2], s.touchdown[3]
             details = {"leg_rate": (px * tvx + py * tvy) * vs, "touchdown_angle": s.touchdown_angle}
         details.update(self.details)
-        return Failure(s.outcome, s.fail_phase, self.t_start + s.fail_time * self._ts,
-                       self.x_start + x * l0, y * l0, vx * vs, vy * vs, details)
+        return Failure(
+            s.outcome,
+            s.fail_phase,
+            self.t_start + s.fail_time * self._ts,
+            self.x_start + x * l0,
+            y * l0,
+            vx * vs,
+            vy * vs,
+            details,
+        )
 
     # -- dense state ------------------------------------------------------------------
     def sample(self, times) -> Samples:
         """State at sim times (s) within [live_from, t_end]; ValueError outside."""
         t = _sample_times(times, self.live_from, self.t_end, "stride")
         s, l0, ts, vs, fs = self.stride, self._l0, self._ts, self._vs, self._fs
-        tau = (t - self.t_start) / ts                      # non-dim time since the start apex
+        tau = (t - self.t_start) / ts  # non-dim time since the start apex
         shape = t.shape
         x, y, vx, vy = (np.empty(shape) for _ in range(4))
         angle = np.full(shape, s.touchdown_angle)
         angle_rate, length, rate = np.zeros(shape), np.ones(shape), np.zeros(shape)
-        fx, fz, spring = np.zeros(shape), np.zeros(shape), np.zeros(shape)   # spring: units of m*g
+        fx, fz, spring = np.zeros(shape), np.zeros(shape), np.zeros(shape)  # spring: units of m*g
         phase = np.full(shape, FLIGHT, dtype=np.int8)
 
         t_td = s.t_touchdown if math.isfinite(s.t_touchdown) else math.inf
@@ -254,7 +310,7 @@ class StrideTimeline:
         if has_stance:
             st = ~fall & (tau <= t_lo)
             if st.any():
-                px, py, svx, svy = s.stance_state(tau[st] - t_td)   # py: above the foot's ground
+                px, py, svx, svy = s.stance_state(tau[st] - t_td)  # py: above the foot's ground
                 x[st], y[st], vx[st], vy[st] = px, py + s.ground, svx, svy
                 rx = px - s.foot_x
                 leg = np.hypot(rx, py)
@@ -271,7 +327,7 @@ class StrideTimeline:
                 lx, ly, lvx, lvy = s.liftoff
                 tr = tau[rise]
                 t0, x0, y0, vx0, vy0 = (np.full(tr.shape, v) for v in (t_lo, lx, ly, lvx, lvy))
-                for tp, *pushed in self.rises:        # from a push on: the pushed arc
+                for tp, *pushed in self.rises:  # from a push on: the pushed arc
                     later = tr >= tp
                     for arr, v in zip((t0, x0, y0, vx0, vy0), (tp, *pushed), strict=False):
                         arr[later] = v
@@ -279,10 +335,23 @@ class StrideTimeline:
                 x[rise], y[rise] = x0 + vx0 * d, y0 + vy0 * d - 0.5 * d * d
                 vx[rise], vy[rise] = vx0, vy0 - d
                 angle[rise] = s.liftoff_angle
-                if s.thrust != 0.0:         # the leg holds its liftoff length up to the apex
+                if s.thrust != 0.0:  # the leg holds its liftoff length up to the apex
                     length[rise] = math.hypot(lx - s.foot_x, ly - s.ground)
-        return Samples(t, self.x_start + x * l0, y * l0, vx * vs, vy * vs, phase, angle,
-                       angle_rate / ts, length * l0, rate * vs, spring * fs, fx * fs, fz * fs)
+        return Samples(
+            t,
+            self.x_start + x * l0,
+            y * l0,
+            vx * vs,
+            vy * vs,
+            phase,
+            angle,
+            angle_rate / ts,
+            length * l0,
+            rate * vs,
+            spring * fs,
+            fx * fs,
+            fz * fs,
+        )
 
 
 class Descent:
@@ -303,10 +372,20 @@ class Descent:
     ok = True
     touchdown = liftoff = None
 
-    def __init__(self, robot: Robot, index: int, t_start: float, x_start: float,
-                 speed: float, height: float, angle: float, ground: float = 0.0,
-                 face_time: float | None = None, floor: float = 0.0,
-                 live_from: float | None = None):
+    def __init__(
+        self,
+        robot: Robot,
+        index: int,
+        t_start: float,
+        x_start: float,
+        speed: float,
+        height: float,
+        angle: float,
+        ground: float = 0.0,
+        face_time: float | None = None,
+        floor: float = 0.0,
+        live_from: float | None = None,
+    ):
         self.robot, self.index, self.angle = robot, index, float(angle)
         self.t_start, self.x_start, self.speed, self.height = t_start, x_start, speed, height
         self.live_from = t_start if live_from is None else float(live_from)
@@ -328,17 +407,43 @@ class Descent:
         t = _sample_times(times, self.live_from, self.t_end, "descent")
         g, tf = self.robot.gravity, t - self.t_start
         zero = np.zeros(t.shape)
-        return Samples(t, self.x_start + self.speed * tf, self.height - 0.5 * g * tf * tf,
-                       np.full(t.shape, self.speed), -g * tf,
-                       np.full(t.shape, FLIGHT, dtype=np.int8),
-                       np.full(t.shape, self.angle), zero, np.full(t.shape, self.robot.leg_length),
-                       zero, zero, zero, zero)
+        return Samples(
+            t,
+            self.x_start + self.speed * tf,
+            self.height - 0.5 * g * tf * tf,
+            np.full(t.shape, self.speed),
+            -g * tf,
+            np.full(t.shape, FLIGHT, dtype=np.int8),
+            np.full(t.shape, self.angle),
+            zero,
+            np.full(t.shape, self.robot.leg_length),
+            zero,
+            zero,
+            zero,
+            zero,
+        )
 
 
-def stumble_in_flight(robot: Robot, speed: float, height: float, angle: float, thrust: float,
-             ground: float, tau: float) -> Stride:
+def stumble_in_flight(
+    robot: Robot,
+    speed: float,
+    height: float,
+    angle: float,
+    thrust: float,
+    ground: float,
+    tau: float,
+) -> Stride:
     """A stride (non-dim) that stumbles in its descending flight tau after its apex."""
-    return Stride(R=robot.R, cof=robot.cof, start_speed=float(speed), start_height=float(height),
-                  touchdown_angle=float(angle), thrust=float(thrust), ground=float(ground),
-                  outcome=Outcome.STUMBLE, fail_phase="flight", fail_time=float(tau),
-                  fail_state=(speed * tau, height - 0.5 * tau * tau, float(speed), -tau))
+    return Stride(
+        R=robot.R,
+        cof=robot.cof,
+        start_speed=float(speed),
+        start_height=float(height),
+        touchdown_angle=float(angle),
+        thrust=float(thrust),
+        ground=float(ground),
+        outcome=Outcome.STUMBLE,
+        fail_phase="flight",
+        fail_time=float(tau),
+        fail_state=(speed * tau, height - 0.5 * tau * tau, float(speed), -tau),
+    )

@@ -18,6 +18,7 @@ The run ends when the sim reaches max_strides, on Ctrl-C / SIGTERM, or when the
 recorder's /recorder/stop service is called; the bag is then closed with its summary
 and the executor stopped before rclpy shuts down.
 """
+
 from __future__ import annotations
 
 import sys
@@ -42,8 +43,14 @@ _KINDS = {bool: "a boolean (true or false)", int: "an integer", float: "a number
 def ros_argv(prog: str, user_args: list[str]) -> list[str]:
     """argv for rclpy.init: the shipped parameter file first, lock-step as fast as possible
     (real_time_factor 0, unlike the sim node's real-time default), then the user's --ros-args."""
-    return [prog, "--ros-args", "--params-file", str(config_file(DEFAULT_PARAMS)),
-            "-p", "real_time_factor:=0.0"] + list(user_args)
+    return [
+        prog,
+        "--ros-args",
+        "--params-file",
+        str(config_file(DEFAULT_PARAMS)),
+        "-p",
+        "real_time_factor:=0.0",
+    ] + list(user_args)
 
 
 def _rule_value(text: str):
@@ -68,6 +75,7 @@ def _user_values(user_args: list[str]) -> list[tuple[str, object, str]]:
     """(name, value, what it is) of the user's ``-p`` rules and ``--params-file`` entries
     for the nodes bringup runs (ValueError: a file that cannot be read)."""
     import yaml
+
     out, ros = [], False
     args = iter(user_args)
     for arg in args:
@@ -89,11 +97,13 @@ def _user_values(user_args: list[str]) -> list[tuple[str, object, str]]:
                     doc = yaml.safe_load(f) or {}
             except (OSError, yaml.YAMLError) as exc:
                 raise ValueError(f"--params-file {path}: {' '.join(str(exc).split())}") from None
-            for key, section in (doc.items() if isinstance(doc, dict) else ()):
+            for key, section in doc.items() if isinstance(doc, dict) else ():
                 params = section.get("ros__parameters") if isinstance(section, dict) else None
                 if key in _NODE_KEYS and isinstance(params, dict):
-                    out += [(name, value, f"parameter {name}: {value!r} of --params-file {path}")
-                            for name, value in params.items()]
+                    out += [
+                        (name, value, f"parameter {name}: {value!r} of --params-file {path}")
+                        for name, value in params.items()
+                    ]
     return out
 
 
@@ -108,14 +118,17 @@ def override_type_error(user_args: list[str], shipped: dict) -> str | None:
         want, got = type(shipped[name]), type(value)
         if got is want or (want is float and got is int):
             continue
-        return (f"{where} is {_KINDS.get(got, got.__name__)}; "
-                f"{name} takes {_KINDS.get(want, want.__name__)}")
+        return (
+            f"{where} is {_KINDS.get(got, got.__name__)}; "
+            f"{name} takes {_KINDS.get(want, want.__name__)}"
+        )
     return None
 
 
 def shipped_parameters() -> dict:
     """The ``/**`` parameters of the shipped config/slip.yaml: name -> value."""
     import yaml
+
     doc = yaml.safe_load(config_file(DEFAULT_PARAMS).read_text())
     return dict(doc["/**"]["ros__parameters"])
 
@@ -127,6 +140,7 @@ class Bringup:
         from .planner import Planner
         from .recorder import Recorder
         from .sim import SlipSim
+
         self.sim = SlipSim(context=context)
         try:
             self.planner = Planner(context=context)
@@ -164,8 +178,11 @@ class Bringup:
     @property
     def ended(self) -> bool:
         """max_strides reached, a stop requested, or the recorder's stop service called."""
-        return (self.sim.done.is_set() or self.stop.is_set()
-                or (self.recorder is not None and self.recorder.stop_requested.is_set()))
+        return (
+            self.sim.done.is_set()
+            or self.stop.is_set()
+            or (self.recorder is not None and self.recorder.stop_requested.is_set())
+        )
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the run ends (True) or timeout seconds pass (False)."""
@@ -236,10 +253,15 @@ def main(args=None, prog=None) -> int:
         if error:
             print(f"{prog}: error: {error}", file=sys.stderr)
             raise SystemExit(2)
-        use_sim_profile()          # fast lock-step with subscribers in other processes too
+        use_sim_profile()  # fast lock-step with subscribers in other processes too
 
-    return run_node(prog, user, lambda _options: BringupRun(Bringup()), parse=parse,
-                    ros_args=lambda argv: ros_argv(prog, argv[1:]))
+    return run_node(
+        prog,
+        user,
+        lambda _options: BringupRun(Bringup()),
+        parse=parse,
+        ros_args=lambda argv: ros_argv(prog, argv[1:]),
+    )
 
 
 if __name__ == "__main__":

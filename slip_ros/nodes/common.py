@@ -2,6 +2,7 @@
 start gate (hold a node's start until its subscribers matched), the one-line errors of
 a bad parameter at start, and the stop-on-signal main loop of the nodes that close their
 work before rclpy shuts down."""
+
 from __future__ import annotations
 
 import contextlib
@@ -13,25 +14,43 @@ import time
 from typing import Callable, Mapping
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
-
 from geometry_msgs.msg import Quaternion
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ROBOT_PARAMS", "ROBOT_DEFAULTS", "declare_robot_parameters", "robot_parameter_error",
-           "event_qos", "leg_quaternion", "leg_angle_from_quaternion", "stop_on_signals",
-           "spin_until", "ignore_interrupts", "accept_integer_literals", "split_ros_args",
-           "StartGate", "START_TIMEOUT", "START_SETTLE", "parameter_error_text",
-           "declaration_errors"]
+__all__ = [
+    "ROBOT_PARAMS",
+    "ROBOT_DEFAULTS",
+    "declare_robot_parameters",
+    "robot_parameter_error",
+    "event_qos",
+    "leg_quaternion",
+    "leg_angle_from_quaternion",
+    "stop_on_signals",
+    "spin_until",
+    "ignore_interrupts",
+    "accept_integer_literals",
+    "split_ros_args",
+    "StartGate",
+    "START_TIMEOUT",
+    "START_SETTLE",
+    "parameter_error_text",
+    "declaration_errors",
+]
 
 ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
 #: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
-ROBOT_DEFAULTS = {"mass": (4.0, "kg"), "stiffness": (12000.0, "N/m"), "leg_length": (0.275, "m"),
-                  "gravity": (9.81, "m/s^2"), "cof": (0.7, "")}
-START_TIMEOUT = 30.0    # s of wall time a start waits at most for its subscribers
-START_SETTLE = 0.2      # s of wall time the subscribers stay matched before the start
+ROBOT_DEFAULTS = {
+    "mass": (4.0, "kg"),
+    "stiffness": (12000.0, "N/m"),
+    "leg_length": (0.275, "m"),
+    "gravity": (9.81, "m/s^2"),
+    "cof": (0.7, ""),
+}
+START_TIMEOUT = 30.0  # s of wall time a start waits at most for its subscribers
+START_SETTLE = 0.2  # s of wall time the subscribers stay matched before the start
 _UPPER = {"mass": 1e4, "stiffness": 1e9, "leg_length": 100.0, "gravity": 1000.0, "cof": 1e6}
 
 
@@ -44,7 +63,7 @@ def accept_integer_literals(node, names) -> None:
     and registers a pre-set callback that does the same for every later set request.
     """
     names = frozenset(names)
-    overrides = node._parameter_overrides      # rclpy keeps them here until declared
+    overrides = node._parameter_overrides  # rclpy keeps them here until declared
     for name in names & overrides.keys():
         if overrides[name].type_ == Parameter.Type.INTEGER:
             overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(overrides[name].value))
@@ -58,8 +77,13 @@ def accept_integer_literals(node, names) -> None:
     registered = node._integer_literal_names = set(names)
 
     def as_doubles(params: list[Parameter]) -> list[Parameter]:
-        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                if p.name in registered and p.type_ == Parameter.Type.INTEGER else p for p in params]
+        return [
+            Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            if p.name in registered and p.type_ == Parameter.Type.INTEGER
+            else p
+            for p in params
+        ]
+
     node.add_pre_set_parameters_callback(as_doubles)
 
 
@@ -69,11 +93,14 @@ def split_ros_args(argv: list[str], prog: str) -> tuple[list[str] | None, str | 
     ``--params-file`` that does not exist or is not YAML)."""
     import rclpy.utilities
     from rclpy.impl.implementation_singleton import rclpy_implementation
+
     try:
         return rclpy.utilities.remove_ros_args(argv)[1:], None
     except rclpy_implementation.UnknownROSArgsError as exc:
-        return None, (f"{prog}: error: unknown ROS arguments {exc} (see `ros2 run --help` and "
-                      f"'--ros-args --help'; node parameters are given as -p NAME:=VALUE)")
+        return None, (
+            f"{prog}: error: unknown ROS arguments {exc} (see `ros2 run --help` and "
+            f"'--ros-args --help'; node parameters are given as -p NAME:=VALUE)"
+        )
     except rclpy_implementation.RCLInvalidROSArgsError as exc:
         # e.g. a --params-file that does not exist or is not YAML; rcl's source locations dropped
         text = re.sub(r",? at /\S+:\d+", "", _one_line(exc))
@@ -82,17 +109,30 @@ def split_ros_args(argv: list[str], prog: str) -> tuple[list[str] | None, str | 
 
 
 #: rclpy's parameter types in words
-_TYPE_WORDS = {"BOOL": "a boolean (true or false)", "INTEGER": "an integer", "DOUBLE": "a number",
-               "STRING": "a string", "BYTE_ARRAY": "a list of bytes",
-               "BOOL_ARRAY": "a list of booleans", "INTEGER_ARRAY": "a list of integers",
-               "DOUBLE_ARRAY": "a list of numbers", "STRING_ARRAY": "a list of strings",
-               "NOT_SET": "no value"}
+_TYPE_WORDS = {
+    "BOOL": "a boolean (true or false)",
+    "INTEGER": "an integer",
+    "DOUBLE": "a number",
+    "STRING": "a string",
+    "BYTE_ARRAY": "a list of bytes",
+    "BOOL_ARRAY": "a list of booleans",
+    "INTEGER_ARRAY": "a list of integers",
+    "DOUBLE_ARRAY": "a list of numbers",
+    "STRING_ARRAY": "a list of strings",
+    "NOT_SET": "no value",
+}
 # the texts of rclpy's InvalidParameterTypeException and InvalidParameterValueException
-_WRONG_TYPE = re.compile(r"Trying to set parameter '(?P<name>[^']*)' to '(?P<value>.*)' of type "
-                         r"'(?:Type\.)?(?P<given>\w+)', "
-                         r"expecting type '(?:Type\.)?(?P<expected>\w+)'", re.S)
-_BAD_VALUE = re.compile(r"Invalid parameter value \((?P<value>.*)\) for parameter\. "
-                        r"Reason: (?P<reason>.*): (?P<name>[^:]*)$", re.S)
+_WRONG_TYPE = re.compile(
+    r"Trying to set parameter '(?P<name>[^']*)' to '(?P<value>.*)' of type "
+    r"'(?:Type\.)?(?P<given>\w+)', "
+    r"expecting type '(?:Type\.)?(?P<expected>\w+)'",
+    re.S,
+)
+_BAD_VALUE = re.compile(
+    r"Invalid parameter value \((?P<value>.*)\) for parameter\. "
+    r"Reason: (?P<reason>.*): (?P<name>[^:]*)$",
+    re.S,
+)
 
 
 def _one_line(text: str) -> str:
@@ -113,7 +153,7 @@ def parameter_error_text(exc: BaseException) -> str:
     match = _BAD_VALUE.search(text)
     if match:
         name, value, reason = match["name"], match["value"], _one_line(match["reason"])
-        reason = reason.removeprefix(f"{name} {value!r}: ")      # said already
+        reason = reason.removeprefix(f"{name} {value!r}: ")  # said already
         return f"parameter {name}:={_one_line(value)} refused: {reason}"
     return _one_line(text)
 
@@ -124,6 +164,7 @@ def declaration_errors():
     or a refused value from the command line or a parameter file) becomes a ValueError
     with :func:`parameter_error_text`, which every node's main prints as one line, exit 2."""
     from rclpy.exceptions import ParameterException
+
     try:
         yield
     except ParameterException as exc:
@@ -136,23 +177,38 @@ def declare_robot_parameters(node, note: str = "") -> None:
     accept_integer_literals(node, ROBOT_PARAMS)
     for name in ROBOT_PARAMS:
         default, unit = ROBOT_DEFAULTS[name]
-        node.declare_parameter(name, default, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE,
-            description=f"robot {name.replace('_', ' ')}{', ' + unit if unit else ''}{note}",
-            additional_constraints=">= 0" if name == "cof" else "> 0",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=_UPPER[name])]))
+        node.declare_parameter(
+            name,
+            default,
+            ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE,
+                description=f"robot {name.replace('_', ' ')}{', ' + unit if unit else ''}{note}",
+                additional_constraints=">= 0" if name == "cof" else "> 0",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=_UPPER[name])],
+            ),
+        )
 
 
 def robot_parameter_error(name: str, value) -> str | None:
     """Why a robot parameter value is refused, or None."""
     if name == "cof":
-        return None if (math.isfinite(value) and value >= 0) else f"cof must be >= 0 and finite, got {value!r}"
-    return None if (math.isfinite(value) and value > 0) else f"{name} must be positive and finite, got {value!r}"
+        return (
+            None
+            if (math.isfinite(value) and value >= 0)
+            else f"cof must be >= 0 and finite, got {value!r}"
+        )
+    return (
+        None
+        if (math.isfinite(value) and value > 0)
+        else f"{name} must be positive and finite, got {value!r}"
+    )
 
 
 def event_qos(depth: int = 1000) -> QoSProfile:
     """Reliable keep-last QoS for events and commands (one message per stride)."""
-    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(
+        depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+    )
 
 
 def leg_quaternion(angle: float) -> Quaternion:
@@ -243,8 +299,14 @@ class StartGate:
     not: the sim holds its first /clock and apex back with one, the planner its
     subscription to /slip/apex."""
 
-    def __init__(self, node, wanted: Mapping, timeout: float = START_TIMEOUT,
-                 settle: float = START_SETTLE, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        node,
+        wanted: Mapping,
+        timeout: float = START_TIMEOUT,
+        settle: float = START_SETTLE,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.node, self.wanted = node, dict(wanted)
         self.timeout, self.settle, self.clock = timeout, settle, clock
         self.started: float | None = None
@@ -253,13 +315,17 @@ class StartGate:
 
     def matched(self, publisher) -> int:
         """Matched subscribers of ``publisher``, those of hidden nodes left out."""
-        hidden = sum(info.node_name.startswith("_") for info in
-                     self.node.get_subscriptions_info_by_topic(publisher.topic_name))
+        hidden = sum(
+            info.node_name.startswith("_")
+            for info in self.node.get_subscriptions_info_by_topic(publisher.topic_name)
+        )
         return max(publisher.get_subscription_count() - hidden, 0)
 
     def describe(self) -> str:
         """Matched of wanted, topic by topic: '/slip/apex 1 of 2, ...'."""
-        return ", ".join(f"{pub.topic_name} {self.matched(pub)} of {n}" for pub, n in self.wanted.items())
+        return ", ".join(
+            f"{pub.topic_name} {self.matched(pub)} of {n}" for pub, n in self.wanted.items()
+        )
 
     def poll(self) -> str | None:
         """None while closed; "matched" or "timeout" when it opens."""

@@ -14,6 +14,7 @@ real-time command missed its window (bench/bench_margin.py: stalls and fallbacks
 shared memory, none without).  The price is lock-step throughput with a recorder in
 another process (about a quarter fewer strides/s here).
 """
+
 from __future__ import annotations
 
 import os
@@ -41,14 +42,20 @@ def use_sim_profile(environ=os.environ, profile: Path = PROFILE_FILE) -> tuple[s
         return f"RMW_IMPLEMENTATION={rmw}: no Fast DDS profile set", False
     for name in PROFILE_ENV:
         if environ.get(name):
-            return (f"Fast DDS profile of {name}={environ[name]} kept: lock-step waits for "
-                    "the acknowledgements at its writers' heartbeat period"), False
+            return (
+                f"Fast DDS profile of {name}={environ[name]} kept: lock-step waits for "
+                "the acknowledgements at its writers' heartbeat period"
+            ), False
     if Path(CWD_PROFILE).is_file():
-        return (f"Fast DDS profile ./{CWD_PROFILE} kept: lock-step waits for the "
-                "acknowledgements at its writers' heartbeat period"), False
+        return (
+            f"Fast DDS profile ./{CWD_PROFILE} kept: lock-step waits for the "
+            "acknowledgements at its writers' heartbeat period"
+        ), False
     if not profile.is_file():
-        return (f"{profile} is missing from the installation: reliable subscribers in "
-                "other processes acknowledge only every 3 s, one stride each in lock-step, "
-                "and shared memory stays on"), True
+        return (
+            f"{profile} is missing from the installation: reliable subscribers in "
+            "other processes acknowledge only every 3 s, one stride each in lock-step, "
+            "and shared memory stays on"
+        ), True
     environ[PROFILE_ENV[0]] = str(profile)
     return f"Fast DDS profile {profile} (UDPv4 only, writers' heartbeat 10 ms)", False

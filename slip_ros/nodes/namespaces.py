@@ -10,6 +10,7 @@ source subscribes the absolute ``/clock``: a node with ``use_sim_time`` in a nam
 follows its robot's clock only with ``-r /clock:=/robot1/clock`` (the launch file's
 ``namespace`` argument adds it); :func:`clock_remap_problem` tells when it is missing.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -34,14 +35,21 @@ class PublisherWatch:
     message, values)``; once they are gone again: info and ``diagnose(OK, ...)``.
     ``others`` holds the count of other publishers per topic."""
 
-    def __init__(self, node, publishers, diagnose: Callable[[bytes, str, dict], None],
-                 period: float = WATCH_PERIOD):
+    def __init__(
+        self,
+        node,
+        publishers,
+        diagnose: Callable[[bytes, str, dict], None],
+        period: float = WATCH_PERIOD,
+    ):
         from rclpy.clock import Clock, ClockType
+
         self.node, self.diagnose = node, diagnose
         self.topics = [p.topic_name for p in publishers]
         self.others = {t: 0 for t in self.topics}
-        self.timer = node.create_timer(period, self.check,
-                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.timer = node.create_timer(
+            period, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def check(self) -> None:
         """One look at the graph (the timer's callback)."""
@@ -51,20 +59,26 @@ class PublisherWatch:
             seen, self.others[topic] = self.others[topic], others
             if others > seen:
                 names = ", ".join(_node_names(infos))
-                message = (f"{others + 1} publishers of {topic} ({names}): another sim (or "
-                           f"node) publishes this robot's {topic.rsplit('/', 1)[-1]} topic in "
-                           f"namespace {self.node.get_namespace()}; the sims take the same "
-                           "commands and their streams mix.  Give each robot its own "
-                           "namespace (--ros-args -r __ns:=/robotN, or the launch file's "
-                           "namespace:=/robotN)")
+                message = (
+                    f"{others + 1} publishers of {topic} ({names}): another sim (or "
+                    f"node) publishes this robot's {topic.rsplit('/', 1)[-1]} topic in "
+                    f"namespace {self.node.get_namespace()}; the sims take the same "
+                    "commands and their streams mix.  Give each robot its own "
+                    "namespace (--ros-args -r __ns:=/robotN, or the launch file's "
+                    "namespace:=/robotN)"
+                )
                 self.node.get_logger().warning(message)
-                self.diagnose(DiagnosticStatus.WARN, message,
-                              {"topic": topic, "publishers": others + 1, "nodes": names})
+                self.diagnose(
+                    DiagnosticStatus.WARN,
+                    message,
+                    {"topic": topic, "publishers": others + 1, "nodes": names},
+                )
             elif seen and not others:
                 message = f"{topic}: this sim is its only publisher again"
                 self.node.get_logger().info(message)
-                self.diagnose(DiagnosticStatus.OK, message,
-                              {"topic": topic, "publishers": 1, "nodes": ""})
+                self.diagnose(
+                    DiagnosticStatus.OK, message, {"topic": topic, "publishers": 1, "nodes": ""}
+                )
 
 
 def clock_remap_problem(node) -> str | None:
@@ -75,6 +89,8 @@ def clock_remap_problem(node) -> str | None:
         return None
     if node.resolve_topic_name("/clock") != "/clock":
         return None
-    return (f"use_sim_time in namespace {namespace}: the time source follows /clock, not "
-            f"this robot's {namespace}/clock; add -r /clock:={namespace}/clock (the launch "
-            "file's namespace argument does)")
+    return (
+        f"use_sim_time in namespace {namespace}: the time source follows /clock, not "
+        f"this robot's {namespace}/clock; add -r /clock:={namespace}/clock (the launch "
+        "file's namespace argument does)"
+    )

@@ -36,6 +36,7 @@ a warning), like ``ros2 bag play``.
 The process ends after the last message (unless ``loop``), once subscribers have
 acknowledged it (up to 5 s).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -95,22 +96,32 @@ def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfil
     warning = None
     if not offers:
         latched = base_name(topic) in LATCHED_TOPICS
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                          depth=1 if latched else _MIN_VOLATILE_DEPTH,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                          else DurabilityPolicy.VOLATILE), None
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1 if latched else _MIN_VOLATILE_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        ), None
     ref = offers[0]
-    same = all((o.reliability, o.durability, o.deadline, o.liveliness,
-                o.liveliness_lease_duration) ==
-               (ref.reliability, ref.durability, ref.deadline, ref.liveliness,
-                ref.liveliness_lease_duration) for o in offers)
+    same = all(
+        (o.reliability, o.durability, o.deadline, o.liveliness, o.liveliness_lease_duration)
+        == (
+            ref.reliability,
+            ref.durability,
+            ref.deadline,
+            ref.liveliness,
+            ref.liveliness_lease_duration,
+        )
+        for o in offers
+    )
     if not same:
-        warning = (f"{topic}: recorded publishers offered different QoS; replaying reliable "
-                   "volatile")
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=_MIN_VOLATILE_DEPTH,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE), warning
+        warning = f"{topic}: recorded publishers offered different QoS; replaying reliable volatile"
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=_MIN_VOLATILE_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        ), warning
     latched = ref.durability == "transient_local"
     depth = max((o.depth for o in offers if o.history == "keep_last"), default=0)
     if latched:
@@ -118,7 +129,8 @@ def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfil
     else:
         depth = max(depth, _MIN_VOLATILE_DEPTH)
     reliability = {"best_effort": ReliabilityPolicy.BEST_EFFORT}.get(
-        ref.reliability, ReliabilityPolicy.RELIABLE)
+        ref.reliability, ReliabilityPolicy.RELIABLE
+    )
     kwargs = {}
     for name in ("deadline", "lifespan", "liveliness_lease_duration"):
         value = _rclpy_duration(getattr(ref, name))
@@ -126,20 +138,28 @@ def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfil
             kwargs[name] = value
     if ref.liveliness == "manual_by_topic":
         kwargs["liveliness"] = LivelinessPolicy.MANUAL_BY_TOPIC
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE, **kwargs), warning
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        **kwargs,
+    ), warning
 
 
 def _can_match(offered: QoSProfile, requested: QoSProfile) -> bool:
     """Whether a subscription requesting ``requested`` can match a publisher offering
     ``offered``, by reliability and durability (a subscription that cannot match on its
     deadline or liveliness is waited for until the discovery timeout)."""
-    if (requested.reliability == ReliabilityPolicy.RELIABLE
-            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+    if (
+        requested.reliability == ReliabilityPolicy.RELIABLE
+        and offered.reliability == ReliabilityPolicy.BEST_EFFORT
+    ):
         return False
-    return not (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                and offered.durability == DurabilityPolicy.VOLATILE)
+    return not (
+        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        and offered.durability == DurabilityPolicy.VOLATILE
+    )
 
 
 class Replay(Node):
@@ -148,36 +168,80 @@ class Replay(Node):
 
     def __init__(self, **kwargs):
         super().__init__("replay", **kwargs)
-        self._created = time.monotonic()       # the discovery of the others starts here
+        self._created = time.monotonic()  # the discovery of the others starts here
         self.add_on_set_parameters_callback(self._on_set_parameters)
         accept_integer_literals(self, _DOUBLE_PARAMETERS)
         ro = {"read_only": True}
-        self.declare_parameter("bag", "", ParameterDescriptor(
-            description="bag directory or .mcap file to replay", **ro))
-        self.declare_parameter("rate", 1.0, ParameterDescriptor(
-            description="replay speed factor (2.0: twice as fast)",
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)], **ro))
-        self.declare_parameter("start_offset", 0.0, ParameterDescriptor(
-            description="skip this much of the beginning of the bag, s (log time)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)], **ro))
-        self.declare_parameter("loop", False, ParameterDescriptor(
-            description="start over at the end of the bag", **ro))
-        self.declare_parameter("topics", [""], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description="topics to replay; empty: all", **ro))
-        self.declare_parameter("delay", 0.5, ParameterDescriptor(
-            description="discovery: the first message waits until the graph has been quiet "
-                        "(nothing new, every subscriber matched) this long, s",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)], **ro))
-        self.declare_parameter("wait_for_subscribers", False, ParameterDescriptor(
-            description="before starting, wait (up to 30 s) until every topic has a subscriber",
-            **ro))
-        self.declare_parameter("clock", True, ParameterDescriptor(
-            description="generate /clock from log times when the bag's /clock is not replayed",
-            **ro))
-        self.declare_parameter("clock_frequency", 100.0, ParameterDescriptor(
-            description="generated /clock ticks between messages, Hz of bag time",
-            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=10000.0)], **ro))
+        self.declare_parameter(
+            "bag",
+            "",
+            ParameterDescriptor(description="bag directory or .mcap file to replay", **ro),
+        )
+        self.declare_parameter(
+            "rate",
+            1.0,
+            ParameterDescriptor(
+                description="replay speed factor (2.0: twice as fast)",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)],
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "start_offset",
+            0.0,
+            ParameterDescriptor(
+                description="skip this much of the beginning of the bag, s (log time)",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)],
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "loop", False, ParameterDescriptor(description="start over at the end of the bag", **ro)
+        )
+        self.declare_parameter(
+            "topics",
+            [""],
+            ParameterDescriptor(
+                type=ParameterType.PARAMETER_STRING_ARRAY,
+                description="topics to replay; empty: all",
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "delay",
+            0.5,
+            ParameterDescriptor(
+                description="discovery: the first message waits until the graph has been quiet "
+                "(nothing new, every subscriber matched) this long, s",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "wait_for_subscribers",
+            False,
+            ParameterDescriptor(
+                description="before starting, wait (up to 30 s) until every topic has a subscriber",
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "clock",
+            True,
+            ParameterDescriptor(
+                description="generate /clock from log times when the bag's /clock is not replayed",
+                **ro,
+            ),
+        )
+        self.declare_parameter(
+            "clock_frequency",
+            100.0,
+            ParameterDescriptor(
+                description="generated /clock ticks between messages, Hz of bag time",
+                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=10000.0)],
+                **ro,
+            ),
+        )
 
         path = self.get_parameter("bag").value
         if not path:
@@ -188,15 +252,17 @@ class Replay(Node):
         wanted = [t for t in self.get_parameter("topics").value if t]
         unknown = sorted(set(wanted) - set(self.reader.topics))
         if unknown:
-            raise ValueError(f"topic(s) {', '.join(unknown)} not in bag {path} (it has "
-                             f"{', '.join(sorted(self.reader.topics))})")
+            raise ValueError(
+                f"topic(s) {', '.join(unknown)} not in bag {path} (it has "
+                f"{', '.join(sorted(self.reader.topics))})"
+            )
         self.rate = self.get_parameter("rate").value
         self.loop = self.get_parameter("loop").value
         self.delay = self.get_parameter("delay").value
         self.clock_period_ns = int(1e9 / self.get_parameter("clock_frequency").value)
         names = wanted or sorted(self.reader.topics)
         self.publishers_by_topic = {}
-        self._offers = {}              # topic -> (publisher, type, QoS): the discovery wait
+        self._offers = {}  # topic -> (publisher, type, QoS): the discovery wait
         for name in names:
             info = self.reader.topics[name]
             try:
@@ -214,14 +280,14 @@ class Replay(Node):
         # a bag of one namespaced robot (/robot1/slip/...): its clock is /robot1/clock
         robots = robot_namespaces(self.reader.topics)
         self.clock_topic = in_namespace(CLOCK_TOPIC, robots[0]) if len(robots) == 1 else CLOCK_TOPIC
-        self.generate_clock = (self.get_parameter("clock").value
-                               and self.clock_topic not in self.publishers_by_topic)
+        self.generate_clock = (
+            self.get_parameter("clock").value and self.clock_topic not in self.publishers_by_topic
+        )
         self._clock_pub = None
         if self.generate_clock:
             clock_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
             self._clock_pub = self.create_publisher(Clock, self.clock_topic, clock_qos)
-            self._offers[self.clock_topic] = (self._clock_pub, "rosgraph_msgs/msg/Clock",
-                                              clock_qos)
+            self._offers[self.clock_topic] = (self._clock_pub, "rosgraph_msgs/msg/Clock", clock_qos)
         start = self.reader.start_ns + int(round(self.get_parameter("start_offset").value * 1e9))
         self.start_ns = start
         self.published = {name: 0 for name in self.publishers_by_topic}
@@ -233,8 +299,10 @@ class Replay(Node):
         self.get_logger().info(
             f"replaying {len(self.publishers_by_topic)} topic(s) of {path} "
             f"({self.reader.message_count} messages, {self.reader.duration_ns * 1e-9:.3f} s) "
-            f"at rate {self.rate}" + (", looping" if self.loop else "")
-            + (f", generating {self.clock_topic}" if self.generate_clock else ""))
+            f"at rate {self.rate}"
+            + (", looping" if self.loop else "")
+            + (f", generating {self.clock_topic}" if self.generate_clock else "")
+        )
         self._wait_for_subscribers = self.get_parameter("wait_for_subscribers").value
 
     # -- parameters ---------------------------------------------------------------------
@@ -244,7 +312,8 @@ class Replay(Node):
                 for t in p.value:
                     if t and not t.startswith("/"):
                         return SetParametersResult(
-                            successful=False, reason=f"topics: {t!r} is not an absolute name")
+                            successful=False, reason=f"topics: {t!r} is not an absolute name"
+                        )
         return SetParametersResult(successful=True)
 
     # -- playback -----------------------------------------------------------------------
@@ -288,8 +357,11 @@ class Replay(Node):
         compatible QoS) and how many of them it has matched."""
         seen = []
         for name, (pub, kind, qos) in self._offers.items():
-            can = sum(1 for info in self.get_subscriptions_info_by_topic(name)
-                      if info.topic_type == kind and _can_match(qos, info.qos_profile))
+            can = sum(
+                1
+                for info in self.get_subscriptions_info_by_topic(name)
+                if info.topic_type == kind and _can_match(qos, info.qos_profile)
+            )
             seen.append((name, can, pub.get_subscription_count()))
         nodes = tuple(sorted(self.get_node_names_and_namespaces()))
         return nodes, tuple(seen)
@@ -310,8 +382,11 @@ class Replay(Node):
                 time.sleep(0.02)
             else:
                 if not self._stop.is_set():
-                    missing = [n for n, p in self.publishers_by_topic.items()
-                               if p.get_subscription_count() == 0]
+                    missing = [
+                        n
+                        for n, p in self.publishers_by_topic.items()
+                        if p.get_subscription_count() == 0
+                    ]
                     self.get_logger().warning(f"no subscriber after 30 s on {', '.join(missing)}")
         start = time.monotonic()
         deadline = start + self.delay + DISCOVERY_TIMEOUT
@@ -325,20 +400,27 @@ class Replay(Node):
             # no subscriber seen yet: one that was up before may still announce itself
             alone = self.delay > 0 and not any(can for _, can, _ in state[1])
             announced = not alone or now - self._created >= DISCOVERY_ANNOUNCEMENT
-            if (matched and announced and now - quiet_since >= self.delay
-                    and now - start >= self.delay):
+            if (
+                matched
+                and announced
+                and now - quiet_since >= self.delay
+                and now - start >= self.delay
+            ):
                 break
             if now >= deadline:
                 late = [f"{name} ({n} of {can})" for name, can, n in state[1] if n < can]
                 self.get_logger().warning(
                     f"discovery still going on after {now - start:.1f} s"
                     + (f", subscribers not matched yet: {', '.join(late)}" if late else "")
-                    + "; replaying anyway (a subscriber matched late misses what came before)")
+                    + "; replaying anyway (a subscriber matched late misses what came before)"
+                )
                 break
             time.sleep(0.02)
         subscribers = sum(n for _, _, n in (last or ((), ()))[1])
-        self.get_logger().info(f"discovery: {subscribers} matched subscription(s) after "
-                               f"{time.monotonic() - start:.2f} s; replaying")
+        self.get_logger().info(
+            f"discovery: {subscribers} matched subscription(s) after "
+            f"{time.monotonic() - start:.2f} s; replaying"
+        )
 
     def _run(self) -> None:
         try:
@@ -348,8 +430,9 @@ class Replay(Node):
                 wall_t0 = time.monotonic()
                 last_clock = self.start_ns - self.clock_period_ns
                 for m in self.reader.messages(topics, start_ns=self.start_ns):
-                    last_clock = self._sleep_until(wall_t0, self.start_ns, m.log_time_ns,
-                                                   last_clock)
+                    last_clock = self._sleep_until(
+                        wall_t0, self.start_ns, m.log_time_ns, last_clock
+                    )
                     if self._stop.is_set():
                         break
                     if self.generate_clock and m.log_time_ns > last_clock:
@@ -374,28 +457,55 @@ class Replay(Node):
 
 def _parse(argv: list[str], prog: str | None) -> list[Parameter]:
     parser = argparse.ArgumentParser(
-        prog=prog, description="Republish a rosbag2 MCAP bag with its original timing "
-        "(and /clock). ROS arguments go after --ros-args.")
+        prog=prog,
+        description="Republish a rosbag2 MCAP bag with its original timing "
+        "(and /clock). ROS arguments go after --ros-args.",
+    )
     parser.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     parser.add_argument("--rate", type=float, default=None, help="speed factor (default 1)")
-    parser.add_argument("--start-offset", type=float, default=None, metavar="S",
-                        help="skip the first S seconds of the bag")
+    parser.add_argument(
+        "--start-offset",
+        type=float,
+        default=None,
+        metavar="S",
+        help="skip the first S seconds of the bag",
+    )
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
-    parser.add_argument("--delay", type=float, default=None, metavar="S",
-                        help="discovery: the graph quiet this long before the first message "
-                             "(default 0.5 s; 0: at once)")
-    parser.add_argument("--wait-for-subscribers", action="store_true",
-                        help="wait until every topic has a subscriber before starting")
-    parser.add_argument("--no-clock", action="store_true",
-                        help="do not generate /clock when the bag's /clock is not replayed")
-    parser.add_argument("--clock-frequency", type=float, default=None, metavar="HZ",
-                        help="generated /clock rate between messages (default 100 Hz)")
+    parser.add_argument(
+        "--delay",
+        type=float,
+        default=None,
+        metavar="S",
+        help="discovery: the graph quiet this long before the first message "
+        "(default 0.5 s; 0: at once)",
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="wait until every topic has a subscriber before starting",
+    )
+    parser.add_argument(
+        "--no-clock",
+        action="store_true",
+        help="do not generate /clock when the bag's /clock is not replayed",
+    )
+    parser.add_argument(
+        "--clock-frequency",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="generated /clock rate between messages (default 100 Hz)",
+    )
     ns = parser.parse_args(argv)
     params = [Parameter("bag", value=ns.bag)]
-    for name, value in (("rate", ns.rate), ("start_offset", ns.start_offset),
-                        ("topics", ns.topics), ("delay", ns.delay),
-                        ("clock_frequency", ns.clock_frequency)):
+    for name, value in (
+        ("rate", ns.rate),
+        ("start_offset", ns.start_offset),
+        ("topics", ns.topics),
+        ("delay", ns.delay),
+        ("clock_frequency", ns.clock_frequency),
+    ):
         if value is not None:
             params.append(Parameter(name, value=value))
     if ns.loop:
@@ -418,17 +528,24 @@ def main(args=None, prog=None) -> int:
             try:
                 node.stop()
                 total = sum(node.published.values())
-                node.get_logger().info(f"published {total} message(s)"
-                                       + (f" and {node.clock_ticks} /clock tick(s)"
-                                          if node.generate_clock else ""))
+                node.get_logger().info(
+                    f"published {total} message(s)"
+                    + (f" and {node.clock_ticks} /clock tick(s)" if node.generate_clock else "")
+                )
                 return 1 if node.error is not None else 0
             finally:
                 node.destroy_node()
+
         return NodeRun(node, start=node.start, finished=node.done.is_set, finish=finish)
 
     # a bad bag, rclpy's parameter exceptions (range, type): one line, exit 2
-    return run_node(prog or "replay", args, build, parse=lambda own, _prog: _parse(own, prog),
-                    refused=(Exception,))
+    return run_node(
+        prog or "replay",
+        args,
+        build,
+        parse=lambda own, _prog: _parse(own, prog),
+        refused=(Exception,),
+    )
 
 
 if __name__ == "__main__":

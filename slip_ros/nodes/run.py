@@ -1,4 +1,5 @@
 """One main loop for every executable: arguments, rclpy start, spin, close, shut down."""
+
 from __future__ import annotations
 
 import os
@@ -25,7 +26,7 @@ PERIOD = 0.1
 class Running(Protocol):
     """What :func:`run_node` drives: built once, spun until done, closed once."""
 
-    logger: object          # where the start's notes go (rclpy's RcutilsLogger)
+    logger: object  # where the start's notes go (rclpy's RcutilsLogger)
 
     def start(self) -> None:
         """Begin the work (after the start's notes are logged)."""
@@ -49,9 +50,13 @@ class NodeRun:
     ``node.destroy_node()``, 0).
     """
 
-    def __init__(self, node, finished: Callable[[], bool] = lambda: False,
-                 finish: Callable[[], int] | None = None,
-                 start: Callable[[], None] | None = None):
+    def __init__(
+        self,
+        node,
+        finished: Callable[[], bool] = lambda: False,
+        finish: Callable[[], int] | None = None,
+        start: Callable[[], None] | None = None,
+    ):
         self.node = node
         self.logger = node.get_logger()
         self.executor = SingleThreadedExecutor(context=node.context)
@@ -83,21 +88,31 @@ class NodeRun:
 def no_arguments(usage: str) -> Callable[[list[str], str], None]:
     """An argument parser for a node that takes only ROS arguments: ``-h`` prints
     ``usage`` (exit 0), anything else is refused (exit 2)."""
+
     def parse(own: list[str], prog: str) -> None:
         if any(a in ("-h", "--help") for a in own):
             print(usage)
             raise SystemExit(0)
         if own:
-            print(f"{prog}: error: unrecognized arguments {own} (parameters go after "
-                  f"--ros-args)", file=sys.stderr)
+            print(
+                f"{prog}: error: unrecognized arguments {own} (parameters go after --ros-args)",
+                file=sys.stderr,
+            )
             raise SystemExit(2)
+
     return parse
 
 
-def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Running], *,
-             parse: Callable[[list[str], str], object], profile: bool = False,
-             ros_args: Callable[[list[str]], list[str]] | None = None,
-             refused: tuple[type[BaseException], ...] = BAD_START) -> int:
+def run_node(
+    prog: str,
+    args: Sequence[str] | None,
+    build: Callable[[object], Running],
+    *,
+    parse: Callable[[list[str], str], object],
+    profile: bool = False,
+    ros_args: Callable[[list[str]], list[str]] | None = None,
+    refused: tuple[type[BaseException], ...] = BAD_START,
+) -> int:
     """Run one executable and return its exit status.
 
     ``args`` are the arguments after the program name (None: ``sys.argv[1:]``).  ``parse``
@@ -112,7 +127,7 @@ def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Ru
     """
     argv = [prog, *(sys.argv[1:] if args is None else args)]
     stop = threading.Event()
-    stop_on_signals(stop)        # before the node exists: a signal while it starts is no traceback
+    stop_on_signals(stop)  # before the node exists: a signal while it starts is no traceback
     own, error = split_ros_args(argv, prog)
     if error is not None:
         print(error, file=sys.stderr)
@@ -124,8 +139,9 @@ def run_node(prog: str, args: Sequence[str] | None, build: Callable[[object], Ru
     note = None
     if profile:
         note = use_sim_profile(os.environ)
-    rclpy.init(args=ros_args(argv) if ros_args else argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=ros_args(argv) if ros_args else argv, signal_handler_options=SignalHandlerOptions.NO
+    )
     running = None
     code = 0
     try:

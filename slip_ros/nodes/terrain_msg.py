@@ -6,6 +6,7 @@ poses at its x (the height before it, then after it), from PROFILE_MARGIN leg le
 before the first step (or x = 0) to as many after the last (beyond them the ground keeps
 the end heights).  Flat ground: two poses at its height.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +15,13 @@ from nav_msgs.msg import Path
 
 from ..model.terrain import Terrain
 
-__all__ = ["terrain_message", "terrain_from_message", "terrain_profile", "set_stamp",
-           "PROFILE_MARGIN"]
+__all__ = [
+    "terrain_message",
+    "terrain_from_message",
+    "terrain_profile",
+    "set_stamp",
+    "PROFILE_MARGIN",
+]
 
 #: leg lengths of ground /slip/terrain shows beyond the first and last step
 PROFILE_MARGIN = 20.0

@@ -21,6 +21,7 @@ refinement on the batch stride map (far below the grid spacing):
                                body stops lifting off upwards.
     friction     (red)         friction ratio - CoF = 0
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -72,7 +73,7 @@ def line_functions(b: StrideBatch, v0: np.ndarray, cof: float, obstacle: float) 
     backward branch).
     """
     v1 = b.apex_speed
-    clearance = b.apex_height - np.cos(b.liftoff_angle)      # toe height at the next apex
+    clearance = b.apex_height - np.cos(b.liftoff_angle)  # toe height at the next apex
     with np.errstate(invalid="ignore"):
         return {
             "first_order": v1 - v0,
@@ -84,8 +85,9 @@ def line_functions(b: StrideBatch, v0: np.ndarray, cof: float, obstacle: float) 
         }
 
 
-def behavior_map(R: float, height: float, speeds, angles, cof: float,
-                 obstacle_height: float = 0.1) -> BehaviorMap:
+def behavior_map(
+    R: float, height: float, speeds, angles, cof: float, obstacle_height: float = 0.1
+) -> BehaviorMap:
     """Compute the Fig. 7 map on the grid speeds x angles (non-dim, rad).
 
     obstacle_height: obstacle height for the dark green line, in units of l0.
@@ -93,7 +95,7 @@ def behavior_map(R: float, height: float, speeds, angles, cof: float,
     speeds = np.asarray(speeds, dtype=float)
     angles = np.asarray(angles, dtype=float)
     V, G = np.meshgrid(speeds, angles, indexing="ij")
-    b = stride_batch(V, height, G, R)           # friction judged against cof below
+    b = stride_batch(V, height, G, R)  # friction judged against cof below
     v1 = b.apex_speed
     lifted = np.isfinite(b.stance_time)
     area = np.zeros(V.shape, dtype=np.int8)
@@ -103,11 +105,21 @@ def behavior_map(R: float, height: float, speeds, angles, cof: float,
         area[lifted & (v1 < -V)] = 1
     area[b.outcome != Outcome.OK] = 0
     funcs = line_functions(b, V, cof, obstacle_height)
-    result = BehaviorMap(R=R, height=height, cof=cof, obstacle_height=obstacle_height,
-                         speeds=speeds, angles=angles, next_speed=v1, next_height=b.apex_height,
-                         liftoff_angle=b.liftoff_angle, friction_ratio=b.friction_ratio,
-                         outcome=b.outcome, area=area,
-                         clearance=b.apex_height - np.cos(b.liftoff_angle))
+    result = BehaviorMap(
+        R=R,
+        height=height,
+        cof=cof,
+        obstacle_height=obstacle_height,
+        speeds=speeds,
+        angles=angles,
+        next_speed=v1,
+        next_height=b.apex_height,
+        liftoff_angle=b.liftoff_angle,
+        friction_ratio=b.friction_ratio,
+        outcome=b.outcome,
+        area=area,
+        clearance=b.apex_height - np.cos(b.liftoff_angle),
+    )
     result.lines = _locate_lines(funcs, speeds, angles, height, R, cof, obstacle_height)
     return result
 
@@ -137,7 +149,9 @@ def _locate_lines(funcs, speeds, angles, height, R, cof, obstacle):
             out[sel] = values[name][sel]
         return out
 
-    x, _, ok = refine_brackets(fun, angles[cols], angles[cols + 1], f_lo, f_hi, xtol=1e-10, ftol=1e-11)
+    x, _, ok = refine_brackets(
+        fun, angles[cols], angles[cols + 1], f_lo, f_hi, xtol=1e-10, ftol=1e-11
+    )
     lines = {}
     for name in LINES:
         sel = (names == name) & ok

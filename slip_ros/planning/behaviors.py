@@ -54,6 +54,7 @@ behaviour (run, or the shuttle's mirror rule) the next request is planned as usu
 compute the next command ahead of time from its own prediction and check it against the
 apex that actually arrives.
 """
+
 from __future__ import annotations
 
 import math
@@ -67,8 +68,18 @@ from .energy import EnergyPlan, plan_energy_stride, plan_transition
 from .policies import Reference, reference_angle, scalar_policy
 from .table import LookupTable, Plan, PlanError
 
-__all__ = ["SEQUENCES", "ENERGY_BEHAVIORS", "SequencerState", "Command", "step", "stride_plan",
-           "describe_behavior", "busy_reason", "REPLAN_TOLERANCE", "THRUST_EPSILON"]
+__all__ = [
+    "SEQUENCES",
+    "ENERGY_BEHAVIORS",
+    "SequencerState",
+    "Command",
+    "step",
+    "stride_plan",
+    "describe_behavior",
+    "busy_reason",
+    "REPLAN_TOLERANCE",
+    "THRUST_EPSILON",
+]
 
 #: an apex this far (m/s and m) from where a planned energy stride starts re-plans its leg
 REPLAN_TOLERANCE = 1e-4
@@ -89,8 +100,13 @@ SEQUENCES = {
     "hold_energy": ((), "hold_energy"),
     "shuttle_turn": ((), "shuttle_turn"),
 }
-_STEADY = {"run": "run", "passive": "mirror", "shuttle_mirror": "mirror", "hold_energy": "hold_energy",
-           "shuttle_turn": "turn"}
+_STEADY = {
+    "run": "run",
+    "passive": "mirror",
+    "shuttle_mirror": "mirror",
+    "hold_energy": "hold_energy",
+    "shuttle_turn": "turn",
+}
 #: a planned thrust this small is no thrust (the stride is commanded as a touchdown angle)
 THRUST_EPSILON = 1e-9
 #: the energy forms of the paper's behaviours: the parameter that selects them (> 0)
@@ -100,9 +116,13 @@ _ENERGY_FORMS = {"jump": "jump_height", "reverse": "reverse_speed", "shuttle": "
 def describe_behavior(name: str, state: "SequencerState | None" = None) -> str:
     if state is not None and state.energy_form:
         tail = {"jump": " up and back"}.get(name, "")
-        after = {"shuttle": "shuttle turns", "hold_energy": "hold_energy every stride"}.get(name, "run")
+        after = {"shuttle": "shuttle turns", "hold_energy": "hold_energy every stride"}.get(
+            name, "run"
+        )
         n = len(state.plan)
-        strides = f"{n} energy stride{'s' if n != 1 else ''}" if state.expanded else "energy strides"
+        strides = (
+            f"{n} energy stride{'s' if n != 1 else ''}" if state.expanded else "energy strides"
+        )
         return after if name == "hold_energy" else f"{strides}{tail} -> {after}"
     rules, after = SEQUENCES[name]
     after = "shuttle (mirror rule)" if after == "shuttle_mirror" else after
@@ -114,24 +134,24 @@ class SequencerState:
     """The behaviour in force (as requested or as reverted to) and how far it has got."""
 
     behavior: str = "run"
-    index: int = 0                       # stride number within the behaviour
-    obstacle_height: float = 0.1         # m
-    target_speed: float = 0.0            # m/s (target, speed)
-    target_height: float = 0.0           # m (height)
-    jump_height: float = 0.0             # m; > 0: the jump's energy form
-    reverse_speed: float = 0.0           # m/s; > 0: the reverse's energy form
-    shuttle_speed: float = 0.0           # m/s; > 0: the shuttle's energy form
-    u_max: float = 0.0                   # |thrust| limit of the energy strides (fraction of l0)
-    max_strides: int = 30                # strides a leg of an energy form may take at most
-    energy_height: float = math.nan      # m: hold_energy's level, z + v^2/2g (set at its first stride)
-    shuttle_height: float = math.nan     # m: the apex height of the shuttle's turns
+    index: int = 0  # stride number within the behaviour
+    obstacle_height: float = 0.1  # m
+    target_speed: float = 0.0  # m/s (target, speed)
+    target_height: float = 0.0  # m (height)
+    jump_height: float = 0.0  # m; > 0: the jump's energy form
+    reverse_speed: float = 0.0  # m/s; > 0: the reverse's energy form
+    shuttle_speed: float = 0.0  # m/s; > 0: the shuttle's energy form
+    u_max: float = 0.0  # |thrust| limit of the energy strides (fraction of l0)
+    max_strides: int = 30  # strides a leg of an energy form may take at most
+    energy_height: float = math.nan  # m: hold_energy's level, z + v^2/2g (set at its first stride)
+    shuttle_height: float = math.nan  # m: the apex height of the shuttle's turns
     #: rad per sqrt(g l0) of speed error (planning.policies); > 0: run by Raibert's rule (blind)
     raibert_gain: float = 0.0
-    reference_speed: float = math.nan    # m/s: the speed raibert (blind) and run, hold_energy
-                                         # over a known terrain return to: the first apex's
-    reference_angle: float = math.nan    # rad: the fixed-point angle of that reference apex
-    plan: tuple = ()                     # the energy strides still to come (EnergyPlan)
-    expanded: bool = False               # True once the energy form has been planned
+    reference_speed: float = math.nan  # m/s: the speed raibert (blind) and run, hold_energy
+    # over a known terrain return to: the first apex's
+    reference_angle: float = math.nan  # rad: the fixed-point angle of that reference apex
+    plan: tuple = ()  # the energy strides still to come (EnergyPlan)
+    expanded: bool = False  # True once the energy form has been planned
 
     @property
     def energy_form(self) -> bool:
@@ -165,7 +185,7 @@ class SequencerState:
             return ()
         if self.energy_form:
             return ("energy",) * len(self.plan) if self.expanded else ("energy",)
-        return SEQUENCES[self.behavior][0][self.index:]
+        return SEQUENCES[self.behavior][0][self.index :]
 
     def rule(self) -> str:
         """The stride rule of this state: a table behaviour, 'mirror', 'energy' (a planned
@@ -198,9 +218,11 @@ def busy_reason(state: SequencerState) -> str | None:
         return None
     n = len(rest)
     strides = f"{n} more stride{'s' if n > 1 else ''}"
-    return (f"the {state.label} sequence is under way: {strides} ({', '.join(rest)}) before it "
-            f"settles into {state.steady_label}; ask again after {'those' if n > 1 else 'that'} "
-            f"stride{'s' if n > 1 else ''}")
+    return (
+        f"the {state.label} sequence is under way: {strides} ({', '.join(rest)}) before it "
+        f"settles into {state.steady_label}; ask again after {'those' if n > 1 else 'that'} "
+        f"stride{'s' if n > 1 else ''}"
+    )
 
 
 @dataclass(frozen=True)
@@ -214,69 +236,150 @@ class Command:
     thrust: float = 0.0
 
 
-def stride_plan(table: LookupTable, speed: float, height: float, angle: float, behavior: str,
-                what: str, thrust: float = 0.0) -> Plan:
+def stride_plan(
+    table: LookupTable,
+    speed: float,
+    height: float,
+    angle: float,
+    behavior: str,
+    what: str,
+    thrust: float = 0.0,
+) -> Plan:
     """The Plan of the stride at ``angle`` with ``thrust`` (fraction of l0) from the apex
     (speed m/s, height m) on the exact batch map; PlanError (no_angle) naming ``what`` when
     it fails."""
     robot = table.robot
-    b = stride_batch(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R,
-                     thrust=thrust)
+    b = stride_batch(
+        speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R, thrust=thrust
+    )
     if b.outcome != Outcome.OK:
-        raise PlanError("no_angle", f"{what} at {math.degrees(angle):+.3f} deg fails "
-                        f"({Outcome(int(b.outcome)).label})")
+        raise PlanError(
+            "no_angle",
+            f"{what} at {math.degrees(angle):+.3f} deg fails ({Outcome(int(b.outcome)).label})",
+        )
     fr = float(b.friction_ratio)
-    return Plan(behavior=behavior, angle=angle, next_speed=float(b.apex_speed) * robot.velocity_scale,
-                next_height=float(b.apex_height) * robot.leg_length,
-                next_x=float(b.apex_x) * robot.leg_length, liftoff_angle=float(b.liftoff_angle),
-                friction_ratio=fr, friction_ok=fr <= robot.cof,
-                ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0, target_error=0.0,
-                thrust=float(thrust))
+    return Plan(
+        behavior=behavior,
+        angle=angle,
+        next_speed=float(b.apex_speed) * robot.velocity_scale,
+        next_height=float(b.apex_height) * robot.leg_length,
+        next_x=float(b.apex_x) * robot.leg_length,
+        liftoff_angle=float(b.liftoff_angle),
+        friction_ratio=fr,
+        friction_ok=fr <= robot.cof,
+        ground_ok=float(b.apex_height - np.cos(b.liftoff_angle)) > 0,
+        target_error=0.0,
+        thrust=float(thrust),
+    )
 
 
-def _mirror(table: LookupTable, speed: float, height: float, previous_liftoff: float | None) -> Plan:
+def _mirror(
+    table: LookupTable, speed: float, height: float, previous_liftoff: float | None
+) -> Plan:
     if previous_liftoff is None or not math.isfinite(previous_liftoff):
-        raise PlanError("invalid_request", "the mirror rule needs the liftoff angle of the stride before")
+        raise PlanError(
+            "invalid_request", "the mirror rule needs the liftoff angle of the stride before"
+        )
     return stride_plan(table, speed, height, -previous_liftoff, "mirror", "the mirror stride")
 
 
 def _transition(table, state, speed, height, target_speed, target_height, what):
     """plan_transition with the state's limits; the refusal says which leg."""
     try:
-        return plan_transition(table, speed, height, target_speed, target_height, state.u_max,
-                               max_strides=state.max_strides)
+        return plan_transition(
+            table,
+            speed,
+            height,
+            target_speed,
+            target_height,
+            state.u_max,
+            max_strides=state.max_strides,
+        )
     except PlanError as exc:
         raise PlanError(exc.reason, f"{state.label}: {what}: {exc}") from None
 
 
-def _expand(table: LookupTable, state: SequencerState, speed: float, height: float) -> SequencerState:
+def _expand(
+    table: LookupTable, state: SequencerState, speed: float, height: float
+) -> SequencerState:
     """Plan an energy form whole from the apex (speed m/s, height m)."""
     b = state.behavior
     if b in ("reverse", "shuttle") and abs(speed) < 1e-3:
-        raise PlanError("invalid_request", f"{b} needs a running hopper: the apex speed is {speed:+.4f} m/s")
+        raise PlanError(
+            "invalid_request", f"{b} needs a running hopper: the apex speed is {speed:+.4f} m/s"
+        )
     direction = math.copysign(1.0, speed)
     if b == "speed":
-        plans = _transition(table, state, speed, height, state.target_speed, height,
-                            f"to {state.target_speed:+.3f} m/s at {height:.3f} m")
+        plans = _transition(
+            table,
+            state,
+            speed,
+            height,
+            state.target_speed,
+            height,
+            f"to {state.target_speed:+.3f} m/s at {height:.3f} m",
+        )
     elif b == "height":
-        plans = _transition(table, state, speed, height, speed, state.target_height,
-                            f"to {state.target_height:.3f} m at {speed:+.3f} m/s")
+        plans = _transition(
+            table,
+            state,
+            speed,
+            height,
+            speed,
+            state.target_height,
+            f"to {state.target_height:.3f} m at {speed:+.3f} m/s",
+        )
     elif b == "jump":
-        up = _transition(table, state, speed, height, 0.0, state.jump_height,
-                         f"up to a 0 m/s top at {state.jump_height:.3f} m")
+        up = _transition(
+            table,
+            state,
+            speed,
+            height,
+            0.0,
+            state.jump_height,
+            f"up to a 0 m/s top at {state.jump_height:.3f} m",
+        )
         top = up[-1]
-        back = _transition(table, state, top.next_speed, top.next_height, speed, height,
-                           f"back from the top to ({speed:+.3f} m/s, {height:.3f} m)")
+        back = _transition(
+            table,
+            state,
+            top.next_speed,
+            top.next_height,
+            speed,
+            height,
+            f"back from the top to ({speed:+.3f} m/s, {height:.3f} m)",
+        )
         plans = [*up, *back]
     elif b == "reverse":
-        plans = _transition(table, state, speed, height, -direction * state.reverse_speed, height,
-                            f"to {-direction * state.reverse_speed:+.3f} m/s at {height:.3f} m")
+        plans = _transition(
+            table,
+            state,
+            speed,
+            height,
+            -direction * state.reverse_speed,
+            height,
+            f"to {-direction * state.reverse_speed:+.3f} m/s at {height:.3f} m",
+        )
     elif b == "shuttle":
         amplitude = direction * state.shuttle_speed
-        plans = _transition(table, state, speed, height, amplitude, height,
-                            f"to the amplitude {amplitude:+.3f} m/s at {height:.3f} m")
-        _transition(table, state, amplitude, height, -amplitude, height,      # refused here if it cannot
-                    f"the turn from {amplitude:+.3f} to {-amplitude:+.3f} m/s at {height:.3f} m")
+        plans = _transition(
+            table,
+            state,
+            speed,
+            height,
+            amplitude,
+            height,
+            f"to the amplitude {amplitude:+.3f} m/s at {height:.3f} m",
+        )
+        _transition(
+            table,
+            state,
+            amplitude,
+            height,
+            -amplitude,
+            height,  # refused here if it cannot
+            f"the turn from {amplitude:+.3f} to {-amplitude:+.3f} m/s at {height:.3f} m",
+        )
         state = replace(state, shuttle_height=height)
     else:
         raise PlanError("invalid_request", f"{b} has no energy form")
@@ -285,35 +388,59 @@ def _expand(table: LookupTable, state: SequencerState, speed: float, height: flo
 
 def _off_plan(state: SequencerState, speed: float, height: float) -> bool:
     first = state.plan[0]
-    return abs(first.start_speed - speed) > REPLAN_TOLERANCE or abs(first.start_height - height) > REPLAN_TOLERANCE
+    return (
+        abs(first.start_speed - speed) > REPLAN_TOLERANCE
+        or abs(first.start_height - height) > REPLAN_TOLERANCE
+    )
 
 
-def _replanned(table: LookupTable, state: SequencerState, speed: float, height: float) -> SequencerState:
+def _replanned(
+    table: LookupTable, state: SequencerState, speed: float, height: float
+) -> SequencerState:
     """The rest of the current leg planned again from the apex as it is (it is not where the
     leg's next stride starts)."""
-    k = next(i for i, p in enumerate(state.plan) if p.final)      # the leg ends at its final stride
+    k = next(i for i, p in enumerate(state.plan) if p.final)  # the leg ends at its final stride
     goal = state.plan[k]
-    leg = _transition(table, state, speed, height, goal.next_speed, goal.next_height,
-                      f"re-planned from ({speed:+.4f} m/s, {height:.4f} m) to "
-                      f"({goal.next_speed:+.3f} m/s, {goal.next_height:.3f} m)")
-    return replace(state, plan=(*leg, *state.plan[k + 1:]))
+    leg = _transition(
+        table,
+        state,
+        speed,
+        height,
+        goal.next_speed,
+        goal.next_height,
+        f"re-planned from ({speed:+.4f} m/s, {height:.4f} m) to "
+        f"({goal.next_speed:+.3f} m/s, {goal.next_height:.3f} m)",
+    )
+    return replace(state, plan=(*leg, *state.plan[k + 1 :]))
 
 
-def _hold_energy(table: LookupTable, state: SequencerState, speed: float, height: float) -> EnergyPlan:
+def _hold_energy(
+    table: LookupTable, state: SequencerState, speed: float, height: float
+) -> EnergyPlan:
     """The stride back to the state's energy level at the current speed (or the first stride
     of the fewest that get there)."""
     g = table.robot.gravity
     target = state.energy_height - speed * speed / (2.0 * g)
     if not target > 0:
-        raise PlanError("ground_clearance", f"hold_energy: at {speed:+.3f} m/s the energy "
-                        f"{state.energy_height:.4f} m leaves no apex height")
+        raise PlanError(
+            "ground_clearance",
+            f"hold_energy: at {speed:+.3f} m/s the energy "
+            f"{state.energy_height:.4f} m leaves no apex height",
+        )
     try:
         return plan_energy_stride(table, speed, height, speed, target, state.u_max)
     except PlanError as exc:
         if exc.reason != "actuator_limit":
             raise PlanError(exc.reason, f"hold_energy: {exc}") from None
-    return _transition(table, state, speed, height, speed, target,
-                       f"back to the energy {state.energy_height:.4f} m")[0]
+    return _transition(
+        table,
+        state,
+        speed,
+        height,
+        speed,
+        target,
+        f"back to the energy {state.energy_height:.4f} m",
+    )[0]
 
 
 def _raibert(table: LookupTable, state: SequencerState, speed: float, height: float) -> Plan:
@@ -321,17 +448,29 @@ def _raibert(table: LookupTable, state: SequencerState, speed: float, height: fl
     gamma* the fixed-point angle of the apex the run started at, v_ref its speed
     (planning.policies' raibert)."""
     vs, l0 = table.robot.velocity_scale, table.robot.leg_length
-    policy = scalar_policy("raibert", Reference(angle=state.reference_angle,
-                                                speed=state.reference_speed / vs,
-                                                raibert_gain=state.raibert_gain))
+    policy = scalar_policy(
+        "raibert",
+        Reference(
+            angle=state.reference_angle,
+            speed=state.reference_speed / vs,
+            raibert_gain=state.raibert_gain,
+        ),
+    )
     angle = policy(state.index, speed / vs, height / l0, None)
     if not abs(angle) < 1.4:
-        raise PlanError("no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach")
+        raise PlanError(
+            "no_angle", f"run (raibert): the angle {math.degrees(angle):+.1f} deg is out of reach"
+        )
     return stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")
 
 
-def step(table: LookupTable, state: SequencerState, speed: float, height: float,
-         previous_liftoff: float | None) -> tuple[Command, SequencerState]:
+def step(
+    table: LookupTable,
+    state: SequencerState,
+    speed: float,
+    height: float,
+    previous_liftoff: float | None,
+) -> tuple[Command, SequencerState]:
     """The command for the stride from apex (speed m/s, height m) and the state after it.
 
     Raises PlanError (with its reason) when the stride's rule has no admissible angle:
@@ -343,12 +482,23 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
     rule = state.rule()
     thrust = 0.0
     after = None
-    if rule == "turn":                     # the shuttle's turns: planned one turn at a time
+    if rule == "turn":  # the shuttle's turns: planned one turn at a time
         if not state.plan:
             goal = -math.copysign(state.shuttle_speed, speed)
-            state = replace(state, plan=tuple(_transition(
-                table, state, speed, height, goal, state.shuttle_height,
-                f"the turn to {goal:+.3f} m/s at {state.shuttle_height:.3f} m")))
+            state = replace(
+                state,
+                plan=tuple(
+                    _transition(
+                        table,
+                        state,
+                        speed,
+                        height,
+                        goal,
+                        state.shuttle_height,
+                        f"the turn to {goal:+.3f} m/s at {state.shuttle_height:.3f} m",
+                    )
+                ),
+            )
         elif _off_plan(state, speed, height):
             state = _replanned(table, state, speed, height)
         plan = state.plan[0]
@@ -368,8 +518,9 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
         if not math.isfinite(state.reference_speed):
             robot = table.robot
             try:
-                gamma = reference_angle(speed / robot.velocity_scale, height / robot.leg_length,
-                                        robot.R)
+                gamma = reference_angle(
+                    speed / robot.velocity_scale, height / robot.leg_length, robot.R
+                )
             except ValueError:
                 what = f"run (raibert): the apex ({speed:+.4f} m/s, {height:.4f} m)"
                 raise PlanError("no_angle", f"{what}: no fixed point as its reference") from None
@@ -378,15 +529,28 @@ def step(table: LookupTable, state: SequencerState, speed: float, height: float,
     elif rule == "mirror":
         plan = _mirror(table, speed, height, previous_liftoff)
     else:
-        plan = table.plan(rule, speed, height, obstacle_height=state.obstacle_height,
-                          target_speed=state.target_speed)
+        plan = table.plan(
+            rule,
+            speed,
+            height,
+            obstacle_height=state.obstacle_height,
+            target_speed=state.target_speed,
+        )
     if not plan.friction_ok:
-        raise PlanError("friction_cone", f"{rule}: the stride at {math.degrees(plan.angle):+.2f} deg needs "
-                        f"CoF {plan.friction_ratio:.3f} > {table.robot.cof:g}: the foot would slip")
+        raise PlanError(
+            "friction_cone",
+            f"{rule}: the stride at {math.degrees(plan.angle):+.2f} deg needs "
+            f"CoF {plan.friction_ratio:.3f} > {table.robot.cof:g}: the foot would slip",
+        )
     if not plan.ground_ok:
-        raise PlanError("ground_clearance", f"{rule}: after the stride at {math.degrees(plan.angle):+.2f} deg "
-                        "the body lifts off downwards: no room for the next touchdown")
+        raise PlanError(
+            "ground_clearance",
+            f"{rule}: after the stride at {math.degrees(plan.angle):+.2f} deg "
+            "the body lifts off downwards: no room for the next touchdown",
+        )
     if abs(thrust) < THRUST_EPSILON:
         thrust = 0.0
-    return (Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
-            state.advanced() if after is None else after)
+    return (
+        Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
+        state.advanced() if after is None else after,
+    )

@@ -60,6 +60,7 @@ Behaviours this serves (each a target apex per stride; the planner node maps the
 All quantities at the interface are SI (m/s, m, rad, J); the thrust is a fraction of l0.
 Refusals are PlanError with ``reason`` one of REASONS.
 """
+
 from __future__ import annotations
 
 import math
@@ -73,40 +74,56 @@ from ..model.outcome import Outcome
 from ..model.robot import MAX_THRUST
 from .table import LookupTable, PlanError
 
-__all__ = ["PlanError", "REASONS", "RULES", "EnergyPlan", "plan_energy_stride", "plan_transition", "SPEED_TOL", "HEIGHT_TOL"]
+__all__ = [
+    "PlanError",
+    "REASONS",
+    "RULES",
+    "EnergyPlan",
+    "plan_energy_stride",
+    "plan_transition",
+    "SPEED_TOL",
+    "HEIGHT_TOL",
+]
 
-REASONS = ("actuator_limit", "friction_cone", "ground_clearance", "outside_table", "no_angle", "invalid_request")
+REASONS = (
+    "actuator_limit",
+    "friction_cone",
+    "ground_clearance",
+    "outside_table",
+    "no_angle",
+    "invalid_request",
+)
 RULES = ("auto", "toward", "hold")
 #: accuracy every planned final stride meets on the exact batch map (SI)
 SPEED_TOL = 1e-3
 HEIGHT_TOL = 1e-3
-_TOL = 1e-5                 # non-dim Newton tolerance on next speed and next height
+_TOL = 1e-5  # non-dim Newton tolerance on next speed and next height
 _MAX_NEWTON = 8
-_FD = 1e-6                  # finite-difference steps in gamma (rad) and u
-_CANDIDATES = 4             # brackets refined per query at most
+_FD = 1e-6  # finite-difference steps in gamma (rad) and u
+_CANDIDATES = 4  # brackets refined per query at most
 
 
 @dataclass(frozen=True)
 class EnergyPlan:
     """One stride's (gamma, u) and its predicted next apex on the exact batch map (SI)."""
 
-    angle: float              # touchdown angle, rad from the vertical
-    thrust: float             # rest-length change at maximum compression, fraction of l0
+    angle: float  # touchdown angle, rad from the vertical
+    thrust: float  # rest-length change at maximum compression, fraction of l0
     start_speed: float
     start_height: float
     next_speed: float
     next_height: float
-    next_x: float             # forward travel to the next apex, m
+    next_x: float  # forward travel to the next apex, m
     liftoff_angle: float
     friction_ratio: float
     friction_ok: bool
     ground_ok: bool
-    energy_change: float      # J
-    min_length: float         # leg length at maximum compression, m
-    final: bool               # True: the stride that lands on the target
-    speed_error: float        # |next - target| (m/s); NaN for an intermediate stride
-    height_error: float       # m; NaN for an intermediate stride
-    strides: int = 1          # strides of the plan this stride belongs to
+    energy_change: float  # J
+    min_length: float  # leg length at maximum compression, m
+    final: bool  # True: the stride that lands on the target
+    speed_error: float  # |next - target| (m/s); NaN for an intermediate stride
+    height_error: float  # m; NaN for an intermediate stride
+    strides: int = 1  # strides of the plan this stride belongs to
 
     @property
     def feasible(self) -> bool:
@@ -115,12 +132,15 @@ class EnergyPlan:
     def describe(self, height_text=None) -> str:
         """One line; height_text as Plan.describe's."""
         at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
-        return (f"touchdown {math.degrees(self.angle):+.3f} deg, thrust {self.thrust:+.4f} -> next apex "
-                f"{self.next_speed:+.4f} m/s at {at} (energy {self.energy_change:+.3f} J, "
-                f"CoF needed {self.friction_ratio:.3f})")
+        return (
+            f"touchdown {math.degrees(self.angle):+.3f} deg, thrust {self.thrust:+.4f} -> next apex "
+            f"{self.next_speed:+.4f} m/s at {at} (energy {self.energy_change:+.3f} J, "
+            f"CoF needed {self.friction_ratio:.3f})"
+        )
 
 
 # --- helpers ------------------------------------------------------------------------------
+
 
 def _thrust_for(l_min, dE, R):
     """u(l_min) giving the energy change dE (non-dim); NaN where not even leaving at once dumps it."""
@@ -136,23 +156,34 @@ def _min_length(b):
 
 
 def _check_request(table, speed, height, target_speed, target_height, u_max):
-    for name, value in (("speed", speed), ("height", height), ("target_speed", target_speed),
-                        ("target_height", target_height), ("u_max", u_max)):
+    for name, value in (
+        ("speed", speed),
+        ("height", height),
+        ("target_speed", target_speed),
+        ("target_height", target_height),
+        ("u_max", u_max),
+    ):
         if not (isinstance(value, (int, float)) and math.isfinite(value)):
             raise PlanError("invalid_request", f"{name} must be a finite number, got {value!r}")
     if not 0.0 <= u_max <= MAX_THRUST:
-        raise PlanError("invalid_request", f"u_max {u_max!r} must lie in [0, {MAX_THRUST:g}] (fraction of the "
-                        "leg length)")
+        raise PlanError(
+            "invalid_request",
+            f"u_max {u_max!r} must lie in [0, {MAX_THRUST:g}] (fraction of the leg length)",
+        )
     if not target_height > 0:
-        raise PlanError("invalid_request", f"target_height must be positive, got {target_height!r} m")
+        raise PlanError(
+            "invalid_request", f"target_height must be positive, got {target_height!r} m"
+        )
     vs, l0 = table.robot.velocity_scale, table.robot.leg_length
     sp, hg = table.speeds, table.heights
     v, y = target_speed / vs, target_height / l0
     if not (sp[0] <= v <= sp[-1] and hg[0] <= y <= hg[-1]):
-        raise PlanError("outside_table",
-                        f"target apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is outside the table "
-                        f"(speed {sp[0] * vs:+.2f}..{sp[-1] * vs:+.2f} m/s, height {hg[0] * l0:.3f}.."
-                        f"{hg[-1] * l0:.3f} m): the stride after it could not be planned")
+        raise PlanError(
+            "outside_table",
+            f"target apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is outside the table "
+            f"(speed {sp[0] * vs:+.2f}..{sp[-1] * vs:+.2f} m/s, height {hg[0] * l0:.3f}.."
+            f"{hg[-1] * l0:.3f} m): the stride after it could not be planned",
+        )
 
 
 def _plan_from(table, v, y, b, k, angle, final, vt=None, yt=None, strides=1):
@@ -161,18 +192,29 @@ def _plan_from(table, v, y, b, k, angle, final, vt=None, yt=None, strides=1):
     vs, l0, mgl = robot.velocity_scale, robot.leg_length, robot.force_scale * robot.leg_length
     nv, ny = float(b.apex_speed[k]), float(b.apex_height[k])
     fr = float(b.friction_ratio[k])
-    return EnergyPlan(angle=float(angle), thrust=float(b.thrust[k]),
-                      start_speed=v * vs, start_height=y * l0, next_speed=nv * vs, next_height=ny * l0,
-                      next_x=float(b.apex_x[k]) * l0, liftoff_angle=float(b.liftoff_angle[k]),
-                      friction_ratio=fr, friction_ok=fr <= robot.cof,
-                      ground_ok=ny - math.cos(float(b.liftoff_angle[k])) > 0,
-                      energy_change=(ny + 0.5 * nv * nv - y - 0.5 * v * v) * mgl,
-                      min_length=float(_min_length(b)[k]) * l0, final=final,
-                      speed_error=abs(nv - vt) * vs if final else math.nan,
-                      height_error=abs(ny - yt) * l0 if final else math.nan, strides=strides)
+    return EnergyPlan(
+        angle=float(angle),
+        thrust=float(b.thrust[k]),
+        start_speed=v * vs,
+        start_height=y * l0,
+        next_speed=nv * vs,
+        next_height=ny * l0,
+        next_x=float(b.apex_x[k]) * l0,
+        liftoff_angle=float(b.liftoff_angle[k]),
+        friction_ratio=fr,
+        friction_ok=fr <= robot.cof,
+        ground_ok=ny - math.cos(float(b.liftoff_angle[k])) > 0,
+        energy_change=(ny + 0.5 * nv * nv - y - 0.5 * v * v) * mgl,
+        min_length=float(_min_length(b)[k]) * l0,
+        final=final,
+        speed_error=abs(nv - vt) * vs if final else math.nan,
+        height_error=abs(ny - yt) * l0 if final else math.nan,
+        strides=strides,
+    )
 
 
 # --- one stride ---------------------------------------------------------------------------
+
 
 def _newton(table, v, y, vt, yt, dE, gamma, l_est):
     """Refine gamma (and u(gamma)) on the exact batch map; (batch, index) or None."""
@@ -181,7 +223,9 @@ def _newton(table, v, y, vt, yt, dE, gamma, l_est):
         u = float(_thrust_for(l_est, dE, R))
         if not (math.isfinite(u) and abs(u) <= MAX_THRUST - 2 * _FD and abs(gamma) < 1.5):
             return None
-        b = stride_batch(v, y, np.array([gamma, gamma + _FD, gamma]), R, thrust=np.array([u, u, u + _FD]))
+        b = stride_batch(
+            v, y, np.array([gamma, gamma + _FD, gamma]), R, thrust=np.array([u, u, u + _FD])
+        )
         if not np.all(b.outcome == Outcome.OK):
             return None
         l = _min_length(b)
@@ -213,42 +257,55 @@ def _roots(values, angles):
     return hit, angles[hit] + t * (angles[hit + 1] - angles[hit]), t
 
 
-def plan_energy_stride(table: LookupTable, speed: float, height: float, target_speed: float,
-                       target_height: float, u_max: float) -> EnergyPlan:
+def plan_energy_stride(
+    table: LookupTable,
+    speed: float,
+    height: float,
+    target_speed: float,
+    target_height: float,
+    u_max: float,
+) -> EnergyPlan:
     """(gamma, u) taking the apex (speed m/s, height m) to (target_speed, target_height) in one
     stride, |u| <= u_max; PlanError with the reason when no admissible stride does."""
     _check_request(table, speed, height, target_speed, target_height, u_max)
     robot = table.robot
     vs, l0, R = robot.velocity_scale, robot.leg_length, robot.R
     v, y, vt, yt = speed / vs, height / l0, target_speed / vs, target_height / l0
-    curves = table._curves(v, y, speed, height)          # outside_table for an apex off the grid
+    curves = table._curves(v, y, speed, height)  # outside_table for an apex off the grid
     E, Et = y + 0.5 * v * v, yt + 0.5 * vt * vt
     dE = Et - E
     angles = table.angles
     lmin = curves["min_length"]
     u = _thrust_for(lmin, dE, R)
-    cone = np.abs(np.tan(angles)) <= robot.cof          # the touchdown alone needs |tan gamma|
+    cone = np.abs(np.tan(angles)) <= robot.cof  # the touchdown alone needs |tan gamma|
     with np.errstate(invalid="ignore"):
         usable = np.isfinite(lmin) & np.isfinite(u) & (np.abs(u) <= u_max)
     mgl = robot.force_scale * l0
     if not (usable & cone).any():
         ok = np.isfinite(lmin) & cone
         if not ok.any():
-            raise PlanError("no_angle", f"no stride from the apex ({speed:+.3f} m/s, {height:.3f} m) within "
-                            f"the friction cone succeeds")
+            raise PlanError(
+                "no_angle",
+                f"no stride from the apex ({speed:+.3f} m/s, {height:.3f} m) within "
+                f"the friction cone succeeds",
+            )
         hi = float(np.max(thrust_energy_change(u_max, lmin[ok], R))) * mgl
         lo = float(np.min(thrust_energy_change(-u_max, lmin[ok], R))) * mgl
-        raise PlanError("actuator_limit",
-                        f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) needs an energy change of "
-                        f"{dE * mgl:+.3f} J; from ({speed:+.3f} m/s, {height:.3f} m) |thrust| <= {u_max:g} gives "
-                        f"{lo:+.3f}..{hi:+.3f} J in one stride")
+        raise PlanError(
+            "actuator_limit",
+            f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) needs an energy change of "
+            f"{dE * mgl:+.3f} J; from ({speed:+.3f} m/s, {height:.3f} m) |thrust| <= {u_max:g} gives "
+            f"{lo:+.3f}..{hi:+.3f} J in one stride",
+        )
     glo = curves["liftoff_angle"]
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.sqrt((Et - (1.0 + u) * np.cos(glo)) / (E - np.cos(glo)))
         # next speed with thrust u: Lagrange through the table's thrust axis and u = 0 where all
         # those strides succeed, else the conservative next speed scaled by the liftoff energy
         nodes = np.concatenate((table.thrusts, [0.0]))
-        values = np.concatenate((curves["thrust_next_speed"], curves["next_speed"][:, None]), axis=1)
+        values = np.concatenate(
+            (curves["thrust_next_speed"], curves["next_speed"][:, None]), axis=1
+        )
         lagrange = np.zeros(angles.shape)
         for a, ua in enumerate(nodes):
             w = np.ones(angles.shape)
@@ -261,7 +318,7 @@ def plan_energy_stride(table: LookupTable, speed: float, height: float, target_s
     tried = set()
     failure = None
     for attempt in range(2):
-        if attempt == 1:        # the prediction bracketed nothing usable: the exact map along the grid
+        if attempt == 1:  # the prediction bracketed nothing usable: the exact map along the grid
             idx = np.flatnonzero(usable)
             b = stride_batch(v, y, angles[idx], R, thrust=u[idx])
             pred = np.full(angles.shape, np.nan)
@@ -282,20 +339,28 @@ def plan_energy_stride(table: LookupTable, speed: float, height: float, target_s
             plan = _plan_from(table, v, y, b, i, gamma, True, vt, yt)
             if abs(plan.thrust) > u_max:
                 failure = failure or PlanError(
-                    "actuator_limit", f"the stride at {math.degrees(plan.angle):+.2f} deg needs thrust "
-                    f"{plan.thrust:+.4f}, beyond u_max {u_max:g}")
+                    "actuator_limit",
+                    f"the stride at {math.degrees(plan.angle):+.2f} deg needs thrust "
+                    f"{plan.thrust:+.4f}, beyond u_max {u_max:g}",
+                )
                 continue
             if not plan.friction_ok:
                 failure = failure or PlanError(
-                    "friction_cone", f"the stride at {math.degrees(plan.angle):+.2f} deg, thrust "
-                    f"{plan.thrust:+.4f} needs CoF {plan.friction_ratio:.3f} > {robot.cof:g}: the foot would slip")
+                    "friction_cone",
+                    f"the stride at {math.degrees(plan.angle):+.2f} deg, thrust "
+                    f"{plan.thrust:+.4f} needs CoF {plan.friction_ratio:.3f} > {robot.cof:g}: the foot would slip",
+                )
                 continue
             if not plan.ground_ok:
                 failure = failure or PlanError(
-                    "ground_clearance", f"after the stride at {math.degrees(plan.angle):+.2f} deg the body "
-                    "lifts off downwards: no room for the next touchdown")
+                    "ground_clearance",
+                    f"after the stride at {math.degrees(plan.angle):+.2f} deg the body "
+                    "lifts off downwards: no room for the next touchdown",
+                )
                 continue
-            if plan.speed_error > SPEED_TOL or plan.height_error > HEIGHT_TOL:   # cannot happen past Newton
+            if (
+                plan.speed_error > SPEED_TOL or plan.height_error > HEIGHT_TOL
+            ):  # cannot happen past Newton
                 continue
             return plan
         if failure is not None:
@@ -307,17 +372,22 @@ def plan_energy_stride(table: LookupTable, speed: float, height: float, target_s
     if hit.size:
         k = int(np.argmin(np.abs(roots)))
         need = float(u[hit[k]] + t[k] * (u[hit[k] + 1] - u[hit[k]]))
-        raise PlanError("actuator_limit",
-                        f"taking the apex ({speed:+.3f} m/s, {height:.3f} m) to ({target_speed:+.3f} m/s, "
-                        f"{target_height:.3f} m) in one stride needs thrust about {need:+.3f} (touchdown "
-                        f"{math.degrees(float(roots[k])):+.1f} deg), beyond u_max {u_max:g}")
-    raise PlanError("no_angle",
-                    f"no touchdown angle with |thrust| <= {u_max:g} takes the apex ({speed:+.3f} m/s, "
-                    f"{height:.3f} m) to ({target_speed:+.3f} m/s, {target_height:.3f} m): the energy change "
-                    f"{dE * mgl:+.3f} J is within reach but no angle allocates it so")
+        raise PlanError(
+            "actuator_limit",
+            f"taking the apex ({speed:+.3f} m/s, {height:.3f} m) to ({target_speed:+.3f} m/s, "
+            f"{target_height:.3f} m) in one stride needs thrust about {need:+.3f} (touchdown "
+            f"{math.degrees(float(roots[k])):+.1f} deg), beyond u_max {u_max:g}",
+        )
+    raise PlanError(
+        "no_angle",
+        f"no touchdown angle with |thrust| <= {u_max:g} takes the apex ({speed:+.3f} m/s, "
+        f"{height:.3f} m) to ({target_speed:+.3f} m/s, {target_height:.3f} m): the energy change "
+        f"{dE * mgl:+.3f} J is within reach but no angle allocates it so",
+    )
 
 
 # --- several strides ----------------------------------------------------------------------
+
 
 def _intermediate(table, v, y, vt, yt, u_max, rule, v_start, y_start):
     """Candidate intermediate strides (exact batch map), best first under the rule."""
@@ -331,25 +401,39 @@ def _intermediate(table, v, y, vt, yt, u_max, rule, v_start, y_start):
     b = stride_batch(v, y, G.ravel(), R, thrust=U.ravel())
     sp, hg = table.speeds, table.heights
     with np.errstate(invalid="ignore"):
-        good = ((b.outcome == Outcome.OK) & (b.friction_ratio <= robot.cof)
-                & (b.apex_height - np.cos(b.liftoff_angle) > 0)
-                & (b.apex_speed >= sp[0]) & (b.apex_speed <= sp[-1])
-                & (b.apex_height >= hg[0]) & (b.apex_height <= hg[-1]))
+        good = (
+            (b.outcome == Outcome.OK)
+            & (b.friction_ratio <= robot.cof)
+            & (b.apex_height - np.cos(b.liftoff_angle) > 0)
+            & (b.apex_speed >= sp[0])
+            & (b.apex_speed <= sp[-1])
+            & (b.apex_height >= hg[0])
+            & (b.apex_height <= hg[-1])
+        )
     nv, ny = b.apex_speed, b.apex_height
     En = ny + 0.5 * nv * nv
-    gap = np.abs(Et - En)                     # energy still to go
+    gap = np.abs(Et - En)  # energy still to go
     if rule == "toward":
         alloc = np.hypot(nv - vt, ny - yt)
-    else:                                     # hold: the start apex's height (speed change) or speed
-        alloc = np.abs(ny - y_start) if abs(vt - v_start) >= abs(yt - y_start) else np.abs(nv - v_start)
+    else:  # hold: the start apex's height (speed change) or speed
+        alloc = (
+            np.abs(ny - y_start) if abs(vt - v_start) >= abs(yt - y_start) else np.abs(nv - v_start)
+        )
     score = np.where(good, gap + alloc, np.inf)
     order = [int(k) for k in np.argsort(score) if np.isfinite(score[k])]
     return b, G.ravel(), order
 
 
-def plan_transition(table: LookupTable, speed: float, height: float, target_speed: float,
-                    target_height: float, u_max: float, max_strides: int = 50,
-                    rule: str = "auto") -> list[EnergyPlan]:
+def plan_transition(
+    table: LookupTable,
+    speed: float,
+    height: float,
+    target_speed: float,
+    target_height: float,
+    u_max: float,
+    max_strides: int = 50,
+    rule: str = "auto",
+) -> list[EnergyPlan]:
     """Strides taking the apex (speed m/s, height m) to (target_speed, target_height), the last
     one exact; PlanError with the reason when the limits cannot within max_strides."""
     if rule not in RULES:
@@ -358,8 +442,16 @@ def plan_transition(table: LookupTable, speed: float, height: float, target_spee
         best, error = None, None
         for r in ("toward", "hold"):
             try:
-                plans = plan_transition(table, speed, height, target_speed, target_height, u_max,
-                                        max_strides if best is None else len(best) - 1, r)
+                plans = plan_transition(
+                    table,
+                    speed,
+                    height,
+                    target_speed,
+                    target_height,
+                    u_max,
+                    max_strides if best is None else len(best) - 1,
+                    r,
+                )
             except PlanError as exc:
                 if exc.reason in ("outside_table", "invalid_request"):
                     raise
@@ -373,7 +465,9 @@ def plan_transition(table: LookupTable, speed: float, height: float, target_spee
             raise error
         return best
     if not (isinstance(max_strides, int) and max_strides >= 1):
-        raise PlanError("invalid_request", f"max_strides must be a positive integer, got {max_strides!r}")
+        raise PlanError(
+            "invalid_request", f"max_strides must be a positive integer, got {max_strides!r}"
+        )
     _check_request(table, speed, height, target_speed, target_height, u_max)
     vs, l0 = table.robot.velocity_scale, table.robot.leg_length
     v0, y0 = speed / vs, height / l0
@@ -388,20 +482,27 @@ def plan_transition(table: LookupTable, speed: float, height: float, target_spee
         last = exc
     else:
         return [final]
-    if u_max == 0.0:               # no thrust: the energy cannot change at all
-        raise PlanError("actuator_limit", f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is not "
-                        f"reachable from ({speed:+.3f} m/s, {height:.3f} m) without thrust (u_max 0): {last}")
-    lookahead = 6                  # intermediate candidates asked for the final stride per step
+    if u_max == 0.0:  # no thrust: the energy cannot change at all
+        raise PlanError(
+            "actuator_limit",
+            f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is not "
+            f"reachable from ({speed:+.3f} m/s, {height:.3f} m) without thrust (u_max 0): {last}",
+        )
+    lookahead = 6  # intermediate candidates asked for the final stride per step
     while len(plans) + 1 < max_strides:
         b, gammas, order = _intermediate(table, v / vs, y / l0, vt, yt, u_max, rule, v0, y0)
         if not order:
-            raise PlanError(last.reason, f"no admissible stride from ({v:+.3f} m/s, {y:.3f} m) moves toward "
-                            f"the target: {last}")
-        for k in order[:lookahead]:       # is the final stride possible after this one?
+            raise PlanError(
+                last.reason,
+                f"no admissible stride from ({v:+.3f} m/s, {y:.3f} m) moves toward "
+                f"the target: {last}",
+            )
+        for k in order[:lookahead]:  # is the final stride possible after this one?
             cand = _plan_from(table, v / vs, y / l0, b, k, gammas[k], False)
             try:
-                final = plan_energy_stride(table, cand.next_speed, cand.next_height, target_speed,
-                                           target_height, u_max)
+                final = plan_energy_stride(
+                    table, cand.next_speed, cand.next_height, target_speed, target_height, u_max
+                )
             except PlanError as exc:
                 last = exc
                 continue
@@ -410,7 +511,9 @@ def plan_transition(table: LookupTable, speed: float, height: float, target_spee
         step = _plan_from(table, v / vs, y / l0, b, order[0], gammas[order[0]], False)
         plans.append(step)
         v, y = step.next_speed, step.next_height
-    raise PlanError(last.reason if last.reason != "no_angle" else "actuator_limit",
-                    f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is not reachable from "
-                    f"({speed:+.3f} m/s, {height:.3f} m) within {max_strides} stride"
-                    f"{'s' if max_strides > 1 else ''} with |thrust| <= {u_max:g}: {last}")
+    raise PlanError(
+        last.reason if last.reason != "no_angle" else "actuator_limit",
+        f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) is not reachable from "
+        f"({speed:+.3f} m/s, {height:.3f} m) within {max_strides} stride"
+        f"{'s' if max_strides > 1 else ''} with |thrust| <= {u_max:g}: {last}",
+    )

@@ -6,6 +6,7 @@ equal speed implies equal height, so the root function is v_next(gamma) - v.  Fr
 checked after detection, as in the paper: every root is reported with its friction ratio.
 Non-dimensional units; angles in rad from the vertical.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,8 +18,13 @@ from ..model.batch import stride_batch
 from ..model.robot import Robot
 from .roots import find_brackets, refine_brackets
 
-__all__ = ["DEFAULT_ANGLES", "FixedPoints", "fixed_points", "fixed_point_angles",
-           "fixed_point_angles_si"]
+__all__ = [
+    "DEFAULT_ANGLES",
+    "FixedPoints",
+    "fixed_points",
+    "fixed_point_angles",
+    "fixed_point_angles_si",
+]
 
 #: touchdown angles searched (rad): -80 deg .. 80 deg in 0.5 deg steps
 DEFAULT_ANGLES = np.radians(np.arange(-80.0, 80.0 + 1e-9, 0.5))
@@ -68,13 +74,18 @@ def fixed_points(speed, height, R, angles: np.ndarray = DEFAULT_ANGLES) -> Fixed
     x, fx, conv = refine_brackets(fun, lo, hi, resid[cell + (j,)], resid[cell + (j + 1,)])
     x, fx, idx = x[conv], fx[conv], br[conv, :-1]
     final = stride_batch(vk[conv], yk[conv], x, rk[conv])
-    return FixedPoints(index=idx[:, :len(shape)], angle=x,
-                       liftoff_angle=final.liftoff_angle, friction_ratio=final.friction_ratio,
-                       residual=fx)
+    return FixedPoints(
+        index=idx[:, : len(shape)],
+        angle=x,
+        liftoff_angle=final.liftoff_angle,
+        friction_ratio=final.friction_ratio,
+        residual=fx,
+    )
 
 
-def fixed_point_angles(speed: float, height: float, R: float,
-                       angles: np.ndarray = DEFAULT_ANGLES) -> list[float]:
+def fixed_point_angles(
+    speed: float, height: float, R: float, angles: np.ndarray = DEFAULT_ANGLES
+) -> list[float]:
     """Fixed-point touchdown angles (rad, ascending) for one non-dimensional apex."""
     fp = fixed_points(speed, height, R, angles)
     return sorted(float(a) for a in fp.angle)
@@ -84,5 +95,9 @@ def fixed_point_angles_si(robot: Robot, speed: float, height: float) -> list[flo
     """Fixed-point touchdown angles (deg, ascending) for an apex in m/s and m; ValueError
     for an apex outside the stride map's limits (Robot.check_apex)."""
     robot.check_apex(speed, height)
-    return [math.degrees(a) for a in fixed_point_angles(speed / robot.velocity_scale,
-                                                        height / robot.leg_length, robot.R)]
+    return [
+        math.degrees(a)
+        for a in fixed_point_angles(
+            speed / robot.velocity_scale, height / robot.leg_length, robot.R
+        )
+    ]

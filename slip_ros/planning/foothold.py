@@ -39,6 +39,7 @@ meets a side or is at or below the ground at the apex; model.terrain's rule) and
 ``max_ahead(i, x, distance)``.  model.terrain's :class:`TerrainGround` is one Terrain for
 every lane, its ``BlockGround`` a random block terrain per lane.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,17 @@ import numpy as np
 
 from ..model.terrain import TerrainGround
 
-__all__ = ["FOOT_MARGIN", "LOOKAHEAD", "ANGLE_OFFSETS", "FOOTHOLD_SPAN", "ANGLE_LIMIT", "Foothold",
-           "TerrainGround", "choose_foothold", "aim_height"]
+__all__ = [
+    "FOOT_MARGIN",
+    "LOOKAHEAD",
+    "ANGLE_OFFSETS",
+    "FOOTHOLD_SPAN",
+    "ANGLE_LIMIT",
+    "Foothold",
+    "TerrainGround",
+    "choose_foothold",
+    "aim_height",
+]
 
 #: least distance (l0) of a foot placement from a piece's edge
 FOOT_MARGIN = 0.03
@@ -59,8 +69,33 @@ LOOKAHEAD = 3.0
 #: limit of a placed touchdown angle (rad): the lookup table's angle range
 ANGLE_LIMIT = math.radians(50.0)
 #: offsets of the planned angle tried (rad), in the order of preference at equal margin
-ANGLE_OFFSETS = np.radians(np.array([0.0, -0.25, 0.25, -0.5, 0.5, -1.0, 1.0, -1.5, 1.5, -2.0, 2.0,
-                                     -3.0, 3.0, -4.0, 4.0, -5.0, 5.0, -6.5, 6.5, -8.0, 8.0]))
+ANGLE_OFFSETS = np.radians(
+    np.array(
+        [
+            0.0,
+            -0.25,
+            0.25,
+            -0.5,
+            0.5,
+            -1.0,
+            1.0,
+            -1.5,
+            1.5,
+            -2.0,
+            2.0,
+            -3.0,
+            3.0,
+            -4.0,
+            4.0,
+            -5.0,
+            5.0,
+            -6.5,
+            6.5,
+            -8.0,
+            8.0,
+        ]
+    )
+)
 #: candidate pieces: the one under the nominal landing and its neighbours
 FOOTHOLD_SPAN = (-1, 0, 1, 2)
 
@@ -74,18 +109,19 @@ Replan = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 class Foothold:
     """The decision per lane (1-D arrays)."""
 
-    angle: np.ndarray        # rad
-    thrust: np.ndarray       # fraction of l0
-    fault: np.ndarray        # the plan rule's fault code of the piece kept; < 0: none
-    ground: np.ndarray       # level of the piece the plan was made for (l0)
-    found: np.ndarray        # bool: the foot lands on the top of that piece
-    candidate: np.ndarray    # index into FOOTHOLD_SPAN of the piece kept
-    offset: np.ndarray       # index into ANGLE_OFFSETS of the angle kept
-    margin: np.ndarray       # distance of the landing from the piece's nearer edge (l0; NaN: none)
+    angle: np.ndarray  # rad
+    thrust: np.ndarray  # fraction of l0
+    fault: np.ndarray  # the plan rule's fault code of the piece kept; < 0: none
+    ground: np.ndarray  # level of the piece the plan was made for (l0)
+    found: np.ndarray  # bool: the foot lands on the top of that piece
+    candidate: np.ndarray  # index into FOOTHOLD_SPAN of the piece kept
+    offset: np.ndarray  # index into ANGLE_OFFSETS of the angle kept
+    margin: np.ndarray  # distance of the landing from the piece's nearer edge (l0; NaN: none)
 
 
-def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanRule,
-                    replan: Replan | None = None) -> Foothold:
+def choose_foothold(
+    ground, lanes, x, y, v, target, reference_angle, plan: PlanRule, replan: Replan | None = None
+) -> Foothold:
     """The touchdown of each lane's stride from the apex (x, y, speed v) over ``ground``
     (module docstring): ``target`` the target apex height (world datum) handed to the plan
     rule above each candidate's level, ``reference_angle`` the angle whose landing is the
@@ -99,13 +135,13 @@ def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanR
     k_nom = ground.piece(lanes, x + np.sin(g0) + v * drop)
     span = np.asarray(FOOTHOLD_SPAN)
     nb, no = span.size, ANGLE_OFFSETS.size
-    kb = k_nom[:, None] + span[None, :]                                         # (n, nb)
+    kb = k_nom[:, None] + span[None, :]  # (n, nb)
     Gb = ground.level(np.broadcast_to(lanes[:, None], kb.shape), kb)
-    rep = lambda q: np.repeat(q, nb)                                            # noqa: E731
+    rep = lambda q: np.repeat(q, nb)  # noqa: E731
     planned = plan(rep(lanes), rep(y) - Gb.ravel(), rep(target) - Gb.ravel())
     g, u, f = (np.asarray(q).reshape(-1, nb) for q in planned)
     gc = np.clip(g[:, :, None] + ANGLE_OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)  # n nb no
-    full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()        # noqa: E731
+    full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()  # noqa: E731
     Gl, xl = ground.touchdown(full(lanes), full(x), full(y), full(v), gc.ravel())
     Gl, xl = Gl.reshape(gc.shape), xl.reshape(gc.shape)
     kk = np.broadcast_to(kb[:, :, None], gc.shape)
@@ -132,13 +168,21 @@ def choose_foothold(ground, lanes, x, y, v, target, reference_angle, plan: PlanR
     thrust = np.where(found, u[rows, bi], u[:, nominal])
     fault = np.where(found, -1, f[:, nominal])
     chosen = Gb[rows, bi]
-    if replan is not None:                      # the thrust at the angle actually kept
+    if replan is not None:  # the thrust at the angle actually kept
         redo = found & (oi != 0)
         if redo.any():
             j = np.flatnonzero(redo)
             thrust[j] = replan(lanes[j], y[j] - chosen[j], target[j] - chosen[j], angle[j])
-    return Foothold(angle=angle, thrust=thrust, fault=fault, ground=chosen, found=found,
-                    candidate=bi, offset=oi, margin=np.where(found, margin[rows, bi, oi], np.nan))
+    return Foothold(
+        angle=angle,
+        thrust=thrust,
+        fault=fault,
+        ground=chosen,
+        found=found,
+        candidate=bi,
+        offset=oi,
+        margin=np.where(found, margin[rows, bi, oi], np.nan),
+    )
 
 
 def aim_height(ground, lanes, x, height: float):

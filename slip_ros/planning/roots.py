@@ -5,6 +5,7 @@ quantity crosses a target: every bracket along the axis is found first (so every
 the searched range is reported, not only the first), then all brackets are refined
 together by the Illinois method, one vectorised function evaluation per iteration.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,8 +29,16 @@ def find_brackets(values: np.ndarray) -> np.ndarray:
     return np.argwhere(hit)
 
 
-def refine_brackets(fun, lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, f_hi: np.ndarray,
-                    xtol: float = 1e-12, ftol: float = 1e-13, max_iter: int = 60):
+def refine_brackets(
+    fun,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    f_lo: np.ndarray,
+    f_hi: np.ndarray,
+    xtol: float = 1e-12,
+    ftol: float = 1e-13,
+    max_iter: int = 60,
+):
     """Refine many brackets [lo, hi] at once.
 
     fun(x, idx) evaluates the function of brackets ``idx`` (integer array) at points x.

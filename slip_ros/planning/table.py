@@ -36,6 +36,7 @@ with those thrusts, NaN where the stride fails; the energy planning's predictor)
 relative_stiffness, cof, grid description and generator (package version).  Version 1
 (without ``min_length``) is refused with that reason: rebuild it with ``slip-ros table build``.
 """
+
 from __future__ import annotations
 
 import json
@@ -52,8 +53,16 @@ from ..model.outcome import Outcome
 from ..model.robot import MAX_THRUST, Robot
 from .roots import refine_brackets
 
-__all__ = ["FORMAT", "VERSION", "TABLE_BEHAVIORS", "PlanError", "Plan", "LookupTable",
-           "build_table", "default_grid"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "TABLE_BEHAVIORS",
+    "PlanError",
+    "Plan",
+    "LookupTable",
+    "build_table",
+    "default_grid",
+]
 
 FORMAT = "slip_ros.lookup_table"
 VERSION = 2
@@ -82,13 +91,13 @@ class Plan:
     angle: float
     next_speed: float
     next_height: float
-    next_x: float             # forward travel from this apex to the next, m
+    next_x: float  # forward travel from this apex to the next, m
     liftoff_angle: float
     friction_ratio: float
     friction_ok: bool
     ground_ok: bool
-    target_error: float       # error bound of the refinement: next speed (m/s) or toe clearance (m)
-    thrust: float = 0.0       # the stride's rest-length change at maximum compression (l0)
+    target_error: float  # error bound of the refinement: next speed (m/s) or toe clearance (m)
+    thrust: float = 0.0  # the stride's rest-length change at maximum compression (l0)
 
     @property
     def feasible(self) -> bool:
@@ -99,15 +108,19 @@ class Plan:
         "H m", the datum of the plan: above the ground of its stride)."""
         at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
         thrust = f", thrust {self.thrust:+.4f}" if self.thrust else ""
-        return (f"{self.behavior}: touchdown {math.degrees(self.angle):+.3f} deg{thrust} -> next "
-                f"apex {self.next_speed:+.4f} m/s at {at} (CoF needed {self.friction_ratio:.3f})")
+        return (
+            f"{self.behavior}: touchdown {math.degrees(self.angle):+.3f} deg{thrust} -> next "
+            f"apex {self.next_speed:+.4f} m/s at {at} (CoF needed {self.friction_ratio:.3f})"
+        )
 
 
 def default_grid(robot: Robot) -> dict:
     """Grid of the shipped table: speed +-3 sqrt(g l0), height 1.02..2.02 l0, angle +-50 deg."""
-    return {"speeds": np.round(np.arange(-3.0, 3.0 + 1e-9, 0.1), 10),
-            "heights": np.round(np.arange(1.02, 2.02 + 1e-9, 0.025), 10),
-            "angles": np.radians(np.arange(-50.0, 50.0 + 1e-9, 1.0))}
+    return {
+        "speeds": np.round(np.arange(-3.0, 3.0 + 1e-9, 0.1), 10),
+        "heights": np.round(np.arange(1.02, 2.02 + 1e-9, 0.025), 10),
+        "angles": np.radians(np.arange(-50.0, 50.0 + 1e-9, 1.0)),
+    }
 
 
 def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "LookupTable":
@@ -116,7 +129,9 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
     speeds, heights, angles = (np.asarray(grid[k], dtype=float) for k in _GRID_ARRAYS)
     maps = {k: np.full((speeds.size, heights.size, angles.size), np.nan) for k in _MAP_ARRAYS}
     thrusts = np.asarray(grid.get("thrusts", TABLE_THRUSTS), dtype=float)
-    maps["thrust_next_speed"] = np.full((speeds.size, heights.size, angles.size, thrusts.size), np.nan)
+    maps["thrust_next_speed"] = np.full(
+        (speeds.size, heights.size, angles.size, thrusts.size), np.nan
+    )
     for i, v in enumerate(speeds):
         b = stride_batch(v, heights[:, None], angles[None, :], robot.R)
         ok = b.outcome == Outcome.OK
@@ -124,15 +139,25 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
         maps["liftoff_angle"][i] = np.where(ok, b.liftoff_angle, np.nan)
         maps["friction_ratio"][i] = np.where(ok, b.friction_ratio, np.nan)
         maps["min_length"][i] = np.where(ok, 1.0 - b.max_compression, np.nan)
-        bt = stride_batch(v, heights[:, None, None], angles[None, :, None], robot.R, thrust=thrusts[None, None, :])
+        bt = stride_batch(
+            v, heights[:, None, None], angles[None, :, None], robot.R, thrust=thrusts[None, None, :]
+        )
         maps["thrust_next_speed"][i] = np.where(bt.outcome == Outcome.OK, bt.apex_speed, np.nan)
         if progress:
             progress(i + 1, speeds.size)
-    meta = {"format": FORMAT, "version": VERSION, "robot": robot.to_dict(),
-            "relative_stiffness": robot.R, "cof": robot.cof,
-            "grid": {k: [float(grid[k][0]), float(grid[k][-1]), int(len(grid[k]))] for k in _GRID_ARRAYS},
-            "units": "speeds in sqrt(g*l0), heights in l0, angles in rad from the vertical",
-            "generator": f"slip_ros {__version__}", "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "robot": robot.to_dict(),
+        "relative_stiffness": robot.R,
+        "cof": robot.cof,
+        "grid": {
+            k: [float(grid[k][0]), float(grid[k][-1]), int(len(grid[k]))] for k in _GRID_ARRAYS
+        },
+        "units": "speeds in sqrt(g*l0), heights in l0, angles in rad from the vertical",
+        "generator": f"slip_ros {__version__}",
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
     table = LookupTable(meta, speeds, heights, angles, maps, {}, thrusts)
     table.entries = table._grid_entries()
     return table
@@ -148,8 +173,13 @@ class LookupTable:
         self.maps = maps
         self.entries = entries
         r = meta["robot"]
-        self.robot = Robot(mass=r["mass"], stiffness=r["stiffness"], leg_length=r["leg_length"],
-                           gravity=r["gravity"], cof=r["cof"])
+        self.robot = Robot(
+            mass=r["mass"],
+            stiffness=r["stiffness"],
+            leg_length=r["leg_length"],
+            gravity=r["gravity"],
+            cof=r["cof"],
+        )
 
     # --- file format ----------------------------------------------------------------
     def save(self, path) -> Path:
@@ -177,9 +207,11 @@ class LookupTable:
                 magic = fh.read(4)
         except OSError as exc:
             raise ValueError(f"lookup table {path} cannot be read: {exc.strerror or exc}") from None
-        if magic != b"PK\x03\x04":       # an .npz file is a zip archive of .npy arrays
-            raise ValueError(f"{path} is not a lookup table: not an .npz file (a zip archive of arrays, "
-                             "as `slip-ros table build` writes)")
+        if magic != b"PK\x03\x04":  # an .npz file is a zip archive of .npy arrays
+            raise ValueError(
+                f"{path} is not a lookup table: not an .npz file (a zip archive of arrays, "
+                "as `slip-ros table build` writes)"
+            )
         try:
             data = np.load(path, allow_pickle=False)
             files = set(data.files)
@@ -192,31 +224,48 @@ class LookupTable:
         except json.JSONDecodeError as exc:
             raise ValueError(f"lookup table {path}: metadata is not JSON ({exc})") from None
         if meta.get("format") != FORMAT:
-            raise ValueError(f"lookup table {path}: format {meta.get('format')!r} is not {FORMAT!r}")
+            raise ValueError(
+                f"lookup table {path}: format {meta.get('format')!r} is not {FORMAT!r}"
+            )
         if meta.get("version") == 1:
-            raise ValueError(f"lookup table {path}: version 1 not supported: it lacks the leg length at "
-                             f"maximum compression (min_length) the thrust planning needs (this slip_ros "
-                             f"reads version {VERSION}); rebuild it with `slip-ros table build`")
+            raise ValueError(
+                f"lookup table {path}: version 1 not supported: it lacks the leg length at "
+                f"maximum compression (min_length) the thrust planning needs (this slip_ros "
+                f"reads version {VERSION}); rebuild it with `slip-ros table build`"
+            )
         if meta.get("version") != VERSION:
-            raise ValueError(f"lookup table {path}: version {meta.get('version')!r} not supported "
-                             f"(this slip_ros reads version {VERSION}); rebuild it with `slip-ros table build`")
+            raise ValueError(
+                f"lookup table {path}: version {meta.get('version')!r} not supported "
+                f"(this slip_ros reads version {VERSION}); rebuild it with `slip-ros table build`"
+            )
         for key in ("robot", "relative_stiffness", "cof", "grid", "generator"):
             if key not in meta:
                 raise ValueError(f"lookup table {path}: metadata lacks field {key!r}")
-        needed = list(_GRID_ARRAYS) + list(_MAP_ARRAYS) + ["thrusts", "thrust_next_speed"] + [
-            f"{b}_{k}" for b in TABLE_BEHAVIORS for k in ("angle", "friction_ok", "ground_ok")]
+        needed = (
+            list(_GRID_ARRAYS)
+            + list(_MAP_ARRAYS)
+            + ["thrusts", "thrust_next_speed"]
+            + [f"{b}_{k}" for b in TABLE_BEHAVIORS for k in ("angle", "friction_ok", "ground_ok")]
+        )
         for key in needed:
             if key not in files:
                 raise ValueError(f"lookup table {path}: missing field {key!r}")
         grids = [np.asarray(data[k], dtype=float) for k in _GRID_ARRAYS]
         for k, g in zip(_GRID_ARRAYS, grids):
-            if g.ndim != 1 or g.size < 2 or not np.all(np.isfinite(g)) or not np.all(np.diff(g) > 0):
+            if (
+                g.ndim != 1
+                or g.size < 2
+                or not np.all(np.isfinite(g))
+                or not np.all(np.diff(g) > 0)
+            ):
                 raise ValueError(f"lookup table {path}: grid {k!r} must be finite and increasing")
         shape = tuple(g.size for g in grids)
         maps = {k: np.asarray(data[k], dtype=float) for k in _MAP_ARRAYS}
         for k, m in maps.items():
             if m.shape != shape:
-                raise ValueError(f"lookup table {path}: {k!r} has shape {m.shape}, grid needs {shape}")
+                raise ValueError(
+                    f"lookup table {path}: {k!r} has shape {m.shape}, grid needs {shape}"
+                )
             if np.isinf(m).any():
                 raise ValueError(f"lookup table {path}: {k!r} holds infinite values")
         valid = np.isfinite(maps["next_speed"])
@@ -228,17 +277,29 @@ class LookupTable:
         with np.errstate(invalid="ignore"):
             bad = valid & ~((maps["min_length"] > 0) & (maps["min_length"] <= 1))
         if bad.any():
-            raise ValueError(f"lookup table {path}: 'min_length' must lie in (0, 1] leg lengths, got "
-                             f"{float(maps['min_length'][bad].flat[0])!r}")
+            raise ValueError(
+                f"lookup table {path}: 'min_length' must lie in (0, 1] leg lengths, got "
+                f"{float(maps['min_length'][bad].flat[0])!r}"
+            )
         thrusts = np.asarray(data["thrusts"], dtype=float)
-        if not (thrusts.ndim == 1 and thrusts.size >= 1 and np.all(np.isfinite(thrusts)) and np.all(thrusts != 0)
-                and np.all(np.abs(thrusts) <= MAX_THRUST) and np.all(np.diff(thrusts) > 0)):
-            raise ValueError(f"lookup table {path}: grid 'thrusts' must be non-zero, increasing and within "
-                             f"+-{MAX_THRUST:g}")
+        if not (
+            thrusts.ndim == 1
+            and thrusts.size >= 1
+            and np.all(np.isfinite(thrusts))
+            and np.all(thrusts != 0)
+            and np.all(np.abs(thrusts) <= MAX_THRUST)
+            and np.all(np.diff(thrusts) > 0)
+        ):
+            raise ValueError(
+                f"lookup table {path}: grid 'thrusts' must be non-zero, increasing and within "
+                f"+-{MAX_THRUST:g}"
+            )
         tmap = np.asarray(data["thrust_next_speed"], dtype=float)
         if tmap.shape != shape + (thrusts.size,):
-            raise ValueError(f"lookup table {path}: 'thrust_next_speed' has shape {tmap.shape}, grid needs "
-                             f"{shape + (thrusts.size,)}")
+            raise ValueError(
+                f"lookup table {path}: 'thrust_next_speed' has shape {tmap.shape}, grid needs "
+                f"{shape + (thrusts.size,)}"
+            )
         if np.isinf(tmap).any():
             raise ValueError(f"lookup table {path}: 'thrust_next_speed' holds infinite values")
         maps["thrust_next_speed"] = tmap
@@ -246,46 +307,77 @@ class LookupTable:
         for b in TABLE_BEHAVIORS:
             angle = np.asarray(data[f"{b}_angle"], dtype=float)
             if angle.shape != shape[:2]:
-                raise ValueError(f"lookup table {path}: {b}_angle has shape {angle.shape}, needs {shape[:2]}")
-            entries[b] = {"angle": angle, "friction_ok": np.asarray(data[f"{b}_friction_ok"], dtype=bool),
-                          "ground_ok": np.asarray(data[f"{b}_ground_ok"], dtype=bool)}
+                raise ValueError(
+                    f"lookup table {path}: {b}_angle has shape {angle.shape}, needs {shape[:2]}"
+                )
+            entries[b] = {
+                "angle": angle,
+                "friction_ok": np.asarray(data[f"{b}_friction_ok"], dtype=bool),
+                "ground_ok": np.asarray(data[f"{b}_ground_ok"], dtype=bool),
+            }
         try:
             table = cls(meta, *grids, maps, entries, thrusts)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"lookup table {path}: bad robot in metadata ({exc})") from None
         if not math.isclose(table.robot.R, float(meta["relative_stiffness"]), rel_tol=1e-9):
-            raise ValueError(f"lookup table {path}: relative_stiffness {meta['relative_stiffness']} "
-                             f"does not match its robot (R = {table.robot.R})")
+            raise ValueError(
+                f"lookup table {path}: relative_stiffness {meta['relative_stiffness']} "
+                f"does not match its robot (R = {table.robot.R})"
+            )
         return table
 
     def check_robot(self, robot: Robot) -> None:
         """Refuse a robot other than the one the table was built for."""
         if not self.robot.same_as(robot):
-            raise ValueError(f"lookup table is for {self.robot.describe()}, not for {robot.describe()}; "
-                             "build one with `slip-ros table build`")
+            raise ValueError(
+                f"lookup table is for {self.robot.describe()}, not for {robot.describe()}; "
+                "build one with `slip-ros table build`"
+            )
 
     def summary(self) -> dict:
         valid = np.isfinite(self.maps["next_speed"])
-        s = {"format": self.meta["format"], "version": self.meta["version"],
-             "generator": self.meta["generator"], "created": self.meta.get("created"),
-             "robot": self.meta["robot"], "relative_stiffness": self.meta["relative_stiffness"],
-             "cof": self.meta["cof"],
-             "speed_range_mps": [float(self.speeds[0] * self.robot.velocity_scale),
-                                 float(self.speeds[-1] * self.robot.velocity_scale), int(self.speeds.size)],
-             "height_range_m": [float(self.heights[0] * self.robot.leg_length),
-                                float(self.heights[-1] * self.robot.leg_length), int(self.heights.size)],
-             "angle_range_deg": [float(np.degrees(self.angles[0])), float(np.degrees(self.angles[-1])),
-                                 int(self.angles.size)],
-             "successful_strides": f"{int(valid.sum())}/{valid.size}"}
+        s = {
+            "format": self.meta["format"],
+            "version": self.meta["version"],
+            "generator": self.meta["generator"],
+            "created": self.meta.get("created"),
+            "robot": self.meta["robot"],
+            "relative_stiffness": self.meta["relative_stiffness"],
+            "cof": self.meta["cof"],
+            "speed_range_mps": [
+                float(self.speeds[0] * self.robot.velocity_scale),
+                float(self.speeds[-1] * self.robot.velocity_scale),
+                int(self.speeds.size),
+            ],
+            "height_range_m": [
+                float(self.heights[0] * self.robot.leg_length),
+                float(self.heights[-1] * self.robot.leg_length),
+                int(self.heights.size),
+            ],
+            "angle_range_deg": [
+                float(np.degrees(self.angles[0])),
+                float(np.degrees(self.angles[-1])),
+                int(self.angles.size),
+            ],
+            "successful_strides": f"{int(valid.sum())}/{valid.size}",
+        }
         for b, e in self.entries.items():
             found = np.isfinite(e["angle"])
-            s[f"{b}_entries"] = {"found": int(found.sum()), "grid_points": int(found.size),
-                                 "feasible": int((found & e["friction_ok"] & e["ground_ok"]).sum())}
+            s[f"{b}_entries"] = {
+                "found": int(found.sum()),
+                "grid_points": int(found.size),
+                "feasible": int((found & e["friction_ok"] & e["ground_ok"]).sum()),
+            }
         return s
 
     # --- queries ---------------------------------------------------------------------
-    def target_speed(self, behavior: str, speed: float, obstacle_height: float | None = None,
-                     target_speed: float | None = None) -> float | None:
+    def target_speed(
+        self,
+        behavior: str,
+        speed: float,
+        obstacle_height: float | None = None,
+        target_speed: float | None = None,
+    ) -> float | None:
         """Non-dim next apex speed a behaviour aims at (None for clear_obstacle)."""
         if behavior == "run":
             return speed
@@ -295,17 +387,30 @@ class LookupTable:
             return -speed
         if behavior == "target":
             if target_speed is None or not math.isfinite(target_speed):
-                raise PlanError("invalid_request", f"target needs a finite target speed, got {target_speed!r}")
+                raise PlanError(
+                    "invalid_request", f"target needs a finite target speed, got {target_speed!r}"
+                )
             return target_speed / self.robot.velocity_scale
         if behavior == "clear_obstacle":
-            if obstacle_height is None or not (math.isfinite(obstacle_height) and obstacle_height > 0):
-                raise PlanError("invalid_request",
-                                f"clear_obstacle needs a positive obstacle height, got {obstacle_height!r} m")
+            if obstacle_height is None or not (
+                math.isfinite(obstacle_height) and obstacle_height > 0
+            ):
+                raise PlanError(
+                    "invalid_request",
+                    f"clear_obstacle needs a positive obstacle height, got {obstacle_height!r} m",
+                )
             return None
         raise PlanError("invalid_request", f"unknown behaviour {behavior!r}")
 
-    def plan(self, behavior: str, speed: float, height: float, *,
-             obstacle_height: float | None = None, target_speed: float | None = None) -> Plan:
+    def plan(
+        self,
+        behavior: str,
+        speed: float,
+        height: float,
+        *,
+        obstacle_height: float | None = None,
+        target_speed: float | None = None,
+    ) -> Plan:
         """Touchdown angle for ``behavior`` from the apex (speed m/s, height m).
 
         obstacle_height (m) for clear_obstacle, target_speed (m/s, signed) for target.
@@ -313,17 +418,21 @@ class LookupTable:
         """
         vs, l0 = self.robot.velocity_scale, self.robot.leg_length
         if not (math.isfinite(speed) and math.isfinite(height)):
-            raise PlanError("invalid_request", f"apex must be finite, got {speed!r} m/s, {height!r} m")
+            raise PlanError(
+                "invalid_request", f"apex must be finite, got {speed!r} m/s, {height!r} m"
+            )
         v, y = speed / vs, height / l0
         target = self.target_speed(behavior, v, obstacle_height, target_speed)
         curves = self._curves(v, y, speed, height)
         energy = y + 0.5 * v * v
         if target is not None:
             if 0.5 * target * target >= energy - 1.0:
-                raise PlanError("beyond_energy",
-                                f"{behavior}: next apex speed {target * vs:+.3f} m/s needs more energy than "
-                                f"the apex ({speed:+.3f} m/s, {height:.3f} m) has: the next apex would be "
-                                f"below the leg length {l0:.3f} m")
+                raise PlanError(
+                    "beyond_energy",
+                    f"{behavior}: next apex speed {target * vs:+.3f} m/s needs more energy than "
+                    f"the apex ({speed:+.3f} m/s, {height:.3f} m) has: the next apex would be "
+                    f"below the leg length {l0:.3f} m",
+                )
             values = curves["next_speed"] - target
             fun = lambda b: b.apex_speed - target  # noqa: E731
         else:
@@ -331,39 +440,60 @@ class LookupTable:
             values = curves["next_height"] - np.cos(curves["liftoff_angle"]) - h
             direction = 1.0 if v >= 0 else -1.0
             values = np.where(direction * curves["next_speed"] > 0, values, np.nan)
-            fun = lambda b: np.where(direction * b.apex_speed > 0,  # noqa: E731
-                                     b.apex_height - np.cos(b.liftoff_angle) - h, np.nan)
+            fun = lambda b: np.where(
+                direction * b.apex_speed > 0,  # noqa: E731
+                b.apex_height - np.cos(b.liftoff_angle) - h,
+                np.nan,
+            )
         brackets = _sign_changes(values)
         if not brackets:
-            what = (f"next apex speed {target * vs:+.3f} m/s" if target is not None
-                    else f"toe clearance {obstacle_height:.3f} m moving {'forwards' if v >= 0 else 'backwards'}")
-            raise PlanError("no_angle", f"{behavior}: no touchdown angle in "
-                            f"[{math.degrees(self.angles[0]):.0f}, {math.degrees(self.angles[-1]):.0f}] deg "
-                            f"gives {what} from the apex ({speed:+.3f} m/s, {height:.3f} m)")
+            what = (
+                f"next apex speed {target * vs:+.3f} m/s"
+                if target is not None
+                else f"toe clearance {obstacle_height:.3f} m moving {'forwards' if v >= 0 else 'backwards'}"
+            )
+            raise PlanError(
+                "no_angle",
+                f"{behavior}: no touchdown angle in "
+                f"[{math.degrees(self.angles[0]):.0f}, {math.degrees(self.angles[-1]):.0f}] deg "
+                f"gives {what} from the apex ({speed:+.3f} m/s, {height:.3f} m)",
+            )
         if target is not None:
             # the root nearest the vertical: the gentlest stride that does the job
             j = min(brackets, key=lambda j: abs(_interp_root(self.angles, values, j)))
         else:
             # the root with the highest speed in the direction of travel
-            j = max(brackets, key=lambda j: direction * _interp(self.angles, curves["next_speed"], values, j))
+            j = max(
+                brackets,
+                key=lambda j: direction * _interp(self.angles, curves["next_speed"], values, j),
+            )
         angle, at, err = self._refine(v, y, fun, j)
         clearance = at["apex_height"] - math.cos(at["liftoff_angle"])
         err *= vs if target is not None else l0
         fr = at["friction_ratio"]
-        return Plan(behavior=behavior, angle=angle, next_speed=at["apex_speed"] * vs,
-                    next_height=at["apex_height"] * l0, next_x=at["apex_x"] * l0,
-                    liftoff_angle=at["liftoff_angle"],
-                    friction_ratio=fr, friction_ok=fr <= self.robot.cof, ground_ok=clearance > 0,
-                    target_error=err)
+        return Plan(
+            behavior=behavior,
+            angle=angle,
+            next_speed=at["apex_speed"] * vs,
+            next_height=at["apex_height"] * l0,
+            next_x=at["apex_x"] * l0,
+            liftoff_angle=at["liftoff_angle"],
+            friction_ratio=fr,
+            friction_ok=fr <= self.robot.cof,
+            ground_ok=clearance > 0,
+            target_error=err,
+        )
 
     def _curves(self, v, y, speed, height):
         """Map quantities along the angle axis, bilinearly interpolated at (v, y)."""
         sp, hg = self.speeds, self.heights
         if not (sp[0] <= v <= sp[-1] and hg[0] <= y <= hg[-1]):
-            raise PlanError("outside_table",
-                            f"apex ({speed:+.3f} m/s, {height:.3f} m) is outside the table "
-                            f"(speed {sp[0] * self.robot.velocity_scale:+.2f}..{sp[-1] * self.robot.velocity_scale:+.2f} m/s, "
-                            f"height {hg[0] * self.robot.leg_length:.3f}..{hg[-1] * self.robot.leg_length:.3f} m)")
+            raise PlanError(
+                "outside_table",
+                f"apex ({speed:+.3f} m/s, {height:.3f} m) is outside the table "
+                f"(speed {sp[0] * self.robot.velocity_scale:+.2f}..{sp[-1] * self.robot.velocity_scale:+.2f} m/s, "
+                f"height {hg[0] * self.robot.leg_length:.3f}..{hg[-1] * self.robot.leg_length:.3f} m)",
+            )
         i = min(int(np.searchsorted(sp, v, side="right")) - 1, sp.size - 2)
         k = min(int(np.searchsorted(hg, y, side="right")) - 1, hg.size - 2)
         a = (v - sp[i]) / (sp[i + 1] - sp[i])
@@ -373,8 +503,10 @@ class LookupTable:
         out = {}
         for name in self.maps:
             m = self.maps[name]
-            out[name] = sum(wi * m[ci, ki] for wi, (ci, ki) in zip(w, corners))   # NaN if any corner failed
-        out["next_height"] = y + 0.5 * v * v - 0.5 * out["next_speed"] ** 2       # energy conservation
+            out[name] = sum(
+                wi * m[ci, ki] for wi, (ci, ki) in zip(w, corners)
+            )  # NaN if any corner failed
+        out["next_height"] = y + 0.5 * v * v - 0.5 * out["next_speed"] ** 2  # energy conservation
         return out
 
     def _refine(self, v, y, fun, j):
@@ -396,15 +528,20 @@ class LookupTable:
         f = np.asarray(fun(b), dtype=float)
         idx = _sign_changes(f)
         if not idx:
-            raise PlanError("no_angle", f"the table's bracket [{math.degrees(self.angles[j]):.1f}, "
-                            f"{math.degrees(self.angles[j + 1]):.1f}] deg and its neighbours hold no root "
-                            "on the exact stride map (apex near a failure boundary)")
+            raise PlanError(
+                "no_angle",
+                f"the table's bracket [{math.degrees(self.angles[j]):.1f}, "
+                f"{math.degrees(self.angles[j + 1]):.1f}] deg and its neighbours hold no root "
+                "on the exact stride map (apex near a failure boundary)",
+            )
         m = min(idx, key=lambda m: abs(grid[m] + grid[m + 1] - 2.0 * centre))
         sel = np.arange(max(0, min(m - 1, n - 4)), max(0, min(m - 1, n - 4)) + 4)
         x0 = grid[m]
         dx = grid[sel] - x0
         keys = ("apex_speed", "apex_height", "apex_x", "liftoff_angle", "friction_ratio")
-        usable = np.isfinite(f[sel]) & np.all([np.isfinite(getattr(b, k)[sel]) for k in keys], axis=0)
+        usable = np.isfinite(f[sel]) & np.all(
+            [np.isfinite(getattr(b, k)[sel]) for k in keys], axis=0
+        )
         t_lin = -f[m] / (f[m + 1] - f[m]) * (grid[m + 1] - x0)
         if usable.all():
             poly = np.polyfit(dx, f[sel], 3)
@@ -417,7 +554,10 @@ class LookupTable:
         else:
             t = t_lin
             w = t / (grid[m + 1] - x0)
-            at = {k: float(getattr(b, k)[m] + w * (getattr(b, k)[m + 1] - getattr(b, k)[m])) for k in keys}
+            at = {
+                k: float(getattr(b, k)[m] + w * (getattr(b, k)[m + 1] - getattr(b, k)[m]))
+                for k in keys
+            }
             err = abs(float(f[m + 1] - f[m]))
         return float(x0 + t), at, err
 
@@ -442,8 +582,9 @@ class LookupTable:
                 def fun(x, i):
                     return stride_batch(vv[i], yy[i], x, self.robot.R).apex_speed - tt[i]
 
-                x, _, conv = refine_brackets(fun, self.angles[jj], self.angles[jj + 1],
-                                             vals[ar, jj], vals[ar, jj + 1])
+                x, _, conv = refine_brackets(
+                    fun, self.angles[jj], self.angles[jj + 1], vals[ar, jj], vals[ar, jj + 1]
+                )
                 b = stride_batch(vv, yy, x, self.robot.R)
                 good = conv & (b.outcome == Outcome.OK)
                 flat = angle.reshape(-1)

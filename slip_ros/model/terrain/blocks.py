@@ -9,6 +9,7 @@ how far the other runs went, and every amplitude and policy sees the same patter
 random numbers).  ``Terrain.random_blocks`` (one terrain from one seed) draws its own
 stream: each keeps the numbers its users have.  Lengths in l0.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,7 +46,7 @@ class BlockTerrains:
         """Index of the block holding x (x exactly on an edge: the block from it on)."""
         x = np.asarray(x, dtype=float)
         k = np.floor(x / self.L)
-        k = np.where(x < k * self.L, k - 1, k)           # rounding of x / L at an edge
+        k = np.where(x < k * self.L, k - 1, k)  # rounding of x / L at an edge
         k = np.where(x >= (k + 1) * self.L, k + 1, k)
         return k.astype(np.int64)
 
@@ -115,6 +116,7 @@ def touchdown_blocks(terrains: BlockTerrains, run, amplitude, x, y, v, gamma):
     """Where the descending foot lands on each run's blocks: (ground height, landing x),
     NaN where the foot meets a step's face or is at or below the ground under it at the
     apex (a stumble); all arrays broadcast to one 1-D shape (lengths l0, g = 1)."""
-    run, amplitude, x, y, v, gamma = (np.asarray(a) for a in
-                                      np.broadcast_arrays(run, amplitude, x, y, v, gamma))
+    run, amplitude, x, y, v, gamma = (
+        np.asarray(a) for a in np.broadcast_arrays(run, amplitude, x, y, v, gamma)
+    )
     return terrains.ground(run, amplitude).touchdown(np.arange(x.size), x, y, v, gamma)

@@ -14,6 +14,7 @@ at most MAX_STEPS steps (so the work is bounded: the profile, two points per ste
 published at every reset), a random terrain's seed within [0, MAX_SEED] (numpy's seeds
 are unsigned 32-bit words).
 """
+
 from __future__ import annotations
 
 import math
@@ -21,22 +22,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Terrain", "MAX_EDGES", "MAX_GROUND", "MAX_EXTENT", "MIN_PIECE",
-           "MAX_STEPS", "MAX_SEED", "MAX_FILE_BYTES", "BOUNDS"]
+__all__ = [
+    "Terrain",
+    "MAX_EDGES",
+    "MAX_GROUND",
+    "MAX_EXTENT",
+    "MIN_PIECE",
+    "MAX_STEPS",
+    "MAX_SEED",
+    "MAX_FILE_BYTES",
+    "BOUNDS",
+]
 
 #: the most edges any Terrain may hold (memory: 1e6 edges are ~16 MB)
 MAX_EDGES = 1_000_000
 #: bounds of a robot's terrain (module docstring), lengths in leg lengths l0
-MAX_GROUND = 5.0         # |ground height|, l0 (1.375 m for the paper's l0 = 0.275 m)
-MAX_EXTENT = 10_000.0    # |step x|, l0 (2.75 km)
-MIN_PIECE = 0.01         # the shortest piece between two steps, l0 (2.75 mm)
-MAX_STEPS = 20_000       # steps of one terrain
+MAX_GROUND = 5.0  # |ground height|, l0 (1.375 m for the paper's l0 = 0.275 m)
+MAX_EXTENT = 10_000.0  # |step x|, l0 (2.75 km)
+MIN_PIECE = 0.01  # the shortest piece between two steps, l0 (2.75 mm)
+MAX_STEPS = 20_000  # steps of one terrain
 MAX_SEED = 2**32 - 1
 #: the longest terrain file, bytes (MAX_STEPS steps written out in full take ~1 MB)
 MAX_FILE_BYTES = 2_000_000
 #: the bounds in words (error messages, docs)
-BOUNDS = (f"heights within +-{MAX_GROUND:g} l0, step x within +-{MAX_EXTENT:g} l0, pieces at "
-          f"least {MIN_PIECE:g} l0 long, at most {MAX_STEPS} steps, SEED in [0, {MAX_SEED}]")
+BOUNDS = (
+    f"heights within +-{MAX_GROUND:g} l0, step x within +-{MAX_EXTENT:g} l0, pieces at "
+    f"least {MIN_PIECE:g} l0 long, at most {MAX_STEPS} steps, SEED in [0, {MAX_SEED}]"
+)
 
 
 def _length(value: float, leg_length: float, unit: str) -> str:
@@ -45,11 +57,14 @@ def _length(value: float, leg_length: float, unit: str) -> str:
     return f"{value:.6g}{unit}" + (f" ({ratio:.6g} l0)" if math.isfinite(ratio) else "")
 
 
-def _beyond(what: str, value: float, bound: float, kind: str, leg_length: float,
-            unit: str) -> ValueError:
+def _beyond(
+    what: str, value: float, bound: float, kind: str, leg_length: float, unit: str
+) -> ValueError:
     """The error of ``what`` = ``value`` beyond the ``kind`` bound +-``bound`` l0."""
-    return ValueError(f"terrain {what} {_length(value, leg_length, unit)} is beyond the {kind} "
-                      f"bound +-{bound:g} l0 = +-{bound * leg_length:.6g}{unit}")
+    return ValueError(
+        f"terrain {what} {_length(value, leg_length, unit)} is beyond the {kind} "
+        f"bound +-{bound:g} l0 = +-{bound * leg_length:.6g}{unit}"
+    )
 
 
 @dataclass(frozen=True)
@@ -68,14 +83,17 @@ class Terrain:
             raise ValueError(f"terrain: {edges.size} edges but {heights.size} heights")
         if edges.size > MAX_EDGES:
             raise ValueError(f"terrain: {edges.size} steps, at most {MAX_EDGES}")
-        if not (np.all(np.isfinite(edges)) and np.all(np.isfinite(heights))
-                and math.isfinite(self.base)):
+        if not (
+            np.all(np.isfinite(edges)) and np.all(np.isfinite(heights)) and math.isfinite(self.base)
+        ):
             bad = [v for v in (*edges, *heights, self.base) if not math.isfinite(v)][0]
             raise ValueError(f"terrain: every step x and height must be finite, got {float(bad)!r}")
         if edges.size > 1 and not np.all(np.diff(edges) > 0):
             k = int(np.flatnonzero(~(np.diff(edges) > 0))[0])
-            raise ValueError(f"terrain: step x must increase, got {float(edges[k])!r} then "
-                             f"{float(edges[k + 1])!r}")
+            raise ValueError(
+                f"terrain: step x must increase, got {float(edges[k])!r} then "
+                f"{float(edges[k + 1])!r}"
+            )
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "heights", heights)
         object.__setattr__(self, "base", float(self.base))
@@ -93,21 +111,33 @@ class Terrain:
         if pairs.size == 0:
             return cls.flat()
         if pairs.ndim != 2 or pairs.shape[1] != 2:
-            raise ValueError("terrain steps must be [x, height] pairs, got "
-                             f"{np.asarray(steps).tolist()!r}")
+            raise ValueError(
+                f"terrain steps must be [x, height] pairs, got {np.asarray(steps).tolist()!r}"
+            )
         return cls(pairs[:, 0], pairs[:, 1])
 
     @classmethod
-    def random_blocks(cls, amplitude: float, block_length: float, length: float, seed: int,
-                      start: float = 0.0, leg_length: float = 1.0, unit: str = "") -> "Terrain":
+    def random_blocks(
+        cls,
+        amplitude: float,
+        block_length: float,
+        length: float,
+        seed: int,
+        start: float = 0.0,
+        leg_length: float = 1.0,
+        unit: str = "",
+    ) -> "Terrain":
         """Blocks of ``block_length`` from ``start`` over ``length``, each at a height drawn
         uniformly from [-amplitude, +amplitude] (seeded: numpy's default generator); flat
         (0) before ``start`` and after the last block.  The numbers are checked against
         the bounds (module docstring) for a leg of ``leg_length`` (the lengths' unit: 1 when
         they are in l0; ``unit`` names it in messages) before anything is drawn."""
         l0 = float(leg_length)
-        for name, value in (("amplitude", amplitude), ("block_length", block_length),
-                            ("length", length)):
+        for name, value in (
+            ("amplitude", amplitude),
+            ("block_length", block_length),
+            ("length", length),
+        ):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"terrain {name} must be finite and non-negative, got {value!r}")
         if not block_length > 0:
@@ -117,8 +147,10 @@ class Terrain:
         if not amplitude <= MAX_GROUND * l0:
             raise _beyond("amplitude", amplitude, MAX_GROUND, "ground height", l0, unit)
         if not block_length >= MIN_PIECE * l0:
-            raise ValueError(f"terrain block_length must be at least {MIN_PIECE:g} l0 = "
-                             f"{MIN_PIECE * l0:.6g}{unit}, got {block_length:.6g}{unit}")
+            raise ValueError(
+                f"terrain block_length must be at least {MIN_PIECE:g} l0 = "
+                f"{MIN_PIECE * l0:.6g}{unit}, got {block_length:.6g}{unit}"
+            )
         for name, value in (("start", start), ("start + length", start + length)):
             if not abs(value) <= MAX_EXTENT * l0:
                 raise _beyond(name, value, MAX_EXTENT, "extent", l0, unit)
@@ -126,8 +158,10 @@ class Terrain:
             raise ValueError(f"terrain seed must be an integer in [0, {MAX_SEED}], got {seed!r}")
         n = int(math.ceil(length / block_length))
         if n + 1 > MAX_STEPS:
-            raise ValueError(f"terrain: length {length:.6g}{unit} / block_length "
-                             f"{block_length:.6g}{unit} makes {n} blocks, at most {MAX_STEPS - 1}")
+            raise ValueError(
+                f"terrain: length {length:.6g}{unit} / block_length "
+                f"{block_length:.6g}{unit} makes {n} blocks, at most {MAX_STEPS - 1}"
+            )
         rng = np.random.default_rng(int(seed))
         return cls.blocks(rng.uniform(-amplitude, amplitude, n), block_length, start)
 
@@ -145,22 +179,26 @@ class Terrain:
         import os
 
         import yaml
+
         try:
             size = os.stat(path).st_size
             if size > MAX_FILE_BYTES:
-                raise ValueError(f"terrain file {path}: {size} bytes, at most {MAX_FILE_BYTES} "
-                                 f"(a terrain has at most {MAX_STEPS} steps)")
+                raise ValueError(
+                    f"terrain file {path}: {size} bytes, at most {MAX_FILE_BYTES} "
+                    f"(a terrain has at most {MAX_STEPS} steps)"
+                )
             with open(path) as f:
                 doc = yaml.safe_load(f)
         except OSError as exc:
             raise ValueError(f"terrain file {path}: {exc.strerror or exc}") from None
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise ValueError(f"terrain file {path}: not YAML "
-                             f"({str(exc).splitlines()[0]})") from None
-        if not (isinstance(doc, dict) and set(doc) == {"steps"}
-                and isinstance(doc["steps"], list)):
-            raise ValueError(f"terrain file {path}: expected a mapping with one key, "
-                             "steps: [[x, height], ...]")
+            raise ValueError(
+                f"terrain file {path}: not YAML ({str(exc).splitlines()[0]})"
+            ) from None
+        if not (isinstance(doc, dict) and set(doc) == {"steps"} and isinstance(doc["steps"], list)):
+            raise ValueError(
+                f"terrain file {path}: expected a mapping with one key, steps: [[x, height], ...]"
+            )
         try:
             return cls.steps(doc["steps"])
         except (TypeError, ValueError) as exc:
@@ -180,11 +218,14 @@ class Terrain:
                 edges.append(x0)
                 heights.append(z1)
             elif x1 < x0:
-                raise ValueError(f"{name}: x must not decrease along the profile, got {x0!r} "
-                                 f"then {x1!r}")
+                raise ValueError(
+                    f"{name}: x must not decrease along the profile, got {x0!r} then {x1!r}"
+                )
             elif z1 != z0:
-                raise ValueError(f"{name}: a level piece must keep its height, got {z0!r} then "
-                                 f"{z1!r} between x = {x0!r} and {x1!r}")
+                raise ValueError(
+                    f"{name}: a level piece must keep its height, got {z0!r} then "
+                    f"{z1!r} between x = {x0!r} and {x1!r}"
+                )
         return cls(np.array(edges), np.array(heights), pts[0][1])
 
     def check_bounds(self, leg_length: float = 1.0, unit: str = "") -> "Terrain":
@@ -197,19 +238,27 @@ class Terrain:
             if not abs(x) <= MAX_EXTENT * l0:
                 raise _beyond(f"step {k + 1}: x =", x, MAX_EXTENT, "extent", l0, unit)
             if not abs(h) <= MAX_GROUND * l0:
-                raise _beyond(f"step {k + 1} (x = {x:.6g}{unit}): height", h, MAX_GROUND,
-                              "ground height", l0, unit)
+                raise _beyond(
+                    f"step {k + 1} (x = {x:.6g}{unit}): height",
+                    h,
+                    MAX_GROUND,
+                    "ground height",
+                    l0,
+                    unit,
+                )
         if not abs(self.base) <= MAX_GROUND * l0:
             raise _beyond("base height", self.base, MAX_GROUND, "ground height", l0, unit)
         if self.edges.size > 1:
             pieces = np.diff(self.edges)
             k = int(np.argmin(pieces))
-            if not pieces[k] >= MIN_PIECE * l0 * (1 - 1e-12):      # decimal x rounded
+            if not pieces[k] >= MIN_PIECE * l0 * (1 - 1e-12):  # decimal x rounded
                 x0, x1 = self.edges[k], self.edges[k + 1]
-                raise ValueError(f"terrain steps {k + 1} and {k + 2} (x = {x0:.9g}{unit}, "
-                                 f"{x1:.9g}{unit}) are {pieces[k]:.6g}{unit} apart: "
-                                 f"pieces must be at least {MIN_PIECE:g} l0 = "
-                                 f"{MIN_PIECE * l0:.6g}{unit} long")
+                raise ValueError(
+                    f"terrain steps {k + 1} and {k + 2} (x = {x0:.9g}{unit}, "
+                    f"{x1:.9g}{unit}) are {pieces[k]:.6g}{unit} apart: "
+                    f"pieces must be at least {MIN_PIECE:g} l0 = "
+                    f"{MIN_PIECE * l0:.6g}{unit} long"
+                )
         return self
 
     def scaled(self, factor: float) -> "Terrain":
@@ -229,6 +278,7 @@ class Terrain:
         """Ground height at x (scalar or array)."""
         x = np.asarray(x, dtype=float)
         k = np.searchsorted(self.edges, x, side="right") - 1
-        h = np.where(k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base,
-                     self.base)
+        h = np.where(
+            k >= 0, self.heights[np.clip(k, 0, None)] if self.edges.size else self.base, self.base
+        )
         return float(h) if h.ndim == 0 else h

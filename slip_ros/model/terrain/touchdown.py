@@ -18,6 +18,7 @@ A *ground* holds one terrain per lane, vectorised over lane indices ``i`` (int a
 ends); planning.foothold adds ``touchdown`` and ``max_ahead``.  :class:`TerrainGround` is
 one :class:`Terrain` for every lane; model.terrain.blocks has a random terrain per lane.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -32,10 +33,10 @@ __all__ = ["Landing", "descend", "touchdown_ground", "TerrainGround"]
 class Landing(NamedTuple):
     """Where each lane's descending foot ends (1-D arrays, lengths l0)."""
 
-    ground: np.ndarray        # height of the ground it lands on; NaN: a stumble
-    x: np.ndarray             # foot x at the landing; NaN where it does not land
-    piece: np.ndarray         # int: the piece it lands on, meets the face of, or starts below
-    face_time: np.ndarray     # time from the apex at which it meets a step's face; NaN: none
+    ground: np.ndarray  # height of the ground it lands on; NaN: a stumble
+    x: np.ndarray  # foot x at the landing; NaN where it does not land
+    piece: np.ndarray  # int: the piece it lands on, meets the face of, or starts below
+    face_time: np.ndarray  # time from the apex at which it meets a step's face; NaN: none
 
 
 def descend(ground, lanes, x, y, v, gamma, max_edges: int, start=None) -> Landing:
@@ -47,17 +48,18 @@ def descend(ground, lanes, x, y, v, gamma, max_edges: int, start=None) -> Landin
     the foot's path from the apex -- after a push whose arc's apex is in the past, the foot
     at the push (model.push): the ground between is the level of the piece under ``start``.
     """
-    lanes, x, y, v, gamma = (np.asarray(a).reshape(-1)
-                             for a in np.broadcast_arrays(lanes, x, y, v, gamma))
+    lanes, x, y, v, gamma = (
+        np.asarray(a).reshape(-1) for a in np.broadcast_arrays(lanes, x, y, v, gamma)
+    )
     foot0 = x + np.sin(gamma)
-    clearance = y - np.cos(gamma)                  # foot height at the apex
+    clearance = y - np.cos(gamma)  # foot height at the apex
     first = foot0 if start is None else np.broadcast_to(np.asarray(start, dtype=float), x.shape)
     k = np.asarray(ground.piece(lanes, first), dtype=np.int64).copy()
     level = np.asarray(ground.level(lanes, k), dtype=float).copy()
     out = np.full(x.shape, np.nan)
     land_x = np.full(x.shape, np.nan)
     face_time = np.full(x.shape, np.nan)
-    active = clearance > level                     # the foot starts above the ground under it
+    active = clearance > level  # the foot starts above the ground under it
     forward = v >= 0
     for _ in range(max_edges + 1):
         idx = np.flatnonzero(active)
@@ -66,7 +68,7 @@ def descend(ground, lanes, x, y, v, gamma, max_edges: int, start=None) -> Landin
         t_land = np.sqrt(2.0 * np.maximum(clearance[idx] - level[idx], 0.0))
         vi = v[idx]
         lo, hi = ground.bounds(lanes[idx], k[idx])
-        edge = np.where(forward[idx], hi, lo)      # the next edge the foot crosses
+        edge = np.where(forward[idx], hi, lo)  # the next edge the foot crosses
         with np.errstate(divide="ignore", invalid="ignore"):
             t_edge = np.where(vi != 0, (edge - foot0[idx]) / vi, np.inf)
         lands = t_land <= t_edge
@@ -74,15 +76,15 @@ def descend(ground, lanes, x, y, v, gamma, max_edges: int, start=None) -> Landin
         out[li] = level[li]
         land_x[li] = foot0[li] + v[li] * t_land[lands]
         active[li] = False
-        j = idx[~lands]                            # the foot reaches the edge first
+        j = idx[~lands]  # the foot reaches the edge first
         if j.size == 0:
             break
         te = t_edge[~lands]
         k[j] = k[j] + np.where(forward[j], 1, -1)
         new_level = ground.level(lanes[j], k[j])
-        face = clearance[j] - 0.5 * te * te <= new_level   # below the next piece: its face
+        face = clearance[j] - 0.5 * te * te <= new_level  # below the next piece: its face
         face_time[j[face]] = te[face]
-        active[j[face]] = False                    # NaN: stumble
+        active[j[face]] = False  # NaN: stumble
         level[j] = new_level
     return Landing(out, land_x, k, face_time)
 
@@ -93,8 +95,15 @@ def touchdown_ground(terrain: Terrain, x, y, v, gamma):
     the foot hits a step's face or is below the ground at the apex (a stumble)."""
     x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, v, gamma)))
     shape = x.shape
-    land = descend(TerrainGround(terrain), np.zeros(x.size, dtype=np.int64), x.ravel(), y.ravel(),
-                   v.ravel(), gamma.ravel(), terrain.edges.size)
+    land = descend(
+        TerrainGround(terrain),
+        np.zeros(x.size, dtype=np.int64),
+        x.ravel(),
+        y.ravel(),
+        v.ravel(),
+        gamma.ravel(),
+        terrain.edges.size,
+    )
     return land.ground.reshape(shape) if shape else float(land.ground[0])
 
 
@@ -106,8 +115,8 @@ class TerrainGround:
     def __init__(self, terrain: Terrain):
         self.terrain = terrain
         self.edges = terrain.edges
-        self._levels = np.concatenate(([terrain.base], terrain.heights))   # piece k at k + 1
-        self._ends = np.concatenate(([-np.inf], self.edges, [np.inf]))     # piece k: [k+1], [k+2]
+        self._levels = np.concatenate(([terrain.base], terrain.heights))  # piece k at k + 1
+        self._ends = np.concatenate(([-np.inf], self.edges, [np.inf]))  # piece k: [k+1], [k+2]
 
     def piece(self, i, x):
         x = np.asarray(x, dtype=float)
@@ -125,10 +134,18 @@ class TerrainGround:
 
     def touchdown(self, i, x, y, v, gamma):
         """(ground height, landing x) of the descending feet (module docstring)."""
-        x, y, v, gamma = np.broadcast_arrays(*(np.asarray(a, dtype=float)
-                                               for a in (x, y, v, gamma)))
-        land = descend(self, np.zeros(x.size, dtype=np.int64), x.ravel(), y.ravel(), v.ravel(),
-                       gamma.ravel(), self.edges.size)
+        x, y, v, gamma = np.broadcast_arrays(
+            *(np.asarray(a, dtype=float) for a in (x, y, v, gamma))
+        )
+        land = descend(
+            self,
+            np.zeros(x.size, dtype=np.int64),
+            x.ravel(),
+            y.ravel(),
+            v.ravel(),
+            gamma.ravel(),
+            self.edges.size,
+        )
         return land.ground.reshape(x.shape), land.x.reshape(x.shape)
 
     def max_ahead(self, i, x, distance: float):

@@ -8,6 +8,7 @@ table's), :mod:`.plans` (the table's commands over the known terrain), :mod:`.ru
 messages); :mod:`.node` composes them, :mod:`.process` runs it.  The names below are
 imported when first used, so that the parts without ROS import without rclpy.
 """
+
 from __future__ import annotations
 
 import importlib

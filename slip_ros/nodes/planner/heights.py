@@ -6,6 +6,7 @@ measured from stands beside it ("0.3613 m world z (0.3413 m above the ground at 
 m)"): a plan's heights are above the ground its stride lands on, an apex's above the ground
 of the stance before it.
 """
+
 from __future__ import annotations
 
 __all__ = ["Heights"]

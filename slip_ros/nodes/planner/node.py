@@ -76,6 +76,7 @@ the apex as it arrived (with the scalar stride map the sim integrates) and compu
 apex's command, so at the apex it only checks the apex against the prediction and
 publishes.
 """
+
 from __future__ import annotations
 
 import math
@@ -134,33 +135,47 @@ class Planner(Node):
             raise ValueError(f"blind_policy {value('blind_policy')!r} is not one of table, raibert")
         start = value("behavior")
         if start not in BEHAVIORS:
-            raise ValueError(f"behavior {start!r} is not a behaviour: one of "
-                             f"{', '.join(BEHAVIORS)}")
+            raise ValueError(
+                f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}"
+            )
 
         robot = Robot(**{k: value(k) for k in ROBOT_PARAMS})
         path = value("table") or str(config_file(DEFAULT_TABLE))
         self.table = LookupTable.load(path)
-        self.table.check_robot(robot)          # a table for another robot is refused here
-        warm_up()                  # the compiled stance: loaded now, not at the first request
+        self.table.check_robot(robot)  # a table for another robot is refused here
+        warm_up()  # the compiled stance: loaded now, not at the first request
         self.get_logger().info(f"table {path} for {robot.describe()}")
         self._settings = Settings(value, BEHAVIOR_PARAMS)
         self._setting_behavior = False
 
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             history=HistoryPolicy.KEEP_LAST)
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            history=HistoryPolicy.KEEP_LAST,
+        )
         self._angle_pub = self.create_publisher(Float64, "slip/touchdown_angle", event_qos())
         self._leg_pub = self.create_publisher(JointState, "slip/leg_command", event_qos())
         self._prediction_pub = self.create_publisher(Odometry, "slip/prediction", event_qos())
         self._behavior_pub = self.create_publisher(String, "slip/behavior", latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", event_qos())
-        self._outputs = Outputs(angle=self._angle_pub.publish, leg=self._leg_pub.publish,
-                                prediction=self._prediction_pub.publish,
-                                behavior=self._behavior_pub.publish,
-                                diagnostics=self._diag_pub.publish, leg_length=robot.leg_length)
-        self._sequencer = Sequencer(self._settings, Plans(self.table, robot), Runs(),
-                                    self._outputs, self.get_logger(),
-                                    follow=self._follow_behavior, start=start)
+        self._outputs = Outputs(
+            angle=self._angle_pub.publish,
+            leg=self._leg_pub.publish,
+            prediction=self._prediction_pub.publish,
+            behavior=self._behavior_pub.publish,
+            diagnostics=self._diag_pub.publish,
+            leg_length=robot.leg_length,
+        )
+        self._sequencer = Sequencer(
+            self._settings,
+            Plans(self.table, robot),
+            Runs(),
+            self._outputs,
+            self.get_logger(),
+            follow=self._follow_behavior,
+            start=start,
+        )
         # created first: when the robot and an apex wait together, the robot is taken first
         self.create_subscription(String, "slip/robot", self._on_robot, latched)
         if value("use_terrain"):
@@ -169,19 +184,27 @@ class Planner(Node):
         wanted = value("wait_for_subscribers")
         self._gate = None
         if wanted > 0:
-            self._gate = StartGate(self, {self._angle_pub: wanted, self._prediction_pub: wanted - 1,
-                                          self._behavior_pub: wanted - 1})
+            self._gate = StartGate(
+                self,
+                {
+                    self._angle_pub: wanted,
+                    self._prediction_pub: wanted - 1,
+                    self._behavior_pub: wanted - 1,
+                },
+            )
             # wall time: /clock may not run before the sim starts
-            self._gate_timer = self.create_timer(0.05, self._poll_start_gate,
-                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._gate_timer = self.create_timer(
+                0.05, self._poll_start_gate, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
         else:
             self._subscribe_apex()
         for name in BEHAVIORS:
-            self.create_service(Trigger, f"planner/{name}",
-                                lambda req, res, name=name: self._on_service(name, res))
+            self.create_service(
+                Trigger, f"planner/{name}", lambda req, res, name=name: self._on_service(name, res)
+            )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._outputs.behavior(start)
-        if clock_remap_problem(self):          # use_sim_time in a namespace, /clock not remapped
+        if clock_remap_problem(self):  # use_sim_time in a namespace, /clock not remapped
             self.get_logger().warning(clock_remap_problem(self))
 
     @property
@@ -211,19 +234,30 @@ class Planner(Node):
         self.destroy_timer(self._gate_timer)
         self._gate = None
         if outcome == "matched":
-            self.get_logger().info(f"start: subscribers matched after {gate.waited:.2f} s "
-                                   f"({gate.describe()}); subscribing to "
-                                   f"{self.resolve_topic_name('slip/apex')}")
+            self.get_logger().info(
+                f"start: subscribers matched after {gate.waited:.2f} s "
+                f"({gate.describe()}); subscribing to "
+                f"{self.resolve_topic_name('slip/apex')}"
+            )
         else:
-            message = (f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
-                       f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to "
-                       f"{self.resolve_topic_name('slip/apex')} "
-                       "anyway (what is published before a subscriber matches does not reach it)")
+            message = (
+                f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
+                f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to "
+                f"{self.resolve_topic_name('slip/apex')} "
+                "anyway (what is published before a subscriber matches does not reach it)"
+            )
             self.get_logger().warning(message)
             matched = {pub.topic_name: str(gate.matched(pub)) for pub in gate.wanted}
-            self._sequencer.diagnose(WARN, "planner: start", message,
-                                     {"wait_for_subscribers": str(gate.wanted[self._angle_pub]),
-                                      **matched, "waited_s": f"{gate.waited:.3f}"})
+            self._sequencer.diagnose(
+                WARN,
+                "planner: start",
+                message,
+                {
+                    "wait_for_subscribers": str(gate.wanted[self._angle_pub]),
+                    **matched,
+                    "waited_s": f"{gate.waited:.3f}",
+                },
+            )
         self._subscribe_apex()
 
     # --- requests and the parameter behavior -------------------------------------------
@@ -254,16 +288,19 @@ class Planner(Node):
         for p in params:
             if p.name in ROBOT_PARAMS:
                 reason = robot_parameter_error(p.name, p.value) or (
-                    None if math.isclose(p.value, self.get_parameter(p.name).value) else
-                    f"{p.name} is fixed at start: it must match the lookup table's robot")
+                    None
+                    if math.isclose(p.value, self.get_parameter(p.name).value)
+                    else f"{p.name} is fixed at start: it must match the lookup table's robot"
+                )
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
             elif parameter_error(p.name, p.value):
-                return SetParametersResult(successful=False,
-                                           reason=parameter_error(p.name, p.value))
+                return SetParametersResult(
+                    successful=False, reason=parameter_error(p.name, p.value)
+                )
         for p in params:
             if p.name == "behavior" and not self._setting_behavior:
-                self._setting_behavior = True      # this set itself gives the parameter its value
+                self._setting_behavior = True  # this set itself gives the parameter its value
                 try:
                     ok, message = self.request(p.value)
                 finally:
@@ -285,15 +322,23 @@ class Planner(Node):
             terrain = None
         kept = self._sequencer.on_terrain(terrain)
         if kept is not None:
-            self.get_logger().info(f"terrain from /slip/terrain: {kept.edges.size} steps; "
-                                   "each stride planned above the ground its foot lands on")
+            self.get_logger().info(
+                f"terrain from /slip/terrain: {kept.edges.size} steps; "
+                "each stride planned above the ground its foot lands on"
+            )
 
     def _on_liftoff(self, msg: Odometry) -> None:
         self._sequencer.on_liftoff(leg_angle_from_quaternion(msg.pose.pose.orientation))
 
     def _on_apex(self, msg: Odometry) -> None:
         received = time.perf_counter()
-        self._sequencer.on_apex(Apex(
-            speed=msg.twist.twist.linear.x, height=msg.pose.pose.position.z,
-            x=msg.pose.pose.position.x, stamp=msg.header.stamp,
-            frame_id=msg.header.frame_id, received=received))
+        self._sequencer.on_apex(
+            Apex(
+                speed=msg.twist.twist.linear.x,
+                height=msg.pose.pose.position.z,
+                x=msg.pose.pose.position.x,
+                stamp=msg.header.stamp,
+                frame_id=msg.header.frame_id,
+                received=received,
+            )
+        )

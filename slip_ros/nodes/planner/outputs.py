@@ -1,6 +1,7 @@
 """The planner node's outputs as ROS messages: the command per apex (/slip/touchdown_angle
 or /slip/leg_command), the behaviour, the prediction of the next apex (frame world) and
 /diagnostics.  Heights are world z (:mod:`.heights`)."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -25,12 +26,20 @@ class Outputs:
     latched) and ``diagnostics`` (DiagnosticArray); ``leg_length``: l0 (m), the rest
     length a thrust is a fraction of."""
 
-    def __init__(self, *, angle: Callable, leg: Callable, prediction: Callable,
-                 behavior: Callable, diagnostics: Callable, leg_length: float):
+    def __init__(
+        self,
+        *,
+        angle: Callable,
+        leg: Callable,
+        prediction: Callable,
+        behavior: Callable,
+        diagnostics: Callable,
+        leg_length: float,
+    ):
         self._angle, self._leg, self._prediction = angle, leg, prediction
         self._behavior, self._diagnostics = behavior, diagnostics
         self.leg_length = leg_length
-        self.stamp = None                  # sim time of the last apex
+        self.stamp = None  # sim time of the last apex
         self.published_behavior: str | None = None
 
     def at(self, stamp) -> None:
@@ -42,8 +51,10 @@ class Outputs:
         if command.thrust == 0.0:
             self._angle(Float64(data=command.angle))
             return
-        msg = JointState(name=["leg_angle", "leg_length"],
-                         position=[command.angle, self.leg_length * (1.0 + command.thrust)])
+        msg = JointState(
+            name=["leg_angle", "leg_length"],
+            position=[command.angle, self.leg_length * (1.0 + command.thrust)],
+        )
         if self.stamp is not None:
             msg.header.stamp = self.stamp
         self._leg(msg)
@@ -54,8 +65,7 @@ class Outputs:
             self._behavior(String(data=label))
             self.published_behavior = label
 
-    def prediction(self, apex: Apex, angle: float, dx: float, speed: float,
-                   height: float) -> None:
+    def prediction(self, apex: Apex, angle: float, dx: float, speed: float, height: float) -> None:
         """/slip/prediction: the next apex (x + dx m, ``height`` m world z, ``speed`` m/s),
         stamped with the apex it was predicted at, its orientation the commanded leg."""
         p = Odometry()
@@ -68,15 +78,16 @@ class Outputs:
         p.twist.twist.linear.x = speed
         self._prediction(p)
 
-    def diagnose(self, level: str, name: str, message: str, values: dict,
-                 behavior: str) -> None:
+    def diagnose(self, level: str, name: str, message: str, values: dict, behavior: str) -> None:
         """One status on /diagnostics, its first value the behaviour of the coming stride."""
         arr = DiagnosticArray()
         if self.stamp is not None:
             arr.header.stamp = self.stamp
-        st = DiagnosticStatus(level=_LEVELS[level], name=name, hardware_id="slip_ros",
-                              message=message)
-        st.values = [KeyValue(key="behavior", value=behavior)] + \
-            [KeyValue(key=k, value=v) for k, v in values.items()]
+        st = DiagnosticStatus(
+            level=_LEVELS[level], name=name, hardware_id="slip_ros", message=message
+        )
+        st.values = [KeyValue(key="behavior", value=behavior)] + [
+            KeyValue(key=k, value=v) for k, v in values.items()
+        ]
         arr.status = [st]
         self._diagnostics(arr)

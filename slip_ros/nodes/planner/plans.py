@@ -1,6 +1,7 @@
 """The planner's commands for an apex, without ROS: the behaviour's step over the lookup
 table (over the known terrain: the robustness study's step), memoised, and the next
 apex predicted by the scalar stride map the sim integrates."""
+
 from __future__ import annotations
 
 from collections import OrderedDict
@@ -37,8 +38,11 @@ class Plans:
         memoised commands are dropped.  Returns the terrain kept (None: flat at 0)."""
         flat = terrain is None or terrain.is_flat and terrain.base == 0.0
         self.terrain = None if flat else terrain
-        self._ground = (None if self.terrain is None
-                        else TerrainGround(self.terrain.scaled(1.0 / self.leg_length)))
+        self._ground = (
+            None
+            if self.terrain is None
+            else TerrainGround(self.terrain.scaled(1.0 / self.leg_length))
+        )
         self._memo.clear()
         return self.terrain
 
@@ -50,8 +54,15 @@ class Plans:
         """The ground height (m) under x: 0 without a terrain."""
         return 0.0 if self.terrain is None else float(self.terrain.height(x))
 
-    def plan(self, state: SequencerState, speed: float, height: float, liftoff, x: float = 0.0,
-             stance: float = 0.0):
+    def plan(
+        self,
+        state: SequencerState,
+        speed: float,
+        height: float,
+        liftoff,
+        x: float = 0.0,
+        stance: float = 0.0,
+    ):
         """behaviors.step (over the known terrain: on_terrain.step_on_terrain, the stance
         ground m the datum of a behaviour's reference apex) -> (command, state after, the
         apex (speed, height, x) it was computed for, the ground height m its foot lands
@@ -60,17 +71,23 @@ class Plans:
         command for this apex."""
         q = lambda v: None if v is None else round(v / MEMO_QUANTUM)  # noqa: E731
         terrain = self.terrain
-        key = (state, q(speed), q(height), q(liftoff) if state.rule() == "mirror" else None,
-               None if terrain is None else (id(terrain), q(x), q(stance)))
+        key = (
+            state,
+            q(speed),
+            q(height),
+            q(liftoff) if state.rule() == "mirror" else None,
+            None if terrain is None else (id(terrain), q(x), q(stance)),
+        )
         if key in self._memo:
             self._memo.move_to_end(key)
             return self._memo[key]
         if terrain is None:
             result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
         else:
-            known = replace(state, raibert_gain=0.0)      # the terrain known: the table's angles
-            command, after, ground = step_on_terrain(self.table, known, speed, height, x, liftoff,
-                                                     self._ground, stance)
+            known = replace(state, raibert_gain=0.0)  # the terrain known: the table's angles
+            command, after, ground = step_on_terrain(
+                self.table, known, speed, height, x, liftoff, self._ground, stance
+            )
             result = (command, after, (speed, height, x), ground)
         self._memo[key] = result
         if len(self._memo) > MEMO_SIZE:
@@ -83,8 +100,14 @@ class Plans:
         m/s, height m, liftoff angle rad, x m, ground m), dx m), or (None, the stride's
         outcome) when the stride fails."""
         vs, l0 = self.velocity_scale, self.leg_length
-        nxt = stride(speed / vs, height / l0, command.angle, self.table.robot.R,
-                     thrust=command.thrust, ground=ground / l0)
+        nxt = stride(
+            speed / vs,
+            height / l0,
+            command.angle,
+            self.table.robot.R,
+            thrust=command.thrust,
+            ground=ground / l0,
+        )
         if not nxt.ok:
             return None, nxt.outcome.label
         dx = nxt.apex_x * l0

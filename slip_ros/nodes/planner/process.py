@@ -1,5 +1,6 @@
 """The planner's process: ``python -m slip_ros.nodes.planner`` / ``ros2 run slip_ros
 planner``: the arguments, the sim's Fast DDS profile, the spin loop and the exit status."""
+
 from __future__ import annotations
 
 from rclpy.exceptions import ParameterException
@@ -13,8 +14,9 @@ __all__ = ["main"]
 
 def usage(prog: str) -> str:
     """What ``-h`` prints: the usage line and the node's description."""
-    return (f"usage: {prog} [--ros-args -p table:=FILE -p behavior:=run ...]\n\n"
-            + (_node.__doc__ or ""))
+    return f"usage: {prog} [--ros-args -p table:=FILE -p behavior:=run ...]\n\n" + (
+        _node.__doc__ or ""
+    )
 
 
 def main(args=None, prog=None) -> int:
@@ -23,6 +25,11 @@ def main(args=None, prog=None) -> int:
     The sim's Fast DDS profile: no shared memory, whose locks other processes could hold
     the command up with (:mod:`slip_ros.nodes.dds_profile`)."""
     prog = prog or "planner"
-    return run_node(prog, args, lambda _options: NodeRun(Planner()),
-                    parse=no_arguments(usage(prog)), profile=True,
-                    refused=(ValueError, FileNotFoundError, ParameterException))
+    return run_node(
+        prog,
+        args,
+        lambda _options: NodeRun(Planner()),
+        parse=no_arguments(usage(prog)),
+        profile=True,
+        refused=(ValueError, FileNotFoundError, ParameterException),
+    )

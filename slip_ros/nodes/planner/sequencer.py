@@ -6,6 +6,7 @@ the apex as it arrived and computes that apex's command, so at the apex it only 
 the apex against the prediction and publishes.  What it publishes and says goes to its
 :class:`Sink` (the node's :class:`~.outputs.Outputs`), its log lines to a logger.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,12 +57,10 @@ class Sink(Protocol):
     def command(self, command: Command) -> None:
         """The command of this apex."""
 
-    def prediction(self, apex: Apex, angle: float, dx: float, speed: float,
-                   height: float) -> None:
+    def prediction(self, apex: Apex, angle: float, dx: float, speed: float, height: float) -> None:
         """The next apex predicted: x + dx (m), speed (m/s), height (m world z)."""
 
-    def diagnose(self, level: str, name: str, message: str, values: dict,
-                 behavior: str) -> None:
+    def diagnose(self, level: str, name: str, message: str, values: dict, behavior: str) -> None:
         """One status on /diagnostics (``behavior``: the behaviour of the coming stride)."""
 
 
@@ -76,21 +75,29 @@ class Sequencer:
     lock (callbacks may come from several threads).
     """
 
-    def __init__(self, settings: Settings, plans: Plans, runs: Runs, out: Sink, log,
-                 follow: Callable[[str], None], start: str):
+    def __init__(
+        self,
+        settings: Settings,
+        plans: Plans,
+        runs: Runs,
+        out: Sink,
+        log,
+        follow: Callable[[str], None],
+        start: str,
+    ):
         self.settings, self.plans, self.runs, self.out, self.log = settings, plans, runs, out, log
         self.follow = follow
         self.heights = Heights(lambda: self.plans.terrain is not None)
         self.lock = threading.RLock()
         self.state = settings.new_state("run")
-        self.start_behavior = start      # every new run (a reset) begins with it
+        self.start_behavior = start  # every new run (a reset) begins with it
         # planned at the first apex it can be planned from
         self.start_request = None if start == "run" else start
-        self.start_refusal = None        # the last reason the start request could not be planned
-        self.robot_problem = None        # why nothing is commanded (the sim's robot)
+        self.start_refusal = None  # the last reason the start request could not be planned
+        self.robot_problem = None  # why nothing is commanded (the sim's robot)
         # the next apex: (speed, height, liftoff angle, x, stance ground)
         self.next = None
-        self.ahead = None                # (command, state after, apex, ground) planned for next
+        self.ahead = None  # (command, state after, apex, ground) planned for next
         # m: the ground of the stance before the coming apex (None: unknown)
         self.stance_ground = 0.0
         self.last_liftoff = None
@@ -116,8 +123,9 @@ class Sequencer:
                 return False, f"{behavior} refused (robot_mismatch): {self.robot_problem}"
             if self.next is None:
                 since = " since its reset" if self.runs.since_reset else ""
-                return False, (f"{behavior}: no apex received from the sim yet{since}, nothing to "
-                               "plan from")
+                return False, (
+                    f"{behavior}: no apex received from the sim yet{since}, nothing to plan from"
+                )
             busy = busy_reason(self.state)
             if busy is not None:
                 return False, f"{behavior} refused (busy): {busy}; still {self.state.label}"
@@ -133,20 +141,34 @@ class Sequencer:
             command, after, ground = planned[0], planned[1], planned[3]
             form = describe_behavior(behavior)
             final, n = command.plan, 1
-            if new.energy_form:              # the whole plan: this stride and the ones after it
+            if new.energy_form:  # the whole plan: this stride and the ones after it
                 rest = after.plan if after.behavior == new.behavior else ()
                 n, final = 1 + len(rest), (rest[-1] if rest else command.plan)
-                form = (f"{n} energy stride{'s' if n > 1 else ''}, then {after.steady_label}"
-                        if behavior != "hold_energy" else "hold_energy every stride")
-            message = (f"{self.heights.describe(command.plan, ground)} [{form}] from the next apex "
-                       f"({speed:+.4f} m/s, {self.heights.text(height, stance)})")
+                form = (
+                    f"{n} energy stride{'s' if n > 1 else ''}, then {after.steady_label}"
+                    if behavior != "hold_energy"
+                    else "hold_energy every stride"
+                )
+            message = (
+                f"{self.heights.describe(command.plan, ground)} [{form}] from the next apex "
+                f"({speed:+.4f} m/s, {self.heights.text(height, stance)})"
+            )
             # recorded with the run: what was asked, and the apex the plan ends on (world z)
-            self.diagnose(OK, "planner: request", message, {
-                "request": behavior, "strides": str(n), "from_speed": f"{speed:.9g}",
-                "from_height": f"{height:.9g}", "target_speed": f"{final.next_speed:.9g}",
-                "target_height": f"{final.next_height + ground:.9g}",
-                "max_thrust": f"{new.u_max:.9g}",
-                **self.heights.datum(from_ground=stance, target_ground=ground)})
+            self.diagnose(
+                OK,
+                "planner: request",
+                message,
+                {
+                    "request": behavior,
+                    "strides": str(n),
+                    "from_speed": f"{speed:.9g}",
+                    "from_height": f"{height:.9g}",
+                    "target_speed": f"{final.next_speed:.9g}",
+                    "target_height": f"{final.next_height + ground:.9g}",
+                    "max_thrust": f"{new.u_max:.9g}",
+                    **self.heights.datum(from_ground=stance, target_ground=ground),
+                },
+            )
             return True, message
 
     # --- the sim's robot, the terrain, the liftoff -----------------------------------------
@@ -162,13 +184,19 @@ class Sequencer:
             before, self.robot_problem = self.robot_problem, problem
             if problem is None:
                 if before is not None:
-                    self.log.info("the sim's robot matches the lookup table again: "
-                                  "commanding from the next apex")
-                self.diagnose(OK, "planner: robot", "the sim's robot is the lookup table's: "
-                              f"{self.plans.table.robot.describe()}", {"sim_robot": text})
+                    self.log.info(
+                        "the sim's robot matches the lookup table again: "
+                        "commanding from the next apex"
+                    )
+                self.diagnose(
+                    OK,
+                    "planner: robot",
+                    f"the sim's robot is the lookup table's: {self.plans.table.robot.describe()}",
+                    {"sim_robot": text},
+                )
                 return
             self.next = self.ahead = None
-            if self.state.in_sequence:            # planned for apexes that will not come
+            if self.state.in_sequence:  # planned for apexes that will not come
                 self.set_state(self.settings.new_state("run"))
             if problem != before:
                 self.log.error(problem)
@@ -179,7 +207,7 @@ class Sequencer:
         returns the terrain kept (None: flat at 0)."""
         with self.lock:
             kept = self.plans.set_terrain(terrain)
-            self.ahead = None                     # planned for the ground as it was
+            self.ahead = None  # planned for the ground as it was
         return kept
 
     def on_liftoff(self, angle: float) -> None:
@@ -195,7 +223,7 @@ class Sequencer:
         self.next = self.ahead = None
         self.plans.clear()
         self.last_liftoff = None
-        self.stance_ground = 0.0                   # the run starts above the world datum
+        self.stance_ground = 0.0  # the run starts above the world datum
         before = self.state.label
         start = self.start_behavior
         self.start_request = None if start == "run" else start
@@ -203,11 +231,14 @@ class Sequencer:
         self.state = self.settings.new_state("run")  # until the start behaviour can be planned
         self.follow(start)
         self.out.behavior(start)
-        message = (f"new run ({why}): the plan of {before} is dropped; back to the start behaviour "
-                   f"{start}, planned from the run's first apex")
+        message = (
+            f"new run ({why}): the plan of {before} is dropped; back to the start behaviour "
+            f"{start}, planned from the run's first apex"
+        )
         self.log.info(message)
-        self.diagnose(OK, "planner: reset", message,
-                      {"dropped_behavior": before, "start_behavior": start})
+        self.diagnose(
+            OK, "planner: reset", message, {"dropped_behavior": before, "start_behavior": start}
+        )
 
     # --- the stride loop -------------------------------------------------------------------
     def on_apex(self, apex: Apex) -> None:
@@ -232,16 +263,17 @@ class Sequencer:
                 planned = ahead
             if planned is None:
                 try:
-                    planned = self.plans.plan(self.state, speed, height, self.last_liftoff, x,
-                                              stance)
+                    planned = self.plans.plan(
+                        self.state, speed, height, self.last_liftoff, x, stance
+                    )
                 except PlanError as exc:
                     message = f"no command for this apex ({exc.reason}): {exc}"
-                    if self.state.in_sequence:    # nothing left to plan it from: back to run
+                    if self.state.in_sequence:  # nothing left to plan it from: back to run
                         message += f"; the {self.state.label} sequence is abandoned, back to run"
                         self.set_state(self.settings.new_state("run"))
                     self._report(apex, message)
                     self.next = None
-                    self.stance_ground = None     # the sim's fallback lands where it lands
+                    self.stance_ground = None  # the sim's fallback lands where it lands
                     return
             command, after, planned_for, ground = planned
             self.out.behavior(command.behavior)
@@ -256,12 +288,19 @@ class Sequencer:
             # planned ahead for an apex up to SEND_TOLERANCE away, a reset, ...) predict it
             # from the apex as it is, with the scalar stride map the sim integrates.
             # Heights of a plan are above the ground its foot lands on (0 without terrain).
-            if abs(planned_for[0] - speed) <= MEMO_QUANTUM \
-                    and abs(planned_for[1] - height) <= MEMO_QUANTUM \
-                    and (self.plans.terrain is None or abs(planned_for[2] - x) <= MEMO_QUANTUM):
+            if (
+                abs(planned_for[0] - speed) <= MEMO_QUANTUM
+                and abs(planned_for[1] - height) <= MEMO_QUANTUM
+                and (self.plans.terrain is None or abs(planned_for[2] - x) <= MEMO_QUANTUM)
+            ):
                 dx = command.plan.next_x
-                self.next = (command.plan.next_speed, command.plan.next_height + ground,
-                             command.plan.liftoff_angle, x + dx, ground)
+                self.next = (
+                    command.plan.next_speed,
+                    command.plan.next_height + ground,
+                    command.plan.liftoff_angle,
+                    x + dx,
+                    ground,
+                )
             else:
                 nxt, dx = self.plans.predict(speed, height, x, command, ground)
                 if nxt is None:
@@ -274,26 +313,32 @@ class Sequencer:
             try:
                 self.ahead = self.plans.plan(after, *self.next)
             except PlanError:
-                self.ahead = None                 # planned (and reported) at the apex itself
+                self.ahead = None  # planned (and reported) at the apex itself
 
     def _plan_start(self, apex: Apex, stance: float):
         """The start-up behaviour planned from this apex, or None (reported) if it cannot be."""
         behavior = self.start_request
         speed, height = apex.speed, apex.height
         try:
-            planned = self.plans.plan(self.settings.new_state(behavior), speed, height,
-                                      self.last_liftoff, apex.x, stance)
+            planned = self.plans.plan(
+                self.settings.new_state(behavior), speed, height, self.last_liftoff, apex.x, stance
+            )
         except PlanError as exc:
             if exc.reason != self.start_refusal:
                 self.start_refusal = exc.reason
-                self._report(apex, f"behavior {behavior} (set at start) cannot be planned from "
-                             f"this apex ({exc.reason}): {exc}; running {self.state.label}, "
-                             "trying again at each apex")
+                self._report(
+                    apex,
+                    f"behavior {behavior} (set at start) cannot be planned from "
+                    f"this apex ({exc.reason}): {exc}; running {self.state.label}, "
+                    "trying again at each apex",
+                )
             return None
         self.start_request = None
-        self.log.info(f"behavior {behavior} (set at start) from the apex ({speed:+.4f} m/s, "
-                      f"{self.heights.text(height, stance)}): "
-                      f"{self.heights.describe(planned[0].plan, planned[3])}")
+        self.log.info(
+            f"behavior {behavior} (set at start) from the apex ({speed:+.4f} m/s, "
+            f"{self.heights.text(height, stance)}): "
+            f"{self.heights.describe(planned[0].plan, planned[3])}"
+        )
         return planned
 
     def _stance(self, x: float) -> float:
@@ -304,15 +349,20 @@ class Sequencer:
         return self.plans.ground_under(x)
 
     def _matches(self, speed: float, height: float) -> bool:
-        return (self.next is not None and abs(speed - self.next[0]) <= SEND_TOLERANCE
-                and abs(height - self.next[1]) <= SEND_TOLERANCE)
+        return (
+            self.next is not None
+            and abs(speed - self.next[0]) <= SEND_TOLERANCE
+            and abs(height - self.next[1]) <= SEND_TOLERANCE
+        )
 
     def _apex_values(self, apex: Apex) -> dict:
-        return {"apex_speed": f"{apex.speed:.9g}", "apex_height": f"{apex.height:.9g}",
-                **self.heights.datum(apex_ground=self.stance_ground)}
+        return {
+            "apex_speed": f"{apex.speed:.9g}",
+            "apex_height": f"{apex.height:.9g}",
+            **self.heights.datum(apex_ground=self.stance_ground),
+        }
 
     def _report(self, apex: Apex, message: str) -> None:
         """A stride without its planned command: WARN in the log and on /diagnostics."""
         self.log.warning(message)
         self.diagnose(WARN, "planner: command", message, self._apex_values(apex))
-

@@ -1,6 +1,7 @@
 """The planner's settings without ROS: its parameters read as the state of a behaviour
 (:class:`Settings`), the thrust limit, and the sim's robot on /slip/robot checked against
 the lookup table's (:func:`robot_problem`)."""
+
 from __future__ import annotations
 
 import json
@@ -28,7 +29,7 @@ class Settings:
     def __init__(self, value: Callable[[str], object], behavior_params: Iterable[str]):
         self.value = value
         self.behavior_params = tuple(behavior_params)
-        self.sim_max_thrust: float | None = None   # the sim's actuator limit (/slip/robot), l0
+        self.sim_max_thrust: float | None = None  # the sim's actuator limit (/slip/robot), l0
 
     @property
     def max_thrust(self) -> float:
@@ -40,12 +41,18 @@ class Settings:
         """The state that begins ``behavior`` with the parameters' values."""
         values = {name: self.value(name) for name in self.behavior_params if name != "max_thrust"}
         raibert = self.value("blind_policy") == "raibert"
-        return SequencerState(behavior, **values, u_max=self.max_thrust,
-                              max_strides=self.value("max_transition_strides"),
-                              raibert_gain=gain_from_deg_per_mps(   # deg/(m/s) -> rad/sqrt(g l0)
-                                  self.value("raibert_gain"),
-                                  Robot(**{k: self.value(k) for k in ROBOT_PARAMS}).velocity_scale)
-                              if raibert else 0.0)
+        return SequencerState(
+            behavior,
+            **values,
+            u_max=self.max_thrust,
+            max_strides=self.value("max_transition_strides"),
+            raibert_gain=gain_from_deg_per_mps(  # deg/(m/s) -> rad/sqrt(g l0)
+                self.value("raibert_gain"),
+                Robot(**{k: self.value(k) for k in ROBOT_PARAMS}).velocity_scale,
+            )
+            if raibert
+            else 0.0,
+        )
 
 
 def sim_robot(text: str) -> tuple[Robot, float | None]:
@@ -70,10 +77,14 @@ def robot_problem(table: Robot, text: str) -> tuple[str | None, float | None]:
     try:
         sim, limit = sim_robot(text)
     except (ValueError, TypeError) as exc:
-        return (f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
-                f"the lookup table is for {table.describe()}: no commands until it can"), None
+        return (
+            f"the sim's robot on /slip/robot cannot be read ({exc}: {text[:200]!r}); "
+            f"the lookup table is for {table.describe()}: no commands until it can"
+        ), None
     if table.same_as(sim):
         return None, limit
-    return (f"the sim's robot ({sim.describe()}) is not the lookup table's ({table.describe()}): "
-            "no commands until the sim is reset with the table's robot (or the planner started "
-            "with a table for this one: slip-ros table build)"), limit
+    return (
+        f"the sim's robot ({sim.describe()}) is not the lookup table's ({table.describe()}): "
+        "no commands until the sim is reset with the table's robot (or the planner started "
+        "with a table for this one: slip-ros table build)"
+    ), limit

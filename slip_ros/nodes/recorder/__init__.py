@@ -8,15 +8,21 @@ restarts); :mod:`.node` composes them, :mod:`.process` runs it.  The names below
 imported when first used, so that the parts without ROS (:mod:`.topics`,
 :mod:`.clock`) import without rclpy.
 """
+
 from __future__ import annotations
 
 import importlib
 
-__all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class",
-           "RECORDING_KEY"]
+__all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class", "RECORDING_KEY"]
 
-_HOMES = {"Recorder": "node", "default_output": "node", "RECORDING_KEY": "node",
-          "main": "process", "bag_qos": "intake", "message_class": "topics"}
+_HOMES = {
+    "Recorder": "node",
+    "default_output": "node",
+    "RECORDING_KEY": "node",
+    "main": "process",
+    "bag_qos": "intake",
+    "message_class": "topics",
+}
 
 
 def __getattr__(name: str):

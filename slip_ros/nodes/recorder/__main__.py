@@ -1,4 +1,5 @@
 """``python -m slip_ros.nodes.recorder``: the recorder node's process."""
+
 import sys
 
 from .process import main

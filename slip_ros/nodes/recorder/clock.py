@@ -33,6 +33,7 @@ recorder started (a message published before that is logged at the recorder's st
 Source time stamps are the publishers' wall clocks: comparing them with each other is
 exact on one host and off by the clock skew across hosts.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -50,9 +51,9 @@ class LogClock:
     def __init__(self, sim: bool, start_wall_ns: int | None = None):
         self.sim = sim
         self.start_wall_ns = time.time_ns() if start_wall_ns is None else start_wall_ns
-        self._rx: list[int] = []       # reception times of /clock messages, sorted
-        self._rx_sim: list[int] = []   # their sim times
-        self._src: list[int] = []      # source times of /clock messages, sorted
+        self._rx: list[int] = []  # reception times of /clock messages, sorted
+        self._rx_sim: list[int] = []  # their sim times
+        self._src: list[int] = []  # source times of /clock messages, sorted
         self._src_sim: list[int] = []  # their sim times
         self.first: int | None = None  # the first /clock value received
         self.latest: int | None = None  # the last /clock value received
@@ -73,11 +74,12 @@ class LogClock:
             keys.insert(i, key)
             values.insert(i, value)
         if len(keys) > CLOCK_HISTORY:
-            del keys[:CLOCK_HISTORY // 2]
-            del values[:CLOCK_HISTORY // 2]
+            del keys[: CLOCK_HISTORY // 2]
+            del values[: CLOCK_HISTORY // 2]
 
-    def on_clock(self, value: int, received: int, source: int,
-                 previous: int | None = None) -> tuple[int, int] | None:
+    def on_clock(
+        self, value: int, received: int, source: int, previous: int | None = None
+    ) -> tuple[int, int] | None:
         """Keep one /clock message (all ns).  ``previous``: the value the same
         subscription delivered before it.  Returns (previous, value) when the clock went
         backwards (a restarted sim), else None."""
@@ -107,7 +109,7 @@ class LogClock:
             return received or time.time_ns()
         if self.first is None:
             return None
-        if not received:                 # no reception stamp: the sim time known last
+        if not received:  # no reception stamp: the sim time known last
             return self.latest
         i = bisect.bisect_right(self._rx, received)
         return self._rx_sim[i - 1] if i else self._rx_sim[0]
@@ -138,10 +140,10 @@ class ClockSource:
     """
 
     def __init__(self, name: str, sim: bool, start_wall_ns: int | None = None):
-        self.name = name                       # the resolved /clock topic name
+        self.name = name  # the resolved /clock topic name
         self.log_clock = LogClock(sim, start_wall_ns)
-        self.topic = None                      # the topic whose messages feed log_clock
-        self.tracker = None                    # a /clock subscription not recorded
+        self.topic = None  # the topic whose messages feed log_clock
+        self.tracker = None  # a /clock subscription not recorded
 
     @property
     def sim(self) -> bool:

@@ -22,6 +22,7 @@ which publisher sent a message, so neither is counted while a topic has several.
 The history a latched topic's publisher keeps is its last message only; the ones it
 replaced before the recorder matched are not losses.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -51,7 +52,7 @@ from .writer import WriterThread
 __all__ = ["IntakeGroup", "not_spun", "Intake", "stamp_of", "bag_qos"]
 
 _BATCH = 2000  # messages taken per intake wake-up before the intake waits (and sees events) again
-_ROUND = 16    # messages taken per topic in one round of a wake-up
+_ROUND = 16  # messages taken per topic in one round of a wake-up
 _CDR_STAMP = {1: struct.Struct("<iI"), 0: struct.Struct(">iI")}  # by CDR encapsulation byte 1
 _WAIT_NS = 20_000_000  # wait timeout: new subscriptions and stop seen this late
 _INFINITE_NS = 9223372036854775807
@@ -75,7 +76,8 @@ def bag_qos(profile: QoSProfile) -> QosProfile:
         lifespan=_duration(profile.lifespan),
         liveliness=LivelinessPolicy(profile.liveliness).name.lower(),
         liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 class IntakeGroup(CallbackGroup):
@@ -121,10 +123,19 @@ class Intake:
     the lock held.
     """
 
-    def __init__(self, context, logger, topics: dict[str, RecordedTopic], clock: ClockSource,
-                 writer: WriterThread, header_stamps: bool,
-                 publishers_info: Callable[[str], list],
-                 on_loss: Callable, on_clock_back: Callable, on_first_clock: Callable):
+    def __init__(
+        self,
+        context,
+        logger,
+        topics: dict[str, RecordedTopic],
+        clock: ClockSource,
+        writer: WriterThread,
+        header_stamps: bool,
+        publishers_info: Callable[[str], list],
+        on_loss: Callable,
+        on_clock_back: Callable,
+        on_first_clock: Callable,
+    ):
         self.context = context
         self.logger = logger
         self.topics = topics
@@ -136,11 +147,11 @@ class Intake:
         self.on_loss = on_loss
         self.on_clock_back = on_clock_back
         self.on_first_clock = on_first_clock
-        self.lock = threading.RLock()       # one thread takes at a time (intake, close)
+        self.lock = threading.RLock()  # one thread takes at a time (intake, close)
         self.closing = False
         self.error: BaseException | None = None
-        self._batch: list[tuple] = []       # records taken, not yet queued for the writer
-        self._held: list[tuple] = []        # (record, latched, source, received) before any /clock
+        self._batch: list[tuple] = []  # records taken, not yet queued for the writer
+        self._held: list[tuple] = []  # (record, latched, source, received) before any /clock
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="recorder-intake", daemon=True)
 
@@ -178,13 +189,14 @@ class Intake:
                             held.enter_context(t.subscription.handle)
                             for handler in t.event_handlers:
                                 held.enter_context(handler)
-                        except InvalidHandle:      # destroyed meanwhile (re-subscribing)
+                        except InvalidHandle:  # destroyed meanwhile (re-subscribing)
                             continue
                         handles.append(t.subscription.handle)
                         handlers.extend(t.event_handlers)
                     held.enter_context(context.handle)
-                    wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, len(handlers),
-                                              context.handle)
+                    wait_set = _rclpy.WaitSet(
+                        len(handles), 0, 0, 0, 0, len(handlers), context.handle
+                    )
                     wait_set.clear_entities()
                     for handle in handles:
                         wait_set.add_subscription(handle)
@@ -284,7 +296,7 @@ class Intake:
             if log_time is None:
                 topic.unstamped += 1
             elif log_time == 0 and topic.zero_is_unset:
-                log_time = None                  # the receive time below
+                log_time = None  # the receive time below
         if log_time is None:
             if topic.latched:
                 log_time = self.clock.publication_time(source, received)
@@ -304,9 +316,10 @@ class Intake:
             self.writer.put_topic(topic.name, topic.type, offers, type_hash)
             topic.announced = True
         topic.received += 1
-        if log_time is None:   # no sim time known yet: held until the first /clock
-            self._held.append(([topic.name, data, None, source, seq], topic.latched, source,
-                               received))
+        if log_time is None:  # no sim time known yet: held until the first /clock
+            self._held.append(
+                ([topic.name, data, None, source, seq], topic.latched, source, received)
+            )
         else:
             self._batch.append((topic.name, data, log_time, source or log_time, seq))
         if seq:
@@ -315,8 +328,11 @@ class Intake:
     def _release_held(self) -> None:
         """The first /clock came: log what was held back at the sim time it now has."""
         for record, latched, source, received in self._held:
-            t = (self.clock.publication_time(source, received) if latched
-                 else self.clock.receive_time(received))
+            t = (
+                self.clock.publication_time(source, received)
+                if latched
+                else self.clock.receive_time(received)
+            )
             record[2] = t
             record[3] = source or t
             self._batch.append(tuple(record))
@@ -326,14 +342,14 @@ class Intake:
         last, topic.last_seq = topic.last_seq, seq
         if last is not None and seq == last + 1:
             return
-        if last is None or seq <= last:   # the first message of a publisher
+        if last is None or seq <= last:  # the first message of a publisher
             if seq == 1 or topic.latched:
                 return
             kind, count = "start", seq - 1
         else:
             kind, count = "gap", seq - last - 1
         if topic.subscription.get_publisher_count() != 1:
-            return                        # which publisher sent it is not known
+            return  # which publisher sent it is not known
         if kind == "start":
             topic.missed_at_start += count
         else:

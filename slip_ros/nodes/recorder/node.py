@@ -37,6 +37,7 @@ service (std_srvs/Trigger), on SIGINT or SIGTERM, and by :meth:`Recorder.close`
 waiting in the subscriptions are taken and written.  A ``kill -9`` leaves a file
 readable up to the last complete chunk (see :class:`slip_ros.bag.BagReader`).
 """
+
 from __future__ import annotations
 
 import json
@@ -104,42 +105,56 @@ class Recorder(Node):
         self._clock_name = options.clock
         topics = list(options.topics)
         everything = topics == ["all"]
-        if not everything:                     # relative names: in this node's namespace
+        if not everything:  # relative names: in this node's namespace
             topics = [self.resolve_topic_name(t) for t in topics]
-        self.output = (Path(options.output).expanduser() if options.output
-                       else default_output(self.get_namespace()))
+        self.output = (
+            Path(options.output).expanduser()
+            if options.output
+            else default_output(self.get_namespace())
+        )
 
         self.stop_requested = threading.Event()
         self._summary = None
         self._held_at_close = 0
         self._selection = TopicSelection(None if everything else topics)
-        self._clock_source = ClockSource(self.resolve_topic_name(relative(CLOCK_TOPIC)),
-                                         sim=options.clock == "sim")
-        self._writing = WriterThread(self.output, compression=options.compression,
-                                     chunk_size=options.chunk_size)
-        diagnostics = self.create_publisher(DiagnosticArray, relative(DIAGNOSTICS_TOPIC),
-                                            event_qos())
-        self._findings = Findings(self.get_logger(), diagnostics.publish,
-                                  self._clock_source.log_clock)
+        self._clock_source = ClockSource(
+            self.resolve_topic_name(relative(CLOCK_TOPIC)), sim=options.clock == "sim"
+        )
+        self._writing = WriterThread(
+            self.output, compression=options.compression, chunk_size=options.chunk_size
+        )
+        diagnostics = self.create_publisher(
+            DiagnosticArray, relative(DIAGNOSTICS_TOPIC), event_qos()
+        )
+        self._findings = Findings(
+            self.get_logger(), diagnostics.publish, self._clock_source.log_clock
+        )
         group = IntakeGroup()
         self._recorded = Subscriptions(self, self._selection, self._clock_source, group)
-        self._intake = Intake(self.context, self.get_logger(), self._recorded.topics,
-                              self._clock_source, self._writing,
-                              header_stamps=options.timestamp == "header",
-                              publishers_info=self.get_publishers_info_by_topic,
-                              on_loss=self._findings.on_loss,
-                              on_clock_back=self._findings.on_clock_back,
-                              on_first_clock=self._findings.publish_held)
+        self._intake = Intake(
+            self.context,
+            self.get_logger(),
+            self._recorded.topics,
+            self._clock_source,
+            self._writing,
+            header_stamps=options.timestamp == "header",
+            publishers_info=self.get_publishers_info_by_topic,
+            on_loss=self._findings.on_loss,
+            on_clock_back=self._findings.on_clock_back,
+            on_first_clock=self._findings.publish_held,
+        )
         self._recorded.start()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._discovery = self.create_timer(options.discovery_period, self._discover,
-                                            clock=self._steady)
+        self._discovery = self.create_timer(
+            options.discovery_period, self._discover, clock=self._steady
+        )
         self._stop_service = self.create_service(Trigger, relative(STOP_SERVICE), self._on_stop)
         self._intake.start()
         self.get_logger().info(
             f"recording {'all topics' if everything else f'{len(topics)} topic(s)'} to "
             f"{self.output} (log time: {self._timestamp}, recording clock: "
-            f"{self._clock_name})")
+            f"{self._clock_name})"
+        )
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         for p in parameters:
@@ -207,20 +222,30 @@ class Recorder(Node):
             if drained:
                 self.get_logger().info(f"took {drained} waiting message(s) before closing")
         self._summary = self._writing.close(
-            custom_data={RECORDING_KEY: json.dumps(self.recording_report, sort_keys=True)})
+            custom_data={RECORDING_KEY: json.dumps(self.recording_report, sort_keys=True)}
+        )
         self._report()
         return self._summary
 
     def _report(self) -> None:
-        self._findings.closing(self._summary, self.topics.values(), self._selection.pending,
-                               self._published, self._held_at_close)
+        self._findings.closing(
+            self._summary,
+            self.topics.values(),
+            self._selection.pending,
+            self._published,
+            self._held_at_close,
+        )
         log = self.get_logger()
         if self._intake.error is not None:
-            log.error(f"the intake thread failed ({self._intake.error!r}); messages waiting "
-                      "in the subscriptions were taken at close")
+            log.error(
+                f"the intake thread failed ({self._intake.error!r}); messages waiting "
+                "in the subscriptions were taken at close"
+            )
         if self._writing.error is not None:
-            log.error(f"writing failed: {self._writing.error}; "
-                      f"{self._writing.dropped_after_error} message(s) not written")
+            log.error(
+                f"writing failed: {self._writing.error}; "
+                f"{self._writing.dropped_after_error} message(s) not written"
+            )
 
     def _published(self, name: str) -> bool:
         """Whether a publisher of ``name`` is in the graph (True when that cannot be asked
@@ -238,8 +263,9 @@ class Recorder(Node):
             response.message = f"closing {self.output} failed: {exc}"
             return response
         response.success = self.writer_error is None
-        response.message = (f"closed {s.path}: {s.message_count} messages on "
-                            f"{len(s.message_counts)} topic(s)")
+        response.message = (
+            f"closed {s.path}: {s.message_count} messages on {len(s.message_counts)} topic(s)"
+        )
         if self.writer_error is not None:
             response.message += f"; writing failed: {self.writer_error}"
         self.stop_requested.set()

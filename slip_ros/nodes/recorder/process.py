@@ -1,5 +1,6 @@
 """The recorder's process: ``python -m slip_ros.nodes.recorder`` / ``ros2 run slip_ros
 recorder``: the command line, the spin loop until a stop, and the exit status."""
+
 from __future__ import annotations
 
 from ..run import NodeRun, run_node
@@ -23,7 +24,7 @@ def main(args=None, prog=None) -> int:
                 return 0 if node.writer_error is None else 1
             finally:
                 node.destroy_node()
+
         return NodeRun(node, finished=node.stop_requested.is_set, finish=finish)
 
-    return run_node(name, args, build, parse=parse_args,
-                    refused=(Exception,))
+    return run_node(name, args, build, parse=parse_args, refused=(Exception,))

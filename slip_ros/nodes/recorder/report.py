@@ -4,6 +4,7 @@
 No ROS entities here: :class:`Findings` is handed a logger and the function that
 publishes a ``diagnostic_msgs/DiagnosticArray``.
 """
+
 from __future__ import annotations
 
 from typing import Callable, Iterable
@@ -32,14 +33,18 @@ class Findings:
         self.publish = publish
         self.clock = clock
         self.clock_backs = 0
-        self._held: list[DiagnosticArray] = []     # found before any sim time
+        self._held: list[DiagnosticArray] = []  # found before any sim time
 
     # -- while recording (called by the intake with its lock held) ----------------------
     def diagnose(self, name: str, message: str, values: dict) -> None:
         """One WARN status ``name`` on /diagnostics (held until a time is known)."""
-        status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=name,
-                                  hardware_id="recorder", message=message,
-                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN,
+            name=name,
+            hardware_id="recorder",
+            message=message,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
         self._held.append(DiagnosticArray(status=[status]))
         if self.clock.known:
             self.publish_held()
@@ -50,7 +55,8 @@ class Findings:
         held, self._held = self._held, []
         for array in held:
             array.header.stamp.sec, array.header.stamp.nanosec = divmod(
-                self.clock.now(), 1_000_000_000)
+                self.clock.now(), 1_000_000_000
+            )
             try:
                 self.publish(array)
             except Exception as exc:  # noqa: BLE001 - shutting down: the log line stays
@@ -65,26 +71,43 @@ class Findings:
         """``count`` messages of ``topic`` found missing at publication #``seq``: ``kind``
         "start" (published before the recorder matched the publisher) or "gap"."""
         if kind == "start":
-            message = (f"{count} message(s) published before the recorder matched the "
-                       "publisher are not in the bag")
+            message = (
+                f"{count} message(s) published before the recorder matched the "
+                "publisher are not in the bag"
+            )
         else:
             message = f"{count} message(s) missing before publication #{seq}"
         self.logger.warning(f"{topic.name}: {message}")
-        self.diagnose("recorder: loss", f"{topic.name}: {message}",
-                      {"topic": topic.name, "kind": "missed at start" if kind == "start"
-                       else "lost in transport", "count": count, "sequence": seq,
-                       "missed_at_start": topic.missed_at_start, "lost": topic.lost})
+        self.diagnose(
+            "recorder: loss",
+            f"{topic.name}: {message}",
+            {
+                "topic": topic.name,
+                "kind": "missed at start" if kind == "start" else "lost in transport",
+                "count": count,
+                "sequence": seq,
+                "missed_at_start": topic.missed_at_start,
+                "lost": topic.lost,
+            },
+        )
 
     def on_clock_back(self, topic: RecordedTopic, from_ns: int, to_ns: int) -> None:
         """/clock went back from ``from_ns`` to ``to_ns`` (a restarted sim)."""
         self.clock_backs += 1
-        message = (f"/clock went back from {from_ns * 1e-9:.6f} s to {to_ns * 1e-9:.6f} s "
-                   "(the sim restarted?); recording on, log times of each run as they are")
+        message = (
+            f"/clock went back from {from_ns * 1e-9:.6f} s to {to_ns * 1e-9:.6f} s "
+            "(the sim restarted?); recording on, log times of each run as they are"
+        )
         if self.clock_backs <= CLOCK_WARNINGS:
-            self.logger.warning(message + ("" if self.clock_backs < CLOCK_WARNINGS
-                                           else "; further restarts only counted"))
-            self.diagnose("recorder: clock", message,
-                          {"from_ns": from_ns, "to_ns": to_ns, "restart": self.clock_backs})
+            self.logger.warning(
+                message
+                + ("" if self.clock_backs < CLOCK_WARNINGS else "; further restarts only counted")
+            )
+            self.diagnose(
+                "recorder: clock",
+                message,
+                {"from_ns": from_ns, "to_ns": to_ns, "restart": self.clock_backs},
+            )
 
     # -- at close -----------------------------------------------------------------------
     def recording(self, topics: Iterable[RecordedTopic], held_at_close: int) -> dict:
@@ -92,36 +115,55 @@ class Findings:
         transport and those missed at the start, every /clock restart (from, to ns), and
         the messages logged at 0 for want of a /clock."""
         topics = list(topics)
-        return {"lost_in_transport": {t.name: t.lost for t in topics},
-                "missed_at_start": {t.name: t.missed_at_start for t in topics},
-                "clock_restarts": [list(r) for r in self.clock.restarts],
-                "logged_at_zero_without_clock": held_at_close}
+        return {
+            "lost_in_transport": {t.name: t.lost for t in topics},
+            "missed_at_start": {t.name: t.missed_at_start for t in topics},
+            "clock_restarts": [list(r) for r in self.clock.restarts],
+            "logged_at_zero_without_clock": held_at_close,
+        }
 
-    def closing(self, summary, topics: Iterable[RecordedTopic], pending: Iterable[str],
-                published: Callable[[str], bool], held_at_close: int) -> None:
+    def closing(
+        self,
+        summary,
+        topics: Iterable[RecordedTopic],
+        pending: Iterable[str],
+        published: Callable[[str], bool],
+        held_at_close: int,
+    ) -> None:
         """Log the closed bag (a :class:`slip_ros.bag.BagSummary`) and, per topic, what
         went wrong.  ``pending``: topics never subscribed; ``published(name)``: whether
         the topic has a publisher (a topic nobody publishes is news, not a fault)."""
         s, log, topics = summary, self.logger, list(topics)
-        log.info(f"closed bag {s.path}: {s.message_count} messages on "
-                 f"{len(s.message_counts)} topic(s), {s.duration_ns * 1e-9:.3f} s of log time")
+        log.info(
+            f"closed bag {s.path}: {s.message_count} messages on "
+            f"{len(s.message_counts)} topic(s), {s.duration_ns * 1e-9:.3f} s of log time"
+        )
         for t in topics:
             written = s.message_counts.get(t.name, 0)
             if t.lost or written != t.received:
-                log.warning(f"{t.name}: received {t.received}, written {written}, "
-                            f"lost in transport {t.lost}")
+                log.warning(
+                    f"{t.name}: received {t.received}, written {written}, "
+                    f"lost in transport {t.lost}"
+                )
             if t.missed_at_start:
-                log.warning(f"{t.name}: {t.missed_at_start} message(s) published before the "
-                            "recorder matched the publisher are missing at the start")
+                log.warning(
+                    f"{t.name}: {t.missed_at_start} message(s) published before the "
+                    "recorder matched the publisher are missing at the start"
+                )
             if t.unstamped:
-                log.warning(f"{t.name}: {t.unstamped} message(s) with negative header stamp "
-                            "logged at their receive time")
+                log.warning(
+                    f"{t.name}: {t.unstamped} message(s) with negative header stamp "
+                    "logged at their receive time"
+                )
         if held_at_close:
-            log.warning(f"no /clock received: {held_at_close} message(s) without a stamp "
-                        "logged at time 0")
+            log.warning(
+                f"no /clock received: {held_at_close} message(s) without a stamp logged at time 0"
+            )
         if self.clock_backs:
-            log.warning(f"/clock went backwards {self.clock_backs} time(s) (sim restarts): "
-                        "the bag holds one run after the other")
+            log.warning(
+                f"/clock went backwards {self.clock_backs} time(s) (sim restarts): "
+                "the bag holds one run after the other"
+            )
         quiet = sorted(set(pending) | {t.name for t in topics if not t.received})
         silent = [name for name in quiet if published(name)]
         unpublished = [name for name in quiet if name not in silent]

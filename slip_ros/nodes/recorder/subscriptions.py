@@ -1,6 +1,7 @@
 """The recorder's subscriptions: serialized, with QoS that loses nothing, taken by the
 intake; found in the graph by the discovery timer, re-subscribed when a publisher's QoS
 is incompatible, and the ``/clock`` tracker while ``/clock`` is not recorded."""
+
 from __future__ import annotations
 
 from typing import Iterable
@@ -34,9 +35,12 @@ def request_qos(name: str, offers: Iterable[QoSProfile]) -> tuple[QoSProfile, bo
         latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
     else:
         latched = base_name(name) in LATCHED_TOPICS
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=reliability,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE), best_effort
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL,
+        depth=1000,
+        reliability=reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    ), best_effort
 
 
 class Subscriptions:
@@ -48,8 +52,7 @@ class Subscriptions:
     topic subscribed so far, for the intake and the report.
     """
 
-    def __init__(self, node, selection: TopicSelection, clock: ClockSource,
-                 group: IntakeGroup):
+    def __init__(self, node, selection: TopicSelection, clock: ClockSource, group: IntakeGroup):
         self.node = node
         self.selection = selection
         self.clock = clock
@@ -66,11 +69,18 @@ class Subscriptions:
             # /clock not recorded (yet): follow it anyway for the receive times
             tracker = RecordedTopic(self.clock.name, TOPICS[CLOCK_TOPIC], True, record=False)
             tracker.subscription = self.node.create_subscription(
-                message_class(TOPICS[CLOCK_TOPIC]), self.clock.name, not_spun,
-                QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
-                           reliability=ReliabilityPolicy.BEST_EFFORT), raw=True,
+                message_class(TOPICS[CLOCK_TOPIC]),
+                self.clock.name,
+                not_spun,
+                QoSProfile(
+                    history=HistoryPolicy.KEEP_ALL,
+                    depth=1000,
+                    reliability=ReliabilityPolicy.BEST_EFFORT,
+                ),
+                raw=True,
                 callback_group=self.group,
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+            )
             self.clock.track(tracker)
 
     def subscribe(self, name: str, type_name: str) -> None:
@@ -90,24 +100,35 @@ class Subscriptions:
 
         def on_lost(event, _topic=topic):
             _topic.lost_events += event.total_count_change
-            self.log.warning(f"{_topic.name}: middleware lost "
-                             f"{event.total_count_change} message(s)")
+            self.log.warning(
+                f"{_topic.name}: middleware lost {event.total_count_change} message(s)"
+            )
 
         def on_incompatible(event, _name=name):
-            self.log.warning(f"{_name}: publisher QoS incompatible with the recorder "
-                             f"(policy {event.last_policy_kind}); re-subscribing")
+            self.log.warning(
+                f"{_name}: publisher QoS incompatible with the recorder "
+                f"(policy {event.last_policy_kind}); re-subscribing"
+            )
             self._resubscribe.add(_name)
 
         offers = [i.qos_profile for i in self.node.get_publishers_info_by_topic(name)]
         qos, best_effort = request_qos(name, offers)
         if best_effort:
-            self.log.warning(f"{name}: a publisher is best effort; recording best "
-                             "effort, messages can be lost")
+            self.log.warning(
+                f"{name}: a publisher is best effort; recording best effort, messages can be lost"
+            )
         subscription = self.node.create_subscription(
-            cls, name, not_spun, qos, raw=True, callback_group=self.group,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-        events = SubscriptionEventCallbacks(message_lost=on_lost, incompatible_qos=on_incompatible,
-                                            use_default_callbacks=False)
+            cls,
+            name,
+            not_spun,
+            qos,
+            raw=True,
+            callback_group=self.group,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+        )
+        events = SubscriptionEventCallbacks(
+            message_lost=on_lost, incompatible_qos=on_incompatible, use_default_callbacks=False
+        )
         topic.event_handlers = events.create_event_handlers(self.group, subscription.handle, name)
         topic.latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         topic.subscription = subscription

@@ -6,6 +6,7 @@ appear in the graph) or ``["all"]``, every topic that appears, hidden ones left 
 ``ros2 bag record`` does without ``--include-hidden-topics``.  :class:`RecordedTopic` is
 the book-keeping of one subscribed topic (counts, sequence numbers, losses).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -14,8 +15,7 @@ from typing import Container, Iterable
 from slip_ros.bag.definitions import first_field_type
 from slip_ros.topics import TOPICS, base_name
 
-__all__ = ["RecordedTopic", "TopicSelection", "ZERO_STAMP_TOPICS", "message_class",
-           "has_stamp"]
+__all__ = ["RecordedTopic", "TopicSelection", "ZERO_STAMP_TOPICS", "message_class", "has_stamp"]
 
 #: topics whose header stamp 0 is not a time: a /sim/push stamped 0 acts "at the next
 #: flight" (the sim's world), so it is logged when it arrives (a namespaced robot's
@@ -51,16 +51,16 @@ class RecordedTopic:
         self.type = type_name
         self.stamped = stamped
         self.record = record
-        self.latched = False       # subscribed transient-local
+        self.latched = False  # subscribed transient-local
         self.subscription = None
-        self.event_handlers = []   # its QoS event handlers, waited on by the intake
-        self.announced = False     # channel queued for the writer
+        self.event_handlers = []  # its QoS event handlers, waited on by the intake
+        self.announced = False  # channel queued for the writer
         self.received = 0
         self.last_seq: int | None = None
-        self.seq_gaps = 0          # messages missing from publication sequence numbers
-        self.missed_at_start = 0   # published before the recorder matched the publisher
-        self.lost_events = 0       # middleware message-lost events
-        self.unstamped = 0         # header mode: negative stamp, receive time used instead
+        self.seq_gaps = 0  # messages missing from publication sequence numbers
+        self.missed_at_start = 0  # published before the recorder matched the publisher
+        self.lost_events = 0  # middleware message-lost events
+        self.unstamped = 0  # header mode: negative stamp, receive time used instead
         # header mode: a stamp of 0 is "no time" (ZERO_STAMP_TOPICS): logged at receipt
         self.zero_is_unset = any(name == t or name.endswith(t) for t in ZERO_STAMP_TOPICS)
         self.last_clock: int | None = None  # /clock: the last value this subscription gave
@@ -86,8 +86,7 @@ class TopicSelection:
     def known(self) -> list[tuple[str, str]]:
         """(name, type) of the named topics whose type ``slip_ros.topics`` gives, in order:
         subscribed at the start, before any publisher appears."""
-        return [(name, TOPICS[base_name(name)]) for name in self.names
-                if base_name(name) in TOPICS]
+        return [(name, TOPICS[base_name(name)]) for name in self.names if base_name(name) in TOPICS]
 
     def settled(self, name: str) -> None:
         """``name`` is subscribed, or cannot be recorded: no longer looked for."""
@@ -98,8 +97,9 @@ class TopicSelection:
         """Whether the graph is still to be searched for topics."""
         return self.all or bool(self.pending)
 
-    def choose(self, graph: Iterable[tuple[str, list[str]]], subscribed: Container[str]
-               ) -> list[tuple[str, str | None, str | None]]:
+    def choose(
+        self, graph: Iterable[tuple[str, list[str]]], subscribed: Container[str]
+    ) -> list[tuple[str, str | None, str | None]]:
         """Of the graph's (name, types), the topics to subscribe now, in the graph's order:
         (name, type, None), or (name, None, why it cannot be recorded) -- a topic
         published with several types, which is then no longer looked for."""

@@ -7,6 +7,7 @@ or chunk compression never blocks the intake.  A write error (disk full, ...) st
 the writing: later batches are counted as not written and the error is reported at
 close.
 """
+
 from __future__ import annotations
 
 import os

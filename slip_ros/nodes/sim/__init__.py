@@ -15,14 +15,20 @@ Its parts, each handed what it uses in its constructor:
 The names below are imported when first used, so that the parts without a node
 (params, commands, world, pushes, pacing, control) import alone.
 """
+
 from __future__ import annotations
 
 import importlib
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 
-_HOMES = {"SlipSim": "node", "main": "process", "ON_FAULT": "params",
-          "check_command": "params", "robot_message": "outputs"}
+_HOMES = {
+    "SlipSim": "node",
+    "main": "process",
+    "ON_FAULT": "params",
+    "check_command": "params",
+    "robot_message": "outputs",
+}
 
 
 def __getattr__(name: str):

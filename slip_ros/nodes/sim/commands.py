@@ -21,6 +21,7 @@ applies; commands after the applied one, and those that arrive after their strid
 decided (reported at the next apex), are ignored.
 Missing or refused: the fallback rule's angle with thrust 0, reported on /diagnostics.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,8 +37,14 @@ from ...model.robot import Robot
 from .control import Control
 from .params import check_command, check_leg_command
 
-__all__ = ["Command", "CommandArbiter", "Choice", "arrival_time", "applied_source",
-           "fallback_source"]
+__all__ = [
+    "Command",
+    "CommandArbiter",
+    "Choice",
+    "arrival_time",
+    "applied_source",
+    "fallback_source",
+]
 
 
 #: s: a command's arrival is its DDS reception time, taken as at most this long before
@@ -45,8 +52,9 @@ __all__ = ["Command", "CommandArbiter", "Choice", "arrival_time", "applied_sourc
 MAX_RECEPTION_DELAY = 1.0
 
 
-def arrival_time(info, clock: Callable[[], float] = time.monotonic,
-                 system: Callable[[], float] = time.time) -> float:
+def arrival_time(
+    info, clock: Callable[[], float] = time.monotonic, system: Callable[[], float] = time.time
+) -> float:
     """``clock()`` (time.monotonic) at which a message reached this process: the
     ``received_timestamp`` (ns, ``system`` clock) of its rclpy MessageInfo, or now when
     there is none."""
@@ -61,10 +69,10 @@ def arrival_time(info, clock: Callable[[], float] = time.monotonic,
 class Command:
     """One command as it arrived."""
 
-    value: float | str   # /slip/touchdown_angle: the angle (rad); /slip/leg_command: its text
-    window: int | None   # apex window it arrived in (None: no window open)
-    wall: float          # time.monotonic() at arrival (arrival_time)
-    leg: tuple | None = None   # /slip/leg_command: (joint names, positions)
+    value: float | str  # /slip/touchdown_angle: the angle (rad); /slip/leg_command: its text
+    window: int | None  # apex window it arrived in (None: no window open)
+    wall: float  # time.monotonic() at arrival (arrival_time)
+    leg: tuple | None = None  # /slip/leg_command: (joint names, positions)
 
     @property
     def topic(self) -> str:
@@ -80,14 +88,25 @@ class Choice:
     refused: tuple[str, object] | None
 
 
-def applied_source(angle: float, thrust: float, topic: str, stride: int, leg_length: float,
-                   margin: float | None = None) -> dict:
+def applied_source(
+    angle: float,
+    thrust: float,
+    topic: str,
+    stride: int,
+    leg_length: float,
+    margin: float | None = None,
+) -> dict:
     """The "sim: command" report of an applied command (level, message, values): angle
     rad, thrust (fraction of ``leg_length``, m); ``margin``: real time, s of sim time from
     its arrival to the touchdown it gives (``margin_s``)."""
-    values = {"stride": stride, "topic": topic, "applied_angle": angle,
-              "applied_angle_deg": math.degrees(angle), "applied_thrust": thrust,
-              "applied_leg_length": leg_length * (1.0 + thrust)}
+    values = {
+        "stride": stride,
+        "topic": topic,
+        "applied_angle": angle,
+        "applied_angle_deg": math.degrees(angle),
+        "applied_thrust": thrust,
+        "applied_leg_length": leg_length * (1.0 + thrust),
+    }
     if margin is not None:
         values["margin_s"] = margin
     return {"level": DiagnosticStatus.OK, "message": "command applied", "values": values}
@@ -96,12 +115,21 @@ def applied_source(angle: float, thrust: float, topic: str, stride: int, leg_len
 def fallback_source(rule: str, reason: str, value, angle: float, stride: int) -> dict:
     """The "sim: command" report of the fallback ``rule``'s ``angle`` (rad, thrust 0)
     applied for ``reason`` (``value``: the refused command's, or None)."""
-    values = {"stride": stride, "reason": reason, "fallback": rule, "applied_angle": angle,
-              "applied_angle_deg": math.degrees(angle), "applied_thrust": 0.0}
+    values = {
+        "stride": stride,
+        "reason": reason,
+        "fallback": rule,
+        "applied_angle": angle,
+        "applied_angle_deg": math.degrees(angle),
+        "applied_thrust": 0.0,
+    }
     if value is not None:
         values["value"] = value
-    return {"level": DiagnosticStatus.WARN, "message": f"fallback {rule} applied: {reason}",
-            "values": values}
+    return {
+        "level": DiagnosticStatus.WARN,
+        "message": f"fallback {rule} applied: {reason}",
+        "values": values,
+    }
 
 
 class CommandArbiter:
@@ -116,17 +144,21 @@ class CommandArbiter:
     ``diagnose(name, level, message, values, t)``.
     """
 
-    def __init__(self, control: Control, diagnose: Callable[..., None],
-                 clock: Callable[[], float] = time.monotonic,
-                 system: Callable[[], float] = time.time):
+    def __init__(
+        self,
+        control: Control,
+        diagnose: Callable[..., None],
+        clock: Callable[[], float] = time.monotonic,
+        system: Callable[[], float] = time.time,
+    ):
         self._control = control
         self._cv = control.cv
         self._diagnose = diagnose
         self._clock, self._system = clock, system
         self._commands: deque[Command] = deque()
-        self._window: int | None = None          # open command window (apex token)
+        self._window: int | None = None  # open command window (apex token)
         self._window_counter = 0
-        self._apex_wall: float | None = None      # clock() of the last apex published
+        self._apex_wall: float | None = None  # clock() of the last apex published
         #: the last applied angle of the run (rad), the fallback 'hold' holds; None: the start's
         self.held: float | None = None
 
@@ -155,8 +187,11 @@ class CommandArbiter:
     def on_leg_command(self, msg, info) -> None:
         """A /slip/leg_command message (sensor_msgs/JointState)."""
         names, positions = list(msg.name), [float(p) for p in msg.position]
-        self.add(f"name={names} position={positions}", (names, positions),
-                 arrival_time(info, self._clock, self._system))
+        self.add(
+            f"name={names} position={positions}",
+            (names, positions),
+            arrival_time(info, self._clock, self._system),
+        )
 
     def add(self, value, leg=None, arrival: float | None = None) -> None:
         """A command that arrived at ``arrival`` (clock(); None: now).  Arrived before the
@@ -177,14 +212,23 @@ class CommandArbiter:
             stale = list(self._commands)
             self._commands.clear()
         for c in stale:
-            self._diagnose("sim: command", DiagnosticStatus.WARN, "late command ignored",
-                           {"value": c.value, "topic": c.topic, "stride": stride - 1,
-                            "reason": "arrived after the touchdown of the stride it was sent "
-                                      "for had been decided"}, t)
+            self._diagnose(
+                "sim: command",
+                DiagnosticStatus.WARN,
+                "late command ignored",
+                {
+                    "value": c.value,
+                    "topic": c.topic,
+                    "stride": stride - 1,
+                    "reason": "arrived after the touchdown of the stride it was sent "
+                    "for had been decided",
+                },
+                t,
+            )
         with self._cv:
             self._window_counter += 1
             self._window = self._window_counter if open_window else None
-            self._apex_wall = self._clock()         # the window opens as the apex goes out
+            self._apex_wall = self._clock()  # the window opens as the apex goes out
 
     def take(self) -> list[Command]:
         """The commands of the open window, taken."""
@@ -211,9 +255,13 @@ class CommandArbiter:
 
     def refuse(self, c: Command, reason: str, stride: int, t: float, **values) -> None:
         """Report a command refused (sim time t s); ``values``: more to report."""
-        self._diagnose("sim: command", DiagnosticStatus.WARN, f"command refused: {reason}",
-                       {"stride": stride, "value": c.value, "topic": c.topic, "reason": reason,
-                        **values}, t)
+        self._diagnose(
+            "sim: command",
+            DiagnosticStatus.WARN,
+            f"command refused: {reason}",
+            {"stride": stride, "value": c.value, "topic": c.topic, "reason": reason, **values},
+            t,
+        )
 
     def fallback_angle(self, rule: str, hopper: Hopper) -> float:
         """The fallback's angle (rad); 'hold' holds the last applied angle (without its
@@ -250,19 +298,32 @@ class CommandArbiter:
                 self._cv.wait(remaining)
             self._window = None
         for c in extra:
-            self._diagnose("sim: command", DiagnosticStatus.WARN, "extra command ignored",
-                           {"stride": stride, "value": c.value, "topic": c.topic,
-                            "reason": "another command of this apex was applied"}, t)
+            self._diagnose(
+                "sim: command",
+                DiagnosticStatus.WARN,
+                "extra command ignored",
+                {
+                    "stride": stride,
+                    "value": c.value,
+                    "topic": c.topic,
+                    "reason": "another command of this apex was applied",
+                },
+                t,
+            )
         return Choice(applied, refused)
 
-    def lockstep_decision(self, choice: Choice, hopper: Hopper, rule: str,
-                          timeout: float) -> tuple[float, float, dict]:
+    def lockstep_decision(
+        self, choice: Choice, hopper: Hopper, rule: str, timeout: float
+    ) -> tuple[float, float, dict]:
         """(angle rad, thrust, report) of the stride from the hopper's apex: the applied
         command of ``choice``, else the fallback ``rule``'s angle, thrust 0."""
         if choice.applied is not None:
             angle, thrust, c = choice.applied
-            return angle, thrust, applied_source(angle, thrust, c.topic, hopper.index,
-                                                 hopper.robot.leg_length)
+            return (
+                angle,
+                thrust,
+                applied_source(angle, thrust, c.topic, hopper.index, hopper.robot.leg_length),
+            )
         if choice.refused is not None:
             reason, value = choice.refused
             reason = f"{reason} (no valid command within command_timeout={timeout:g} s)"

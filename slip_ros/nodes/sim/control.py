@@ -1,5 +1,6 @@
 """What the sim's stepping thread waits on: one condition, and the stop and reset requests
 that interrupt whatever it waits for (a command, the real-time pacing, the start gate)."""
+
 from __future__ import annotations
 
 import threading

@@ -45,6 +45,7 @@ max_strides counts strides since start-up or the last /sim/reset, failed ones in
 The node composes its parts (nodes.sim), each handed what it uses: NodeParameters,
 Outputs, CommandArbiter, World, Pushes and the Stepper, whose thread steps the hopper.
 """
+
 from __future__ import annotations
 
 import math
@@ -93,35 +94,51 @@ class SlipSim(Node):
         diagnose = self.outputs.diagnose
         self.arbiter = CommandArbiter(self.control, diagnose)
         commands = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self._command_sub = self.create_subscription(Float64, "slip/touchdown_angle",
-                                                     self.arbiter.on_command, commands)
-        self._leg_command_sub = self.create_subscription(JointState, "slip/leg_command",
-                                                         self.arbiter.on_leg_command, commands)
+        self._command_sub = self.create_subscription(
+            Float64, "slip/touchdown_angle", self.arbiter.on_command, commands
+        )
+        self._leg_command_sub = self.create_subscription(
+            JointState, "slip/leg_command", self.arbiter.on_leg_command, commands
+        )
         self.world = World(self.outputs.publish_terrain)
         self.pushes = Pushes(self.control, diagnose)
         self._push_sub = self.create_subscription(
-            Vector3Stamped, "sim/push", self.pushes.on_push,
-            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        self._reset_srv = self.create_service(message_class("/sim/reset", SERVICES),
-                                              relative("/sim/reset"), self._on_reset)
+            Vector3Stamped,
+            "sim/push",
+            self.pushes.on_push,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
+        self._reset_srv = self.create_service(
+            message_class("/sim/reset", SERVICES), relative("/sim/reset"), self._on_reset
+        )
         wanted = self.parameters.value("wait_for_subscribers")
         self._gate = StartGate(self, {self._pubs["/slip/apex"]: wanted}) if wanted > 0 else None
-        self.stepper = Stepper(parameters=self.parameters, outputs=self.outputs,
-                               world=self.world, pushes=self.pushes, arbiter=self.arbiter,
-                               control=self.control, gate=self._gate, logger=self.get_logger(),
-                               reset_service=self._reset_srv.service_name,
-                               context_ok=lambda: rclpy.ok(context=self.context))
+        self.stepper = Stepper(
+            parameters=self.parameters,
+            outputs=self.outputs,
+            world=self.world,
+            pushes=self.pushes,
+            arbiter=self.arbiter,
+            control=self.control,
+            gate=self._gate,
+            logger=self.get_logger(),
+            reset_service=self._reset_srv.service_name,
+            context_ok=lambda: rclpy.ok(context=self.context),
+        )
         self.done, self.faulted = self.stepper.done, self.stepper.faulted
         # a second sim in this namespace: warned about (nodes.namespaces)
-        self._watch = PublisherWatch(self, [self._pubs["/clock"], self._pubs["/slip/apex"]],
-                                     lambda level, message, values: diagnose(
-                                         "sim: graph", level, message, values, 0.0))
+        self._watch = PublisherWatch(
+            self,
+            [self._pubs["/clock"], self._pubs["/slip/apex"]],
+            lambda level, message, values: diagnose("sim: graph", level, message, values, 0.0),
+        )
         hop = self.stepper.hopper
         self.get_logger().info(
             f"sim ready: {hop.robot.describe()}; start apex {hop.start_speed:g} m/s, "
             f"{hop.start_height:g} m, touchdown {hop.start_angle:.6f} rad "
             f"({math.degrees(hop.start_angle):.4f} deg"
-            f"{', 1st-order fixed point' if self.parameters.angle_auto else ''})")
+            f"{', 1st-order fixed point' if self.parameters.angle_auto else ''})"
+        )
 
     @property
     def error(self) -> BaseException | None:

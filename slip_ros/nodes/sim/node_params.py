@@ -1,6 +1,7 @@
 """The sim's parameters on its node: declared (every double takes an integer literal too),
 checked when set (nodes.sim.params.refusal), and read: the stride's Settings, the
 world's noise, and the hopper the robot and start parameters describe."""
+
 from __future__ import annotations
 
 from rcl_interfaces.msg import SetParametersResult
@@ -38,8 +39,11 @@ class NodeParameters:
         # computed only when no override (command line, parameter file,
         # parameter_overrides) gives it; rclpy keeps the overrides there until declared
         auto = "touchdown_angle" not in node._parameter_overrides
-        default = (self._fixed_point(self.robot(), self.value("speed"), self.value("height"))
-                   if auto else 0.0)
+        default = (
+            self._fixed_point(self.robot(), self.value("speed"), self.value("height"))
+            if auto
+            else 0.0
+        )
         node.declare_parameter("touchdown_angle", default, DESCRIPTORS["touchdown_angle"][1])
         self.angle_auto = auto
 
@@ -53,12 +57,18 @@ class NodeParameters:
 
     def noise(self) -> tuple[int, float, float, float]:
         """(noise_seed, apex_noise_speed m/s, apex_noise_height m, angle_noise rad)."""
-        return (int(self.value("noise_seed")), float(self.value("apex_noise_speed")),
-                float(self.value("apex_noise_height")), float(self.value("angle_noise")))
+        return (
+            int(self.value("noise_seed")),
+            float(self.value("apex_noise_speed")),
+            float(self.value("apex_noise_height")),
+            float(self.value("angle_noise")),
+        )
 
     def robot(self) -> Robot:
-        return Robot(**{name: float(self.value(name)) for name in ROBOT_PARAMS},
-                     max_thrust=float(self.value("max_thrust")))
+        return Robot(
+            **{name: float(self.value(name)) for name in ROBOT_PARAMS},
+            max_thrust=float(self.value("max_thrust")),
+        )
 
     def new_hopper(self, t: float) -> Hopper:
         """A hopper of the robot, start and terrain parameters at sim time t s (ValueError
@@ -92,8 +102,9 @@ class NodeParameters:
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         try:
-            current = {name: self.value(name) for name in WORLD_PARAMS
-                       if self._node.has_parameter(name)}
+            current = {
+                name: self.value(name) for name in WORLD_PARAMS if self._node.has_parameter(name)
+            }
             reason = refusal(((p.name, p.value) for p in params), current)
         except Exception as exc:  # noqa: BLE001 - a check that fails refuses, the sim runs on
             names = ", ".join(f"{p.name}={p.value!r}"[:200] for p in params)

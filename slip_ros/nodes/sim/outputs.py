@@ -1,6 +1,7 @@
 """The sim's publishers: the stride's stream (a StreamPublisher per run), /diagnostics,
 the latched /slip/robot and /slip/terrain.  Every name is relative, so a namespace moves
 the whole robot (slip_ros.topics)."""
+
 from __future__ import annotations
 
 import functools
@@ -20,8 +21,18 @@ from .stream import StreamPublisher
 __all__ = ["Outputs", "message_class", "robot_message", "PACED", "STREAM"]
 
 #: the topics of ``Outputs.pubs`` (reliable, keep-last 1000)
-STREAM = ("/clock", "/slip/state", "/slip/apex", "/slip/touchdown", "/slip/liftoff",
-          "/slip/leg", "/slip/ground_force", "/slip/markers", "/diagnostics", "/slip/apex_true")
+STREAM = (
+    "/clock",
+    "/slip/state",
+    "/slip/apex",
+    "/slip/touchdown",
+    "/slip/liftoff",
+    "/slip/leg",
+    "/slip/ground_force",
+    "/slip/markers",
+    "/diagnostics",
+    "/slip/apex_true",
+)
 #: the topics whose acknowledgements the lock-step pacing waits for (nodes.sim.pacing)
 PACED = ("/slip/state", "/slip/leg", "/clock", "/slip/ground_force", "/slip/markers")
 
@@ -41,8 +52,7 @@ def message_class(name: str, table: dict):
 def robot_message(robot: Robot) -> str:
     """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof,
     max_thrust (fraction of l0)."""
-    return json.dumps({name: float(getattr(robot, name))
-                       for name in (*ROBOT_PARAMS, "max_thrust")})
+    return json.dumps({name: float(getattr(robot, name)) for name in (*ROBOT_PARAMS, "max_thrust")})
 
 
 class Outputs:
@@ -50,16 +60,24 @@ class Outputs:
     of the current run (``stream``, from :meth:`new_stream`)."""
 
     def __init__(self, node):
-        reliable = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                              reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pubs = {name: node.create_publisher(message_class(name, TOPICS), relative(name),
-                                                 reliable) for name in STREAM}
-        self._robot_pub = node.create_publisher(message_class("/slip/robot", TOPICS),
-                                                relative("/slip/robot"), latched)
-        self._terrain_pub = node.create_publisher(message_class("/slip/terrain", TOPICS),
-                                                  relative("/slip/terrain"), latched)
+        reliable = QoSProfile(
+            depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        )
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.pubs = {
+            name: node.create_publisher(message_class(name, TOPICS), relative(name), reliable)
+            for name in STREAM
+        }
+        self._robot_pub = node.create_publisher(
+            message_class("/slip/robot", TOPICS), relative("/slip/robot"), latched
+        )
+        self._terrain_pub = node.create_publisher(
+            message_class("/slip/terrain", TOPICS), relative("/slip/terrain"), latched
+        )
         self.stream: StreamPublisher | None = None
 
     @property

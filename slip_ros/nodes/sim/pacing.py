@@ -33,6 +33,7 @@ after it keeps its whole length in wall time (nodes.sim.commands); the pacing re
 when it falls more than BEHIND s behind.  Work that can wait (the stance integration of
 a commanded stride) runs in the gaps of the stream.
 """
+
 from __future__ import annotations
 
 import time
@@ -43,7 +44,7 @@ from rclpy.duration import Duration
 
 __all__ = ["LockstepPacer", "RealTimePacer", "PACE_TIMEOUT", "IDLE_MARGIN", "BEHIND"]
 
-PACE_TIMEOUT = 2.0      # s of wall time a stride waits at most for the acknowledgements
+PACE_TIMEOUT = 2.0  # s of wall time a stride waits at most for the acknowledgements
 #: s of wall time before the next message is due that a job in a gap of the real-time
 #: stream may start (a stance integration takes 2-3 ms here)
 IDLE_MARGIN = 0.004
@@ -56,8 +57,12 @@ class LockstepPacer:
     all that was published.  ``report(names, waited)`` is called when some did not
     within ``timeout`` s; ``waits`` and ``waited`` accumulate the count and wall time."""
 
-    def __init__(self, publishers: Iterable, timeout: float = PACE_TIMEOUT,
-                 report: Callable[[list[str], float], None] | None = None):
+    def __init__(
+        self,
+        publishers: Iterable,
+        timeout: float = PACE_TIMEOUT,
+        report: Callable[[list[str], float], None] | None = None,
+    ):
         self.publishers = list(publishers)
         self.timeout = timeout
         self.report = report
@@ -116,8 +121,9 @@ class RealTimePacer:
         if apex_wall > wall0 + (t - sim0) / rtf:
             self.anchor = (apex_wall, t)
 
-    def wait_until(self, t: float, rtf: float, start: float, cv,
-                   interrupted: Callable[[], bool]) -> bool:
+    def wait_until(
+        self, t: float, rtf: float, start: float, cv, interrupted: Callable[[], bool]
+    ) -> bool:
         """Wait with ``cv`` (a threading.Condition) until sim time t s is due (the pacing
         starts at sim time ``start`` s if it has not), running idle jobs while the wait
         is longer than IDLE_MARGIN.  False at once when ``interrupted()`` (checked with
@@ -136,6 +142,6 @@ class RealTimePacer:
                 if delay <= 0:
                     break
                 cv.wait(delay)
-        if delay < -BEHIND:          # too far behind wall time to catch up: re-anchor
+        if delay < -BEHIND:  # too far behind wall time to catch up: re-anchor
             self.anchor = (self.clock(), t)
         return True

@@ -7,6 +7,7 @@ nodes.sim.world.
 Every double parameter takes an integer literal too (``-p speed:=2``, ``ros2 param set
 /sim speed 2``): see ``common.accept_integer_literals``.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,9 +22,23 @@ from ...model.terrain import BOUNDS
 from ..common import ROBOT_PARAMS, START_TIMEOUT, robot_parameter_error
 from .world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
 
-__all__ = ["DESCRIPTORS", "DOUBLE_PARAMS", "ON_FAULT", "ROBOT_NOTE", "HALF_PI", "LEG_JOINTS",
-           "NOISE_PARAMS", "check_command", "check_leg_command", "validate_parameter",
-           "world_error", "refusal", "WORLD_PARAMS", "usage", "Settings"]
+__all__ = [
+    "DESCRIPTORS",
+    "DOUBLE_PARAMS",
+    "ON_FAULT",
+    "ROBOT_NOTE",
+    "HALF_PI",
+    "LEG_JOINTS",
+    "NOISE_PARAMS",
+    "check_command",
+    "check_leg_command",
+    "validate_parameter",
+    "world_error",
+    "refusal",
+    "WORLD_PARAMS",
+    "usage",
+    "Settings",
+]
 
 ON_FAULT = ("stop", "reset")
 HALF_PI = 0.5 * math.pi
@@ -31,8 +46,11 @@ ROBOT_NOTE = " (takes effect at the next /sim/reset)"
 #: the joints of /slip/leg and /slip/leg_command
 LEG_JOINTS = ("leg_angle", "leg_length")
 #: the world's noise parameters: name -> (upper bound, unit)
-NOISE_PARAMS = {"apex_noise_speed": (10.0, "m/s"), "apex_noise_height": (1.0, "m"),
-                "angle_noise": (0.5, "rad")}
+NOISE_PARAMS = {
+    "apex_noise_speed": (10.0, "m/s"),
+    "apex_noise_height": (1.0, "m"),
+    "angle_noise": (0.5, "rad"),
+}
 #: a commanded rest length within this fraction of l0 beyond l0*(1 +- max_thrust) is taken
 #: as the limit itself: the rounding of l0*(1 + u) by the sender, not a thrust beyond it
 THRUST_ROUNDING = 1e-12
@@ -45,8 +63,9 @@ def check_command(value: float) -> str | None:
     if math.isinf(value):
         return f"infinite ({value})"
     if not -HALF_PI < value < HALF_PI:
-        return (f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, "
-                "outside (-90, 90) deg")
+        return (
+            f"out of range: {value:.6g} rad = {math.degrees(value):.6g} deg, outside (-90, 90) deg"
+        )
     return None
 
 
@@ -70,18 +89,23 @@ def check_leg_command(names, positions, robot: Robot) -> tuple[float, float, str
     l0, limit = robot.leg_length, robot.max_thrust
     u = length / l0 - 1.0
     if not abs(u) <= limit + THRUST_ROUNDING:
-        return (*bad, f"thrust beyond the actuator limit: leg_length {length:.9g} m is "
-                      f"l0*(1 + {u:.6g}) with l0 = {l0:g} m, |thrust| at most "
-                      f"max_thrust = {limit:g} (leg_length within "
-                      f"[{l0 * (1 - limit):.9g}, {l0 * (1 + limit):.9g}] m)")
+        return (
+            *bad,
+            f"thrust beyond the actuator limit: leg_length {length:.9g} m is "
+            f"l0*(1 + {u:.6g}) with l0 = {l0:g} m, |thrust| at most "
+            f"max_thrust = {limit:g} (leg_length within "
+            f"[{l0 * (1 - limit):.9g}, {l0 * (1 + limit):.9g}] m)",
+        )
     return angle, max(-limit, min(limit, u)), None
 
 
 def _float_param(description, lo, hi, extra=""):
     return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=description,
+        type=ParameterType.PARAMETER_DOUBLE,
+        description=description,
         additional_constraints=extra,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)],
+    )
 
 
 #: name -> (default, descriptor); touchdown_angle's default (None) is the 1st-order fixed
@@ -89,70 +113,147 @@ def _float_param(description, lo, hi, extra=""):
 DESCRIPTORS = {
     "speed": (1.0, _float_param("start apex horizontal speed, m/s (next reset)", -100.0, 100.0)),
     "height": (0.35, _float_param("start apex height, m (next reset)", 0.0, 1000.0, "> 0")),
-    "touchdown_angle": (None, _float_param(
-        "start touchdown angle, rad from the vertical, + = foot ahead (next reset); until set "
-        "it follows the start apex, recomputed at each reset",
-        -HALF_PI, HALF_PI, "open interval (-pi/2, pi/2)")),
-    "max_thrust": (DEFAULT_MAX_THRUST, _float_param(
-        "robot actuator limit: largest |thrust| of /slip/leg_command, a fraction of the leg "
-        "length (the rest length after maximum compression within l0*(1 +- max_thrust))"
-        + ROBOT_NOTE,
-        0.0, MAX_THRUST)),
-    "real_time_factor": (1.0, _float_param(
-        "sim time / wall time (1 = real time); 0 = as fast as possible, in lockstep with the "
-        "commands", 0.0, 1000.0)),
-    "state_rate": (200.0, _float_param("rate of /slip/state, /slip/leg, /slip/ground_force, "
-                                       "Hz of sim time", 0.0, 100000.0, "> 0")),
-    "marker_rate": (30.0, _float_param("rate of /slip/markers, Hz of sim time (0 = off)",
-                                       0.0, 10000.0)),
-    "command_timeout": (1.0, _float_param("lockstep: wall seconds to wait for a command "
-                                          "after each apex", 0.0, 3600.0, "> 0")),
-    "fallback": ("mirror", ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, additional_constraints="mirror | hold",
-        description="angle used when a command is missing or refused: mirror = -(previous "
-                    "liftoff angle), hold = last applied angle")),
-    "max_strides": (0, ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description="stop stepping after this many "
-        "strides since start or reset (0 = unlimited)",
-        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
-    "wait_for_subscribers": (0, ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description="at start: hold the first /clock and "
-        "apex back until /slip/apex has this many matched subscribers (at most "
-        f"{START_TIMEOUT:g} s of wall time, then a warning; 0 = start at once)", read_only=True,
-        integer_range=[IntegerRange(from_value=0, to_value=1000)])),
-    "on_fault": ("stop", ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, additional_constraints="stop | reset",
-        description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
-                    "from the start apex and keep going)")),
-    "terrain": ("", ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING, additional_constraints=TERRAIN_SYNTAX,
-        description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] "
-                    "(m, x from the start apex, the ground at height from x on, 0 before the "
-                    "first step); random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
-                    "integer, m = 200, m = 0): blocks of uniform random height in "
-                    "[-AMPLITUDE, AMPLITUDE]; bounded in leg "
-                    f"lengths l0 ({BOUNDS}), the start apex above the ground" + ROBOT_NOTE)),
-    "apex_noise_speed": (0.0, _float_param(
-        "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
-        "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE,
-        0.0, NOISE_PARAMS["apex_noise_speed"][0])),
-    "apex_noise_height": (0.0, _float_param(
-        "standard deviation of the Gaussian noise on the height of /slip/apex, m" + ROBOT_NOTE,
-        0.0, NOISE_PARAMS["apex_noise_height"][0])),
-    "angle_noise": (0.0, _float_param(
-        "standard deviation of the Gaussian noise on the touchdown angle the sim applies, rad"
-        + ROBOT_NOTE,
-        0.0, NOISE_PARAMS["angle_noise"][0])),
-    "noise_seed": (0, ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description="seed of the noise (numpy default_rng; "
-        "three standard normals per apex: speed, height, angle), restarted at each /sim/reset"
-        + ROBOT_NOTE,
-        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
+    "touchdown_angle": (
+        None,
+        _float_param(
+            "start touchdown angle, rad from the vertical, + = foot ahead (next reset); until set "
+            "it follows the start apex, recomputed at each reset",
+            -HALF_PI,
+            HALF_PI,
+            "open interval (-pi/2, pi/2)",
+        ),
+    ),
+    "max_thrust": (
+        DEFAULT_MAX_THRUST,
+        _float_param(
+            "robot actuator limit: largest |thrust| of /slip/leg_command, a fraction of the leg "
+            "length (the rest length after maximum compression within l0*(1 +- max_thrust))"
+            + ROBOT_NOTE,
+            0.0,
+            MAX_THRUST,
+        ),
+    ),
+    "real_time_factor": (
+        1.0,
+        _float_param(
+            "sim time / wall time (1 = real time); 0 = as fast as possible, in lockstep with the "
+            "commands",
+            0.0,
+            1000.0,
+        ),
+    ),
+    "state_rate": (
+        200.0,
+        _float_param(
+            "rate of /slip/state, /slip/leg, /slip/ground_force, Hz of sim time",
+            0.0,
+            100000.0,
+            "> 0",
+        ),
+    ),
+    "marker_rate": (
+        30.0,
+        _float_param("rate of /slip/markers, Hz of sim time (0 = off)", 0.0, 10000.0),
+    ),
+    "command_timeout": (
+        1.0,
+        _float_param(
+            "lockstep: wall seconds to wait for a command after each apex", 0.0, 3600.0, "> 0"
+        ),
+    ),
+    "fallback": (
+        "mirror",
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            additional_constraints="mirror | hold",
+            description="angle used when a command is missing or refused: mirror = -(previous "
+            "liftoff angle), hold = last applied angle",
+        ),
+    ),
+    "max_strides": (
+        0,
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER,
+            description="stop stepping after this many "
+            "strides since start or reset (0 = unlimited)",
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)],
+        ),
+    ),
+    "wait_for_subscribers": (
+        0,
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER,
+            description="at start: hold the first /clock and "
+            "apex back until /slip/apex has this many matched subscribers (at most "
+            f"{START_TIMEOUT:g} s of wall time, then a warning; 0 = start at once)",
+            read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=1000)],
+        ),
+    ),
+    "on_fault": (
+        "stop",
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            additional_constraints="stop | reset",
+            description="after a failed stride: stop (halt until /sim/reset) or reset (restart "
+            "from the start apex and keep going)",
+        ),
+    ),
+    "terrain": (
+        "",
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            additional_constraints=TERRAIN_SYNTAX,
+            description="the ground: '' = flat at z = 0; a YAML file steps: [[x, height], ...] "
+            "(m, x from the start apex, the ground at height from x on, 0 before the "
+            "first step); random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, "
+            "integer, m = 200, m = 0): blocks of uniform random height in "
+            "[-AMPLITUDE, AMPLITUDE]; bounded in leg "
+            f"lengths l0 ({BOUNDS}), the start apex above the ground" + ROBOT_NOTE,
+        ),
+    ),
+    "apex_noise_speed": (
+        0.0,
+        _float_param(
+            "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
+            "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE,
+            0.0,
+            NOISE_PARAMS["apex_noise_speed"][0],
+        ),
+    ),
+    "apex_noise_height": (
+        0.0,
+        _float_param(
+            "standard deviation of the Gaussian noise on the height of /slip/apex, m" + ROBOT_NOTE,
+            0.0,
+            NOISE_PARAMS["apex_noise_height"][0],
+        ),
+    ),
+    "angle_noise": (
+        0.0,
+        _float_param(
+            "standard deviation of the Gaussian noise on the touchdown angle the sim applies, rad"
+            + ROBOT_NOTE,
+            0.0,
+            NOISE_PARAMS["angle_noise"][0],
+        ),
+    ),
+    "noise_seed": (
+        0,
+        ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER,
+            description="seed of the noise (numpy default_rng; "
+            "three standard normals per apex: speed, height, angle), restarted at each /sim/reset"
+            + ROBOT_NOTE,
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)],
+        ),
+    ),
 }
 
 #: the double parameters of DESCRIPTORS (the robot's are declared by common)
-DOUBLE_PARAMS = tuple(name for name, (_, d) in DESCRIPTORS.items()
-                      if d.type == ParameterType.PARAMETER_DOUBLE)
+DOUBLE_PARAMS = tuple(
+    name for name, (_, d) in DESCRIPTORS.items() if d.type == ParameterType.PARAMETER_DOUBLE
+)
 
 
 def validate_parameter(name: str, value) -> str | None:
@@ -164,8 +265,10 @@ def validate_parameter(name: str, value) -> str | None:
             return f"{name} must be a positive finite number, got {value!r}"
     elif name == "max_thrust":
         if not (math.isfinite(value) and 0 <= value <= MAX_THRUST):
-            return (f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg "
-                    f"length), got {value!r}")
+            return (
+                f"max_thrust must lie in [0, {MAX_THRUST:g}] (a fraction of the leg "
+                f"length), got {value!r}"
+            )
     elif name in ("real_time_factor", "marker_rate"):
         if not (math.isfinite(value) and value >= 0):
             return f"{name} must be a non-negative finite number, got {value!r}"
@@ -209,13 +312,23 @@ def world_error(terrain: str, leg_length: float, height: float) -> str | None:
 
 
 def usage(prog: str) -> str:
-    lines = [f"usage: {prog} [--ros-args -p NAME:=VALUE ...]", "",
-             "SLIP hopper simulator node 'sim'. Parameters:"]
-    lines.append(f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
-                 f"default the paper's){ROBOT_NOTE}")
+    lines = [
+        f"usage: {prog} [--ros-args -p NAME:=VALUE ...]",
+        "",
+        "SLIP hopper simulator node 'sim'. Parameters:",
+    ]
+    lines.append(
+        f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
+        f"default the paper's){ROBOT_NOTE}"
+    )
     for name, (default, d) in DESCRIPTORS.items():
-        shown = ("the 1st-order fixed point of the start apex" if default is None
-                 else "'' = flat" if default == "" else default)
+        shown = (
+            "the 1st-order fixed point of the start apex"
+            if default is None
+            else "'' = flat"
+            if default == ""
+            else default
+        )
         lines.append(f"  {name:<17} (default {shown}) {d.description}")
     return "\n".join(lines)
 
@@ -245,17 +358,23 @@ class Settings:
     """The parameters the stepping reads at every stride (a ``ros2 param set`` takes
     effect at the next one; those of the robot, the start and the world at /sim/reset)."""
 
-    real_time_factor: float     # sim time / wall time; 0: lock-step
-    state_rate: float           # Hz of sim time
-    marker_rate: float          # Hz of sim time (0: off)
-    command_timeout: float      # s of wall time (lock-step)
-    fallback: str               # one of model.hopper.FALLBACKS
-    max_strides: int            # 0: unlimited
-    on_fault: str               # one of ON_FAULT
+    real_time_factor: float  # sim time / wall time; 0: lock-step
+    state_rate: float  # Hz of sim time
+    marker_rate: float  # Hz of sim time (0: off)
+    command_timeout: float  # s of wall time (lock-step)
+    fallback: str  # one of model.hopper.FALLBACKS
+    max_strides: int  # 0: unlimited
+    on_fault: str  # one of ON_FAULT
 
     @classmethod
     def read(cls, value: Callable[[str], object]) -> Settings:
         """The settings of ``value(name)``, a parameter's current value."""
-        return cls(float(value("real_time_factor")), float(value("state_rate")),
-                   float(value("marker_rate")), float(value("command_timeout")),
-                   str(value("fallback")), int(value("max_strides")), str(value("on_fault")))
+        return cls(
+            float(value("real_time_factor")),
+            float(value("state_rate")),
+            float(value("marker_rate")),
+            float(value("command_timeout")),
+            str(value("fallback")),
+            int(value("max_strides")),
+            str(value("on_fault")),
+        )

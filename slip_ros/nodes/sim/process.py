@@ -1,5 +1,6 @@
 """The sim node's process: ``python -m slip_ros.nodes.sim`` / ``ros2 run slip_ros sim``:
 arguments, the Fast DDS profile of the lock-step pacing, the spin loop, the exit status."""
+
 from __future__ import annotations
 
 import rclpy.exceptions
@@ -21,7 +22,14 @@ def main(args=None, prog=None) -> int:
         def finish() -> int:
             node.close()
             return 1 if node.error is not None else 0
+
         return NodeRun(node, start=node.start, finished=node.done.is_set, finish=finish)
 
-    return run_node(prog, args, build, parse=no_arguments(usage(prog)), profile=True,
-                    refused=(ValueError, rclpy.exceptions.ParameterException))
+    return run_node(
+        prog,
+        args,
+        build,
+        parse=no_arguments(usage(prog)),
+        profile=True,
+        refused=(ValueError, rclpy.exceptions.ParameterException),
+    )

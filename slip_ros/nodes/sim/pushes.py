@@ -17,6 +17,7 @@ the sim reaches it.  A push in the rising flight that leaves the body falling pu
 next apex (the new arc's) before the push: /slip/apex then carries that apex with its
 earlier stamp, after the /clock of the push (/clock itself only moves forward).
 """
+
 from __future__ import annotations
 
 import math
@@ -47,8 +48,12 @@ def check_push(msg) -> tuple[float, float, float, str | None]:
         return t, v.x, v.z, f"vector.y must be 0 (the motion is in the x-z plane), got {v.y!r}"
     for name, value in (("dvx", v.x), ("dvz", v.z)):
         if abs(value) > MAX_PUSH:
-            return t, v.x, v.z, (f"{name} = {value:.6g} m/s is beyond the bound "
-                                 f"|{name}| <= {MAX_PUSH:g} m/s")
+            return (
+                t,
+                v.x,
+                v.z,
+                (f"{name} = {value:.6g} m/s is beyond the bound |{name}| <= {MAX_PUSH:g} m/s"),
+            )
     if msg.header.frame_id not in ("", "world"):
         return t, v.x, v.z, f"header.frame_id must be 'world' or empty, got {msg.header.frame_id!r}"
     return t, float(v.x), float(v.z), None
@@ -66,7 +71,7 @@ class Pushes:
         self._control = control
         self._diagnose = diagnose
         self._inbox: deque = deque()
-        self.pending: list = []          # accepted, not yet applied: (time s or None, dvx, dvz)
+        self.pending: list = []  # accepted, not yet applied: (time s or None, dvx, dvz)
 
     def on_push(self, msg) -> None:
         """A /sim/push message (executor thread)."""
@@ -87,8 +92,9 @@ class Pushes:
             self._refuse(why, {"stamp": 0.0 if t is None else t, "dvx": dvx, "dvz": dvz}, now())
         self.pending.clear()
 
-    def apply(self, hopper: Hopper, t_next: float, now: Callable[[], float],
-              angle: float | None = None) -> bool:
+    def apply(
+        self, hopper: Hopper, t_next: float, now: Callable[[], float], angle: float | None = None
+    ) -> bool:
         """Apply to ``hopper`` the pushes due before t_next (``angle``: the leg angle in
         effect of a descent not decided yet, rad).  True if one was applied."""
         applied = False
@@ -122,17 +128,37 @@ class Pushes:
         self.pending.sort(key=lambda p: -math.inf if p[0] is None else p[0])
 
     def _refuse(self, reason: str, values: dict, t: float) -> None:
-        self._diagnose("sim: push", DiagnosticStatus.WARN, f"push refused: {reason}",
-                       {**values, "reason": reason}, t)
+        self._diagnose(
+            "sim: push",
+            DiagnosticStatus.WARN,
+            f"push refused: {reason}",
+            {**values, "reason": reason},
+            t,
+        )
 
     def _report(self, hopper: Hopper, p, values: dict) -> None:
         robot = hopper.robot
         vx2, vz2 = p.vx + p.dvx, p.vz + p.dvz
-        energy = robot.mass * (robot.gravity * p.z + 0.5 * (p.vx ** 2 + p.vz ** 2))
-        values.update(time=p.time, where=p.where, stride=p.stride, x=p.x, z=p.z, vx_before=p.vx,
-                      vz_before=p.vz, vx_after=vx2, vz_after=vz2, energy_before_J=energy,
-                      energy_change_J=p.energy_change)
+        energy = robot.mass * (robot.gravity * p.z + 0.5 * (p.vx**2 + p.vz**2))
+        values.update(
+            time=p.time,
+            where=p.where,
+            stride=p.stride,
+            x=p.x,
+            z=p.z,
+            vx_before=p.vx,
+            vz_before=p.vz,
+            vx_after=vx2,
+            vz_after=vz2,
+            energy_before_J=energy,
+            energy_change_J=p.energy_change,
+        )
         where = "in flight" if p.where == "flight" else p.where
-        self._diagnose("sim: push", DiagnosticStatus.OK,
-                       f"push applied {where} at t={p.time:.6f} s: dvx={p.dvx:.6g} m/s, "
-                       f"dvz={p.dvz:.6g} m/s, energy {p.energy_change:+.6g} J", values, p.time)
+        self._diagnose(
+            "sim: push",
+            DiagnosticStatus.OK,
+            f"push applied {where} at t={p.time:.6f} s: dvx={p.dvx:.6g} m/s, "
+            f"dvz={p.dvz:.6g} m/s, energy {p.energy_change:+.6g} J",
+            values,
+            p.time,
+        )

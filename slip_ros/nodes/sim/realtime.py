@@ -2,6 +2,7 @@
 effect (the fallback until a valid command arrives) and a command applies if it arrives,
 in sim time, before the touchdown it would give (nodes.sim.commands).  A push due in the
 descent moves the apex and the descent with it before the stride is decided."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -24,12 +25,18 @@ class RealTimeDescent:
     command's arrival; the stride a command asks for is integrated in the gaps of the
     stream (``pacer.idle_jobs``), so that deciding it at touchdown holds no message back."""
 
-    def __init__(self, arbiter: CommandArbiter, world: World, pushes: Pushes,
-                 pacer: RealTimePacer):
+    def __init__(self, arbiter: CommandArbiter, world: World, pushes: Pushes, pacer: RealTimePacer):
         self.arbiter, self.world, self.pushes, self.pacer = arbiter, world, pushes, pacer
 
-    def run(self, hopper: Hopper, rule: str, rtf: float, t_published: float, play: Play,
-            now: Callable[[], float]) -> tuple[StrideTimeline, dict]:
+    def run(
+        self,
+        hopper: Hopper,
+        rule: str,
+        rtf: float,
+        t_published: float,
+        play: Play,
+        now: Callable[[], float],
+    ) -> tuple[StrideTimeline, dict]:
         """(the stride, its "sim: command" report) from the hopper's apex at real-time
         factor ``rtf``; ``rule``: the fallback; ``t_published``: the last sim time
         published (s); ``play(descent)`` publishes the descent paced, until touchdown, a
@@ -37,27 +44,29 @@ class RealTimeDescent:
         hop, world, arbiter = hopper, self.world, self.arbiter
         self.pacer.anchor_at_apex(arbiter.apex_wall, max(t_published, hop.time), rtf)
         angle, thrust, commanded, refused = arbiter.fallback_angle(rule, hop), 0.0, None, None
-        margin = None                            # s of sim time, arrival -> its touchdown
-        previews: dict = {}                      # (angle, thrust) -> the stride, once integrated
+        margin = None  # s of sim time, arrival -> its touchdown
+        previews: dict = {}  # (angle, thrust) -> the stride, once integrated
 
-        def ahead(a: float, u: float) -> None:   # integrate it in a gap of the stream
+        def ahead(a: float, u: float) -> None:  # integrate it in a gap of the stream
             def job():
                 try:
                     previews[a, u] = world.preview(hop, a, u)
                 except Exception:  # noqa: BLE001 - integrated again at touchdown, raising there
                     pass
+
             if (a, u) not in previews:
                 previews[a, u] = None
                 self.pacer.idle_jobs.append(job)
 
         def stride(a: float, u: float) -> StrideTimeline:
             return previews.get((a, u)) or world.preview(hop, a, u)
+
         descent = world.descent(hop, angle)
         while True:
             reached, push_at = play(descent)
             if reached:
-                break                                     # reached touchdown
-            if push_at is not None:                       # a push moved the apex: a new descent
+                break  # reached touchdown
+            if push_at is not None:  # a push moved the apex: a new descent
                 self.pushes.apply(hop, push_at, now, angle=world.actuate(angle))
                 previews.clear()
                 self.pacer.idle_jobs.clear()
@@ -70,12 +79,20 @@ class RealTimeDescent:
                 if reason is None:
                     t_new = world.descent(hop, new_angle).deadline
                     if t_arrival >= t_new:
-                        reason = (f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
-                                  f"time t={t_new:.6f} s")
+                        reason = (
+                            f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
+                            f"time t={t_new:.6f} s"
+                        )
                 if reason:
                     refused = (reason, c.value)
-                    arbiter.refuse(c, reason, hop.index, t_arrival, angle_in_effect=angle,
-                                   thrust_in_effect=thrust)
+                    arbiter.refuse(
+                        c,
+                        reason,
+                        hop.index,
+                        t_arrival,
+                        angle_in_effect=angle,
+                        thrust_in_effect=thrust,
+                    )
                     continue
                 angle, thrust, commanded = new_angle, new_thrust, c
                 margin = t_new - t_arrival
@@ -84,8 +101,9 @@ class RealTimeDescent:
         arbiter.close_window()
         self.pacer.idle_jobs.clear()
         if commanded is not None:
-            return stride(angle, thrust), applied_source(angle, thrust, commanded.topic, hop.index,
-                                                         hop.robot.leg_length, margin)
+            return stride(angle, thrust), applied_source(
+                angle, thrust, commanded.topic, hop.index, hop.robot.leg_length, margin
+            )
         reason, value = refused if refused else ("missing: no command before touchdown", None)
         angle = arbiter.fallback_angle(rule, hop)
         return stride(angle, 0.0), fallback_source(rule, reason, value, angle, hop.index)

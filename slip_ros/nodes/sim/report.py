@@ -7,6 +7,7 @@ compression, min_leg_length (m), where the thrust acts.  Over a terrain it carri
 ground_height (m, the ground the foot landed on; a stumble at a step's face: step_x,
 step_height), and a stride a push acted in: pushes (how many), push_time, push_where,
 push_dvx, push_dvz of the last, push_energy_change_J of all (J)."""
+
 from __future__ import annotations
 
 import math
@@ -29,14 +30,21 @@ def fmt(value) -> str:
     return str(value)
 
 
-def diagnostic_array(name: str, level: bytes, message: str, values: dict,
-                     t: float) -> DiagnosticArray:
+def diagnostic_array(
+    name: str, level: bytes, message: str, values: dict, t: float
+) -> DiagnosticArray:
     """One status, stamped t s of sim time."""
     array = DiagnosticArray()
     set_stamp(array.header.stamp, t)
-    array.status = [DiagnosticStatus(
-        level=level, name=name, message=message, hardware_id=HARDWARE_ID,
-        values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])]
+    array.status = [
+        DiagnosticStatus(
+            level=level,
+            name=name,
+            message=message,
+            hardware_id=HARDWARE_ID,
+            values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()],
+        )
+    ]
     return array
 
 
@@ -46,29 +54,58 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
     fallback's values)."""
     r = tl.robot
     commanded = source["level"] == DiagnosticStatus.OK
-    values = {"stride": tl.index, "touchdown_angle": tl.angle,
-              "touchdown_angle_deg": math.degrees(tl.angle),
-              "angle_source": "command" if commanded else source["values"]["fallback"],
-              "outcome": tl.outcome.label, "start_speed": tl.start.vx, "start_height": tl.start.z,
-              "thrust": tl.thrust}
+    values = {
+        "stride": tl.index,
+        "touchdown_angle": tl.angle,
+        "touchdown_angle_deg": math.degrees(tl.angle),
+        "angle_source": "command" if commanded else source["values"]["fallback"],
+        "outcome": tl.outcome.label,
+        "start_speed": tl.start.vx,
+        "start_height": tl.start.z,
+        "thrust": tl.thrust,
+    }
     if "ground_height" in tl.details:
         values["ground_height"] = tl.ground
     if tl.pushes:
         p = tl.pushes[-1]
-        values.update(pushes=len(tl.pushes), push_time=p.time, push_where=p.where, push_dvx=p.dvx,
-                      push_dvz=p.dvz, push_energy_change_J=sum(q.energy_change for q in tl.pushes))
+        values.update(
+            pushes=len(tl.pushes),
+            push_time=p.time,
+            push_where=p.where,
+            push_dvx=p.dvx,
+            push_dvz=p.dvz,
+            push_energy_change_J=sum(q.energy_change for q in tl.pushes),
+        )
     if tl.ok:
         a = tl.apex
         energy = r.mass * (r.gravity * a.z + 0.5 * a.vx * a.vx)
-        values.update(apex_speed=a.vx, apex_height=a.z, apex_x=a.x, apex_time=a.time,
-                      liftoff_angle=tl.liftoff.leg_angle,
-                      stance_time=tl.liftoff.time - tl.touchdown.time,
-                      friction_ratio=tl.friction_ratio, cof=r.cof, energy_J=energy,
-                      energy_change=tl.energy_change,
-                      min_leg_length=(1.0 - tl.stride.max_compression) * r.leg_length)
-        return (DiagnosticStatus.OK, f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m",
-                values, a.time)
+        values.update(
+            apex_speed=a.vx,
+            apex_height=a.z,
+            apex_x=a.x,
+            apex_time=a.time,
+            liftoff_angle=tl.liftoff.leg_angle,
+            stance_time=tl.liftoff.time - tl.touchdown.time,
+            friction_ratio=tl.friction_ratio,
+            cof=r.cof,
+            energy_J=energy,
+            energy_change=tl.energy_change,
+            min_leg_length=(1.0 - tl.stride.max_compression) * r.leg_length,
+        )
+        return (
+            DiagnosticStatus.OK,
+            f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m",
+            values,
+            a.time,
+        )
     f = tl.failure
-    values.update(fail_phase=f.phase, fail_time=f.time, fail_x=f.x, fail_z=f.z,
-                  fail_vx=f.vx, fail_vz=f.vz, **f.details)
+    values.update(
+        fail_phase=f.phase,
+        fail_time=f.time,
+        fail_x=f.x,
+        fail_z=f.z,
+        fail_vx=f.vx,
+        fail_vz=f.vz,
+        **f.details,
+    )
     return DiagnosticStatus.ERROR, f"stride {tl.index} failed: {f.describe()}", values, f.time

@@ -8,6 +8,7 @@ for up to command_timeout; real time: nodes.sim.realtime), the step, the stream 
 nodes.sim.pacing), pushes applied where they are due (nodes.sim.pushes), the "sim: stride"
 report (nodes.sim.report) and on_fault.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,7 +32,7 @@ from .world import World
 
 __all__ = ["Stepper", "RESET_QUIET"]
 
-RESET_QUIET = 0.1   # s of wall time between a reset and the next apex
+RESET_QUIET = 0.1  # s of wall time between a reset and the next apex
 
 
 class Stepper:
@@ -46,9 +47,20 @@ class Stepper:
     thread failed: ``error``), ``faulted`` while halted after a fault (on_fault = stop).
     """
 
-    def __init__(self, *, parameters: NodeParameters, outputs: Outputs, world: World,
-                 pushes: Pushes, arbiter: CommandArbiter, control: Control, gate, logger,
-                 reset_service: str, context_ok: Callable[[], bool]):
+    def __init__(
+        self,
+        *,
+        parameters: NodeParameters,
+        outputs: Outputs,
+        world: World,
+        pushes: Pushes,
+        arbiter: CommandArbiter,
+        control: Control,
+        gate,
+        logger,
+        reset_service: str,
+        context_ok: Callable[[], bool],
+    ):
         self._parameters, self._outputs, self._world = parameters, outputs, world
         self._pushes, self._arbiter, self._control = pushes, arbiter, control
         self._gate, self._logger = gate, logger
@@ -56,7 +68,7 @@ class Stepper:
         self.done = threading.Event()
         self.faulted = threading.Event()
         self.error: BaseException | None = None
-        self.strides = 0                       # strides stepped since start/reset
+        self.strides = 0  # strides stepped since start/reset
         self._thread: threading.Thread | None = None
         self.pacer = RealTimePacer()
         self.lockstep = LockstepPacer(outputs.paced, report=self._pace_late)
@@ -74,7 +86,7 @@ class Stepper:
             return
         with self._control.cv:
             self._control.stop_requested = False
-        self.pacer.restart()                   # real-time pacing restarts from now
+        self.pacer.restart()  # real-time pacing restarts from now
         self._thread = threading.Thread(target=self._run, name="slip_sim", daemon=True)
         self._thread.start()
 
@@ -110,8 +122,8 @@ class Stepper:
         self._outputs.new_stream(self.hopper.robot.leg_length, self.hopper.terrain)
         self.pacer.restart()
         self._fault_diag: tuple | None = None
-        self._pending = None                   # (timeline, source) stepped, not yet all published
-        self._arbiter.held = None              # the fallback 'hold' holds the start angle again
+        self._pending = None  # (timeline, source) stepped, not yet all published
+        self._arbiter.held = None  # the fallback 'hold' holds the start angle again
 
     def _do_reset(self, keep_count: bool = False) -> tuple[bool, str]:
         t = self.hopper.time
@@ -127,7 +139,7 @@ class Stepper:
             self._logger.error(message)
             return False, message
         self.hopper = hopper
-        if keep_count:                         # an on_fault reset: the noise sequence goes on
+        if keep_count:  # an on_fault reset: the noise sequence goes on
             self._world.renew_deviations(*self._parameters.noise())
         else:
             self._world.new_noise(*self._parameters.noise())
@@ -138,8 +150,10 @@ class Stepper:
             self.strides = 0
             self.done.clear()
         self.faulted.clear()
-        message = (f"reset to the start apex at t={t:.6f} s: {hopper.start_speed:g} m/s, "
-                   f"{hopper.start_height:g} m, touchdown {hopper.start_angle:.6f} rad")
+        message = (
+            f"reset to the start apex at t={t:.6f} s: {hopper.start_speed:g} m/s, "
+            f"{hopper.start_height:g} m, touchdown {hopper.start_angle:.6f} rad"
+        )
         self._logger.info(message)
         return True, message
 
@@ -164,14 +178,19 @@ class Stepper:
                     self._iterate()
                 except Interrupted:
                     continue
-        except BaseException as exc:       # noqa: BLE001 - reported, then the thread ends
+        except BaseException as exc:  # noqa: BLE001 - reported, then the thread ends
             if not self._context_ok():
-                return                     # shutting down: publishing fails, nothing to report
+                return  # shutting down: publishing fails, nothing to report
             self.error = exc
             self._logger.fatal(f"sim thread failed: {exc!r}")
             try:
-                self._outputs.diagnose("sim: stride", DiagnosticStatus.ERROR,
-                                       f"sim thread failed: {exc!r}", {}, self.hopper.time)
+                self._outputs.diagnose(
+                    "sim: stride",
+                    DiagnosticStatus.ERROR,
+                    f"sim thread failed: {exc!r}",
+                    {},
+                    self.hopper.time,
+                )
             finally:
                 self.done.set()
 
@@ -195,26 +214,33 @@ class Stepper:
         apex = self._outputs.pubs["/slip/apex"]
         matched, wanted = gate.matched(apex), gate.wanted[apex]
         if outcome == "matched":
-            self._logger.info(f"start: {matched} subscribers of {apex.topic_name} matched "
-                              f"after {gate.waited:.2f} s")
+            self._logger.info(
+                f"start: {matched} subscribers of {apex.topic_name} matched "
+                f"after {gate.waited:.2f} s"
+            )
             return
-        message = (f"start: {matched} of wait_for_subscribers={wanted} subscribers of "
-                   f"{apex.topic_name} matched within {gate.timeout:g} s; starting anyway (what "
-                   "is published before a subscriber matches does not reach it)")
+        message = (
+            f"start: {matched} of wait_for_subscribers={wanted} subscribers of "
+            f"{apex.topic_name} matched within {gate.timeout:g} s; starting anyway (what "
+            "is published before a subscriber matches does not reach it)"
+        )
         self._logger.warning(message)
-        self._outputs.diagnose("sim: start", DiagnosticStatus.WARN, message,
-                               {"wait_for_subscribers": wanted, "matched": matched,
-                                "waited_s": gate.waited}, self.hopper.time)
+        self._outputs.diagnose(
+            "sim: start",
+            DiagnosticStatus.WARN,
+            message,
+            {"wait_for_subscribers": wanted, "matched": matched, "waited_s": gate.waited},
+            self.hopper.time,
+        )
 
     def _iterate(self) -> None:
         if self._gate is not None:
             self._open_start_gate()
         hop = self.hopper
         if self.faulted.is_set():
-            self._pushes.drop("the sim is halted after a fault (/sim/reset restarts it)",
-                              self.now)
+            self._pushes.drop("the sim is halted after a fault (/sim/reset restarts it)", self.now)
             self._idle(1.0)
-            if self._fault_diag is not None:          # keep the fault visible while halted
+            if self._fault_diag is not None:  # keep the fault visible while halted
                 self._outputs.diagnose(*self._fault_diag)
             return
         if self.done.is_set():
@@ -236,8 +262,13 @@ class Stepper:
             return
         if s.real_time_factor > 0:
             timeline, source = self.descent.run(
-                hop, s.fallback, s.real_time_factor, self._outputs.last_clock,
-                lambda descent: self.play(descent, False, s, on_command=True), self.now)
+                hop,
+                s.fallback,
+                s.real_time_factor,
+                self._outputs.last_clock,
+                lambda descent: self.play(descent, False, s, on_command=True),
+                self.now,
+            )
             self._report_command(source)
         else:
             timeline, source = self._lockstep_command(s)
@@ -265,8 +296,9 @@ class Stepper:
         """Lock-step: the stride of the command waited for, or of the fallback."""
         hop = self.hopper
         choice = self._arbiter.lockstep(s.command_timeout, hop.robot, hop.index, hop.time)
-        angle, thrust, source = self._arbiter.lockstep_decision(choice, hop, s.fallback,
-                                                                s.command_timeout)
+        angle, thrust, source = self._arbiter.lockstep_decision(
+            choice, hop, s.fallback, s.command_timeout
+        )
         if choice.applied is None:
             self._report_command(source)
             return self._world.preview(hop, angle), source
@@ -277,8 +309,9 @@ class Stepper:
     def _report_command(self, source: dict) -> None:
         """The stride's "sim: command" report, with the angle noise when it is set."""
         values = self._world.noise_values(source["values"], source["values"]["applied_angle"])
-        self._outputs.diagnose("sim: command", source["level"], source["message"], values,
-                               self.hopper.time)
+        self._outputs.diagnose(
+            "sim: command", source["level"], source["message"], values, self.hopper.time
+        )
 
     def _finish_stride(self, s: Settings) -> None:
         """Publish the rest of the stepped stride (resumed here after stop()/start()).
@@ -292,21 +325,23 @@ class Stepper:
             reached, push_at = self.play(timeline, True, s)
             if reached:
                 break
-            self._pushes.apply(self.hopper, push_at, self.now)   # the stride re-planned
+            self._pushes.apply(self.hopper, push_at, self.now)  # the stride re-planned
             timeline = self.hopper.current
             self._pending = (timeline, source)
         self._pending = None
         self._stride_report(timeline, source, s.on_fault)
 
-    def play(self, tl, include_end: bool, s: Settings,
-             on_command: bool = False) -> tuple[bool, float | None]:
+    def play(
+        self, tl, include_end: bool, s: Settings, on_command: bool = False
+    ) -> tuple[bool, float | None]:
         """Publish a StrideTimeline's (or Descent's) stream from the last /clock on to its
         end (``include_end``: the end too); paced when s.real_time_factor > 0.
 
         (True, None) at its end; (False, t) if a push is due before the item at t s;
         (False, None) if a command of the open window waits (``on_command``: real time)."""
-        stream = schedule(tl, self._outputs.last_clock, tl.t_end, include_end, s.state_rate,
-                          s.marker_rate)
+        stream = schedule(
+            tl, self._outputs.last_clock, tl.t_end, include_end, s.state_rate, s.marker_rate
+        )
         stopped = [None]
 
         def push_due(t: float) -> bool:
@@ -323,20 +358,33 @@ class Stepper:
             def interrupted() -> bool:
                 self._control.check()
                 return push_due(t) or (on_command and self._arbiter.waiting())
-            return self.pacer.wait_until(t, rtf, max(self._outputs.last_clock, self.hopper.time),
-                                         self._control.cv, interrupted)
+
+            return self.pacer.wait_until(
+                t,
+                rtf,
+                max(self._outputs.last_clock, self.hopper.time),
+                self._control.cv,
+                interrupted,
+            )
+
         rtf = s.real_time_factor
         reached = self._outputs.stream.emit(stream, paced if rtf > 0 else unless_interrupted)
         return reached, stopped[0]
 
     def _pace_late(self, topics: list[str], waited: float) -> None:
-        message = (f"lock-step: subscribers of {', '.join(topics)} did not acknowledge within "
-                   f"{waited:.3g} s; going on (a subscriber that does not acknowledge may miss "
-                   "messages)")
+        message = (
+            f"lock-step: subscribers of {', '.join(topics)} did not acknowledge within "
+            f"{waited:.3g} s; going on (a subscriber that does not acknowledge may miss "
+            "messages)"
+        )
         self._logger.warn(message, throttle_duration_sec=5.0)
-        self._outputs.diagnose("sim: pacing", DiagnosticStatus.WARN, message,
-                               {"topics": " ".join(topics), "waited_s": waited,
-                                "stride": self.hopper.index}, self.hopper.time)
+        self._outputs.diagnose(
+            "sim: pacing",
+            DiagnosticStatus.WARN,
+            message,
+            {"topics": " ".join(topics), "waited_s": waited, "stride": self.hopper.index},
+            self.hopper.time,
+        )
 
     def _stride_report(self, tl: StrideTimeline, source: dict, on_fault: str) -> None:
         """OK summary of a stride, or ERROR for a fault (then on_fault)."""
@@ -345,9 +393,12 @@ class Stepper:
             self._outputs.diagnose("sim: stride", level, message, values, t)
             return
         reset = on_fault == "reset"
-        message += (": on_fault=reset, restarting from the start apex" if reset else
-                    f": the sim is halted (on_fault=stop); {self._reset_service} "
-                    "restarts it from the start apex")
+        message += (
+            ": on_fault=reset, restarting from the start apex"
+            if reset
+            else f": the sim is halted (on_fault=stop); {self._reset_service} "
+            "restarts it from the start apex"
+        )
         self._logger.error(message)
         self._fault_diag = ("sim: stride", level, message, values, t)
         self._outputs.diagnose(*self._fault_diag)

@@ -17,6 +17,7 @@ ids ``TRAIL_ID0 + k mod TRAIL_SEGMENTS``, so a viewer keeps the last TRAIL_SEGME
 segments (10 s at 30 Hz) while every array stays the same size.  The first array after
 ``reset_markers()`` starts with a DELETEALL.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,19 +35,34 @@ from ...model.terrain import Terrain
 from ..common import leg_quaternion
 from ..terrain_msg import set_stamp, terrain_profile
 
-__all__ = ["Stream", "schedule", "StreamPublisher", "STREAM_TOPICS", "OPTIONAL_TOPICS",
-           "TRAIL_SEGMENTS", "TRAIL_ID0"]
+__all__ = [
+    "Stream",
+    "schedule",
+    "StreamPublisher",
+    "STREAM_TOPICS",
+    "OPTIONAL_TOPICS",
+    "TRAIL_SEGMENTS",
+    "TRAIL_ID0",
+]
 
 #: topics a StreamPublisher publishes on (its ``publishers`` mapping needs them all)
-STREAM_TOPICS = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers",
-                 "/slip/apex", "/slip/touchdown", "/slip/liftoff")
+STREAM_TOPICS = (
+    "/clock",
+    "/slip/state",
+    "/slip/leg",
+    "/slip/ground_force",
+    "/slip/markers",
+    "/slip/apex",
+    "/slip/touchdown",
+    "/slip/liftoff",
+)
 #: topics it publishes on when the mapping has them (``event(..., topic=)``)
 OPTIONAL_TOPICS = ("/slip/apex_true",)
 #: half the width of the ground marker, leg lengths
 GROUND_HALF_WIDTH = 20.0
 TRAIL_SEGMENTS = 300
 TRAIL_ID0 = 100
-_EVENT, _STATE, _MARKER = 0, 1, 2      # order of items at the same instant
+_EVENT, _STATE, _MARKER = 0, 1, 2  # order of items at the same instant
 
 
 class Stream(NamedTuple):
@@ -59,8 +75,9 @@ class Stream(NamedTuple):
     samples: Samples | None
 
 
-def _ticks(rate: float, t_start: float, t_from: float, t_to: float,
-           include_end: bool) -> np.ndarray:
+def _ticks(
+    rate: float, t_start: float, t_from: float, t_to: float, include_end: bool
+) -> np.ndarray:
     if rate <= 0:
         return np.empty(0)
     k0 = math.floor(t_from * rate) + 1 if math.isfinite(t_from) else math.ceil(t_start * rate)
@@ -68,8 +85,9 @@ def _ticks(rate: float, t_start: float, t_from: float, t_to: float,
     return t[(t > t_from) & (t >= t_start) & ((t <= t_to) if include_end else (t < t_to))]
 
 
-def schedule(tl, t_from: float, t_to: float, include_end: bool, state_rate: float,
-             marker_rate: float) -> Stream:
+def schedule(
+    tl, t_from: float, t_to: float, include_end: bool, state_rate: float, marker_rate: float
+) -> Stream:
     """State ticks, marker ticks and events of ``tl`` in (t_from, t_to] (or (t_from, t_to)
     without the end; t_from = -inf: from the timeline's start, or from its live_from, the
     push it restarts at).  A failed stride's stream ends with a state tick at the failure."""
@@ -77,14 +95,19 @@ def schedule(tl, t_from: float, t_to: float, include_end: bool, state_rate: floa
     state_t = _ticks(state_rate, start, t_from, t_to, include_end)
     marker_t = _ticks(marker_rate, start, t_from, t_to, include_end)
     if include_end and not tl.ok and t_to > t_from:
-        state_t = np.append(state_t[state_t < t_to], t_to)   # the state at the failure
-    events = [e for e in (tl.touchdown, tl.liftoff) if e is not None and t_from < e.time
-              and (e.time <= t_to if include_end else e.time < t_to)]
+        state_t = np.append(state_t[state_t < t_to], t_to)  # the state at the failure
+    events = [
+        e
+        for e in (tl.touchdown, tl.liftoff)
+        if e is not None and t_from < e.time and (e.time <= t_to if include_end else e.time < t_to)
+    ]
     all_t = np.union1d(state_t, marker_t)
     index = {t: i for i, t in enumerate(all_t.tolist())}
-    items = ([(t, _STATE, index[t]) for t in state_t.tolist()]
-             + [(t, _MARKER, index[t]) for t in marker_t.tolist()]
-             + [(e.time, _EVENT, e) for e in events])
+    items = (
+        [(t, _STATE, index[t]) for t in state_t.tolist()]
+        + [(t, _MARKER, index[t]) for t in marker_t.tolist()]
+        + [(e.time, _EVENT, e) for e in events]
+    )
     items.sort(key=lambda item: (item[0], item[1]))
     return Stream(items, tl.sample(all_t) if all_t.size else None)
 
@@ -102,8 +125,9 @@ class StreamPublisher:
         missing = [t for t in STREAM_TOPICS if t not in publishers]
         if missing:
             raise KeyError(f"StreamPublisher needs publishers on {missing}")
-        self._pub = {t: publishers[t].publish for t in STREAM_TOPICS + OPTIONAL_TOPICS
-                     if t in publishers}
+        self._pub = {
+            t: publishers[t].publish for t in STREAM_TOPICS + OPTIONAL_TOPICS if t in publishers
+        }
         self.last_clock = -math.inf
         self._clock = Clock()
         self._odom = Odometry()
@@ -116,20 +140,27 @@ class StreamPublisher:
         self._markers = MarkerArray()
         r0 = leg_length
         self._body = self._marker(0, Marker.SPHERE, (0.1, 0.4, 0.9, 1.0), (0.25 * r0,) * 3)
-        self._leg_line = self._marker(1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0),
-                                      (0.03 * r0, 0.0, 0.0))
+        self._leg_line = self._marker(
+            1, Marker.LINE_LIST, (0.2, 0.2, 0.2, 1.0), (0.03 * r0, 0.0, 0.0)
+        )
         self._foot = self._marker(2, Marker.SPHERE, (0.5, 0.5, 0.5, 1.0), (0.08 * r0,) * 3)
         self._terrain = None if terrain is None or terrain.is_flat else terrain
         self._half_width = GROUND_HALF_WIDTH * r0
         if self._terrain is None:
-            self._ground = self._marker(3, Marker.CUBE, (0.45, 0.6, 0.35, 1.0),
-                                        (2 * GROUND_HALF_WIDTH * r0, 4.0 * r0, 0.02 * r0))
+            self._ground = self._marker(
+                3,
+                Marker.CUBE,
+                (0.45, 0.6, 0.35, 1.0),
+                (2 * GROUND_HALF_WIDTH * r0, 4.0 * r0, 0.02 * r0),
+            )
             self._ground.pose.position.z = -0.01 * r0
         else:
-            self._ground = self._marker(3, Marker.LINE_STRIP, (0.45, 0.6, 0.35, 1.0),
-                                        (0.02 * r0, 0.0, 0.0))
-        self._segment = self._marker(TRAIL_ID0, Marker.LINE_LIST, (0.1, 0.4, 0.9, 0.5),
-                                     (0.01 * r0, 0.0, 0.0))
+            self._ground = self._marker(
+                3, Marker.LINE_STRIP, (0.45, 0.6, 0.35, 1.0), (0.02 * r0, 0.0, 0.0)
+            )
+        self._segment = self._marker(
+            TRAIL_ID0, Marker.LINE_LIST, (0.1, 0.4, 0.9, 0.5), (0.01 * r0, 0.0, 0.0)
+        )
         self._clear = Marker(ns="slip", action=Marker.DELETEALL)
         self._clear.header.frame_id = "world"
         self.reset_markers()
@@ -176,10 +207,21 @@ class StreamPublisher:
         ``before(t)``, if given, runs before each item; False stops (returns False)."""
         s = stream.samples
         if s is not None:
-            cols = (s.t.tolist(), s.x.tolist(), s.z.tolist(), s.vx.tolist(), s.vz.tolist(),
-                    (s.phase == STANCE).tolist(), s.leg_angle.tolist(), s.leg_angle_rate.tolist(),
-                    s.leg_length.tolist(), s.leg_rate.tolist(), s.spring_force.tolist(),
-                    s.ground_force_x.tolist(), s.ground_force_z.tolist())
+            cols = (
+                s.t.tolist(),
+                s.x.tolist(),
+                s.z.tolist(),
+                s.vx.tolist(),
+                s.vz.tolist(),
+                (s.phase == STANCE).tolist(),
+                s.leg_angle.tolist(),
+                s.leg_angle_rate.tolist(),
+                s.leg_length.tolist(),
+                s.leg_rate.tolist(),
+                s.spring_force.tolist(),
+                s.ground_force_x.tolist(),
+                s.ground_force_z.tolist(),
+            )
         for t, kind, what in stream.items:
             if before is not None and not before(t):
                 return False
@@ -192,8 +234,9 @@ class StreamPublisher:
                 self.event(what, orientation=True)
         return True
 
-    def _state(self, t, x, z, vx, vz, stance, gamma, gamma_rate, length, length_rate,
-               spring, fx, fz) -> None:
+    def _state(
+        self, t, x, z, vx, vz, stance, gamma, gamma_rate, length, length_rate, spring, fx, fz
+    ) -> None:
         m = self._odom
         set_stamp(m.header.stamp, t)
         p, v = m.pose.pose.position, m.twist.twist.linear
@@ -225,8 +268,9 @@ class StreamPublisher:
             self._ground.pose.position.x = x
         else:
             half = self._half_width
-            self._ground.points = [Point(x=px, z=pz) for px, pz in
-                                   terrain_profile(self._terrain, x - half, x + half)]
+            self._ground.points = [
+                Point(x=px, z=pz) for px, pz in terrain_profile(self._terrain, x - half, x + half)
+            ]
         markers += [body, self._leg_line, foot, self._ground]
         if self._trail_last is not None:
             seg = self._segment

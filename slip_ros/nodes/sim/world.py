@@ -46,6 +46,7 @@ nodes.terrain_msg makes it and turns it back into a Terrain.
 
 Pushes (/sim/push) are described in nodes.sim.pushes.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -56,14 +57,22 @@ from ...model.hopper import Descent, Event, Hopper, StrideTimeline
 from ...model.terrain import BOUNDS, MAX_SEED, Terrain
 from ..terrain_msg import terrain_message
 
-__all__ = ["parse_terrain", "check_start_apex", "ApexNoise", "World", "RANDOM_LENGTH",
-           "TERRAIN_SYNTAX"]
+__all__ = [
+    "parse_terrain",
+    "check_start_apex",
+    "ApexNoise",
+    "World",
+    "RANDOM_LENGTH",
+    "TERRAIN_SYNTAX",
+]
 
 #: m, the default LENGTH of a random terrain
 RANDOM_LENGTH = 200.0
-TERRAIN_SYNTAX = ("'' (flat), a YAML file path (steps: [[x, height], ...], m), or "
-                  "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m, m); "
-                  f"bounds in leg lengths l0: {BOUNDS}")
+TERRAIN_SYNTAX = (
+    "'' (flat), a YAML file path (steps: [[x, height], ...], m), or "
+    "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] (m, m, integer, m, m); "
+    f"bounds in leg lengths l0: {BOUNDS}"
+)
 
 
 def parse_terrain(spec: str, leg_length: float) -> Terrain | None:
@@ -82,14 +91,16 @@ def parse_terrain(spec: str, leg_length: float) -> Terrain | None:
             return terrain.check_bounds(leg_length, " m")
         except ValueError as exc:
             raise ValueError(f"terrain file {text}: {_reason(exc, leg_length)}") from None
-    parts = [p.strip() for p in text[len("random:"):].split(",")]
+    parts = [p.strip() for p in text[len("random:") :].split(",")]
     if not 3 <= len(parts) <= 5:
-        raise ValueError(f"terrain {spec!r}: expected "
-                         "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] "
-                         f"(m, m, integer, m, m), got {len(parts)} values")
+        raise ValueError(
+            f"terrain {spec!r}: expected "
+            "random:AMPLITUDE,BLOCK_LENGTH,SEED[,LENGTH[,START]] "
+            f"(m, m, integer, m, m), got {len(parts)} values"
+        )
     names = ("AMPLITUDE", "BLOCK_LENGTH", "SEED", "LENGTH", "START")
     values = []
-    for name, part in zip(names, parts, strict=False):      # parts: 3 to 5
+    for name, part in zip(names, parts, strict=False):  # parts: 3 to 5
         try:
             if name == "SEED":
                 if not (part.isdigit() and len(part) <= 10 and int(part) <= MAX_SEED):
@@ -99,14 +110,16 @@ def parse_terrain(spec: str, leg_length: float) -> Terrain | None:
                 values.append(float(part))
         except ValueError:
             kind = f"an integer in [0, {MAX_SEED}]" if name == "SEED" else "a number (m)"
-            raise ValueError(f"terrain {spec!r}: {name} must be {kind}, "
-                             f"got {part[:40]!r}") from None
+            raise ValueError(
+                f"terrain {spec!r}: {name} must be {kind}, got {part[:40]!r}"
+            ) from None
     amplitude, block, seed, *rest = values
     length = rest[0] if rest else RANDOM_LENGTH
     start = rest[1] if len(rest) > 1 else 0.0
     try:
-        return Terrain.random_blocks(amplitude, block, length, seed, start,
-                                     leg_length=leg_length, unit=" m")
+        return Terrain.random_blocks(
+            amplitude, block, length, seed, start, leg_length=leg_length, unit=" m"
+        )
     except ValueError as exc:
         raise ValueError(f"terrain {spec!r}: {_reason(exc, leg_length)}") from None
 
@@ -126,8 +139,10 @@ def check_start_apex(terrain: Terrain | None, height: float) -> str | None:
     ground = 0.0 if terrain is None else float(terrain.height(0.0))
     if height > ground:
         return None
-    return (f"the start apex height {height:.6g} m is inside the ground: the terrain is at "
-            f"{ground:.6g} m under it (x = 0); the start apex must be above the ground")
+    return (
+        f"the start apex height {height:.6g} m is inside the ground: the terrain is at "
+        f"{ground:.6g} m under it (x = 0); the start apex must be above the ground"
+    )
 
 
 class ApexNoise:
@@ -163,9 +178,9 @@ class World:
 
     def __init__(self, publish_terrain: Callable[[object], None]):
         self._publish_terrain = publish_terrain
-        self._terrain_published = False        # once a terrain was set, every reset publishes
+        self._terrain_published = False  # once a terrain was set, every reset publishes
         self.noise: ApexNoise | None = None
-        self.angle_offset = 0.0                 # angle noise of the stride from the last apex, rad
+        self.angle_offset = 0.0  # angle noise of the stride from the last apex, rad
 
     # -- the world of a run: at start and at /sim/reset -----------------------------------
     def new_noise(self, seed: int, speed: float, height: float, angle: float) -> None:
@@ -178,16 +193,18 @@ class World:
         if self.noise is None:
             self.new_noise(seed, speed, height, angle)
             return
-        self.noise.speed, self.noise.height, self.noise.angle = \
-            float(speed), float(height), float(angle)
+        self.noise.speed, self.noise.height, self.noise.angle = (
+            float(speed),
+            float(height),
+            float(angle),
+        )
 
     def publish_terrain(self, hopper: Hopper) -> bool:
         """/slip/terrain of the hopper's ground, stamped at its time, while a terrain is set
         or after one was (start, reset).  True if published."""
         if hopper.terrain is None and not self._terrain_published:
             return False
-        self._publish_terrain(terrain_message(hopper.terrain, hopper.robot.leg_length,
-                                              hopper.time))
+        self._publish_terrain(terrain_message(hopper.terrain, hopper.robot.leg_length, hopper.time))
         self._terrain_published = True
         return True
 
@@ -203,8 +220,16 @@ class World:
         self.angle_offset = da
         if not noise.on_apex:
             return None, apex
-        measured = Event(apex.kind, apex.stride, apex.time, apex.x, apex.z + dz, apex.vx + dv,
-                         apex.vz, apex.leg_angle)
+        measured = Event(
+            apex.kind,
+            apex.stride,
+            apex.time,
+            apex.x,
+            apex.z + dz,
+            apex.vx + dv,
+            apex.vz,
+            apex.leg_angle,
+        )
         return apex, measured
 
     @property

@@ -7,6 +7,7 @@ model.simulate calls); rules: fixed, mirror, raibert; lookup: the table policies
 retraction: swing-leg retraction; registry: name -> factory.  Units: non-dimensional
 (the Raibert gain in rad per sqrt(g l0)).
 """
+
 from .lookup import TABLE_POLICIES, Table, TablePolicies, table_foothold
 from .protocol import (
     FAULT_LABELS,
@@ -47,10 +48,39 @@ from .rules import (
     reference_angle,
 )
 
-__all__ = ["Apexes", "Choice", "Reference", "BatchPolicy", "ScalarPolicy", "Scalar", "REGISTRY",
-           "POLICIES", "HEIGHT_POLICIES", "batch_policy", "scalar_policy", "fixed_policy",
-           "mirror_policy", "Fixed", "Mirror", "Raibert", "Table", "Retraction", "TablePolicies",
-           "TABLE_POLICIES", "table_foothold", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE",
-           "FAULT_LABELS", "RAIBERT_GAIN", "gain_from_deg_per_mps", "gain_to_deg_per_mps",
-           "raibert_angle", "reference_angle", "RETRACTION_RATE", "RETRACTION_APEX",
-           "RETRACTION_GAIN", "retraction_angle", "retraction_touchdown"]
+__all__ = [
+    "Apexes",
+    "Choice",
+    "Reference",
+    "BatchPolicy",
+    "ScalarPolicy",
+    "Scalar",
+    "REGISTRY",
+    "POLICIES",
+    "HEIGHT_POLICIES",
+    "batch_policy",
+    "scalar_policy",
+    "fixed_policy",
+    "mirror_policy",
+    "Fixed",
+    "Mirror",
+    "Raibert",
+    "Table",
+    "Retraction",
+    "TablePolicies",
+    "TABLE_POLICIES",
+    "table_foothold",
+    "FAULT_OUTSIDE_TABLE",
+    "FAULT_NO_ANGLE",
+    "FAULT_LABELS",
+    "RAIBERT_GAIN",
+    "gain_from_deg_per_mps",
+    "gain_to_deg_per_mps",
+    "raibert_angle",
+    "reference_angle",
+    "RETRACTION_RATE",
+    "RETRACTION_APEX",
+    "RETRACTION_GAIN",
+    "retraction_angle",
+    "retraction_touchdown",
+]

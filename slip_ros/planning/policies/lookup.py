@@ -28,6 +28,7 @@ above ``level_ahead``.  Where a plan faults the angle is the reference angle.
 Faults of :meth:`TablePolicies.plan`: FAULT_OUTSIDE_TABLE (the apex off the grid),
 FAULT_NO_ANGLE (no root), -1 none.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -36,8 +37,14 @@ from ..foothold import Foothold, aim_height, choose_foothold
 from ..table import LookupTable
 from .protocol import FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, Apexes, Choice, Reference
 
-__all__ = ["TablePolicies", "TABLE_POLICIES", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "Table",
-           "table_foothold"]
+__all__ = [
+    "TablePolicies",
+    "TABLE_POLICIES",
+    "FAULT_OUTSIDE_TABLE",
+    "FAULT_NO_ANGLE",
+    "Table",
+    "table_foothold",
+]
 
 #: the table policies' names
 TABLE_POLICIES = ("table", "table_thrust")
@@ -72,8 +79,7 @@ def _interp(values, grids, points):
     weight = 0.0
     for corner in np.ndindex(*(2,) * len(grids)):
         idx = tuple(i + c for (i, _), c in zip(cells, corner, strict=True))
-        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner, strict=True)],
-                    axis=0)
+        w = np.prod([a if c else 1.0 - a for (_, a), c in zip(cells, corner, strict=True)], axis=0)
         val = values[idx]
         ok = np.isfinite(val)
         total = total + np.where(ok, w * np.where(ok, val, 0.0), 0.0)
@@ -107,8 +113,10 @@ class TablePolicies:
         self.R = table.robot.R
         thr = np.asarray(table.thrusts, dtype=float)
         if not (thr.size == 2 and thr[0] < 0 < thr[1]):
-            raise ValueError(f"the table's thrust axis {thr.tolist()} is not one negative and one "
-                             "positive thrust")
+            raise ValueError(
+                f"the table's thrust axis {thr.tolist()} is not one negative and one "
+                "positive thrust"
+            )
         self.u_lo, self.u_hi = max(float(thr[0]), -u_max), min(float(thr[1]), u_max)
         self.v_ref = float(v_ref)
         F = table.maps["next_speed"]
@@ -134,14 +142,20 @@ class TablePolicies:
         i, k, q = np.unique(np.stack((i[todo], k[todo], q[todo])), axis=1)
         maps = self.table.maps
         t0, t1 = (float(t) for t in self.table.thrusts)
-        F, Fm, Fp = (maps["next_speed"][i, k], maps["thrust_next_speed"][i, k, :, 0],
-                     maps["thrust_next_speed"][i, k, :, 1])
+        F, Fm, Fp = (
+            maps["next_speed"][i, k],
+            maps["thrust_next_speed"][i, k, :, 0],
+            maps["thrust_next_speed"][i, k, :, 1],
+        )
         E = self.hg[k, None] + 0.5 * self.sp[i, None] ** 2
         v_ref = self.v_ref
         dE = self.hg[q, None] + 0.5 * v_ref * v_ref - E
         u = _thrust_for(self.l_min[i, k], dE, self.R, self.u_lo, self.u_hi)
-        v1 = (Fm * u * (u - t1) / (t0 * (t0 - t1)) + F * (u - t0) * (u - t1) / (t0 * t1)
-              + Fp * (u - t0) * u / ((t1 - t0) * t1))
+        v1 = (
+            Fm * u * (u - t1) / (t0 * (t0 - t1))
+            + F * (u - t0) * (u - t1) / (t0 * t1)
+            + Fp * (u - t0) * u / ((t1 - t0) * t1)
+        )
         self._thrust_angle[i, k, q] = _roots_nearest_vertical(v1 - v_ref, self.an)
         self._done[i, k, q] = True
 
@@ -161,9 +175,10 @@ class TablePolicies:
             points = np.broadcast_arrays(v, y, yt)
             grids = (self.sp, self.hg, self.hg)
             lo = [np.ravel(_corners(grid, p)[0]) for grid, p in zip(grids, points, strict=True)]
-            corners = list(np.ndindex(2, 2, 2))          # the cells _interp reads
-            self._ensure(*(np.concatenate([c + d[axis] for d in corners])
-                           for axis, c in enumerate(lo)))
+            corners = list(np.ndindex(2, 2, 2))  # the cells _interp reads
+            self._ensure(
+                *(np.concatenate([c + d[axis] for d in corners]) for axis, c in enumerate(lo))
+            )
             g = _interp(self._thrust_angle, (self.sp, self.hg, self.hg), (v, y, yt))
         else:
             g = gamma
@@ -180,8 +195,11 @@ class TablePolicies:
         fp = _interp(self.table.maps["thrust_next_speed"][..., 1], grids, pts)
         lm = _interp(self.l_min, grids, pts)
         t0, t1 = (float(t) for t in self.table.thrusts)
-        v1 = (fm * u * (u - t1) / (t0 * (t0 - t1)) + f0 * (u - t0) * (u - t1) / (t0 * t1)
-              + fp * (u - t0) * u / ((t1 - t0) * t1))
+        v1 = (
+            fm * u * (u - t1) / (t0 * (t0 - t1))
+            + f0 * (u - t0) * (u - t1) / (t0 * t1)
+            + fp * (u - t0) * u / ((t1 - t0) * t1)
+        )
         gain = 0.5 * self.R * (np.maximum(0.0, 1.0 + u - lm) ** 2 - (1.0 - lm) ** 2)
         return v1, y + 0.5 * v * v + gain - 0.5 * v1 * v1
 
@@ -199,7 +217,7 @@ class TablePolicies:
     def thrust(self, v, y, y_target, gamma):
         gq = np.clip(np.where(np.isfinite(gamma), gamma, 0.0), self.an[0], self.an[-1])
         lm = _interp(self.l_min, (self.sp, self.hg, self.an), (v, y, gq))
-        dE = y_target + 0.5 * self.v_ref ** 2 - (y + 0.5 * v * v)
+        dE = y_target + 0.5 * self.v_ref**2 - (y + 0.5 * v * v)
         return _thrust_for(np.where(np.isfinite(lm), lm, 1.0), dE, self.R, self.u_lo, self.u_hi)
 
     def plan(self, name: str, v, y, yt):
@@ -207,13 +225,13 @@ class TablePolicies:
         the stride's ground (as the policy believes it) and the target heights yt above it
         (table_thrust); angle NaN and thrust 0 where fault >= 0."""
         inside = self.inside(v, y)
-        vq, yq = np.where(inside, v, self.sp[0]), np.where(inside, y, self.hg[0])   # any grid point
+        vq, yq = np.where(inside, v, self.sp[0]), np.where(inside, y, self.hg[0])  # any grid point
         if name == "table":
             g, u = self.angle(vq, yq), np.zeros(v.size)
         elif name == "table_thrust":
             g, u = self.angle_thrust(vq, yq, yt)
             none = ~np.isfinite(g)
-            if none.any():         # no angle reaches the target: the speed angle, the height thrust
+            if none.any():  # no angle reaches the target: the speed angle, the height thrust
                 j = np.flatnonzero(none)
                 g[j] = self.angle(vq[j], yq[j])
                 ok = np.isfinite(g[j])
@@ -227,8 +245,9 @@ class TablePolicies:
         return np.where(f < 0, g, np.nan), np.where(f < 0, u, 0.0), f
 
 
-def table_foothold(tables: TablePolicies, name: str, ground, lanes, x, y, v, y_ref: float,
-                   angle: float) -> Foothold:
+def table_foothold(
+    tables: TablePolicies, name: str, ground, lanes, x, y, v, y_ref: float, angle: float
+) -> Foothold:
     """The table policy ``name``'s touchdown over a known ground (planning.foothold) from
     the apexes (x, y world datum, v) of ``lanes``: table_thrust aims at y_ref above the
     highest ground within LOOKAHEAD ahead; ``angle`` the reference angle (the nominal
@@ -242,10 +261,11 @@ def table_foothold(tables: TablePolicies, name: str, ground, lanes, x, y, v, y_r
     if name == "table_thrust":
         target = aim_height(ground, lanes, x, y_ref)
         hg = tables.hg
-        replan = lambda i, yb, ytb, gam: tables.height_thrust(   # noqa: E731
-            np.broadcast_to(v, lanes.shape)[i], yb, np.clip(ytb, hg[0], hg[-1]), gam)
+        replan = lambda i, yb, ytb, gam: tables.height_thrust(  # noqa: E731
+            np.broadcast_to(v, lanes.shape)[i], yb, np.clip(ytb, hg[0], hg[-1]), gam
+        )
     else:
-        target, replan = np.full(lanes.shape, y_ref), None     # angle only: no target height
+        target, replan = np.full(lanes.shape, y_ref), None  # angle only: no target height
     return choose_foothold(ground, lanes, x, y, v, target, angle, plan, replan)
 
 
@@ -269,16 +289,26 @@ class Table:
 
     def __call__(self, apexes: Apexes) -> Choice:
         v, Y = apexes.speed, apexes.height
-        if apexes.level is not None:                   # known: a level per stride
+        if apexes.level is not None:  # known: a level per stride
             G = apexes.level
             if self.name == "table_thrust":
                 return self.plan(v, Y - G, self.y_ref + apexes.level_ahead - G)
             return self.plan(v, Y - G, np.full(v.shape, self.y_ref))
-        if apexes.ground is not None:                  # known: the foot placed on the ground
-            hold = table_foothold(self.tables, self.name, apexes.ground, np.arange(apexes.size),
-                                  apexes.x, Y, v, self.y_ref, self.angle)
+        if apexes.ground is not None:  # known: the foot placed on the ground
+            hold = table_foothold(
+                self.tables,
+                self.name,
+                apexes.ground,
+                np.arange(apexes.size),
+                apexes.x,
+                Y,
+                v,
+                self.y_ref,
+                self.angle,
+            )
             ok = hold.fault < 0
-            return Choice(np.where(ok, hold.angle, self.angle), np.where(ok, hold.thrust, 0.0),
-                          hold.fault)
-        Gb = apexes.stance_ground                      # blind: above the ground of the last stance
+            return Choice(
+                np.where(ok, hold.angle, self.angle), np.where(ok, hold.thrust, 0.0), hold.fault
+            )
+        Gb = apexes.stance_ground  # blind: above the ground of the last stance
         return self.plan(v, Y - Gb, self.y_ref - Gb)

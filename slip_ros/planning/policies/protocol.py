@@ -13,6 +13,7 @@ the vertical, + = foot ahead); heights on the world datum z = 0 (the start's gro
 
 A policy is built from a :class:`Reference` (planning.policies.registry: name -> factory).
 """
+
 from __future__ import annotations
 
 import math
@@ -21,8 +22,17 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-__all__ = ["Apexes", "Choice", "Reference", "BatchPolicy", "ScalarPolicy", "Scalar",
-           "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "FAULT_LABELS"]
+__all__ = [
+    "Apexes",
+    "Choice",
+    "Reference",
+    "BatchPolicy",
+    "ScalarPolicy",
+    "Scalar",
+    "FAULT_OUTSIDE_TABLE",
+    "FAULT_NO_ANGLE",
+    "FAULT_LABELS",
+]
 
 #: fault codes of a Choice (beyond the stride outcomes; -1 none) and their names
 FAULT_OUTSIDE_TABLE = 100
@@ -116,14 +126,16 @@ class Scalar:
         self.name, self.batch, self.reference = name, batch, reference
 
     def choice(self, speed: float, height: float, previous) -> Choice:
-        one = lambda value: np.array([float(value)])                # noqa: E731
+        one = lambda value: np.array([float(value)])  # noqa: E731
         liftoff = -self.reference.angle if previous is None else previous.liftoff_angle
         ground = 0.0 if previous is None else previous.ground
         c = self.batch(Apexes(one(speed), one(height), one(0.0), one(liftoff), one(ground)))
         if c.fault[0] >= 0:
             label = FAULT_LABELS.get(int(c.fault[0]), str(int(c.fault[0])))
-            raise ValueError(f"policy {self.name}: no touchdown from the apex ({speed:.6g}, "
-                             f"{height:.6g}) (non-dimensional): {label}")
+            raise ValueError(
+                f"policy {self.name}: no touchdown from the apex ({speed:.6g}, "
+                f"{height:.6g}) (non-dimensional): {label}"
+            )
         return c
 
     def __call__(self, index: int, speed: float, height: float, previous) -> float:

@@ -1,4 +1,5 @@
 """The policies by name: name -> factory of the batch form, and the scalar form of each."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -8,8 +9,15 @@ from .protocol import BatchPolicy, Reference, Scalar
 from .retraction import Retraction
 from .rules import Fixed, Mirror, Raibert
 
-__all__ = ["REGISTRY", "POLICIES", "HEIGHT_POLICIES", "batch_policy", "scalar_policy",
-           "fixed_policy", "mirror_policy"]
+__all__ = [
+    "REGISTRY",
+    "POLICIES",
+    "HEIGHT_POLICIES",
+    "batch_policy",
+    "scalar_policy",
+    "fixed_policy",
+    "mirror_policy",
+]
 
 #: name -> factory(Reference) -> BatchPolicy
 REGISTRY: dict[str, Callable[[Reference], BatchPolicy]] = {
@@ -38,8 +46,10 @@ def batch_policy(name: str, reference: Reference) -> BatchPolicy:
 def scalar_policy(name: str, reference: Reference) -> Scalar:
     """The scalar form (model.simulate's ``policy(index, speed, height, previous)``)."""
     if name in _NO_SCALAR:
-        raise ValueError(f"policy {name} has no scalar form: its touchdown angle is decided in "
-                         "flight, on the ground it meets")
+        raise ValueError(
+            f"policy {name} has no scalar form: its touchdown angle is decided in "
+            "flight, on the ground it meets"
+        )
     return Scalar(name, batch_policy(name, reference), reference)
 
 

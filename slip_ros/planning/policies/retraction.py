@@ -13,6 +13,7 @@ angle whose flat-ground contact from the reference apex is at the reference angl
 Units: non-dimensional (lengths l0, speeds sqrt(g l0), time sqrt(l0/g), angles rad).
 Having no touchdown angle of its own at the apex, retraction has no scalar form.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,8 +23,18 @@ import numpy as np
 from ..foothold import ANGLE_LIMIT
 from .protocol import Apexes, Choice, Reference
 
-__all__ = ["Retraction", "retraction_angle", "retraction_touchdown", "RETRACTION_RATE",
-           "RETRACTION_APEX", "RETRACTION_GAIN", "CONTACT", "AT_APEX", "FACE", "NO_CONTACT"]
+__all__ = [
+    "Retraction",
+    "retraction_angle",
+    "retraction_touchdown",
+    "RETRACTION_RATE",
+    "RETRACTION_APEX",
+    "RETRACTION_GAIN",
+    "CONTACT",
+    "AT_APEX",
+    "FACE",
+    "NO_CONTACT",
+]
 
 #: the robustness study's retraction rate omega, rad per sqrt(l0/g) (171 deg/s for the
 #: paper's robot)
@@ -77,8 +88,9 @@ def retraction_angle(gamma_apex, omega, v, t):
     return np.clip(gamma_apex - s * omega * t, -ANGLE_LIMIT, ANGLE_LIMIT)
 
 
-def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96,
-                         tol: float = 1e-12):
+def retraction_touchdown(
+    ground, x, y, v, gamma_apex, omega, t_max, samples: int = 96, tol: float = 1e-12
+):
     """First contact of the retracting leg's foot with the ground, vectorised over lanes.
 
     The foot of a leg at rest length at angle gamma(t) (:func:`retraction_angle`) from the
@@ -91,8 +103,9 @@ def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int
     block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.
     Contacts shorter than the grid step (a foot grazing a corner between two samples) are
     not seen."""
-    x, y, v, gamma_apex = (np.asarray(a, dtype=float)
-                           for a in np.broadcast_arrays(x, y, v, gamma_apex))
+    x, y, v, gamma_apex = (
+        np.asarray(a, dtype=float) for a in np.broadcast_arrays(x, y, v, gamma_apex)
+    )
     n = x.size
     omega = np.broadcast_to(np.asarray(omega, dtype=float), x.shape)
     t_max = np.broadcast_to(np.asarray(t_max, dtype=float), x.shape)
@@ -110,7 +123,7 @@ def retraction_touchdown(ground, x, y, v, gamma_apex, omega, t_max, samples: int
     out_g = np.full(n, np.nan)
     outcome = np.zeros(n, dtype=np.int64)
     frac = np.linspace(0.0, 1.0, samples)
-    T = t_max[:, None] * frac[None, :]                                  # (n, samples)
+    T = t_max[:, None] * frac[None, :]  # (n, samples)
     lane_of = np.broadcast_to(lanes[:, None], T.shape)
     H = gap(lane_of.ravel(), T.ravel()).reshape(T.shape)
     below = H <= 0

@@ -12,6 +12,7 @@ study's ``--raibert-gain``) convert once with :func:`gain_from_deg_per_mps`.
 * ``raibert`` (blind): gamma = gamma* + k (v - v_ref), gamma* the fixed-point angle of the
   reference apex (:func:`reference_angle`), k the gain.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,8 +23,16 @@ from ...model.robot import check_touchdown_angle
 from ..fixed_points import fixed_point_angles
 from .protocol import Apexes, Choice, Reference
 
-__all__ = ["Fixed", "Mirror", "Raibert", "reference_angle", "raibert_angle", "RAIBERT_GAIN",
-           "gain_from_deg_per_mps", "gain_to_deg_per_mps"]
+__all__ = [
+    "Fixed",
+    "Mirror",
+    "Raibert",
+    "reference_angle",
+    "raibert_angle",
+    "RAIBERT_GAIN",
+    "gain_from_deg_per_mps",
+    "gain_to_deg_per_mps",
+]
 
 #: the robustness study's Raibert gain, rad per sqrt(g l0) (10.4 deg per m/s for the paper's
 #: robot)

@@ -11,6 +11,7 @@ energy and energy_plot (the energy figure), make (the figures by name).
 Conventions: SI on the axes (m, m/s, deg), angles from the vertical, positive = foot
 ahead in +x; second touchdown by the mirror rule gamma_td,2 = -gamma_lo,1.
 """
+
 from .energy import check_energy
 from .make import FIGURES, make_figures, parse_only
 from .settings import FigureSettings

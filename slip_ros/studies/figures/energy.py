@@ -1,6 +1,7 @@
 """The energy figure's data: what planning.energy.plan_transition (the planner node's
 energy planner) answers from the start apex (1.0 m/s, height) to each target apex of a
 grid, of the start's energy curve and of three worked examples; and its CSV."""
+
 from __future__ import annotations
 
 import csv
@@ -19,9 +20,21 @@ from ...planning.table import LookupTable, build_table, default_grid
 from ...resources import DEFAULT_TABLE, config_file
 from .settings import FIXED_POINT_START, FigureSettings
 
-__all__ = ["EnergyMap", "EnergyTarget", "energy_map", "energy_table", "check_energy",
-           "energy_examples", "plan_targets", "one_stride_energy", "write_energy_csv",
-           "ENERGY_SPEEDS", "ENERGY_HEIGHTS", "ENERGY_MAX_STRIDES", "ENERGY_CSV_COLUMNS"]
+__all__ = [
+    "EnergyMap",
+    "EnergyTarget",
+    "energy_map",
+    "energy_table",
+    "check_energy",
+    "energy_examples",
+    "plan_targets",
+    "one_stride_energy",
+    "write_energy_csv",
+    "ENERGY_SPEEDS",
+    "ENERGY_HEIGHTS",
+    "ENERGY_MAX_STRIDES",
+    "ENERGY_CSV_COLUMNS",
+]
 
 #: the energy figure's target axes (SI); the shipped table spans 0.2805..0.5555 m, +-4.93 m/s
 ENERGY_SPEEDS = (-2.5, 4.0)
@@ -31,24 +44,27 @@ ENERGY_MAX_STRIDES = 30
 #: below this many targets the plans run in this process
 ENERGY_POOL_MIN = 120
 
+
 def energy_examples(height: float) -> tuple:
     """The worked transitions from the start apex (1.0 m/s, height m):
     (label, target speed m/s, target height m)."""
-    return ((f"speed up: 1.0 → 2.0 m/s at {height:g} m", 2.0, height),
-            ("vertical jump: to 0.50 m at 0 m/s", 0.0, 0.50),
-            (f"reverse: 1.0 → −1.5 m/s at {height:g} m", -1.5, height))
+    return (
+        (f"speed up: 1.0 → 2.0 m/s at {height:g} m", 2.0, height),
+        ("vertical jump: to 0.50 m at 0 m/s", 0.0, 0.50),
+        (f"reverse: 1.0 → −1.5 m/s at {height:g} m", -1.5, height),
+    )
 
 
 @dataclass(frozen=True)
 class EnergyTarget:
     """A target apex (SI) and what plan_transition answers for it from the start apex."""
 
-    kind: str                 # "grid", "curve" (on the start's energy curve) or "example"
-    speed: float              # m/s
-    height: float             # m
-    plans: tuple = ()         # EnergyPlan per stride; () when refused
-    reason: str = ""          # PlanError.reason when refused
-    message: str = ""         # PlanError message when refused
+    kind: str  # "grid", "curve" (on the start's energy curve) or "example"
+    speed: float  # m/s
+    height: float  # m
+    plans: tuple = ()  # EnergyPlan per stride; () when refused
+    reason: str = ""  # PlanError.reason when refused
+    message: str = ""  # PlanError message when refused
 
     @property
     def strides(self) -> int:
@@ -62,16 +78,19 @@ class EnergyMap:
     targets on the start's conservative energy curve and to the worked examples."""
 
     robot: Robot
-    start: tuple              # (speed m/s, height m)
-    u_max: float              # |thrust| limit, fraction of l0
+    start: tuple  # (speed m/s, height m)
+    u_max: float  # |thrust| limit, fraction of l0
     max_strides: int
-    speeds: np.ndarray        # target speed axis, m/s
-    heights: np.ndarray       # target height axis, m
-    grid: tuple               # EnergyTarget per cell, speed index outer
+    speeds: np.ndarray  # target speed axis, m/s
+    heights: np.ndarray  # target height axis, m
+    grid: tuple  # EnergyTarget per cell, speed index outer
     curve: tuple
     examples: tuple
-    labels: tuple             # of the examples
-    one_stride: tuple = (math.nan, math.nan)   # least and most energy one stride from the start can add, J
+    labels: tuple  # of the examples
+    one_stride: tuple = (
+        math.nan,
+        math.nan,
+    )  # least and most energy one stride from the start can add, J
 
     def cell(self, i: int, j: int) -> EnergyTarget:
         return self.grid[i * self.heights.size + j]
@@ -90,7 +109,10 @@ class EnergyMap:
     def energy_change(self, speed, height):
         """Apex energy of (speed m/s, height m) minus the start's, J."""
         r = self.robot
-        return r.mass * r.gravity * (np.asarray(height) - self.energy_height) + 0.5 * r.mass * np.asarray(speed) ** 2
+        return (
+            r.mass * r.gravity * (np.asarray(height) - self.energy_height)
+            + 0.5 * r.mass * np.asarray(speed) ** 2
+        )
 
 
 def _same_physics(a: Robot, b: Robot) -> bool:
@@ -112,16 +134,20 @@ def check_energy(settings: FigureSettings) -> None:
     if _same_physics(table.robot, r):
         speeds, heights = table.speeds, table.heights
     elif settings.table:
-        raise ValueError(f"lookup table {path} is for {table.robot.describe()}, not for "
-                         f"{r.describe()}; build one with `slip-ros table build`")
-    else:                                   # energy_table builds one on the default grid
+        raise ValueError(
+            f"lookup table {path} is for {table.robot.describe()}, not for "
+            f"{r.describe()}; build one with `slip-ros table build`"
+        )
+    else:  # energy_table builds one on the default grid
         grid = default_grid(r)
         speeds, heights = grid["speeds"], grid["heights"]
     v, y = FIXED_POINT_START[0] / r.velocity_scale, settings.height / r.leg_length
     if not (speeds[0] <= v <= speeds[-1] and heights[0] <= y <= heights[-1]):
-        raise ValueError(f"the energy figure's start apex ({FIXED_POINT_START[0]:g} m/s, {settings.height:g} m) "
-                         f"is outside the lookup table (height {heights[0] * r.leg_length:.4g}.."
-                         f"{heights[-1] * r.leg_length:.4g} m)")
+        raise ValueError(
+            f"the energy figure's start apex ({FIXED_POINT_START[0]:g} m/s, {settings.height:g} m) "
+            f"is outside the lookup table (height {heights[0] * r.leg_length:.4g}.."
+            f"{heights[-1] * r.leg_length:.4g} m)"
+        )
 
 
 def energy_table(settings: FigureSettings, progress=None) -> LookupTable:
@@ -133,27 +159,45 @@ def energy_table(settings: FigureSettings, progress=None) -> LookupTable:
     if _same_physics(table.robot, settings.robot):
         return table
     if settings.table:
-        raise ValueError(f"lookup table {path} is for {table.robot.describe()}, not for "
-                         f"{settings.robot.describe()}; build one with `slip-ros table build`")
-    return build_table(settings.robot, progress=(lambda d, n: progress("table", d, n)) if progress else None)
+        raise ValueError(
+            f"lookup table {path} is for {table.robot.describe()}, not for "
+            f"{settings.robot.describe()}; build one with `slip-ros table build`"
+        )
+    return build_table(
+        settings.robot, progress=(lambda d, n: progress("table", d, n)) if progress else None
+    )
 
 
 def _plan_one(table, start_speed, start_height, speed, height, u_max, max_strides):
     try:
-        return tuple(plan_transition(table, start_speed, start_height, speed, height, u_max, max_strides)), "", ""
+        return (
+            tuple(
+                plan_transition(table, start_speed, start_height, speed, height, u_max, max_strides)
+            ),
+            "",
+            "",
+        )
     except PlanError as exc:
         return (), exc.reason, str(exc)
 
 
-_WORKER_TABLE: LookupTable | None = None      # the table of a worker process (inherited at fork)
+_WORKER_TABLE: LookupTable | None = None  # the table of a worker process (inherited at fork)
 
 
 def _plan_chunk(requests):
     return [_plan_one(_WORKER_TABLE, *r) for r in requests]
 
 
-def plan_targets(table: LookupTable, start: tuple, targets, u_max: float, max_strides: int = ENERGY_MAX_STRIDES,
-                 jobs: int = 1, progress=None, pool_min: int = ENERGY_POOL_MIN) -> list[tuple]:
+def plan_targets(
+    table: LookupTable,
+    start: tuple,
+    targets,
+    u_max: float,
+    max_strides: int = ENERGY_MAX_STRIDES,
+    jobs: int = 1,
+    progress=None,
+    pool_min: int = ENERGY_POOL_MIN,
+) -> list[tuple]:
     """plan_transition(table, *start, speed, height, u_max, max_strides) for each target
     (speed m/s, height m): per target (plans, reason, message), plans () when refused.
 
@@ -162,10 +206,13 @@ def plan_targets(table: LookupTable, start: tuple, targets, u_max: float, max_st
     computed elsewhere (fewer than pool_min targets run here).  progress: optional
     callable("energy", done, total)."""
     global _WORKER_TABLE
-    requests = [(float(start[0]), float(start[1]), float(v), float(y), float(u_max), int(max_strides))
-                for v, y in targets]
+    requests = [
+        (float(start[0]), float(start[1]), float(v), float(y), float(u_max), int(max_strides))
+        for v, y in targets
+    ]
     n = len(requests)
     import multiprocessing
+
     if jobs <= 1 or n < pool_min or "fork" not in multiprocessing.get_all_start_methods():
         out = []
         for k, r in enumerate(requests):
@@ -174,12 +221,15 @@ def plan_targets(table: LookupTable, start: tuple, targets, u_max: float, max_st
                 progress("energy", k + 1, n)
         return out
     from concurrent.futures import ProcessPoolExecutor, as_completed
+
     chunks = min(n, 16 * jobs)
     index = [list(range(c, n, chunks)) for c in range(chunks)]
     out: list = [None] * n
-    _WORKER_TABLE = table           # fork: the workers inherit it, nothing to pickle or re-import
+    _WORKER_TABLE = table  # fork: the workers inherit it, nothing to pickle or re-import
     try:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+        with ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("fork")
+        ) as pool:
             futures = {pool.submit(_plan_chunk, [requests[k] for k in idx]): idx for idx in index}
             done = 0
             for f in as_completed(futures):
@@ -193,8 +243,12 @@ def plan_targets(table: LookupTable, start: tuple, targets, u_max: float, max_st
     return out
 
 
-def energy_map(settings: FigureSettings, table: LookupTable | None = None, grid: int | None = None,
-               progress=None) -> EnergyMap:
+def energy_map(
+    settings: FigureSettings,
+    table: LookupTable | None = None,
+    grid: int | None = None,
+    progress=None,
+) -> EnergyMap:
     """The energy figure's plans from (1.0 m/s, settings.height) with |u| <= the robot's
     max_thrust: a grid x grid target grid over ENERGY_SPEEDS x ENERGY_HEIGHTS, targets on
     the start's energy curve (between the grid rows, both directions, and its top) and
@@ -210,23 +264,43 @@ def energy_map(settings: FigureSettings, table: LookupTable | None = None, grid:
     e_height = start[1] + start[0] ** 2 / (2.0 * r.gravity)
     cells = [("grid", float(v), float(y)) for v in speeds for y in heights]
     curve = []
-    for y in 0.5 * (heights[1:] + heights[:-1]):       # between the rows: clear of the cell numbers
+    for y in 0.5 * (heights[1:] + heights[:-1]):  # between the rows: clear of the cell numbers
         if y < e_height:
             v = math.sqrt(2.0 * r.gravity * (e_height - y))
-            curve += [("curve", s * v, float(y)) for s in (1.0, -1.0) if ENERGY_SPEEDS[0] <= s * v <= ENERGY_SPEEDS[1]]
+            curve += [
+                ("curve", s * v, float(y))
+                for s in (1.0, -1.0)
+                if ENERGY_SPEEDS[0] <= s * v <= ENERGY_SPEEDS[1]
+            ]
     if ENERGY_HEIGHTS[0] <= e_height <= ENERGY_HEIGHTS[1]:
         curve.append(("curve", 0.0, e_height))
     examples = energy_examples(settings.height)
     ex = [("example", float(v), float(y)) for _, v, y in examples]
     wanted = cells + curve + ex
-    answers = plan_targets(table, start, [(v, y) for _, v, y in wanted], r.max_thrust, ENERGY_MAX_STRIDES,
-                           settings.jobs, progress)
+    answers = plan_targets(
+        table,
+        start,
+        [(v, y) for _, v, y in wanted],
+        r.max_thrust,
+        ENERGY_MAX_STRIDES,
+        settings.jobs,
+        progress,
+    )
     targets = [EnergyTarget(kind, v, y, *a) for (kind, v, y), a in zip(wanted, answers)]
     nc, nu = len(cells), len(curve)
-    return EnergyMap(robot=r, start=start, u_max=r.max_thrust, max_strides=ENERGY_MAX_STRIDES,
-                     speeds=speeds, heights=heights, grid=tuple(targets[:nc]),
-                     curve=tuple(targets[nc:nc + nu]), examples=tuple(targets[nc + nu:]),
-                     labels=tuple(label for label, _, _ in examples), one_stride=one_stride_energy(r, *start))
+    return EnergyMap(
+        robot=r,
+        start=start,
+        u_max=r.max_thrust,
+        max_strides=ENERGY_MAX_STRIDES,
+        speeds=speeds,
+        heights=heights,
+        grid=tuple(targets[:nc]),
+        curve=tuple(targets[nc : nc + nu]),
+        examples=tuple(targets[nc + nu :]),
+        labels=tuple(label for label, _, _ in examples),
+        one_stride=one_stride_energy(r, *start),
+    )
 
 
 def one_stride_energy(robot: Robot, speed: float, height: float, step_deg: float = 0.25) -> tuple:
@@ -242,12 +316,23 @@ def one_stride_energy(robot: Robot, speed: float, height: float, step_deg: float
         return (math.nan, math.nan)
     l_min = 1.0 - b.max_compression[ok]
     mgl = robot.mass * robot.gravity * robot.leg_length
-    return (float(np.min(thrust_energy_change(-robot.max_thrust, l_min, robot.R))) * mgl,
-            float(np.max(thrust_energy_change(robot.max_thrust, l_min, robot.R))) * mgl)
+    return (
+        float(np.min(thrust_energy_change(-robot.max_thrust, l_min, robot.R))) * mgl,
+        float(np.max(thrust_energy_change(robot.max_thrust, l_min, robot.R))) * mgl,
+    )
 
 
-ENERGY_CSV_COLUMNS = ("kind", "target_speed_mps", "target_height_m", "energy_change_J", "strides", "reason",
-                      "thrusts", "touchdown_angles_deg", "message")
+ENERGY_CSV_COLUMNS = (
+    "kind",
+    "target_speed_mps",
+    "target_height_m",
+    "energy_change_J",
+    "strides",
+    "reason",
+    "thrusts",
+    "touchdown_angles_deg",
+    "message",
+)
 
 
 def write_energy_csv(m: EnergyMap, path: Path) -> Path:
@@ -258,8 +343,17 @@ def write_energy_csv(m: EnergyMap, path: Path) -> Path:
         w = csv.writer(fh)
         w.writerow(ENERGY_CSV_COLUMNS)
         for t in (*m.grid, *m.curve, *m.examples):
-            w.writerow([t.kind, repr(t.speed), repr(t.height), f"{float(m.energy_change(t.speed, t.height)):.6f}",
-                        t.strides or "", t.reason,
-                        ";".join(repr(p.thrust) for p in t.plans),
-                        ";".join(repr(math.degrees(p.angle)) for p in t.plans), t.message])
+            w.writerow(
+                [
+                    t.kind,
+                    repr(t.speed),
+                    repr(t.height),
+                    f"{float(m.energy_change(t.speed, t.height)):.6f}",
+                    t.strides or "",
+                    t.reason,
+                    ";".join(repr(p.thrust) for p in t.plans),
+                    ";".join(repr(math.degrees(p.angle)) for p in t.plans),
+                    t.message,
+                ]
+            )
     return path

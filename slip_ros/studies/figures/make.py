@@ -1,4 +1,5 @@
 """The figures by name: which exist, parsing a selection of them, and writing them."""
+
 from __future__ import annotations
 
 import time
@@ -14,7 +15,19 @@ from .table_ii import write_table_ii
 
 __all__ = ["FIGURES", "parse_only", "make_figures"]
 
-FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "table2", "energy")
+FIGURES = (
+    "fig2",
+    "fig3",
+    "fig4",
+    "fig5",
+    "fig6",
+    "fig7",
+    "fig8",
+    "fig9",
+    "fig10",
+    "table2",
+    "energy",
+)
 
 
 def parse_only(text: str | None) -> list[str]:
@@ -36,7 +49,9 @@ def parse_only(text: str | None) -> list[str]:
     return [f for f in FIGURES if f in wanted]
 
 
-def make_figures(settings: FigureSettings, out_dir, only=None, log=None, progress=None) -> list[Path]:
+def make_figures(
+    settings: FigureSettings, out_dir, only=None, log=None, progress=None
+) -> list[Path]:
     """Write the selected figures into out_dir (created); returns the files written.
 
     log: optional callable(name, paths, seconds) called after each item; progress:
@@ -61,7 +76,10 @@ def make_figures(settings: FigureSettings, out_dir, only=None, log=None, progres
             paths = write_table_ii(settings.robot, out / "table2.csv", out / "table2.md")
         elif name == "energy":
             m = energy_map(settings, progress=progress)
-            paths = [plot_energy(settings, out / "energy.png", m), write_energy_csv(m, out / "energy.csv")]
+            paths = [
+                plot_energy(settings, out / "energy.png", m),
+                write_energy_csv(m, out / "energy.csv"),
+            ]
         else:
             raise ValueError(f"unknown figure {name!r}; choose from {', '.join(FIGURES)}")
         written += paths

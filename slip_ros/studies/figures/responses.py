@@ -1,5 +1,6 @@
 """Figs. 4-6 and 8-10: the hopper's response over a few strides from a start apex (body
 path, feet, apexes), beside the 1st-order fixed point where the paper shows it."""
+
 from __future__ import annotations
 
 import math
@@ -17,6 +18,7 @@ from .canvas import new_figure, robot_text, save_figure
 from .settings import FIXED_POINT_START, FigureSettings, fixed_point_angle
 
 __all__ = ["stride_path", "response_path", "Response", "RESPONSES", "plot_response"]
+
 
 def stride_path(s: Stride, samples: int = 80) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Body path of one stride (non-dim, x from its start apex): (t, x, y).
@@ -42,7 +44,7 @@ def stride_path(s: Stride, samples: int = 80) -> tuple[np.ndarray, np.ndarray, n
         xl, yl, vx, vy = s.liftoff
         t.append(s.t_touchdown + s.stance_time + tr)
         x.append(xl + vx * tr)
-        y.append(yl + vy * tr - 0.5 * tr ** 2)
+        y.append(yl + vy * tr - 0.5 * tr**2)
     return np.concatenate(t), np.concatenate(x), np.concatenate(y)
 
 
@@ -71,17 +73,40 @@ def response_path(strides: list[Stride], robot: Robot) -> dict:
         x0 += s.apex_x
         apexes.append((x0 * l0, s.apex_height * l0))
         t0 += s.duration
-    return {"t": np.concatenate(T), "x": np.concatenate(X), "y": np.concatenate(Y),
-            "segments": [np.column_stack((x, y)) for x, y in zip(X, Y)],
-            "apex": np.array(apexes), "apex_speed": np.array(speeds), "apex_height": np.array(heights),
-            "touchdown": np.array(td).reshape(-1, 2), "liftoff": np.array(lo).reshape(-1, 2),
-            "feet": np.array(feet), "strides": strides}
+    return {
+        "t": np.concatenate(T),
+        "x": np.concatenate(X),
+        "y": np.concatenate(Y),
+        "segments": [np.column_stack((x, y)) for x, y in zip(X, Y)],
+        "apex": np.array(apexes),
+        "apex_speed": np.array(speeds),
+        "apex_height": np.array(heights),
+        "touchdown": np.array(td).reshape(-1, 2),
+        "liftoff": np.array(lo).reshape(-1, 2),
+        "feet": np.array(feet),
+        "strides": strides,
+    }
 
-def _run(robot: Robot, speed: float, height: float, angle_deg: float, strides: int = 2,
-         policy: str = "mirror") -> list[Stride]:
+
+def _run(
+    robot: Robot,
+    speed: float,
+    height: float,
+    angle_deg: float,
+    strides: int = 2,
+    policy: str = "mirror",
+) -> list[Stride]:
     angle = math.radians(angle_deg)
-    return simulate(speed / robot.velocity_scale, height / robot.leg_length, angle,
-                    robot.R, scalar_policy(policy, Reference(angle=angle)), strides, robot.cof)
+    return simulate(
+        speed / robot.velocity_scale,
+        height / robot.leg_length,
+        angle,
+        robot.R,
+        scalar_policy(policy, Reference(angle=angle)),
+        strides,
+        robot.cof,
+    )
+
 
 @dataclass(frozen=True)
 class Response:
@@ -94,21 +119,45 @@ class Response:
 
 
 RESPONSES = {
-    "fig4": Response("Fig. 4: SLIP response at 1.5 m/s, 6.13° beside the fixed point 1.0 m/s",
-                     (("$\\dot x_0$ = 1.5 m/s, $\\gamma_{td,0}$ = 6.13°", 1.5, 6.13, "thick"),
-                      ("fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = {fp}°", 1.0, None, "thin"))),
-    "fig5": Response("Fig. 5: SLIP response at 1.0 m/s, 12° beside the fixed point 1.0 m/s",
-                     (("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 12°", 1.0, 12.0, "thick"),
-                      ("fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = {fp}°", 1.0, None, "thin"))),
-    "fig6": Response("Fig. 6: the 1st-order fixed point 1.0 m/s: every stride the same",
-                     (("fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td}$ = {fp}° every stride",
-                       1.0, None, "thin"),), strides=5, policy="fixed"),
-    "fig8": Response("Fig. 8: Area 3 2nd-order fixed point at 1.5 m/s, 6.13°",
-                     (("$\\dot x_0$ = 1.5 m/s, $\\gamma_{td,0}$ = 6.13°", 1.5, 6.13, "thick"),)),
-    "fig9": Response("Fig. 9: Area 2 2nd-order fixed point at 1.0 m/s, 12°",
-                     (("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 12°", 1.0, 12.0, "thick"),)),
-    "fig10": Response("Fig. 10: Area 1 2nd-order fixed point at 1.0 m/s, 32°",
-                      (("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 32°", 1.0, 32.0, "thick"),)),
+    "fig4": Response(
+        "Fig. 4: SLIP response at 1.5 m/s, 6.13° beside the fixed point 1.0 m/s",
+        (
+            ("$\\dot x_0$ = 1.5 m/s, $\\gamma_{td,0}$ = 6.13°", 1.5, 6.13, "thick"),
+            ("fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = {fp}°", 1.0, None, "thin"),
+        ),
+    ),
+    "fig5": Response(
+        "Fig. 5: SLIP response at 1.0 m/s, 12° beside the fixed point 1.0 m/s",
+        (
+            ("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 12°", 1.0, 12.0, "thick"),
+            ("fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = {fp}°", 1.0, None, "thin"),
+        ),
+    ),
+    "fig6": Response(
+        "Fig. 6: the 1st-order fixed point 1.0 m/s: every stride the same",
+        (
+            (
+                "fixed point $\\dot x_0$ = 1.0 m/s, $\\gamma_{td}$ = {fp}° every stride",
+                1.0,
+                None,
+                "thin",
+            ),
+        ),
+        strides=5,
+        policy="fixed",
+    ),
+    "fig8": Response(
+        "Fig. 8: Area 3 2nd-order fixed point at 1.5 m/s, 6.13°",
+        (("$\\dot x_0$ = 1.5 m/s, $\\gamma_{td,0}$ = 6.13°", 1.5, 6.13, "thick"),),
+    ),
+    "fig9": Response(
+        "Fig. 9: Area 2 2nd-order fixed point at 1.0 m/s, 12°",
+        (("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 12°", 1.0, 12.0, "thick"),),
+    ),
+    "fig10": Response(
+        "Fig. 10: Area 1 2nd-order fixed point at 1.0 m/s, 32°",
+        (("$\\dot x_0$ = 1.0 m/s, $\\gamma_{td,0}$ = 32°", 1.0, 32.0, "thick"),),
+    ),
 }
 
 _STYLE = {"thick": dict(color="red", lw=2.6), "thin": dict(color="tab:blue", lw=1.2)}
@@ -129,47 +178,108 @@ def plot_response(settings: FigureSettings, spec: Response, path: Path) -> Path:
         p = response_path(strides, r)
         st = _STYLE[style]
         ax.plot(p["x"], p["y"], label=label, **st)
-        ax.plot(p["touchdown"][:, 0], p["touchdown"][:, 1], "v", color=st["color"], ms=7, mec="black", mew=0.6)
-        ax.plot(p["liftoff"][:, 0], p["liftoff"][:, 1], "^", color=st["color"], ms=7, mec="black", mew=0.6)
+        ax.plot(
+            p["touchdown"][:, 0],
+            p["touchdown"][:, 1],
+            "v",
+            color=st["color"],
+            ms=7,
+            mec="black",
+            mew=0.6,
+        )
+        ax.plot(
+            p["liftoff"][:, 0],
+            p["liftoff"][:, 1],
+            "^",
+            color=st["color"],
+            ms=7,
+            mec="black",
+            mew=0.6,
+        )
         for (xt, yt), foot in zip(p["touchdown"], p["feet"]):
             ax.plot([foot, xt], [0.0, yt], color=st["color"], lw=0.8, alpha=0.5)
         for (xl, yl), foot in zip(p["liftoff"], p["feet"]):
             ax.plot([foot, xl], [0.0, yl], color=st["color"], lw=0.8, alpha=0.5, ls="--")
-        ax.plot(p["feet"], np.zeros(len(p["feet"])), "s", color=st["color"], ms=6, mec="black", mew=0.6)
-        ax.plot(p["apex"][:, 0], p["apex"][:, 1], "o", color=st["color"], ms=6, mec="black", mew=0.6)
+        ax.plot(
+            p["feet"], np.zeros(len(p["feet"])), "s", color=st["color"], ms=6, mec="black", mew=0.6
+        )
+        ax.plot(
+            p["apex"][:, 0], p["apex"][:, 1], "o", color=st["color"], ms=6, mec="black", mew=0.6
+        )
         for k, (xa, ya) in enumerate(p["apex"]):
-            ax.annotate(str(k), (xa, ya), xytext=(0, 5), textcoords="offset points", ha="center",
-                        fontsize=8, color=st["color"])
-        for seg in p["segments"]:          # direction of travel, mid-fall of each stride
+            ax.annotate(
+                str(k),
+                (xa, ya),
+                xytext=(0, 5),
+                textcoords="offset points",
+                ha="center",
+                fontsize=8,
+                color=st["color"],
+            )
+        for seg in p["segments"]:  # direction of travel, mid-fall of each stride
             k = len(seg) // 12
-            ax.annotate("", seg[k + 2], seg[k], arrowprops=dict(arrowstyle="-|>", color=st["color"],
-                                                                lw=st["lw"] * 0.6, mutation_scale=14))
+            ax.annotate(
+                "",
+                seg[k + 2],
+                seg[k],
+                arrowprops=dict(
+                    arrowstyle="-|>", color=st["color"], lw=st["lw"] * 0.6, mutation_scale=14
+                ),
+            )
         n = np.arange(len(p["apex_speed"]))
         a_v.plot(n, p["apex_speed"], "o-", label=label, color=st["color"], lw=st["lw"] * 0.7, ms=8)
         a_y.plot(n, p["apex_height"], "o-", label=label, color=st["color"], lw=st["lw"] * 0.7, ms=8)
         gam = ", ".join(f"{math.degrees(s.touchdown_angle):+.2f}°" for s in strides)
         ok = all(s.ok for s in strides)
-        ret = (f"after {len(strides)} strides: {p['apex_speed'][-1]:.4f} m/s, {p['apex_height'][-1]:.4f} m"
-               if ok else f"stride {len(strides)} fails: {strides[-1].outcome.label}")
-        notes.append(f"{label}: touchdowns {gam}; {ret}; max CoF needed "
-                     f"{max(s.friction_ratio for s in strides):.3f}")
+        ret = (
+            f"after {len(strides)} strides: {p['apex_speed'][-1]:.4f} m/s, {p['apex_height'][-1]:.4f} m"
+            if ok
+            else f"stride {len(strides)} fails: {strides[-1].outcome.label}"
+        )
+        notes.append(
+            f"{label}: touchdowns {gam}; {ret}; max CoF needed "
+            f"{max(s.friction_ratio for s in strides):.3f}"
+        )
     ax.axhline(0.0, color="0.3", lw=1)
     ax.set_ylim(-0.01, ax.get_ylim()[1] + 0.02)
     ax.set_xlabel("horizontal position x (m)")
     ax.set_ylabel("body height y (m)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0, fontsize=9,
-              handles=ax.get_legend_handles_labels()[0] + [
-                  Line2D([], [], marker="v", color="0.4", ls="none", label="touchdown"),
-                  Line2D([], [], marker="^", color="0.4", ls="none", label="liftoff"),
-                  Line2D([], [], marker="s", color="0.4", ls="none", label="foot (leg: solid at TD, dashed at LO)"),
-                  Line2D([], [], marker="o", color="0.4", ls="none", label="apex n (0 = start)")])
-    ax.set_title(f"{spec.title}\n{robot_text(r)}; $y_0$ = {settings.height:g} m; "
-                 + ("mirror rule $\\gamma_{td,n+1} = -\\gamma_{lo,n}$" if spec.policy == "mirror"
-                    else "same touchdown angle every stride"), fontsize=10)
-    for a, key, unit, pad in ((a_v, "apex speed $\\dot x$", "m/s", 0.05), (a_y, "apex height y", "m", 0.005)):
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        borderaxespad=0,
+        fontsize=9,
+        handles=ax.get_legend_handles_labels()[0]
+        + [
+            Line2D([], [], marker="v", color="0.4", ls="none", label="touchdown"),
+            Line2D([], [], marker="^", color="0.4", ls="none", label="liftoff"),
+            Line2D(
+                [],
+                [],
+                marker="s",
+                color="0.4",
+                ls="none",
+                label="foot (leg: solid at TD, dashed at LO)",
+            ),
+            Line2D([], [], marker="o", color="0.4", ls="none", label="apex n (0 = start)"),
+        ],
+    )
+    ax.set_title(
+        f"{spec.title}\n{robot_text(r)}; $y_0$ = {settings.height:g} m; "
+        + (
+            "mirror rule $\\gamma_{td,n+1} = -\\gamma_{lo,n}$"
+            if spec.policy == "mirror"
+            else "same touchdown angle every stride"
+        ),
+        fontsize=10,
+    )
+    for a, key, unit, pad in (
+        (a_v, "apex speed $\\dot x$", "m/s", 0.05),
+        (a_y, "apex height y", "m", 0.005),
+    ):
         lo_, hi_ = a.get_ylim()
-        if hi_ - lo_ < 2 * pad:          # a constant series: show it flat, not its rounding noise
+        if hi_ - lo_ < 2 * pad:  # a constant series: show it flat, not its rounding noise
             mid = 0.5 * (lo_ + hi_)
             a.set_ylim(mid - pad, mid + pad)
         a.ticklabel_format(axis="y", useOffset=False)

@@ -1,5 +1,6 @@
 """What every figure is computed for: the robot and start apex, the resolutions, and the
 1st-order fixed point the response figures start from."""
+
 from __future__ import annotations
 
 import math
@@ -14,6 +15,7 @@ __all__ = ["FigureSettings", "FIXED_POINT_START", "principal_fixed_points", "fix
 
 #: start points of the paper's two-stride response figures: (speed m/s, angle deg)
 FIXED_POINT_START = (1.0, 6.13)
+
 
 @dataclass(frozen=True)
 class FigureSettings:
@@ -39,14 +41,18 @@ class FigureSettings:
 
     def __post_init__(self):
         if not (math.isfinite(self.height) and self.height > self.robot.leg_length):
-            raise ValueError(f"apex height must exceed the leg length {self.robot.leg_length} m, "
-                             f"got {self.height!r} m")
+            raise ValueError(
+                f"apex height must exceed the leg length {self.robot.leg_length} m, "
+                f"got {self.height!r} m"
+            )
         if not (math.isfinite(self.obstacle_height) and self.obstacle_height > 0):
             raise ValueError(f"obstacle height must be positive, got {self.obstacle_height!r} m")
         if not (isinstance(self.grid, int) and self.grid >= 10):
             raise ValueError(f"grid must be an integer of at least 10, got {self.grid!r}")
         if not (isinstance(self.energy_grid, int) and self.energy_grid >= 3):
-            raise ValueError(f"energy grid must be an integer of at least 3, got {self.energy_grid!r}")
+            raise ValueError(
+                f"energy grid must be an integer of at least 3, got {self.energy_grid!r}"
+            )
         if not (isinstance(self.jobs, int) and self.jobs >= 1):
             raise ValueError(f"jobs must be a positive integer, got {self.jobs!r}")
 
@@ -54,6 +60,7 @@ class FigureSettings:
     def y0(self) -> float:
         """Start apex height, non-dimensional."""
         return self.height / self.robot.leg_length
+
 
 def principal_fixed_points(speed, height, R, angles) -> tuple[np.ndarray, np.ndarray]:
     """Per element of broadcast(speed, height, R): the fixed-point angle nearest the
@@ -68,11 +75,18 @@ def principal_fixed_points(speed, height, R, angles) -> tuple[np.ndarray, np.nda
             best[idx], angle[idx], fric[idx] = abs(a), a, f
     return angle, fric
 
+
 def fixed_point_angle(settings: FigureSettings, speed: float) -> float:
     """The 1st-order fixed-point angle nearest the vertical at (speed m/s, settings.height), deg."""
     r = settings.robot
-    a, _ = principal_fixed_points(np.array([speed / r.velocity_scale]), settings.y0, r.R,
-                                  np.radians(np.arange(-80.0, 80.0 + 1e-9, 0.5)))
+    a, _ = principal_fixed_points(
+        np.array([speed / r.velocity_scale]),
+        settings.y0,
+        r.R,
+        np.radians(np.arange(-80.0, 80.0 + 1e-9, 0.5)),
+    )
     if not np.isfinite(a[0]):
-        raise ValueError(f"no 1st-order fixed point at {speed} m/s, {settings.height} m for this robot")
+        raise ValueError(
+            f"no 1st-order fixed point at {speed} m/s, {settings.height} m for this robot"
+        )
     return math.degrees(a[0])

@@ -5,6 +5,7 @@ settings: what it runs and reports; study: the vectorised runner; parallel: over
 processes; outputs and plot: table, CSV, JSON and figure.  The policies are
 planning.policies', the terrain model.terrain's.
 """
+
 from ...model.terrain import BlockTerrains, touchdown_blocks
 from ...planning.foothold import ANGLE_LIMIT, FOOT_MARGIN, LOOKAHEAD
 from ...planning.policies import (
@@ -40,11 +41,44 @@ from .settings import (
 )
 from .study import Study, run_study
 
-__all__ = ["POLICIES", "VARIANTS", "StudySettings", "Row", "Study", "run_study", "run_parallel",
-           "write_outputs", "plot_survival", "format_table", "study_json", "settings_dict",
-           "write_csv", "disturbance", "NOISE_UNIT", "PUSH_RATE", "RAIBERT_GAIN", "FOOT_MARGIN",
-           "LOOKAHEAD", "DEFAULT_AMPLITUDES", "DEFAULT_PUSHES", "DEFAULT_NOISE",
-           "DEFAULT_BLOCK_LENGTH", "FAULT_OUTSIDE_TABLE", "FAULT_NO_ANGLE", "FAULT_STEP_FACE",
-           "FAULT_LABELS", "ANGLE_LIMIT", "CSV_COLUMNS", "TERRAINS", "LEVELS_AHEAD",
-           "RETRACTION_RATE", "RETRACTION_APEX", "RETRACTION_GAIN", "BlockTerrains",
-           "touchdown_blocks", "TablePolicies", "retraction_angle", "retraction_touchdown"]
+__all__ = [
+    "POLICIES",
+    "VARIANTS",
+    "StudySettings",
+    "Row",
+    "Study",
+    "run_study",
+    "run_parallel",
+    "write_outputs",
+    "plot_survival",
+    "format_table",
+    "study_json",
+    "settings_dict",
+    "write_csv",
+    "disturbance",
+    "NOISE_UNIT",
+    "PUSH_RATE",
+    "RAIBERT_GAIN",
+    "FOOT_MARGIN",
+    "LOOKAHEAD",
+    "DEFAULT_AMPLITUDES",
+    "DEFAULT_PUSHES",
+    "DEFAULT_NOISE",
+    "DEFAULT_BLOCK_LENGTH",
+    "FAULT_OUTSIDE_TABLE",
+    "FAULT_NO_ANGLE",
+    "FAULT_STEP_FACE",
+    "FAULT_LABELS",
+    "ANGLE_LIMIT",
+    "CSV_COLUMNS",
+    "TERRAINS",
+    "LEVELS_AHEAD",
+    "RETRACTION_RATE",
+    "RETRACTION_APEX",
+    "RETRACTION_GAIN",
+    "BlockTerrains",
+    "touchdown_blocks",
+    "TablePolicies",
+    "retraction_angle",
+    "retraction_touchdown",
+]

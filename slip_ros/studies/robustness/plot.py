@@ -1,5 +1,6 @@
 """The robustness study's figure: survival and median strides to the first fault against
 each disturbance's size, one curve per policy and terrain knowledge."""
+
 from __future__ import annotations
 
 import math
@@ -12,8 +13,14 @@ from .settings import NOISE_UNIT, Row, StudySettings, disturbance
 __all__ = ["plot_survival"]
 
 _SWEEP_TITLE = {"terrain": "terrain amplitude", "push": "push", "noise": "noise level"}
-_COLOURS = {"fixed": "tab:gray", "mirror": "tab:purple", "raibert": "tab:orange",
-            "table": "tab:blue", "table_thrust": "tab:red", "retraction": "tab:green"}
+_COLOURS = {
+    "fixed": "tab:gray",
+    "mirror": "tab:purple",
+    "raibert": "tab:orange",
+    "table": "tab:blue",
+    "table_thrust": "tab:red",
+    "retraction": "tab:green",
+}
 
 
 def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int = 110) -> Path:
@@ -21,6 +28,7 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
     disturbance's size, one curve per policy and terrain knowledge."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
     sweeps = [sw for sw in ("terrain", "push", "noise") if any(r.sweep == sw for r in rows)]
     fig = Figure(figsize=(max(4.6 * len(sweeps) + 1.2, 8.0), 7.4), layout="constrained")
     FigureCanvasAgg(fig)
@@ -28,29 +36,42 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
     r0 = settings.robot
     unit = NOISE_UNIT
     kind = "block" if settings.terrain == "blocks" else "level"
-    xlabels = {"terrain": f"random-{kind} amplitude (% of leg length $l_0$)",
-               "push": "push size (m/s, 1 in 10 strides, random direction)",
-               "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, "
-                        f"{math.degrees(unit[2]):g} deg s.d.)"}
+    xlabels = {
+        "terrain": f"random-{kind} amplitude (% of leg length $l_0$)",
+        "push": "push size (m/s, 1 in 10 strides, random direction)",
+        "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, "
+        f"{math.degrees(unit[2]):g} deg s.d.)",
+    }
     for c, sw in enumerate(sweeps):
         top, bottom = axes[0, c], axes[1, c]
         sel = [r for r in rows if r.sweep == sw]
-        zero = ([r for r in rows if r.sweep == "terrain" and r.amplitude == 0.0]
-                if sw != "terrain" else [])
+        zero = (
+            [r for r in rows if r.sweep == "terrain" and r.amplitude == 0.0]
+            if sw != "terrain"
+            else []
+        )
         for p, kn in settings.variants:
             if sw != "terrain" and p in ("table", "table_thrust") and not kn:
-                continue                       # flat ground: known and blind are the same runs
+                continue  # flat ground: known and blind are the same runs
             pts = [r for r in sel if r.policy == p and r.terrain_known == kn]
             pts += [r for r in zero if r.policy == p and r.terrain_known == kn]
             if not pts:
                 continue
             pts.sort(key=disturbance)
             xs = np.array([disturbance(r) for r in pts]) * (100.0 if sw == "terrain" else 1.0)
-            label = p if p not in ("table", "table_thrust") else (
-                f"{p}, terrain {'known' if kn else 'blind'}" if sw == "terrain" else p)
+            label = (
+                p
+                if p not in ("table", "table_thrust")
+                else (f"{p}, terrain {'known' if kn else 'blind'}" if sw == "terrain" else p)
+            )
             solid = kn or p not in ("table", "table_thrust")
-            style = dict(color=_COLOURS[p], ls="-" if solid else "--", marker="o" if kn else "s",
-                         ms=4, lw=2.2 if p == "table_thrust" and kn else 1.4)
+            style = dict(
+                color=_COLOURS[p],
+                ls="-" if solid else "--",
+                marker="o" if kn else "s",
+                ms=4,
+                lw=2.2 if p == "table_thrust" and kn else 1.4,
+            )
             top.plot(xs, [100 * r.survival for r in pts], label=label, **style)
             bottom.plot(xs, [max(r.median_strides, 0.8) for r in pts], **style)
         top.set_ylim(-3, 103)
@@ -59,8 +80,11 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
         bottom.set_ylim(0.8, settings.strides * 1.6)
         bottom.set_ylabel("median strides to the first fault")
         bottom.set_xlabel(xlabels[sw])
-        where = (f" (blocks {settings.block_length:g} $l_0$ long)" if settings.terrain == "blocks"
-                 else " (a new level every stride, no step faces)")
+        where = (
+            f" (blocks {settings.block_length:g} $l_0$ long)"
+            if settings.terrain == "blocks"
+            else " (a new level every stride, no step faces)"
+        )
         top.set_title(_SWEEP_TITLE[sw] + (where if sw == "terrain" else " (flat ground)"))
         for ax in (top, bottom):
             ax.grid(alpha=0.3)
@@ -70,20 +94,34 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
                 ax.axvline(10, color="tab:red", lw=0.8, ls=":")
                 ax.axvline(30, color="k", lw=0.8, ls=":")
             from matplotlib.lines import Line2D
+
             handles, labels = top.get_legend_handles_labels()
-            handles += [Line2D([], [], color="tab:red", lw=0.8, ls=":"),
-                        Line2D([], [], color="k", lw=0.8, ls=":")]
-            labels += ["goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
-                       "Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ "
-                       f"({0.3 * l0 * 100:.2g} cm here)"]
-            top.legend(handles, labels, fontsize=7.5, loc="center left", bbox_to_anchor=(0.0, 0.55),
-                       framealpha=0.9)
+            handles += [
+                Line2D([], [], color="tab:red", lw=0.8, ls=":"),
+                Line2D([], [], color="k", lw=0.8, ls=":"),
+            ]
+            labels += [
+                "goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
+                "Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ "
+                f"({0.3 * l0 * 100:.2g} cm here)",
+            ]
+            top.legend(
+                handles,
+                labels,
+                fontsize=7.5,
+                loc="center left",
+                bbox_to_anchor=(0.0, 0.55),
+                framealpha=0.9,
+            )
         else:
             top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
     sep = "; " if len(sweeps) > 1 else "\n"
-    fig.suptitle(f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} "
-                 f"strides per point from ({settings.speed:g} m/s, {settings.height:g} m){sep}"
-                 f"R = {r0.R:.1f}, CoF {r0.cof:g}, |thrust| <= {r0.max_thrust:g} $l_0$, "
-                 f"seed {settings.seed}", fontsize=10)
+    fig.suptitle(
+        f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} "
+        f"strides per point from ({settings.speed:g} m/s, {settings.height:g} m){sep}"
+        f"R = {r0.R:.1f}, CoF {r0.cof:g}, |thrust| <= {r0.max_thrust:g} $l_0$, "
+        f"seed {settings.seed}",
+        fontsize=10,
+    )
     fig.savefig(path, dpi=dpi)
     return path

@@ -22,6 +22,7 @@ Units: non-dimensional inside (lengths l0, speeds sqrt(g l0), energy m g l0, ang
 from the vertical); SI in :class:`Row`.  Model limits: the terrain is checked only for
 the descending foot; the stance runs on the level piece the foot landed on.
 """
+
 from __future__ import annotations
 
 import math
@@ -70,20 +71,29 @@ class Study:
         try:
             self.gamma0 = reference_angle(self.v_ref, self.y_ref, self.R)
         except ValueError:
-            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order "
-                             "fixed point") from None
+            raise ValueError(
+                f"the start apex ({s.speed:g} m/s, {s.height:g} m) has no 1st-order fixed point"
+            ) from None
         self.tables = TablePolicies(table, self.v_ref, r.max_thrust)
-        reference = Reference(angle=self.gamma0, speed=self.v_ref, height=self.y_ref,
-                              raibert_gain=s.raibert_gain, retraction_rate=s.retraction_rate,
-                              retraction_apex=s.retraction_apex,
-                              retraction_gain=s.retraction_gain, tables=self.tables)
+        reference = Reference(
+            angle=self.gamma0,
+            speed=self.v_ref,
+            height=self.y_ref,
+            raibert_gain=s.raibert_gain,
+            retraction_rate=s.retraction_rate,
+            retraction_apex=s.retraction_apex,
+            retraction_gain=s.retraction_gain,
+            tables=self.tables,
+        )
         self.policies = {name: batch_policy(name, reference) for name in POLICIES}
         self.retraction = self.policies["retraction"]
         # retraction: by default the apex angle whose flat-ground touchdown from the start is gamma0
         self.omega, self.gamma_apex = self.retraction.omega, self.retraction.gamma_apex
         if not self.tables.inside(self.v_ref, self.y_ref):
-            raise ValueError(f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the "
-                             "lookup table's grid")
+            raise ValueError(
+                f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the "
+                "lookup table's grid"
+            )
         self.configs = s.configs() if configs is None else configs
         if s.terrain not in TERRAINS:
             raise ValueError(f"terrain {s.terrain!r} is not one of {', '.join(TERRAINS)}")
@@ -113,13 +123,19 @@ class Study:
         push = np.array([c[4] for c in self.configs])[cfg] / self.vs
         noise = np.array([c[5] for c in self.configs])[cfg]
         # lane state (world datum z = 0, x from the start apex)
-        st = dict(lane=np.arange(lanes), x=np.zeros(lanes), Y=np.full(lanes, self.y_ref),
-                  v=np.full(lanes, self.v_ref), G=np.zeros(lanes), glo=np.full(lanes, -self.gamma0))
-        E0 = self.y_ref + 0.5 * self.v_ref ** 2
-        done = np.zeros(lanes, dtype=np.int64)          # strides completed
+        st = dict(
+            lane=np.arange(lanes),
+            x=np.zeros(lanes),
+            Y=np.full(lanes, self.y_ref),
+            v=np.full(lanes, self.v_ref),
+            G=np.zeros(lanes),
+            glo=np.full(lanes, -self.gamma0),
+        )
+        E0 = self.y_ref + 0.5 * self.v_ref**2
+        done = np.zeros(lanes, dtype=np.int64)  # strides completed
         fault = np.full(lanes, -1, dtype=np.int64)
-        sq = np.zeros(lanes)                              # sum of squared speed errors over apexes
-        energy = np.full(lanes, E0)                       # apex energy at the last apex
+        sq = np.zeros(lanes)  # sum of squared speed errors over apexes
+        energy = np.full(lanes, E0)  # apex energy at the last apex
         sig = np.asarray(NOISE_UNIT) / np.array([self.vs, self.l0, 1.0])
         for k in range(s.strides):
             lane = st["lane"]
@@ -130,8 +146,9 @@ class Study:
             rl = run[lane]
             nz = noise[lane][:, None] * sig[None, :] * z[rl]
             ov, oY = st["v"] + nz[:, 0], st["Y"] + nz[:, 1]
-            gamma, u, pfault = self._policies(lane, pol[lane], known[lane], amp[lane], rl, st, ov,
-                                              oY)
+            gamma, u, pfault = self._policies(
+                lane, pol[lane], known[lane], amp[lane], rl, st, ov, oY
+            )
             gamma = np.clip(gamma + nz[:, 2], -ANGLE_LIMIT, ANGLE_LIMIT)
             # a push after the apex: the stride from the new arc's apex
             v, Y, x = st["v"], st["Y"], st["x"]
@@ -144,20 +161,22 @@ class Study:
             retr = pol[lane] == POLICIES.index("retraction")
             on_terrain = (amp[lane] > 0) & ~retr
             G = np.zeros(lane.size)
-            if on_terrain.any() and self.levels:      # a level per stride: the flat stride on it
+            if on_terrain.any() and self.levels:  # a level per stride: the flat stride on it
                 t = np.flatnonzero(on_terrain)
                 G[t] = self.terrains.level(rl[t], amp[lane][t], np.full(t.size, k))
-                G[t[Y[t] - G[t] <= np.cos(gamma[t])]] = np.nan      # too low for the leg: a stumble
+                G[t[Y[t] - G[t] <= np.cos(gamma[t])]] = np.nan  # too low for the leg: a stumble
             elif on_terrain.any():
                 t = np.flatnonzero(on_terrain)
                 self.terrains.ensure(float(np.max(x[t])) + 20.0)
-                G[t], _ = touchdown_blocks(self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t],
-                                           gamma[t])
+                G[t], _ = touchdown_blocks(
+                    self.terrains, rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t]
+                )
             r_out = None
-            if retr.any():                             # the retracting leg's first contact
+            if retr.any():  # the retracting leg's first contact
                 t = np.flatnonzero(retr)
-                gamma[t], G[t], r_out = self._retraction(rl[t], amp[lane][t], x[t], Y[t], v[t],
-                                                         gamma[t], k)
+                gamma[t], G[t], r_out = self._retraction(
+                    rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t], k
+                )
             stumble = ~np.isfinite(G) & (pfault < 0)
             ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
             code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
@@ -172,11 +191,13 @@ class Study:
             nxt = {}
             idx = np.flatnonzero(ok_in)
             if idx.size:
-                b = stride_batch(v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx],
-                                 ground=G[idx])
+                b = stride_batch(
+                    v[idx], Y[idx], gamma[idx], self.R, self.cof, u[idx], ground=G[idx]
+                )
                 code[idx] = np.where(b.outcome == Outcome.OK, -1, b.outcome)
-                nxt = dict(v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x,
-                           glo=b.liftoff_angle)
+                nxt = dict(
+                    v=b.apex_speed, Y=b.apex_height, x=x[idx] + b.apex_x, glo=b.liftoff_angle
+                )
             code[~ok_in & (code < 0)] = int(Outcome.STUMBLE)
             alive = code < 0
             if trace is not None:
@@ -184,9 +205,24 @@ class Study:
                 for key in full:
                     if idx.size:
                         full[key][idx] = nxt[key]
-                trace(dict(stride=k, lane=lane, run=rl, x=x, Y=Y, v=v, gamma=gamma, thrust=u,
-                           ground=G, code=code, pushed=pushed, next_v=full["v"],
-                           next_Y=full["Y"], next_x=full["x"]))
+                trace(
+                    dict(
+                        stride=k,
+                        lane=lane,
+                        run=rl,
+                        x=x,
+                        Y=Y,
+                        v=v,
+                        gamma=gamma,
+                        thrust=u,
+                        ground=G,
+                        code=code,
+                        pushed=pushed,
+                        next_v=full["v"],
+                        next_Y=full["Y"],
+                        next_x=full["x"],
+                    )
+                )
             dead = lane[~alive]
             fault[dead] = code[~alive]
             # survivors: the new apex
@@ -217,7 +253,7 @@ class Study:
             if sel.size == 0:
                 continue
             groups = [(sel, None)]
-            if name in HEIGHT_POLICIES:          # blind, then known (flat ground: as blind)
+            if name in HEIGHT_POLICIES:  # blind, then known (flat ground: as blind)
                 on = known[sel] & (amp[sel] > 0)
                 groups = [(sel[~on], None), (sel[on], "known")]
             for part, how in groups:
@@ -247,11 +283,11 @@ class Study:
         T = self.terrains
         if self.levels:
             lev = T.level(r, a, np.full(r.size, k))
-            ground = lambda i, fx: lev[i]                                       # noqa: E731
+            ground = lambda i, fx: lev[i]  # noqa: E731
             low = lev
         else:
             self.terrains.ensure(float(np.max(x)) + 20.0)
-            ground = lambda i, fx: T.height(r[i], a[i], fx)                      # noqa: E731
+            ground = lambda i, fx: T.height(r[i], a[i], fx)  # noqa: E731
             low = -a
         return self.retraction.touchdown(ground, low, x, Y, v, gamma_apex)
 
@@ -267,14 +303,26 @@ class Study:
             faults = {}
             for code in np.unique(f[f >= 0]):
                 faults[FAULT_LABELS[int(code)]] = int(np.count_nonzero(f == code))
-            rows.append(Row(sweep=sweep, policy=p, terrain_known=bool(kn), amplitude=a, push=pu,
-                            noise=nz,
-                            runs=s.runs, strides=s.strides, survival=float(np.mean(f < 0)),
-                            median_strides=float(np.median(d)),
-                            speed_error=(float(math.sqrt(sq[sel].sum() / total) * self.vs)
-                                         if total else math.nan),
-                            energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
-                            faults=faults, strides_done=int(d.sum() + np.count_nonzero(f >= 0))))
+            rows.append(
+                Row(
+                    sweep=sweep,
+                    policy=p,
+                    terrain_known=bool(kn),
+                    amplitude=a,
+                    push=pu,
+                    noise=nz,
+                    runs=s.runs,
+                    strides=s.strides,
+                    survival=float(np.mean(f < 0)),
+                    median_strides=float(np.median(d)),
+                    speed_error=(
+                        float(math.sqrt(sq[sel].sum() / total) * self.vs) if total else math.nan
+                    ),
+                    energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
+                    faults=faults,
+                    strides_done=int(d.sum() + np.count_nonzero(f >= 0)),
+                )
+            )
         return rows
 
 
