@@ -1,0 +1,63 @@
+"""Quiet ROS domains for the tests that start nodes: a random ROS_DOMAIN_ID no other node uses."""
+import contextlib
+import os
+import random
+import time
+
+
+def quiet_domain(name):
+    """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
+    visible (other test runs on this machine may be using some domains)."""
+    import rclpy
+    rng = random.SystemRandom()
+    for _ in range(8):
+        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node(name, context=context)
+        time.sleep(0.5)  # discovery of whatever else lives in this domain
+        if node.get_node_names() == [name]:
+            return context, node
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    raise RuntimeError("no quiet ROS domain found among 8 random ones")
+
+
+@contextlib.contextmanager
+def quiet_domain_node(name):
+    """quiet_domain for a module fixture: yields the node; then destroys it, shuts its
+    context down and gives ROS_DOMAIN_ID back its old value."""
+    import rclpy
+    old = os.environ.get("ROS_DOMAIN_ID")
+    context, node = quiet_domain(name)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+
+
+def quiet_domain_id(low: int = 101, high: int = 119) -> int:
+    """A random ROS_DOMAIN_ID in [low, high] where no node is visible (other test runs on
+    this machine may use some of them)."""
+    import rclpy
+    rng = random.SystemRandom()
+    for _ in range(8):
+        domain = rng.randint(low, high)
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        try:
+            node = rclpy.create_node("quiet_domain_probe", context=context)
+            time.sleep(0.7)
+            quiet = node.get_node_names() == ["quiet_domain_probe"] and not [
+                t for t, _ in node.get_topic_names_and_types() if t not in ("/rosout", "/parameter_events")]
+            node.destroy_node()
+        finally:
+            rclpy.shutdown(context=context)
+        if quiet:
+            return domain
+    raise RuntimeError(f"no quiet ROS domain found among 8 random ones in {low}..{high}")
