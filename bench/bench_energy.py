@@ -64,16 +64,17 @@ def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float
     res["batch_call_p50_ms"] = float(np.percentile(one, 50) * 1e3)
     res["first_call_s"] = first_call
     out(
-        f"first stride_batch call in this process {first_call:.2f} s (the stance kernel's compile or load "
-        "from numba's cache; before the timings)"
+        f"first stride_batch call in this process {first_call:.2f} s (the stance kernel's compile "
+        "or load from numba's cache; before the timings)"
     )
     out(
-        f"baseline, same run: one stride_batch call (1 stride) p50 {res['batch_call_p50_ms']:.2f} ms; "
-        "a query makes 2 (Newton on the exact map) in the median"
+        f"baseline, same run: one stride_batch call (1 stride) p50 {res['batch_call_p50_ms']:.2f} "
+        "ms; a query makes 2 (Newton on the exact map) in the median"
     )
     out(
         f"one-stride query: {planned}/{queries} planned, p50 {res['stride_p50_ms']:.2f} ms, "
-        f"p99 {res['stride_p99_ms']:.2f} ms (target 5 ms); worst error {worst_v:.1e} m/s, {worst_y:.1e} m"
+        f"p99 {res['stride_p99_ms']:.2f} ms (target 5 ms); worst error {worst_v:.1e} m/s, "
+        f"{worst_y:.1e} m"
     )
     ttimes = []
     for name, ts, th in TRANSITIONS:
@@ -92,7 +93,8 @@ def bench_energy(out=print, queries: int = 200, build: bool = True, u_max: float
         build_table(PAPER_ROBOT)
         res["table_build_s"] = time.perf_counter() - t0
         out(
-            f"table build (paper's robot, 61 x 41 x 101, thrust axis 2): {res['table_build_s']:.1f} s"
+            "table build (paper's robot, 61 x 41 x 101, thrust axis 2): "
+            f"{res['table_build_s']:.1f} s"
         )
     res["table_file_mb"] = config_file(DEFAULT_TABLE).stat().st_size / 1e6
     out(f"shipped table {res['table_file_mb']:.2f} MB (limit 20 MB)")

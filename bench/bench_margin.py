@@ -134,7 +134,7 @@ def components(r: dict) -> dict:
     callbacks = np.asarray(planner["apex"])
     commands = np.asarray(sim["commands"]).reshape(-1, 3)  # source, received, callback
     chain = []
-    for stride, td, level, margin in sim["strides"]:
+    for stride, td, _level, _margin in sim["strides"]:
         a, nxt = apex.get(stride), apex.get(stride + 1, np.inf)
         if a is None or td is None:
             continue

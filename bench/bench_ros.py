@@ -268,7 +268,8 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         rate = r["messages"] / r["wall"]
         print(f"  {name}:")
         print(
-            f"    strides/s {r['strides'] / r['wall']:8.1f}   real-time factor {r['sim_time'] / r['wall']:6.2f}   "
+            f"    strides/s {r['strides'] / r['wall']:8.1f}   real-time factor "
+            f"{r['sim_time'] / r['wall']:6.2f}   "
             f"msgs/s {rate:8.0f} = {rate / ceiling:5.1%} of the ceiling (target >= 50 %)"
         )
         print(
@@ -276,7 +277,8 @@ def bench_ros(quick: bool, recorder: bool) -> None:
             f"{np.percentile(lat, 99):.3f} ms (target <= 5 ms)"
         )
         print(
-            f"    recorder: {r['messages']} written, {r['received']} received, {r['lost']} lost (target 0)"
+            f"    recorder: {r['messages']} written, {r['received']} received, {r['lost']} lost "
+            "(target 0)"
         )
         busy = sorted(((v, k) for k, v in r["cpu"].items() if v > 0.005), reverse=True)
         print(
@@ -296,14 +298,16 @@ def bench_ros(quick: bool, recorder: bool) -> None:
                     )
                 )
     print(
-        "== the bringup's recorder: in its process or in a child process (alternated, default rates) =="
+        "== the bringup's recorder: in its process or in a child process (alternated, default "
+        "rates) =="
     )
     best = {}
     for where, rs in runs.items():
         rates = [r["strides"] / r["wall"] for r in rs]
         best[where] = max(rates)
         print(
-            f"  recorder in {'the bringup process' if where == 'process' else 'a child process  '}: "
+            "  recorder in "
+            f"{'the bringup process' if where == 'process' else 'a child process  '}: "
             + ", ".join(f"{x:6.1f}" for x in rates)
             + " strides/s; lost "
             + ", ".join(str(r["lost"]) for r in rs)
@@ -311,14 +315,16 @@ def bench_ros(quick: bool, recorder: bool) -> None:
         )
     faster = max(best, key=best.get)
     print(
-        f"  faster here: {faster} ({best[faster] / min(best.values()):.2f} x); the bringup uses: process"
+        f"  faster here: {faster} ({best[faster] / min(best.values()):.2f} x); the bringup uses: "
+        "process"
     )
     if recorder:
         r = full
         minute = r["bytes"] / r["sim_time"] * 60.0
         print("== recorder at the bringup's top speed ==")
         print(
-            f"  sustained {r['messages'] / r['wall']:8.0f} msgs/s, {r['bytes'] / r['wall'] / 1e6:6.2f} MB/s written "
+            f"  sustained {r['messages'] / r['wall']:8.0f} msgs/s, "
+            f"{r['bytes'] / r['wall'] / 1e6:6.2f} MB/s written "
             f"(published {r['received'] / r['wall']:8.0f} msgs/s)"
         )
         print(f"  bag size per simulated minute: {minute / 1e6:.2f} MB (zstd)")

@@ -114,11 +114,12 @@ def bench_thrust(quick: bool = False, out=print) -> dict:
     )
     out(f"  max |apex diff|     {diff:12.2e}            (non-dim, {ok} ok strides; target <= 1e-8)")
     out(
-        f"  max |dE diff|       {de_diff:12.2e}            (non-dim; outcomes agree {agree}/{sample})"
+        f"  max |dE diff|       {de_diff:12.2e}            (non-dim; outcomes agree "
+        f"{agree}/{sample})"
     )
     out(
-        f"  first call          {first_call:12.2f} s        (100 strides: the stance kernel's one-time compile "
-        "or load from numba's cache; not in the rates)"
+        f"  first call          {first_call:12.2f} s        (100 strides: the stance kernel's "
+        "one-time compile or load from numba's cache; not in the rates)"
     )
     return result
 

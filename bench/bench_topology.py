@@ -248,8 +248,8 @@ def bench_topology(quick: bool = False, out=print) -> dict:
     ratio = rec.get("strides_per_s", 0.0) / free.get("strides_per_s", float("nan"))
     out(f"  lock-step, record:=false   {free.get('strides_per_s', 0.0):8.1f} strides/s")
     out(
-        f"  lock-step, record:=true    {rec.get('strides_per_s', 0.0):8.1f} strides/s = {ratio:6.1%} "
-        "of record:=false (target >= 50 %)"
+        f"  lock-step, record:=true    {rec.get('strides_per_s', 0.0):8.1f} strides/s = "
+        f"{ratio:6.1%} of record:=false (target >= 50 %)"
     )
     if "meta" in rec:
         expected = {"/slip/apex": strides + 1, "/slip/touchdown": strides, "/slip/liftoff": strides}
@@ -263,12 +263,14 @@ def bench_topology(quick: bool = False, out=print) -> dict:
     out("    recorder's loss report: " + (lost[-1] if lost else "(none printed)"))
     out(
         f"  real time, record:=true: /slip/state published at {rt.get('pub_rate', 0.0):6.1f} Hz, "
-        f"|interval - 5 ms| p99 {rt.get('pub_jitter_p99_ms', float('nan')):.3f} ms (the sim's source "
-        "time stamps in the bag; target <= 2 ms)"
+        f"|interval - 5 ms| p99 {rt.get('pub_jitter_p99_ms', float('nan')):.3f} ms (the sim's "
+        "source time stamps in the bag; target <= 2 ms)"
     )
     out(
-        f"    as received by a best-effort subscriber in a fourth process: {rt.get('state_rate', 0.0):6.1f} Hz, "
-        f"p99 {rt.get('jitter_p99_ms', float('nan')):.3f} ms over {rt.get('state_messages', 0)} messages"
+        "    as received by a best-effort subscriber in a fourth process: "
+        f"{rt.get('state_rate', 0.0):6.1f} Hz, "
+        f"p99 {rt.get('jitter_p99_ms', float('nan')):.3f} ms over {rt.get('state_messages', 0)} "
+        "messages"
     )
     return dict(norecord=free, record=rec, realtime=rt, ratio=ratio)
 

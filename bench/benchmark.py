@@ -1,7 +1,7 @@
 """slip_ros benchmark: prints each figure beside a baseline measured in the same run.
 
-    python bench/benchmark.py [--quick] [--only physics,thrust,energy,map,table,ros,recorder,topology,
-                                          margin,analysis]
+    python bench/benchmark.py [--quick]
+        [--only physics,thrust,energy,map,table,ros,recorder,topology,margin,analysis]
 
 physics   batch stride map vs scipy solve_ivp (DOP853, rtol 1e-12, events) on the same
           strides: strides/s, ratio, largest apex difference (non-dimensional)
@@ -91,7 +91,7 @@ def bench_map(quick: bool) -> None:
     rng = np.random.default_rng(3)
     idx = rng.integers(0, speeds.size, 60), rng.integers(0, angles.size, 60)
     t0 = time.perf_counter()
-    for i, j in zip(*idx):
+    for i, j in zip(*idx, strict=True):
         stride(float(speeds[i]), 0.35 / l0, float(angles[j]), r.R)
     per_stride = (time.perf_counter() - t0) / 60
     print("== Fig. 7 map, 300 x 300 grid ==")
@@ -152,8 +152,8 @@ def main() -> None:
 
         if shutil.which("ros2") is None:
             print(
-                "== topology: skipped (no `ros2` command: bash ../shared/ros2cli/install.sh --colcon "
-                ".venv && source .venv/bin/ros2-env.sh) =="
+                "== topology: skipped (no `ros2` command: bash ../shared/ros2cli/install.sh "
+                "--colcon .venv && source .venv/bin/ros2-env.sh) =="
             )
         else:
             from bench_topology import bench_topology  # noqa: PLC0415 - needs rclpy and ros2

@@ -76,25 +76,26 @@ def applied_commands(ev: BagEvents, A, robot: Robot, applied: dict, fell_back: s
     cmd_deg = np.full(n, np.nan)
     thrust = np.zeros(n)
     topic = [""] * n
+
+    def matches(i, rep_leg: bool, rep_angle: float, rep_length: float) -> bool:
+        """Message i is the command the sim reports (topic, angle rad, leg length m)."""
+        return (
+            is_leg[i] == rep_leg
+            and valid[i]
+            and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
+            and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0)
+        )
+
     for k, values in applied.items():
         if not 0 <= k < n:
             continue
         rep_leg = values.get("topic") == _TOPICS[1]
         rep_angle = _number(values, "applied_angle")
-        rep_length = _number(values, "applied_leg_length")
-
-        def matches(i):
-            return (
-                is_leg[i] == rep_leg
-                and valid[i]
-                and abs(angle[i] - rep_angle) <= _MATCH_ANGLE * (1.0 + abs(rep_angle))
-                and (not rep_leg or abs(length[i] - rep_length) <= _MATCH_LENGTH * l0)
-            )
-
-        if chosen[k] >= 0 and matches(chosen[k]):
+        report = rep_leg, rep_angle, _number(values, "applied_leg_length")
+        if chosen[k] >= 0 and matches(chosen[k], *report):
             continue
         mine = order[window[order] == k]
-        hit = [int(i) for i in mine if matches(i)]
+        hit = [int(i) for i in mine if matches(i, *report)]
         if hit:
             chosen[k] = hit[0]  # real time: a later command may have replaced the first
             continue

@@ -150,7 +150,7 @@ def joint_state(batch: MessageBatch, joint: str = "leg_length", angle_joint: str
     for j in range(int(names.max()) if names.size else 0):
         active = c.ok & (names > j)
         n, at = c.string(active)
-        for key, found in zip(keys, index):
+        for key, found in zip(keys, index, strict=True):
             same = active & c.ok & (n == key.size) & (found < 0)
             if same.any():
                 rows = np.flatnonzero(same)
@@ -237,12 +237,12 @@ def _walked(batch: MessageBatch, read, columns: tuple):
     view = memoryview(batch.buffer)
     out = {name: np.empty(len(batch), dtype=object) for name in columns}
     ok = np.zeros(len(batch), dtype=bool)
-    for i, (a, n) in enumerate(zip(batch.start.tolist(), batch.size.tolist())):
+    for i, (a, n) in enumerate(zip(batch.start.tolist(), batch.size.tolist(), strict=True)):
         try:
             values = read(_Walk(view, a, n))
         except (IndexError, UnicodeDecodeError, struct.error):
             continue
-        for name, v in zip(columns, values):
+        for name, v in zip(columns, values, strict=True):
             out[name][i] = v
         ok[i] = True
     return out, ok

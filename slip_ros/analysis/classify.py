@@ -59,7 +59,7 @@ def fig7_line(v0, v1, tol: float) -> list[str]:
     zero_mean or point_reach (checked in this order)."""
     v0, v1 = np.broadcast_arrays(np.asarray(v0, dtype=float), np.asarray(v1, dtype=float))
     out = []
-    for a, b in zip(v0.ravel(), v1.ravel()):
+    for a, b in zip(v0.ravel(), v1.ravel(), strict=True):
         if abs(b - a) <= tol:
             out.append("first_order")
         elif abs(b + a) <= tol:

@@ -307,7 +307,9 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
                 np.array(
                     [
                         -2.0 * math.atan2(y, w)
-                        for y, w in zip(pick(topic, "qy").tolist(), pick(topic, "qw").tolist())
+                        for y, w in zip(
+                            pick(topic, "qy").tolist(), pick(topic, "qw").tolist(), strict=True
+                        )
                     ]
                 )
                 if with_angle
@@ -366,17 +368,25 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         names, positions, has_angle, has_length = leg_cmd[3:]
         shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
         robots = sorted(
-            zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist()),
+            zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist(), strict=True),
             key=lambda r: r[0],
         )
         terrains = sorted(
-            zip(pick("/slip/terrain").tolist(), pick("/slip/terrain", "points").tolist()),
+            zip(
+                pick("/slip/terrain").tolist(),
+                pick("/slip/terrain", "points").tolist(),
+                strict=True,
+            ),
             key=lambda r: r[0],
         )
         all_t = [pick(topic) for topic in cols]
         all_t = np.concatenate(all_t) if all_t else np.empty(0)
         behaviors = sorted(
-            zip(pick("/slip/behavior").tolist(), pick("/slip/behavior", "data").tolist()),
+            zip(
+                pick("/slip/behavior").tolist(),
+                pick("/slip/behavior", "data").tolist(),
+                strict=True,
+            ),
             key=lambda b: b[0],
         )
         if carry is not None and all_t.size:
@@ -384,7 +394,7 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         statuses = [
             Status(float(t), level, name, message, dict(values))
             for t, arr in zip(
-                pick("/diagnostics").tolist(), pick("/diagnostics", "status").tolist()
+                pick("/diagnostics").tolist(), pick("/diagnostics", "status").tolist(), strict=True
             )
             for level, name, message, values in arr
         ]

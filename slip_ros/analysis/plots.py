@@ -134,7 +134,8 @@ def _pieces(k: np.ndarray, labels, broken: np.ndarray) -> list[tuple[int, int]]:
     new = np.flatnonzero(np.diff(k) != 0) + 1  # first sample of each stride
     lab = np.asarray(labels, dtype=object)
     cut = new[(lab[k[new]] != lab[k[new - 1]]) | broken[k[new - 1]]]
-    return list(zip(np.concatenate(([0], cut)).tolist(), np.concatenate((cut, [k.size])).tolist()))
+    starts = np.concatenate(([0], cut)).tolist()
+    return list(zip(starts, np.concatenate((cut, [k.size])).tolist(), strict=True))
 
 
 def plot_path(ev: BagEvents, table: StrideTable | None, path: Path, run: int | None = None) -> Path:
@@ -159,7 +160,7 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path, run: int | N
     handles = []
     k_of = _stride_of(S.t, t_apex) if labels and len(S) else None
     broken = _broken(table) if labels else np.zeros(0, dtype=bool)
-    for ax, (t0, t1, a, b, d) in zip(path_axes, spans):
+    for ax, (t0, t1, a, b, d) in zip(path_axes, spans, strict=True):
         sel = (S.t >= t0) & (S.t <= t1)
         idx = np.flatnonzero(sel)
         if idx.size:
@@ -295,7 +296,10 @@ def plot_path(ev: BagEvents, table: StrideTable | None, path: Path, run: int | N
     path_axes[0].legend(
         handles=handles, loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8.5
     )
-    title = f"Body path z(x) from /slip/state ({len(S)} samples), one row per pass - {Path(ev.path).name}"
+    title = (
+        f"Body path z(x) from /slip/state ({len(S)} samples), one row per pass - "
+        f"{Path(ev.path).name}"
+    )
     if run is not None:
         title += f", run {run} of the sim"
     if ev.truncated:
@@ -591,7 +595,7 @@ def plot_map(
         )
     # one label per place: the behaviours and stride numbers there
     places: dict[tuple, list[str]] = {}
-    for (b, xr, ar, at_height, mirrored, pushed), ks in groups.items():
+    for (b, xr, ar, _at_height, _mirrored, pushed), ks in groups.items():
         text = f"{b}{' (thrust)' if pushed else ''} {_ranges(ks)}"
         places.setdefault((xr, ar), []).append(text)
     for i, ((xr, ar), texts) in enumerate(sorted(places.items())):
@@ -665,7 +669,7 @@ def _ranges(ks: list[int]) -> str:
     """[1, 2, 3, 7] -> '#1-3, 7'."""
     ks = sorted(ks)
     parts, a = [], ks[0]
-    for p, q in zip(ks, ks[1:] + [None]):
+    for p, q in zip(ks, ks[1:] + [None], strict=True):
         if q != p + 1:
             parts.append(f"{a}" if a == p else f"{a}-{p}")
             a = q

@@ -331,8 +331,8 @@ def _energy_lines(info: dict) -> list[str]:
     lines.append(
         "energy change per behaviour: "
         + ", ".join(
-            f"{b} {'-' if v['energy_change_J'] is None else format(v['energy_change_J'], '+.6g')} J "
-            f"({v['strides']} strides"
+            f"{b} {'-' if v['energy_change_J'] is None else format(v['energy_change_J'], '+.6g')} "
+            f"J ({v['strides']} strides"
             + (
                 f", {v['thrust_strides']} with {_u_range(v['thrust_min'], v['thrust_max'])}"
                 if v["thrust_strides"]
@@ -361,7 +361,8 @@ def _energy_lines(info: dict) -> list[str]:
         if g.get("back_to_start"):
             b = g["back_to_start"]
             parts.append(
-                f"back to its start apex within {abs(b['speed_mps']):.1e} m/s, {abs(b['height_m']):.1e} m"
+                f"back to its start apex within {abs(b['speed_mps']):.1e} m/s, "
+                f"{abs(b['height_m']):.1e} m"
             )
         if g.get("energy_drift_J") is not None:
             parts.append(f"energy held within {g['energy_drift_J']:.2e} J")
@@ -388,8 +389,8 @@ def _energy_lines(info: dict) -> list[str]:
         pred = g["prediction_of_final_apex"]
         if pred:
             parts.append(
-                f"planner predicted the final apex within {abs(pred['residual_speed_mps']):.1e} m/s, "
-                f"{abs(pred['residual_height_m']):.1e} m"
+                f"planner predicted the final apex within {abs(pred['residual_speed_mps']):.1e} "
+                f"m/s, {abs(pred['residual_height_m']):.1e} m"
             )
         lines.append("; ".join(parts))
     if len(segs) > MAX_SEGMENT_LINES:

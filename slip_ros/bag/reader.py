@@ -219,11 +219,14 @@ class BagReader:
                 buffers.append(item[2])
                 at += item[2].size
         buf = buffers[0] if len(buffers) == 1 else np.concatenate(buffers)
+
+        def cat(items: list, j: int) -> np.ndarray:
+            return np.concatenate([x[j] for x in items])
+
         for cid in dict.fromkeys(item[0] for item in group):
             items = [item for item in group if item[0] == cid]
             ch = mf.channels[cid]
             schema = mf.schemas.get(ch.schema_id)
-            cat = lambda j: np.concatenate([x[j] for x in items])  # noqa: E731
             start = np.concatenate([x[3] + base[id(x[2])] for x in items])
             chunk = np.concatenate([np.full(x[3].size, x[1], dtype=np.int64) for x in items])
             yield MessageBatch(
@@ -231,11 +234,11 @@ class BagReader:
                 schema.name if schema else "",
                 buf,
                 start,
-                cat(4),
-                cat(5),
+                cat(items, 4),
+                cat(items, 5),
                 k,
                 chunk,
-                cat(6),
+                cat(items, 6),
             )
 
     def decode(self, message: BagMessage) -> Any:

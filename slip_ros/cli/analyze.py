@@ -14,19 +14,19 @@ BAG_analysis next to the bag).
 The robot is not recorded in the bag: give it with --mass ... (default: the paper's
 robot) or take it from the motion with --robot-from-bag; the parameters the motion
 implies, and the sim's /slip/robot where recorded, are always checked against the robot
-assumed.  A truncated bag (writer killed)
-is analysed as far as it was recovered; an unreadable metadata.yaml is reported and the
-bag read from its .mcap files.  A sim restarted during the recording (its time going
-back) is reported and each of its runs analysed apart (column ``run``; stride numbers
-count on over the bag), as is each run a /sim/reset starts while sim time runs on (the
-sim re-publishes /slip/robot after a reset).  Each stride is rebuilt on the ground its
-foot lands on (the run's /slip/terrain) and with the pushes the sim reports applying
-("sim: push"), which are listed with their energy; the energy balance (change = thrust
-work + push energy, datum the world's z = 0) is given per run; each start apex is
-/slip/apex_true's where the bag has one at its stamp, else /slip/apex's.  A bag of a robot in a namespace (/robot1/slip/apex, ...) is
-analysed as one without; a bag holding several robots needs --namespace.  Only the
-topics the analysis uses are read, their fields taken
-straight from the CDR bytes (--decoder numpy; rclpy and mcap_ros2 decode every message,
+assumed.  A truncated bag (writer killed) is analysed as far as it was recovered; an
+unreadable metadata.yaml is reported and the bag read from its .mcap files.  A sim
+restarted during the recording (its time going back) is reported and each of its runs
+analysed apart (column ``run``; stride numbers count on over the bag), as is each run a
+/sim/reset starts while sim time runs on (the sim re-publishes /slip/robot after a
+reset).  Each stride is rebuilt on the ground its foot lands on (the run's
+/slip/terrain) and with the pushes the sim reports applying ("sim: push"), which are
+listed with their energy; the energy balance (change = thrust work + push energy, datum
+the world's z = 0) is given per run; each start apex is /slip/apex_true's where the bag
+has one at its stamp, else /slip/apex's.  A bag of a robot in a namespace
+(/robot1/slip/apex, ...) is analysed as one without; a bag holding several robots needs
+--namespace.  Only the topics the analysis uses are read, their fields taken straight
+from the CDR bytes (--decoder numpy; rclpy and mcap_ros2 decode every message,
 slower).  Problems are printed one line each on stderr.
 Exit status: 0 when something was analysed (strides; or, without /slip/apex, the body
 path and the robot the motion implies), 1 when the bag was read but holds nothing to
@@ -283,7 +283,7 @@ def main(args=None, prog=None) -> int:
 
         if len(ev.split()) > 1:  # one path figure per run: each run keeps its own times
             offset = 0
-            for run, part in zip(ev.split(), tables):
+            for run, part in zip(ev.split(), tables, strict=True):
                 if part is not None:
                     part.data["stride"] = part.column("stride") + offset  # as in the table
                     offset += len(part)

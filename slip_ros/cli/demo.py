@@ -127,7 +127,9 @@ class _Client:
         )
 
     def _on_leg_command(self, msg):
-        given = dict(zip(msg.name, msg.position))
+        # a malformed command (fewer positions than names) is the sim's to refuse: shown as far
+        # as it goes
+        given = dict(zip(msg.name, msg.position, strict=False))
         if "leg_length" in given and self.leg_length:
             with self.cv:
                 self.thrusts[round(self._time(msg), 6)] = (
@@ -161,8 +163,8 @@ class _Client:
             thrust = self.thrusts.pop(round(t, 6), 0.0)
         print(
             f"stride {index:4d}  t={t:8.3f} s  {self.behavior:<15} apex {v:+7.4f} m/s "
-            f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} deg"
-            f"   thrust {thrust:+.4f}",
+            f"{z:7.4f} m   touchdown {math.degrees(self._angle(msg.pose.pose.orientation)):+8.3f} "
+            f"deg   thrust {thrust:+.4f}",
             flush=True,
         )
 

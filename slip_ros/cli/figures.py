@@ -45,7 +45,8 @@ def main(argv=None, prog="slip-ros figures") -> int:
         "--grid",
         type=int,
         default=300,
-        help=f"Fig. 7 resolution: grid points per axis (speed and touchdown angle), 10 to {MAX_GRID}",
+        help="Fig. 7 resolution: grid points per axis (speed and touchdown angle), 10 to "
+        f"{MAX_GRID}",
     )
     p.add_argument(
         "--energy-grid",

@@ -68,6 +68,7 @@ def main(argv=None, prog="slip-ros fixed-point") -> int:
     for r in rows:
         print(
             f"touchdown {r['angle']:+.4f} deg  liftoff {r['liftoff_angle']:+.4f} deg  "
-            f"CoF needed {r['friction_ratio']:.3f}  {'feasible' if r['feasible'] else 'slips'} at CoF {robot.cof:g}"
+            f"CoF needed {r['friction_ratio']:.3f}  {'feasible' if r['feasible'] else 'slips'} at "
+            f"CoF {robot.cof:g}"
         )
     return 0

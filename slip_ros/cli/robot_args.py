@@ -30,8 +30,8 @@ __all__ = [
 #: The apex limits of the stride maps, for help texts.
 APEX_LIMITS = (
     f"0 < height and g*height + speed^2/2 <= {MAX_APEX_ENERGY:g} g*l0 "
-    f"(paper robot: |speed| <= {PAPER_ROBOT.velocity_scale * math.sqrt(2 * MAX_APEX_ENERGY):.0f} m/s, "
-    f"height <= {PAPER_ROBOT.leg_length * MAX_APEX_ENERGY:.0f} m)"
+    f"(paper robot: |speed| <= {PAPER_ROBOT.velocity_scale * math.sqrt(2 * MAX_APEX_ENERGY):.0f} "
+    f"m/s, height <= {PAPER_ROBOT.leg_length * MAX_APEX_ENERGY:.0f} m)"
 )
 
 

@@ -105,9 +105,10 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     p = parser(
         prog,
         "Monte Carlo robustness study on the batch stride map: N runs x S strides per policy "
-        "(fixed, mirror, raibert, table, table_thrust, retraction; the table ones with terrain known and "
-        "blind) on random block terrain, under pushes and with noise. A run ends at its first "
-        "fault. Prints survival, median strides to the first fault, speed error and energy drift.",
+        "(fixed, mirror, raibert, table, table_thrust, retraction; the table ones with terrain "
+        "known and blind) on random block terrain, under pushes and with noise. A run ends at "
+        "its first fault. Prints survival, median strides to the first fault, speed error and "
+        "energy drift.",
     )
     p.add_argument("--runs", type=int, default=200, help=f"runs per configuration, 1 to {MAX_RUNS}")
     p.add_argument(
@@ -126,8 +127,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         "--block-length",
         type=float,
         default=DEFAULT_BLOCK_LENGTH,
-        help=f"length of the terrain blocks, fraction of l0, {BLOCK_LENGTHS[0]:g} to {BLOCK_LENGTHS[1]:g} "
-        "(0.5: shorter than a stride, ~1.1 l0, so every touchdown meets a new height)",
+        help=f"length of the terrain blocks, fraction of l0, {BLOCK_LENGTHS[0]:g} to "
+        f"{BLOCK_LENGTHS[1]:g} (0.5: shorter than a stride, ~1.1 l0, so every touchdown meets a "
+        "new height)",
     )
     p.add_argument(
         "--terrain",
@@ -145,9 +147,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     p.add_argument(
         "--noise",
         default=",".join(f"{a:g}" for a in DEFAULT_NOISE),
-        help=f"noise levels, each in (0, {MAX_NOISE:g}] ('' for none): flat ground, Gaussian noise of "
-        f"level x ({NOISE_UNIT[0]:g} m/s, {1000 * NOISE_UNIT[1]:g} mm) on the apex the policy is "
-        f"given and level x {math.degrees(NOISE_UNIT[2]):g} deg on the touchdown angle",
+        help=f"noise levels, each in (0, {MAX_NOISE:g}] ('' for none): flat ground, Gaussian "
+        f"noise of level x ({NOISE_UNIT[0]:g} m/s, {1000 * NOISE_UNIT[1]:g} mm) on the apex the "
+        f"policy is given and level x {math.degrees(NOISE_UNIT[2]):g} deg on the touchdown angle",
     )
     p.add_argument(
         "--raibert-gain",
@@ -167,8 +169,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         "--retraction-apex",
         type=float,
         default=None,
-        help="retraction policy: the leg angle at the apex, deg from the vertical, -50 to 50 (default: the "
-        "angle whose flat-ground touchdown from the start apex is its fixed-point angle)",
+        help="retraction policy: the leg angle at the apex, deg from the vertical, -50 to 50 "
+        "(default: the angle whose flat-ground touchdown from the start apex is its fixed-point "
+        "angle)",
     )
     p.add_argument(
         "--seed", type=int, default=0, help="seed of the terrain, pushes and noise, 0 to 2^63-1"
@@ -279,8 +282,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         work = len(settings.configs()) * args.runs * args.strides
         if work > MAX_WORK:
             raise ValueError(
-                f"{len(settings.configs())} configurations x {args.runs} runs x {args.strides} strides "
-                f"= {work:.3g} strides, at most {MAX_WORK:.0e} (fewer runs, strides or sweep values)"
+                f"{len(settings.configs())} configurations x {args.runs} runs x {args.strides} "
+                f"strides = {work:.3g} strides, at most {MAX_WORK:.0e} (fewer runs, strides or "
+                "sweep values)"
             )
         out = Path(args.out) if args.out else None
         if out is not None:  # before the minute of work
@@ -339,13 +343,14 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     )
     print(
         f"robot: {robot.describe()}; start apex {args.speed:g} m/s, {args.height:g} m; "
-        f"{args.runs} runs x {args.strides} strides per configuration; terrain: {ground}; seed {args.seed}"
+        f"{args.runs} runs x {args.strides} strides per configuration; terrain: {ground}; seed "
+        f"{args.seed}"
     )
     print(format_table(rows))
     total = sum(r.strides_done for r in rows)
     print(
-        f"{len(rows)} configurations, {total} strides in {seconds:.1f} s ({total / seconds:,.0f} strides/s, "
-        f"{args.jobs} process{'es' if args.jobs > 1 else ''})"
+        f"{len(rows)} configurations, {total} strides in {seconds:.1f} s ({total / seconds:,.0f} "
+        f"strides/s, {args.jobs} process{'es' if args.jobs > 1 else ''})"
     )
     for path in written:
         print(f"wrote {path}")

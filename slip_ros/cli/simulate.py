@@ -51,7 +51,7 @@ def format_table(records: list[dict]) -> str:
     return "\n".join(rows)
 
 
-#: the largest push (m/s) a --push may give: beyond it the apex leaves the stride maps' limits anyway
+#: the largest push (m/s) a --push may give: beyond it the apex leaves the stride maps' limits
 MAX_PUSH = 100.0
 
 

@@ -32,7 +32,8 @@ def main(argv=None, prog="slip-ros table") -> int:
     b.add_argument(
         "--out",
         required=True,
-        help="output .npz file, in an existing writable directory (refuses to overwrite unless --force)",
+        help="output .npz file, in an existing writable directory (refuses to overwrite unless "
+        "--force)",
     )
     b.add_argument("--force", action="store_true", help="overwrite an existing file")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -87,7 +87,9 @@ def main(argv=None, prog="slip-ros table2") -> int:
                 "rows": rows,
                 "columns": {
                     name: {
-                        "start": dict(zip(("speed", "height", "touchdown_angle"), col["start"])),
+                        "start": dict(
+                            zip(("speed", "height", "touchdown_angle"), col["start"], strict=True)
+                        ),
                         **{
                             key: (None if col[key] is None else [_json_value(v) for v in col[key]])
                             for key, _ in _SOURCES

@@ -137,8 +137,8 @@ def _locate_lines(funcs, speeds, angles, height, R, cof, obstacle):
     rows, cols = np.concatenate(rows), np.concatenate(cols)
     names = np.array(names)
     v0 = speeds[rows]
-    f_lo = np.array([funcs[n][r, c] for n, r, c in zip(names, rows, cols)])
-    f_hi = np.array([funcs[n][r, c + 1] for n, r, c in zip(names, rows, cols)])
+    f_lo = np.array([funcs[n][r, c] for n, r, c in zip(names, rows, cols, strict=True)])
+    f_hi = np.array([funcs[n][r, c + 1] for n, r, c in zip(names, rows, cols, strict=True)])
 
     def fun(x, i):
         b = stride_batch(v0[i], height, x, R)

@@ -133,8 +133,8 @@ class EnergyPlan:
         """One line; height_text as Plan.describe's."""
         at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
         return (
-            f"touchdown {math.degrees(self.angle):+.3f} deg, thrust {self.thrust:+.4f} -> next apex "
-            f"{self.next_speed:+.4f} m/s at {at} (energy {self.energy_change:+.3f} J, "
+            f"touchdown {math.degrees(self.angle):+.3f} deg, thrust {self.thrust:+.4f} -> next "
+            f"apex {self.next_speed:+.4f} m/s at {at} (energy {self.energy_change:+.3f} J, "
             f"CoF needed {self.friction_ratio:.3f})"
         )
 
@@ -143,7 +143,8 @@ class EnergyPlan:
 
 
 def _thrust_for(l_min, dE, R):
-    """u(l_min) giving the energy change dE (non-dim); NaN where not even leaving at once dumps it."""
+    """u(l_min) giving the energy change dE (non-dim); NaN where not even leaving at once
+    dumps it."""
     l_min = np.asarray(l_min, dtype=float)
     rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
     with np.errstate(invalid="ignore"):
@@ -228,23 +229,24 @@ def _newton(table, v, y, vt, yt, dE, gamma, l_est):
         )
         if not np.all(b.outcome == Outcome.OK):
             return None
-        l = _min_length(b)
+        lmin = _min_length(b)
         if abs(b.apex_speed[0] - vt) <= _TOL and abs(b.apex_height[0] - yt) <= _TOL:
             return b, 0, gamma
         dv_dg = (b.apex_speed[1] - b.apex_speed[0]) / _FD
         dv_du = (b.apex_speed[2] - b.apex_speed[0]) / _FD
-        dl_dg = (l[1] - l[0]) / _FD
-        u_exact = float(_thrust_for(l[0], dE, R))
+        dl_dg = (lmin[1] - lmin[0]) / _FD
+        u_exact = float(_thrust_for(lmin[0], dE, R))
         if not math.isfinite(u_exact):
             return None
-        du_dl = 1.0 - (1.0 - l[0]) / (u_exact + 1.0 - l[0]) if u_exact + 1.0 - l[0] > 0 else 0.0
+        room = u_exact + 1.0 - lmin[0]
+        du_dl = 1.0 - (1.0 - lmin[0]) / room if room > 0 else 0.0
         slope = dv_dg + dv_du * du_dl * dl_dg
         if not (math.isfinite(slope) and slope != 0.0):
             return None
         step = (vt - b.apex_speed[0] - dv_du * (u_exact - u)) / slope
         step = float(np.clip(step, -0.05, 0.05))
         gamma += step
-        l_est = l[0] + dl_dg * step
+        l_est = lmin[0] + dl_dg * step
     return None
 
 
@@ -294,8 +296,8 @@ def plan_energy_stride(
         raise PlanError(
             "actuator_limit",
             f"the apex ({target_speed:+.3f} m/s, {target_height:.3f} m) needs an energy change of "
-            f"{dE * mgl:+.3f} J; from ({speed:+.3f} m/s, {height:.3f} m) |thrust| <= {u_max:g} gives "
-            f"{lo:+.3f}..{hi:+.3f} J in one stride",
+            f"{dE * mgl:+.3f} J; from ({speed:+.3f} m/s, {height:.3f} m) |thrust| <= {u_max:g} "
+            f"gives {lo:+.3f}..{hi:+.3f} J in one stride",
         )
     glo = curves["liftoff_angle"]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -348,7 +350,8 @@ def plan_energy_stride(
                 failure = failure or PlanError(
                     "friction_cone",
                     f"the stride at {math.degrees(plan.angle):+.2f} deg, thrust "
-                    f"{plan.thrust:+.4f} needs CoF {plan.friction_ratio:.3f} > {robot.cof:g}: the foot would slip",
+                    f"{plan.thrust:+.4f} needs CoF {plan.friction_ratio:.3f} > {robot.cof:g}: "
+                    "the foot would slip",
                 )
                 continue
             if not plan.ground_ok:

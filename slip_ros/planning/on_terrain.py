@@ -230,7 +230,7 @@ def _rule_choice(table, state, speed, v, Y, X, under, previous_liftoff, ground):
 
     def replan(i, yb, ytb, gam):  # the energy the rule planned, at the angle kept
         u = np.zeros(yb.size)
-        for j, (h, a) in enumerate(zip(yb, gam)):
+        for j, (h, a) in enumerate(zip(yb, gam, strict=True)):
             p = plans[round(Y - float(h), 9)][0].plan
             e_next = p.next_height / l0 + 0.5 * (p.next_speed / robot.velocity_scale) ** 2
             b = stride_batch(v, float(h), float(a), robot.R)

@@ -17,8 +17,9 @@ publishes at every apex): next apex speed, liftoff angle and friction ratio, NaN
 the stride fails, and the leg length at maximum compression (``min_length``, l_min of the
 conservative stride: the compression comes before a thrust switches the rest length, so
 l_min does not depend on the thrust and the energy a thrust u adds has the closed form
-R/2 [max(0, 1 + u - l_min)^2 - (1 - l_min)^2]; see planning.energy).  A query interpolates the map bilinearly in (v, y) -- only where all
-four corner strides succeed -- brackets the target along the angle axis, then refines
+R/2 [max(0, 1 + u - l_min)^2 - (1 - l_min)^2]; see planning.energy).  A query
+interpolates the map bilinearly in (v, y) -- only where all four corner strides
+succeed -- brackets the target along the angle axis, then refines
 the chosen angle on the exact (batch) stride map until the target is hit to far below
 1e-3 m/s.  States outside the grid and targets no angle reaches are refused with the
 reason, never extrapolated.  Per grid point the table also holds the entries of run,
@@ -30,11 +31,12 @@ File format (``.npz``, format name ``slip_ros.lookup_table``, version 2): arrays
 ``friction_ratio``, ``min_length`` (l0; shape (n_speed, n_height, n_angle), NaN exactly
 where the stride fails), ``thrusts`` (the thrust axis, fraction of l0) and
 ``thrust_next_speed`` (shape (n_speed, n_height, n_angle, n_thrust): the next apex speed
-with those thrusts, NaN where the stride fails; the energy planning's predictor), ``<behaviour>_angle``,
-``<behaviour>_friction_ok``, ``<behaviour>_ground_ok`` for run/jump/reverse (shape
-(n_speed, n_height)), and ``metadata``: a JSON string with format, version, robot (SI),
-relative_stiffness, cof, grid description and generator (package version).  Version 1
-(without ``min_length``) is refused with that reason: rebuild it with ``slip-ros table build``.
+with those thrusts, NaN where the stride fails; the energy planning's predictor),
+``<behaviour>_angle``, ``<behaviour>_friction_ok``, ``<behaviour>_ground_ok`` for
+run/jump/reverse (shape (n_speed, n_height)), and ``metadata``: a JSON string with
+format, version, robot (SI), relative_stiffness, cof, grid description and generator
+(package version).  Version 1 (without ``min_length``) is refused with that reason:
+rebuild it with ``slip-ros table build``.
 """
 
 from __future__ import annotations
@@ -251,7 +253,7 @@ class LookupTable:
             if key not in files:
                 raise ValueError(f"lookup table {path}: missing field {key!r}")
         grids = [np.asarray(data[k], dtype=float) for k in _GRID_ARRAYS]
-        for k, g in zip(_GRID_ARRAYS, grids):
+        for k, g in zip(_GRID_ARRAYS, grids, strict=True):
             if (
                 g.ndim != 1
                 or g.size < 2
@@ -434,23 +436,29 @@ class LookupTable:
                     f"below the leg length {l0:.3f} m",
                 )
             values = curves["next_speed"] - target
-            fun = lambda b: b.apex_speed - target  # noqa: E731
+
+            def fun(b):
+                return b.apex_speed - target
         else:
             h = obstacle_height / l0
             values = curves["next_height"] - np.cos(curves["liftoff_angle"]) - h
             direction = 1.0 if v >= 0 else -1.0
             values = np.where(direction * curves["next_speed"] > 0, values, np.nan)
-            fun = lambda b: np.where(
-                direction * b.apex_speed > 0,  # noqa: E731
-                b.apex_height - np.cos(b.liftoff_angle) - h,
-                np.nan,
-            )
+
+            def fun(b):
+                return np.where(
+                    direction * b.apex_speed > 0,
+                    b.apex_height - np.cos(b.liftoff_angle) - h,
+                    np.nan,
+                )
+
         brackets = _sign_changes(values)
         if not brackets:
             what = (
                 f"next apex speed {target * vs:+.3f} m/s"
                 if target is not None
-                else f"toe clearance {obstacle_height:.3f} m moving {'forwards' if v >= 0 else 'backwards'}"
+                else f"toe clearance {obstacle_height:.3f} m moving "
+                f"{'forwards' if v >= 0 else 'backwards'}"
             )
             raise PlanError(
                 "no_angle",
@@ -487,12 +495,13 @@ class LookupTable:
     def _curves(self, v, y, speed, height):
         """Map quantities along the angle axis, bilinearly interpolated at (v, y)."""
         sp, hg = self.speeds, self.heights
+        vs, l0 = self.robot.velocity_scale, self.robot.leg_length
         if not (sp[0] <= v <= sp[-1] and hg[0] <= y <= hg[-1]):
             raise PlanError(
                 "outside_table",
                 f"apex ({speed:+.3f} m/s, {height:.3f} m) is outside the table "
-                f"(speed {sp[0] * self.robot.velocity_scale:+.2f}..{sp[-1] * self.robot.velocity_scale:+.2f} m/s, "
-                f"height {hg[0] * self.robot.leg_length:.3f}..{hg[-1] * self.robot.leg_length:.3f} m)",
+                f"(speed {sp[0] * vs:+.2f}..{sp[-1] * vs:+.2f} m/s, "
+                f"height {hg[0] * l0:.3f}..{hg[-1] * l0:.3f} m)",
             )
         i = min(int(np.searchsorted(sp, v, side="right")) - 1, sp.size - 2)
         k = min(int(np.searchsorted(hg, y, side="right")) - 1, hg.size - 2)
@@ -503,9 +512,8 @@ class LookupTable:
         out = {}
         for name in self.maps:
             m = self.maps[name]
-            out[name] = sum(
-                wi * m[ci, ki] for wi, (ci, ki) in zip(w, corners)
-            )  # NaN if any corner failed
+            # NaN if any corner failed
+            out[name] = sum(wi * m[ci, ki] for wi, (ci, ki) in zip(w, corners, strict=True))
         out["next_height"] = y + 0.5 * v * v - 0.5 * out["next_speed"] ** 2  # energy conservation
         return out
 
@@ -579,7 +587,7 @@ class LookupTable:
                 vals = values.reshape(-1, self.angles.size)[cells]
                 ar = np.arange(cells.size)
 
-                def fun(x, i):
+                def fun(x, i, vv=vv, yy=yy, tt=tt):  # this behaviour's cells
                     return stride_batch(vv[i], yy[i], x, self.robot.R).apex_speed - tt[i]
 
                 x, _, conv = refine_brackets(

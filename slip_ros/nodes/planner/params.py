@@ -129,8 +129,8 @@ def _declare(node) -> None:
         ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             additional_constraints=" | ".join(BEHAVIORS),
-            description="behaviour of the coming stride; setting it requests the behaviour like its "
-            "service; at start: planned from the first apex it can be planned from",
+            description="behaviour of the coming stride; setting it requests the behaviour like "
+            "its service; at start: planned from the first apex it can be planned from",
         ),
     )
     for name, (default, descriptor) in BEHAVIOR_PARAMS.items():
@@ -162,8 +162,8 @@ def _declare(node) -> None:
             type=ParameterType.PARAMETER_STRING,
             read_only=True,
             additional_constraints="table | raibert",
-            description="run without a known terrain: table (the fixed point of each apex) or raibert "
-            "(gamma* + raibert_gain (v - v_ref), no apex height used; the robustness "
+            description="run without a known terrain: table (the fixed point of each apex) or "
+            "raibert (gamma* + raibert_gain (v - v_ref), no apex height used; the robustness "
             "study's best blind policy on uneven ground)",
         ),
     )
@@ -183,8 +183,8 @@ def _declare(node) -> None:
         ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER,
             read_only=True,
-            description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has this "
-            "many matched subscribers and /slip/prediction, /slip/behavior this many "
+            description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has "
+            "this many matched subscribers and /slip/prediction, /slip/behavior this many "
             f"minus one (at most {START_TIMEOUT:g} s of wall time, then a warning; "
             "0 = at once)",
             integer_range=[IntegerRange(from_value=0, to_value=1000)],

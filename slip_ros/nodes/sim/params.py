@@ -215,8 +215,8 @@ DESCRIPTORS = {
     "apex_noise_speed": (
         0.0,
         _float_param(
-            "standard deviation of the Gaussian noise on the speed of /slip/apex (what the planner is "
-            "given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE,
+            "standard deviation of the Gaussian noise on the speed of /slip/apex (what the "
+            "planner is given; the true apex on /slip/apex_true), m/s" + ROBOT_NOTE,
             0.0,
             NOISE_PARAMS["apex_noise_speed"][0],
         ),

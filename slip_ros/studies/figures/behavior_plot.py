@@ -69,7 +69,7 @@ def draw_behavior_map(
     hatch.set_linewidth(0)
     handles = [
         Patch(facecolor=c, edgecolor="0.6", label=lab)
-        for c, lab in zip(AREA_COLOURS[1:], AREA_LABELS[1:])
+        for c, lab in zip(AREA_COLOURS[1:], AREA_LABELS[1:], strict=True)
     ]
     handles += [
         Patch(facecolor=AREA_COLOURS[0], edgecolor="0.6", label=AREA_LABELS[0]),

@@ -233,7 +233,7 @@ def plan_targets(
             futures = {pool.submit(_plan_chunk, [requests[k] for k in idx]): idx for idx in index}
             done = 0
             for f in as_completed(futures):
-                for k, answer in zip(futures[f], f.result()):
+                for k, answer in zip(futures[f], f.result(), strict=True):
                     out[k] = answer
                 done += len(futures[f])
                 if progress:
@@ -286,7 +286,9 @@ def energy_map(
         settings.jobs,
         progress,
     )
-    targets = [EnergyTarget(kind, v, y, *a) for (kind, v, y), a in zip(wanted, answers)]
+    targets = [
+        EnergyTarget(kind, v, y, *a) for (kind, v, y), a in zip(wanted, answers, strict=True)
+    ]
     nc, nu = len(cells), len(curve)
     return EnergyMap(
         robot=r,

@@ -156,8 +156,8 @@ def _energy_background(ax, m: EnergyMap, cmap, norm, numbers: bool, alpha: float
                 color="darkred",
                 lw=1.8,
                 ls=":",
-                label=f"the most one stride from the start can change it: {lo:+.2f} .. {hi:+.2f} J\n"
-                f"(|u| = {m.u_max:g}, any touchdown angle in the friction cone)",
+                label=f"the most one stride from the start can change it: {lo:+.2f} .. {hi:+.2f} "
+                f"J\n(|u| = {m.u_max:g}, any touchdown angle in the friction cone)",
             )
         )
     for reason, count in sorted(reasons.items()):
@@ -268,7 +268,7 @@ def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
     _energy_background(a2, m, cmap, norm, numbers=False, alpha=0.35)
     lines = []
     pts = [m.start]
-    for t, label, colour in zip(m.examples, m.labels, _EXAMPLE_COLOURS):
+    for t, label, colour in zip(m.examples, m.labels, _EXAMPLE_COLOURS, strict=True):
         if not t.strides:
             a2.plot(
                 [t.speed],
@@ -294,7 +294,7 @@ def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
             continue
         path_v = [m.start[0]] + [p.next_speed for p in t.plans]
         path_y = [m.start[1]] + [p.next_height for p in t.plans]
-        pts += list(zip(path_v, path_y))
+        pts += list(zip(path_v, path_y, strict=True))
         for k in range(t.strides):
             a2.annotate(
                 "",
@@ -353,7 +353,8 @@ def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
             color="0.3",
             mec="white",
             ls="none",
-            label="apex after stride k (label: k, the thrust u of stride k\nin $l_0$, its touchdown angle γ)",
+            label="apex after stride k (label: k, the thrust u of stride k\nin $l_0$, its "
+            "touchdown angle γ)",
         ),
         Line2D(
             [],
@@ -372,7 +373,8 @@ def plot_energy(settings: FigureSettings, path: Path, m: EnergyMap) -> Path:
     a2.set_ylabel("apex height y (m)")
     a2.set_title(
         "three transitions, apex by apex (background: the map at left, faded)\n"
-        "a stride at u = 0 stays on the iso-energy line it starts on; thrust u > 0 lifts it across them",
+        "a stride at u = 0 stays on the iso-energy line it starts on; thrust u > 0 lifts it "
+        "across them",
         fontsize=10,
     )
     fig.suptitle(

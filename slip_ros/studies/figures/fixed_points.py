@@ -27,7 +27,8 @@ def fig2_data(y0: float, n_R: int = 41, n_speed: int = 60):
 
 
 def fig3_data(R: float, y0: float, n: int = 100):
-    """Fig. 3: every fixed point for non-dim speeds 0.1..10 at one R: (speed, angle rad, friction)."""
+    """Fig. 3: every fixed point for non-dim speeds 0.1..10 at one R: (speed, angle rad,
+    friction)."""
     speeds = np.linspace(0.1, 10.0, n)
     fp = fixed_points(speeds, y0, R)
     order = np.lexsort((fp.angle, fp.index[:, 0]))

@@ -77,7 +77,7 @@ def response_path(strides: list[Stride], robot: Robot) -> dict:
         "t": np.concatenate(T),
         "x": np.concatenate(X),
         "y": np.concatenate(Y),
-        "segments": [np.column_stack((x, y)) for x, y in zip(X, Y)],
+        "segments": [np.column_stack((x, y)) for x, y in zip(X, Y, strict=True)],
         "apex": np.array(apexes),
         "apex_speed": np.array(speeds),
         "apex_height": np.array(heights),
@@ -196,9 +196,10 @@ def plot_response(settings: FigureSettings, spec: Response, path: Path) -> Path:
             mec="black",
             mew=0.6,
         )
-        for (xt, yt), foot in zip(p["touchdown"], p["feet"]):
+        for (xt, yt), foot in zip(p["touchdown"], p["feet"], strict=True):
             ax.plot([foot, xt], [0.0, yt], color=st["color"], lw=0.8, alpha=0.5)
-        for (xl, yl), foot in zip(p["liftoff"], p["feet"]):
+        # a run that fails in its last stance has a foot more than liftoffs: that one has none
+        for (xl, yl), foot in zip(p["liftoff"], p["feet"], strict=False):
             ax.plot([foot, xl], [0.0, yl], color=st["color"], lw=0.8, alpha=0.5, ls="--")
         ax.plot(
             p["feet"], np.zeros(len(p["feet"])), "s", color=st["color"], ms=6, mec="black", mew=0.6
@@ -232,7 +233,8 @@ def plot_response(settings: FigureSettings, spec: Response, path: Path) -> Path:
         gam = ", ".join(f"{math.degrees(s.touchdown_angle):+.2f}°" for s in strides)
         ok = all(s.ok for s in strides)
         ret = (
-            f"after {len(strides)} strides: {p['apex_speed'][-1]:.4f} m/s, {p['apex_height'][-1]:.4f} m"
+            f"after {len(strides)} strides: {p['apex_speed'][-1]:.4f} m/s, "
+            f"{p['apex_height'][-1]:.4f} m"
             if ok
             else f"stride {len(strides)} fails: {strides[-1].outcome.label}"
         )

@@ -70,7 +70,7 @@ def principal_fixed_points(speed, height, R, angles) -> tuple[np.ndarray, np.nda
     angle = np.full(shape, np.nan)
     fric = np.full(shape, np.nan)
     best = np.full(shape, np.inf)
-    for idx, a, f in zip(map(tuple, fp.index), fp.angle, fp.friction_ratio):
+    for idx, a, f in zip(map(tuple, fp.index), fp.angle, fp.friction_ratio, strict=True):
         if abs(a) < best[idx]:
             best[idx], angle[idx], fric[idx] = abs(a), a, f
     return angle, fric

@@ -14,7 +14,8 @@ __all__ = ["write_table_ii"]
 
 
 def write_table_ii(robot: Robot, csv_path: Path, md_path: Path) -> list[Path]:
-    """Table II (two strides, mirror rule) as CSV (long form) and Markdown (one table per column)."""
+    """Table II (two strides, mirror rule) as CSV (long form) and Markdown (one table per
+    column)."""
     table = table_ii(robot)
     sources = ("paper", "analytic", "analytic_energy", "numeric")
     with open(csv_path, "w", newline="") as fh:
