@@ -39,8 +39,9 @@ column ground_m); a stride the sim reports pushes in is rebuilt with them instea
 (:func:`.world.rebuild_pushed`: model.hopper, as the sim applies them), the pushes
 assigned by the sim's stride counter (matched with the command reports) or else by
 time; residual = recorded next apex - the rebuilt stride's (SI).  A stride whose apex
-k+1 follows a push after its liftoff continues the flight from that push.  Friction ratio: the map's max |F_x|/F_z of the
-stance, and the same over the recorded /slip/ground_force samples of the stance.
+k+1 follows a push after its liftoff continues the flight from that push.  Friction
+ratio: the map's max |F_x|/F_z of the stance, and the same over the recorded
+/slip/ground_force samples of the stance.
 
 Fig. 7 area and line are those of the conservative map (the energy stays on its curve):
 a stride with thrust (u != 0) gets neither (empty).  The period compares apexes in speed
@@ -316,12 +317,12 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             {
                 "stride": k,
                 "time_s": p.time,
-                "stamp_s": p.stamp,
+                "stamp_s": p.requested,
                 "where": p.where,
                 "dvx_mps": p.dvx,
                 "dvz_mps": p.dvz,
                 "energy_J": math.nan,
-                "energy_reported_J": p.energy_J,
+                "energy_reported_J": p.energy_change,
             }
             for p in ps
         ]
@@ -345,7 +346,9 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
             notes[k].append(f"pushed stride not rebuilt: {exc}")
             continue
         notes[k] += problems
-        for row, rec in zip(rows, records):
+        for row, rec in zip(rows, records, strict=True):
+            if rec is None:
+                continue  # not re-applied: named in problems
             row["energy_J"] = rec.energy_change
             if not abs(rec.energy_change - row["energy_reported_J"]) <= PUSH_ENERGY_TOL:
                 notes[k].append(
@@ -353,7 +356,7 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
                     f"rebuilt, the sim reports {row['energy_reported_J']:+.9g} J"
                 )
         d["ground_m"][k] = tl.ground
-        d["push_energy_J"][k] = sum(r.energy_change for r in records)
+        d["push_energy_J"][k] = sum(r.energy_change for r in records if r is not None)
         d["friction_model"][k] = tl.friction_ratio
         d["energy_change_model_J"][k] = tl.energy_change if tl.liftoff is not None else math.nan
         if tl.ok:
@@ -404,9 +407,11 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     area[~conservative & ~fault] = np.nan
     line = [
         name if o and c else ""
-        for name, o, c in zip(fig7_line(A.vx, d["next_speed_mps"], period_tol), ok, conservative)
+        for name, o, c in zip(
+            fig7_line(A.vx, d["next_speed_mps"], period_tol), ok, conservative, strict=True
+        )
     ]
-    d["area"] = [area_label(a, l) for a, l in zip(area, line)]
+    d["area"] = [area_label(a, name) for a, name in zip(area, line, strict=True)]
     d["line"] = line
     period = stride_periods(start, end, ok, period_tol).astype(float)
     period[~ok] = np.nan

@@ -23,15 +23,14 @@ with the reason.  :func:`applied_pushes` and :func:`refused_pushes` read them;
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-from ..model.hopper import Hopper, StrideTimeline
+from ..model.hopper import Hopper
 from ..model.robot import Robot
 from ..model.terrain import Terrain
+from ..model.timeline import Push, StrideTimeline
 
 __all__ = [
     "run_terrain",
-    "PushReport",
     "applied_pushes",
     "refused_pushes",
     "rebuild_pushed",
@@ -64,25 +63,6 @@ def run_terrain(ev) -> tuple[Terrain | None, str | None]:
     return terrain, None
 
 
-@dataclass(frozen=True)
-class PushReport:
-    """A push the sim applied ("sim: push" OK): time (s, when it acted), stamp (s asked
-    for; 0 = at the next flight), where, dvx, dvz (m/s), stride (the sim's counter),
-    x, z, vx, vz (the body before it, m, m/s), energy_J (the sim's m/2 (|v+dv|^2 - |v|^2))."""
-
-    time: float
-    stamp: float
-    where: str
-    dvx: float
-    dvz: float
-    stride: int
-    x: float
-    z: float
-    vx: float
-    vz: float
-    energy_J: float
-
-
 def _int(value) -> int:
     try:
         return int(value)
@@ -90,25 +70,27 @@ def _int(value) -> int:
         return -1
 
 
-def applied_pushes(ev) -> list[PushReport]:
-    """The pushes of a run's "sim: push" OK reports, in time order (one without a finite
-    time, dvx or dvz is left out)."""
+def applied_pushes(ev) -> list[Push]:
+    """The pushes of a run's "sim: push" OK reports as :class:`slip_ros.model.timeline.Push`
+    records, in time order: ``requested`` is the report's ``stamp``, ``energy_change`` its
+    ``energy_change_J`` (the sim's), ``timeline`` None.  One without a finite time, dvx or
+    dvz is left out."""
     out = []
     for s in ev.statuses:
         if s.name != "sim: push" or s.level != 0:
             continue
-        p = PushReport(
-            s.number("time"),
-            s.number("stamp"),
-            s.values.get("where", ""),
-            s.number("dvx"),
-            s.number("dvz"),
-            _int(s.values.get("stride")),
-            s.number("x"),
-            s.number("z"),
-            s.number("vx_before"),
-            s.number("vz_before"),
-            s.number("energy_change_J"),
+        p = Push(
+            requested=s.number("stamp"),
+            time=s.number("time"),
+            where=s.values.get("where", ""),
+            dvx=s.number("dvx"),
+            dvz=s.number("dvz"),
+            stride=_int(s.values.get("stride")),
+            x=s.number("x"),
+            z=s.number("z"),
+            vx=s.number("vx_before"),
+            vz=s.number("vz_before"),
+            energy_change=s.number("energy_change_J"),
         )
         if all(math.isfinite(v) for v in (p.time, p.dvx, p.dvz)):
             out.append(p)
@@ -141,14 +123,14 @@ def rebuild_pushed(
     angle: float,
     thrust: float,
     terrain: Terrain | None,
-    pushes: list[PushReport],
-) -> tuple[StrideTimeline, list, list[str]]:
+    pushes: list[Push],
+) -> tuple[StrideTimeline, list[Push | None], list[str]]:
     """The stride from the apex at (t s, x m, speed m/s, height m) with touchdown angle
     (rad) and thrust (fraction of l0) over ``terrain`` (m, x of frame world; None: flat),
     the pushes applied at their reported times as the sim applies them.  Returns (the
-    stride, its model.hopper.Push records, problems); positions in the stride are from
-    its start apex (add x).  ValueError where the start apex or the angle is out of the
-    model's range."""
+    stride, the rebuilt Push record of each of ``pushes`` in their order, None for one
+    not re-applied, problems); positions in the stride are from its start apex (add x).
+    ValueError where the start apex or the angle is out of the model's range."""
     hop = Hopper(
         robot, speed, height, angle, time=t, terrain=None if terrain is None else terrain.shifted(x)
     )
@@ -161,5 +143,6 @@ def rebuild_pushed(
         try:
             records.append(hop.push(p.dvx, p.dvz, at))
         except (ValueError, RuntimeError) as exc:
+            records.append(None)
             problems.append(f"push at t={p.time:.6f} s not re-applied: {exc}")
     return hop.current, records, problems
