@@ -11,7 +11,7 @@ imported when first used, so that the parts without ROS (:mod:`.topics`,
 
 from __future__ import annotations
 
-import importlib
+from ..lazy import lazy_exports
 
 __all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class", "RECORDING_KEY"]
 
@@ -24,12 +24,4 @@ _HOMES = {
     "message_class": "topics",
 }
 
-
-def __getattr__(name: str):
-    if name not in _HOMES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

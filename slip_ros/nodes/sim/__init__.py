@@ -18,7 +18,7 @@ The names below are imported when first used, so that the parts without a node
 
 from __future__ import annotations
 
-import importlib
+from ..lazy import lazy_exports
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 
@@ -30,12 +30,4 @@ _HOMES = {
     "robot_message": "outputs",
 }
 
-
-def __getattr__(name: str):
-    if name not in _HOMES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)
