@@ -48,7 +48,7 @@ from scipy.optimize import brentq
 from .outcome import Outcome
 from .push import push_arc
 from .robot import Robot, check_touchdown_angle
-from .stride import stride
+from .stride import stride, stumble_in_flight
 from .terrain import Terrain, TerrainGround, descend
 from .timeline import (
     FLIGHT,
@@ -60,7 +60,6 @@ from .timeline import (
     Push,
     Samples,
     StrideTimeline,
-    stumble_in_flight,
 )
 
 __all__ = [
@@ -176,15 +175,8 @@ class Hopper:
         self.robot.check_thrust(thrust)
         if beyond:
             r = self.robot
-            s = stumble_in_flight(
-                r,
-                self.speed / r.velocity_scale,
-                self.height / r.leg_length,
-                angle,
-                thrust,
-                0.0,
-                0.0,
-            )
+            v, h = self.speed / r.velocity_scale, self.height / r.leg_length
+            s = stumble_in_flight(v, h, angle, r.R, r.cof, thrust, 0.0, 0.0)
             return StrideTimeline(
                 r,
                 self.index,
@@ -256,16 +248,18 @@ class Hopper:
             details = {"ground_height": ground_m}
             if face is not None:  # the foot meets a step's face
                 tau, step_x, step_height = face
-                s = stumble_in_flight(r, v, h, angle, thrust, ground_m / l0, tau)
+                s = stumble_in_flight(v, h, angle, r.R, r.cof, thrust, ground_m / l0, tau)
                 details.update(step_x=step_x, step_height=step_height)
             elif math.isnan(ground):  # the foot below the ground under it at the apex
-                s = stumble_in_flight(r, v, h, angle, thrust, ground_m / l0, 0.0)
+                s = stumble_in_flight(v, h, angle, r.R, r.cof, thrust, ground_m / l0, 0.0)
             else:
                 s = stride(v, h, angle, r.R, r.cof, thrust, ground=ground)
         if live_from > t0:  # a stride live from a push on: nothing of it happens before
             first = s.t_touchdown if math.isfinite(s.t_touchdown) else s.fail_time
             if math.isfinite(first) and t0 + first * ts < live_from:
-                s = stumble_in_flight(r, v, h, angle, thrust, s.ground, (live_from - t0) / ts)
+                s = stumble_in_flight(
+                    v, h, angle, r.R, r.cof, thrust, s.ground, (live_from - t0) / ts
+                )
                 details["reason"] = (
                     "at this touchdown angle the foot is below the ground when "
                     "the push leaves the body falling"
@@ -289,21 +283,9 @@ class Hopper:
                 ground = math.nan
                 face_time = None if face is None else face[0] * ts
             floor = float(self.terrain.height(self.x))
-        d = Descent(
-            r,
-            self.index,
-            self.time,
-            self.x,
-            self.speed,
-            self.height,
-            angle,
-            ground,
-            face_time,
-            floor,
-            self.live_from,
-        )
-        if not d.stumbles and d.touchdown_time < self.live_from:  # foot below ground at the push
-            d = Descent(
+
+        def fall(ground: float, face_time: float | None) -> Descent:
+            return Descent(
                 r,
                 self.index,
                 self.time,
@@ -311,11 +293,15 @@ class Hopper:
                 self.speed,
                 self.height,
                 angle,
-                math.nan,
-                self.live_from - self.time,
+                ground,
+                face_time,
                 floor,
                 self.live_from,
             )
+
+        d = fall(ground, face_time)
+        if not d.stumbles and d.touchdown_time < self.live_from:  # foot below ground at the push
+            d = fall(math.nan, self.live_from - self.time)
         return d
 
     def step(

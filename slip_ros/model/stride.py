@@ -44,7 +44,15 @@ from .robot import (
     check_touchdown_angle,
 )
 
-__all__ = ["Stride", "stride", "STANCE_TIME_LIMIT", "RTOL", "ATOL"]
+__all__ = [
+    "Stride",
+    "stride",
+    "stumble_at_apex",
+    "stumble_in_flight",
+    "STANCE_TIME_LIMIT",
+    "RTOL",
+    "ATOL",
+]
 
 #: Stance longer than this (non-dimensional time) counts as NO_LIFTOFF.
 STANCE_TIME_LIMIT = 20.0
@@ -203,7 +211,10 @@ def stride(
     if not height - ground > 0:  # the body at or below the ground ahead
         return stumble_at_apex(speed, height, angle, R, cof, thrust, ground)
     s = _flat_stride(speed, height - ground, angle, R, cof, thrust)
-    up = lambda state: (state[0], state[1] + ground, *state[2:])  # noqa: E731
+
+    def up(state):
+        return (state[0], state[1] + ground, *state[2:])
+
     return replace(
         s,
         start_height=float(height),
@@ -226,6 +237,21 @@ def stumble_at_apex(
 ) -> Stride:
     """The stride of an apex at or below the ground ahead: a stumble at the apex."""
     check_touchdown_angle(angle)
+    return stumble_in_flight(speed, height, angle, R, cof, thrust, ground, 0.0)
+
+
+def stumble_in_flight(
+    speed: float,
+    height: float,
+    angle: float,
+    R: float,
+    cof: float,
+    thrust: float,
+    ground: float,
+    tau: float,
+) -> Stride:
+    """The stride that stumbles in its descending flight tau after its apex (0: at the
+    apex), the foot meeting the ground or a step's face there."""
     return Stride(
         R=R,
         cof=cof,
@@ -236,8 +262,12 @@ def stumble_at_apex(
         ground=float(ground),
         outcome=Outcome.STUMBLE,
         fail_phase="flight",
-        fail_time=0.0,
-        fail_state=(0.0, float(height), float(speed), 0.0),
+        fail_time=float(tau),
+        fail_state=(
+            (speed * tau, height - 0.5 * tau * tau, float(speed), -tau)
+            if tau
+            else (0.0, float(height), float(speed), 0.0)  # at the apex, no signed zeros
+        ),
     )
 
 

@@ -27,7 +27,6 @@ __all__ = [
     "Push",
     "StrideTimeline",
     "Descent",
-    "stumble_in_flight",
 ]
 
 #: phase codes of ``Samples.phase``
@@ -422,28 +421,3 @@ class Descent:
             zero,
             zero,
         )
-
-
-def stumble_in_flight(
-    robot: Robot,
-    speed: float,
-    height: float,
-    angle: float,
-    thrust: float,
-    ground: float,
-    tau: float,
-) -> Stride:
-    """A stride (non-dim) that stumbles in its descending flight tau after its apex."""
-    return Stride(
-        R=robot.R,
-        cof=robot.cof,
-        start_speed=float(speed),
-        start_height=float(height),
-        touchdown_angle=float(angle),
-        thrust=float(thrust),
-        ground=float(ground),
-        outcome=Outcome.STUMBLE,
-        fail_phase="flight",
-        fail_time=float(tau),
-        fail_state=(speed * tau, height - 0.5 * tau * tau, float(speed), -tau),
-    )
