@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.robot import Robot
+from ..model.robot import ROBOT_PARAMETERS, ROBOT_UNITS, Robot
 from .events import BagEvents
 from .world import applied_pushes
 
@@ -40,18 +40,7 @@ __all__ = [
     "robot_mismatches",
     "recorded_robots",
     "recorded_mismatches",
-    "PARAMETERS",
 ]
-
-PARAMETERS = ("mass", "stiffness", "leg_length", "gravity", "cof")
-_UNITS = {
-    "mass": "kg",
-    "stiffness": "N/m",
-    "leg_length": "m",
-    "gravity": "m/s^2",
-    "cof": "",
-    "max_thrust": "",
-}
 
 
 @dataclass(frozen=True)
@@ -136,19 +125,19 @@ def implied_robot(ev: BagEvents, fallback: Robot, table=None) -> dict:
             cof.append(s.number("cof"))
     out["mass"] = _estimate(mass, "stride reports: energy / (g z + v^2/2)")
     out["cof"] = _estimate(cof, "stride reports")
-    return {name: out[name] for name in PARAMETERS}
+    return {name: out[name] for name in ROBOT_PARAMETERS}
 
 
 def robot_mismatches(implied: dict, robot: Robot, rtol: float = 1e-6) -> list[str]:
     """One warning per parameter where the bag's value differs from the robot assumed."""
     out = []
-    for name in PARAMETERS:
+    for name in ROBOT_PARAMETERS:
         est = implied.get(name)
         if est is None:
             continue
         assumed = getattr(robot, name)
         if not math.isclose(est.value, assumed, rel_tol=rtol, abs_tol=1e-12):
-            unit = f" {_UNITS[name]}" if _UNITS[name] else ""
+            unit = f" {ROBOT_UNITS[name]}" if ROBOT_UNITS[name] else ""
             out.append(
                 f"robot mismatch: the bag implies {name} = {est.value:.6g}{unit} "
                 f"({est.source}, {est.samples} samples), the analysis assumes "
@@ -165,7 +154,7 @@ def recorded_robots(ev: BagEvents) -> list[dict]:
     for t, text in ev.robots:
         try:
             doc = json.loads(text)
-            values = {k: float(doc[k]) for k in PARAMETERS}
+            values = {k: float(doc[k]) for k in ROBOT_PARAMETERS}
             if "max_thrust" in doc:
                 values["max_thrust"] = float(doc["max_thrust"])
         except (ValueError, TypeError, KeyError):
@@ -182,8 +171,9 @@ def recorded_mismatches(recorded: list[dict], robot: Robot, rtol: float = 1e-9) 
     out = []
     for r in recorded:
         differ = [
-            f"{k} = {r[k]:g}{' ' + _UNITS[k] if _UNITS[k] else ''} (assumed {getattr(robot, k):g})"
-            for k in (*PARAMETERS, "max_thrust")
+            f"{k} = {r[k]:g}{' ' + ROBOT_UNITS[k] if ROBOT_UNITS[k] else ''} "
+            f"(assumed {getattr(robot, k):g})"
+            for k in (*ROBOT_PARAMETERS, "max_thrust")
             if k in r and not math.isclose(r[k], getattr(robot, k), rel_tol=rtol, abs_tol=1e-12)
         ]
         if differ:

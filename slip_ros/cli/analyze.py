@@ -42,7 +42,6 @@ from pathlib import Path
 from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
 from ..analysis.report import summary, text_report, write_csv, write_json
 from ..analysis.robot import (
-    PARAMETERS,
     implied_robot,
     recorded_mismatches,
     recorded_robots,
@@ -52,7 +51,7 @@ from ..analysis.stride_table import StrideTable
 from ..analysis.strides import reconstruct
 from ..bag import BagError, BagReader
 from ..bag.robots import robot_reader
-from ..model.robot import PAPER_ROBOT, Robot
+from ..model.robot import PAPER_ROBOT, ROBOT_PARAMETERS, Robot
 from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 
 __all__ = ["main", "default_output"]
@@ -200,7 +199,7 @@ def main(args=None, prog=None) -> int:
         implied = implied_robot(
             ev, robot, _table(ev, robot, opts.period_tol) if strides_made else None
         )
-        missing = [k for k in PARAMETERS if implied[k] is None]
+        missing = [k for k in ROBOT_PARAMETERS if implied[k] is None]
         if missing:
             return fail(
                 prog,
@@ -208,7 +207,7 @@ def main(args=None, prog=None) -> int:
                 f"{', '.join(missing)} (give them with the robot options instead)",
             )
         try:
-            robot = Robot(**{k: implied[k].value for k in PARAMETERS})
+            robot = Robot(**{k: implied[k].value for k in ROBOT_PARAMETERS})
         except ValueError as exc:
             return fail(prog, f"{ev.path}: --robot-from-bag: {exc}")
         source = "implied by the bag"

@@ -15,6 +15,8 @@ import numpy as np
 __all__ = [
     "Robot",
     "PAPER_ROBOT",
+    "ROBOT_PARAMETERS",
+    "ROBOT_UNITS",
     "check_touchdown_angle",
     "check_apex",
     "check_apex_bounds",
@@ -49,6 +51,19 @@ MAX_THRUST = 0.5
 DEFAULT_MAX_THRUST = 0.05
 
 
+#: the physical parameters of a Robot: its fields but the actuator limit max_thrust
+ROBOT_PARAMETERS = ("mass", "stiffness", "leg_length", "gravity", "cof")
+#: the unit of each field of a Robot ('' for a ratio)
+ROBOT_UNITS = {
+    "mass": "kg",
+    "stiffness": "N/m",
+    "leg_length": "m",
+    "gravity": "m/s^2",
+    "cof": "",
+    "max_thrust": "",
+}
+
+
 def _require_positive(name: str, value: float, unit: str) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a positive finite number of {unit}, got {value!r}")
@@ -72,10 +87,8 @@ class Robot:
     max_thrust: float = DEFAULT_MAX_THRUST
 
     def __post_init__(self) -> None:
-        _require_positive("mass", self.mass, "kg")
-        _require_positive("stiffness", self.stiffness, "N/m")
-        _require_positive("leg_length", self.leg_length, "m")
-        _require_positive("gravity", self.gravity, "m/s^2")
+        for name in ("mass", "stiffness", "leg_length", "gravity"):
+            _require_positive(name, getattr(self, name), ROBOT_UNITS[name])
         if not (isinstance(self.cof, (int, float)) and not math.isnan(self.cof) and self.cof >= 0):
             raise ValueError(f"cof must be a non-negative number, got {self.cof!r}")
         if not (isinstance(self.max_thrust, (int, float)) and 0 <= self.max_thrust <= MAX_THRUST):

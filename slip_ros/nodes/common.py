@@ -20,9 +20,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..model.robot import PAPER_ROBOT, ROBOT_PARAMETERS, ROBOT_UNITS
+
 __all__ = [
-    "ROBOT_PARAMS",
-    "ROBOT_DEFAULTS",
     "declare_robot_parameters",
     "robot_parameter_error",
     "event_qos",
@@ -40,15 +40,6 @@ __all__ = [
     "declaration_errors",
 ]
 
-ROBOT_PARAMS = ("mass", "stiffness", "leg_length", "gravity", "cof")
-#: name -> (default, unit, lower bound inclusive?)  (the paper's robot)
-ROBOT_DEFAULTS = {
-    "mass": (4.0, "kg"),
-    "stiffness": (12000.0, "N/m"),
-    "leg_length": (0.275, "m"),
-    "gravity": (9.81, "m/s^2"),
-    "cof": (0.7, ""),
-}
 START_TIMEOUT = 30.0  # s of wall time a start waits at most for its subscribers
 START_SETTLE = 0.2  # s of wall time the subscribers stay matched before the start
 _UPPER = {"mass": 1e4, "stiffness": 1e9, "leg_length": 100.0, "gravity": 1000.0, "cof": 1e6}
@@ -174,12 +165,12 @@ def declaration_errors():
 def declare_robot_parameters(node, note: str = "") -> None:
     """Declare mass, stiffness, leg_length, gravity, cof with descriptors and ranges
     (integer literals accepted as doubles)."""
-    accept_integer_literals(node, ROBOT_PARAMS)
-    for name in ROBOT_PARAMS:
-        default, unit = ROBOT_DEFAULTS[name]
+    accept_integer_literals(node, ROBOT_PARAMETERS)
+    for name in ROBOT_PARAMETERS:
+        unit = ROBOT_UNITS[name]
         node.declare_parameter(
             name,
-            default,
+            float(getattr(PAPER_ROBOT, name)),  # the paper's robot
             ParameterDescriptor(
                 type=ParameterType.PARAMETER_DOUBLE,
                 description=f"robot {name.replace('_', ' ')}{', ' + unit if unit else ''}{note}",

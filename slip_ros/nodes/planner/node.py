@@ -49,7 +49,7 @@ run is the study's ``table`` policy and hold_energy its ``table_thrust`` (refere
 behaviour's first apex, its speed and its height above the ground of the stance before
 it), the foot placed on a block's top clear of its edges (planning.foothold); every other
 behaviour plans its own rule above the ground its foot lands on, placed the same way.
-So the study's survival (README, robustness study, terrain known) is this planner's.
+So the study's survival (docs/robustness.md, terrain known) is this planner's.
 
 Heights.  Every height in an answer, a diagnostic or a topic is world z (m), named so;
 over a terrain with the ground it is measured from beside it (nodes.planner.heights).  A
@@ -93,13 +93,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from ...model.robot import Robot
+from ...model.robot import ROBOT_PARAMETERS, Robot
 from ...model.stance_jit import warm_up
 from ...planning.table import LookupTable
 from ...resources import DEFAULT_TABLE, config_file
 from ...topics import BEHAVIORS
 from ..common import (
-    ROBOT_PARAMS,
     StartGate,
     event_qos,
     leg_angle_from_quaternion,
@@ -130,7 +129,10 @@ class Planner(Node):
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
         declare_planner_parameters(self)
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+
+        def value(name):
+            return self.get_parameter(name).value
+
         if value("blind_policy") not in ("table", "raibert"):
             raise ValueError(f"blind_policy {value('blind_policy')!r} is not one of table, raibert")
         start = value("behavior")
@@ -139,7 +141,7 @@ class Planner(Node):
                 f"behavior {start!r} is not a behaviour: one of {', '.join(BEHAVIORS)}"
             )
 
-        robot = Robot(**{k: value(k) for k in ROBOT_PARAMS})
+        robot = Robot(**{k: value(k) for k in ROBOT_PARAMETERS})
         path = value("table") or str(config_file(DEFAULT_TABLE))
         self.table = LookupTable.load(path)
         self.table.check_robot(robot)  # a table for another robot is refused here
@@ -286,7 +288,7 @@ class Planner(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         for p in params:
-            if p.name in ROBOT_PARAMS:
+            if p.name in ROBOT_PARAMETERS:
                 reason = robot_parameter_error(p.name, p.value) or (
                     None
                     if math.isclose(p.value, self.get_parameter(p.name).value)

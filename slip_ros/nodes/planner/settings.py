@@ -5,17 +5,13 @@ the lookup table's (:func:`robot_problem`)."""
 from __future__ import annotations
 
 import json
-from dataclasses import fields
 from typing import Callable, Iterable
 
-from ...model.robot import MAX_THRUST, Robot
+from ...model.robot import MAX_THRUST, ROBOT_PARAMETERS, Robot
 from ...planning.behaviors import SequencerState
 from ...planning.policies import gain_from_deg_per_mps
 
 __all__ = ["Settings", "sim_robot", "robot_problem"]
-
-#: the robot on /slip/robot: the fields of a Robot but its max_thrust (given apart)
-ROBOT_PARAMS = tuple(f.name for f in fields(Robot) if f.name != "max_thrust")
 
 
 class Settings:
@@ -48,7 +44,7 @@ class Settings:
             max_strides=self.value("max_transition_strides"),
             raibert_gain=gain_from_deg_per_mps(  # deg/(m/s) -> rad/sqrt(g l0)
                 self.value("raibert_gain"),
-                Robot(**{k: self.value(k) for k in ROBOT_PARAMS}).velocity_scale,
+                Robot(**{k: self.value(k) for k in ROBOT_PARAMETERS}).velocity_scale,
             )
             if raibert
             else 0.0,
@@ -59,10 +55,12 @@ def sim_robot(text: str) -> tuple[Robot, float | None]:
     """The robot and max_thrust (None if absent) of a /slip/robot message (JSON); ValueError
     or TypeError when it cannot be read."""
     values = json.loads(text)
-    allowed = {*ROBOT_PARAMS, "max_thrust"}
-    if not (isinstance(values, dict) and set(ROBOT_PARAMS) <= set(values) <= allowed):
-        raise ValueError(f"expected a JSON object with {', '.join(ROBOT_PARAMS)} (and max_thrust)")
-    robot = Robot(**{k: float(values[k]) for k in ROBOT_PARAMS})
+    allowed = {*ROBOT_PARAMETERS, "max_thrust"}
+    if not (isinstance(values, dict) and set(ROBOT_PARAMETERS) <= set(values) <= allowed):
+        raise ValueError(
+            f"expected a JSON object with {', '.join(ROBOT_PARAMETERS)} (and max_thrust)"
+        )
+    robot = Robot(**{k: float(values[k]) for k in ROBOT_PARAMETERS})
     limit = values.get("max_thrust")
     if limit is not None:
         limit = float(limit)

@@ -8,8 +8,8 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
 from ...model.hopper import Hopper, fixed_point_angle
-from ...model.robot import Robot
-from ..common import ROBOT_PARAMS, accept_integer_literals, declare_robot_parameters
+from ...model.robot import ROBOT_PARAMETERS, Robot
+from ..common import accept_integer_literals, declare_robot_parameters
 from .params import DESCRIPTORS, DOUBLE_PARAMS, ROBOT_NOTE, WORLD_PARAMS, Settings, refusal
 from .world import check_start_apex, parse_terrain
 
@@ -66,7 +66,7 @@ class NodeParameters:
 
     def robot(self) -> Robot:
         return Robot(
-            **{name: float(self.value(name)) for name in ROBOT_PARAMS},
+            **{name: float(self.value(name)) for name in ROBOT_PARAMETERS},
             max_thrust=float(self.value("max_thrust")),
         )
 

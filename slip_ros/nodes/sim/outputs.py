@@ -11,10 +11,9 @@ import math
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ...model.robot import Robot
+from ...model.robot import ROBOT_PARAMETERS, Robot
 from ...model.terrain import Terrain
 from ...topics import TOPICS, relative
-from ..common import ROBOT_PARAMS
 from .report import diagnostic_array
 from .stream import StreamPublisher
 
@@ -52,7 +51,9 @@ def message_class(name: str, table: dict):
 def robot_message(robot: Robot) -> str:
     """The /slip/robot JSON text: mass kg, stiffness N/m, leg_length m, gravity m/s^2, cof,
     max_thrust (fraction of l0)."""
-    return json.dumps({name: float(getattr(robot, name)) for name in (*ROBOT_PARAMS, "max_thrust")})
+    return json.dumps(
+        {name: float(getattr(robot, name)) for name in (*ROBOT_PARAMETERS, "max_thrust")}
+    )
 
 
 class Outputs:

@@ -17,9 +17,9 @@ from typing import Callable, Iterable, Mapping
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 from ...model.hopper import FALLBACKS
-from ...model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, Robot
+from ...model.robot import DEFAULT_MAX_THRUST, MAX_THRUST, ROBOT_PARAMETERS, Robot
 from ...model.terrain import BOUNDS
-from ..common import ROBOT_PARAMS, START_TIMEOUT, robot_parameter_error
+from ..common import START_TIMEOUT, robot_parameter_error
 from .world import TERRAIN_SYNTAX, check_start_apex, parse_terrain
 
 __all__ = [
@@ -258,7 +258,7 @@ DOUBLE_PARAMS = tuple(
 
 def validate_parameter(name: str, value) -> str | None:
     """Why a parameter value is refused, or None.  Ranges beyond the descriptors'."""
-    if name in ROBOT_PARAMS:
+    if name in ROBOT_PARAMETERS:
         return robot_parameter_error(name, value)
     if name in ("height", "state_rate", "command_timeout"):
         if not (math.isfinite(value) and value > 0):
@@ -318,7 +318,7 @@ def usage(prog: str) -> str:
         "SLIP hopper simulator node 'sim'. Parameters:",
     ]
     lines.append(
-        f"  {' '.join(ROBOT_PARAMS)}: the robot (kg, N/m, m, m/s^2, -; "
+        f"  {' '.join(ROBOT_PARAMETERS)}: the robot (kg, N/m, m, m/s^2, -; "
         f"default the paper's){ROBOT_NOTE}"
     )
     for name, (default, d) in DESCRIPTORS.items():
@@ -339,7 +339,7 @@ def refusal(changes: Iterable[tuple[str, object]], current: Mapping[str, object]
     WORLD_PARAMS (those declared so far; the world is checked once all are)."""
     changes = list(changes)
     for name, value in changes:
-        if name not in DESCRIPTORS and name not in ROBOT_PARAMS:
+        if name not in DESCRIPTORS and name not in ROBOT_PARAMETERS:
             continue
         reason = validate_parameter(name, value)
         if reason:
