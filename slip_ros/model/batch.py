@@ -89,6 +89,12 @@ class StrideBatch:
     def shape(self) -> tuple:
         return self.outcome.shape
 
+    @property
+    def min_length(self) -> np.ndarray:
+        """The leg length at maximum compression (l0): the switch length, where the thrust
+        is 0 the length at maximum compression."""
+        return np.where(self.thrust == 0.0, 1.0 - self.max_compression, self.switch_length)
+
     def counts(self) -> dict:
         """Number of strides per outcome label."""
         return {o.label: int(np.count_nonzero(self.outcome == o)) for o in Outcome}

@@ -31,6 +31,7 @@ __all__ = [
     "touchdown_state",
     "apex_after_liftoff",
     "thrust_energy_change",
+    "thrust_for_energy",
 ]
 
 
@@ -119,6 +120,19 @@ def thrust_energy_change(thrust, min_length, R):
     """
     thrust, min_length, R = (np.asarray(a, dtype=float) for a in (thrust, min_length, R))
     return 0.5 * R * (np.maximum(0.0, 1.0 + thrust - min_length) ** 2 - (1.0 - min_length) ** 2)
+
+
+def thrust_for_energy(energy_change, min_length, R):
+    """The thrust u (fraction of l0) whose stride gains ``energy_change`` (m*g*l0) with the
+    leg length l_min at maximum compression, the inverse of :func:`thrust_energy_change`:
+
+        u = l_min - 1 + sqrt((1 - l_min)^2 + 2 dE / R);
+
+    NaN where no thrust takes that much out (dE below what leaving at once dumps)."""
+    min_length = np.asarray(min_length, dtype=float)
+    rad = (1.0 - min_length) ** 2 + 2.0 * energy_change / R
+    with np.errstate(invalid="ignore"):
+        return np.where(rad >= 0, min_length - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), np.nan)
 
 
 def touchdown_state(speed, height, angle):

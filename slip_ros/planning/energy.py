@@ -69,7 +69,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..model.batch import stride_batch
-from ..model.dynamics import thrust_energy_change
+from ..model.dynamics import thrust_energy_change, thrust_for_energy
 from ..model.outcome import Outcome
 from ..model.robot import MAX_THRUST
 from .table import LookupTable, PlanError
@@ -142,20 +142,6 @@ class EnergyPlan:
 # --- helpers ------------------------------------------------------------------------------
 
 
-def _thrust_for(l_min, dE, R):
-    """u(l_min) giving the energy change dE (non-dim); NaN where not even leaving at once
-    dumps it."""
-    l_min = np.asarray(l_min, dtype=float)
-    rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
-    with np.errstate(invalid="ignore"):
-        return np.where(rad >= 0, l_min - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), np.nan)
-
-
-def _min_length(b):
-    """l_min of each stride of a batch: the switch length, 1 - max compression where u = 0."""
-    return np.where(b.thrust == 0.0, 1.0 - b.max_compression, b.switch_length)
-
-
 def _check_request(table, speed, height, target_speed, target_height, u_max):
     for name, value in (
         ("speed", speed),
@@ -206,7 +192,7 @@ def _plan_from(table, v, y, b, k, angle, final, vt=None, yt=None, strides=1):
         friction_ok=fr <= robot.cof,
         ground_ok=ny - math.cos(float(b.liftoff_angle[k])) > 0,
         energy_change=(ny + 0.5 * nv * nv - y - 0.5 * v * v) * mgl,
-        min_length=float(_min_length(b)[k]) * l0,
+        min_length=float(b.min_length[k]) * l0,
         final=final,
         speed_error=abs(nv - vt) * vs if final else math.nan,
         height_error=abs(ny - yt) * l0 if final else math.nan,
@@ -221,7 +207,7 @@ def _newton(table, v, y, vt, yt, dE, gamma, l_est):
     """Refine gamma (and u(gamma)) on the exact batch map; (batch, index) or None."""
     R = table.robot.R
     for _ in range(_MAX_NEWTON):
-        u = float(_thrust_for(l_est, dE, R))
+        u = float(thrust_for_energy(dE, l_est, R))
         if not (math.isfinite(u) and abs(u) <= MAX_THRUST - 2 * _FD and abs(gamma) < 1.5):
             return None
         b = stride_batch(
@@ -229,13 +215,13 @@ def _newton(table, v, y, vt, yt, dE, gamma, l_est):
         )
         if not np.all(b.outcome == Outcome.OK):
             return None
-        lmin = _min_length(b)
+        lmin = b.min_length
         if abs(b.apex_speed[0] - vt) <= _TOL and abs(b.apex_height[0] - yt) <= _TOL:
             return b, 0, gamma
         dv_dg = (b.apex_speed[1] - b.apex_speed[0]) / _FD
         dv_du = (b.apex_speed[2] - b.apex_speed[0]) / _FD
         dl_dg = (lmin[1] - lmin[0]) / _FD
-        u_exact = float(_thrust_for(lmin[0], dE, R))
+        u_exact = float(thrust_for_energy(dE, lmin[0], R))
         if not math.isfinite(u_exact):
             return None
         room = u_exact + 1.0 - lmin[0]
@@ -278,7 +264,7 @@ def plan_energy_stride(
     dE = Et - E
     angles = table.angles
     lmin = curves["min_length"]
-    u = _thrust_for(lmin, dE, R)
+    u = thrust_for_energy(dE, lmin, R)
     cone = np.abs(np.tan(angles)) <= robot.cof  # the touchdown alone needs |tan gamma|
     with np.errstate(invalid="ignore"):
         usable = np.isfinite(lmin) & np.isfinite(u) & (np.abs(u) <= u_max)

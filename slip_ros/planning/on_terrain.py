@@ -13,7 +13,7 @@ planning.foothold.TerrainGround in l0 (``TerrainGround(terrain.scaled(1 / l0))``
   the ground of the stance before it (the world datum z = 0 at the start; hold_energy: that
   energy, z + v^2/2g above that ground), and its fixed-point angle, the nominal landing's
   angle: at the start apex (the sim's x = 0 above z = 0) exactly the study's.  The
-  study's numbers (README, robustness study: table and table_thrust with terrain known)
+  study's numbers (docs/robustness.md: table and table_thrust with terrain known)
   are this planner's.
 * every other behaviour plans its own rule (planning.behaviors.step) above each candidate
   piece of ground, placed by the same foothold decision; a thrust is recomputed at a
@@ -32,8 +32,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..model.batch import stride_batch
+from ..model.dynamics import thrust_for_energy
 from .behaviors import THRUST_EPSILON, Command, SequencerState, step, stride_plan
-from .energy import _min_length, _thrust_for
 from .foothold import ANGLE_OFFSETS, FOOTHOLD_SPAN, TerrainGround, choose_foothold
 from .policies import FAULT_OUTSIDE_TABLE, TablePolicies, reference_angle, table_foothold
 from .table import LookupTable, PlanError
@@ -234,7 +234,7 @@ def _rule_choice(table, state, speed, v, Y, X, under, previous_liftoff, ground):
             p = plans[round(Y - float(h), 9)][0].plan
             e_next = p.next_height / l0 + 0.5 * (p.next_speed / robot.velocity_scale) ** 2
             b = stride_batch(v, float(h), float(a), robot.R)
-            need = _thrust_for(float(_min_length(b)), e_next - float(h) - 0.5 * v * v, robot.R)
+            need = thrust_for_energy(e_next - float(h) - 0.5 * v * v, float(b.min_length), robot.R)
             u[j] = np.clip(need if np.isfinite(need) else -state.u_max, -state.u_max, state.u_max)
         return u
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...model.dynamics import thrust_for_energy
 from ..foothold import Foothold, aim_height, choose_foothold
 from ..table import LookupTable
 from .protocol import FAULT_NO_ANGLE, FAULT_OUTSIDE_TABLE, Apexes, Choice, Reference
@@ -89,11 +90,10 @@ def _interp(values, grids, points):
 
 
 def _thrust_for(l_min, dE, R, u_lo, u_hi):
-    """Closed-form thrust restoring dE (planning/energy.py), saturated to [u_lo, u_hi];
-    where not even leaving at once dumps dE, u_lo."""
-    rad = (1.0 - l_min) ** 2 + 2.0 * dE / R
-    with np.errstate(invalid="ignore"):
-        u = np.where(rad >= 0, l_min - 1.0 + np.sqrt(np.where(rad >= 0, rad, 0.0)), u_lo)
+    """The closed-form thrust restoring dE (model.dynamics.thrust_for_energy), saturated to
+    [u_lo, u_hi]; where not even leaving at once dumps dE, u_lo."""
+    u = thrust_for_energy(dE, l_min, R)
+    u = np.where(np.isnan(u), u_lo, u)
     return np.clip(np.where(np.isfinite(u), u, 0.0), u_lo, u_hi)
 
 
@@ -261,9 +261,12 @@ def table_foothold(
     if name == "table_thrust":
         target = aim_height(ground, lanes, x, y_ref)
         hg = tables.hg
-        replan = lambda i, yb, ytb, gam: tables.height_thrust(  # noqa: E731
-            np.broadcast_to(v, lanes.shape)[i], yb, np.clip(ytb, hg[0], hg[-1]), gam
-        )
+
+        def replan(i, yb, ytb, gam):
+            return tables.height_thrust(
+                np.broadcast_to(v, lanes.shape)[i], yb, np.clip(ytb, hg[0], hg[-1]), gam
+            )
+
     else:
         target, replan = np.full(lanes.shape, y_ref), None  # angle only: no target height
     return choose_foothold(ground, lanes, x, y, v, target, angle, plan, replan)
