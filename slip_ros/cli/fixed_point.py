@@ -7,15 +7,7 @@ import math
 import numpy as np
 
 from ..planning.fixed_points import DEFAULT_ANGLES, fixed_points
-from .robot_args import (
-    add_apex_args,
-    add_robot_args,
-    check_apex_args,
-    fail,
-    parser,
-    print_json,
-    robot_from_args,
-)
+from .robot_args import add_apex_args, apex_robot, fail, parse_with_robot, parser, print_json
 
 __all__ = ["main"]
 
@@ -27,12 +19,9 @@ def main(argv=None, prog="slip-ros fixed-point") -> int:
         "(searched over -80..80 deg; friction checked after detection).",
     )
     add_apex_args(p)
-    p.add_argument("--json", action="store_true", help="print JSON (key 'angles', deg)")
-    add_robot_args(p)
-    args = p.parse_args(argv)
+    args = parse_with_robot(p, argv, "print JSON (key 'angles', deg)")
     try:
-        robot = robot_from_args(args)
-        check_apex_args(robot, args)
+        robot = apex_robot(args)
         fp = fixed_points(
             args.speed / robot.velocity_scale, args.height / robot.leg_length, robot.R
         )

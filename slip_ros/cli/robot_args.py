@@ -18,6 +18,9 @@ __all__ = [
     "robot_from_args",
     "add_apex_args",
     "check_apex_args",
+    "parse_with_robot",
+    "apex_robot",
+    "JSON_HELP",
     "parser",
     "fail",
     "print_json",
@@ -26,6 +29,9 @@ __all__ = [
     "check_output_file",
     "APEX_LIMITS",
 ]
+
+#: the --json help of the verbs that print a table
+JSON_HELP = "print JSON instead of the table"
 
 #: The apex limits of the stride maps, for help texts.
 APEX_LIMITS = (
@@ -95,6 +101,22 @@ def check_apex_args(robot: Robot, args) -> None:
         robot.check_apex(args.speed, args.height)
     except ValueError as exc:
         raise ValueError(f"--speed {args.speed:g} --height {args.height:g}: {exc}") from None
+
+
+def parse_with_robot(p: argparse.ArgumentParser, argv, json_help: str = JSON_HELP):
+    """Add --json and the robot's options (a verb's last options, in this order) to ``p``
+    and parse ``argv``."""
+    p.add_argument("--json", action="store_true", help=json_help)
+    add_robot_args(p)
+    return p.parse_args(argv)
+
+
+def apex_robot(args) -> Robot:
+    """The robot of the options, --speed and --height checked against its stride maps
+    (ValueError naming them)."""
+    robot = robot_from_args(args)
+    check_apex_args(robot, args)
+    return robot
 
 
 def check_angle(name: str, deg: float) -> float:

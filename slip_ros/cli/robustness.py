@@ -1,4 +1,4 @@
-"""`slip-ros robustness`: the Monte Carlo robustness study (analysis.robustness) of every
+"""`slip-ros robustness`: the Monte Carlo robustness study (studies.robustness) of every
 touchdown policy on random terrain, under pushes and with noise; a table, or JSON, and
 with --out the figure, CSV and JSON."""
 
@@ -11,6 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .robot_args import (
+    JSON_HELP,
     add_apex_args,
     add_robot_args,
     check_apex_args,
@@ -191,7 +192,7 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     p.add_argument(
         "--out", default=None, help="directory for robustness.png, robustness.csv, robustness.json"
     )
-    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("--json", action="store_true", help=JSON_HELP)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_robot_args(p)
     args = p.parse_args(argv)

@@ -8,14 +8,13 @@ from ..model.simulate import MAX_STRIDES, simulate_si
 from ..planning.policies import Reference, scalar_policy
 from .robot_args import (
     add_apex_args,
-    add_robot_args,
+    apex_robot,
     check_angle,
-    check_apex_args,
     check_count,
     fail,
+    parse_with_robot,
     parser,
     print_json,
-    robot_from_args,
 )
 
 __all__ = ["main", "format_table"]
@@ -114,12 +113,9 @@ def main(argv=None, prog="slip-ros simulate") -> int:
         help="a velocity change DVX, DVZ (m/s) at sim time T (s, from the start apex), in "
         "flight or at the liftoff after it; may repeat",
     )
-    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
-    add_robot_args(p)
-    args = p.parse_args(argv)
+    args = parse_with_robot(p, argv)
     try:
-        robot = robot_from_args(args)
-        check_apex_args(robot, args)
+        robot = apex_robot(args)
         check_count(
             "--strides",
             args.strides,

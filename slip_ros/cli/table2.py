@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from ..model.analytic import TABLE_II_COLUMNS, TABLE_II_ROWS, table_ii
-from .robot_args import add_robot_args, fail, parser, print_json, robot_from_args
+from .robot_args import fail, parse_with_robot, parser, print_json, robot_from_args
 
 __all__ = ["main", "format_table"]
 
@@ -70,9 +70,7 @@ def main(argv=None, prog="slip-ros table2") -> int:
         "The paper's Table II: two strides by the analytic stance approximation "
         "and by the numerical stride map, beside the paper's printed values.",
     )
-    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
-    add_robot_args(p)
-    args = p.parse_args(argv)
+    args = parse_with_robot(p, argv)
     try:
         robot = robot_from_args(args)
         table = table_ii(robot)
