@@ -131,11 +131,11 @@ def main() -> None:
     if "physics" in parts:
         bench_physics(args.quick)
     if "thrust" in parts:
-        from bench_thrust import bench_thrust  # noqa: PLC0415
+        from bench_thrust import bench_thrust
 
         bench_thrust(args.quick)
     if "energy" in parts:
-        from bench_energy import bench_energy  # noqa: PLC0415
+        from bench_energy import bench_energy
 
         bench_energy(queries=50 if args.quick else 200, build=False)
     if "map" in parts or "table" in parts:
@@ -169,7 +169,7 @@ def main() -> None:
 
             bench_margin(args.quick)
     if "analysis" in parts:
-        from bench_analysis import bench_analysis  # noqa: PLC0415
+        from bench_analysis import bench_analysis
 
         bench_analysis(strides=500 if args.quick else 3000)
 

@@ -76,7 +76,10 @@ def reconstruct(ev: BagEvents, robot: Robot, period_tol: float = 1e-4) -> Stride
     """The stride table of a bag's events, for ``robot``; period_tol in m/s and m."""
     A, TD, LO = ev.apex, ev.touchdown, ev.liftoff
     n = len(A)
-    nan = lambda: np.full(n, np.nan)  # noqa: E731
+
+    def nan():
+        return np.full(n, np.nan)
+
     t_next = np.append(A.t[1:], np.inf)
     d = {c: nan() for c in FLOAT_COLUMNS}
     d["stride"] = np.arange(n)

@@ -142,10 +142,15 @@ def iter_placed_strides(
         return float(u)
 
     if callable(thrust):
-        push = lambda *args: check(thrust(*args))  # noqa: E731
+
+        def push(*args):
+            return check(thrust(*args))
     else:
         constant = check(thrust)
-        push = lambda *args: constant  # noqa: E731
+
+        def push(*args):
+            return constant
+
     pending = sorted((float(t), float(dx), float(dz)) for t, dx, dz in pushes)
     for t, dx, dz in pending:
         if not (math.isfinite(t) and t >= 0 and math.isfinite(dx) and math.isfinite(dz)):

@@ -1,4 +1,4 @@
-"""The 2nd-order behaviour map of Fig. 7 (paper Sect. V; NOTES.md defines the lines).
+"""The 2nd-order behaviour map of Fig. 7 (paper Sect. V, whose lines are defined below).
 
 For a robot (R, CoF), a start apex height y0 and a grid of start speed v0 x start
 touchdown angle gamma0, the first stride gives the next apex (v1, y1); the mirror rule

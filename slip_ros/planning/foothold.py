@@ -137,11 +137,17 @@ def choose_foothold(
     nb, no = span.size, ANGLE_OFFSETS.size
     kb = k_nom[:, None] + span[None, :]  # (n, nb)
     Gb = ground.level(np.broadcast_to(lanes[:, None], kb.shape), kb)
-    rep = lambda q: np.repeat(q, nb)  # noqa: E731
+
+    def rep(q):
+        return np.repeat(q, nb)
+
     planned = plan(rep(lanes), rep(y) - Gb.ravel(), rep(target) - Gb.ravel())
     g, u, f = (np.asarray(q).reshape(-1, nb) for q in planned)
     gc = np.clip(g[:, :, None] + ANGLE_OFFSETS[None, None, :], -ANGLE_LIMIT, ANGLE_LIMIT)  # n nb no
-    full = lambda q: np.broadcast_to(q[:, None, None], gc.shape).ravel()  # noqa: E731
+
+    def full(q):
+        return np.broadcast_to(q[:, None, None], gc.shape).ravel()
+
     Gl, xl = ground.touchdown(full(lanes), full(x), full(y), full(v), gc.ravel())
     Gl, xl = Gl.reshape(gc.shape), xl.reshape(gc.shape)
     kk = np.broadcast_to(kb[:, :, None], gc.shape)

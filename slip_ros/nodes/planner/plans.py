@@ -69,7 +69,10 @@ class Plans:
         on), memoised on the apex quantised to MEMO_QUANTUM: in steady running (and
         shuttling) the same apexes recur, and so do their commands.  PlanError: no
         command for this apex."""
-        q = lambda v: None if v is None else round(v / MEMO_QUANTUM)  # noqa: E731
+
+        def q(v):
+            return None if v is None else round(v / MEMO_QUANTUM)
+
         terrain = self.terrain
         key = (
             state,

@@ -114,7 +114,10 @@ def declare(node) -> None:
 
 def read(node) -> RecorderOptions:
     """The declared parameters' values."""
-    value = lambda name: node.get_parameter(name).value  # noqa: E731
+
+    def value(name):
+        return node.get_parameter(name).value
+
     return RecorderOptions(
         output=value("output"),
         topics=tuple(value("topics")),

@@ -126,7 +126,9 @@ class Scalar:
         self.name, self.batch, self.reference = name, batch, reference
 
     def choice(self, speed: float, height: float, previous) -> Choice:
-        one = lambda value: np.array([float(value)])  # noqa: E731
+        def one(value):
+            return np.array([float(value)])
+
         liftoff = -self.reference.angle if previous is None else previous.liftoff_angle
         ground = 0.0 if previous is None else previous.ground
         c = self.batch(Apexes(one(speed), one(height), one(0.0), one(liftoff), one(ground)))

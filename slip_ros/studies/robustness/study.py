@@ -283,11 +283,17 @@ class Study:
         T = self.terrains
         if self.levels:
             lev = T.level(r, a, np.full(r.size, k))
-            ground = lambda i, fx: lev[i]  # noqa: E731
+
+            def ground(i, fx):
+                return lev[i]
+
             low = lev
         else:
             self.terrains.ensure(float(np.max(x)) + 20.0)
-            ground = lambda i, fx: T.height(r[i], a[i], fx)  # noqa: E731
+
+            def ground(i, fx):
+                return T.height(r[i], a[i], fx)
+
             low = -a
         return self.retraction.touchdown(ground, low, x, Y, v, gamma_apex)
 
