@@ -26,25 +26,13 @@ reason, never extrapolated.  Per grid point the table also holds the entries of 
 jump and reverse (angle, whether the stride respects the friction cone at the robot's
 CoF and leaves room for the next touchdown).
 
-File format (``.npz``, format name ``slip_ros.lookup_table``, version 2): arrays
-``speeds``, ``heights`` (non-dim), ``angles`` (rad), ``next_speed``, ``liftoff_angle``,
-``friction_ratio``, ``min_length`` (l0; shape (n_speed, n_height, n_angle), NaN exactly
-where the stride fails), ``thrusts`` (the thrust axis, fraction of l0) and
-``thrust_next_speed`` (shape (n_speed, n_height, n_angle, n_thrust): the next apex speed
-with those thrusts, NaN where the stride fails; the energy planning's predictor),
-``<behaviour>_angle``, ``<behaviour>_friction_ok``, ``<behaviour>_ground_ok`` for
-run/jump/reverse (shape (n_speed, n_height)), and ``metadata``: a JSON string with
-format, version, robot (SI), relative_stiffness, cof, grid description and generator
-(package version).  Version 1 (without ``min_length``) is refused with that reason:
-rebuild it with ``slip-ros table build``.
+The file format: :mod:`.table_file`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +40,18 @@ import numpy as np
 from .. import __version__
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
-from ..model.robot import MAX_THRUST, Robot
+from ..model.robot import Robot
+from .plan import Plan, PlanError
 from .roots import refine_brackets
+from .table_file import (
+    FORMAT,
+    GRID_ARRAYS,
+    MAP_ARRAYS,
+    TABLE_BEHAVIORS,
+    VERSION,
+    read_table_file,
+    write_table_file,
+)
 
 __all__ = [
     "FORMAT",
@@ -66,54 +64,9 @@ __all__ = [
     "default_grid",
 ]
 
-FORMAT = "slip_ros.lookup_table"
-VERSION = 2
-TABLE_BEHAVIORS = ("run", "jump", "reverse")
-_GRID_ARRAYS = ("speeds", "heights", "angles")
-_MAP_ARRAYS = ("next_speed", "liftoff_angle", "friction_ratio", "min_length")
 _REFINE_POINTS = 17
 #: thrust axis of the table (fraction of l0): the default actuator limit either way
 TABLE_THRUSTS = (-0.05, 0.05)
-
-
-class PlanError(ValueError):
-    """No admissible angle: ``reason`` is one of outside_table, beyond_energy, no_angle,
-    friction_cone, ground_clearance, invalid_request."""
-
-    def __init__(self, reason: str, message: str):
-        super().__init__(message)
-        self.reason = reason
-
-
-@dataclass(frozen=True)
-class Plan:
-    """The chosen touchdown angle and the predicted next apex (SI: rad, m/s, m)."""
-
-    behavior: str
-    angle: float
-    next_speed: float
-    next_height: float
-    next_x: float  # forward travel from this apex to the next, m
-    liftoff_angle: float
-    friction_ratio: float
-    friction_ok: bool
-    ground_ok: bool
-    target_error: float  # error bound of the refinement: next speed (m/s) or toe clearance (m)
-    thrust: float = 0.0  # the stride's rest-length change at maximum compression (l0)
-
-    @property
-    def feasible(self) -> bool:
-        return self.friction_ok and self.ground_ok
-
-    def describe(self, height_text=None) -> str:
-        """One line; height_text(next_height) -> text names the height's datum (default
-        "H m", the datum of the plan: above the ground of its stride)."""
-        at = f"{self.next_height:.4f} m" if height_text is None else height_text(self.next_height)
-        thrust = f", thrust {self.thrust:+.4f}" if self.thrust else ""
-        return (
-            f"{self.behavior}: touchdown {math.degrees(self.angle):+.3f} deg{thrust} -> next "
-            f"apex {self.next_speed:+.4f} m/s at {at} (CoF needed {self.friction_ratio:.3f})"
-        )
 
 
 def default_grid(robot: Robot) -> dict:
@@ -128,8 +81,8 @@ def default_grid(robot: Robot) -> dict:
 def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "LookupTable":
     """Compute the table for a robot.  progress: optional callable(done, total)."""
     grid = default_grid(robot) if grid is None else grid
-    speeds, heights, angles = (np.asarray(grid[k], dtype=float) for k in _GRID_ARRAYS)
-    maps = {k: np.full((speeds.size, heights.size, angles.size), np.nan) for k in _MAP_ARRAYS}
+    speeds, heights, angles = (np.asarray(grid[k], dtype=float) for k in GRID_ARRAYS)
+    maps = {k: np.full((speeds.size, heights.size, angles.size), np.nan) for k in MAP_ARRAYS}
     thrusts = np.asarray(grid.get("thrusts", TABLE_THRUSTS), dtype=float)
     maps["thrust_next_speed"] = np.full(
         (speeds.size, heights.size, angles.size, thrusts.size), np.nan
@@ -154,7 +107,7 @@ def build_table(robot: Robot, grid: dict | None = None, progress=None) -> "Looku
         "relative_stiffness": robot.R,
         "cof": robot.cof,
         "grid": {
-            k: [float(grid[k][0]), float(grid[k][-1]), int(len(grid[k]))] for k in _GRID_ARRAYS
+            k: [float(grid[k][0]), float(grid[k][-1]), int(len(grid[k]))] for k in GRID_ARRAYS
         },
         "units": "speeds in sqrt(g*l0), heights in l0, angles in rad from the vertical",
         "generator": f"slip_ros {__version__}",
@@ -186,137 +139,19 @@ class LookupTable:
     # --- file format ----------------------------------------------------------------
     def save(self, path) -> Path:
         path = Path(path)
-        arrays = {k: getattr(self, k) for k in _GRID_ARRAYS}
+        arrays = {k: getattr(self, k) for k in GRID_ARRAYS}
         arrays["thrusts"] = self.thrusts
         arrays.update({k: v.astype(np.float32) for k, v in self.maps.items()})
         for name, entry in self.entries.items():
             for key, value in entry.items():
                 arrays[f"{name}_{key}"] = value
-        with open(path, "wb") as fh:
-            np.savez_compressed(fh, metadata=np.array(json.dumps(self.meta)), **arrays)
-        return path
+        return write_table_file(path, self.meta, arrays)
 
     @classmethod
     def load(cls, path) -> "LookupTable":
         """Load and validate a table file; ValueError saying what is wrong."""
         path = Path(path)
-        if path.is_dir():
-            raise ValueError(f"lookup table {path} is a directory, not a table file (.npz)")
-        if not path.is_file():
-            raise FileNotFoundError(f"lookup table {path} does not exist")
-        try:
-            with open(path, "rb") as fh:
-                magic = fh.read(4)
-        except OSError as exc:
-            raise ValueError(f"lookup table {path} cannot be read: {exc.strerror or exc}") from None
-        if magic != b"PK\x03\x04":  # an .npz file is a zip archive of .npy arrays
-            raise ValueError(
-                f"{path} is not a lookup table: not an .npz file (a zip archive of arrays, "
-                "as `slip-ros table build` writes)"
-            )
-        try:
-            data = np.load(path, allow_pickle=False)
-            files = set(data.files)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file is refused with its cause
-            raise ValueError(f"lookup table {path} is not a readable .npz file: {exc}") from None
-        if "metadata" not in files:
-            raise ValueError(f"lookup table {path}: missing field 'metadata'")
-        try:
-            meta = json.loads(str(data["metadata"]))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"lookup table {path}: metadata is not JSON ({exc})") from None
-        if meta.get("format") != FORMAT:
-            raise ValueError(
-                f"lookup table {path}: format {meta.get('format')!r} is not {FORMAT!r}"
-            )
-        if meta.get("version") == 1:
-            raise ValueError(
-                f"lookup table {path}: version 1 not supported: it lacks the leg length at "
-                f"maximum compression (min_length) the thrust planning needs (this slip_ros "
-                f"reads version {VERSION}); rebuild it with `slip-ros table build`"
-            )
-        if meta.get("version") != VERSION:
-            raise ValueError(
-                f"lookup table {path}: version {meta.get('version')!r} not supported "
-                f"(this slip_ros reads version {VERSION}); rebuild it with `slip-ros table build`"
-            )
-        for key in ("robot", "relative_stiffness", "cof", "grid", "generator"):
-            if key not in meta:
-                raise ValueError(f"lookup table {path}: metadata lacks field {key!r}")
-        needed = (
-            list(_GRID_ARRAYS)
-            + list(_MAP_ARRAYS)
-            + ["thrusts", "thrust_next_speed"]
-            + [f"{b}_{k}" for b in TABLE_BEHAVIORS for k in ("angle", "friction_ok", "ground_ok")]
-        )
-        for key in needed:
-            if key not in files:
-                raise ValueError(f"lookup table {path}: missing field {key!r}")
-        grids = [np.asarray(data[k], dtype=float) for k in _GRID_ARRAYS]
-        for k, g in zip(_GRID_ARRAYS, grids, strict=True):
-            if (
-                g.ndim != 1
-                or g.size < 2
-                or not np.all(np.isfinite(g))
-                or not np.all(np.diff(g) > 0)
-            ):
-                raise ValueError(f"lookup table {path}: grid {k!r} must be finite and increasing")
-        shape = tuple(g.size for g in grids)
-        maps = {k: np.asarray(data[k], dtype=float) for k in _MAP_ARRAYS}
-        for k, m in maps.items():
-            if m.shape != shape:
-                raise ValueError(
-                    f"lookup table {path}: {k!r} has shape {m.shape}, grid needs {shape}"
-                )
-            if np.isinf(m).any():
-                raise ValueError(f"lookup table {path}: {k!r} holds infinite values")
-        valid = np.isfinite(maps["next_speed"])
-        for k, m in maps.items():
-            if not np.array_equal(np.isfinite(m), valid):
-                raise ValueError(f"lookup table {path}: {k!r} has NaN where the stride succeeded")
-        if not valid.any():
-            raise ValueError(f"lookup table {path}: no successful stride in the table")
-        with np.errstate(invalid="ignore"):
-            bad = valid & ~((maps["min_length"] > 0) & (maps["min_length"] <= 1))
-        if bad.any():
-            raise ValueError(
-                f"lookup table {path}: 'min_length' must lie in (0, 1] leg lengths, got "
-                f"{float(maps['min_length'][bad].flat[0])!r}"
-            )
-        thrusts = np.asarray(data["thrusts"], dtype=float)
-        if not (
-            thrusts.ndim == 1
-            and thrusts.size >= 1
-            and np.all(np.isfinite(thrusts))
-            and np.all(thrusts != 0)
-            and np.all(np.abs(thrusts) <= MAX_THRUST)
-            and np.all(np.diff(thrusts) > 0)
-        ):
-            raise ValueError(
-                f"lookup table {path}: grid 'thrusts' must be non-zero, increasing and within "
-                f"+-{MAX_THRUST:g}"
-            )
-        tmap = np.asarray(data["thrust_next_speed"], dtype=float)
-        if tmap.shape != shape + (thrusts.size,):
-            raise ValueError(
-                f"lookup table {path}: 'thrust_next_speed' has shape {tmap.shape}, grid needs "
-                f"{shape + (thrusts.size,)}"
-            )
-        if np.isinf(tmap).any():
-            raise ValueError(f"lookup table {path}: 'thrust_next_speed' holds infinite values")
-        maps["thrust_next_speed"] = tmap
-        entries = {}
-        for b in TABLE_BEHAVIORS:
-            angle = np.asarray(data[f"{b}_angle"], dtype=float)
-            if angle.shape != shape[:2]:
-                raise ValueError(
-                    f"lookup table {path}: {b}_angle has shape {angle.shape}, needs {shape[:2]}"
-                )
-            entries[b] = {
-                "angle": angle,
-                "friction_ok": np.asarray(data[f"{b}_friction_ok"], dtype=bool),
-                "ground_ok": np.asarray(data[f"{b}_ground_ok"], dtype=bool),
-            }
+        meta, grids, maps, entries, thrusts = read_table_file(path)
         try:
             table = cls(meta, *grids, maps, entries, thrusts)
         except (KeyError, TypeError, ValueError) as exc:
