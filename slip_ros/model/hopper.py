@@ -45,8 +45,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import brentq
 
-from .outcome import Outcome
-from .push import push_arc
+from .pushed import arc_apex, push_after_liftoff, push_record
 from .robot import Robot, check_touchdown_angle
 from .stride import stride, stumble_in_flight
 from .terrain import Terrain, TerrainGround, descend
@@ -344,33 +343,6 @@ class Hopper:
             self.time = timeline.t_end
 
     # -- pushes ---------------------------------------------------------------------------
-    def _arc(
-        self, x: float, z: float, vx: float, vz: float, t: float
-    ) -> tuple[float, float, float]:
-        """(x m, z m, time s) of the apex of the ballistic arc through (x, z) at time t with
-        velocity (vx, vz) (model.simulate's arc, in SI)."""
-        r = self.robot
-        l0, vs = r.leg_length, r.velocity_scale
-        xa, za, _, ta = push_arc(x / l0, z / l0, vx / vs, vz / vs)
-        return xa * l0, za * l0, t + ta * r.time_scale
-
-    def _record(self, requested, t, where, dvx, dvz, index, x, z, vx, vz) -> Push:
-        m = self.robot.mass
-        de = 0.5 * m * ((vx + dvx) ** 2 + (vz + dvz) ** 2 - vx * vx - vz * vz)
-        return Push(
-            float(requested),
-            float(t),
-            where,
-            float(dvx),
-            float(dvz),
-            int(index),
-            float(x),
-            float(z),
-            float(vx),
-            float(vz),
-            float(de),
-        )
-
     def push(
         self, dvx: float, dvz: float, time: float | None = None, angle: float | None = None
     ) -> Push:
@@ -419,10 +391,10 @@ class Hopper:
         x, z = self.x + self.speed * tau, self.height - 0.5 * g * tau * tau
         vx, vz = self.speed, -g * tau
         vx2, vz2 = vx + dvx, vz + dvz
-        xa, za, ta = self._arc(x, z, vx2, vz2, t)
+        xa, za, ta = arc_apex(self.robot, x, z, vx2, vz2, t)
         if za > 0:
             self.robot.check_apex(vx2, za)
-        record = self._record(t, t, "flight", dvx, dvz, self.index, x, z, vx, vz)
+        record = push_record(self.robot, t, t, "flight", dvx, dvz, self.index, x, z, vx, vz)
         self.time, self.x, self.speed, self.height = ta, xa, vx2, za
         self.live_from = t
         self._apex_pushes += (record,)
@@ -431,64 +403,17 @@ class Hopper:
     def _push_stride(self, tl: StrideTimeline, t: float, dvx: float, dvz: float) -> Push:
         """Re-plan the stride stepped last with a push at t (within it)."""
         r = self.robot
-        l0, vs, ts = r.leg_length, r.velocity_scale, r.time_scale
         t_td = tl.touchdown.time if tl.touchdown is not None else math.inf
         if t < t_td:  # descending flight: a new arc, same angle
             smp = tl.sample([t])
             x, z, vx, vz = (float(a[0]) for a in (smp.x, smp.z, smp.vx, smp.vz))
             vx2, vz2 = vx + dvx, vz + dvz
-            xa, za, ta = self._arc(x, z, vx2, vz2, t)
-            record = self._record(t, t, "flight", dvx, dvz, tl.index, x, z, vx, vz)
+            xa, za, ta = arc_apex(self.robot, x, z, vx2, vz2, t)
+            record = push_record(r, t, t, "flight", dvx, dvz, tl.index, x, z, vx, vz)
             new = self._timeline(tl.index, ta, xa, vx2, za, tl.angle, tl.thrust, live_from=t)
             new.pushes = tl.pushes + (record,)
         else:
-            lo = tl.liftoff
-            if lo is None:
-                raise ValueError(
-                    f"the stride fails in stance ({tl.outcome.label} at "
-                    f"t={tl.t_end:.6g} s) before its liftoff: no flight phase "
-                    "follows for the push"
-                )
-            if t <= lo.time:
-                where, t_act = ("at liftoff" if t < lo.time else "flight"), lo.time
-                x, z, vx, vz = lo.x, lo.z, lo.vx, lo.vz
-            else:
-                where, t_act = "flight", t
-                smp = tl.sample([t])
-                x, z, vx, vz = (float(a[0]) for a in (smp.x, smp.z, smp.vx, smp.vz))
-            vx2, vz2 = vx + dvx, vz + dvz
-            xa, za, ta = self._arc(x, z, vx2, vz2, t_act)
-            record = self._record(t, t_act, where, dvx, dvz, tl.index, x, z, vx, vz)
-            s = tl.stride
-            tau = (t_act - tl.t_start) / ts
-            fields = dict(
-                apex_x=(xa - tl.x_start) / l0,
-                apex_height=za / l0,
-                apex_speed=vx2 / vs,
-                t_rise=(ta - lo.time) / ts,
-                push=(tau, dvx / vs, dvz / vs),
-            )
-            if s.outcome is Outcome.NO_APEX and vz2 > 0:  # pushed up at liftoff: an apex
-                fields.update(
-                    outcome=Outcome.OK,
-                    fail_phase=None,
-                    fail_time=math.nan,
-                    fail_state=(math.nan,) * 4,
-                )
-            rises = tl.rises + ((tau, (x - tl.x_start) / l0, z / l0, vx2 / vs, vz2 / vs),)
-            new = StrideTimeline(
-                r,
-                tl.index,
-                tl.t_start,
-                tl.x_start,
-                replace(s, **fields),
-                tl.live_from,
-                rises,
-                tl.details,
-                tl.pushes + (record,),
-            )
-            if new.ok and za > 0:
-                r.check_apex(vx2, za)
+            record, new = push_after_liftoff(r, tl, t, dvx, dvz)
         self._advance(new)
         return replace(record, timeline=new)
 
