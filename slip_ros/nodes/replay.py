@@ -26,12 +26,7 @@ a subscriber up before the replay missed its first apexes.  ``delay`` 0 starts a
 once; ``wait_for_subscribers`` waits for a subscriber on every topic.
 
 QoS: each topic is offered as its publishers offered it when it was recorded
-(``offered_qos_profiles``): reliability, durability (transient-local where it
-was), deadline, lifespan, liveliness.  History is KEEP_LAST with the recorded depth
-for transient-local topics (1 when the middleware did not report it) and at least
-1000 for volatile ones, so bursts of messages with the same time stamp are not
-overwritten before they are sent.  Mixed offers fall back to reliable volatile (with
-a warning), like ``ros2 bag play``.
+(:mod:`.replay_qos`).
 
 The process ends after the last message (unless ``loop``), once subscribers have
 acknowledged it (up to 5 s).
@@ -54,25 +49,21 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    LivelinessPolicy,
     QoSProfile,
     ReliabilityPolicy,
 )
 from rosgraph_msgs.msg import Clock
 
-from slip_ros.bag import BagReader, QosProfile
-from slip_ros.bag.qos import INFINITE, UNSPECIFIED
+from slip_ros.bag import BagReader
 from slip_ros.nodes.common import accept_integer_literals
 from slip_ros.nodes.recorder import message_class
+from slip_ros.nodes.replay_qos import can_match, publisher_qos
 from slip_ros.nodes.run import NodeRun, run_node
-from slip_ros.topics import LATCHED_TOPICS, base_name, in_namespace, robot_namespaces
+from slip_ros.topics import in_namespace, robot_namespaces
 
 __all__ = ["Replay", "main", "publisher_qos"]
 
 CLOCK_TOPIC = "/clock"
-_MIN_VOLATILE_DEPTH = 1000
 _ACK_TIMEOUT_S = 5.0
 _DOUBLE_PARAMETERS = ("rate", "start_offset", "delay", "clock_frequency")
 #: s of wall time the discovery wait goes on at most after ``delay`` (then a warning)
@@ -81,85 +72,6 @@ DISCOVERY_TIMEOUT = 10.0
 #: has announced itself (Fast DDS's default announcement period, 3 s, and a margin): while
 #: the graph shows no subscriber of any replayed topic, the first message waits that long
 DISCOVERY_ANNOUNCEMENT = 3.5
-
-
-def _rclpy_duration(d: tuple[int, int]) -> Duration | None:
-    if d in (INFINITE, UNSPECIFIED):
-        return None  # leave the rmw default (infinite)
-    return Duration(seconds=d[0], nanoseconds=d[1])
-
-
-def publisher_qos(topic: str, offers: tuple[QosProfile, ...]) -> tuple[QoSProfile, str | None]:
-    """QoS to republish ``topic`` with, from the profiles recorded for it.
-
-    Returns (profile, warning or None)."""
-    warning = None
-    if not offers:
-        latched = base_name(topic) in LATCHED_TOPICS
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=1 if latched else _MIN_VOLATILE_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-        ), None
-    ref = offers[0]
-    same = all(
-        (o.reliability, o.durability, o.deadline, o.liveliness, o.liveliness_lease_duration)
-        == (
-            ref.reliability,
-            ref.durability,
-            ref.deadline,
-            ref.liveliness,
-            ref.liveliness_lease_duration,
-        )
-        for o in offers
-    )
-    if not same:
-        warning = f"{topic}: recorded publishers offered different QoS; replaying reliable volatile"
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=_MIN_VOLATILE_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        ), warning
-    latched = ref.durability == "transient_local"
-    depth = max((o.depth for o in offers if o.history == "keep_last"), default=0)
-    if latched:
-        depth = depth or 1
-    else:
-        depth = max(depth, _MIN_VOLATILE_DEPTH)
-    reliability = {"best_effort": ReliabilityPolicy.BEST_EFFORT}.get(
-        ref.reliability, ReliabilityPolicy.RELIABLE
-    )
-    kwargs = {}
-    for name in ("deadline", "lifespan", "liveliness_lease_duration"):
-        value = _rclpy_duration(getattr(ref, name))
-        if value is not None:
-            kwargs[name] = value
-    if ref.liveliness == "manual_by_topic":
-        kwargs["liveliness"] = LivelinessPolicy.MANUAL_BY_TOPIC
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=reliability,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-        **kwargs,
-    ), warning
-
-
-def _can_match(offered: QoSProfile, requested: QoSProfile) -> bool:
-    """Whether a subscription requesting ``requested`` can match a publisher offering
-    ``offered``, by reliability and durability (a subscription that cannot match on its
-    deadline or liveliness is waited for until the discovery timeout)."""
-    if (
-        requested.reliability == ReliabilityPolicy.RELIABLE
-        and offered.reliability == ReliabilityPolicy.BEST_EFFORT
-    ):
-        return False
-    return not (
-        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
-        and offered.durability == DurabilityPolicy.VOLATILE
-    )
 
 
 class Replay(Node):
@@ -360,7 +272,7 @@ class Replay(Node):
             can = sum(
                 1
                 for info in self.get_subscriptions_info_by_topic(name)
-                if info.topic_type == kind and _can_match(qos, info.qos_profile)
+                if info.topic_type == kind and can_match(qos, info.qos_profile)
             )
             seen.append((name, can, pub.get_subscription_count()))
         nodes = tuple(sorted(self.get_node_names_and_namespaces()))
