@@ -1,0 +1,173 @@
+"""The strides of an analysed bag on the Fig. 7 behaviour map (a PNG).
+
+Each stride is a point (start speed, touchdown angle) on the map computed for the robot
+at the bag's first apex height, mirrored (|v0|, sign(v0) gamma) when it starts
+backwards; a stride with thrust is a cross (the map is the conservative stride map's: it
+does not predict that stride).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.lines import Line2D
+
+from ..planning.behavior_map import behavior_map
+from ..studies.figures.behavior_plot import draw_behavior_map
+from .plot_style import DPI, behavior_colours, figure
+from .stride_table import StrideTable
+
+__all__ = ["plot_map"]
+
+
+def plot_map(
+    table: StrideTable,
+    path: Path,
+    grid: int = 120,
+    obstacle_height: float = 0.1,
+    height_tol: float = 1e-3,
+) -> Path:
+    """The strides on the Fig. 7 map at the first stride's start apex height.
+
+    obstacle_height (m): the dark green line; height_tol (m): strides whose start height
+    differs more than this from the map's are drawn hollow (they belong to another map).
+    """
+    r = table.robot
+    vs, l0 = r.velocity_scale, r.leg_length
+    v0 = table.column("speed_mps").astype(float)
+    y0 = table.column("height_m").astype(float)
+    gamma = np.where(
+        np.isfinite(table.column("touchdown_deg").astype(float)),
+        table.column("touchdown_deg").astype(float),
+        table.column("command_deg").astype(float),
+    )
+    sign = np.where(v0 < 0, -1.0, 1.0)
+    px, py = np.abs(v0), gamma * sign
+    have = np.isfinite(px) & np.isfinite(py)
+    height = float(y0[0])
+    vmax = max(3.0, 1.1 * float(px[have].max()) if have.any() else 3.0)
+    lo_a = min(-20.0, float(py[have].min()) - 5 if have.any() else -20.0)
+    hi_a = max(60.0, float(py[have].max()) + 5 if have.any() else 60.0)
+    speeds = (np.arange(grid) + 0.5) * (vmax / grid)  # cells tile [0, vmax]
+    angles = np.linspace(lo_a, hi_a, grid)
+    m = behavior_map(r.R, height / l0, speeds / vs, np.radians(angles), r.cof, obstacle_height / l0)
+
+    fig = figure((13, 7.5))
+    ax = fig.add_subplot()
+    handles = draw_behavior_map(ax, m, vs, obstacle_height, r.cof, width=1.8)
+
+    labels = table.data["behavior"]
+    colours = behavior_colours(labels)
+    same = np.abs(y0 - height) <= height_tol
+    thrust = table.column("thrust").astype(float) != 0
+    groups: dict[tuple, list[int]] = {}
+    for k in np.flatnonzero(have):
+        key = (
+            labels[k],
+            round(float(px[k]), 2),
+            round(float(py[k]), 1),
+            bool(same[k]),
+            sign[k] < 0,
+            bool(thrust[k]),
+        )
+        groups.setdefault(key, []).append(int(k))
+    for (b, _, _, at_height, mirrored, pushed), ks in groups.items():
+        c = colours[b]
+        x, yv = float(np.mean(px[ks])), float(np.mean(py[ks]))
+        marker = "X" if pushed else "<" if mirrored else "o"
+        ax.plot(
+            [x],
+            [yv],
+            marker,
+            ms=11 if pushed else 10,
+            color=c if at_height else "white",
+            mec=c if not at_height else "black",
+            mew=1.8 if not at_height else 0.8,
+            zorder=5,
+            clip_on=False,
+        )
+    # one label per place: the behaviours and stride numbers there
+    places: dict[tuple, list[str]] = {}
+    for (b, xr, ar, _at_height, _mirrored, pushed), ks in groups.items():
+        text = f"{b}{' (thrust)' if pushed else ''} {_ranges(ks)}"
+        places.setdefault((xr, ar), []).append(text)
+    for i, ((xr, ar), texts) in enumerate(sorted(places.items())):
+        ax.annotate(
+            "\n".join(texts),
+            (xr, ar),
+            xytext=(12, 10 if i % 2 else -16),
+            textcoords="offset points",
+            fontsize=8,
+            zorder=6,
+            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85),
+        )
+    handles += [
+        Line2D([], [], marker="o", ms=8, color=c, mec="black", ls="none", label=f"stride: {b}")
+        for b, c in colours.items()
+    ]
+    handles += [
+        Line2D(
+            [],
+            [],
+            marker="<",
+            ms=8,
+            color="0.5",
+            mec="black",
+            ls="none",
+            label="backward stride, mirrored (|v0|, -gamma)",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ms=8,
+            color="white",
+            mec="0.3",
+            mew=1.8,
+            ls="none",
+            label=f"start height not {height:.3f} m (other map)",
+        ),
+    ]
+    if thrust[have].any():
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="X",
+                ms=9,
+                color="0.5",
+                mec="black",
+                ls="none",
+                label="stride with thrust: not on this (conservative) map",
+            )
+        )
+    ax.set_xlim(0.0, vmax)
+    ax.set_ylim(angles[0], angles[-1])
+    ax.set_xlabel("start apex speed |$\\dot x_0$| (m/s)")
+    ax.set_ylabel("touchdown angle $\\gamma_{td}$ (deg from vertical, + = foot ahead)")
+    ax.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5, borderaxespad=0
+    )
+    ax.set_title(
+        f"Strides on the Fig. 7 map at $y_0$ = {height:.4f} m "
+        f"(mirror rule at the 2nd touchdown)\nm = {r.mass:g} kg, k = {r.stiffness:g} N/m, "
+        f"$l_0$ = {l0:g} m, R = {r.R:.1f}, CoF = {r.cof:g}",
+        fontsize=11,
+    )
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _ranges(ks: list[int]) -> str:
+    """[1, 2, 3, 7] -> '#1-3, 7'."""
+    ks = sorted(ks)
+    parts, a = [], ks[0]
+    for p, q in zip(ks, ks[1:] + [None], strict=True):
+        if q != p + 1:
+            parts.append(f"{a}" if a == p else f"{a}-{p}")
+            a = q
+    text = ", ".join(parts)
+    if len(text) > 28:
+        text = text[:25] + "..."
+    return f"#{text}"
