@@ -1,14 +1,52 @@
-"""Quiet ROS domains for the tests that start nodes: a random ROS_DOMAIN_ID no other node uses."""
+"""Quiet ROS domains for the tests that start nodes: a random ROS_DOMAIN_ID no other node
+uses, the environment set to one while a module runs, an rclpy context in one."""
+
 import contextlib
 import os
 import random
 import time
 
 
+@contextlib.contextmanager
+def _kept_domain_env():
+    """ROS_DOMAIN_ID given back its value (or none) after the block."""
+    old = os.environ.get("ROS_DOMAIN_ID")
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+
+
+@contextlib.contextmanager
+def domain_env(domain):
+    """ROS_DOMAIN_ID=DOMAIN in this process's environment (the nodes and processes it
+    starts inherit it) while the block runs; then its old value (or none) again."""
+    with _kept_domain_env():
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        yield domain
+
+
+@contextlib.contextmanager
+def ros_context(domain):
+    """An rclpy context on DOMAIN while the block runs (shut down after it)."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def quiet_domain(name):
     """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
     visible (other test runs on this machine may be using some domains)."""
     import rclpy
+
     rng = random.SystemRandom()
     for _ in range(8):
         os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
@@ -28,23 +66,21 @@ def quiet_domain_node(name):
     """quiet_domain for a module fixture: yields the node; then destroys it, shuts its
     context down and gives ROS_DOMAIN_ID back its old value."""
     import rclpy
-    old = os.environ.get("ROS_DOMAIN_ID")
-    context, node = quiet_domain(name)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-        if old is None:
-            os.environ.pop("ROS_DOMAIN_ID", None)
-        else:
-            os.environ["ROS_DOMAIN_ID"] = old
+
+    with _kept_domain_env():
+        context, node = quiet_domain(name)
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+            rclpy.shutdown(context=context)
 
 
 def quiet_domain_id(low: int = 101, high: int = 119) -> int:
     """A random ROS_DOMAIN_ID in [low, high] where no node is visible (other test runs on
     this machine may use some of them)."""
     import rclpy
+
     rng = random.SystemRandom()
     for _ in range(8):
         domain = rng.randint(low, high)
@@ -54,10 +90,23 @@ def quiet_domain_id(low: int = 101, high: int = 119) -> int:
             node = rclpy.create_node("quiet_domain_probe", context=context)
             time.sleep(0.7)
             quiet = node.get_node_names() == ["quiet_domain_probe"] and not [
-                t for t, _ in node.get_topic_names_and_types() if t not in ("/rosout", "/parameter_events")]
+                t
+                for t, _ in node.get_topic_names_and_types()
+                if t not in ("/rosout", "/parameter_events")
+            ]
             node.destroy_node()
         finally:
             rclpy.shutdown(context=context)
         if quiet:
             return domain
     raise RuntimeError(f"no quiet ROS domain found among 8 random ones in {low}..{high}")
+
+
+def quiet_domain_ids(n: int, low: int = 1, high: int = 100, other_than=()) -> list[int]:
+    """N different quiet domains in [low, high] (quiet_domain_id), none of OTHER_THAN."""
+    ids: list[int] = []
+    while len(ids) < n:
+        domain = quiet_domain_id(low, high)
+        if domain not in ids and domain not in other_than:
+            ids.append(domain)
+    return ids

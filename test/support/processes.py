@@ -1,31 +1,28 @@
-"""Nodes as processes of their own (`python -m slip_ros.nodes.NAME`) and a probe node in
-this process that drives them over DDS: service calls, parameters, the topics they publish."""
+"""Nodes as processes of their own (`python -m slip_ros.nodes.NAME`), stopped as a user
+stops them (Ctrl-C to the process group), and what they must have said on the way out."""
+
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterType
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from std_msgs.msg import Float64
-from std_srvs.srv import Trigger
 
-from slip_ros.nodes.common import SpinThread
+def ros_args(**params) -> list[str]:
+    """["--ros-args", "-p", "NAME:=VALUE", ...] for PARAMS, in their order."""
+    args = ["--ros-args"]
+    for name, value in params.items():
+        args += ["-p", f"{name}:={value}"]
+    return args
 
 
 class Process:
     """``python -m slip_ros.nodes.NAME ARGS`` in its own session and process group (as
-    ``setsid``), output (stdout and stderr) to a file."""
+    ``setsid``), output (stdout and stderr) to a file in TMP_PATH; the environment this
+    process's (or ENV), unbuffered."""
 
-    def __init__(self, tmp_path, name, *args):
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+    def __init__(self, tmp_path, name, *args, env=None):
+        env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
         env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
         self.log = tmp_path / f"{name}-{time.monotonic_ns()}.log"
         self._out = open(self.log, "w")
@@ -69,72 +66,18 @@ class Process:
         return code
 
 
-class Probe:
-    """A node in this process, spun in a thread: apexes, commands, diagnostics; service
-    calls and parameter get/set over DDS (what `ros2 service call` / `ros2 param` do)."""
+def stop_all(procs) -> list:
+    """Stop each of PROCS (Process.stop), in order: [(proc, exit status or None)]."""
+    return [(proc, proc.stop()) for proc in procs]
 
-    def __init__(self):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("planner_process_probe", context=self.context)
-        self.cv = threading.Condition()
-        self.apexes, self.commands, self.diagnostics = [], [], []
-        self.node.create_subscription(Odometry, "/slip/apex", self._on(self.apexes, lambda m: (
-            m.pose.pose.position.x, m.twist.twist.linear.x, m.pose.pose.position.z)), 1000)
-        self.node.create_subscription(Float64, "/slip/touchdown_angle",
-                                      self._on(self.commands, lambda m: m.data), 1000)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on(self.diagnostics, lambda m: [
-            (ord(s.level), s.name, s.message) for s in m.status]), 1000)   # level: a byte
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.spin = SpinThread(self.executor).start()
 
-    def _on(self, log, convert):
-        def callback(msg):
-            with self.cv:
-                log.append(convert(msg))
-                self.cv.notify_all()
-        return callback
-
-    def wait_for(self, predicate, timeout, what):
-        with self.cv:
-            assert self.cv.wait_for(predicate, timeout), f"{what} within {timeout} s"
-
-    def wait_apexes(self, count, timeout=30.0):
-        self.wait_for(lambda: len(self.apexes) >= count, timeout, f"{count} apexes")
-        with self.cv:
-            return list(self.apexes)
-
-    def _call(self, srv_type, name, request, timeout):
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=30.0), f"{name} not available"
-            future = client.call_async(request)
-            done = threading.Event()
-            future.add_done_callback(lambda f: done.set())
-            assert done.wait(timeout), f"{name} did not answer within {timeout} s"
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
-    def call(self, service, timeout=10.0):
-        return self._call(Trigger, service, Trigger.Request(), timeout)
-
-    def get_params(self, node, *names):
-        """{name: (type, value)} as `ros2 param get` reads them."""
-        reply = self._call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)), 10.0)
-        out = {}
-        for name, v in zip(names, reply.values):
-            value = {ParameterType.PARAMETER_DOUBLE: v.double_value, ParameterType.PARAMETER_INTEGER:
-                     v.integer_value, ParameterType.PARAMETER_STRING: v.string_value}.get(v.type)
-            out[name] = (v.type, value)
-        return out
-
-    def set_param(self, node, name, value):
-        request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-        return self._call(SetParameters, f"/{node}/set_parameters", request, 10.0).results[0]
-
-    def close(self):
-        self.spin.stop()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+def check_exits(stopped, killed_ok=False) -> None:
+    """Each (proc, code) of stop_all: no traceback in its output, and exit status 0 (or,
+    KILLED_OK, killed after its Ctrl-C timeout, or 0 on its own before)."""
+    for proc, code in stopped:
+        out = proc.output()
+        assert "Traceback" not in out, out[-3000:]
+        if killed_ok:
+            assert code in (0, None) or proc.popen.returncode == 0, out[-3000:]
+        else:
+            assert code == 0, out[-3000:]

@@ -17,7 +17,8 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process, check_exits, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -61,12 +62,9 @@ def world(tmp_path_factory):
         probe.wait_apexes(3, timeout=60)
         yield probe, legs, sim, planner
     finally:
-        codes = {name: proc.stop() for name, proc in (("planner", planner), ("sim", sim))}
+        stopped = stop_all((planner, sim))
         probe.close()
-        for name, proc in (("planner", planner), ("sim", sim)):
-            out = proc.output()
-            assert "Traceback" not in out, out[-3000:]
-            assert codes[name] == 0, (name, out[-3000:])
+        check_exits(stopped)
 
 
 def _ask(probe, planner, behaviour, success, timeout=30.0):

@@ -5,7 +5,6 @@ processes (the installed `slip-ros` command).  Expected values are derived in th
 from energy conservation and the start apex, not from the planner's own predictions.
 """
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -23,6 +22,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from support.domains import quiet_domain_ids  # noqa: E402
+
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -30,17 +31,6 @@ pytestmark = pytest.mark.ros
 G = 9.81
 V0, Z0 = 1.0, 0.35
 ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)        # apex height with all energy in height, m
-
-
-@pytest.fixture(scope="module", autouse=True)
-def domain():
-    old = os.environ.get("ROS_DOMAIN_ID")
-    os.environ["ROS_DOMAIN_ID"] = str(random.randint(120, 160))
-    yield
-    if old is None:
-        os.environ.pop("ROS_DOMAIN_ID", None)
-    else:
-        os.environ["ROS_DOMAIN_ID"] = old
 
 
 class Probe:
@@ -320,8 +310,9 @@ def _stop(proc):
     return proc.stdout.read()
 
 
-def test_separate_processes_jump_and_planner_loss():
-    os.environ["ROS_DOMAIN_ID"] = str(int(os.environ["ROS_DOMAIN_ID"]) + 40)
+def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
+    (other,) = quiet_domain_ids(1, other_than=(domain,))     # not the in-process nodes' domain
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(other))
     sim = _spawn("sim", "--ros-args", "-p", "state_rate:=20.0", "-p", "command_timeout:=0.3")
     planner = _spawn("planner")
     context = rclpy.Context()

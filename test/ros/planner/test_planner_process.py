@@ -14,7 +14,6 @@ import time
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from support.domains import quiet_domain_id  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
@@ -22,7 +21,10 @@ from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
+from support.domains import quiet_domain_ids, ros_context  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -44,10 +46,7 @@ def sim(tmp_path_factory, probe):
         probe.wait_apexes(len(probe.apexes) + 2, timeout=60)
         yield proc
     finally:
-        code = proc.stop()
-        out = proc.output()
-        assert "Traceback" not in out, out[-3000:]
-        assert code == 0, out[-3000:]
+        check_exits(stop_all([proc]))
 
 
 @pytest.fixture
@@ -62,11 +61,7 @@ def planner(tmp_path, probe):
         proc.wait_output("[planner]: table ")
         return proc
     yield start
-    for proc in started:
-        code = proc.stop()
-        out = proc.output()
-        assert "Traceback" not in out, out[-3000:]
-        assert code == 0, out[-3000:]
+    check_exits(stop_all(started))
 
 
 def _reset_and_wait_for_a_command(probe, timeout=30.0):
@@ -217,21 +212,10 @@ PLANNER_TOPICS = {"/slip/touchdown_angle": Float64, "/slip/prediction": Odometry
 def own_domain(monkeypatch):
     """A quiet ROS domain of its own (no sim, no probe): a context in it, and the
     environment processes started from the test inherit."""
-    module_domain = os.environ["ROS_DOMAIN_ID"]
-    while (domain := str(quiet_domain_id(1, 100))) == module_domain:
-        pass
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(domain))
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
-def _wait(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"no {what} within {timeout} s"
-        time.sleep(0.05)
+    (domain,) = quiet_domain_ids(1, other_than=(int(os.environ["ROS_DOMAIN_ID"]),))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    with ros_context(domain) as context:
+        yield context
 
 
 def _planner_subscribes_apex(node) -> bool:
@@ -253,13 +237,13 @@ def test_start_gate_subscribes_to_the_apex_once_sim_and_recorder_subscribed(tmp_
             proc.wait_output("[planner]: table ")
             assert proc.popen.poll() is None, proc.output()
             # the planner's publishers matched both, and it did not subscribe
-            _wait(lambda: command.get_publisher_count() == 1, 30, "planner publisher matched")
+            wait_for(lambda: command.get_publisher_count() == 1, 30, "planner publisher matched")
             time.sleep(2.0)               # the gate polls every 0.05 s and settles 0.2 s
             assert not _planner_subscribes_apex(fake_sim), proc.output()
             assert "start:" not in proc.output()
             for topic, kind in PLANNER_TOPICS.items():
                 fake_recorder.create_subscription(kind, topic, lambda msg: None, 10)
-            _wait(lambda: _planner_subscribes_apex(fake_sim), 30, "planner subscription to /slip/apex")
+            wait_for(lambda: _planner_subscribes_apex(fake_sim), 30, "planner subscription to /slip/apex")
             out = proc.output()
             assert "start: subscribers matched" in out and "/slip/touchdown_angle 2 of 2" in out, out
             assert "/slip/prediction 1 of 1" in out and "/slip/behavior 1 of 1" in out, out

@@ -7,21 +7,21 @@ Expected apexes come from energy conservation and the start apex, not from the p
 """
 import json
 import math
-import os
 import queue
 import threading
 
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from support.domains import quiet_domain_id  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from support.closing import closing_all  # noqa: E402
+from support.domains import ros_context  # noqa: E402
+from support.messages import LATCHED  # noqa: E402
 
 from slip_ros.model.robot import Robot  # noqa: E402
 from slip_ros.model.stride import stride  # noqa: E402
@@ -34,7 +34,6 @@ G = 9.81
 V0, Z0 = 1.0, 0.35
 ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)
 PAPER = Robot()
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def robot_json(robot: Robot) -> str:
@@ -42,14 +41,10 @@ def robot_json(robot: Robot) -> str:
 
 
 @pytest.fixture(scope="module")
-def context():
-    old = os.environ.get("ROS_DOMAIN_ID")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=quiet_domain_id(1, 100))
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-    if old is not None:
-        os.environ["ROS_DOMAIN_ID"] = old
+def context(domain):
+    """An rclpy context on the module's quiet domain (conftest.py)."""
+    with ros_context(domain) as ctx:
+        yield ctx
 
 
 class StandIn:
@@ -148,15 +143,9 @@ class StandIn:
 
 @pytest.fixture
 def stand_in(context):
-    made = []
-
-    def make(**parameters):
-        s = StandIn(context, **parameters)
-        made.append(s)
-        return s
-    yield make
-    for s in made:
-        s.close()
+    """make(**parameters) -> a StandIn on the context; each closed after the test."""
+    with closing_all(lambda **parameters: StandIn(context, **parameters)) as make:
+        yield make
 
 
 def test_second_jump_during_the_first_is_refused_and_the_hopper_runs_on(stand_in):

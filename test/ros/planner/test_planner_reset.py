@@ -10,7 +10,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process, check_exits, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -78,7 +79,6 @@ def test_reset_is_a_new_run_back_to_the_start_behaviour(tmp_path):
             warned = [s for s in statuses() if s[0] > 0 and s[1].startswith("planner")]
         assert not warned, warned
     finally:
-        codes = [(p, p.stop()) for p in (sim, planner)]
+        stopped = stop_all((sim, planner))
         probe.close()
-    for p, code in codes:
-        assert "Traceback" not in p.output() and code == 0, p.output()[-3000:]
+    check_exits(stopped)

@@ -26,7 +26,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process, check_exits, stop_all  # noqa: E402
 
 from slip_ros.studies import robustness as rb  # noqa: E402
 from slip_ros.model.robot import PAPER_ROBOT  # noqa: E402
@@ -85,12 +86,9 @@ def lockstep(tmp_path):
     try:
         yield run
     finally:
-        codes = [(p, p.stop()) for p in started]
+        stopped = stop_all(started)
         probe.close()
-        for p, code in codes:
-            out = p.output()
-            assert "Traceback" not in out, out[-3000:]
-            assert code in (0, None) or p.popen.returncode == 0, out[-3000:]
+        check_exits(stopped, killed_ok=True)
 
 
 def _survived(strides, problems, planner):

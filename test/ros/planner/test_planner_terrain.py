@@ -14,7 +14,8 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process, check_exits, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -74,12 +75,9 @@ def world(tmp_path):
     try:
         yield probe, grounds, start
     finally:
-        codes = [(p, p.stop()) for p in started]
+        stopped = stop_all(started)
         probe.close()
-        for p, code in codes:
-            out = p.output()
-            assert "Traceback" not in out, out[-3000:]
-            assert code in (0, None) or p.popen.returncode == 0, out[-3000:]
+        check_exits(stopped, killed_ok=True)
 
 
 def _ahead(x):

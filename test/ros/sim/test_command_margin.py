@@ -12,49 +12,28 @@ other test runs the load is not bounded).  These tests check what gives the marg
 * a command arrives when DDS received it, and one received before the open window's
   apex went out belongs to no window.
 """
-import os
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from rclpy.context import Context  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
+from support.probe import Probe  # noqa: E402
+from support.processes import Process  # noqa: E402
+from support.robot import fixed_point  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
 
-from support.domains import quiet_domain_id  # noqa: E402
 from slip_ros.nodes.sim.commands import CommandArbiter  # noqa: E402
 from slip_ros.nodes.sim.control import Control  # noqa: E402
-from support.processes import Probe, Process  # noqa: E402
-from test_sim_node import Harness, fixed_point, wait_for  # noqa: E402
+
+pytestmark = pytest.mark.ros
 
 #: environment that would give the processes another transport setup than the shipped one
 FOREIGN = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
            "FASTDDS_BUILTIN_TRANSPORTS", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def domain_id():
-    """A quiet ROS domain for this module's nodes and processes (ROS_DOMAIN_ID)."""
-    old = os.environ.get("ROS_DOMAIN_ID")
-    domain = quiet_domain_id(1, 100)
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    yield domain
-    if old is None:
-        os.environ.pop("ROS_DOMAIN_ID", None)
-    else:
-        os.environ["ROS_DOMAIN_ID"] = old
-
-
-@pytest.fixture
-def ctx(domain_id):
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def shared_memory_maps(pid: int) -> list[str]:
@@ -63,6 +42,7 @@ def shared_memory_maps(pid: int) -> list[str]:
     return sorted({line.split()[-1] for line in lines if "/dev/shm/fastrtps_" in line})
 
 
+@pytest.mark.usefixtures("domains")          # ROS_DOMAIN_ID for the probe and the processes
 def test_sim_and_planner_processes_use_no_shared_memory(tmp_path, monkeypatch):
     for name in FOREIGN:
         monkeypatch.delenv(name, raising=False)
@@ -89,34 +69,29 @@ def test_sim_and_planner_processes_use_no_shared_memory(tmp_path, monkeypatch):
     finally:
         for proc in (sim, planner):
             proc.stop()
-        probe.spin.stop()
-        probe.node.destroy_node()
-        rclpy.try_shutdown(context=probe.context)
+        probe.close()
 
 
-def test_a_late_apex_still_gives_the_command_the_whole_descent(ctx):
+def test_a_late_apex_still_gives_the_command_the_whole_descent(harness):
     """Each apex from the second on is published 0.2 s after it was due (longer than the
     0.125 s descent): the command, sent at once on the apex, still applies."""
     gamma = fixed_point()
-    h = Harness(ctx, {"real_time_factor": 1.0, "max_strides": 5, "state_rate": 100.0},
+    h = harness({"real_time_factor": 1.0, "max_strides": 5, "state_rate": 100.0},
                 policy=lambda i, m: gamma)
-    try:
-        stepper = h.sim.stepper
-        publish_apex = stepper.publish_apex
+    stepper = h.sim.stepper
+    publish_apex = stepper.publish_apex
 
-        def late(open_window):
-            if stepper.hopper.index > 0:
-                time.sleep(0.2)                  # the sim behind wall time at this apex
-            publish_apex(open_window)
-        stepper.publish_apex = late
-        h.run(timeout=30)
-        wait_for(lambda: len(h.rec.statuses("sim: stride")) >= 5, 10.0, "5 stride reports")
-        warn = [s.message for s in h.rec.statuses("sim: command", DiagnosticStatus.WARN)]
-        assert warn == [], warn
-        applied = [h.rec.values(s) for s in h.rec.statuses("sim: command", DiagnosticStatus.OK)]
-        assert len(applied) == 5 and all(float(v["margin_s"]) > 0.0 for v in applied), applied
-    finally:
-        h.close()
+    def late(open_window):
+        if stepper.hopper.index > 0:
+            time.sleep(0.2)                  # the sim behind wall time at this apex
+        publish_apex(open_window)
+    stepper.publish_apex = late
+    h.run(timeout=30)
+    wait_for(lambda: len(h.rec.statuses("sim: stride")) >= 5, 10.0, "5 stride reports")
+    warn = [s.message for s in h.rec.statuses("sim: command", DiagnosticStatus.WARN)]
+    assert warn == [], warn
+    applied = [h.rec.values(s) for s in h.rec.statuses("sim: command", DiagnosticStatus.OK)]
+    assert len(applied) == 5 and all(float(v["margin_s"]) > 0.0 for v in applied), applied
 
 
 def test_a_command_received_before_its_window_opened_belongs_to_none():

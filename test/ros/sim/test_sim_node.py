@@ -9,205 +9,27 @@ import threading
 import time
 
 import pytest
-from scipy.optimize import brentq
 
 rclpy = pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
-from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+from support.messages import KEEP_ALL, LATCHED, leg_angle, stamp, stamp_clock  # noqa: E402
+from support.robot import ROBOT, fixed_point  # noqa: E402
+from support.sim_harness import Collector, Commander  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
 
-from support.domains import quiet_domain_id  # noqa: E402
-from slip_ros.model.robot import Robot  # noqa: E402
-from slip_ros.nodes.common import SpinThread  # noqa: E402
-from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.sim import SlipSim  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-ROBOT = Robot()
 L0, K = ROBOT.leg_length, ROBOT.stiffness
-KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-TOPIC_TYPES = {"/clock": Clock, "/slip/state": Odometry, "/slip/apex": Odometry,
-               "/slip/touchdown": Odometry, "/slip/liftoff": Odometry, "/slip/leg": JointState,
-               "/slip/ground_force": WrenchStamped, "/slip/markers": MarkerArray,
-               "/diagnostics": DiagnosticArray}
-
-
-def _domain_ids(n):
-    """n different ROS domains where no other node is seen (support.domains.quiet_domain_id)."""
-    ids: list[int] = []
-    while len(ids) < n:
-        domain = quiet_domain_id(1, 100)
-        if domain not in ids:
-            ids.append(domain)
-    return ids
-
-
-@pytest.fixture(scope="module")
-def domains():
-    return _domain_ids(2)
-
-
-@pytest.fixture(scope="module")
-def ctx(domains):
-    os.environ["ROS_DOMAIN_ID"] = str(domains[0])
-    context = Context()
-    rclpy.init(context=context, domain_id=domains[0])
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
-def fixed_point(speed=1.0, height=0.35):
-    """1st-order fixed point (rad) computed here with brentq on the non-dim stride map."""
-    v, h = speed / ROBOT.velocity_scale, height / L0
-    return brentq(lambda a: stride(v, h, a, ROBOT.R).apex_speed - v, 0.02, 0.3, xtol=1e-14)
-
-
-def stamp_clock(msg):
-    return msg.clock.sec + 1e-9 * msg.clock.nanosec
-
-
-def stamp(msg):
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def leg_angle(q):
-    return -2.0 * math.atan2(q.y, q.w)
-
-
-class Collector(Node):
-    def __init__(self, context):
-        super().__init__("collector", context=context)
-        self.lock = threading.Lock()
-        self.msgs = {t: [] for t in TOPIC_TYPES}
-        self.log = []                     # (topic, msg) in arrival order
-        self.arrived = {t: [] for t in TOPIC_TYPES}   # wall time (monotonic s) of each message
-        for topic, kind in TOPIC_TYPES.items():
-            self.create_subscription(kind, topic, lambda m, t=topic: self._add(t, m), KEEP_ALL)
-
-    def _add(self, topic, msg):
-        with self.lock:
-            self.msgs[topic].append(msg)
-            self.arrived[topic].append(time.monotonic())
-            self.log.append((topic, msg))
-
-    def statuses(self, name=None, level=None):
-        with self.lock:
-            out = [s for a in self.msgs["/diagnostics"] for s in a.status]
-        return [s for s in out if (name is None or s.name == name) and (level is None or s.level == level)]
-
-    def values(self, status):
-        return {kv.key: kv.value for kv in status.values}
-
-
-class Commander(Node):
-    """Answers every /slip/apex with policy(index, apex_msg) -> angle, or None (silence)."""
-
-    def __init__(self, context, policy, delay=0.0):
-        super().__init__("commander", context=context)
-        self.policy, self.delay, self.count = policy, delay, 0
-        self.pub = self.create_publisher(Float64, "/slip/touchdown_angle", KEEP_ALL)
-        self.create_subscription(Odometry, "/slip/apex", self._on_apex, KEEP_ALL)
-
-    def _on_apex(self, msg):
-        value = self.policy(self.count, msg)
-        self.count += 1
-        if value is None:
-            return
-        if self.delay:
-            threading.Timer(self.delay, lambda: self.pub.publish(Float64(data=value))).start()
-        else:
-            self.pub.publish(Float64(data=value))
-
-
-class Harness:
-    """sim + collector (+ commander) on one MultiThreadedExecutor, as in a one-process bringup."""
-
-    def __init__(self, ctx, params, policy=None, delay=0.0):
-        self.ctx = ctx
-        params = {"real_time_factor": 0.0, **params}        # lock-step unless a test says otherwise
-        self.sim = SlipSim(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.rec = Collector(ctx)
-        self.cmd = Commander(ctx, policy, delay) if policy else None
-        self.extra = []
-        self.closed = False
-        self.ex = MultiThreadedExecutor(num_threads=4, context=ctx)
-        for n in (self.sim, self.cmd):
-            if n is not None:
-                self.ex.add_node(n)
-        self.rec_ex = SingleThreadedExecutor(context=ctx)      # the collector spins apart
-        self.rec_ex.add_node(self.rec)
-        self.threads = [SpinThread(e) for e in (self.ex, self.rec_ex)]
-        for t in self.threads:
-            t.start()
-        wait_for(lambda: self.sim._pubs["/slip/apex"].get_subscription_count() >= (2 if self.cmd else 1)
-                 and self.sim._pubs["/diagnostics"].get_subscription_count() >= 1
-                 and (self.cmd is None or self.sim._command_sub.get_publisher_count() >= 1), 10.0, "discovery")
-
-    def extra_node(self, name):
-        """A helper node on the executor, destroyed with the harness."""
-        node = Node(name, context=self.ctx)
-        self.ex.add_node(node)
-        self.extra.append(node)
-        return node
-
-    def run(self, until=None, timeout=30.0):
-        self.sim.start()
-        wait_for(until or self.sim.done.is_set, timeout, "sim run")
-
-    def settle(self, topic, count, timeout=5.0):
-        wait_for(lambda: len(self.rec.msgs[topic]) >= count, timeout, f"{count} msgs on {topic}")
-
-    def drain(self, timeout=10.0):
-        """Wait until the collector has the sim's last /clock (every stream then is complete)."""
-        last = self.sim.outputs.last_clock
-        wait_for(lambda: self.rec.msgs["/clock"] and stamp_clock(self.rec.msgs["/clock"][-1]) >= last - 1e-9,
-                 timeout, f"/clock {last}: {({k: len(v) for k, v in self.rec.msgs.items()})}")
-        time.sleep(0.1)
-
-    def close(self):
-        if self.closed:
-            return
-        self.closed = True
-        self.sim.stop()
-        for t in self.threads:
-            t.stop()
-        for n in (self.cmd, self.rec, *self.extra):
-            if n is not None:
-                n.destroy_node()
-        self.sim.close()
-
-
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.005)
-
-
-@pytest.fixture
-def harness(ctx):
-    made = []
-
-    def make(params, policy=None, delay=0.0):
-        h = Harness(ctx, params, policy, delay)
-        made.append(h)
-        return h
-    yield make
-    for h in made:
-        h.close()
 
 
 # ----------------------------------------------------------------------------------------
@@ -356,13 +178,12 @@ def test_invalid_command_first_in_a_burst_is_ignored_and_the_valid_one_applies(h
 
 def test_robot_latched_at_start_and_after_reset(harness, ctx):
     import json
-    from rclpy.qos import DurabilityPolicy
+
     from std_msgs.msg import String
     h = harness({"command_timeout": 0.05, "state_rate": 20.0})
     got = []
     late = h.extra_node("late_robot_listener")
-    late.create_subscription(String, "/slip/robot", lambda m: got.append(json.loads(m.data)), QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    late.create_subscription(String, "/slip/robot", lambda m: got.append(json.loads(m.data)), LATCHED)
     wait_for(lambda: got, 10.0, "latched /slip/robot")          # joined after it was published
     assert got[0] == {"mass": 4.0, "stiffness": 12000.0, "leg_length": 0.275, "gravity": 9.81, "cof": 0.7,
                       "max_thrust": 0.05}

@@ -20,15 +20,15 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
+from support.messages import KEEP_ALL  # noqa: E402
 from support.ros2cli import run_graph_query  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
+
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.nodes.recorder import message_class  # noqa: E402
 from slip_ros.topics import TOPICS  # noqa: E402
 
 PACED = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers")
-KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 SLOWDOWN = 5.0          # the subscriber may cost at most this factor of strides/s
 
 
@@ -84,18 +84,11 @@ class Apexes:
         return (len(w) - 1) / (w[-1] - w[0]) if len(w) > 1 else 0.0
 
 
-def _wait(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-        time.sleep(0.01)
-
-
 def test_reliable_subscriber_in_another_process_is_fast_and_lossless(ros):
     node, sim, _ = ros
     apexes = Apexes(node)
     proc = sim("real_time_factor:=0.0", "command_timeout:=0.002")
-    _wait(lambda: len(apexes.wall) >= 5, 30, "the sim's first apexes")
+    wait_for(lambda: len(apexes.wall) >= 5, 30, "the sim's first apexes")
     alone = apexes.rate(1.5)
     seqs = {t: [] for t in PACED}
     lock = threading.Lock()
@@ -107,7 +100,7 @@ def test_reliable_subscriber_in_another_process_is_fast_and_lossless(ros):
         return cb
     subs = [node.create_subscription(message_class(TOPICS[t]), t, collect(t), KEEP_ALL, raw=True)
             for t in PACED]
-    _wait(lambda: all(s.get_publisher_count() >= 1 for s in subs) and all(seqs.values()), 15, "matching")
+    wait_for(lambda: all(s.get_publisher_count() >= 1 for s in subs) and all(seqs.values()), 15, "matching")
     time.sleep(0.3)
     watched = apexes.rate(2.0)
     os.killpg(proc.pid, signal.SIGINT)
@@ -152,16 +145,16 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
     node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: pacing.extend(
         s for s in m.status if s.name == "sim: pacing"), KEEP_ALL)
     sim("real_time_factor:=0.0", "command_timeout:=0.002", "state_rate:=1000.0")
-    _wait(lambda: len(apexes.wall) >= 2, 30, "the sim's first apexes")
+    wait_for(lambda: len(apexes.wall) >= 2, 30, "the sim's first apexes")
     reader = subprocess.Popen([sys.executable, "-c", _STOPPED_READER], env=env, stdout=subprocess.PIPE,
                               text=True, start_new_session=True)
     try:
         assert reader.stdout.readline().strip() == "ready"     # it has heard every paced topic
         os.killpg(reader.pid, signal.SIGSTOP)
         n0, t0 = len(apexes.wall), time.monotonic()
-        _wait(lambda: len(apexes.wall) >= n0 + 3, 3 * 2.0 + 5.0, "strides with a frozen reader")
+        wait_for(lambda: len(apexes.wall) >= n0 + 3, 3 * 2.0 + 5.0, "strides with a frozen reader")
         assert time.monotonic() - t0 < 3 * 2.0 + 5.0
-        _wait(lambda: pacing, 10, "the pacing warning on /diagnostics")
+        wait_for(lambda: pacing, 10, "the pacing warning on /diagnostics")
         # the topics whose last samples the reader had not acknowledged when it froze
         assert "did not acknowledge" in pacing[0].message, pacing[0].message
         assert any(topic in pacing[0].message for topic in PACED), pacing[0].message
@@ -196,7 +189,7 @@ def test_ros2_param_set_integer_literal(ros):
         pytest.skip("the ros2 CLI is not installed in this venv (see ../shared/ros2cli/README)")
     apexes = Apexes(node)
     sim("command_timeout:=0.05", "state_rate:=20.0", "marker_rate:=0.0")
-    _wait(lambda: apexes.wall, 30, "the sim running")
+    wait_for(lambda: apexes.wall, 30, "the sim running")
     out = run_graph_query(lambda cmd: subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60),
                           [ros2, "param", "set", "/sim", "speed", "2"])
     assert out.returncode == 0 and "Set parameter successful" in out.stdout, out
@@ -204,7 +197,7 @@ def test_ros2_param_set_integer_literal(ros):
     client = AsyncParameterClient(node, "sim")
     assert client.wait_for_services(10.0)
     future = client.get_parameters(["speed"])
-    _wait(future.done, 10.0, "get_parameters")
+    wait_for(future.done, 10.0, "get_parameters")
     msg = future.result().values[0]
     assert msg.type == 3 and msg.double_value == 2.0, msg          # PARAMETER_DOUBLE
 

@@ -5,7 +5,6 @@ The energy a thrust gives is measured on /slip/apex (m*g*z + m*vx^2/2 of consecu
 apexes) and compared with the closed form 1/2 k [(l0(1+u) - l_min)^2 - (l0 - l_min)^2],
 l_min taken from the stance samples of /slip/leg."""
 import json
-import os
 
 import pytest
 
@@ -13,29 +12,18 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.context import Context  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
-
-from test_sim_node import KEEP_ALL, ROBOT, Harness, _domain_ids, fixed_point, stamp, wait_for  # noqa: E402
+from support.messages import KEEP_ALL, LATCHED, stamp  # noqa: E402
+from support.robot import ROBOT, fixed_point  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
 L0, K, M, G = ROBOT.leg_length, ROBOT.stiffness, ROBOT.mass, ROBOT.gravity
 OK, WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    domain = _domain_ids(1)[0]
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def leg(angle, length, names=("leg_angle", "leg_length")):
@@ -62,23 +50,20 @@ class Sender(Node):
         self.count += 1
 
 
-def make(harness_list, ctx, params, plan):
-    h = Harness(ctx, params)
-    harness_list.append(h)
-    h.cmd = Sender(ctx, plan)
-    h.ex.add_node(h.cmd)
-    wait_for(lambda: h.sim._leg_command_sub.get_publisher_count() >= 1
-             and h.sim._command_sub.get_publisher_count() >= 1
-             and h.sim._pubs["/slip/apex"].get_subscription_count() >= 2, 10.0, "sender discovery")
-    return h
-
-
 @pytest.fixture
-def made():
-    out = []
-    yield out
-    for h in out:
-        h.close()
+def sending(harness, ctx):
+    """make(params, plan) -> a harness whose commander is a Sender of plan."""
+
+    def make(params, plan):
+        h = harness(params)
+        h.cmd = Sender(ctx, plan)
+        h.ex.add_node(h.cmd)
+        wait_for(lambda: h.sim._leg_command_sub.get_publisher_count() >= 1
+                 and h.sim._command_sub.get_publisher_count() >= 1
+                 and h.sim._pubs["/slip/apex"].get_subscription_count() >= 2, 10.0, "sender discovery")
+        return h
+
+    return make
 
 
 def energy(apex):
@@ -101,14 +86,14 @@ def stride_values(h):
 
 
 # ----------------------------------------------------------------------------------------
-def test_thrust_changes_the_apex_energy_by_the_closed_form(made, ctx):
+def test_thrust_changes_the_apex_energy_by_the_closed_form(sending):
     """u = +0.03 at the fixed point, then u = -0.02: each next apex's energy (from /slip/apex)
     changes by 1/2 k [(l0(1+u) - l_min)^2 - (l0 - l_min)^2], l_min from the /slip/leg stance
     samples at 5 kHz; /diagnostics reports the thrust and the same energy change; the leg
     joint state switches its rest length at maximum compression and lifts off at it."""
     gamma = fixed_point()
     thrusts = [0.03, -0.02]
-    h = make(made, ctx, {"max_strides": 2, "command_timeout": 5.0, "state_rate": 5000.0,
+    h = sending({"max_strides": 2, "command_timeout": 5.0, "state_rate": 5000.0,
                          "marker_rate": 0.0},
              lambda i: [leg(gamma, L0 * (1 + thrusts[i]))] if i < len(thrusts) else [])
     h.run(timeout=60)
@@ -146,7 +131,7 @@ def test_thrust_changes_the_apex_energy_by_the_closed_form(made, ctx):
             assert rise and all(abs(j.position[1] - L0 * (1 + u)) < 1e-9 and j.effort[1] == 0.0 for j in rise)
 
 
-def test_refused_leg_commands_are_reported_and_the_fallback_applies(made, ctx):
+def test_refused_leg_commands_are_reported_and_the_fallback_applies(sending):
     """Beyond max_thrust, NaN, infinite, unknown joint names, a missing position, an angle out
     of range: each refused on /diagnostics with the value and the reason; a valid command
     later in the window applies, otherwise the fallback with thrust 0."""
@@ -157,7 +142,7 @@ def test_refused_leg_commands_are_reported_and_the_fallback_applies(made, ctx):
                 leg(gamma, L0, names=("leg_angle", "knee")), leg(gamma, L0 * 1.03)],
             2: [leg(gamma, L0, names=("leg_angle",))],                    # one joint only
             3: [leg(gamma, L0 * 0.97)]}
-    h = make(made, ctx, {"max_strides": 4, "command_timeout": 0.5, "fallback": "mirror"},
+    h = sending({"max_strides": 4, "command_timeout": 0.5, "fallback": "mirror"},
              lambda i: plan.get(i, []))
     h.run(timeout=30)
     h.settle("/slip/apex", 5)
@@ -192,13 +177,13 @@ def test_refused_leg_commands_are_reported_and_the_fallback_applies(made, ctx):
         [b - a for a, b in zip(e, e[1:])], abs=1e-6)
 
 
-def test_zero_thrust_leg_command_is_the_float64_stride(made, ctx):
+def test_zero_thrust_leg_command_is_the_float64_stride(sending):
     """The same stride from the same apex: Float64 angle, then (after /sim/reset) the
     leg_command with leg_length = l0; the events on /slip/touchdown, /slip/liftoff and
     /slip/apex are the same, the stride reports thrust 0 and no energy change."""
     gamma = fixed_point() + 0.03                      # off the fixed point: the apex changes
     plan = {0: [Float64(data=gamma)], 2: [leg(gamma, L0)]}
-    h = make(made, ctx, {"max_strides": 1, "command_timeout": 5.0}, lambda i: plan.get(i, []))
+    h = sending({"max_strides": 1, "command_timeout": 5.0}, lambda i: plan.get(i, []))
     h.run(timeout=30)
     h.settle("/slip/apex", 2)
     ok, message = h.sim.reset()
@@ -225,16 +210,16 @@ def test_zero_thrust_leg_command_is_the_float64_stride(made, ctx):
     assert strides[0]["energy_J"] == strides[1]["energy_J"]
 
 
-def test_max_thrust_takes_effect_at_reset_and_is_on_slip_robot(made, ctx):
+def test_max_thrust_takes_effect_at_reset_and_is_on_slip_robot(sending):
     """max_thrust 0.02 set while running: u = 0.03 still applies; after /sim/reset it is
     refused, and /slip/robot says max_thrust 0.02."""
     gamma = fixed_point()
     got = []
-    h = make(made, ctx, {"max_strides": 1, "command_timeout": 0.5},
+    h = sending({"max_strides": 1, "command_timeout": 0.5},
              lambda i: [leg(gamma, L0 * 1.03)] if i in (0, 2) else [])
     h.extra_node("robot_listener").create_subscription(
         String, "/slip/robot", lambda m: got.append(json.loads(m.data)),
-        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        LATCHED)
     wait_for(lambda: got, 10.0, "/slip/robot")
     assert got[0]["max_thrust"] == 0.05
     assert h.sim.set_parameters([Parameter("max_thrust", value=0.02)])[0].successful
@@ -255,10 +240,10 @@ def test_max_thrust_takes_effect_at_reset_and_is_on_slip_robot(made, ctx):
     assert len(refused) == 1 and "max_thrust = 0.02" in refused[0]["reason"]
 
 
-def test_real_time_leg_command_applies_its_thrust(made, ctx):
+def test_real_time_leg_command_applies_its_thrust(sending):
     """Paced (real time): the leg command sent at the apex applies angle and thrust."""
     gamma = fixed_point()
-    h = make(made, ctx, {"max_strides": 1, "real_time_factor": 1.0, "state_rate": 2000.0},
+    h = sending({"max_strides": 1, "real_time_factor": 1.0, "state_rate": 2000.0},
              lambda i: [leg(gamma, L0 * 1.02)] if i == 0 else [])
     h.run(timeout=30)
     h.settle("/slip/apex", 2)

@@ -28,23 +28,20 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
+from support.domains import quiet_domain_id  # noqa: E402
+from support.messages import KEEP_ALL, LATCHED, leg_angle, stamp  # noqa: E402
+from support.reference import world_stride  # noqa: E402
+from support.robot import ROBOT, fixed_point  # noqa: E402
+from support.waiting import wait_for  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from support.domains import quiet_domain_id  # noqa: E402
-from support.reference import world_stride  # noqa: E402
-from slip_ros.model.robot import Robot  # noqa: E402
-from slip_ros.model.stride import stride  # noqa: E402
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-ROBOT = Robot()
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TOPICS = {"/slip/apex_true": Odometry, "/slip/touchdown": Odometry, "/slip/liftoff": Odometry,
           "/slip/markers": MarkerArray, "/diagnostics": DiagnosticArray}
 #: steps the mirror rule from the fixed point lands on cleanly (each edge passed in a rising
@@ -53,22 +50,8 @@ STEPS = [[0.555, 0.03], [1.078, -0.02], [1.734, 0.01], [2.33, 0.04], [2.811, 0.0
 WALL = [3.87, 0.25]
 
 
-def stamp(msg):
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def leg_angle(q):
-    return -2.0 * math.atan2(q.y, q.w)
-
-
 def energy(apex):
     return M * (G * apex.pose.pose.position.z + 0.5 * apex.twist.twist.linear.x ** 2)
-
-
-def fixed_point(speed=1.0, height=0.35):
-    from scipy.optimize import brentq
-    v, h = speed / ROBOT.velocity_scale, height / L0
-    return brentq(lambda a: stride(v, h, a, ROBOT.R).apex_speed - v, 0.02, 0.3, xtol=1e-14)
 
 
 def ground_at(steps, x):
@@ -128,14 +111,6 @@ class Listener(Node):
     @staticmethod
     def values(status):
         return {kv.key: kv.value for kv in status.values}
-
-
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.005)
 
 
 @pytest.fixture(scope="module")

@@ -5,14 +5,12 @@ import math
 import numpy as np
 import pytest
 from support.reference import world_stride
-from scipy.optimize import brentq
+from support.robot import ROBOT, fixed_point
 
 from slip_ros.model.hopper import FLIGHT, STANCE, Hopper, StrideTimeline, fixed_point_angle
 from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import Robot
-from slip_ros.model.stride import stride
 
-ROBOT = Robot()          # the paper's robot: 4 kg, 12000 N/m, 0.275 m, g 9.81, CoF 0.7
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 
 
@@ -31,9 +29,8 @@ def event_vector(e):
 
 @pytest.fixture(scope="module")
 def fixed_angle():
-    """Fixed point at 1 m/s, 0.35 m, found here directly on the non-dimensional stride map."""
-    v, h = 1.0 / ROBOT.velocity_scale, 0.35 / L0
-    return brentq(lambda a: stride(v, h, a, ROBOT.R).apex_speed - v, 0.05, 0.15, xtol=1e-14)
+    """Fixed point at 1 m/s, 0.35 m, found directly on the non-dimensional stride map."""
+    return fixed_point(1.0, 0.35)
 
 
 def test_fixed_point_angle(fixed_angle):
