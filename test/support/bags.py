@@ -1,4 +1,5 @@
-"""A recorded bag checked with the independent mcap and mcap-ros2-support readers."""
+"""A recorded bag checked with the independent mcap and mcap-ros2-support readers, and
+payloads compared as DDS delivers them."""
 import json
 import re
 from pathlib import Path
@@ -10,6 +11,16 @@ LOSS = re.compile(r"lost in transport [1-9]|missing before publication|middlewar
 
 
 EVENTS = ("/slip/apex", "/slip/touchdown", "/slip/liftoff")
+
+
+def same_payloads(got: list[bytes], sent: list[bytes]) -> bool:
+    """The CDR payloads GOT (received or recorded) == SENT, message for message, up to the
+    zero padding DDS adds to a multiple of 4 bytes (a bag recorded in-process holds
+    unpadded payloads)."""
+    return len(got) == len(sent) and all(
+        g[: len(s)] == s and not any(g[len(s) :]) and len(g) == (len(s) + 3) // 4 * 4
+        for g, s in zip(got, sent, strict=True)
+    )
 
 
 def check_bag(bag: Path, state_rate: float | None = None,

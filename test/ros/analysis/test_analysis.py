@@ -3,7 +3,6 @@ recorder over DDS): behaviours, jump/reverse/shuttle physics, the thrust behavio
 speed and height reaching the requested apex, periodicity, residuals, outputs, and bad
 input (missing, not MCAP, truncated, without /slip/apex)."""
 import csv
-import importlib.util
 import json
 import math
 import os
@@ -13,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+from support.markers import needs_rclpy
 
 from slip_ros.analysis.events import read_events
 from slip_ros.analysis.strides import reconstruct
@@ -22,9 +22,7 @@ from slip_ros.model.stride import stride
 from slip_ros.cli import analyze
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-pytestmark = [pytest.mark.ros,
-              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                 reason="the demo bag needs ROS 2 (rclpy)")]
+pytestmark = [pytest.mark.ros, needs_rclpy("the demo bag")]
 
 SCRIPT = "run:4,jump:3,run:3,reverse:3,run:3,shuttle:4,run:3,speed=2.0:5,height=0.45:5"
 EXPECTED = ["run", "jump", "run", "reverse", "run", "shuttle", "run", "speed", "run", "height", "run"]

@@ -3,10 +3,6 @@ stride) and the recorder as separate processes.  /slip/apex carries the measured
 apex and /slip/apex_true the true one; the strides are rebuilt from the true one, so the
 residuals against the stride map stay at integration level while the measured apex
 differs by the noise."""
-import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -14,6 +10,9 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from support.domains import quiet_domain_id  # noqa: E402
+from support.processes import ros_args  # noqa: E402
+from support.recording import Recording  # noqa: E402
+
 from slip_ros.analysis.events import read_events  # noqa: E402
 from slip_ros.analysis.strides import reconstruct  # noqa: E402
 from slip_ros.bag import BagReader  # noqa: E402
@@ -24,34 +23,15 @@ pytestmark = pytest.mark.ros
 SIGMA_V, SIGMA_Z = 0.05, 0.01          # m/s, m
 
 
-def _start(args, env, log):
-    return subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=open(log, "w"),
-                            stderr=subprocess.STDOUT, start_new_session=True)
-
-
 def test_strides_rebuilt_from_the_true_apex(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(quiet_domain_id(101, 119)), PYTHONUNBUFFERED="1")
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    bag = tmp_path / "noisy"
-    recorder = _start(["slip_ros.nodes.recorder", "--ros-args", "-p", f"output:={bag}"], env, tmp_path / "rec.log")
-    sim = _start(["slip_ros.nodes.sim", "--ros-args", "-p", "real_time_factor:=0.0", "-p", "command_timeout:=0.02",
-                  "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0", "-p", "max_strides:=25",
-                  "-p", "wait_for_subscribers:=1", "-p", f"apex_noise_speed:={SIGMA_V}",
-                  "-p", f"apex_noise_height:={SIGMA_Z}", "-p", "noise_seed:=3"], env, tmp_path / "sim.log")
-    try:
-        assert sim.wait(120) == 0, (tmp_path / "sim.log").read_text()[-2000:]
+    with Recording(tmp_path, quiet_domain_id(101, 119), bag_name="noisy") as recording:
+        sim = recording.start("sim", *ros_args(
+            real_time_factor=0.0, command_timeout=0.02, state_rate=20.0, marker_rate=0.0,
+            max_strides=25, wait_for_subscribers=1, apex_noise_speed=SIGMA_V,
+            apex_noise_height=SIGMA_Z, noise_seed=3))
+        assert sim.popen.wait(120) == 0, sim.output()[-2000:]
         time.sleep(1.0)                              # the recorder takes what is in flight
-    finally:
-        for proc in (recorder, sim):
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-        for proc in (recorder, sim):
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(5)
-    assert recorder.returncode == 0, (tmp_path / "rec.log").read_text()[-2000:]
+    bag = recording.bag
     ev = read_events(BagReader(bag))
     assert any("/slip/apex_true" in w for w in ev.warnings), ev.warnings
     table = reconstruct(ev, Robot())

@@ -1,11 +1,8 @@
 """A sim restarted during a recording (sim and recorder as separate processes): its time
 starts again at 0; the analysis detects the restart, warns once, and analyses each run
 apart instead of interleaving their strides."""
-import importlib.util
 import json
-import os
 import random
-import signal
 import subprocess
 import sys
 import time
@@ -14,10 +11,10 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support.markers import needs_rclpy
+from support.recording import Recording, analyze_json
 
-pytestmark = [pytest.mark.ros,
-              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                 reason="the recording needs ROS 2 (rclpy)")]
+pytestmark = [pytest.mark.ros, needs_rclpy("the recording")]
 # strides of the first and of the restarted sim, in real time: the recorder discovers each
 # sim process anew (about a second, more on a loaded machine) and misses what comes before
 # (strides, start speed m/s): the restarted sim runs at another speed, so that a stride of
@@ -36,36 +33,23 @@ def _sim(env, strides, speed):
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "restarted"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 100)),
-               AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix))
-    rec = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args",
-                            "-p", f"output:={out}"], env=env, start_new_session=True,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
+    domain = random.SystemRandom().randint(1, 100)
+    tmp = tmp_path_factory.mktemp("runs")
+    with Recording(tmp, domain, bag_name="restarted", stop_timeout=60.0) as recording:
+        out = recording.bag
         deadline = time.monotonic() + 30
         while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
             time.sleep(0.1)
         time.sleep(1.0)
         for strides, speed in RUNS:
-            _sim(env, strides, speed)
+            _sim(recording.env, strides, speed)
         time.sleep(0.5)
-    finally:
-        os.killpg(rec.pid, signal.SIGINT)
-        log = rec.communicate(timeout=60)[0]
-    assert rec.returncode == 0 and (out / "metadata.yaml").is_file(), log[-2000:]
     return out
 
 
 @pytest.fixture(scope="module")
 def analysed(bag):
-    out = bag.parent / "analysis"
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--json",
-                           "--out", str(out)], capture_output=True, text=True, timeout=180,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
-    assert proc.returncode == 0, proc.stderr
-    return {"summary": json.loads(proc.stdout), "stderr": proc.stderr, "out": out,
-            "doc": json.loads((out / "analysis.json").read_text())}
+    return analyze_json(bag, bag.parent / "analysis")
 
 
 def _apexes_per_run(bag):

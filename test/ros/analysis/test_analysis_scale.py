@@ -3,7 +3,6 @@ through rclpy equal what mcap_ros2 and rosbags decode, message by message, on a 
 recorded by a real scripted demo; the batches hold exactly the bag's messages; chunks
 without a wanted topic are not decompressed; messages the numpy reader cannot take
 (big-endian CDR, cut short) are decoded otherwise or reported; and it is faster."""
-import importlib.util
 import os
 import random
 import subprocess
@@ -13,6 +12,7 @@ import time
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
+from support.markers import needs_rclpy
 
 from slip_ros.analysis import cdr
 from slip_ros.analysis.decode import COLUMNS, decode_topics
@@ -21,9 +21,7 @@ from slip_ros.bag import BagMessage, BagReader, BagWriter, mcap_file
 from slip_ros.bag.writer import TopicInfo
 from slip_ros.topics import TOPICS
 
-HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
-pytestmark = [pytest.mark.ros, pytest.mark.slow,
-              pytest.mark.skipif(not HAVE_RCLPY, reason="the demo bag needs ROS 2 (rclpy)")]
+pytestmark = [pytest.mark.ros, pytest.mark.slow, needs_rclpy("the demo bag")]
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
 

@@ -8,40 +8,37 @@ Checked against what was sent and against computations independent of the analys
 the thrust column equals the thrust sent; energy_change_J equals the closed form
 k/2 [max(0, l0(1+u) - l_min)^2 - (l0 - l_min)^2] with l_min the sim's reported
 min_leg_length, and the same with l_min and the next apex from an independent polar
-integration (test_thrust.reference_stride), to 1e-6 relative; the residuals against the
+integration (support.polar.reference_stride), to 1e-6 relative; the residuals against the
 stride map re-run at the stride's thrust are as small as on a conservative run; a thrust
 stride gets no Fig. 7 area or line; the text and JSON output name the energy change per
 behaviour and the speed/height behaviours' steady states; energy.png is written.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
-import signal
-import subprocess
 import sys
 import time
 
 import numpy as np
 import pytest
+from support.domains import quiet_domain_id
+from support.markers import needs_rclpy
+from support.polar import reference_stride
+from support.processes import ros_args
+from support.recording import Recording, analyze_json
+from support.robot import ROBOT
 
-pytestmark = [pytest.mark.ros,
-              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                 reason="the recording needs ROS 2 (rclpy)")]
+from slip_ros.analysis.events import read_events
+from slip_ros.bag import BagReader
+from slip_ros.cli import analyze
+from slip_ros.model.hopper import fixed_point_angle
+from slip_ros.model.stride import stride
 
-from support.domains import quiet_domain_id  # noqa: E402
-from slip_ros.analysis.events import read_events  # noqa: E402
-from slip_ros.bag import BagReader  # noqa: E402
-from slip_ros.model.hopper import fixed_point_angle  # noqa: E402
-from slip_ros.model.robot import Robot  # noqa: E402
-from slip_ros.model.stride import stride  # noqa: E402
-from slip_ros.cli import analyze  # noqa: E402
-from support.polar import reference_stride  # noqa: E402
+pytestmark = [pytest.mark.ros, needs_rclpy("the recording")]
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-ROBOT = Robot()
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 VS = ROBOT.velocity_scale
 STRIDES = 13                       # max_strides: strides 0..12 complete, 13 incomplete
@@ -139,72 +136,33 @@ class Commander:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def _start(args, env, log):
-    return subprocess.Popen([sys.executable, "-m", *args], env=env, start_new_session=True,
-                            stdout=open(log, "w"), stderr=subprocess.STDOUT)
-
-
-def _stop_group(proc, timeout=30.0):
-    """SIGINT to the process group (Ctrl-C), SIGKILL to it after the timeout."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=5)
-        return None
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("thrust_bag")
-    bag = tmp / "bag"
     domain = quiet_domain_id(210, 219)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
-               AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix))
-    recorder = _start(["slip_ros.nodes.recorder", "--ros-args", "-p", f"output:={bag}"],
-                      env, tmp / "recorder.log")
-    commander, sim = None, None
-    try:
-        commander = Commander(domain)
+    with Recording(tmp_path_factory.mktemp("thrust_bag"), domain) as recording:
+        commander = recording.attach(Commander(domain))
         deadline = time.monotonic() + 30
         while commander.subscribers() < 1 and time.monotonic() < deadline:   # the recorder
-            assert recorder.poll() is None, (tmp / "recorder.log").read_text()
+            assert recording.recorder.popen.poll() is None, recording.recorder.output()
             time.sleep(0.05)
         assert commander.subscribers() >= 1, "the recorder did not subscribe"
         # start gate: the first apex waits for the recorder's and the commander's subscriptions
-        sim = _start(["slip_ros.nodes.sim", "--ros-args", "-p", "real_time_factor:=0.0",
-                      "-p", f"max_strides:={STRIDES}", "-p", "wait_for_subscribers:=2",
-                      "-p", "command_timeout:=10.0", "--log-level", "warn"], env, tmp / "sim.log")
-        code = sim.wait(timeout=120)
-        assert code == 0, (tmp / "sim.log").read_text()[-3000:]
+        sim = recording.start("sim", *ros_args(real_time_factor=0.0, max_strides=STRIDES,
+                                               wait_for_subscribers=2, command_timeout=10.0),
+                              "--log-level", "warn")
+        code = sim.popen.wait(timeout=120)
+        assert code == 0, sim.output()[-3000:]
         time.sleep(0.5)                            # the last messages reach the recorder
-    finally:
-        if sim is not None:
-            _stop_group(sim)
-        code = _stop_group(recorder)
-        if commander is not None:
-            commander.close()
-    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[-3000:]
     assert not commander.errors, commander.errors
     assert len(commander.sent) == STRIDES + 1, len(commander.sent)
-    return bag, commander.sent
+    return recording.bag, commander.sent
 
 
 @pytest.fixture(scope="module")
 def analysed(recorded):
     bag, _ = recorded
-    out = bag.parent / "analysis"
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--json",
-                           "--out", str(out)], capture_output=True, text=True, timeout=180,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
-    assert proc.returncode == 0, proc.stderr
-    return {"summary": json.loads(proc.stdout), "stderr": proc.stderr, "out": out,
-            "rows": json.loads((out / "analysis.json").read_text())["table"]}
+    done = analyze_json(bag, bag.parent / "analysis")
+    return {**done, "rows": done["doc"]["table"]}
 
 
 def _sim_strides(bag):

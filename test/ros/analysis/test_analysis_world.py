@@ -25,11 +25,8 @@ and more.
 
 from __future__ import annotations
 
-import importlib.util
-import json
 import math
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -37,16 +34,16 @@ import time
 
 import numpy as np
 import pytest
+from support.domains import quiet_domain_id
+from support.markers import needs_rclpy
+from support.processes import Process, ros_args
+from support.recording import Recording, analyze_json
+from support.robot import ROBOT
+from support.waiting import wait_for
 
-pytestmark = [pytest.mark.ros,
-              pytest.mark.skipif(importlib.util.find_spec("rclpy") is None,
-                                 reason="the recording needs ROS 2 (rclpy)")]
-
-from support.domains import quiet_domain_id  # noqa: E402
-from slip_ros.model.robot import Robot  # noqa: E402
+pytestmark = [pytest.mark.ros, needs_rclpy("the recording")]
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-ROBOT = Robot()
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 RESIDUAL_TOL = 1e-8
 #: stamped pushes (t s, dvx, dvz m/s), sent before the sim starts: in stride 1's descent,
@@ -60,39 +57,6 @@ AFTER_RESET = 20  # max_strides: counted from the reset
 #: most touchdowns off the world's z = 0: the leg length z / cos(gamma) of a flat-ground
 #: reading is off at most of them (and so the stiffness it implies)
 STEPS = [[0.8, 0.02], [2.2, 0.04], [3.6, 0.02]]
-
-
-def _start(module, args, env, log):
-    return subprocess.Popen(
-        [sys.executable, "-m", module, *args],
-        env=env,
-        start_new_session=True,
-        stdin=subprocess.DEVNULL,
-        stdout=open(log, "w"),
-        stderr=subprocess.STDOUT,
-    )
-
-
-def _stop(proc, timeout=30.0):
-    """SIGINT to the process group (Ctrl-C), SIGKILL to it after the timeout."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=5)
-        return None
-
-
-def _wait(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out after {timeout} s waiting for {what}"
-        time.sleep(0.01)
 
 
 class Driver:
@@ -156,14 +120,14 @@ class Driver:
 
         assert self.params.wait_for_services(10.0), "the sim's parameter services"
         future = self.params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        _wait(future.done, 20.0, "set_parameters")
+        wait_for(future.done, 20.0, "set_parameters")
         results = future.result().results
         assert all(r.successful for r in results), [r.reason for r in results]
 
     def call_reset(self) -> None:
         assert self.reset.wait_for_service(10.0), "/sim/reset"
         future = self.reset.call_async(self._Trigger.Request())
-        _wait(future.done, 20.0, "/sim/reset")
+        wait_for(future.done, 20.0, "/sim/reset")
         assert future.result().success, future.result().message
 
     def close(self) -> None:
@@ -173,37 +137,17 @@ class Driver:
 
 
 def _analyze(bag, out):
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--json", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=dict(os.environ, MPLBACKEND="Agg"),
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    """analyze_json, and its text report (--no-plots) in OUT/text."""
     text = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.cli",
-            "analyze",
-            str(bag),
-            "--no-plots",
-            "--out",
-            str(out / "text"),
-        ],
+        [sys.executable, "-m", "slip_ros.cli", "analyze", str(bag), "--no-plots"]
+        + ["--out", str(out / "text")],
         capture_output=True,
         text=True,
         timeout=300,
         env=dict(os.environ, MPLBACKEND="Agg"),
     )
     assert text.returncode == 0, text.stderr[-3000:]
-    return {
-        "summary": json.loads(proc.stdout),
-        "stderr": proc.stderr,
-        "text": text.stdout,
-        "doc": json.loads((out / "analysis.json").read_text()),
-    }
+    return {**analyze_json(bag, out, timeout=300), "text": text.stdout}
 
 
 def _messages(bag, topics):
@@ -228,48 +172,27 @@ def _stamp(msg) -> float:
 
 
 # ----------------------------------------------------------------------------------------
+#: the sim's parameters in both runs: lock-step, few state samples, no markers
+LOCKSTEP = dict(real_time_factor=0.0, state_rate=50.0, marker_rate=0.0, command_timeout=5.0)
+
+
 @pytest.fixture(scope="module")
 def pushed(tmp_path_factory):
     """The flat run: pushes, hold_energy, apex noise switched on at a /sim/reset."""
-    tmp = tmp_path_factory.mktemp("pushed")
-    bag = tmp / "bag"
     domain = quiet_domain_id(160, 175)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
-    recorder = _start(
-        "slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env, tmp / "recorder.log"
-    )
-    driver, planner, sim = None, None, None
-    try:
-        driver = Driver(domain)
-        _wait(lambda: driver.push_pub.get_subscription_count() >= 1, 30, "the recorder")
-        planner = _start(
-            "slip_ros.nodes.planner",
-            ["--ros-args", "-p", "behavior:=hold_energy", "-p", "max_thrust:=0.05"],
-            env,
-            tmp / "planner.log",
+    with Recording(tmp_path_factory.mktemp("pushed"), domain) as recording:
+        driver = recording.attach(Driver(domain))
+        wait_for(lambda: driver.push_pub.get_subscription_count() >= 1, 30, "the recorder")
+        recording.start(
+            "planner", *ros_args(behavior="hold_energy", max_thrust=0.05)
         )
         # the start gate: the recorder's, the planner's and the driver's /slip/apex
-        sim = _start(
-            "slip_ros.nodes.sim",
-            [
-                "--ros-args",
-                "-p",
-                "real_time_factor:=0.0",
-                "-p",
-                "state_rate:=50.0",
-                "-p",
-                "marker_rate:=0.0",
-                "-p",
-                "command_timeout:=5.0",
-                "-p",
-                f"max_strides:={AFTER_RESET}",
-                "-p",
-                "wait_for_subscribers:=3",
-            ],
-            env,
-            tmp / "sim.log",
+        sim = recording.start(
+            "sim", *ros_args(**LOCKSTEP, max_strides=AFTER_RESET, wait_for_subscribers=3)
         )
-        _wait(lambda: driver.push_pub.get_subscription_count() >= 2, 30, "the sim's /sim/push")
+        wait_for(
+            lambda: driver.push_pub.get_subscription_count() >= 2, 30, "the sim's /sim/push"
+        )
         for t, dvx, dvz in STAMPED:
             driver.push(t, dvx, dvz)
 
@@ -287,25 +210,15 @@ def pushed(tmp_path_factory):
         driver.hook = hook
         time.sleep(0.5)  # the stamped pushes reach the sim
         driver.listen()
-        assert sim.wait(timeout=180) == 0, (tmp / "sim.log").read_text()[-3000:]
+        assert sim.popen.wait(timeout=180) == 0, sim.output()[-3000:]
         time.sleep(0.5)  # the last messages reach the recorder
-    finally:
-        for proc in (sim, planner):
-            if proc is not None:
-                _stop(proc)
-        code = _stop(recorder)
-        if driver is not None:
-            driver.close()
-    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[
-        -3000:
-    ]
     assert not driver.errors, driver.errors
     return {
-        "bag": bag,
+        "bag": recording.bag,
         "driver": driver,
-        "env": env,
-        "tmp": tmp,
-        "analysis": _analyze(bag, tmp / "analysis"),
+        "env": recording.env,
+        "tmp": recording.tmp,
+        "analysis": _analyze(recording.bag, recording.tmp / "analysis"),
     }
 
 
@@ -313,52 +226,17 @@ def pushed(tmp_path_factory):
 def steps(tmp_path_factory):
     """The run over a steps file: planner run, no pushes, no noise."""
     tmp = tmp_path_factory.mktemp("steps")
-    bag = tmp / "bag"
     path = tmp / "steps.yaml"
     path.write_text(f"steps: {STEPS}\n")
-    env = dict(os.environ, ROS_DOMAIN_ID=str(quiet_domain_id(160, 175)), PYTHONUNBUFFERED="1")
-    recorder = _start(
-        "slip_ros.nodes.recorder", ["--ros-args", "-p", f"output:={bag}"], env, tmp / "recorder.log"
-    )
-    planner = _start(
-        "slip_ros.nodes.planner", ["--ros-args", "-p", "max_thrust:=0.05"], env, tmp / "planner.log"
-    )
-    sim = None
-    try:
+    with Recording(tmp, quiet_domain_id(160, 175)) as recording:
+        recording.start("planner", *ros_args(max_thrust=0.05))
         time.sleep(1.0)  # the recorder and the planner up (the gate waits)
-        sim = _start(
-            "slip_ros.nodes.sim",
-            [
-                "--ros-args",
-                "-p",
-                "real_time_factor:=0.0",
-                "-p",
-                "state_rate:=50.0",
-                "-p",
-                "marker_rate:=0.0",
-                "-p",
-                "command_timeout:=5.0",
-                "-p",
-                f"terrain:={path}",
-                "-p",
-                "max_strides:=18",
-                "-p",
-                "wait_for_subscribers:=2",
-            ],
-            env,
-            tmp / "sim.log",
+        sim = recording.start(
+            "sim", *ros_args(**LOCKSTEP, terrain=path, max_strides=18, wait_for_subscribers=2)
         )
-        assert sim.wait(timeout=180) == 0, (tmp / "sim.log").read_text()[-3000:]
+        assert sim.popen.wait(timeout=180) == 0, sim.output()[-3000:]
         time.sleep(0.5)
-    finally:
-        for proc in (sim, planner):
-            if proc is not None:
-                _stop(proc)
-        code = _stop(recorder)
-    assert code == 0 and (bag / "metadata.yaml").is_file(), (tmp / "recorder.log").read_text()[
-        -3000:
-    ]
-    return {"bag": bag, "analysis": _analyze(bag, tmp / "analysis")}
+    return {"bag": recording.bag, "analysis": _analyze(recording.bag, tmp / "analysis")}
 
 
 # ----------------------------------------------------------------------------------------
@@ -569,24 +447,26 @@ def test_a_stamp_0_push_is_logged_at_its_arrival_and_replayed_there(pushed):
     ex.add_node(node)
     spin = SpinThread(ex, "replay_listener").start()
     env = dict(pushed["env"], ROS_DOMAIN_ID=str(domain))
-    replay = _start(
-        "slip_ros.nodes.replay",
-        [str(bag), "--rate", "4.0", "--topics", "/clock", "/sim/push", "--wait-for-subscribers"],
-        env,
-        pushed["tmp"] / "replay.log",
+    replay = Process(
+        pushed["tmp"],
+        "replay",
+        *[str(bag), "--rate", "4.0", "--topics", "/clock", "/sim/push", "--wait-for-subscribers"],
+        env=env,
     )
     try:
-        _wait(
-            lambda: len(got) >= len(pushes) or replay.poll() is not None, 120, "the replayed pushes"
+        wait_for(
+            lambda: len(got) >= len(pushes) or replay.popen.poll() is not None,
+            120,
+            "the replayed pushes",
         )
-        replay.wait(timeout=60)
+        replay.popen.wait(timeout=60)
     finally:
-        _stop(replay)
+        replay.stop(30.0)
         spin.stop()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     zero = [c for c, stamp in got if stamp == 0.0]
-    assert len(zero) == len(at_zero), (got, (pushed["tmp"] / "replay.log").read_text()[-2000:])
+    assert len(zero) == len(at_zero), (got, replay.output()[-2000:])
     clocks = sorted(t for topic, t, _ in msgs if topic == "/clock")
     for c, (t, _) in zip(zero, at_zero):
         # after the bag's last /clock at or before its log time (the next one may race it)

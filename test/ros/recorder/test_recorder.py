@@ -16,6 +16,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from support.bags import same_payloads
 from support.domains import quiet_domain_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -126,13 +127,6 @@ def finish(proc, log: Path, sig=None, timeout=60):
         proc.kill()
         raise AssertionError(f"recorder did not exit:\n{log.read_text()}")
     return rc
-
-
-def same_payloads(got: list[bytes], sent: list[bytes]) -> bool:
-    """Recorded CDR == published CDR, up to the zero padding DDS adds to a multiple of 4."""
-    return len(got) == len(sent) and all(
-        g[:len(s)] == s and not any(g[len(s):]) and len(g) == (len(s) + 3) // 4 * 4
-        for g, s in zip(got, sent))
 
 
 def check_complete_bag(path: Path, pubs: Publishers, others=()):

@@ -10,6 +10,7 @@ import threading
 import time
 
 import pytest
+from support.bags import same_payloads
 from support.domains import quiet_domain_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -103,14 +104,6 @@ def bag(ros, tmp_path_factory):
     recorder.destroy_node()
     assert summary.message_count == sent == 3 * STEPS + 2
     return path
-
-
-def same_payloads(got: list[bytes], sent: list[bytes]) -> bool:
-    """Received CDR == the bag's CDR, up to the zero padding DDS adds to a multiple of 4
-    bytes (a bag recorded in-process holds unpadded payloads)."""
-    return len(got) == len(sent) and all(
-        g[:len(s)] == s and not any(g[len(s):]) and len(g) == (len(s) + 3) // 4 * 4
-        for g, s in zip(got, sent))
 
 
 class Receiver:
