@@ -1,8 +1,8 @@
 """Physics checks of the stride maps against independent computations.
 
-The reference here integrates stance in polar coordinates (r, phi) about the foot, a
-formulation independent of the Cartesian one in slip_ros.model.dynamics, with flight in
-closed form written out below.  Non-dimensional units throughout (lengths l0, time
+The reference (support.polar, without thrust) integrates stance in polar coordinates
+(r, phi) about the foot, a formulation independent of the Cartesian one in
+slip_ros.model.dynamics, with flight in closed form.  Non-dimensional units throughout (lengths l0, time
 sqrt(l0/g), velocities sqrt(g*l0)); angles in rad from the vertical, positive = foot ahead.
 """
 from __future__ import annotations
@@ -13,7 +13,6 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import slip_ros.model.stride as stride_module
@@ -25,6 +24,7 @@ from slip_ros.model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_
 from slip_ros.model.simulate import MAX_STRIDES, simulate
 from slip_ros.model.stride import stride
 from slip_ros.planning.policies import Reference, scalar_policy
+from support.polar import reference_stride
 
 R_PAPER = PAPER_ROBOT.R                      # 84.1
 V_SCALE = PAPER_ROBOT.velocity_scale         # m/s per unit speed
@@ -48,42 +48,7 @@ OK_STRIDES = [
 ]
 
 
-# --- independent reference ------------------------------------------------------------
-
-def _polar_rhs(t, z, R):
-    """Stance in polar coordinates about the foot, phi from +x (non-dimensional)."""
-    r, phi, rdot, phidot = z
-    return (rdot, phidot,
-            r * phidot ** 2 - math.sin(phi) + R * (1.0 - r),
-            (-2.0 * rdot * phidot - math.cos(phi)) / r)
-
-
-def reference_stride(speed, height, angle, R):
-    """Apex -> next apex: closed-form flight, polar-coordinate stance (DOP853, rtol 1e-12)."""
-    t_td = math.sqrt(2.0 * (height - math.cos(angle)))         # free fall from the apex
-    vx, vy = speed, -t_td
-    phi0 = 0.5 * math.pi + angle                               # body at (cos phi, sin phi)
-    rdot0 = math.cos(phi0) * vx + math.sin(phi0) * vy
-    phidot0 = -math.sin(phi0) * vx + math.cos(phi0) * vy
-
-    def lift(t, z, R):
-        return z[0] - 1.0
-    lift.terminal, lift.direction = True, 1.0
-
-    def ground(t, z, R):
-        return z[0] * math.sin(z[1])
-    ground.terminal, ground.direction = True, -1.0
-
-    sol = solve_ivp(_polar_rhs, (0.0, 50.0), (1.0, phi0, rdot0, phidot0), method="DOP853",
-                    rtol=1e-12, atol=1e-14, events=(lift, ground), args=(R,), dense_output=True)
-    assert sol.t_events[0].size == 1, "reference stance did not end in liftoff"
-    r, phi, rdot, phidot = sol.y_events[0][0]
-    lo_vx = rdot * math.cos(phi) - r * phidot * math.sin(phi)
-    lo_vy = rdot * math.sin(phi) + r * phidot * math.cos(phi)
-    return dict(t_touchdown=t_td, stance_time=float(sol.t_events[0][0]),
-                liftoff_angle=phi - 0.5 * math.pi, apex_speed=lo_vx,
-                apex_height=r * math.sin(phi) + 0.5 * lo_vy ** 2, lo_vy=lo_vy,
-                apex_x=speed * t_td + math.sin(angle) + r * math.cos(phi) + lo_vx * lo_vy, sol=sol)
+# --- independent reference: support.polar (u = 0) ------------------------------------
 
 
 @pytest.mark.parametrize("args", OK_STRIDES)
@@ -105,7 +70,7 @@ def test_dense_stance_matches_reference_and_conserves_energy():
     s = stride(*args)
     t = np.linspace(0.0, s.stance_time, 401)
     rel = np.asarray(s.stance_solution(t))
-    r, phi = ref["sol"].sol(t)[:2]
+    r, phi = ref["stance"](t)[:2]
     np.testing.assert_allclose(np.hypot(rel[0], rel[1]), r, atol=TOL, rtol=0)
     np.testing.assert_allclose(np.arctan2(rel[1], rel[0]), phi, atol=TOL, rtol=0)
     body = s.stance_state(t)
@@ -229,14 +194,7 @@ def test_energy_is_conserved_by_the_batch_map():
                                _apex_energy(v[ok], h[ok]), rtol=TOL, atol=0)
 
 
-@pytest.mark.parametrize("start", [
-    (1.0 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
-    (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER),
-    (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER),
-    (0.3, 1.2727, 0.35, R_PAPER),
-    (-0.8, 1.4, -0.15, 40.0),
-    (1.2, 1.6, 0.25, 140.0),
-])
+@pytest.mark.parametrize("start", [OK_STRIDES[i] for i in (0, 1, 2, 3, 4, 6)])
 def test_mirror_rule_returns_to_the_start_apex(start):
     """Time reversal: gamma_td,2 = -gamma_lo,1 brings the body back after two strides."""
     speed, height, angle, R = start
