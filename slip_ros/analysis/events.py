@@ -277,28 +277,16 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         leg_command_t, leg_command_angle, leg_command_length = leg_cmd[:3]
         names, positions, has_angle, has_length = leg_cmd[3:]
         shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
-        robots = sorted(
-            zip(pick("/slip/robot").tolist(), pick("/slip/robot", "data").tolist(), strict=True),
-            key=lambda r: r[0],
-        )
-        terrains = sorted(
-            zip(
-                pick("/slip/terrain").tolist(),
-                pick("/slip/terrain", "points").tolist(),
-                strict=True,
-            ),
-            key=lambda r: r[0],
-        )
+
+        def in_time(topic, name):  # [(t, value of the field name), ...] in time order
+            pairs = zip(pick(topic).tolist(), pick(topic, name).tolist(), strict=True)
+            return sorted(pairs, key=lambda m: m[0])
+
+        robots = in_time("/slip/robot", "data")
+        terrains = in_time("/slip/terrain", "points")
         all_t = [pick(topic) for topic in cols]
         all_t = np.concatenate(all_t) if all_t else np.empty(0)
-        behaviors = sorted(
-            zip(
-                pick("/slip/behavior").tolist(),
-                pick("/slip/behavior", "data").tolist(),
-                strict=True,
-            ),
-            key=lambda b: b[0],
-        )
+        behaviors = in_time("/slip/behavior", "data")
         if carry is not None and all_t.size:
             behaviors.insert(0, (float(all_t.min()), carry))
         statuses = [
