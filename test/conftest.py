@@ -1,4 +1,5 @@
 """The fixtures the tests share; the helpers they import are in support/."""
+
 from pathlib import Path
 
 import pytest
@@ -22,7 +23,11 @@ def ros_cli(request, tmp_path_factory):
     """RosCli on a quiet ROS domain (101..119) for one test module; skipped (failed under
     CI=true) without the ros2 command line."""
     require_ros2cli()
-    cli = RosCli(request.getfixturevalue("colcon_workspace"), quiet_domain_id(), tmp_path_factory.mktemp("ros2cli_logs"))
+    cli = RosCli(
+        request.getfixturevalue("colcon_workspace"),
+        quiet_domain_id(),
+        tmp_path_factory.mktemp("ros2cli_logs"),
+    )
     try:
         yield cli
     finally:

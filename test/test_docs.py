@@ -4,6 +4,7 @@ The topic and service tables of docs/ros-interface.md are checked against
 ``slip_ros.topics`` (names, types, which topics are latched), and no other page or
 docstring may carry a topic table of its own.  No ROS needed.
 """
+
 from __future__ import annotations
 
 import ast
@@ -87,7 +88,7 @@ def test_readme_quick_start_is_two_commands():
 def test_relative_links_resolve(page):
     broken = []
     for link in _links(page):
-        if re.match(r"[a-z][a-z0-9+.-]*:", link):          # http:, https:, mailto:
+        if re.match(r"[a-z][a-z0-9+.-]*:", link):  # http:, https:, mailto:
             continue
         target, _, anchor = link.partition("#")
         path = (page.parent / target).resolve() if target else page
@@ -108,19 +109,24 @@ def test_topic_table_is_topics_py():
     rows = _table(INTERFACE, "topics")
     names = [_code_cell(r[0]) for r in rows]
     assert len(names) == len(set(names)), f"a topic twice in the table: {names}"
-    assert set(names) == set(TOPICS), (f"missing: {sorted(set(TOPICS) - set(names))}, "
-                                       f"not in topics.py: {sorted(set(names) - set(TOPICS))}")
+    assert set(names) == set(TOPICS), (
+        f"missing: {sorted(set(TOPICS) - set(names))}, "
+        f"not in topics.py: {sorted(set(names) - set(TOPICS))}"
+    )
     for row in rows:
         name, type_, qos = _code_cell(row[0]), _code_cell(row[1]), row[2]
         assert type_ == TOPICS[name], f"{name}: the table says {type_}, topics.py {TOPICS[name]}"
-        assert (qos == "latched") == (name in LATCHED_TOPICS), \
+        assert (qos == "latched") == (name in LATCHED_TOPICS), (
             f"{name}: QoS {qos!r}, latched in topics.py: {name in LATCHED_TOPICS}"
+        )
 
 
 def test_service_table_is_topics_py():
     names = [_code_cell(r[0]) for r in _table(INTERFACE, "services")]
-    assert sorted(names) == sorted(SERVICES), (f"missing: {sorted(set(SERVICES) - set(names))}, "
-                                               f"extra: {sorted(set(names) - set(SERVICES))}")
+    assert sorted(names) == sorted(SERVICES), (
+        f"missing: {sorted(set(SERVICES) - set(names))}, "
+        f"extra: {sorted(set(names) - set(SERVICES))}"
+    )
     # the page states one type for all of them
     assert set(SERVICES.values()) == {"std_srvs/srv/Trigger"}
     assert "All are `std_srvs/srv/Trigger`" in INTERFACE.read_text()
@@ -139,8 +145,9 @@ def _topic_rows(text: str) -> list[str]:
     return out
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if p != INTERFACE],
-                         ids=lambda p: p.relative_to(ROOT).as_posix())
+@pytest.mark.parametrize(
+    "page", [p for p in PAGES if p != INTERFACE], ids=lambda p: p.relative_to(ROOT).as_posix()
+)
 def test_no_other_topic_table_in_the_docs(page):
     rows = _topic_rows(page.read_text())
     assert not rows, f"{page.name} has topic table rows (the table is in {INTERFACE.name}): {rows}"
@@ -159,8 +166,11 @@ def _docstring_tables(path: Path) -> list[str]:
         doc = ast.get_docstring(node, clean=False)
         if not doc:
             continue
-        rows = {line.split()[0].rstrip(",") for line in doc.splitlines()
-                if line.split() and line.split()[0].rstrip(",") in TOPICS and _TYPE.search(line)}
+        rows = {
+            line.split()[0].rstrip(",")
+            for line in doc.splitlines()
+            if line.split() and line.split()[0].rstrip(",") in TOPICS and _TYPE.search(line)
+        }
         if len(rows) >= 3:
             found.append(getattr(node, "name", "module"))
     return found
@@ -168,10 +178,11 @@ def _docstring_tables(path: Path) -> list[str]:
 
 def test_no_topic_table_in_docstrings():
     sources = [p for d in ("slip_ros", "launch", "bench") for p in (ROOT / d).rglob("*.py")]
-    offenders = [f"{p.relative_to(ROOT)}: {name}" for p in sources
-                 for name in _docstring_tables(p)]
-    assert not offenders, ("topic tables in docstrings (the table is docs/ros-interface.md, "
-                           f"the names slip_ros/topics.py): {offenders}")
+    offenders = [f"{p.relative_to(ROOT)}: {name}" for p in sources for name in _docstring_tables(p)]
+    assert not offenders, (
+        "topic tables in docstrings (the table is docs/ros-interface.md, "
+        f"the names slip_ros/topics.py): {offenders}"
+    )
 
 
 PACKAGE = ROOT / "slip_ros"
@@ -187,7 +198,7 @@ def _defined(path: Path) -> dict[str, ast.AST]:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
             names[node.name] = node
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
-            for target in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+            for target in node.targets if isinstance(node, ast.Assign) else [node.target]:
                 for name in ast.walk(target):
                     if isinstance(name, ast.Name):
                         names[name.id] = node
@@ -213,10 +224,17 @@ def _resolves(token: str) -> bool:
     node = names.get(parts[0])
     if node is None or len(parts) == 1:
         return node is not None
-    return isinstance(node, ast.ClassDef) and any(
-        getattr(item, "name", None) == parts[1] or any(
-            isinstance(t, ast.Name) and t.id == parts[1] for t in getattr(item, "targets", []))
-        for item in node.body) and len(parts) == 2
+    return (
+        isinstance(node, ast.ClassDef)
+        and any(
+            getattr(item, "name", None) == parts[1]
+            or any(
+                isinstance(t, ast.Name) and t.id == parts[1] for t in getattr(item, "targets", [])
+            )
+            for item in node.body
+        )
+        and len(parts) == 2
+    )
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())

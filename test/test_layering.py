@@ -7,6 +7,7 @@ bag's strides), studies/ read no bag and import no analysis/.  Every import in e
 module counts, those inside functions too.  ``slip_ros`` (the package's ``__version__``),
 ``slip_ros.topics`` and ``slip_ros.resources`` are leaves every layer may use.
 """
+
 from __future__ import annotations
 
 import ast
@@ -28,10 +29,24 @@ ALLOWED = {
 }
 #: subpackages that must run without ROS
 NO_ROS = {"model", "bag", "planning", "studies", "analysis"}
-ROS_MODULES = {"rclpy", "rosidl_runtime_py", "launch", "launch_ros", "ament_index_python",
-               "std_msgs", "std_srvs", "nav_msgs", "geometry_msgs", "sensor_msgs",
-               "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "builtin_interfaces",
-               "rcl_interfaces", "trajectory_msgs"}
+ROS_MODULES = {
+    "rclpy",
+    "rosidl_runtime_py",
+    "launch",
+    "launch_ros",
+    "ament_index_python",
+    "std_msgs",
+    "std_srvs",
+    "nav_msgs",
+    "geometry_msgs",
+    "sensor_msgs",
+    "diagnostic_msgs",
+    "visualization_msgs",
+    "rosgraph_msgs",
+    "builtin_interfaces",
+    "rcl_interfaces",
+    "trajectory_msgs",
+}
 #: the ROS imports a no-ROS layer makes on purpose (lazily, one module each)
 ROS_EXCEPTIONS = {
     # the message definitions a bag's schemas hold, looked up in the ament index (pure
@@ -63,7 +78,7 @@ def _imports_of(source: str, name: str, is_package: bool) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")
-                base = base[:len(base) - node.level + 1]
+                base = base[: len(base) - node.level + 1]
                 target = ".".join(base + ([node.module] if node.module else []))
             else:
                 target = node.module
@@ -86,17 +101,25 @@ MODULES = sorted(PACKAGE.rglob("*.py"))
 def test_imports_follow_the_layers(path):
     own = _layer(_module_name(path))
     if own is None:
-        return                                   # the leaves
+        return  # the leaves
     assert own in ALLOWED, f"{_module_name(path)}: {own}/ is in no layer of ALLOWED"
     bad = []
     for target in sorted(_imports(path)):
         layer = _layer(target)
-        if target.startswith("slip_ros.") and target not in LEAVES and layer != own \
-                and layer not in ALLOWED[own] and _is_module(target):
+        if (
+            target.startswith("slip_ros.")
+            and target not in LEAVES
+            and layer != own
+            and layer not in ALLOWED[own]
+            and _is_module(target)
+        ):
             bad.append(target)
         top = target.split(".")[0]
-        if own in NO_ROS and top in ROS_MODULES \
-                and top not in ROS_EXCEPTIONS.get(_module_name(path), ()):
+        if (
+            own in NO_ROS
+            and top in ROS_MODULES
+            and top not in ROS_EXCEPTIONS.get(_module_name(path), ())
+        ):
             bad.append(f"{target} (ROS)")
     assert not bad, f"{_module_name(path)} ({own}/) imports {', '.join(bad)}"
 

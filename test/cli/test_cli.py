@@ -1,6 +1,7 @@
 """The `slip-ros` offline tools run as a user runs them (the installed console script in a
 subprocess): bad numbers refused in one line with exit status 2, no hang, no unbounded
 work, the output path checked before the work, one default per help line."""
+
 import os
 import re
 import shutil
@@ -14,15 +15,23 @@ import pytest
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
-SLIP_ROS = shutil.which("slip-ros", path=os.path.dirname(sys.executable)) or shutil.which("slip-ros")
+SLIP_ROS = shutil.which("slip-ros", path=os.path.dirname(sys.executable)) or shutil.which(
+    "slip-ros"
+)
 
 
 def run(*args, timeout=60, cwd=None):
     """slip-ros ARGS; a run past ``timeout`` s fails the test (the hang guard)."""
     assert SLIP_ROS, "the slip-ros console script is not installed (pip install -e .)"
     try:
-        return subprocess.run([SLIP_ROS, *args], capture_output=True, text=True, timeout=timeout,
-                              cwd=cwd, env={**os.environ, "MPLBACKEND": "Agg"})
+        return subprocess.run(
+            [SLIP_ROS, *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            cwd=cwd,
+            env={**os.environ, "MPLBACKEND": "Agg"},
+        )
     except subprocess.TimeoutExpired:
         pytest.fail(f"slip-ros {' '.join(args)} still running after {timeout} s")
 
@@ -40,11 +49,15 @@ def one_line_error(done, *words):
 
 # --- the two reported hangs: a timed guard --------------------------------------------
 
-@pytest.mark.parametrize("args,words", [
-    (["simulate", "--speed", "1e155", "--strides", "2"], ["1e+155", "164.2 m/s"]),
-    (["simulate", "--speed", "1e155", "--strides", "2", "--angle", "10"], ["1e+155"]),
-    (["fixed-point", "--speed", "1e300", "--height", "0.35"], ["1e+300", "5000 g*l0"]),
-])
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["simulate", "--speed", "1e155", "--strides", "2"], ["1e+155", "164.2 m/s"]),
+        (["simulate", "--speed", "1e155", "--strides", "2", "--angle", "10"], ["1e+155"]),
+        (["fixed-point", "--speed", "1e300", "--height", "0.35"], ["1e+300", "5000 g*l0"]),
+    ],
+)
 def test_reported_hangs_end_at_once_with_the_limit(args, words):
     one_line_error(run(*args, timeout=20), *words)
 
@@ -106,7 +119,7 @@ BAD = [
 def test_bad_numbers_are_one_line_errors(tmp_path, args, words):
     args = [str(tmp_path / "out.npz") if a == "OUT" else a for a in args]
     one_line_error(run(*args, timeout=30, cwd=tmp_path), *words)
-    assert not (tmp_path / "out.npz").exists()          # refused before any work
+    assert not (tmp_path / "out.npz").exists()  # refused before any work
 
 
 def test_simulate_keeps_working_at_the_limit_of_strides():
@@ -117,11 +130,15 @@ def test_simulate_keeps_working_at_the_limit_of_strides():
 
 # --- output path checked first --------------------------------------------------------
 
-@pytest.mark.parametrize("out,words", [
-    ("/proc/foo/t.npz", ["/proc/foo", "does not exist"]),
-    ("/proc/t.npz", ["/proc", "cannot write"]),
-    ("DIR", ["is a directory"]),
-])
+
+@pytest.mark.parametrize(
+    "out,words",
+    [
+        ("/proc/foo/t.npz", ["/proc/foo", "does not exist"]),
+        ("/proc/t.npz", ["/proc", "cannot write"]),
+        ("DIR", ["is a directory"]),
+    ],
+)
 def test_table_build_checks_its_output_before_the_build(tmp_path, out, words):
     out = str(tmp_path) if out == "DIR" else out
     one_line_error(run("table", "build", "--out", out, "--no-progress", timeout=15), *words)
@@ -136,6 +153,7 @@ def test_table_build_refuses_to_overwrite(tmp_path):
 
 # --- table show on what is not a table ------------------------------------------------
 
+
 def test_table_show_on_random_bytes_and_on_a_directory(tmp_path):
     junk = tmp_path / "junk.npz"
     junk.write_bytes(np.random.default_rng(0).bytes(4096))
@@ -147,8 +165,19 @@ def test_table_show_on_random_bytes_and_on_a_directory(tmp_path):
 
 # --- help: one default per option -----------------------------------------------------
 
-@pytest.mark.parametrize("command", [["simulate"], ["fixed-point"], ["table2"], ["figures"],
-                                     ["table", "build"], ["table", "show"], ["demo"]])
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["simulate"],
+        ["fixed-point"],
+        ["table2"],
+        ["figures"],
+        ["table", "build"],
+        ["table", "show"],
+        ["demo"],
+    ],
+)
 def test_help_states_each_default_once(command):
     done = run(*command, "--help")
     assert done.returncode == 0, done.stderr
@@ -167,28 +196,35 @@ def test_help_states_the_apex_limits():
 
 # --- the demo numbers strides as `slip-ros analyze` does --------------------------------
 
+
 @pytest.mark.ros
 def test_demo_numbers_strides_from_0_like_analyze(capsys):
     """analysis.strides: stride k starts at the k-th recorded apex, 0 the first.  The demo's
     print-out of a touchdown names the stride of the apex before it."""
-    from types import SimpleNamespace as NS
-    from collections import deque
     import threading
+    from collections import deque
+    from types import SimpleNamespace as NS
+
     from slip_ros.analysis.stride_table import COLUMNS
     from slip_ros.cli.demo import _Client
+
     assert "0 = first recorded apex" in COLUMNS["stride"][1]
 
     def msg(t, v=1.0, z=0.35):
         stamp = NS(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
-        return NS(header=NS(stamp=stamp), twist=NS(twist=NS(linear=NS(x=v))),
-                  pose=NS(pose=NS(position=NS(z=z), orientation=None)))
-    client = _Client.__new__(_Client)          # the callbacks alone, without a node
+        return NS(
+            header=NS(stamp=stamp),
+            twist=NS(twist=NS(linear=NS(x=v))),
+            pose=NS(pose=NS(position=NS(z=z), orientation=None)),
+        )
+
+    client = _Client.__new__(_Client)  # the callbacks alone, without a node
     client.quiet, client.cv, client.apexes, client.behavior = False, threading.Condition(), 0, "run"
     client.recent, client._angle = deque(maxlen=8), lambda q: 0.1
     client.thrusts, client.leg_length = {}, 0.275
     for k in range(3):
         client._on_apex(msg(0.3 * k))
-        if k == 1:                             # a /slip/leg_command for stride 1, stamped at its apex
+        if k == 1:  # a /slip/leg_command for stride 1, stamped at its apex
             leg = msg(0.3 * k)
             leg.name, leg.position = ["leg_angle", "leg_length"], [0.1, 0.275 * 1.03]
             client._on_leg_command(leg)
@@ -201,9 +237,14 @@ def test_demo_numbers_strides_from_0_like_analyze(capsys):
 @pytest.mark.ros
 def test_demo_script_values_set_the_behaviours_parameters():
     from slip_ros.cli.demo import DEFAULT_SCRIPT, parse_script
+
     assert parse_script("run:2,speed=2.0:6,height=0.45:5,jump=0.5,shuttle=1.5:8") == [
-        ("run", 2, None), ("speed", 6, ("target_speed", 2.0)), ("height", 5, ("target_height", 0.45)),
-        ("jump", 5, ("jump_height", 0.5)), ("shuttle", 8, ("shuttle_speed", 1.5))]
-    steps = parse_script(DEFAULT_SCRIPT)        # the default speeds up, climbs, slows back down
+        ("run", 2, None),
+        ("speed", 6, ("target_speed", 2.0)),
+        ("height", 5, ("target_height", 0.45)),
+        ("jump", 5, ("jump_height", 0.5)),
+        ("shuttle", 8, ("shuttle_speed", 1.5)),
+    ]
+    steps = parse_script(DEFAULT_SCRIPT)  # the default speeds up, climbs, slows back down
     energy = [(name, setting[1]) for name, _, setting in steps if setting is not None]
     assert energy == [("speed", 2.0), ("height", 0.45), ("speed", 1.0), ("height", 0.35)]

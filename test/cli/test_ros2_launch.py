@@ -4,12 +4,12 @@ service calls while it runs, Ctrl-C (SIGINT to the launch's process group), the 
 Uses the session's colcon workspace and the ros2 CLI (skipped without it, failed without
 it under CI=true), one quiet ROS domain for the module.
 """
+
 import re
 import time
 
 import pytest
 import yaml
-
 from support.bags import LOSS, check_bag
 from support.ros2cli import call, echo_once, param_dump, param_get
 
@@ -35,7 +35,9 @@ def stop_launch(launch, timeout=30.0) -> str:
     """Ctrl-C the launch's process group; it and its nodes end cleanly, without traceback."""
     code = launch.stop(timeout=timeout)
     out = launch.output()
-    assert code == 0 and not launch.killed, f"{launch.command}: exit {code}, killed {launch.killed}\n{out[-4000:]}"
+    assert code == 0 and not launch.killed, (
+        f"{launch.command}: exit {code}, killed {launch.killed}\n{out[-4000:]}"
+    )
     assert "Traceback" not in out, out[-4000:]
     for node in ("sim", "planner"):
         assert f"[{node}-" in out and "process has died" not in out, out[-4000:]
@@ -46,12 +48,20 @@ def test_launch_real_time_with_arguments(ros_cli, tmp_path):
     """Real time by default; launch arguments reach the nodes; behaviours by service call
     while it runs; Ctrl-C closes a complete bag."""
     bag = tmp_path / "bag"
-    launch = ros_cli.start(f"{LAUNCH} output:={bag} record:=true speed:=1.2 height:=0.36 "
-                           "target_speed:=0.8 state_rate:=100.0", "launch_rt")
+    launch = ros_cli.start(
+        f"{LAUNCH} output:={bag} record:=true speed:=1.2 height:=0.36 "
+        "target_speed:=0.8 state_rate:=100.0",
+        "launch_rt",
+    )
     echo_once(ros_cli, "/slip/apex", timeout=40)
     sim = param_dump(ros_cli, "/sim")
-    assert (sim["real_time_factor"], sim["speed"], sim["height"], sim["state_rate"]) == (1.0, 1.2, 0.36, 100.0), sim
-    assert sim["mass"] == 4.0, sim                      # from the parameter file
+    assert (sim["real_time_factor"], sim["speed"], sim["height"], sim["state_rate"]) == (
+        1.0,
+        1.2,
+        0.36,
+        100.0,
+    ), sim
+    assert sim["mass"] == 4.0, sim  # from the parameter file
     assert param_get(ros_cli, "/planner", "target_speed") == 0.8
     assert launch.alive(), launch.output()[-3000:]
     ok, message = call(ros_cli, "jump")
@@ -64,8 +74,8 @@ def test_launch_real_time_with_arguments(ros_cli, tmp_path):
     out = stop_launch(launch)
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
     counts, report = check_bag(bag, state_rate=100.0)
-    assert counts["/slip/apex"] >= 8, counts          # real time: about 2.8 strides a second
-    assert not missed(report), report       # the start waits for the recorder
+    assert counts["/slip/apex"] >= 8, counts  # real time: about 2.8 strides a second
+    assert not missed(report), report  # the start waits for the recorder
 
 
 def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
@@ -93,7 +103,9 @@ def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
 
 def test_launch_without_recorder(ros_cli, tmp_path):
     bag = tmp_path / "bag"
-    launch = ros_cli.start(f"{LAUNCH} record:=false output:={bag} behavior:=passive", "launch_norec")
+    launch = ros_cli.start(
+        f"{LAUNCH} record:=false output:={bag} behavior:=passive", "launch_norec"
+    )
     echo_once(ros_cli, "/slip/apex", timeout=40)
     nodes = set()
     deadline = time.monotonic() + 20
@@ -106,9 +118,16 @@ def test_launch_without_recorder(ros_cli, tmp_path):
     assert "[recorder" not in out and not bag.exists(), out[-3000:]
 
 
-@pytest.mark.parametrize("argument", ["speed:=fast", "real_time_factor:=x",
-                                      "params_file:=/no/such.yaml", "use_terrain:=maybe",
-                                      "noise_seed:=1.5"])
+@pytest.mark.parametrize(
+    "argument",
+    [
+        "speed:=fast",
+        "real_time_factor:=x",
+        "params_file:=/no/such.yaml",
+        "use_terrain:=maybe",
+        "noise_seed:=1.5",
+    ],
+)
 def test_launch_bad_argument_one_line(ros_cli, argument):
     """A bad argument, a params_file that is not there: one line, no node started."""
     done = ros_cli.run(f"{LAUNCH} {argument}", timeout=40)
@@ -119,8 +138,16 @@ def test_launch_bad_argument_one_line(ros_cli, argument):
     assert "process started" not in done.stdout, done.stdout
 
 
-WORLD_ARGUMENTS = ("terrain", "apex_noise_speed", "apex_noise_height", "angle_noise", "noise_seed",
-                   "on_fault", "use_terrain", "blind_policy")
+WORLD_ARGUMENTS = (
+    "terrain",
+    "apex_noise_speed",
+    "apex_noise_height",
+    "angle_noise",
+    "noise_seed",
+    "on_fault",
+    "use_terrain",
+    "blind_policy",
+)
 
 
 def test_launch_show_args_lists_the_world_arguments(ros_cli):
@@ -135,16 +162,29 @@ def test_launch_world_arguments_reach_the_nodes(ros_cli, tmp_path):
     launch arguments: the nodes have them, and the sim publishes that terrain."""
     from slip_ros.model.terrain import Terrain
     from slip_ros.nodes.terrain_msg import terrain_message
+
     terrain = "random:0.02,0.15,5,6"
-    launch = ros_cli.start(f"{LAUNCH} record:=false real_time_factor:=0.0 terrain:={terrain} "
-                           "apex_noise_speed:=0.01 apex_noise_height:=0.002 angle_noise:=0.001 "
-                           "noise_seed:=7 on_fault:=reset use_terrain:=false "
-                           "blind_policy:=raibert", "launch_world")
+    launch = ros_cli.start(
+        f"{LAUNCH} record:=false real_time_factor:=0.0 terrain:={terrain} "
+        "apex_noise_speed:=0.01 apex_noise_height:=0.002 angle_noise:=0.001 "
+        "noise_seed:=7 on_fault:=reset use_terrain:=false "
+        "blind_policy:=raibert",
+        "launch_world",
+    )
     try:
         echo_once(ros_cli, "/slip/apex", timeout=40)
         sim = param_dump(ros_cli, "/sim")
-        given = [sim[k] for k in ("terrain", "apex_noise_speed", "apex_noise_height", "angle_noise",
-                                  "noise_seed", "on_fault")]
+        given = [
+            sim[k]
+            for k in (
+                "terrain",
+                "apex_noise_speed",
+                "apex_noise_height",
+                "angle_noise",
+                "noise_seed",
+                "on_fault",
+            )
+        ]
         assert given == [terrain, 0.01, 0.002, 0.001, 7, "reset"], sim
         planner = param_dump(ros_cli, "/planner")
         assert (planner["use_terrain"], planner["blind_policy"]) == (False, "raibert"), planner
@@ -152,11 +192,14 @@ def test_launch_world_arguments_reach_the_nodes(ros_cli, tmp_path):
         profile = echo_once(ros_cli, "/slip/terrain", kind="nav_msgs/msg/Path")
         got = [(p["pose"]["position"]["x"], p["pose"]["position"]["z"]) for p in profile["poses"]]
         expected = Terrain.random_blocks(0.02, 0.15, 6.0, 5)
-        want = [(p.pose.position.x, p.pose.position.z)
-                for p in terrain_message(expected, 0.275, 0.0).poses]
+        want = [
+            (p.pose.position.x, p.pose.position.z)
+            for p in terrain_message(expected, 0.275, 0.0).poses
+        ]
         assert len(got) == len(want), (got[:4], want[:4])
         assert [v for point in got for v in point] == pytest.approx(
-            [v for point in want for v in point], abs=1e-9), (got[:4], want[:4])
+            [v for point in want for v in point], abs=1e-9
+        ), (got[:4], want[:4])
     finally:
         stop_launch(launch)
 
@@ -175,10 +218,12 @@ def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tm
     started = time.monotonic()
     launch = ros_cli.start(f"{LAUNCH} params_file:={params} output:={bag}", "launch_max_strides")
     try:
-        code = launch.popen.wait(timeout=90)      # 150 strides are 54 s of sim time
-    except Exception:
+        code = launch.popen.wait(timeout=90)  # 150 strides are 54 s of sim time
+    except Exception as exc:
         launch.stop()
-        raise AssertionError(f"the launch did not end after max_strides:\n{launch.output()[-3000:]}")
+        raise AssertionError(
+            f"the launch did not end after max_strides:\n{launch.output()[-3000:]}"
+        ) from exc
     wall = time.monotonic() - started
     out = launch.output()
     assert code == 0, out[-4000:]
@@ -193,4 +238,7 @@ def test_launch_params_file_lock_step_to_max_strides_ends_the_launch(ros_cli, tm
     # time of the whole launch, start-up included (in real time it could not).
     sim_time = report_duration(bag)
     assert sim_time > 40.0 and wall < sim_time, (sim_time, wall)
-    print(f"{strides} lock-step strides, {sim_time:.1f} s of sim time, launch to end: {wall:.1f} s wall")
+    print(
+        f"{strides} lock-step strides, {sim_time:.1f} s of sim time,"
+        f" launch to end: {wall:.1f} s wall"
+    )

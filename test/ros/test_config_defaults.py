@@ -1,6 +1,7 @@
 """config/slip.yaml holds the code defaults: every value in it equals the default that the
 node declaring the parameter (sim, planner, recorder) declares, read from the nodes
 themselves, so that the file and a node started without it behave the same."""
+
 import math
 import random
 
@@ -19,16 +20,18 @@ def declared(tmp_path_factory):
     """parameter name -> {node name: declared default}, from nodes started with no
     parameter file and no overrides."""
     import os
+
     from slip_ros.nodes.planner import Planner
     from slip_ros.nodes.recorder import Recorder
     from slip_ros.nodes.sim import SlipSim
+
     context = rclpy.Context()
     rclpy.init(args=[], context=context, domain_id=random.randint(1, 100))
     cwd = os.getcwd()
-    os.chdir(tmp_path_factory.mktemp("defaults"))       # the recorder opens its bag here
+    os.chdir(tmp_path_factory.mktemp("defaults"))  # the recorder opens its bag here
     nodes = []
     try:
-        bare = rclpy.create_node("bare", context=context)        # rclpy's own parameters
+        bare = rclpy.create_node("bare", context=context)  # rclpy's own parameters
         own = set(bare._parameters)
         bare.destroy_node()
         for cls in (SlipSim, Planner, Recorder):
@@ -57,8 +60,11 @@ def test_every_value_in_slip_yaml_is_the_declared_default(declared):
     for name, value in params.items():
         assert name in declared, f"slip.yaml sets {name!r}, which no node declares"
         for node, default in declared[name].items():
-            same = (value == default or (isinstance(value, (int, float)) and isinstance(default, float)
-                                         and math.isclose(value, default, rel_tol=0, abs_tol=0)))
+            same = value == default or (
+                isinstance(value, (int, float))
+                and isinstance(default, float)
+                and math.isclose(value, default, rel_tol=0, abs_tol=0)
+            )
             if not same or type(value) is not type(default):
                 wrong.append(f"{name}: slip.yaml {value!r}, {node} declares {default!r}")
     assert not wrong, wrong
@@ -68,6 +74,9 @@ def test_main_parameters_are_in_slip_yaml(declared):
     """The sim's and the planner's parameters are all in the file (touchdown_angle, whose
     default is computed from the start apex, and the table path aside)."""
     params = yaml.safe_load(config_file(DEFAULT_PARAMS).read_text())["/**"]["ros__parameters"]
-    missing = [name for name, nodes in declared.items()
-               if ({"sim", "planner"} & nodes.keys()) and name not in params and name != "touchdown_angle"]
+    missing = [
+        name
+        for name, nodes in declared.items()
+        if ({"sim", "planner"} & nodes.keys()) and name not in params and name != "touchdown_angle"
+    ]
     assert not missing, missing

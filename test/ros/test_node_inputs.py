@@ -3,6 +3,7 @@ of the robot), the start apex inside the ground, wrong parameter types in every 
 (one stderr line naming the parameter, the value and the type it takes, exit 2), and the
 texts a user reads after a fault and at the start gate.  The processes are started as a
 user starts them (``python -m slip_ros.nodes.X --ros-args ...``, real signals)."""
+
 from __future__ import annotations
 
 import os
@@ -16,14 +17,20 @@ import time
 import pytest
 from support.domains import quiet_domain_id
 
-from slip_ros.model.terrain import (MAX_EXTENT, MAX_FILE_BYTES, MAX_GROUND, MAX_STEPS, MIN_PIECE,
-                                    Terrain)
+from slip_ros.model.terrain import (
+    MAX_EXTENT,
+    MAX_FILE_BYTES,
+    MAX_GROUND,
+    MAX_STEPS,
+    MIN_PIECE,
+    Terrain,
+)
 from slip_ros.nodes.sim.params import world_error
 from slip_ros.nodes.sim.world import check_start_apex, parse_terrain
 
 pytestmark = pytest.mark.ros
 
-L0 = 0.275           # the paper's leg length, m (the sim's default)
+L0 = 0.275  # the paper's leg length, m (the sim's default)
 LONG_NUMBER = re.compile(r"\d{20,}")
 
 
@@ -35,19 +42,30 @@ def one_line(text: str) -> str:
 
 
 # --- the bounds, without ROS -----------------------------------------------------------------
-@pytest.mark.parametrize("spec, words", [
-    ("random:1e308,0.2,1", ["amplitude 1e+308 m",
-                            f"+-{MAX_GROUND:g} l0 = +-{MAX_GROUND * L0:g} m"]),
-    ("random:1e200,0.2,1", ["amplitude 1e+200 m", "ground height bound"]),
-    ("random:0.03,1e-320,1", ["block_length", f"at least {MIN_PIECE:g} l0 = {MIN_PIECE * L0:g} m"]),
-    ("random:0.03,0.2,1,1e308", ["start + length 1e+308 m", f"+-{MAX_EXTENT:g} l0"]),
-    ("random:0.03,0.2,1,10,-1e308", ["start -1e+308 m", "extent bound"]),
-    ("random:0.03,0.2,1,inf", ["length must be finite"]),
-    ("random:nan,0.2,1", ["amplitude must be finite"]),
-    ("random:0.03,0.2,4294967296", ["SEED must be an integer in [0, 4294967295]", "4294967296"]),
-    ("random:0.03,0.2,-1", ["SEED must be an integer in [0, 4294967295]"]),
-    ("random:0.03,0.003,1,100", ["makes 33334 blocks", f"at most {MAX_STEPS - 1}"]),
-])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        (
+            "random:1e308,0.2,1",
+            ["amplitude 1e+308 m", f"+-{MAX_GROUND:g} l0 = +-{MAX_GROUND * L0:g} m"],
+        ),
+        ("random:1e200,0.2,1", ["amplitude 1e+200 m", "ground height bound"]),
+        (
+            "random:0.03,1e-320,1",
+            ["block_length", f"at least {MIN_PIECE:g} l0 = {MIN_PIECE * L0:g} m"],
+        ),
+        ("random:0.03,0.2,1,1e308", ["start + length 1e+308 m", f"+-{MAX_EXTENT:g} l0"]),
+        ("random:0.03,0.2,1,10,-1e308", ["start -1e+308 m", "extent bound"]),
+        ("random:0.03,0.2,1,inf", ["length must be finite"]),
+        ("random:nan,0.2,1", ["amplitude must be finite"]),
+        (
+            "random:0.03,0.2,4294967296",
+            ["SEED must be an integer in [0, 4294967295]", "4294967296"],
+        ),
+        ("random:0.03,0.2,-1", ["SEED must be an integer in [0, 4294967295]"]),
+        ("random:0.03,0.003,1,100", ["makes 33334 blocks", f"at most {MAX_STEPS - 1}"]),
+    ],
+)
 def test_random_terrain_numbers_beyond_the_bounds_are_refused(spec, words):
     with pytest.raises(ValueError) as info:
         parse_terrain(spec, L0)
@@ -75,15 +93,19 @@ def test_steps_files_beyond_the_bounds_are_refused(tmp_path):
             parse_terrain(str(path), L0)
         text = one_line(str(info.value))
         assert text.startswith(f"terrain file {path}: ") and all(w in text for w in words), text
+
     refused("[[0.8, 1e300]]", "step 1 (x = 0.8 m): height 1e+300 m", "+-1.375 m")
     refused("[[0.8, 0.02], [1.0, -1.5]]", "step 2 (x = 1 m): height -1.5 m", "ground height bound")
     refused(f"[[{MAX_EXTENT * L0 * 1.001!r}, 0.1]]", "extent bound +-10000 l0 = +-2750 m")
-    refused("[[0.8, 0.02], [0.801, 0.0]]", "0.001 m apart",
-            f"at least {MIN_PIECE:g} l0 = 0.00275 m")
+    refused(
+        "[[0.8, 0.02], [0.801, 0.0]]", "0.001 m apart", f"at least {MIN_PIECE:g} l0 = 0.00275 m"
+    )
     # at the bounds: taken
     path = tmp_path / "ok.yaml"
-    path.write_text(f"steps: [[0.8, {MAX_GROUND * L0!r}], [{0.8 + MIN_PIECE * L0!r}, "
-                    f"{-MAX_GROUND * L0!r}], [{MAX_EXTENT * L0!r}, 0.0]]\n")
+    path.write_text(
+        f"steps: [[0.8, {MAX_GROUND * L0!r}], [{0.8 + MIN_PIECE * L0!r}, "
+        f"{-MAX_GROUND * L0!r}], [{MAX_EXTENT * L0!r}, 0.0]]\n"
+    )
     assert parse_terrain(str(path), L0).edges.size == 3
     # a file too long to be a terrain is not read
     big = tmp_path / "big.yaml"
@@ -107,7 +129,7 @@ def test_model_bounds_in_leg_lengths():
 def test_start_apex_inside_the_ground(tmp_path):
     path = tmp_path / "raised.yaml"
     path.write_text("steps: [[-1.0, 0.5]]\n")
-    terrain = parse_terrain(str(path), L0)          # within the bounds: the ground is 0.5 m
+    terrain = parse_terrain(str(path), L0)  # within the bounds: the ground is 0.5 m
     reason = check_start_apex(terrain, 0.35)
     assert reason and "0.35 m is inside the ground" in reason and "0.5 m under it" in reason
     assert check_start_apex(terrain, 0.9) is None
@@ -128,25 +150,34 @@ def domain():
 
 def run_node(domain, module, *args, timeout=90):
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
-    return subprocess.run([sys.executable, "-m", f"slip_ros.nodes.{module}", *args], env=env,
-                          capture_output=True, text=True, timeout=timeout, start_new_session=True)
+    return subprocess.run(
+        [sys.executable, "-m", f"slip_ros.nodes.{module}", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        start_new_session=True,
+    )
 
 
-@pytest.mark.parametrize("module, pre, name, value, given, takes", [
-    ("sim", [], "speed", "abc", "a string", "a number"),
-    ("sim", [], "noise_seed", "1.5", "a number", "an integer"),
-    ("sim", [], "terrain", "5", "an integer", "a string"),
-    ("sim", [], "on_fault", "1.0", "a number", "a string"),
-    ("sim", [], "fallback", "3", "an integer", "a string"),
-    ("planner", [], "target_speed", "abc", "a string", "a number"),
-    ("planner", [], "use_terrain", "3", "an integer", "a boolean"),
-    ("recorder", [], "chunk_size", "abc", "a string", "an integer"),
-    ("replay", ["/no/such/bag"], "rate", "abc", "a string", "a number"),
-    ("bringup", [], "speed", "abc", "a string", "a number"),
-    ("bringup", [], "max_strides", "1.5", "a number", "an integer"),
-    ("bringup", [], "use_terrain", "abc", "a string", "a boolean"),
-    ("bringup", [], "output", "5", "an integer", "a string"),
-])
+@pytest.mark.parametrize(
+    "module, pre, name, value, given, takes",
+    [
+        ("sim", [], "speed", "abc", "a string", "a number"),
+        ("sim", [], "noise_seed", "1.5", "a number", "an integer"),
+        ("sim", [], "terrain", "5", "an integer", "a string"),
+        ("sim", [], "on_fault", "1.0", "a number", "a string"),
+        ("sim", [], "fallback", "3", "an integer", "a string"),
+        ("planner", [], "target_speed", "abc", "a string", "a number"),
+        ("planner", [], "use_terrain", "3", "an integer", "a boolean"),
+        ("recorder", [], "chunk_size", "abc", "a string", "an integer"),
+        ("replay", ["/no/such/bag"], "rate", "abc", "a string", "a number"),
+        ("bringup", [], "speed", "abc", "a string", "a number"),
+        ("bringup", [], "max_strides", "1.5", "a number", "an integer"),
+        ("bringup", [], "use_terrain", "abc", "a string", "a boolean"),
+        ("bringup", [], "output", "5", "an integer", "a string"),
+    ],
+)
 def test_wrong_parameter_type_at_start_is_one_line(domain, module, pre, name, value, given, takes):
     done = run_node(domain, module, *pre, "--ros-args", "-p", f"{name}:={value}")
     line = one_line(done.stderr)
@@ -156,14 +187,19 @@ def test_wrong_parameter_type_at_start_is_one_line(domain, module, pre, name, va
     assert not done.stdout.strip(), done.stdout
 
 
-@pytest.mark.parametrize("value, words", [
-    ("random:1e308,0.2,1",
-     "amplitude 1e+308 m is beyond the ground height bound +-5 l0 = +-1.375 m"),
-    ("random:0.03,0.2,1,1e308", "start + length 1e+308 m is beyond the extent bound"),
-    ("random:0.03,1e-320,1", "block_length must be at least 0.01 l0 = 0.00275 m"),
-    ("STEPS_1E300", "height 1e+300 m (3.63636e+300 l0) is beyond the ground height bound"),
-    ("STEPS_INSIDE", "the start apex height 0.35 m is inside the ground"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        (
+            "random:1e308,0.2,1",
+            "amplitude 1e+308 m is beyond the ground height bound +-5 l0 = +-1.375 m",
+        ),
+        ("random:0.03,0.2,1,1e308", "start + length 1e+308 m is beyond the extent bound"),
+        ("random:0.03,1e-320,1", "block_length must be at least 0.01 l0 = 0.00275 m"),
+        ("STEPS_1E300", "height 1e+300 m (3.63636e+300 l0) is beyond the ground height bound"),
+        ("STEPS_INSIDE", "the start apex height 0.35 m is inside the ground"),
+    ],
+)
 def test_terrain_refused_at_start_is_one_line(domain, tmp_path, value, words):
     if value.startswith("STEPS"):
         path = tmp_path / "steps.yaml"
@@ -213,9 +249,14 @@ class Output:
 
 def start_node(domain, module, *args):
     env = dict(os.environ, ROS_DOMAIN_ID=domain, PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", f"slip_ros.nodes.{module}", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", f"slip_ros.nodes.{module}", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def stop(proc) -> int:
@@ -228,18 +269,35 @@ def stop(proc) -> int:
         return proc.wait(timeout=10)
 
 
-@pytest.mark.parametrize("on_fault, namespace, says", [
-    ("stop", None, "the sim is halted (on_fault=stop); /sim/reset restarts it from the start apex"),
-    ("stop", "/robot1", "the sim is halted (on_fault=stop); /robot1/sim/reset restarts it"),
-    ("reset", None, "on_fault=reset, restarting from the start apex"),
-])
+@pytest.mark.parametrize(
+    "on_fault, namespace, says",
+    [
+        (
+            "stop",
+            None,
+            "the sim is halted (on_fault=stop); /sim/reset restarts it from the start apex",
+        ),
+        ("stop", "/robot1", "the sim is halted (on_fault=stop); /robot1/sim/reset restarts it"),
+        ("reset", None, "on_fault=reset, restarting from the start apex"),
+    ],
+)
 def test_the_fault_message_says_what_the_sim_does_next(domain, on_fault, namespace, says):
     """A start apex too low for the leg (the foot below the ground at the apex): the first
     stride fails; the ERROR says whether the sim halts (and which service restarts it) or
     restarts."""
-    args = ["--ros-args", "-p", "height:=0.2", "-p", "touchdown_angle:=0.1",
-            "-p", "real_time_factor:=0.0", "-p", "command_timeout:=0.01",
-            "-p", f"on_fault:={on_fault}"]
+    args = [
+        "--ros-args",
+        "-p",
+        "height:=0.2",
+        "-p",
+        "touchdown_angle:=0.1",
+        "-p",
+        "real_time_factor:=0.0",
+        "-p",
+        "command_timeout:=0.01",
+        "-p",
+        f"on_fault:={on_fault}",
+    ]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]
     proc = start_node(domain, "sim", *args)
@@ -258,13 +316,26 @@ def test_start_gate_names_the_remapped_apex_topic(domain):
     """With /slip/apex remapped, the start gate's log names the topic it waited on."""
     import rclpy
     from nav_msgs.msg import Odometry
+
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(domain))
     node = rclpy.create_node("gate_listener", context=context)
     node.create_subscription(Odometry, "/robot_a/apex", lambda msg: None, 10)
-    proc = start_node(domain, "sim", "--ros-args", "-r", "/slip/apex:=/robot_a/apex",
-                      "-p", "wait_for_subscribers:=1", "-p", "real_time_factor:=0.0",
-                      "-p", "command_timeout:=0.01", "-p", "max_strides:=1")
+    proc = start_node(
+        domain,
+        "sim",
+        "--ros-args",
+        "-r",
+        "/slip/apex:=/robot_a/apex",
+        "-p",
+        "wait_for_subscribers:=1",
+        "-p",
+        "real_time_factor:=0.0",
+        "-p",
+        "command_timeout:=0.01",
+        "-p",
+        "max_strides:=1",
+    )
     out = Output(proc)
     try:
         line = out.wait_for(r"start: ")

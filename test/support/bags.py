@@ -1,7 +1,9 @@
 """A recorded bag checked with the independent mcap and mcap-ros2-support readers, and
 payloads compared as DDS delivers them."""
+
 import json
 import re
+from itertools import pairwise
 from pathlib import Path
 
 import yaml
@@ -23,8 +25,9 @@ def same_payloads(got: list[bytes], sent: list[bytes]) -> bool:
     )
 
 
-def check_bag(bag: Path, state_rate: float | None = None,
-              namespace: str = "") -> tuple[dict[str, int], dict]:
+def check_bag(
+    bag: Path, state_rate: float | None = None, namespace: str = ""
+) -> tuple[dict[str, int], dict]:
     """metadata.yaml against the MCAP summary (per-topic counts, total), no message lost
     in transport in the recorder's report (metadata custom_data), every event message
     decoded, the events in stride order (apex -> touchdown -> liftoff -> apex ..., none
@@ -40,9 +43,13 @@ def check_bag(bag: Path, state_rate: float | None = None,
     assert meta["storage_identifier"] == "mcap", meta
     files = [bag / f for f in meta["relative_file_paths"]]
     assert len(files) == 1 and files[0].suffix == ".mcap" and files[0].is_file(), meta
-    per_topic = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    per_topic = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
     report = json.loads((meta.get("custom_data") or {}).get("slip_ros.recording", "null"))
-    assert report is not None, f"no recording report in {bag}/metadata.yaml: {meta.get('custom_data')}"
+    assert report is not None, (
+        f"no recording report in {bag}/metadata.yaml: {meta.get('custom_data')}"
+    )
     lost = {topic: n for topic, n in report["lost_in_transport"].items() if n}
     assert not lost, f"messages lost in transport: {lost}"
     with open(files[0], "rb") as fh:
@@ -52,24 +59,31 @@ def check_bag(bag: Path, state_rate: float | None = None,
         in_mcap = {}
         for cid, n in summary.statistics.channel_message_counts.items():
             in_mcap[channels[cid]] = in_mcap.get(channels[cid], 0) + n
-        assert {k: v for k, v in per_topic.items() if v} == {k: v for k, v in in_mcap.items() if v}, \
-            (per_topic, in_mcap)
+        assert {k: v for k, v in per_topic.items() if v} == {
+            k: v for k, v in in_mcap.items() if v
+        }, (per_topic, in_mcap)
         assert meta["message_count"] == summary.statistics.message_count == sum(in_mcap.values())
         events, states = [], []
         topics = list(events_of) + ([state] if state_rate else [])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=topics, log_time_order=True):
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             (states if channel.topic == state else events).append((stamp, channel.topic))
-    assert len(events) == sum(per_topic.get(t, 0) for t in events_of), "event messages that do not decode"
+    assert len(events) == sum(per_topic.get(t, 0) for t in events_of), (
+        "event messages that do not decode"
+    )
     kinds = [topic for _, topic in sorted(events, key=lambda e: (e[0], events_of.index(e[1])))]
     assert kinds, f"no stride events in {bag}"
     first = events_of.index(kinds[0])
     for i, topic in enumerate(kinds):
         expected = events_of[(first + i) % 3]
-        assert topic == expected, f"event #{i} is {topic}, expected {expected}: a message is missing or repeated"
+        assert topic == expected, (
+            f"event #{i} is {topic}, expected {expected}: a message is missing or repeated"
+        )
     if state_rate:
         stamps = sorted(s for s, _ in states)
         assert len(stamps) == per_topic[state]
-        gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-        assert gaps and max(gaps) <= 1.5 / state_rate, f"/slip/state gap of {max(gaps):.4f} s sim time"
+        gaps = [b - a for a, b in pairwise(stamps)]
+        assert gaps and max(gaps) <= 1.5 / state_rate, (
+            f"/slip/state gap of {max(gaps):.4f} s sim time"
+        )
     return per_topic, report

@@ -1,4 +1,5 @@
 """The ros2 command line kit and a colcon workspace of the repository."""
+
 import os
 import shutil
 import subprocess
@@ -13,13 +14,15 @@ ROOT = Path(__file__).resolve().parents[2]
 VENV_BIN = Path(sys.executable).parent
 
 
-ROS2_ENV = VENV_BIN / "ros2-env.sh"      # written by ../shared/ros2cli/install.sh
+ROS2_ENV = VENV_BIN / "ros2-env.sh"  # written by ../shared/ros2cli/install.sh
 
 
-GET_ROS2CLI = ("the ros2 command line is not installed in this venv: run "
-               "`bash ../shared/ros2cli/install.sh --colcon .venv && source .venv/bin/ros2-env.sh` "
-               "(scripts/run-tests.sh does it when ../shared/ros2cli exists), or run the tests "
-               "with a sourced ROS 2 Jazzy install")
+GET_ROS2CLI = (
+    "the ros2 command line is not installed in this venv: run "
+    "`bash ../shared/ros2cli/install.sh --colcon .venv && source .venv/bin/ros2-env.sh` "
+    "(scripts/run-tests.sh does it when ../shared/ros2cli exists), or run the tests "
+    "with a sourced ROS 2 Jazzy install"
+)
 
 
 def ros2cli_missing() -> str | None:
@@ -45,8 +48,13 @@ def require_ros2cli() -> None:
 
 def copy_package(dst: Path) -> Path:
     """The repository's files (tracked and untracked, not ignored) as DST/src/slip_ros."""
-    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    files = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     pkg = dst / "src" / "slip_ros"
     for f in files:
         if not (ROOT / f).is_file():
@@ -68,7 +76,9 @@ def colcon_env() -> dict:
 def colcon_build(ws: Path, *extra: str) -> subprocess.CompletedProcess:
     copy_package(ws)
     cmd = [sys.executable, "-m", "colcon", "build", "--event-handlers", "console_direct-", *extra]
-    return subprocess.run(cmd, cwd=ws, env=colcon_env(), capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        cmd, cwd=ws, env=colcon_env(), capture_output=True, text=True, timeout=300
+    )
 
 
 def user_shell(command: str) -> list[str]:

@@ -26,12 +26,26 @@ class Probe:
         self.node = rclpy.create_node("planner_process_probe", context=self.context)
         self.cv = threading.Condition()
         self.apexes, self.commands, self.diagnostics = [], [], []
-        self.node.create_subscription(Odometry, "/slip/apex", self._on(self.apexes, lambda m: (
-            m.pose.pose.position.x, m.twist.twist.linear.x, m.pose.pose.position.z)), 1000)
-        self.node.create_subscription(Float64, "/slip/touchdown_angle",
-                                      self._on(self.commands, lambda m: m.data), 1000)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on(self.diagnostics, lambda m: [
-            (ord(s.level), s.name, s.message) for s in m.status]), 1000)   # level: a byte
+        self.node.create_subscription(
+            Odometry,
+            "/slip/apex",
+            self._on(
+                self.apexes,
+                lambda m: (m.pose.pose.position.x, m.twist.twist.linear.x, m.pose.pose.position.z),
+            ),
+            1000,
+        )
+        self.node.create_subscription(
+            Float64, "/slip/touchdown_angle", self._on(self.commands, lambda m: m.data), 1000
+        )
+        self.node.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            self._on(
+                self.diagnostics, lambda m: [(ord(s.level), s.name, s.message) for s in m.status]
+            ),
+            1000,
+        )  # level: a byte
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.spin = SpinThread(self.executor).start()
@@ -41,6 +55,7 @@ class Probe:
             with self.cv:
                 log.append(convert(msg))
                 self.cv.notify_all()
+
         return callback
 
     def wait_for(self, predicate, timeout, what):
@@ -69,16 +84,23 @@ class Probe:
 
     def get_params(self, node, *names):
         """{name: (type, value)} as `ros2 param get` reads them."""
-        reply = self._call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)), 10.0)
+        reply = self._call(
+            GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(names)), 10.0
+        )
         out = {}
-        for name, v in zip(names, reply.values):
-            value = {ParameterType.PARAMETER_DOUBLE: v.double_value, ParameterType.PARAMETER_INTEGER:
-                     v.integer_value, ParameterType.PARAMETER_STRING: v.string_value}.get(v.type)
+        for name, v in zip(names, reply.values, strict=True):
+            value = {
+                ParameterType.PARAMETER_DOUBLE: v.double_value,
+                ParameterType.PARAMETER_INTEGER: v.integer_value,
+                ParameterType.PARAMETER_STRING: v.string_value,
+            }.get(v.type)
             out[name] = (v.type, value)
         return out
 
     def set_param(self, node, name, value):
-        request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()]
+        )
         return self._call(SetParameters, f"/{node}/set_parameters", request, 10.0).results[0]
 
     def close(self):

@@ -26,9 +26,14 @@ class Process:
         env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
         self.log = tmp_path / f"{name}-{time.monotonic_ns()}.log"
         self._out = open(self.log, "w")
-        self.popen = subprocess.Popen([sys.executable, "-m", f"slip_ros.nodes.{name}", *args], env=env,
-                                      stdin=subprocess.DEVNULL, stdout=self._out, stderr=subprocess.STDOUT,
-                                      start_new_session=True)
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", f"slip_ros.nodes.{name}", *args],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=self._out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
 
     def output(self) -> str:
         if not self._out.closed:
@@ -38,7 +43,9 @@ class Process:
     def wait_output(self, text, timeout=30.0) -> None:
         deadline = time.monotonic() + timeout
         while text not in self.output():
-            assert self.popen.poll() is None, f"exited with {self.popen.returncode}: {self.output()}"
+            assert self.popen.poll() is None, (
+                f"exited with {self.popen.returncode}: {self.output()}"
+            )
             assert time.monotonic() < deadline, f"no {text!r} within {timeout} s: {self.output()}"
             time.sleep(0.05)
 

@@ -1,4 +1,6 @@
-"""The real ros2 command line, run as a user's shell does: processes, service calls, graph queries."""
+"""The real ros2 command line, run as a user's shell does: processes, service calls, graph
+queries."""
+
 import ast
 import os
 import re
@@ -21,9 +23,15 @@ class CliProcess:
     def __init__(self, command: str, cwd: Path, env: dict, log: Path):
         self.command, self.log = command, log
         self._out = open(log, "wb")
-        self.popen = subprocess.Popen(user_shell(f"exec {command}"), cwd=cwd, env=env,
-                                      stdin=subprocess.DEVNULL, stdout=self._out,
-                                      stderr=subprocess.STDOUT, start_new_session=True)
+        self.popen = subprocess.Popen(
+            user_shell(f"exec {command}"),
+            cwd=cwd,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=self._out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         self.pgid = self.popen.pid
         self.killed = False
 
@@ -86,9 +94,16 @@ class RosCli:
     def run(self, command: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
         """Run COMMAND in a user shell (own process group), killed with its group after
         TIMEOUT s (then returncode is None).  stdout and stderr together in .stdout."""
-        proc = subprocess.Popen(user_shell(command), cwd=self.ws, env=self.env, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            user_shell(command),
+            cwd=self.ws,
+            env=self.env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         try:
             out, _ = proc.communicate(timeout=timeout)
             code = proc.returncode
@@ -120,7 +135,9 @@ def call(cli: RosCli, behaviour: str) -> tuple[bool, str]:
     """`ros2 service call /planner/<behaviour> std_srvs/srv/Trigger` -> (success, message)."""
     done = cli.run(f"ros2 service call /planner/{behaviour} std_srvs/srv/Trigger", timeout=30)
     match = ANSWER.search(done.stdout)
-    assert done.returncode == 0 and match, f"/planner/{behaviour}: no answer ({done.returncode}):\n{done.stdout}"
+    assert done.returncode == 0 and match, (
+        f"/planner/{behaviour}: no answer ({done.returncode}):\n{done.stdout}"
+    )
     return match.group(1) == "True", ast.literal_eval(match.group(2))
 
 
@@ -162,7 +179,9 @@ def param_dump(cli: RosCli, node: str) -> dict:
     return yaml.safe_load(done.stdout)[node]["ros__parameters"]
 
 
-def echo_once(cli: RosCli, topic: str, timeout: float = 20.0, kind: str = "nav_msgs/msg/Odometry") -> dict:
+def echo_once(
+    cli: RosCli, topic: str, timeout: float = 20.0, kind: str = "nav_msgs/msg/Odometry"
+) -> dict:
     """`ros2 topic echo --once TOPIC KIND` (with the type given, it waits for a publisher)."""
     done = cli.run(f"ros2 topic echo --once {topic} {kind}", timeout=timeout)
     assert done.returncode == 0, f"{topic}: {done.returncode}\n{done.stdout}"

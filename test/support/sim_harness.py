@@ -108,9 +108,11 @@ class Harness:
         for t in self.threads:
             t.start()
         wait_for(
-            lambda: self.sim._pubs["/slip/apex"].get_subscription_count() >= (2 if self.cmd else 1)
-            and self.sim._pubs["/diagnostics"].get_subscription_count() >= 1
-            and (self.cmd is None or self.sim._command_sub.get_publisher_count() >= 1),
+            lambda: (
+                self.sim._pubs["/slip/apex"].get_subscription_count() >= (2 if self.cmd else 1)
+                and self.sim._pubs["/diagnostics"].get_subscription_count() >= 1
+                and (self.cmd is None or self.sim._command_sub.get_publisher_count() >= 1)
+            ),
             10.0,
             "discovery",
         )
@@ -133,10 +135,11 @@ class Harness:
         """Wait until the collector has the sim's last /clock (every stream then is complete)."""
         last = self.sim.outputs.last_clock
         wait_for(
-            lambda: self.rec.msgs["/clock"]
-            and stamp_clock(self.rec.msgs["/clock"][-1]) >= last - 1e-9,
+            lambda: (
+                self.rec.msgs["/clock"] and stamp_clock(self.rec.msgs["/clock"][-1]) >= last - 1e-9
+            ),
             timeout,
-            f"/clock {last}: {({k: len(v) for k, v in self.rec.msgs.items()})}",
+            f"/clock {last}: { ({k: len(v) for k, v in self.rec.msgs.items()}) }",
         )
         time.sleep(0.1)
 

@@ -2,6 +2,7 @@
 recorder over DDS): behaviours, jump/reverse/shuttle physics, the thrust behaviours
 speed and height reaching the requested apex, periodicity, residuals, outputs, and bad
 input (missing, not MCAP, truncated, without /slip/apex)."""
+
 import csv
 import json
 import math
@@ -9,6 +10,7 @@ import os
 import random
 import subprocess
 import sys
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -17,16 +19,28 @@ from support.markers import needs_rclpy
 from slip_ros.analysis.events import read_events
 from slip_ros.analysis.strides import reconstruct
 from slip_ros.bag import BagError, BagReader, BagWriter
+from slip_ros.cli import analyze
 from slip_ros.model.robot import Robot
 from slip_ros.model.stride import stride
-from slip_ros.cli import analyze
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 pytestmark = [pytest.mark.ros, needs_rclpy("the demo bag")]
 
 SCRIPT = "run:4,jump:3,run:3,reverse:3,run:3,shuttle:4,run:3,speed=2.0:5,height=0.45:5"
-EXPECTED = ["run", "jump", "run", "reverse", "run", "shuttle", "run", "speed", "run", "height", "run"]
-TARGETS = {"speed": (2.0, None), "height": (None, 0.45)}    # m/s, m asked of the planner
+EXPECTED = [
+    "run",
+    "jump",
+    "run",
+    "reverse",
+    "run",
+    "shuttle",
+    "run",
+    "speed",
+    "run",
+    "height",
+    "run",
+]
+TARGETS = {"speed": (2.0, None), "height": (None, 0.45)}  # m/s, m asked of the planner
 ROBOT = Robot()
 G = ROBOT.gravity
 
@@ -41,9 +55,23 @@ def _env():
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     out = tmp_path_factory.mktemp("analysis") / "demo"
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.cli", "demo", "--script", SCRIPT,
-                           "--output", str(out), "--quiet"], env=_env(), capture_output=True,
-                          text=True, timeout=180)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.cli",
+            "demo",
+            "--script",
+            SCRIPT,
+            "--output",
+            str(out),
+            "--quiet",
+        ],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return out
 
@@ -52,14 +80,25 @@ def bag(tmp_path_factory):
 def full(bag):
     """The analysis CLI in a fresh interpreter (plots included); ROS must stay unloaded."""
     out = bag.parent / "analysis_out"
-    code = ("import sys; from slip_ros.cli import main; rc = main(sys.argv[1:]); "
-            "print('rclpy loaded' if 'rclpy' in sys.modules else 'rclpy not loaded', file=sys.stderr); "
-            "sys.exit(rc)")
-    proc = subprocess.run([sys.executable, "-c", code, "analyze", str(bag), "--json", "--out", str(out)],
-                          env=_env(), capture_output=True, text=True, timeout=120)
+    code = (
+        "import sys; from slip_ros.cli import main; rc = main(sys.argv[1:]); "
+        "print('rclpy loaded' if 'rclpy' in sys.modules else 'rclpy not loaded', file=sys.stderr); "
+        "sys.exit(rc)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, "analyze", str(bag), "--json", "--out", str(out)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
-    return {"summary": json.loads(proc.stdout), "stderr": proc.stderr, "out": out,
-            "doc": json.loads((out / "analysis.json").read_text())}
+    return {
+        "summary": json.loads(proc.stdout),
+        "stderr": proc.stderr,
+        "out": out,
+        "doc": json.loads((out / "analysis.json").read_text()),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +137,7 @@ def test_behaviours_in_order(full, rows):
     labels = [r["behavior"] for r in rows]
     assert _collapse(labels) == EXPECTED
     switches = full["summary"]["switches"]
-    assert [(w["from"], w["to"]) for w in switches] == list(zip(EXPECTED, EXPECTED[1:]))
+    assert [(w["from"], w["to"]) for w in switches] == list(pairwise(EXPECTED))
     for w in switches:
         assert rows[w["stride"]]["behavior"] == w["to"] != rows[w["stride"] - 1]["behavior"]
         assert rows[w["stride"]]["t_s"] == w["t_s"]
@@ -112,7 +151,9 @@ def test_jump_puts_all_energy_in_height(rows):
     assert r["next_height_m"] == pytest.approx(energy_height, abs=1e-3)
     # the mirror stride after it brings the body back to the apex before the jump
     back = rows[k + 1]
-    assert back["behavior"] == "jump" and back["touchdown_deg"] == pytest.approx(-r["liftoff_deg"], abs=1e-9)
+    assert back["behavior"] == "jump" and back["touchdown_deg"] == pytest.approx(
+        -r["liftoff_deg"], abs=1e-9
+    )
     assert back["next_speed_mps"] == pytest.approx(r["speed_mps"], abs=1e-6)
     assert back["next_height_m"] == pytest.approx(r["height_m"], abs=1e-6)
 
@@ -123,7 +164,7 @@ def test_reverse_then_backwards(rows):
     assert r["speed_mps"] > 0.5
     assert r["next_speed_mps"] == pytest.approx(-r["speed_mps"], abs=1e-4)
     after = []
-    for q in rows[k + 1:]:
+    for q in rows[k + 1 :]:
         if q["behavior"] != "run" or q["outcome"] != "ok":
             break
         after.append(q)
@@ -131,7 +172,7 @@ def test_reverse_then_backwards(rows):
     for q in after:
         assert q["speed_mps"] < 0 and q["next_speed_mps"] < 0 and q["touchdown_deg"] < 0
         nxt = rows[q["stride"] + 1]
-        assert nxt["x_m"] < q["x_m"]                   # moves backwards
+        assert nxt["x_m"] < q["x_m"]  # moves backwards
 
 
 def test_periodicity(full, rows):
@@ -142,7 +183,7 @@ def test_periodicity(full, rows):
     assert len(runs) == EXPECTED.count("run") and all(s["periodicity"] == "1st-order" for s in runs)
     # independently from the table: shuttle apexes alternate +v, -v and return after two
     sh = [r for r in _ok(rows) if r["behavior"] == "shuttle"]
-    for a, b in zip(sh, sh[1:]):
+    for a, b in pairwise(sh):
         assert b["speed_mps"] == pytest.approx(-a["speed_mps"], abs=1e-5)
         assert b["next_speed_mps"] == pytest.approx(a["speed_mps"], abs=1e-6)
         assert b["next_height_m"] == pytest.approx(a["height_m"], abs=1e-6)
@@ -167,20 +208,24 @@ def test_speed_and_height_reach_the_requested_apex(full, rows):
         assert g["reached"] is True and st["period"] == 1 and st["in_next_behavior"]
         assert st["strides_to_settle"] == g["strides"] >= 1 and g["thrust_strides"] >= 1
         apex = st["apexes"][0]
-        assert apex["speed_mps"] == pytest.approx(want_v if want_v else first["speed_mps"], abs=1e-3)
+        assert apex["speed_mps"] == pytest.approx(
+            want_v if want_v else first["speed_mps"], abs=1e-3
+        )
         assert apex["height_m"] == pytest.approx(want_z if want_z else first["height_m"], abs=1e-3)
         e0 = ROBOT.mass * (G * first["height_m"] + 0.5 * first["speed_mps"] ** 2)
         e1 = ROBOT.mass * (G * last["next_height_m"] + 0.5 * last["next_speed_mps"] ** 2)
         assert g["energy_change_J"] == pytest.approx(e1 - e0, rel=1e-9) and e1 - e0 > 1.0
-        for r in rows[g["first_stride"]:g["last_stride"] + 1]:
-            if r["thrust"]:                      # off the conservative Fig. 7 map
+        for r in rows[g["first_stride"] : g["last_stride"] + 1]:
+            if r["thrust"]:  # off the conservative Fig. 7 map
                 assert r["area"] == "" and r["line"] == ""
             else:
                 assert r["area"] != ""
             assert abs(r["residual_speed_mps"]) <= 1e-6 and abs(r["residual_height_m"]) <= 1e-6
     per = full["summary"]["energy"]["per_behavior"]
     assert per["speed"]["energy_change_J"] > 1.0 and per["height"]["energy_change_J"] > 1.0
-    assert per["speed"]["thrust_strides"] >= 1 and 0 < per["speed"]["thrust_max"] <= ROBOT.max_thrust
+    assert (
+        per["speed"]["thrust_strides"] >= 1 and 0 < per["speed"]["thrust_max"] <= ROBOT.max_thrust
+    )
 
 
 def test_residuals_against_an_independent_stride_map(rows):
@@ -190,10 +235,14 @@ def test_residuals_against_an_independent_stride_map(rows):
     # the scalar solve_ivp map (another integrator than the analyzer's batch map)
     vs, l0 = ROBOT.velocity_scale, ROBOT.leg_length
     for r in [ok[0]] + [q for q in ok if q["behavior"] in ("jump", "reverse", "shuttle")][:4]:
-        s = stride(r["speed_mps"] / vs, r["height_m"] / l0, math.radians(r["touchdown_deg"]), ROBOT.R)
+        s = stride(
+            r["speed_mps"] / vs, r["height_m"] / l0, math.radians(r["touchdown_deg"]), ROBOT.R
+        )
         assert r["next_speed_mps"] == pytest.approx(s.apex_speed * vs, abs=1e-6)
         assert r["next_height_m"] == pytest.approx(s.apex_height * l0, abs=1e-6)
-        assert r["residual_speed_mps"] == pytest.approx(r["next_speed_mps"] - s.apex_speed * vs, abs=1e-9)
+        assert r["residual_speed_mps"] == pytest.approx(
+            r["next_speed_mps"] - s.apex_speed * vs, abs=1e-9
+        )
         assert r["friction_model"] == pytest.approx(s.friction_ratio, rel=1e-6)
         assert r["friction_measured"] <= r["friction_model"] + 1e-9
         assert r["stance_time_s"] == pytest.approx(s.stance_time * ROBOT.time_scale, abs=2e-9)
@@ -204,7 +253,7 @@ def test_outputs_written(full, rows):
     with open(out / "strides.csv", newline="") as f:
         table = list(csv.DictReader(f))
     assert len(table) == len(rows) == full["summary"]["strides"]
-    assert float(table[3]["next_speed_mps"]) == rows[3]["next_speed_mps"]   # full precision
+    assert float(table[3]["next_speed_mps"]) == rows[3]["next_speed_mps"]  # full precision
     assert table[-1]["outcome"] == "incomplete" and table[-1]["next_speed_mps"] == ""
     for name in ("path.png", "apexes.png", "behavior_map.png"):
         data = (out / name).read_bytes()
@@ -219,8 +268,18 @@ def test_robot_mismatch_is_reported(bag, tmp_path, capsys):
     assert any(w.startswith("large residuals") for w in s["warnings"])
     assert any("robot mismatch" in w and "mass" in w for w in s["warnings"])
     # the robot the motion implies fits it again
-    rc = analyze.main([str(bag), "--json", "--no-plots", "--mass", "4.4", "--robot-from-bag",
-                       "--out", str(tmp_path)])
+    rc = analyze.main(
+        [
+            str(bag),
+            "--json",
+            "--no-plots",
+            "--mass",
+            "4.4",
+            "--robot-from-bag",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     s = json.loads(capsys.readouterr().out)
     assert rc == 0 and s["robot"]["source"] == "implied by the bag" and s["warnings"] == []
     assert s["robot"]["assumed"]["mass"] == pytest.approx(4.0, rel=1e-9)
@@ -249,7 +308,7 @@ def test_truncated_copy_is_recovered(bag, rows, tmp_path, capsys):
     src = next(bag.glob("*.mcap"))
     cut = tmp_path / "cut.mcap"
     data = src.read_bytes()
-    cut.write_bytes(data[:len(data) // 2])
+    cut.write_bytes(data[: len(data) // 2])
     rc = analyze.main([str(cut), "--json", "--no-plots"])
     captured = capsys.readouterr()
     s = json.loads(captured.out)
@@ -259,7 +318,7 @@ def test_truncated_copy_is_recovered(bag, rows, tmp_path, capsys):
     assert 0 < s["strides"] < len(rows)
     part = json.loads((tmp_path / "cut_analysis" / "analysis.json").read_text())["table"]
     assert part[-1]["outcome"] == "incomplete"
-    for a, b in zip(part[:-1], rows):                 # what was recovered is the same run
+    for a, b in zip(part[:-1], rows, strict=False):  # what was recovered is the same run
         assert a["outcome"] == b["outcome"] == "ok"
         assert a["next_speed_mps"] == b["next_speed_mps"] and a["behavior"] == b["behavior"]
 
@@ -275,7 +334,7 @@ def test_bag_without_apex(bag, tmp_path, capsys):
     captured = capsys.readouterr()
     _one_line_error(captured.err, str(out), "/slip/apex", "cannot reconstruct strides")
     s = json.loads(captured.out)
-    assert rc == 0 and s["strides"] == 0           # the path is still analysed
+    assert rc == 0 and s["strides"] == 0  # the path is still analysed
     assert (tmp_path / "noapex_analysis" / "path.png").is_file()
     assert s["topics"]["/slip/state"] == reader.message_counts["/slip/state"]
     # a bag with nothing to analyse at all
@@ -295,13 +354,20 @@ def test_reconstruct_api(bag):
     v = table.column("speed_mps")
     # the batch prediction equals recorded - residual
     nxt = table.column("next_speed_mps")[ok]
-    assert np.allclose(table.model_next_speed[ok], nxt - table.column("residual_speed_mps")[ok], atol=1e-15)
+    assert np.allclose(
+        table.model_next_speed[ok], nxt - table.column("residual_speed_mps")[ok], atol=1e-15
+    )
     assert np.all(np.isfinite(v))
 
 
-@pytest.mark.parametrize("junk", [bytes(random.Random(7).randrange(256) for _ in range(4096)),
-                                  b"rosbag2_bagfile_information: [1, 2\n  version: {\n",
-                                  b"rosbag2_bagfile_information:\n  version: 9\n"])
+@pytest.mark.parametrize(
+    "junk",
+    [
+        bytes(random.Random(7).randrange(256) for _ in range(4096)),
+        b"rosbag2_bagfile_information: [1, 2\n  version: {\n",
+        b"rosbag2_bagfile_information:\n  version: 9\n",
+    ],
+)
 def test_unreadable_metadata(bag, rows, tmp_path, capsys, junk):
     copy = tmp_path / "copy"
     copy.mkdir()
@@ -309,14 +375,14 @@ def test_unreadable_metadata(bag, rows, tmp_path, capsys, junk):
         (copy / f.name).write_bytes(f.read_bytes())
     meta = copy / "metadata.yaml"
     meta.write_bytes(junk)
-    with pytest.raises(BagError) as e:       # readers that need the metadata: one line
+    with pytest.raises(BagError) as e:  # readers that need the metadata: one line
         BagReader(copy)
     assert str(e.value).startswith(f"{meta}: unreadable (") and "\n" not in str(e.value)
     rc = analyze.main([str(copy), "--json", "--no-plots"])
     captured = capsys.readouterr()
     _one_line_error(captured.err, str(meta), "unreadable", "analysing the .mcap file(s) without it")
     s = json.loads(captured.out)
-    assert rc == 0 and s["strides"] == len(rows)             # analysed from the .mcap all the same
+    assert rc == 0 and s["strides"] == len(rows)  # analysed from the .mcap all the same
     assert any(str(meta) in e for e in s["errors"])
     # nothing beside it to read
     for f in copy.glob("*.mcap"):
@@ -347,13 +413,14 @@ def test_a_run_recorded_again_after_the_first(bag, rows, tmp_path, capsys):
     assert len(one) == len(two) == len(rows)
     assert [r["stride"] for r in table] == list(range(2 * len(rows)))
     keys = ("t_s", "x_m", "speed_mps", "height_m", "touchdown_deg", "outcome", "next_speed_mps")
-    for a, b, c in zip(rows, one, two):
+    for a, b, c in zip(rows, one, two, strict=True):
         assert [a[k] for k in keys] == [b[k] for k in keys] == [c[k] for k in keys]
         assert a["behavior"] == b["behavior"]
     first = rows[0]["behavior"]
     lead = next(i for i, r in enumerate(rows) if r["behavior"] != first)
-    assert [r["behavior"] for r in two] == [rows[-1]["behavior"]] * lead + \
-        [r["behavior"] for r in rows[lead:]]
+    assert [r["behavior"] for r in two] == [rows[-1]["behavior"]] * lead + [
+        r["behavior"] for r in rows[lead:]
+    ]
     once = {}
     for r in rows:
         once[r["outcome"]] = once.get(r["outcome"], 0) + 1

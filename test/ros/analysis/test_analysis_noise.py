@@ -3,6 +3,7 @@ stride) and the recorder as separate processes.  /slip/apex carries the measured
 apex and /slip/apex_true the true one; the strides are rebuilt from the true one, so the
 residuals against the stride map stay at integration level while the measured apex
 differs by the noise."""
+
 import time
 
 import numpy as np
@@ -20,17 +21,27 @@ from slip_ros.model.robot import Robot  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-SIGMA_V, SIGMA_Z = 0.05, 0.01          # m/s, m
+SIGMA_V, SIGMA_Z = 0.05, 0.01  # m/s, m
 
 
 def test_strides_rebuilt_from_the_true_apex(tmp_path):
     with Recording(tmp_path, quiet_domain_id(101, 119), bag_name="noisy") as recording:
-        sim = recording.start("sim", *ros_args(
-            real_time_factor=0.0, command_timeout=0.02, state_rate=20.0, marker_rate=0.0,
-            max_strides=25, wait_for_subscribers=1, apex_noise_speed=SIGMA_V,
-            apex_noise_height=SIGMA_Z, noise_seed=3))
+        sim = recording.start(
+            "sim",
+            *ros_args(
+                real_time_factor=0.0,
+                command_timeout=0.02,
+                state_rate=20.0,
+                marker_rate=0.0,
+                max_strides=25,
+                wait_for_subscribers=1,
+                apex_noise_speed=SIGMA_V,
+                apex_noise_height=SIGMA_Z,
+                noise_seed=3,
+            ),
+        )
         assert sim.popen.wait(120) == 0, sim.output()[-2000:]
-        time.sleep(1.0)                              # the recorder takes what is in flight
+        time.sleep(1.0)  # the recorder takes what is in flight
     bag = recording.bag
     ev = read_events(BagReader(bag))
     assert any("/slip/apex_true" in w for w in ev.warnings), ev.warnings
@@ -43,12 +54,15 @@ def test_strides_rebuilt_from_the_true_apex(tmp_path):
     measured = ev.counts.get("/slip/apex", 0)
     assert measured == ev.counts.get("/slip/apex_true", 0) and measured >= 25
     from mcap_ros2.reader import read_ros2_messages
+
     files = sorted(bag.glob("*.mcap"))
     speeds = {}
     for m in read_ros2_messages(str(files[0]), topics=["/slip/apex", "/slip/apex_true"]):
         stamp = (m.ros_msg.header.stamp.sec, m.ros_msg.header.stamp.nanosec)
-        speeds.setdefault(stamp, {})[m.channel.topic] = (m.ros_msg.twist.twist.linear.x,
-                                                         m.ros_msg.pose.pose.position.z)
+        speeds.setdefault(stamp, {})[m.channel.topic] = (
+            m.ros_msg.twist.twist.linear.x,
+            m.ros_msg.pose.pose.position.z,
+        )
     pairs = [v for v in speeds.values() if len(v) == 2]
     dv = np.array([p["/slip/apex"][0] - p["/slip/apex_true"][0] for p in pairs])
     dz = np.array([p["/slip/apex"][1] - p["/slip/apex_true"][1] for p in pairs])

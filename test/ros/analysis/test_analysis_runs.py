@@ -1,11 +1,13 @@
 """A sim restarted during a recording (sim and recorder as separate processes): its time
 starts again at 0; the analysis detects the restart, warns once, and analyses each run
 apart instead of interleaving their strides."""
+
 import json
 import random
 import subprocess
 import sys
 import time
+from itertools import pairwise
 
 import pytest
 import yaml
@@ -23,11 +25,28 @@ RUNS = ((10, 1.0), (16, 1.2))
 
 
 def _sim(env, strides, speed):
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args",
-                           "-p", "real_time_factor:=1.0", "-p", f"max_strides:={strides}",
-                           "-p", f"speed:={speed}",
-                           "-p", "command_timeout:=0.05", "--log-level", "warn"],
-                          env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.sim",
+            "--ros-args",
+            "-p",
+            "real_time_factor:=1.0",
+            "-p",
+            f"max_strides:={strides}",
+            "-p",
+            f"speed:={speed}",
+            "-p",
+            "command_timeout:=0.05",
+            "--log-level",
+            "warn",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
@@ -83,12 +102,12 @@ def test_restart_detected_and_runs_apart(bag, analysed):
     for k, apexes in enumerate(per_run):
         mine = [q for q in rows if q["run"] == k]
         assert [q["t_s"] for q in mine] == pytest.approx(apexes, abs=1e-9)
-        assert mine[-1]["outcome"] == "incomplete"          # each sim stopped mid-stride
+        assert mine[-1]["outcome"] == "incomplete"  # each sim stopped mid-stride
         assert all(q["outcome"] == "ok" for q in mine[:-1])
         # every stride of a run at its sim's speed (a fixed point), moving on in x
         assert [q["speed_mps"] for q in mine] == pytest.approx([RUNS[k][1]] * len(mine), abs=1e-6)
-        assert all(b["x_m"] > a["x_m"] for a, b in zip(mine, mine[1:]))
-    assert [q["stride"] for q in rows] == list(range(len(rows)))   # numbered over the bag
+        assert all(b["x_m"] > a["x_m"] for a, b in pairwise(mine))
+    assert [q["stride"] for q in rows] == list(range(len(rows)))  # numbered over the bag
     assert len(per_run[0]) >= 3 and len(per_run[1]) >= 3
 
 

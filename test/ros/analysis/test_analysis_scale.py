@@ -3,6 +3,7 @@ through rclpy equal what mcap_ros2 and rosbags decode, message by message, on a 
 recorded by a real scripted demo; the batches hold exactly the bag's messages; chunks
 without a wanted topic are not decompressed; messages the numpy reader cannot take
 (big-endian CDR, cut short) are decoded otherwise or reported; and it is faster."""
+
 import os
 import random
 import subprocess
@@ -28,11 +29,28 @@ STORE = get_typestore(Stores.ROS2_JAZZY)
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     out = tmp_path_factory.mktemp("scale") / "demo"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 100)),
-               AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix))
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.cli", "demo", "--script",
-                           "run:3,jump:3,reverse:3,shuttle:3", "--output", str(out), "--quiet"],
-                          env=env, capture_output=True, text=True, timeout=180)
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 100)),
+        AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix),
+    )
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.cli",
+            "demo",
+            "--script",
+            "run:3,jump:3,reverse:3,shuttle:3",
+            "--output",
+            str(out),
+            "--quiet",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return out
 
@@ -57,25 +75,41 @@ def _joint(m):
     a = names.index("leg_angle") if "leg_angle" in names else -1
     has_length, has_angle = 0 <= i < len(position), 0 <= a < len(position)
     has = has_length and i < len(effort)
-    return {"position": float(position[i]) if has_length else 0.0,
-            "effort": float(effort[i]) if has else 0.0, "has": has,
-            "angle": float(position[a]) if has_angle else 0.0, "has_angle": has_angle,
-            "has_length": has_length, "names": len(names), "positions": len(position)}
+    return {
+        "position": float(position[i]) if has_length else 0.0,
+        "effort": float(effort[i]) if has else 0.0,
+        "has": has,
+        "angle": float(position[a]) if has_angle else 0.0,
+        "has_angle": has_angle,
+        "has_length": has_length,
+        "names": len(names),
+        "positions": len(position),
+    }
 
 
 EXPECT = {
     "nav_msgs/msg/Odometry": lambda m: dict(
-        _stamp(m), x=m.pose.pose.position.x, z=m.pose.pose.position.z,
-        qy=m.pose.pose.orientation.y, qw=m.pose.pose.orientation.w,
-        vx=m.twist.twist.linear.x, vz=m.twist.twist.linear.z),
-    "geometry_msgs/msg/WrenchStamped": lambda m: dict(_stamp(m), fx=m.wrench.force.x,
-                                                      fz=m.wrench.force.z),
+        _stamp(m),
+        x=m.pose.pose.position.x,
+        z=m.pose.pose.position.z,
+        qy=m.pose.pose.orientation.y,
+        qw=m.pose.pose.orientation.w,
+        vx=m.twist.twist.linear.x,
+        vz=m.twist.twist.linear.z,
+    ),
+    "geometry_msgs/msg/WrenchStamped": lambda m: dict(
+        _stamp(m), fx=m.wrench.force.x, fz=m.wrench.force.z
+    ),
     "sensor_msgs/msg/JointState": lambda m: dict(_stamp(m), **_joint(m)),
     "std_msgs/msg/Float64": lambda m: {"data": m.data},
     "std_msgs/msg/String": lambda m: {"data": m.data},
-    "diagnostic_msgs/msg/DiagnosticArray": lambda m: dict(_stamp(m), status=tuple(
-        (int(s.level), s.name, s.message, tuple((kv.key, kv.value) for kv in s.values))
-        for s in m.status)),
+    "diagnostic_msgs/msg/DiagnosticArray": lambda m: dict(
+        _stamp(m),
+        status=tuple(
+            (int(s.level), s.name, s.message, tuple((kv.key, kv.value) for kv in s.values))
+            for s in m.status
+        ),
+    ),
 }
 
 
@@ -91,8 +125,10 @@ def _columns_by_path(reader, path):
             assert ok.all(), batch.topic
             numpy_cols[batch.topic].append(cols)
     if path == "numpy":
-        cols = {t: {k: np.concatenate([c[k] for c in numpy_cols[t]]) for k in COLUMNS[ty]}
-                for t, ty in topics.items()}
+        cols = {
+            t: {k: np.concatenate([c[k] for c in numpy_cols[t]]) for k in COLUMNS[ty]}
+            for t, ty in topics.items()
+        }
     else:
         decoded = decode_topics(reader, topics, path)
         for t, tc in decoded.items():
@@ -126,11 +162,25 @@ def test_read_events_same_for_every_decoder(bag):
     for name, ev in events.items():
         for track in ("apex", "touchdown", "liftoff", "state", "prediction"):
             for f in ("t", "x", "z", "vx", "vz", "angle"):
-                assert np.array_equal(getattr(getattr(ev, track), f),
-                                      getattr(getattr(ref, track), f), equal_nan=True), (name, track, f)
-        for f in ("force_t", "force_x", "force_z", "leg_t", "leg_length", "spring_force",
-                  "command_t", "command", "command_key", "leg_command_t", "leg_command_angle",
-                  "leg_command_length", "leg_command_shape_ok", "leg_command_key"):
+                assert np.array_equal(
+                    getattr(getattr(ev, track), f), getattr(getattr(ref, track), f), equal_nan=True
+                ), (name, track, f)
+        for f in (
+            "force_t",
+            "force_x",
+            "force_z",
+            "leg_t",
+            "leg_length",
+            "spring_force",
+            "command_t",
+            "command",
+            "command_key",
+            "leg_command_t",
+            "leg_command_angle",
+            "leg_command_length",
+            "leg_command_shape_ok",
+            "leg_command_key",
+        ):
             assert np.array_equal(getattr(ev, f), getattr(ref, f)), (name, f)
         assert ev.behaviors == ref.behaviors and ev.statuses == ref.statuses
         assert ev.robots == ref.robots and len(ev.robots) >= 1
@@ -146,14 +196,17 @@ def test_batches_hold_the_bags_messages(bag, tmp_path):
     src = next(bag.glob("*.mcap"))
     cut = tmp_path / "cut.mcap"
     raw = src.read_bytes()
-    cut.write_bytes(raw[:len(raw) * 2 // 3])
+    cut.write_bytes(raw[: len(raw) * 2 // 3])
     for path in (bag, cut):
         reader = BagReader(path)
         topics = list(_used(reader))
         for topic in topics:
             want = _multiset((m.log_time_ns, m.data) for m in reader.messages([topic]))
-            got = _multiset((int(b.log_time_ns[i]), b.data(i))
-                            for b in reader.batches([topic]) for i in range(len(b)))
+            got = _multiset(
+                (int(b.log_time_ns[i]), b.data(i))
+                for b in reader.batches([topic])
+                for i in range(len(b))
+            )
             assert got == want and len(want) > 0, (path.name, topic)
     assert BagReader(cut).truncated
 
@@ -161,7 +214,10 @@ def test_batches_hold_the_bags_messages(bag, tmp_path):
 def test_chunks_without_a_wanted_topic_stay_compressed(tmp_path, monkeypatch):
     out = tmp_path / "two"
     info = [TopicInfo("/a", "std_msgs/msg/Float64"), TopicInfo("/b", "std_msgs/msg/Float64")]
-    payload = lambda v: b"\x00\x01\x00\x00" + np.float64(v).tobytes()   # noqa: E731
+
+    def payload(v):
+        return b"\x00\x01\x00\x00" + np.float64(v).tobytes()
+
     with BagWriter(out, info, chunk_size=1024) as w:
         for k in range(300):
             w.write("/a", payload(k), k)
@@ -173,6 +229,7 @@ def test_chunks_without_a_wanted_topic_stay_compressed(tmp_path, monkeypatch):
     def counted(f, offset):
         calls.append(offset)
         return real(f, offset)
+
     monkeypatch.setattr(mcap_file.McapFile, "_chunk_records", staticmethod(counted))
     reader = BagReader(out)
     values = np.concatenate([cdr.float64(b)[0]["data"] for b in reader.batches(["/a"])])
@@ -180,7 +237,7 @@ def test_chunks_without_a_wanted_topic_stay_compressed(tmp_path, monkeypatch):
     only_a = len(calls)
     calls.clear()
     list(reader.batches(["/a", "/b"]))
-    assert 0 < only_a < len(calls)          # /b's chunks were not even decompressed for /a
+    assert 0 < only_a < len(calls)  # /b's chunks were not even decompressed for /a
 
 
 def test_big_endian_and_cut_messages(bag, tmp_path):
@@ -193,7 +250,7 @@ def test_big_endian_and_cut_messages(bag, tmp_path):
     with BagWriter(out, [reader.topics["/slip/state"]]) as w:
         w.write("/slip/state", good[0].data, good[0].log_time_ns)
         w.write("/slip/state", big_endian, good[1].log_time_ns)
-        w.write("/slip/state", good[2].data[:300], good[2].log_time_ns)   # cut short
+        w.write("/slip/state", good[2].data[:300], good[2].log_time_ns)  # cut short
     decoded = decode_topics(BagReader(out), {"/slip/state": TOPICS["/slip/state"]})
     tc = decoded["/slip/state"]
     assert len(tc) == 2 and tc.failed == 1 and tc.decoded_by == {"numpy": 1, "mcap_ros2": 1}
@@ -201,7 +258,9 @@ def test_big_endian_and_cut_messages(bag, tmp_path):
     assert tc.columns["vx"][1] == msg.twist.twist.linear.x
     ev = read_events(BagReader(out))
     assert len(ev.state) == 2
-    assert any(w.startswith("1 message(s) on /slip/state could not be decoded") for w in ev.warnings)
+    assert any(
+        w.startswith("1 message(s) on /slip/state could not be decoded") for w in ev.warnings
+    )
 
 
 def _decode_every_message(reader):

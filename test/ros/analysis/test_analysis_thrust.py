@@ -13,6 +13,7 @@ stride map re-run at the stride's thrust are as small as on a conservative run; 
 stride gets no Fig. 7 area or line; the text and JSON output name the energy change per
 behaviour and the speed/height behaviours' steady states; energy.png is written.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,12 +42,20 @@ pytestmark = [pytest.mark.ros, needs_rclpy("the recording")]
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 VS = ROBOT.velocity_scale
-STRIDES = 13                       # max_strides: strides 0..12 complete, 13 incomplete
+STRIDES = 13  # max_strides: strides 0..12 complete, 13 incomplete
 
 # stride -> (behaviour label, thrust u; None = /slip/touchdown_angle)
-PLAN = {0: ("speed", 0.03), 1: ("speed", 0.03), 2: ("speed", 0.03),
-        3: ("run", None), 4: ("run", None), 5: ("run", None), 6: ("run", 0.0),
-        7: ("height", -0.03), 8: ("height", -0.03)}
+PLAN = {
+    0: ("speed", 0.03),
+    1: ("speed", 0.03),
+    2: ("speed", 0.03),
+    3: ("run", None),
+    4: ("run", None),
+    5: ("run", None),
+    6: ("run", 0.0),
+    7: ("height", -0.03),
+    8: ("height", -0.03),
+}
 AFTER = ("hold_energy", None)
 #: stride 6: first a leg command beyond max_thrust (refused by the sim), then the valid
 #: one (on one topic, so that they arrive in this order)
@@ -73,20 +82,31 @@ class Commander:
         from std_msgs.msg import Float64, String
 
         from slip_ros.nodes.common import SpinThread
-        self._rclpy, self._JointState, self._Float64, self._String = rclpy, JointState, Float64, String
+
+        self._rclpy, self._JointState, self._Float64, self._String = (
+            rclpy,
+            JointState,
+            Float64,
+            String,
+        )
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node("thrust_commander", context=self.context)
-        keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        keep_all = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+        )
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.leg = self.node.create_publisher(JointState, "/slip/leg_command", keep_all)
         self.angle = self.node.create_publisher(Float64, "/slip/touchdown_angle", keep_all)
         self.behavior = self.node.create_publisher(String, "/slip/behavior", latched)
         self.prediction = self.node.create_publisher(Odometry, "/slip/prediction", keep_all)
         self._Odometry = Odometry
         self.node.create_subscription(Odometry, "/slip/apex", self._on_apex, keep_all)
-        self.sent: list[dict] = []                  # per apex: label, u, angle, apex
+        self.sent: list[dict] = []  # per apex: label, u, angle, apex
         self.errors: list[str] = []
         self._label = None
         executor = SingleThreadedExecutor(context=self.context)
@@ -99,12 +119,20 @@ class Commander:
         label, u = planned(i)
         try:
             gamma = fixed_point_angle(ROBOT, v, z)
-        except ValueError as exc:                   # reported by the test, not raised in a callback
+        except ValueError as exc:  # reported by the test, not raised in a callback
             self.errors.append(f"apex {i}: {exc}")
             return
         nxt = stride(v / VS, z / L0, gamma, ROBOT.R, thrust=u or 0.0)
-        self.sent.append({"label": label, "u": u, "angle": gamma, "speed": v, "height": z,
-                          "predicted": (nxt.apex_speed * VS, nxt.apex_height * L0)})
+        self.sent.append(
+            {
+                "label": label,
+                "u": u,
+                "angle": gamma,
+                "speed": v,
+                "height": z,
+                "predicted": (nxt.apex_speed * VS, nxt.apex_height * L0),
+            }
+        )
         if label != self._label:
             self.behavior.publish(self._String(data=label))
             self._label = label
@@ -121,14 +149,16 @@ class Commander:
 
     def _leg(self, apex, gamma, u):
         cmd = self._JointState()
-        cmd.header.stamp = apex.header.stamp       # the apex it answers (as /slip/prediction)
+        cmd.header.stamp = apex.header.stamp  # the apex it answers (as /slip/prediction)
         cmd.name = ["leg_angle", "leg_length"]
         cmd.position = [float(gamma), L0 * (1.0 + u)]
         return cmd
 
     def subscribers(self) -> int:
-        return min(p.get_subscription_count() for p in (self.leg, self.angle, self.behavior,
-                                                         self.prediction))
+        return min(
+            p.get_subscription_count()
+            for p in (self.leg, self.angle, self.behavior, self.prediction)
+        )
 
     def close(self) -> None:
         self.spin.stop()
@@ -142,17 +172,25 @@ def recorded(tmp_path_factory):
     with Recording(tmp_path_factory.mktemp("thrust_bag"), domain) as recording:
         commander = recording.attach(Commander(domain))
         deadline = time.monotonic() + 30
-        while commander.subscribers() < 1 and time.monotonic() < deadline:   # the recorder
+        while commander.subscribers() < 1 and time.monotonic() < deadline:  # the recorder
             assert recording.recorder.popen.poll() is None, recording.recorder.output()
             time.sleep(0.05)
         assert commander.subscribers() >= 1, "the recorder did not subscribe"
         # start gate: the first apex waits for the recorder's and the commander's subscriptions
-        sim = recording.start("sim", *ros_args(real_time_factor=0.0, max_strides=STRIDES,
-                                               wait_for_subscribers=2, command_timeout=10.0),
-                              "--log-level", "warn")
+        sim = recording.start(
+            "sim",
+            *ros_args(
+                real_time_factor=0.0,
+                max_strides=STRIDES,
+                wait_for_subscribers=2,
+                command_timeout=10.0,
+            ),
+            "--log-level",
+            "warn",
+        )
         code = sim.popen.wait(timeout=120)
         assert code == 0, sim.output()[-3000:]
-        time.sleep(0.5)                            # the last messages reach the recorder
+        time.sleep(0.5)  # the last messages reach the recorder
     assert not commander.errors, commander.errors
     assert len(commander.sent) == STRIDES + 1, len(commander.sent)
     return recording.bag, commander.sent
@@ -169,18 +207,31 @@ def _sim_strides(bag):
     """The sim's "sim: stride" OK values per start apex time, read with mcap_ros2."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     out = {}
     with open(next(bag.glob("*.mcap")), "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, _, _, msg in reader.iter_decoded_messages(topics=["/diagnostics"]):
             for s in msg.status:
                 level = s.level
-                level = int.from_bytes(level, "little") if isinstance(level, (bytes, bytearray)) else int(level)
+                level = (
+                    int.from_bytes(level, "little")
+                    if isinstance(level, (bytes, bytearray))
+                    else int(level)
+                )
                 if s.name == "sim: stride" and level == 0:
                     values = {kv.key: kv.value for kv in s.values}
-                    out[int(values["stride"])] = {k: float(values[k]) for k in
-                                                  ("thrust", "energy_change", "min_leg_length",
-                                                   "start_speed", "start_height", "touchdown_angle")}
+                    out[int(values["stride"])] = {
+                        k: float(values[k])
+                        for k in (
+                            "thrust",
+                            "energy_change",
+                            "min_leg_length",
+                            "start_speed",
+                            "start_height",
+                            "touchdown_angle",
+                        )
+                    }
     return out
 
 
@@ -197,15 +248,20 @@ def test_every_stride_recorded_and_ok(analysed):
 
 def test_thrust_column_is_what_was_sent(recorded, analysed):
     _, sent = recorded
-    for r, c in zip(analysed["rows"], sent):
+    for r, c in zip(analysed["rows"], sent, strict=True):
         u = 0.0 if c["u"] is None else c["u"]
         assert r["thrust"] == pytest.approx(u, abs=1e-12), r["stride"]
         assert r["command_deg"] == pytest.approx(math.degrees(c["angle"]), abs=1e-12)
-        assert r["command_topic"] == ("/slip/touchdown_angle" if c["u"] is None else "/slip/leg_command")
+        assert r["command_topic"] == (
+            "/slip/touchdown_angle" if c["u"] is None else "/slip/leg_command"
+        )
         assert r["speed_mps"] == c["speed"] and r["height_m"] == c["height"]
     refused = analysed["rows"][REFUSED_AT]
     assert refused["thrust"] == 0.0 and refused["command_topic"] == "/slip/leg_command"
-    assert "command refused" in refused["notes"] and "thrust beyond the actuator limit" in refused["notes"]
+    assert (
+        "command refused" in refused["notes"]
+        and "thrust beyond the actuator limit" in refused["notes"]
+    )
 
 
 def test_energy_change_is_the_closed_form(recorded, analysed):
@@ -230,8 +286,9 @@ def test_energy_change_is_the_closed_form(recorded, analysed):
         assert r["energy_change_model_J"] == pytest.approx(closed, rel=1e-6, abs=1e-9), k
         assert rep["energy_change"] == pytest.approx(r["energy_change_J"], rel=1e-6, abs=1e-9)
         # an independent polar integration from the recorded apex and touchdown angle
-        ref = reference_stride(r["speed_mps"] / VS, r["height_m"] / L0, math.radians(r["touchdown_deg"]),
-                               ROBOT.R, u)
+        ref = reference_stride(
+            r["speed_mps"] / VS, r["height_m"] / L0, math.radians(r["touchdown_deg"]), ROBOT.R, u
+        )
         lmin = ref["switch_length"] * L0
         assert lmin == pytest.approx(rep["min_leg_length"], rel=1e-8)
         assert r["energy_change_J"] == pytest.approx(_closed_form(u, lmin), rel=1e-6, abs=1e-9)
@@ -246,7 +303,9 @@ def test_energy_change_is_the_closed_form(recorded, analysed):
 def test_residuals_at_the_thrust_as_small_as_conservative(analysed):
     rows = [r for r in analysed["rows"] if r["outcome"] == "ok"]
     for r in rows:
-        assert abs(r["residual_speed_mps"]) <= 1e-9 and abs(r["residual_height_m"]) <= 1e-9, r["stride"]
+        assert abs(r["residual_speed_mps"]) <= 1e-9 and abs(r["residual_height_m"]) <= 1e-9, r[
+            "stride"
+        ]
         assert abs(r["residual_x_m"]) <= 1e-9
     res = analysed["summary"]["largest_residual"]
     assert res["residual_speed_mps"] <= 1e-9 and res["residual_height_m"] <= 1e-9
@@ -260,9 +319,11 @@ def test_no_fig7_label_on_a_thrust_stride(analysed):
             continue
         if r["thrust"] != 0:
             assert r["area"] == "" and r["line"] == "", r["stride"]
-            assert r["period"] is None                 # its energy changed: no return
+            assert r["period"] is None  # its energy changed: no return
         else:
-            assert r["area"] == "2/3" and r["line"] == "first_order" and r["period"] == 1, r["stride"]
+            assert r["area"] == "2/3" and r["line"] == "first_order" and r["period"] == 1, r[
+                "stride"
+            ]
 
 
 def test_summary_energy_and_targets(analysed):
@@ -271,10 +332,14 @@ def test_summary_energy_and_targets(analysed):
     ok = [r for r in rows if r["outcome"] == "ok"]
     assert e["start_J"] == rows[0]["energy_J"] and e["end_J"] == rows[-1]["energy_J"]
     assert e["change_J"] == pytest.approx(rows[-1]["energy_J"] - rows[0]["energy_J"], rel=1e-12)
-    assert e["thrust_min"] == pytest.approx(-0.03, abs=1e-12) and e["thrust_max"] == pytest.approx(0.03, abs=1e-12)
+    assert e["thrust_min"] == pytest.approx(-0.03, abs=1e-12) and e["thrust_max"] == pytest.approx(
+        0.03, abs=1e-12
+    )
     assert e["thrust_strides"] == 5
     per = e["per_behavior"]
-    assert per["speed"]["energy_change_J"] == pytest.approx(sum(r["energy_change_J"] for r in ok[:3]), rel=1e-12)
+    assert per["speed"]["energy_change_J"] == pytest.approx(
+        sum(r["energy_change_J"] for r in ok[:3]), rel=1e-12
+    )
     assert per["speed"]["energy_change_J"] > 0 > per["height"]["energy_change_J"]
     assert abs(per["run"]["energy_change_J"]) < 1e-9 and per["run"]["thrust_strides"] == 0
     assert abs(per["hold_energy"]["energy_change_J"]) < 1e-9
@@ -290,7 +355,9 @@ def test_summary_energy_and_targets(analysed):
         assert st["apexes"][0]["speed_mps"] == after["speed_mps"]
         assert st["apexes"][0]["height_m"] == after["height_m"]
         assert g["final_apex"]["speed_mps"] == rows[g["last_stride"]]["next_speed_mps"]
-        assert g["energy_change_J"] == pytest.approx(g["energy_end_J"] - g["energy_start_J"], rel=1e-9)
+        assert g["energy_change_J"] == pytest.approx(
+            g["energy_end_J"] - g["energy_start_J"], rel=1e-9
+        )
         # the planner's (here: the commander's) prediction of the final apex, recorded
         pred = g["prediction_of_final_apex"]
         assert abs(pred["residual_speed_mps"]) <= 1e-8 and abs(pred["residual_height_m"]) <= 1e-8
@@ -328,10 +395,19 @@ def test_leg_commands_decoded_alike_by_every_decoder(recorded):
     assert ref.leg_command_t.size == 7 and ref.leg_command_shape_ok.all()
     legs = [c for c in sent if c["u"] is not None]
     assert sorted(ref.leg_command_length.tolist()) == sorted(
-        [L0 * (1 + c["u"]) for c in legs] + [L0 * (1 + REFUSED_U)])
+        [L0 * (1 + c["u"]) for c in legs] + [L0 * (1 + REFUSED_U)]
+    )
     for name, ev in events.items():
-        for f in ("leg_command_t", "leg_command_angle", "leg_command_length", "leg_command_shape_ok",
-                  "leg_command_key", "command_t", "command", "command_key"):
+        for f in (
+            "leg_command_t",
+            "leg_command_angle",
+            "leg_command_length",
+            "leg_command_shape_ok",
+            "leg_command_key",
+            "command_t",
+            "command",
+            "command_key",
+        ):
             assert np.array_equal(getattr(ev, f), getattr(ref, f)), (name, f)
         assert ev.robots == ref.robots and len(ev.robots) == 1
 
@@ -339,6 +415,7 @@ def test_leg_commands_decoded_alike_by_every_decoder(recorded):
 def _rewrite(bag, out, keep=lambda m: True, change=lambda m: (m.data, m.log_time_ns)):
     """A copy of the bag with only the messages keep() takes, each as change() gives it."""
     from slip_ros.bag import BagWriter
+
     reader = BagReader(bag)
     msgs = [m for m in reader.messages() if keep(m)]
     with BagWriter(out, [reader.topics[t] for t in sorted({m.topic for m in msgs})]) as w:
@@ -361,9 +438,11 @@ def test_without_the_sims_reports_the_first_valid_command(recorded, tmp_path, ca
     bag, sent = recorded
     out = _rewrite(bag, tmp_path / "no_diagnostics", keep=lambda m: m.topic != "/diagnostics")
     s, rows = _thrusts(out, capsys)
-    for r, c in zip(rows, sent):
-        assert r["thrust"] == pytest.approx(0.0 if c["u"] is None else c["u"], abs=1e-12), r["stride"]
-        assert r["angle_source"] == ""                 # the sim's report is what tells
+    for r, c in zip(rows, sent, strict=True):
+        assert r["thrust"] == pytest.approx(0.0 if c["u"] is None else c["u"], abs=1e-12), r[
+            "stride"
+        ]
+        assert r["angle_source"] == ""  # the sim's report is what tells
     assert rows[REFUSED_AT]["command_topic"] == "/slip/leg_command"
     assert s["largest_residual"]["residual_speed_mps"] <= 1e-9
     assert s["largest_residual"]["residual_height_m"] <= 1e-9
@@ -379,21 +458,27 @@ def test_unstamped_leg_commands_taken_from_the_sims_reports(recorded, tmp_path, 
         if m.topic != "/slip/leg_command":
             return m.data, m.log_time_ns
         return m.data[:4] + bytes(8) + m.data[12:], 0
+
     out = _rewrite(bag, tmp_path / "unstamped", change=unstamped)
     s, rows = _thrusts(out, capsys)
-    for r, c in zip(rows, sent):
-        assert r["thrust"] == pytest.approx(0.0 if c["u"] is None else c["u"], abs=1e-12), r["stride"]
+    for r, c in zip(rows, sent, strict=True):
+        assert r["thrust"] == pytest.approx(0.0 if c["u"] is None else c["u"], abs=1e-12), r[
+            "stride"
+        ]
         assert r["command_deg"] == pytest.approx(math.degrees(c["angle"]), abs=1e-12)
     # stride 0 (apex at t = 0) still finds its message; the other leg-command strides do not
     moved = [r["stride"] for r in rows if "matches the command the sim applied" in r["notes"]]
     assert moved == [1, 2, 6, 7, 8], moved
-    assert any(w.startswith("5 stride(s): the command the sim reports applying") for w in s["warnings"])
+    assert any(
+        w.startswith("5 stride(s): the command the sim reports applying") for w in s["warnings"]
+    )
     assert s["largest_residual"]["residual_speed_mps"] <= 1e-9
 
 
 def test_steady_state_search():
     """The smallest period and the earliest stride from which the apexes repeat."""
     from slip_ros.analysis.targets import steady_state
+
     a, b, c = (1.0, 0.35), (-1.0, 0.35), (1.2, 0.4)
     assert steady_state([c, (1.1, 0.38), a, a, a], 1e-4) == (2, 1, 2)
     # a shuttle: +v, -v, +v, ... is period 2 from the start
@@ -401,7 +486,6 @@ def test_steady_state_search():
     # a turn over two strides each way: period 4, seen once again
     turn = [a, c, b, (-1.2, 0.4)]
     assert steady_state(turn + turn + [a], 1e-4) == (0, 4, 5)
-    assert steady_state(turn + turn[:2], 1e-4) is None        # not yet a whole period again
-    assert steady_state([a, (1.0 + 5e-5, 0.35), a], 1e-4) == (0, 1, 2)   # within tol
+    assert steady_state(turn + turn[:2], 1e-4) is None  # not yet a whole period again
+    assert steady_state([a, (1.0 + 5e-5, 0.35), a], 1e-4) == (0, 1, 2)  # within tol
     assert steady_state([c, a], 1e-4) is None
-

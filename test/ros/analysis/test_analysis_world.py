@@ -67,9 +67,9 @@ class Driver:
         import rclpy
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter_client import AsyncParameterClient
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.executors import SingleThreadedExecutor
         from std_srvs.srv import Trigger
 
         from slip_ros.nodes.common import SpinThread
@@ -106,7 +106,7 @@ class Driver:
     def _run_hook(self, k: int) -> None:
         try:
             self.hook(k)
-        except Exception as exc:  # noqa: BLE001 - reported by the test
+        except Exception as exc:  # reported by the test, not raised in the thread
             self.errors.append(f"apex {k}: {exc!r}")
 
     def push(self, t: float, dvx: float, dvz: float) -> None:
@@ -183,16 +183,12 @@ def pushed(tmp_path_factory):
     with Recording(tmp_path_factory.mktemp("pushed"), domain) as recording:
         driver = recording.attach(Driver(domain))
         wait_for(lambda: driver.push_pub.get_subscription_count() >= 1, 30, "the recorder")
-        recording.start(
-            "planner", *ros_args(behavior="hold_energy", max_thrust=0.05)
-        )
+        recording.start("planner", *ros_args(behavior="hold_energy", max_thrust=0.05))
         # the start gate: the recorder's, the planner's and the driver's /slip/apex
         sim = recording.start(
             "sim", *ros_args(**LOCKSTEP, max_strides=AFTER_RESET, wait_for_subscribers=3)
         )
-        wait_for(
-            lambda: driver.push_pub.get_subscription_count() >= 2, 30, "the sim's /sim/push"
-        )
+        wait_for(lambda: driver.push_pub.get_subscription_count() >= 2, 30, "the sim's /sim/push")
         for t, dvx, dvz in STAMPED:
             driver.push(t, dvx, dvz)
 
@@ -251,7 +247,7 @@ def test_every_stride_from_the_true_apex_where_there_is_one(pushed):
     s, rows = pushed["analysis"]["summary"], pushed["analysis"]["doc"]["table"]
     assert s["strides"] == len(rows) == len(measured)
     assert s["apexes"] == {"/slip/apex_true": len(true), "/slip/apex": len(measured) - len(true)}
-    for row, m in zip(rows, sorted(measured, key=_stamp)):
+    for row, m in zip(rows, sorted(measured, key=_stamp), strict=True):
         t = _stamp(m)
         assert row["t_s"] == t
         src = true.get(t, m)
@@ -331,10 +327,13 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     )
     liftoffs = sorted((m for topic, _, m in msgs if topic == "/slip/liftoff"), key=_stamp)
     statuses = [s for topic, _, a in msgs if topic == "/diagnostics" for s in a.status]
-    values = lambda s: {kv.key: kv.value for kv in s.values}  # noqa: E731
-    level = lambda s: (
-        int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
-    )  # noqa: E731
+
+    def values(s):
+        return {kv.key: kv.value for kv in s.values}
+
+    def level(s):
+        return int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
+
     applied = [values(s) for s in statuses if s.name == "sim: push" and level(s) == 0]
     refused = [s.message for s in statuses if s.name == "sim: push" and level(s) != 0]
     assert not refused, refused
@@ -343,7 +342,7 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     s, rows = pushed["analysis"]["summary"], pushed["analysis"]["doc"]["table"]
     listed = s["pushes"]
     assert len(listed) == len(applied) and s["refused_pushes"] == []
-    for p, rep in zip(listed, applied):
+    for p, rep in zip(listed, applied, strict=True):
         assert (p["time_s"], p["dvx_mps"], p["dvz_mps"], p["where"]) == (
             float(rep["time"]),
             float(rep["dvx"]),
@@ -358,9 +357,10 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
     assert sum(r["pushes"] for r in rows) == len(applied)
     # thrust work per stride, closed form at the sim's reported minimum leg length
     reports = [values(x) for x in statuses if x.name == "sim: stride" and level(x) == 0]
-    energy = lambda m: M * (
-        G * m.pose.pose.position.z + 0.5 * m.twist.twist.linear.x**2
-    )  # noqa: E731
+
+    def energy(m):
+        return M * (G * m.pose.pose.position.z + 0.5 * m.twist.twist.linear.x**2)
+
     by_t = {_stamp(m): k for k, m in enumerate(apexes)}
     checked = 0
     for k, r in enumerate(rows[:-1]):
@@ -419,7 +419,7 @@ def test_a_stamp_0_push_is_logged_at_its_arrival_and_replayed_there(pushed):
     at_zero = [(t, m) for t, m in pushes if _stamp(m) == 0.0]
     assert len(at_zero) == len(AT_NEXT_FLIGHT) == len(driver.sent)
     first_clock = min(t for topic, t, _ in msgs if topic == "/clock")
-    for (t, _), sent in zip(at_zero, driver.sent):
+    for (t, _), sent in zip(at_zero, driver.sent, strict=True):
         # sent when the driver saw that apex: logged at or after its stamp, within the run
         assert t >= sent["apex_t"] > first_clock and t < sent["apex_t"] + 2.0, (t, sent)
     # replay: each stamp-0 push comes after the /clock of its log time, none at the start
@@ -468,7 +468,7 @@ def test_a_stamp_0_push_is_logged_at_its_arrival_and_replayed_there(pushed):
     zero = [c for c, stamp in got if stamp == 0.0]
     assert len(zero) == len(at_zero), (got, replay.output()[-2000:])
     clocks = sorted(t for topic, t, _ in msgs if topic == "/clock")
-    for c, (t, _) in zip(zero, at_zero):
+    for c, (t, _) in zip(zero, at_zero, strict=True):
         # after the bag's last /clock at or before its log time (the next one may race it)
         before = clocks[np.searchsorted(clocks, t, side="right") - 1]
         assert before - 0.1 <= c <= t + 0.1 and c > first_clock + 1.0, (c, t, before)
@@ -492,7 +492,9 @@ def test_steps_bag_no_robot_mismatch_and_residuals_at_integration_level(steps):
     assert implied["mass"]["value"] == pytest.approx(M, rel=1e-9)
     msgs = _messages(steps["bag"], ["/slip/touchdown"])
     grounds = set()
-    for (_, _, td), row in zip(msgs, [r for r in rows if r["touchdown_deg"] is not None]):
+    for (_, _, td), row in zip(
+        msgs, [r for r in rows if r["touchdown_deg"] is not None], strict=True
+    ):
         gamma = -2.0 * math.atan2(td.pose.pose.orientation.y, td.pose.pose.orientation.w)
         foot = td.pose.pose.position.x + L0 * math.sin(gamma)
         level = [h for x, h in STEPS if foot >= x][-1] if foot >= STEPS[0][0] else 0.0

@@ -4,6 +4,7 @@ Bags written by BagWriter are read back with libraries independent of this packa
 the ``mcap`` reader + ``mcap_ros2`` decoder, and ``rosbags`` (AnyReader, Jazzy
 typestore).  Messages are serialized with rclpy's own serializer.
 """
+
 from __future__ import annotations
 
 import os
@@ -35,14 +36,31 @@ from slip_ros.topics import TOPICS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-TYPES = sorted(set(TOPICS.values()) | {"sensor_msgs/msg/PointCloud2", "std_msgs/msg/Header",
-                                       "geometry_msgs/msg/PoseArray"})
+TYPES = sorted(
+    set(TOPICS.values())
+    | {"sensor_msgs/msg/PointCloud2", "std_msgs/msg/Header", "geometry_msgs/msg/PoseArray"}
+)
 
 
 # -- an independent rendition of rosbag2's LocalMessageDefinitionSource (regex based) ----
 _RB2_FIELD = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
-_RB2_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
-                   "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_RB2_PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 
 
 def rosbag2_full_text(root: str) -> str:
@@ -89,18 +107,25 @@ def test_definition_is_rosbag2_text_and_parses(type_name):
 
 def test_definition_errors():
     from slip_ros.bag.definitions import DefinitionError, parse_msg
+
     with pytest.raises(DefinitionError, match="not of the form"):
         full_definition("Odometry")
     with pytest.raises(DefinitionError, match="no_such_pkg"):
         full_definition("no_such_pkg/msg/Foo")
     with pytest.raises(DefinitionError, match="no file"):
         full_definition("std_msgs/msg/NoSuchType")
-    fields = parse_msg("uint8 A=1 # c\nstring<=5[<=3] names\nfloat64[36] cov\n"
-                       "int32 x 7\nstring s \"a#b\"  # comment\nPoint p\n")
+    fields = parse_msg(
+        "uint8 A=1 # c\nstring<=5[<=3] names\nfloat64[36] cov\n"
+        'int32 x 7\nstring s "a#b"  # comment\nPoint p\n'
+    )
     assert [(f.type, f.string_bound, f.array, f.name, f.constant, f.value) for f in fields] == [
-        ("uint8", "", "", "A", True, "1"), ("string", "<=5", "[<=3]", "names", False, None),
-        ("float64", "", "[36]", "cov", False, None), ("int32", "", "", "x", False, "7"),
-        ("string", "", "", "s", False, '"a#b"'), ("Point", "", "", "p", False, None)]
+        ("uint8", "", "", "A", True, "1"),
+        ("string", "<=5", "[<=3]", "names", False, None),
+        ("float64", "", "[36]", "cov", False, None),
+        ("int32", "", "", "x", False, "7"),
+        ("string", "", "", "s", False, '"a#b"'),
+        ("Point", "", "", "p", False, None),
+    ]
     with pytest.raises(DefinitionError, match="line 1|:1:"):
         parse_msg("float64\n")
 
@@ -146,8 +171,9 @@ def _messages(n: int, rng):
     return [(topic, msg, t, serialize_message(msg)) for topic, msg, t in out]
 
 
-LATCHED = QosProfile(history="unknown", depth=0, reliability="reliable",
-                     durability="transient_local")
+LATCHED = QosProfile(
+    history="unknown", depth=0, reliability="reliable", durability="transient_local"
+)
 
 
 @pytest.fixture(scope="module")
@@ -178,19 +204,23 @@ def test_layout_and_metadata(written):
     t0, t1 = min(m[2] for m in msgs), max(m[2] for m in msgs)
     assert info["starting_time"]["nanoseconds_since_epoch"] == t0
     assert info["duration"]["nanoseconds"] == t1 - t0
-    assert info["files"] == [{"path": "roundtrip_0.mcap",
-                              "starting_time": {"nanoseconds_since_epoch": t0},
-                              "duration": {"nanoseconds": t1 - t0},
-                              "message_count": len(msgs)}]
+    assert info["files"] == [
+        {
+            "path": "roundtrip_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": t0},
+            "duration": {"nanoseconds": t1 - t0},
+            "message_count": len(msgs),
+        }
+    ]
     topics = {x["topic_metadata"]["name"]: x for x in info["topics_with_message_count"]}
     assert {k: v["message_count"] for k, v in topics.items()} == counts
     for name, entry in topics.items():
         md = entry["topic_metadata"]
         assert md["type"] == TOPICS[name] and md["serialization_format"] == "cdr"
         assert md["type_description_hash"] == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(
-            TOPICS[name])
-    assert topics["/slip/behavior"]["topic_metadata"]["offered_qos_profiles"] == [
-        LATCHED.to_dict()]
+            TOPICS[name]
+        )
+    assert topics["/slip/behavior"]["topic_metadata"]["offered_qos_profiles"] == [LATCHED.to_dict()]
     assert topics["/slip/state"]["topic_metadata"]["offered_qos_profiles"] == []
 
     # the MCAP summary agrees with metadata.yaml
@@ -203,11 +233,14 @@ def test_layout_and_metadata(written):
     stats = summary.statistics
     assert stats.message_count == len(msgs)
     assert (stats.message_start_time, stats.message_end_time) == (t0, t1)
-    assert {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()} \
-        == counts
+    assert {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()} == counts
     assert stats.chunk_count == len(summary.chunk_indexes) > 5
-    assert all(ci.compression == "zstd" and ci.message_index_offsets
-               and ci.compressed_size < ci.uncompressed_size for ci in summary.chunk_indexes)
+    assert all(
+        ci.compression == "zstd"
+        and ci.message_index_offsets
+        and ci.compressed_size < ci.uncompressed_size
+        for ci in summary.chunk_indexes
+    )
     for ch in summary.channels.values():
         schema = summary.schemas[ch.schema_id]
         assert ch.message_encoding == "cdr"
@@ -223,6 +256,7 @@ def test_layout_and_metadata(written):
 
 def test_qos_yaml_is_rosbag2_layout():
     from slip_ros.bag.qos import qos_from_yaml, qos_to_yaml
+
     expected = textwrap.dedent("""\
         - history: unknown
           depth: 0
@@ -254,10 +288,12 @@ def test_mcap_ros2_reads_every_message(written):
     path, msgs = written
     with open(path / "roundtrip_0.mcap", "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        got = [(ch.topic, m.log_time, m.publish_time, m.data, dec)
-               for _, ch, m, dec in reader.iter_decoded_messages(log_time_order=True)]
+        got = [
+            (ch.topic, m.log_time, m.publish_time, m.data, dec)
+            for _, ch, m, dec in reader.iter_decoded_messages(log_time_order=True)
+        ]
     assert len(got) == len(msgs)
-    for (topic, msg, t, data), (g_topic, g_log, g_pub, g_data, dec) in zip(msgs, got):
+    for (topic, msg, t, data), (g_topic, g_log, g_pub, g_data, dec) in zip(msgs, got, strict=True):
         assert (g_topic, g_log, g_pub) == (topic, t, t + 5)
         assert g_data == data
         if topic == "/slip/state":
@@ -280,11 +316,13 @@ def test_rosbags_reads_directory_and_file(written):
             assert reader.message_count == len(msgs)
             conns = {c.topic: c for c in reader.connections}
             assert {t: c.msgtype for t, c in conns.items()} == {m[0]: TOPICS[m[0]] for m in msgs}
-            assert [q.durability.name for q in
-                    conns["/slip/behavior"].ext.offered_qos_profiles] == ["TRANSIENT_LOCAL"]
+            assert [
+                q.durability.name for q in conns["/slip/behavior"].ext.offered_qos_profiles
+            ] == ["TRANSIENT_LOCAL"]
             got = list(reader.messages())
-            odom = [reader.deserialize(raw, c.msgtype) for c, _, raw in got
-                    if c.topic == "/slip/state"]
+            odom = [
+                reader.deserialize(raw, c.msgtype) for c, _, raw in got if c.topic == "/slip/state"
+            ]
         assert [(c.topic, t, raw) for c, t, raw in got] == [(m[0], m[2], m[3]) for m in msgs]
         ref = [m[1] for m in msgs if m[0] == "/slip/state"]
         assert [o.twist.twist.linear.x for o in odom] == [m.twist.twist.linear.x for m in ref]
@@ -299,8 +337,9 @@ def test_bag_reader(written):
     got = list(reader.messages())
     assert [(m.topic, m.log_time_ns, m.data) for m in got] == [(m[0], m[2], m[3]) for m in msgs]
     assert got[0].type == TOPICS[got[0].topic]
-    state = [m for m in reader.messages(["/slip/state"], start_ns=2_000_000_000,
-                                        end_ns=2_010_000_000)]
+    state = [
+        m for m in reader.messages(["/slip/state"], start_ns=2_000_000_000, end_ns=2_010_000_000)
+    ]
     assert [m.log_time_ns for m in state] == list(range(2_000_000_000, 2_010_000_000, 1_000_000))
     assert reader.decode(state[0]).header.frame_id == "world"
     assert reader.offered_qos("/slip/behavior") == (LATCHED,)
@@ -310,6 +349,7 @@ def test_bag_reader(written):
 
 def test_writer_refuses_overwrite_and_closes_once(tmp_path):
     from std_msgs.msg import String
+
     path = tmp_path / "once"
     w = BagWriter(path, {"/a": "std_msgs/msg/String"}, compression="none")
     w.write("/a", serialize_message(String(data="x")), 10)
@@ -355,6 +395,7 @@ def _chunk_prefix_counts(mcap_path: Path) -> list[tuple[int, int]]:
 
 def test_truncated_file_is_recovered(tmp_path):
     from std_msgs.msg import Float64
+
     path = tmp_path / "trunc"
     n = 5000
     with BagWriter(path, {"/x": "std_msgs/msg/Float64"}, chunk_size=16 * 1024) as w:
@@ -379,7 +420,7 @@ def test_truncated_file_is_recovered(tmp_path):
             BagReader(copy, recover=False)
     # the whole directory without metadata.yaml (what a killed recorder leaves)
     (path / "metadata.yaml").unlink()
-    (path / "trunc_0.mcap").write_bytes(data[:chunks[5][0] + 7])
+    (path / "trunc_0.mcap").write_bytes(data[: chunks[5][0] + 7])
     reader = BagReader(path)
     assert reader.truncated and "no metadata.yaml" in reader.reason
     assert reader.message_count == chunks[5][1]
@@ -399,8 +440,9 @@ def test_writer_killed_leaves_recoverable_file(tmp_path):
         sys.stdout.write("written\\n"); sys.stdout.flush()
         os.kill(os.getpid(), signal.SIGKILL)
     """)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert proc.stdout == "written\n"
     assert not (path / "metadata.yaml").exists()

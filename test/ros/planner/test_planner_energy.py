@@ -8,6 +8,7 @@ every thrust stride changes the apex energy m g z + m v^2/2 by the closed form
 l_min from the sim's report; |u| stays within max_thrust; a target the limit cannot reach is
 refused with the reason and changes nothing; the planner answers every call and stays up.
 """
+
 import math
 import threading
 import time
@@ -22,10 +23,18 @@ from support.processes import Process, check_exits, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-M, K, L0, G = 4.0, 12000.0, 0.275, 9.81       # the paper's robot (the sim's defaults)
+M, K, L0, G = 4.0, 12000.0, 0.275, 9.81  # the paper's robot (the sim's defaults)
 U_MAX = 0.05
-SIM_ARGS = ("-p", "real_time_factor:=0.0", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0",
-            "-p", "command_timeout:=3.0")
+SIM_ARGS = (
+    "-p",
+    "real_time_factor:=0.0",
+    "-p",
+    "state_rate:=20.0",
+    "-p",
+    "marker_rate:=0.0",
+    "-p",
+    "command_timeout:=3.0",
+)
 
 
 class Legs:
@@ -38,7 +47,7 @@ class Legs:
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 1000)
 
     def _on_leg(self, msg):
-        given = dict(zip(msg.name, msg.position))
+        given = dict(zip(msg.name, msg.position, strict=True))
         with self.lock:
             self.thrusts.append(given["leg_length"] / L0 - 1.0)
 
@@ -88,11 +97,13 @@ def _settles(probe, start, speed, height, within, repeat=5):
     within += len(probe.apexes) - start
     apexes = probe.wait_apexes(start + within + repeat, timeout=90)
     for i in range(start, start + within + 1):
-        run = apexes[i:i + repeat]
+        run = apexes[i : i + repeat]
         if all(abs(v - speed) <= 1e-3 and abs(z - height) <= 1e-3 for _, v, z in run):
             return i
-    pytest.fail(f"no steady apex at ({speed:+.3f} m/s, {height:.3f} m) within {within} strides: "
-                f"{[(round(v, 4), round(z, 4)) for _, v, z in apexes[start:start + within + repeat]]}")
+    pytest.fail(
+        f"no steady apex at ({speed:+.3f} m/s, {height:.3f} m) within {within} strides: "
+        f"{[(round(v, 4), round(z, 4)) for _, v, z in apexes[start : start + within + repeat]]}"
+    )
 
 
 def _energy(v, z):
@@ -118,7 +129,7 @@ def test_speed_height_jump_and_refusals(world):
     assert max(thrusts) > 0.0
     apexes = probe.apexes
     gain = _energy(*apexes[first][1:]) - _energy(*apexes[mark - 1][1:])
-    assert abs(gain - 0.5 * M * (2.0 ** 2 - 1.0 ** 2)) < 0.05, gain        # J
+    assert abs(gain - 0.5 * M * (2.0**2 - 1.0**2)) < 0.05, gain  # J
     assert probe.get_params("planner", "behavior")["behavior"][1] == "run"
 
     # each thrust stride's energy change against the closed form (u sent, l_min reported)
@@ -142,14 +153,14 @@ def test_speed_height_jump_and_refusals(world):
     message = _ask(probe, planner, "speed", False)
     assert "actuator_limit" in message and "still run" in message, message
     mark = len(probe.apexes)
-    _settles(probe, mark, 2.0, 0.45, within=0)             # still running where it was
+    _settles(probe, mark, 2.0, 0.45, within=0)  # still running where it was
     # success after the refusal: the limit back, dumping to 1.0 m/s at 0.45 m
     assert probe.set_param("planner", "max_thrust", U_MAX).successful
     mark = len(probe.apexes)
     _ask(probe, planner, "speed", True)
     _settles(probe, mark, 1.0, 0.45, within=8)
     with legs.lock:
-        assert min(legs.thrusts) < 0.0                   # energy dumped on the way
+        assert min(legs.thrusts) < 0.0  # energy dumped on the way
 
     # the energy-aware jump: a 0 m/s top at 0.50 m, back to (1.0, 0.45), then run
     assert probe.set_param("planner", "jump_height", 0.50).successful
@@ -158,8 +169,12 @@ def test_speed_height_jump_and_refusals(world):
     assert "energy strides, then run" in message, message
     window = len(probe.apexes) - mark + 10
     apexes = probe.wait_apexes(mark + window, timeout=60)
-    tops = [i for i in range(mark, mark + window) if abs(apexes[i][1]) < 1e-3 and abs(apexes[i][2] - 0.50) < 1e-3]
-    assert tops, [(round(v, 4), round(z, 4)) for _, v, z in apexes[mark:mark + window]]
+    tops = [
+        i
+        for i in range(mark, mark + window)
+        if abs(apexes[i][1]) < 1e-3 and abs(apexes[i][2] - 0.50) < 1e-3
+    ]
+    assert tops, [(round(v, 4), round(z, 4)) for _, v, z in apexes[mark : mark + window]]
     _settles(probe, tops[0] + 1, 1.0, 0.45, within=6)
     assert probe.set_param("planner", "jump_height", 0.0).successful
 
@@ -183,7 +198,7 @@ def test_reverse_to_another_speed_and_hold_energy(world):
     mark = len(probe.apexes)
     _ask(probe, planner, "hold_energy", True)
     apexes = probe.wait_apexes(mark + 8)
-    energies = [_energy(v, z) for _, v, z in apexes[mark:mark + 8]]
+    energies = [_energy(v, z) for _, v, z in apexes[mark : mark + 8]]
     assert max(energies) - min(energies) < 1e-3, energies
     assert probe.get_params("planner", "behavior")["behavior"][1] == "hold_energy"
     _ask(probe, planner, "run", True)
@@ -198,7 +213,7 @@ def test_the_sims_thrust_limit_bounds_the_planner(world):
     assert probe.set_param("sim", "max_thrust", 0.0).successful
     assert probe.call("/sim/reset").success
     probe.wait_apexes(len(probe.apexes) + 3)
-    time.sleep(0.5)                                   # /slip/robot (latched) reaches the planner
+    time.sleep(0.5)  # /slip/robot (latched) reaches the planner
     assert probe.set_param("planner", "target_speed", 2.0).successful
     message = _ask(probe, planner, "speed", False)
     assert "actuator_limit" in message and "u_max 0" in message, message

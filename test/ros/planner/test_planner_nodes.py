@@ -4,12 +4,14 @@ In one process (the bringup's nodes, each on its executor thread) and as separat
 processes (the installed `slip-ros` command).  Expected values are derived in the test
 from energy conservation and the start apex, not from the planner's own predictions.
 """
+
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+from itertools import pairwise
 
 import pytest
 
@@ -30,7 +32,7 @@ pytestmark = pytest.mark.ros
 
 G = 9.81
 V0, Z0 = 1.0, 0.35
-ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)        # apex height with all energy in height, m
+ENERGY_HEIGHT = Z0 + V0**2 / (2 * G)  # apex height with all energy in height, m
 
 
 class Probe:
@@ -39,19 +41,33 @@ class Probe:
     def __init__(self, node: Node):
         self.node = node
         self.cv = threading.Condition()
-        self.apexes = []                   # (t, x, speed, height)
-        self.diagnostics = []              # (level, name, message)
+        self.apexes = []  # (t, x, speed, height)
+        self.diagnostics = []  # (level, name, message)
         self.behaviors = []
         self.clients = {}
         node.create_subscription(Odometry, "/slip/apex", self._apex, 1000)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, 1000)
-        node.create_subscription(String, "/slip/behavior", self._behavior, QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        node.create_subscription(
+            String,
+            "/slip/behavior",
+            self._behavior,
+            QoSProfile(
+                depth=10,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            ),
+        )
 
     def _apex(self, m):
         with self.cv:
-            self.apexes.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.pose.pose.position.x,
-                                m.twist.twist.linear.x, m.pose.pose.position.z))
+            self.apexes.append(
+                (
+                    m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                    m.pose.pose.position.x,
+                    m.twist.twist.linear.x,
+                    m.pose.pose.position.z,
+                )
+            )
             self.cv.notify_all()
 
     def _diag(self, m):
@@ -64,14 +80,17 @@ class Probe:
 
     def wait_apexes(self, count, timeout=30.0):
         with self.cv:
-            assert self.cv.wait_for(lambda: len(self.apexes) >= count, timeout), \
+            assert self.cv.wait_for(lambda: len(self.apexes) >= count, timeout), (
                 f"only {len(self.apexes)} of {count} apexes within {timeout} s"
+            )
             return list(self.apexes)
 
     def client(self, service, timeout=30.0):
         if service not in self.clients:
             self.clients[service] = self.node.create_client(Trigger, service)
-        assert self.clients[service].wait_for_service(timeout_sec=timeout), f"{service} not available"
+        assert self.clients[service].wait_for_service(timeout_sec=timeout), (
+            f"{service} not available"
+        )
         return self.clients[service]
 
     def call(self, service, timeout=10.0):
@@ -101,7 +120,7 @@ def _strides_after(probe, service, n, first=None, within=12):
     ``first(previous, apex)`` recognises the end of that stride, which must come within
     ``within`` strides of the call.  Without it the stride after the call's apex is taken.
     """
-    probe.client(service)                 # the service is up: the call itself is quick
+    probe.client(service)  # the service is up: the call itself is quick
     deadline = time.monotonic() + 30.0
     while True:
         k = len(probe.apexes)
@@ -113,22 +132,38 @@ def _strides_after(probe, service, n, first=None, within=12):
         time.sleep(0.2)
     assert reply.success, reply.message
     if first is None:
-        return reply, probe.wait_apexes(k + n + 3)[k + 1:k + n + 2]
+        return reply, probe.wait_apexes(k + n + 3)[k + 1 : k + n + 2]
     start = max(k - 1, 0)
     for i in range(start, start + within):
         apexes = probe.wait_apexes(i + 2)
         if first(apexes[i], apexes[i + 1]):
-            return reply, probe.wait_apexes(i + n + 1)[i:i + n + 1]
-    raise AssertionError(f"{service} ({reply.message}): no stride like it within {within} strides: "
-                         f"{probe.apexes[start:start + within + 1]}; behaviours {probe.behaviors[-4:]}")
+            return reply, probe.wait_apexes(i + n + 1)[i : i + n + 1]
+    raise AssertionError(
+        f"{service} ({reply.message}): no stride like it within {within} strides: "
+        f"{probe.apexes[start : start + within + 1]}; behaviours {probe.behaviors[-4:]}"
+    )
 
 
 @pytest.fixture(scope="module")
 def bringup():
     from slip_ros.nodes.bringup import Bringup, ros_argv
+
     context = rclpy.Context()
-    rclpy.init(args=ros_argv("test", ["--ros-args", "-p", "state_rate:=20.0", "-p", "marker_rate:=0.0",
-                                      "--log-level", "warn"]), context=context)
+    rclpy.init(
+        args=ros_argv(
+            "test",
+            [
+                "--ros-args",
+                "-p",
+                "state_rate:=20.0",
+                "-p",
+                "marker_rate:=0.0",
+                "--log-level",
+                "warn",
+            ],
+        ),
+        context=context,
+    )
     b = Bringup(context=context, record=False)
     probe = Probe(Node("probe", context=context))
     b.add_node(probe.node)
@@ -147,11 +182,13 @@ def fresh(bringup):
     assert probe.set_param("planner", "target_speed", 1.5).successful
     assert probe.call("/sim/reset").success
     deadline = time.monotonic() + 30.0
-    while not (reply := probe.call("/planner/run")).success:   # a new run: planned from its first apex
+    while not (
+        reply := probe.call("/planner/run")
+    ).success:  # a new run: planned from its first apex
         assert "no apex received" in reply.message and time.monotonic() < deadline, reply.message
         time.sleep(0.05)
     k = len(probe.apexes)
-    apexes = probe.wait_apexes(k + 4)[k + 1:]
+    apexes = probe.wait_apexes(k + 4)[k + 1 :]
     assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes), apexes
     return bringup
 
@@ -170,11 +207,11 @@ def test_jump_then_mirror_back_then_run(fresh):
     start, top, back = apexes[0], apexes[1], apexes[2]
     assert abs(start[2] - V0) < 1e-3
     energy_height = start[3] + start[2] ** 2 / (2 * G)
-    assert abs(top[2]) < 0.01                          # all energy in height
+    assert abs(top[2]) < 0.01  # all energy in height
     assert abs(top[3] - energy_height) < 1e-3
     assert abs(top[3] - ENERGY_HEIGHT) < 1e-3
-    assert abs(back[2] - start[2]) < 1e-3 and abs(back[3] - start[3]) < 1e-3   # mirror stride back
-    assert abs(apexes[3][2] - V0) < 1e-3 and abs(apexes[4][2] - V0) < 1e-3     # running on
+    assert abs(back[2] - start[2]) < 1e-3 and abs(back[3] - start[3]) < 1e-3  # mirror stride back
+    assert abs(apexes[3][2] - V0) < 1e-3 and abs(apexes[4][2] - V0) < 1e-3  # running on
     assert "jump" in reply.message and "mirror" in reply.message
 
 
@@ -182,21 +219,21 @@ def test_clear_obstacle_raises_toe_by_the_obstacle(fresh):
     b, probe = fresh
     _, apexes = _strides_after(probe, "/planner/clear_obstacle", 3, lambda a, b: b[3] > Z0 + 0.02)
     top = apexes[1]
-    assert top[2] > 0                                   # still forwards
-    assert top[3] > Z0 + 0.02                           # higher than the run apex
-    assert abs(apexes[2][2] - V0) < 1e-3                # mirror stride back to the start speed
+    assert top[2] > 0  # still forwards
+    assert top[3] > Z0 + 0.02  # higher than the run apex
+    assert abs(apexes[2][2] - V0) < 1e-3  # mirror stride back to the start speed
 
 
 def test_reverse_then_run_backwards_then_forwards_again(fresh):
     b, probe = fresh
     _, apexes = _strides_after(probe, "/planner/reverse", 6, lambda a, b: b[2] < 0)
     v0 = apexes[0][2]
-    assert abs(apexes[1][2] + v0) < 1e-3                # next apex speed -v0
-    assert all(abs(a[2] + v0) < 1e-3 for a in apexes[1:])   # and running continues backwards
+    assert abs(apexes[1][2] + v0) < 1e-3  # next apex speed -v0
+    assert all(abs(a[2] + v0) < 1e-3 for a in apexes[1:])  # and running continues backwards
     xs = [a[1] for a in apexes[1:]]
-    assert all(x2 < x1 for x1, x2 in zip(xs, xs[1:]))   # moving towards -x
+    assert all(x2 < x1 for x1, x2 in pairwise(xs))  # moving towards -x
     _, apexes = _strides_after(probe, "/planner/reverse", 3, lambda a, b: a[2] < 0 < b[2])
-    assert abs(apexes[1][2] - V0) < 1e-3                # and back forwards
+    assert abs(apexes[1][2] - V0) < 1e-3  # and back forwards
 
 
 def test_shuttle_oscillates_between_two_places(fresh):
@@ -204,9 +241,9 @@ def test_shuttle_oscillates_between_two_places(fresh):
     _, apexes = _strides_after(probe, "/planner/shuttle", 8, lambda a, b: a[2] > 0 > b[2])
     speeds = [a[2] for a in apexes[1:]]
     assert all(abs(abs(v) - V0) < 1e-3 for v in speeds)
-    assert all(v1 * v2 < 0 for v1, v2 in zip(speeds, speeds[1:]))     # alternating direction
+    assert all(v1 * v2 < 0 for v1, v2 in pairwise(speeds))  # alternating direction
     xs = [a[1] for a in apexes[1:]]
-    assert max(xs) - min(xs) < 1.0                      # bounded: it stays between two places
+    assert max(xs) - min(xs) < 1.0  # bounded: it stays between two places
     assert abs(xs[0] - xs[2]) < 1e-6 and abs(xs[1] - xs[3]) < 1e-6
     probe.call("/planner/run")
 
@@ -219,13 +256,15 @@ def test_two_jumps_in_a_row_do_not_hop_in_place(fresh):
     k = len(probe.apexes)
     first, second = probe.call("/planner/jump"), probe.call("/planner/jump")
     assert first.success, first.message
-    if second.success:              # only once the first had returned to run, from a running apex
-        assert "from the next apex (+1.0000 m/s, 0.3500 m world z)" in second.message, second.message
+    if second.success:  # only once the first had returned to run, from a running apex
+        assert "from the next apex (+1.0000 m/s, 0.3500 m world z)" in second.message, (
+            second.message
+        )
     else:
         assert "refused (busy)" in second.message and "ask again" in second.message, second.message
     apexes = probe.wait_apexes(k + 14)[k:]
     still = [abs(a[2]) < 0.01 for a in apexes]
-    assert not any(s1 and s2 for s1, s2 in zip(still, still[1:])), apexes     # no hopping in place
+    assert not any(s1 and s2 for s1, s2 in pairwise(still)), apexes  # no hopping in place
     assert sum(still) == (2 if second.success else 1), apexes
     assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes[-4:]), apexes
     assert b.planner.get_parameter("behavior").value == "run"
@@ -238,19 +277,21 @@ def test_target_speed(fresh):
     _, apexes = _strides_after(probe, "/planner/target", 3, lambda a, b: abs(b[2] - 1.25) < 1e-3)
     assert abs(apexes[1][2] - 1.25) < 1e-3
     energy = [a[3] + a[2] ** 2 / (2 * G) for a in apexes]
-    assert max(energy) - min(energy) < 1e-6             # the same energy, reallocated
-    assert abs(apexes[1][3] - (ENERGY_HEIGHT - 1.25 ** 2 / (2 * G))) < 1e-3
-    assert abs(apexes[3][2] - 1.25) < 1e-3              # then runs at the new speed
+    assert max(energy) - min(energy) < 1e-6  # the same energy, reallocated
+    assert abs(apexes[1][3] - (ENERGY_HEIGHT - 1.25**2 / (2 * G))) < 1e-3
+    assert abs(apexes[3][2] - 1.25) < 1e-3  # then runs at the new speed
     probe.set_param("planner", "target_speed", 1.5)
 
 
 def test_infeasible_requests_refused_and_nothing_changes(fresh):
     b, probe = fresh
     before = list(probe.behaviors)
-    assert probe.set_param("planner", "target_speed", 9.0).successful      # beyond the energy
+    assert probe.set_param("planner", "target_speed", 9.0).successful  # beyond the energy
     reply = probe.call("/planner/target")
     assert not reply.success and "beyond_energy" in reply.message and "still run" in reply.message
-    assert probe.set_param("planner", "obstacle_height", 0.5).successful   # higher than the energy allows
+    assert probe.set_param(
+        "planner", "obstacle_height", 0.5
+    ).successful  # higher than the energy allows
     reply = probe.call("/planner/clear_obstacle")
     assert not reply.success and "no_angle" in reply.message
     result = probe.set_param("planner", "behavior", "clear_obstacle")
@@ -259,7 +300,11 @@ def test_infeasible_requests_refused_and_nothing_changes(fresh):
     assert not result.successful and "unknown behaviour" in result.reason
     k = len(probe.apexes)
     apexes = probe.wait_apexes(k + 3)[k:]
-    assert all(abs(a[2] - V0) < 1e-3 for a in apexes), (apexes, probe.behaviors[-5:], probe.diagnostics[-6:])
+    assert all(abs(a[2] - V0) < 1e-3 for a in apexes), (
+        apexes,
+        probe.behaviors[-5:],
+        probe.diagnostics[-6:],
+    )
     assert probe.behaviors == before
     assert probe.set_param("planner", "obstacle_height", 0.1).successful
     assert probe.set_param("planner", "target_speed", 1.5).successful
@@ -289,7 +334,7 @@ def test_reset_mid_run(bringup):
     assert reply.success, reply.message
     apexes = probe.wait_apexes(k + 6)[k:]
     assert x_before > 0.5
-    assert any(abs(a[1]) < 1e-9 for a in apexes[:4])    # back at the start apex, x = 0
+    assert any(abs(a[1]) < 1e-9 for a in apexes[:4])  # back at the start apex, x = 0
     assert all(abs(a[2] - V0) < 1e-3 and abs(a[3] - Z0) < 1e-3 for a in apexes)
 
 
@@ -297,7 +342,9 @@ def test_reset_mid_run(bringup):
 def _spawn(*args):
     env = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1")
     exe = os.path.join(os.path.dirname(sys.executable), "slip-ros")
-    return subprocess.Popen([exe, *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.Popen(
+        [exe, *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
 
 
 def _stop(proc):
@@ -311,7 +358,7 @@ def _stop(proc):
 
 
 def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
-    (other,) = quiet_domain_ids(1, other_than=(domain,))     # not the in-process nodes' domain
+    (other,) = quiet_domain_ids(1, other_than=(domain,))  # not the in-process nodes' domain
     monkeypatch.setenv("ROS_DOMAIN_ID", str(other))
     sim = _spawn("sim", "--ros-args", "-p", "state_rate:=20.0", "-p", "command_timeout:=0.3")
     planner = _spawn("planner")
@@ -320,11 +367,12 @@ def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
     node = Node("probe_proc", context=context)
     probe = Probe(node)
     from rclpy.executors import SingleThreadedExecutor
+
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     spin = SpinThread(ex).start()
     try:
-        probe.client("/planner/jump")         # the planner is up and commanding
+        probe.client("/planner/jump")  # the planner is up and commanding
         probe.wait_apexes(len(probe.apexes) + 3, timeout=40)
         _, apexes = _strides_after(probe, "/planner/jump", 3, lambda a, b: abs(b[2]) < 0.01)
         assert abs(apexes[1][2]) < 0.01 and abs(apexes[1][3] - ENERGY_HEIGHT) < 1e-3
@@ -333,7 +381,7 @@ def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
         out = _stop(planner)
         k = len(probe.apexes)
         apexes = probe.wait_apexes(k + 4, timeout=30)[k:]
-        assert all(abs(a[2] - V0) < 1e-3 for a in apexes)   # mirror of a fixed-point stride
+        assert all(abs(a[2] - V0) < 1e-3 for a in apexes)  # mirror of a fixed-point stride
         time.sleep(0.5)
         warns = [d for d in probe.diagnostics if d[0] == b"\x01" or d[0] == 1]
         assert any("missing" in d[2] or "no command" in d[2] for d in warns), probe.diagnostics[-5:]

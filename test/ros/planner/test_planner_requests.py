@@ -5,6 +5,7 @@ at a known point of a sequence.  The robot on /slip/robot is published by the te
 
 Expected apexes come from energy conservation and the start apex, not from the planner.
 """
+
 import json
 import math
 import queue
@@ -32,12 +33,14 @@ pytestmark = pytest.mark.ros
 
 G = 9.81
 V0, Z0 = 1.0, 0.35
-ENERGY_HEIGHT = Z0 + V0 ** 2 / (2 * G)
+ENERGY_HEIGHT = Z0 + V0**2 / (2 * G)
 PAPER = Robot()
 
 
 def robot_json(robot: Robot) -> str:
-    return json.dumps({k: getattr(robot, k) for k in ("mass", "stiffness", "leg_length", "gravity", "cof")})
+    return json.dumps(
+        {k: getattr(robot, k) for k in ("mass", "stiffness", "leg_length", "gravity", "cof")}
+    )
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +55,11 @@ class StandIn:
 
     def __init__(self, context, **parameters):
         from slip_ros.nodes.planner import Planner
-        self.planner = Planner(context=context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in parameters.items()])
+
+        self.planner = Planner(
+            context=context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()],
+        )
         self.node = rclpy.create_node("stand_in", context=context)
         self.commands = queue.Queue()
         self.diagnostics = []
@@ -61,7 +67,9 @@ class StandIn:
         self.apex_pub = self.node.create_publisher(Odometry, "/slip/apex", 100)
         self.liftoff_pub = self.node.create_publisher(Odometry, "/slip/liftoff", 100)
         self.robot_pub = self.node.create_publisher(String, "/slip/robot", LATCHED)
-        self.node.create_subscription(Float64, "/slip/touchdown_angle", lambda m: self.commands.put(m.data), 100)
+        self.node.create_subscription(
+            Float64, "/slip/touchdown_angle", lambda m: self.commands.put(m.data), 100
+        )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, 100)
         self.clients = {b: self.node.create_client(Trigger, f"/planner/{b}") for b in BEHAVIORS}
         self.executors = []
@@ -70,10 +78,13 @@ class StandIn:
             ex.add_node(node)
             self.executors.append(SpinThread(ex).start())
         self.speed, self.height, self.x, self.t = V0, Z0, 0.0, 0.0
-        self.pending = None           # the command for the apex published last
-        for _ in range(200):                     # discovery within this process: the planner's subscriptions
-            if self.apex_pub.get_subscription_count() and self.liftoff_pub.get_subscription_count() \
-                    and self.node.count_subscribers("/slip/robot"):
+        self.pending = None  # the command for the apex published last
+        for _ in range(200):  # discovery within this process: the planner's subscriptions
+            if (
+                self.apex_pub.get_subscription_count()
+                and self.liftoff_pub.get_subscription_count()
+                and self.node.count_subscribers("/slip/robot")
+            ):
                 break
             threading.Event().wait(0.05)
 
@@ -150,21 +161,27 @@ def stand_in(context):
 
 def test_second_jump_during_the_first_is_refused_and_the_hopper_runs_on(stand_in):
     s = stand_in()
-    s.apex()                                      # running at the start apex
-    first, second = s.call("jump"), s.call("jump")   # planned from the next apex
+    s.apex()  # running at the start apex
+    first, second = s.call("jump"), s.call("jump")  # planned from the next apex
     assert first.success, first.message
     assert not second.success and "busy" in second.message and "2 more strides" in second.message
     apexes = s.strides(8)
     top = apexes[1]
-    assert abs(top[0]) < 1e-3 and abs(top[1] - ENERGY_HEIGHT) < 1e-3      # one jump, all energy in height
+    assert (
+        abs(top[0]) < 1e-3 and abs(top[1] - ENERGY_HEIGHT) < 1e-3
+    )  # one jump, all energy in height
     rest = apexes[:1] + apexes[2:]
-    assert all(abs(v - V0) < 1e-3 and abs(z - Z0) < 1e-3 for v, z in rest), apexes   # and back, running
-    assert s.call("jump").success                 # after the sequence: a jump again
+    assert all(abs(v - V0) < 1e-3 and abs(z - Z0) < 1e-3 for v, z in rest), (
+        apexes
+    )  # and back, running
+    assert s.call("jump").success  # after the sequence: a jump again
     assert abs(s.strides(2)[1][0]) < 1e-3
 
 
-@pytest.mark.parametrize("behavior, strides", [("jump", 2), ("clear_obstacle", 2), ("reverse", 1),
-                                                ("shuttle", 1), ("target", 1)])
+@pytest.mark.parametrize(
+    "behavior, strides",
+    [("jump", 2), ("clear_obstacle", 2), ("reverse", 1), ("shuttle", 1), ("target", 1)],
+)
 def test_every_request_refused_while_a_sequence_is_under_way(stand_in, behavior, strides):
     s = stand_in(target_speed=1.25)
     s.apex()
@@ -175,11 +192,14 @@ def test_every_request_refused_while_a_sequence_is_under_way(stand_in, behavior,
             reply = s.call(other)
             assert not reply.success, (other, reply.message)
             left = strides - done
-            assert f"refused (busy): the {behavior} sequence is under way: {left} more stride" in reply.message
+            assert (
+                f"refused (busy): the {behavior} sequence is under way: {left} more stride"
+                in reply.message
+            )
             assert "ask again" in reply.message
         s.strides(1)
     settled = "shuttle" if behavior == "shuttle" else "run"
-    assert s.behavior() == settled                # the parameter names the behaviour in force
+    assert s.behavior() == settled  # the parameter names the behaviour in force
     s.strides(2)
     assert s.behavior() == settled
     assert s.call("passive").success and s.behavior() == "passive"
@@ -192,14 +212,14 @@ def test_behavior_at_start_planned_from_the_first_apex_it_can_be(stand_in):
     s = stand_in(behavior="passive")
     assert s.behavior() == "passive"
     s.apex()
-    first = s.pending                             # run meanwhile
+    first = s.pending  # run meanwhile
     warned = [m for m in s.statuses("planner: command", 1) if "set at start" in m]
     assert warned and "passive" in warned[0] and "liftoff angle" in warned[0], s.diagnostics
     assert s.behavior() == "run"
     vs, l0 = PAPER.velocity_scale, PAPER.leg_length
     liftoff = stride(V0 / vs, Z0 / l0, first, PAPER.R).liftoff_angle
     s.strides(1)
-    assert s.pending == pytest.approx(-liftoff, abs=1e-12)   # the mirror rule: passive in force
+    assert s.pending == pytest.approx(-liftoff, abs=1e-12)  # the mirror rule: passive in force
     assert s.behavior() == "passive"
 
 
@@ -210,28 +230,28 @@ def test_robot_mismatch_stops_commands_until_the_robot_matches(stand_in):
     s.strides(2)
     heavy = Robot(mass=8.0)
     s.robot_pub.publish(String(data=robot_json(heavy)))
-    for _ in range(50):                           # the robot reaches the planner
+    for _ in range(50):  # the robot reaches the planner
         if s.statuses("planner: robot", 2):
             break
         threading.Event().wait(0.05)
     errors = s.statuses("planner: robot", 2)
     assert errors and "m=8 kg" in errors[0] and "m=4 kg" in errors[0], s.diagnostics
-    for _ in range(3):                            # no command for the 8 kg robot's apexes
+    for _ in range(3):  # no command for the 8 kg robot's apexes
         s.apex(commanded=False)
-    assert len(s.statuses("planner: robot", 2)) >= 4        # one ERROR per apex as well
+    assert len(s.statuses("planner: robot", 2)) >= 4  # one ERROR per apex as well
     for behavior in BEHAVIORS:
         reply = s.call(behavior)
         assert not reply.success and "robot_mismatch" in reply.message and "m=8 kg" in reply.message
     result = s.planner.set_parameters([Parameter("behavior", value="jump")])[0]
     assert not result.successful and "robot_mismatch" in result.reason
 
-    s.robot_pub.publish(String(data="{\"mass\": 4.0}"))     # unreadable: still no commands
+    s.robot_pub.publish(String(data='{"mass": 4.0}'))  # unreadable: still no commands
     threading.Event().wait(0.3)
     s.apex(commanded=False)
     assert any("cannot be read" in m for m in s.statuses("planner: robot", 2))
 
     ok = len(s.statuses("planner: robot", 0))
-    s.robot_pub.publish(String(data=robot_json(PAPER)))     # matches again: commands resume
+    s.robot_pub.publish(String(data=robot_json(PAPER)))  # matches again: commands resume
     for _ in range(50):
         if len(s.statuses("planner: robot", 0)) > ok:
             break
@@ -259,5 +279,5 @@ def test_robot_mismatch_abandons_a_sequence_under_way(stand_in):
             break
         threading.Event().wait(0.05)
     s.apex()
-    apexes = s.strides(2)                          # running: the jump was not kept for later
+    apexes = s.strides(2)  # running: the jump was not kept for later
     assert all(abs(v - V0) < 1e-3 for v, _ in apexes), apexes

@@ -17,9 +17,11 @@ SLOW: each test runs 1000 lock-stepped strides (measured on this 2-core machine:
 each, 36-43 s while other test runs loaded it); they are what the planner node promises, so
 they stay in the suite.
 """
+
 import math
 import threading
 import time
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -29,8 +31,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from support.probe import Probe  # noqa: E402
 from support.processes import Process, check_exits, stop_all  # noqa: E402
 
-from slip_ros.studies import robustness as rb  # noqa: E402
 from slip_ros.model.robot import PAPER_ROBOT  # noqa: E402
+from slip_ros.studies import robustness as rb  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -51,7 +53,7 @@ class Reports:
             for s in msg.status:
                 if s.name == "sim: stride":
                     self.strides.append({kv.key: kv.value for kv in s.values})
-                if ord(s.level) > 0 and s.name != "sim: pacing":   # this probe's, not the run's
+                if ord(s.level) > 0 and s.name != "sim: pacing":  # this probe's, not the run's
                     self.problems.append((s.name, s.message))
 
 
@@ -63,16 +65,31 @@ def lockstep(tmp_path):
 
     def run(terrain, *planner_args):
         """Sim (lock-step, this terrain, STRIDES strides) and planner; the sim's reports."""
-        planner = Process(tmp_path, "planner", "--ros-args", "-p", "max_thrust:=0.05",
-                          *planner_args)
-        sim = Process(tmp_path, "sim", "--ros-args", "-p", "real_time_factor:=0.0",
-                      "-p", "state_rate:=10.0", "-p", "marker_rate:=0.0",
-                      "-p", "command_timeout:=10.0", "-p", f"terrain:={terrain}",
-                      "-p", f"max_strides:={STRIDES}",
-                      "-p", "wait_for_subscribers:=2")                # the planner and the probe
+        planner = Process(
+            tmp_path, "planner", "--ros-args", "-p", "max_thrust:=0.05", *planner_args
+        )
+        sim = Process(
+            tmp_path,
+            "sim",
+            "--ros-args",
+            "-p",
+            "real_time_factor:=0.0",
+            "-p",
+            "state_rate:=10.0",
+            "-p",
+            "marker_rate:=0.0",
+            "-p",
+            "command_timeout:=10.0",
+            "-p",
+            f"terrain:={terrain}",
+            "-p",
+            f"max_strides:={STRIDES}",
+            "-p",
+            "wait_for_subscribers:=2",
+        )  # the planner and the probe
         started.extend((planner, sim))
         deadline = time.monotonic() + 900
-        while sim.popen.poll() is None:               # on a fault the sim halts: fail at once
+        while sim.popen.poll() is None:  # on a fault the sim halts: fail at once
             with reports.lock:
                 faults = [p for p in reports.problems if p[0] == "sim: stride"]
             assert not faults, (len(reports.strides), faults[:1], planner.output()[-2000:])
@@ -83,6 +100,7 @@ def lockstep(tmp_path):
         assert f"max_strides={STRIDES} reached" in out, out[-3000:]
         with reports.lock:
             return list(reports.strides), list(reports.problems), planner
+
     try:
         yield run
     finally:
@@ -105,14 +123,14 @@ def test_known_terrain_1000_strides(lockstep, terrain, behavior):
     strides, problems, planner = lockstep(terrain, "-p", f"behavior:={behavior}")
     _survived(strides, problems, planner)
     grounds = {float(s["ground_height"]) for s in strides}
-    assert len(grounds) > 500                                # every stride on its own block
+    assert len(grounds) > 500  # every stride on its own block
     speeds = np.array([float(s["apex_speed"]) for s in strides])
-    assert np.all(np.abs(speeds - 1.0) < 0.5)                # back to the reference speed
+    assert np.all(np.abs(speeds - 1.0) < 0.5)  # back to the reference speed
     assert abs(speeds[-100:].mean() - 1.0) < 0.05
     energy = [float(s["energy_J"]) for s in strides]
-    if behavior == "run":                                    # angle only: conservative
+    if behavior == "run":  # angle only: conservative
         assert max(energy) - min(energy) < 1e-6 * energy[0], (min(energy), max(energy))
-    else:                                                    # above the highest ground 3 l0 ahead
+    else:  # above the highest ground 3 l0 ahead
         assert max(energy) - min(energy) > 0.5
 
 
@@ -121,23 +139,32 @@ def _levels_steps(amplitude, run=0, seed=0, strides=STRIDES):
     stride k's foot, each step midway between stride k's stance foot and the descending
     foot of stride k + 1 at its apex, both from the study's own raibert run (which must
     survive).  Returns (steps, that run's Row)."""
-    settings = rb.StudySettings(runs=run + 1, strides=strides, amplitudes=(amplitude,), pushes=(),
-                                noise=(), terrain="levels", variants=(("raibert", False),),
-                                seed=seed)
+    settings = rb.StudySettings(
+        runs=run + 1,
+        strides=strides,
+        amplitudes=(amplitude,),
+        pushes=(),
+        noise=(),
+        terrain="levels",
+        variants=(("raibert", False),),
+        seed=seed,
+    )
     from slip_ros.planning.table import LookupTable
     from slip_ros.resources import DEFAULT_TABLE, config_file
+
     trace = []
     study = rb.Study(settings, LookupTable.load(str(config_file(DEFAULT_TABLE))))
     rows = study.run(trace=lambda d: trace.append({k: np.array(v) for k, v in d.items()}))
     assert rows[0].survival == 1.0, rows[0]
-    at = [{k: float(v[list(d["run"]).index(run)]) for k, v in d.items() if np.ndim(v)}
-          for d in trace]
+    at = [
+        {k: float(v[list(d["run"]).index(run)]) for k, v in d.items() if np.ndim(v)} for d in trace
+    ]
     steps = [[0.0, at[0]["ground"] * L0]]
-    for a, b in zip(at, at[1:]):
+    for a, b in pairwise(at):
         drop = math.sqrt(2 * (a["Y"] - math.cos(a["gamma"]) - a["ground"]))
         foot = a["x"] + math.sin(a["gamma"]) + a["v"] * drop
         swing = b["x"] + math.sin(b["gamma"])
-        assert swing - foot > 0.2, (a, b)                    # room for the step between them
+        assert swing - foot > 0.2, (a, b)  # room for the step between them
         steps.append([0.5 * (foot + swing) * L0, b["ground"] * L0])
     return steps, rows[0]
 
@@ -146,11 +173,17 @@ def test_blind_raibert_over_study_levels_1000_strides(lockstep, tmp_path):
     steps, row = _levels_steps(0.2)
     path = tmp_path / "levels.yaml"
     path.write_text("steps:\n" + "".join(f"  - [{x!r}, {h!r}]\n" for x, h in steps))
-    gain = math.degrees(rb.RAIBERT_GAIN / PAPER_ROBOT.velocity_scale)      # the study's, deg/(m/s)
-    strides, problems, planner = lockstep(str(path), "-p", "use_terrain:=false",
-                                          "-p", "blind_policy:=raibert",
-                                          "-p", f"raibert_gain:={gain!r}")
+    gain = math.degrees(rb.RAIBERT_GAIN / PAPER_ROBOT.velocity_scale)  # the study's, deg/(m/s)
+    strides, problems, planner = lockstep(
+        str(path),
+        "-p",
+        "use_terrain:=false",
+        "-p",
+        "blind_policy:=raibert",
+        "-p",
+        f"raibert_gain:={gain!r}",
+    )
     _survived(strides, problems, planner)
     levels = [float(s["ground_height"]) for s in strides]
-    assert levels == pytest.approx([h for _, h in steps], abs=1e-12)    # a level a stride, as drawn
+    assert levels == pytest.approx([h for _, h in steps], abs=1e-12)  # a level a stride, as drawn
     assert max(levels) - min(levels) > 1.6 * 0.2 * L0

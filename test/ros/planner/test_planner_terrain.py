@@ -5,6 +5,7 @@ start energy above the highest ground ahead; its answers, diagnostics and predic
 give every height as world z with the ground beside it, and the numbers agree with the
 sim's (a target_height above the ground settles there).  Blind (use_terrain false) the
 planner takes every apex height above z = 0."""
+
 import re
 import threading
 import time
@@ -34,15 +35,23 @@ class Grounds:
         self.strides, self.requests, self.warnings = [], [], []
         self.apexes, self.predictions = [], []
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 1000)
-        node.create_subscription(Odometry, "/slip/apex",
-                                 lambda m: self._odometry(self.apexes, m), 1000)
-        node.create_subscription(Odometry, "/slip/prediction",
-                                 lambda m: self._odometry(self.predictions, m), 1000)
+        node.create_subscription(
+            Odometry, "/slip/apex", lambda m: self._odometry(self.apexes, m), 1000
+        )
+        node.create_subscription(
+            Odometry, "/slip/prediction", lambda m: self._odometry(self.predictions, m), 1000
+        )
 
     def _odometry(self, log, m):
         with self.lock:
-            log.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.pose.pose.position.x,
-                        m.twist.twist.linear.x, m.pose.pose.position.z))
+            log.append(
+                (
+                    m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                    m.pose.pose.position.x,
+                    m.twist.twist.linear.x,
+                    m.pose.pose.position.z,
+                )
+            )
 
     def _on(self, msg):
         for s in msg.status:
@@ -65,13 +74,31 @@ def world(tmp_path):
     def start(*planner_args, terrain=STEPS, strides=16):
         path = tmp_path / f"steps-{len(started)}.yaml"
         path.write_text(terrain)
-        sim = Process(tmp_path, "sim", "--ros-args", "-p", "real_time_factor:=0.0", "-p", "state_rate:=20.0",
-                      "-p", "marker_rate:=0.0", "-p", "command_timeout:=3.0", "-p", f"terrain:={path}",
-                      "-p", f"max_strides:={strides}",
-                      "-p", "wait_for_subscribers:=3")        # planner, probe, Grounds (apex)
-        planner = Process(tmp_path, "planner", "--ros-args", "-p", f"max_thrust:={U_MAX}", *planner_args)
+        sim = Process(
+            tmp_path,
+            "sim",
+            "--ros-args",
+            "-p",
+            "real_time_factor:=0.0",
+            "-p",
+            "state_rate:=20.0",
+            "-p",
+            "marker_rate:=0.0",
+            "-p",
+            "command_timeout:=3.0",
+            "-p",
+            f"terrain:={path}",
+            "-p",
+            f"max_strides:={strides}",
+            "-p",
+            "wait_for_subscribers:=3",
+        )  # planner, probe, Grounds (apex)
+        planner = Process(
+            tmp_path, "planner", "--ros-args", "-p", f"max_thrust:={U_MAX}", *planner_args
+        )
         started.extend((planner, sim))
         return sim, planner
+
     try:
         yield probe, grounds, start
     finally:
@@ -113,8 +140,8 @@ def test_run_and_hold_energy_over_known_steps(world):
         assert abs(v - 1.0) < 2e-3, s
         x = float(s["apex_x"])
     assert {0.02, 0.0, -0.02} <= set(targets), targets
-    for s, t, before in zip(strides, targets, [0.0] + targets):
-        if t != before:                                 # the target moved: the thrust follows it
+    for s, t, before in zip(strides, targets, [0.0] + targets, strict=False):
+        if t != before:  # the target moved: the thrust follows it
             assert (float(s["thrust"]) > 0) == (t > before), (s, t, before)
     assert len(apexes) >= 16
 
@@ -145,7 +172,9 @@ def test_blind_raibert_planner_over_the_steps(world):
         strides = list(grounds.strides)
     assert [s["angle_source"] for s in strides] == ["command"] * len(strides), strides
     assert {float(s.get("ground_height", 0.0)) for s in strides} >= {0.02, -0.02}
-    assert all(s["outcome"] == "ok" and abs(float(s["apex_speed"]) - 1.0) < 0.25 for s in strides), strides
+    assert all(
+        s["outcome"] == "ok" and abs(float(s["apex_speed"]) - 1.0) < 0.25 for s in strides
+    ), strides
 
 
 NUMBER = r"([+-]?\d+\.\d+)"
@@ -168,8 +197,11 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
         assert "busy" in reply.message and time.monotonic() < deadline, reply.message
     sim.popen.wait(90)
     assert "max_strides=30 reached" in sim.output(), sim.output()[-2000:]
-    m = re.search(rf"next apex {NUMBER} m/s at {HEIGHT}.* from the next apex "
-                  rf"\({NUMBER} m/s, {HEIGHT}\)$", reply.message)
+    m = re.search(
+        rf"next apex {NUMBER} m/s at {HEIGHT}.* from the next apex "
+        rf"\({NUMBER} m/s, {HEIGHT}\)$",
+        reply.message,
+    )
     assert m, reply.message
     z1, h1, g1, v0, z0, h0, g0 = (float(q) for q in m.groups()[1:4] + m.groups()[4:])
     assert g1 == 0.02 and g0 == 0.02, reply.message
@@ -182,16 +214,20 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
     message, values = requests[-1]
     assert message == reply.message and values["height_datum"] == "world z", values
     assert float(values["from_ground"]) == 0.02 and float(values["target_ground"]) == 0.02, values
-    assert abs(float(values["target_height"]) - 0.44) < 1e-3, values            # 0.42 above 0.02
-    planned_from = [a for a in apexes if abs(a[3] - float(values["from_height"])) < 1e-6   # .9g
-                    and abs(a[2] - float(values["from_speed"])) < 1e-6]
+    assert abs(float(values["target_height"]) - 0.44) < 1e-3, values  # 0.42 above 0.02
+    planned_from = [
+        a
+        for a in apexes
+        if abs(a[3] - float(values["from_height"])) < 1e-6  # .9g
+        and abs(a[2] - float(values["from_speed"])) < 1e-6
+    ]
     assert planned_from and abs(planned_from[0][3] - z0) < 1e-4, (values, apexes)
     last = strides[-5:]
     assert all(float(s["ground_height"]) == 0.02 for s in last), last
-    assert all(abs(float(s["apex_height"]) - 0.44) < 1e-3 for s in last), last   # world z
+    assert all(abs(float(s["apex_height"]) - 0.44) < 1e-3 for s in last), last  # world z
     times = [a[0] for a in apexes]
     checked = 0
-    for t, x, v, z in predictions:                   # stamped with the apex it was made at
+    for t, x, v, z in predictions:  # stamped with the apex it was made at
         if t in times and times.index(t) + 1 < len(apexes):
             nxt = apexes[times.index(t) + 1]
             assert abs(nxt[3] - z) < 1e-6 and abs(nxt[2] - v) < 1e-6, (t, z, nxt)

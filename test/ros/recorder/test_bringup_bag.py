@@ -1,6 +1,7 @@
 """Round trip of a real run: the one-process bringup records ~100 strides; the bag holds
 every message that was published (counted by an independent subscriber on every topic),
 and readers independent of this package decode all of it."""
+
 import os
 import random
 import threading
@@ -27,11 +28,27 @@ STRIDES = 100
 def run(tmp_path_factory):
     from slip_ros.nodes.bringup import Bringup, ros_argv
     from slip_ros.nodes.recorder import message_class
+
     os.environ["ROS_DOMAIN_ID"] = str(random.randint(161, 200))
     out = tmp_path_factory.mktemp("bringup") / "run"
     context = rclpy.Context()
-    rclpy.init(args=ros_argv("test", ["--ros-args", "-p", f"max_strides:={STRIDES}", "-p", "state_rate:=100.0",
-                                      "-p", f"output:={out}", "--log-level", "warn"]), context=context)
+    rclpy.init(
+        args=ros_argv(
+            "test",
+            [
+                "--ros-args",
+                "-p",
+                f"max_strides:={STRIDES}",
+                "-p",
+                "state_rate:=100.0",
+                "-p",
+                f"output:={out}",
+                "--log-level",
+                "warn",
+            ],
+        ),
+        context=context,
+    )
     witness = Node("witness", context=context)
     counts = Counter()
     lock = threading.Lock()
@@ -40,11 +57,18 @@ def run(tmp_path_factory):
         def cb(data):
             with lock:
                 counts[topic] += 1
+
         return cb
+
     for topic, type_name in TOPICS.items():
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED_TOPICS
-                         else DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL
+            if topic in LATCHED_TOPICS
+            else DurabilityPolicy.VOLATILE,
+        )
         witness.create_subscription(message_class(type_name), topic, counter(topic), qos, raw=True)
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(witness)
@@ -55,7 +79,8 @@ def run(tmp_path_factory):
     summary = b.close()
     lost = dict(b.recorder.lost_counts)
     import time
-    time.sleep(1.0)                      # the witness takes what is still in flight
+
+    time.sleep(1.0)  # the witness takes what is still in flight
     spin.stop()
     witness.destroy_node()
     rclpy.try_shutdown(context=context)
@@ -66,13 +91,25 @@ def test_bag_holds_every_published_message(run):
     path, counts, summary, lost = run
     assert all(v == 0 for v in lost.values()), lost
     from slip_ros.bag import BagReader
+
     reader = BagReader(path)
     assert not reader.truncated
     assert counts["/slip/apex"] == STRIDES + 1 and counts["/slip/touchdown"] == STRIDES
-    for topic in ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers",
-                  "/slip/touchdown_angle", "/slip/prediction", "/diagnostics", "/slip/behavior"):
+    for topic in (
+        "/clock",
+        "/slip/state",
+        "/slip/leg",
+        "/slip/ground_force",
+        "/slip/markers",
+        "/slip/touchdown_angle",
+        "/slip/prediction",
+        "/diagnostics",
+        "/slip/behavior",
+    ):
         assert counts[topic] > 0, topic
-    assert {t: n for t, n in reader.message_counts.items() if n} == {t: n for t, n in counts.items() if n}
+    assert {t: n for t, n in reader.message_counts.items() if n} == {
+        t: n for t, n in counts.items() if n
+    }
     assert summary.message_count == sum(counts.values())
 
 
@@ -80,6 +117,7 @@ def test_independent_readers_decode_everything(run):
     path, counts, _, _ = run
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     mcap_file = path / f"{path.name}_0.mcap"
     decoded = Counter()
     with open(mcap_file, "rb") as fh:
@@ -87,18 +125,19 @@ def test_independent_readers_decode_everything(run):
         header = reader.get_header()
         assert header.profile == "ros2"
         summary = reader.get_summary()
-        assert summary is not None and summary.chunk_indexes        # indexed
+        assert summary is not None and summary.chunk_indexes  # indexed
         assert all(c.compression == "zstd" for c in summary.chunk_indexes)
         for schema in summary.schemas.values():
             assert schema.encoding == "ros2msg"
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr" and "offered_qos_profiles" in channel.metadata
-        for _, channel, _, msg in reader.iter_decoded_messages():
+        for _, channel, _, _ in reader.iter_decoded_messages():
             decoded[channel.topic] += 1
     assert dict(decoded) == {t: n for t, n in counts.items() if n}
 
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
+
     seen = Counter()
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
         for conn, _, raw in r.messages():
@@ -113,9 +152,14 @@ def test_metadata_matches_the_mcap(run):
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert meta["relative_file_paths"] == [f"{path.name}_0.mcap"]
     assert meta["message_count"] == summary.message_count
-    per_topic = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    per_topic = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
     assert {t: n for t, n in per_topic.items() if n} == {t: n for t, n in counts.items() if n}
-    types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta["topics_with_message_count"]}
+    types = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["type"]
+        for t in meta["topics_with_message_count"]
+    }
     assert all(types[t] == TOPICS[t] for t in types if t in TOPICS)
     assert meta["duration"]["nanoseconds"] == summary.duration_ns
 
@@ -129,9 +173,11 @@ def test_every_stride_has_its_behaviour(run):
     from slip_ros.analysis.strides import reconstruct
     from slip_ros.bag import BagReader
     from slip_ros.model.robot import Robot
+
     reader = BagReader(path)
-    behaviours = [(m.log_time_ns, reader.decode(m).data)
-                  for m in reader.messages(["/slip/behavior"])]
+    behaviours = [
+        (m.log_time_ns, reader.decode(m).data) for m in reader.messages(["/slip/behavior"])
+    ]
     first_apex = min(m.log_time_ns for m in reader.messages(["/slip/apex"]))
     first_clock = min(m.log_time_ns for m in reader.messages(["/clock"]))
     assert behaviours and behaviours[0] == (first_clock, "run") and first_clock <= first_apex

@@ -5,6 +5,7 @@ published before the recorder started are recorded, log times are the header sta
 or the simulation clock, SIGINT / SIGTERM / the stop service give complete indexed
 bags, kill -9 leaves a file BagReader recovers, bad parameters are refused.
 """
+
 from __future__ import annotations
 
 import os
@@ -25,10 +26,10 @@ from mcap.reader import make_reader  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
 
 from slip_ros.bag import BagReader  # noqa: E402
 
@@ -98,8 +99,9 @@ def start_recorder(out: Path, *args, log: Path):
     cmd = [sys.executable, "-m", "slip_ros.nodes.recorder", *args]
     if out is not None:
         cmd += ["--ros-args", "-p", f"output:={out}"]
-    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
-                            env=dict(os.environ))
+    return subprocess.Popen(
+        cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ)
+    )
 
 
 def wait_matched(pubs: Publishers, proc, log: Path, timeout=30.0):
@@ -123,9 +125,9 @@ def finish(proc, log: Path, sig=None, timeout=60):
         proc.send_signal(sig)
     try:
         rc = proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired as exc:
         proc.kill()
-        raise AssertionError(f"recorder did not exit:\n{log.read_text()}")
+        raise AssertionError(f"recorder did not exit:\n{log.read_text()}") from exc
     return rc
 
 
@@ -152,9 +154,11 @@ def check_complete_bag(path: Path, pubs: Publishers, others=()):
     # ... unstamped ones their receive time on the sim clock: the last /clock received
     # before them, i.e. the /clock published just before each of them
     angle = sorted(reader.messages(["/slip/touchdown_angle"]), key=lambda m: m.sequence)
-    lag = [pubs.clock_times[i] - m.log_time_ns for i, m in enumerate(angle)][pubs.warmup:]
-    assert all(0 <= d <= 2_000_000 for d in lag), (sorted(set(lag))[-5:], [
-        (i, d) for i, d in enumerate(lag) if d][:10])
+    lag = [pubs.clock_times[i] - m.log_time_ns for i, m in enumerate(angle)][pubs.warmup :]
+    assert all(0 <= d <= 2_000_000 for d in lag), (
+        sorted(set(lag))[-5:],
+        [(i, d) for i, d in enumerate(lag) if d][:10],
+    )
     assert lag.count(0) >= 0.9 * len(lag)
     qos = reader.offered_qos("/slip/behavior")
     assert [q.durability for q in qos] == ["transient_local"]
@@ -186,7 +190,7 @@ def test_signal_closes_complete_bag(node, tmp_path, sig):
     # "jump" right after the tick published before it (or the next one)
     run, jump = (m.log_time_ns for m in behaviours)
     k = pubs.latched_after[1]
-    assert run <= pubs.clock_times[pubs.warmup] and jump in pubs.clock_times[k - 1:k + 1]
+    assert run <= pubs.clock_times[pubs.warmup] and jump in pubs.clock_times[k - 1 : k + 1]
     assert reader.message_count == 3 * (pubs.warmup + N + N // 2) + 2
     assert "closed bag" in log.read_text()
 
@@ -196,6 +200,7 @@ def test_latched_message_before_the_first_clock_is_logged_at_it(node, tmp_path):
     it is held and logged at the first /clock, so the bag starts at the first sim time
     (5 s here), not at 0."""
     from slip_ros.bag.metadata import read_metadata
+
     pubs = Publishers(node)
     pubs.latch("run")
     out, log = tmp_path / "latched", tmp_path / "recorder.log"
@@ -206,7 +211,7 @@ def test_latched_message_before_the_first_clock_is_logged_at_it(node, tmp_path):
             assert proc.poll() is None and time.monotonic() < end, log.read_text()
             time.sleep(0.05)
         assert pubs.behavior.wait_for_all_acked(Duration(seconds=20))  # received: no /clock yet
-        time.sleep(0.5)                                                # and taken
+        time.sleep(0.5)  # and taken
         pubs.burst(N)
         rc = finish(proc, log, signal.SIGINT)
     finally:
@@ -227,12 +232,27 @@ def test_stop_service_and_cli_topics_all(node, tmp_path):
     """``slip-ros recorder --topics all``: a topic unknown to slip_ros appears later and is
     recorded; /recorder/stop closes the bag and the process ends by itself."""
     from slip_ros.cli import SUBCOMMANDS
+
     assert SUBCOMMANDS["recorder"][0] == "slip_ros.nodes.recorder"
     pubs = Publishers(node)
     out, log = tmp_path / "all", tmp_path / "recorder.log"
-    proc = subprocess.Popen([sys.executable, "-m", "slip_ros.cli", "recorder", "-o", str(out),
-                             "--topics", "all", "--chunk-size", "8192"],
-                            stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.cli",
+            "recorder",
+            "-o",
+            str(out),
+            "--topics",
+            "all",
+            "--chunk-size",
+            "8192",
+        ],
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+        env=dict(os.environ),
+    )
     client = node.create_client(Trigger, "/recorder/stop")
     extra = node.create_publisher(String, "/test/extra", KEEP_ALL)
     try:
@@ -270,6 +290,7 @@ def test_best_effort_publisher_is_recorded_after_resubscribing(node, tmp_path):
     incompatible-QoS event reaches the recorder (its intake waits on the QoS events), it
     re-subscribes best effort and records what that publisher sends."""
     from rclpy.qos import ReliabilityPolicy
+
     out, log = tmp_path / "be", tmp_path / "recorder.log"
     proc = start_recorder(out, "--topics", "/slip/state", log=log)
     best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -280,10 +301,10 @@ def test_best_effort_publisher_is_recorded_after_resubscribing(node, tmp_path):
             assert proc.poll() is None and time.monotonic() < end, log.read_text()
             time.sleep(0.05)
         pub = node.create_publisher(Odometry, "/slip/state", best_effort)
-        while pub.get_subscription_count() < 1:     # matches only once re-subscribed
+        while pub.get_subscription_count() < 1:  # matches only once re-subscribed
             assert proc.poll() is None and time.monotonic() < end, log.read_text()
             time.sleep(0.05)
-        time.sleep(0.5)                               # the reader's side of the match
+        time.sleep(0.5)  # the reader's side of the match
         for i in range(100):
             o = Odometry()
             o.header.stamp.sec, o.header.stamp.nanosec = 1, i * 1000
@@ -309,14 +330,19 @@ def test_destroyed_recorder_leaves_no_reader_behind(node, tmp_path):
     its subscriptions out of the graph: a reader left matched would never acknowledge,
     and a lock-stepped publisher would wait on it."""
     from rclpy.parameter import Parameter
+
     from slip_ros.nodes.recorder import Recorder
 
     def readers():
-        return [i for i in node.get_subscriptions_info_by_topic("/slip/state")
-                if i.node_name == "recorder"]
+        return [
+            i
+            for i in node.get_subscriptions_info_by_topic("/slip/state")
+            if i.node_name == "recorder"
+        ]
 
-    recorder = Recorder(context=node.context,
-                        parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))])
+    recorder = Recorder(
+        context=node.context, parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))]
+    )
     end = time.monotonic() + 10
     while not readers() and time.monotonic() < end:
         time.sleep(0.05)
@@ -330,6 +356,7 @@ def test_destroyed_recorder_leaves_no_reader_behind(node, tmp_path):
 
 def _spin_until(node, future, timeout):
     from rclpy.executors import SingleThreadedExecutor
+
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
@@ -369,32 +396,55 @@ def test_kill9_leaves_recoverable_bag(node, tmp_path):
     # messages (a Float64 record takes ~40 bytes, an Odometry ~760); the payload check
     # below makes sure what is missing is only the tail of each topic
     assert total - 100 <= reader.message_count <= total, (
-        reader.message_counts, {t: len(v) for t, v in pubs.sent.items()}, log.read_text())
+        reader.message_counts,
+        {t: len(v) for t, v in pubs.sent.items()},
+        log.read_text(),
+    )
     for topic, sent in pubs.sent.items():
         got = [m.data for m in sorted(reader.messages([topic]), key=lambda m: m.sequence)]
-        assert same_payloads(got, sent[:len(got)]), topic
+        assert same_payloads(got, sent[: len(got)]), topic
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--ros-args", "-p", "compression:=gzip"], "compression 'gzip'"),
-    (["--ros-args", "-p", "topics:=[slip//state]"], "'slip//state' is not a topic name"),
-    (["--ros-args", "-p", "chunk_size:=10"], "chunk_size"),
-    (["--ros-args", "-p", "clock:=gps"], "clock 'gps' is not one of"),
-], ids=["compression", "invalid-topic", "chunk-size", "clock"])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--ros-args", "-p", "compression:=gzip"], "compression 'gzip'"),
+        (["--ros-args", "-p", "topics:=[slip//state]"], "'slip//state' is not a topic name"),
+        (["--ros-args", "-p", "chunk_size:=10"], "chunk_size"),
+        (["--ros-args", "-p", "clock:=gps"], "clock 'gps' is not one of"),
+    ],
+    ids=["compression", "invalid-topic", "chunk-size", "clock"],
+)
 def test_bad_parameters_are_refused(node, tmp_path, args, message):
     out = tmp_path / "never"
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out),
-                           *args], capture_output=True, text=True, timeout=60,
-                          env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out), *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
     assert not out.exists()
 
 
 def test_unknown_ros_argument_is_one_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o",
-                           str(tmp_path / "never"), "--ros-args", "--bogus"],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.recorder",
+            "-o",
+            str(tmp_path / "never"),
+            "--ros-args",
+            "--bogus",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
     assert not (tmp_path / "never").exists()
@@ -403,9 +453,21 @@ def test_unknown_ros_argument_is_one_line(tmp_path):
 def test_integer_literal_for_a_double_parameter(node, tmp_path):
     """``-p discovery_period:=1`` is 1.0 s, not a type error."""
     out, log = tmp_path / "int", tmp_path / "recorder.log"
-    proc = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args",
-                             "-p", f"output:={out}", "-p", "discovery_period:=1"],
-                            stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.recorder",
+            "--ros-args",
+            "-p",
+            f"output:={out}",
+            "-p",
+            "discovery_period:=1",
+        ],
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+        env=dict(os.environ),
+    )
     try:
         end = time.monotonic() + 30
         while "recording" not in log.read_text():
@@ -422,8 +484,13 @@ def test_existing_output_is_not_overwritten(node, tmp_path):
     out = tmp_path / "exists"
     out.mkdir()
     (out / "keep.txt").write_text("precious")
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out)],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
     assert "already exists" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
@@ -431,7 +498,9 @@ def test_existing_output_is_not_overwritten(node, tmp_path):
 
 def test_default_output_name(tmp_path, monkeypatch):
     import re
+
     from slip_ros.nodes.recorder import default_output
+
     monkeypatch.chdir(tmp_path)
     path = default_output()
     assert path.parent == tmp_path
@@ -447,10 +516,25 @@ def start_sim(log: Path, command_timeout=0.02, wait_for_subscribers=0):
     """The sim in lock-step, as fast as possible (no planner: each apex waits
     command_timeout s of wall time for a command, then takes the fallback angle);
     wait_for_subscribers: its start gate on /slip/apex."""
-    cmd = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "-p", "real_time_factor:=0.0",
-           "-p", f"command_timeout:={command_timeout}", "-p", f"wait_for_subscribers:={wait_for_subscribers}"]
-    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
-                            env=dict(os.environ), start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "slip_ros.nodes.sim",
+        "--ros-args",
+        "-p",
+        "real_time_factor:=0.0",
+        "-p",
+        f"command_timeout:={command_timeout}",
+        "-p",
+        f"wait_for_subscribers:={wait_for_subscribers}",
+    ]
+    return subprocess.Popen(
+        cmd,
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+        env=dict(os.environ),
+        start_new_session=True,
+    )
 
 
 class SimTime:
@@ -467,14 +551,15 @@ class SimTime:
     def wait(self, until, procs, logs, timeout=60.0):
         """Spin until ``until(values)``."""
         from rclpy.executors import SingleThreadedExecutor
+
         executor = SingleThreadedExecutor(context=self.node.context)
         executor.add_node(self.node)
         end = time.monotonic() + timeout
         try:
             while not until(self.values):
-                for p, log in zip(procs, logs):
+                for p, log in zip(procs, logs, strict=True):
                     assert p.poll() is None, log.read_text()
-                assert time.monotonic() < end, (self.values[-1:], [l.read_text() for l in logs])
+                assert time.monotonic() < end, (self.values[-1:], [log.read_text() for log in logs])
                 executor.spin_once(timeout_sec=0.05)
         finally:
             executor.remove_node(self.node)
@@ -489,9 +574,9 @@ def stop(proc, log: Path, timeout=60):
         os.killpg(proc.pid, signal.SIGINT)
     try:
         return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired as exc:
         os.killpg(proc.pid, signal.SIGKILL)
-        raise AssertionError(f"{proc.args[2]} did not exit on SIGINT:\n{log.read_text()}")
+        raise AssertionError(f"{proc.args[2]} did not exit on SIGINT:\n{log.read_text()}") from exc
 
 
 def recorder_subscribed(node, topic: str) -> bool:
@@ -500,8 +585,10 @@ def recorder_subscribed(node, topic: str) -> bool:
 
 def recording(path: Path) -> dict:
     import json
+
     from slip_ros.bag.metadata import read_metadata
     from slip_ros.nodes.recorder import RECORDING_KEY
+
     return json.loads(read_metadata(path)["custom_data"][RECORDING_KEY])
 
 
@@ -513,6 +600,7 @@ def test_recorder_started_mid_run(node, tmp_path):
     (the first sequence number tells), and a replay of the bag does not sleep through
     the sim time before the recording."""
     from slip_ros.bag.metadata import read_metadata
+
     behavior = node.create_publisher(String, "/slip/behavior", LATCH)
     behavior.publish(String(data="run"))
     sim_log, rec_log = tmp_path / "sim.log", tmp_path / "recorder.log"
@@ -523,20 +611,27 @@ def test_recorder_started_mid_run(node, tmp_path):
     try:
         clock.wait(lambda v: v and v[-1] >= 20 * 10**9, [sim], [sim_log])
         started_at = clock.values[-1]
-        rec = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args",
-                                "-p", f"output:={out}"], stdout=open(rec_log, "w"),
-                               stderr=subprocess.STDOUT, env=dict(os.environ),
-                               start_new_session=True)
+        rec = subprocess.Popen(
+            [sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args", "-p", f"output:={out}"],
+            stdout=open(rec_log, "w"),
+            stderr=subprocess.STDOUT,
+            env=dict(os.environ),
+            start_new_session=True,
+        )
         end = time.monotonic() + 30
-        while not (recorder_subscribed(node, "/clock") and behavior.get_subscription_count()
-                   and "recording" in rec_log.read_text()):
+        while not (
+            recorder_subscribed(node, "/clock")
+            and behavior.get_subscription_count()
+            and "recording" in rec_log.read_text()
+        ):
             assert rec.poll() is None and time.monotonic() < end, rec_log.read_text()
             time.sleep(0.05)
         assert behavior.wait_for_all_acked(Duration(seconds=20))  # the recorder has it
         # a few strides recorded (0.31 s of sim time each)
         mark = len(clock.values)
-        clock.wait(lambda v: v[-1] >= v[mark - 1] + 2 * 10**9, [sim, rec], [sim_log, rec_log],
-                   timeout=120)
+        clock.wait(
+            lambda v: v[-1] >= v[mark - 1] + 2 * 10**9, [sim, rec], [sim_log, rec_log], timeout=120
+        )
         assert stop(rec, rec_log) == 0, rec_log.read_text()
     finally:
         if rec is not None and rec.poll() is None:
@@ -572,12 +667,19 @@ def test_recorder_started_mid_run(node, tmp_path):
     t0 = time.monotonic()
     log = tmp_path / "replay.log"
     with open(log, "w") as f:
-        proc = subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.replay", str(out), "--delay", "0"],
-                                stdout=f, stderr=subprocess.STDOUT, env=dict(os.environ), start_new_session=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "slip_ros.nodes.replay", str(out), "--delay", "0"],
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            env=dict(os.environ),
+            start_new_session=True,
+        )
     try:
         while "published " not in log.read_text():
             assert proc.poll() is None, log.read_text()
-            assert time.monotonic() - t0 < 120, f"the replay did not finish within 120 s: {log.read_text()}"
+            assert time.monotonic() - t0 < 120, (
+                f"the replay did not finish within 120 s: {log.read_text()}"
+            )
             time.sleep(0.05)
         took = time.monotonic() - t0
         try:
@@ -585,7 +687,10 @@ def test_recorder_started_mid_run(node, tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
-            warnings.warn(f"the replay hung in its exit after its work ({log.read_text()[-300:]})")
+            warnings.warn(
+                f"the replay hung in its exit after its work ({log.read_text()[-300:]})",
+                stacklevel=1,
+            )
             code = 0
     finally:
         if proc.poll() is None:
@@ -607,7 +712,9 @@ def test_sim_restart_while_recording(node, tmp_path):
     sims = []
     try:
         end = time.monotonic() + 30
-        while not (recorder_subscribed(node, "/slip/state") and recorder_subscribed(node, "/clock")):
+        while not (
+            recorder_subscribed(node, "/slip/state") and recorder_subscribed(node, "/clock")
+        ):
             assert rec.poll() is None and time.monotonic() < end, rec_log.read_text()
             time.sleep(0.05)
         # the first run long enough (0.25 s of wall time per apex) for the recorder to match it
@@ -619,7 +726,9 @@ def test_sim_restart_while_recording(node, tmp_path):
         # its sim time passes the first run's
         log = tmp_path / "sim1.log"
         mark = len(clock.values)
-        sims.append((start_sim(log, command_timeout=1.0, wait_for_subscribers=1), log))   # the recorder
+        sims.append(
+            (start_sim(log, command_timeout=1.0, wait_for_subscribers=1), log)
+        )  # the recorder
         clock.wait(lambda v: len(v) > mark + 100, [sims[-1][0]], [log], timeout=120)
         assert stop(*sims[-1]) == 0, log.read_text()
         assert finish(rec, rec_log, signal.SIGINT) == 0, rec_log.read_text()
@@ -637,13 +746,18 @@ def test_sim_restart_while_recording(node, tmp_path):
     reader = BagReader(out)
     # the /clock log times in order of publication: two runs, each monotonic, the second
     # starting where the restart says
-    clocks = [m.log_time_ns for m in sorted(reader.messages(["/clock"]),
-                                            key=lambda m: m.publish_time_ns)]
+    clocks = [
+        m.log_time_ns for m in sorted(reader.messages(["/clock"]), key=lambda m: m.publish_time_ns)
+    ]
     drops = [i for i in range(1, len(clocks)) if clocks[i] < clocks[i - 1]]
     assert len(drops) == 1, drops
     k = drops[0]
     assert [clocks[k - 1], clocks[k]] == restarts[0]
     assert clocks[:k] == sorted(clocks[:k]) and clocks[k:] == sorted(clocks[k:])
-    warned = [s for m in reader.messages(["/diagnostics"]) for s in reader.decode(m).status
-              if s.name == "recorder: clock"]
+    warned = [
+        s
+        for m in reader.messages(["/diagnostics"])
+        for s in reader.decode(m).status
+        if s.name == "recorder: clock"
+    ]
     assert len(warned) == 1 and "went back" in warned[0].message, warned

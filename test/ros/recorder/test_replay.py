@@ -1,5 +1,6 @@
 """Replay: a bag recorded by the Recorder node (in this process) is republished by the
 replay process and received here over real DDS, message for message."""
+
 from __future__ import annotations
 
 import os
@@ -33,8 +34,12 @@ KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1)
 LATCH = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STEPS = 200
 DT_NS = 5_000_000  # 5 ms of sim time per step: the bag spans 1 s
-TYPES = {"/clock": Clock, "/slip/state": Odometry, "/slip/touchdown_angle": Float64,
-         "/slip/behavior": String}
+TYPES = {
+    "/clock": Clock,
+    "/slip/state": Odometry,
+    "/slip/touchdown_angle": Float64,
+    "/slip/behavior": String,
+}
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +52,13 @@ def ros():
 def bag(ros, tmp_path_factory):
     """Record sim-like traffic with the Recorder node running in this process."""
     path = tmp_path_factory.mktemp("replay") / "recorded"
-    recorder = Recorder(context=ros.context, parameter_overrides=[
-        Parameter("output", value=str(path)),
-        Parameter("topics", value=list(TYPES))])
+    recorder = Recorder(
+        context=ros.context,
+        parameter_overrides=[
+            Parameter("output", value=str(path)),
+            Parameter("topics", value=list(TYPES)),
+        ],
+    )
     executor = SingleThreadedExecutor(context=ros.context)
     executor.add_node(recorder)
     spinning = threading.Event()
@@ -61,13 +70,16 @@ def bag(ros, tmp_path_factory):
 
     thread = threading.Thread(target=spin)
     thread.start()
-    pubs = {t: ros.create_publisher(cls, t, LATCH if t == "/slip/behavior" else KEEP_ALL)
-            for t, cls in TYPES.items()}
+    pubs = {
+        t: ros.create_publisher(cls, t, LATCH if t == "/slip/behavior" else KEEP_ALL)
+        for t, cls in TYPES.items()
+    }
     try:
         end = time.monotonic() + 20
         while time.monotonic() < end and not (
-                pubs["/clock"].get_subscription_count() >= 2
-                and all(p.get_subscription_count() >= 1 for p in pubs.values())):
+            pubs["/clock"].get_subscription_count() >= 2
+            and all(p.get_subscription_count() >= 1 for p in pubs.values())
+        ):
             time.sleep(0.05)
         t = 10_000_000_000
         sent = 0
@@ -116,13 +128,13 @@ class Receiver:
         self.subs = []
         for t in topics:
             qos = latch_qos if t == "/slip/behavior" else KEEP_ALL
-            self.subs.append(node.create_subscription(
-                TYPES[t], t, self._cb(t), qos, raw=True))
+            self.subs.append(node.create_subscription(TYPES[t], t, self._cb(t), qos, raw=True))
 
     def _cb(self, topic):
         def cb(data):
             self.got[topic].append(data)
             self.when[topic].append(time.monotonic())
+
         return cb
 
     def spin_while(self, proc, timeout=60, after=0.5):
@@ -145,10 +157,20 @@ class Receiver:
 
 
 def replay(bag, *args, wait=True):
-    return subprocess.Popen([sys.executable, "-m", "slip_ros.nodes.replay", str(bag),
-                             *(["--wait-for-subscribers"] if wait else []), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ))
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.replay",
+            str(bag),
+            *(["--wait-for-subscribers"] if wait else []),
+            *args,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=dict(os.environ),
+    )
 
 
 def replay_received(ros, bag, topics, *args):
@@ -187,14 +209,25 @@ def test_replay_generates_clock_from_log_times(ros, bag):
     offset_s = 0.5
     start = reader.start_ns + int(offset_s * 1e9)
     topics = ["/slip/state", "/slip/behavior"]
-    rx, out = replay_received(ros, bag, topics + ["/clock"], "--topics", *topics,
-                              "--start-offset", str(offset_s), "--rate", "4")
+    rx, out = replay_received(
+        ros,
+        bag,
+        topics + ["/clock"],
+        "--topics",
+        *topics,
+        "--start-offset",
+        str(offset_s),
+        "--rate",
+        "4",
+    )
     expected = {t: [m for m in reader.messages([t]) if m.log_time_ns >= start] for t in topics}
     assert 0 < len(expected["/slip/state"]) < STEPS
     for t in topics:
         assert same_payloads(rx.got[t], [m.data for m in expected[t]]), t
-    clock = [(c.clock.sec * 10**9 + c.clock.nanosec) for c in
-             (deserialize_message(d, Clock) for d in rx.got["/clock"])]
+    clock = [
+        (c.clock.sec * 10**9 + c.clock.nanosec)
+        for c in (deserialize_message(d, Clock) for d in rx.got["/clock"])
+    ]
     assert clock == sorted(clock) and clock[0] >= start
     assert clock[-1] == reader.end_ns
     # every replayed message's log time was announced on /clock before it
@@ -206,14 +239,25 @@ def test_replay_is_transient_local_for_late_subscribers(ros, bag):
     behaviours = list(reader.messages(["/slip/behavior"]))
     assert len(behaviours) == 2
     # state messages replayed before the second behaviour goes out
-    before = sum(1 for m in reader.messages(["/slip/state"])
-                 if m.log_time_ns <= behaviours[1].log_time_ns)
+    before = sum(
+        1 for m in reader.messages(["/slip/state"]) if m.log_time_ns <= behaviours[1].log_time_ns
+    )
     assert before < STEPS - 30
     rx = Receiver(ros, ["/slip/state"])
     # no subscriber on /slip/behavior yet: start after a fixed delay instead of waiting
     # slowly (a pass takes 4 s), so the late subscriber surely matches before the next pass
-    proc = replay(bag, "--topics", "/slip/behavior", "/slip/state", "--loop", "--delay", "1.5",
-                  "--rate", "0.25", wait=False)
+    proc = replay(
+        bag,
+        "--topics",
+        "/slip/behavior",
+        "/slip/state",
+        "--loop",
+        "--delay",
+        "1.5",
+        "--rate",
+        "0.25",
+        wait=False,
+    )
     late = None
     try:
         end = time.monotonic() + 30
@@ -247,20 +291,33 @@ def test_replay_is_transient_local_for_late_subscribers(ros, bag):
 
 
 def test_replay_errors(ros, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path / "no")],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path / "no")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
     assert "no such bag" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path),
-                           "--rate", "0"], capture_output=True, text=True, timeout=60,
-                          env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path), "--rate", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
 
 
 def test_unknown_ros_argument_is_one_line(bag):
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(bag),
-                           "--ros-args", "--bogus"], capture_output=True, text=True, timeout=60,
-                          env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.replay", str(bag), "--ros-args", "--bogus"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
 
@@ -268,18 +325,36 @@ def test_unknown_ros_argument_is_one_line(bag):
 def test_integer_literals_for_double_parameters(bag):
     """``-p rate:=4 -p delay:=0`` are 4.0 and 0.0: the 1 s bag is replayed in about 0.25 s."""
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.replay", str(bag), "--ros-args",
-                           "-p", "rate:=4", "-p", "delay:=0",
-                           "-p", "start_offset:=0", "-p", "clock_frequency:=50"],
-                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.replay",
+            str(bag),
+            "--ros-args",
+            "-p",
+            "rate:=4",
+            "-p",
+            "delay:=0",
+            "-p",
+            "start_offset:=0",
+            "-p",
+            "clock_frequency:=50",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 0, proc.stderr
     assert "at rate 4.0" in proc.stderr + proc.stdout
     assert time.monotonic() - t0 < 20
 
 
 @pytest.mark.parametrize("seen_at, matched_at", [(0.15, 0.5), (2.5, 2.6), (None, None)])
-def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag, seen_at,
-                                                                        matched_at):
+def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(
+    ros, bag, seen_at, matched_at
+):
     """The first message waits for the graph (scripted here): a subscription seen late in
     the delay and matched later still holds it back until everything has been matched and
     quiet for the delay; one seen only after seconds of an empty graph (a participant that
@@ -287,8 +362,11 @@ def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag
     all, the wait ends DISCOVERY_ANNOUNCEMENT s after the node started.  (A fixed delay
     opened at 0.2 s in every case.)"""
     from slip_ros.nodes.replay import DISCOVERY_ANNOUNCEMENT, Replay
-    node = Replay(context=ros.context, parameter_overrides=[
-        Parameter("bag", value=str(bag)), Parameter("delay", value=0.2)])
+
+    node = Replay(
+        context=ros.context,
+        parameter_overrides=[Parameter("bag", value=str(bag)), Parameter("delay", value=0.2)],
+    )
     try:
         t0 = time.monotonic()
         nodes, topics = node._discovered()
@@ -300,9 +378,14 @@ def test_discovery_wait_holds_the_first_message_until_matched_and_quiet(ros, bag
             seen = seen_at is not None and t >= seen_at
             matched = matched_at is not None and t >= matched_at
             late = {"/slip/state": (int(seen), int(matched))}
-            return (nodes + ((("late", "/"),) if seen else ()),
-                    tuple((name, can + late.get(name, (0, 0))[0], n + late.get(name, (0, 0))[1])
-                          for name, can, n in topics))
+            return (
+                nodes + ((("late", "/"),) if seen else ()),
+                tuple(
+                    (name, can + late.get(name, (0, 0))[0], n + late.get(name, (0, 0))[1])
+                    for name, can, n in topics
+                ),
+            )
+
         node._discovered = scripted
         node._wait_for_discovery()
         waited = time.monotonic() - t0
@@ -320,18 +403,36 @@ def test_a_subscriber_up_before_the_replay_gets_every_apex_of_a_full_bag(ros, tm
     a subscriber that was up before the replay gets every apex, the first too."""
     from nav_msgs.msg import Odometry
     from rclpy.qos import ReliabilityPolicy
+
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "slip_ros.nodes.bringup", "--ros-args",
-                           "-p", "max_strides:=40", "-p", f"output:={out}"],
-                          capture_output=True, text=True, timeout=180, env=dict(os.environ))
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "slip_ros.nodes.bringup",
+            "--ros-args",
+            "-p",
+            "max_strides:=40",
+            "-p",
+            f"output:={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=dict(os.environ),
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     reader = BagReader(out)
     assert len(reader.topics) >= 10, sorted(reader.topics)
     apexes = [m.data for m in reader.messages(["/slip/apex"])]
     assert len(apexes) == 41
     got = []
-    sub = ros.create_subscription(Odometry, "/slip/apex", lambda m: got.append(m),
-                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    sub = ros.create_subscription(
+        Odometry,
+        "/slip/apex",
+        lambda m: got.append(m),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+    )
     try:
         proc = replay(out, "--rate", "5", wait=False)
         executor = SingleThreadedExecutor(context=ros.context)

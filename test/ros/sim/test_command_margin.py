@@ -12,6 +12,7 @@ other test runs the load is not bounded).  These tests check what gives the marg
 * a command arrives when DDS received it, and one received before the open window's
   apex went out belongs to no window.
 """
+
 import threading
 import time
 from pathlib import Path
@@ -32,8 +33,13 @@ from slip_ros.nodes.sim.control import Control  # noqa: E402
 pytestmark = pytest.mark.ros
 
 #: environment that would give the processes another transport setup than the shipped one
-FOREIGN = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
-           "FASTDDS_BUILTIN_TRANSPORTS", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")
+FOREIGN = (
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_BUILTIN_TRANSPORTS",
+    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+    "ROS_LOCALHOST_ONLY",
+)
 
 
 def shared_memory_maps(pid: int) -> list[str]:
@@ -42,7 +48,7 @@ def shared_memory_maps(pid: int) -> list[str]:
     return sorted({line.split()[-1] for line in lines if "/dev/shm/fastrtps_" in line})
 
 
-@pytest.mark.usefixtures("domains")          # ROS_DOMAIN_ID for the probe and the processes
+@pytest.mark.usefixtures("domains")  # ROS_DOMAIN_ID for the probe and the processes
 def test_sim_and_planner_processes_use_no_shared_memory(tmp_path, monkeypatch):
     for name in FOREIGN:
         monkeypatch.delenv(name, raising=False)
@@ -52,8 +58,12 @@ def test_sim_and_planner_processes_use_no_shared_memory(tmp_path, monkeypatch):
 
     def on_diagnostics(msg):
         with lock:
-            applied.extend({kv.key: kv.value for kv in s.values} for s in msg.status
-                           if s.name == "sim: command" and s.level == DiagnosticStatus.OK)
+            applied.extend(
+                {kv.key: kv.value for kv in s.values}
+                for s in msg.status
+                if s.name == "sim: command" and s.level == DiagnosticStatus.OK
+            )
+
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 1000)
     planner = Process(tmp_path, "planner")
     sim = Process(tmp_path, "sim", "--ros-args", "-p", "wait_for_subscribers:=1")
@@ -76,15 +86,17 @@ def test_a_late_apex_still_gives_the_command_the_whole_descent(harness):
     """Each apex from the second on is published 0.2 s after it was due (longer than the
     0.125 s descent): the command, sent at once on the apex, still applies."""
     gamma = fixed_point()
-    h = harness({"real_time_factor": 1.0, "max_strides": 5, "state_rate": 100.0},
-                policy=lambda i, m: gamma)
+    h = harness(
+        {"real_time_factor": 1.0, "max_strides": 5, "state_rate": 100.0}, policy=lambda i, m: gamma
+    )
     stepper = h.sim.stepper
     publish_apex = stepper.publish_apex
 
     def late(open_window):
         if stepper.hopper.index > 0:
-            time.sleep(0.2)                  # the sim behind wall time at this apex
+            time.sleep(0.2)  # the sim behind wall time at this apex
         publish_apex(open_window)
+
     stepper.publish_apex = late
     h.run(timeout=30)
     wait_for(lambda: len(h.rec.statuses("sim: stride")) >= 5, 10.0, "5 stride reports")
@@ -97,13 +109,13 @@ def test_a_late_apex_still_gives_the_command_the_whole_descent(harness):
 def test_a_command_received_before_its_window_opened_belongs_to_none():
     box = CommandArbiter(Control(), diagnose=lambda *status: None)
     for _ in range(7):
-        box.open_window(True, stride=0, t=0.0)               # window 7 opened just now
+        box.open_window(True, stride=0, t=0.0)  # window 7 opened just now
     received = time.time_ns()
     box.on_command(Float64(data=0.1), {"received_timestamp": received - 50_000_000})
     box.on_command(Float64(data=0.2), {"received_timestamp": time.time_ns()})
-    box.on_command(Float64(data=0.3), {})                    # no reception time: now
+    box.on_command(Float64(data=0.3), {})  # no reception time: now
     first, second, third = box.commands
     assert (first.window, second.window, third.window) == (None, 7, 7)
     assert first.wall < box.apex_wall <= second.wall <= third.wall
     assert [c.value for c in box.take()] == [0.2, 0.3]
-    assert [c.value for c in box.commands] == [0.1]          # reported late at the next apex
+    assert [c.value for c in box.commands] == [0.1]  # reported late at the next apex

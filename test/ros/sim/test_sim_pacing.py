@@ -5,6 +5,7 @@ this test process is the reliable subscriber in another process.  Lock-step must
 lossless (every publication sequence number arrives, none skipped) and fast: with the
 subscriber the sim must run at least 1/5 of its rate without it (measured in the same
 run; Fast DDS's default 3 s heartbeat gave about 1/200)."""
+
 import os
 import random
 import signal
@@ -12,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from itertools import pairwise
 
 import pytest
 
@@ -29,14 +31,17 @@ from slip_ros.nodes.recorder import message_class  # noqa: E402
 from slip_ros.topics import TOPICS  # noqa: E402
 
 PACED = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers")
-SLOWDOWN = 5.0          # the subscriber may cost at most this factor of strides/s
+SLOWDOWN = 5.0  # the subscriber may cost at most this factor of strides/s
 
 
 @pytest.fixture
 def ros():
     domain = random.randint(1, 100)
-    env = {k: v for k, v in os.environ.items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE",
-                                                            "FASTDDS_DEFAULT_PROFILES_FILE")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+    }
     env["ROS_DOMAIN_ID"] = str(domain)
     context = rclpy.Context()
     rclpy.init(args=[], context=context, domain_id=domain)
@@ -50,10 +55,17 @@ def ros():
         args = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "--log-level", "warn"]
         for p in params:
             args += ["-p", p]
-        proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, start_new_session=True)
+        proc = subprocess.Popen(
+            args,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         procs.append(proc)
         return proc
+
     yield node, sim, env
     for proc in procs:
         if proc.poll() is None:
@@ -97,22 +109,32 @@ def test_reliable_subscriber_in_another_process_is_fast_and_lossless(ros):
         def cb(msg, info):
             with lock:
                 seqs[topic].append(info["publication_sequence_number"])
+
         return cb
-    subs = [node.create_subscription(message_class(TOPICS[t]), t, collect(t), KEEP_ALL, raw=True)
-            for t in PACED]
-    wait_for(lambda: all(s.get_publisher_count() >= 1 for s in subs) and all(seqs.values()), 15, "matching")
+
+    subs = [
+        node.create_subscription(message_class(TOPICS[t]), t, collect(t), KEEP_ALL, raw=True)
+        for t in PACED
+    ]
+    wait_for(
+        lambda: all(s.get_publisher_count() >= 1 for s in subs) and all(seqs.values()),
+        15,
+        "matching",
+    )
     time.sleep(0.3)
     watched = apexes.rate(2.0)
     os.killpg(proc.pid, signal.SIGINT)
     out = proc.communicate(timeout=20)[0]
-    time.sleep(0.5)                                 # what is still in the reader's history
-    print(f"\nlock-step strides/s: {alone:.1f} alone, {watched:.1f} with a reliable subscriber in "
-          f"another process")
+    time.sleep(0.5)  # what is still in the reader's history
+    print(
+        f"\nlock-step strides/s: {alone:.1f} alone, {watched:.1f} with a reliable subscriber in "
+        f"another process"
+    )
     assert watched >= alone / SLOWDOWN, (alone, watched, out)
     with lock:
         for topic, s in seqs.items():
             assert len(s) > 100 or topic == "/slip/markers" and len(s) > 20, (topic, len(s))
-            gaps = [(a, b) for a, b in zip(s, s[1:]) if b != a + 1]
+            gaps = [(a, b) for a, b in pairwise(s) if b != a + 1]
             assert not gaps, f"{topic}: {len(gaps)} gaps, first {gaps[:3]}"
 
 
@@ -126,8 +148,8 @@ node = rclpy.create_node("stopped_reader")
 qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 topics = ("/clock", "/slip/state", "/slip/leg", "/slip/ground_force", "/slip/markers")
 heard = set()
-subs = [node.create_subscription(message_class(TOPICS[t]), t, lambda m, t=t: heard.add(t), qos, raw=True)
-        for t in topics]
+subs = [node.create_subscription(message_class(TOPICS[t]), t, lambda m, t=t: heard.add(t), qos,
+                                 raw=True) for t in topics]
 while len(heard) < len(topics):          # matched with every paced writer of the sim
     rclpy.spin_once(node, timeout_sec=0.1)
 print("ready", flush=True)
@@ -142,14 +164,23 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
     node, sim, env = ros
     apexes = Apexes(node)
     pacing = []
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: pacing.extend(
-        s for s in m.status if s.name == "sim: pacing"), KEEP_ALL)
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: pacing.extend(s for s in m.status if s.name == "sim: pacing"),
+        KEEP_ALL,
+    )
     sim("real_time_factor:=0.0", "command_timeout:=0.002", "state_rate:=1000.0")
     wait_for(lambda: len(apexes.wall) >= 2, 30, "the sim's first apexes")
-    reader = subprocess.Popen([sys.executable, "-c", _STOPPED_READER], env=env, stdout=subprocess.PIPE,
-                              text=True, start_new_session=True)
+    reader = subprocess.Popen(
+        [sys.executable, "-c", _STOPPED_READER],
+        env=env,
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
-        assert reader.stdout.readline().strip() == "ready"     # it has heard every paced topic
+        assert reader.stdout.readline().strip() == "ready"  # it has heard every paced topic
         os.killpg(reader.pid, signal.SIGSTOP)
         n0, t0 = len(apexes.wall), time.monotonic()
         wait_for(lambda: len(apexes.wall) >= n0 + 3, 3 * 2.0 + 5.0, "strides with a frozen reader")
@@ -166,17 +197,30 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
 # -- the command line ---------------------------------------------------------------------
 def test_unknown_ros_argument_is_one_line_exit_2(ros):
     _, sim, env = ros
-    proc = subprocess.run([sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "--bogus"], env=env,
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "--bogus"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2, proc
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--bogus" in lines[0] and "Traceback" not in proc.stderr + proc.stdout, proc.stderr
+    assert (
+        len(lines) == 1 and "--bogus" in lines[0] and "Traceback" not in proc.stderr + proc.stdout
+    ), proc.stderr
 
 
 def test_integer_literals_on_the_command_line(ros):
     _, sim, _ = ros
-    proc = sim("speed:=2", "height:=1", "real_time_factor:=0", "max_strides:=1", "command_timeout:=1",
-               "state_rate:=100")
+    proc = sim(
+        "speed:=2",
+        "height:=1",
+        "real_time_factor:=0",
+        "max_strides:=1",
+        "command_timeout:=1",
+        "state_rate:=100",
+    )
     out = proc.communicate(timeout=60)[0]
     assert proc.returncode == 0, out
     assert "Traceback" not in out
@@ -190,20 +234,24 @@ def test_ros2_param_set_integer_literal(ros):
     apexes = Apexes(node)
     sim("command_timeout:=0.05", "state_rate:=20.0", "marker_rate:=0.0")
     wait_for(lambda: apexes.wall, 30, "the sim running")
-    out = run_graph_query(lambda cmd: subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60),
-                          [ros2, "param", "set", "/sim", "speed", "2"])
+    out = run_graph_query(
+        lambda cmd: subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60),
+        [ros2, "param", "set", "/sim", "speed", "2"],
+    )
     assert out.returncode == 0 and "Set parameter successful" in out.stdout, out
     from rclpy.parameter_client import AsyncParameterClient
+
     client = AsyncParameterClient(node, "sim")
     assert client.wait_for_services(10.0)
     future = client.get_parameters(["speed"])
     wait_for(future.done, 10.0, "get_parameters")
     msg = future.result().values[0]
-    assert msg.type == 3 and msg.double_value == 2.0, msg          # PARAMETER_DOUBLE
+    assert msg.type == 3 and msg.double_value == 2.0, msg  # PARAMETER_DOUBLE
 
 
 def test_missing_profile_is_a_warning_and_sets_nothing(tmp_path):
     from slip_ros.nodes.dds_profile import PROFILE_FILE, use_sim_profile
+
     environ = {}
     message, warning = use_sim_profile(environ, profile=tmp_path / "fastdds_sim.xml")
     assert warning and "missing" in message and environ == {}

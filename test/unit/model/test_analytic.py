@@ -6,6 +6,7 @@ properties, and against the full numerical stride map (agrees only to the
 approximation's error, with tolerances measured and stated below).  Non-dimensional
 units unless stated; angles in rad from the vertical.
 """
+
 from __future__ import annotations
 
 import json
@@ -17,8 +18,14 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from slip_ros.cli import table2
-from slip_ros.model.analytic import (TABLE_II_COLUMNS, TABLE_II_PAPER, TABLE_II_ROWS, analytic_stride,
-                                     stance_polar, table_ii)
+from slip_ros.model.analytic import (
+    TABLE_II_COLUMNS,
+    TABLE_II_PAPER,
+    TABLE_II_ROWS,
+    analytic_stride,
+    stance_polar,
+    table_ii,
+)
 from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import PAPER_ROBOT, Robot
 from slip_ros.model.stride import stride
@@ -40,8 +47,11 @@ def _touchdown(speed, height, angle):
     """Radial and angular speed about the foot at touchdown (phi from +x)."""
     vy = -math.sqrt(2.0 * (height - math.cos(angle)))
     phi0 = 0.5 * math.pi + angle
-    return (math.cos(phi0) * speed + math.sin(phi0) * vy,
-            -math.sin(phi0) * speed + math.cos(phi0) * vy, phi0)
+    return (
+        math.cos(phi0) * speed + math.sin(phi0) * vy,
+        -math.sin(phi0) * speed + math.cos(phi0) * vy,
+        phi0,
+    )
 
 
 @pytest.mark.parametrize("args", STRIDES + [(2.0, 1.05, 0.05, 84.1)])
@@ -62,9 +72,19 @@ def test_formulas_solve_the_simplified_stance_equations(args):
 
     def back(t, z):
         return z[0] - 1.0
+
     back.terminal, back.direction = True, 1.0
-    sol = solve_ivp(rhs, (0.0, 10.0), (1.0, rdot0, phi0), method="DOP853", rtol=1e-12, atol=1e-14,
-                    events=back, dense_output=True, first_step=1e-6)
+    sol = solve_ivp(
+        rhs,
+        (0.0, 10.0),
+        (1.0, rdot0, phi0),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+        events=back,
+        dense_output=True,
+        first_step=1e-6,
+    )
     a = analytic_stride(*args).item()
     assert a.stance_time == pytest.approx(float(sol.t_events[0][0]), abs=1e-9)
     t = np.linspace(0.0, a.stance_time, 41)
@@ -75,8 +95,9 @@ def test_formulas_solve_the_simplified_stance_equations(args):
     np.testing.assert_allclose(rd, rdot, atol=1e-9)
     np.testing.assert_allclose(pd, w0 * (1.0 - 2.0 * (r - 1.0)), atol=1e-9)
     assert a.liftoff_angle == pytest.approx(phi[-1] - 0.5 * math.pi, abs=1e-9)
-    assert a.max_compression == pytest.approx(1.0 - sol.sol(np.linspace(0, a.stance_time, 20001))[0].min(),
-                                              abs=1e-9)
+    assert a.max_compression == pytest.approx(
+        1.0 - sol.sol(np.linspace(0, a.stance_time, 20001))[0].min(), abs=1e-9
+    )
 
 
 @pytest.mark.parametrize("args", STRIDES)
@@ -90,15 +111,18 @@ def test_touchdown_and_structure(args):
     assert a.touchdown_height == pytest.approx(s.touchdown[1], abs=1e-12)
     assert a.foot_x == pytest.approx(s.foot_x, abs=1e-12)
     rdot0, w0, _ = _touchdown(speed, height, angle)
-    assert a.phi_rate_td == pytest.approx(w0, abs=1e-12) and a.rdot_td == pytest.approx(rdot0, abs=1e-12)
+    assert a.phi_rate_td == pytest.approx(w0, abs=1e-12) and a.rdot_td == pytest.approx(
+        rdot0, abs=1e-12
+    )
     px, py = a.lo_x - a.foot_x, a.lo_y
-    assert math.hypot(px, py) == pytest.approx(1.0, abs=1e-12)                       # r = l0
-    assert (px * a.lo_vx + py * a.lo_vy) == pytest.approx(-rdot0, abs=1e-12)          # rdot mirrored
-    assert (px * a.lo_vy - py * a.lo_vx) == pytest.approx(w0, abs=1e-12)              # same dphi/dt
+    assert math.hypot(px, py) == pytest.approx(1.0, abs=1e-12)  # r = l0
+    assert (px * a.lo_vx + py * a.lo_vy) == pytest.approx(-rdot0, abs=1e-12)  # rdot mirrored
+    assert (px * a.lo_vy - py * a.lo_vx) == pytest.approx(w0, abs=1e-12)  # same dphi/dt
     # so |v| is kept, and the apex energy changes by cos(gamma_lo) - cos(gamma_td)
-    e0 = height + 0.5 * speed ** 2
-    assert a.apex_height + 0.5 * a.apex_speed ** 2 == pytest.approx(
-        e0 + math.cos(a.liftoff_angle) - math.cos(angle), abs=1e-12)
+    e0 = height + 0.5 * speed**2
+    assert a.apex_height + 0.5 * a.apex_speed**2 == pytest.approx(
+        e0 + math.cos(a.liftoff_angle) - math.cos(angle), abs=1e-12
+    )
     assert a.t_rise == pytest.approx(a.lo_vy, abs=0) and a.in_range
 
 
@@ -117,14 +141,16 @@ def test_energy_consistent_variant():
     plain = analytic_stride(speed, height, angle, R).item()
     fixed = analytic_stride(speed, height, angle, R, energy_consistent=True).item()
     assert fixed.apex_height == plain.apex_height and fixed.liftoff_angle == plain.liftoff_angle
-    assert fixed.apex_height + 0.5 * fixed.apex_speed ** 2 == pytest.approx(height + 0.5 * speed ** 2, abs=1e-12)
+    assert fixed.apex_height + 0.5 * fixed.apex_speed**2 == pytest.approx(
+        height + 0.5 * speed**2, abs=1e-12
+    )
     # a bounce back lifting off higher (0.18 rad) than it touched down (0.2 rad): the energy
     # does not cover the formulas' vertical liftoff speed, no horizontal speed is left
     back = analytic_stride(0.18, 1.2, 0.2, R_PAPER).item()
     assert back.ok and back.apex_speed < 0 and 0 < back.liftoff_angle < 0.2
     none = analytic_stride(0.18, 1.2, 0.2, R_PAPER, energy_consistent=True).item()
     assert none.outcome == Outcome.NO_APEX and math.isnan(none.apex_speed)
-    spare = 2 * (1.2 + 0.5 * 0.18 ** 2 - back.lo_y) - back.lo_vy ** 2
+    spare = 2 * (1.2 + 0.5 * 0.18**2 - back.lo_y) - back.lo_vy**2
     assert spare < 0
 
 
@@ -133,26 +159,36 @@ def test_vectorised_and_failures():
     g = np.array([0.05, 0.1, 0.15])
     a = analytic_stride(v, 1.27, g, R_PAPER)
     assert a.apex_speed.shape == (2, 3) and a.outcome.shape == (2, 3)
-    assert a.apex_speed[1, 2] == pytest.approx(analytic_stride(0.9, 1.27, 0.15, R_PAPER).item().apex_speed, abs=0)
+    assert a.apex_speed[1, 2] == pytest.approx(
+        analytic_stride(0.9, 1.27, 0.15, R_PAPER).item().apex_speed, abs=0
+    )
     cases = analytic_stride([1.0, 3.0], [0.9, 1.0], [0.1, -0.5], R_PAPER)
     assert list(cases.outcome) == [Outcome.STUMBLE, Outcome.UNLOADED_TOUCHDOWN]
     assert np.isnan(cases.apex_speed).all() and np.isnan(cases.stance_time).all()
-    for bad, word in (((1.0, 1.3, 2.0, R_PAPER), "touchdown angle"), ((math.nan, 1.3, 0.1, R_PAPER), "speed"),
-                      ((1.0, 0.0, 0.1, R_PAPER), "height"), ((1.0, 1.3, 0.1, -1.0), "stiffness")):
+    for bad, word in (
+        ((1.0, 1.3, 2.0, R_PAPER), "touchdown angle"),
+        ((math.nan, 1.3, 0.1, R_PAPER), "speed"),
+        ((1.0, 0.0, 0.1, R_PAPER), "height"),
+        ((1.0, 1.3, 0.1, -1.0), "stiffness"),
+    ):
         with pytest.raises(ValueError, match=word):
             analytic_stride(*bad)
 
 
 # --- against the numerical stride map ---------------------------------------------------
 
+
 def _fixed_point(speed, height, R):
-    """The smallest 1st-order fixed-point angle: first sign change on a 0.5 deg grid, then brentq."""
+    """The smallest 1st-order fixed-point angle: first sign change on a 0.5 deg grid, then
+    brentq."""
+
     def f(g):
         return stride(speed, height, g, R).apex_speed - speed
+
     grid = np.radians(np.arange(0.5, 35.0, 0.5))
     values = [f(g) for g in grid]
     for i in range(grid.size - 1):
-        if values[i] * values[i + 1] < 0:          # NaN (failed strides) never brackets
+        if values[i] * values[i + 1] < 0:  # NaN (failed strides) never brackets
             return brentq(f, grid[i], grid[i + 1], xtol=1e-13)
     raise AssertionError(f"no fixed point for speed {speed}, R {R}")
 
@@ -171,21 +207,27 @@ def test_close_to_the_numeric_map_inside_its_range(R, speed):
     """
     height = 1.2727
     g_star = _fixed_point(speed, height, R)
-    for dg, t_tol, a_tol, h_tol in ((0.0, 0.01, 0.5, 0.01), (math.radians(3), 0.015, 0.7, 0.015),
-                                    (-math.radians(3), 0.015, 0.7, 0.015)):
+    for dg, t_tol, a_tol, h_tol in (
+        (0.0, 0.01, 0.5, 0.01),
+        (math.radians(3), 0.015, 0.7, 0.015),
+        (-math.radians(3), 0.015, 0.7, 0.015),
+    ):
         g = g_star + dg
         a = analytic_stride(speed, height, g, R).item()
         s = stride(speed, height, g, R)
         assert a.in_range and s.ok
-        assert a.max_compression == pytest.approx(s.max_compression, abs=0.01)   # 1 % of l0
+        assert a.max_compression == pytest.approx(s.max_compression, abs=0.01)  # 1 % of l0
         assert a.stance_time == pytest.approx(s.stance_time, rel=t_tol)
-        assert math.degrees(a.liftoff_angle) == pytest.approx(math.degrees(s.liftoff_angle), abs=a_tol)
+        assert math.degrees(a.liftoff_angle) == pytest.approx(
+            math.degrees(s.liftoff_angle), abs=a_tol
+        )
         assert a.apex_height == pytest.approx(s.apex_height, rel=h_tol)
         if dg == 0.0:
             assert a.apex_speed == pytest.approx(s.apex_speed, rel=0.005)
 
 
 # --- Table II ---------------------------------------------------------------------------
+
 
 def test_table_ii_layout_and_numeric_return():
     table = table_ii(PAPER_ROBOT)
@@ -201,8 +243,9 @@ def test_table_ii_layout_and_numeric_return():
         assert num[:3] == pytest.approx(list(start), abs=1e-12)
         assert num[14:17] == pytest.approx(list(start), abs=1e-9)
         assert ana[14:17] == pytest.approx(list(start), abs=1e-9)
-        assert num[3] == pytest.approx(math.sqrt(2 * (start[1] - L0 * math.cos(math.radians(start[2]))) / 9.81),
-                                       abs=1e-12)
+        assert num[3] == pytest.approx(
+            math.sqrt(2 * (start[1] - L0 * math.cos(math.radians(start[2]))) / 9.81), abs=1e-12
+        )
 
 
 def test_energy_consistent_approximation_reproduces_the_paper_to_apex2():
@@ -214,8 +257,9 @@ def test_energy_consistent_approximation_reproduces_the_paper_to_apex2():
     """
     table = table_ii(PAPER_ROBOT)
     for name, col in table.items():
-        for i, ((apex, var, unit), paper, ours) in enumerate(zip(TABLE_II_ROWS, col["paper"],
-                                                                  col["analytic_energy"])):
+        for (apex, var, unit), paper, ours in zip(
+            TABLE_II_ROWS, col["paper"], col["analytic_energy"], strict=True
+        ):
             if apex == "Apex3":
                 continue
             tol = 0.015 if unit == "deg" else 0.0015

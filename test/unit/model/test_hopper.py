@@ -1,5 +1,6 @@
 """slip_ros.model.hopper against independent physics: energy, Newton's law on the samples,
 closed-form flight, continuity at the events, the mirror rule's two-stride return."""
+
 import math
 
 import numpy as np
@@ -10,13 +11,14 @@ from support.robot import ROBOT, fixed_point
 from slip_ros.model.hopper import FLIGHT, STANCE, Hopper, StrideTimeline, fixed_point_angle
 from slip_ros.model.outcome import Outcome
 from slip_ros.model.robot import Robot
+from slip_ros.model.terrain import Terrain
 
 M, K, L0, G = ROBOT.mass, ROBOT.stiffness, ROBOT.leg_length, ROBOT.gravity
 
 
 def energy(s):
     """Total mechanical energy (J) of samples: gravity + kinetic + spring."""
-    return M * G * s.z + 0.5 * M * (s.vx ** 2 + s.vz ** 2) + 0.5 * K * (L0 - s.leg_length) ** 2
+    return M * G * s.z + 0.5 * M * (s.vx**2 + s.vz**2) + 0.5 * K * (L0 - s.leg_length) ** 2
 
 
 def state_of(s, i=0):
@@ -53,7 +55,7 @@ def test_energy_and_newton_along_samples(angle):
     assert tl.ok
     t = np.linspace(tl.t_start, tl.t_end, 4001)
     s = tl.sample(t)
-    e0 = M * G * 0.35 + 0.5 * M * 1.0 ** 2
+    e0 = M * G * 0.35 + 0.5 * M * 1.0**2
     assert np.max(np.abs(energy(s) - e0)) < 1e-8 * e0
     # Newton: m*a = ground force + gravity (central differences, inside each phase)
     dt = 1e-6
@@ -65,14 +67,18 @@ def test_energy_and_newton_along_samples(angle):
         # the massless leg: ground force along the leg, magnitude = spring force k (l0 - l)
         assert b.spring_force[0] == pytest.approx(K * (L0 - b.leg_length[0]), rel=1e-9)
         assert math.hypot(b.ground_force_x[0], b.ground_force_z[0]) == pytest.approx(
-            b.spring_force[0], rel=1e-9)
+            b.spring_force[0], rel=1e-9
+        )
         assert b.ground_force_x[0] / b.ground_force_z[0] == pytest.approx(
-            -math.tan(b.leg_angle[0]), rel=1e-9)
+            -math.tan(b.leg_angle[0]), rel=1e-9
+        )
         # rates are derivatives of the leg length and angle
-        assert b.leg_rate[0] == pytest.approx((a.leg_length[1] - a.leg_length[0]) / (2 * dt),
-                                              rel=1e-5, abs=1e-8)
-        assert b.leg_angle_rate[0] == pytest.approx((a.leg_angle[1] - a.leg_angle[0]) / (2 * dt),
-                                                    rel=1e-5, abs=1e-8)
+        assert b.leg_rate[0] == pytest.approx(
+            (a.leg_length[1] - a.leg_length[0]) / (2 * dt), rel=1e-5, abs=1e-8
+        )
+        assert b.leg_angle_rate[0] == pytest.approx(
+            (a.leg_angle[1] - a.leg_angle[0]) / (2 * dt), rel=1e-5, abs=1e-8
+        )
     assert np.all(s.phase[s.t < tl.touchdown.time] == FLIGHT)
     assert np.all(s.phase[(s.t > tl.touchdown.time) & (s.t < tl.liftoff.time)] == STANCE)
     flight = s.phase == FLIGHT
@@ -87,17 +93,18 @@ def test_flight_closed_form_and_events():
     assert tl.touchdown.time == pytest.approx(t_td, rel=1e-12)
     t = np.linspace(0, t_td, 50)
     s = tl.sample(t)
-    assert np.allclose(s.z, 0.33 - 0.5 * G * t ** 2, atol=1e-12)
+    assert np.allclose(s.z, 0.33 - 0.5 * G * t**2, atol=1e-12)
     assert np.allclose(s.x, 1.2 * t, atol=1e-12) and np.all(s.leg_angle == angle)
     # after liftoff: ballistic up to an apex with vz = 0, leg holding the liftoff angle
     lo, ap = tl.liftoff, tl.apex
     assert ap.time - lo.time == pytest.approx(lo.vz / G, rel=1e-10)
-    assert ap.z == pytest.approx(lo.z + lo.vz ** 2 / (2 * G), rel=1e-10)
+    assert ap.z == pytest.approx(lo.z + lo.vz**2 / (2 * G), rel=1e-10)
     assert ap.vx == pytest.approx(lo.vx, rel=1e-12) and ap.vz == 0.0
     # the event records are the samples at the event times
     for e in (tl.start, tl.touchdown, tl.liftoff, tl.apex):
-        assert np.allclose(state_of(tl.sample([e.time])), event_vector(e), rtol=0,
-                           atol=1e-9), e.kind
+        assert np.allclose(state_of(tl.sample([e.time])), event_vector(e), rtol=0, atol=1e-9), (
+            e.kind
+        )
     assert tl.touchdown.z == pytest.approx(L0 * math.cos(angle), rel=1e-12)
     assert lo.z == pytest.approx(L0 * math.cos(lo.leg_angle), rel=1e-9)
 
@@ -126,7 +133,7 @@ def test_steps_chain_and_mirror_returns_in_two_strides():
     assert np.allclose(event_vector(b.start)[:4], event_vector(a.apex)[:4])
     # time reversibility: the mirror rule returns to the start apex after two strides
     assert b.apex.vx == pytest.approx(1.0, abs=1e-8) and b.apex.z == pytest.approx(0.35, abs=1e-8)
-    assert a.apex.vx != pytest.approx(1.0, abs=1e-3)        # ... but not after one
+    assert a.apex.vx != pytest.approx(1.0, abs=1e-3)  # ... but not after one
     assert (h.index, h.time, h.x) == (2, b.t_end, b.apex.x)
     h.reset()
     assert (h.index, h.time, h.x, h.speed, h.height) == (0, 2.0, 0.0, 1.0, 0.35)
@@ -180,7 +187,7 @@ def test_descent_matches_the_stride_before_touchdown():
     h.step(0.2)
     d, tl = h.descent(0.12), h.preview(0.12)
     assert d.touchdown_time == pytest.approx(tl.touchdown.time, rel=1e-12) and not d.stumbles
-    t = np.linspace(d.t_start, d.touchdown_time, 30)[:-1]     # at touchdown itself: stance
+    t = np.linspace(d.t_start, d.touchdown_time, 30)[:-1]  # at touchdown itself: stance
     a, b = d.sample(t), tl.sample(t)
     for field in a._fields:
         assert np.allclose(getattr(a, field), getattr(b, field), rtol=0, atol=1e-12), field
@@ -190,8 +197,7 @@ def test_descent_matches_the_stride_before_touchdown():
     assert low.sample([low.t_end]).z[0] == pytest.approx(0.0, abs=1e-12)
 
 
-# --- terrain and pushes (issue 11) ---------------------------------------------------------
-from slip_ros.model.terrain import Terrain  # noqa: E402
+# --- terrain and pushes ------------------------------------------------------------------
 
 
 def test_terrain_strides_and_pushes_as_model_simulate():
@@ -201,10 +207,12 @@ def test_terrain_strides_and_pushes_as_model_simulate():
     import math as _m
 
     from slip_ros.model.simulate import simulate_si
+
     g0 = fixed_point_angle(ROBOT, 1.0, 0.35)
     terrain = Terrain.steps([[0.6, 0.02], [1.2, -0.01], [2.0, 0.015]])
     pushes = [(1.0, 0.1, 0.0), (1.75, -0.05, 0.3), (2.35, 0.0, -0.2)]
     from slip_ros.planning.policies import mirror_policy
+
     mirror = mirror_policy(_m.radians(_m.degrees(g0)))
     rows = simulate_si(ROBOT, 1.0, 0.35, _m.degrees(g0), mirror, 12, terrain=terrain, pushes=pushes)
     h = Hopper(ROBOT, 1.0, 0.35, g0, terrain=terrain)
@@ -219,8 +227,14 @@ def test_terrain_strides_and_pushes_as_model_simulate():
         assert tl.ok and row["outcome"] == "ok"
         assert tl.ground == pytest.approx(row["ground_height"], abs=1e-15)
         assert (tl.apex.vx, tl.apex.z, tl.apex.x, tl.apex.time) == pytest.approx(
-            (row["apex_speed"], row["apex_height"], row["apex_x"],
-             row["start_time"] + row["flight_time"] + row["stance_time"]), abs=1e-10)
+            (
+                row["apex_speed"],
+                row["apex_height"],
+                row["apex_x"],
+                row["start_time"] + row["flight_time"] + row["stance_time"],
+            ),
+            abs=1e-10,
+        )
     assert wheres == ["flight", "flight", "at liftoff"] and not pending
     assert {round(r["ground_height"], 12) for r in rows} == {0.0, 0.02, -0.01, 0.015}
 
@@ -238,7 +252,7 @@ def test_stance_on_a_step_against_a_world_frame_integration(ground):
     assert tl.touchdown.time == pytest.approx(t_td, rel=1e-12)
     assert tl.touchdown.z == pytest.approx(ground + L0 * math.cos(angle), abs=1e-12)
     foot_x = t_td * 1.0 + L0 * math.sin(angle)
-    assert foot_x > 0.1                       # on the step
+    assert foot_x > 0.1  # on the step
     ref = world_stride(1.0, 0.35, angle, ground, k_over_m=K / M, leg_length=L0, gravity=G)
     ts = np.linspace(tl.touchdown.time, tl.liftoff.time, 40)
     assert ref.t_liftoff == pytest.approx(tl.liftoff.time, abs=1e-9)
@@ -251,7 +265,7 @@ def test_stance_on_a_step_against_a_world_frame_integration(ground):
     e0 = M * G * 0.35 + 0.5 * M
     samples = tl.sample(np.linspace(tl.t_start, tl.t_end, 500))
     assert np.max(np.abs(energy(samples) - e0)) < 1e-8 * e0
-    assert M * G * tl.apex.z + 0.5 * M * tl.apex.vx ** 2 == pytest.approx(e0, rel=1e-10)
+    assert M * G * tl.apex.z + 0.5 * M * tl.apex.vx**2 == pytest.approx(e0, rel=1e-10)
 
 
 def test_a_step_face_is_a_stumble_where_the_foot_meets_it():
@@ -263,14 +277,17 @@ def test_a_step_face_is_a_stumble_where_the_foot_meets_it():
     tl = h.step(angle)
     f = tl.failure
     assert tl.outcome is Outcome.STUMBLE and tl.touchdown is None and f.phase == "flight"
-    assert (f.details["step_x"], f.details["step_height"],
-            f.details["ground_height"]) == (wall, 0.2, 0.0)
+    assert (f.details["step_x"], f.details["step_height"], f.details["ground_height"]) == (
+        wall,
+        0.2,
+        0.0,
+    )
     t = np.linspace(0, 0.2, 2_000_001)
-    foot_x, foot_z = 1.0 * t + L0 * math.sin(angle), 0.35 - 0.5 * G * t ** 2 - L0 * math.cos(angle)
+    foot_x, foot_z = 1.0 * t + L0 * math.sin(angle), 0.35 - 0.5 * G * t**2 - L0 * math.cos(angle)
     hit = t[np.argmax(foot_x >= wall)]
     assert foot_z[np.argmax(foot_x >= wall)] < 0.2 and foot_z[np.argmax(foot_x >= wall)] > 0
     assert f.time == pytest.approx(hit, abs=2e-7) and tl.t_end == f.time
-    assert (f.x, f.z) == pytest.approx((hit, 0.35 - 0.5 * G * hit ** 2), abs=1e-6)
+    assert (f.x, f.z) == pytest.approx((hit, 0.35 - 0.5 * G * hit**2), abs=1e-6)
     assert "step_x=0.09" in f.describe()
     assert h.descent(angle).stumbles and h.failure is f
     # the foot beyond the wall already at the apex: a stumble at the apex, with the ground
@@ -302,7 +319,7 @@ def test_a_push_changes_the_energy_by_half_m_dv(phase):
         vx, vz = lo.vx, lo.vz - G * (t_act - lo.time)
     assert p.time == pytest.approx(t_act, abs=1e-12) and p.requested == t
     assert p.where == ("at liftoff" if phase == "stance" else "flight")
-    expected = 0.5 * M * ((vx + 0.15) ** 2 + (vz + 0.2) ** 2 - vx ** 2 - vz ** 2)
+    expected = 0.5 * M * ((vx + 0.15) ** 2 + (vz + 0.2) ** 2 - vx**2 - vz**2)
     assert p.energy_change == pytest.approx(expected, abs=1e-9)
     new = p.timeline
     a = new.apex
@@ -311,8 +328,9 @@ def test_a_push_changes_the_energy_by_half_m_dv(phase):
     assert (h.time, h.speed, h.height) == (a.time, a.vx, a.z) and new.pushes[-1].time == p.time
     before, after = tl.sample([t_act - 1e-9]), new.sample([t_act + 1e-9])
     assert (after.x[0], after.z[0]) == pytest.approx((before.x[0], before.z[0]), abs=1e-7)
-    assert (after.vx[0] - before.vx[0], after.vz[0] - before.vz[0]) == pytest.approx((0.15, 0.2),
-                                                                                      abs=1e-6)
+    assert (after.vx[0] - before.vx[0], after.vz[0] - before.vz[0]) == pytest.approx(
+        (0.15, 0.2), abs=1e-6
+    )
     if phase == "descent":
         # pushed up: the apex ahead
         assert new.live_from == t and new.angle == g0 and new.t_start > t
@@ -356,10 +374,10 @@ def test_push_refusals_and_a_push_before_a_fault():
         h.push(0.1, 0.0, -1.0)
     with pytest.raises(ValueError, match="after the touchdown"):
         h.push(0.1, 0.0, tl.t_end + 0.2, angle=g0)
-    assert h.time == tl.t_end and h.current is tl                      # nothing changed
+    assert h.time == tl.t_end and h.current is tl  # nothing changed
     # a push at the apex the hopper is at moves it: the next stride carries the push
     p = h.push(0.0, 0.3)
-    assert p.timeline is None and h.height == pytest.approx(0.35 + 0.3 ** 2 / (2 * G), abs=1e-12)
+    assert p.timeline is None and h.height == pytest.approx(0.35 + 0.3**2 / (2 * G), abs=1e-12)
     nxt = h.step(g0)
     assert nxt.pushes == (p,) and nxt.live_from == tl.t_end < nxt.t_start
     slip = Hopper(ROBOT, 1.0, 0.35, 0.6)
@@ -399,5 +417,8 @@ def test_descent_on_terrain_matches_the_stride_and_flat_is_unchanged():
     # a flat Terrain gives the flat strides bit for bit
     flat = Hopper(ROBOT, 1.0, 0.35, 0.12, terrain=Terrain.flat()).step(0.12)
     plain = Hopper(ROBOT, 1.0, 0.35, 0.12).step(0.12)
-    assert (flat.apex.vx, flat.apex.z, flat.liftoff.time) == (plain.apex.vx, plain.apex.z,
-                                                              plain.liftoff.time)
+    assert (flat.apex.vx, flat.apex.z, flat.liftoff.time) == (
+        plain.apex.vx,
+        plain.apex.z,
+        plain.liftoff.time,
+    )

@@ -2,9 +2,11 @@
 
 The reference (support.polar, without thrust) integrates stance in polar coordinates
 (r, phi) about the foot, a formulation independent of the Cartesian one in
-slip_ros.model.dynamics, with flight in closed form.  Non-dimensional units throughout (lengths l0, time
-sqrt(l0/g), velocities sqrt(g*l0)); angles in rad from the vertical, positive = foot ahead.
+slip_ros.model.dynamics, with flight in closed form.  Non-dimensional units throughout
+(lengths l0, time sqrt(l0/g), velocities sqrt(g*l0)); angles in rad from the vertical,
+positive = foot ahead.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,6 +16,7 @@ import sys
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from support.polar import reference_stride
 
 import slip_ros.model.stride as stride_module
 from slip_ros.model.batch import stride_batch
@@ -24,10 +27,9 @@ from slip_ros.model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_
 from slip_ros.model.simulate import MAX_STRIDES, simulate
 from slip_ros.model.stride import stride
 from slip_ros.planning.policies import Reference, scalar_policy
-from support.polar import reference_stride
 
-R_PAPER = PAPER_ROBOT.R                      # 84.1
-V_SCALE = PAPER_ROBOT.velocity_scale         # m/s per unit speed
+R_PAPER = PAPER_ROBOT.R  # 84.1
+V_SCALE = PAPER_ROBOT.velocity_scale  # m/s per unit speed
 L0 = PAPER_ROBOT.leg_length
 T_SCALE = PAPER_ROBOT.time_scale
 
@@ -57,8 +59,14 @@ def test_stride_matches_polar_reference(args):
     s = stride(*args)
     b = stride_batch(*args)
     assert s.outcome is Outcome.OK and int(b.outcome) == Outcome.OK
-    for key in ("t_touchdown", "stance_time", "liftoff_angle", "apex_speed", "apex_height",
-                "apex_x"):
+    for key in (
+        "t_touchdown",
+        "stance_time",
+        "liftoff_angle",
+        "apex_speed",
+        "apex_height",
+        "apex_x",
+    ):
         assert getattr(s, key) == pytest.approx(ref[key], abs=TOL, rel=0), key
         assert float(getattr(b, key)) == pytest.approx(ref[key], abs=TOL, rel=0), key
     assert s.t_rise == pytest.approx(ref["lo_vy"], abs=TOL)
@@ -85,17 +93,28 @@ def test_dense_stance_matches_reference_and_conserves_energy():
 
 # --- batch vs scalar ------------------------------------------------------------------
 
-_SCALAR_FIELDS = ("t_touchdown", "stance_time", "t_rise", "foot_x", "liftoff_angle", "apex_speed",
-                  "apex_height", "apex_x", "friction_ratio", "min_normal_force", "max_compression",
-                  "fail_time")
+_SCALAR_FIELDS = (
+    "t_touchdown",
+    "stance_time",
+    "t_rise",
+    "foot_x",
+    "liftoff_angle",
+    "apex_speed",
+    "apex_height",
+    "apex_x",
+    "friction_ratio",
+    "min_normal_force",
+    "max_compression",
+    "fail_time",
+)
 
 #: One designed stride per failure outcome: (speed, height, angle, R, cof).
 FAILURES = {
-    Outcome.STUMBLE: (1.0, 0.9, 0.1, R_PAPER, math.inf),               # apex below the leg
-    Outcome.UNLOADED_TOUCHDOWN: (3.0, 1.0, -0.5, R_PAPER, math.inf),   # leg behind, fast: extends
-    Outcome.FALL: (0.3, 2.0, 0.3, 5.0, math.inf),                      # soft leg, high drop
-    Outcome.NO_APEX: (3.0, 1.0, 0.05, 20.0, math.inf),                 # lifts off still descending
-    Outcome.SLIP: (0.6, 1.27, 0.3, R_PAPER, 0.2),                      # outside the cone at td
+    Outcome.STUMBLE: (1.0, 0.9, 0.1, R_PAPER, math.inf),  # apex below the leg
+    Outcome.UNLOADED_TOUCHDOWN: (3.0, 1.0, -0.5, R_PAPER, math.inf),  # leg behind, fast: extends
+    Outcome.FALL: (0.3, 2.0, 0.3, 5.0, math.inf),  # soft leg, high drop
+    Outcome.NO_APEX: (3.0, 1.0, 0.05, 20.0, math.inf),  # lifts off still descending
+    Outcome.SLIP: (0.6, 1.27, 0.3, R_PAPER, 0.2),  # outside the cone at td
 }
 #: Point 1 of Table II with CoF 0.15: inside the cone at touchdown (tan 6.13 deg = 0.107),
 #: outside at liftoff (tan 12.5 deg = 0.22): the slip starts inside stance.
@@ -109,8 +128,9 @@ def _random_strides(n, seed):
     g = rng.uniform(-1.0, 1.0, n)
     R = rng.uniform(4.0, 150.0, n)
     mu = rng.choice([math.inf, 0.3, 0.8], n)
-    designed = np.array(list(FAILURES.values()) + [SLIP_IN_STANCE]
-                        + [a + (math.inf,) for a in OK_STRIDES]).T
+    designed = np.array(
+        list(FAILURES.values()) + [SLIP_IN_STANCE] + [a + (math.inf,) for a in OK_STRIDES]
+    ).T
     return [np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu), designed, strict=True)]
 
 
@@ -163,18 +183,22 @@ def test_batch_broadcasts():
 
 # --- conservation and reversibility ---------------------------------------------------
 
+
 def _apex_energy(speed, height):
     return height + 0.5 * speed * speed
 
 
-@pytest.mark.parametrize("policy,start", [
-    ("mirror", (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER)),
-    ("mirror", (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER)),
-    ("mirror", (0.8, 1.4, 0.2, 40.0)),
-    # a fixed angle is self-stable only in some regions (steep legs, fast running)
-    ("fixed", (1.77, 1.48, 0.5, 21.7)),
-    ("fixed", (2.04, 1.5, 0.258, 78.7)),
-])
+@pytest.mark.parametrize(
+    "policy,start",
+    [
+        ("mirror", (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER)),
+        ("mirror", (1.0 / V_SCALE, 0.35 / L0, math.radians(12.0), R_PAPER)),
+        ("mirror", (0.8, 1.4, 0.2, 40.0)),
+        # a fixed angle is self-stable only in some regions (steep legs, fast running)
+        ("fixed", (1.77, 1.48, 0.5, 21.7)),
+        ("fixed", (2.04, 1.5, 0.258, 78.7)),
+    ],
+)
 def test_energy_is_the_same_at_every_apex(policy, start):
     speed, height, angle, R = start
     named = scalar_policy(policy, Reference(angle=angle))
@@ -190,8 +214,12 @@ def test_energy_is_conserved_by_the_batch_map():
     b = stride_batch(v, h, g, R)
     ok = b.ok
     assert ok.sum() > 50
-    np.testing.assert_allclose(_apex_energy(b.apex_speed[ok], b.apex_height[ok]),
-                               _apex_energy(v[ok], h[ok]), rtol=TOL, atol=0)
+    np.testing.assert_allclose(
+        _apex_energy(b.apex_speed[ok], b.apex_height[ok]),
+        _apex_energy(v[ok], h[ok]),
+        rtol=TOL,
+        atol=0,
+    )
 
 
 @pytest.mark.parametrize("start", [OK_STRIDES[i] for i in (0, 1, 2, 3, 4, 6)])
@@ -203,7 +231,7 @@ def test_mirror_rule_returns_to_the_start_apex(start):
     assert first.ok and second.ok
     assert second.apex_speed == pytest.approx(speed, abs=TOL)
     assert second.apex_height == pytest.approx(height, abs=TOL)
-    assert -second.liftoff_angle == pytest.approx(angle, abs=TOL)       # 3rd touchdown
+    assert -second.liftoff_angle == pytest.approx(angle, abs=TOL)  # 3rd touchdown
     assert second.stance_time == pytest.approx(first.stance_time, abs=TOL)
     b = stride_batch(first.apex_speed, first.apex_height, -first.liftoff_angle, R)
     assert float(b.apex_speed) == pytest.approx(speed, abs=TOL)
@@ -212,16 +240,21 @@ def test_mirror_rule_returns_to_the_start_apex(start):
 
 # --- Table II -------------------------------------------------------------------------
 
+
 def test_first_order_fixed_point_of_table_ii():
     """For 1.0 m/s and 0.35 m on the paper's robot the fixed-point angle is 6.12-6.13 deg."""
     speed, height = 1.0 / V_SCALE, 0.35 / L0
     assert R_PAPER == pytest.approx(84.1, abs=0.01)
-    angle = brentq(lambda g: stride(speed, height, g, R_PAPER).apex_speed - speed,
-                   math.radians(3.0), math.radians(9.0), xtol=1e-14)
+    angle = brentq(
+        lambda g: stride(speed, height, g, R_PAPER).apex_speed - speed,
+        math.radians(3.0),
+        math.radians(9.0),
+        xtol=1e-14,
+    )
     assert 6.12 <= math.degrees(angle) <= 6.13
     s = stride(speed, height, angle, R_PAPER)
-    assert s.apex_height == pytest.approx(height, abs=TOL)               # energy: same apex
-    assert s.liftoff_angle == pytest.approx(-angle, abs=1e-9)            # symmetric stance
+    assert s.apex_height == pytest.approx(height, abs=TOL)  # energy: same apex
+    assert s.liftoff_angle == pytest.approx(-angle, abs=1e-9)  # symmetric stance
 
 
 #: Paper's Table II, Apex2 (xdot m/s, y m, gamma_td deg, t_fl s, y_td m, phidot_td rad/s,
@@ -231,8 +264,11 @@ PAPER_APEX2 = {
     (1.5, 0.35, 6.13): (1.652, 0.326, 12.31, 0.108, 0.269, -5.049, 0.058),
     (1.0, 0.35, 12.0): (0.580, 0.384, -1.73, 0.149, 0.275, -2.269, 0.061),
 }
-PAPER_APEX3 = {(1.0, 0.35, 6.13): (0.999, 0.350, 6.11), (1.5, 0.35, 6.13): (1.505, 0.349, 6.41),
-               (1.0, 0.35, 12.0): (0.993, 0.357, 11.95)}
+PAPER_APEX3 = {
+    (1.0, 0.35, 6.13): (0.999, 0.350, 6.11),
+    (1.5, 0.35, 6.13): (1.505, 0.349, 6.41),
+    (1.0, 0.35, 12.0): (0.993, 0.357, 11.95),
+}
 
 
 @pytest.mark.parametrize("start", list(PAPER_APEX2))
@@ -260,7 +296,7 @@ def test_numeric_two_strides_near_table_ii(start):
     assert s2.touchdown[1] * L0 == pytest.approx(y_td, abs=0.001)
     td = s2.touchdown
     foot = np.array([-math.sin(angle2), math.cos(angle2)])
-    phidot_td = (foot[0] * td[3] - foot[1] * td[2]) / T_SCALE   # (p x v)/|p|^2, |p| = l0
+    phidot_td = (foot[0] * td[3] - foot[1] * td[2]) / T_SCALE  # (p x v)/|p|^2, |p| = l0
     assert phidot_td == pytest.approx(phidot, abs=0.12)
     assert s2.stance_time * T_SCALE == pytest.approx(t_st, abs=0.001)
     assert s1.stance_time * T_SCALE == pytest.approx(t_st, abs=0.0015)
@@ -294,9 +330,14 @@ def _check_failed_batch(b, i, outcome):
         assert math.isnan(getattr(b, key)[i]), key
 
 
-_PHASE = {Outcome.STUMBLE: "flight", Outcome.UNLOADED_TOUCHDOWN: "touchdown",
-          Outcome.FALL: "stance", Outcome.NO_APEX: "liftoff", Outcome.SLIP: "stance",
-          Outcome.NO_LIFTOFF: "stance"}
+_PHASE = {
+    Outcome.STUMBLE: "flight",
+    Outcome.UNLOADED_TOUCHDOWN: "touchdown",
+    Outcome.FALL: "stance",
+    Outcome.NO_APEX: "liftoff",
+    Outcome.SLIP: "stance",
+    Outcome.NO_LIFTOFF: "stance",
+}
 
 
 def test_every_failure_outcome_scalar_and_batch():
@@ -315,14 +356,15 @@ def test_every_failure_outcome_scalar_and_batch():
     assert math.isnan(fall.stance_time)
     no_apex = stride(*FAILURES[Outcome.NO_APEX])
     assert no_apex.liftoff[3] < 0
-    assert math.hypot(no_apex.liftoff[0] - no_apex.foot_x, no_apex.liftoff[1]) == \
-        pytest.approx(1.0, abs=1e-12)
+    assert math.hypot(no_apex.liftoff[0] - no_apex.foot_x, no_apex.liftoff[1]) == pytest.approx(
+        1.0, abs=1e-12
+    )
     v, h, g, R, mu = SLIP_IN_STANCE
     slip = stride(v, h, g, R, mu)
     t_slip = slip.fail_time - slip.t_touchdown
     assert 0 < t_slip < slip.stance_time
     rel = np.asarray(slip.stance_solution(t_slip))
-    assert abs(rel[0]) / rel[1] == pytest.approx(mu, abs=1e-9)            # on the cone edge
+    assert abs(rel[0]) / rel[1] == pytest.approx(mu, abs=1e-9)  # on the cone edge
     assert slip.friction_ratio > mu
     ok_without_friction = stride(v, h, g, R)
     assert ok_without_friction.ok
@@ -353,15 +395,17 @@ def test_no_liftoff_by_lowering_the_stance_time_limit(monkeypatch):
 
 # --- friction -------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("args", OK_STRIDES + [SLIP_IN_STANCE[:4]])
 def test_friction_ratio_is_tan_gamma_and_its_stance_maximum(args):
     s = stride(*args)
     t = np.linspace(0.0, s.stance_time, 20001)
     rel = np.asarray(s.stance_solution(t))
     f_g, n_g = ground_force(rel, args[3])
-    inner = slice(1, -1)                      # at touchdown and liftoff both forces vanish
-    np.testing.assert_allclose(np.abs(f_g[inner]) / n_g[inner],
-                               np.abs(np.tan(leg_angle(rel[:, inner]))), rtol=1e-9)
+    inner = slice(1, -1)  # at touchdown and liftoff both forces vanish
+    np.testing.assert_allclose(
+        np.abs(f_g[inner]) / n_g[inner], np.abs(np.tan(leg_angle(rel[:, inner]))), rtol=1e-9
+    )
     # the largest ratio: the sampled maximum, refined on the dense solution around it
     ratio = np.abs(rel[0]) / rel[1]
     k = int(np.argmax(ratio))
@@ -376,15 +420,19 @@ def test_friction_ratio_is_tan_gamma_and_its_stance_maximum(args):
 
 # --- input validation -----------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs,words", [
-    (dict(mass=0.0), ("mass", "0.0")),
-    (dict(mass=-4.0), ("mass", "-4.0")),
-    (dict(stiffness=-1.0), ("stiffness", "-1.0")),
-    (dict(leg_length=0.0), ("leg_length", "0.0")),
-    (dict(gravity=-9.81), ("gravity", "-9.81")),
-    (dict(cof=-0.1), ("cof", "-0.1")),
-    (dict(mass=math.nan), ("mass", "nan")),
-])
+
+@pytest.mark.parametrize(
+    "kwargs,words",
+    [
+        (dict(mass=0.0), ("mass", "0.0")),
+        (dict(mass=-4.0), ("mass", "-4.0")),
+        (dict(stiffness=-1.0), ("stiffness", "-1.0")),
+        (dict(leg_length=0.0), ("leg_length", "0.0")),
+        (dict(gravity=-9.81), ("gravity", "-9.81")),
+        (dict(cof=-0.1), ("cof", "-0.1")),
+        (dict(mass=math.nan), ("mass", "nan")),
+    ],
+)
 def test_robot_rejects_bad_parameters(kwargs, words):
     with pytest.raises(ValueError) as err:
         Robot(**kwargs)
@@ -392,15 +440,18 @@ def test_robot_rejects_bad_parameters(kwargs, words):
         assert w in str(err.value)
 
 
-@pytest.mark.parametrize("args,words", [
-    ((1.0, 1.3, math.radians(90.0), R_PAPER), ("touchdown angle", "90")),
-    ((1.0, 1.3, math.radians(-95.0), R_PAPER), ("touchdown angle", "-95")),
-    ((math.nan, 1.3, 0.1, R_PAPER), ("speed", "nan")),
-    ((1.0, math.nan, 0.1, R_PAPER), ("height", "nan")),
-    ((1.0, -1.0, 0.1, R_PAPER), ("height", "-1")),
-    ((1.0, 1.3, 0.1, 0.0), ("stiffness", "0")),
-    ((1.0, 1.3, 0.1, R_PAPER, -0.2), ("cof", "-0.2")),
-])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        ((1.0, 1.3, math.radians(90.0), R_PAPER), ("touchdown angle", "90")),
+        ((1.0, 1.3, math.radians(-95.0), R_PAPER), ("touchdown angle", "-95")),
+        ((math.nan, 1.3, 0.1, R_PAPER), ("speed", "nan")),
+        ((1.0, math.nan, 0.1, R_PAPER), ("height", "nan")),
+        ((1.0, -1.0, 0.1, R_PAPER), ("height", "-1")),
+        ((1.0, 1.3, 0.1, 0.0), ("stiffness", "0")),
+        ((1.0, 1.3, 0.1, R_PAPER, -0.2), ("cof", "-0.2")),
+    ],
+)
 def test_stride_maps_reject_bad_input(args, words):
     for fn in (stride, stride_batch):
         with pytest.raises(ValueError) as err:
@@ -411,25 +462,31 @@ def test_stride_maps_reject_bad_input(args, words):
 
 # --- input limits and iteration caps --------------------------------------------------
 
+
 def _ends_within(code: str, seconds: float) -> subprocess.CompletedProcess:
     """Run python code in a child; a child still running after ``seconds`` fails the test."""
     try:
-        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                              timeout=seconds)
+        return subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, timeout=seconds
+        )
     except subprocess.TimeoutExpired:
         pytest.fail(f"still running after {seconds} s: {code}")
 
 
 def test_overflowing_apex_is_refused_at_once_not_integrated_for_ever():
     # 1e155 m/s for the paper's robot: L*L overflowed, the step became 0 and the stance never ended
-    done = _ends_within("from slip_ros.model.batch import stride_batch\n"
-                        "try:\n    stride_batch(6.09e154, 1.27, 0.3, 84.1)\n"
-                        "except ValueError as e:\n    print('REFUSED', e)", 60)
+    done = _ends_within(
+        "from slip_ros.model.batch import stride_batch\n"
+        "try:\n    stride_batch(6.09e154, 1.27, 0.3, 84.1)\n"
+        "except ValueError as e:\n    print('REFUSED', e)",
+        60,
+    )
     assert done.returncode == 0 and "REFUSED" in done.stdout and "5000" in done.stdout, done.stderr
 
 
-@pytest.mark.parametrize("speed,height", [(1e155, 1.3), (100.0, 1.0), (-100.0, 1.0), (0.0, 5000.5),
-                                          (70.0, 2600.0)])
+@pytest.mark.parametrize(
+    "speed,height", [(1e155, 1.3), (100.0, 1.0), (-100.0, 1.0), (0.0, 5000.5), (70.0, 2600.0)]
+)
 def test_apex_energy_limit_scalar_and_batch(speed, height):
     assert height + 0.5 * speed * speed > MAX_APEX_ENERGY
     for fn in (stride, stride_batch):
@@ -439,22 +496,22 @@ def test_apex_energy_limit_scalar_and_batch(speed, height):
         stride_batch(np.array([1.0, speed]), np.array([1.3, height]), 0.1, R_PAPER)
 
 
-@pytest.mark.parametrize("speed,height,angle_deg", [(99.8, 10.0, 5.3709593),
-                                                    (1.0, 4990.0, 0.08729454),
-                                                    (60.0, 3000.0, 5.14636267)])
+@pytest.mark.parametrize(
+    "speed,height,angle_deg",
+    [(99.8, 10.0, 5.3709593), (1.0, 4990.0, 0.08729454), (60.0, 3000.0, 5.14636267)],
+)
 def test_maps_agree_with_an_independent_solve_at_the_limits(speed, height, angle_deg):
     """Just inside the energy limit (R at its limit too) the fixed-step batch map and the
     adaptive solve_ivp map give the same next apex, and the batch conserves energy."""
     R = MAX_RELATIVE_STIFFNESS
-    energy = height + 0.5 * speed ** 2
+    energy = height + 0.5 * speed**2
     assert energy <= MAX_APEX_ENERGY
     s = stride(speed, height, math.radians(angle_deg), R)
     b = stride_batch(speed, height, math.radians(angle_deg), R)
     assert s.ok and b.ok
     assert float(b.apex_speed) == pytest.approx(s.apex_speed, abs=1e-10 * energy)
     assert float(b.apex_height) == pytest.approx(s.apex_height, abs=1e-11 * energy)
-    assert float(b.apex_height + 0.5 * b.apex_speed ** 2) == pytest.approx(energy,
-                                                                            abs=1e-11 * energy)
+    assert float(b.apex_height + 0.5 * b.apex_speed**2) == pytest.approx(energy, abs=1e-11 * energy)
 
 
 def test_relative_stiffness_limit():
@@ -465,7 +522,7 @@ def test_relative_stiffness_limit():
     for fn in (stride, stride_batch):
         with pytest.raises(ValueError, match="relative stiffness"):
             fn(1.0, 1.3, 0.1, 2 * MAX_RELATIVE_STIFFNESS)
-    Robot(stiffness=MAX_RELATIVE_STIFFNESS * 4.0 * 9.81 / 0.275 * 0.999)     # just inside
+    Robot(stiffness=MAX_RELATIVE_STIFFNESS * 4.0 * 9.81 / 0.275 * 0.999)  # just inside
 
 
 def test_robot_apex_check_in_si_names_the_robot_limits():
@@ -479,21 +536,33 @@ def test_robot_apex_check_in_si_names_the_robot_limits():
 
 def test_stance_loop_cap_is_an_error_not_a_silent_outcome(monkeypatch):
     import slip_ros.model.batch as batch
-    monkeypatch.setattr(batch, "MAX_STANCE_STEPS", 3)       # a normal stance takes ~20 steps
+
+    monkeypatch.setattr(batch, "MAX_STANCE_STEPS", 3)  # a normal stance takes ~20 steps
     with pytest.raises(UnresolvedStride, match="did not end within 3 steps"):
         stride_batch(1.0, 1.3, 0.2, R_PAPER)
 
 
 def test_event_location_cap_is_an_error():
     # dx/dt = 1 from x = -0.5: the event x = 0 at t = 0.5, not located in one iteration
-    rhs = lambda s: np.ones_like(s)   # noqa: E731
+
+    def rhs(s):
+        return np.ones_like(s)
+
     s0 = np.array([[-0.5]])
-    tau, _ = locate_event(rhs, lambda z: z[0], s0, np.array([1.0]), np.array([-0.5]),
-                          np.array([0.5]))
+    tau, _ = locate_event(
+        rhs, lambda z: z[0], s0, np.array([1.0]), np.array([-0.5]), np.array([0.5])
+    )
     assert tau[0] == pytest.approx(0.5, abs=1e-14)
     with pytest.raises(UnresolvedStride, match="did not converge in 1 iterations"):
-        locate_event(rhs, lambda z: z[0] ** 3 + 0.1 * z[0], s0, np.array([1.0]),
-                     np.array([-0.1875]), np.array([0.175]), max_iter=1)
+        locate_event(
+            rhs,
+            lambda z: z[0] ** 3 + 0.1 * z[0],
+            s0,
+            np.array([1.0]),
+            np.array([-0.1875]),
+            np.array([0.175]),
+            max_iter=1,
+        )
 
 
 def test_scalar_solver_failure_is_an_error_not_no_liftoff(monkeypatch):
@@ -503,6 +572,7 @@ def test_scalar_solver_failure_is_an_error_not_no_liftoff(monkeypatch):
         sol = real(*args, **kwargs)
         sol.status, sol.message = -1, "Required step size is less than spacing between numbers."
         return sol
+
     monkeypatch.setattr(stride_module, "solve_ivp", failing)
     with pytest.raises(UnresolvedStride, match="spacing between numbers"):
         stride(1.0, 1.3, 0.2, R_PAPER)

@@ -1,5 +1,6 @@
 """Terrain: where a descending foot meets piecewise-constant ground, against a brute-force
 scan of the foot's path (independent of the edge-by-edge solution)."""
+
 import math
 
 import numpy as np
@@ -31,8 +32,9 @@ def _scan(terrain, x, y, v, gamma, n=400_001):
 @pytest.mark.parametrize("seed", range(6))
 def test_random_blocks_against_a_scan_of_the_foot_path(seed):
     rng = np.random.default_rng(100 + seed)
-    terrain = Terrain.random_blocks(amplitude=0.1, block_length=0.3, length=10.0, seed=seed,
-                                    start=-5.0)
+    terrain = Terrain.random_blocks(
+        amplitude=0.1, block_length=0.3, length=10.0, seed=seed, start=-5.0
+    )
     agree = stumbles = 0
     for _ in range(60):
         x, y = rng.uniform(-3, 3), rng.uniform(1.0, 1.6)
@@ -51,16 +53,16 @@ def test_random_blocks_against_a_scan_of_the_foot_path(seed):
 def test_flat_and_single_step_closed_forms():
     flat = Terrain.flat()
     assert touchdown_ground(flat, 0.0, 1.2, 1.0, 0.1) == 0.0
-    assert math.isnan(touchdown_ground(flat, 0.0, 0.9, 1.0, 0.1))   # foot below ground at the apex
+    assert math.isnan(touchdown_ground(flat, 0.0, 0.9, 1.0, 0.1))  # foot below ground at the apex
     up = Terrain.steps([[0.5, 0.05]])
     # the foot starts at x = sin(0.1) and reaches the edge at t = (0.5 - sin 0.1)/v; it lands
     # before it when sqrt(2 (y - cos 0.1)) is shorter
     y, v, g = 1.2, 1.0, 0.1
     t_land = math.sqrt(2 * (y - math.cos(g)))
     t_edge = (0.5 - math.sin(g)) / v
-    assert t_land > t_edge                                                 # over the step
+    assert t_land > t_edge  # over the step
     assert touchdown_ground(up, 0.0, y, v, g) == 0.05
-    assert touchdown_ground(up, 0.0, y, 0.2, g) == 0.0                     # slow: lands before it
+    assert touchdown_ground(up, 0.0, y, 0.2, g) == 0.0  # slow: lands before it
     # a step too high to clear: the foot meets its face
     wall = Terrain.steps([[0.5, 0.5]])
     assert math.isnan(touchdown_ground(wall, 0.0, y, v, g))
@@ -107,6 +109,7 @@ def _absolute_reference(v, y, gamma, R, ground):
 @pytest.mark.parametrize("ground", [0.08, -0.12])
 def test_the_stride_on_raised_or_lowered_ground_against_a_world_frame_integration(ground):
     from slip_ros.model.stride import stride
+
     R, v, y, g = 84.1, 0.61, 1.27, 0.1
     s = stride(v, y, g, R, ground=ground)
     v_ref, y_ref = _absolute_reference(v, y, g, R, ground)
@@ -115,7 +118,7 @@ def test_the_stride_on_raised_or_lowered_ground_against_a_world_frame_integratio
     assert s.apex_height == pytest.approx(y_ref, abs=1e-9)
     assert s.touchdown[1] == pytest.approx(ground + math.cos(g), abs=1e-12)
     # energy with the world datum is conserved (no thrust)
-    assert s.apex_height + s.apex_speed ** 2 / 2 == pytest.approx(y + v * v / 2, abs=1e-9)
+    assert s.apex_height + s.apex_speed**2 / 2 == pytest.approx(y + v * v / 2, abs=1e-9)
     # a ground above the apex's reach is a stumble, not an error
     assert stride(v, y, g, R, ground=y + 0.1).outcome.label == "stumble"
 
@@ -129,10 +132,24 @@ def test_simulate_over_steps_and_a_push(tmp_path, capsys):
 
     from slip_ros.cli import main
     from slip_ros.model.robot import PAPER_ROBOT as robot
+
     path = tmp_path / "steps.yaml"
     path.write_text("steps: [[0.6, 0.02], [1.2, -0.01]]\n")
-    assert main(["simulate", "--terrain", str(path), "--strides", "8", "--push", "1.0,0.1,0.0",
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--terrain",
+                str(path),
+                "--strides",
+                "8",
+                "--push",
+                "1.0,0.1,0.0",
+                "--json",
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     rows = out["strides"]
     terrain = Terrain.from_yaml(path)
@@ -147,17 +164,21 @@ def test_simulate_over_steps_and_a_push(tmp_path, capsys):
     after = [r["energy"] for r in rows[k:]]
     assert max(before) - min(before) < 1e-9 and max(after) - min(after) < 1e-9
     v = rows[k - 1]["apex_speed"]
-    assert after[0] - before[0] == pytest.approx(0.5 * robot.mass * ((v + 0.1) ** 2 - v ** 2),
-                                                 abs=1e-9)
+    assert after[0] - before[0] == pytest.approx(
+        0.5 * robot.mass * ((v + 0.1) ** 2 - v**2), abs=1e-9
+    )
     # the pushed stride starts where the push left the body, later than the apex before
     assert rows[k]["start_time"] <= 1.0
     assert rows[k]["start_speed"] == pytest.approx(v + 0.1, abs=1e-12)
 
 
-@pytest.mark.parametrize("push, words", [("1,2", "three numbers"), ("-1,0,0", "time"),
-                                         ("1,nan,0", "DVX"), ("1,0,1e9", "DVZ")])
+@pytest.mark.parametrize(
+    "push, words",
+    [("1,2", "three numbers"), ("-1,0,0", "time"), ("1,nan,0", "DVX"), ("1,0,1e9", "DVZ")],
+)
 def test_bad_push_is_one_line(capsys, push, words):
     from slip_ros.cli import main
+
     assert main(["simulate", f"--push={push}"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err and "Traceback" not in err
@@ -165,6 +186,7 @@ def test_bad_push_is_one_line(capsys, push, words):
 
 def test_bad_terrain_file_is_one_line(tmp_path, capsys):
     from slip_ros.cli import main
+
     path = tmp_path / "bad.yaml"
     path.write_text("steps: [[1.0, 0.1], [0.5, 0.2]]\n")
     assert main(["simulate", "--terrain", str(path)]) == 2
@@ -172,13 +194,17 @@ def test_bad_terrain_file_is_one_line(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "increase" in err and str(path) in err
 
 
-@pytest.mark.parametrize("steps, words", [
-    ("[[0.8, 1e300]]", "ground height bound"),
-    ("[[1e9, 0.1]]", "extent"),
-])
+@pytest.mark.parametrize(
+    "steps, words",
+    [
+        ("[[0.8, 1e300]]", "ground height bound"),
+        ("[[1e9, 0.1]]", "extent"),
+    ],
+)
 def test_simulate_terrain_beyond_the_bounds_is_one_line(tmp_path, capsys, steps, words):
     """`slip-ros simulate --terrain` takes the sim's terrain bounds (scaled by l0)."""
     from slip_ros.cli import main
+
     path = tmp_path / "far.yaml"
     path.write_text(f"steps: {steps}\n")
     assert main(["simulate", "--terrain", str(path)]) == 2
@@ -193,6 +219,7 @@ def test_batch_ground_input_equals_the_scalar_map():
     stumble in both."""
     from slip_ros.model.batch import stride_batch
     from slip_ros.model.stride import stride
+
     rng = np.random.default_rng(7)
     R = 84.1
     v, y = rng.uniform(-1.5, 1.5, 40), rng.uniform(1.1, 1.6, 40)
@@ -217,6 +244,7 @@ def test_a_push_acts_on_a_failing_stride():
     """A push in the descending flight of a stride that would fail (a touchdown angle that
     slips) restarts it from the new arc and is kept on it."""
     from slip_ros.model.simulate import simulate
+
     R = 84.1
     # at 40 deg the foot slips (|tan| > cof 0.7); the push at t = 0.05 acts before touchdown
     plain = simulate(0.6, 1.27, 0.70, R, strides=1, cof=0.7)

@@ -8,6 +8,7 @@ one on strides of every outcome.  Non-dimensional units unless SI is said (lengt
 time sqrt(l0/g), velocities sqrt(g*l0), energies m*g*l0); angles in rad from the
 vertical, positive = foot ahead.
 """
+
 from __future__ import annotations
 
 import io
@@ -17,6 +18,7 @@ from contextlib import redirect_stdout
 
 import numpy as np
 import pytest
+from support.polar import reference_stride
 
 import slip_ros.model.hopper as hopper_module
 from slip_ros.cli import simulate as simulate_command
@@ -28,7 +30,6 @@ from slip_ros.model.robot import MAX_THRUST, PAPER_ROBOT, Robot
 from slip_ros.model.simulate import simulate, simulate_si
 from slip_ros.model.stride import stride
 from slip_ros.planning.policies import mirror_policy
-from support.polar import reference_stride
 
 R_PAPER = PAPER_ROBOT.R
 V_SCALE, L0 = PAPER_ROBOT.velocity_scale, PAPER_ROBOT.leg_length
@@ -63,8 +64,16 @@ def _energy(speed, height):
     return height + 0.5 * speed * speed
 
 
-_COMPARED = ("t_touchdown", "switch_time", "switch_length", "stance_time", "liftoff_angle",
-             "apex_speed", "apex_height", "apex_x")
+_COMPARED = (
+    "t_touchdown",
+    "switch_time",
+    "switch_length",
+    "stance_time",
+    "liftoff_angle",
+    "apex_speed",
+    "apex_height",
+    "apex_x",
+)
 
 
 @pytest.mark.parametrize("u", THRUSTS)
@@ -85,7 +94,9 @@ def test_stride_with_thrust_matches_an_independent_integration(args, u):
     assert gained == pytest.approx(de, abs=1e-11)
     assert s.energy_change == pytest.approx(de, abs=1e-11)
     assert float(b.energy_change) == pytest.approx(de, abs=1e-10)
-    assert float(_energy(b.apex_speed, b.apex_height) - _energy(args[0], args[1])) == pytest.approx(de, abs=1e-10)
+    assert float(_energy(b.apex_speed, b.apex_height) - _energy(args[0], args[1])) == pytest.approx(
+        de, abs=1e-10
+    )
     assert (de > 0) == (u > 0)
     # liftoff at the new rest length
     lx, ly = s.liftoff[0] - s.foot_x, s.liftoff[1]
@@ -104,7 +115,9 @@ def test_leg_longer_than_its_new_rest_length_leaves_at_maximum_compression():
     assert s.stance_time == s.switch_time
     # the spring's stored energy is lost: dE = -k/2 (l0 - l_min)^2
     lost = -0.5 * SHALLOW[3] * (1.0 - ref["switch_length"]) ** 2
-    assert _energy(s.apex_speed, s.apex_height) - _energy(*SHALLOW[:2]) == pytest.approx(lost, abs=1e-11)
+    assert _energy(s.apex_speed, s.apex_height) - _energy(*SHALLOW[:2]) == pytest.approx(
+        lost, abs=1e-11
+    )
     assert s.energy_change == pytest.approx(lost, abs=1e-11)
     assert float(b.energy_change) == pytest.approx(lost, abs=1e-10)
 
@@ -119,17 +132,25 @@ def test_dense_stance_energy_is_constant_before_and_after_the_switch():
             e = stance_energy(np.asarray(s.stance_solution(t)), args[3], rest)
             # (the dense interpolant between solver steps is good to a few 1e-11)
             np.testing.assert_allclose(e[t <= s.switch_time], e0, rtol=0, atol=1e-10)
-            np.testing.assert_allclose(e[t > s.switch_time], e0 + s.energy_change, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(
+                e[t > s.switch_time], e0 + s.energy_change, rtol=0, atol=1e-10
+            )
             np.testing.assert_array_equal(s.rest_length(t), rest)
 
 
 # --- zero thrust is the conservative stride ---------------------------------------------
 
+
 def _random(n, seed, thrust_range=0.05):
     rng = np.random.default_rng(seed)
-    return (rng.uniform(-2.5, 2.5, n), rng.uniform(0.85, 2.5, n), rng.uniform(-1.0, 1.0, n),
-            rng.uniform(4.0, 150.0, n), rng.choice([math.inf, 0.3, 0.8], n),
-            rng.uniform(-thrust_range, thrust_range, n))
+    return (
+        rng.uniform(-2.5, 2.5, n),
+        rng.uniform(0.85, 2.5, n),
+        rng.uniform(-1.0, 1.0, n),
+        rng.uniform(4.0, 150.0, n),
+        rng.choice([math.inf, 0.3, 0.8], n),
+        rng.uniform(-thrust_range, thrust_range, n),
+    )
 
 
 def test_zero_thrust_is_the_stride_without_thrust_bit_for_bit():
@@ -145,37 +166,65 @@ def test_zero_thrust_is_the_stride_without_thrust_bit_for_bit():
     assert np.all(plain.energy_change[lifted] == 0.0) and np.all(np.isnan(plain.switch_time))
     for i in np.flatnonzero(zero)[:20]:
         a, b = stride(v[i], h[i], g[i], R[i], mu[i]), stride(v[i], h[i], g[i], R[i], mu[i], 0.0)
-        for key in ("apex_speed", "apex_height", "apex_x", "stance_time", "friction_ratio", "max_compression"):
+        for key in (
+            "apex_speed",
+            "apex_height",
+            "apex_x",
+            "stance_time",
+            "friction_ratio",
+            "max_compression",
+        ):
             assert np.array_equal(getattr(a, key), getattr(b, key), equal_nan=True), key
         assert a.outcome is b.outcome
 
 
 # --- batch vs scalar -------------------------------------------------------------------
 
-_FIELDS = ("t_touchdown", "stance_time", "t_rise", "foot_x", "liftoff_angle", "apex_speed", "apex_height",
-           "apex_x", "friction_ratio", "min_normal_force", "max_compression", "fail_time", "switch_time",
-           "switch_length", "energy_change", "thrust")
+_FIELDS = (
+    "t_touchdown",
+    "stance_time",
+    "t_rise",
+    "foot_x",
+    "liftoff_angle",
+    "apex_speed",
+    "apex_height",
+    "apex_x",
+    "friction_ratio",
+    "min_normal_force",
+    "max_compression",
+    "fail_time",
+    "switch_time",
+    "switch_length",
+    "energy_change",
+    "thrust",
+)
 
 
 @pytest.mark.parametrize("seed,thrust_range", [(11, 0.05), (12, 0.3)])
 def test_batch_matches_scalar_with_thrust_on_every_outcome(seed, thrust_range):
     v, h, g, R, mu, u = _random(300, seed, thrust_range)
-    designed = np.array([(1.0, 0.9, 0.1, R_PAPER, math.inf, 0.05),            # stumble
-                         (3.0, 1.0, -0.5, R_PAPER, math.inf, 0.05),           # unloaded touchdown
-                         (0.3, 2.0, 0.3, 5.0, math.inf, 0.05),                # fall
-                         (0.6, 1.27, 0.3, R_PAPER, 0.2, -0.05),               # slip at touchdown
-                         (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER, 0.15, 0.05),  # slip in stance
-                         SHALLOW + (math.inf, -0.05)]).T                      # leaves at once
-    v, h, g, R, mu, u = (np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu, u), designed))
+    designed = np.array(
+        [
+            (1.0, 0.9, 0.1, R_PAPER, math.inf, 0.05),  # stumble
+            (3.0, 1.0, -0.5, R_PAPER, math.inf, 0.05),  # unloaded touchdown
+            (0.3, 2.0, 0.3, 5.0, math.inf, 0.05),  # fall
+            (0.6, 1.27, 0.3, R_PAPER, 0.2, -0.05),  # slip at touchdown
+            (1.5 / V_SCALE, 0.35 / L0, math.radians(6.13), R_PAPER, 0.15, 0.05),  # slip in stance
+            SHALLOW + (math.inf, -0.05),
+        ]
+    ).T  # leaves at once
+    v, h, g, R, mu, u = (
+        np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu, u), designed, strict=True)
+    )
     b = stride_batch(v, h, g, R, mu, u)
-    scalars = [stride(*a) for a in zip(v, h, g, R, mu, u)]
+    scalars = [stride(*a) for a in zip(v, h, g, R, mu, u, strict=True)]
     assert {s.outcome for s in scalars} >= set(Outcome) - {Outcome.NO_LIFTOFF}
     np.testing.assert_array_equal(b.outcome, [s.outcome for s in scalars])
     falls = b.outcome == Outcome.FALL
     for key in _FIELDS:
         ref = np.array([getattr(s, key) for s in scalars], dtype=float)
         ours = np.asarray(getattr(b, key), dtype=float)
-        if key == "friction_ratio":          # meaningless at ground contact (y = 0 to rounding)
+        if key == "friction_ratio":  # meaningless at ground contact (y = 0 to rounding)
             ref, ours = ref[~falls], ours[~falls]
         assert np.array_equal(np.isnan(ref), np.isnan(ours)), key
         m = np.isfinite(ref)
@@ -186,11 +235,14 @@ def test_batch_matches_scalar_with_thrust_on_every_outcome(seed, thrust_range):
         np.testing.assert_allclose(getattr(b, key)[m], ref[m], rtol=TOL, atol=TOL, err_msg=key)
     # where a stride lifted off, its apex energy moved by exactly the closed form
     ok = b.ok
-    np.testing.assert_allclose(_energy(b.apex_speed[ok], b.apex_height[ok]) - _energy(v[ok], h[ok]),
-                               closed_form_energy_change(R[ok], u[ok], b.switch_length[ok]) * (
-                                   b.switch_length[ok] < 1.0 + u[ok])
-                               - 0.5 * R[ok] * (1.0 - b.switch_length[ok]) ** 2 * (b.switch_length[ok] >= 1.0 + u[ok]),
-                               rtol=0, atol=TOL * np.max(_energy(v, h)))
+    np.testing.assert_allclose(
+        _energy(b.apex_speed[ok], b.apex_height[ok]) - _energy(v[ok], h[ok]),
+        closed_form_energy_change(R[ok], u[ok], b.switch_length[ok])
+        * (b.switch_length[ok] < 1.0 + u[ok])
+        - 0.5 * R[ok] * (1.0 - b.switch_length[ok]) ** 2 * (b.switch_length[ok] >= 1.0 + u[ok]),
+        rtol=0,
+        atol=TOL * np.max(_energy(v, h)),
+    )
 
 
 def test_batch_broadcasts_thrust():
@@ -215,13 +267,21 @@ def test_friction_ratio_is_the_largest_tan_gamma_over_the_whole_stance(u):
     ratio = np.abs(rel[0]) / rel[1]
     assert s.friction_ratio == pytest.approx(ratio.max(), abs=1e-7)
     assert s.friction_ratio >= ratio.max() - 1e-12
-    assert float(stride_batch(*args, thrust=u).friction_ratio) == pytest.approx(s.friction_ratio, abs=TOL)
+    assert float(stride_batch(*args, thrust=u).friction_ratio) == pytest.approx(
+        s.friction_ratio, abs=TOL
+    )
 
 
 def test_multi_stride_energy_is_the_sum_of_the_closed_form_changes():
-    strides = simulate(1.0 / V_SCALE, 0.35 / L0, math.radians(6.123), R_PAPER,
-                       policy=mirror_policy(math.radians(6.123)), strides=8,
-                       thrust=lambda i, v, h, prev: 0.02 if i % 2 == 0 else -0.01)
+    strides = simulate(
+        1.0 / V_SCALE,
+        0.35 / L0,
+        math.radians(6.123),
+        R_PAPER,
+        policy=mirror_policy(math.radians(6.123)),
+        strides=8,
+        thrust=lambda i, v, h, prev: 0.02 if i % 2 == 0 else -0.01,
+    )
     assert len(strides) == 8 and all(s.ok for s in strides)
     e = _energy(1.0 / V_SCALE, 0.35 / L0)
     for s in strides:
@@ -232,8 +292,17 @@ def test_multi_stride_energy_is_the_sum_of_the_closed_form_changes():
 
 # --- limits ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("bad,words", [(math.nan, "finite"), (math.inf, "finite"), (-math.inf, "finite"),
-                                       (0.6, "0.6"), (-0.51, "-0.51")])
+
+@pytest.mark.parametrize(
+    "bad,words",
+    [
+        (math.nan, "finite"),
+        (math.inf, "finite"),
+        (-math.inf, "finite"),
+        (0.6, "0.6"),
+        (-0.51, "-0.51"),
+    ],
+)
 def test_maps_refuse_bad_thrust(bad, words):
     for fn in (stride, stride_batch):
         with pytest.raises(ValueError, match="thrust") as err:
@@ -264,10 +333,10 @@ def test_robot_actuator_limit_refuses_never_clips():
         simulate_si(r, 1.0, 0.35, 6.123, strides=3, thrust=lambda i, v, h, p: 0.02 * (i + 1))
     h = Hopper(r, 1.0, 0.35, 0.1)
     for bad in (0.06, -0.2, math.nan, math.inf):
-        for call in (lambda: h.preview(0.1, bad), lambda: h.step(0.1, thrust=bad)):
+        for call in (lambda bad=bad: h.preview(0.1, bad), lambda bad=bad: h.step(0.1, thrust=bad)):
             with pytest.raises(ValueError, match="thrust"):
                 call()
-    assert (h.index, h.speed, h.height, h.failure) == (0, 1.0, 0.35, None)      # nothing changed
+    assert (h.index, h.speed, h.height, h.failure) == (0, 1.0, 0.35, None)  # nothing changed
     wide = Hopper(Robot(max_thrust=0.1), 1.0, 0.35, 0.1)
     assert wide.step(0.107, thrust=0.08).ok
 
@@ -283,7 +352,7 @@ def test_hopper_samples_follow_the_changed_rest_length(u):
     h = Hopper(PAPER_ROBOT, 1.0, 0.35, angle)
     tl = h.preview(angle, thrust=u)
     assert tl.thrust == u
-    assert h.step(angle, tl, thrust=u) is tl                    # a matching preview is reused
+    assert h.step(angle, tl, thrust=u) is tl  # a matching preview is reused
     assert tl.ok and h.last_thrust == u
     s = tl.stride
     t_sw = tl.touchdown.time + s.switch_time * PAPER_ROBOT.time_scale
@@ -292,32 +361,53 @@ def test_hopper_samples_follow_the_changed_rest_length(u):
     rest = np.where(t > t_sw, L0 * (1.0 + u), L0)
     st = smp.phase == STANCE
     # spring force k (rest - l) with the rest length in force; ground force along the leg
-    np.testing.assert_allclose(smp.spring_force[st], K * (rest[st] - smp.leg_length[st]), rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(np.hypot(smp.ground_force_x[st], smp.ground_force_z[st]),
-                               np.abs(smp.spring_force[st]), rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(smp.ground_force_z[st], smp.spring_force[st] * np.cos(smp.leg_angle[st]),
-                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        smp.spring_force[st], K * (rest[st] - smp.leg_length[st]), rtol=1e-9, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        np.hypot(smp.ground_force_x[st], smp.ground_force_z[st]),
+        np.abs(smp.spring_force[st]),
+        rtol=1e-9,
+        atol=1e-9,
+    )
+    np.testing.assert_allclose(
+        smp.ground_force_z[st],
+        smp.spring_force[st] * np.cos(smp.leg_angle[st]),
+        rtol=1e-9,
+        atol=1e-9,
+    )
     # energy with the rest length in force: E0 before the switch, E0 + dE after
-    energy = (M * G * smp.z + 0.5 * M * (smp.vx ** 2 + smp.vz ** 2)
-              + np.where(st, 0.5 * K * (rest - smp.leg_length) ** 2, 0.0))
-    e0 = M * G * 0.35 + 0.5 * M * 1.0 ** 2
+    energy = (
+        M * G * smp.z
+        + 0.5 * M * (smp.vx**2 + smp.vz**2)
+        + np.where(st, 0.5 * K * (rest - smp.leg_length) ** 2, 0.0)
+    )
+    e0 = M * G * 0.35 + 0.5 * M * 1.0**2
     np.testing.assert_allclose(energy[t <= t_sw], e0, rtol=1e-9)
     np.testing.assert_allclose(energy[t > t_sw], e0 + tl.energy_change, rtol=1e-9)
     # the energy change in J: the closed form with l_min in metres
     l_min = s.switch_length * L0
-    assert tl.energy_change == pytest.approx(0.5 * K * ((L0 * (1 + u) - l_min) ** 2 - (L0 - l_min) ** 2), rel=1e-9)
+    assert tl.energy_change == pytest.approx(
+        0.5 * K * ((L0 * (1 + u) - l_min) ** 2 - (L0 - l_min) ** 2), rel=1e-9
+    )
     apex = tl.apex
-    assert M * G * apex.z + 0.5 * M * apex.vx ** 2 - e0 == pytest.approx(tl.energy_change, abs=1e-9 * e0)
+    assert M * G * apex.z + 0.5 * M * apex.vx**2 - e0 == pytest.approx(
+        tl.energy_change, abs=1e-9 * e0
+    )
     # state continuous at the switch; liftoff at l0 (1 + u), the leg held there until the apex
     near = tl.sample([t_sw - 1e-7, t_sw + 1e-7])
-    assert np.allclose(near.x[0], near.x[1], atol=1e-6) and np.allclose(near.z[0], near.z[1], atol=1e-6)
-    assert np.allclose(near.vx[0], near.vx[1], atol=1e-4) and np.allclose(near.vz[0], near.vz[1], atol=1e-4)
+    assert np.allclose(near.x[0], near.x[1], atol=1e-6) and np.allclose(
+        near.z[0], near.z[1], atol=1e-6
+    )
+    assert np.allclose(near.vx[0], near.vx[1], atol=1e-4) and np.allclose(
+        near.vz[0], near.vz[1], atol=1e-4
+    )
     assert tl.liftoff.z == pytest.approx(L0 * (1 + u) * math.cos(tl.liftoff.leg_angle), rel=1e-9)
     rise = t > tl.liftoff.time
     np.testing.assert_allclose(smp.leg_length[rise], L0 * (1 + u), rtol=1e-9)
     assert np.all(smp.spring_force[~st] == 0) and np.all(smp.ground_force_z[~st] == 0)
     # the next stride touches down at l0 again
-    nxt = h.step(0.25)                  # steep enough to reach the ground from the lower apex of u < 0
+    nxt = h.step(0.25)  # steep enough to reach the ground from the lower apex of u < 0
     assert nxt.sample([nxt.touchdown.time]).leg_length[0] == pytest.approx(L0, rel=1e-12)
     assert nxt.touchdown.z == pytest.approx(L0 * math.cos(0.25), rel=1e-12)
     assert nxt.energy_change == 0.0
@@ -330,8 +420,8 @@ def test_hopper_step_without_thrust_is_unchanged_and_recomputes_a_stale_preview(
     tb = b.step(0.1, b.preview(0.1))
     assert ta.apex == tb.apex and ta.thrust == 0.0 and ta.energy_change == 0.0
     c = Hopper(PAPER_ROBOT, 1.0, 0.35, 0.1)
-    stale = c.preview(0.1)                              # no thrust
-    tc = c.step(0.1, stale, thrust=0.03)                # recomputed with the thrust
+    stale = c.preview(0.1)  # no thrust
+    tc = c.step(0.1, stale, thrust=0.03)  # recomputed with the thrust
     assert tc is not stale and tc.thrust == 0.03 and tc.energy_change > 0
 
 
@@ -345,6 +435,7 @@ def test_hopper_errors_in_si():
 def test_fixed_point_refinement_failure_is_one_line(monkeypatch):
     def no_convergence(*args, **kwargs):
         raise RuntimeError("Failed to converge after 100 iterations, value is 0.1")
+
     monkeypatch.setattr(hopper_module, "brentq", no_convergence)
     with pytest.raises(ValueError) as err:
         fixed_point_angle(PAPER_ROBOT, 1.0, 0.35)
@@ -353,6 +444,7 @@ def test_fixed_point_refinement_failure_is_one_line(monkeypatch):
 
 
 # --- slip-ros simulate --thrust ----------------------------------------------------------
+
 
 def _run(argv):
     out = io.StringIO()
@@ -370,7 +462,9 @@ def test_simulate_command_thrust_json_and_table(capsys):
     for rec in doc["strides"]:
         assert rec["thrust"] == 0.03 and rec["energy_change"] > 0
         e += rec["energy_change"]
-        assert M * G * rec["apex_height"] + 0.5 * M * rec["apex_speed"] ** 2 == pytest.approx(e, rel=1e-9)
+        assert M * G * rec["apex_height"] + 0.5 * M * rec["apex_speed"] ** 2 == pytest.approx(
+            e, rel=1e-9
+        )
     rc, text = _run(["--thrust", "-0.02", "--strides", "2"])
     assert rc == 0 and "dE J" in text and "thrust" in text and "-0.0200" in text
     rc, text = _run(["--thrust", "0.06"])

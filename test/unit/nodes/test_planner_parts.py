@@ -2,6 +2,7 @@
 a behaviour's state, the sim's robot against the table's, and the stride loop (the
 behaviour chosen, requests, resets, a robot that is not the table's) driven apex by apex
 with a stand-in for its outputs."""
+
 from __future__ import annotations
 
 import json
@@ -15,16 +16,34 @@ from slip_ros.nodes.planner.settings import Settings, robot_problem, sim_robot
 
 PAPER = Robot()
 #: the planner's parameter defaults (slip.yaml and nodes.planner.params)
-DEFAULTS = {"obstacle_height": 0.1, "target_speed": 1.5, "target_height": 0.35, "jump_height": 0.0,
-            "reverse_speed": 0.0, "shuttle_speed": 0.0, "max_thrust": 0.05, "blind_policy": "table",
-            "raibert_gain": 10.4, "max_transition_strides": 30}
-BEHAVIOR_PARAMS = ("obstacle_height", "target_speed", "target_height", "jump_height",
-                   "reverse_speed", "shuttle_speed", "max_thrust")
+DEFAULTS = {
+    "obstacle_height": 0.1,
+    "target_speed": 1.5,
+    "target_height": 0.35,
+    "jump_height": 0.0,
+    "reverse_speed": 0.0,
+    "shuttle_speed": 0.0,
+    "max_thrust": 0.05,
+    "blind_policy": "table",
+    "raibert_gain": 10.4,
+    "max_transition_strides": 30,
+}
+BEHAVIOR_PARAMS = (
+    "obstacle_height",
+    "target_speed",
+    "target_height",
+    "jump_height",
+    "reverse_speed",
+    "shuttle_speed",
+    "max_thrust",
+)
 
 
 def robot_json(robot: Robot, **extra) -> str:
-    return json.dumps({k: getattr(robot, k) for k in ("mass", "stiffness", "leg_length",
-                                                      "gravity", "cof")} | extra)
+    return json.dumps(
+        {k: getattr(robot, k) for k in ("mass", "stiffness", "leg_length", "gravity", "cof")}
+        | extra
+    )
 
 
 # -- when a new run begins ---------------------------------------------------------------
@@ -33,7 +52,7 @@ def test_the_first_robot_is_no_reset_and_every_later_one_is():
     assert runs.robot() is None and not runs.since_reset
     assert runs.apex(0.0) is None and runs.apex(0.4) is None
     assert runs.robot() == ROBOT_RESET and runs.since_reset
-    assert runs.apex(0.0) is None and not runs.since_reset     # the run's first apex
+    assert runs.apex(0.0) is None and not runs.since_reset  # the run's first apex
     assert runs.robot() == ROBOT_RESET
 
 
@@ -43,13 +62,13 @@ def test_an_apex_back_at_zero_begins_the_run_and_its_robot_is_the_same_reset():
     for x in (0.0, 0.4, 0.8):
         assert runs.apex(x) is None
     assert runs.apex(0.0) == STREAM_RESTART
-    assert runs.robot() is None                                # the same reset, said once
+    assert runs.robot() is None  # the same reset, said once
     assert runs.apex(0.4) is None and runs.robot() == ROBOT_RESET
 
 
 def test_apexes_at_zero_before_any_other_are_no_restart():
     runs = Runs()
-    assert runs.apex(0.0) is None and runs.apex(0.0) is None   # a stand-in at x = 0
+    assert runs.apex(0.0) is None and runs.apex(0.0) is None  # a stand-in at x = 0
 
 
 # -- the parameters as a behaviour's state -------------------------------------------------
@@ -61,7 +80,7 @@ def test_settings_read_the_parameters_as_they_are_now():
     assert state.raibert_gain == 0.0 and state.max_strides == 30
     values["target_speed"] = -0.5
     assert settings.new_state("target").target_speed == -0.5
-    settings.sim_max_thrust = 0.02                             # the sim's limit is smaller
+    settings.sim_max_thrust = 0.02  # the sim's limit is smaller
     assert settings.max_thrust == 0.02 and settings.new_state("run").u_max == 0.02
     settings.sim_max_thrust = 0.2
     assert settings.max_thrust == 0.05
@@ -106,7 +125,7 @@ class Out:
     def at(self, stamp):
         self.stamp = stamp
 
-    def behavior(self, label):                 # said when it changes, as the node's outputs
+    def behavior(self, label):  # said when it changes, as the node's outputs
         if label not in self.behaviors()[-1:]:
             self.events.append(("behavior", label))
 
@@ -133,23 +152,33 @@ class Out:
 def table():
     from slip_ros.planning.table import LookupTable
     from slip_ros.resources import DEFAULT_TABLE, config_file
+
     return LookupTable.load(config_file(DEFAULT_TABLE))
 
 
 def sequencer(table, start="run", **values):
     from slip_ros.nodes.planner.plans import Plans
     from slip_ros.nodes.planner.sequencer import Sequencer
+
     params = dict(DEFAULTS, **values)
     followed = []
     out, log = Out(), Log()
-    seq = Sequencer(Settings(params.__getitem__, BEHAVIOR_PARAMS), Plans(table, PAPER), Runs(),
-                    out, log, follow=followed.append, start=start)
+    seq = Sequencer(
+        Settings(params.__getitem__, BEHAVIOR_PARAMS),
+        Plans(table, PAPER),
+        Runs(),
+        out,
+        log,
+        follow=followed.append,
+        start=start,
+    )
     return seq, out, log, followed
 
 
 def fly(seq, speed=1.0, height=0.35, x=0.0, strides=1):
     """Apexes of the planner's own predictions, ``strides`` of them, from the given one."""
     from slip_ros.nodes.planner.sequencer import Apex
+
     for _ in range(strides):
         seq.on_apex(Apex(speed, height, x, stamp=("t", x)))
         if seq.next is None:
@@ -160,12 +189,14 @@ def fly(seq, speed=1.0, height=0.35, x=0.0, strides=1):
 
 def test_run_commands_each_apex_and_plans_the_next_ahead(table):
     seq, out, log, followed = sequencer(table)
-    assert seq.request("jump") == (False, "jump: no apex received from the sim yet, nothing "
-                                          "to plan from")
+    assert seq.request("jump") == (
+        False,
+        "jump: no apex received from the sim yet, nothing to plan from",
+    )
     speed, height, x = fly(seq, strides=3)
     assert out.behaviors() == ["run"] and len(out.commands()) == 3 == seq.commands
     assert all(c.thrust == 0.0 and abs(c.angle) < 0.5 for c in out.commands())
-    assert speed == pytest.approx(1.0, abs=1e-6) and x > 0          # run holds the speed
+    assert speed == pytest.approx(1.0, abs=1e-6) and x > 0  # run holds the speed
     assert seq.ahead is not None and seq.state.label == "run" and followed == ["run"] * 3
     assert [e[0] for e in out.events] == ["behavior"] + ["command", "prediction"] * 3
 
@@ -184,7 +215,7 @@ def test_a_request_is_planned_for_the_next_stride_and_a_second_one_is_busy(table
     assert not ok and "reverse refused (busy)" in message and message.endswith("still jump")
     ok, message = seq.request("fly")
     assert not ok and message.startswith("unknown behaviour 'fly'; one of run, jump, ")
-    fly(seq, *seq.next[:2], seq.next[3], strides=2)                 # the jump and its mirror
+    fly(seq, *seq.next[:2], seq.next[3], strides=2)  # the jump and its mirror
     assert "jump" in out.behaviors() and seq.state.label == "run"
 
 
@@ -192,11 +223,11 @@ def test_a_reset_drops_the_plan_and_takes_up_the_start_behaviour(table):
     seq, out, log, followed = sequencer(table, start="reverse")
     seq.on_robot(None, None, robot_json(PAPER))
     assert out.behaviors() == [] and seq.start_request == "reverse"
-    fly(seq, strides=1)                                             # the start behaviour
+    fly(seq, strides=1)  # the start behaviour
     assert ("info", next(t for _, t in log.lines if "(set at start)" in t)) in log.lines
     assert out.behaviors() == ["reverse"]
     fly(seq, *seq.next[:2], seq.next[3], strides=2)
-    seq.on_robot(None, None, robot_json(PAPER))                     # the sim was reset
+    seq.on_robot(None, None, robot_json(PAPER))  # the sim was reset
     assert seq.next is None and seq.ahead is None and seq.start_request == "reverse"
     (reset,) = out.diagnostics("planner: reset")
     assert reset[0] == "ok" and reset[3]["start_behavior"] == "reverse"
@@ -210,8 +241,8 @@ def test_an_apex_stream_back_at_zero_is_a_reset_once(table):
     seq, out, log, _ = sequencer(table)
     seq.on_robot(None, None, robot_json(PAPER))
     fly(seq, strides=3)
-    fly(seq, strides=1)                                             # back at x = 0
-    seq.on_robot(None, None, robot_json(PAPER))                     # the reset's robot
+    fly(seq, strides=1)  # back at x = 0
+    seq.on_robot(None, None, robot_json(PAPER))  # the reset's robot
     (reset,) = out.diagnostics("planner: reset")
     assert STREAM_RESTART in reset[2]
 
@@ -229,9 +260,11 @@ def test_a_robot_not_the_tables_gets_no_command(table):
     assert len(out.commands()) == commands
     errors = out.diagnostics("planner: robot")
     assert [e[0] for e in errors] == ["error", "error"] and "apex_speed" in errors[-1][3]
-    seq.on_robot(None, None, robot_json(PAPER))                     # another reset: the table's
-    assert ("info", "the sim's robot matches the lookup table again: commanding from the "
-                    "next apex") in log.lines
+    seq.on_robot(None, None, robot_json(PAPER))  # another reset: the table's
+    assert (
+        "info",
+        "the sim's robot matches the lookup table again: commanding from the next apex",
+    ) in log.lines
     fly(seq, strides=1)
     assert len(out.commands()) == commands + 1
 

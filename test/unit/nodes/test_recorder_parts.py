@@ -1,6 +1,7 @@
 """The recorder's parts one by one, without DDS: the topics it selects, the recording
 clock and the subscription that feeds it, the parameter checks, the QoS it asks for, and
 the report of losses and clock restarts."""
+
 from __future__ import annotations
 
 import json
@@ -16,20 +17,25 @@ from slip_ros.topics import DEFAULT_RECORD_TOPICS, TOPICS
 def test_named_topics_of_known_types_are_subscribed_at_once():
     names = ["/slip/apex", "/robot1/slip/state", "/some/other"]
     selection = TopicSelection(names)
-    assert selection.known() == [("/slip/apex", TOPICS["/slip/apex"]),
-                                 ("/robot1/slip/state", TOPICS["/slip/state"])]
+    assert selection.known() == [
+        ("/slip/apex", TOPICS["/slip/apex"]),
+        ("/robot1/slip/state", TOPICS["/slip/state"]),
+    ]
     assert selection.pending == set(names) and selection.looking
 
 
 def test_a_named_topic_is_chosen_when_it_appears_with_one_type():
     selection = TopicSelection(["/some/other", "/twice"])
-    graph = [("/slip/apex", ["x/msg/A"]), ("/some/other", ["std_msgs/msg/Float64"]),
-             ("/twice", ["a/msg/A", "b/msg/B"])]
+    graph = [
+        ("/slip/apex", ["x/msg/A"]),
+        ("/some/other", ["std_msgs/msg/Float64"]),
+        ("/twice", ["a/msg/A", "b/msg/B"]),
+    ]
     chosen = selection.choose(graph, subscribed={})
     assert chosen[0] == ("/some/other", "std_msgs/msg/Float64", None)
     name, type_name, why = chosen[1]
     assert (name, type_name) == ("/twice", None) and "several types" in why
-    assert selection.pending == {"/some/other"}          # the double-typed one is given up
+    assert selection.pending == {"/some/other"}  # the double-typed one is given up
     selection.settled("/some/other")
     assert not selection.looking
     assert selection.choose(graph, subscribed={}) == []
@@ -38,10 +44,14 @@ def test_a_named_topic_is_chosen_when_it_appears_with_one_type():
 def test_all_topics_leave_out_hidden_and_subscribed_ones():
     selection = TopicSelection(None)
     assert selection.all and selection.looking and selection.known() == []
-    graph = [("/a", ["t/msg/A"]), ("/_hidden/b", ["t/msg/B"]), ("/c/_d", ["t/msg/D"]),
-             ("/e", ["t/msg/E"])]
+    graph = [
+        ("/a", ["t/msg/A"]),
+        ("/_hidden/b", ["t/msg/B"]),
+        ("/c/_d", ["t/msg/D"]),
+        ("/e", ["t/msg/E"]),
+    ]
     assert selection.choose(graph, subscribed={"/e"}) == [("/a", "t/msg/A", None)]
-    assert selection.looking                             # "all" keeps looking
+    assert selection.looking  # "all" keeps looking
 
 
 def test_default_topics_cover_the_table():
@@ -73,7 +83,7 @@ def test_sim_clock_not_recorded_is_tracked_until_it_is():
     source.track(tracker)
     assert source.feeds(tracker) and source.topic is tracker
     recorded = RecordedTopic("/clock", TOPICS["/clock"], True)
-    assert source.follow(recorded) is tracker             # to unsubscribe
+    assert source.follow(recorded) is tracker  # to unsubscribe
     assert source.feeds(recorded) and not source.feeds(tracker)
     assert source.tracker is None and source.follow(recorded) is None
 
@@ -83,7 +93,7 @@ def test_wall_clock_needs_no_tracker():
     assert not source.sim and not source.wants_tracker(set())
     assert source.log_clock.known
     assert source.log_clock.receive_time(123) == 123
-    assert source.log_clock.publication_time(3, 10) == 5     # not before the start
+    assert source.log_clock.publication_time(3, 10) == 5  # not before the start
 
 
 def test_sim_clock_times_and_restarts():
@@ -92,7 +102,7 @@ def test_sim_clock_times_and_restarts():
     assert clock.on_clock(1_000, received=100, source=90) is None
     assert clock.on_clock(2_000, received=200, source=190, previous=1_000) is None
     assert clock.receive_time(150) == 1_000 and clock.receive_time(250) == 2_000
-    assert clock.receive_time(50) == 1_000                   # before the first: the first
+    assert clock.receive_time(50) == 1_000  # before the first: the first
     assert clock.publication_time(195, 300) == 2_000
     assert clock.on_clock(500, received=300, source=290, previous=2_000) == (2_000, 500)
     assert clock.restarts == [(2_000, 500)] and clock.now() == 500
@@ -100,16 +110,19 @@ def test_sim_clock_times_and_restarts():
 
 # -- parameters ----------------------------------------------------------------------------
 @pytest.mark.ros
-@pytest.mark.parametrize("name, value, reason", [
-    ("topics", [], "topics: empty list"),
-    ("topics", ["all", "/a"], '"all" must be the only entry'),
-    ("topics", ["/a", "a"], "topics: duplicates"),
-    ("topics", ["bad name"], "'bad name' is not a topic name (no spaces)"),
-    ("compression", "gzip", "compression 'gzip' is not one of ('zstd', 'none')"),
-    ("timestamp", "now", "timestamp 'now' is not one of"),
-    ("clock", "gps", "clock 'gps' is not one of ('sim', 'wall')"),
-    ("discovery_period", 0.001, "discovery_period 0.001 s outside [0.01, 60]"),
-])
+@pytest.mark.parametrize(
+    "name, value, reason",
+    [
+        ("topics", [], "topics: empty list"),
+        ("topics", ["all", "/a"], '"all" must be the only entry'),
+        ("topics", ["/a", "a"], "topics: duplicates"),
+        ("topics", ["bad name"], "'bad name' is not a topic name (no spaces)"),
+        ("compression", "gzip", "compression 'gzip' is not one of ('zstd', 'none')"),
+        ("timestamp", "now", "timestamp 'now' is not one of"),
+        ("clock", "gps", "clock 'gps' is not one of ('sim', 'wall')"),
+        ("discovery_period", 0.001, "discovery_period 0.001 s outside [0.01, 60]"),
+    ],
+)
 def test_parameter_problems(name, value, reason):
     from slip_ros.nodes.recorder.params import problem
 
@@ -117,16 +130,27 @@ def test_parameter_problems(name, value, reason):
         if " " in topic:
             raise ValueError("failed to resolve name: no spaces, at somewhere.c:12")
         return topic if topic.startswith("/") else "/" + topic
+
     assert reason in problem(name, value, resolve)
 
 
 @pytest.mark.ros
 def test_parameter_values_accepted(tmp_path):
     from slip_ros.nodes.recorder.params import problem
-    same = lambda topic: topic  # noqa: E731
-    for name, value in (("topics", ["all"]), ("topics", ["/a", "/b"]), ("compression", "none"),
-                        ("timestamp", "receive"), ("clock", "wall"), ("discovery_period", 1),
-                        ("output", ""), ("output", str(tmp_path / "new"))):
+
+    def same(topic):
+        return topic
+
+    for name, value in (
+        ("topics", ["all"]),
+        ("topics", ["/a", "/b"]),
+        ("compression", "none"),
+        ("timestamp", "receive"),
+        ("clock", "wall"),
+        ("discovery_period", 1),
+        ("output", ""),
+        ("output", str(tmp_path / "new")),
+    ):
         assert problem(name, value, same) is None, (name, value)
     assert "already exists; refusing to overwrite" in problem("output", str(tmp_path), same)
 
@@ -134,9 +158,13 @@ def test_parameter_values_accepted(tmp_path):
 @pytest.mark.ros
 def test_command_line_gives_overrides():
     from slip_ros.nodes.recorder.params import parse_args
+
     overrides = parse_args(["-o", "bag", "--topics", "/a", "/b", "--chunk-size", "4096"], "rec")
-    assert {p.name: p.value for p in overrides} == {"output": "bag", "topics": ["/a", "/b"],
-                                                     "chunk_size": 4096}
+    assert {p.name: p.value for p in overrides} == {
+        "output": "bag",
+        "topics": ["/a", "/b"],
+        "chunk_size": 4096,
+    }
     with pytest.raises(SystemExit) as exc:
         parse_args(["--clock", "gps"], "rec")
     assert exc.value.code == 2
@@ -147,16 +175,19 @@ def test_requested_qos_follows_the_publishers():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from slip_ros.nodes.recorder.subscriptions import request_qos
+
     qos, forced = request_qos("/slip/state", [])
     assert qos.reliability == ReliabilityPolicy.RELIABLE and not forced
     assert qos.durability == DurabilityPolicy.VOLATILE
-    qos, _ = request_qos("/robot1/slip/behavior", [])          # latched by the table
+    qos, _ = request_qos("/robot1/slip/behavior", [])  # latched by the table
     assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-    offers = [QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
-              QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)]
+    offers = [
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    ]
     qos, forced = request_qos("/slip/behavior", offers)
     assert forced and qos.reliability == ReliabilityPolicy.BEST_EFFORT
-    assert qos.durability == DurabilityPolicy.VOLATILE         # not every one latches
+    assert qos.durability == DurabilityPolicy.VOLATILE  # not every one latches
 
 
 # -- the report of losses and clock restarts ----------------------------------------------
@@ -171,6 +202,7 @@ class Log:
 @pytest.mark.ros
 def test_findings_wait_for_a_sim_time_then_go_out_stamped():
     from slip_ros.nodes.recorder.report import Findings
+
     source = ClockSource("/clock", sim=True)
     log, sent = Log(), []
     findings = Findings(log, sent.append, source.log_clock)
@@ -178,7 +210,7 @@ def test_findings_wait_for_a_sim_time_then_go_out_stamped():
     topic.seq_gaps = 3
     findings.on_loss(topic, "gap", 3, 10)
     assert ("warning", "/slip/state: 3 message(s) missing before publication #10") in log.lines
-    assert sent == [] and findings.held == 1                   # no sim time yet
+    assert sent == [] and findings.held == 1  # no sim time yet
     source.log_clock.on_clock(2_500_000_000, 1, 1)
     findings.publish_held()
     (array,) = sent
@@ -194,6 +226,7 @@ def test_findings_wait_for_a_sim_time_then_go_out_stamped():
 @pytest.mark.ros
 def test_clock_restarts_logged_then_counted_and_reported():
     from slip_ros.nodes.recorder.report import CLOCK_WARNINGS, Findings
+
     source = ClockSource("/clock", sim=False)
     log, sent = Log(), []
     findings = Findings(log, sent.append, source.log_clock)
@@ -206,24 +239,38 @@ def test_clock_restarts_logged_then_counted_and_reported():
     assert warnings[-1].endswith("further restarts only counted")
     report = findings.recording([clock], held_at_close=7)
     assert json.loads(json.dumps(report)) == {
-        "lost_in_transport": {"/clock": 0}, "missed_at_start": {"/clock": 0},
+        "lost_in_transport": {"/clock": 0},
+        "missed_at_start": {"/clock": 0},
         "clock_restarts": [[20, 10]] * (CLOCK_WARNINGS + 2),
-        "logged_at_zero_without_clock": 7}
+        "logged_at_zero_without_clock": 7,
+    }
 
 
 @pytest.mark.ros
 def test_closing_lines_tell_silent_from_unpublished_topics():
     from slip_ros.bag import BagSummary
     from slip_ros.nodes.recorder.report import Findings
+
     log = Log()
     findings = Findings(log, lambda array: None, ClockSource("/clock", sim=True).log_clock)
     got = RecordedTopic("/slip/state", "nav_msgs/msg/Odometry", True)
     got.received = 5
     quiet = RecordedTopic("/slip/apex", "nav_msgs/msg/Odometry", True)
-    summary = BagSummary(path="bag", mcap_path="bag/bag_0.mcap", message_count=4,
-                         message_counts={"/slip/state": 4}, start_ns=0, end_ns=2_000_000_000)
-    findings.closing(summary, [got, quiet], pending={"/slip/push"},
-                     published=lambda name: name == "/slip/apex", held_at_close=2)
+    summary = BagSummary(
+        path="bag",
+        mcap_path="bag/bag_0.mcap",
+        message_count=4,
+        message_counts={"/slip/state": 4},
+        start_ns=0,
+        end_ns=2_000_000_000,
+    )
+    findings.closing(
+        summary,
+        [got, quiet],
+        pending={"/slip/push"},
+        published=lambda name: name == "/slip/apex",
+        held_at_close=2,
+    )
     texts = dict((text, level) for level, text in log.lines)
     assert texts["closed bag bag: 4 messages on 1 topic(s), 2.000 s of log time"] == "info"
     assert texts["/slip/state: received 5, written 4, lost in transport 0"] == "warning"

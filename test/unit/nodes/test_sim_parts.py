@@ -2,6 +2,7 @@
 and Settings, the command arbiter's choice (touchdown angle, leg command, fallback) on a
 fake clock, the world's noise and terrain messages, the pushes, the real-time pacer and
 descent, the outputs' diagnostics stamps, the stepping thread's control."""
+
 from __future__ import annotations
 
 import math
@@ -100,7 +101,7 @@ def test_refusal_checks_values_then_the_world_they_give(tmp_path):
     assert "fallback must be one of" in refusal([("fallback", "panic")], current)
     assert refusal([("not_a_sim_parameter", -1.0)], current) is None
     ground = tmp_path / "high.yaml"
-    ground.write_text("steps: [[-1.0, 0.4]]\n")       # the ground above the start apex
+    ground.write_text("steps: [[-1.0, 0.4]]\n")  # the ground above the start apex
     reason = refusal([("terrain", str(ground))], current)
     assert "inside the ground" in reason and str(ground) in reason
     assert refusal([("terrain", str(ground)), ("height", 0.5)], current) is None
@@ -109,8 +110,15 @@ def test_refusal_checks_values_then_the_world_they_give(tmp_path):
 
 
 def test_settings_read_every_value_of_a_stride():
-    values = {"real_time_factor": 0, "state_rate": 200, "marker_rate": 30.0,
-              "command_timeout": 1, "fallback": "hold", "max_strides": 7, "on_fault": "reset"}
+    values = {
+        "real_time_factor": 0,
+        "state_rate": 200,
+        "marker_rate": 30.0,
+        "command_timeout": 1,
+        "fallback": "hold",
+        "max_strides": 7,
+        "on_fault": "reset",
+    }
     s = Settings.read(values.__getitem__)
     assert s == Settings(0.0, 200.0, 30.0, 1.0, "hold", 7, "reset")
     assert isinstance(s.real_time_factor, float) and isinstance(s.max_strides, int)
@@ -135,7 +143,7 @@ def test_a_touchdown_angle_in_the_window_applies_and_a_second_is_extra():
     angle, thrust, source = box.lockstep_decision(choice, hop, "mirror", 1.0)
     assert (angle, thrust) == (0.2, 0.0)
     assert source == applied_source(0.2, 0.0, "/slip/touchdown_angle", 0, ROBOT.leg_length)
-    assert box.window is None                               # closed by lockstep
+    assert box.window is None  # closed by lockstep
 
 
 def test_a_leg_command_beyond_max_thrust_is_refused_and_a_later_valid_one_applies():
@@ -155,7 +163,7 @@ def test_a_leg_command_beyond_max_thrust_is_refused_and_a_later_valid_one_applie
 
 
 def test_no_valid_command_within_the_timeout_gives_the_fallback():
-    box, _, diagnose = arbiter(FakeClock(step=0.3))         # every look at the clock: 0.3 s
+    box, _, diagnose = arbiter(FakeClock(step=0.3))  # every look at the clock: 0.3 s
     hop = hopper()
     box.open_window(True, hop.index, hop.time)
     choice = box.lockstep(0.5, ROBOT, hop.index, hop.time)
@@ -163,8 +171,9 @@ def test_no_valid_command_within_the_timeout_gives_the_fallback():
     angle, thrust, source = box.lockstep_decision(choice, hop, "mirror", 0.5)
     assert (angle, thrust) == (hop.fallback_angle("mirror"), 0.0)
     assert source["level"] == DiagnosticStatus.WARN
-    assert source["message"] == ("fallback mirror applied: missing: no command within "
-                                 "command_timeout=0.5 s of the apex")
+    assert source["message"] == (
+        "fallback mirror applied: missing: no command within command_timeout=0.5 s of the apex"
+    )
     # a refused command: the fallback says why, with the value
     box.open_window(True, hop.index, hop.time)
     box.on_command(Float64(data=math.nan), {})
@@ -188,14 +197,14 @@ def test_hold_holds_the_last_applied_angle_and_the_start_angle_before_it():
 def test_commands_without_their_window_are_late_at_the_next_apex():
     clock = FakeClock()
     box, _, diagnose = arbiter(clock)
-    box.on_command(Float64(data=0.1), {})                  # before any apex: no window
+    box.on_command(Float64(data=0.1), {})  # before any apex: no window
     box.open_window(True, 3, 1.5)
     clock.t += 1.0
-    box.add(0.2, arrival=clock.t - 2.0)                     # received before the apex went out
+    box.add(0.2, arrival=clock.t - 2.0)  # received before the apex went out
     box.add(0.3)
     assert [c.window for c in box.commands] == [None, 1]
     assert [c.value for c in box.take()] == [0.3]
-    box.open_window(False, 4, 2.0)                          # the 0.2 is stale now
+    box.open_window(False, 4, 2.0)  # the 0.2 is stale now
     assert box.window is None and not box.commands and not box.waiting()
     late = [s for s in diagnose.statuses if s[2] == "late command ignored"]
     assert [(s[3]["value"], s[3]["stride"], s[4]) for s in late] == [(0.1, 2, 1.5), (0.2, 3, 2.0)]
@@ -205,14 +214,16 @@ def test_arrival_is_the_reception_stamp_at_most_a_second_back():
     now, system = 50.0, 1000.0
     clock, wall = (lambda: now), (lambda: system)
     assert arrival_time({}, clock, wall) == now
-    assert arrival_time({"received_timestamp": int((system - 0.2) * 1e9)}, clock, wall) == \
-        pytest.approx(now - 0.2)
-    assert arrival_time({"received_timestamp": int((system - 5.0) * 1e9)}, clock, wall) == \
-        pytest.approx(now - 1.0)
+    assert arrival_time(
+        {"received_timestamp": int((system - 0.2) * 1e9)}, clock, wall
+    ) == pytest.approx(now - 0.2)
+    assert arrival_time(
+        {"received_timestamp": int((system - 5.0) * 1e9)}, clock, wall
+    ) == pytest.approx(now - 1.0)
 
 
 def test_a_stop_request_interrupts_the_lockstep_wait():
-    box, control, _ = arbiter(FakeClock())                  # the deadline never comes
+    box, control, _ = arbiter(FakeClock())  # the deadline never comes
     box.open_window(True, 0, 0.0)
     threading.Timer(0.05, control.request_stop).start()
     with pytest.raises(Interrupted):
@@ -240,8 +251,10 @@ def test_the_world_draws_three_normals_per_apex_from_the_seed():
     assert measured.z == pytest.approx(apex.z + 0.01 * n[0, 1])
     assert (measured.x, measured.time) == (apex.x, apex.time)
     assert world.actuate(0.2) == pytest.approx(0.2 + 0.02 * n[0, 2])
-    assert world.noise_values({}, 0.2) == {"angle_noise": pytest.approx(0.02 * n[0, 2]),
-                                           "actuated_angle": pytest.approx(0.2 + 0.02 * n[0, 2])}
+    assert world.noise_values({}, 0.2) == {
+        "angle_noise": pytest.approx(0.02 * n[0, 2]),
+        "actuated_angle": pytest.approx(0.2 + 0.02 * n[0, 2]),
+    }
     # an on_fault reset: new deviations, the sequence goes on; angle noise only: no true apex
     world.renew_deviations(7, 0.0, 0.0, 0.05)
     true, measured = world.measure(apex)
@@ -252,14 +265,16 @@ def test_the_world_draws_three_normals_per_apex_from_the_seed():
 def test_the_terrain_is_published_once_set_and_then_at_every_reset():
     sent = []
     world = World(publish_terrain=sent.append)
-    assert not world.publish_terrain(hopper())              # flat, never a terrain: nothing
+    assert not world.publish_terrain(hopper())  # flat, never a terrain: nothing
     steps = Terrain.from_profile([(0.0, 0.0), (0.4, 0.0), (0.4, 0.02), (5.0, 0.02)])
     assert world.publish_terrain(hopper(steps, t=2.5))
-    assert world.publish_terrain(hopper())                  # back to flat: its profile
+    assert world.publish_terrain(hopper())  # back to flat: its profile
     first, flat = sent
     assert first.header.stamp.sec == 2 and first.header.stamp.nanosec == 500_000_000
-    assert [(p.pose.position.x, p.pose.position.z) for p in first.poses][1:3] == \
-        [(0.4, 0.0), (0.4, 0.02)]
+    assert [(p.pose.position.x, p.pose.position.z) for p in first.poses][1:3] == [
+        (0.4, 0.0),
+        (0.4, 0.02),
+    ]
     assert [p.pose.position.z for p in flat.poses] == [0.0, 0.0]
 
 
@@ -283,24 +298,33 @@ def pushes():
 def test_a_stamped_push_is_due_before_the_item_after_its_stamp():
     box, diagnose = pushes()
     box.on_push(push(0.3, 0.5))
-    now = lambda: 0.1                                        # noqa: E731
+
+    def now():
+        return 0.1
+
     assert not box.due(0.29999, now) and box.due(0.30001, now)
     assert box.pending == [(pytest.approx(0.3), 0.5, 0.0)] and not diagnose.statuses
-    box.on_push(push(0.0, -0.2))                             # stamp 0: at the next flight
+    box.on_push(push(0.0, -0.2))  # stamp 0: at the next flight
     assert box.due(0.0, now) and box.pending[0] == (None, -0.2, 0.0)
 
 
 def test_bad_pushes_are_refused_with_the_reason():
     box, diagnose = pushes()
-    for msg in (push(1.0, math.nan), push(1.0, 0.1, y=0.1), push(1.0, 2 * MAX_PUSH),
-                push(1.0, 0.1, frame="body"), push(0.5, 0.1)):
+    for msg in (
+        push(1.0, math.nan),
+        push(1.0, 0.1, y=0.1),
+        push(1.0, 2 * MAX_PUSH),
+        push(1.0, 0.1, frame="body"),
+        push(0.5, 0.1),
+    ):
         box.on_push(msg)
     assert not box.due(math.inf, lambda: 0.75)
     reasons = [s[3]["reason"] for s in diagnose.statuses]
     assert reasons[0] == "vector.x (dvx) is NaN"
     assert reasons[1].startswith("vector.y must be 0")
-    assert reasons[2] == (f"dvx = {2 * MAX_PUSH:.6g} m/s is beyond the bound "
-                          f"|dvx| <= {MAX_PUSH:g} m/s")
+    assert reasons[2] == (
+        f"dvx = {2 * MAX_PUSH:.6g} m/s is beyond the bound |dvx| <= {MAX_PUSH:g} m/s"
+    )
     assert reasons[3].startswith("header.frame_id must be 'world' or empty")
     assert reasons[4] == "the stamp t=0.5 s is in the past: the sim is at t=0.75 s"
     assert all(s[:2] == ("sim: push", DiagnosticStatus.WARN) for s in diagnose.statuses)
@@ -311,16 +335,21 @@ def test_a_push_applied_in_flight_and_the_pending_ones_dropped():
     hop = hopper()
     box.on_push(push(0.0, 0.3))
     box.on_push(push(5.0, 0.1))
-    assert box.apply(hop, 1.0, lambda: hop.time)            # the unstamped one, now
+    assert box.apply(hop, 1.0, lambda: hop.time)  # the unstamped one, now
     ((name, level, message, values, t),) = diagnose.statuses
     assert level == DiagnosticStatus.OK and message.startswith("push applied in flight at t=0")
     assert values["vx_after"] == pytest.approx(values["vx_before"] + 0.3)
     assert values["energy_change_J"] == pytest.approx(
-        0.5 * ROBOT.mass * (values["vx_after"] ** 2 - values["vx_before"] ** 2))
+        0.5 * ROBOT.mass * (values["vx_after"] ** 2 - values["vx_before"] ** 2)
+    )
     box.drop("the sim is done (max_strides reached)", lambda: 2.0)
     assert box.pending == []
-    assert diagnose.statuses[-1][3] == {"stamp": 5.0, "dvx": 0.1, "dvz": 0.0,
-                                        "reason": "the sim is done (max_strides reached)"}
+    assert diagnose.statuses[-1][3] == {
+        "stamp": 5.0,
+        "dvx": 0.1,
+        "dvz": 0.0,
+        "reason": "the sim is done (max_strides reached)",
+    }
 
 
 # -- real-time pacing and descent --------------------------------------------------------------
@@ -328,9 +357,9 @@ def test_a_late_apex_moves_the_anchor_an_early_one_does_not():
     pacer = RealTimePacer(clock=FakeClock(10.0))
     pacer.anchor_at_apex(None, 0.0, 1.0)
     assert pacer.anchor == (10.0, 0.0)
-    pacer.anchor_at_apex(10.4, 0.5, 1.0)                     # due at 10.5: on time
+    pacer.anchor_at_apex(10.4, 0.5, 1.0)  # due at 10.5: on time
     assert pacer.anchor == (10.0, 0.0)
-    pacer.anchor_at_apex(10.8, 0.5, 1.0)                     # 0.3 s late: paced from there
+    pacer.anchor_at_apex(10.8, 0.5, 1.0)  # 0.3 s late: paced from there
     assert pacer.anchor == (10.8, 0.5)
     assert pacer.sim_now(2.0, wall=11.0) == pytest.approx(0.9)
     pacer.restart()
@@ -344,11 +373,11 @@ def test_wait_until_runs_idle_jobs_stops_when_interrupted_and_reanchors_when_beh
     ran = []
     pacer.idle_jobs.append(lambda: ran.append(clock.t))
     assert not pacer.wait_until(1.0, 1.0, 0.0, cv, lambda: True)
-    assert pacer.anchor == (0.0, 0.0) and ran == [0.0]       # 1 s ahead: the job ran
-    clock.t = 5.0                                            # 4 s behind t = 1.0
+    assert pacer.anchor == (0.0, 0.0) and ran == [0.0]  # 1 s ahead: the job ran
+    clock.t = 5.0  # 4 s behind t = 1.0
     assert pacer.wait_until(1.0, 1.0, 0.0, cv, lambda: False)
     assert pacer.anchor == (5.0, 1.0)
-    clock.t = 5.0 + BEHIND / 2                               # a little behind: kept
+    clock.t = 5.0 + BEHIND / 2  # a little behind: kept
     assert pacer.wait_until(1.1, 1.0, 0.0, cv, lambda: False)
     assert pacer.anchor == (5.0, 1.0)
 
@@ -372,11 +401,12 @@ def test_the_real_time_descent_applies_a_command_before_its_touchdown():
     def play(d):
         played.append(d.angle)
         if len(played) == 1:
-            box.add(0.2, arrival=0.01)                       # 10 ms after the apex
+            box.add(0.2, arrival=0.01)  # 10 ms after the apex
             return False, None
         return True, None
+
     timeline, source = descent.run(hop, "mirror", 1.0, hop.time, play, lambda: hop.time)
-    assert played == [hop.fallback_angle("mirror"), 0.2]     # the leg shows the new angle
+    assert played == [hop.fallback_angle("mirror"), 0.2]  # the leg shows the new angle
     assert timeline.angle == 0.2 and source["message"] == "command applied"
     t_touchdown = hop.descent(0.2).deadline
     assert source["values"]["margin_s"] == pytest.approx(t_touchdown - 0.01)
@@ -393,9 +423,10 @@ def test_the_real_time_descent_refuses_a_command_after_its_touchdown():
     def play(d):
         calls.append(d)
         if len(calls) == 1:
-            box.add(0.2, arrival=5.0)                        # long after any touchdown
+            box.add(0.2, arrival=5.0)  # long after any touchdown
             return False, None
         return True, None
+
     timeline, source = descent.run(hop, "mirror", 1.0, hop.time, play, lambda: hop.time)
     assert timeline.angle == hop.fallback_angle("mirror")
     assert source["values"]["fallback"] == "mirror"
@@ -425,7 +456,7 @@ def test_outputs_stamp_diagnostics_not_before_the_last_clock():
     out.diagnose("sim: x", DiagnosticStatus.OK, "m", {"v": 0.5}, 1.25)
     stream = out.new_stream(ROBOT.leg_length, None)
     stream.clock(2.0)
-    out.new_stream(ROBOT.leg_length, None)                   # a reset: /clock goes on
+    out.new_stream(ROBOT.leg_length, None)  # a reset: /clock goes on
     assert out.last_clock == 2.0
     out.diagnose("sim: x", DiagnosticStatus.OK, "m", {}, 1.0)
     first, second = out.pubs["/diagnostics"].sent

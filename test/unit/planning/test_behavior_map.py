@@ -1,5 +1,6 @@
 """The Fig. 7 behaviour map: lines re-checked point by point on the scalar stride map,
 areas against the paper's description, and the two-stride return of the mirror rule."""
+
 import math
 
 import numpy as np
@@ -15,8 +16,8 @@ VS = PAPER_ROBOT.velocity_scale
 L0 = PAPER_ROBOT.leg_length
 Y0 = 0.35 / L0
 COF = 0.7
-H = 0.1 / L0                     # obstacle height 0.1 m
-PAPER_POINTS = {8: (1.5, 6.13, 3), 9: (1.0, 12.0, 2), 10: (1.0, 32.0, 1)}   # m/s, deg, area
+H = 0.1 / L0  # obstacle height 0.1 m
+PAPER_POINTS = {8: (1.5, 6.13, 3), 9: (1.0, 12.0, 2), 10: (1.0, 32.0, 1)}  # m/s, deg, area
 
 
 @pytest.fixture(scope="module")
@@ -30,13 +31,16 @@ def quantity(name, v0, gamma):
     """The defining quantity of a line, from the scalar stride map (no friction check)."""
     s = stride(v0, Y0, gamma, R)
     if name == "stumble":
-        return s.liftoff[3]                       # vertical liftoff velocity
+        return s.liftoff[3]  # vertical liftoff velocity
     if name == "friction":
         return s.friction_ratio - COF
     assert s.outcome is Outcome.OK, (name, v0, gamma, s.outcome)
-    return {"first_order": s.apex_speed - v0, "point_reach": s.apex_speed,
-            "zero_mean": s.apex_speed + v0,
-            "obstacle": s.apex_height - math.cos(s.liftoff_angle) - H}[name]
+    return {
+        "first_order": s.apex_speed - v0,
+        "point_reach": s.apex_speed,
+        "zero_mean": s.apex_speed + v0,
+        "obstacle": s.apex_height - math.cos(s.liftoff_angle) - H,
+    }[name]
 
 
 @pytest.mark.parametrize("name", LINES)
@@ -44,15 +48,19 @@ def test_line_points_are_roots_on_the_scalar_map(bmap, name):
     pts = bmap.lines[name]
     assert len(pts) >= 10, f"{name}: only {len(pts)} points"
     grid_step = np.min(np.diff(bmap.angles))
-    delta = 1e-6                                   # rad, ~1e-4 of the grid spacing
+    delta = 1e-6  # rad, ~1e-4 of the grid spacing
     assert delta < 1e-3 * grid_step
     for v0, gamma, _ in pts[np.linspace(0, len(pts) - 1, 6).astype(int)]:
         q = quantity(name, v0, gamma)
-        assert abs(q) < 1e-8, f"{name} at ({v0 * VS:.3f} m/s, {math.degrees(gamma):.4f} deg): residual {q}"
+        assert abs(q) < 1e-8, (
+            f"{name} at ({v0 * VS:.3f} m/s, {math.degrees(gamma):.4f} deg): residual {q}"
+        )
         if name == "obstacle":
             assert stride(v0, Y0, gamma, R).apex_speed > 0
         lo, hi = quantity(name, v0, gamma - delta), quantity(name, v0, gamma + delta)
-        assert lo * hi < 0, f"{name}: no sign change within {delta} rad of {math.degrees(gamma)} deg"
+        assert lo * hi < 0, (
+            f"{name}: no sign change within {delta} rad of {math.degrees(gamma)} deg"
+        )
 
 
 def _row(bmap, speed_mps):
@@ -79,11 +87,11 @@ def test_paper_points_fall_in_their_areas(bmap):
         assert s.ok
         v0, v1, y1 = speed / VS, s.apex_speed, s.apex_height
         if area == 3:
-            assert v1 > v0 and y1 < Y0           # lower and faster
+            assert v1 > v0 and y1 < Y0  # lower and faster
         elif area == 2:
-            assert -v0 <= v1 < v0 and y1 > Y0    # higher and slower
+            assert -v0 <= v1 < v0 and y1 > Y0  # higher and slower
         else:
-            assert v1 < -v0 and y1 < Y0          # backwards, faster; lower (paper Sect. V)
+            assert v1 < -v0 and y1 < Y0  # backwards, faster; lower (paper Sect. V)
 
 
 def test_line_order_matches_the_paper(bmap):
@@ -129,7 +137,7 @@ def test_two_mirror_strides_return_to_start(bmap):
         assert s1.ok and s2.ok
         assert s2.apex_speed == pytest.approx(v0, abs=1e-8)
         assert s2.apex_height == pytest.approx(Y0, abs=1e-8)
-        assert s2.liftoff_angle == pytest.approx(-g, abs=1e-8)   # and the next touchdown repeats
+        assert s2.liftoff_angle == pytest.approx(-g, abs=1e-8)  # and the next touchdown repeats
 
 
 def test_higher_cof_moves_the_red_line_up():

@@ -1,6 +1,7 @@
 """Energy planning: (touchdown angle, thrust) per stride, checked on the scalar solve_ivp
 stride map and against the closed-form energy change, the fewest-strides claim checked by
 brute force, and the refusals with their reasons."""
+
 import math
 
 import numpy as np
@@ -52,32 +53,44 @@ def replay(plans, speed, height):
         assert abs(p.thrust) <= U_MAX
         v1, y1, l_min = scalar(speed, height, p.angle, p.thrust)
         if p.thrust != 0.0:
-            assert energy(v1, y1) - energy(speed, height) == pytest.approx(closed_form(p.thrust, l_min), abs=1e-9)
-        assert v1 == pytest.approx(p.next_speed, abs=1e-6) and y1 == pytest.approx(p.next_height, abs=1e-6)
-        assert p.energy_change == pytest.approx((energy(v1, y1) - energy(speed, height)) * MGL, abs=1e-6)
+            assert energy(v1, y1) - energy(speed, height) == pytest.approx(
+                closed_form(p.thrust, l_min), abs=1e-9
+            )
+        assert v1 == pytest.approx(p.next_speed, abs=1e-6) and y1 == pytest.approx(
+            p.next_height, abs=1e-6
+        )
+        assert p.energy_change == pytest.approx(
+            (energy(v1, y1) - energy(speed, height)) * MGL, abs=1e-6
+        )
         assert p.friction_ok and p.ground_ok
         speed, height = v1, y1
     return speed, height
 
 
-@pytest.mark.parametrize("speed,height,target_speed,target_height", [
-    (1.0, 0.35, 1.3, 0.35),       # speed up at the same height (pump)
-    (1.0, 0.35, 0.8, 0.33),       # slow down and sink (dump)
-    (1.0, 0.35, 1.0, 0.40),       # climb at the same speed
-    (1.0, 0.35, -0.8, 0.36),      # reverse to another speed and height
-    (-0.6, 0.33, -0.6, 0.30),     # backwards, lower
-    (1.0, 0.35, 0.0, 0.42),       # jump higher than the energy allows: speed 0 at the top
-    (1.0, 0.35, 1.0, 0.35),       # the run fixed point: no thrust needed
-])
-def test_one_stride_lands_on_the_target_on_the_scalar_map(table, speed, height, target_speed, target_height):
+@pytest.mark.parametrize(
+    "speed,height,target_speed,target_height",
+    [
+        (1.0, 0.35, 1.3, 0.35),  # speed up at the same height (pump)
+        (1.0, 0.35, 0.8, 0.33),  # slow down and sink (dump)
+        (1.0, 0.35, 1.0, 0.40),  # climb at the same speed
+        (1.0, 0.35, -0.8, 0.36),  # reverse to another speed and height
+        (-0.6, 0.33, -0.6, 0.30),  # backwards, lower
+        (1.0, 0.35, 0.0, 0.42),  # jump higher than the energy allows: speed 0 at the top
+        (1.0, 0.35, 1.0, 0.35),  # the run fixed point: no thrust needed
+    ],
+)
+def test_one_stride_lands_on_the_target_on_the_scalar_map(
+    table, speed, height, target_speed, target_height
+):
     p = plan_energy_stride(table, speed, height, target_speed, target_height, U_MAX)
     assert p.strides == 1 and p.final
     v1, y1 = replay([p], speed, height)
     assert abs(v1 - target_speed) <= 1e-3 and abs(y1 - target_height) <= 1e-3
     assert p.speed_error <= 1e-3 and p.height_error <= 1e-3
     # the energy the target needs is what the stride adds
-    assert p.energy_change == pytest.approx((energy(target_speed, target_height) - energy(speed, height)) * MGL,
-                                            abs=2e-3)
+    assert p.energy_change == pytest.approx(
+        (energy(target_speed, target_height) - energy(speed, height)) * MGL, abs=2e-3
+    )
 
 
 def _no_one_stride_hit(speed, height, target_speed, target_height, u_max=U_MAX):
@@ -86,7 +99,7 @@ def _no_one_stride_hit(speed, height, target_speed, target_height, u_max=U_MAX):
     next speed with it; True when no admissible, feasible angle crosses the target speed."""
     v, y = speed / VS, height / L0
     vt, yt = target_speed / VS, target_height / L0
-    angles = np.radians(np.arange(-34.9, 34.91, 0.1))     # |tan| <= 0.7 = CoF
+    angles = np.radians(np.arange(-34.9, 34.91, 0.1))  # |tan| <= 0.7 = CoF
     b0 = stride_batch(v, y, angles, R)
     l_min = 1.0 - b0.max_compression
     rad = (1.0 - l_min) ** 2 + 2.0 * (yt + 0.5 * vt * vt - y - 0.5 * v * v) / R
@@ -96,8 +109,11 @@ def _no_one_stride_hit(speed, height, target_speed, target_height, u_max=U_MAX):
     if not ok.any():
         return True
     b = stride_batch(v, y, angles[ok], R, thrust=u[ok])
-    f = np.where(b.ok & (b.friction_ratio <= PAPER_ROBOT.cof) & (b.apex_height > np.cos(b.liftoff_angle)),
-                 b.apex_speed - vt, np.nan)
+    f = np.where(
+        b.ok & (b.friction_ratio <= PAPER_ROBOT.cof) & (b.apex_height > np.cos(b.liftoff_angle)),
+        b.apex_speed - vt,
+        np.nan,
+    )
     run = np.flatnonzero(ok)
     adjacent = np.diff(run) == 1
     with np.errstate(invalid="ignore"):
@@ -105,19 +121,29 @@ def _no_one_stride_hit(speed, height, target_speed, target_height, u_max=U_MAX):
     return not cross.any()
 
 
-@pytest.mark.parametrize("name,target_speed,target_height", [
-    ("speed up 1.0 -> 2.0 m/s", 2.0, 0.35),
-    ("climb to 0.50 m", 1.0, 0.50),
-    ("reverse 1.0 -> -1.5 m/s", -1.5, 0.35),
-])
-def test_transitions_hit_their_targets_in_the_fewest_strides(table, name, target_speed, target_height):
+@pytest.mark.parametrize(
+    "name,target_speed,target_height",
+    [
+        ("speed up 1.0 -> 2.0 m/s", 2.0, 0.35),
+        ("climb to 0.50 m", 1.0, 0.50),
+        ("reverse 1.0 -> -1.5 m/s", -1.5, 0.35),
+    ],
+)
+def test_transitions_hit_their_targets_in_the_fewest_strides(
+    table, name, target_speed, target_height
+):
     speed, height = 1.0, 0.35
     plans = plan_transition(table, speed, height, target_speed, target_height, U_MAX)
     n = len(plans)
-    assert all(p.strides == n for p in plans) and plans[-1].final and not any(p.final for p in plans[:-1])
+    assert (
+        all(p.strides == n for p in plans)
+        and plans[-1].final
+        and not any(p.final for p in plans[:-1])
+    )
     v1, y1 = replay(plans, speed, height)
     assert abs(v1 - target_speed) <= 1e-3 and abs(y1 - target_height) <= 1e-3, name
-    # fewest: the planner refuses n - 1 strides, and (n = 2) a brute-force scan finds no single stride
+    # fewest: the planner refuses n - 1 strides, and (n = 2) a brute-force scan finds no single
+    # stride
     assert n >= 2
     with pytest.raises(PlanError):
         plan_transition(table, speed, height, target_speed, target_height, U_MAX, max_strides=n - 1)
@@ -126,7 +152,8 @@ def test_transitions_hit_their_targets_in_the_fewest_strides(table, name, target
 
 
 def test_brute_force_agrees_with_a_plannable_stride(table):
-    """The brute-force check finds the stride the planner finds (so its 'no hit' means something)."""
+    """The brute-force check finds the stride the planner finds (so its 'no hit' means
+    something)."""
     assert not _no_one_stride_hit(1.0, 0.35, 1.3, 0.35)
     p = plan_energy_stride(table, 1.0, 0.35, 1.3, 0.35, U_MAX)
     assert p.strides == 1
@@ -164,7 +191,11 @@ def test_refusals_name_their_reason(table):
         with pytest.raises(PlanError, match="outside the table") as e:
             plan_transition(table, *args, U_MAX)
         assert e.value.reason == "outside_table"
-    for bad in ((math.nan, 0.35, 1.0, 0.35, U_MAX), (1.0, 0.35, 1.0, 0.35, 0.9), (1.0, 0.35, 1.0, -0.1, U_MAX)):
+    for bad in (
+        (math.nan, 0.35, 1.0, 0.35, U_MAX),
+        (1.0, 0.35, 1.0, 0.35, 0.9),
+        (1.0, 0.35, 1.0, -0.1, U_MAX),
+    ):
         with pytest.raises(PlanError) as e:
             plan_energy_stride(table, *bad)
         assert e.value.reason == "invalid_request"
@@ -180,13 +211,18 @@ def test_thrust_never_exceeds_u_max(table):
 
 # --- the table's l_min grid (format version 2) -------------------------------------------
 
+
 def test_table_min_length_is_the_leg_length_at_maximum_compression(table):
     """At grid points, min_length equals the scalar map's switch length under a thrust (l_min does
     not depend on u) and 1 - max compression of the conservative stride."""
     rng = np.random.default_rng(3)
     checked = 0
     for _ in range(12):
-        i, k, j = rng.integers(table.speeds.size), rng.integers(table.heights.size), rng.integers(table.angles.size)
+        i, k, j = (
+            rng.integers(table.speeds.size),
+            rng.integers(table.heights.size),
+            rng.integers(table.angles.size),
+        )
         l_min = table.maps["min_length"][i, k, j]
         if not np.isfinite(l_min):
             continue
@@ -194,9 +230,9 @@ def test_table_min_length_is_the_leg_length_at_maximum_compression(table):
         for u in (0.03, -0.02):
             s = stride(v, y, g, R, thrust=u)
             if math.isfinite(s.switch_length):
-                assert s.switch_length == pytest.approx(l_min, abs=1e-6)       # stored as float32
+                assert s.switch_length == pytest.approx(l_min, abs=1e-6)  # stored as float32
         assert 1.0 - stride(v, y, g, R).max_compression == pytest.approx(l_min, abs=1e-6)
-        for a, u in enumerate(table.thrusts):           # the thrust axis: next speed with that thrust
+        for a, u in enumerate(table.thrusts):  # the thrust axis: next speed with that thrust
             s = stride(v, y, g, R, thrust=u)
             stored = table.maps["thrust_next_speed"][i, k, j, a]
             assert (s.apex_speed == pytest.approx(stored, abs=1e-5)) if s.ok else np.isnan(stored)
@@ -206,6 +242,7 @@ def test_table_min_length_is_the_leg_length_at_maximum_compression(table):
 
 def test_version_1_tables_are_refused_with_the_reason(table, tmp_path):
     import json
+
     path = table.save(tmp_path / "t.npz")
     with np.load(path, allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}
@@ -216,7 +253,9 @@ def test_version_1_tables_are_refused_with_the_reason(table, tmp_path):
     old = tmp_path / "v1.npz"
     with open(old, "wb") as fh:
         np.savez_compressed(fh, **arrays)
-    with pytest.raises(ValueError, match="version 1 not supported: it lacks the leg length at maximum compression"):
+    with pytest.raises(
+        ValueError, match="version 1 not supported: it lacks the leg length at maximum compression"
+    ):
         LookupTable.load(old)
     # a version-2 file without min_length, or with a value outside (0, 1], is refused too
     meta["version"] = 2

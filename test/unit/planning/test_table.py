@@ -1,5 +1,6 @@
 """The planner's lookup table: plans checked on the scalar stride map, refusals with their
 reasons, the file format's validation, and the shipped table."""
+
 import json
 import math
 
@@ -15,11 +16,13 @@ from slip_ros.resources import DEFAULT_TABLE, config_file
 
 VS = PAPER_ROBOT.velocity_scale
 L0 = PAPER_ROBOT.leg_length
-ANGLE_LIMIT = 25.0         # deg: the small table's angle range is +-25 deg
+ANGLE_LIMIT = 25.0  # deg: the small table's angle range is +-25 deg
 
-GRID = {"speeds": np.round(np.arange(-2.0, 2.0 + 1e-9, 0.25), 10),
-        "heights": np.round(np.arange(1.05, 1.5 + 1e-9, 0.05), 10),
-        "angles": np.radians(np.arange(-ANGLE_LIMIT, ANGLE_LIMIT + 1e-9, 1.25))}
+GRID = {
+    "speeds": np.round(np.arange(-2.0, 2.0 + 1e-9, 0.25), 10),
+    "heights": np.round(np.arange(1.05, 1.5 + 1e-9, 0.05), 10),
+    "angles": np.radians(np.arange(-ANGLE_LIMIT, ANGLE_LIMIT + 1e-9, 1.25)),
+}
 
 
 @pytest.fixture(scope="module")
@@ -31,23 +34,29 @@ def next_apex(speed, height, angle, robot=PAPER_ROBOT):
     """Scalar stride map in SI: (next speed m/s, next height m, toe clearance m)."""
     s = stride(speed / robot.velocity_scale, height / robot.leg_length, angle, robot.R)
     assert s.ok, s.outcome
-    return (s.apex_speed * robot.velocity_scale, s.apex_height * robot.leg_length,
-            (s.apex_height - math.cos(s.liftoff_angle)) * robot.leg_length)
+    return (
+        s.apex_speed * robot.velocity_scale,
+        s.apex_height * robot.leg_length,
+        (s.apex_height - math.cos(s.liftoff_angle)) * robot.leg_length,
+    )
 
 
-@pytest.mark.parametrize("behavior,speed,height,kw,target", [
-    ("run", 1.0, 0.35, {}, 1.0),
-    ("run", -0.8, 0.33, {}, -0.8),
-    # exact roots just outside the bracket of the interpolated map (refused before the fix)
-    ("run", 1.72, 0.3217, {}, 1.72),
-    ("jump", 0.853, 0.3057, {}, 0.0),
-    ("reverse", 0.7147, 0.3617, {}, -0.7147),
-    ("jump", 1.0, 0.35, {}, 0.0),
-    ("reverse", 0.5, 0.35, {}, -0.5),
-    ("shuttle", -0.5, 0.32, {}, 0.5),
-    ("target", 1.0, 0.35, {"target_speed": 1.3}, 1.3),
-    ("target", 1.0, 0.35, {"target_speed": -0.2}, -0.2),
-])
+@pytest.mark.parametrize(
+    "behavior,speed,height,kw,target",
+    [
+        ("run", 1.0, 0.35, {}, 1.0),
+        ("run", -0.8, 0.33, {}, -0.8),
+        # exact roots just outside the bracket of the interpolated map (refused before the fix)
+        ("run", 1.72, 0.3217, {}, 1.72),
+        ("jump", 0.853, 0.3057, {}, 0.0),
+        ("reverse", 0.7147, 0.3617, {}, -0.7147),
+        ("jump", 1.0, 0.35, {}, 0.0),
+        ("reverse", 0.5, 0.35, {}, -0.5),
+        ("shuttle", -0.5, 0.32, {}, 0.5),
+        ("target", 1.0, 0.35, {"target_speed": 1.3}, 1.3),
+        ("target", 1.0, 0.35, {"target_speed": -0.2}, -0.2),
+    ],
+)
 def test_plan_hits_its_target_on_the_scalar_map(table, behavior, speed, height, kw, target):
     plan = table.plan(behavior, speed, height, **kw)
     v1, y1, _ = next_apex(speed, height, plan.angle)
@@ -61,9 +70,14 @@ def test_plan_hits_its_target_on_the_scalar_map(table, behavior, speed, height, 
 def test_run_agrees_with_fixed_points_over_the_table(table):
     """Every in-table apex with a fixed point inside the angle range gets it planned."""
     rng = np.random.default_rng(11)
-    for speed, height in zip(rng.uniform(-1.9, 1.9, 15) * VS, rng.uniform(1.06, 1.49, 15) * L0):
-        angles = [a for a in fixed_point_angles(speed / VS, height / L0, PAPER_ROBOT.R)
-                  if abs(math.degrees(a)) < ANGLE_LIMIT - 1.0]
+    for speed, height in zip(
+        rng.uniform(-1.9, 1.9, 15) * VS, rng.uniform(1.06, 1.49, 15) * L0, strict=True
+    ):
+        angles = [
+            a
+            for a in fixed_point_angles(speed / VS, height / L0, PAPER_ROBOT.R)
+            if abs(math.degrees(a)) < ANGLE_LIMIT - 1.0
+        ]
         if not angles:
             continue
         plan = table.plan("run", speed, height)
@@ -77,13 +91,15 @@ def test_random_apexes_plan_or_refuse_for_a_reason(table):
     brute-force scan), never a lost root."""
     rng = np.random.default_rng(5)
     planned, refused = 0, []
-    for speed, height in zip(rng.uniform(-1.95, 1.95, 30) * VS, rng.uniform(1.051, 1.499, 30) * L0):
+    for speed, height in zip(
+        rng.uniform(-1.95, 1.95, 30) * VS, rng.uniform(1.051, 1.499, 30) * L0, strict=True
+    ):
         for behavior, target in (("run", speed), ("jump", 0.0), ("reverse", -speed)):
             try:
                 plan = table.plan(behavior, speed, height)
             except PlanError as e:
                 assert e.reason in ("no_angle", "beyond_energy"), str(e)
-                assert "on the exact stride map" not in str(e)      # a root lost near its bracket
+                assert "on the exact stride map" not in str(e)  # a root lost near its bracket
                 refused.append((behavior, speed, height, target, str(e)))
                 continue
             planned += 1
@@ -95,8 +111,10 @@ def test_random_apexes_plan_or_refuse_for_a_reason(table):
     b = stride_batch(v, np.array([r[2] for r in refused])[:, None] / L0, scan, PAPER_ROBOT.R)
     f = np.where(b.ok, b.apex_speed * VS - np.array([r[3] for r in refused])[:, None], np.nan)
     crossing = np.isfinite(f[:, :-1]) & np.isfinite(f[:, 1:]) & (f[:, :-1] * f[:, 1:] < 0)
-    for r, c in zip(refused, crossing):
-        assert not c.any(), f"{r[0]} from ({r[1]:.3f} m/s, {r[2]:.3f} m) refused but a root exists: {r[4]}"
+    for r, c in zip(refused, crossing, strict=True):
+        assert not c.any(), (
+            f"{r[0]} from ({r[1]:.3f} m/s, {r[2]:.3f} m) refused but a root exists: {r[4]}"
+        )
 
 
 def test_clear_obstacle_clears_at_the_highest_speed(table):
@@ -112,7 +130,7 @@ def test_clear_obstacle_clears_at_the_highest_speed(table):
         if s.ok and s.apex_speed > 0 and (s.apex_height - math.cos(s.liftoff_angle)) * L0 >= h:
             best = max(best, s.apex_speed * VS)
     assert best <= v1 + 1e-3
-    assert best > v1 - 0.05                     # the scan comes close to it
+    assert best > v1 - 0.05  # the scan comes close to it
 
 
 def test_refusals_name_their_reason(table):
@@ -129,7 +147,11 @@ def test_refusals_name_their_reason(table):
     with pytest.raises(PlanError, match=r"-1\.000 m/s") as e:
         table.plan("reverse", 1.0, 0.35)
     assert e.value.reason == "no_angle"
-    for kw, behavior in (({}, "target"), ({"obstacle_height": -0.1}, "clear_obstacle"), ({}, "moonwalk")):
+    for kw, behavior in (
+        ({}, "target"),
+        ({"obstacle_height": -0.1}, "clear_obstacle"),
+        ({}, "moonwalk"),
+    ):
         with pytest.raises(PlanError) as e:
             table.plan(behavior, 1.0, 0.35, **kw)
         assert e.value.reason == "invalid_request"
@@ -139,6 +161,7 @@ def test_refusals_name_their_reason(table):
 
 
 # --- file format ---------------------------------------------------------------------
+
 
 def _arrays(path):
     with np.load(path, allow_pickle=False) as data:
@@ -164,7 +187,7 @@ def test_round_trip(table, tmp_path):
     for k in ("speeds", "heights", "angles"):
         np.testing.assert_array_equal(getattr(back, k), getattr(table, k))
     for k, m in table.maps.items():
-        np.testing.assert_allclose(back.maps[k], m, rtol=1e-6, equal_nan=True)   # stored as float32
+        np.testing.assert_allclose(back.maps[k], m, rtol=1e-6, equal_nan=True)  # stored as float32
     for b, e in table.entries.items():
         np.testing.assert_array_equal(back.entries[b]["angle"], e["angle"])
         np.testing.assert_array_equal(back.entries[b]["friction_ok"], e["friction_ok"])
@@ -173,16 +196,19 @@ def test_round_trip(table, tmp_path):
     assert p2.angle == pytest.approx(p1.angle, abs=1e-9)
 
 
-@pytest.mark.parametrize("change,message", [
-    ("version", "version 99 not supported"),
-    ("format", "format 'something.else' is not"),
-    ("missing", "missing field 'liftoff_angle'"),
-    ("missing_meta", "metadata lacks field 'robot'"),
-    ("nan_grid", "grid 'heights' must be finite"),
-    ("nan_map", "'friction_ratio' has NaN where the stride succeeded"),
-    ("shape", "'next_speed' has shape"),
-    ("stiffness", "relative_stiffness"),
-])
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        ("version", "version 99 not supported"),
+        ("format", "format 'something.else' is not"),
+        ("missing", "missing field 'liftoff_angle'"),
+        ("missing_meta", "metadata lacks field 'robot'"),
+        ("nan_grid", "grid 'heights' must be finite"),
+        ("nan_map", "'friction_ratio' has NaN where the stride succeeded"),
+        ("shape", "'next_speed' has shape"),
+        ("stiffness", "relative_stiffness"),
+    ],
+)
 def test_load_refuses_bad_files(table, tmp_path, change, message):
     arrays = _arrays(table.save(tmp_path / "good.npz"))
     meta = _meta(arrays)
@@ -225,7 +251,7 @@ def test_load_refuses_non_tables(tmp_path):
 
 
 def test_check_robot_refuses_another_robot(table):
-    table.check_robot(Robot())                     # the same robot: accepted
+    table.check_robot(Robot())  # the same robot: accepted
     for other in (Robot(mass=5.0), Robot(stiffness=10000.0), Robot(cof=0.9)):
         with pytest.raises(ValueError, match="lookup table is for .* not for"):
             table.check_robot(other)
@@ -237,8 +263,12 @@ def test_shipped_table_is_the_paper_robots():
     assert table.robot.same_as(PAPER_ROBOT)
     assert table.meta["relative_stiffness"] == pytest.approx(PAPER_ROBOT.R, rel=1e-12)
     assert table.meta["cof"] == PAPER_ROBOT.cof
-    for behavior, kw, target in (("run", {}, 1.0), ("jump", {}, 0.0), ("reverse", {}, -1.0),
-                                 ("target", {"target_speed": 1.2}, 1.2)):
+    for behavior, kw, target in (
+        ("run", {}, 1.0),
+        ("jump", {}, 0.0),
+        ("reverse", {}, -1.0),
+        ("target", {"target_speed": 1.2}, 1.2),
+    ):
         plan = table.plan(behavior, 1.0, 0.35, **kw)
         assert abs(next_apex(1.0, 0.35, plan.angle)[0] - target) <= 1e-3
     run = table.plan("run", 1.0, 0.35)

@@ -1,4 +1,5 @@
 """`slip-ros figures`: every file written and readable; the plotted paths are the strides."""
+
 import csv
 import math
 
@@ -7,14 +8,14 @@ import pytest
 from matplotlib.image import imread
 
 from slip_ros.cli.figures import main
-from slip_ros.studies.figures import FIGURES, parse_only
-from slip_ros.studies.figures.behavior_plot import trace_lines
-from slip_ros.studies.figures.responses import response_path, stride_path
 from slip_ros.model.analytic import TABLE_II_PAPER, TABLE_II_ROWS
 from slip_ros.model.robot import PAPER_ROBOT
 from slip_ros.model.simulate import simulate
 from slip_ros.model.stride import stride
 from slip_ros.planning.policies import mirror_policy
+from slip_ros.studies.figures import FIGURES, parse_only
+from slip_ros.studies.figures.behavior_plot import trace_lines
+from slip_ros.studies.figures.responses import response_path, stride_path
 
 PNGS = [f"{name}.png" for name in FIGURES if name.startswith("fig")]
 
@@ -29,7 +30,9 @@ def out(tmp_path_factory):
 @pytest.mark.slow
 def test_every_png_written_and_readable(out):
     assert len(PNGS) == 9
-    assert (out / "energy.png").is_file() and (out / "energy.csv").is_file()    # test_energy_figure.py
+    assert (out / "energy.png").is_file() and (
+        out / "energy.csv"
+    ).is_file()  # test_energy_figure.py
     for name in PNGS:
         path = out / name
         assert path.is_file() and path.stat().st_size > 20000, name
@@ -57,11 +60,15 @@ def test_table_ii_files(out):
 
 def test_only_subset_and_bad_options(tmp_path, capsys):
     assert main(["--out", str(tmp_path / "a"), "--only", "3,table2"]) == 0
-    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["fig3.png", "table2.csv", "table2.md"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == [
+        "fig3.png",
+        "table2.csv",
+        "table2.md",
+    ]
     assert main(["--out", str(tmp_path / "b"), "--only", "fig11"]) == 2
     assert "unknown figure 'fig11'" in capsys.readouterr().err
     assert main(["--out", str(tmp_path / "c"), "--grid", "3"]) == 2
-    assert main(["--out", str(tmp_path / "d"), "--height", "0.2"]) == 2       # below the leg length
+    assert main(["--out", str(tmp_path / "d"), "--height", "0.2"]) == 2  # below the leg length
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
     assert parse_only("2, fig7,TABLE2") == ["fig2", "fig7", "table2"]
 
@@ -76,22 +83,30 @@ def test_stride_path_passes_through_the_stride_events():
     assert (x[-1], y[-1]) == pytest.approx((s.apex_x, s.apex_height), abs=1e-12)
     assert np.all(np.diff(t) >= 0)
     step = np.hypot(np.diff(x), np.diff(y))
-    assert step.max() < 0.02                      # continuous: no jump between phases
+    assert step.max() < 0.02  # continuous: no jump between phases
     # in stance the leg is compressed (body within l0 of the foot)
     stance = (t > s.t_touchdown) & (t < s.t_touchdown + s.stance_time)
     assert np.all(np.hypot(x[stance] - s.foot_x, y[stance]) < 1.0)
 
 
 def test_response_path_joins_strides_and_returns_for_the_area_1_point():
-    strides = simulate(1.0 / PAPER_ROBOT.velocity_scale, 0.35 / PAPER_ROBOT.leg_length,
-                       math.radians(32.0), PAPER_ROBOT.R, mirror_policy(math.radians(32.0)), 2,
-                       PAPER_ROBOT.cof)
+    strides = simulate(
+        1.0 / PAPER_ROBOT.velocity_scale,
+        0.35 / PAPER_ROBOT.leg_length,
+        math.radians(32.0),
+        PAPER_ROBOT.R,
+        mirror_policy(math.radians(32.0)),
+        2,
+        PAPER_ROBOT.cof,
+    )
     p = response_path(strides, PAPER_ROBOT)
     assert p["apex_speed"] == pytest.approx([1.0, p["apex_speed"][1], 1.0], abs=1e-8)
-    assert p["apex_speed"][1] < -1.0                       # Area 1: backwards, faster
+    assert p["apex_speed"][1] < -1.0  # Area 1: backwards, faster
     assert p["apex_height"][[0, 2]] == pytest.approx([0.35, 0.35], abs=1e-8)
     seg1, seg2 = p["segments"]
-    assert seg1[-1] == pytest.approx(seg2[0], abs=1e-12)   # the second stride starts where the first ended
+    assert seg1[-1] == pytest.approx(
+        seg2[0], abs=1e-12
+    )  # the second stride starts where the first ended
     assert len(p["feet"]) == 2 and p["feet"][1] < p["feet"][0]
 
 

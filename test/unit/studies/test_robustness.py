@@ -2,6 +2,7 @@
 model.terrain.touchdown_ground, its strides on raised ground against the scalar solve_ivp
 stride map shifted by the ground height, the flat-ground runs of every policy, pushes,
 the JSON schema, the input errors and the seeding."""
+
 import json
 import math
 
@@ -36,11 +37,13 @@ def _settings(**kw):
 def _traced(settings, table):
     log = []
     rows = rb.Study(settings, table).run(
-        trace=lambda d: log.append({k: np.copy(v) for k, v in d.items()}))
+        trace=lambda d: log.append({k: np.copy(v) for k, v in d.items()})
+    )
     return rows, log
 
 
 # --- terrain ---------------------------------------------------------------------------
+
 
 def test_block_touchdown_equals_touchdown_ground():
     terr = rb.BlockTerrains(12, 0.5, seed=5)
@@ -52,9 +55,9 @@ def test_block_touchdown_equals_touchdown_ground():
     x = rng.uniform(-3.0, 55.0, n)
     y = rng.uniform(0.7, 1.8, n)
     v = rng.uniform(-2.5, 2.5, n)
-    v[:500] = 0.0                                        # straight down
+    v[:500] = 0.0  # straight down
     gamma = rng.uniform(-0.8, 0.8, n)
-    x[500:1000] = 0.5 * rng.integers(0, 100, 500) - np.sin(gamma[500:1000])   # foot on an edge
+    x[500:1000] = 0.5 * rng.integers(0, 100, 500) - np.sin(gamma[500:1000])  # foot on an edge
     G, xl = rb.touchdown_blocks(terr, run, amp, x, y, v, gamma)
     checked = 0
     for r in range(12):
@@ -70,8 +73,9 @@ def test_block_touchdown_equals_touchdown_ground():
     ok = np.isfinite(G)
     np.testing.assert_allclose(terr.height(run[ok], amp[ok], xl[ok]), G[ok])
     fall = y[ok] - np.cos(gamma[ok]) - G[ok]
-    np.testing.assert_allclose(xl[ok], x[ok] + np.sin(gamma[ok]) + v[ok] * np.sqrt(2 * fall),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        xl[ok], x[ok] + np.sin(gamma[ok]) + v[ok] * np.sqrt(2 * fall), atol=1e-12
+    )
 
 
 def test_terrain_is_seeded_and_independent_of_how_far_it_was_drawn():
@@ -89,13 +93,21 @@ def test_terrain_is_seeded_and_independent_of_how_far_it_was_drawn():
 
 # --- strides on raised ground: the scalar solve_ivp map shifted by the ground ----------------
 
-@pytest.mark.parametrize("policy, terrain", [("table_thrust", "blocks"), ("mirror", "blocks"),
-                                             ("table_thrust", "levels")])
+
+@pytest.mark.parametrize(
+    "policy, terrain",
+    [("table_thrust", "blocks"), ("mirror", "blocks"), ("table_thrust", "levels")],
+)
 def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, policy, terrain):
-    s = _settings(runs=6, strides=8, amplitudes=(0.1,),
-                  variants=((policy, policy == "table_thrust"),), terrain=terrain)
+    s = _settings(
+        runs=6,
+        strides=8,
+        amplitudes=(0.1,),
+        variants=((policy, policy == "table_thrust"),),
+        terrain=terrain,
+    )
     _, log = _traced(s, table)
-    if terrain == "levels":                  # stride k on the level 0.1 U[run, k]
+    if terrain == "levels":  # stride k on the level 0.1 U[run, k]
         terr = rb.BlockTerrains(6, 1.0, s.seed)
         terr.ensure(20.0)
         for d in log:
@@ -106,8 +118,14 @@ def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, po
             if d["code"][i] >= 0:
                 continue
             G = float(d["ground"][i])
-            ref = stride(float(d["v"][i]), float(d["Y"][i]) - G, float(d["gamma"][i]), R, COF,
-                         thrust=float(d["thrust"][i]))
+            ref = stride(
+                float(d["v"][i]),
+                float(d["Y"][i]) - G,
+                float(d["gamma"][i]),
+                R,
+                COF,
+                thrust=float(d["thrust"][i]),
+            )
             assert ref.outcome is Outcome.OK
             assert abs(ref.apex_speed - d["next_v"][i]) < 1e-8
             assert abs(ref.apex_height + G - d["next_Y"][i]) < 1e-8
@@ -116,21 +134,29 @@ def test_strides_on_terrain_equal_the_scalar_map_shifted_by_the_ground(table, po
             thrusts += abs(d["thrust"][i]) > 1e-4
     assert compared >= 12
     if policy == "table_thrust":
-        assert thrusts >= 3                      # the thrust is exercised
+        assert thrusts >= 3  # the thrust is exercised
     grounds = np.concatenate([d["ground"] for d in log])
-    assert np.ptp(grounds[np.isfinite(grounds)]) > 0.05   # on different heights
+    assert np.ptp(grounds[np.isfinite(grounds)]) > 0.05  # on different heights
 
 
 def test_ground_stride_matches_scalar_on_a_step_up_and_down():
     for G in (-0.2, 0.15):
-        b = stride_batch(np.array([0.7]), np.array([1.4]), np.array([0.12]), R, COF,
-                         np.array([0.02]), ground=np.array([G]))
+        b = stride_batch(
+            np.array([0.7]),
+            np.array([1.4]),
+            np.array([0.12]),
+            R,
+            COF,
+            np.array([0.02]),
+            ground=np.array([G]),
+        )
         ref = stride(0.7, 1.4 - G, 0.12, R, COF, thrust=0.02)
         assert abs(b.apex_height[0] - (ref.apex_height + G)) < 1e-9
         assert abs(b.apex_speed[0] - ref.apex_speed) < 1e-9
 
 
 # --- flat ground ------------------------------------------------------------------------
+
 
 def test_flat_ground_without_noise_every_policy_survives(table):
     s = _settings(runs=2, strides=400)
@@ -158,19 +184,22 @@ def test_fixed_angle_is_periodic_then_diverges_at_its_eigenvalue(table):
     start (the map's ~1e-13 residual) grows by the eigenvalue per stride until the run
     falls after some 90 strides."""
     from slip_ros.planning.fixed_points import fixed_point_angles
+
     v, y = 1.0 / VS, 0.35 / L0
     E = y + 0.5 * v * v
     g = min(fixed_point_angles(v, y, R), key=abs)
     h = 1e-5
-    lam = (stride(v + h, E - 0.5 * (v + h) ** 2, g, R).apex_speed
-           - stride(v - h, E - 0.5 * (v - h) ** 2, g, R).apex_speed) / (2 * h)
+    lam = (
+        stride(v + h, E - 0.5 * (v + h) ** 2, g, R).apex_speed
+        - stride(v - h, E - 0.5 * (v - h) ** 2, g, R).apex_speed
+    ) / (2 * h)
     assert 1.3 < lam < 1.45
     s = _settings(runs=1, strides=300, variants=(("fixed", False),))
     rows, log = _traced(s, table)
     dev = np.array([abs(d["next_v"][0] - v) if d["lane"].size else np.nan for d in log])
     assert np.nanmax(dev[:10]) < 1e-8
     assert rows[0].survival == 0.0 and 40 < rows[0].median_strides < 200
-    k = np.flatnonzero((dev > 1e-8) & (dev < 1e-3))         # the linear growth range
+    k = np.flatnonzero((dev > 1e-8) & (dev < 1e-3))  # the linear growth range
     growth = np.exp(np.polyfit(k, np.log(dev[k]), 1)[0])
     assert abs(growth - lam) < 0.05
 
@@ -195,10 +224,10 @@ def test_push_changes_the_energy_by_the_closed_form(table):
                 dvx, dvz = size * math.cos(th), size * math.sin(th)
                 assert w[d["run"][i], 0] < rb.PUSH_RATE
                 assert abs(d["v"][i] - (v0 + dvx)) < 1e-12
-                assert abs(d["Y"][i] - (y0 + 0.5 * dvz ** 2)) < 1e-12
+                assert abs(d["Y"][i] - (y0 + 0.5 * dvz**2)) < 1e-12
                 if d["code"][i] < 0:
                     e_next = d["next_Y"][i] + 0.5 * d["next_v"][i] ** 2
-                    closed = y0 + 0.5 * v0 ** 2 + 0.5 * ((v0 + dvx) ** 2 + dvz ** 2 - v0 ** 2)
+                    closed = y0 + 0.5 * v0**2 + 0.5 * ((v0 + dvx) ** 2 + dvz**2 - v0**2)
                     assert abs(e_next - closed) < 1e-9
                     pushed += 1
             else:
@@ -225,40 +254,81 @@ def test_table_angles_hit_their_targets_on_the_exact_map(table):
 
 # --- the command ------------------------------------------------------------------------
 
+
 def _cli(capsys, *args):
     try:
         code = cli_main(["robustness", "--no-progress", *args])
-    except SystemExit as exc:         # argparse's own errors (one line, see robot_args.Parser)
+    except SystemExit as exc:  # argparse's own errors (one line, see robot_args.Parser)
         code = exc.code
     out = capsys.readouterr()
     return code, out.out, out.err
 
 
 def test_json_schema(capsys):
-    code, out, err = _cli(capsys, "--runs", "3", "--strides", "15", "--amplitudes", "0,0.1",
-                          "--pushes", "0.2", "--noise", "", "--json", "--jobs", "1")
+    code, out, err = _cli(
+        capsys,
+        "--runs",
+        "3",
+        "--strides",
+        "15",
+        "--amplitudes",
+        "0,0.1",
+        "--pushes",
+        "0.2",
+        "--noise",
+        "",
+        "--json",
+        "--jobs",
+        "1",
+    )
     assert code == 0, err
     doc = json.loads(out)
     rows = doc["results"]
     assert len(rows) == 2 * len(rb.VARIANTS) + 6
     for r in rows:
-        for key, kind in (("policy", str), ("terrain_known", bool), ("amplitude", float),
-                          ("survival", float), ("median_strides", float)):
+        for key, kind in (
+            ("policy", str),
+            ("terrain_known", bool),
+            ("amplitude", float),
+            ("survival", float),
+            ("median_strides", float),
+        ):
             assert isinstance(r[key], kind), (key, r)
         assert r["speed_error"] is None or isinstance(r["speed_error"], float)
         assert 0.0 <= r["survival"] <= 1.0 and 0 <= r["median_strides"] <= 15
-    assert {r["policy"] for r in rows} == {"fixed", "mirror", "raibert", "table", "table_thrust",
-                                           "retraction"}
+    assert {r["policy"] for r in rows} == {
+        "fixed",
+        "mirror",
+        "raibert",
+        "table",
+        "table_thrust",
+        "retraction",
+    }
     assert {r["amplitude"] for r in rows if r["sweep"] == "terrain"} == {0.0, 0.1}
-    assert {(r["policy"], r["terrain_known"]) for r in rows
-            if r["sweep"] == "terrain"} == set(rb.VARIANTS)
+    assert {(r["policy"], r["terrain_known"]) for r in rows if r["sweep"] == "terrain"} == set(
+        rb.VARIANTS
+    )
     assert doc["settings"]["runs"] == 3 and doc["settings"]["seed"] == 0
 
 
 def test_table_and_outputs(capsys, tmp_path):
-    code, out, err = _cli(capsys, "--runs", "3", "--strides", "10", "--amplitudes", "0.05",
-                          "--pushes", "", "--noise", "1", "--out", str(tmp_path / "o"),
-                          "--jobs", "1")
+    code, out, err = _cli(
+        capsys,
+        "--runs",
+        "3",
+        "--strides",
+        "10",
+        "--amplitudes",
+        "0.05",
+        "--pushes",
+        "",
+        "--noise",
+        "1",
+        "--out",
+        str(tmp_path / "o"),
+        "--jobs",
+        "1",
+    )
     assert code == 0, err
     assert "survival" in out and "table_thrust (known)" in out
     for name in ("robustness.png", "robustness.csv", "robustness.json"):
@@ -268,28 +338,31 @@ def test_table_and_outputs(capsys, tmp_path):
     assert len(lines) == 1 + len(rb.VARIANTS) + 6
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--runs", "0"], "--runs 0"),
-    (["--strides", "20000"], "--strides 20000"),
-    (["--runs", "5000", "--strides", "1000"], "at most 2000000"),
-    (["--amplitudes", "0.6"], "--amplitudes 0.6"),
-    (["--amplitudes", "0.1,x"], "not a number"),
-    (["--amplitudes", ""], "--amplitudes is empty"),
-    (["--pushes", "-0.1"], "--pushes -0.1"),
-    (["--noise", "0"], "--noise 0"),
-    (["--block-length", "0"], "--block-length 0"),
-    (["--speed", "-1"], "--speed -1"),
-    (["--height", "0.2"], "--height 0.2"),
-    (["--seed", "-1"], "--seed -1"),
-    (["--raibert-gain", "nan"], "--raibert-gain nan"),
-    (["--jobs", "999"], "--jobs 999"),
-    (["--table", "/nonexistent.npz"], "--table /nonexistent.npz"),
-    (["--runs", "2000", "--strides", "1000"], "at most 1e+08"),
-    (["--out", "/nonexistent/dir/out"], "directory /nonexistent/dir does not exist"),
-    (["--terrain", "hills"], "--terrain"),
-    (["--retraction-rate", "-5"], "--retraction-rate -5"),
-    (["--retraction-apex", "60"], "--retraction-apex 60"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--runs", "0"], "--runs 0"),
+        (["--strides", "20000"], "--strides 20000"),
+        (["--runs", "5000", "--strides", "1000"], "at most 2000000"),
+        (["--amplitudes", "0.6"], "--amplitudes 0.6"),
+        (["--amplitudes", "0.1,x"], "not a number"),
+        (["--amplitudes", ""], "--amplitudes is empty"),
+        (["--pushes", "-0.1"], "--pushes -0.1"),
+        (["--noise", "0"], "--noise 0"),
+        (["--block-length", "0"], "--block-length 0"),
+        (["--speed", "-1"], "--speed -1"),
+        (["--height", "0.2"], "--height 0.2"),
+        (["--seed", "-1"], "--seed -1"),
+        (["--raibert-gain", "nan"], "--raibert-gain nan"),
+        (["--jobs", "999"], "--jobs 999"),
+        (["--table", "/nonexistent.npz"], "--table /nonexistent.npz"),
+        (["--runs", "2000", "--strides", "1000"], "at most 1e+08"),
+        (["--out", "/nonexistent/dir/out"], "directory /nonexistent/dir does not exist"),
+        (["--terrain", "hills"], "--terrain"),
+        (["--retraction-rate", "-5"], "--retraction-rate -5"),
+        (["--retraction-apex", "60"], "--retraction-apex 60"),
+    ],
+)
 def test_bad_values_are_one_line_errors(capsys, args, words):
     code, out, err = _cli(capsys, *args)
     assert code == 2 and out == ""
@@ -297,16 +370,22 @@ def test_bad_values_are_one_line_errors(capsys, args, words):
 
 
 def test_seed_determines_the_result(table):
-    s = _settings(runs=12, strides=40, amplitudes=(0.05,), noise=(1.0,),
-                  variants=(("raibert", False), ("table_thrust", True)))
+    s = _settings(
+        runs=12,
+        strides=40,
+        amplitudes=(0.05,),
+        noise=(1.0,),
+        variants=(("raibert", False), ("table_thrust", True)),
+    )
     a = rb.run_parallel(s, table, jobs=1)
-    b = rb.run_parallel(s, table, jobs=2)                  # processes do not change it
+    b = rb.run_parallel(s, table, jobs=2)  # processes do not change it
     assert [x.json_row() for x in a] == [x.json_row() for x in b]
     c = rb.run_parallel(rb.StudySettings(**{**s.__dict__, "seed": 1}), table, jobs=1)
     assert [x.json_row() for x in a] != [x.json_row() for x in c]
 
 
 # --- swing-leg retraction ----------------------------------------------------------------
+
 
 def _retraction_scan(terr, run, amp, x, y, v, ga, omega, n=200_001):
     """(t, ground) of the retracting foot's first contact by sampling its path with the
@@ -321,7 +400,7 @@ def _retraction_scan(terr, run, amp, x, y, v, ga, omega, n=200_001):
     k = int(np.argmax(below))
     if k == 0:
         return None
-    if ground[k] != ground[k - 1] and fy[k - 1] - 1e-6 <= ground[k]:   # the ground jumped above it
+    if ground[k] != ground[k - 1] and fy[k - 1] - 1e-6 <= ground[k]:  # the ground jumped above it
         return None
     # the contact on the top: linear between the samples
     f0, f1 = fy[k - 1] - ground[k], fy[k] - ground[k]
@@ -338,8 +417,9 @@ def test_retraction_touchdown_against_a_scan_of_the_foot_path():
     v, ga = rng.uniform(-1.5, 1.5, n), rng.uniform(-0.5, 0.5, n)
     omega = rng.choice([0.0, 0.15, 0.6, 1.5], n)
     t_max = np.sqrt(2 * (y - math.cos(rb.ANGLE_LIMIT) + amp)) + 1e-3
-    t, G, out = rb.retraction_touchdown(lambda i, fx: terr.height(run[i], amp[i], fx), x, y, v, ga,
-                                        omega, t_max)
+    t, G, out = rb.retraction_touchdown(
+        lambda i, fx: terr.height(run[i], amp[i], fx), x, y, v, ga, omega, t_max
+    )
     lands = faces = 0
     for i in range(n):
         want = _retraction_scan(terr, run[i], amp[i], x[i], y[i], v[i], ga[i], omega[i])
@@ -361,18 +441,20 @@ def test_retraction_touchdown_against_a_scan_of_the_foot_path():
 def test_retraction_step_down_lands_steeper_and_later():
     """On a flat level: a lower ground means a later contact and a leg turned further back."""
     y, v, ga, w = 1.3, 0.6, 0.3, 0.15
-    t, G, out = rb.retraction_touchdown(lambda i, fx: np.array([-0.2, 0.0, 0.2])[i], np.zeros(3), y,
-                                        v, ga, w, 2.0)
+    t, G, out = rb.retraction_touchdown(
+        lambda i, fx: np.array([-0.2, 0.0, 0.2])[i], np.zeros(3), y, v, ga, w, 2.0
+    )
     assert np.all(out == 0) and t[0] > t[1] > t[2]
     g = rb.retraction_angle(ga, w, v, t)
     assert g[0] < g[1] < g[2] < ga
-    np.testing.assert_allclose(y - 0.5 * t ** 2 - np.cos(g), [-0.2, 0.0, 0.2], atol=1e-10)
+    np.testing.assert_allclose(y - 0.5 * t**2 - np.cos(g), [-0.2, 0.0, 0.2], atol=1e-10)
 
 
 @pytest.mark.parametrize("terrain", ["levels", "blocks"])
 def test_retraction_strides_equal_the_scalar_map_shifted_by_the_ground(table, terrain):
-    s = _settings(runs=6, strides=6, amplitudes=(0.1,), variants=(("retraction", False),),
-                  terrain=terrain)
+    s = _settings(
+        runs=6, strides=6, amplitudes=(0.1,), variants=(("retraction", False),), terrain=terrain
+    )
     _, log = _traced(s, table)
     study = rb.Study(s, table)
     ga, w = study.gamma_apex, study.omega
@@ -384,7 +466,7 @@ def test_retraction_strides_equal_the_scalar_map_shifted_by_the_ground(table, te
                 continue
             G, Y, g = float(d["ground"][i]), float(d["Y"][i]), float(d["gamma"][i])
             # the touchdown angle is the retracting leg's at the foot's contact with that ground
-            t = (ga - g) / w if d["v"][i] >= 0 else (g + ga) / w       # mirrored running in -x
+            t = (ga - g) / w if d["v"][i] >= 0 else (g + ga) / w  # mirrored running in -x
             assert abs(Y - 0.5 * t * t - math.cos(g) - G) < 1e-9
             ref = stride(float(d["v"][i]), Y - G, g, R, COF)
             assert ref.outcome is Outcome.OK
@@ -398,19 +480,30 @@ def test_retraction_strides_equal_the_scalar_map_shifted_by_the_ground(table, te
 
 
 def test_retraction_without_rotation_is_the_fixed_policy(table):
-    s = _settings(runs=2, strides=150, variants=(("fixed", False), ("retraction", False)),
-                  retraction_rate=0.0, retraction_apex=None)
+    s = _settings(
+        runs=2,
+        strides=150,
+        variants=(("fixed", False), ("retraction", False)),
+        retraction_rate=0.0,
+        retraction_apex=None,
+    )
     rows, log = _traced(s, table)
     for d in log:
         n = d["lane"].size // 2
         for key in ("gamma", "next_v", "next_Y", "next_x"):
             np.testing.assert_allclose(d[key][n:], d[key][:n], rtol=0, atol=1e-12)
-    assert rows[0].median_strides == rows[1].median_strides < 150     # and it falls as fixed does
+    assert rows[0].median_strides == rows[1].median_strides < 150  # and it falls as fixed does
 
 
 def test_retraction_is_seeded(table):
-    s = _settings(runs=10, strides=60, amplitudes=(0.2,), noise=(2.0,), terrain="blocks",
-                  variants=(("retraction", False),))
+    s = _settings(
+        runs=10,
+        strides=60,
+        amplitudes=(0.2,),
+        noise=(2.0,),
+        terrain="blocks",
+        variants=(("retraction", False),),
+    )
     a = rb.run_parallel(s, table, jobs=1)
     b = rb.run_parallel(s, table, jobs=1)
     assert [x.json_row() for x in a] == [x.json_row() for x in b]
