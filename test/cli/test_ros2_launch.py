@@ -138,16 +138,16 @@ def test_launch_bad_argument_one_line(ros_cli, argument):
     assert "process started" not in done.stdout, done.stdout
 
 
-WORLD_ARGUMENTS = (
+#: the launch file's world arguments: the sim's, then the planner's
+SIM_WORLD_ARGUMENTS = (
     "terrain",
     "apex_noise_speed",
     "apex_noise_height",
     "angle_noise",
     "noise_seed",
     "on_fault",
-    "use_terrain",
-    "blind_policy",
 )
+WORLD_ARGUMENTS = (*SIM_WORLD_ARGUMENTS, "use_terrain", "blind_policy")
 
 
 def test_launch_show_args_lists_the_world_arguments(ros_cli):
@@ -174,17 +174,7 @@ def test_launch_world_arguments_reach_the_nodes(ros_cli, tmp_path):
     try:
         echo_once(ros_cli, "/slip/apex", timeout=40)
         sim = param_dump(ros_cli, "/sim")
-        given = [
-            sim[k]
-            for k in (
-                "terrain",
-                "apex_noise_speed",
-                "apex_noise_height",
-                "angle_noise",
-                "noise_seed",
-                "on_fault",
-            )
-        ]
+        given = [sim[k] for k in SIM_WORLD_ARGUMENTS]
         assert given == [terrain, 0.01, 0.002, 0.001, 7, "reset"], sim
         planner = param_dump(ros_cli, "/planner")
         assert (planner["use_terrain"], planner["blind_policy"]) == (False, "raibert"), planner

@@ -10,12 +10,12 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 
 import pytest
 from support.domains import quiet_domain_id
+from support.processes import node_command, ros_args
 
 from slip_ros.model.terrain import (
     MAX_EXTENT,
@@ -151,7 +151,7 @@ def domain():
 def run_node(domain, module, *args, timeout=90):
     env = dict(os.environ, ROS_DOMAIN_ID=domain)
     return subprocess.run(
-        [sys.executable, "-m", f"slip_ros.nodes.{module}", *args],
+        node_command(module, *args),
         env=env,
         capture_output=True,
         text=True,
@@ -206,7 +206,7 @@ def test_terrain_refused_at_start_is_one_line(domain, tmp_path, value, words):
         huge = value == "STEPS_1E300"
         path.write_text("steps: [[0.8, 1e300]]\n" if huge else "steps: [[-1.0, 0.5]]\n")
         value = str(path)
-    done = run_node(domain, "sim", "--ros-args", "-p", f"terrain:={value}")
+    done = run_node(domain, "sim", *ros_args(terrain=value))
     line = one_line(done.stderr)
     assert done.returncode == 2, done.stderr
     assert line.startswith(f"sim: error: parameter terrain:={value} refused: "), line
@@ -250,7 +250,7 @@ class Output:
 def start_node(domain, module, *args):
     env = dict(os.environ, ROS_DOMAIN_ID=domain, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
-        [sys.executable, "-m", f"slip_ros.nodes.{module}", *args],
+        node_command(module, *args),
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -286,17 +286,13 @@ def test_the_fault_message_says_what_the_sim_does_next(domain, on_fault, namespa
     stride fails; the ERROR says whether the sim halts (and which service restarts it) or
     restarts."""
     args = [
-        "--ros-args",
-        "-p",
-        "height:=0.2",
-        "-p",
-        "touchdown_angle:=0.1",
-        "-p",
-        "real_time_factor:=0.0",
-        "-p",
-        "command_timeout:=0.01",
-        "-p",
-        f"on_fault:={on_fault}",
+        *ros_args(
+            height=0.2,
+            touchdown_angle=0.1,
+            real_time_factor=0.0,
+            command_timeout=0.01,
+            on_fault=on_fault,
+        ),
     ]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]

@@ -23,6 +23,22 @@ def stamp_clock(msg) -> float:
     return msg.clock.sec + 1e-9 * msg.clock.nanosec
 
 
+def statuses(arrays, name=None, level=None) -> list:
+    """The statuses of the DiagnosticArray messages ARRAYS, in order, those named NAME and
+    of LEVEL where given."""
+    return [
+        s
+        for a in arrays
+        for s in a.status
+        if (name is None or s.name == name) and (level is None or s.level == level)
+    ]
+
+
+def status_values(status) -> dict:
+    """A status's key-value pairs."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 def leg_angle(q) -> float:
     """The leg angle (rad from the vertical, + = foot ahead) of an orientation that turns
     by it about -y, as on /slip/touchdown."""

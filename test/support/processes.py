@@ -8,6 +8,24 @@ import sys
 import time
 
 
+def node_command(name, *args) -> list[str]:
+    """The command line of the node NAME as its own process: python -m slip_ros.nodes.NAME ARGS."""
+    return [sys.executable, "-m", f"slip_ros.nodes.{name}", *args]
+
+
+def run_node(name, *args, timeout=60, env=None, **kwargs) -> subprocess.CompletedProcess:
+    """The node NAME run to its end (a bad start, --help, a bounded run): node_command in
+    this process's environment (or ENV), text output captured, killed after TIMEOUT s."""
+    return subprocess.run(
+        node_command(name, *args),
+        env=dict(os.environ) if env is None else env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        **kwargs,
+    )
+
+
 def ros_args(**params) -> list[str]:
     """["--ros-args", "-p", "NAME:=VALUE", ...] for PARAMS, in their order."""
     args = ["--ros-args"]
@@ -27,7 +45,7 @@ class Process:
         self.log = tmp_path / f"{name}-{time.monotonic_ns()}.log"
         self._out = open(self.log, "w")
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", f"slip_ros.nodes.{name}", *args],
+            node_command(name, *args),
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=self._out,

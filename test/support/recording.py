@@ -56,6 +56,21 @@ class Recording:
         return False
 
 
+def demo_bag(out, script, env, timeout=180):
+    """`slip-ros demo --script SCRIPT --output OUT --quiet` (sim, planner and recorder over
+    DDS) in the environment ENV; it must exit 0.  Returns OUT, the bag."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_ros.cli", "demo", "--script", script]
+        + ["--output", str(out), "--quiet"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return out
+
+
 def analyze_json(bag, out, timeout=180) -> dict:
     """`slip-ros analyze BAG --json --out OUT` (plots included) in a fresh interpreter; it
     must exit 0.  {"summary": its JSON on stdout, "stderr", "out", "doc": OUT/analysis.json}."""

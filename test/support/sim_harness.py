@@ -18,7 +18,7 @@ from visualization_msgs.msg import MarkerArray
 from slip_ros.nodes.common import SpinThread
 from slip_ros.nodes.sim import SlipSim
 
-from .messages import KEEP_ALL, stamp_clock
+from .messages import KEEP_ALL, stamp_clock, status_values, statuses
 from .waiting import wait_for
 
 TOPIC_TYPES = {
@@ -54,15 +54,11 @@ class Collector(Node):
 
     def statuses(self, name=None, level=None):
         with self.lock:
-            out = [s for a in self.msgs["/diagnostics"] for s in a.status]
-        return [
-            s
-            for s in out
-            if (name is None or s.name == name) and (level is None or s.level == level)
-        ]
+            return statuses(list(self.msgs["/diagnostics"]), name, level)
 
-    def values(self, status):
-        return {kv.key: kv.value for kv in status.values}
+    @staticmethod
+    def values(status):
+        return status_values(status)
 
 
 class Commander(Node):

@@ -15,6 +15,7 @@ from itertools import pairwise
 import numpy as np
 import pytest
 from support.markers import needs_rclpy
+from support.recording import demo_bag
 
 from slip_ros.analysis.events import read_events
 from slip_ros.analysis.strides import reconstruct
@@ -54,26 +55,7 @@ def _env():
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
-    out = tmp_path_factory.mktemp("analysis") / "demo"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.cli",
-            "demo",
-            "--script",
-            SCRIPT,
-            "--output",
-            str(out),
-            "--quiet",
-        ],
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    return out
+    return demo_bag(tmp_path_factory.mktemp("analysis") / "demo", SCRIPT, _env())
 
 
 @pytest.fixture(scope="module")

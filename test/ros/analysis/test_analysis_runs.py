@@ -4,8 +4,6 @@ apart instead of interleaving their strides."""
 
 import json
 import random
-import subprocess
-import sys
 import time
 from itertools import pairwise
 
@@ -14,6 +12,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from support.markers import needs_rclpy
+from support.processes import ros_args, run_node
 from support.recording import Recording, analyze_json
 
 pytestmark = [pytest.mark.ros, needs_rclpy("the recording")]
@@ -25,26 +24,12 @@ RUNS = ((10, 1.0), (16, 1.2))
 
 
 def _sim(env, strides, speed):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.sim",
-            "--ros-args",
-            "-p",
-            "real_time_factor:=1.0",
-            "-p",
-            f"max_strides:={strides}",
-            "-p",
-            f"speed:={speed}",
-            "-p",
-            "command_timeout:=0.05",
-            "--log-level",
-            "warn",
-        ],
+    proc = run_node(
+        "sim",
+        *ros_args(real_time_factor=1.0, max_strides=strides, speed=speed, command_timeout=0.05),
+        "--log-level",
+        "warn",
         env=env,
-        capture_output=True,
-        text=True,
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]

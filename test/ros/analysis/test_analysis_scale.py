@@ -6,7 +6,6 @@ without a wanted topic are not decompressed; messages the numpy reader cannot ta
 
 import os
 import random
-import subprocess
 import sys
 import time
 
@@ -14,6 +13,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 from support.markers import needs_rclpy
+from support.recording import demo_bag
 
 from slip_ros.analysis import cdr
 from slip_ros.analysis.decode import COLUMNS, decode_topics
@@ -34,25 +34,7 @@ def bag(tmp_path_factory):
         ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 100)),
         AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix),
     )
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.cli",
-            "demo",
-            "--script",
-            "run:3,jump:3,reverse:3,shuttle:3",
-            "--output",
-            str(out),
-            "--quiet",
-        ],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    return out
+    return demo_bag(out, "run:3,jump:3,reverse:3,shuttle:3", env)
 
 
 def _used(reader):

@@ -19,7 +19,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -65,7 +65,7 @@ def world(tmp_path_factory):
     legs = Legs(probe.node)
     tmp = tmp_path_factory.mktemp("energy")
     sim = Process(tmp, "sim", "--ros-args", *SIM_ARGS)
-    planner = Process(tmp, "planner", "--ros-args", "-p", f"max_thrust:={U_MAX}")
+    planner = Process(tmp, "planner", *ros_args(max_thrust=U_MAX))
     try:
         planner.wait_output("[planner]: table ")
         probe.wait_apexes(3, timeout=60)

@@ -25,6 +25,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from support.domains import quiet_domain_ids  # noqa: E402
+from support.processes import ros_args  # noqa: E402
 
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 
@@ -148,22 +149,9 @@ def _strides_after(probe, service, n, first=None, within=12):
 def bringup():
     from slip_ros.nodes.bringup import Bringup, ros_argv
 
+    argv = [*ros_args(state_rate=20.0, marker_rate=0.0), "--log-level", "warn"]
     context = rclpy.Context()
-    rclpy.init(
-        args=ros_argv(
-            "test",
-            [
-                "--ros-args",
-                "-p",
-                "state_rate:=20.0",
-                "-p",
-                "marker_rate:=0.0",
-                "--log-level",
-                "warn",
-            ],
-        ),
-        context=context,
-    )
+    rclpy.init(args=ros_argv("test", argv), context=context)
     b = Bringup(context=context, record=False)
     probe = Probe(Node("probe", context=context))
     b.add_node(probe.node)
@@ -360,7 +348,7 @@ def _stop(proc):
 def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
     (other,) = quiet_domain_ids(1, other_than=(domain,))  # not the in-process nodes' domain
     monkeypatch.setenv("ROS_DOMAIN_ID", str(other))
-    sim = _spawn("sim", "--ros-args", "-p", "state_rate:=20.0", "-p", "command_timeout:=0.3")
+    sim = _spawn("sim", *ros_args(state_rate=20.0, command_timeout=0.3))
     planner = _spawn("planner")
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -397,7 +385,7 @@ def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
 
 
 def test_planner_refuses_table_of_another_robot():
-    proc = _spawn("planner", "--ros-args", "-p", "mass:=5.0")
+    proc = _spawn("planner", *ros_args(mass=5.0))
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "lookup table is for m=4 kg" in out and "not for m=5 kg" in out

@@ -24,7 +24,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from support.domains import quiet_domain_ids, ros_context  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 from support.waiting import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -278,7 +278,7 @@ def test_start_gate_subscribes_to_the_apex_once_sim_and_recorder_subscribed(tmp_
         command = fake_sim.create_subscription(
             Float64, "/slip/touchdown_angle", lambda msg: None, 10
         )
-        proc = Process(tmp_path, "planner", "--ros-args", "-p", "wait_for_subscribers:=2")
+        proc = Process(tmp_path, "planner", *ros_args(wait_for_subscribers=2))
         try:
             proc.wait_output("[planner]: table ")
             assert proc.popen.poll() is None, proc.output()

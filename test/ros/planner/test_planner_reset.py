@@ -12,7 +12,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from std_msgs.msg import String  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -45,29 +45,19 @@ def test_reset_is_a_new_run_back_to_the_start_behaviour(tmp_path):
     planner = Process(
         tmp_path,
         "planner",
-        "--ros-args",
-        "-p",
-        "behavior:=hold_energy",
-        "-p",
-        "max_thrust:=0.05",
-        "-p",
-        "target_height:=0.42",
+        *ros_args(behavior="hold_energy", max_thrust=0.05, target_height=0.42),
     )
     sim = Process(
         tmp_path,
         "sim",
-        "--ros-args",
-        "-p",
-        "real_time_factor:=0.0",
-        "-p",
-        "state_rate:=10.0",
-        "-p",
-        "marker_rate:=0.0",
-        "-p",
-        "command_timeout:=5.0",
-        "-p",
-        "wait_for_subscribers:=2",
-    )  # the planner and the probe
+        *ros_args(
+            real_time_factor=0.0,
+            state_rate=10.0,
+            marker_rate=0.0,
+            command_timeout=5.0,
+            wait_for_subscribers=2,  # the planner and the probe
+        ),
+    )
     try:
         probe.wait_apexes(3, timeout=60)
         _call(probe, "/planner/height")

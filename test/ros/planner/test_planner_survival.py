@@ -29,7 +29,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 
 from slip_ros.model.robot import PAPER_ROBOT  # noqa: E402
 from slip_ros.studies import robustness as rb  # noqa: E402
@@ -65,28 +65,20 @@ def lockstep(tmp_path):
 
     def run(terrain, *planner_args):
         """Sim (lock-step, this terrain, STRIDES strides) and planner; the sim's reports."""
-        planner = Process(
-            tmp_path, "planner", "--ros-args", "-p", "max_thrust:=0.05", *planner_args
-        )
+        planner = Process(tmp_path, "planner", *ros_args(max_thrust=0.05), *planner_args)
         sim = Process(
             tmp_path,
             "sim",
-            "--ros-args",
-            "-p",
-            "real_time_factor:=0.0",
-            "-p",
-            "state_rate:=10.0",
-            "-p",
-            "marker_rate:=0.0",
-            "-p",
-            "command_timeout:=10.0",
-            "-p",
-            f"terrain:={terrain}",
-            "-p",
-            f"max_strides:={STRIDES}",
-            "-p",
-            "wait_for_subscribers:=2",
-        )  # the planner and the probe
+            *ros_args(
+                real_time_factor=0.0,
+                state_rate=10.0,
+                marker_rate=0.0,
+                command_timeout=10.0,
+                terrain=terrain,
+                max_strides=STRIDES,
+                wait_for_subscribers=2,  # the planner and the probe
+            ),
+        )
         started.extend((planner, sim))
         deadline = time.monotonic() + 900
         while sim.popen.poll() is None:  # on a fault the sim halts: fail at once

@@ -16,7 +16,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process, check_exits, stop_all  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -77,25 +77,17 @@ def world(tmp_path):
         sim = Process(
             tmp_path,
             "sim",
-            "--ros-args",
-            "-p",
-            "real_time_factor:=0.0",
-            "-p",
-            "state_rate:=20.0",
-            "-p",
-            "marker_rate:=0.0",
-            "-p",
-            "command_timeout:=3.0",
-            "-p",
-            f"terrain:={path}",
-            "-p",
-            f"max_strides:={strides}",
-            "-p",
-            "wait_for_subscribers:=3",
-        )  # planner, probe, Grounds (apex)
-        planner = Process(
-            tmp_path, "planner", "--ros-args", "-p", f"max_thrust:={U_MAX}", *planner_args
+            *ros_args(
+                real_time_factor=0.0,
+                state_rate=20.0,
+                marker_rate=0.0,
+                command_timeout=3.0,
+                terrain=path,
+                max_strides=strides,
+                wait_for_subscribers=3,  # planner, probe, Grounds (apex)
+            ),
         )
+        planner = Process(tmp_path, "planner", *ros_args(max_thrust=U_MAX), *planner_args)
         started.extend((planner, sim))
         return sim, planner
 

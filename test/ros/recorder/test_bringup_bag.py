@@ -15,6 +15,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from support.processes import ros_args  # noqa: E402
 
 from slip_ros.nodes.common import SpinThread  # noqa: E402
 from slip_ros.topics import LATCHED_TOPICS, TOPICS  # noqa: E402
@@ -31,24 +32,9 @@ def run(tmp_path_factory):
 
     os.environ["ROS_DOMAIN_ID"] = str(random.randint(161, 200))
     out = tmp_path_factory.mktemp("bringup") / "run"
+    argv = [*ros_args(max_strides=STRIDES, state_rate=100.0, output=out), "--log-level", "warn"]
     context = rclpy.Context()
-    rclpy.init(
-        args=ros_argv(
-            "test",
-            [
-                "--ros-args",
-                "-p",
-                f"max_strides:={STRIDES}",
-                "-p",
-                "state_rate:=100.0",
-                "-p",
-                f"output:={out}",
-                "--log-level",
-                "warn",
-            ],
-        ),
-        context=context,
-    )
+    rclpy.init(args=ros_argv("test", argv), context=context)
     witness = Node("witness", context=context)
     counts = Counter()
     lock = threading.Lock()

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from support.bags import same_payloads
 from support.domains import quiet_domain_node
+from support.processes import node_command, ros_args, run_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
@@ -96,9 +97,9 @@ class Publishers:
 
 
 def start_recorder(out: Path, *args, log: Path):
-    cmd = [sys.executable, "-m", "slip_ros.nodes.recorder", *args]
+    cmd = node_command("recorder", *args)
     if out is not None:
-        cmd += ["--ros-args", "-p", f"output:={out}"]
+        cmd += ros_args(output=out)
     return subprocess.Popen(
         cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ)
     )
@@ -417,34 +418,14 @@ def test_kill9_leaves_recoverable_bag(node, tmp_path):
 )
 def test_bad_parameters_are_refused(node, tmp_path, args, message):
     out = tmp_path / "never"
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out), *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("recorder", "-o", str(out), *args)
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
     assert not out.exists()
 
 
 def test_unknown_ros_argument_is_one_line(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.recorder",
-            "-o",
-            str(tmp_path / "never"),
-            "--ros-args",
-            "--bogus",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("recorder", "-o", str(tmp_path / "never"), "--ros-args", "--bogus")
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
     assert not (tmp_path / "never").exists()
@@ -454,16 +435,7 @@ def test_integer_literal_for_a_double_parameter(node, tmp_path):
     """``-p discovery_period:=1`` is 1.0 s, not a type error."""
     out, log = tmp_path / "int", tmp_path / "recorder.log"
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.recorder",
-            "--ros-args",
-            "-p",
-            f"output:={out}",
-            "-p",
-            "discovery_period:=1",
-        ],
+        node_command("recorder", *ros_args(output=out, discovery_period=1)),
         stdout=open(log, "w"),
         stderr=subprocess.STDOUT,
         env=dict(os.environ),
@@ -484,13 +456,7 @@ def test_existing_output_is_not_overwritten(node, tmp_path):
     out = tmp_path / "exists"
     out.mkdir()
     (out / "keep.txt").write_text("precious")
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.recorder", "-o", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("recorder", "-o", str(out))
     assert proc.returncode == 2
     assert "already exists" in proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
@@ -516,18 +482,14 @@ def start_sim(log: Path, command_timeout=0.02, wait_for_subscribers=0):
     """The sim in lock-step, as fast as possible (no planner: each apex waits
     command_timeout s of wall time for a command, then takes the fallback angle);
     wait_for_subscribers: its start gate on /slip/apex."""
-    cmd = [
-        sys.executable,
-        "-m",
-        "slip_ros.nodes.sim",
-        "--ros-args",
-        "-p",
-        "real_time_factor:=0.0",
-        "-p",
-        f"command_timeout:={command_timeout}",
-        "-p",
-        f"wait_for_subscribers:={wait_for_subscribers}",
-    ]
+    cmd = node_command(
+        "sim",
+        *ros_args(
+            real_time_factor=0.0,
+            command_timeout=command_timeout,
+            wait_for_subscribers=wait_for_subscribers,
+        ),
+    )
     return subprocess.Popen(
         cmd,
         stdout=open(log, "w"),
@@ -612,7 +574,7 @@ def test_recorder_started_mid_run(node, tmp_path):
         clock.wait(lambda v: v and v[-1] >= 20 * 10**9, [sim], [sim_log])
         started_at = clock.values[-1]
         rec = subprocess.Popen(
-            [sys.executable, "-m", "slip_ros.nodes.recorder", "--ros-args", "-p", f"output:={out}"],
+            node_command("recorder", *ros_args(output=out)),
             stdout=open(rec_log, "w"),
             stderr=subprocess.STDOUT,
             env=dict(os.environ),
@@ -668,7 +630,7 @@ def test_recorder_started_mid_run(node, tmp_path):
     log = tmp_path / "replay.log"
     with open(log, "w") as f:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "slip_ros.nodes.replay", str(out), "--delay", "0"],
+            node_command("replay", str(out), "--delay", "0"),
             stdout=f,
             stderr=subprocess.STDOUT,
             env=dict(os.environ),

@@ -13,6 +13,7 @@ import time
 import pytest
 from support.bags import same_payloads
 from support.domains import quiet_domain_node
+from support.processes import node_command, ros_args, run_node
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
@@ -158,14 +159,7 @@ class Receiver:
 
 def replay(bag, *args, wait=True):
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.replay",
-            str(bag),
-            *(["--wait-for-subscribers"] if wait else []),
-            *args,
-        ],
+        node_command("replay", str(bag), *(["--wait-for-subscribers"] if wait else []), *args),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -291,33 +285,15 @@ def test_replay_is_transient_local_for_late_subscribers(ros, bag):
 
 
 def test_replay_errors(ros, tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path / "no")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("replay", str(tmp_path / "no"))
     assert proc.returncode == 2
     assert "no such bag" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.replay", str(tmp_path), "--rate", "0"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("replay", str(tmp_path), "--rate", "0")
     assert proc.returncode == 2
 
 
 def test_unknown_ros_argument_is_one_line(bag):
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.replay", str(bag), "--ros-args", "--bogus"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
-    )
+    proc = run_node("replay", str(bag), "--ros-args", "--bogus")
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "--bogus" in proc.stderr, proc.stderr
 
@@ -325,26 +301,8 @@ def test_unknown_ros_argument_is_one_line(bag):
 def test_integer_literals_for_double_parameters(bag):
     """``-p rate:=4 -p delay:=0`` are 4.0 and 0.0: the 1 s bag is replayed in about 0.25 s."""
     t0 = time.monotonic()
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.replay",
-            str(bag),
-            "--ros-args",
-            "-p",
-            "rate:=4",
-            "-p",
-            "delay:=0",
-            "-p",
-            "start_offset:=0",
-            "-p",
-            "clock_frequency:=50",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=dict(os.environ),
+    proc = run_node(
+        "replay", str(bag), *ros_args(rate=4, delay=0, start_offset=0, clock_frequency=50)
     )
     assert proc.returncode == 0, proc.stderr
     assert "at rate 4.0" in proc.stderr + proc.stdout
@@ -405,22 +363,7 @@ def test_a_subscriber_up_before_the_replay_gets_every_apex_of_a_full_bag(ros, tm
     from rclpy.qos import ReliabilityPolicy
 
     out = tmp_path / "run"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.bringup",
-            "--ros-args",
-            "-p",
-            "max_strides:=40",
-            "-p",
-            f"output:={out}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-        env=dict(os.environ),
-    )
+    done = run_node("bringup", *ros_args(max_strides=40, output=out), timeout=180)
     assert done.returncode == 0, done.stdout + done.stderr
     reader = BagReader(out)
     assert len(reader.topics) >= 10, sorted(reader.topics)

@@ -23,7 +23,7 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import Process  # noqa: E402
+from support.processes import Process, ros_args  # noqa: E402
 from support.robot import fixed_point  # noqa: E402
 from support.waiting import wait_for  # noqa: E402
 
@@ -66,7 +66,7 @@ def test_sim_and_planner_processes_use_no_shared_memory(tmp_path, monkeypatch):
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 1000)
     planner = Process(tmp_path, "planner")
-    sim = Process(tmp_path, "sim", "--ros-args", "-p", "wait_for_subscribers:=1")
+    sim = Process(tmp_path, "sim", *ros_args(wait_for_subscribers=1))
     try:
         # real time (the default): the planner's commands reach the sim in their windows
         wait_for(lambda: len(applied) >= 5, 60.0, "5 commands applied")

@@ -5,7 +5,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from itertools import pairwise
@@ -22,6 +21,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from support.messages import KEEP_ALL, LATCHED, leg_angle, stamp, stamp_clock  # noqa: E402
+from support.processes import node_command, ros_args  # noqa: E402
 from support.robot import ROBOT, fixed_point  # noqa: E402
 from support.sim_harness import Collector, Commander  # noqa: E402
 from support.waiting import wait_for  # noqa: E402
@@ -486,20 +486,15 @@ def test_standalone_process_falls_back_and_exits(domains):
     ex.add_node(listener)
     try:
         proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "slip_ros.nodes.sim",
-                "--ros-args",
-                "-p",
-                "max_strides:=12",
-                "-p",
-                "real_time_factor:=0.0",
-                "-p",
-                "command_timeout:=0.25",
-                "-p",
-                "wait_for_subscribers:=1",
-            ],
+            node_command(
+                "sim",
+                *ros_args(
+                    max_strides=12,
+                    real_time_factor=0.0,
+                    command_timeout=0.25,
+                    wait_for_subscribers=1,
+                ),
+            ),
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -536,16 +531,7 @@ def test_repeated_ctrl_c_stops_cleanly(domains, gap):
     exit 0, no traceback, nothing logged after the shutdown."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domains[1]))
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "slip_ros.nodes.sim",
-            "--ros-args",
-            "-p",
-            "real_time_factor:=0.0",
-            "-p",
-            "command_timeout:=0.05",
-        ],
+        node_command("sim", *ros_args(real_time_factor=0.0, command_timeout=0.05)),
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -23,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from support.messages import KEEP_ALL  # noqa: E402
+from support.processes import node_command, run_node  # noqa: E402
 from support.ros2cli import run_graph_query  # noqa: E402
 from support.waiting import wait_for  # noqa: E402
 
@@ -52,7 +53,7 @@ def ros():
     procs = []
 
     def sim(*params):
-        args = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "--log-level", "warn"]
+        args = node_command("sim", "--ros-args", "--log-level", "warn")
         for p in params:
             args += ["-p", p]
         proc = subprocess.Popen(
@@ -197,13 +198,7 @@ def test_a_subscriber_that_stops_acknowledging_holds_a_stride_back_boundedly(ros
 # -- the command line ---------------------------------------------------------------------
 def test_unknown_ros_argument_is_one_line_exit_2(ros):
     _, sim, env = ros
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "--bogus"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    proc = run_node("sim", "--ros-args", "--bogus", env=env)
     assert proc.returncode == 2, proc
     lines = proc.stderr.strip().splitlines()
     assert (

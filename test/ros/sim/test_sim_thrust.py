@@ -89,6 +89,17 @@ def stance_legs(h, k):
     return [j for j in r.msgs["/slip/leg"] if t_td < stamp(j) < t_lo]
 
 
+def stride_reset_stride(h):
+    """A one-stride run (max_strides 1), /sim/reset, the same again: 4 apexes."""
+    h.run(timeout=30)
+    h.settle("/slip/apex", 2)
+    ok, message = h.sim.reset()
+    assert ok, message
+    wait_for(
+        lambda: len(h.rec.msgs["/slip/apex"]) >= 4 and h.sim.done.is_set(), 30, "second stride"
+    )
+
+
 def stride_values(h):
     return [h.rec.values(s) for s in h.rec.statuses("sim: stride", OK)]
 
@@ -223,13 +234,7 @@ def test_zero_thrust_leg_command_is_the_float64_stride(sending):
     gamma = fixed_point() + 0.03  # off the fixed point: the apex changes
     plan = {0: [Float64(data=gamma)], 2: [leg(gamma, L0)]}
     h = sending({"max_strides": 1, "command_timeout": 5.0}, lambda i: plan.get(i, []))
-    h.run(timeout=30)
-    h.settle("/slip/apex", 2)
-    ok, message = h.sim.reset()
-    assert ok, message
-    wait_for(
-        lambda: len(h.rec.msgs["/slip/apex"]) >= 4 and h.sim.done.is_set(), 30, "second stride"
-    )
+    stride_reset_stride(h)
     h.drain()
     r = h.rec
 
@@ -273,13 +278,7 @@ def test_max_thrust_takes_effect_at_reset_and_is_on_slip_robot(sending):
     assert h.sim.set_parameters([Parameter("max_thrust", value=0.02)])[0].successful
     bad = h.sim.set_parameters([Parameter("max_thrust", value=0.6)])[0]
     assert not bad.successful
-    h.run(timeout=30)
-    h.settle("/slip/apex", 2)
-    ok, message = h.sim.reset()
-    assert ok, message
-    wait_for(
-        lambda: len(h.rec.msgs["/slip/apex"]) >= 4 and h.sim.done.is_set(), 30, "second stride"
-    )
+    stride_reset_stride(h)
     wait_for(lambda: len(got) >= 2, 10.0, "/slip/robot after the reset")
     assert got[1] == {**got[0], "max_thrust": 0.02}
     h.settle("/diagnostics", 5)

@@ -13,7 +13,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from itertools import pairwise
@@ -32,7 +31,15 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from support.domains import quiet_domain_id  # noqa: E402
-from support.messages import KEEP_ALL, LATCHED, leg_angle, stamp  # noqa: E402
+from support.messages import (  # noqa: E402
+    KEEP_ALL,
+    LATCHED,
+    leg_angle,
+    stamp,
+    status_values,
+    statuses,
+)
+from support.processes import node_command, run_node  # noqa: E402
 from support.reference import world_stride  # noqa: E402
 from support.robot import ROBOT, fixed_point  # noqa: E402
 from support.waiting import wait_for  # noqa: E402
@@ -115,16 +122,11 @@ class Listener(Node):
 
     def statuses(self, name=None, level=None):
         with self.lock:
-            out = [s for a in self.msgs["/diagnostics"] for s in a.status]
-        return [
-            s
-            for s in out
-            if (name is None or s.name == name) and (level is None or s.level == level)
-        ]
+            return statuses(list(self.msgs["/diagnostics"]), name, level)
 
     @staticmethod
     def values(status):
-        return {kv.key: kv.value for kv in status.values}
+        return status_values(status)
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +145,7 @@ class SimRun:
         self.ex.add_node(self.lis)
         self.spin = SpinThread(self.ex).start()
         args = {"real_time_factor": 0.0, "wait_for_subscribers": 1, **params}
-        cmd = [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args"]
+        cmd = node_command("sim", "--ros-args")
         for k, v in args.items():
             cmd += ["-p", f"{k}:={v}"]
         self.log, self.closed = log, False
@@ -677,13 +679,8 @@ def test_random_terrain_and_a_bad_terrain_at_start(sim_run, domain, tmp_path):
         v = run.lis.values(s)
         assert float(v["ground_height"]) in expected.heights.tolist() + [0.0]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    done = subprocess.run(
-        [sys.executable, "-m", "slip_ros.nodes.sim", "--ros-args", "-p", "terrain:=random:1,2"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        start_new_session=True,
+    done = run_node(
+        "sim", "--ros-args", "-p", "terrain:=random:1,2", env=env, start_new_session=True
     )
     err = (done.stdout + done.stderr).strip()
     assert (

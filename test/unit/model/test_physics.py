@@ -16,6 +16,7 @@ import sys
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from support.batch import FIELDS, assert_batch_is_scalar, assert_same
 from support.polar import reference_stride
 
 import slip_ros.model.stride as stride_module
@@ -93,21 +94,6 @@ def test_dense_stance_matches_reference_and_conserves_energy():
 
 # --- batch vs scalar ------------------------------------------------------------------
 
-_SCALAR_FIELDS = (
-    "t_touchdown",
-    "stance_time",
-    "t_rise",
-    "foot_x",
-    "liftoff_angle",
-    "apex_speed",
-    "apex_height",
-    "apex_x",
-    "friction_ratio",
-    "min_normal_force",
-    "max_compression",
-    "fail_time",
-)
-
 #: One designed stride per failure outcome: (speed, height, angle, R, cof).
 FAILURES = {
     Outcome.STUMBLE: (1.0, 0.9, 0.1, R_PAPER, math.inf),  # apex below the leg
@@ -134,36 +120,17 @@ def _random_strides(n, seed):
     return [np.concatenate((x, d)) for x, d in zip((v, h, g, R, mu), designed, strict=True)]
 
 
-def _assert_same(a, b, what):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    assert np.array_equal(np.isnan(a), np.isnan(b)), what
-    m = np.isfinite(a)
-    np.testing.assert_allclose(a[m], b[m], rtol=TOL, atol=TOL, err_msg=what)
-
-
 def test_batch_matches_scalar_on_random_strides_with_every_outcome():
     v, h, g, R, mu = _random_strides(300, seed=7)
     b = stride_batch(v, h, g, R, mu)
     scalars = [stride(*args) for args in zip(v, h, g, R, mu, strict=True)]
     outcomes = {s.outcome for s in scalars}
     assert outcomes >= set(Outcome) - {Outcome.NO_LIFTOFF}
-    np.testing.assert_array_equal(b.outcome, [s.outcome for s in scalars])
-    falls = b.outcome == Outcome.FALL
-    for key in _SCALAR_FIELDS:
-        values = np.array([getattr(s, key) for s in scalars])
-        if key == "friction_ratio":
-            # At ground contact the leg is horizontal: |F_G|/N_G = |px|/y with y = 0 only to
-            # rounding, a meaningless huge number; compare the others.
-            values, ours = values[~falls], b.friction_ratio[~falls]
-        else:
-            ours = getattr(b, key)
-        _assert_same(ours, values, key)
+    assert_batch_is_scalar(b, scalars, FIELDS, TOL)
     for i, key in enumerate(("td_x", "td_y", "td_vx", "td_vy")):
-        _assert_same(getattr(b, key), [s.touchdown[i] for s in scalars], key)
-    for i, key in enumerate(("lo_x", "lo_y", "lo_vx", "lo_vy")):
-        _assert_same(getattr(b, key), [s.liftoff[i] for s in scalars], key)
-    _assert_same(b.fail_x, [s.fail_state[0] for s in scalars], "fail_x")
-    _assert_same(b.fail_y, [s.fail_state[1] for s in scalars], "fail_y")
+        assert_same(getattr(b, key), [s.touchdown[i] for s in scalars], key, TOL)
+    assert_same(b.fail_x, [s.fail_state[0] for s in scalars], "fail_x", TOL)
+    assert_same(b.fail_y, [s.fail_state[1] for s in scalars], "fail_y", TOL)
 
 
 def test_batch_broadcasts():

@@ -18,6 +18,7 @@ from contextlib import redirect_stdout
 
 import numpy as np
 import pytest
+from support.batch import THRUST_FIELDS, assert_batch_is_scalar
 from support.polar import reference_stride
 
 import slip_ros.model.hopper as hopper_module
@@ -180,25 +181,6 @@ def test_zero_thrust_is_the_stride_without_thrust_bit_for_bit():
 
 # --- batch vs scalar -------------------------------------------------------------------
 
-_FIELDS = (
-    "t_touchdown",
-    "stance_time",
-    "t_rise",
-    "foot_x",
-    "liftoff_angle",
-    "apex_speed",
-    "apex_height",
-    "apex_x",
-    "friction_ratio",
-    "min_normal_force",
-    "max_compression",
-    "fail_time",
-    "switch_time",
-    "switch_length",
-    "energy_change",
-    "thrust",
-)
-
 
 @pytest.mark.parametrize("seed,thrust_range", [(11, 0.05), (12, 0.3)])
 def test_batch_matches_scalar_with_thrust_on_every_outcome(seed, thrust_range):
@@ -219,20 +201,7 @@ def test_batch_matches_scalar_with_thrust_on_every_outcome(seed, thrust_range):
     b = stride_batch(v, h, g, R, mu, u)
     scalars = [stride(*a) for a in zip(v, h, g, R, mu, u, strict=True)]
     assert {s.outcome for s in scalars} >= set(Outcome) - {Outcome.NO_LIFTOFF}
-    np.testing.assert_array_equal(b.outcome, [s.outcome for s in scalars])
-    falls = b.outcome == Outcome.FALL
-    for key in _FIELDS:
-        ref = np.array([getattr(s, key) for s in scalars], dtype=float)
-        ours = np.asarray(getattr(b, key), dtype=float)
-        if key == "friction_ratio":  # meaningless at ground contact (y = 0 to rounding)
-            ref, ours = ref[~falls], ours[~falls]
-        assert np.array_equal(np.isnan(ref), np.isnan(ours)), key
-        m = np.isfinite(ref)
-        np.testing.assert_allclose(ours[m], ref[m], rtol=TOL, atol=TOL, err_msg=key)
-    for i, key in enumerate(("lo_x", "lo_y", "lo_vx", "lo_vy")):
-        ref = np.array([s.liftoff[i] for s in scalars])
-        m = np.isfinite(ref)
-        np.testing.assert_allclose(getattr(b, key)[m], ref[m], rtol=TOL, atol=TOL, err_msg=key)
+    assert_batch_is_scalar(b, scalars, THRUST_FIELDS, TOL)
     # where a stride lifted off, its apex energy moved by exactly the closed form
     ok = b.ok
     np.testing.assert_allclose(
