@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
+# the ROS imports below (E402) find their message types through the ament index
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 from ament_index_python.packages import get_package_share_directory  # noqa: E402

@@ -21,6 +21,7 @@ from support.bags import same_payloads
 from support.domains import quiet_domain_node
 from support.processes import node_command, ros_args, run_node
 
+# the ROS imports below (E402) find their message types through the ament index
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 from mcap.reader import make_reader  # noqa: E402

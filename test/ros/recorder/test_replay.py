@@ -15,6 +15,7 @@ from support.bags import same_payloads
 from support.domains import quiet_domain_node
 from support.processes import node_command, ros_args, run_node
 
+# the ROS imports below (E402) find their message types through the ament index
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 from nav_msgs.msg import Odometry  # noqa: E402
