@@ -3,10 +3,10 @@ node declaring the parameter (sim, planner, recorder) declares, read from the no
 themselves, so that the file and a node started without it behave the same."""
 
 import math
-import random
 
 import pytest
 import yaml
+from support.domains import any_domain
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -26,7 +26,7 @@ def declared(tmp_path_factory):
     from slip_ros.nodes.sim import SlipSim
 
     context = rclpy.Context()
-    rclpy.init(args=[], context=context, domain_id=random.randint(1, 100))
+    rclpy.init(args=[], context=context, domain_id=any_domain(1, 100))
     cwd = os.getcwd()
     os.chdir(tmp_path_factory.mktemp("defaults"))  # the recorder opens its bag here
     nodes = []

@@ -7,6 +7,23 @@ import random
 import time
 
 
+def worker_range(low: int, high: int) -> tuple[int, int]:
+    """The part of the domains [low, high] this pytest-xdist worker draws from (all of them
+    without xdist): two workers never pick the same domain."""
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    index = int(worker[2:]) if worker.startswith("gw") else 0
+    size = (high - low + 1) // count
+    if size < 1:
+        raise ValueError(f"domains {low}..{high} cannot be shared by {count} workers")
+    return low + index * size, low + (index + 1) * size - 1
+
+
+def any_domain(low: int, high: int) -> int:
+    """A random ROS_DOMAIN_ID of this worker's part of [low, high] (worker_range)."""
+    return random.SystemRandom().randint(*worker_range(low, high))
+
+
 @contextlib.contextmanager
 def _kept_domain_env():
     """ROS_DOMAIN_ID given back its value (or none) after the block."""
@@ -49,7 +66,7 @@ def quiet_domain(name):
 
     rng = random.SystemRandom()
     for _ in range(8):
-        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
+        os.environ["ROS_DOMAIN_ID"] = str(rng.randint(*worker_range(1, 100)))
         context = rclpy.Context()
         rclpy.init(context=context)
         node = rclpy.create_node(name, context=context)
@@ -83,7 +100,7 @@ def quiet_domain_id(low: int = 101, high: int = 119) -> int:
 
     rng = random.SystemRandom()
     for _ in range(8):
-        domain = rng.randint(low, high)
+        domain = rng.randint(*worker_range(low, high))
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain)
         try:

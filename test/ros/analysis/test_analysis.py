@@ -14,6 +14,7 @@ from itertools import pairwise
 
 import numpy as np
 import pytest
+from support.domains import any_domain
 from support.markers import needs_rclpy
 from support.recording import demo_bag
 
@@ -48,7 +49,7 @@ G = ROBOT.gravity
 
 def _env():
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+    env["ROS_DOMAIN_ID"] = str(any_domain(1, 100))
     env["AMENT_PREFIX_PATH"] = sys.prefix
     return env
 

@@ -3,7 +3,6 @@ starts again at 0; the analysis detects the restart, warns once, and analyses ea
 apart instead of interleaving their strides."""
 
 import json
-import random
 import time
 from itertools import pairwise
 
@@ -11,6 +10,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support.domains import any_domain
 from support.markers import needs_rclpy
 from support.processes import ros_args, run_node
 from support.recording import Recording, analyze_json
@@ -37,7 +37,7 @@ def _sim(env, strides, speed):
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
-    domain = random.SystemRandom().randint(1, 100)
+    domain = any_domain(1, 100)
     tmp = tmp_path_factory.mktemp("runs")
     with Recording(tmp, domain, bag_name="restarted", stop_timeout=60.0) as recording:
         out = recording.bag

@@ -5,13 +5,13 @@ without a wanted topic are not decompressed; messages the numpy reader cannot ta
 (big-endian CDR, cut short) are decoded otherwise or reported; and it is faster."""
 
 import os
-import random
 import sys
 import time
 
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
+from support.domains import any_domain
 from support.markers import needs_rclpy
 from support.recording import demo_bag
 
@@ -31,7 +31,7 @@ def bag(tmp_path_factory):
     out = tmp_path_factory.mktemp("scale") / "demo"
     env = dict(
         os.environ,
-        ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 100)),
+        ROS_DOMAIN_ID=str(any_domain(1, 100)),
         AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix),
     )
     return demo_bag(out, "run:3,jump:3,reverse:3,shuttle:3", env)

@@ -1,17 +1,20 @@
 """Round trip of a real run: the one-process bringup records ~100 strides; the bag holds
-every message that was published (counted by an independent subscriber on every topic),
-and readers independent of this package decode all of it."""
+every message that was published (counted by an independent subscriber on every topic:
+what it received plus what the middleware reports it lost, so a slow witness under load
+still counts every sequence number), and readers independent of this package decode all
+of it."""
 
 import os
-import random
 import threading
 from collections import Counter
 from pathlib import Path
 
 import pytest
 import yaml
+from support.domains import any_domain
 
 rclpy = pytest.importorskip("rclpy")
+from rclpy.event_handler import SubscriptionEventCallbacks  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -30,19 +33,28 @@ def run(tmp_path_factory):
     from slip_ros.nodes.bringup import Bringup, ros_argv
     from slip_ros.nodes.recorder import message_class
 
-    os.environ["ROS_DOMAIN_ID"] = str(random.randint(161, 200))
+    os.environ["ROS_DOMAIN_ID"] = str(any_domain(161, 200))
     out = tmp_path_factory.mktemp("bringup") / "run"
     argv = [*ros_args(max_strides=STRIDES, state_rate=100.0, output=out), "--log-level", "warn"]
     context = rclpy.Context()
     rclpy.init(args=ros_argv("test", argv), context=context)
     witness = Node("witness", context=context)
-    counts = Counter()
+    counts = Counter()  # received + lost: what was published
+    witness_lost = Counter()
     lock = threading.Lock()
 
     def counter(topic):
         def cb(data):
             with lock:
                 counts[topic] += 1
+
+        return cb
+
+    def lost(topic):
+        def cb(info):
+            with lock:
+                counts[topic] += info.total_count_change
+                witness_lost[topic] += info.total_count_change
 
         return cb
 
@@ -55,7 +67,16 @@ def run(tmp_path_factory):
             if topic in LATCHED_TOPICS
             else DurabilityPolicy.VOLATILE,
         )
-        witness.create_subscription(message_class(type_name), topic, counter(topic), qos, raw=True)
+        witness.create_subscription(
+            message_class(type_name),
+            topic,
+            counter(topic),
+            qos,
+            raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lost(topic), use_default_callbacks=False
+            ),
+        )
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(witness)
     spin = SpinThread(ex).start()

@@ -7,7 +7,6 @@ subscriber the sim must run at least 1/5 of its rate without it (measured in the
 run; Fast DDS's default 3 s heartbeat gave about 1/200)."""
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import time
 from itertools import pairwise
 
 import pytest
+from support.domains import any_domain
 
 pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip("rclpy")
@@ -37,7 +37,7 @@ SLOWDOWN = 5.0  # the subscriber may cost at most this factor of strides/s
 
 @pytest.fixture
 def ros():
-    domain = random.randint(1, 100)
+    domain = any_domain(1, 100)
     env = {
         k: v
         for k, v in os.environ.items()
