@@ -65,6 +65,7 @@ setup(
             "colcon-common-extensions>=0.3",
             "setuptools<80",
             "ruff>=0.15,<0.18",
+            "pytest-xdist>=3.5,<4",
         ],
     },
     zip_safe=False,
