@@ -23,4 +23,7 @@ else
   export AMENT_PREFIX_PATH="$PWD/$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 fi
 export MPLBACKEND=Agg
-exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider "$@"
+# two pytest-xdist workers, a test module each (its module fixtures stay in one worker);
+# `-n 0` after it runs everything in this process
+exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n "${SLIP_ROS_TEST_WORKERS:-2}" \
+  --dist loadfile "$@"

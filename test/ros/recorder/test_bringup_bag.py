@@ -1,8 +1,8 @@
 """Round trip of a real run: the one-process bringup records ~100 strides; the bag holds
-every message that was published (counted by an independent subscriber on every topic:
-what it received plus what the middleware reports it lost, so a slow witness under load
-still counts every sequence number), and readers independent of this package decode all
-of it."""
+every message that was published (counted where the nodes publish: rclpy's
+Publisher.publish, for every slip_ros topic; a subscriber of its own would, under load,
+fall behind the writers' history and miss what the recorder got), and readers
+independent of this package decode all of it."""
 
 import os
 import threading
@@ -14,14 +14,9 @@ import yaml
 from support.domains import any_domain
 
 rclpy = pytest.importorskip("rclpy")
-from rclpy.event_handler import SubscriptionEventCallbacks  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from support.processes import ros_args  # noqa: E402
 
-from slip_ros.nodes.common import SpinThread  # noqa: E402
-from slip_ros.topics import LATCHED_TOPICS, TOPICS  # noqa: E402
+from slip_ros.topics import TOPICS  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -30,67 +25,35 @@ STRIDES = 100
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
+    from rclpy.publisher import Publisher
+
     from slip_ros.nodes.bringup import Bringup, ros_argv
-    from slip_ros.nodes.recorder import message_class
 
     os.environ["ROS_DOMAIN_ID"] = str(any_domain(161, 200))
     out = tmp_path_factory.mktemp("bringup") / "run"
     argv = [*ros_args(max_strides=STRIDES, state_rate=100.0, output=out), "--log-level", "warn"]
     context = rclpy.Context()
     rclpy.init(args=ros_argv("test", argv), context=context)
-    witness = Node("witness", context=context)
-    counts = Counter()  # received + lost: what was published
-    witness_lost = Counter()
+    counts = Counter()  # every publish() of a slip_ros topic, by any node of the bringup
     lock = threading.Lock()
+    publish = Publisher.publish
 
-    def counter(topic):
-        def cb(data):
+    def counted(self, msg):
+        publish(self, msg)
+        if self.topic_name in TOPICS:
             with lock:
-                counts[topic] += 1
+                counts[self.topic_name] += 1
 
-        return cb
-
-    def lost(topic):
-        def cb(info):
-            with lock:
-                counts[topic] += info.total_count_change
-                witness_lost[topic] += info.total_count_change
-
-        return cb
-
-    for topic, type_name in TOPICS.items():
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_ALL,
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if topic in LATCHED_TOPICS
-            else DurabilityPolicy.VOLATILE,
-        )
-        witness.create_subscription(
-            message_class(type_name),
-            topic,
-            counter(topic),
-            qos,
-            raw=True,
-            event_callbacks=SubscriptionEventCallbacks(
-                message_lost=lost(topic), use_default_callbacks=False
-            ),
-        )
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(witness)
-    spin = SpinThread(ex).start()
-    b = Bringup(context=context)
-    b.start()
-    assert b.wait(timeout=240), "the bringup did not reach max_strides"
-    summary = b.close()
-    lost = dict(b.recorder.lost_counts)
-    import time
-
-    time.sleep(1.0)  # the witness takes what is still in flight
-    spin.stop()
-    witness.destroy_node()
-    rclpy.try_shutdown(context=context)
+    Publisher.publish = counted  # before the nodes exist: their parts keep bound methods
+    try:
+        b = Bringup(context=context)
+        b.start()
+        assert b.wait(timeout=240), "the bringup did not reach max_strides"
+        summary = b.close()
+        lost = dict(b.recorder.lost_counts)
+    finally:
+        Publisher.publish = publish
+        rclpy.try_shutdown(context=context)
     return Path(summary.path), dict(counts), summary, lost
 
 
