@@ -214,7 +214,7 @@ def plan_energy_stride(
     robot = table.robot
     vs, l0, R = robot.velocity_scale, robot.leg_length, robot.R
     v, y, vt, yt = speed / vs, height / l0, target_speed / vs, target_height / l0
-    curves = table._curves(v, y, speed, height)  # outside_table for an apex off the grid
+    curves = table.curves(v, y, speed, height)  # outside_table for an apex off the grid
     E, Et = y + 0.5 * v * v, yt + 0.5 * vt * vt
     dE = Et - E
     angles = table.angles

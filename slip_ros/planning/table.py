@@ -260,7 +260,7 @@ class LookupTable:
             )
         v, y = speed / vs, height / l0
         target = self.target_speed(behavior, v, obstacle_height, target_speed)
-        curves = self._curves(v, y, speed, height)
+        curves = self.curves(v, y, speed, height)
         energy = y + 0.5 * v * v
         if target is not None:
             if 0.5 * target * target >= energy - 1.0:
@@ -327,7 +327,7 @@ class LookupTable:
             target_error=err,
         )
 
-    def _curves(self, v, y, speed, height):
+    def curves(self, v, y, speed, height):
         """Map quantities along the angle axis, bilinearly interpolated at (v, y)."""
         sp, hg = self.speeds, self.heights
         vs, l0 = self.robot.velocity_scale, self.robot.leg_length
