@@ -171,6 +171,12 @@ def _stamp(msg) -> float:
     return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1e9
 
 
+def _ns(t: float) -> int:
+    """A time in s at a stamp's resolution, rounded as the sim stamps (a push applied at an
+    apex has that apex's time and comes after it)."""
+    return int(round(t * 1e9))
+
+
 # ----------------------------------------------------------------------------------------
 #: the sim's parameters in both runs: lock-step, few state samples, no markers
 LOCKSTEP = dict(real_time_factor=0.0, state_rate=50.0, marker_rate=0.0, command_timeout=5.0)
@@ -301,8 +307,8 @@ def _push_energy_from_events(report, apexes, liftoffs):
     apex before it (descending flight), the liftoff (at liftoff) or ballistic from the
     liftoff before it (rising flight)."""
     t, dvx, dvz = float(report["time"]), float(report["dvx"]), float(report["dvz"])
-    lo = [m for m in liftoffs if _stamp(m) <= t]
-    ap = [m for m in apexes if _stamp(m) <= t]
+    lo = [m for m in liftoffs if _ns(_stamp(m)) <= _ns(t)]
+    ap = [m for m in apexes if _ns(_stamp(m)) <= _ns(t)]
     if report["where"] == "at liftoff":
         vx, vz = lo[-1].twist.twist.linear.x, lo[-1].twist.twist.linear.z
     elif lo and _stamp(lo[-1]) > _stamp(ap[-1]):  # rising flight
@@ -379,7 +385,7 @@ def test_pushed_strides_rebuilt_and_the_energy_adds_up(pushed):
         pushes = sum(
             _push_energy_from_events(p, apexes, liftoffs)
             for p in applied
-            if r["t_s"] <= float(p["time"]) < rows[k + 1]["t_s"]
+            if _ns(r["t_s"]) <= _ns(float(p["time"])) < _ns(rows[k + 1]["t_s"])
         )
         change = energy(apexes[by_t[rows[k + 1]["t_s"]]]) - energy(apexes[by_t[r["t_s"]]])
         assert change == pytest.approx(work + pushes, abs=2e-7), (k, change, work, pushes)
