@@ -181,14 +181,24 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
     hopper settles 0.42 m above the ground (0.44 m world z); every /slip/prediction is the
     next apex's world z."""
     probe, grounds, start = world
-    sim, planner = start("-p", "target_height:=0.42", terrain="steps: [[0.5, 0.02]]\n", strides=30)
+    sim, planner = start("-p", "target_height:=0.42", terrain="steps: [[0.5, 0.02]]\n", strides=0)
     planner.wait_output("terrain from /slip/terrain", timeout=60)
     probe.wait_for(lambda: len(probe.apexes) > 6, 60, "strides on the raised ground")
     deadline = time.monotonic() + 30
     while not (reply := probe.call("/planner/height")).success:
         assert "busy" in reply.message and time.monotonic() < deadline, reply.message
-    sim.popen.wait(90)
-    assert "max_strides=30 reached" in sim.output(), sim.output()[-2000:]
+    # the lock-step sim runs on while the request is answered: stop it once 8 more strides
+    # are in (the plan's stride and the settled ones after it), 24 in all, and as many
+    # predictions
+    with grounds.lock:
+        enough = max(len(grounds.strides) + 8, 24)
+
+    def done():
+        with grounds.lock:
+            return min(len(grounds.strides), len(grounds.predictions)) >= enough
+
+    probe.wait_for(done, 60, "strides and predictions after the plan")
+    assert sim.stop() == 0, sim.output()[-2000:]
     m = re.search(
         rf"next apex {NUMBER} m/s at {HEIGHT}.* from the next apex "
         rf"\({NUMBER} m/s, {HEIGHT}\)$",
@@ -214,7 +224,9 @@ def test_heights_over_a_terrain_name_their_datum_and_agree(world):
         and abs(a[2] - float(values["from_speed"])) < 1e-6
     ]
     assert planned_from and abs(planned_from[0][3] - z0) < 1e-4, (values, apexes)
-    last = strides[-5:]
+    # the strides from the apex it was planned from on
+    last = [s for s in strides if float(s["apex_time"]) > planned_from[-1][0] + 1e-9]
+    assert len(last) >= 5, (len(last), planned_from[-1], len(strides))
     assert all(float(s["ground_height"]) == 0.02 for s in last), last
     assert all(abs(float(s["apex_height"]) - 0.44) < 1e-3 for s in last), last  # world z
     times = [a[0] for a in apexes]
