@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from ..foothold import ANGLE_LIMIT
+from .flight import AT_APEX, CONTACT, FACE, NO_CONTACT, first_contact
 from .protocol import Apexes, Choice, Reference
 
 __all__ = [
@@ -44,8 +45,6 @@ RETRACTION_RATE = 0.5
 RETRACTION_APEX = None
 #: speed feedback on the apex angle, rad per sqrt(g l0) (0: pure retraction)
 RETRACTION_GAIN = 0.0
-#: outcomes of retraction_touchdown
-CONTACT, AT_APEX, FACE, NO_CONTACT = 0, 1, 2, 3
 
 
 class Retraction:
@@ -97,7 +96,8 @@ def retraction_touchdown(
     apex (x, y, speed v; lengths l0, g = 1) is at (x + v t + sin gamma(t), y - t^2/2 -
     cos gamma(t)).  ``ground(i, fx)``: the ground height under foot x ``fx`` of lanes ``i``
     (piecewise constant).  The first t in [0, t_max] where the foot is at or below the
-    ground: bracketed on a grid of ``samples`` times, then bisected to ``tol``.
+    ground: bracketed on a grid of ``samples`` times, then bisected to ``tol``
+    (planning.policies.flight.first_contact, whose outcomes these are).
     Returns (t, ground height, outcome): outcome 0 a landing on a top, 1 the foot at or below
     the ground at the apex, 2 a step's face (the ground under the foot jumped above it at a
     block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.
@@ -106,48 +106,13 @@ def retraction_touchdown(
     x, y, v, gamma_apex = (
         np.asarray(a, dtype=float) for a in np.broadcast_arrays(x, y, v, gamma_apex)
     )
-    n = x.size
     omega = np.broadcast_to(np.asarray(omega, dtype=float), x.shape)
     t_max = np.broadcast_to(np.asarray(t_max, dtype=float), x.shape)
-    lanes = np.arange(n)
 
-    def foot(i, t):
-        a = retraction_angle(gamma_apex[i], omega[i], v[i], t)
-        return x[i] + v[i] * t + np.sin(a), y[i] - 0.5 * t * t - np.cos(a)
+    def angle(i, t, j):
+        return retraction_angle(gamma_apex[i], omega[i], v[i], t)
 
-    def gap(i, t):
-        fx, fy = foot(i, t)
-        return fy - ground(i, fx)
-
-    out_t = np.full(n, np.nan)
-    out_g = np.full(n, np.nan)
-    outcome = np.zeros(n, dtype=np.int64)
-    frac = np.linspace(0.0, 1.0, samples)
-    T = t_max[:, None] * frac[None, :]  # (n, samples)
-    lane_of = np.broadcast_to(lanes[:, None], T.shape)
-    H = gap(lane_of.ravel(), T.ravel()).reshape(T.shape)
-    below = H <= 0
-    j = np.argmax(below, axis=1)
-    hit = below[lanes, j]
-    outcome[~hit] = 3
-    outcome[hit & (j == 0)] = 1
-    idx = np.flatnonzero(hit & (j > 0))
-    if idx.size == 0:
-        return out_t, out_g, outcome
-    lo, hi = T[idx, j[idx] - 1], T[idx, j[idx]]
-    while True:
-        wide = hi - lo > tol
-        if not wide.any():
-            break
-        mid = 0.5 * (lo + hi)
-        b = gap(idx, mid) <= 0
-        hi = np.where(wide & b, mid, hi)
-        lo = np.where(wide & ~b, mid, lo)
-    fx, fy = foot(idx, hi)
-    G = ground(idx, fx)
-    # on a top the gap is continuous: ~0 at hi; at a face the ground jumped above the foot
-    face = fy - G < -1e-9
-    outcome[idx[face]] = 2
-    ok = idx[~face]
-    out_t[ok], out_g[ok] = hi[~face], G[~face]
-    return out_t, out_g, outcome
+    T = t_max[:, None] * np.linspace(0.0, 1.0, samples)[None, :]  # (n, samples)
+    A = angle(np.arange(x.size)[:, None], T, None)
+    t, G, outcome, _ = first_contact(ground, x, y, v, T, A, angle, tol)
+    return t, G, outcome
