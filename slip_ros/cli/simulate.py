@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from ..model.simulate import MAX_STRIDES, simulate_si
-from ..planning.policies import Reference, scalar_policy
+from ..planning.policies import DEADBEAT_HEIGHT, DEADBEAT_SPEED, Reference, scalar_policy
 from .robot_args import (
     add_apex_args,
     apex_robot,
@@ -86,9 +86,12 @@ def main(argv=None, prog="slip-ros simulate") -> int:
     )
     p.add_argument(
         "--policy",
-        choices=["fixed", "mirror"],
+        choices=["fixed", "mirror", "deadbeat"],
         default="fixed",
-        help="fixed: same angle every stride; mirror: next touchdown = -liftoff angle",
+        help="fixed: same angle every stride; mirror: next touchdown = -liftoff angle; "
+        "deadbeat: the time-based deadbeat schedule (blind; its own angle and thrust, from "
+        "the apex speed and the touchdown time, back to its nominal apex "
+        f"{DEADBEAT_SPEED:g} sqrt(g l0), {DEADBEAT_HEIGHT:g} l0)",
     )
     p.add_argument(
         "--thrust",
@@ -126,6 +129,16 @@ def main(argv=None, prog="slip-ros simulate") -> int:
         if args.angle is not None:
             check_angle("--angle", args.angle)
         robot.check_thrust(args.thrust, "--thrust")
+        if args.policy == "deadbeat" and args.thrust != 0.0:
+            raise ValueError(
+                f"--thrust {args.thrust:g}: policy deadbeat chooses its own thrust at each "
+                "touchdown; give no --thrust"
+            )
+        if args.policy == "deadbeat" and args.angle is not None:
+            raise ValueError(
+                f"--angle {args.angle:g}: policy deadbeat chooses its own touchdown angle; "
+                "give no --angle"
+            )
         terrain = None
         if args.terrain is not None:
             from ..model.terrain import Terrain
@@ -133,16 +146,31 @@ def main(argv=None, prog="slip-ros simulate") -> int:
             terrain = Terrain.from_yaml(args.terrain).check_bounds(robot.leg_length, " m")
         pushes = [_push(text) for text in args.push]
         angle = args.angle
-        if angle is None:
-            from ..planning.fixed_points import fixed_point_angles_si
+        if args.policy == "deadbeat":
+            policy = scalar_policy(
+                "deadbeat",
+                Reference(
+                    angle=0.0,
+                    deadbeat_speed=DEADBEAT_SPEED,
+                    deadbeat_height=DEADBEAT_HEIGHT,
+                    R=robot.R,
+                    cof=robot.cof,
+                    max_thrust=robot.max_thrust,
+                ),
+            )
+            angle = math.degrees(policy(0, args.speed / robot.velocity_scale, 0.0, None))
+        else:
+            if angle is None:
+                from ..planning.fixed_points import fixed_point_angles_si
 
-            angles = fixed_point_angles_si(robot, args.speed, args.height)
-            if not angles:
-                raise ValueError(
-                    f"no 1st-order fixed point at {args.speed} m/s, {args.height} m; give --angle"
-                )
-            angle = min(angles, key=abs)
-        policy = scalar_policy(args.policy, Reference(angle=math.radians(angle)))
+                angles = fixed_point_angles_si(robot, args.speed, args.height)
+                if not angles:
+                    raise ValueError(
+                        f"no 1st-order fixed point at {args.speed} m/s, {args.height} m; "
+                        "give --angle"
+                    )
+                angle = min(angles, key=abs)
+            policy = scalar_policy(args.policy, Reference(angle=math.radians(angle)))
         records = simulate_si(
             robot,
             args.speed,
@@ -171,9 +199,19 @@ def main(argv=None, prog="slip-ros simulate") -> int:
         )
     else:
         print(f"robot: {robot.describe()}")
-        print(
-            f"start apex: {args.speed:g} m/s, {args.height:g} m; first touchdown {angle:.4f} deg; "
-            f"policy {args.policy}; thrust {args.thrust:g} l0 every stride"
-        )
+        if args.policy == "deadbeat":
+            d = policy.design
+            print(
+                f"start apex: {args.speed:g} m/s, {args.height:g} m; policy deadbeat: nominal "
+                f"apex {d.speed * robot.velocity_scale:.4g} m/s, "
+                f"{d.height * robot.leg_length:.4g} m, design range "
+                f"{d.low[0] * robot.leg_length:+.4g} .. {d.high[0] * robot.leg_length:+.4g} m "
+                "of ground change; the angle and thrust where the foot meets the ground"
+            )
+        else:
+            print(
+                f"start apex: {args.speed:g} m/s, {args.height:g} m; first touchdown "
+                f"{angle:.4f} deg; policy {args.policy}; thrust {args.thrust:g} l0 every stride"
+            )
         print(format_table(records))
     return 0 if records[-1]["outcome"] == "ok" else 1

@@ -11,6 +11,15 @@ previous the preceding ``Stride`` (None for the first): a callable; the named po
 is held every stride.  The thrust of each stride (the rest-length change at maximum
 compression, fraction of l0) is a constant or a callable of the same arguments.
 
+A policy that decides in flight (planning.policies' deadbeat) has ``touchdown(index,
+speed, height, previous, terrain, x0, clock, start, answered) -> (angle, thrust,
+ground)``: its leg moves on a schedule of the time since the apex it answered (of speed
+``answered``), and the stride from the arc's apex (speed, height) takes the angle, thrust
+and ground (NaN: a stumble) where its foot first meets the terrain (flat ground: None;
+x0 the arc's apex's x on it; clock the schedule's time at that apex, start the time from
+which the foot moves on that arc: both 0 but after a push).  Its thrust replaces
+``thrust``, which must then be 0.
+
 Terrain and pushes (both off by default).  ``terrain`` (model.terrain.Terrain, lengths
 in l0, x measured from the first start apex) gives each stride the ground its foot lands
 on (a foot that meets a step's face is a stumble); apex heights stay above the world
@@ -25,6 +34,7 @@ on; one in the rising flight moves the next apex there.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import replace
@@ -64,12 +74,16 @@ def pushed_stride(
     cof: float,
     terrain: Terrain | None = None,
     x0: float = 0.0,
+    redo=None,
 ):
     """A push (dvx, dvz) at time tau after the start apex of stride s, in its descending
     flight: (the stride restarted from the new arc's apex (model.push) with s's angle and
     thrust, that apex's (x, time) relative to s's start apex).  Its foot lands on the
     terrain seen from that apex (the whole terrain; x0: where s's start apex lies on it).
-    ValueError outside the descending flight or for an apex beyond the stride maps' range."""
+    ``redo(speed, height, x, t_apex, t_push)``: the restarted stride instead (an in-flight
+    policy's; x its apex on the terrain, t_apex its time from s's start apex, t_push the
+    push's from it).  ValueError outside the descending flight or for an apex beyond the
+    stride maps' range."""
     if not 0.0 <= tau < s.t_touchdown:
         raise ValueError(
             f"a push at {tau:g} is not in the descending flight (touchdown at {s.t_touchdown:g})"
@@ -79,6 +93,8 @@ def pushed_stride(
     )
     check_apex(vx, ya)
     check_apex_bounds(vx, ya)
+    if redo is not None:
+        return redo(vx, ya, x0 + xa, tau + ta, -ta), xa, tau + ta
     new = _ground_stride(vx, ya, s.touchdown_angle, R, cof, s.thrust, terrain, x0 + xa)
     return new, xa, tau + ta
 
@@ -133,6 +149,12 @@ def iter_placed_strides(
             f"policy must be a callable (planning.policies' scalar forms) or None, got {policy!r}"
         )
     choose = policy if policy is not None else (lambda index, speed, height, prev: first_angle)
+    in_flight = getattr(policy, "touchdown", None)
+    if in_flight is not None and (callable(thrust) or thrust != 0.0):
+        raise ValueError(
+            f"policy {getattr(policy, 'name', policy)!r} chooses its own thrust in flight; "
+            f"give no thrust, got {thrust!r}"
+        )
 
     def check(u):
         if max_thrust is None:
@@ -160,15 +182,29 @@ def iter_placed_strides(
     previous = None
     x0 = t0 = 0.0
     for index in range(strides):
-        angle = choose(index, speed, height, previous)
-        u = push(index, speed, height, previous)
-        s = _ground_stride(speed, height, angle, R, cof, u, terrain, x0)
+        clock = 0.0  # the in-flight schedule's time at this stride's (arc's) apex
+
+        def redo(v, y, x, t_apex, t_push, index=index, previous=previous, base=clock, v0=speed):
+            g, u, G = in_flight(
+                index, v, y, previous, terrain, x, base + t_apex, max(t_push, 0.0), v0
+            )
+            return _landed_stride(v, y, g, R, cof, check(u), G)
+
+        if in_flight is not None:
+            s = redo(speed, height, x0, 0.0, 0.0)
+        else:
+            angle = choose(index, speed, height, previous)
+            u = push(index, speed, height, previous)
+            s = _ground_stride(speed, height, angle, R, cof, u, terrain, x0)
         while pending and pending[0][0] < t0 + _pushable(s):
             t, dvx, dvz = pending.pop(0)
             tau = max(t - t0, 0.0)
             if tau < s.t_touchdown:  # descending flight: a new arc
-                s, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof, terrain, x0)
-                x0, t0 = x0 + xa, t0 + ta
+                again = None
+                if in_flight is not None:
+                    again = functools.partial(redo, base=clock)
+                s, xa, ta = pushed_stride(s, tau, dvx, dvz, R, cof, terrain, x0, again)
+                x0, t0, clock = x0 + xa, t0 + ta, clock + ta
             else:  # stance (-> at liftoff) or rising flight
                 tau = max(tau, s.t_touchdown + s.stance_time)
                 delta = s.duration - tau  # time left to the next apex
@@ -201,8 +237,16 @@ def _ground_stride(speed, height, angle, R, cof, u, terrain, x0):
             return stumble_at_apex(speed, height, angle, R, cof, u)
         return stride(speed, height, angle, R, cof, u)
     ground = touchdown_ground(terrain, x0, height, speed, angle)
+    return _landed_stride(speed, height, angle, R, cof, u, ground)
+
+
+def _landed_stride(speed, height, angle, R, cof, u, ground):
+    """The stride landing on ground at ``ground`` (NaN: the foot met a step's face or
+    started below the ground: a stumble)."""
     if math.isnan(ground):  # the foot meets a step's face
         ground = height  # stride() reports an apex at the ground as a stumble
+    if ground == 0.0 and not height > 0:
+        return stumble_at_apex(speed, height, angle, R, cof, u)
     return stride(speed, height, angle, R, cof, u, ground)
 
 

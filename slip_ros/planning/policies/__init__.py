@@ -1,17 +1,31 @@
 """Touchdown policies, one module for the simulator's callers, the planner and the
-robustness study: fixed, mirror, raibert, table, table_thrust and retraction, each a
-batch form over lanes and (but retraction) a scalar form, built by name from a Reference.
+robustness study: fixed, mirror, raibert, table, table_thrust, retraction and deadbeat,
+each a batch form over lanes and (but retraction) a scalar form, built by name from a
+Reference.
 
 protocol: what a policy is given and returns (Apexes -> Choice; the scalar form
 model.simulate calls); rules: fixed, mirror, raibert; lookup: the table policies;
-retraction: swing-leg retraction; registry: name -> factory.  Units: non-dimensional
-(the Raibert gain in rad per sqrt(g l0)).
+retraction: swing-leg retraction; deadbeat: the time-based deadbeat schedule; flight:
+the contact search of a leg moving in flight; registry: name -> factory.  Units:
+non-dimensional (the Raibert gain in rad per sqrt(g l0)).
 """
 
+from .deadbeat import (
+    DEADBEAT_HEIGHT,
+    DEADBEAT_SPEED,
+    Deadbeat,
+    DeadbeatDesign,
+    DeadbeatScalar,
+    Schedule,
+    ScheduleSI,
+    schedule_touchdown,
+    touchdown_si,
+)
 from .lookup import TABLE_POLICIES, Table, TablePolicies, table_foothold
 from .protocol import (
     FAULT_LABELS,
     FAULT_NO_ANGLE,
+    FAULT_OUTSIDE_DESIGN,
     FAULT_OUTSIDE_TABLE,
     Apexes,
     BatchPolicy,
@@ -22,6 +36,7 @@ from .protocol import (
 )
 from .registry import (
     HEIGHT_POLICIES,
+    IN_FLIGHT,
     POLICIES,
     REGISTRY,
     batch_policy,
@@ -58,6 +73,7 @@ __all__ = [
     "REGISTRY",
     "POLICIES",
     "HEIGHT_POLICIES",
+    "IN_FLIGHT",
     "batch_policy",
     "scalar_policy",
     "fixed_policy",
@@ -67,11 +83,21 @@ __all__ = [
     "Raibert",
     "Table",
     "Retraction",
+    "Deadbeat",
+    "DeadbeatScalar",
+    "DeadbeatDesign",
+    "Schedule",
+    "ScheduleSI",
+    "schedule_touchdown",
+    "touchdown_si",
+    "DEADBEAT_SPEED",
+    "DEADBEAT_HEIGHT",
     "TablePolicies",
     "TABLE_POLICIES",
     "table_foothold",
     "FAULT_OUTSIDE_TABLE",
     "FAULT_NO_ANGLE",
+    "FAULT_OUTSIDE_DESIGN",
     "FAULT_LABELS",
     "RAIBERT_GAIN",
     "gain_from_deg_per_mps",

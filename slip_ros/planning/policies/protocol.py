@@ -31,13 +31,19 @@ __all__ = [
     "Scalar",
     "FAULT_OUTSIDE_TABLE",
     "FAULT_NO_ANGLE",
+    "FAULT_OUTSIDE_DESIGN",
     "FAULT_LABELS",
 ]
 
 #: fault codes of a Choice (beyond the stride outcomes; -1 none) and their names
 FAULT_OUTSIDE_TABLE = 100
 FAULT_NO_ANGLE = 101
-FAULT_LABELS = {FAULT_OUTSIDE_TABLE: "outside_table", FAULT_NO_ANGLE: "no_angle"}
+FAULT_OUTSIDE_DESIGN = 103  # an apex speed off the deadbeat design's speed rows
+FAULT_LABELS = {
+    FAULT_OUTSIDE_TABLE: "outside_table",
+    FAULT_NO_ANGLE: "no_angle",
+    FAULT_OUTSIDE_DESIGN: "outside_design",
+}
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,9 @@ class Reference:
     (v_ref, y_ref: the speed the feedback policies return to, the height table_thrust aims
     at); raibert_gain: rad of touchdown angle per sqrt(g l0) of speed error; retraction_*:
     see planning.policies.retraction; tables: the lookup table's TablePolicies (table,
-    table_thrust).  A field a policy needs and is not given is a ValueError when it is built.
+    table_thrust); deadbeat_speed, deadbeat_height: the deadbeat policy's nominal apex
+    (planning.policies.deadbeat), designed for the robot's R, cof and max_thrust (l0).
+    A field a policy needs and is not given is a ValueError when it is built.
     """
 
     angle: float
@@ -96,6 +104,11 @@ class Reference:
     retraction_apex: float | None = None
     retraction_gain: float = 0.0
     tables: Any = None
+    deadbeat_speed: float = math.nan
+    deadbeat_height: float = math.nan
+    R: float = math.nan
+    cof: float = math.inf
+    max_thrust: float = math.nan
 
     def need(self, policy: str, *names: str) -> None:
         """ValueError unless the fields ``names`` that ``policy`` is built from are finite."""

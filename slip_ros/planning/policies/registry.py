@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from .deadbeat import Deadbeat, DeadbeatScalar
 from .lookup import Table
 from .protocol import BatchPolicy, Reference, Scalar
 from .retraction import Retraction
@@ -13,6 +14,7 @@ __all__ = [
     "REGISTRY",
     "POLICIES",
     "HEIGHT_POLICIES",
+    "IN_FLIGHT",
     "batch_policy",
     "scalar_policy",
     "fixed_policy",
@@ -27,12 +29,15 @@ REGISTRY: dict[str, Callable[[Reference], BatchPolicy]] = {
     "table": lambda reference: Table(reference, "table"),
     "table_thrust": lambda reference: Table(reference, "table_thrust"),
     "retraction": Retraction,
+    "deadbeat": Deadbeat,
 }
 POLICIES = tuple(REGISTRY)
 #: the policies that use the apex height, and so the terrain when it is known
 HEIGHT_POLICIES = ("table", "table_thrust")
 #: the policies with no scalar form (the touchdown angle is decided in flight)
 _NO_SCALAR = ("retraction",)
+#: the policies whose touchdown is found in flight (the study follows their leg)
+IN_FLIGHT = ("retraction", "deadbeat")
 
 
 def batch_policy(name: str, reference: Reference) -> BatchPolicy:
@@ -44,7 +49,10 @@ def batch_policy(name: str, reference: Reference) -> BatchPolicy:
 
 
 def scalar_policy(name: str, reference: Reference) -> Scalar:
-    """The scalar form (model.simulate's ``policy(index, speed, height, previous)``)."""
+    """The scalar form (model.simulate's ``policy(index, speed, height, previous)``;
+    deadbeat's with its in-flight ``touchdown``)."""
+    if name == "deadbeat":
+        return DeadbeatScalar(reference)
     if name in _NO_SCALAR:
         raise ValueError(
             f"policy {name} has no scalar form: its touchdown angle is decided in "
