@@ -41,6 +41,9 @@ MAX_RUN_STRIDES = 2_000_000
 MAX_WORK = 100_000_000
 MAX_VALUES = 20
 MAX_AMPLITUDE = 0.5  # l0
+#: the deadbeat policy's nominal apex: speeds (m/s) and heights (l0) --deadbeat-* take
+DEADBEAT_SPEEDS_MPS = (1.0, 5.0)
+DEADBEAT_HEIGHTS_L0 = (1.5, 4.0)
 MAX_PUSH = 3.0  # m/s
 MAX_NOISE = 50.0  # levels
 BLOCK_LENGTHS = (0.05, 20.0)  # l0
@@ -90,6 +93,8 @@ def parse_list(
 
 def main(argv=None, prog="slip-ros robustness") -> int:
     from ..studies.robustness import (
+        DEADBEAT_HEIGHT,
+        DEADBEAT_SPEED,
         DEFAULT_AMPLITUDES,
         DEFAULT_BLOCK_LENGTH,
         DEFAULT_NOISE,
@@ -100,16 +105,24 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         RETRACTION_APEX,
         RETRACTION_RATE,
         TERRAINS,
+        VARIANTS,
     )
 
     cpus = _cpus()
     p = parser(
         prog,
         "Monte Carlo robustness study on the batch stride map: N runs x S strides per policy "
-        "(fixed, mirror, raibert, table, table_thrust, retraction; the table ones with terrain "
-        "known and blind) on random block terrain, under pushes and with noise. A run ends at "
-        "its first fault. Prints survival, median strides to the first fault, speed error and "
-        "energy drift.",
+        "(fixed, mirror, raibert, table, table_thrust, retraction, deadbeat; the table ones with "
+        "terrain known and blind) on random block terrain, under pushes and with noise. A run "
+        "ends at its first fault. Prints survival, median strides to the first fault, speed "
+        "error and energy drift.",
+    )
+    names = list(dict.fromkeys(p for p, _ in VARIANTS))
+    p.add_argument(
+        "--policies",
+        default=",".join(names),
+        help=f"comma-separated policies to run, of {', '.join(names)} (default: all; the table "
+        "ones with terrain known and blind)",
     )
     p.add_argument("--runs", type=int, default=200, help=f"runs per configuration, 1 to {MAX_RUNS}")
     p.add_argument(
@@ -173,6 +186,22 @@ def main(argv=None, prog="slip-ros robustness") -> int:
         help="retraction policy: the leg angle at the apex, deg from the vertical, -50 to 50 "
         "(default: the angle whose flat-ground touchdown from the start apex is its fixed-point "
         "angle)",
+    )
+    p.add_argument(
+        "--deadbeat-speed",
+        type=float,
+        default=None,
+        help=f"deadbeat policy: its nominal apex speed, m/s, {DEADBEAT_SPEEDS_MPS[0]:g} to "
+        f"{DEADBEAT_SPEEDS_MPS[1]:g} (default {DEADBEAT_SPEED:g} sqrt(g l0), 1.97 m/s for the "
+        "paper's robot); its runs start there",
+    )
+    p.add_argument(
+        "--deadbeat-height",
+        type=float,
+        default=None,
+        help=f"deadbeat policy: its nominal apex height, m, above {DEADBEAT_HEIGHTS_L0[0]:g} and "
+        f"at most {DEADBEAT_HEIGHTS_L0[1]:g} leg lengths (default {DEADBEAT_HEIGHT:g} l0, "
+        "0.6875 m for the paper's robot)",
     )
     p.add_argument(
         "--seed", type=int, default=0, help="seed of the terrain, pushes and noise, 0 to 2^63-1"
@@ -254,6 +283,26 @@ def main(argv=None, prog="slip-ros robustness") -> int:
                     f"--retraction-apex {args.retraction_apex:g}: must lie in [-50, 50] deg"
                 )
             apex = math.radians(args.retraction_apex)
+        variants = _variants(args.policies, VARIANTS)
+        db_speed = DEADBEAT_SPEED
+        if args.deadbeat_speed is not None:
+            lo, hi = DEADBEAT_SPEEDS_MPS
+            if not (math.isfinite(args.deadbeat_speed) and lo <= args.deadbeat_speed <= hi):
+                raise ValueError(
+                    f"--deadbeat-speed {args.deadbeat_speed:g}: must lie in [{lo:g}, {hi:g}] m/s"
+                )
+            db_speed = args.deadbeat_speed / robot.velocity_scale
+        db_height = DEADBEAT_HEIGHT
+        if args.deadbeat_height is not None:
+            y = args.deadbeat_height / robot.leg_length
+            lo, hi = DEADBEAT_HEIGHTS_L0
+            if not (math.isfinite(y) and lo < y <= hi):
+                raise ValueError(
+                    f"--deadbeat-height {args.deadbeat_height:g}: must lie in "
+                    f"({lo * robot.leg_length:g}, {hi * robot.leg_length:g}] m ({lo:g} to {hi:g} "
+                    "leg lengths)"
+                )
+            db_height = y
         check_apex_args(robot, args)
         if not args.speed > 0:
             raise ValueError(
@@ -279,6 +328,9 @@ def main(argv=None, prog="slip-ros robustness") -> int:
             raibert_gain=gain,
             retraction_rate=rate,
             retraction_apex=apex,
+            deadbeat_speed=db_speed,
+            deadbeat_height=db_height,
+            variants=variants,
         )
         work = len(settings.configs()) * args.runs * args.strides
         if work > MAX_WORK:
@@ -356,6 +408,18 @@ def main(argv=None, prog="slip-ros robustness") -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _variants(text: str, variants: tuple) -> tuple:
+    """--policies 'a,b' -> the study's variants of those policies, in the study's order."""
+    names = list(dict.fromkeys(p for p, _ in variants))
+    want = [part.strip() for part in text.split(",") if part.strip()]
+    if not want:
+        raise ValueError(f"--policies is empty: give comma-separated names of {', '.join(names)}")
+    for name in want:
+        if name not in names:
+            raise ValueError(f"--policies {name!r}: not one of {', '.join(names)}")
+    return tuple(v for v in variants if v[0] in want)
 
 
 def _table(args, robot):

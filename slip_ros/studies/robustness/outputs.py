@@ -104,6 +104,11 @@ def settings_dict(settings: StudySettings) -> dict:
         "retraction_rate_deg_per_s": (
             math.degrees(s.retraction_rate) / math.sqrt(s.robot.leg_length / s.robot.gravity)
         ),
+        "deadbeat_speed": s.deadbeat_speed,
+        "deadbeat_height": s.deadbeat_height,
+        "deadbeat_speed_mps": s.deadbeat_speed * s.robot.velocity_scale,
+        "deadbeat_height_m": s.deadbeat_height * s.robot.leg_length,
+        "variants": [list(v) for v in s.variants],
         "push_rate": PUSH_RATE,
         "noise_unit": {
             "speed_mps": NOISE_UNIT[0],
@@ -113,7 +118,8 @@ def settings_dict(settings: StudySettings) -> dict:
         "foot_margin": FOOT_MARGIN,
         "lookahead": LOOKAHEAD,
         "units": "amplitude and block_length in l0, push in m/s, noise in levels of "
-        "noise_unit, speed_error m/s RMS, energy_drift J RMS",
+        "noise_unit, speed_error m/s RMS, energy_drift J RMS (deadbeat: from its own nominal "
+        "apex, deadbeat_speed sqrt(g l0) and deadbeat_height l0)",
     }
 
 

@@ -20,6 +20,7 @@ _COLOURS = {
     "table": "tab:blue",
     "table_thrust": "tab:red",
     "retraction": "tab:green",
+    "deadbeat": "tab:brown",
 }
 
 
@@ -70,7 +71,7 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
                 ls="-" if solid else "--",
                 marker="o" if kn else "s",
                 ms=4,
-                lw=2.2 if p == "table_thrust" and kn else 1.4,
+                lw=2.2 if (p == "table_thrust" and kn) or p == "deadbeat" else 1.4,
             )
             top.plot(xs, [100 * r.survival for r in pts], label=label, **style)
             bottom.plot(xs, [max(r.median_strides, 0.8) for r in pts], **style)
@@ -92,19 +93,24 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
             l0 = r0.leg_length
             for ax in (top, bottom):
                 ax.axvline(10, color="tab:red", lw=0.8, ls=":")
-                ax.axvline(30, color="k", lw=0.8, ls=":")
+                ax.axvline(30, color="k", lw=1.2, ls="--")
             from matplotlib.lines import Line2D
 
             handles, labels = top.get_legend_handles_labels()
             handles += [
                 Line2D([], [], color="tab:red", lw=0.8, ls=":"),
-                Line2D([], [], color="k", lw=0.8, ls=":"),
+                Line2D([], [], color="k", lw=1.2, ls="--"),
             ]
             labels += [
                 "goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
-                "Wu & Geyer 2013 (blind): ground changes\nup to 30 % $l_0$ "
-                f"({0.3 * l0 * 100:.2g} cm here)",
+                "anchor: Wu & Geyer 2013 (blind, time-based\ndeadbeat): ground changes up to "
+                f"30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)",
             ]
+            if any(p == "deadbeat" for p, _ in settings.variants):
+                for yv, xv in ((99, 30), (90, 40)):
+                    top.plot([xv], [yv], marker="v", color="tab:brown", ms=7, ls="none")
+                handles.append(Line2D([], [], marker="v", color="tab:brown", ms=7, ls="none"))
+                labels.append("goals: deadbeat >= 99 % at +-30 %, >= 90 % at +-40 %")
             top.legend(
                 handles,
                 labels,
@@ -116,9 +122,15 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
         else:
             top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
     sep = "; " if len(sweeps) > 1 else "\n"
+    start = f"from ({settings.speed:g} m/s, {settings.height:g} m)"
+    if any(p == "deadbeat" for p, _ in settings.variants):
+        start += (
+            f", deadbeat from its nominal ({settings.deadbeat_speed * r0.velocity_scale:.3g} m/s, "
+            f"{settings.deadbeat_height * r0.leg_length:.3g} m)"
+        )
     fig.suptitle(
         f"Robustness on the batch stride map: {settings.runs} runs x {settings.strides} "
-        f"strides per point from ({settings.speed:g} m/s, {settings.height:g} m){sep}"
+        f"strides per point {start}{sep}"
         f"R = {r0.R:.1f}, CoF {r0.cof:g}, |thrust| <= {r0.max_thrust:g} $l_0$, "
         f"seed {settings.seed}",
         fontsize=10,

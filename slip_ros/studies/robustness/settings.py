@@ -12,8 +12,15 @@ from dataclasses import dataclass, field
 
 from ...model.outcome import Outcome
 from ...model.robot import PAPER_ROBOT, Robot
+from ...planning.policies import (
+    DEADBEAT_HEIGHT,
+    DEADBEAT_SPEED,
+    RAIBERT_GAIN,
+    RETRACTION_APEX,
+    RETRACTION_GAIN,
+    RETRACTION_RATE,
+)
 from ...planning.policies import FAULT_LABELS as POLICY_FAULTS
-from ...planning.policies import RAIBERT_GAIN, RETRACTION_APEX, RETRACTION_GAIN, RETRACTION_RATE
 
 __all__ = [
     "StudySettings",
@@ -42,8 +49,9 @@ VARIANTS = (
     ("table_thrust", True),
     ("table_thrust", False),
     ("retraction", False),
+    ("deadbeat", False),
 )
-DEFAULT_AMPLITUDES = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+DEFAULT_AMPLITUDES = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)
 DEFAULT_PUSHES = (0.1, 0.2, 0.3, 0.5)  # m/s
 DEFAULT_NOISE = (0.5, 1.0, 2.0, 4.0)  # levels of NOISE_UNIT
 DEFAULT_BLOCK_LENGTH = 0.5  # l0
@@ -83,6 +91,10 @@ class StudySettings:
     retraction_apex: float | None = RETRACTION_APEX
     #: speed feedback on the apex angle, rad per sqrt(g l0) (0: pure retraction)
     retraction_gain: float = RETRACTION_GAIN
+    #: the deadbeat policy's nominal apex: speed (sqrt(g l0)) and height (l0); its runs
+    #: start there
+    deadbeat_speed: float = DEADBEAT_SPEED
+    deadbeat_height: float = DEADBEAT_HEIGHT
     variants: tuple = VARIANTS
 
     def configs(self) -> list:

@@ -2,8 +2,9 @@
 vectorised simulation on the batch stride map (``model.batch.stride_batch``), one
 stride index of all lanes per call.
 
-Every run starts at the same apex (v_ref, y_ref: default 1.0 m/s, 0.35 m) and takes up
-to S strides; it ends at its first fault: a stride outcome other than OK (a stumble,
+Every run starts at the same apex (v_ref, y_ref: default 1.0 m/s, 0.35 m), but the
+deadbeat policy's at its own nominal apex (the gait it is designed for), and takes up to
+S strides; it ends at its first fault: a stride outcome other than OK (a stumble,
 including the foot meeting a step's face, a slip, a fall, ...), or a policy's fault (an
 apex outside the lookup table's grid, no angle).  Per stride and lane: the apex as the
 policy is given it (noise), the policy's choice (planning.policies, built by name from
@@ -43,7 +44,9 @@ from ...planning.policies import (
     TablePolicies,
     batch_policy,
     reference_angle,
+    schedule_touchdown,
 )
+from ...planning.policies.flight import CONTACT, FACE
 from ...planning.table import LookupTable
 from .settings import (
     FAULT_LABELS,
@@ -84,9 +87,17 @@ class Study:
             retraction_apex=s.retraction_apex,
             retraction_gain=s.retraction_gain,
             tables=self.tables,
+            deadbeat_speed=s.deadbeat_speed,
+            deadbeat_height=s.deadbeat_height,
+            R=self.R,
+            cof=self.cof,
+            max_thrust=r.max_thrust,
         )
-        self.policies = {name: batch_policy(name, reference) for name in POLICIES}
+        self.configs = s.configs() if configs is None else configs
+        used = {c[1] for c in self.configs} | {"retraction"}
+        self.policies = {name: batch_policy(name, reference) for name in POLICIES if name in used}
         self.retraction = self.policies["retraction"]
+        self.deadbeat = self.policies.get("deadbeat")
         # retraction: by default the apex angle whose flat-ground touchdown from the start is gamma0
         self.omega, self.gamma_apex = self.retraction.omega, self.retraction.gamma_apex
         if not self.tables.inside(self.v_ref, self.y_ref):
@@ -94,7 +105,6 @@ class Study:
                 f"the start apex ({s.speed:g} m/s, {s.height:g} m) is outside the "
                 "lookup table's grid"
             )
-        self.configs = s.configs() if configs is None else configs
         if s.terrain not in TERRAINS:
             raise ValueError(f"terrain {s.terrain!r} is not one of {', '.join(TERRAINS)}")
         self.levels = s.terrain == "levels"
@@ -122,16 +132,21 @@ class Study:
         amp = np.array([c[3] for c in self.configs])[cfg]
         push = np.array([c[4] for c in self.configs])[cfg] / self.vs
         noise = np.array([c[5] for c in self.configs])[cfg]
+        DB, RT = (POLICIES.index(name) for name in ("deadbeat", "retraction"))
+        # each lane's start apex and reference speed: deadbeat's at its nominal apex
+        v0, y0 = np.full(lanes, self.v_ref), np.full(lanes, self.y_ref)
+        if self.deadbeat is not None:
+            v0[pol == DB], y0[pol == DB] = self.deadbeat.speed, self.deadbeat.height
         # lane state (world datum z = 0, x from the start apex)
         st = dict(
             lane=np.arange(lanes),
             x=np.zeros(lanes),
-            Y=np.full(lanes, self.y_ref),
-            v=np.full(lanes, self.v_ref),
+            Y=y0.copy(),
+            v=v0.copy(),
             G=np.zeros(lanes),
             glo=np.full(lanes, -self.gamma0),
         )
-        E0 = self.y_ref + 0.5 * self.v_ref**2
+        E0 = y0 + 0.5 * v0**2
         done = np.zeros(lanes, dtype=np.int64)  # strides completed
         fault = np.full(lanes, -1, dtype=np.int64)
         sq = np.zeros(lanes)  # sum of squared speed errors over apexes
@@ -149,17 +164,22 @@ class Study:
             gamma, u, pfault = self._policies(
                 lane, pol[lane], known[lane], amp[lane], rl, st, ov, oY
             )
+            chosen = gamma
             gamma = np.clip(gamma + nz[:, 2], -ANGLE_LIMIT, ANGLE_LIMIT)
-            # a push after the apex: the stride from the new arc's apex
+            # a push after the apex: the stride from the new arc's apex (ta after the push)
             v, Y, x = st["v"], st["Y"], st["x"]
             pushed = (push[lane] > 0) & (w[rl, 0] < PUSH_RATE)
+            ta = np.zeros(lane.size)
             if pushed.any():
                 th = 2.0 * math.pi * w[rl, 1]
                 dvx, dvz = push[lane] * np.cos(th), push[lane] * np.sin(th)
-                xa, ya, va, _ = push_arc(x, Y, v, 0.0, dvx, dvz)
+                xa, ya, va, tp = push_arc(x, Y, v, 0.0, dvx, dvz)
                 v, Y, x = (np.where(pushed, a, b) for a, b in ((va, v), (ya, Y), (xa, x)))
-            retr = pol[lane] == POLICIES.index("retraction")
-            on_terrain = (amp[lane] > 0) & ~retr
+                ta = np.where(pushed, tp, 0.0)
+            retr = pol[lane] == RT
+            dead = (pol[lane] == DB) & (pfault < 0)
+            flight = retr | (pol[lane] == DB)
+            on_terrain = (amp[lane] > 0) & ~flight
             G = np.zeros(lane.size)
             if on_terrain.any() and self.levels:  # a level per stride: the flat stride on it
                 t = np.flatnonzero(on_terrain)
@@ -177,6 +197,12 @@ class Study:
                 gamma[t], G[t], r_out = self._retraction(
                     rl[t], amp[lane][t], x[t], Y[t], v[t], gamma[t], k
                 )
+            d_out = None
+            if dead.any():  # the scheduled leg's first contact, on the clock of its apex
+                t = np.flatnonzero(dead)
+                gamma[t], u[t], G[t], d_out = self._deadbeat(
+                    rl[t], amp[lane][t], x[t], Y[t], v[t], ov[t], gamma[t] - chosen[t], ta[t], k
+                )
             stumble = ~np.isfinite(G) & (pfault < 0)
             ok_in = (pfault < 0) & ~stumble & (Y - G > 0)
             code = np.where(pfault >= 0, pfault, np.where(stumble, int(Outcome.STUMBLE), -1))
@@ -184,10 +210,13 @@ class Study:
             if stumble.any() and not self.levels:
                 t = np.flatnonzero(stumble)
                 under = self.terrains.height(rl[t], amp[lane][t], x[t] + np.sin(gamma[t]))
-                code[t[(Y[t] - np.cos(gamma[t]) > under) & ~retr[t]]] = FAULT_STEP_FACE
+                code[t[(Y[t] - np.cos(gamma[t]) > under) & ~flight[t]]] = FAULT_STEP_FACE
             if r_out is not None:
                 t = np.flatnonzero(retr)
-                code[t[r_out == 2]] = FAULT_STEP_FACE
+                code[t[r_out == FACE]] = FAULT_STEP_FACE
+            if d_out is not None:
+                t = np.flatnonzero(dead)
+                code[t[d_out == FACE]] = FAULT_STEP_FACE
             nxt = {}
             idx = np.flatnonzero(ok_in)
             if idx.size:
@@ -234,7 +263,7 @@ class Study:
             st = new
             lk = st["lane"]
             done[lk] += 1
-            sq[lk] += (st["v"] - self.v_ref) ** 2
+            sq[lk] += (st["v"] - v0[lk]) ** 2
             energy[lk] = st["Y"] + 0.5 * st["v"] ** 2
             if progress:
                 progress(k + 1, s.strides, lk.size, lanes)
@@ -297,7 +326,34 @@ class Study:
             low = -a
         return self.retraction.touchdown(ground, low, x, Y, v, gamma_apex)
 
+    def _deadbeat(self, r, a, x, Y, v, measured, offset, ta, k):
+        """Touchdown angle, thrust, ground (NaN: none) and first_contact's outcome of the
+        scheduled legs of apexes (x, Y, v) on this stride's ground: the schedule of the
+        measured apex speed, the angle's noise an offset over it; after a push the arc's
+        apex lies ta after the apex the schedule answers (and the push)."""
+        T = self.terrains
+        if self.levels:
+            lev = T.level(r, a, np.full(r.size, k))
+
+            def ground(i, fx):
+                return lev[i]
+
+            low = lev
+        else:
+            self.terrains.ensure(float(np.max(x)) + 20.0)
+
+            def ground(i, fx):
+                return T.height(r[i], a[i], fx)
+
+            low = -a
+        td = schedule_touchdown(
+            self.deadbeat.schedule(measured), ground, low, x, Y, v, offset, ta, np.maximum(-ta, 0)
+        )
+        G = np.where(td.outcome == CONTACT, td.ground, np.nan)
+        return td.angle, td.thrust, G, td.outcome
+
     def _rows(self, cfg, done, fault, sq, energy, E0) -> list[Row]:
+        """One Row per configuration (E0: each lane's start energy)."""
         s = self.settings
         r = s.robot
         ej = r.mass * r.gravity * r.leg_length
@@ -324,7 +380,7 @@ class Study:
                     speed_error=(
                         float(math.sqrt(sq[sel].sum() / total) * self.vs) if total else math.nan
                     ),
-                    energy_drift=float(math.sqrt(np.mean((energy[sel] - E0) ** 2)) * ej),
+                    energy_drift=float(math.sqrt(np.mean((energy[sel] - E0[sel]) ** 2)) * ej),
                     faults=faults,
                     strides_done=int(d.sum() + np.count_nonzero(f >= 0)),
                 )

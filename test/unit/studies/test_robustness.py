@@ -284,7 +284,7 @@ def test_json_schema(capsys):
     assert code == 0, err
     doc = json.loads(out)
     rows = doc["results"]
-    assert len(rows) == 2 * len(rb.VARIANTS) + 6
+    assert len(rows) == 2 * len(rb.VARIANTS) + 7  # a push row per policy, the table ones known
     for r in rows:
         for key, kind in (
             ("policy", str),
@@ -303,6 +303,7 @@ def test_json_schema(capsys):
         "table",
         "table_thrust",
         "retraction",
+        "deadbeat",
     }
     assert {r["amplitude"] for r in rows if r["sweep"] == "terrain"} == {0.0, 0.1}
     assert {(r["policy"], r["terrain_known"]) for r in rows if r["sweep"] == "terrain"} == set(
@@ -335,7 +336,7 @@ def test_table_and_outputs(capsys, tmp_path):
         assert (tmp_path / "o" / name).stat().st_size > 100
     lines = (tmp_path / "o" / "robustness.csv").read_text().splitlines()
     assert lines[0].startswith("sweep,policy,terrain_known,amplitude")
-    assert len(lines) == 1 + len(rb.VARIANTS) + 6
+    assert len(lines) == 1 + len(rb.VARIANTS) + 7
 
 
 @pytest.mark.parametrize(
