@@ -11,23 +11,23 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..planning.behavior_map import behavior_map
 from ..studies.figures.behavior_plot import draw_behavior_map
-from .plot_style import DPI, behavior_colours, figure
+from .plot_style import behavior_colours, figure, place_column, save
 from .stride_table import StrideTable
 
-__all__ = ["plot_map"]
+__all__ = ["map_figure", "plot_map"]
 
 
-def plot_map(
+def map_figure(
     table: StrideTable,
-    path: Path,
     grid: int = 120,
     obstacle_height: float = 0.1,
     height_tol: float = 1e-3,
-) -> Path:
+) -> Figure:
     """The strides on the Fig. 7 map at the first stride's start apex height.
 
     obstacle_height (m): the dark green line; height_tol (m): strides whose start height
@@ -146,7 +146,7 @@ def plot_map(
     ax.set_ylim(angles[0], angles[-1])
     ax.set_xlabel("start apex speed |$\\dot x_0$| (m/s)")
     ax.set_ylabel("touchdown angle $\\gamma_{td}$ (deg from vertical, + = foot ahead)")
-    ax.legend(
+    legend = ax.legend(
         handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5, borderaxespad=0
     )
     ax.set_title(
@@ -155,8 +155,19 @@ def plot_map(
         f"$l_0$ = {l0:g} m, R = {r.R:.1f}, CoF = {r.cof:g}",
         fontsize=11,
     )
-    fig.savefig(path, dpi=DPI)
-    return path
+    place_column(fig, [ax], right=[(legend, 1.01)])
+    return fig
+
+
+def plot_map(
+    table: StrideTable,
+    path: Path,
+    grid: int = 120,
+    obstacle_height: float = 0.1,
+    height_tol: float = 1e-3,
+) -> Path:
+    """:func:`map_figure` written to ``path`` (PNG)."""
+    return save(map_figure(table, grid, obstacle_height, height_tol), path)
 
 
 def _ranges(ks: list[int]) -> str:
