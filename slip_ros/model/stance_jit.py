@@ -21,22 +21,32 @@ the stance time limit:
 The results go straight into the batch map's result rows (``FIELDS``) at the stride's
 column; FALL and NO_LIFTOFF into its outcome.  Numerical failures are reported per
 stride in ``err`` (ERR_*) with the values the message needs in ``errinfo``; the caller
-raises UnresolvedStride.  Compiled once and cached on disk (in __pycache__ next to this
-file, or numba's user cache directory where that is read-only; NUMBA_CACHE_DIR overrides
-both); ``warm_up`` compiles or loads it and runs one stride.
+raises UnresolvedStride.
+
+One compiled function, ``run_stances``, its helpers compiled into it
+(``register_jitable``): about 2.3 s of CPU here, against 2.6 s for the 16 functions
+(six of them ``_kind``'s literal specialisations) compiled each on its own before.
+Cached on disk by numba (NUMBA_CACHE_DIR if writable, else __pycache__ next to this
+file if writable, else ~/.cache/numba), loaded by a later process in about 0.2 s; with
+none writable it is compiled in every process and ``CACHE_PROBLEM`` (also a
+RuntimeWarning at import) says why.  ``warm_up`` loads or compiles it and runs a stride.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import warnings
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from .fixed_step import EVENT_GTOL, EVENT_MAX_ITER, EVENT_TOL, TABLEAU_A, TABLEAU_B
 from .outcome import Outcome
 
 __all__ = ["FIELDS", "ERR_OK", "ERR_STEP", "ERR_EVENT", "ERR_CAP", "run_stances", "warm_up"]
+__all__ += ["CACHE_PROBLEM"]
 
 #: the result fields the kernel reads (t_touchdown, foot_x) and writes; run_stances gets
 #: their rows in the caller's result block as ``rows`` (rows[k]: FIELDS[k]), so that the
@@ -105,11 +115,34 @@ _NS = TABLEAU_B.size
 _A = TABLEAU_A
 _B = TABLEAU_B
 
+#: why the compiled kernel is not cached on disk (no writable cache directory), or None
+CACHE_PROBLEM: str | None = None
+
+
+def _compiled(fn):
+    """numba.njit with the on-disk cache; without it, CACHE_PROBLEM saying why, where
+    numba finds no writable cache directory (it then refuses ``cache=True`` outright)."""
+    global CACHE_PROBLEM
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError as exc:
+        if "no locator available" not in str(exc):
+            raise
+        CACHE_PROBLEM = (
+            "no writable cache directory for the compiled stance kernel (NUMBA_CACHE_DIR, "
+            f"{os.path.dirname(__file__)}/__pycache__ and ~/.cache/numba are not writable): "
+            "it is compiled again in every process (about 3 s of CPU); set NUMBA_CACHE_DIR "
+            "to a writable directory"
+        )
+        warnings.warn(CACHE_PROBLEM, RuntimeWarning, stacklevel=2)
+        return njit(fn)
+
+
 # event functions
 _LIFT, _GROUND, _RADIAL, _ANGMOM, _LEGRATE, _CONE = 0, 1, 2, 3, 4, 5
 
 
-@njit(cache=True)
+@register_jitable
 def _rk(x, y, vx, vy, h, R, Rl, K):
     """One DOP853 step of length h of the stance equations (eq. 21); K: (n_stages, 4) scratch."""
     s = Rl / math.sqrt(x * x + y * y) - R
@@ -142,7 +175,7 @@ def _rk(x, y, vx, vy, h, R, Rl, K):
     return x + h * d0, y + h * d1, vx + h * d2, vy + h * d3
 
 
-@njit(cache=True)
+@register_jitable
 def _event(kind, z, p):
     x, y, vx, vy = z
     if kind == _LIFT:
@@ -158,7 +191,7 @@ def _event(kind, z, p):
     return abs(x) - p * y
 
 
-@njit(cache=True)
+@register_jitable
 def _sign(v):
     if v > 0.0:
         return 1.0
@@ -167,7 +200,7 @@ def _sign(v):
     return v  # 0 or NaN (NaN equals no sign)
 
 
-@njit(cache=True)
+@register_jitable
 def _nmax(a, b):
     """np.maximum: NaN wins."""
     if a != a or b != b:
@@ -175,7 +208,7 @@ def _nmax(a, b):
     return a if a >= b else b
 
 
-@njit(cache=True)
+@register_jitable
 def _nmin(a, b):
     """np.minimum: NaN wins."""
     if a != a or b != b:
@@ -183,13 +216,13 @@ def _nmin(a, b):
     return a if a <= b else b
 
 
-@njit(cache=True)
+@register_jitable
 def _kind(k):
     """k as a plain int64: one compiled _locate for every event, not one per literal."""
     return np.int64(k)
 
 
-@njit(cache=True)
+@register_jitable
 def _locate(kind, p, z0, h, g0, g1, R, Rl, K):
     """tau in [0, h] where event kind (parameter p) of the state tau after z0 is zero, given
     its values g0, g1 at the ends (of opposite sign).  Returns (tau, state, converged)."""
@@ -226,7 +259,7 @@ def _locate(kind, p, z0, h, g0, g1, R, Rl, K):
     return tau, z, False
 
 
-@njit(cache=True)
+@register_jitable
 def _inside_stance(z, h, R, Rl, rest, at_touchdown, K):
     """Where to start locating liftoff in a step of length h from z: (t0, state, l - rest).
     The step's start, but on a step from touchdown (l - 1 = 0 there, a trivial root) the
@@ -245,7 +278,7 @@ def _inside_stance(z, h, R, Rl, rest, at_touchdown, K):
     return 0.0, z, g0
 
 
-@njit(cache=True)
+@register_jitable
 def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo, K):
     """The stance of stride c (touchdown state s[:, c]); j: its slot in err/errinfo."""
     z = (s[0, c], s[1, c], s[2, c], s[3, c])
@@ -405,7 +438,7 @@ def _stance(j, c, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, er
         res[rows[_FAIL_Y], c] = cone_y
 
 
-@njit(cache=True)
+@_compiled
 def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome, err, errinfo):
     """Integrate the stances of strides ``cols`` (int64) of a batch: touchdown states s
     (4, n) relative to the foot, R, mu (cof, inf: none) and u (thrust) of shape (n,).
@@ -435,7 +468,7 @@ def run_stances(cols, s, R, mu, u, hfrac, t_limit, max_steps, res, rows, outcome
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) and run once on a single stride."""
+    """Load the kernel from its cache or compile it, and run it once on a single stride."""
     s = np.array([[-0.1], [0.995], [1.0], [-0.7]])
     one = np.ones(1)
     res = np.zeros((len(FIELDS), 1))

@@ -69,7 +69,10 @@ the command only, a recorder to every planner topic); subscribers of hidden node
 (``ros2 topic echo``) do not count.  The sim's own start gate counts the subscribers of
 /slip/apex, so it starts only after whoever records the planner has matched it.  After
 30 s of wall time the planner warns (log and /diagnostics "planner: start") and
-subscribes anyway.
+subscribes anyway.  It also waits for its compiled stance kernel (:mod:`.kernel`: loaded
+in a thread from the start of the process, compiled there on the first start after an
+install): with the gate, while the subscribers match; without it (N = 0), before the
+node is built.  The log says which, and how long the kernel took.
 
 The planner plans one stride ahead: after each command it predicts the next apex from
 the apex as it arrived (with the scalar stride map the sim integrates) and computes that
@@ -94,7 +97,6 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from ...model.robot import ROBOT_PARAMETERS, Robot
-from ...model.stance_jit import warm_up
 from ...planning.table import LookupTable
 from ...resources import DEFAULT_TABLE, config_file
 from ...topics import BEHAVIORS
@@ -106,6 +108,7 @@ from ..common import (
 )
 from ..namespaces import clock_remap_problem
 from ..terrain_msg import terrain_from_message
+from . import kernel
 from .outputs import Outputs
 from .params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error
 from .plans import Plans
@@ -127,6 +130,7 @@ class Planner(Node):
     """
 
     def __init__(self, **kwargs):
+        self._kernel = kernel.start()  # the compiled stance, loading beside the start
         super().__init__("planner", **kwargs)
         declare_planner_parameters(self)
 
@@ -145,7 +149,6 @@ class Planner(Node):
         path = value("table") or str(config_file(DEFAULT_TABLE))
         self.table = LookupTable.load(path)
         self.table.check_robot(robot)  # a table for another robot is refused here
-        warm_up()  # the compiled stance: loaded now, not at the first request
         self.get_logger().info(f"table {path} for {robot.describe()}")
         self._settings = Settings(value, BEHAVIOR_PARAMS)
         self._setting_behavior = False
@@ -183,8 +186,12 @@ class Planner(Node):
         if value("use_terrain"):
             self.create_subscription(Path, "slip/terrain", self._on_terrain, latched)
         self.create_subscription(Odometry, "slip/liftoff", self._on_liftoff, event_qos())
+        self._kernel.log_to(self._log_kernel)  # the start is not refused from here on
         wanted = value("wait_for_subscribers")
         self._gate = None
+        self._gate_opened = None  # "matched" or "timeout" once the gate opened
+        self._gate_opened_at = 0.0  # time.monotonic() then
+        self._kernel_waited = False  # the gate opened before the kernel was ready
         if wanted > 0:
             self._gate = StartGate(
                 self,
@@ -199,6 +206,7 @@ class Planner(Node):
                 0.05, self._poll_start_gate, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
         else:
+            self._kernel.wait()  # no gate: ready (the kernel loaded) when built
             self._subscribe_apex()
         for name in BEHAVIORS:
             self.create_service(
@@ -228,39 +236,64 @@ class Planner(Node):
     def _subscribe_apex(self) -> None:
         self.create_subscription(Odometry, "slip/apex", self._on_apex, event_qos())
 
+    def _log_kernel(self, level: str, text: str) -> None:
+        if level == "warning":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
+
     def _poll_start_gate(self) -> None:
+        """The gate's poll; /slip/apex is subscribed once it opened and the kernel is ready."""
         gate = self._gate
-        outcome = gate.poll()
-        if outcome is None:
+        if self._gate_opened is None:
+            self._gate_opened = gate.poll()
+            if self._gate_opened is None:
+                return
+            self._gate_opened_at = time.monotonic()
+            self._report_gate(gate, self._kernel.ready.is_set())
+        self._kernel.check()  # failed or overdue: refused
+        if not self._kernel.ready.is_set():
             return
         self.destroy_timer(self._gate_timer)
         self._gate = None
-        if outcome == "matched":
+        if self._kernel_waited:
             self.get_logger().info(
-                f"start: subscribers matched after {gate.waited:.2f} s "
-                f"({gate.describe()}); subscribing to "
+                f"start: the stance kernel ready "
+                f"{time.monotonic() - self._gate_opened_at:.2f} s later; subscribing to "
                 f"{self.resolve_topic_name('slip/apex')}"
             )
-        else:
-            message = (
-                f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
-                f"{gate.timeout:g} s ({gate.describe()} matched); subscribing to "
-                f"{self.resolve_topic_name('slip/apex')} "
-                "anyway (what is published before a subscriber matches does not reach it)"
-            )
-            self.get_logger().warning(message)
-            matched = {pub.topic_name: str(gate.matched(pub)) for pub in gate.wanted}
-            self._sequencer.diagnose(
-                WARN,
-                "planner: start",
-                message,
-                {
-                    "wait_for_subscribers": str(gate.wanted[self._angle_pub]),
-                    **matched,
-                    "waited_s": f"{gate.waited:.3f}",
-                },
-            )
         self._subscribe_apex()
+
+    def _report_gate(self, gate, kernel_ready: bool) -> None:
+        """The gate's opening in the log (a timeout also on /diagnostics)."""
+        self._kernel_waited = not kernel_ready
+        then = (
+            f"subscribing to {self.resolve_topic_name('slip/apex')}"
+            if kernel_ready
+            else "waiting for the stance kernel"
+        )
+        if self._gate_opened == "matched":
+            self.get_logger().info(
+                f"start: subscribers matched after {gate.waited:.2f} s ({gate.describe()}); {then}"
+            )
+            return
+        message = (
+            f"start: wait_for_subscribers={gate.wanted[self._angle_pub]} not met within "
+            f"{gate.timeout:g} s ({gate.describe()} matched); {then} anyway (what is "
+            "published before a subscriber matches does not reach it)"
+        )
+        self.get_logger().warning(message)
+        matched = {pub.topic_name: str(gate.matched(pub)) for pub in gate.wanted}
+        self._sequencer.diagnose(
+            WARN,
+            "planner: start",
+            message,
+            {
+                "wait_for_subscribers": str(gate.wanted[self._angle_pub]),
+                **matched,
+                "waited_s": f"{gate.waited:.3f}",
+            },
+        )
 
     # --- requests and the parameter behavior -------------------------------------------
     def request(self, behavior: str) -> tuple[bool, str]:

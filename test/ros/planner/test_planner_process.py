@@ -345,6 +345,12 @@ def test_start_gate_timeout_warns_and_subscribes_anyway(own_domain):
         assert (values["wait_for_subscribers"], values["/slip/touchdown_angle"]) == ("3", "1"), (
             values
         )
+        # once the stance kernel is ready too (loading in a thread while the gate waits)
+        while (
+            "/slip/apex" not in [s.topic_name for s in planner.subscriptions]
+            and time.monotonic() - started < 60
+        ):
+            executor.spin_once(timeout_sec=0.05)
         assert "/slip/apex" in [s.topic_name for s in planner.subscriptions]
     finally:
         executor.shutdown()

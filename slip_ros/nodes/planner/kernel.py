@@ -1,0 +1,152 @@
+"""The planner's compiled stance kernel (``model.stance_jit``), loaded in a thread of its
+own from the start of the process, while rclpy and the node start beside it.
+
+The batch stride map the planner refines its commands on integrates the stance with a
+numba kernel: loaded from numba's on-disk cache in about 0.2 s, or, on the first start
+after an install or an update (a colcon build compiles it into the install tree
+already), compiled in about 2.5 s of CPU.  The planner subscribes to /slip/apex only
+once the kernel is ready, so the sim's start gate holds the first apex back meanwhile
+and every stride is planned with the same compiled code.  What happens goes to the
+planner's log: "compiling the stance kernel ...", then "stance kernel compiled in X s
+(Y s of CPU) ..." or "stance kernel loaded from its cache ... in X s".
+
+No rclpy and no numba at import: :func:`start` is called before either is imported.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+__all__ = ["KernelLoad", "start", "LOAD_TIMEOUT"]
+
+#: s of wall time a start waits at most for the kernel before it is refused (the
+#: compilation takes about 3 s here, 10 s on a loaded 2-core machine)
+LOAD_TIMEOUT = 300.0
+
+
+class KernelLoad:
+    """The stance kernel loaded or compiled in a thread of its own, started at once.
+
+    ``ready`` is set when it is done (``error`` holds what went wrong, if anything);
+    ``seconds`` (wall, imports included) says how long after the start, ``compiled``
+    whether it was compiled rather than loaded.  Messages go to the
+    ``(level, text)`` sink given to :meth:`log_to`; those before it are kept for it."""
+
+    def __init__(self):
+        self.ready = threading.Event()
+        self.error: BaseException | None = None
+        self.compiled = False
+        self.seconds = 0.0
+        self.cache_dir: str | None = None
+        self._lock = threading.Lock()
+        self._sink = None
+        self._kept: list[tuple[str, str]] = []
+        self._started = time.monotonic()
+        # not a daemon: a process that ends meanwhile (a refused start, Ctrl-C) waits for
+        # it rather than tearing LLVM down under a compilation
+        self.thread = threading.Thread(target=self._run, name="stance-kernel")
+        self.thread.start()
+
+    def log_to(self, sink) -> None:
+        """Send the messages (``sink(level, text)``, level "info" or "warning") to
+        ``sink``, those said so far first."""
+        with self._lock:
+            self._sink = sink
+            kept, self._kept = self._kept, []
+        for level, text in kept:
+            sink(level, text)
+
+    def _say(self, level: str, text: str) -> None:
+        with self._lock:
+            sink = self._sink
+            if sink is None:
+                self._kept.append((level, text))
+                return
+        sink(level, text)
+
+    def _run(self) -> None:
+        try:
+            from numba.core import event
+
+            from ...model import stance_jit
+
+            if stance_jit.CACHE_PROBLEM:
+                self._say("warning", stance_jit.CACHE_PROBLEM)
+            else:
+                self.cache_dir = stance_jit.run_stances.stats.cache_path
+            where = f"cached in {self.cache_dir}" if self.cache_dir else "not cached"
+            why = "the first start after an install or an update" if self.cache_dir else "no cache"
+            watch = _compile_watch(
+                stance_jit.run_stances,
+                lambda: self._say(
+                    "info", f"compiling the stance kernel ({why}: about 3 s of CPU; {where})"
+                ),
+            )
+            began, cpu0 = time.monotonic(), time.thread_time()
+            with event.install_listener("numba:compile", watch):
+                stance_jit.warm_up()
+            took, cpu = time.monotonic() - began, time.thread_time() - cpu0
+            self.compiled = watch.compiling
+            self.seconds = time.monotonic() - self._started
+            if self.compiled:
+                self._say(
+                    "info", f"stance kernel compiled in {took:.1f} s ({cpu:.1f} s of CPU), {where}"
+                )
+            else:
+                self._say("info", f"stance kernel loaded from {self.cache_dir} in {took:.2f} s")
+        except Exception as exc:  # noqa: BLE001 - handed to the planner, which refuses
+            self.error = exc
+        finally:
+            self.ready.set()
+
+    def wait(self, timeout: float = LOAD_TIMEOUT) -> None:
+        """Block until the kernel is ready; RuntimeError if that failed or took longer than
+        ``timeout`` s since the start."""
+        self.ready.wait(max(0.0, timeout - (time.monotonic() - self._started)))
+        self.check(timeout)
+
+    def check(self, timeout: float = LOAD_TIMEOUT) -> None:
+        """RuntimeError if loading or compiling the kernel failed, or if it is not ready
+        ``timeout`` s after the start; nothing while it is still on its way."""
+        if self.error is not None:
+            raise RuntimeError(
+                "the stance kernel could not be loaded or compiled: "
+                f"{type(self.error).__name__}: {self.error}"
+            ) from self.error
+        if not self.ready.is_set() and time.monotonic() - self._started > timeout:
+            raise RuntimeError(f"the stance kernel was not loaded or compiled within {timeout:g} s")
+
+
+def _compile_watch(dispatcher, on_compile):
+    """A numba event listener (``numba:compile``) calling ``on_compile()`` once, when numba
+    starts compiling ``dispatcher`` (its cache missed); its ``compiling`` is True then.
+    Built here, not at import: numba is imported in the kernel's thread."""
+    from numba.core import event
+
+    class CompileWatch(event.Listener):
+        compiling = False
+
+        def on_start(self, ev):
+            if ev.data.get("dispatcher") is dispatcher and not self.compiling:
+                self.compiling = True
+                on_compile()
+
+        def on_end(self, ev):
+            pass
+
+    return CompileWatch()
+
+
+_shared: KernelLoad | None = None
+_shared_lock = threading.Lock()
+
+
+def start() -> KernelLoad:
+    """The process's kernel load, started by the first call (the planner's process and
+    the demo call it first thing; a Planner built without it starts it itself)."""
+    global _shared
+    with _shared_lock:
+        if _shared is None:
+            _shared = KernelLoad()
+        return _shared
