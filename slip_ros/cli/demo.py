@@ -25,8 +25,18 @@ from collections import deque
 from ..topics import BEHAVIORS
 from .robot_args import fail, parser
 
-__all__ = ["main", "parse_script", "DEFAULT_SCRIPT", "MAX_STEP_STRIDES", "SCRIPT_PARAMETERS"]
+__all__ = [
+    "main",
+    "parse_script",
+    "DEFAULT_SCRIPT",
+    "MAX_STEP_STRIDES",
+    "SCRIPT_PARAMETERS",
+    "BEHAVIOR_TIMEOUT",
+]
 
+#: s of wall time the demo waits at most for the planner's latched /slip/behavior once its
+#: client spins (it arrives within a few ms; the guard ends a hang with one line)
+BEHAVIOR_TIMEOUT = 30.0
 #: Most strides one script item waits for (the demo runs as fast as possible, about
 #: 50 strides/s: 10000 strides are a few minutes; the bag grows by about 10 KB a stride).
 MAX_STEP_STRIDES = 10_000
@@ -104,6 +114,7 @@ class _Client:
         self.cv = threading.Condition()
         self.apexes = 0
         self.behavior = "?"
+        self.behavior_known = threading.Event()
         self.recent = deque(maxlen=8)  # (sim time, speed, height, index) of recent apexes
         self._angle = leg_angle_from_quaternion
         self.clients = {b: node.create_client(Trigger, f"planner/{b}") for b in BEHAVIORS}
@@ -138,6 +149,7 @@ class _Client:
 
     def _on_behavior(self, msg):
         self.behavior = msg.data
+        self.behavior_known.set()
 
     @staticmethod
     def _time(msg) -> float:
@@ -169,11 +181,9 @@ class _Client:
         )
 
     def wait_behavior(self, timeout: float) -> bool:
-        """Until the latched /slip/behavior has arrived (True) or timeout s pass (False)."""
-        deadline = time.monotonic() + timeout
-        while self.behavior == "?" and time.monotonic() < deadline:
-            time.sleep(0.01)
-        return self.behavior != "?"
+        """Until the latched /slip/behavior has arrived (True) or timeout s pass (False);
+        the client node must be spinning."""
+        return self.behavior_known.wait(timeout)
 
     def wait_apexes(self, count: int, timeout: float) -> bool:
         """Until ``count`` apexes have been seen in all (True) or timeout s pass (False)."""
@@ -225,17 +235,24 @@ def main(argv=None, prog="slip-ros demo") -> int:
     except ValueError as exc:
         return fail(prog, str(exc))
 
+    from ..nodes.planner import kernel
+
+    kernel.start()  # the planner's compiled stance loads while rclpy and the nodes start
+
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
     from ..nodes.bringup import Bringup, ros_argv
+    from ..nodes.common import SpinThread
     from ..nodes.dds_profile import use_sim_profile
 
     extra = ["--ros-args", "-p", f"output:={args.output}"] if args.output else []
     use_sim_profile()  # fast lock-step with subscribers in other processes too
     rclpy.init(args=ros_argv(prog, ros + extra), signal_handler_options=SignalHandlerOptions.NO)
     bringup = None
+    client_spin = None
     status = 0
     try:
         try:
@@ -243,12 +260,19 @@ def main(argv=None, prog="slip-ros demo") -> int:
         except (ValueError, FileNotFoundError, RuntimeError) as exc:
             return fail(prog, str(exc))
         client_node = Node("demo")
-        bringup.add_node(client_node)
         client = _Client(client_node, args.quiet)
         client.leg_length = bringup.sim.get_parameter("leg_length").value
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: bringup.stop.set())
-        client.wait_behavior(10.0)  # the planner's latched behaviour, for the first lines
+        # the client spins before the sim starts: the planner's latched behaviour reaches
+        # it first, and the first stride lines name it
+        executor = SingleThreadedExecutor()
+        executor.add_node(client_node)
+        client_spin = SpinThread(executor, name="executor-demo").start()
+        if not client.wait_behavior(BEHAVIOR_TIMEOUT):
+            raise RuntimeError(
+                f"the planner's /slip/behavior did not arrive within {BEHAVIOR_TIMEOUT:g} s"
+            )
         t0 = time.monotonic()
         bringup.start()
         if not client.wait_apexes(1, 30.0):
@@ -284,5 +308,8 @@ def main(argv=None, prog="slip-ros demo") -> int:
     finally:
         if bringup is not None:
             bringup.close()
+        if client_spin is not None:
+            client_spin.stop(timeout=5.0)
+            client_node.destroy_node()
         rclpy.try_shutdown()
     return status
