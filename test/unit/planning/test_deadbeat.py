@@ -272,3 +272,25 @@ def test_simulate_cli_refuses_what_deadbeat_decides(capsys, args, words):
     code = cli_main(["simulate", "--policy", "deadbeat", *args])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and words in err, err
+
+
+def test_a_schedule_from_outside_is_checked_with_the_value_and_the_reason(policy):
+    """ScheduleSI.check (what a receiver of a schedule calls before using it)."""
+    from slip_ros.planning.policies import Deadbeat, ScheduleSI
+
+    robot = ROBOT
+    good = policy.schedule_si(robot, 2.0)
+    assert good.check(robot).time.size == good.time.size
+    assert Deadbeat.for_robot(robot).design is policy.design  # one design per robot, cached
+    l0 = robot.leg_length
+    t, a, r = good.time, good.angle, good.rest_length
+    for bad, words in (
+        (ScheduleSI(t[:1], a[:1], r[:1]), "1 points, must be 2"),
+        (ScheduleSI(t[::-1], a, r), "times must start at 0"),
+        (ScheduleSI(t, np.where(t > 0.1, np.nan, a), r), "angle nan at point"),
+        (ScheduleSI(t, a, np.full(t.size, 1.1 * l0)), "beyond the actuator limit"),
+        (ScheduleSI(t, np.full(t.size, 2.0), r), "outside (-90, 90) deg"),
+        (ScheduleSI(t, a[:-1], r), "1-D of one length"),
+    ):
+        with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
+            bad.check(robot)

@@ -110,6 +110,21 @@ class Deadbeat:
         )
         self.speed, self.height = self.design.speed, self.design.height
 
+    @classmethod
+    def for_robot(cls, robot, speed: float = DEADBEAT_SPEED, height: float = DEADBEAT_HEIGHT):
+        """The policy of the nominal apex (speed sqrt(g l0), height l0) for a model.robot
+        Robot (its R, cof and max_thrust)."""
+        return cls(
+            Reference(
+                angle=0.0,
+                deadbeat_speed=speed,
+                deadbeat_height=height,
+                R=robot.R,
+                cof=robot.cof,
+                max_thrust=robot.max_thrust,
+            )
+        )
+
     def __call__(self, apexes: Apexes) -> Choice:
         """The leg angle at the apex (the touchdown's follows in flight); fault
         FAULT_OUTSIDE_DESIGN where the apex speed is off the design's speed rows."""
@@ -136,17 +151,22 @@ class Deadbeat:
         return self.schedule([v]).si(robot)
 
 
-def touchdown_si(robot, schedule: ScheduleSI, x: float, z: float, vx: float, terrain=None):
-    """Where the SI schedule answering the apex (x m, z m, vx m/s) meets the ground
-    (terrain: a model.terrain.Terrain in m, None: flat at 0): (time s since the apex, leg
-    angle rad, rest length m, ground height m), NaN ground where the foot meets a step's
-    face or is at or below the ground at the apex (a stumble)."""
+def touchdown_si(
+    robot, schedule: ScheduleSI, x: float, z: float, vx: float, terrain=None, clock=0.0, start=0.0
+):
+    """Where the SI schedule meets the ground from the arc's apex (x m, z m, vx m/s)
+    (terrain: a model.terrain.Terrain in m, None: flat at 0; clock: the schedule's time at
+    this apex, s since the apex it answers, start: s since this apex from which the foot
+    moves on this arc; both 0 but after a push): (time s since this apex, leg angle rad,
+    rest length m, ground height m), NaN ground where the foot meets a step's face or is
+    at or below the ground at the apex (a stumble)."""
     l0, ts = robot.leg_length, robot.time_scale
     sched = Schedule(
         schedule.time[None, :] / ts, schedule.angle[None, :], schedule.rest_length[None, :] / l0 - 1
     )
     scaled = None if terrain is None else terrain.scaled(1.0 / l0)
-    td = _on_terrain(sched, scaled, x / l0, z / l0, vx / robot.velocity_scale)
+    v = vx / robot.velocity_scale
+    td = _on_terrain(sched, scaled, x / l0, z / l0, v, clock / ts, start / ts)
     g = float(td.ground[0]) * l0 if td.outcome[0] == CONTACT else math.nan
     return float(td.time[0]) * ts, float(td.angle[0]), l0 * (1.0 + float(td.thrust[0])), g
 
