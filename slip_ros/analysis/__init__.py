@@ -11,7 +11,9 @@
 - :mod:`.classify`: periodicity of each stretch of strides and the Fig. 7 areas;
 - :mod:`.targets`: energy per behaviour and each behaviour segment's steady state and
   whether its final apex is on it (the behaviours' targets);
-- :mod:`.plots`: PNG figures (matplotlib Agg canvas);
+- :mod:`.plots`: PNG figures (matplotlib Agg canvas; :mod:`.path_plot`, :mod:`.map_plot`,
+  their layout in :mod:`.plot_style`), drawn by :mod:`.plot_worker` in worker processes
+  beside the rest of the analysis;
 - :mod:`.report`: CSV, JSON and the summary.
 
 Units are SI (s, m, m/s, N); angles in the table are degrees from the vertical,

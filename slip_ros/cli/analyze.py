@@ -9,7 +9,8 @@ switches, the periodicity of each stretch, the energy (start, end, change per be
 thrust range) and for each behaviour segment where its strides settle (steady state,
 period, whether the behaviour's final apex is on it), and writes strides.csv,
 analysis.json and PNG plots (path, apexes, energy, Fig. 7 map) to --out (default:
-BAG_analysis next to the bag).
+BAG_analysis next to the bag); on Linux the plots are drawn in worker processes
+(slip_ros.analysis.plot_worker) that load matplotlib while the bag is read.
 
 The robot is not recorded in the bag: give it with --mass ... (default: the paper's
 robot) or take it from the motion with --robot-from-bag; the parameters the motion
@@ -35,11 +36,13 @@ analyse, 2 when it cannot be read or the options are bad.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 from pathlib import Path
 
 from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
+from ..analysis.plot_worker import PlotWorker
 from ..analysis.report import summary, text_report, write_csv, write_json
 from ..analysis.robot import (
     implied_robot,
@@ -55,6 +58,9 @@ from ..model.robot import PAPER_ROBOT, ROBOT_PARAMETERS, Robot
 from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
 
 __all__ = ["main", "default_output"]
+
+#: allocations between the cyclic garbage collector's youngest-generation runs, in a run
+GC_THRESHOLD = 50_000
 
 
 def default_output(bag: Path) -> Path:
@@ -80,6 +86,31 @@ def _strip_ros_args(argv: list[str]) -> list[str]:
 def _table(ev, robot: Robot, period_tol: float) -> StrideTable:
     """The bag's strides, run by run, for ``robot``."""
     return StrideTable.concat([reconstruct(run, robot, period_tol) for run in ev.split()])
+
+
+def _plot_jobs(ev, table, tables, analysed: bool, out_dir: Path, opts) -> list:
+    """The figures to draw, as :class:`PlotWorker` jobs keyed by their ``outputs`` name:
+    the path (one per run of a restarted sim), and with strides the apexes, the energy
+    and the Fig. 7 map."""
+    jobs = []
+    if len(ev.split()) > 1:  # one path figure per run: each run keeps its own times
+        offset = 0
+        for run, part in zip(ev.split(), tables, strict=True):
+            if part is not None:
+                part.data["stride"] = part.column("stride") + offset  # as in the table
+                offset += len(part)
+            path = out_dir / f"path_run{run.run}.png"
+            jobs.append(
+                (f"path_plot_run{run.run}", "plot_path", (run, part, path), {"run": run.run})
+            )
+    else:
+        jobs.append(("path_plot", "plot_path", (ev, table, out_dir / "path.png"), {}))
+    if analysed:
+        jobs.append(("apex_plot", "plot_apexes", (table, out_dir / "apexes.png"), {}))
+        jobs.append(("energy_plot", "plot_energy", (table, out_dir / "energy.png"), {}))
+        grid = {"grid": opts.map_grid, "obstacle_height": opts.obstacle_height}
+        jobs.append(("map_plot", "plot_map", (table, out_dir / "behavior_map.png"), grid))
+    return jobs
 
 
 def positive(text: str) -> float:
@@ -169,6 +200,22 @@ def main(args=None, prog=None) -> int:
         "the paper's robot (defaults)" if robot.same_as(PAPER_ROBOT) else "from the command line"
     )
 
+    # the reading, the strides and matplotlib make millions of small objects: at the
+    # default threshold (700) the cyclic collector ran some 500 times, 8 % of the run
+    threshold = gc.get_threshold()
+    gc.set_threshold(GC_THRESHOLD, *threshold[1:])
+    # the figures' process starts now: matplotlib loads while the bag is read
+    worker = None if opts.no_plots else PlotWorker()
+    try:
+        return _analyze(prog, opts, robot, source, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+        gc.set_threshold(*threshold)
+
+
+def _analyze(prog: str, opts, robot: Robot, source: str, worker: PlotWorker | None) -> int:
+    """main() after the options: read, rebuild, report, draw (``worker``; None: no plots)."""
     try:
         reader = BagReader(opts.bag, without_metadata=True)
         reader, namespace = robot_reader(reader, opts.namespace)  # /robot1/slip/... as /slip/...
@@ -277,34 +324,15 @@ def main(args=None, prog=None) -> int:
             return fail(prog, f"cannot create the output directory {out_dir}: {exc}")
     if analysed:
         written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
-    if not opts.no_plots and (analysed or len(ev.state)):
-        from ..analysis.plots import plot_apexes, plot_energy, plot_map, plot_path
-
-        if len(ev.split()) > 1:  # one path figure per run: each run keeps its own times
-            offset = 0
-            for run, part in zip(ev.split(), tables, strict=True):
-                if part is not None:
-                    part.data["stride"] = part.column("stride") + offset  # as in the table
-                    offset += len(part)
-                written[f"path_plot_run{run.run}"] = str(
-                    plot_path(run, part, out_dir / f"path_run{run.run}.png", run=run.run)
-                )
-        else:
-            written["path_plot"] = str(plot_path(ev, table, out_dir / "path.png"))
-        if analysed:
-            written["apex_plot"] = str(plot_apexes(table, out_dir / "apexes.png"))
-            written["energy_plot"] = str(plot_energy(table, out_dir / "energy.png"))
-            try:
-                written["map_plot"] = str(
-                    plot_map(
-                        table,
-                        out_dir / "behavior_map.png",
-                        grid=opts.map_grid,
-                        obstacle_height=opts.obstacle_height,
-                    )
-                )
-            except ValueError as exc:  # e.g. a start apex the map cannot be made for
-                errors.append(f"Fig. 7 map not drawn: {exc}")
+    if worker is not None and (analysed or len(ev.state)):
+        jobs = _plot_jobs(ev, table, tables, analysed, out_dir, opts)
+        worker.draw(jobs)
+        for (key, _, args, _), (_, value, refused) in zip(jobs, worker.results(), strict=True):
+            if refused is None:
+                written[key] = str(value)
+            else:  # e.g. a start apex the map cannot be made for
+                what = "Fig. 7 map" if key == "map_plot" else Path(args[-1]).name
+                errors.append(f"{what} not drawn: {refused}")
     info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
     info["namespace"] = namespace
     if anything:
