@@ -29,7 +29,6 @@ from rclpy.executors import SingleThreadedExecutor
 
 from ..resources import DEFAULT_PARAMS, config_file
 from .common import SpinThread
-from .dds_profile import use_sim_profile
 from .run import run_node
 
 __all__ = ["Bringup", "BringupRun", "ros_argv", "override_type_error", "main"]
@@ -253,7 +252,6 @@ def main(args=None, prog=None) -> int:
         if error:
             print(f"{prog}: error: {error}", file=sys.stderr)
             raise SystemExit(2)
-        use_sim_profile()  # fast lock-step with subscribers in other processes too
 
     return run_node(
         prog,

@@ -1,14 +1,12 @@
 """What the nodes share: robot parameters, QoS, the leg-angle quaternion convention, the
-start gate (hold a node's start until its subscribers matched), the one-line errors of
-a bad parameter at start, and the stop-on-signal main loop of the nodes that close their
-work before rclpy shuts down."""
+start gate (hold a node's start until its subscribers matched) and the one-line errors of
+a bad parameter at start (the executables' main loop and its signals: :mod:`.run`)."""
 
 from __future__ import annotations
 
 import contextlib
 import math
 import re
-import signal
 import threading
 import time
 from typing import Callable, Mapping
@@ -28,9 +26,7 @@ __all__ = [
     "event_qos",
     "leg_quaternion",
     "leg_angle_from_quaternion",
-    "stop_on_signals",
     "spin_until",
-    "ignore_interrupts",
     "accept_integer_literals",
     "split_ros_args",
     "StartGate",
@@ -210,22 +206,6 @@ def leg_quaternion(angle: float) -> Quaternion:
 def leg_angle_from_quaternion(q) -> float:
     """Inverse of leg_quaternion: the leg angle (rad from the vertical, + = foot ahead)."""
     return -2.0 * math.atan2(q.y, q.w)
-
-
-def stop_on_signals(stop: threading.Event) -> None:
-    """SIGINT and SIGTERM set ``stop`` (with rclpy's own signal handlers off, so the main
-    loop can close its work, e.g. a bag, before rclpy shuts down)."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.set())
-
-
-def ignore_interrupts() -> None:
-    """From here on Ctrl-C is ignored: call it where a main that stopped on
-    :func:`stop_on_signals` starts closing its node.  Under ``ros2 launch`` SIGINT comes
-    twice (the terminal's to the process group, then launch's own); a second one must
-    not interrupt the shutdown, nor kill the interpreter at its exit, where Python puts
-    the default action back."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def spin_until(node, done: Callable[[], bool], period: float = 0.1) -> None:
