@@ -165,6 +165,7 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         if not self._intake.closing:
+            self._recorded.note_publishers()
             self._recorded.discover()
 
     # -- what was recorded --------------------------------------------------------------
@@ -217,6 +218,7 @@ class Recorder(Node):
         if self._summary is not None:
             return self._summary
         if not self._intake.closing:
+            self._recorded.note_publishers()
             drained, self._held_at_close = self._intake.drain()
             self._writing.finish()
             if drained:
@@ -232,7 +234,6 @@ class Recorder(Node):
             self._summary,
             self.topics.values(),
             self._selection.pending,
-            self._published,
             self._held_at_close,
         )
         log = self.get_logger()
@@ -246,14 +247,6 @@ class Recorder(Node):
                 f"writing failed: {self._writing.error}; "
                 f"{self._writing.dropped_after_error} message(s) not written"
             )
-
-    def _published(self, name: str) -> bool:
-        """Whether a publisher of ``name`` is in the graph (True when that cannot be asked
-        any more, so that a silent topic is still warned about)."""
-        try:
-            return self.count_publishers(name) > 0
-        except Exception:  # noqa: BLE001 - the context is already shut down
-            return True
 
     def _on_stop(self, request, response):
         try:

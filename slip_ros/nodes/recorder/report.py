@@ -3,6 +3,14 @@
 
 No ROS entities here: :class:`Findings` is handed a logger and the function that
 publishes a ``diagnostic_msgs/DiagnosticArray``.
+
+A topic with nothing recorded is a warning at close only where something was due
+(:func:`quiet_topics`): a topic the sim or the planner sends within every stride or at
+its start, whose publisher was matched, of a robot the bag holds a whole stride of.  A
+topic off by configuration or sent on request only (the terrain, the true apex, pushes,
+the markers; the command topic a behaviour does not use), one nobody published, one of
+a recording shorter than a stride, or one outside the package is an INFO line with the
+reason.
 """
 
 from __future__ import annotations
@@ -11,10 +19,12 @@ from typing import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from .clock import LogClock
-from .topics import RecordedTopic
+from slip_ros.topics import TOPICS, base_name, in_namespace, split_namespace
 
-__all__ = ["Findings", "CLOCK_WARNINGS"]
+from .clock import LogClock
+from .topics import COMMAND_TOPICS, ON_REQUEST_TOPICS, RecordedTopic
+
+__all__ = ["Findings", "CLOCK_WARNINGS", "quiet_topics"]
 
 CLOCK_WARNINGS = 10  # /clock restarts logged one by one; later ones counted
 
@@ -127,12 +137,11 @@ class Findings:
         summary,
         topics: Iterable[RecordedTopic],
         pending: Iterable[str],
-        published: Callable[[str], bool],
         held_at_close: int,
     ) -> None:
         """Log the closed bag (a :class:`slip_ros.bag.BagSummary`) and, per topic, what
-        went wrong.  ``pending``: topics never subscribed; ``published(name)``: whether
-        the topic has a publisher (a topic nobody publishes is news, not a fault)."""
+        went wrong; the topics with nothing recorded as :func:`quiet_topics` tells them
+        apart (``pending``: the named topics never subscribed)."""
         s, log, topics = summary, self.logger, list(topics)
         log.info(
             f"closed bag {s.path}: {s.message_count} messages on "
@@ -164,10 +173,61 @@ class Findings:
                 f"/clock went backwards {self.clock_backs} time(s) (sim restarts): "
                 "the bag holds one run after the other"
             )
-        quiet = sorted(set(pending) | {t.name for t in topics if not t.received})
-        silent = [name for name in quiet if published(name)]
-        unpublished = [name for name in quiet if name not in silent]
-        if unpublished:
-            log.info(f"not published during the recording: {', '.join(unpublished)}")
-        if silent:
-            log.warning(f"no messages received on {', '.join(silent)}")
+        missing, quiet = quiet_topics(topics, pending)
+        for why, names in quiet.items():
+            log.info(f"nothing recorded on {', '.join(names)} ({why})")
+        if missing:
+            log.warning(
+                f"no messages received on {', '.join(missing)}, though a publisher was "
+                "matched and a whole stride was recorded"
+            )
+
+
+#: why a topic with nothing recorded is no fault (the INFO lines at close)
+OFF = "off by configuration or not requested"
+NO_PUBLISHER = "no publisher during the recording"
+NO_STRIDE = "no whole stride recorded"
+OUTSIDE = "not a slip_ros topic: nothing expected"
+#: a robot's stride runs from one message on this topic to the next
+APEX = "/slip/apex"
+
+
+def quiet_topics(
+    topics: Iterable[RecordedTopic], pending: Iterable[str]
+) -> tuple[list[str], dict[str, list[str]]]:
+    """The topics with nothing recorded: (those a user must look at, {why not: names}).
+
+    Nothing on a topic is a fault only where something was due: a topic of the package
+    that its publishers send within every stride or once at their start (all of
+    ``slip_ros.topics`` but :data:`~.topics.ON_REQUEST_TOPICS`), with a publisher of
+    another node matched during the recording (``publishers_seen``), of a robot the
+    recording holds a whole stride of (two messages on its /slip/apex, in its
+    namespace).  Of :data:`~.topics.COMMAND_TOPICS` one carrying the commands is
+    enough.  Everything else is news: off by configuration or not requested, no
+    publisher, no whole stride, or a topic the package knows nothing of.  Names sorted."""
+    topics = list(topics)
+    by_name = {t.name: t for t in topics}
+    silent = sorted(set(pending) | {t.name for t in topics if not t.received})
+    commanded = {
+        split_namespace(t.name)[0]
+        for t in topics
+        if t.received and base_name(t.name) in COMMAND_TOPICS
+    }
+    missing, quiet = [], {}
+    for name in silent:
+        base, topic = base_name(name), by_name.get(name)
+        robot = split_namespace(name)[0] if base in TOPICS else None
+        apex = by_name.get(in_namespace(APEX, robot)) if robot is not None else None
+        if base in ON_REQUEST_TOPICS or (base in COMMAND_TOPICS and robot in commanded):
+            why = OFF
+        elif topic is None or topic.publishers_seen <= 0:
+            why = NO_PUBLISHER
+        elif robot is None:
+            why = OUTSIDE
+        elif apex is None or apex.received < 2:
+            why = NO_STRIDE
+        else:
+            missing.append(name)
+            continue
+        quiet.setdefault(why, []).append(name)
+    return missing, quiet

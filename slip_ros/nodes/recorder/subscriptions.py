@@ -163,6 +163,23 @@ class Subscriptions:
             self.subscribe(name, type_name)
             self.log.info(f"recording {name} ({type_name})")
 
+    def note_publishers(self) -> None:
+        """Keep, per subscribed topic, the most publishers of other nodes matched at once
+        (``RecordedTopic.publishers_seen``; the recorder's own /diagnostics publisher
+        left out): whether a topic with nothing recorded had anyone to send it."""
+        own: dict[str, int] = {}
+        for publisher in self.node.publishers:
+            own[publisher.topic_name] = own.get(publisher.topic_name, 0) + 1
+        for topic in list(self.topics.values()):
+            subscription = topic.subscription
+            if subscription is None:
+                continue
+            try:
+                count = subscription.get_publisher_count() - own.get(topic.name, 0)
+            except Exception:  # noqa: BLE001 - destroyed meanwhile (re-subscribing, closing)
+                continue
+            topic.publishers_seen = max(topic.publishers_seen, count)
+
     def destroy_event_handlers(self) -> None:
         """Destroy every topic's QoS event handlers (the tracker's too): they are not the
         node's waitables, and would keep their subscriptions' readers alive, matched and

@@ -15,12 +15,27 @@ from typing import Container, Iterable
 from slip_ros.bag.definitions import first_field_type
 from slip_ros.topics import TOPICS, base_name
 
-__all__ = ["RecordedTopic", "TopicSelection", "ZERO_STAMP_TOPICS", "message_class", "has_stamp"]
+__all__ = [
+    "RecordedTopic",
+    "TopicSelection",
+    "ZERO_STAMP_TOPICS",
+    "ON_REQUEST_TOPICS",
+    "COMMAND_TOPICS",
+    "message_class",
+    "has_stamp",
+]
 
 #: topics whose header stamp 0 is not a time: a /sim/push stamped 0 acts "at the next
 #: flight" (the sim's world), so it is logged when it arrives (a namespaced robot's
 #: /robot1/sim/push too), not at t = 0
 ZERO_STAMP_TOPICS = ("/sim/push",)
+#: topics of the package that carry something only when the configuration or a request
+#: asks for it: the terrain (a terrain set), the true apex (apex noise set), a push (one
+#: requested), the markers (marker_rate > 0).  Nothing on them is no fault (.report).
+ON_REQUEST_TOPICS = ("/slip/terrain", "/slip/apex_true", "/sim/push", "/slip/markers")
+#: the planner's command of a stride goes on one of these, as its behaviour has it (with a
+#: thrust on /slip/leg_command): one of them carries the commands, the other may stay empty
+COMMAND_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
 #: first fields that make a message's stamp its log time (``timestamp:=header``)
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
@@ -64,6 +79,7 @@ class RecordedTopic:
         # header mode: a stamp of 0 is "no time" (ZERO_STAMP_TOPICS): logged at receipt
         self.zero_is_unset = any(name == t or name.endswith(t) for t in ZERO_STAMP_TOPICS)
         self.last_clock: int | None = None  # /clock: the last value this subscription gave
+        self.publishers_seen = 0  # the most publishers of other nodes matched at once
 
     @property
     def lost(self) -> int:

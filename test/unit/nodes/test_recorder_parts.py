@@ -246,34 +246,130 @@ def test_clock_restarts_logged_then_counted_and_reported():
     }
 
 
+def quiet(name, publishers=0, received=0):
+    """A recorded topic that had ``publishers`` publishers of other nodes matched."""
+    topic = RecordedTopic(name, TOPICS.get(name, "std_msgs/msg/String"), True)
+    topic.publishers_seen, topic.received = publishers, received
+    return topic
+
+
 @pytest.mark.ros
-def test_closing_lines_tell_silent_from_unpublished_topics():
+def test_closing_lines_warn_only_where_something_was_due():
     from slip_ros.bag import BagSummary
     from slip_ros.nodes.recorder.report import Findings
 
     log = Log()
     findings = Findings(log, lambda array: None, ClockSource("/clock", sim=True).log_clock)
-    got = RecordedTopic("/slip/state", "nav_msgs/msg/Odometry", True)
-    got.received = 5
-    quiet = RecordedTopic("/slip/apex", "nav_msgs/msg/Odometry", True)
+    got = quiet("/slip/state", publishers=1, received=5)
     summary = BagSummary(
         path="bag",
         mcap_path="bag/bag_0.mcap",
-        message_count=4,
-        message_counts={"/slip/state": 4},
+        message_count=7,
+        message_counts={"/slip/state": 4, "/slip/apex": 3},
         start_ns=0,
         end_ns=2_000_000_000,
     )
     findings.closing(
         summary,
-        [got, quiet],
-        pending={"/slip/push"},
-        published=lambda name: name == "/slip/apex",
+        [
+            got,
+            quiet("/slip/apex", publishers=1, received=3),  # two whole strides
+            quiet("/slip/liftoff", publishers=1),  # matched, strides recorded: due
+            quiet("/slip/terrain", publishers=1),  # flat ground: the sim sends none
+            quiet("/slip/prediction"),  # no planner
+        ],
+        pending={"/sim/push"},
         held_at_close=2,
     )
     texts = dict((text, level) for level, text in log.lines)
-    assert texts["closed bag bag: 4 messages on 1 topic(s), 2.000 s of log time"] == "info"
+    assert texts["closed bag bag: 7 messages on 2 topic(s), 2.000 s of log time"] == "info"
     assert texts["/slip/state: received 5, written 4, lost in transport 0"] == "warning"
     assert texts["no /clock received: 2 message(s) without a stamp logged at time 0"] == "warning"
-    assert texts["not published during the recording: /slip/push"] == "info"
-    assert texts["no messages received on /slip/apex"] == "warning"
+    off = "nothing recorded on /sim/push, /slip/terrain (off by configuration or not requested)"
+    assert texts[off] == "info"
+    unpublished = "nothing recorded on /slip/prediction (no publisher during the recording)"
+    assert texts[unpublished] == "info"
+    due = (
+        "no messages received on /slip/liftoff, though a publisher was matched and a "
+        "whole stride was recorded"
+    )
+    assert [(level, text) for level, text in log.lines if "/slip/liftoff" in text] == [
+        ("warning", due)
+    ]
+
+
+@pytest.mark.ros
+def test_a_default_run_has_no_false_alarm():
+    """What every default run leaves empty -- the terrain and the true apex (off by
+    configuration), pushes (none requested), the leg command (no thrust behaviour), the
+    markers (marker_rate 0), in a namespace too -- is no warning, however many strides the
+    sim ran with their publishers matched."""
+    from slip_ros.nodes.recorder.report import quiet_topics
+
+    for ns in ("", "/robot1"):
+        topics = [
+            quiet(f"{ns}/slip/apex", publishers=1, received=30),
+            quiet(f"{ns}/slip/touchdown_angle", publishers=1, received=29),
+            quiet(f"{ns}/slip/leg_command", publishers=1),
+            quiet(f"{ns}/slip/terrain", publishers=1),
+            quiet(f"{ns}/slip/apex_true", publishers=1),
+            quiet(f"{ns}/slip/markers", publishers=1),
+        ]
+        missing, why = quiet_topics(topics, pending={f"{ns}/sim/push"})
+        assert missing == [], missing
+        off = ("/sim/push", "/slip/apex_true", "/slip/leg_command", "/slip/markers")
+        assert why == {
+            "off by configuration or not requested": sorted(
+                f"{ns}{t}" for t in (*off, "/slip/terrain")
+            )
+        }
+
+
+@pytest.mark.ros
+def test_quiet_topics_tell_their_reasons():
+    from slip_ros.nodes.recorder.report import quiet_topics
+
+    apexes = quiet("/slip/apex", publishers=1, received=4)
+    # no command on either command topic while the planner was matched: due
+    missing, _ = quiet_topics(
+        [
+            apexes,
+            quiet("/slip/touchdown_angle", publishers=1),
+            quiet("/slip/leg_command", publishers=1),
+        ],
+        pending=(),
+    )
+    assert missing == ["/slip/leg_command", "/slip/touchdown_angle"]
+    # commands of another robot do not count for this one
+    missing, _ = quiet_topics(
+        [
+            apexes,
+            quiet("/slip/touchdown_angle", publishers=1),
+            quiet("/robot2/slip/touchdown_angle", publishers=1, received=9),
+        ],
+        pending=(),
+    )
+    assert missing == ["/slip/touchdown_angle"]
+    # stopped before a whole stride (one apex: the sim's first): nothing was due yet
+    missing, why = quiet_topics(
+        [quiet("/slip/apex", publishers=1, received=1), quiet("/slip/liftoff", publishers=1)],
+        pending=(),
+    )
+    assert missing == [] and why == {"no whole stride recorded": ["/slip/liftoff"]}
+    # a robot whose /slip/apex is not recorded: nothing known to be due
+    missing, why = quiet_topics([quiet("/robot3/slip/state", publishers=1)], pending=())
+    assert missing == [] and why == {"no whole stride recorded": ["/robot3/slip/state"]}
+    # a topic outside the package (topics:=[all]) with a publisher and nothing on it
+    missing, why = quiet_topics([apexes, quiet("/parameter_events", publishers=2)], pending=())
+    assert missing == [] and why == {
+        "not a slip_ros topic: nothing expected": ["/parameter_events"]
+    }
+    # a latched topic of the sim (sent at its start), matched and empty: due
+    missing, _ = quiet_topics(
+        [
+            quiet("/robot1/slip/apex", publishers=1, received=2),
+            quiet("/robot1/slip/robot", publishers=1),
+        ],
+        pending=(),
+    )
+    assert missing == ["/robot1/slip/robot"]
