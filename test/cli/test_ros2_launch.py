@@ -12,6 +12,7 @@ import pytest
 import yaml
 from support.bags import LOSS, check_bag
 from support.ros2cli import call, echo_once, param_dump, param_get
+from support.stopping import EXIT_GUARD, mcap_summary, stop_timed, wait_for_output
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -42,6 +43,45 @@ def stop_launch(launch, timeout=30.0) -> str:
     for node in ("sim", "planner"):
         assert f"[{node}-" in out and "process has died" not in out, out[-4000:]
     return out
+
+
+#: what the sim logs once the planner and the recorder subscribed and it starts stepping
+SIM_STARTS = "subscribers of /slip/apex matched"
+LAUNCHED = ("sim", "planner", "recorder")
+#: a line a launched node printed (launch's own lines start "[INFO] [launch]" and so on)
+NODE_LINE = r"\[(sim|planner|recorder)-\d+\] "
+
+
+def test_ctrl_c_ten_times_every_process_finishes_cleanly(ros_cli, tmp_path):
+    """Ten launches with the recorder, each stopped by Ctrl-C to the launch's process group
+    a moment after the sim started (0.1 to 1.9 s, real time and lock-step in turn): every
+    process "finished cleanly", the group gone within EXIT_GUARD s of the signal, the bag
+    closed with its MCAP summary, no ERROR and no warning line."""
+    took = []
+    for i in range(10):
+        bag = tmp_path / f"bag{i}"
+        rate = ("1.0", "0.0")[i % 2]
+        launch = ros_cli.start(
+            f"{LAUNCH} output:={bag} real_time_factor:={rate}", f"launch_ctrl_c_{i}"
+        )
+        wait_for_output(launch, SIM_STARTS)
+        time.sleep(0.1 + 0.2 * i)  # the run: stopped at another moment each time
+        took.append(stop_timed(launch))
+        out = launch.output()
+        where = f"launch {i} (real_time_factor {rate}): stopped in {took[-1]:.2f} s\n{out[-4000:]}"
+        assert launch.popen.returncode == 0 and not launch.killed, where
+        assert took[-1] < EXIT_GUARD, where
+        for name in LAUNCHED:
+            assert re.search(rf"\[INFO\] \[{name}-\d+\]: process has finished cleanly", out), where
+        assert not [line for line in out.splitlines() if "ERROR" in line], where
+        node_warnings = [
+            line for line in out.splitlines() if re.match(NODE_LINE, line) and "[WARN]" in line
+        ]
+        assert not node_warnings, where
+        assert "Traceback" not in out and "closed bag" in out, where
+        summary = mcap_summary(bag)
+        assert summary is not None and summary.statistics.message_count > 0, where
+    print("launch + Ctrl-C, exit after the signal: " + ", ".join(f"{t:.2f}" for t in took) + " s")
 
 
 def test_launch_real_time_with_arguments(ros_cli, tmp_path):

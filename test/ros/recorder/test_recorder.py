@@ -13,13 +13,13 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import pytest
 from support.bags import same_payloads
 from support.domains import quiet_domain_node
 from support.processes import node_command, ros_args, run_node
+from support.stopping import EXIT_GUARD
 
 # the ROS imports below (E402) find their message types through the ament index
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -624,9 +624,8 @@ def test_recorder_started_mid_run(node, tmp_path):
     text = rec_log.read_text()
     assert f"/clock: {missed['/clock']} message(s) published before the recorder matched" in text
     # replay: no sleep through the sim time before the recording (20 s and more); timed
-    # to its "published N message(s)" line, the end of its work.  A Fast DDS participant
-    # can, rarely, hang while the process exits (see support.ros2cli.CliProcess): that exit is
-    # given 20 s and then ended, and reported if it had to be.
+    # to its "published N message(s)" line, the end of its work.  Its exit follows at once:
+    # a process that outlives its work by EXIT_GUARD s hangs, and fails the test.
     t0 = time.monotonic()
     log = tmp_path / "replay.log"
     with open(log, "w") as f:
@@ -637,6 +636,7 @@ def test_recorder_started_mid_run(node, tmp_path):
             env=dict(os.environ),
             start_new_session=True,
         )
+    code = None
     try:
         while "published " not in log.read_text():
             assert proc.poll() is None, log.read_text()
@@ -646,15 +646,11 @@ def test_recorder_started_mid_run(node, tmp_path):
             time.sleep(0.05)
         took = time.monotonic() - t0
         try:
-            code = proc.wait(20)
+            code = proc.wait(EXIT_GUARD)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(5)
-            warnings.warn(
-                f"the replay hung in its exit after its work ({log.read_text()[-300:]})",
-                stacklevel=1,
-            )
-            code = 0
+            raise AssertionError(
+                f"the replay hung in its exit after its work ({log.read_text()[-300:]})"
+            ) from None
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
