@@ -1,10 +1,11 @@
 """Every executable stopped as users, process managers and `ros2 launch` stop it:
 `ros2 run slip_ros sim | planner | recorder | replay`, each in its own process group,
 stopped by Ctrl-C (SIGINT to the group), Ctrl-C twice (the second while it closes, as
-`ros2 launch` sends its own after the terminal's), SIGTERM to the node (`kill PID`) and
-SIGINT then SIGTERM while it closes (launch's escalation).  Each must finish its work (the
-recorder closes its bag with its summary), exit 0 within 5 s of the first signal (a
-generous guard: about 0.5 s here) and say nothing of an error.
+`ros2 launch` sends its own after the terminal's), SIGTERM to the node (`kill PID`), and
+SIGINT then SIGTERM after SIGTERM until it has ended (launch's escalation, at any
+moment of the shutdown).  Each must finish its work (the recorder closes its bag with
+its summary), exit 0 within 5 s of the first signal (a generous guard: about 0.5 s
+here) and say nothing of an error.
 
 The four stops of one executable run side by side, each in a namespace of its own.
 Uses the session's colcon workspace and the ros2 CLI (skipped without it, failed without
@@ -22,12 +23,13 @@ pytestmark = pytest.mark.ros
 
 #: how a process is stopped (support.stopping.stop_timed): "INT" to the process group
 #: (the terminal's Ctrl-C reaches `ros2 run` and the node), "TERM" to the node itself
-#: (`ros2 run` would die of it without waiting for its node, as a shell does)
+#: (`ros2 run` would die of it without waiting for its node, as a shell does); "TERM..."
+#: again and again until the process has ended: a SIGTERM at any moment of its shutdown
 STOPS = {
     "sigint": ("INT",),
     "sigint_twice": ("INT", "INT"),
     "sigterm": ("TERM",),
-    "sigint_then_sigterm": ("INT", "TERM"),
+    "sigint_then_sigterms": ("INT", "TERM..."),
 }
 #: the line each executable logs once it runs (after that, 0.5 s of work before the stop)
 RUNNING = {

@@ -9,7 +9,7 @@ from pathlib import Path
 
 #: a second signal this long after the first reaches the node while it closes (ros2
 #: launch sends its SIGINT a few ms after the terminal's)
-GAP = 0.05
+GAP = 0.02
 #: s from the first signal to the end of the process group: a generous guard (the
 #: executables take about 0.5 s here)
 EXIT_GUARD = 5.0
@@ -46,13 +46,12 @@ def wait_for_output(proc, text: str, timeout: float = 60.0) -> None:
 
 def stop_timed(proc, signals=("INT",), pid: int | None = None) -> float:
     """Send SIGNALS, GAP s apart -- "INT" to PROC's process group (Ctrl-C), "TERM" to the
-    process PID (`kill PID`) -- and wait for the group to end; returns the s from the
-    first signal to its end.  A group still there EXIT_GUARD + 10 s after is killed
-    (PROC.killed is then True)."""
-    started = time.monotonic()
-    for i, name in enumerate(signals):
-        if i:
-            time.sleep(GAP)
+    process PID (`kill PID`), "TERM..." to PID every GAP s until the group has ended (a
+    SIGTERM at whatever moment of the shutdown, interpreter exit included) -- and wait
+    for the group to end; returns the s from the first signal to its end.  A group
+    still there EXIT_GUARD + 10 s after is killed (PROC.killed is then True)."""
+
+    def send(name: str) -> None:
         try:
             if name == "INT":
                 os.killpg(proc.pgid, signal.SIGINT)
@@ -60,9 +59,21 @@ def stop_timed(proc, signals=("INT",), pid: int | None = None) -> float:
                 os.kill(pid, signal.SIGTERM)
         except ProcessLookupError:
             pass  # already gone: its exit status tells how
+
+    def ended() -> bool:  # poll() reaps the command: its zombie would keep the group alive
+        return proc.popen.poll() is not None and not proc.group_alive()
+
+    started = time.monotonic()
     deadline = started + EXIT_GUARD + 10.0
-    while (proc.popen.poll() is None or proc.group_alive()) and time.monotonic() < deadline:
-        time.sleep(0.01)  # poll() reaps the command: its zombie would keep the group alive
+    for i, name in enumerate(signals):
+        if i:
+            time.sleep(GAP)
+        send(name.rstrip("."))
+        while name.endswith("...") and not ended() and time.monotonic() < deadline:
+            time.sleep(GAP)
+            send("TERM")
+    while not ended() and time.monotonic() < deadline:
+        time.sleep(0.01)
     took = time.monotonic() - started
     if proc.group_alive():
         proc.killed = True
