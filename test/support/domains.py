@@ -59,6 +59,13 @@ def ros_context(domain):
         rclpy.try_shutdown(context=context)
 
 
+def visible_nodes(node) -> list[str]:
+    """The names of the nodes NODE sees, hidden ones ("_" first) left out: an executable
+    that ended leaves a hidden node holding its DDS participant for the participant's
+    lease, 20 s (slip_ros.nodes.run.keep_participant), and the ros2 CLI's are hidden."""
+    return [n for n in node.get_node_names() if not n.startswith("_")]
+
+
 def quiet_domain(name):
     """rclpy context + node on a random ROS_DOMAIN_ID (1..100) where no other node is
     visible (other test runs on this machine may be using some domains)."""
@@ -71,7 +78,7 @@ def quiet_domain(name):
         rclpy.init(context=context)
         node = rclpy.create_node(name, context=context)
         time.sleep(0.5)  # discovery of whatever else lives in this domain
-        if node.get_node_names() == [name]:
+        if visible_nodes(node) == [name]:
             return context, node
         node.destroy_node()
         rclpy.shutdown(context=context)
@@ -106,7 +113,7 @@ def quiet_domain_id(low: int = 101, high: int = 119) -> int:
         try:
             node = rclpy.create_node("quiet_domain_probe", context=context)
             time.sleep(0.7)
-            quiet = node.get_node_names() == ["quiet_domain_probe"] and not [
+            quiet = visible_nodes(node) == ["quiet_domain_probe"] and not [
                 t
                 for t, _ in node.get_topic_names_and_types()
                 if t not in ("/rosout", "/parameter_events")
