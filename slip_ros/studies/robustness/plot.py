@@ -31,7 +31,7 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
     from matplotlib.figure import Figure
 
     sweeps = [sw for sw in ("terrain", "push", "noise") if any(r.sweep == sw for r in rows)]
-    fig = Figure(figsize=(max(4.6 * len(sweeps) + 1.2, 8.0), 7.4), layout="constrained")
+    fig = Figure(figsize=(max(4.6 * len(sweeps) + 1.2, 8.0), 8.6), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(sweeps), squeeze=False, sharex="col")
     r0 = settings.robot
@@ -43,6 +43,7 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
         "noise": f"noise level (x {unit[0]:g} m/s, {1000 * unit[1]:g} mm, "
         f"{math.degrees(unit[2]):g} deg s.d.)",
     }
+    legend = None
     for c, sw in enumerate(sweeps):
         top, bottom = axes[0, c], axes[1, c]
         sel = [r for r in rows if r.sweep == sw]
@@ -103,24 +104,19 @@ def plot_survival(settings: StudySettings, rows: list[Row], path: Path, dpi: int
             ]
             labels += [
                 "goal: table_thrust (known) >= 99 % at +-10 % $l_0$",
-                "anchor: Wu & Geyer 2013 (blind, time-based\ndeadbeat): ground changes up to "
+                "anchor: Wu & Geyer 2013 (blind, time-based deadbeat):\nground changes up to "
                 f"30 % $l_0$ ({0.3 * l0 * 100:.2g} cm here)",
             ]
-            if any(p == "deadbeat" for p, _ in settings.variants):
+            if settings.terrain == "levels" and any(p == "deadbeat" for p, _ in settings.variants):
                 for yv, xv in ((99, 30), (90, 40)):
                     top.plot([xv], [yv], marker="v", color="tab:brown", ms=7, ls="none")
                 handles.append(Line2D([], [], marker="v", color="tab:brown", ms=7, ls="none"))
-                labels.append("goals: deadbeat >= 99 % at +-30 %, >= 90 % at +-40 %")
-            top.legend(
-                handles,
-                labels,
-                fontsize=7.5,
-                loc="center left",
-                bbox_to_anchor=(0.0, 0.55),
-                framealpha=0.9,
-            )
-        else:
-            top.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+                labels.append("goals: deadbeat >= 99 % at +-30 % $l_0$, >= 90 % at +-40 %")
+            legend = (handles, labels)
+    if legend is None:
+        legend = axes[0, 0].get_legend_handles_labels()
+    # one legend for all panels (the same policies and colours), below them
+    fig.legend(*legend, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
     sep = "; " if len(sweeps) > 1 else "\n"
     start = f"from ({settings.speed:g} m/s, {settings.height:g} m)"
     if any(p == "deadbeat" for p, _ in settings.variants):
