@@ -1,10 +1,10 @@
 """Every executable stopped as users, process managers and `ros2 launch` stop it:
-`ros2 run slip_ros sim | planner | recorder | replay`, each in its own process group,
+`ros2 run slip_ros sim | planner | recorder | replay | bringup`, each in its own process group,
 stopped by Ctrl-C (SIGINT to the group), Ctrl-C twice (the second while it closes, as
 `ros2 launch` sends its own after the terminal's), SIGTERM to the node (`kill PID`), and
 SIGINT then SIGTERM after SIGTERM until it has ended (launch's escalation, at any
-moment of the shutdown).  Each must finish its work (the recorder closes its bag with
-its summary), exit 0 within 5 s of the first signal (a generous guard: about 0.5 s
+moment of the shutdown).  Each must finish its work (the recorder and the bringup close
+their bag with its summary), exit 0 within 5 s of the first signal (a generous guard: about 0.5 s
 here) and say nothing of an error.
 
 The four stops of one executable run side by side, each in a namespace of its own.
@@ -37,6 +37,7 @@ RUNNING = {
     "planner": "Fast DDS profile",
     "recorder": "recording ",
     "replay": "replaying",
+    "bringup": "Fast DDS profile",
 }
 
 
@@ -65,12 +66,12 @@ def replay_bag(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("executable", ["recorder", "replay", "sim", "planner"])
+@pytest.mark.parametrize("executable", ["recorder", "replay", "sim", "planner", "bringup"])
 def test_every_stop_is_a_clean_exit(ros_cli, tmp_path, replay_bag, executable):
     procs = {}
     for mode in STOPS:
         args = f"--ros-args -r __ns:=/{mode}"
-        if executable == "recorder":
+        if executable in ("recorder", "bringup"):
             args += f" -p output:={tmp_path / mode}"
         elif executable == "replay":
             args = f"{replay_bag} --loop --delay 0 " + args
@@ -92,7 +93,7 @@ def test_every_stop_is_a_clean_exit(ros_cli, tmp_path, replay_bag, executable):
         assert took[mode] < EXIT_GUARD, f"{where}\n{out[-3000:]}"
         assert "[ros2run]" not in out and "Traceback" not in out, f"{where}\n{out[-3000:]}"
         assert "ERROR" not in out and "[WARN]" not in out, f"{where}\n{out[-3000:]}"
-        if executable == "recorder":
+        if executable in ("recorder", "bringup"):
             assert "closed bag" in out, f"{where}\n{out[-3000:]}"
             summary = mcap_summary(tmp_path / mode)
             assert summary is not None and summary.statistics is not None, where
