@@ -68,7 +68,10 @@ if os.environ.get("COLCON"):
     # lib/slip_ros (see setup.cfg), which is what `ros2 run` / `ros2 pkg executables`
     # list; the offline tools stay reachable as `python -m slip_ros.cli <command>`.
     scripts = [
-        f"{name} = slip_ros.{'cli' if name in OFFLINE else 'nodes'}.{name}:main" for name in NODES
+        f"{name} = slip_ros.cli.{name}:main"
+        if name in OFFLINE
+        else f"{name} = slip_ros.nodes.entry:{name}"  # a Ctrl-C while it imports: quiet
+        for name in NODES
     ]
     # the install tree is where the nodes run from: their compiled kernel goes there too
     # (a --symlink-install build runs the source tree's and compiles at the first start)

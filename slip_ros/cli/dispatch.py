@@ -10,6 +10,8 @@ import importlib
 import os
 import sys
 
+from ..nodes.entry import quiet_import
+
 __all__ = ["main", "SUBCOMMANDS"]
 
 #: name -> (module, one-line help)
@@ -78,7 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     if name not in SUBCOMMANDS:
         print(f"slip-ros: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    module = importlib.import_module(SUBCOMMANDS[name][0])
+    home = SUBCOMMANDS[name][0]
+    # a node's modules: a Ctrl-C while they import ends the process quietly
+    load = quiet_import if home.startswith("slip_ros.nodes.") else importlib.import_module
+    module = load(home)
     try:
         result = module.main(rest, prog=f"slip-ros {name}")
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly

@@ -2,6 +2,6 @@
 
 import sys
 
-from .process import main
+from ..entry import quiet_import
 
-sys.exit(main())
+sys.exit(quiet_import("slip_ros.nodes.planner.process").main())

@@ -539,11 +539,15 @@ def test_repeated_ctrl_c_stops_cleanly(domains, gap):
     )
     try:
         out = ""
-        time.sleep(3.0)  # stepping by now
+        deadline = time.monotonic() + 60
+        while "sim ready" not in out:  # stepping from here on (lock-step, no planner)
+            line = proc.stdout.readline()
+            assert line and time.monotonic() < deadline, out
+            out += line
         for _ in range(2):
             proc.send_signal(signal.SIGINT)
             time.sleep(gap)
-        out = proc.communicate(timeout=20)[0]
+        out += proc.communicate(timeout=20)[0]
         assert proc.returncode == 0, out
         assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
         assert "Failed to publish log message" not in out, out
