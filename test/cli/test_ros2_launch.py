@@ -133,8 +133,9 @@ def test_launch_lock_step_runs_fast(ros_cli, tmp_path):
     out = stop_launch(launch)
     assert "closed bag" in out and not LOSS.search(out), out[-4000:]
     counts, report = check_bag(bag, state_rate=200.0)
-    # a stride is 0.36 s of sim time: real time would give about 3 strides a second
-    assert counts["/slip/apex"] >= 10 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
+    # a stride is 0.36 s of sim time: real time would give about 3 strides a second, one
+    # per heartbeat 0.3; lock-step gives about 27 here, quiet, and well over 5 under load
+    assert counts["/slip/apex"] >= 5 * wall, f"{counts['/slip/apex']} strides in {wall:.1f} s wall"
     # the start waits for the recorder: the bag has every topic from the first stride,
     # a command every stride
     assert not missed(report), report
