@@ -15,6 +15,7 @@ down to 1 m/s at 0.35 m:
 
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import sys
@@ -312,4 +313,7 @@ def main(argv=None, prog="slip-ros demo") -> int:
             client_spin.stop(timeout=5.0)
             client_node.destroy_node()
         rclpy.try_shutdown()
+        # the interpreter's exit collects every object left: numba's object graph of the
+        # loaded kernel alone took 0.4 s; frozen, the exit skips it (nothing is left open)
+        gc.freeze()
     return status
