@@ -1,11 +1,13 @@
 """The analysis figures drawn in worker processes beside the rest of the analysis.
 
 matplotlib draws on one core and its import alone takes about 0.4 s, so `analyze` starts a
-:class:`PlotWorker` before it reads the bag: on Linux a forked process that imports the
-plotting modules and loads the stance kernel while the bag is read, then, handed the
-figures (:meth:`PlotWorker.draw`), draws them in two processes at once (it forks once
-more) while `analyze` writes its tables.  Without ``os.fork`` (or on another system) the
-figures are drawn in the calling process, one after the other, with the same results.
+:class:`PlotWorker` before it reads the bag: on Linux, with the stance kernel loaded (the
+analysis and the Fig. 7 map both run it), a forked process that imports the plotting
+modules while the bag is read, then, handed the figures (:meth:`PlotWorker.draw`), draws
+them in two processes at once (it forks once more) while `analyze` writes its tables.
+Without ``os.fork`` (or on another system) the figures are drawn in the calling
+process, one after the other, with the same results.  The garbage collector is frozen
+across each fork (the children never scan, so never copy, the memory they share).
 
 A job is (key, the name of a function of :mod:`slip_ros.analysis.plots`, its arguments);
 its result is (key, the function's return value or None, the ValueError's message or
@@ -16,6 +18,7 @@ traceback.
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import signal
@@ -46,12 +49,19 @@ def _run(jobs: list) -> list:
     return out
 
 
-def _warm_up() -> None:
-    """Load what the first figure of a process would (the plotting modules, fonts, the
-    mathtext parser, the stance kernel the Fig. 7 map runs), ahead of the data."""
+def _load_kernel() -> None:
+    """Load the stance kernel (numba's import, its cache) through one stride of the batch
+    map, as the analysis and the map call it."""
     import numpy as np
 
     from ..model.batch import stride_batch
+
+    stride_batch(np.array([1.0]), np.array([1.3]), np.array([0.2]), 80.0)
+
+
+def _warm_up() -> None:
+    """Load what the first figure of a process would (the plotting modules, fonts, the
+    mathtext parser), ahead of the data."""
     from . import plots
 
     fig = plots.figure((1.0, 1.0))
@@ -59,7 +69,20 @@ def _warm_up() -> None:
     ax.set_title("apex $l_0$ $\\dot x$", fontsize=11)
     ax.semilogy([0.0, 1.0], [1e-12, 1e-9])
     fig.canvas.draw()
-    stride_batch(np.array([1.0]), np.array([1.3]), np.array([0.2]), 80.0)
+
+
+def _fork() -> int:
+    """os.fork() with the garbage collector frozen across it: in the child everything
+    from before stays frozen, in the parent it is unfrozen again."""
+    gc.freeze()
+    try:
+        pid = os.fork()
+    except BaseException:
+        gc.unfreeze()
+        raise
+    if pid != 0:
+        gc.unfreeze()
+    return pid
 
 
 def _send(fd: int, value) -> None:
@@ -97,7 +120,7 @@ def _draw_in_two(jobs: list) -> list:
         return _run(jobs)
     mine, theirs = _share(jobs)
     r, w = os.pipe()
-    pid = os.fork()
+    pid = _fork()
     if pid == 0:  # the second drawing process
         os.close(r)
         _serve_once(theirs, w)
@@ -171,12 +194,13 @@ class PlotWorker:
         self._keys: list = []
         if not forked:
             return
+        _load_kernel()
         jobs_r, jobs_w = os.pipe()
         results_r, results_w = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
         try:
-            pid = os.fork()
+            pid = _fork()
         except OSError:
             for fd in (jobs_r, jobs_w, results_r, results_w):
                 os.close(fd)
