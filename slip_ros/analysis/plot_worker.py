@@ -4,7 +4,8 @@ matplotlib draws on one core and its import alone takes about 0.4 s, so `analyze
 :class:`PlotWorker` before it reads the bag: on Linux, with the stance kernel loaded (the
 analysis and the Fig. 7 map both run it), a forked process that imports the plotting
 modules while the bag is read, then, handed the figures (:meth:`PlotWorker.draw`), draws
-them in two processes at once (it forks once more) while `analyze` writes its tables.
+them in as many processes as there are CPUs (it forks again, up to one per figure)
+while `analyze` writes its tables.
 Without ``os.fork`` (or on another system) the figures are drawn in the calling
 process, one after the other, with the same results.  The garbage collector is frozen
 across each fork (the children never scan, so never copy, the memory they share).
@@ -28,7 +29,7 @@ import traceback
 
 __all__ = ["PlotWorker", "WorkerError"]
 
-#: relative drawing times, to share the figures between the two processes
+#: relative drawing times, to share the figures between the drawing processes
 _COST = {"plot_map": 3.0, "plot_energy": 2.5, "plot_apexes": 2.0, "plot_path": 2.0}
 
 
@@ -103,34 +104,49 @@ def _receive(fd: int):
     return pickle.loads(data)
 
 
-def _share(jobs: list) -> tuple[list, list]:
-    """Two groups of about equal drawing time (the longest first, to the lighter group)."""
-    groups, loads = ([], []), [0.0, 0.0]
+def _share(jobs: list, n: int) -> list[list]:
+    """``n`` groups of about equal drawing time (the longest first, to the lightest)."""
+    groups, loads = [[] for _ in range(n)], [0.0] * n
     for job in sorted(jobs, key=lambda j: -_COST.get(j[1], 2.0)):
-        i = 0 if loads[0] <= loads[1] else 1
+        i = loads.index(min(loads))
         groups[i].append(job)
         loads[i] += _COST.get(job[1], 2.0)
     return groups
 
 
-def _draw_in_two(jobs: list) -> list:
-    """Draw ``jobs`` in this process and a forked one, about half each."""
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    if len(jobs) < 2 or (cpus or 1) < 2:
-        return _run(jobs)
-    mine, theirs = _share(jobs)
-    r, w = os.pipe()
-    pid = _fork()
-    if pid == 0:  # the second drawing process
-        os.close(r)
-        _serve_once(theirs, w)
-    os.close(w)
-    done = _run(mine)
+def _cpus() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def _draw_shared(jobs: list) -> list:
+    """Draw ``jobs`` in this process and forked ones, one per CPU at most, sharing them
+    by drawing time."""
+    mine, *theirs = _share(jobs, max(1, min(len(jobs), _cpus())))
+    others = []
     try:
-        done += _answer(_receive(r))
+        for group in theirs:
+            r, w = os.pipe()
+            try:
+                pid = _fork()
+            except OSError:  # no more processes: drawn here
+                os.close(r)
+                os.close(w)
+                mine += group
+                continue
+            if pid == 0:  # another drawing process
+                os.close(r)
+                _serve_once(group, w)
+            os.close(w)
+            others.append((pid, r))
+        done = _run(mine)
+        for _, r in others:
+            done += _answer(_receive(r))
     finally:
-        os.close(r)
-        os.waitpid(pid, 0)
+        for pid, r in others:
+            os.close(r)
+            os.waitpid(pid, 0)
     return done
 
 
@@ -169,7 +185,7 @@ def _serve(jobs_fd: int, results_fd: int) -> None:
         except EOFError:
             return
         try:
-            reply = failed or _draw_in_two(jobs)
+            reply = failed or _draw_shared(jobs)
         except WorkerError as exc:
             reply = str(exc)
         except BaseException:

@@ -1,7 +1,8 @@
 """The figures' worker processes (slip_ros.analysis.plot_worker): the same results forked
 as drawn in the calling process, in the jobs' order when two processes share them; a
 figure's ValueError reported, any other failure raised with the worker's traceback; a
-worker that dies or is not needed leaves no process behind."""
+worker that dies or is not needed leaves no process behind; the figures shared between
+the drawing processes by their drawing time."""
 
 import os
 import signal
@@ -9,7 +10,7 @@ import signal
 import pytest
 
 from slip_ros.analysis.plot_style import behavior_colours
-from slip_ros.analysis.plot_worker import PlotWorker, WorkerError
+from slip_ros.analysis.plot_worker import _COST, PlotWorker, WorkerError, _share
 
 
 @pytest.fixture(autouse=True)
@@ -34,7 +35,8 @@ def _gone(pid: int) -> bool:
     return False
 
 
-# behaviour_colours is one of plots' functions that needs no bag; five jobs fill two processes
+# behaviour_colours is one of plots' functions that needs no bag; five jobs, more than the
+# drawing processes on a machine of up to four CPUs
 LABELS = [["run"], ["jump", "run"], ["shuttle"], ["speed", "height", "x"], ["passive"]]
 JOBS = [(f"job{i}", "behavior_colours", (labels,), {}) for i, labels in enumerate(LABELS)]
 
@@ -85,3 +87,14 @@ def test_an_unused_worker_ends_on_close():
     worker.close()
     assert _gone(pid) and not worker.forked
     worker.close()  # twice: nothing to do
+
+
+def test_figures_shared_by_drawing_time():
+    jobs = [(name, name, (), {}) for name in ("plot_path", "plot_apexes", "plot_energy")]
+    jobs += [("plot_map", "plot_map", (), {}), ("run1", "plot_path", (), {})]
+    for n in (1, 2, 3, 5):
+        groups = _share(jobs, n)
+        assert len(groups) == n and sorted(j for g in groups for j in g) == sorted(jobs)
+        loads = [sum(_COST[j[1]] for j in g) for g in groups]
+        assert max(loads) - min(loads) <= max(_COST.values()), (n, loads)
+    assert [j[0] for j in _share(jobs, 2)[0]][0] == "plot_map"  # the longest first
