@@ -1,7 +1,7 @@
 """slip_ros benchmark: prints each figure beside a baseline measured in the same run.
 
     python bench/benchmark.py [--quick]
-        [--only physics,thrust,energy,map,table,ros,recorder,topology,margin,analysis]
+        [--only physics,thrust,energy,map,table,ros,recorder,topology,margin,analysis,startup]
 
 physics   batch stride map vs scipy solve_ivp (DOP853, rtol 1e-12, events) on the same
           strides: strides/s, ratio, largest apex difference (non-dimensional)
@@ -22,6 +22,8 @@ margin    real time, sim and planner in their own processes: where a command's t
           fallbacks, quiet and beside loops of `ros2` CLI calls, beside the same load with
           Fast DDS shared memory on (needs the ros2 command line)
 analysis  `slip-ros analyze` on a 3,000-stride bringup bag vs decoding it with mcap_ros2
+startup   `slip-ros demo` wall time warm; `ros2 launch` to the first planned stride, warm,
+          after `colcon build` and with the kernel cache cleared (needs the ros2 command line)
 """
 
 from __future__ import annotations
@@ -124,7 +126,7 @@ def main() -> None:
     )
     p.add_argument("--quick", action="store_true", help="smaller samples")
     p.add_argument(
-        "--only", default="physics,thrust,energy,map,ros,recorder,topology,margin,analysis"
+        "--only", default="physics,thrust,energy,map,ros,recorder,topology,margin,analysis,startup"
     )
     args = p.parse_args()
     parts = args.only.split(",")
@@ -172,6 +174,10 @@ def main() -> None:
         from bench_analysis import bench_analysis
 
         bench_analysis(strides=500 if args.quick else 3000)
+    if "startup" in parts:
+        from bench_startup import bench_startup  # noqa: PLC0415 - needs rclpy
+
+        bench_startup(args.quick)
 
 
 if __name__ == "__main__":
