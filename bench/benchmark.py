@@ -173,7 +173,7 @@ def main() -> None:
     if "analysis" in parts:
         from bench_analysis import bench_analysis
 
-        bench_analysis(strides=500 if args.quick else 3000)
+        bench_analysis(strides=500 if args.quick else 1000)
     if "startup" in parts:
         from bench_startup import bench_startup  # noqa: PLC0415 - needs rclpy
 
