@@ -29,8 +29,9 @@ import traceback
 
 __all__ = ["PlotWorker", "WorkerError"]
 
-#: relative drawing times, to share the figures between the drawing processes
-_COST = {"plot_map": 3.0, "plot_energy": 2.5, "plot_apexes": 2.0, "plot_path": 2.0}
+#: relative drawing times (measured on a 1,000-stride bag; a path of many passes costs
+#: more), to share the figures between the drawing processes
+_COST = {"plot_map": 3.0, "plot_apexes": 2.6, "plot_energy": 2.4, "plot_path": 1.8}
 
 
 class WorkerError(RuntimeError):
