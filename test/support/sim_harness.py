@@ -127,8 +127,9 @@ class Harness:
     def settle(self, topic, count, timeout=5.0):
         wait_for(lambda: len(self.rec.msgs[topic]) >= count, timeout, f"{count} msgs on {topic}")
 
-    def drain(self, timeout=10.0):
-        """Wait until the collector has the sim's last /clock (every stream then is complete)."""
+    def drain(self, timeout=60.0):
+        """Wait until the collector has the sim's last /clock (every stream then is complete);
+        a hang guard: at 5 kHz state under a loaded worker the collector lags by seconds."""
         last = self.sim.outputs.last_clock
         wait_for(
             lambda: (
