@@ -21,7 +21,7 @@ margin    real time, sim and planner in their own processes: where a command's t
           (apex -> planner -> command -> the sim), its margin before touchdown and the
           fallbacks, quiet and beside loops of `ros2` CLI calls, beside the same load with
           Fast DDS shared memory on (needs the ros2 command line)
-analysis  `slip-ros analyze` on a 3,000-stride bringup bag vs decoding it with mcap_ros2
+analysis  `slip-ros analyze` on a 1,000-stride bringup bag vs decoding it with mcap_ros2
 startup   `slip-ros demo` wall time warm; `ros2 launch` to the first planned stride, warm,
           after `colcon build` and with the kernel cache cleared (needs the ros2 command line)
 """
