@@ -1,4 +1,4 @@
-"""The Fast DDS profile of the sim's and the planner's processes (``fastdds_sim.xml``).
+"""The Fast DDS profile of every executable's process (``fastdds_sim.xml``; nodes.run).
 
 Fast DDS acknowledges a reliable writer's samples to a reader in another process only
 when the writer asks, with its periodic heartbeat: every 3 s by default, i.e. one stride
