@@ -306,9 +306,9 @@ class Study:
             return replace(apexes, level=T.level(r, a, k), level_ahead=ahead)
         return replace(apexes, ground=T.ground(r, a))
 
-    def _retraction(self, r, a, x, Y, v, gamma_apex, k):
-        """Touchdown angle, ground and outcome (retraction_touchdown's) of retracting legs
-        from the apex (x, Y, v) with the apex angle gamma_apex, on this stride's ground."""
+    def _stride_ground(self, r, a, x, k):
+        """(ground(i, fx): the height (l0) under a foot at fx of run i; the lowest ground
+        each run can meet) for stride k of runs r at amplitudes a from apexes at x."""
         T = self.terrains
         if self.levels:
             lev = T.level(r, a, np.full(r.size, k))
@@ -316,14 +316,18 @@ class Study:
             def ground(i, fx):
                 return lev[i]
 
-            low = lev
-        else:
-            self.terrains.ensure(float(np.max(x)) + 20.0)
+            return ground, lev
+        T.ensure(float(np.max(x)) + 20.0)
 
-            def ground(i, fx):
-                return T.height(r[i], a[i], fx)
+        def ground(i, fx):
+            return T.height(r[i], a[i], fx)
 
-            low = -a
+        return ground, -a
+
+    def _retraction(self, r, a, x, Y, v, gamma_apex, k):
+        """Touchdown angle, ground and outcome (retraction_touchdown's) of retracting legs
+        from the apex (x, Y, v) with the apex angle gamma_apex, on this stride's ground."""
+        ground, low = self._stride_ground(r, a, x, k)
         return self.retraction.touchdown(ground, low, x, Y, v, gamma_apex)
 
     def _deadbeat(self, r, a, x, Y, v, measured, offset, ta, k):
@@ -331,21 +335,7 @@ class Study:
         scheduled legs of apexes (x, Y, v) on this stride's ground: the schedule of the
         measured apex speed, the angle's noise an offset over it; after a push the arc's
         apex lies ta after the apex the schedule answers (and the push)."""
-        T = self.terrains
-        if self.levels:
-            lev = T.level(r, a, np.full(r.size, k))
-
-            def ground(i, fx):
-                return lev[i]
-
-            low = lev
-        else:
-            self.terrains.ensure(float(np.max(x)) + 20.0)
-
-            def ground(i, fx):
-                return T.height(r[i], a[i], fx)
-
-            low = -a
+        ground, low = self._stride_ground(r, a, x, k)
         td = schedule_touchdown(
             self.deadbeat.schedule(measured), ground, low, x, Y, v, offset, ta, np.maximum(-ta, 0)
         )
