@@ -590,12 +590,25 @@ def test_recorder_started_mid_run(node, tmp_path):
             assert rec.poll() is None and time.monotonic() < end, rec_log.read_text()
             time.sleep(0.05)
         assert behavior.wait_for_all_acked(Duration(seconds=20))  # the recorder has it
-        # a few strides recorded (0.31 s of sim time each): 6 s, as the recorder's match
-        # with the sim's writers can come a few seconds after the graph shows it (a bag of
-        # only /slip/behavior once with 2 s, under load)
+        # the recorder's own word that it took the sim's /clock and /slip/state (its
+        # "published before the recorder matched" line comes with the first message of
+        # each); the graph shows its subscription before the match with the sim's writers
+        end = time.monotonic() + 60
+
+        def took(topic: str) -> bool:
+            return any(
+                f"{topic}: " in line and "published before the recorder matched" in line
+                for line in rec_log.read_text().splitlines()
+            )
+
+        while not (took("/clock") and took("/slip/state")):
+            assert rec.poll() is None and sim.poll() is None, rec_log.read_text()
+            assert time.monotonic() < end, rec_log.read_text()
+            time.sleep(0.05)
+        # then a few strides recorded (0.31 s of sim time each)
         mark = len(clock.values)
         clock.wait(
-            lambda v: v[-1] >= v[mark - 1] + 6 * 10**9, [sim, rec], [sim_log, rec_log], timeout=120
+            lambda v: v[-1] >= v[mark - 1] + 2 * 10**9, [sim, rec], [sim_log, rec_log], timeout=120
         )
         assert stop(rec, rec_log) == 0, rec_log.read_text()
     finally:
