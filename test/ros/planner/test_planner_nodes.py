@@ -74,6 +74,7 @@ class Probe:
     def _diag(self, m):
         with self.cv:
             self.diagnostics += [(s.level, s.name, s.message) for s in m.status]
+            self.cv.notify_all()
 
     def _behavior(self, m):
         with self.cv:
@@ -370,9 +371,13 @@ def test_separate_processes_jump_and_planner_loss(domain, monkeypatch):
         k = len(probe.apexes)
         apexes = probe.wait_apexes(k + 4, timeout=30)[k:]
         assert all(abs(a[2] - V0) < 1e-3 for a in apexes)  # mirror of a fixed-point stride
-        time.sleep(0.5)
-        warns = [d for d in probe.diagnostics if d[0] == b"\x01" or d[0] == 1]
-        assert any("missing" in d[2] or "no command" in d[2] for d in warns), probe.diagnostics[-5:]
+
+        def fallback_reported():
+            warns = [d for d in probe.diagnostics if d[0] == b"\x01" or d[0] == 1]
+            return any("missing" in d[2] or "no command" in d[2] for d in warns)
+
+        with probe.cv:
+            assert probe.cv.wait_for(fallback_reported, 20), probe.diagnostics[-5:]
         assert sim.poll() is None, "the sim must keep running"
     finally:
         spin.stop()
