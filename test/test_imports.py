@@ -13,6 +13,8 @@ from __future__ import annotations
 import ast
 import importlib
 import importlib.util
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -158,6 +160,44 @@ def test_modules_short():
         if (n := len(path.read_text().splitlines())) > MAX_LINES
     }
     assert not long, f"modules over {MAX_LINES} lines: {long}"
+
+
+#: what the executables' and analyze's modules import: no scipy, numba or matplotlib (each
+#: 0.3-0.8 s of CPU), which the functions needing them import (the sim's first stride,
+#: the planner's kernel thread, analyze's stride map and plots)
+LIGHT_ENTRY_POINTS = [
+    ("slip_ros.nodes.sim.process", True),
+    ("slip_ros.nodes.planner.process", True),
+    ("slip_ros.nodes.planner.node", True),
+    ("slip_ros.nodes.recorder.process", True),
+    ("slip_ros.cli.analyze", False),
+    ("slip_ros.model", False),
+    ("slip_ros.model.hopper", False),
+    ("slip_ros.model.batch", False),
+    ("slip_ros.planning.table", False),
+    ("slip_ros.analysis", False),
+]
+HEAVY = ("scipy", "numba", "matplotlib")
+
+
+def _heavy_loaded(name: str) -> set[str]:
+    """Which of HEAVY importing ``name`` loads, in a fresh interpreter."""
+    code = f"import sys, {name}; print(sorted({{m.split('.')[0] for m in sys.modules}}))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return set(ast.literal_eval(done.stdout.splitlines()[-1])) & set(HEAVY)
+
+
+@pytest.mark.parametrize("name,ros", LIGHT_ENTRY_POINTS)
+def test_entry_points_import_no_scipy_numba_or_matplotlib(name, ros):
+    if ros and not ROS:
+        pytest.skip(f"{name} needs ROS 2")
+    assert not _heavy_loaded(name), f"importing {name} loads {sorted(_heavy_loaded(name))}"
+
+
+def test_heavy_import_check_sees_them():
+    assert "numba" in _heavy_loaded("slip_ros.model.stance_jit")  # (numba loads scipy itself)
+    assert _heavy_loaded("slip_ros.analysis.plot_style") == {"matplotlib"}
 
 
 def _needs_ros(missing: str) -> bool:

@@ -1,7 +1,9 @@
 """Vectorised fixed-step Dormand-Prince 8(5,3) steps and event location over many states.
 
-The Butcher tableau is scipy's (``scipy.integrate.DOP853``).  Each state column gets its
-own step length.  Events are located inside a step by a bracketed Illinois (modified
+The Butcher tableau is scipy's (``scipy.integrate.DOP853``), written out here so that the
+compiled stance and its users do not import scipy.integrate (0.5-0.8 s of CPU);
+test/unit/model/test_physics.py checks it against scipy's bit for bit.  Each state column
+gets its own step length.  Events are located inside a step by a bracketed Illinois (modified
 regula falsi) iteration on partial steps taken from the step's start, so a located event
 is exact to the order of the method, not to the nearest step.
 
@@ -13,7 +15,6 @@ below) compiled, one stride at a time.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import DOP853
 
 from .outcome import UnresolvedStride
 
@@ -28,9 +29,116 @@ __all__ = [
     "EVENT_MAX_ITER",
 ]
 
-#: DOP853's stage coefficients (n_stages x n_stages, lower triangular) and weights
-TABLEAU_A = np.ascontiguousarray(DOP853.A[: DOP853.n_stages, : DOP853.n_stages], dtype=float)
-TABLEAU_B = np.ascontiguousarray(DOP853.B, dtype=float)
+#: DOP853's stage coefficients below the diagonal, row by row (row i: stages 0..i-1)
+_A_ROWS = (
+    (),
+    (0.05260015195876773,),
+    (
+        0.0197250569845379,
+        0.0591751709536137,
+    ),
+    (
+        0.02958758547680685,
+        0.0,
+        0.08876275643042054,
+    ),
+    (
+        0.2413651341592667,
+        0.0,
+        -0.8845494793282861,
+        0.924834003261792,
+    ),
+    (
+        0.037037037037037035,
+        0.0,
+        0.0,
+        0.17082860872947386,
+        0.12546768756682242,
+    ),
+    (
+        0.037109375,
+        0.0,
+        0.0,
+        0.17025221101954405,
+        0.06021653898045596,
+        -0.017578125,
+    ),
+    (
+        0.03709200011850479,
+        0.0,
+        0.0,
+        0.17038392571223998,
+        0.10726203044637328,
+        -0.015319437748624402,
+        0.008273789163814023,
+    ),
+    (
+        0.6241109587160757,
+        0.0,
+        0.0,
+        -3.3608926294469414,
+        -0.868219346841726,
+        27.59209969944671,
+        20.154067550477894,
+        -43.48988418106996,
+    ),
+    (
+        0.47766253643826434,
+        0.0,
+        0.0,
+        -2.4881146199716677,
+        -0.590290826836843,
+        21.230051448181193,
+        15.279233632882423,
+        -33.28821096898486,
+        -0.020331201708508627,
+    ),
+    (
+        -0.9371424300859873,
+        0.0,
+        0.0,
+        5.186372428844064,
+        1.0914373489967295,
+        -8.149787010746927,
+        -18.52006565999696,
+        22.739487099350505,
+        2.4936055526796523,
+        -3.0467644718982196,
+    ),
+    (
+        2.273310147516538,
+        0.0,
+        0.0,
+        -10.53449546673725,
+        -2.0008720582248625,
+        -17.9589318631188,
+        27.94888452941996,
+        -2.8589982771350235,
+        -8.87285693353063,
+        12.360567175794303,
+        0.6433927460157636,
+    ),
+)
+#: DOP853's weights
+_B_ROW = (
+    0.054293734116568765,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    4.450312892752409,
+    1.8915178993145003,
+    -5.801203960010585,
+    0.3111643669578199,
+    -0.1521609496625161,
+    0.20136540080403034,
+    0.04471061572777259,
+)
+_NS = len(_B_ROW)
+#: DOP853's stage coefficients (n_stages x n_stages, lower triangular) and weights: scipy's
+#: ``DOP853.A[:n_stages, :n_stages]`` and ``DOP853.B``
+TABLEAU_A = np.array([row + (0.0,) * (_NS - len(row)) for row in _A_ROWS])
+TABLEAU_B = np.array(_B_ROW)
 #: event location: bracket below EVENT_TOL * step or |event| below EVENT_GTOL, at most
 #: EVENT_MAX_ITER Illinois iterations (inside the stride maps' input limits 30 are the most
 #: seen).  stance_jit holds a copy (its compiled cache cannot see this file) and checks it.
@@ -40,7 +148,6 @@ EVENT_MAX_ITER = 60
 
 _A = TABLEAU_A
 _B = TABLEAU_B
-_NS = DOP853.n_stages
 
 
 def rk_step(rhs, state: np.ndarray, h: np.ndarray, *args) -> np.ndarray:

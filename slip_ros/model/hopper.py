@@ -43,7 +43,6 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .pushed import arc_apex, push_after_liftoff, push_record
 from .robot import Robot, check_touchdown_angle
@@ -445,6 +444,8 @@ def fixed_point_angle(robot: Robot, speed: float, height: float, points: int = 4
             if fa == 0.0:
                 return sign * float(a)
             if (fa > 0) != (prev_f > 0):
+                from scipy.optimize import brentq  # here: scipy.optimize takes 0.5 s to import
+
                 try:
                     root = brentq(f, prev_a, a, xtol=1e-14, rtol=1e-14)
                 except (RuntimeError, ValueError) as exc:

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .dynamics import (
     apex_after_liftoff,
@@ -318,6 +317,8 @@ def _flat_stride(
             fail_time=t_td,
             fail_state=td_abs,
         )
+
+    from scipy.integrate import solve_ivp  # here: 0.5-0.8 s to import, not every user's
 
     def integrate(state, t0, rest, turn_terminal):
         Rl = R * rest

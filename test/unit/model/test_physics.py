@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 import pytest
+import scipy.integrate
 from scipy.optimize import brentq
 from support.batch import FIELDS, assert_batch_is_scalar, assert_same
 from support.polar import reference_stride
@@ -22,7 +23,7 @@ from support.polar import reference_stride
 import slip_ros.model.stride as stride_module
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.dynamics import ground_force, leg_angle, stance_energy
-from slip_ros.model.fixed_step import locate_event
+from slip_ros.model.fixed_step import TABLEAU_A, TABLEAU_B, locate_event
 from slip_ros.model.outcome import Outcome, UnresolvedStride
 from slip_ros.model.robot import MAX_APEX_ENERGY, MAX_RELATIVE_STIFFNESS, PAPER_ROBOT, Robot
 from slip_ros.model.simulate import MAX_STRIDES, simulate
@@ -532,15 +533,24 @@ def test_event_location_cap_is_an_error():
         )
 
 
+def test_the_written_out_tableau_is_scipys_dop853():
+    """fixed_step's DOP853 coefficients (written out, so that importing it needs no
+    scipy.integrate) are scipy's, bit for bit."""
+    n = scipy.integrate.DOP853.n_stages
+    assert np.array_equal(TABLEAU_A, scipy.integrate.DOP853.A[:n, :n])
+    assert np.array_equal(TABLEAU_B, scipy.integrate.DOP853.B)
+    assert TABLEAU_A.dtype == TABLEAU_B.dtype == np.float64
+
+
 def test_scalar_solver_failure_is_an_error_not_no_liftoff(monkeypatch):
-    real = stride_module.solve_ivp
+    real = scipy.integrate.solve_ivp
 
     def failing(*args, **kwargs):
         sol = real(*args, **kwargs)
         sol.status, sol.message = -1, "Required step size is less than spacing between numbers."
         return sol
 
-    monkeypatch.setattr(stride_module, "solve_ivp", failing)
+    monkeypatch.setattr(scipy.integrate, "solve_ivp", failing)  # imported at the call
     with pytest.raises(UnresolvedStride, match="spacing between numbers"):
         stride(1.0, 1.3, 0.2, R_PAPER)
 

@@ -14,14 +14,15 @@ from __future__ import annotations
 import io
 import json
 import math
+import sys
 from contextlib import redirect_stdout
 
 import numpy as np
 import pytest
+import scipy.optimize
 from support.batch import THRUST_FIELDS, assert_batch_is_scalar
 from support.polar import reference_stride
 
-import slip_ros.model.hopper as hopper_module
 from slip_ros.cli import simulate as simulate_command
 from slip_ros.model.batch import stride_batch
 from slip_ros.model.dynamics import stance_energy
@@ -402,10 +403,14 @@ def test_hopper_errors_in_si():
 
 
 def test_fixed_point_refinement_failure_is_one_line(monkeypatch):
+    real = scipy.optimize.brentq
+
     def no_convergence(*args, **kwargs):
+        if sys._getframe(1).f_code.co_name != "fixed_point_angle":  # solve_ivp's events
+            return real(*args, **kwargs)
         raise RuntimeError("Failed to converge after 100 iterations, value is 0.1")
 
-    monkeypatch.setattr(hopper_module, "brentq", no_convergence)
+    monkeypatch.setattr(scipy.optimize, "brentq", no_convergence)  # imported at the call
     with pytest.raises(ValueError) as err:
         fixed_point_angle(PAPER_ROBOT, 1.0, 0.35)
     text = str(err.value)
