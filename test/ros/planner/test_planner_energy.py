@@ -210,17 +210,25 @@ def test_the_sims_thrust_limit_bounds_the_planner(world):
     below the planner's own max_thrust; the request is then refused, and a request is
     recorded as a `planner: request` status with its target."""
     probe, legs, sim, planner = world
+
+    def robot_statuses():
+        return sum(st[1] == "planner: robot" for d in probe.diagnostics for st in d)
+
+    def reset_sim():
+        """/sim/reset, then the planner's status on the /slip/robot it publishes."""
+        with probe.cv:
+            seen = robot_statuses()
+        assert probe.call("/sim/reset").success
+        probe.wait_for(lambda: robot_statuses() > seen, 30, "the planner's planner: robot status")
+        probe.wait_apexes(len(probe.apexes) + 3)
+
     assert probe.set_param("sim", "max_thrust", 0.0).successful
-    assert probe.call("/sim/reset").success
-    probe.wait_apexes(len(probe.apexes) + 3)
-    time.sleep(0.5)  # /slip/robot (latched) reaches the planner
+    reset_sim()
     assert probe.set_param("planner", "target_speed", 2.0).successful
     message = _ask(probe, planner, "speed", False)
     assert "actuator_limit" in message and "u_max 0" in message, message
     assert probe.set_param("sim", "max_thrust", U_MAX).successful
-    assert probe.call("/sim/reset").success
-    probe.wait_apexes(len(probe.apexes) + 3)
-    time.sleep(0.5)
+    reset_sim()
     mark = len(probe.apexes)
     _ask(probe, planner, "speed", True)
     _settles(probe, mark, 2.0, 0.35, within=8)
