@@ -11,7 +11,8 @@ the world datum z = 0 is the flat ground's level and every height is above it). 
 rad from the vertical, positive when the foot is ahead of the body (+x).  The leg is
 massless: in flight it holds its angle at rest length.  Before touchdown it holds the
 commanded touchdown angle (set at the apex the stride starts from); after liftoff it
-keeps the liftoff angle until the next apex, where the next command takes over.
+keeps the liftoff angle until the next apex, where the next command takes over; or the
+leg follows a schedule of the time since the apex (``preview_schedule``: model.scheduled).
 Thrust u (fraction of l0, |u| <= the robot's max_thrust): the spring's rest length
 becomes l0*(1 + u) at maximum compression; the leg lifts off at that length (or at once,
 longer) and holds its liftoff length, like its angle, until the next apex, where it is
@@ -44,8 +45,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from .flight import ScheduleSI
 from .pushed import arc_apex, push_after_liftoff, push_record
 from .robot import Robot, check_touchdown_angle
+from .scheduled import schedule_descent, schedule_timeline
 from .stride import stride, stumble_in_flight
 from .terrain import Terrain, TerrainGround, descend
 from .timeline import (
@@ -130,6 +133,7 @@ class Hopper:
         self.current: StrideTimeline | None = None
         self.failure: Failure | None = None
         self.live_from = self.time
+        self.answer_time = self.time  # s: the apex as reached, before a push moved it
         self._apex_pushes: tuple = ()  # pushes that moved the apex the hopper is at
 
     @property
@@ -197,6 +201,25 @@ class Hopper:
         )
         tl.pushes = self._apex_pushes
         return tl
+
+    def preview_schedule(self, schedule: ScheduleSI, offset: float = 0.0) -> StrideTimeline:
+        """The stride from the current apex with the leg on ``schedule`` (a checked
+        model.flight.ScheduleSI: s since the apex as reached, ``answer_time``), ``offset``
+        rad added all flight, without advancing; ``step(tl.angle, tl, tl.thrust)`` steps it."""
+        if self.failure is not None:
+            raise RuntimeError(
+                f"the hopper has failed ({self.failure.describe()}); reset() it first"
+            )
+        tl = schedule_timeline(
+            self, self.index, self.time, self.x, self.speed, self.height, schedule,
+            self.answer_time, self.live_from, offset,
+        )  # fmt: skip
+        tl.pushes = self._apex_pushes
+        return tl
+
+    def schedule_descent(self, schedule: ScheduleSI, offset: float = 0.0) -> Descent:
+        """The fall from the current apex with the leg on ``schedule``, until touchdown."""
+        return schedule_descent(self, schedule, offset)
 
     def _landing(
         self, t0: float, x0: float, speed: float, height: float, angle: float, live_from: float
@@ -308,10 +331,10 @@ class Hopper:
         """Run one stride with touchdown angle ``angle`` (rad) and thrust ``thrust``
         (fraction of l0, within the robot's max_thrust) and advance to its next apex.
 
-        ``timeline`` may pass a ``preview(angle, thrust)`` of the current apex to skip
-        recomputing.  A failed stride leaves the hopper at its failure: ``failure`` is set
-        and further steps raise until ``reset()`` (a push before the failure can still
-        re-plan the stride: see ``push``).
+        ``timeline`` may pass a ``preview(angle, thrust)`` (or a ``preview_schedule``) of
+        the current apex to skip recomputing.  A failed stride leaves the hopper at its
+        failure: ``failure`` is set and further steps raise until ``reset()`` (a push
+        before the failure can still re-plan the stride: see ``push``).
         """
         if (
             timeline is None
@@ -334,6 +357,7 @@ class Hopper:
         if timeline.ok:
             a = timeline.apex
             self.time, self.x, self.speed, self.height = a.time, a.x, a.vx, a.z
+            self.answer_time = a.time
             self.previous = timeline
             self.failure = None
             self.live_from = max([a.time, timeline.live_from, *(p.time for p in timeline.pushes)])
@@ -409,7 +433,12 @@ class Hopper:
             vx2, vz2 = vx + dvx, vz + dvz
             xa, za, ta = arc_apex(self.robot, x, z, vx2, vz2, t)
             record = push_record(r, t, t, "flight", dvx, dvz, tl.index, x, z, vx, vz)
-            new = self._timeline(tl.index, ta, xa, vx2, za, tl.angle, tl.thrust, live_from=t)
+            if getattr(tl, "schedule", None) is not None:  # the leg keeps its schedule
+                new = schedule_timeline(
+                    self, tl.index, ta, xa, vx2, za, tl.schedule, tl.answered, t, tl.offset
+                )
+            else:
+                new = self._timeline(tl.index, ta, xa, vx2, za, tl.angle, tl.thrust, live_from=t)
             new.pushes = tl.pushes + (record,)
         else:
             record, new = push_after_liftoff(r, tl, t, dvx, dvz)

@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
+from ...model.flight import AT_APEX, CONTACT, FACE, NO_CONTACT, first_contact
 from ..foothold import ANGLE_LIMIT
-from .flight import AT_APEX, CONTACT, FACE, NO_CONTACT, first_contact
 from .protocol import Apexes, Choice, Reference
 
 __all__ = [
@@ -97,7 +97,7 @@ def retraction_touchdown(
     cos gamma(t)).  ``ground(i, fx)``: the ground height under foot x ``fx`` of lanes ``i``
     (piecewise constant).  The first t in [0, t_max] where the foot is at or below the
     ground: bracketed on a grid of ``samples`` times, then bisected to ``tol``
-    (planning.policies.flight.first_contact, whose outcomes these are).
+    (model.flight.first_contact, whose outcomes these are).
     Returns (t, ground height, outcome): outcome 0 a landing on a top, 1 the foot at or below
     the ground at the apex, 2 a step's face (the ground under the foot jumped above it at a
     block edge), 3 no contact before t_max.  t and height NaN where outcome != 0.

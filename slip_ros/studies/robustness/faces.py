@@ -15,9 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...model.flight import FACE
 from ...model.terrain import BlockTerrains
 from ...planning.policies import schedule_touchdown
-from ...planning.policies.flight import FACE
 
 __all__ = ["face_rates", "face_hits", "FaceHits", "RUNS"]
 

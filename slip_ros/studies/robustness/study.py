@@ -32,6 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...model.batch import stride_batch
+from ...model.flight import CONTACT, FACE
 from ...model.outcome import Outcome
 from ...model.push import push_arc
 from ...model.terrain import BlockTerrains, touchdown_blocks
@@ -46,7 +47,6 @@ from ...planning.policies import (
     reference_angle,
     schedule_touchdown,
 )
-from ...planning.policies.flight import CONTACT, FACE
 from ...planning.table import LookupTable
 from .settings import (
     FAULT_LABELS,

@@ -281,12 +281,16 @@ def test_a_schedule_from_outside_is_checked_with_the_value_and_the_reason(policy
     robot = ROBOT
     good = policy.schedule_si(robot, 2.0)
     assert good.check(robot).time.size == good.time.size
+    one = ScheduleSI(good.time[1:2], good.angle[1:2], good.rest_length[1:2])
+    assert one.check(robot).sample(0.0) == one.sample(2.0)  # one point: held, from t > 0 on
     assert Deadbeat.for_robot(robot).design is policy.design  # one design per robot, cached
     l0 = robot.leg_length
     t, a, r = good.time, good.angle, good.rest_length
+    assert t[0] == 0.0
     for bad, words in (
-        (ScheduleSI(t[:1], a[:1], r[:1]), "1 points, must be 2"),
-        (ScheduleSI(t[::-1], a, r), "times must start at 0"),
+        (ScheduleSI(t[:0], a[:0], r[:0]), "0 points, must be 1"),
+        (ScheduleSI(t[::-1], a, r), "increase strictly"),
+        (ScheduleSI(t - 0.01, a, r), "times must be >= 0"),
         (ScheduleSI(t, np.where(t > 0.1, np.nan, a), r), "angle nan at point"),
         (ScheduleSI(t, a, np.full(t.size, 1.1 * l0)), "beyond the actuator limit"),
         (ScheduleSI(t, np.full(t.size, 2.0), r), "outside (-90, 90) deg"),

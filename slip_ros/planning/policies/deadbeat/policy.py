@@ -23,8 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ....model.flight import CONTACT, first_contact
 from ...foothold import ANGLE_LIMIT
-from ..flight import CONTACT, first_contact
 from ..protocol import FAULT_OUTSIDE_DESIGN, Apexes, Choice, Reference
 from .schedule import DeadbeatDesign, Schedule, ScheduleSI
 
@@ -59,7 +59,7 @@ class Touchdown(NamedTuple):
 def schedule_touchdown(
     schedule: Schedule, ground, low, x, y, v, offset=0.0, clock=0.0, start=0.0
 ) -> Touchdown:
-    """The first contact of each lane's scheduled foot (planning.policies.flight) from the
+    """The first contact of each lane's scheduled foot (model.flight) from the
     apexes (x, y, v) of its arc; ``ground(i, fx)`` the ground under foot x fx of lanes i,
     ``low`` each lane's lowest ground (bounds the search); ``offset`` an error added to
     the leg angle all flight (rad); ``clock`` the schedule's time at this arc's apex (a

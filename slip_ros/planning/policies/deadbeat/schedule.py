@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ....model.flight import MAX_POINTS, ScheduleSI
 from ..rules import reference_angle
 from .design import DESIGN_SPAN, END_REASONS, design_range, solve_strides
 
@@ -57,76 +58,6 @@ SPEED_OFFSETS = np.round(
 HOLD_KNOTS = (8, 24)
 #: the least height of the vertical leg's foot over the highest level of the design (l0)
 FOOT_CLEARANCE = 0.05
-
-
-#: the most points a schedule may have (a bound on the contact search's work)
-MAX_POINTS = 1000
-
-
-@dataclass(frozen=True)
-class ScheduleSI:
-    """One apex's schedule in SI: times (s since the apex, increasing, the first 0),
-    leg angles (rad from the vertical, + = foot ahead) and rest lengths l0 (1 + u) (m)
-    at them, piecewise linear between the points and held after the last."""
-
-    time: np.ndarray
-    angle: np.ndarray
-    rest_length: np.ndarray
-
-    def check(self, robot) -> "ScheduleSI":
-        """This schedule as float arrays, or ValueError with the value and the reason: 2 to
-        MAX_POINTS points, finite, times from 0 strictly increasing, angles in (-90, 90)
-        deg, rest lengths within the robot's l0 (1 +- max_thrust)."""
-        try:
-            t, a, r = (
-                np.asarray(x, dtype=float) for x in (self.time, self.angle, self.rest_length)
-            )
-        except (TypeError, ValueError):
-            raise ValueError("schedule: times, angles and rest lengths must be numbers") from None
-        if not (t.ndim == a.ndim == r.ndim == 1 and t.size == a.size == r.size):
-            raise ValueError(
-                f"schedule: times, angles and rest lengths must be 1-D of one length, got "
-                f"{t.shape}, {a.shape}, {r.shape}"
-            )
-        if not 2 <= t.size <= MAX_POINTS:
-            raise ValueError(f"schedule: {t.size} points, must be 2 to {MAX_POINTS}")
-        for name, x in (("time", t), ("angle", a), ("rest length", r)):
-            bad = ~np.isfinite(x)
-            if bad.any():
-                raise ValueError(
-                    f"schedule: {name} {float(x[bad][0])!r} at point {int(np.argmax(bad))} is "
-                    "not finite"
-                )
-        if t[0] != 0.0 or not np.all(np.diff(t) > 0):
-            k = 0 if t[0] != 0.0 else int(np.argmax(~(np.diff(t) > 0))) + 1
-            raise ValueError(
-                f"schedule: time {float(t[k])!r} s at point {k}: times must start at 0 (the "
-                "apex) and increase strictly"
-            )
-        bad = ~(np.abs(a) < np.pi / 2)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise ValueError(
-                f"schedule: angle {np.degrees(a[k]):.6g} deg at point {k} is outside (-90, 90) deg"
-            )
-        u = r / robot.leg_length - 1.0
-        bad = ~(np.abs(u) <= robot.max_thrust + 1e-12)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise ValueError(
-                f"schedule: rest length {float(r[k])!r} m at point {k} is beyond the actuator "
-                f"limit l0 (1 +- {robot.max_thrust:g}) = "
-                f"{robot.leg_length * (1 - robot.max_thrust):.6g} .. "
-                f"{robot.leg_length * (1 + robot.max_thrust):.6g} m"
-            )
-        return ScheduleSI(t, a, r)
-
-    def sample(self, t: float) -> tuple[float, float]:
-        """(angle rad, rest length m) at t s since the apex (held outside the points)."""
-        return (
-            float(np.interp(t, self.time, self.angle)),
-            float(np.interp(t, self.time, self.rest_length)),
-        )
 
 
 class Schedule:
