@@ -195,6 +195,26 @@ def test_entry_points_import_no_scipy_numba_or_matplotlib(name, ros):
     assert not _heavy_loaded(name), f"importing {name} loads {sorted(_heavy_loaded(name))}"
 
 
+@pytest.mark.parametrize(
+    "module,preloaded",
+    [("slip_ros.nodes.sim.process", True), ("slip_ros.nodes.recorder.process", False)],
+)
+def test_stride_integrating_executables_preload_scipy_integrate(module, preloaded):
+    """The sim's entry imports scipy.integrate in a thread beside its modules; the others
+    (here the recorder) never import it."""
+    if not ROS:
+        pytest.skip(f"{module} needs ROS 2")
+    code = (
+        "import sys, threading; from slip_ros.nodes.entry import quiet_import; "
+        f"quiet_import({module!r}); from slip_ros.model import stride; "
+        "[t.join(60) for t in stride._preloading]; "
+        "print(len(stride._preloading), 'scipy.integrate' in sys.modules)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split()[-2:] == ([str(int(preloaded)), str(preloaded)])
+
+
 def test_heavy_import_check_sees_them():
     assert "numba" in _heavy_loaded("slip_ros.model.stance_jit")  # (numba loads scipy itself)
     assert _heavy_loaded("slip_ros.analysis.plot_style") == {"matplotlib"}

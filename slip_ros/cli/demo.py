@@ -236,9 +236,11 @@ def main(argv=None, prog="slip-ros demo") -> int:
     except ValueError as exc:
         return fail(prog, str(exc))
 
+    from ..model.stride import preload_integrator
     from ..nodes.planner import kernel
 
     kernel.start()  # the planner's compiled stance loads while rclpy and the nodes start
+    preload_integrator()  # and the sim's stride integrator, scipy.integrate
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -17,11 +17,17 @@ height).  The SLIP is invariant under vertical translation, so that stride is th
 stride from the apex height height - ground with every height shifted back by ground;
 the stance solution stays relative to the foot, which stands at (foot_x, ground).  An
 apex at or below that ground is a stumble.
+
+scipy.integrate (0.5-0.8 s of CPU to import) is imported by the first stride, or ahead of
+it in a thread of its own by :func:`preload_integrator`, which the executables integrating
+strides (the sim, the bringup, the demo) call first thing.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
+import threading
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -51,12 +57,34 @@ __all__ = [
     "STANCE_TIME_LIMIT",
     "RTOL",
     "ATOL",
+    "preload_integrator",
 ]
 
 #: Stance longer than this (non-dimensional time) counts as NO_LIFTOFF.
 STANCE_TIME_LIMIT = 20.0
 RTOL = 1e-12
 ATOL = 1e-13
+
+_preloading: list[threading.Thread] = []
+_preload_lock = threading.Lock()
+
+
+def preload_integrator() -> threading.Thread:
+    """Import scipy.integrate in a daemon thread, started by the first call of the process
+    (returned, for a caller that wants to join it).  A stride that comes first waits for
+    that import (Python's module lock) rather than importing it again."""
+    with _preload_lock:
+        if not _preloading:
+            thread = threading.Thread(
+                target=importlib.import_module,
+                args=("scipy.integrate",),
+                name="scipy-integrate-import",
+                daemon=True,  # a process ending meanwhile need not wait for it
+            )
+            thread.start()
+            _preloading.append(thread)
+        return _preloading[0]
+
 
 _NAN4 = (math.nan,) * 4
 

@@ -13,6 +13,10 @@ writes blocked there for 0.2-0.35 s with the GIL held, the whole process froze, 
 real-time command missed its window (bench/bench_margin.py: stalls and fallbacks with
 shared memory, none without).  The price is lock-step throughput with a recorder in
 another process (about a quarter fewer strides/s here).
+
+Each participant also announces itself every 100 ms for its first 4 s (Fast DDS: five
+times), so that processes started a few seconds apart, as ``ros2 launch`` starts them,
+discover one another at once rather than at the next 3 s announcement.
 """
 
 from __future__ import annotations

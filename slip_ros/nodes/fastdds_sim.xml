@@ -10,6 +10,12 @@
        blocked for 0.2-0.35 s with the GIL held (no CPU used: waiting on that mutex), so the
        sim froze and a command missed its window (bench/bench_margin.py).  Loopback UDP
        never blocks the writer on another process.
+     * A participant announces itself 40 times at 100 ms from its start (Fast DDS: 5 times),
+       then every 3 s as by default.  A participant drops what another one sends it until
+       it has received that one's announcement: under `ros2 launch` the planner, started
+       last, matched the sim's and the recorder's subscribers only at their next 3 s
+       announcement in 4 of 10 launches (2.3-2.8 s instead of 0.2-0.6 s), as their initial
+       five had ended before it started; with 4 s of announcements, in none of 10.
      Every other setting keeps its default, and rmw applies the ROS QoS of each publisher on
      top of this profile (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw set its own
      transports, shared memory included). -->
@@ -27,6 +33,17 @@
           <transport_id>slip_ros_udpv4</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>40</count>
+              <period>
+                <sec>0</sec>
+                <nanosec>100000000</nanosec>
+              </period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
     <data_writer profile_name="slip_ros_sim_writer" is_default_profile="true">

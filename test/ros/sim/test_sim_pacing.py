@@ -252,3 +252,25 @@ def test_missing_profile_is_a_warning_and_sets_nothing(tmp_path):
     assert warning and "missing" in message and environ == {}
     message, warning = use_sim_profile(environ)
     assert not warning and environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(PROFILE_FILE)
+
+
+def test_shipped_profile_loads_without_fast_dds_errors(tmp_path):
+    """Fast DDS reads the shipped profile (its discovery settings included) without an
+    XML error; a broken copy of it gives one (the check can fail)."""
+    from slip_ros.nodes.dds_profile import PROFILE_FILE
+
+    broken = tmp_path / "broken.xml"
+    broken.write_text(PROFILE_FILE.read_text().replace("<count>40</count>", "<count>x</count>"))
+    code = "import rclpy; rclpy.init(); rclpy.create_node('probe').destroy_node(); print('ok')"
+    outs = {}
+    for name, path in (("shipped", PROFILE_FILE), ("broken", broken)):
+        env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(path))
+        env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
+        done = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+        )
+        assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-2000:]
+        outs[name] = done.stdout + done.stderr
+    assert "<count>40</count>" in PROFILE_FILE.read_text()
+    assert "XMLPARSER" not in outs["shipped"], outs["shipped"][-2000:]
+    assert "XMLPARSER" in outs["broken"]
