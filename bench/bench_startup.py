@@ -15,6 +15,9 @@ processes started as a user starts them.
    the kernel took.
 3. The stance kernel alone in a fresh interpreter (an empty NUMBA_CACHE_DIR): compile,
    then load from the cache, CPU seconds.
+0. What the executables' and analyze's modules cost to import (``python -X importtime``
+   totals, median of 3 fresh interpreters) and whether they load scipy, numba or
+   matplotlib (limit: none; the functions needing them import them).
 
 The machine's load average is printed beside each part: on 2 shared cores the figures
 move with it.
@@ -22,6 +25,7 @@ move with it.
 
 from __future__ import annotations
 
+import ast
 import os
 import random
 import re
@@ -46,6 +50,42 @@ def _load() -> str:
 
 def _log_lines(text: str) -> list[tuple[float, str, str]]:
     return [(float(t), node, line) for t, node, line in LOG.findall(text)]
+
+
+#: the modules whose import the benchmark times: the executables' and analyze's
+IMPORTED = (
+    "slip_ros.nodes.sim.process",
+    "slip_ros.nodes.planner.process",
+    "slip_ros.nodes.planner.node",
+    "slip_ros.nodes.recorder.process",
+    "slip_ros.cli.analyze",
+)
+HEAVY = ("scipy", "numba", "matplotlib")
+_IMPORT_ROW = re.compile(r"^import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", re.M)
+
+
+def import_cost(module: str, runs: int = 3) -> tuple[float, list[str]]:
+    """(median s of the ``-X importtime`` top-level totals of importing ``module`` in a
+    fresh interpreter, the HEAVY packages it loaded)."""
+    code = f"import sys, {module}; print(sorted({{m.split('.')[0] for m in sys.modules}}))"
+    totals, heavy = [], []
+    for _ in range(runs):
+        done = subprocess.run(
+            [sys.executable, "-X", "importtime", "-c", code],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        if done.returncode != 0:
+            raise RuntimeError(f"importing {module} failed: {done.stderr[-500:]}")
+        rows = _IMPORT_ROW.findall(done.stderr)
+        totals.append(sum(int(us) for us, name in rows if not name.startswith(" ")) * 1e-6)
+        heavy = sorted(set(ast.literal_eval(done.stdout.splitlines()[-1])) & set(HEAVY))
+    return statistics.median(totals), heavy
+
+
+def _verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
 
 
 def demo_run(tmp: Path, env: dict | None = None) -> dict:
@@ -139,9 +179,11 @@ def launch_run(ws: Path, tmp: Path, name: str, timeout: float = 120.0) -> dict:
     t0 = float(launched.group(1)) if launched else float("nan")
     first = _first_publication(bag, "/slip/touchdown_angle")
     lines = [
-        f"{line[:90]} (+{t - t0:.1f} s)"
+        f"{node}: {line[:90]} (+{t - t0:.1f} s)"
         for t, node, line in _log_lines(text)
-        if node == "planner" and ("stance kernel" in line or line.startswith(("start:", "table ")))
+        if (node == "planner" and ("stance kernel" in line or line.startswith("table ")))
+        or (node in ("planner", "sim") and line.startswith("start:"))
+        or (node == "sim" and line.startswith("sim ready"))
     ]
     shutil.rmtree(bag, ignore_errors=True)
     return dict(
@@ -185,6 +227,14 @@ def bench_startup(quick: bool = False, out=print) -> dict:
 
     runs = 1 if quick else 3
     results: dict = {}
+    out("== start-up: importing the executables' and analyze's modules (-X importtime) ==")
+    for module in IMPORTED:
+        total, heavy = import_cost(module, 1 if quick else 3)
+        results.setdefault("imports", {})[module] = (total, heavy)
+        out(
+            f"  {module:34s} {total:5.2f} s; loads {', '.join(heavy) or 'none'} of "
+            f"{'/'.join(HEAVY)} (limit: none) {_verdict(not heavy)}"
+        )
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         out("== start-up: slip-ros demo (default script) on a warm install ==")
@@ -196,8 +246,9 @@ def bench_startup(quick: bool = False, out=print) -> dict:
         walls = [d["wall"] for d in demos]
         out(
             f"  wall {statistics.median(walls):6.2f} s median of {runs} ({_fmt_runs(walls)}) "
-            f"(target <= {DEMO_TARGET:g} s); {demos[0]['strides']} strides, the run itself "
-            f"{demos[0]['run_wall']:.1f} s"
+            f"(target <= {DEMO_TARGET:g} s) "
+            f"{_verdict(statistics.median(walls) <= DEMO_TARGET)}; "
+            f"{demos[0]['strides']} strides, the run itself {demos[0]['run_wall']:.1f} s"
         )
         out(
             "  recorder ready -> first /planner/run answered: "
@@ -216,7 +267,8 @@ def bench_startup(quick: bool = False, out=print) -> dict:
         )
         out(f"  colcon build {time.perf_counter() - t0:.1f} s (the stance kernel compiled in it)")
         cases = [("first run after colcon build", launch_run(ws, tmp, "after_build"))]
-        cases += [(f"warm run {i + 1}", launch_run(ws, tmp, f"warm{i}")) for i in range(runs)]
+        warm_runs = 3 if quick else 6
+        cases += [(f"warm run {i + 1}", launch_run(ws, tmp, f"warm{i}")) for i in range(warm_runs)]
         for i in range(max(1, runs - 1)):
             cleared = clear_kernel_cache(ws)
             cases.append(
@@ -227,11 +279,18 @@ def bench_startup(quick: bool = False, out=print) -> dict:
             )
         for label, r in cases:
             target = WARM_TARGET if label.startswith("warm") else FIRST_TARGET
-            out(f"  {label:44s} {r['first']:6.2f} s   (target <= {target:g} s)")
+            out(
+                f"  {label:44s} {r['first']:6.2f} s   (target <= {target:g} s) "
+                f"{_verdict(r['first'] <= target)}"
+            )
             for line in r["kernel"]:
-                out(f"      planner: {line}")
+                out(f"      {line}")
         warm = [r["first"] for label, r in cases if label.startswith("warm")]
-        out(f"  warm median {statistics.median(warm):.2f} s   ({_load()})")
+        median = statistics.median(warm)
+        out(
+            f"  warm median {median:.2f} s of {len(warm)} (target <= {WARM_TARGET:g} s) "
+            f"{_verdict(median <= WARM_TARGET)}   ({_load()})"
+        )
         results["launch"] = cases
 
         k = kernel_alone(tmp)
