@@ -40,6 +40,7 @@ TOPICS = {
     "/slip/markers": "visualization_msgs/msg/MarkerArray",
     "/slip/touchdown_angle": "std_msgs/msg/Float64",
     "/slip/leg_command": "sensor_msgs/msg/JointState",
+    "/slip/leg_trajectory": "trajectory_msgs/msg/JointTrajectory",
     "/slip/behavior": "std_msgs/msg/String",
     "/slip/prediction": "nav_msgs/msg/Odometry",
     "/slip/robot": "std_msgs/msg/String",

@@ -34,8 +34,9 @@ ZERO_STAMP_TOPICS = ("/sim/push",)
 #: requested), the markers (marker_rate > 0).  Nothing on them is no fault (.report).
 ON_REQUEST_TOPICS = ("/slip/terrain", "/slip/apex_true", "/sim/push", "/slip/markers")
 #: the planner's command of a stride goes on one of these, as its behaviour has it (with a
-#: thrust on /slip/leg_command): one of them carries the commands, the other may stay empty
-COMMAND_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command")
+#: thrust on /slip/leg_command, a schedule on /slip/leg_trajectory): one of them carries
+#: the commands, the others may stay empty
+COMMAND_TOPICS = ("/slip/touchdown_angle", "/slip/leg_command", "/slip/leg_trajectory")
 #: first fields that make a message's stamp its log time (``timestamp:=header``)
 _STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 

@@ -1,9 +1,12 @@
 """The sim's commands: one window per apex, the arbitration of what arrives in it.
 
-Two command topics: /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and
+Three command topics: /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0),
 /slip/leg_command (sensor_msgs/JointState: position of joint leg_angle, rad, and of
 leg_length, m, the rest length after the thrust, l0*(1 + u); velocity and effort are not
-read).  Both share the window: whichever arrives first and is valid is the stride's command.
+read) and /slip/leg_trajectory (trajectory_msgs/JointTrajectory: leg_angle and leg_length
+against the time since the apex; nodes.sim.trajectory: the leg follows the angle in
+flight, the leg_length sampled at the touchdown acts at maximum compression).  All share
+the window: whichever arrives first and is valid is the stride's command.
 
 A command belongs to the stride whose apex was published last before it arrived (its
 window); it arrives when it reaches the sim's process (its DDS reception time), not when
@@ -16,9 +19,10 @@ from the apex's publication: an apex published late (the sim behind wall time on
 loaded machine) restarts the pacing there, so the window is the whole descent in wall
 time and sim time falls that much behind wall time.  A NaN, infinite or out-of-range
 command (for a leg command also: joints other than leg_angle and leg_length, a thrust
-beyond max_thrust) is reported and ignored, so a valid one later in the same window still
-applies; commands after the applied one, and those that arrive after their stride was
-decided (reported at the next apex), are ignored.
+beyond max_thrust; for a trajectory what nodes.sim.trajectory lists) is reported and
+ignored, so a valid one later in the same window still applies; commands after the
+applied one, and those that arrive after their stride was decided (reported at the next
+apex), are ignored.
 Missing or refused: the fallback rule's angle with thrust 0, reported on /diagnostics.
 """
 
@@ -32,10 +36,18 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from ...model.hopper import Hopper
+from ...model.flight import ScheduleSI
+from ...model.hopper import Hopper, StrideTimeline
 from ...model.robot import Robot
 from .control import Control
 from .params import check_command, check_leg_command
+from .trajectory import (
+    TRAJECTORY_TOPIC,
+    check_trajectory,
+    describe_trajectory,
+    parse_trajectory,
+    touchdown_after,
+)
 
 __all__ = [
     "Command",
@@ -43,6 +55,7 @@ __all__ = [
     "Choice",
     "arrival_time",
     "applied_source",
+    "trajectory_source",
     "fallback_source",
 ]
 
@@ -69,13 +82,17 @@ def arrival_time(
 class Command:
     """One command as it arrived."""
 
-    value: float | str  # /slip/touchdown_angle: the angle (rad); /slip/leg_command: its text
+    value: float | str  # /slip/touchdown_angle: the angle (rad); the others: their text
     window: int | None  # apex window it arrived in (None: no window open)
     wall: float  # time.monotonic() at arrival (arrival_time)
     leg: tuple | None = None  # /slip/leg_command: (joint names, positions)
+    trajectory: tuple | None = None  # /slip/leg_trajectory: (joint names, [(s, positions)])
+    schedule: ScheduleSI | None = None  # a trajectory's schedule, once checked valid
 
     @property
     def topic(self) -> str:
+        if self.trajectory is not None:
+            return TRAJECTORY_TOPIC
         return "/slip/touchdown_angle" if self.leg is None else "/slip/leg_command"
 
 
@@ -110,6 +127,23 @@ def applied_source(
     if margin is not None:
         values["margin_s"] = margin
     return {"level": DiagnosticStatus.OK, "message": "command applied", "values": values}
+
+
+def trajectory_source(
+    tl: StrideTimeline, c: Command, hopper: Hopper, offset: float, margin: float | None = None
+) -> dict:
+    """The "sim: command" report of an applied /slip/leg_trajectory: applied_source of the
+    touchdown angle (rad, without the angle noise ``offset``) and thrust the schedule gave,
+    with ``touchdown_after_apex_s`` (s from the apex it answers; NaN: no touchdown) and
+    its ``points``."""
+    source = applied_source(
+        tl.angle - offset, tl.thrust, c.topic, hopper.index, hopper.robot.leg_length, margin
+    )
+    source["values"].update(
+        touchdown_after_apex_s=touchdown_after(hopper.answer_time, tl),
+        points=int(c.schedule.time.size),
+    )
+    return source
 
 
 def fallback_source(rule: str, reason: str, value, angle: float, stride: int) -> dict:
@@ -193,14 +227,24 @@ class CommandArbiter:
             arrival_time(info, self._clock, self._system),
         )
 
-    def add(self, value, leg=None, arrival: float | None = None) -> None:
+    def on_leg_trajectory(self, msg, info) -> None:
+        """A /slip/leg_trajectory message (trajectory_msgs/JointTrajectory)."""
+        names, points = parse_trajectory(msg)
+        self.add(
+            describe_trajectory(names, points),
+            arrival=arrival_time(info, self._clock, self._system),
+            trajectory=(names, points),
+        )
+
+    def add(self, value, leg=None, arrival: float | None = None, trajectory=None) -> None:
         """A command that arrived at ``arrival`` (clock(); None: now).  Arrived before the
         open window's apex was published, it belongs to no window: it is reported as late
         at the next apex."""
         arrival = self._clock() if arrival is None else arrival
         with self._cv:
             early = self._apex_wall is not None and arrival < self._apex_wall
-            self._commands.append(Command(value, None if early else self._window, arrival, leg))
+            window = None if early else self._window
+            self._commands.append(Command(value, window, arrival, leg, trajectory))
             self._cv.notify_all()
 
     # -- the stepping thread --------------------------------------------------------------
@@ -248,7 +292,11 @@ class CommandArbiter:
             self._window = None
 
     def check(self, c: Command, robot: Robot) -> tuple[float, float, str | None]:
-        """(angle rad, thrust, None) of a command, or (.., .., why ``robot`` cannot apply it)."""
+        """(angle rad, thrust, None) of a command, or (.., .., why ``robot`` cannot apply it);
+        a valid trajectory: (NaN, NaN, None), its schedule set on ``c.schedule``."""
+        if c.trajectory is not None:
+            c.schedule, reason = check_trajectory(*c.trajectory, robot)
+            return math.nan, math.nan, reason
         if c.leg is None:
             return c.value, 0.0, check_command(c.value)
         return check_leg_command(*c.leg, robot)

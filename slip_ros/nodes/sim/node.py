@@ -12,7 +12,9 @@ topic is warned about (nodes.namespaces).
 
 Subscribes /slip/touchdown_angle (std_msgs/Float64, rad; thrust 0) and /slip/leg_command
 (sensor_msgs/JointState: positions of leg_angle, rad, and leg_length, m = l0*(1 + thrust),
-|thrust| <= max_thrust; see nodes.sim.commands).  A command belongs to the stride
+|thrust| <= max_thrust) and /slip/leg_trajectory (trajectory_msgs/JointTrajectory: a leg
+schedule against the time since the apex; nodes.sim.trajectory); see nodes.sim.commands.
+A command belongs to the stride
 whose apex was published last before it arrived.  Subscribes /sim/push
 (geometry_msgs/Vector3Stamped: a velocity change; terrain, pushes and noise are
 described in nodes.sim.world and nodes.sim.pushes, all off by default).  Service
@@ -56,6 +58,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory
 
 from ...topics import SERVICES, relative
 from ..common import StartGate
@@ -99,6 +102,9 @@ class SlipSim(Node):
         )
         self._leg_command_sub = self.create_subscription(
             JointState, "slip/leg_command", self.arbiter.on_leg_command, commands
+        )
+        self._leg_trajectory_sub = self.create_subscription(
+            JointTrajectory, "slip/leg_trajectory", self.arbiter.on_leg_trajectory, commands
         )
         self.world = World(self.outputs.publish_terrain)
         self.pushes = Pushes(self.control, diagnose)

@@ -1,5 +1,6 @@
 """The sim's real-time descent: from the apex to the touchdown, the leg shows the angle in
-effect (the fallback until a valid command arrives) and a command applies if it arrives,
+effect (the fallback until a valid command arrives; a trajectory's: its angle of the
+time since the apex) and a command applies if it arrives,
 in sim time, before the touchdown it would give (nodes.sim.commands).  A push due in the
 descent moves the apex and the descent with it before the stride is decided."""
 
@@ -8,7 +9,7 @@ from __future__ import annotations
 from typing import Callable
 
 from ...model.hopper import Descent, Hopper, StrideTimeline
-from .commands import CommandArbiter, applied_source, fallback_source
+from .commands import CommandArbiter, applied_source, fallback_source, trajectory_source
 from .pacing import RealTimePacer
 from .pushes import Pushes
 from .world import World
@@ -43,41 +44,63 @@ class RealTimeDescent:
         push due or a command waiting; ``now()``: the sim time a push is taken at."""
         hop, world, arbiter = hopper, self.world, self.arbiter
         self.pacer.anchor_at_apex(arbiter.apex_wall, max(t_published, hop.time), rtf)
-        angle, thrust, commanded, refused = arbiter.fallback_angle(rule, hop), 0.0, None, None
+        # what the leg does: (angle rad, thrust) or a trajectory's schedule (ScheduleSI)
+        spec, commanded, refused = (arbiter.fallback_angle(rule, hop), 0.0), None, None
         margin = None  # s of sim time, arrival -> its touchdown
-        previews: dict = {}  # (angle, thrust) -> the stride, once integrated
+        previews: dict = {}  # key of a spec -> the stride, once integrated
 
-        def ahead(a: float, u: float) -> None:  # integrate it in a gap of the stream
+        def key(sp):
+            return sp if isinstance(sp, tuple) else id(sp)
+
+        def preview(sp) -> StrideTimeline:
+            if isinstance(sp, tuple):
+                return world.preview(hop, *sp)
+            return world.preview_schedule(hop, sp)
+
+        def descent_of(sp) -> Descent:
+            if isinstance(sp, tuple):
+                return world.descent(hop, sp[0])
+            return world.schedule_descent(hop, sp)
+
+        def ahead(sp) -> None:  # integrate it in a gap of the stream
             def job():
                 try:
-                    previews[a, u] = world.preview(hop, a, u)
+                    previews[key(sp)] = preview(sp)
                 except Exception:  # noqa: BLE001 - integrated again at touchdown, raising there
                     pass
 
-            if (a, u) not in previews:
-                previews[a, u] = None
+            if key(sp) not in previews:
+                previews[key(sp)] = None
                 self.pacer.idle_jobs.append(job)
 
-        def stride(a: float, u: float) -> StrideTimeline:
-            return previews.get((a, u)) or world.preview(hop, a, u)
+        def stride(sp) -> StrideTimeline:
+            return previews.get(key(sp)) or preview(sp)
 
-        descent = world.descent(hop, angle)
+        def in_effect() -> dict:
+            if isinstance(spec, tuple):
+                return {"angle_in_effect": spec[0], "thrust_in_effect": spec[1]}
+            return {"angle_in_effect": "the trajectory of " + commanded.value[:200]}
+
+        descent = descent_of(spec)
         while True:
             reached, push_at = play(descent)
             if reached:
                 break  # reached touchdown
             if push_at is not None:  # a push moved the apex: a new descent
-                self.pushes.apply(hop, push_at, now, angle=world.actuate(angle))
+                angle = world.actuate(spec[0]) if isinstance(spec, tuple) else None
+                self.pushes.apply(hop, push_at, now, angle=angle)
                 previews.clear()
                 self.pacer.idle_jobs.clear()
                 if commanded is not None:
-                    ahead(angle, thrust)
-                descent = world.descent(hop, angle)
+                    ahead(spec)
+                descent = descent_of(spec)
             for c in arbiter.take():
                 t_arrival = max(self.pacer.sim_now(rtf, c.wall), hop.time)
                 new_angle, new_thrust, reason = arbiter.check(c, hop.robot)
+                new = c.schedule if c.schedule is not None else (new_angle, new_thrust)
                 if reason is None:
-                    t_new = world.descent(hop, new_angle).deadline
+                    new_descent = descent_of(new)
+                    t_new = new_descent.deadline
                     if t_arrival >= t_new:
                         reason = (
                             f"late: arrived at t={t_arrival:.6f} s, after its touchdown "
@@ -85,25 +108,22 @@ class RealTimeDescent:
                         )
                 if reason:
                     refused = (reason, c.value)
-                    arbiter.refuse(
-                        c,
-                        reason,
-                        hop.index,
-                        t_arrival,
-                        angle_in_effect=angle,
-                        thrust_in_effect=thrust,
-                    )
+                    arbiter.refuse(c, reason, hop.index, t_arrival, **in_effect())
                     continue
-                angle, thrust, commanded = new_angle, new_thrust, c
+                spec, commanded = new, c
                 margin = t_new - t_arrival
-                descent = world.descent(hop, angle)
-                ahead(angle, thrust)
+                descent = new_descent
+                ahead(spec)
         arbiter.close_window()
         self.pacer.idle_jobs.clear()
         if commanded is not None:
-            return stride(angle, thrust), applied_source(
+            tl = stride(spec)
+            if commanded.schedule is not None:
+                return tl, trajectory_source(tl, commanded, hop, world.schedule_offset, margin)
+            angle, thrust = spec
+            return tl, applied_source(
                 angle, thrust, commanded.topic, hop.index, hop.robot.leg_length, margin
             )
         reason, value = refused if refused else ("missing: no command before touchdown", None)
         angle = arbiter.fallback_angle(rule, hop)
-        return stride(angle, 0.0), fallback_source(rule, reason, value, angle, hop.index)
+        return stride((angle, 0.0)), fallback_source(rule, reason, value, angle, hop.index)

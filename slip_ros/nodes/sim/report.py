@@ -6,7 +6,9 @@ beside the next apex's energy energy_J = m*(g*z + vx^2/2) and the leg length at 
 compression, min_leg_length (m), where the thrust acts.  Over a terrain it carries
 ground_height (m, the ground the foot landed on; a stumble at a step's face: step_x,
 step_height), and a stride a push acted in: pushes (how many), push_time, push_where,
-push_dvx, push_dvz of the last, push_energy_change_J of all (J)."""
+push_dvx, push_dvz of the last, push_energy_change_J of all (J).  A commanded stride
+names its command_topic; one of /slip/leg_trajectory also touchdown_after_apex_s (s from
+the apex it answers) and its message says "(trajectory: /slip/leg_trajectory)"."""
 
 from __future__ import annotations
 
@@ -64,6 +66,12 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
         "start_height": tl.start.z,
         "thrust": tl.thrust,
     }
+    topic = source["values"].get("topic") if commanded else None
+    if topic is not None:
+        values["command_topic"] = topic
+    if "touchdown_after_apex_s" in source["values"]:
+        values["touchdown_after_apex_s"] = source["values"]["touchdown_after_apex_s"]
+    via = f" (trajectory: {topic})" if "touchdown_after_apex_s" in source["values"] else ""
     if "ground_height" in tl.details:
         values["ground_height"] = tl.ground
     if tl.pushes:
@@ -94,7 +102,7 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
         )
         return (
             DiagnosticStatus.OK,
-            f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m",
+            f"stride {tl.index} ok: apex {a.vx:.4f} m/s, {a.z:.4f} m{via}",
             values,
             a.time,
         )
@@ -108,4 +116,9 @@ def stride_status(tl: StrideTimeline, source: dict) -> tuple[bytes, str, dict, f
         fail_vz=f.vz,
         **f.details,
     )
-    return DiagnosticStatus.ERROR, f"stride {tl.index} failed: {f.describe()}", values, f.time
+    return (
+        DiagnosticStatus.ERROR,
+        f"stride {tl.index} failed{via}: {f.describe()}",
+        values,
+        f.time,
+    )

@@ -18,7 +18,7 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from ...model.hopper import StrideTimeline
-from .commands import CommandArbiter
+from .commands import CommandArbiter, trajectory_source
 from .control import Control, Interrupted
 from .node_params import NodeParameters
 from .outputs import Outputs
@@ -296,6 +296,12 @@ class Stepper:
         """Lock-step: the stride of the command waited for, or of the fallback."""
         hop = self.hopper
         choice = self._arbiter.lockstep(s.command_timeout, hop.robot, hop.index, hop.time)
+        if choice.applied is not None and choice.applied[2].schedule is not None:
+            c = choice.applied[2]  # a trajectory: the stride its schedule meets
+            timeline = self._world.preview_schedule(hop, c.schedule)
+            source = trajectory_source(timeline, c, hop, self._world.schedule_offset)
+            self._report_command(source)
+            return timeline, source
         angle, thrust, source = self._arbiter.lockstep_decision(
             choice, hop, s.fallback, s.command_timeout
         )

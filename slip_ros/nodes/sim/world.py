@@ -24,7 +24,7 @@ Parameters (like the robot's, they take effect at /sim/reset; see nodes.sim.para
   deviations are set.  The apex on /slip/apex gets vx + apex_noise_speed*n_speed and
   z + apex_noise_height*n_height (x and the stamp stay true); the stride from that apex
   touches down at the angle the sim applies (the command, or the fallback) plus
-  angle_noise*n_angle.
+  angle_noise*n_angle (a /slip/leg_trajectory's leg: its angle plus that all flight).
 
 Which topic carries what.  /slip/apex is the apex as measured: what the planner (any
 controller) is given, noisy when apex noise is set, so a controller meets the noise
@@ -53,6 +53,7 @@ from typing import Callable
 
 import numpy as np
 
+from ...model.flight import ScheduleSI
 from ...model.hopper import Descent, Event, Hopper, StrideTimeline
 from ...model.terrain import BOUNDS, MAX_SEED, Terrain
 from ..terrain_msg import terrain_message
@@ -247,6 +248,19 @@ class World:
     def descent(self, hopper: Hopper, angle: float) -> Descent:
         """The hopper's descent from its apex with the leg at the applied ``angle`` (rad)."""
         return hopper.descent(self.actuate(angle), actuated=self.angle_noisy)
+
+    @property
+    def schedule_offset(self) -> float:
+        """The angle noise a scheduled leg takes all flight (rad; 0 without angle noise)."""
+        return self.angle_offset if self.angle_noisy else 0.0
+
+    def preview_schedule(self, hopper: Hopper, schedule: ScheduleSI) -> StrideTimeline:
+        """The hopper's stride from its apex with the leg on ``schedule`` (with its noise)."""
+        return hopper.preview_schedule(schedule, self.schedule_offset)
+
+    def schedule_descent(self, hopper: Hopper, schedule: ScheduleSI) -> Descent:
+        """The hopper's descent from its apex with the leg on ``schedule`` (with its noise)."""
+        return hopper.schedule_descent(schedule, self.schedule_offset)
 
     def noise_values(self, values: dict, angle: float) -> dict:
         """A command report's values, with the angle noise when it is set."""
