@@ -146,7 +146,7 @@ class ScheduleSI:
         if t[0] < 0.0 or not np.all(np.diff(t) > 0):
             k = 0 if t[0] < 0.0 else int(np.argmax(~(np.diff(t) > 0))) + 1
             raise ValueError(
-                f"schedule: time {float(t[k])!r} s at point {k}: times must be >= 0 (s since "
+                f"schedule: time {float(t[k]):.9g} s at point {k}: times must be >= 0 (s since "
                 "the apex) and increase strictly"
             )
         bad = ~(np.abs(a) < np.pi / 2)
@@ -160,7 +160,7 @@ class ScheduleSI:
         if bad.any():
             k = int(np.argmax(bad))
             raise ValueError(
-                f"schedule: rest length {float(r[k])!r} m at point {k} is beyond the actuator "
+                f"schedule: rest length {float(r[k]):.9g} m at point {k} is beyond the actuator "
                 f"limit l0 (1 +- {robot.max_thrust:g}) = "
                 f"{robot.leg_length * (1 - robot.max_thrust):.6g} .. "
                 f"{robot.leg_length * (1 + robot.max_thrust):.6g} m"
