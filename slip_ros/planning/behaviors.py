@@ -50,6 +50,11 @@ high apex over an obstacle) is not what the user asked for -- a second jump from
 of the first hops in place for ever.  Once the sequence has returned to its steady
 behaviour (run, or the shuttle's mirror rule) the next request is planned as usual.
 
+Blind deadbeat (``step(..., deadbeat=policy)``, a planning.policies.Deadbeat): the run
+rule's stride is the policy's schedule for the apex speed (Command.schedule, SI: the leg
+angle and rest length against the time since the apex), its prediction the stride that
+schedule gives on flat ground at z = 0 (blind: the apex height taken above z = 0).
+
 ``step`` is a pure function of the sequencer state and the apex, so a planner can
 compute the next command ahead of time from its own prediction and check it against the
 apex that actually arrives.
@@ -65,7 +70,7 @@ import numpy as np
 from ..model.batch import stride_batch
 from ..model.outcome import Outcome
 from .energy import EnergyPlan, plan_energy_stride, plan_transition
-from .policies import Reference, reference_angle, scalar_policy
+from .policies import Reference, reference_angle, scalar_policy, touchdown_si
 from .sequences import (
     ENERGY_BEHAVIORS,
     SEQUENCES,
@@ -103,6 +108,8 @@ class Command:
     behavior: str
     plan: Plan | EnergyPlan
     thrust: float = 0.0
+    #: blind deadbeat: the leg schedule (model.flight.ScheduleSI) the stride follows
+    schedule: object = None
 
 
 def stride_plan(
@@ -333,14 +340,41 @@ def _raibert(table: LookupTable, state: SequencerState, speed: float, height: fl
     return stride_plan(table, speed, height, angle, "run", "run (raibert): the stride")
 
 
+def _deadbeat(table: LookupTable, policy, speed: float, height: float, u_max: float):
+    """(Plan, schedule) of the blind deadbeat run stride from the apex (speed m/s, height m
+    above z = 0): the policy's schedule for the speed, predicted on flat ground at z = 0."""
+    robot = table.robot
+    if policy.design.max_thrust > u_max + 1e-12:
+        raise PlanError(
+            "actuator_limit",
+            f"run (deadbeat): the design's thrust limit {policy.design.max_thrust:g} is beyond "
+            f"the thrust limit {u_max:g} (the planner's max_thrust, the sim's if smaller)",
+        )
+    try:
+        schedule = policy.schedule_si(robot, speed)
+    except ValueError as exc:
+        raise PlanError("no_angle", f"run (deadbeat): {exc}") from None
+    _, angle, rest, ground = touchdown_si(robot, schedule, 0.0, height, speed)
+    if not math.isfinite(ground):
+        raise PlanError(
+            "ground_clearance",
+            f"run (deadbeat): the apex at {height:.4f} m is too low for the schedule's leg",
+        )
+    thrust = rest / robot.leg_length - 1.0
+    what = "run (deadbeat): the stride on flat ground"
+    return stride_plan(table, speed, height, angle, "run", what, thrust), schedule
+
+
 def step(
     table: LookupTable,
     state: SequencerState,
     speed: float,
     height: float,
     previous_liftoff: float | None,
+    deadbeat=None,
 ) -> tuple[Command, SequencerState]:
-    """The command for the stride from apex (speed m/s, height m) and the state after it.
+    """The command for the stride from apex (speed m/s, height m) and the state after it
+    (``deadbeat``: a planning.policies.Deadbeat for the run rule, blind; module docstring).
 
     Raises PlanError (with its reason) when the stride's rule has no admissible angle:
     no angle, outside the table, friction cone or ground clearance violated, or (energy
@@ -351,6 +385,7 @@ def step(
     rule = state.rule()
     thrust = 0.0
     after = None
+    schedule = None
     if rule == "turn":  # the shuttle's turns: planned one turn at a time
         if not state.plan:
             goal = -math.copysign(state.shuttle_speed, speed)
@@ -382,6 +417,9 @@ def step(
         thrust = plan.thrust
     elif rule == "hold_energy":
         plan = _hold_energy(table, state, speed, height)
+        thrust = plan.thrust
+    elif rule == "run" and deadbeat is not None:
+        plan, schedule = _deadbeat(table, deadbeat, speed, height, state.u_max)
         thrust = plan.thrust
     elif rule == "run" and state.raibert_gain > 0:
         if not math.isfinite(state.reference_speed):
@@ -420,6 +458,13 @@ def step(
     if abs(thrust) < THRUST_EPSILON:
         thrust = 0.0
     return (
-        Command(angle=plan.angle, rule=rule, behavior=state.label, plan=plan, thrust=thrust),
+        Command(
+            angle=plan.angle,
+            rule=rule,
+            behavior=state.label,
+            plan=plan,
+            thrust=thrust,
+            schedule=schedule,
+        ),
         state.advanced() if after is None else after,
     )

@@ -14,7 +14,12 @@ hold_energy, and jump, reverse, shuttle with jump_height, reverse_speed, shuttle
 > 0) are commanded on /slip/leg_command instead (sensor_msgs/JointState: joints
 leg_angle, rad, and leg_length, the rest length after the thrust, m = l0 (1 + u)); one
 command per apex either way.  The thrust limit is the smaller of the parameter
-``max_thrust`` and the sim's max_thrust on /slip/robot.
+``max_thrust`` and the sim's max_thrust on /slip/robot.  ``blind_policy`` deadbeat: the
+run rule's strides without a known terrain are the time-based deadbeat policy's schedule
+for the apex speed, on /slip/leg_trajectory (trajectory_msgs/JointTrajectory: leg_angle
+rad and leg_length m against the time since the apex; its design is built once at start,
+for max_thrust); the other behaviours plan their own strides from the table as with
+blind_policy raibert (planning.behaviors).
 
 Behaviours (slip_ros.planning.behaviors has the stride-by-stride rules) are switched by
 the std_srvs/Trigger services /planner/<behavior> or by setting the parameter
@@ -84,6 +89,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import rclpy.parameter
 from diagnostic_msgs.msg import DiagnosticArray
@@ -95,8 +101,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 from ...model.robot import ROBOT_PARAMETERS, Robot
+from ...planning.policies import Deadbeat
 from ...planning.table import LookupTable
 from ...resources import DEFAULT_TABLE, config_file
 from ...topics import BEHAVIORS
@@ -110,7 +118,7 @@ from ..namespaces import clock_remap_problem
 from ..terrain_msg import terrain_from_message
 from . import kernel
 from .outputs import Outputs
-from .params import BEHAVIOR_PARAMS, declare_planner_parameters, parameter_error
+from .params import BEHAVIOR_PARAMS, BLIND_POLICIES, declare_planner_parameters, parameter_error
 from .plans import Plans
 from .runs import Runs
 from .sequencer import WARN, Apex, Sequencer
@@ -137,8 +145,10 @@ class Planner(Node):
         def value(name):
             return self.get_parameter(name).value
 
-        if value("blind_policy") not in ("table", "raibert"):
-            raise ValueError(f"blind_policy {value('blind_policy')!r} is not one of table, raibert")
+        if value("blind_policy") not in BLIND_POLICIES:
+            raise ValueError(
+                f"blind_policy {value('blind_policy')!r} is not one of {', '.join(BLIND_POLICIES)}"
+            )
         start = value("behavior")
         if start not in BEHAVIORS:
             raise ValueError(
@@ -152,6 +162,16 @@ class Planner(Node):
         self.get_logger().info(f"table {path} for {robot.describe()}")
         self._settings = Settings(value, BEHAVIOR_PARAMS)
         self._setting_behavior = False
+        deadbeat = None
+        if value("blind_policy") == "deadbeat":  # built once: 1 to 5 s
+            began = time.perf_counter()
+            deadbeat = Deadbeat.for_robot(replace(robot, max_thrust=value("max_thrust")))
+            self.get_logger().info(
+                f"blind_policy deadbeat: the design of the nominal apex "
+                f"({deadbeat.speed * robot.velocity_scale:.4f} m/s, "
+                f"{deadbeat.height * robot.leg_length:.4f} m) built in "
+                f"{time.perf_counter() - began:.2f} s"
+            )
 
         latched = QoSProfile(
             depth=1,
@@ -161,6 +181,9 @@ class Planner(Node):
         )
         self._angle_pub = self.create_publisher(Float64, "slip/touchdown_angle", event_qos())
         self._leg_pub = self.create_publisher(JointState, "slip/leg_command", event_qos())
+        self._trajectory_pub = self.create_publisher(
+            JointTrajectory, "slip/leg_trajectory", event_qos()
+        )
         self._prediction_pub = self.create_publisher(Odometry, "slip/prediction", event_qos())
         self._behavior_pub = self.create_publisher(String, "slip/behavior", latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", event_qos())
@@ -171,10 +194,11 @@ class Planner(Node):
             behavior=self._behavior_pub.publish,
             diagnostics=self._diag_pub.publish,
             leg_length=robot.leg_length,
+            trajectory=self._trajectory_pub.publish,
         )
         self._sequencer = Sequencer(
             self._settings,
-            Plans(self.table, robot),
+            Plans(self.table, robot, deadbeat),
             Runs(),
             self._outputs,
             self.get_logger(),

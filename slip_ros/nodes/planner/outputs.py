@@ -1,6 +1,7 @@
-"""The planner node's outputs as ROS messages: the command per apex (/slip/touchdown_angle
-or /slip/leg_command), the behaviour, the prediction of the next apex (frame world) and
-/diagnostics.  Heights are world z (:mod:`.heights`)."""
+"""The planner node's outputs as ROS messages: the command per apex (/slip/touchdown_angle,
+/slip/leg_command, or blind deadbeat's schedule on /slip/leg_trajectory), the behaviour,
+the prediction of the next apex (frame world) and /diagnostics.  Heights are world z
+(:mod:`.heights`)."""
 
 from __future__ import annotations
 
@@ -10,12 +11,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ...planning.behaviors import Command
 from ..common import leg_quaternion
 from .sequencer import ERROR, OK, WARN, Apex
 
-__all__ = ["Outputs"]
+__all__ = ["Outputs", "trajectory_message"]
 
 _LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
@@ -23,8 +25,8 @@ _LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: Diagnost
 class Outputs:
     """The planner's messages, handed to the publish functions of its topics: ``angle``
     (Float64), ``leg`` (JointState), ``prediction`` (Odometry), ``behavior`` (String,
-    latched) and ``diagnostics`` (DiagnosticArray); ``leg_length``: l0 (m), the rest
-    length a thrust is a fraction of."""
+    latched), ``diagnostics`` (DiagnosticArray) and ``trajectory`` (JointTrajectory);
+    ``leg_length``: l0 (m), the rest length a thrust is a fraction of."""
 
     def __init__(
         self,
@@ -35,8 +37,10 @@ class Outputs:
         behavior: Callable,
         diagnostics: Callable,
         leg_length: float,
+        trajectory: Callable | None = None,
     ):
         self._angle, self._leg, self._prediction = angle, leg, prediction
+        self._trajectory = trajectory
         self._behavior, self._diagnostics = behavior, diagnostics
         self.leg_length = leg_length
         self.stamp = None  # sim time of the last apex
@@ -47,7 +51,12 @@ class Outputs:
         self.stamp = stamp
 
     def command(self, command: Command) -> None:
-        """One command per apex: /slip/touchdown_angle, or /slip/leg_command with a thrust."""
+        """One command per apex: /slip/touchdown_angle, /slip/leg_command with a thrust,
+        /slip/leg_trajectory with a schedule (points: leg_angle rad, leg_length m against
+        the time since the apex; stamped with the apex's sim time)."""
+        if command.schedule is not None:
+            self._trajectory(trajectory_message(command.schedule, self.stamp))
+            return
         if command.thrust == 0.0:
             self._angle(Float64(data=command.angle))
             return
@@ -91,3 +100,16 @@ class Outputs:
         ]
         arr.status = [st]
         self._diagnostics(arr)
+
+
+def trajectory_message(schedule, stamp=None) -> JointTrajectory:
+    """The JointTrajectory of a model.flight.ScheduleSI (joints leg_angle, leg_length)."""
+    msg = JointTrajectory(joint_names=["leg_angle", "leg_length"])
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for t, a, r in zip(schedule.time, schedule.angle, schedule.rest_length, strict=True):
+        p = JointTrajectoryPoint(positions=[float(a), float(r)])
+        ns = int(round(float(t) * 1e9))
+        p.time_from_start.sec, p.time_from_start.nanosec = divmod(ns, 1_000_000_000)
+        msg.points.append(p)
+    return msg

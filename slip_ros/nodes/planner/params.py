@@ -12,6 +12,7 @@ import math
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 from ...model.robot import DEFAULT_MAX_THRUST, MAX_THRUST
+from ...planning.policies import DEADBEAT_HEIGHT, DEADBEAT_SPEED
 from ...resources import DEFAULT_TABLE
 from ...topics import BEHAVIORS
 from ..common import (
@@ -23,11 +24,14 @@ from ..common import (
 
 __all__ = [
     "BEHAVIOR_PARAMS",
+    "BLIND_POLICIES",
     "MAX_TRANSITION_STRIDES",
     "declare_planner_parameters",
     "parameter_error",
 ]
 
+#: the run rule's policies without a known terrain (the parameter blind_policy)
+BLIND_POLICIES = ("table", "raibert", "deadbeat")
 #: the most strides one leg of an energy behaviour may take (the parameter's upper bound)
 MAX_TRANSITION_STRIDES = 200
 
@@ -161,10 +165,15 @@ def _declare(node) -> None:
         ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
             read_only=True,
-            additional_constraints="table | raibert",
-            description="run without a known terrain: table (the fixed point of each apex) or "
-            "raibert (gamma* + raibert_gain (v - v_ref), no apex height used; the robustness "
-            "study's best blind policy on uneven ground)",
+            additional_constraints=" | ".join(BLIND_POLICIES),
+            description="run without a known terrain: table (the fixed point of each apex), "
+            "raibert (gamma* + raibert_gain (v - v_ref), no apex height used) or deadbeat "
+            "(the time-based deadbeat schedule of the apex speed on /slip/leg_trajectory: the "
+            "leg angle and rest length against the time since the apex, so the touchdown "
+            "angle and thrust follow from when the foot meets the ground; nominal apex "
+            f"{DEADBEAT_SPEED:g} sqrt(g l0), {DEADBEAT_HEIGHT:g} l0; designed once at start "
+            "for max_thrust; the robustness study's best blind policy on level changes); "
+            "other behaviours use the table",
         ),
     )
     node.declare_parameter(

@@ -24,10 +24,13 @@ MEMO_SIZE = 256
 
 class Plans:
     """Plan strides with ``table`` for ``robot`` (the planner's robot parameters: the
-    scales of the predictions), above the known terrain if any (m; None: flat at 0)."""
+    scales of the predictions), above the known terrain if any (m; None: flat at 0);
+    ``deadbeat`` (a planning.policies.Deadbeat, or None): the run rule's blind policy
+    (behaviors.step) where no terrain is known."""
 
-    def __init__(self, table: LookupTable, robot: Robot):
+    def __init__(self, table: LookupTable, robot: Robot, deadbeat=None):
         self.table = table
+        self.deadbeat = deadbeat
         self.velocity_scale, self.leg_length = robot.velocity_scale, robot.leg_length
         self.terrain: Terrain | None = None
         self._ground: TerrainGround | None = None  # the terrain in l0, for the study's step
@@ -85,7 +88,8 @@ class Plans:
             self._memo.move_to_end(key)
             return self._memo[key]
         if terrain is None:
-            result = (*step(self.table, state, speed, height, liftoff), (speed, height, x), 0.0)
+            planned = step(self.table, state, speed, height, liftoff, deadbeat=self.deadbeat)
+            result = (*planned, (speed, height, x), 0.0)
         else:
             known = replace(state, raibert_gain=0.0)  # the terrain known: the table's angles
             command, after, ground = step_on_terrain(
