@@ -19,7 +19,9 @@ has (the message names it with a position and an effort), angle (position of the
 has a position), names and positions (their counts; /slip/leg_command is checked with
 them as the sim checks it); Float64 data; String data (str); DiagnosticArray sec, nanosec and
 status (tuples level, name, message, ((key, value), ...))); Path sec, nanosec and
-points (((x, z), ...) of its poses, m; a few messages a bag: decoded as objects).  Every
+points (((x, z), ...) of its poses, m; a few messages a bag: decoded as objects);
+JointTrajectory sec, nanosec, joints (its joint_names) and trajectory (((time_from_start
+s, positions), ...); one message a stride: decoded as objects).  Every
 topic also has
 ``log_time_ns`` and ``write_key`` ((file, chunk, record): the order messages were
 written in).  Messages that no decoder can read are counted in ``failed``.
@@ -73,6 +75,12 @@ COLUMNS = {
     "std_msgs/msg/String": {"data": object},
     "diagnostic_msgs/msg/DiagnosticArray": {"sec": np.int64, "nanosec": np.int64, "status": object},
     "nav_msgs/msg/Path": {"sec": np.int64, "nanosec": np.int64, "points": object},
+    "trajectory_msgs/msg/JointTrajectory": {
+        "sec": np.int64,
+        "nanosec": np.int64,
+        "joints": object,
+        "trajectory": object,
+    },
 }
 _JOINT = "leg_length"
 _ANGLE_JOINT = "leg_angle"
@@ -128,6 +136,15 @@ def _row(type_name: str, msg) -> dict:
             has_length=has_length,
             names=len(names),
             positions=len(position),
+        )
+    elif type_name == "trajectory_msgs/msg/JointTrajectory":
+        row["joints"] = tuple(str(n) for n in msg.joint_names)
+        row["trajectory"] = tuple(
+            (
+                int(p.time_from_start.sec) + int(p.time_from_start.nanosec) * 1e-9,
+                tuple(float(x) for x in p.positions),
+            )
+            for p in msg.points
         )
     elif type_name == "nav_msgs/msg/Path":
         row["points"] = tuple(

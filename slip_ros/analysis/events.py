@@ -5,7 +5,8 @@ JointState, DiagnosticArray), the MCAP log time of the others (Float64 commands,
 behaviours and robots), which the slip_ros recorder takes from /clock at receipt.  A
 /slip/leg_command (JointState) is therefore placed by its header stamp: its sender
 should stamp it with the apex it answers, as the planner stamps /slip/prediction
-(unstamped, it falls in the first stride's window, and the sim's reports decide).  Leg angles are
+(unstamped, it falls in the first stride's window, and the sim's reports decide); so is a
+/slip/leg_trajectory (JointTrajectory).  Leg angles are
 rad from the vertical (+ = foot ahead in +x), recovered from the event orientation
 q = (0, -sin(g/2), 0, cos(g/2)) as g = -2 atan2(q.y, q.w) (see slip_ros.nodes.sim).
 
@@ -56,6 +57,7 @@ _READ = _ODOMETRY + (
     "/slip/leg",
     "/slip/touchdown_angle",
     "/slip/leg_command",
+    "/slip/leg_trajectory",
     "/slip/behavior",
     "/slip/robot",
     "/diagnostics",
@@ -153,6 +155,11 @@ class BagEvents:
     leg_command_length: np.ndarray = field(default_factory=lambda: np.empty(0))
     leg_command_shape_ok: np.ndarray = field(default_factory=lambda: np.empty(0, bool))
     leg_command_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
+    # /slip/leg_trajectory: s (header stamp), (joint names, ((time s, positions), ...))
+    # each, and the write keys
+    leg_trajectory_t: np.ndarray = field(default_factory=lambda: np.empty(0))
+    leg_trajectory: list = field(default_factory=list)
+    leg_trajectory_key: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
     robots: list = field(default_factory=list)  # /slip/robot: (t s, JSON text)
     terrains: list = field(default_factory=list)  # /slip/terrain: (t s, ((x, z), ...) m)
     #: per apex of ``apex``: True where it is /slip/apex_true's, False where /slip/apex's
@@ -278,6 +285,16 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
         names, positions, has_angle, has_length = leg_cmd[3:]
         shape_ok = (names == 2) & (positions == 2) & (has_angle > 0) & (has_length > 0)
 
+        traj_t = pick("/slip/leg_trajectory")
+        traj_order = np.argsort(traj_t, kind="stable")
+        trajectories = list(
+            zip(
+                pick("/slip/leg_trajectory", "joints")[traj_order].tolist(),
+                pick("/slip/leg_trajectory", "trajectory")[traj_order].tolist(),
+                strict=True,
+            )
+        )
+
         def in_time(topic, name):  # [(t, value of the field name), ...] in time order
             pairs = zip(pick(topic).tolist(), pick(topic, name).tolist(), strict=True)
             return sorted(pairs, key=lambda m: m[0])
@@ -325,6 +342,9 @@ def read_events(reader: BagReader, decoder: str = "numpy") -> BagEvents:
             leg_command_length=leg_command_length,
             leg_command_shape_ok=shape_ok,
             leg_command_key=keys("/slip/leg_command"),
+            leg_trajectory_t=traj_t[traj_order],
+            leg_trajectory=trajectories,
+            leg_trajectory_key=keys("/slip/leg_trajectory"),
             robots=robots,
             terrains=terrains,
             behaviors=behaviors,
