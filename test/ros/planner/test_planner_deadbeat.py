@@ -4,7 +4,8 @@ process) follows it over ``random:`` blocks of +-30 % l0 (the anchor's range), 2
 with the recorder on: every stride commanded by the trajectory (no fallback, no refused
 command, no fault), each on a level of its own, and the bag analysed (slip_ros.analysis)
 names /slip/leg_trajectory as the command of all 200 strides.  Also started as a user
-starts it, ``ros2 run slip_ros planner --ros-args -p blind_policy:=deadbeat`` beside the sim.
+starts it, ``ros2 run slip_ros planner --ros-args -p blind_policy:=deadbeat`` beside the sim,
+and in real time: /slip/leg shows each schedule's angle in the descent.
 
 The blocks are as long as the nominal stride (apex to apex on flat ground, model.hopper
 with the policy's own schedule) and start half a block before its first touchdown, so one
@@ -13,20 +14,25 @@ level, so the feet stay near the blocks' middles.  (Blocks not matched to the st
 a step's face within tens of strides: with 1.0, 1.25 or 1.5 m blocks, 1 of 10 seeds each
 reaches 200 strides, run offline with model.hopper; docs/robustness.md.)
 
-SLOW: measured on this 2-core machine, about 40 s for the 200 strides (the planner's design
-takes 1 to 5 s at its start).
+SLOW: measured on this 2-core machine, 21-25 s of wall time for the 200 strides (the
+planner's design takes 1 to 5 s at its start), about 30 s for the ros2 run test after the
+session's colcon build, 15 s for the real-time one.
 """
 
 import threading
 import time
 
+import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from support.probe import Probe  # noqa: E402
-from support.processes import ros_args  # noqa: E402
+from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 from support.recording import Recording  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from slip_ros.analysis.events import read_events  # noqa: E402
 from slip_ros.analysis.strides import reconstruct  # noqa: E402
@@ -62,12 +68,14 @@ class Reports:
 
     def __init__(self, node):
         self.lock = threading.Lock()
-        self.strides, self.problems = [], []
+        self.strides, self.problems, self.commands = [], [], []
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 5000)
 
     def _on(self, msg):
         with self.lock:
             for s in msg.status:
+                if s.name == "sim: command":
+                    self.commands.append({kv.key: kv.value for kv in s.values})
                 if s.name == "sim: stride":
                     self.strides.append(
                         {"message": s.message, **{kv.key: kv.value for kv in s.values}}
@@ -90,16 +98,16 @@ def _sim_args(terrain, v, h):
     )
 
 
-def _wait_for_sim(sim, reports, planner, timeout=600.0):
+def _wait_for_sim(sim, reports, planner, timeout=600.0, strides=STRIDES):
     deadline = time.monotonic() + timeout
     while sim.popen.poll() is None:  # on a fault the sim halts: fail at once
         with reports.lock:
             faults = [p for p in reports.problems if p[0] == "sim: stride"]
         assert not faults, (len(reports.strides), faults[:1], planner.output()[-2000:])
-        assert time.monotonic() < deadline, f"{STRIDES} strides not done in {timeout} s"
+        assert time.monotonic() < deadline, f"{strides} strides not done in {timeout} s"
         time.sleep(0.2)
     assert sim.popen.returncode == 0, sim.output()[-3000:]
-    assert f"max_strides={STRIDES} reached" in sim.output(), sim.output()[-3000:]
+    assert f"max_strides={strides} reached" in sim.output(), sim.output()[-3000:]
 
 
 def _check_strides(strides, problems):
@@ -183,3 +191,81 @@ def test_ros2_run_planner_deadbeat_beside_the_sim(ros_cli, tmp_path):
     assert "blind_policy deadbeat: the design of the nominal apex" in out, out[-3000:]
     assert "fallback" not in sim_out and "failed" not in sim_out, sim_out[-3000:]
     assert probe_env["ROS_DOMAIN_ID"] == str(ros_cli.domain)
+
+
+def _stamp(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def test_real_time_the_leg_shows_the_schedule_in_the_descent(tmp_path):
+    """Real time (real_time_factor 1) on flat ground, 6 strides: every /slip/leg sample
+    from 10 ms after the trajectory's arrival (sim time: its touchdown less the report's
+    margin_s) to the touchdown has the angle of that apex's trajectory at its time since
+    the apex, and the angle moves (the schedule retracts the leg)."""
+    _, v, h = nominal_run()
+    probe = Probe()
+    reports = Reports(probe.node)
+    lock = threading.Lock()
+    legs, schedules, apexes, touchdowns = [], {}, [], []
+
+    def on_leg(m):
+        with lock:
+            legs.append((_stamp(m.header), m.position[list(m.name).index("leg_angle")]))
+
+    def on_trajectory(m):
+        with lock:
+            t = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in m.points]
+            a = [p.positions[list(m.joint_names).index("leg_angle")] for p in m.points]
+            schedules[round(_stamp(m.header), 9)] = (np.array(t), np.array(a))
+
+    def on_event(box):
+        def on(m):
+            with lock:
+                box.append(_stamp(m.header))
+
+        return on
+
+    node = probe.node
+    node.create_subscription(JointState, "/slip/leg", on_leg, 5000)
+    node.create_subscription(JointTrajectory, "/slip/leg_trajectory", on_trajectory, 100)
+    node.create_subscription(Odometry, "/slip/apex", on_event(apexes), 100)
+    node.create_subscription(Odometry, "/slip/touchdown", on_event(touchdowns), 100)
+    planner = Process(tmp_path, "planner", *ros_args(use_terrain=False, blind_policy="deadbeat"))
+    sim = Process(
+        tmp_path,
+        "sim",
+        *ros_args(
+            real_time_factor=1.0,
+            state_rate=200.0,
+            marker_rate=0.0,
+            speed=v,
+            height=h,
+            max_strides=6,
+            wait_for_subscribers=3,  # the planner and the probe (two subscriptions)
+        ),
+    )
+    try:
+        _wait_for_sim(sim, reports, planner, timeout=120.0, strides=6)
+        time.sleep(0.3)
+    finally:
+        stopped = stop_all([sim, planner])
+        probe.close()
+    check_exits(stopped, killed_ok=True)
+    with reports.lock:
+        strides, problems = list(reports.strides), list(reports.problems)
+        commands = list(reports.commands)
+    assert [s.get("command_topic") for s in strides] == [TRAJECTORY] * 6, (strides[0], problems)
+    assert [c["topic"] for c in commands] == [TRAJECTORY] * 6, commands
+    assert not problems, problems
+    checked = 0
+    for t_apex, t_td, c in zip(apexes, touchdowns, commands, strict=False):
+        times, angles = schedules[round(t_apex, 9)]
+        arrived = t_td - float(c["margin_s"])
+        assert float(c["margin_s"]) > 0.1  # it came early in the descent
+        shown = [(t, a) for t, a in legs if arrived + 0.01 < t < t_td]
+        assert len(shown) > 20, (t_apex, t_td, len(shown))
+        want = np.interp([t - t_apex for t, _ in shown], times, angles)
+        np.testing.assert_allclose([a for _, a in shown], want, atol=1e-9)
+        assert max(a for _, a in shown) - min(a for _, a in shown) > 0.01  # it moves
+        checked += 1
+    assert checked >= 5
