@@ -364,7 +364,11 @@ class CommandArbiter:
         self, choice: Choice, hopper: Hopper, rule: str, timeout: float
     ) -> tuple[float, float, dict]:
         """(angle rad, thrust, report) of the stride from the hopper's apex: the applied
-        command of ``choice``, else the fallback ``rule``'s angle, thrust 0."""
+        command of ``choice``, else the fallback ``rule``'s angle, thrust 0.  An applied
+        trajectory has no angle before its stride is integrated: ValueError (its report
+        is trajectory_source's of the stride World.preview_schedule gives)."""
+        if choice.applied is not None and choice.applied[2].schedule is not None:
+            raise ValueError("a trajectory's stride decides its angle: use trajectory_source")
         if choice.applied is not None:
             angle, thrust, c = choice.applied
             return (

@@ -160,6 +160,8 @@ def test_a_trajectory_applies_in_lockstep_sampled_at_its_touchdown():
     choice = box.lockstep(0.5, ROBOT, hop.index, hop.time)
     c = choice.applied[2]
     assert c.topic == TOPIC and diagnose.messages() == ["extra command ignored"]  # first wins
+    with pytest.raises(ValueError, match="trajectory_source"):  # no angle before its stride
+        box.lockstep_decision(choice, hop, "mirror", 0.5)
     from slip_ros.nodes.sim.commands import trajectory_source
 
     tl = w.preview_schedule(hop, c.schedule)
