@@ -14,7 +14,7 @@ level, so the feet stay near the blocks' middles.  (Blocks not matched to the st
 a step's face within tens of strides: with 1.0, 1.25 or 1.5 m blocks, 1 of 10 seeds each
 reaches 200 strides, run offline with model.hopper; docs/robustness.md.)
 
-SLOW: measured on this 2-core machine, 21-25 s of wall time for the 200 strides (the
+SLOW: measured on this 2-core machine, 13-25 s of wall time for the 200 strides (the
 planner's design takes 1 to 5 s at its start), about 30 s for the ros2 run test after the
 session's colcon build, 15 s for the real-time one.
 """
