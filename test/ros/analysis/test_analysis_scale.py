@@ -41,9 +41,9 @@ def _used(reader):
     return {t: reader.topics[t].type for t in _READ if reader.message_counts.get(t, 0)}
 
 
-#: read by the analysis, published only by some runs (thrust commands): not in every bag
-#: absent: no thrust, no apex noise, flat ground
-OPTIONAL = ("/slip/leg_command", "/slip/apex_true", "/slip/terrain")
+#: read by the analysis, published only by some runs: not in the demo's bag (no thrust, no
+#: apex noise, flat ground, no blind deadbeat schedule)
+OPTIONAL = ("/slip/leg_command", "/slip/apex_true", "/slip/terrain", "/slip/leg_trajectory")
 
 
 # the fields, taken from a decoded message object by hand (rosbags' and mcap_ros2's alike)
@@ -85,6 +85,14 @@ EXPECT = {
     "sensor_msgs/msg/JointState": lambda m: dict(_stamp(m), **_joint(m)),
     "std_msgs/msg/Float64": lambda m: {"data": m.data},
     "std_msgs/msg/String": lambda m: {"data": m.data},
+    "trajectory_msgs/msg/JointTrajectory": lambda m: dict(
+        _stamp(m),
+        joints=tuple(m.joint_names),
+        trajectory=tuple(
+            (p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, tuple(p.positions))
+            for p in m.points
+        ),
+    ),
     "diagnostic_msgs/msg/DiagnosticArray": lambda m: dict(
         _stamp(m),
         status=tuple(
@@ -274,3 +282,52 @@ def _timed(fn):
     c = time.process_time()
     fn()
     return time.process_time() - c
+
+
+@pytest.mark.parametrize("decoder", ["numpy", "rclpy", "mcap_ros2"])
+def test_leg_trajectories_equal_mcap_ros2_and_rosbags(tmp_path, decoder):
+    """/slip/leg_trajectory (JointTrajectory, blind deadbeat's schedules; not in the demo's
+    bag), written by rosbags' serializer: every decoder's fields equal mcap_ros2's and
+    rosbags' message by message, schedules of 0, 1 and many points, velocities in some
+    and odd joint names among them."""
+    topic, type_name = "/slip/leg_trajectory", TOPICS["/slip/leg_trajectory"]
+    T = STORE.types
+    rng = np.random.default_rng(3)
+    raws = []
+    for k in range(40):
+        points = []
+        for j in range(k % 13):
+            t = 0.01 * j + 1e-9 * k
+            points.append(
+                T["trajectory_msgs/msg/JointTrajectoryPoint"](
+                    positions=rng.normal(size=2),
+                    velocities=rng.normal(size=2 if k % 3 == 0 else 0),
+                    accelerations=np.empty(0),
+                    effort=np.empty(0),
+                    time_from_start=T["builtin_interfaces/msg/Duration"](
+                        sec=int(t), nanosec=int(round(t % 1 * 1e9))
+                    ),
+                )
+            )
+        msg = T[type_name](
+            header=T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=k, nanosec=1000 * k), frame_id=""
+            ),
+            joint_names=["leg_angle", "leg_length"] if k % 7 else ["leg_length", "knee"],
+            points=points,
+        )
+        raws.append(bytes(STORE.serialize_cdr(msg, type_name)))
+    out = tmp_path / "trajectories"
+    with BagWriter(out, [TopicInfo(topic, type_name)]) as w:
+        for k, raw in enumerate(raws):
+            w.write(topic, raw, 10**9 * k)
+    reader = BagReader(out)
+    tc = decode_topics(reader, {topic: type_name}, decoder)[topic]
+    assert len(tc) == len(raws) and tc.failed == 0
+    for i, raw in enumerate(raws):
+        ours = {k: tc.columns[k][i] for k in COLUMNS[type_name]}
+        ours = {k: (v.item() if hasattr(v, "item") else v) for k, v in ours.items()}
+        by_mcap = EXPECT[type_name](reader.decode(BagMessage(topic, type_name, raw, 0, 0, 0)))
+        by_rosbags = EXPECT[type_name](STORE.deserialize_cdr(raw, type_name))
+        assert ours == by_mcap == by_rosbags, i
+    assert sum(len(t) for t in tc.columns["trajectory"]) == sum(k % 13 for k in range(40))
