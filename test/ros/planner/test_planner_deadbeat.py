@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 import pytest
+from rosbags.typesys import Stores, get_typestore
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -156,6 +157,14 @@ def test_blind_deadbeat_200_strides_over_random_levels_recorded(tmp_path, domain
     assert reader.message_counts.get(TRAJECTORY, 0) >= STRIDES, reader.message_counts
     assert reader.message_counts.get("/slip/touchdown_angle", 0) == 0
     assert reader.message_counts.get("/slip/leg_command", 0) == 0
+    # other tools read the recorded schedules: rosbags as mcap_ros2, point for point
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for m in reader.messages([TRAJECTORY]):
+        theirs, ours = store.deserialize_cdr(m.data, m.type), reader.decode(m)
+        assert list(theirs.joint_names) == list(ours.joint_names) == ["leg_angle", "leg_length"]
+        assert [list(p.positions) for p in theirs.points] == [
+            list(p.positions) for p in ours.points
+        ]
     table = reconstruct(read_events(reader), PAPER_ROBOT)
     topics = list(table.column("command_topic"))[:STRIDES]
     assert topics == [TRAJECTORY] * STRIDES, topics
