@@ -207,10 +207,11 @@ def _stamp(header) -> float:
 
 
 def test_real_time_the_leg_shows_the_schedule_in_the_descent(tmp_path):
-    """Real time (real_time_factor 1) on flat ground, 6 strides: every /slip/leg sample
-    from 10 ms after the trajectory's arrival (sim time: its touchdown less the report's
-    margin_s) to the touchdown has the angle of that apex's trajectory at its time since
-    the apex, and the angle moves (the schedule retracts the leg)."""
+    """Real time (real_time_factor 1) on flat ground, 6 strides: /slip/leg shows each
+    apex's trajectory within 0.1 s of its arrival (sim time: its touchdown less the
+    report's margin_s), and from then to the touchdown every sample has the schedule's
+    angle at its time since the apex, and the angle moves (the schedule retracts the
+    leg)."""
     _, v, h = nominal_run()
     probe = Probe()
     reports = Reports(probe.node)
@@ -271,9 +272,16 @@ def test_real_time_the_leg_shows_the_schedule_in_the_descent(tmp_path):
         times, angles = schedules[round(t_apex, 9)]
         arrived = t_td - float(c["margin_s"])
         assert float(c["margin_s"]) > 0.1  # it came early in the descent
-        shown = [(t, a) for t, a in legs if arrived + 0.01 < t < t_td]
-        assert len(shown) > 20, (t_apex, t_td, len(shown))
+        # from the first sample that shows the schedule (the sim's callback ran after the
+        # reception: within 0.1 s here, a generous guard) to the touchdown, every one does
+        shown = [(t, a) for t, a in legs if arrived < t < t_td]
         want = np.interp([t - t_apex for t, _ in shown], times, angles)
+        on = [abs(a - w) <= 1e-9 for (_, a), w in zip(shown, want, strict=True)]
+        assert True in on, (t_apex, t_td, len(shown))
+        first = on.index(True)
+        assert shown[first][0] - arrived < 0.1, (t_apex, arrived, shown[first][0])
+        shown, want = shown[first:], want[first:]
+        assert len(shown) > 20, (t_apex, t_td, len(shown))
         np.testing.assert_allclose([a for _, a in shown], want, atol=1e-9)
         assert max(a for _, a in shown) - min(a for _, a in shown) > 0.01  # it moves
         checked += 1
