@@ -104,7 +104,7 @@ def lockstep(tmp_path):
 def _survived(strides, problems, planner):
     assert len(strides) == STRIDES, (len(strides), strides[-3:])
     bad = [s for s in strides if s["outcome"] != "ok" or s["angle_source"] != "command"]
-    assert not bad, bad[:3]
+    assert not bad, (bad[:3], problems[:3], planner.output()[-3000:])
     assert not problems, problems[:5]
     assert "no command" not in planner.output(), planner.output()[-3000:]
 
