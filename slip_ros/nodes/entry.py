@@ -7,8 +7,8 @@ nothing is open yet.  ``run_node`` puts its own handlers in before anything open
 The sim and the bringup, which integrate every stride with the scalar stride map, start
 importing its integrator, scipy.integrate, in a thread of their own first thing
 (``model.stride.preload_integrator``): it is ready by their first stride instead of
-holding their start up.  The planner imports it at its first prediction, after its first
-command: preloaded beside its stance kernel's load it held the planner's start up by
+holding their start up.  The planner preloads it once its stance kernel is ready
+(``nodes.planner.kernel``): beside the kernel's load it held the planner's start up by
 about 1.3 s under ``ros2 launch`` (three threads sharing the GIL), while after the kernel
 (numba loads much of what scipy.integrate needs) it takes 0.3 s of CPU instead of 0.8.
 """

@@ -99,6 +99,13 @@ class KernelLoad:
             self.error = exc
         finally:
             self.ready.set()
+        if self.error is None:
+            # the scalar map's integrator for the planner's predictions, imported now that
+            # numba has loaded much of it (0.3 s of CPU), not by the first prediction
+            # inside the apex callback
+            from ...model.stride import preload_integrator
+
+            preload_integrator()
 
     def wait(self, timeout: float = LOAD_TIMEOUT) -> None:
         """Block until the kernel is ready; RuntimeError if that failed or took longer than
