@@ -54,6 +54,7 @@ __all__ = [
     "CommandArbiter",
     "Choice",
     "arrival_time",
+    "reception_stamp",
     "applied_source",
     "trajectory_source",
     "fallback_source",
@@ -76,6 +77,13 @@ def arrival_time(
     if not received:
         return now
     return now - min(max(system() - received * 1e-9, 0.0), MAX_RECEPTION_DELAY)
+
+
+def reception_stamp(info) -> float | None:
+    """The ``received_timestamp`` of an rclpy MessageInfo in s of the ``system`` clock
+    (time.time), or None when there is none."""
+    received = (info or {}).get("received_timestamp", 0)
+    return received * 1e-9 if received else None
 
 
 @dataclass
@@ -193,6 +201,7 @@ class CommandArbiter:
         self._window: int | None = None  # open command window (apex token)
         self._window_counter = 0
         self._apex_wall: float | None = None  # clock() of the last apex published
+        self._apex_system: float | None = None  # system() of the same moment
         #: the last applied angle of the run (rad), the fallback 'hold' holds; None: the start's
         self.held: float | None = None
 
@@ -216,33 +225,49 @@ class CommandArbiter:
     # (msg, info): rclpy passes the MessageInfo to a callback that takes two arguments
     def on_command(self, msg, info) -> None:
         """A /slip/touchdown_angle message (std_msgs/Float64)."""
-        self.add(float(msg.data), arrival=arrival_time(info, self._clock, self._system))
+        self.add(float(msg.data), **self._arrival(info))
 
     def on_leg_command(self, msg, info) -> None:
         """A /slip/leg_command message (sensor_msgs/JointState)."""
         names, positions = list(msg.name), [float(p) for p in msg.position]
-        self.add(
-            f"name={names} position={positions}",
-            (names, positions),
-            arrival_time(info, self._clock, self._system),
-        )
+        self.add(f"name={names} position={positions}", (names, positions), **self._arrival(info))
 
     def on_leg_trajectory(self, msg, info) -> None:
         """A /slip/leg_trajectory message (trajectory_msgs/JointTrajectory)."""
         names, points = parse_trajectory(msg)
         self.add(
             describe_trajectory(names, points),
-            arrival=arrival_time(info, self._clock, self._system),
             trajectory=(names, points),
+            **self._arrival(info),
         )
 
-    def add(self, value, leg=None, arrival: float | None = None, trajectory=None) -> None:
-        """A command that arrived at ``arrival`` (clock(); None: now).  Arrived before the
-        open window's apex was published, it belongs to no window: it is reported as late
-        at the next apex."""
+    def _arrival(self, info) -> dict:
+        """``arrival`` (clock()) and ``received`` (system clock) of a message's MessageInfo."""
+        return {
+            "arrival": arrival_time(info, self._clock, self._system),
+            "received": reception_stamp(info),
+        }
+
+    def add(
+        self,
+        value,
+        leg=None,
+        arrival: float | None = None,
+        trajectory=None,
+        received: float | None = None,
+    ) -> None:
+        """A command that arrived at ``arrival`` (clock(); None: now), DDS reception stamp
+        ``received`` (s, system clock; None: none).  Arrived before the open window's apex
+        was published, it belongs to no window: it is reported as late at the next apex.
+        With a reception stamp that is decided on the system clock alone, against the
+        window's opening on it: ``arrival`` converts between the two clocks, and a thread
+        preempted between its two readings would move it back by the preemption."""
         arrival = self._clock() if arrival is None else arrival
         with self._cv:
-            early = self._apex_wall is not None and arrival < self._apex_wall
+            if received is not None and self._apex_system is not None:
+                early = received < self._apex_system
+            else:
+                early = self._apex_wall is not None and arrival < self._apex_wall
             window = None if early else self._window
             self._commands.append(Command(value, window, arrival, leg, trajectory))
             self._cv.notify_all()
@@ -273,6 +298,7 @@ class CommandArbiter:
             self._window_counter += 1
             self._window = self._window_counter if open_window else None
             self._apex_wall = self._clock()  # the window opens as the apex goes out
+            self._apex_system = self._system()
 
     def take(self) -> list[Command]:
         """The commands of the open window, taken."""

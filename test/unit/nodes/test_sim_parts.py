@@ -222,6 +222,29 @@ def test_arrival_is_the_reception_stamp_at_most_a_second_back():
     ) == pytest.approx(now - 1.0)
 
 
+def test_a_callback_preempted_between_its_clock_readings_keeps_its_window():
+    """The planner answers 1 ms after the window opened; the sim's executor thread reads
+    clock() on the callback, then is preempted for 10 ms before it reads the system clock.
+    Converting the reception stamp with those two readings puts the arrival 9 ms before
+    the apex; the window is decided on the reception stamp's own clock instead."""
+    mono, system = FakeClock(10.0), FakeClock(1010.0)  # the same moment on both clocks
+    box = CommandArbiter(Control(), Diagnostics(), clock=mono, system=system)
+    box.open_window(True, 3, 1.5)
+    received = int(1010.001 * 1e9)  # ns, system clock: 1 ms after the window opened
+    mono.t, system.t = 10.002, 1010.012  # callback at +2 ms; system read 10 ms later
+    assert (
+        arrival_time({"received_timestamp": received}, FakeClock(10.002), FakeClock(1010.012))
+        < 10.0
+    )
+    box.on_command(Float64(data=0.2), {"received_timestamp": received})
+    assert [c.window for c in box.commands] == [box.window]
+    assert box.lockstep(1.0, ROBOT, 3, 1.5).applied[:2] == (0.2, 0.0)
+    mono.t, system.t = 11.0, 1011.0
+    box.open_window(True, 4, 2.0)
+    box.on_command(Float64(data=0.3), {"received_timestamp": int(1010.999 * 1e9)})  # before it
+    assert [c.window for c in box.commands] == [None]
+
+
 def test_a_stop_request_interrupts_the_lockstep_wait():
     box, control, _ = arbiter(FakeClock())  # the deadline never comes
     box.open_window(True, 0, 0.0)
