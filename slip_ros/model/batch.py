@@ -33,7 +33,7 @@ from .fixed_step import EVENT_MAX_ITER
 from .outcome import Outcome, UnresolvedStride
 from .robot import check_apex_bounds, check_relative_stiffness, check_thrust
 
-__all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP"]
+__all__ = ["StrideBatch", "stride_batch", "DEFAULT_STEP", "interpret_stances_until"]
 
 #: Step length as a fraction of 1/sqrt(R + 3 L^2/l^4), the local stance time scale.
 DEFAULT_STEP = 0.25
@@ -249,7 +249,9 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
     err = np.zeros(cols.size, dtype=np.int8)
     info = np.zeros((cols.size, 6))
     t_limit = float(_stride.STANCE_TIME_LIMIT)
-    jit.run_stances(
+    interim = _interim
+    run = interim[1] if interim is not None and not interim[0].is_set() else jit.run_stances
+    run(
         cols.astype(np.int64, copy=False),
         s,
         R,
@@ -287,6 +289,22 @@ def _integrate_stances(cols, s, R, mu, u, res, outcome, step):
             f"{MAX_STANCE_STEPS} steps (t = {info[bad, 1].min():.6g} of "
             f"{t_limit:g})"
         )
+
+
+#: (ready, run_stances): stances integrated by the interpreted kernel until ready is set
+_interim = None
+
+
+def interpret_stances_until(ready) -> None:
+    """Integrate every stance with the stance kernel's interpreted code (``stance_py``:
+    the compiled kernel's numbers bit for bit, about 0.3 ms a stride) until the
+    threading.Event ``ready`` is set (the compiled kernel loaded or compiled), instead of
+    waiting for the compiled kernel.  For a process's first strides: a batch of
+    thousands of strides takes seconds so."""
+    global _interim
+    from . import stance_py
+
+    _interim = (ready, stance_py.run_stances)
 
 
 @functools.cache
