@@ -4,17 +4,22 @@ own from the start of the process, while rclpy and the node start beside it.
 The batch stride map the planner refines its commands on integrates the stance with a
 numba kernel: loaded from numba's on-disk cache in about 0.2 s, or, on the first start
 after an install or an update (a colcon build compiles it into the install tree
-already), compiled in about 2.5 s of CPU.  The planner subscribes to /slip/apex only
-once the kernel is ready, so the sim's start gate holds the first apex back meanwhile
-and every stride is planned with the same compiled code.  What happens goes to the
-planner's log: "compiling the stance kernel ...", then "stance kernel compiled in X s
-(Y s of CPU) ..." or "stance kernel loaded from its cache ... in X s".
+already), compiled in about 2.5 s of CPU.  Until it is ready the planner plans with the
+kernel's interpreted code (``model.stance_py``: the same numbers bit for bit, about
+0.3 ms a stride, 25-70 ms for a first apex) from the compilation's start (``usable``),
+so its first strides need not wait for the compilation; a load from the cache is waited
+for (0.2-0.4 s after the start), so that in real time the first command is not planned
+slowly.
+What happens goes to the planner's log: "compiling the stance kernel ...", then "stance
+kernel compiled in X s (Y s of CPU) ..." or "stance kernel loaded from its cache ... in
+X s"; the node says when it plans on the interpreted code.
 
 No rclpy and no numba at import: :func:`start` is called before either is imported.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -35,6 +40,9 @@ class KernelLoad:
 
     def __init__(self):
         self.ready = threading.Event()
+        #: set once the kernel can plan: when it is ready, or once its compilation started
+        #: (its interpreted code plans meanwhile: :meth:`interpret_meanwhile`)
+        self.usable = threading.Event()
         self.error: BaseException | None = None
         self.compiled = False
         self.seconds = 0.0
@@ -69,7 +77,7 @@ class KernelLoad:
         try:
             from numba.core import event
 
-            from ...model import stance_jit
+            from ...model import stance_jit, stance_py  # noqa: F401 - the interpreted twin
 
             if stance_jit.CACHE_PROBLEM:
                 self._say("warning", stance_jit.CACHE_PROBLEM)
@@ -77,12 +85,13 @@ class KernelLoad:
                 self.cache_dir = stance_jit.run_stances.stats.cache_path
             where = f"cached in {self.cache_dir}" if self.cache_dir else "not cached"
             why = "the first start after an install or an update" if self.cache_dir else "no cache"
-            watch = _compile_watch(
-                stance_jit.run_stances,
-                lambda: self._say(
-                    "info", f"compiling the stance kernel ({why}: about 3 s of CPU; {where})"
-                ),
-            )
+
+            def compiling():
+                self._say("info", f"compiling the stance kernel ({why}: about 3 s of CPU; {where})")
+                _yield_cpu()  # the interpreted planning and the other nodes go first
+                self.usable.set()  # a compilation: plan on the interpreted code meanwhile
+
+            watch = _compile_watch(stance_jit.run_stances, compiling)
             began, cpu0 = time.monotonic(), time.thread_time()
             with event.install_listener("numba:compile", watch):
                 stance_jit.warm_up()
@@ -99,6 +108,7 @@ class KernelLoad:
             self.error = exc
         finally:
             self.ready.set()
+            self.usable.set()
         if self.error is None:
             # the scalar map's integrator for the planner's predictions, imported now that
             # numba has loaded much of it (0.3 s of CPU), not by the first prediction
@@ -107,22 +117,58 @@ class KernelLoad:
 
             preload_integrator()
 
+    def interpret_meanwhile(self) -> bool:
+        """Until the compiled kernel is ready, integrate stances with its interpreted code
+        (``model.batch.interpret_stances_until``: the same numbers); True if it is not
+        ready yet.  Call once :attr:`usable` is set."""
+        if self.ready.is_set():
+            return False
+        from ...model.batch import interpret_stances_until
+
+        interpret_stances_until(self.ready)
+        return True
+
     def wait(self, timeout: float = LOAD_TIMEOUT) -> None:
         """Block until the kernel is ready; RuntimeError if that failed or took longer than
         ``timeout`` s since the start."""
         self.ready.wait(max(0.0, timeout - (time.monotonic() - self._started)))
+        self.check(timeout, self.ready)
+
+    def wait_usable(self, timeout: float = LOAD_TIMEOUT) -> None:
+        """Block until the kernel can plan (:attr:`usable`: its interpreted code at
+        least); RuntimeError as :meth:`wait`."""
+        self.usable.wait(max(0.0, timeout - (time.monotonic() - self._started)))
         self.check(timeout)
 
-    def check(self, timeout: float = LOAD_TIMEOUT) -> None:
-        """RuntimeError if loading or compiling the kernel failed, or if it is not ready
-        ``timeout`` s after the start; nothing while it is still on its way."""
+    def check(self, timeout: float = LOAD_TIMEOUT, event: threading.Event | None = None) -> None:
+        """RuntimeError if loading or compiling the kernel failed, or if ``event``
+        (:attr:`usable` by default) is not set ``timeout`` s after the start; nothing
+        while it is still on its way."""
         if self.error is not None:
             raise RuntimeError(
                 "the stance kernel could not be loaded or compiled: "
                 f"{type(self.error).__name__}: {self.error}"
             ) from self.error
-        if not self.ready.is_set() and time.monotonic() - self._started > timeout:
+        event = self.usable if event is None else event
+        if not event.is_set() and time.monotonic() - self._started > timeout:
             raise RuntimeError(f"the stance kernel was not loaded or compiled within {timeout:g} s")
+
+
+#: the compiling thread's nice value (Linux: a thread's own), from its compilation's start
+COMPILE_NICE = 10
+
+
+def _yield_cpu() -> None:
+    """Lower this thread's CPU priority to COMPILE_NICE (Linux sets it per thread): on
+    two busy cores the first apexes' interpreted planning, the sim and the recorder get
+    the CPU before the compilation.  Nothing where the system has no per-thread nice."""
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(
+            os.PRIO_PROCESS, tid, max(os.getpriority(os.PRIO_PROCESS, tid), COMPILE_NICE)
+        )
+    except (AttributeError, OSError):
+        pass
 
 
 def _compile_watch(dispatcher, on_compile):

@@ -74,10 +74,11 @@ the command only, a recorder to every planner topic); subscribers of hidden node
 (``ros2 topic echo``) do not count.  The sim's own start gate counts the subscribers of
 /slip/apex, so it starts only after whoever records the planner has matched it.  After
 30 s of wall time the planner warns (log and /diagnostics "planner: start") and
-subscribes anyway.  It also waits for its compiled stance kernel (:mod:`.kernel`: loaded
-in a thread from the start of the process, compiled there on the first start after an
-install): with the gate, while the subscribers match; without it (N = 0), before the
-node is built.  The log says which, and how long the kernel took.
+subscribes anyway.  It also waits until its stance kernel can plan (:mod:`.kernel`:
+loaded in a thread from the start of the process, compiled there on the first start
+after an install; meanwhile its interpreted code plans, the same numbers): with the gate,
+while the subscribers match; without it (N = 0), before the node is built.  The log says
+which, and how long the kernel took.
 
 The planner plans one stride ahead: after each command it predicts the next apex from
 the apex as it arrived (with the scalar stride map the sim integrates) and computes that
@@ -230,7 +231,7 @@ class Planner(Node):
                 0.05, self._poll_start_gate, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
         else:
-            self._kernel.wait()  # no gate: ready (the kernel loaded) when built
+            self._kernel.wait_usable()  # no gate: ready (the kernel can plan) when built
             self._subscribe_apex()
         for name in BEHAVIORS:
             self.create_service(
@@ -258,6 +259,11 @@ class Planner(Node):
 
     # --- the start ---------------------------------------------------------------------
     def _subscribe_apex(self) -> None:
+        if self._kernel.interpret_meanwhile():
+            self.get_logger().info(
+                "start: the stance kernel's interpreted code plans until the compiled one "
+                "is ready (the same numbers)"
+            )
         self.create_subscription(Odometry, "slip/apex", self._on_apex, event_qos())
 
     def _log_kernel(self, level: str, text: str) -> None:
@@ -274,9 +280,9 @@ class Planner(Node):
             if self._gate_opened is None:
                 return
             self._gate_opened_at = time.monotonic()
-            self._report_gate(gate, self._kernel.ready.is_set())
+            self._report_gate(gate, self._kernel.usable.is_set())
         self._kernel.check()  # failed or overdue: refused
-        if not self._kernel.ready.is_set():
+        if not self._kernel.usable.is_set():
             return
         self.destroy_timer(self._gate_timer)
         self._gate = None
