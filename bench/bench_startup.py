@@ -12,7 +12,8 @@ processes started as a user starts them.
    the stance kernel into the install tree), on warm runs, and on first runs with the
    install tree's kernel cache cleared (as after a ``pip install``, which cannot compile
    it).  Targets: <= 3 s warm, <= 5 s on a first run.  The planner's own lines say what
-   the kernel took.
+   the kernel took; on a first run it plans on the kernel's interpreted code while the
+   kernel compiles, and a run stopped before the compilation ended leaves no cache.
 3. The stance kernel alone in a fresh interpreter (an empty NUMBA_CACHE_DIR): compile,
    then load from the cache, CPU seconds.
 0. What the executables' and analyze's modules cost to import (``python -X importtime``
@@ -273,7 +274,9 @@ def bench_startup(quick: bool = False, out=print) -> dict:
             cleared = clear_kernel_cache(ws)
             cases.append(
                 (
-                    f"first run, kernel cache cleared ({cleared} files)",
+                    f"first run, kernel cache cleared ({cleared} files)"
+                    if cleared
+                    else "first run, no kernel cache (the last stopped compiling)",
                     launch_run(ws, tmp, f"cleared{i}"),
                 )
             )
