@@ -206,6 +206,9 @@ def _nodes(context):
 
 
 def generate_launch_description():
+    from slip_ros.nodes.launch_signals import signal_without_reaping
+
+    signal_without_reaping()  # a node exiting cleanly is never reported as died (255)
     default_params = os.path.join(get_package_share_directory("slip_ros"), "config", "slip.yaml")
     return LaunchDescription(
         [
