@@ -287,8 +287,9 @@ class Planner(Node):
         self.destroy_timer(self._gate_timer)
         self._gate = None
         if self._kernel_waited:
+            what = "ready" if self._kernel.ready.is_set() else "compiling"
             self.get_logger().info(
-                f"start: the stance kernel ready "
+                f"start: the stance kernel {what} "
                 f"{time.monotonic() - self._gate_opened_at:.2f} s later; subscribing to "
                 f"{self.resolve_topic_name('slip/apex')}"
             )
