@@ -23,6 +23,9 @@ else
   export AMENT_PREFIX_PATH="$PWD/$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 fi
 export MPLBACKEND=Agg
+# the stance kernel compiled into the package's numba cache once, before any node starts,
+# as `colcon build` does (test_planner_kernel.py compiles into caches of its own)
+"$VENV/bin/python" -c "from slip_ros.model import stance_jit as k; k.warm_up()"
 # two pytest-xdist workers, a test module each (its module fixtures stay in one worker);
 # `-n 0` after it runs everything in this process
 exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider -n "${SLIP_ROS_TEST_WORKERS:-2}" \
