@@ -14,8 +14,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..planning.behavior_map import behavior_map
 from ..studies.figures.behavior_plot import draw_behavior_map
+from .map_data import MapData, map_data, stride_points
 from .plot_style import behavior_colours, figure, place_column, save
 from .stride_table import StrideTable
 
@@ -27,35 +27,27 @@ def map_figure(
     grid: int = 120,
     obstacle_height: float = 0.1,
     height_tol: float = 1e-3,
+    data: MapData | None = None,
 ) -> Figure:
     """The strides on the Fig. 7 map at the first stride's start apex height.
 
     obstacle_height (m): the dark green line; height_tol (m): strides whose start height
-    differs more than this from the map's are drawn hollow (they belong to another map).
+    differs more than this from the map's are drawn hollow (they belong to another map);
+    data: ``map_data(table, grid, obstacle_height)`` (:mod:`.map_data`) when computed
+    already, else computed here.
     """
+    if data is None:
+        data = map_data(table, grid, obstacle_height)
     r = table.robot
     vs, l0 = r.velocity_scale, r.leg_length
-    v0 = table.column("speed_mps").astype(float)
     y0 = table.column("height_m").astype(float)
-    gamma = np.where(
-        np.isfinite(table.column("touchdown_deg").astype(float)),
-        table.column("touchdown_deg").astype(float),
-        table.column("command_deg").astype(float),
-    )
-    sign = np.where(v0 < 0, -1.0, 1.0)
-    px, py = np.abs(v0), gamma * sign
-    have = np.isfinite(px) & np.isfinite(py)
+    px, py, have, sign = stride_points(table)
     height = float(y0[0])
-    vmax = max(3.0, 1.1 * float(px[have].max()) if have.any() else 3.0)
-    lo_a = min(-20.0, float(py[have].min()) - 5 if have.any() else -20.0)
-    hi_a = max(60.0, float(py[have].max()) + 5 if have.any() else 60.0)
-    speeds = (np.arange(grid) + 0.5) * (vmax / grid)  # cells tile [0, vmax]
-    angles = np.linspace(lo_a, hi_a, grid)
-    m = behavior_map(r.R, height / l0, speeds / vs, np.radians(angles), r.cof, obstacle_height / l0)
+    vmax, angles, obstacle_height = data.vmax, data.angles, data.obstacle_height
 
     fig = figure((13, 7.5))
     ax = fig.add_subplot()
-    handles = draw_behavior_map(ax, m, vs, obstacle_height, r.cof, width=1.8)
+    handles = draw_behavior_map(ax, data.m, vs, obstacle_height, r.cof, width=1.8, lines=data.lines)
 
     labels = table.data["behavior"]
     colours = behavior_colours(labels)
@@ -165,9 +157,10 @@ def plot_map(
     grid: int = 120,
     obstacle_height: float = 0.1,
     height_tol: float = 1e-3,
+    data: MapData | None = None,
 ) -> Path:
     """:func:`map_figure` written to ``path`` (PNG)."""
-    return save(map_figure(table, grid, obstacle_height, height_tol), path)
+    return save(map_figure(table, grid, obstacle_height, height_tol, data), path)
 
 
 def _ranges(ks: list[int]) -> str:

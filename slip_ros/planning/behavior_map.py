@@ -32,7 +32,14 @@ from ..model.batch import StrideBatch, stride_batch
 from ..model.outcome import Outcome
 from .roots import find_brackets, refine_brackets
 
-__all__ = ["LINES", "BehaviorMap", "behavior_map", "line_functions"]
+__all__ = [
+    "LINES",
+    "BehaviorMap",
+    "behavior_map",
+    "line_functions",
+    "first_stride_succeeds",
+    "succeeding_lines",
+]
 
 LINES = ("first_order", "point_reach", "zero_mean", "obstacle", "stumble", "friction")
 
@@ -163,3 +170,19 @@ def _locate_lines(funcs, speeds, angles, height, R, cof, obstacle):
             branch[k] = branch[k - 1] + 1 if r[k] == r[k - 1] else 0
         lines[name] = np.column_stack((speeds[r], a, branch))
     return lines
+
+
+def first_stride_succeeds(m: BehaviorMap, name: str) -> np.ndarray:
+    """A line's points (speed, angle, ...) where the first stride reaches its next apex
+    (all of the stumble line, which is that boundary): a crossing inside the failed
+    region bounds nothing."""
+    pts = m.lines.get(name, np.empty((0, 3)))
+    if name == "stumble" or pts.size == 0:
+        return pts
+    b = stride_batch(pts[:, 0], m.height, pts[:, 1], m.R)
+    return pts[b.outcome == Outcome.OK]
+
+
+def succeeding_lines(m: BehaviorMap) -> dict:
+    """:func:`first_stride_succeeds` of each of ``m``'s lines, by name."""
+    return {name: first_stride_succeeds(m, name) for name in m.lines}

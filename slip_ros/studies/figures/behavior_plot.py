@@ -8,9 +8,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ...model.batch import stride_batch
-from ...model.outcome import Outcome
-from ...planning.behavior_map import BehaviorMap
+from ...planning.behavior_map import BehaviorMap, first_stride_succeeds
 
 __all__ = [
     "draw_behavior_map",
@@ -29,6 +27,7 @@ LINE_STYLE = {  # Fig. 7 colours as the paper describes them
     "stumble": ("black", "stumble (no room for the next touchdown)"),
     "friction": ("red", "friction cone limit, CoF = {cof:g}"),
 }
+_NONE = np.empty((0, 3))
 AREA_COLOURS = ("#e4e4e4", "#e9dcf5", "#fff3c4", "#d8ecfb")  # area 0 (fails), 1, 2, 3
 AREA_LABELS = (
     "first stride fails",
@@ -46,11 +45,15 @@ def draw_behavior_map(
     cof: float,
     widths: dict | None = None,
     width: float = 2.0,
+    lines: dict | None = None,
 ) -> list:
     """Draw a Fig. 7 map on ``ax`` in m/s and deg: the areas, the infeasible hatch and the
     lines (where the first stride succeeds), at zorder 2.  velocity_scale: m/s per unit of
     non-dimensional speed; obstacle_height (m), cof: for the legend; widths: line width
-    per line name (default ``width``).  Returns the legend handles."""
+    per line name (default ``width``); lines: ``m``'s lines where the first stride
+    succeeds (:func:`~slip_ros.planning.behavior_map.succeeding_lines`) when computed
+    already, else computed here (strides: the stance kernel).  Returns the legend
+    handles."""
     sp, an = m.speeds * velocity_scale, np.degrees(m.angles)
     ax.pcolormesh(
         sp,
@@ -82,7 +85,7 @@ def draw_behavior_map(
     ]
     step = abs(an[1] - an[0])
     for name, (colour, label) in LINE_STYLE.items():
-        pts = first_stride_succeeds(m, name)
+        pts = first_stride_succeeds(m, name) if lines is None else lines.get(name, _NONE)
         if pts.size == 0:
             continue
         lw = (widths or {}).get(name, width)
@@ -94,17 +97,6 @@ def draw_behavior_map(
             Line2D([], [], color=colour, lw=lw, label=label.format(h=obstacle_height, cof=cof))
         )
     return handles
-
-
-def first_stride_succeeds(m: BehaviorMap, name: str) -> np.ndarray:
-    """A line's points (speed, angle, ...) where the first stride reaches its next apex
-    (all of the stumble line, which is that boundary): a crossing inside the failed
-    region bounds nothing."""
-    pts = m.lines.get(name, np.empty((0, 3)))
-    if name == "stumble" or pts.size == 0:
-        return pts
-    b = stride_batch(pts[:, 0], m.height, pts[:, 1], m.R)
-    return pts[b.outcome == Outcome.OK]
 
 
 def trace_lines(points: np.ndarray, max_jump: float) -> list[np.ndarray]:
