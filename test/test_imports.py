@@ -44,7 +44,8 @@ MODULES = _modules()
 
 def _lazy_homes(tree: ast.Module) -> list[str]:
     """The modules (relative names) of a ``lazy_exports(__name__, homes)`` call, homes a dict
-    literal or the name of a module-level one."""
+    literal or the name of a module-level one, and of a module-level ``_LAZY`` dict (a
+    package's own ``__getattr__``'s homes)."""
     dicts = {
         target.id: node.value
         for node in tree.body
@@ -52,7 +53,7 @@ def _lazy_homes(tree: ast.Module) -> list[str]:
         for target in node.targets
         if isinstance(target, ast.Name)
     }
-    out = []
+    out = [value.value for value in dicts["_LAZY"].values] if "_LAZY" in dicts else []
     for node in ast.walk(tree):
         if not (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_exports"):
             continue
@@ -137,6 +138,7 @@ def test_the_graph_sees_imports():
     graph = _graph()
     assert "slip_ros.model.robot" in graph["slip_ros.model.stride"]  # from .robot import
     assert "slip_ros.nodes.sim.node" in graph["slip_ros.nodes.sim"]  # lazy_exports
+    assert "slip_ros.studies.figures.make" in graph["slip_ros.studies.figures"]  # _LAZY
     assert "slip_ros.model.terrain" in graph["slip_ros.model.simulate"]  # a package's name
     settings = graph["slip_ros.nodes.planner.settings"]  # from ...model.robot import
     assert {"slip_ros.model.robot", "slip_ros.model"} <= settings  # model/__init__ runs too

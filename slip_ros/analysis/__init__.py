@@ -11,20 +11,22 @@
 - :mod:`.classify`: periodicity of each stretch of strides and the Fig. 7 areas;
 - :mod:`.targets`: energy per behaviour and each behaviour segment's steady state and
   whether its final apex is on it (the behaviours' targets);
-- :mod:`.plots`: PNG figures (matplotlib Agg canvas; :mod:`.path_plot`, :mod:`.map_plot`,
-  their layout in :mod:`.plot_style`), drawn by :mod:`.plot_worker` in worker processes
-  beside the rest of the analysis;
+- :mod:`.plots`: PNG figures (matplotlib Agg canvas; :mod:`.path_plot`, :mod:`.map_plot`
+  with its strides computed in :mod:`.map_data`, their layout in :mod:`.plot_style`),
+  drawn by :mod:`.plot_worker` in worker processes beside the rest of the analysis (the
+  worker reads the bag first);
 - :mod:`.report`: CSV, JSON and the summary.
 
 Units are SI (s, m, m/s, N); angles in the table are degrees from the vertical,
 positive = foot ahead in +x.
+
+The names below are imported when first used, so that `analyze`'s worker process reads
+the bag with the reading modules alone while the rest import in the caller.
 """
 
-from .classify import Stretch, fig7_area, periodicity, stretches
-from .events import BagEvents, read_events
-from .robot import implied_robot
-from .stride_table import StrideTable
-from .strides import reconstruct
+from __future__ import annotations
+
+import importlib
 
 __all__ = [
     "BagEvents",
@@ -37,3 +39,26 @@ __all__ = [
     "fig7_area",
     "implied_robot",
 ]
+
+#: each name of __all__ -> the module of this package holding it
+_LAZY = {
+    "BagEvents": "events",
+    "read_events": "events",
+    "StrideTable": "stride_table",
+    "reconstruct": "strides",
+    "Stretch": "classify",
+    "stretches": "classify",
+    "periodicity": "classify",
+    "fig7_area": "classify",
+    "implied_robot": "robot",
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -10,10 +10,32 @@ energy and energy_plot (the energy figure), make (the figures by name).
 
 Conventions: SI on the axes (m, m/s, deg), angles from the vertical, positive = foot
 ahead in +x; second touchdown by the mirror rule gamma_td,2 = -gamma_lo,1.
+
+The names below are imported when first used, so that a drawing module (behavior_plot,
+which `slip-ros analyze` draws its map with) imports without the figure jobs.
 """
 
-from .energy import check_energy
-from .make import FIGURES, make_figures, parse_only
-from .settings import FigureSettings
+from __future__ import annotations
+
+import importlib
 
 __all__ = ["FIGURES", "FigureSettings", "check_energy", "make_figures", "parse_only"]
+
+#: each name of __all__ -> the module of this package holding it
+_LAZY = {
+    "FIGURES": "make",
+    "make_figures": "make",
+    "parse_only": "make",
+    "check_energy": "energy",
+    "FigureSettings": "settings",
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
