@@ -17,7 +17,7 @@ from .events import BagEvents
 from .stride_table import COLUMNS, StrideTable
 from .targets import behavior_targets, energy_summary
 
-__all__ = ["summary", "write_csv", "write_json", "text_report", "clean"]
+__all__ = ["summary", "write_csv", "write_json", "json_members", "text_report", "clean"]
 
 
 def clean(obj):
@@ -126,15 +126,31 @@ def write_csv(table: StrideTable, path: Path) -> Path:
     return path
 
 
-def write_json(info: dict, table: StrideTable | None, path: Path) -> Path:
-    doc = dict(info)
-    doc["columns"] = {
-        name: {"unit": unit, "description": text} for name, (unit, text) in COLUMNS.items()
-    }
-    doc["table"] = table.rows() if table is not None else []
+def json_members(table: StrideTable | None) -> str:
+    """The members that follow the summary in :func:`write_json`'s document ("columns": the
+    table's units and descriptions, "table": its rows), as the document's text, each
+    preceded by its comma: made apart, e.g. while the figures are drawn."""
+    columns = {name: {"unit": unit, "description": text} for name, (unit, text) in COLUMNS.items()}
+    rows = table.rows() if table is not None else []
+    # one level down in the document (indent 1): one more space after each line break
+    # (a JSON text has no other: line breaks inside strings are written as \n)
+    return "".join(
+        f",\n {json.dumps(key)}: "
+        + json.dumps(clean(value), indent=1, allow_nan=False).replace("\n", "\n ")
+        for key, value in (("columns", columns), ("table", rows))
+    )
+
+
+def write_json(
+    info: dict, table: StrideTable | None, path: Path, members: str | None = None
+) -> Path:
+    """The summary ``info`` and the table (:func:`json_members`, given or made here) as one
+    JSON document (indent 1, NaN as null) at ``path``."""
+    if not info or {"columns", "table"} & set(info):
+        raise ValueError(f"write_json: a summary without 'columns' and 'table', got {list(info)}")
+    head = json.dumps(clean(info), indent=1, allow_nan=False)  # "{\n ...\n}"
     with open(path, "w", encoding="utf-8") as f:
-        json.dump(clean(doc), f, indent=1, allow_nan=False)
-        f.write("\n")
+        f.write(head[:-2] + (json_members(table) if members is None else members) + "\n}\n")
     return path
 
 
