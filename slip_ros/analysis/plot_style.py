@@ -81,16 +81,16 @@ def _axis_label(renderer, axis, attr: str) -> float:
 
 def _tick_labels(axis) -> list:
     """The tick labels ``axis`` draws (major and minor, inside its view), with their texts."""
-    axis.get_majorticklabels()  # brings the ticks' positions and texts up to date
-    axis.get_minorticklabels()
+    axis.get_majorticklabels()  # brings the major and minor ticks' positions and texts up to date
     lo, hi = sorted(axis.get_view_interval())
     span = (hi - lo) * 1e-9
     out = []
-    for locs, ticks in (
-        (axis.get_majorticklocs(), axis.get_major_ticks()),
-        (axis.get_minorticklocs(), axis.get_minor_ticks()),
+    for get_locs, get_ticks in (
+        (axis.get_majorticklocs, axis.get_major_ticks),
+        (axis.get_minorticklocs, axis.get_minor_ticks),
     ):
-        for loc, tick in zip(np.asarray(locs), ticks, strict=False):
+        locs = np.asarray(get_locs())
+        for loc, tick in zip(locs, get_ticks(len(locs)), strict=True):
             if lo - span <= loc <= hi + span:
                 out += [t for t in (tick.label1, tick.label2) if t.get_visible()]
     return out

@@ -9,8 +9,9 @@ switches, the periodicity of each stretch, the energy (start, end, change per be
 thrust range) and for each behaviour segment where its strides settle (steady state,
 period, whether the behaviour's final apex is on it), and writes strides.csv,
 analysis.json and PNG plots (path, apexes, energy, Fig. 7 map) to --out (default:
-BAG_analysis next to the bag); on Linux the plots are drawn in worker processes
-(slip_ros.analysis.plot_worker) that load matplotlib while the bag is read.
+BAG_analysis next to the bag); on Linux the bag is read in a worker process while the
+stance kernel loads here, and the worker goes on to draw the plots
+(slip_ros.analysis.plot_worker).
 
 The robot is not recorded in the bag: give it with --mass ... (default: the paper's
 robot) or take it from the motion with --robot-from-bag; the parameters the motion
@@ -36,26 +37,24 @@ analyse, 2 when it cannot be read or the options are bad.
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+# what reading the bag needs; the rest of the analysis is imported in _analyze, after the
+# worker's fork, while the worker reads
 from ..analysis.events import DECODERS, EVENT_TOPICS, read_events
-from ..analysis.plot_worker import PlotWorker
-from ..analysis.report import summary, text_report, write_csv, write_json
-from ..analysis.robot import (
-    implied_robot,
-    recorded_mismatches,
-    recorded_robots,
-    robot_mismatches,
-)
-from ..analysis.stride_table import StrideTable
-from ..analysis.strides import reconstruct
+from ..analysis.plot_worker import PlotWorker, load_stance_kernel
 from ..bag import BagError, BagReader
 from ..bag.robots import robot_reader
 from ..model.robot import PAPER_ROBOT, ROBOT_PARAMETERS, Robot
 from .robot_args import add_robot_args, check_count, fail, parser, print_json, robot_from_args
+
+if TYPE_CHECKING:
+    from ..analysis.stride_table import StrideTable
 
 __all__ = ["main", "default_output"]
 
@@ -85,14 +84,32 @@ def _strip_ros_args(argv: list[str]) -> list[str]:
 
 def _table(ev, robot: Robot, period_tol: float) -> StrideTable:
     """The bag's strides, run by run, for ``robot``."""
+    from ..analysis.stride_table import StrideTable
+    from ..analysis.strides import reconstruct
+
     return StrideTable.concat([reconstruct(run, robot, period_tol) for run in ev.split()])
 
 
-def _plot_jobs(ev, table, tables, analysed: bool, out_dir: Path, opts) -> list:
+def _read(opts):
+    """The bag's events, its robot's namespace and its metadata's error, and None; or
+    None and why the bag cannot be read (as main reports it)."""
+    try:
+        reader = BagReader(opts.bag, without_metadata=True)
+        reader, namespace = robot_reader(reader, opts.namespace)  # /robot1/slip/... as /slip/...
+        ev = read_events(reader, opts.decoder)
+    except (BagError, ValueError) as exc:
+        return None, str(exc)
+    except Exception as exc:  # an unreadable file the reader did not anticipate
+        return None, f"{opts.bag}: cannot read the bag ({type(exc).__name__}: {exc})"
+    return (ev, namespace, reader.metadata_error), None
+
+
+def _plot_jobs(ev, table, tables, analysed: bool, out_dir: Path, opts) -> tuple[list, str | None]:
     """The figures to draw, as :class:`PlotWorker` jobs keyed by their ``outputs`` name:
     the path (one per run of a restarted sim), and with strides the apexes, the energy
-    and the Fig. 7 map."""
-    jobs = []
+    and the Fig. 7 map, its map computed here (the stance kernel is loaded here); and why
+    the map cannot be made (then it is not among the jobs), or None."""
+    jobs, refused = [], None
     if len(ev.split()) > 1:  # one path figure per run: each run keeps its own times
         offset = 0
         for run, part in zip(ev.split(), tables, strict=True):
@@ -108,9 +125,16 @@ def _plot_jobs(ev, table, tables, analysed: bool, out_dir: Path, opts) -> list:
     if analysed:
         jobs.append(("apex_plot", "plot_apexes", (table, out_dir / "apexes.png"), {}))
         jobs.append(("energy_plot", "plot_energy", (table, out_dir / "energy.png"), {}))
-        grid = {"grid": opts.map_grid, "obstacle_height": opts.obstacle_height}
-        jobs.append(("map_plot", "plot_map", (table, out_dir / "behavior_map.png"), grid))
-    return jobs
+        from ..analysis.map_data import map_data
+
+        try:
+            data = map_data(table, opts.map_grid, opts.obstacle_height)
+        except ValueError as exc:  # e.g. a start apex the map cannot be made for
+            refused = str(exc)
+        else:
+            args = (table, out_dir / "behavior_map.png")
+            jobs.append(("map_plot", "plot_map", args, {"data": data}))
+    return jobs, refused
 
 
 def positive(text: str) -> float:
@@ -204,31 +228,39 @@ def main(args=None, prog=None) -> int:
     # default threshold (700) the cyclic collector ran some 500 times, 8 % of the run
     threshold = gc.get_threshold()
     gc.set_threshold(GC_THRESHOLD, *threshold[1:])
-    # the figures' process starts now: matplotlib loads while the bag is read
-    worker = None if opts.no_plots else PlotWorker()
+    # the worker starts now: it reads the bag while the stance kernel loads here, then
+    # (with plots) loads matplotlib while the strides are rebuilt
+    worker = PlotWorker(read=functools.partial(_read, opts), plots=not opts.no_plots)
     try:
         return _analyze(prog, opts, robot, source, worker)
     finally:
-        if worker is not None:
-            worker.close()
+        worker.close()
         gc.set_threshold(*threshold)
 
 
-def _analyze(prog: str, opts, robot: Robot, source: str, worker: PlotWorker | None) -> int:
-    """main() after the options: read, rebuild, report, draw (``worker``; None: no plots)."""
-    try:
-        reader = BagReader(opts.bag, without_metadata=True)
-        reader, namespace = robot_reader(reader, opts.namespace)  # /robot1/slip/... as /slip/...
-        ev = read_events(reader, opts.decoder)
-    except (BagError, ValueError) as exc:
-        return fail(prog, str(exc))
-    except Exception as exc:  # an unreadable file the reader did not anticipate
-        return fail(prog, f"{opts.bag}: cannot read the bag ({type(exc).__name__}: {exc})")
+def _analyze(prog: str, opts, robot: Robot, source: str, worker: PlotWorker) -> int:
+    """main() after the options: read (``worker``), rebuild, report, draw."""
+    from ..analysis.report import json_members, summary, text_report, write_csv, write_json
+    from ..analysis.robot import (
+        implied_robot,
+        recorded_mismatches,
+        recorded_robots,
+        robot_mismatches,
+    )
+    from ..analysis.stride_table import StrideTable
+    from ..analysis.strides import reconstruct
+
+    if worker.forked:  # while the worker reads: the strides and the map need it
+        load_stance_kernel()
+    read, failure = worker.read()
+    if failure is not None:
+        return fail(prog, failure)
+    ev, namespace, metadata_error = read
 
     errors: list[str] = []
     warnings: list[str] = list(ev.warnings)
-    if reader.metadata_error:
-        errors.append(f"{reader.metadata_error}; analysing the .mcap file(s) without it")
+    if metadata_error:
+        errors.append(f"{metadata_error}; analysing the .mcap file(s) without it")
     for said in [
         w for w in ev.warnings if w.startswith(("the sim restarted", "the sim was reset"))
     ]:
@@ -323,22 +355,32 @@ def _analyze(prog: str, opts, robot: Robot, source: str, worker: PlotWorker | No
         except OSError as exc:
             return fail(prog, f"cannot create the output directory {out_dir}: {exc}")
     if analysed:
-        written["csv"] = str(write_csv(table, out_dir / "strides.csv"))
-    if worker is not None and (analysed or len(ev.state)):
-        jobs = _plot_jobs(ev, table, tables, analysed, out_dir, opts)
+        written["csv"] = str(out_dir / "strides.csv")  # written while the figures are drawn
+    plots = not opts.no_plots and (analysed or len(ev.state) > 0)
+    if plots:
+        jobs, map_refused = _plot_jobs(ev, table, tables, analysed, out_dir, opts)
         worker.draw(jobs)
+    # while the figures are drawn: the CSV, the summary, the report and the JSON's table
+    if analysed:
+        write_csv(table, out_dir / "strides.csv")
+    info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
+    info["namespace"] = namespace
+    report = None if opts.json else text_report(info, table)
+    members = json_members(table) if anything else None
+    if plots:
         for (key, _, args, _), (_, value, refused) in zip(jobs, worker.results(), strict=True):
             if refused is None:
                 written[key] = str(value)
-            else:  # e.g. a start apex the map cannot be made for
+            else:
                 what = "Fig. 7 map" if key == "map_plot" else Path(args[-1]).name
                 errors.append(f"{what} not drawn: {refused}")
-    info = summary(ev, table, robot, source, implied, warnings, errors, opts.period_tol, recorded)
-    info["namespace"] = namespace
+        if map_refused is not None:  # e.g. a start apex the map cannot be made for
+            errors.append(f"Fig. 7 map not drawn: {map_refused}")
+        info["errors"] = list(errors)  # the report shows none of them
     if anything:
         written["json"] = str(out_dir / "analysis.json")
         info["outputs"] = written
-        write_json(info, table, out_dir / "analysis.json")
+        write_json(info, table, out_dir / "analysis.json", members)
     else:
         info["outputs"] = {}
 
@@ -349,7 +391,7 @@ def _analyze(prog: str, opts, robot: Robot, source: str, worker: PlotWorker | No
     else:
         if namespace != "/":
             print(f"robot: namespace {namespace} (topics {namespace}/slip/...)")
-        print(text_report(info, table))
+        print(report)
         if written:
             print("wrote: " + ", ".join(written.values()))
     return 0 if anything else 1
