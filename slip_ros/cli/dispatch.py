@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+from pathlib import Path
 
 from ..nodes.entry import quiet_import
 
@@ -50,6 +51,13 @@ SUBCOMMANDS = {
 }
 
 
+#: the commands whose process, when it is the command itself, ends without the
+#: interpreter's teardown once their main has returned (analyze: about 0.1 s, the final
+#: collection over numba's objects)
+NO_TEARDOWN = {"analyze"}
+_MAIN = (Path(__file__).parent / "__main__.py").resolve()
+
+
 def _usage() -> str:
     width = max(map(len, SUBCOMMANDS))
     lines = [
@@ -85,8 +93,21 @@ def main(argv: list[str] | None = None) -> int:
     load = quiet_import if home.startswith("slip_ros.nodes.") else importlib.import_module
     module = load(home)
     try:
-        result = module.main(rest, prog=f"slip-ros {name}")
+        result = int(module.main(rest, prog=f"slip-ros {name}") or 0)
+        if name in NO_TEARDOWN and _is_the_command():
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(result)  # its files are closed: the interpreter's teardown skipped
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
-    return int(result or 0)
+    return result
+
+
+def _is_the_command() -> bool:
+    """Whether this process is the command itself (the slip-ros script, or python -m
+    slip_ros.cli), not a program calling main()."""
+    argv0 = Path(sys.argv[0])
+    if argv0.name == "slip-ros":
+        return True
+    return argv0.name == "__main__.py" and argv0.resolve() == _MAIN
