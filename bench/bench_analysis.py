@@ -16,7 +16,8 @@ Without --bag, a bag of that many strides is recorded first with `slip-ros bring
 
 Wall and CPU seconds are both printed (CPU: the command's process and its children): the
 machine may be shared, CPU time is the steadier.  The commands run --repeat times; the
-median is printed with the range.
+median is printed with the range.  The wall-time ratio needs two free cores: `analyze`
+reads, rebuilds and draws in two processes at once, the decode runs on one.
 """
 
 from __future__ import annotations
