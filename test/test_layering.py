@@ -5,7 +5,8 @@ top); bag/ sits beside model/ and reads or writes files only.  studies/ and anal
 siblings with one direction: analysis/ may draw a study's figure (the Fig. 7 map under a
 bag's strides), studies/ read no bag and import no analysis/.  Every import in every
 module counts, those inside functions too.  ``slip_ros`` (the package's ``__version__``),
-``slip_ros.topics`` and ``slip_ros.resources`` are leaves every layer may use.
+``slip_ros.topics``, ``slip_ros.resources`` and ``slip_ros.lazy`` are leaves every layer
+may use.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "slip_ros"
-LEAVES = {"slip_ros", "slip_ros.topics", "slip_ros.resources"}
+LEAVES = {"slip_ros", "slip_ros.topics", "slip_ros.resources", "slip_ros.lazy"}
 #: subpackage -> the subpackages it may import (besides itself and the leaves)
 ALLOWED = {
     "model": set(),

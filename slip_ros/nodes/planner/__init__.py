@@ -11,7 +11,7 @@ imported when first used, so that the parts without ROS import without rclpy.
 
 from __future__ import annotations
 
-from ..lazy import lazy_exports
+from ...lazy import lazy_exports
 
 __all__ = ["Planner", "main"]
 

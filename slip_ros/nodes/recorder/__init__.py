@@ -11,7 +11,7 @@ imported when first used, so that the parts without ROS (:mod:`.topics`,
 
 from __future__ import annotations
 
-from ..lazy import lazy_exports
+from ...lazy import lazy_exports
 
 __all__ = ["Recorder", "main", "default_output", "bag_qos", "message_class", "RECORDING_KEY"]
 

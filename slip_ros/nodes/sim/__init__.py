@@ -18,7 +18,7 @@ The names below are imported when first used, so that the parts without a node
 
 from __future__ import annotations
 
-from ..lazy import lazy_exports
+from ...lazy import lazy_exports
 
 __all__ = ["SlipSim", "main", "ON_FAULT", "check_command", "robot_message"]
 

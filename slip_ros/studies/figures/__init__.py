@@ -17,7 +17,7 @@ which `slip-ros analyze` draws its map with) imports without the figure jobs.
 
 from __future__ import annotations
 
-import importlib
+from ...lazy import lazy_exports
 
 __all__ = ["FIGURES", "FigureSettings", "check_energy", "make_figures", "parse_only"]
 
@@ -31,11 +31,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

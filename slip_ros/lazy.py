@@ -1,7 +1,8 @@
 """A package's names imported from its modules when first used (PEP 562).
 
 The node packages export their node class and ``main`` this way, so that their parts
-without ROS import without rclpy.
+without ROS import without rclpy; ``analysis`` and ``studies.figures`` so that a command
+imports only the modules it uses.
 """
 
 from __future__ import annotations
