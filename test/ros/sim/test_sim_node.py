@@ -128,11 +128,13 @@ def test_lockstep_fixed_point_run(harness):
 def test_refused_and_missing_commands_fall_back(harness):
     gamma = fixed_point()
     bad = {1: float("nan"), 2: float("inf"), 3: 2.0, 4: None, 5: -math.pi / 2}
+    # each bad command must arrive inside its window: 1-25 ms after its apex on a quiet
+    # machine; 2 s is generous beside a loaded one (0.3 s once let one miss it in CI)
     h = harness(
-        {"max_strides": 8, "command_timeout": 0.3, "fallback": "mirror"},
+        {"max_strides": 8, "command_timeout": 2.0, "fallback": "mirror"},
         policy=lambda i, m: bad.get(i, gamma) if i in bad else gamma,
     )
-    h.run(timeout=20)
+    h.run(timeout=40)
     h.settle("/slip/apex", 9)
     r = h.rec
     warn = [

@@ -177,10 +177,11 @@ def test_refused_leg_commands_are_reported_and_the_fallback_applies(sending):
         2: [leg(gamma, L0, names=("leg_angle",))],  # one joint only
         3: [leg(gamma, L0 * 0.97)],
     }
+    # every command must arrive inside its window (2 s: generous beside a loaded machine)
     h = sending(
-        {"max_strides": 4, "command_timeout": 0.5, "fallback": "mirror"}, lambda i: plan.get(i, [])
+        {"max_strides": 4, "command_timeout": 2.0, "fallback": "mirror"}, lambda i: plan.get(i, [])
     )
-    h.run(timeout=30)
+    h.run(timeout=40)
     h.settle("/slip/apex", 5)
     h.settle("/diagnostics", 4 + 4 + 7)
     r = h.rec
