@@ -661,11 +661,14 @@ def test_recorder_started_mid_run(node, tmp_path):
             start_new_session=True,
         )
     code = None
+    recorded = (last - first) * 1e-9  # s of sim time: replayed in as many s of wall time
+    guard = recorded + 60.0  # the recorder may take seconds to match: the bag is that long
     try:
         while "published " not in log.read_text():
             assert proc.poll() is None, log.read_text()
-            assert time.monotonic() - t0 < 120, (
-                f"the replay did not finish within 120 s: {log.read_text()}"
+            assert time.monotonic() - t0 < guard, (
+                f"the replay of {recorded:.1f} s did not finish within {guard:.0f} s: "
+                f"{log.read_text()}"
             )
             time.sleep(0.05)
         took = time.monotonic() - t0
@@ -681,7 +684,7 @@ def test_recorder_started_mid_run(node, tmp_path):
             proc.wait(5)
     assert code == 0, log.read_text()
     assert "Traceback" not in log.read_text()
-    assert took < (last - first) * 1e-9 + 8.0, (took, (last - first) * 1e-9)
+    assert took < recorded + 8.0, (took, recorded)
 
 
 def test_sim_restart_while_recording(node, tmp_path):
