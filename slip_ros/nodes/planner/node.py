@@ -70,7 +70,8 @@ run's first apex is refused ("no apex received from the sim yet since its reset"
 The start.  With ``wait_for_subscribers`` N > 0 (integer, read-only; 0 = at once) the
 planner subscribes to /slip/apex only once /slip/touchdown_angle has N matched
 subscribers and /slip/prediction and /slip/behavior have N - 1 (the sim subscribes to
-the command only, a recorder to every planner topic); subscribers of hidden nodes
+the command only, a recorder to every planner topic), and with blind deadbeat
+/slip/leg_trajectory, its command, has N; subscribers of hidden nodes
 (``ros2 topic echo``) do not count.  The sim's own start gate counts the subscribers of
 /slip/apex, so it starts only after whoever records the planner has matched it.  After
 30 s of wall time the planner warns (log and /diagnostics "planner: start") and
@@ -218,14 +219,14 @@ class Planner(Node):
         self._gate_opened_at = 0.0  # time.monotonic() then
         self._kernel_waited = False  # the gate opened before the kernel was ready
         if wanted > 0:
-            self._gate = StartGate(
-                self,
-                {
-                    self._angle_pub: wanted,
-                    self._prediction_pub: wanted - 1,
-                    self._behavior_pub: wanted - 1,
-                },
-            )
+            counted = {
+                self._angle_pub: wanted,
+                self._prediction_pub: wanted - 1,
+                self._behavior_pub: wanted - 1,
+            }
+            if value("blind_policy") == "deadbeat" and not value("use_terrain"):
+                counted[self._trajectory_pub] = wanted  # its command: the sim's, a recorder's
+            self._gate = StartGate(self, counted)
             # wall time: /clock may not run before the sim starts
             self._gate_timer = self.create_timer(
                 0.05, self._poll_start_gate, clock=Clock(clock_type=ClockType.STEADY_TIME)

@@ -193,7 +193,8 @@ def _declare(node) -> None:
             type=ParameterType.PARAMETER_INTEGER,
             read_only=True,
             description="at start: subscribe to /slip/apex only once /slip/touchdown_angle has "
-            "this many matched subscribers and /slip/prediction, /slip/behavior this many "
+            "this many matched subscribers (with blind deadbeat /slip/leg_trajectory too) and "
+            "/slip/prediction, /slip/behavior this many "
             f"minus one (at most {START_TIMEOUT:g} s of wall time, then a warning; "
             "0 = at once)",
             integer_range=[IntegerRange(from_value=0, to_value=1000)],

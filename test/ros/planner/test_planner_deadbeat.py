@@ -30,6 +30,8 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from support.messages import LATCHED  # noqa: E402
 from support.probe import Probe  # noqa: E402
 from support.processes import Process, check_exits, ros_args, stop_all  # noqa: E402
 from support.recording import Recording  # noqa: E402
@@ -240,7 +242,18 @@ def test_real_time_the_leg_shows_the_schedule_in_the_descent(tmp_path):
     node.create_subscription(JointTrajectory, "/slip/leg_trajectory", on_trajectory, 100)
     node.create_subscription(Odometry, "/slip/apex", on_event(apexes), 100)
     node.create_subscription(Odometry, "/slip/touchdown", on_event(touchdowns), 100)
-    planner = Process(tmp_path, "planner", *ros_args(use_terrain=False, blind_policy="deadbeat"))
+    for kind, topic, qos in (
+        (Odometry, "/slip/prediction", 100),
+        (String, "/slip/behavior", LATCHED),
+    ):
+        node.create_subscription(kind, topic, lambda m: None, qos)  # as a recorder would
+    # the planner's gate: the sim and this probe have its trajectory (and, as a recorder, its
+    # other topics) before it subscribes to /slip/apex: the probe has every stride's schedule
+    planner = Process(
+        tmp_path,
+        "planner",
+        *ros_args(use_terrain=False, blind_policy="deadbeat", wait_for_subscribers=2),
+    )
     sim = Process(
         tmp_path,
         "sim",
