@@ -66,24 +66,23 @@ __all__ = [
 MAX_RECEPTION_DELAY = 1.0
 
 
-def arrival_time(
-    info, clock: Callable[[], float] = time.monotonic, system: Callable[[], float] = time.time
-) -> float:
-    """``clock()`` (time.monotonic) at which a message reached this process: the
-    ``received_timestamp`` (ns, ``system`` clock) of its rclpy MessageInfo, or now when
-    there is none."""
-    now = clock()
-    received = (info or {}).get("received_timestamp", 0)
-    if not received:
-        return now
-    return now - min(max(system() - received * 1e-9, 0.0), MAX_RECEPTION_DELAY)
-
-
 def reception_stamp(info) -> float | None:
     """The ``received_timestamp`` of an rclpy MessageInfo in s of the ``system`` clock
     (time.time), or None when there is none."""
     received = (info or {}).get("received_timestamp", 0)
     return received * 1e-9 if received else None
+
+
+def arrival_time(
+    info, clock: Callable[[], float] = time.monotonic, system: Callable[[], float] = time.time
+) -> float:
+    """``clock()`` (time.monotonic) at which a message reached this process: its
+    :func:`reception_stamp` (``system`` clock), or now when there is none."""
+    now = clock()
+    received = reception_stamp(info)
+    if received is None:
+        return now
+    return now - min(max(system() - received, 0.0), MAX_RECEPTION_DELAY)
 
 
 @dataclass
